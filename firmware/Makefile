@@ -1,0 +1,207 @@
+# firmware/Makefile -- arclight luminaire firmware, its native tests and the simavr harness.
+#
+#   make -C firmware            both boards (uno, nano) + size report + build/size.json
+#   make -C firmware uno|nano   one board: build/<board>/arclight_luminaire.{elf,hex}
+#   make -C firmware native     every portable src/**/*.cpp + each tests/*.cpp -> build/native/<test>
+#   make -C firmware native-check   build and run every native test program
+#   make -C firmware sim        the simavr harness -> build/sim/arclight-simboard
+#   make -C firmware pins       regenerate src/board/pins.h from hardware/pins.json
+#   make -C firmware clean
+#
+# Uses Debian's Arduino AVR core (arduino-core-avr) and gcc-avr 5.4; see firmware/README.md.
+
+FW_DIR   := $(patsubst %/,%,$(dir $(abspath $(lastword $(MAKEFILE_LIST)))))
+ROOT     := $(abspath $(FW_DIR)/..)
+SKETCH   := arclight_luminaire
+SKETCH_DIR := $(FW_DIR)/$(SKETCH)
+SRC_DIR  := $(SKETCH_DIR)/src
+BUILD    := $(FW_DIR)/build
+ARDUINO_DIR ?= /usr/share/arduino/hardware/arduino/avr
+CORE_DIR := $(ARDUINO_DIR)/cores/arduino
+PYTHON   ?= python3
+
+AVR_CC      := avr-gcc
+AVR_CXX     := avr-g++
+AVR_AR      := avr-gcc-ar
+AVR_OBJCOPY := avr-objcopy
+AVR_SIZE    := avr-size
+HOST_CC     ?= gcc
+HOST_CXX    ?= g++
+
+MCU      := atmega328p
+F_CPU    := 16000000L
+FLASH_LIMIT := 16384
+RAM_LIMIT   := 1024
+BOARDS   := uno nano
+VARIANT_uno  := standard
+VARIANT_nano := eightanaloginputs
+DEFINE_uno   := -DARDUINO_AVR_UNO
+DEFINE_nano  := -DARDUINO_AVR_NANO
+
+# ---- Sources ----------------------------------------------------------------------------------------
+# Every .cpp/.c under the sketch's src/ (recursive): files others add are picked up automatically.
+SRC_CPP  := $(sort $(shell find $(SRC_DIR) -name '*.cpp'))
+SRC_C    := $(sort $(shell find $(SRC_DIR) -name '*.c'))
+SRC_HDRS := $(sort $(shell find $(SRC_DIR) -name '*.h'))
+INO      := $(SKETCH_DIR)/$(SKETCH).ino
+CORE_C   := $(wildcard $(CORE_DIR)/*.c)
+CORE_CPP := $(wildcard $(CORE_DIR)/*.cpp)
+CORE_S   := $(wildcard $(CORE_DIR)/*.S)
+# Portable sources: those that include neither Arduino.h nor an <avr/...> header.
+NATIVE_SRC := $(sort $(shell grep -L -E '^[[:space:]]*\#[[:space:]]*include[[:space:]]*[<"](avr/|util/|Arduino\.h)' $(SRC_CPP) /dev/null 2>/dev/null | grep -v '^/dev/null$$'))
+TEST_SRC   := $(sort $(wildcard $(FW_DIR)/tests/*.cpp))
+TESTS      := $(patsubst $(FW_DIR)/tests/%.cpp,$(BUILD)/native/%,$(TEST_SRC))
+
+# ---- Flags -----------------------------------------------------------------------------------------
+AVR_COMMON := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_ARCH_AVR \
+              -DDECIMAL_DIG=__DECIMAL_DIG__ -Os -g -ffunction-sections -fdata-sections -flto -MMD -MP
+AVR_CFLAGS   := -std=gnu11
+AVR_CXXFLAGS := -std=gnu++11 -fno-exceptions -fno-threadsafe-statics
+# The Arduino core is third-party code: quiet, and -fpermissive as the Arduino IDE builds it.
+CORE_WARN    := -w
+CORE_CXXX    := -fpermissive
+# Our code: warnings on (no -Werror on the AVR side; the native build is -Werror).
+SKETCH_WARN  := -Wall -Wextra
+AVR_LDFLAGS  := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections
+
+NATIVE_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -Werror -DF_CPU=16000000UL -I$(SRC_DIR) -MMD -MP
+
+SIM_CFLAGS  := -std=gnu11 -O2 -g -Wall -Wextra -Werror -I/usr/include/simavr
+SIM_LDLIBS  := -lsimavr -lelf -lutil -lpthread
+
+Q ?= @
+
+.PHONY: all uno nano size native native-check sim pins pins-check clean help
+.DEFAULT_GOAL := all
+# Keep objects built through pattern chains (no rebuild when up to date).
+.SECONDARY:
+
+all: $(foreach b,$(BOARDS),$(BUILD)/$(b)/$(SKETCH).hex)
+	$(Q)$(MAKE) --no-print-directory -f $(firstword $(MAKEFILE_LIST)) size
+
+help:
+	@sed -n '3,11p' $(firstword $(MAKEFILE_LIST))
+
+# ---- Pin map check ---------------------------------------------------------------------------------
+PINS_JSON := $(ROOT)/hardware/pins.json
+PINS_H    := $(SRC_DIR)/board/pins.h
+PINS_PY   := $(ROOT)/host/arclight/board/pins.py
+PINS_OK   := $(BUILD)/pins.ok
+
+$(PINS_OK): $(PINS_JSON) $(PINS_H) $(PINS_PY)
+	$(Q)mkdir -p $(@D)
+	$(Q)$(PYTHON) $(PINS_PY) --json $(PINS_JSON) --check $(PINS_H)
+	$(Q)touch $@
+
+pins-check: $(PINS_OK)
+
+pins:
+	$(PYTHON) $(PINS_PY) --json $(PINS_JSON) --write $(PINS_H)
+
+# ---- Per-board AVR build ----------------------------------------------------------------------------
+# $(1) = board name
+define BOARD_RULES
+B_$(1)      := $(BUILD)/$(1)
+INC_$(1)    := -I$(CORE_DIR) -I$(ARDUINO_DIR)/variants/$(VARIANT_$(1))
+FLAGS_$(1)  := $(AVR_COMMON) $(DEFINE_$(1)) $$(INC_$(1))
+CORE_OBJ_$(1) := $$(patsubst $(CORE_DIR)/%,$(BUILD)/$(1)/core/%.o,$(CORE_C) $(CORE_CPP) $(CORE_S))
+SK_OBJ_$(1)   := $$(patsubst $(SKETCH_DIR)/%,$(BUILD)/$(1)/sketch/%.o,$(SRC_CPP) $(SRC_C)) \
+                 $(BUILD)/$(1)/sketch/$(SKETCH).ino.o
+
+$(1): $(BUILD)/$(1)/$(SKETCH).hex
+	$(Q)$(MAKE) --no-print-directory -f $(firstword $(MAKEFILE_LIST)) size SIZE_BOARDS=$(1)
+
+$(BUILD)/$(1)/core/%.c.o: $(CORE_DIR)/%.c
+	$(Q)mkdir -p $$(@D)
+	$(Q)$(AVR_CC) $$(FLAGS_$(1)) $(AVR_CFLAGS) $(CORE_WARN) -c $$< -o $$@
+$(BUILD)/$(1)/core/%.cpp.o: $(CORE_DIR)/%.cpp
+	$(Q)mkdir -p $$(@D)
+	$(Q)$(AVR_CXX) $$(FLAGS_$(1)) $(AVR_CXXFLAGS) $(CORE_CXXX) $(CORE_WARN) -c $$< -o $$@
+$(BUILD)/$(1)/core/%.S.o: $(CORE_DIR)/%.S
+	$(Q)mkdir -p $$(@D)
+	$(Q)$(AVR_CC) $$(FLAGS_$(1)) -x assembler-with-cpp -c $$< -o $$@
+$(BUILD)/$(1)/core.a: $$(CORE_OBJ_$(1))
+	$(Q)rm -f $$@
+	$(Q)$(AVR_AR) rcs $$@ $$^
+
+$(BUILD)/$(1)/sketch/%.cpp.o: $(SKETCH_DIR)/%.cpp | $(PINS_OK)
+	$(Q)mkdir -p $$(@D)
+	$(Q)echo "  CXX [$(1)] $$*.cpp"
+	$(Q)$(AVR_CXX) $$(FLAGS_$(1)) $(AVR_CXXFLAGS) $(SKETCH_WARN) -I$(SRC_DIR) -c $$< -o $$@
+$(BUILD)/$(1)/sketch/%.c.o: $(SKETCH_DIR)/%.c | $(PINS_OK)
+	$(Q)mkdir -p $$(@D)
+	$(Q)echo "  CC  [$(1)] $$*.c"
+	$(Q)$(AVR_CC) $$(FLAGS_$(1)) $(AVR_CFLAGS) $(SKETCH_WARN) -I$(SRC_DIR) -c $$< -o $$@
+# The .ino is C++ with Arduino.h included first (the IDE does the same; we add no prototypes, so the
+# sketch declares functions before use).
+$(BUILD)/$(1)/sketch/$(SKETCH).ino.o: $(INO) | $(PINS_OK)
+	$(Q)mkdir -p $$(@D)
+	$(Q)echo "  CXX [$(1)] $(SKETCH).ino"
+	$(Q)$(AVR_CXX) $$(FLAGS_$(1)) $(AVR_CXXFLAGS) $(SKETCH_WARN) -I$(SKETCH_DIR) -include Arduino.h \
+	    -x c++ -c $$< -o $$@
+
+$(BUILD)/$(1)/$(SKETCH).elf: $$(SK_OBJ_$(1)) $(BUILD)/$(1)/core.a
+	$(Q)echo "  LD  [$(1)] $$(@F)"
+	$(Q)$(AVR_CC) $(AVR_LDFLAGS) -o $$@ $$(SK_OBJ_$(1)) $(BUILD)/$(1)/core.a -lm
+$(BUILD)/$(1)/$(SKETCH).hex: $(BUILD)/$(1)/$(SKETCH).elf
+	$(Q)$(AVR_OBJCOPY) -O ihex -R .eeprom -R .mmcu $$< $$@
+
+-include $$(CORE_OBJ_$(1):.o=.d) $$(SK_OBJ_$(1):.o=.d)
+endef
+$(foreach b,$(BOARDS),$(eval $(call BOARD_RULES,$(b))))
+
+# ---- Size report -----------------------------------------------------------------------------------
+# flash = .text + .data (initialisers live in flash), RAM = .data + .bss + .noinit (static RAM).
+SIZE_BOARDS ?= $(BOARDS)
+size:
+	$(Q)for b in $(BOARDS); do \
+	  elf=$(BUILD)/$$b/$(SKETCH).elf; [ -f $$elf ] || continue; \
+	  $(AVR_SIZE) -A $$elf | awk -v b=$$b '$$1==".text"||$$1==".data"{f+=$$2} \
+	    $$1==".data"||$$1==".bss"||$$1==".noinit"{r+=$$2} END{print b, f+0, r+0}'; \
+	done > $(BUILD)/size.txt
+	$(Q)awk -v fl=$(FLASH_LIMIT) -v rl=$(RAM_LIMIT) -v show="$(SIZE_BOARDS)" ' \
+	  BEGIN{n=split(show,s," "); for(i=1;i<=n;i++) want[s[i]]=1} \
+	  {if($$1 in want) printf "  SIZE [%s] flash %5d / %d B (%4.1f%%)   RAM %4d / %d B (%4.1f%%)\n", \
+	     $$1,$$2,fl,100*$$2/fl,$$3,rl,100*$$3/rl; \
+	   j=j sep sprintf("\"%s\": {\"flash_bytes\": %d, \"ram_bytes\": %d}",$$1,$$2,$$3); sep=", "; \
+	   if($$2>fl||$$3>rl) over=over " " $$1} \
+	  END{printf "{\"flash_limit_bytes\": %d, \"ram_limit_bytes\": %d, \"boards\": {%s}}\n",fl,rl,j \
+	        > "$(BUILD)/size.json"; \
+	      if(over!=""){print "  SIZE error: over the flash/RAM limit:" over > "/dev/stderr"; exit 1}}' \
+	  $(BUILD)/size.txt
+
+# ---- Native build ----------------------------------------------------------------------------------
+NATIVE_OBJ := $(patsubst $(SRC_DIR)/%.cpp,$(BUILD)/native/obj/src/%.o,$(NATIVE_SRC))
+
+native: $(TESTS)
+
+native-check: native
+	$(Q)set -e; for t in $(TESTS); do echo "  RUN $$(basename $$t)"; $$t; done
+
+$(BUILD)/native/obj/src/%.o: $(SRC_DIR)/%.cpp | $(PINS_OK)
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  CXX [native] src/$*.cpp"
+	$(Q)$(HOST_CXX) $(NATIVE_CXXFLAGS) -c $< -o $@
+$(BUILD)/native/obj/tests/%.o: $(FW_DIR)/tests/%.cpp | $(PINS_OK)
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  CXX [native] tests/$*.cpp"
+	$(Q)$(HOST_CXX) $(NATIVE_CXXFLAGS) -c $< -o $@
+$(BUILD)/native/%: $(BUILD)/native/obj/tests/%.o $(NATIVE_OBJ)
+	$(Q)echo "  LD  [native] $*"
+	$(Q)$(HOST_CXX) -o $@ $^
+
+-include $(NATIVE_OBJ:.o=.d) $(patsubst $(FW_DIR)/tests/%.cpp,$(BUILD)/native/obj/tests/%.d,$(TEST_SRC))
+
+# ---- Simulation harness ----------------------------------------------------------------------------
+SIM_SRC := $(sort $(wildcard $(FW_DIR)/sim/*.c))
+SIM_BIN := $(BUILD)/sim/arclight-simboard
+
+sim: $(SIM_BIN)
+
+$(SIM_BIN): $(SIM_SRC) $(wildcard $(FW_DIR)/sim/*.h)
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  CC  [sim] $(@F)"
+	$(Q)$(HOST_CC) $(SIM_CFLAGS) -o $@ $(SIM_SRC) $(SIM_LDLIBS)
+
+clean:
+	rm -rf $(BUILD)

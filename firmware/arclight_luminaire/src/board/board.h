@@ -1,0 +1,129 @@
+// board.h -- the luminaire board layer: a fixed contract implemented once per target.
+//
+//   board_avr.cpp     ATmega328P (Uno, Nano) at 16 MHz: Timer1 chip ISR, PORTB, watchdog, EEPROM.
+//   board_native.cpp  host build for tests: a simulated chip "ISR" that records every port write.
+//
+// Code above this layer (protocol codec, transmission engine, console) includes only this header
+// and never <avr/...> or Arduino.h, so it also compiles natively.
+//
+// Timer and pin ownership (also in firmware/README.md; pin map data in hardware/pins.json):
+//
+//   resource        owner / use
+//   Timer1          chip clock: CTC mode 4 (TOP = OCR1A), prescaler 1, TIMER1_COMPA ISR = one chip.
+//                   OCR1B and its COMPB interrupt stay free (in-chip dimming later). D9/D10 (OC1A/OC1B)
+//                   are plain outputs: no analogWrite on them.
+//   Timer0          Arduino millis/micros: its overflow interrupt is DISABLED by board_init() to
+//                   remove up to ~90 cycles of chip-edge jitter. millis(), micros(), delay() and Stream
+//                   timeouts stop advancing after board_init(); count chips for time, or use
+//                   board_delay_ms(). Build with -DBOARD_KEEP_TIMER0_MILLIS=1 to keep it.
+//   Timer2          free (Arduino init() leaves it in phase-correct PWM, no interrupt; no analogWrite
+//                   on D3/D11: D11 = PB3 is channel 3).
+//   GPIOR0          holds the next chip's precomputed PORTB value for the ISR's first instruction.
+//   PB0..PB4 D8..D12  LED channels ch0..ch4 -> DD312 EN (active high, an ASSUMPTION; see pins.json).
+//   PB5 D13         status LED (kept in the same PORTB write as the channels).
+//   PD7 D7          WS2812 data (GOPA landmark variant), output low at init.
+//   PD0/PD1 D0/D1   UART0 (Arduino Serial) at 115200 baud, console.
+//   Watchdog        armed by the application through board_watchdog_enable(); disabled at boot.
+//   EEPROM          1024 bytes, byte access through board_eeprom_read/write.
+#pragma once
+
+#include <stdint.h>
+
+#include "chip_fifo.h"
+#include "pins.h"
+
+#if !defined(F_CPU)
+#if defined(__AVR__)
+#error "F_CPU must be defined for the AVR build (the Makefile passes -DF_CPU=16000000L)"
+#else
+#define F_CPU 16000000UL
+#endif
+#endif
+
+// ---- Checked constants -------------------------------------------------------------------------
+static const uint32_t BOARD_F_CPU_HZ = F_CPU;
+static const uint32_t BOARD_CHIP_RATE_MIN = 1000;       // chips/s, slowest supported
+static const uint32_t BOARD_CHIP_RATE_MAX = 50000;      // chips/s, fastest supported
+static const uint32_t BOARD_CHIP_RATE_DEFAULT = 50000;  // chips/s
+// Fewest CPU cycles per chip accepted: the chip ISR costs about 60 cycles (board_avr.cpp) and the
+// main loop needs time to refill the FIFO. 160 cycles = 100 kchips/s, twice the supported maximum.
+static const uint16_t BOARD_MIN_CYCLES_PER_CHIP = 160;
+static const uint16_t BOARD_EEPROM_SIZE = 1024;
+static const uint8_t BOARD_CHIP_FIFO_SIZE = 64;  // chips buffered: 1.28 ms at 50 kchips/s
+
+static_assert(F_CPU == 16000000UL, "arclight luminaire timing is derived for a 16 MHz ATmega328P");
+static_assert(F_CPU / BOARD_CHIP_RATE_MIN <= 65536UL,
+              "slowest chip rate must fit Timer1's 16-bit TOP at prescaler 1");
+static_assert(F_CPU / BOARD_CHIP_RATE_MAX >= BOARD_MIN_CYCLES_PER_CHIP,
+              "fastest chip rate leaves too few cycles per chip for the ISR and the refill");
+static_assert(F_CPU % BOARD_CHIP_RATE_MAX == 0, "the default chip period must be a whole number of cycles");
+static_assert(BOARD_CHANNEL_PORT_LETTER == 'B', "all channels must be on PORTB: one `out` writes them all");
+static_assert((BOARD_CHANNEL_MASK & ~0x3F) == 0, "channel pins must be within PB0..PB5 (PB6/PB7 = crystal)");
+static_assert((BOARD_CHANNEL_MASK & (1 << BOARD_STATUS_LED_BIT)) == 0, "status LED overlaps a channel pin");
+static_assert(BOARD_CHANNEL_COUNT >= 1 && BOARD_CHANNEL_COUNT <= 6, "1..6 channels on PORTB");
+static_assert(BOARD_CHANNEL_MASK == (((1u << BOARD_CHANNEL_COUNT) - 1u) << BOARD_CH0_BIT),
+              "channels must be contiguous port bits starting at ch0 (chip byte bit i = channel i)");
+
+// Timer1 cycles per chip for a chip rate; evaluate at compile time or outside the ISR (it divides).
+static inline constexpr uint16_t board_cycles_per_chip(uint32_t chips_per_s) {
+  return (uint16_t)(BOARD_F_CPU_HZ / chips_per_s);
+}
+static_assert(board_cycles_per_chip(BOARD_CHIP_RATE_DEFAULT) == 320, "50 kchips/s = 320 cycles per chip");
+
+// ---- Lifecycle -----------------------------------------------------------------------------------
+// Configure pins (channels off, status LED off, WS2812 low), take Timer1, stop Timer0's interrupt.
+// Call once, after the Arduino core's init() (i.e. from setup()).
+void board_init(void);
+
+// ---- Chip clock ----------------------------------------------------------------------------------
+// Start emitting one FIFO byte per `cycles_per_chip` CPU cycles. The first byte is written at once,
+// each later one at a Timer1 compare. Returns false (timer untouched) if cycles_per_chip is outside
+// [BOARD_MIN_CYCLES_PER_CHIP, 65535] or F_CPU/cycles_per_chip is outside the supported chip rates.
+bool board_chip_timer_start(uint16_t cycles_per_chip);
+// Stop the chip clock; the channels keep their last level. Clears the FIFO.
+void board_chip_timer_stop(void);
+bool board_chip_timer_running(void);
+
+// ---- Chip source: the FIFO the main loop fills and the chip ISR drains ------------------------------
+// A chip byte: bit i = LED channel i lit (logical level; EN polarity is applied by the board layer).
+typedef ChipFifo<BOARD_CHIP_FIFO_SIZE> BoardChipFifo;
+extern BoardChipFifo g_board_chip_fifo;
+static inline bool board_chip_push(uint8_t chip) { return g_board_chip_fifo.push(chip); }
+static inline uint8_t board_chip_free(void) { return g_board_chip_fifo.free_slots(); }
+// Chip periods that found the FIFO empty since start (saturates at 65535). On underrun the ISR emits
+// the complement of the previous chip on every channel, i.e. it continues the idle pattern 1,0,1,0.
+uint16_t board_chip_underruns(void);
+// Hook the chip ISR calls once per chip, after the edge, to fetch the NEXT port value: pops the FIFO
+// and applies EN polarity and the non-channel PORTB bits. Defined in board_common.cpp; exposed so
+// the native build and tests call the exact code the AVR ISR runs.
+uint8_t chip_source_next(void);
+// Sleep (AVR idle mode) until the FIFO has a free slot; returns at once if it has one or the chip
+// clock is stopped. Makes the chip ISR always interrupt the same `sleep`, so its latency is fixed.
+void board_wait_chip_space(void);
+
+// ---- Direct channel access (chip clock stopped) --------------------------------------------------
+// Set all channels now (bit i = channel i lit); while the chip clock runs the next chip overrides it.
+void board_channels_write(uint8_t mask);
+uint8_t board_channels_read(void);
+void board_status_led(bool on);
+
+// ---- Watchdog and reset --------------------------------------------------------------------------
+// Timeouts use avr-libc's WDTO_* numbering: 0 = 15 ms ... 6 = 1 s, 7 = 2 s, 8 = 4 s, 9 = 8 s.
+enum { BOARD_WDT_15MS = 0, BOARD_WDT_120MS = 3, BOARD_WDT_250MS = 4, BOARD_WDT_500MS = 5,
+       BOARD_WDT_1S = 6, BOARD_WDT_2S = 7, BOARD_WDT_4S = 8, BOARD_WDT_8S = 9 };
+void board_watchdog_enable(uint8_t wdto);  // reset mode (not interrupt mode)
+void board_watchdog_kick(void);
+void board_watchdog_disable(void);
+// MCUSR as it was at reset, captured before main() (bits below); 0 if unknown.
+enum { BOARD_RESET_POWER_ON = 1, BOARD_RESET_EXTERNAL = 2, BOARD_RESET_BROWNOUT = 4, BOARD_RESET_WATCHDOG = 8 };
+uint8_t board_reset_cause(void);
+// Reset the MCU through the watchdog (15 ms); never returns.
+void board_reset(void) __attribute__((noreturn));
+// Busy-wait; does not depend on Timer0.
+void board_delay_ms(uint16_t ms);
+
+// ---- EEPROM ----------------------------------------------------------------------------------------
+// Byte access; addresses >= BOARD_EEPROM_SIZE read 0xFF and are not written. A write blocks until the
+// previous EEPROM write has finished (about 3.4 ms per byte) and skips bytes that already match.
+uint8_t board_eeprom_read(uint16_t addr);
+void board_eeprom_write(uint16_t addr, uint8_t value);

@@ -1,0 +1,205 @@
+// board_avr.cpp -- the board layer on the ATmega328P (Arduino Uno / Nano, 16 MHz).
+//
+// Chip ISR (TIMER1_COMPA, CTC mode 4, prescaler 1). Cycle budget per chip, counted from the
+// compare match (ATmega328P datasheet: 4 cycles interrupt response, +4 when waking from idle sleep):
+//
+//   vector `jmp`                          3
+//   push r24 / in r24,GPIOR0 / out PORTB  2 + 1 + 1  -> the edge: a fixed 11 cycles after the match
+//                                                      (15 from idle sleep), plus the rest of the
+//                                                      interrupted instruction (0..3) when awake
+//   pop r24 / jmp refill                  2 + 3
+//   refill: gcc signal prologue (SREG, r0, r1, 6 registers)  20
+//           chip_source_next body, FIFO not empty              25
+//           epilogue + reti                                    23
+//
+// so 84 cycles per chip including the 4-cycle response (26 % of a 50 kchips/s chip of 320 cycles;
+// counted from `avr-objdump -d build/uno/arclight_luminaire.elf`). The edge is the ISR's first store:
+// the value was computed during the previous chip and parked in GPIOR0 (an I/O register `in` reaches).
+// No digitalWrite, no division, no allocation, no calls that are not inlined.
+#if defined(__AVR__)
+
+#include <avr/eeprom.h>
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/sleep.h>
+#include <avr/wdt.h>
+#include <util/delay.h>
+
+#include "board.h"
+#include "board_internal.h"
+
+static_assert(_SFR_IO_ADDR(GPIOR0) < 0x40 && _SFR_IO_ADDR(PORTB) < 0x40,
+              "GPIOR0 and PORTB must be reachable by in/out");
+static_assert(BOARD_EEPROM_SIZE == E2END + 1, "EEPROM size must match the MCU");
+static_assert(BOARD_WDT_1S == WDTO_1S && BOARD_WDT_8S == WDTO_8S, "watchdog numbering must match avr-libc");
+static_assert(BOARD_RESET_EXTERNAL == (1 << EXTRF) && BOARD_RESET_WATCHDOG == (1 << WDRF),
+              "reset cause bits must match MCUSR");
+
+// MCUSR at reset, saved before the C runtime clears .bss (so it lives in .noinit). The watchdog is
+// turned off here too: after a watchdog reset it stays armed at 15 ms, shorter than the C++ start-up.
+static uint8_t s_reset_cause __attribute__((section(".noinit")));
+extern "C" void board_capture_reset_cause(void) __attribute__((naked, used, section(".init3")));
+extern "C" void board_capture_reset_cause(void) {
+  s_reset_cause = MCUSR;
+  MCUSR = 0;
+  wdt_disable();
+}
+
+static volatile bool s_chip_running = false;
+
+// ---- Chip ISR ------------------------------------------------------------------------------------
+extern "C" void __vector_arclight_chip_refill(void) __attribute__((signal, used, externally_visible));
+
+ISR(TIMER1_COMPA_vect, ISR_NAKED) {
+  __asm__ __volatile__(
+      "push r24                        \n\t"
+      "in   r24, %[gpior]              \n\t"
+      "out  %[portb], r24              \n\t"  // the chip edge
+      "pop  r24                        \n\t"
+      "jmp  __vector_arclight_chip_refill \n\t"  // its reti returns from this interrupt
+      :
+      : [gpior] "I"(_SFR_IO_ADDR(GPIOR0)), [portb] "I"(_SFR_IO_ADDR(PORTB)));
+}
+
+// Runs with interrupts still disabled, right after the edge: prepare the next chip's port value.
+void __vector_arclight_chip_refill(void) { GPIOR0 = board_chip_source_next_inline(); }
+
+// ---- Lifecycle -----------------------------------------------------------------------------------
+void board_init(void) {
+  const uint8_t sreg = SREG;
+  cli();
+  // Channels and status LED: outputs, channels off (EN inactive), status off.
+  g_board_port_static = 0;
+  PORTB = (uint8_t)((PORTB & (uint8_t)~(BOARD_CHANNEL_MASK | (1 << BOARD_STATUS_LED_BIT))) |
+                    board_chip_to_port(0));
+  DDRB |= (uint8_t)(BOARD_CHANNEL_MASK | (1 << BOARD_STATUS_LED_BIT));
+  // WS2812 data: output, low (a WS2812 latches on a low line).
+  PORTD &= (uint8_t)~(1 << BOARD_WS2812_BIT);
+  DDRD |= (uint8_t)(1 << BOARD_WS2812_BIT);
+  // Timer1 belongs to the chip clock: stopped, no outputs, no interrupts until started.
+  TCCR1B = 0;
+  TCCR1A = 0;
+  TIMSK1 = 0;
+  TIFR1 = (uint8_t)((1 << OCF1A) | (1 << OCF1B) | (1 << TOV1) | (1 << ICF1));
+#if !defined(BOARD_KEEP_TIMER0_MILLIS) || !BOARD_KEEP_TIMER0_MILLIS
+  // Timer0 keeps counting (PWM on D5/D6 still works) but its millis overflow ISR is off.
+  TIMSK0 = 0;
+#endif
+  GPIOR0 = PORTB;
+  s_chip_running = false;
+  SREG = sreg;
+}
+
+// ---- Chip clock ----------------------------------------------------------------------------------
+bool board_chip_timer_start(uint16_t cycles_per_chip) {
+  if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
+  if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
+  const uint8_t sreg = SREG;
+  cli();
+  TCCR1B = 0;
+  TCCR1A = 0;
+  TCNT1 = 0;
+  OCR1A = (uint16_t)(cycles_per_chip - 1u);
+  g_board_chip_underruns = 0;
+  PORTB = chip_source_next();  // chip 0 now
+  GPIOR0 = chip_source_next();  // chip 1 at the first compare match
+  TIFR1 = (uint8_t)(1 << OCF1A);
+  TIMSK1 |= (uint8_t)(1 << OCIE1A);
+  TCCR1B = (uint8_t)((1 << WGM12) | (1 << CS10));  // CTC, TOP = OCR1A, clk/1
+  s_chip_running = true;
+  SREG = sreg;
+  return true;
+}
+
+void board_chip_timer_stop(void) {
+  const uint8_t sreg = SREG;
+  cli();
+  TCCR1B = 0;
+  TIMSK1 &= (uint8_t)~(1 << OCIE1A);
+  TIFR1 = (uint8_t)(1 << OCF1A);
+  s_chip_running = false;
+  g_board_chip_fifo.clear();
+  SREG = sreg;
+}
+
+bool board_chip_timer_running(void) { return s_chip_running; }
+
+uint16_t board_chip_underruns(void) {
+  const uint8_t sreg = SREG;
+  cli();
+  const uint16_t u = g_board_chip_underruns;
+  SREG = sreg;
+  return u;
+}
+
+void board_wait_chip_space(void) {
+  set_sleep_mode(SLEEP_MODE_IDLE);
+  for (;;) {
+    cli();
+    if (!s_chip_running || !g_board_chip_fifo.full()) break;
+    sleep_enable();
+    sei();        // the instruction after sei runs before any pending interrupt: no lost wake-up
+    sleep_cpu();
+    sleep_disable();
+  }
+  sei();
+}
+
+// ---- Direct channel access -----------------------------------------------------------------------
+void board_channels_write(uint8_t mask) {
+  const uint8_t sreg = SREG;
+  cli();
+  g_board_chip_last = mask;
+  PORTB = (uint8_t)((PORTB & (uint8_t)~BOARD_CHANNEL_MASK) | board_chip_to_port(mask));
+  SREG = sreg;
+}
+
+uint8_t board_channels_read(void) { return board_port_to_chip(PORTB); }
+
+void board_status_led(bool on) {
+  const uint8_t sreg = SREG;
+  cli();
+  if (on) {
+    g_board_port_static |= (uint8_t)(1 << BOARD_STATUS_LED_BIT);
+    PORTB |= (uint8_t)(1 << BOARD_STATUS_LED_BIT);
+  } else {
+    g_board_port_static &= (uint8_t)~(1 << BOARD_STATUS_LED_BIT);
+    PORTB &= (uint8_t)~(1 << BOARD_STATUS_LED_BIT);
+  }
+  SREG = sreg;
+}
+
+// ---- Watchdog and reset --------------------------------------------------------------------------
+void board_watchdog_enable(uint8_t wdto) {
+  if (wdto > WDTO_8S) wdto = WDTO_8S;
+  wdt_enable(wdto);
+}
+void board_watchdog_kick(void) { wdt_reset(); }
+void board_watchdog_disable(void) { wdt_disable(); }
+uint8_t board_reset_cause(void) { return s_reset_cause; }
+
+void board_reset(void) {
+  cli();
+  wdt_enable(WDTO_15MS);
+  for (;;) {
+  }
+}
+
+void board_delay_ms(uint16_t ms) {
+  while (ms--) {
+    _delay_ms(1);
+  }
+}
+
+// ---- EEPROM ----------------------------------------------------------------------------------------
+uint8_t board_eeprom_read(uint16_t addr) {
+  if (addr >= BOARD_EEPROM_SIZE) return 0xFF;
+  return eeprom_read_byte((const uint8_t*)(uintptr_t)addr);
+}
+
+void board_eeprom_write(uint16_t addr, uint8_t value) {
+  if (addr >= BOARD_EEPROM_SIZE) return;
+  eeprom_update_byte((uint8_t*)(uintptr_t)addr, value);
+}
+
+#endif  // __AVR__

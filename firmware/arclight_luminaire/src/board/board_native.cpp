@@ -1,0 +1,147 @@
+// board_native.cpp -- the board layer on the host, for native tests.
+//
+// A model of the AVR implementation: "PORTB" and "GPIOR0" are variables, the chip clock is a
+// simulated cycle counter, and each compare match does what the AVR ISR does (store GPIOR0 to PORTB,
+// then GPIOR0 = chip_source_next()). Every PORTB store is logged with its cycle.
+#if !defined(__AVR__)
+
+#include "board_native.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "board.h"
+#include "board_internal.h"
+
+namespace {
+uint8_t s_portb = 0;
+uint8_t s_gpior0 = 0;
+uint64_t s_cycle = 0;
+uint64_t s_next_match = 0;
+uint16_t s_period = 0;
+bool s_running = false;
+int s_wdt = -1;
+uint32_t s_wdt_kicks = 0;
+uint8_t s_eeprom[BOARD_EEPROM_SIZE];
+BoardNativeWrite s_log[BOARD_NATIVE_MAX_WRITES];
+size_t s_log_count = 0;
+
+void store_portb(uint8_t v) {
+  s_portb = v;
+  if (s_log_count < BOARD_NATIVE_MAX_WRITES) s_log[s_log_count] = BoardNativeWrite{s_cycle, v};
+  if (s_log_count < (size_t)-1) ++s_log_count;
+}
+}  // namespace
+
+void board_native_reset(void) {
+  s_portb = 0;
+  s_gpior0 = 0;
+  s_cycle = 0;
+  s_next_match = 0;
+  s_period = 0;
+  s_running = false;
+  s_wdt = -1;
+  s_wdt_kicks = 0;
+  memset(s_eeprom, 0xFF, sizeof s_eeprom);
+  s_log_count = 0;
+  g_board_chip_fifo.clear();
+  g_board_port_static = 0;
+  g_board_chip_last = 0;
+  g_board_chip_underruns = 0;
+}
+
+void board_native_run_cycles(uint64_t cycles) {
+  const uint64_t end = s_cycle + cycles;
+  while (s_running && s_next_match <= end) {
+    s_cycle = s_next_match;
+    store_portb(s_gpior0);  // the ISR's first action
+    s_gpior0 = chip_source_next();
+    s_next_match += s_period;
+  }
+  s_cycle = end;
+}
+
+void board_native_run_chips(uint32_t n) {
+  for (uint32_t i = 0; i < n && s_running; ++i) board_native_run_cycles(s_next_match - s_cycle);
+}
+
+uint64_t board_native_cycle(void) { return s_cycle; }
+uint8_t board_native_portb(void) { return s_portb; }
+size_t board_native_write_count(void) { return s_log_count; }
+const BoardNativeWrite* board_native_writes(void) { return s_log; }
+int board_native_watchdog_timeout(void) { return s_wdt; }
+uint32_t board_native_watchdog_kicks(void) { return s_wdt_kicks; }
+
+// ---- The contract ---------------------------------------------------------------------------------
+void board_init(void) {
+  g_board_port_static = 0;
+  store_portb((uint8_t)((s_portb & (uint8_t)~(BOARD_CHANNEL_MASK | (1 << BOARD_STATUS_LED_BIT))) |
+                        board_chip_to_port(0)));
+  s_gpior0 = s_portb;
+  s_running = false;
+}
+
+bool board_chip_timer_start(uint16_t cycles_per_chip) {
+  if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
+  if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
+  s_period = cycles_per_chip;
+  g_board_chip_underruns = 0;
+  store_portb(chip_source_next());
+  s_gpior0 = chip_source_next();
+  s_next_match = s_cycle + cycles_per_chip;
+  s_running = true;
+  return true;
+}
+
+void board_chip_timer_stop(void) {
+  s_running = false;
+  g_board_chip_fifo.clear();
+}
+
+bool board_chip_timer_running(void) { return s_running; }
+uint16_t board_chip_underruns(void) { return g_board_chip_underruns; }
+
+void board_wait_chip_space(void) {
+  // The host has no ISR running concurrently: advance simulated time instead of sleeping.
+  while (s_running && g_board_chip_fifo.full()) board_native_run_cycles(s_next_match - s_cycle);
+}
+
+void board_channels_write(uint8_t mask) {
+  g_board_chip_last = mask;
+  store_portb((uint8_t)((s_portb & (uint8_t)~BOARD_CHANNEL_MASK) | board_chip_to_port(mask)));
+}
+
+uint8_t board_channels_read(void) { return board_port_to_chip(s_portb); }
+
+void board_status_led(bool on) {
+  const uint8_t bit = (uint8_t)(1 << BOARD_STATUS_LED_BIT);
+  g_board_port_static = on ? (uint8_t)(g_board_port_static | bit) : (uint8_t)(g_board_port_static & ~bit);
+  store_portb(on ? (uint8_t)(s_portb | bit) : (uint8_t)(s_portb & ~bit));
+}
+
+void board_watchdog_enable(uint8_t wdto) { s_wdt = wdto > (uint8_t)BOARD_WDT_8S ? (int)BOARD_WDT_8S : (int)wdto; }
+void board_watchdog_kick(void) { ++s_wdt_kicks; }
+void board_watchdog_disable(void) { s_wdt = -1; }
+uint8_t board_reset_cause(void) { return BOARD_RESET_POWER_ON; }
+
+void board_reset(void) {
+  fputs("board_reset\n", stderr);
+  exit(86);
+}
+
+void board_delay_ms(uint16_t ms) { board_native_run_cycles((uint64_t)ms * (BOARD_F_CPU_HZ / 1000u)); }
+
+uint8_t board_eeprom_read(uint16_t addr) { return addr < BOARD_EEPROM_SIZE ? s_eeprom[addr] : 0xFF; }
+void board_eeprom_write(uint16_t addr, uint8_t value) {
+  if (addr < BOARD_EEPROM_SIZE) s_eeprom[addr] = value;
+}
+
+// Erased EEPROM at program start, like a new chip.
+namespace {
+struct EepromInit {
+  EepromInit() { memset(s_eeprom, 0xFF, sizeof s_eeprom); }
+} s_eeprom_init;
+}  // namespace
+
+#endif  // !__AVR__
