@@ -1,0 +1,57 @@
+"""The `arclight` command: one entry point, one module per subcommand in `arclight.commands`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from arclight import __version__
+
+# Subcommand name -> module under arclight.commands. Each module provides
+# `register(parser: argparse.ArgumentParser) -> None` and `run(args: argparse.Namespace) -> int`.
+# Modules are imported lazily so that `arclight --help` stays fast.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "vectors": ("vectors", "check or regenerate the protocol test vectors"),
+    "encode": ("encode", "encode a luminaire's settings into frames and chips"),
+    "decode": ("decode", "decode a chip stream into frames and records"),
+    "locate": ("locate", "compute the camera pose and location from an observations file"),
+    "study": ("study", "run the papers' simulation studies"),
+}
+
+
+class CliError(Exception):
+    """A user-facing error: printed as `arclight: error: ...` with exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the top-level parser with one subparser per registered command."""
+    parser = argparse.ArgumentParser(prog="arclight", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"arclight {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module_name)
+        module = importlib.import_module(f"arclight.commands.{module_name}")
+        module.register(p)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the process exit code (tests call this directly)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    module = importlib.import_module(f"arclight.commands.{args._module}")
+    try:
+        return int(module.run(args) or 0)
+    except CliError as exc:
+        print(f"arclight: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

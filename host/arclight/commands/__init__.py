@@ -1,0 +1,1 @@
+"""Subcommands of the `arclight` command, one module each (see arclight.cli.COMMANDS)."""

@@ -1,0 +1,129 @@
+"""What a luminaire sends (SPEC §1.2, §3.3, §4, §5): chip timing, the frame schedule, dimming, patterns.
+
+The output is described as port edges `(cycle, mask)`: at `cycle` (16 MHz clock) the LED channels take `mask`
+(bit k = channel k lit). This is the reference the firmware's pin waveform must match and the input of the
+light/camera model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from arclight.protocol import F_CPU
+from arclight.protocol.frames import PRE, LongFrame, ShortBeacon
+from arclight.protocol.record import fragment_frames
+from arclight.protocol.settings import Settings
+
+PATTERN_MASKS = {"all": (0x1F,), "st": (0x07, 0x13)}
+CYCLES_PER_MS = F_CPU // 1000
+
+
+def chip_period(rate: int) -> int:
+    """Clock cycles per chip: floor((F_CPU + r/2) / r)."""
+    return (F_CPU + rate // 2) // rate
+
+
+def pulse_widths(dim: int, period: int) -> tuple[int, int]:
+    """(w_on, w_off): cycles lit at the start of an ON and an OFF chip (SPEC §4)."""
+    if dim <= 50:
+        return (2 * dim * period + 50) // 100, 0
+    return period, ((2 * dim - 100) * period + 50) // 100
+
+
+def freq_timing(freq: int, dim: int) -> tuple[int, int]:
+    """(period, lit) in cycles of the frequency beacon (SPEC §5.3)."""
+    period = (F_CPU + freq // 2) // freq
+    return period, (dim * period + 50) // 100
+
+
+def cycle_frames(s: Settings) -> list[ShortBeacon | LongFrame]:
+    """One cycle of the schedule: `burst` beacons then the next fragment, for every fragment (SPEC §3.3)."""
+    beacon = ShortBeacon(s.id)
+    out: list[ShortBeacon | LongFrame] = []
+    for fragment in fragment_frames(s.record().pack(), s.chunk):
+        out.extend([beacon] * s.burst)
+        out.append(fragment)
+    return out
+
+
+def cycle_chips(s: Settings) -> list[int]:
+    """Chips of one schedule cycle, each frame preceded by one PRE."""
+    chips: list[int] = []
+    for frame in cycle_frames(s):
+        chips.extend(frame.chips(preamble=True))
+    return chips
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One PRE+frame as sent: its chips and the pattern mask it is sent with."""
+
+    start_chip: int
+    chips: tuple[int, ...]
+    mask: int
+
+
+def units(s: Settings, n_chips: int) -> list[Unit]:
+    """The PRE+frame units covering the first `n_chips` chips after start, with their pattern masks."""
+    frames = cycle_frames(s)
+    masks = PATTERN_MASKS[s.pattern]
+    period_cycles = s.period * CYCLES_PER_MS
+    P = chip_period(s.rate)
+    out: list[Unit] = []
+    chip, pattern, switched_at, k = 0, 0, 0, 0
+    while chip < n_chips:
+        if (chip - switched_at) * P >= period_cycles:
+            pattern, switched_at = (pattern + 1) % len(masks), chip
+        frame_chips = tuple(frames[k % len(frames)].chips(preamble=True))
+        out.append(Unit(chip, frame_chips, masks[pattern]))
+        chip += len(frame_chips)
+        k += 1
+    return out
+
+
+def vpa_edges(s: Settings, n_chips: int) -> list[tuple[int, int]]:
+    """Port edges (cycle, mask) of the first `n_chips` chips in `vpa` mode, dimming applied; no repeats."""
+    P = chip_period(s.rate)
+    w_on, w_off = pulse_widths(s.dim, P)
+    edges: list[tuple[int, int]] = []
+    level = 0
+
+    def put(cycle: int, mask: int) -> None:
+        nonlocal level
+        if mask != level:
+            edges.append((cycle, mask))
+            level = mask
+
+    for unit in units(s, n_chips):
+        for i, chip in enumerate(unit.chips):
+            index = unit.start_chip + i
+            if index >= n_chips:
+                break
+            w = w_on if chip else w_off
+            start = index * P
+            put(start, unit.mask if w > 0 else 0)
+            if 0 < w < P:
+                put(start + w, 0)
+    return edges
+
+
+def freq_edges(s: Settings, n_periods: int) -> list[tuple[int, int]]:
+    """Port edges of the frequency beacon (first pattern's mask), `n_periods` periods."""
+    period, lit = freq_timing(s.freq, s.dim)
+    mask = PATTERN_MASKS[s.pattern][0]
+    edges: list[tuple[int, int]] = []
+    for k in range(n_periods):
+        if lit > 0:
+            edges.append((k * period, mask))
+        if lit < period:
+            edges.append((k * period + lit, 0))
+    out: list[tuple[int, int]] = []
+    for cycle, m in edges:
+        if not out or out[-1][1] != m:
+            out.append((cycle, m))
+    return out
+
+
+def idle_chips(n_bits: int) -> list[int]:
+    """The idle pattern: Manchester 0 bits."""
+    return list(PRE[:2]) * n_bits

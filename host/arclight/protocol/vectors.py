@@ -1,0 +1,338 @@
+"""Test vectors (SPEC §8): generated from this reference implementation, checked by host and firmware.
+
+Each file in protocol/vectors/ is `{"spec": ..., "cases": [{"name", "kind", "input", "expect"}, ...]}`.
+`generate()` builds every case; `check(directory)` compares files against it so a change to the reference
+that alters the contract is caught.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+from arclight.protocol import gopa
+from arclight.protocol.console import Console
+from arclight.protocol.crc import crc8, crc16
+from arclight.protocol.decoder import decode_chips, find_delimiters
+from arclight.protocol.frames import LongFrame, ShortBeacon
+from arclight.protocol.manchester import chips_to_str, encode_bytes
+from arclight.protocol.record import fragment_frames, fragment_payloads
+from arclight.protocol.schedule import (
+    chip_period,
+    cycle_chips,
+    cycle_frames,
+    freq_edges,
+    freq_timing,
+    pulse_widths,
+    units,
+    vpa_edges,
+)
+from arclight.protocol.settings import EEPROM_SIZE, Settings, load_eeprom, pack_slot, save_target
+
+Case = dict[str, object]
+SPEC_TAG = "arclight protocol v1 (protocol/SPEC.md)"
+
+
+def _case(name: str, kind: str, inp: dict, expect: dict) -> Case:
+    return {"name": name, "kind": kind, "input": inp, "expect": expect}
+
+
+def xorshift32_chips(seed: int, n: int) -> list[int]:
+    """Reproducible pseudo-random chips: xorshift32 (13, 17, 5), one chip per step from bit 0."""
+    state, chips = seed & 0xFFFFFFFF, []
+    for _ in range(n):
+        state ^= (state << 13) & 0xFFFFFFFF
+        state ^= state >> 17
+        state ^= (state << 5) & 0xFFFFFFFF
+        chips.append(state & 1)
+    return chips
+
+
+def _frame_dict(f: object) -> dict:
+    return {"short": f.short, "type": int(f.frame_type), "payload_hex": f.payload.hex(), "start": f.start,
+            "end": f.end}
+
+
+def crc_cases() -> list[Case]:
+    """CRC check values and a few frame-shaped inputs."""
+    inputs = [b"123456789", b"", b"\x42\x00\x01", b"\x42\xff\xfe", bytes(range(23))]
+    out = []
+    for data in inputs:
+        label = data.hex() or "empty"
+        out.append(_case(f"crc8-{label[:16]}", "crc8", {"data_hex": data.hex()}, {"crc": crc8(data)}))
+        out.append(_case(f"crc16-{label[:16]}", "crc16", {"data_hex": data.hex()}, {"crc": crc16(data)}))
+    return out
+
+
+def frame_cases() -> list[Case]:
+    """Short beacons and long frames: settings -> body bytes -> chips."""
+    out = []
+    for lid in (1, 2, 17, 300, 0x1234, 40000, 65534):
+        b = ShortBeacon(lid)
+        out.append(_case(f"short-beacon-{lid}", "short-beacon", {"id": lid},
+                         {"body_hex": b.body().hex(), "chips": chips_to_str(b.chips())}))
+    for ftype, payload in ((0, b"\x00\x11"), (1, b"\x84\x01\x02\x03\x04"), (1, b"\x98\xab"), (2, b""),
+                           (3, bytes(range(15)))):
+        f = LongFrame(ftype, payload)
+        out.append(_case(f"long-frame-t{ftype}-{payload.hex()[:10] or 'empty'}", "long-frame",
+                         {"type": ftype, "payload_hex": payload.hex()},
+                         {"body_hex": f.body().hex(), "chips": chips_to_str(f.chips())}))
+    out.append(_case("manchester-bytes", "manchester", {"data_hex": "00ff5aa5"},
+                     {"chips": chips_to_str(encode_bytes(bytes.fromhex("00ff5aa5")))}))
+    return out
+
+
+EXAMPLES = {
+    "default": Settings(),
+    "site-a": Settings(id=17, gx=2000, gy=4000, gz=3000, mx=2000, my=4150, mz=3000, radius=150, chunk=4),
+    "negative": Settings(id=40000, gx=-1250, gy=-8388608, gz=2840, mx=-1285, my=-8388608, mz=2840, radius=35,
+                         chunk=3, burst=1),
+    "chunk8": Settings(id=65534, gx=8388607, gy=0, gz=-1, mx=8388607, my=0, mz=-1, radius=1, chunk=8),
+}
+
+
+def record_cases() -> list[Case]:
+    """Location records and their fragments."""
+    out = []
+    for name, s in EXAMPLES.items():
+        rec = s.record().pack()
+        frags = fragment_frames(rec, s.chunk)
+        out.append(_case(f"record-{name}", "record",
+                         {k: s.as_dict()[k] for k in ("id", "gx", "gy", "gz", "mx", "my", "mz", "radius",
+                                                      "layout", "chunk")},
+                         {"record_hex": rec.hex(),
+                          "fragments": [{"payload_hex": p.hex(), "chips": chips_to_str(f.chips())}
+                                        for p, f in zip(fragment_payloads(rec, s.chunk), frags)]}))
+    return out
+
+
+def schedule_cases() -> list[Case]:
+    """Chip period, the frame order and the exact chips of one schedule cycle."""
+    out = []
+    for name in ("default", "site-a", "negative"):
+        s = EXAMPLES[name]
+        kinds = ["B" if isinstance(f, ShortBeacon) else "F" for f in cycle_frames(s)]
+        out.append(_case(f"schedule-{name}", "schedule", s.as_dict(),
+                         {"chip_period": chip_period(s.rate), "frames": "".join(kinds),
+                          "chips": chips_to_str(cycle_chips(s))}))
+    return out
+
+
+def dimming_cases() -> list[Case]:
+    """Pulse widths per rate and level, and exact port edges of a dimmed beacon start."""
+    out = []
+    for rate in (1000, 10000, 33333, 50000):
+        for dim in (1, 10, 33, 50, 51, 75, 90, 100):
+            P = chip_period(rate)
+            w_on, w_off = pulse_widths(dim, P)
+            out.append(_case(f"dimming-r{rate}-d{dim}", "dimming", {"rate": rate, "dim": dim},
+                             {"chip_period": P, "w_on": w_on, "w_off": w_off}))
+    for dim in (25, 50, 80):
+        s = Settings(id=17, dim=dim, pattern="all")
+        out.append(_case(f"edges-d{dim}", "edges", {**s.as_dict(), "chips": 120},
+                         {"edges": [list(e) for e in vpa_edges(s, 120)]}))
+    return out
+
+
+def pattern_cases() -> list[Case]:
+    """Which pattern mask each PRE+frame unit carries."""
+    out = []
+    for pattern, period in (("st", 10), ("st", 100), ("all", 10)):
+        s = Settings(pattern=pattern, period=period)
+        n = 20000
+        us = units(s, n)
+        out.append(_case(f"patterns-{pattern}-{period}ms", "patterns", {**s.as_dict(), "chips": n},
+                         {"units": [[u.start_chip, u.mask] for u in us]}))
+    return out
+
+
+def freq_cases() -> list[Case]:
+    """Frequency-beacon timing."""
+    out = []
+    for freq, dim in ((1250, 50), (5000, 50), (9400, 30), (25000, 75)):
+        period, lit = freq_timing(freq, dim)
+        s = Settings(mode="freq", freq=freq, dim=dim)
+        out.append(_case(f"freq-{freq}-d{dim}", "freq", {"freq": freq, "dim": dim},
+                         {"period": period, "lit": lit, "edges": [list(e) for e in freq_edges(s, 3)]}))
+    return out
+
+
+def gopa_cases() -> list[Case]:
+    """Landmark code validity, packing, and identifier counts against eq. 15."""
+    out = []
+    codes = [("6x3", "RRRGBGBRBGBGBGRGBR"), ("6x3", "RRRGGGBBBGGGBBBRRR"), ("6x3", "GRRGBGBRBGBGBGRRBR"),
+             ("6x3", "RRRGGGGGGBBBBBBRRR"), ("6x3", "RRRGBGBRB"), ("3x3", "RRRGGGBBB"), ("3x3", "RRRGBGBGB"),
+             ("4x3", "RRRRGBGBGBGB"), ("6x3", "RRRGBGBRBGBGBGRGBX")]
+    for grid, code in codes:
+        m, n = map(int, grid.split("x"))
+        err = gopa.code_error(code, m, n)
+        exp: dict = {"valid": err is None, "error": err}
+        if err is None:
+            exp["packed_hex"] = gopa.pack_code(code).hex()
+        out.append(_case(f"gopa-code-{grid}-{code}", "gopa-code", {"grid": grid, "code": code}, exp))
+    for m, n in ((3, 3), (4, 3), (5, 3), (6, 2), (6, 3), (3, 6)):
+        out.append(_case(f"gopa-count-{m}x{n}", "gopa-count", {"grid": f"{m}x{n}"},
+                         {"count": gopa.count_codes(m, n), "eq15": gopa.eq15(m, n)}))
+    return out
+
+
+def eeprom_cases() -> list[Case]:
+    """Slot images, and which slot a load picks from two-slot images, including torn writes."""
+    out = []
+    for name, s in EXAMPLES.items():
+        out.append(_case(f"eeprom-slot-{name}", "eeprom-slot", {**s.as_dict(), "seq": 7},
+                         {"slot_hex": pack_slot(s, 7).hex()}))
+    a, b = EXAMPLES["default"], EXAMPLES["site-a"]
+    blank = b"\xff" * 60
+    scenarios = {
+        "empty": (blank, blank),
+        "slot0-only": (pack_slot(a, 1), blank),
+        "both-newer-1": (pack_slot(a, 1), pack_slot(b, 2)),
+        "both-newer-0": (pack_slot(b, 9), pack_slot(a, 8)),
+        "wrap": (pack_slot(a, 65535), pack_slot(b, 0)),
+        "torn-write-half": (pack_slot(a, 4), pack_slot(b, 5)[:30] + pack_slot(a, 3)[30:]),
+        "torn-write-crc": (pack_slot(a, 4), pack_slot(b, 5)[:59] + b"\x00"),
+        "torn-write-seq-only": (pack_slot(a, 4), pack_slot(b, 5)[:5] + pack_slot(a, 3)[5:]),
+        "bad-range": (pack_slot(a, 4), _with_crc(pack_slot(b, 5)[:6] + b"\x00\x00" + pack_slot(b, 5)[8:58])),
+    }
+    for name, (s0, s1) in scenarios.items():
+        image = bytearray(b"\xff" * EEPROM_SIZE)
+        image[0:60], image[64:124] = s0, s1
+        got = load_eeprom(bytes(image))
+        target = save_target(bytes(image))
+        out.append(_case(f"eeprom-load-{name}", "eeprom-load", {"slot0_hex": s0.hex(), "slot1_hex": s1.hex()},
+                         {"valid": got is not None, "slot": got[1] if got else None,
+                          "seq": got[2] if got else None, "settings": got[0].as_dict() if got else None,
+                          "save_slot": target[0], "save_seq": target[1]}))
+    return out
+
+
+def _with_crc(head58: bytes) -> bytes:
+    return head58 + crc16(head58).to_bytes(2, "big")
+
+
+def _session(name: str, lines: list[str | bytes], eeprom: bytes | None = None) -> Case:
+    con = Console(serial=0x00C0FFEE)
+    if eeprom is not None:
+        con.eeprom[:] = eeprom
+    banner = con.boot()
+    steps = []
+    for line in lines:
+        data = line if isinstance(line, bytes) else (line + "\n").encode("ascii")
+        replies = con.feed(data)
+        step: dict = {"send_hex": data.hex()} if isinstance(line, bytes) else {"send": line}
+        step["expect"] = replies
+        steps.append(step)
+    return _case(name, "console", {"serial": con.serial, "board": con.board,
+                                   "eeprom_hex": eeprom.hex() if eeprom is not None else None},
+                 {"banner": banner, "steps": steps, "eeprom_hex": bytes(con.eeprom).hex(),
+                  "settings": con.live.as_dict()})
+
+
+def console_cases() -> list[Case]:
+    """Console exchanges: every command, every error code, torn lines and binary input."""
+    provisioned = Console()
+    provisioned.boot()
+    provisioned.feed(b"SET id 17\nSET gx 2000\nSET mx 2000\nSET gy 4000\nSET my 4150\nSAVE\n")
+    saved = bytes(provisioned.eeprom)
+    return [
+        _session("console-ident-help", ["IDENT", "HELP", "", "   ", "ident extra"]),
+        _session("console-get-all", ["GET", "GET id", "get RADIUS", "GET nope", "GET id gx"]),
+        _session("console-provision-save", ["SET id 17", "SET gx 2000", "SET gy 4000", "SET mx 2000",
+                                            "SET my 4150", "STATUS", "SAVE", "STATUS", "GET", "SAVE"]),
+        _session("console-load-saved", ["GET id", "SET id 99", "STATUS", "LOAD", "GET id", "STATUS"], saved),
+        _session("console-load-empty", ["LOAD", "STATUS"]),
+        _session("console-factory", ["GET id", "FACTORY", "GET id", "LOAD", "GET gx"], saved),
+        _session("console-number-errors", ["SET id abc", "SET id +5", "SET id 1.5", "SET id 0x10",
+                                           "SET id 12345678901", "SET id -", "SET id 0", "SET id 65535",
+                                           "SET gx -8388609", "SET gx -8388608", "SET rate 999",
+                                           "SET rate 50001", "SET dim 0", "SET dim 101", "STATUS"]),
+        _session("console-warnings", ["SET rate 9999", "SET rate 10000", "SET dim 9", "SET dim 91",
+                                      "SET dim 90"]),
+        _session("console-enums", ["SET pattern ALL", "SET pattern st", "SET pattern stripes", "SET mode freq",
+                                   "SET mode gopa", "SET mode xyz", "GET mode"]),
+        _session("console-grid-code", ["SET grid 3x3", "SAVE", "SET code rrrgbgbgb", "SET code RRRGGGBBB",
+                                       "SET grid 9x3", "SET grid 2x2", "SET grid 6X3", "SET code RRRGBGBGB",
+                                       "SAVE", "SET code RRRGBGBRBGBGBGRGBR", "SAVE"]),
+        _session("console-inconsistent", ["SET radius 100", "SAVE", "TEST", "SET radius 148", "TEST", "SAVE",
+                                          "SET my 153", "SAVE", "SET my 152", "SAVE"]),
+        _session("console-arg-errors", ["SET", "SET id", "SET id 1 2", "SET bogus 1", "SET bogus",
+                                        "SAVE now", "FROB", "frobnicate_the_luminaire_now", "STATUS"]),
+        _session("console-line-errors", ["X" * 96, "GET " + "x" * 92, "GET " + "x" * 93,
+                                         b"GET\x00id\n", b"\xff\xfe\n", b"SET id\t5\n", b"GET id\r\n",
+                                         b"GE", b"T id\n", "STATUS"]),
+        _session("console-overlong-then-ok", [b"A" * 300 + b"\n", b"IDENT\n", "STATUS"]),
+        _session("console-test-status", ["TEST", "SAVE", "TEST", "STATUS"]),
+    ]
+
+
+def decode_cases() -> list[Case]:
+    """Chip streams a receiver must decode, or must reject (SPEC §2)."""
+    good = ShortBeacon(17).chips()
+    frag = LongFrame(1, b"\x84\x01\x02\x03\x04").chips()
+    flipped_crc = good[:-2] + [good[-1], good[-2]]
+    violation = good[:20] + [1, 1] + good[22:]
+    truncated = good[:-4]
+    bad_version = LongFrame(1, b"\x00\x01", version=2).chips()
+    id_zero = list(good[:12]) + encode_bytes(b"\x00\x00" + bytes([crc8(b"\x42\x00\x00")]))
+    reserved = LongFrame(2, b"\x01").chips()
+    mid_join = frag[40:] + good
+    streams = {
+        "good-beacon": good, "good-fragment": frag, "flipped-crc-bit": flipped_crc,
+        "manchester-violation": violation, "truncated": truncated, "bad-version": bad_version,
+        "id-zero": id_zero, "reserved-type": reserved, "joined-mid-stream": mid_join,
+        "two-frames-back-to-back": good + frag + good, "idle-only": [1, 0] * 64,
+        "inverted-polarity": [1 - c for c in good],
+    }
+    out = [_case(f"decode-{name}", "decode", {"chips": chips_to_str(ch)},
+                 {"frames": [_frame_dict(f) for f in decode_chips(ch)]}) for name, ch in streams.items()]
+    for seed, n in ((1, 100000), (0xC0FFEE, 100000), (12345, 100000)):
+        chips = xorshift32_chips(seed, n)
+        out.append(_case(f"noise-rejection-{seed}", "noise", {"xorshift32_seed": seed, "chips": n},
+                         {"delimiters": len(find_delimiters(chips)), "frames": len(decode_chips(chips))}))
+    return out
+
+
+GENERATORS: dict[str, Callable[[], list[Case]]] = {
+    "crc": crc_cases, "frames": frame_cases, "record": record_cases, "schedule": schedule_cases,
+    "dimming": dimming_cases, "patterns": pattern_cases, "freq": freq_cases, "gopa": gopa_cases,
+    "eeprom": eeprom_cases, "console": console_cases, "decode": decode_cases,
+}
+
+
+def generate() -> dict[str, dict]:
+    """Every vector file's content, by file stem."""
+    return {name: {"spec": SPEC_TAG, "cases": gen()} for name, gen in GENERATORS.items()}
+
+
+def write(directory: Path) -> list[Path]:
+    """Write every vector file; returns the paths."""
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, content in generate().items():
+        path = directory / f"{name}.json"
+        path.write_text(json.dumps(content, indent=1) + "\n")
+        paths.append(path)
+    return paths
+
+
+def check(directory: Path) -> list[str]:
+    """Differences between the files in `directory` and the reference; empty when all agree."""
+    problems = []
+    for name, content in generate().items():
+        path = directory / f"{name}.json"
+        if not path.exists():
+            problems.append(f"{path}: missing (run `arclight vectors --write`)")
+            continue
+        stored = json.loads(path.read_text())
+        stored_cases = {c["name"]: c for c in stored.get("cases", [])}
+        for case in content["cases"]:
+            got = stored_cases.get(case["name"])
+            if got is None:
+                problems.append(f"{path.name}: case {case['name']} missing")
+            elif got != json.loads(json.dumps(case)):
+                problems.append(f"{path.name}: case {case['name']} differs from the reference")
+        extra = set(stored_cases) - {c["name"] for c in content["cases"]}
+        problems.extend(f"{path.name}: case {n} not produced by the reference" for n in sorted(extra))
+    return problems
