@@ -1,0 +1,162 @@
+"""Luminaire map: luminaire ID -> world geometry (metres).
+
+JSON form (`arclight.map/1`):
+    {"schema": "arclight.map/1",
+     "luminaires": [{"id": "L1", "centre_m": [x, y, z], "radius_m": 0.15,
+                     "normal": [0, 0, -1],            # optional, unit, facing the room (default down)
+                     "mark_m": [x, y, z],             # optional, default centre + radius * (0, 1, 0)
+                     "points_m": {"name": [x, y, z]}  # optional named points, e.g. GOPA LEDs
+                    }]}
+Every circular luminaire also gets the named points G (centre), M (mark) and N, P, Q (rim at 90, 180, 270
+degrees from M, counter-clockwise seen from the room), which observations may refer to.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+class MapError(ValueError):
+    """A map file is malformed; the message names the field."""
+
+
+@dataclass(frozen=True)
+class Luminaire:
+    """One luminaire: centre G, mark M (on the rim), radius and normal, in world metres."""
+
+    id: str
+    centre_m: np.ndarray
+    radius_m: float
+    normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    mark_m: np.ndarray | None = None
+    extra_points_m: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def mark(self) -> np.ndarray:
+        """Mark point M (world, m)."""
+        if self.mark_m is not None:
+            return np.asarray(self.mark_m, dtype=float)
+        u = self.axes[0]
+        return self.centre_m + self.radius_m * u
+
+    @property
+    def axes(self) -> np.ndarray:
+        """Rows: u (centre->mark), v = n x u, n; rim(a) = G + R (cos a u + sin a v)."""
+        n = np.asarray(self.normal, dtype=float)
+        n = n / np.linalg.norm(n)
+        if self.mark_m is not None:
+            u = np.asarray(self.mark_m, dtype=float) - self.centre_m
+        else:
+            u = np.array([0.0, 1.0, 0.0])
+        u = u - (u @ n) * n
+        u = u / np.linalg.norm(u)
+        return np.stack([u, np.cross(n, u), n])
+
+    def rim(self, angles_rad: np.ndarray) -> np.ndarray:
+        """World points on the rim at the given angles from M (rad)."""
+        u, v, _ = self.axes
+        a = np.asarray(angles_rad, dtype=float)[..., None]
+        return self.centre_m + self.radius_m * (np.cos(a) * u + np.sin(a) * v)
+
+    def points(self) -> dict[str, np.ndarray]:
+        """All named points of this luminaire (world, m)."""
+        p = {"G": np.asarray(self.centre_m, dtype=float)}
+        for name, ang in (("M", 0.0), ("N", np.pi / 2), ("P", np.pi), ("Q", 1.5 * np.pi)):
+            p[name] = self.rim(np.array(ang))
+        p.update(self.extra_points_m)
+        return p
+
+
+@dataclass(frozen=True)
+class LuminaireMap:
+    """The luminaires by ID."""
+
+    luminaires: dict[str, Luminaire]
+
+    def __getitem__(self, key: str) -> Luminaire:
+        return self.luminaires[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self.luminaires
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (`arclight.map/1`)."""
+        out = []
+        for lum in self.luminaires.values():
+            d = {
+                "id": lum.id,
+                "centre_m": list(map(float, lum.centre_m)),
+                "radius_m": float(lum.radius_m),
+                "normal": list(map(float, lum.normal)),
+            }
+            if lum.mark_m is not None:
+                d["mark_m"] = list(map(float, lum.mark_m))
+            if lum.extra_points_m:
+                d["points_m"] = {k: list(map(float, v)) for k, v in lum.extra_points_m.items()}
+            out.append(d)
+        return {"schema": "arclight.map/1", "luminaires": out}
+
+
+def _vec(obj: object, where: str, n: int = 3) -> np.ndarray:
+    if not isinstance(obj, list) or len(obj) != n or not all(isinstance(x, (int, float)) for x in obj):
+        raise MapError(f"{where}: expected a list of {n} numbers")
+    return np.asarray(obj, dtype=float)
+
+
+def map_from_dict(d: object) -> LuminaireMap:
+    """Parse and validate a map dict; MapError names the bad field."""
+    if not isinstance(d, dict):
+        raise MapError("map: expected a JSON object")
+    if d.get("schema", "arclight.map/1") != "arclight.map/1":
+        raise MapError(f"schema: expected 'arclight.map/1', got {d.get('schema')!r}")
+    lums = d.get("luminaires")
+    if not isinstance(lums, list) or not lums:
+        raise MapError("luminaires: expected a non-empty list")
+    out: dict[str, Luminaire] = {}
+    for i, item in enumerate(lums):
+        w = f"luminaires[{i}]"
+        if not isinstance(item, dict):
+            raise MapError(f"{w}: expected an object")
+        lid = item.get("id")
+        if not isinstance(lid, str) or not lid:
+            raise MapError(f"{w}.id: expected a non-empty string")
+        if lid in out:
+            raise MapError(f"{w}.id: duplicate id {lid!r}")
+        centre = _vec(item.get("centre_m"), f"{w}.centre_m")
+        r = item.get("radius_m")
+        if not isinstance(r, (int, float)) or not r > 0:
+            raise MapError(f"{w}.radius_m: expected a positive number (metres)")
+        normal = _vec(item.get("normal", [0, 0, -1]), f"{w}.normal")
+        if np.linalg.norm(normal) < 1e-9:
+            raise MapError(f"{w}.normal: must not be zero")
+        mark = _vec(item["mark_m"], f"{w}.mark_m") if "mark_m" in item else None
+        pts = item.get("points_m", {})
+        if not isinstance(pts, dict):
+            raise MapError(f"{w}.points_m: expected an object name -> [x, y, z]")
+        extra = {k: _vec(v, f"{w}.points_m.{k}") for k, v in pts.items()}
+        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra)
+    return LuminaireMap(out)
+
+
+def load_map(path: str | Path) -> LuminaireMap:
+    """Load a map JSON file; MapError names the bad field (or the JSON problem)."""
+    try:
+        d = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise MapError(f"{path}: not valid JSON ({exc})") from exc
+    return map_from_dict(d)
+
+
+def s1_map(radius_m: float = 0.15) -> LuminaireMap:
+    """The V-PA paper's Table III room: four downward luminaires at z = 3 m, marks towards +y."""
+    centres = [(2, 2, 3), (6, 2, 3), (2, 4, 3), (6, 4, 3)]
+    return LuminaireMap(
+        {
+            f"L{i + 1}": Luminaire(f"L{i + 1}", np.array(c, dtype=float), radius_m)
+            for i, c in enumerate(centres)
+        }
+    )
