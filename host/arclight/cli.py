@@ -11,13 +11,15 @@ from arclight import __version__
 
 # Subcommand name -> module under arclight.commands. Each module provides
 # `register(parser: argparse.ArgumentParser) -> None` and `run(args: argparse.Namespace) -> int`.
-# Modules are imported lazily so that `arclight --help` stays fast.
+# A new subcommand is one module plus one line here.
 COMMANDS: dict[str, tuple[str, str]] = {
     "vectors": ("vectors", "check or regenerate the protocol test vectors"),
     "encode": ("encode", "encode a luminaire's settings into frames and chips"),
     "decode": ("decode", "decode a chip stream into frames and records"),
     "locate": ("locate", "compute the camera pose and location from an observations file"),
     "study": ("study", "run the papers' simulation studies"),
+    "sim": ("sim", "run the firmware on a simulated board (simavr)"),
+    "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
 
 
@@ -25,22 +27,24 @@ class CliError(Exception):
     """A user-facing error: printed as `arclight: error: ...` with exit code 2."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """Build the top-level parser with one subparser per registered command."""
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; only the module of `command` is imported (so `--help` stays fast)."""
     parser = argparse.ArgumentParser(prog="arclight", description=__doc__)
     parser.add_argument("--version", action="version", version=f"arclight {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_module=module_name)
-        module = importlib.import_module(f"arclight.commands.{module_name}")
-        module.register(p)
+        if name == command:
+            importlib.import_module(f"arclight.commands.{module_name}").register(p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code (tests call this directly)."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 from arclight.protocol import gopa
 from arclight.protocol.settings import (
-    ENUMS,
     EEPROM_SIZE,
+    ENUMS,
     INT_RANGES,
     SLOT_ADDR,
     SLOT_LEN,

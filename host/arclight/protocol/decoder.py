@@ -14,7 +14,8 @@ import numpy as np
 from arclight.protocol import VERSION
 from arclight.protocol.crc import crc8
 from arclight.protocol.frames import ID_MAX, ID_MIN, SFD_B, SFD_L, SHORT_BEACON_HEADER, FrameType
-from arclight.protocol.manchester import bits_to_bytes, decode_chips as manchester_decode
+from arclight.protocol.manchester import bits_to_bytes
+from arclight.protocol.manchester import decode_chips as manchester_decode
 
 SFD_LEN = 8
 
@@ -128,7 +129,7 @@ def chips_from_samples(samples: Sequence[float], samples_per_chip: float, min_co
     unit = _refine_unit(runs, samples_per_chip, tolerance)
     counts = np.rint(runs / unit).astype(int)
     chips: list[int] = []
-    for level, count in zip(levels, counts):
+    for level, count in zip(levels, counts, strict=True):
         chips.extend([int(level)] * int(count))  # a run rounding to 0 chips is a glitch: dropped
     return chips
 

@@ -103,7 +103,7 @@ def record_cases() -> list[Case]:
                                                       "layout", "chunk")},
                          {"record_hex": rec.hex(),
                           "fragments": [{"payload_hex": p.hex(), "chips": chips_to_str(f.chips())}
-                                        for p, f in zip(fragment_payloads(rec, s.chunk), frags)]}))
+                                        for p, f in zip(fragment_payloads(rec, s.chunk), frags, strict=True)]}))
     return out
 
 

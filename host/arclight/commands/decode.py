@@ -1,0 +1,55 @@
+"""`arclight decode`: a chip stream -> the frames, beacon IDs and location records in it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from arclight.cli import CliError
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the decode options."""
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--chips", help="chips as a string of 0 and 1 (other characters are ignored)")
+    src.add_argument("--file", type=Path, help="text file of chips ('-' for standard input)")
+    parser.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Decode and print; exit 1 when nothing valid was found."""
+    from arclight.protocol.decoder import decode_chips
+    from arclight.protocol.manchester import str_to_chips
+    from arclight.protocol.record import RecordAssembler
+
+    if args.file is not None:
+        try:
+            text = sys.stdin.read() if str(args.file) == "-" else args.file.read_text()
+        except OSError as exc:
+            raise CliError(f"cannot read {args.file}: {exc}") from None
+    else:
+        text = args.chips
+    if any(ch not in "01 \n\r\t" for ch in text):
+        raise CliError("chips must be 0 and 1 only (whitespace allowed)")
+    frames = decode_chips(str_to_chips(text))
+    assembler = RecordAssembler()
+    record = None
+    for f in frames:
+        if f.frame_type == 1:
+            record = assembler.add(f.payload) or record
+    ids = sorted({f.luminaire_id for f in frames if f.luminaire_id is not None})
+    out = {"frames": [{"short": f.short, "type": int(f.frame_type), "payload_hex": f.payload.hex(),
+                       "start": f.start, "end": f.end} for f in frames],
+           "beacon_ids": ids, "record": record.__dict__ if record else None,
+           "record_missing_bytes": assembler.missing() if record is None else []}
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        for f in out["frames"]:
+            print(f"chips {f['start']:>6}-{f['end']:<6} {'short' if f['short'] else 'long '} "
+                  f"type {f['type']} payload {f['payload_hex']}")
+        print(f"beacon IDs: {ids or 'none'}")
+        print(f"record: {out['record'] or 'incomplete'}")
+    return 0 if frames else 1
