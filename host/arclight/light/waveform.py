@@ -1,0 +1,65 @@
+"""A luminaire's light as port edges on the controller's clock, and the integrals a camera row needs.
+
+A `Waveform` holds edges `(cycle, mask)` (bit k = channel k lit) from any source: the protocol reference
+(`arclight.protocol.schedule`), the firmware built natively, or pins recorded on the simulated board. It may
+repeat with a period (one schedule cycle), so captures can start at any time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from arclight.protocol import F_CPU
+
+
+@dataclass(frozen=True)
+class Waveform:
+    """Port edges of one luminaire; `period_cycles` > 0 means the edges repeat with that period."""
+
+    cycles: np.ndarray  # int64, strictly increasing, first edge at cycle >= 0
+    masks: np.ndarray  # uint8 port value from that edge on
+    period_cycles: int = 0
+    f_cpu: int = F_CPU
+
+    @classmethod
+    def from_edges(cls, edges: Sequence[tuple[int, int]], period_cycles: int = 0, f_cpu: int = F_CPU,
+                   origin: int | None = None) -> Waveform:
+        """Build from `(cycle, mask)` pairs; `origin` (default: the first edge) becomes cycle 0."""
+        if not edges:
+            raise ValueError("a waveform needs at least one edge")
+        c = np.array([e[0] for e in edges], dtype=np.int64)
+        m = np.array([e[1] for e in edges], dtype=np.uint8)
+        c -= c[0] if origin is None else origin
+        keep = np.concatenate([[True], m[1:] != m[:-1]])
+        return cls(c[keep], m[keep], period_cycles, f_cpu)
+
+    def duration_cycles(self) -> int:
+        """The span described: the period if periodic, else up to the last edge."""
+        return int(self.period_cycles or self.cycles[-1])
+
+    def lit_integral(self, t_cycles: np.ndarray, channel_mask: int) -> np.ndarray:
+        """Cycles during which any channel of `channel_mask` was lit, from 0 to each time (periodic aware)."""
+        t = np.asarray(t_cycles, dtype=np.float64)
+        lit = ((self.masks & channel_mask) != 0).astype(np.float64)
+        ends = np.concatenate([self.cycles[1:], [self.duration_cycles()]]).astype(np.float64)
+        seg = lit * (ends - self.cycles)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        if self.period_cycles:
+            whole, t = np.divmod(t, self.period_cycles)
+            base = whole * cum[-1]
+        else:
+            base = np.zeros_like(t)
+        i = np.clip(np.searchsorted(self.cycles, t, side="right") - 1, 0, len(self.cycles) - 1)
+        before = t < self.cycles[0]
+        partial = np.where(before, 0.0, lit[i] * (t - self.cycles[i]))
+        return base + np.where(before, 0.0, cum[i]) + partial
+
+    def mean_level(self, t0_s: np.ndarray, t1_s: np.ndarray, channel_mask: int) -> np.ndarray:
+        """Mean lit fraction of the channels over [t0, t1] in seconds (a camera row's exposure)."""
+        a = np.asarray(t0_s) * self.f_cpu
+        b = np.asarray(t1_s) * self.f_cpu
+        width = np.maximum(b - a, 1e-9)
+        return (self.lit_integral(b, channel_mask) - self.lit_integral(a, channel_mask)) / width

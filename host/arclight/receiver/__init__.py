@@ -1,0 +1,1 @@
+"""The receiver: captured rows -> chips -> frames -> luminaire IDs and location records."""
