@@ -196,7 +196,16 @@ $(BUILD)/native/%: $(BUILD)/native/obj/tests/%.o $(NATIVE_OBJ)
 SIM_SRC := $(sort $(wildcard $(FW_DIR)/sim/*.c))
 SIM_BIN := $(BUILD)/sim/arclight-simboard
 
-sim: $(SIM_BIN)
+SELFTEST_SRC := $(sort $(wildcard $(FW_DIR)/sim/selftest/*.c))
+SELFTEST_ELF := $(patsubst $(FW_DIR)/sim/selftest/%.c,$(BUILD)/sim/selftest_%.elf,$(SELFTEST_SRC))
+
+sim: $(SIM_BIN) $(SELFTEST_ELF)
+
+# Harness self-test firmware (plain avr-libc, no Arduino core): exercises resets and EEPROM.
+$(BUILD)/sim/selftest_%.elf: $(FW_DIR)/sim/selftest/%.c
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  CC  [sim] $(@F)"
+	$(Q)$(AVR_CC) -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu11 -Wall -Wextra -Werror -o $@ $<
 
 $(SIM_BIN): $(SIM_SRC) $(wildcard $(FW_DIR)/sim/*.h)
 	$(Q)mkdir -p $(@D)

@@ -1,0 +1,673 @@
+/*
+ * arclight-simboard -- a simulated arclight luminaire board over libsimavr (simavr 1.6).
+ *
+ * Runs a firmware ELF or Intel HEX on an ATmega328P at 16 MHz and gives it:
+ *   - UART0 on a pty of its own (printed as "PTY /dev/pts/N" on stdout), input paced with the
+ *     UART's XON/XOFF irqs, output also copied to --uart-log FILE if given;
+ *   - a recorder of the LED channel pins PB0..PB4 and the WS2812 pin PD7 with cycle timestamps
+ *     (CSV "cycle,portb,pd7", one line per change, or VCD);
+ *   - MCU resets at chosen cycles (--reset-at, repeatable), EEPROM kept across them and
+ *     loaded from / saved to --eeprom FILE;
+ *   - optiboot in the boot section (--bootloader optiboot) with MCUSR.EXTRF set at start, so avrdude
+ *     can flash the simulated board over the pty.
+ * No fixed paths, no temp files: runs in parallel freely. Exits on SIGTERM/SIGINT or at the end of
+ * the cycle budget, printing "DONE ..." on stdout and the speed on stderr.
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <fcntl.h>
+#include <getopt.h>
+#include <inttypes.h>
+#include <limits.h>
+#include <poll.h>
+#include <pty.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/inotify.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "avr_eeprom.h"
+#include "avr_ioport.h"
+#include "avr_uart.h"
+#include "sim_avr.h"
+#include "sim_elf.h"
+
+#define MCU_NAME "atmega328p"
+#define F_CPU_HZ 16000000u
+#define MCUSR_ADDR 0x54 /* data-space address of MCUSR on the ATmega328P */
+#define MCUSR_EXTRF 0x02
+#define EEPROM_BYTES 1024
+#define CHANNEL_MASK 0x1F /* PB0..PB4 */
+#define WS2812_BIT 7      /* PD7 */
+#define OPTIBOOT_HEX "/usr/share/arduino/hardware/arduino/avr/bootloaders/optiboot/optiboot_atmega328.hex"
+#define MAX_RESETS 4096
+#define UART_POLL_CYCLES 800 /* < one byte time at 115200 baud (1389 cycles) */
+#define OUT_RING 65536
+
+enum { EXIT_OK = 0, EXIT_USAGE = 2, EXIT_CRASH = 3, EXIT_SETUP = 4 };
+
+static volatile sig_atomic_t g_stop = 0;
+static int g_verbose = 0;
+
+static struct {
+  avr_t* avr;
+  uint64_t cycle_base; /* cycles accumulated before the last reset (avr->cycle restarts) */
+  uint64_t last_avr_cycle;
+  uint64_t resets;
+  /* pty */
+  int master, slave;
+  char slave_path[PATH_MAX];
+  /* uart */
+  int xon;
+  uint8_t in_buf[512];
+  size_t in_len, in_pos;
+  uint8_t out_ring[OUT_RING];
+  size_t out_head, out_tail;
+  uint64_t out_dropped, bytes_out, bytes_in;
+  FILE* uart_log;
+  /* recorder */
+  FILE* rec;
+  int rec_vcd;
+  uint8_t last_b, last_d7;
+  uint64_t rec_changes;
+  /* bootloader */
+  int has_boot;
+  uint32_t boot_base;
+} S;
+
+/* ---------------------------------------------------------------------------------------------- */
+static void die(int code, const char* fmt, ...) {
+  va_list ap;
+  va_start(ap, fmt);
+  fputs("arclight-simboard: error: ", stderr);
+  vfprintf(stderr, fmt, ap);
+  fputc('\n', stderr);
+  va_end(ap);
+  exit(code);
+}
+
+static uint64_t now_cycle(void) { return S.cycle_base + S.avr->cycle; }
+
+/* Keep our cycle count monotonic should avr_reset() restart avr->cycle. */
+static void track_cycle(void) {
+  if (S.avr->cycle < S.last_avr_cycle) S.cycle_base += S.last_avr_cycle - S.avr->cycle;
+  S.last_avr_cycle = S.avr->cycle;
+}
+
+static double wall_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+/* --realtime: never run ahead of the wall clock (bootloader timeouts then match avrdude's). */
+static int g_realtime = 0;
+static double g_pace_t0;
+static uint64_t g_pace_c0;
+static avr_cycle_count_t pace(avr_t* avr, avr_cycle_count_t when, void* param) {
+  (void)avr;
+  (void)param;
+  double ahead = (double)(now_cycle() - g_pace_c0) / F_CPU_HZ - (wall_s() - g_pace_t0);
+  if (ahead > 0.0005) usleep((useconds_t)(ahead * 1e6));
+  return when + F_CPU_HZ / 1000u;
+}
+
+static void on_signal(int sig) {
+  (void)sig;
+  g_stop = 1;
+}
+
+/* simavr's own messages: to stderr with a prefix, filtered by -v. */
+static void sim_logger(avr_t* avr, const int level, const char* fmt, va_list ap) {
+  (void)avr;
+  if (level > LOG_ERROR + g_verbose) return;
+  fputs("simavr: ", stderr);
+  vfprintf(stderr, fmt, ap);
+}
+
+/* The default sleep callback usleep()s in real time; we only want simulated time to pass. */
+static void sim_sleep(avr_t* avr, avr_cycle_count_t how_long) {
+  (void)avr;
+  (void)how_long;
+}
+
+/* ---- Recorder ---------------------------------------------------------------------------------- */
+static void rec_emit(uint64_t cycle) {
+  if (!S.rec) return;
+  S.rec_changes++;
+  if (S.rec_vcd) {
+    fprintf(S.rec, "#%" PRIu64 "\n", cycle * 62500u);
+    for (int i = 0; i < 5; i++) fprintf(S.rec, "%d%c\n", (S.last_b >> i) & 1, '!' + i);
+    fprintf(S.rec, "%d%c\n", S.last_d7, '!' + 5);
+  } else {
+    fprintf(S.rec, "%" PRIu64 ",%u,%u\n", cycle, S.last_b, S.last_d7);
+  }
+}
+
+static void on_portb(struct avr_irq_t* irq, uint32_t value, void* param) {
+  (void)irq;
+  (void)param;
+  uint8_t v = (uint8_t)(value & CHANNEL_MASK);
+  if (v == S.last_b) return;
+  S.last_b = v;
+  rec_emit(now_cycle());
+}
+
+static void on_portd(struct avr_irq_t* irq, uint32_t value, void* param) {
+  (void)irq;
+  (void)param;
+  uint8_t v = (uint8_t)((value >> WS2812_BIT) & 1);
+  if (v == S.last_d7) return;
+  S.last_d7 = v;
+  rec_emit(now_cycle());
+}
+
+static void rec_open(const char* path) {
+  S.rec = fopen(path, "w");
+  if (!S.rec) die(EXIT_SETUP, "cannot write the record file %s: %s", path, strerror(errno));
+  setvbuf(S.rec, NULL, _IOFBF, 1 << 16);
+  size_t n = strlen(path);
+  S.rec_vcd = n > 4 && strcmp(path + n - 4, ".vcd") == 0;
+  if (S.rec_vcd) {
+    fputs("$comment arclight-simboard: ATmega328P at 16 MHz, 1 cycle = 62500 ps $end\n"
+          "$timescale 1ps $end\n$scope module luminaire $end\n",
+          S.rec);
+    for (int i = 0; i < 5; i++) fprintf(S.rec, "$var wire 1 %c ch%d_PB%d $end\n", '!' + i, i, i);
+    fprintf(S.rec, "$var wire 1 %c ws2812_PD7 $end\n", '!' + 5);
+    fputs("$upscope $end\n$enddefinitions $end\n", S.rec);
+  } else {
+    fputs("cycle,portb,pd7\n", S.rec);
+  }
+  rec_emit(0);
+}
+
+/* ---- UART <-> pty ------------------------------------------------------------------------------ */
+static void pty_flush_out(void) {
+  while (S.out_tail != S.out_head) {
+    size_t start = S.out_tail % OUT_RING;
+    size_t len = S.out_head - S.out_tail;
+    if (len > OUT_RING - start) len = OUT_RING - start;
+    ssize_t w = write(S.master, S.out_ring + start, len);
+    if (w <= 0) break; /* EAGAIN: nobody reads yet, keep it */
+    S.out_tail += (size_t)w;
+  }
+}
+
+static void on_uart_out(struct avr_irq_t* irq, uint32_t value, void* param) {
+  (void)irq;
+  (void)param;
+  uint8_t b = (uint8_t)value;
+  S.bytes_out++;
+  if (S.uart_log) {
+    fputc(b, S.uart_log);
+    if (b == '\n') fflush(S.uart_log);
+  }
+  if (S.out_head - S.out_tail >= OUT_RING) {
+    S.out_tail++;
+    S.out_dropped++;
+  }
+  S.out_ring[S.out_head % OUT_RING] = b;
+  S.out_head++;
+  pty_flush_out();
+}
+
+#define UCSR0B_ADDR 0xC1
+#define UCSR0B_RXEN0 0x10
+
+/* Hand buffered pty bytes to the UART while it has room (XON) and its receiver is on: bytes a
+ * client sends before the firmware enabled the receiver wait instead of vanishing. */
+static void uart_feed(void) {
+  avr_irq_t* in = avr_io_getirq(S.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+  if (!(S.avr->data[UCSR0B_ADDR] & UCSR0B_RXEN0)) return;
+  while (S.xon && S.in_pos < S.in_len) {
+    S.bytes_in++;
+    avr_raise_irq(in, S.in_buf[S.in_pos++]);
+  }
+}
+
+static void on_uart_xon(struct avr_irq_t* irq, uint32_t value, void* param) {
+  (void)irq;
+  (void)value;
+  (void)param;
+  S.xon = 1;
+  uart_feed();
+}
+
+static void on_uart_xoff(struct avr_irq_t* irq, uint32_t value, void* param) {
+  (void)irq;
+  (void)value;
+  (void)param;
+  S.xon = 0;
+}
+
+/* Periodic: read the pty into the input buffer, feed the UART, write pending output. */
+static avr_cycle_count_t uart_poll(avr_t* avr, avr_cycle_count_t when, void* param) {
+  (void)avr;
+  (void)param;
+  if (S.in_pos >= S.in_len) {
+    ssize_t r = read(S.master, S.in_buf, sizeof S.in_buf);
+    S.in_len = r > 0 ? (size_t)r : 0;
+    S.in_pos = 0;
+  }
+  uart_feed();
+  pty_flush_out();
+  return when + UART_POLL_CYCLES;
+}
+
+static void pty_open(void) {
+  struct termios tio;
+  memset(&tio, 0, sizeof tio);
+  cfmakeraw(&tio);
+  /* A sentinel speed no real client uses: a client's tcsetattr() shows up as a change. */
+  cfsetispeed(&tio, B50);
+  cfsetospeed(&tio, B50);
+  if (openpty(&S.master, &S.slave, S.slave_path, &tio, NULL) < 0)
+    die(EXIT_SETUP, "openpty failed: %s", strerror(errno));
+  fcntl(S.master, F_SETFL, fcntl(S.master, F_GETFL) | O_NONBLOCK);
+  fcntl(S.master, F_SETFD, FD_CLOEXEC);
+  fcntl(S.slave, F_SETFD, FD_CLOEXEC);
+}
+
+/* Hold the CPU until a client has opened (and, as pyserial and avrdude do, configured) the pty, so
+ * that its flush-on-open cannot eat the boot banner. With a bootloader, wait for the client's first
+ * byte instead (avrdude sends its sync only after its DTR dance). */
+static void wait_client(void) {
+  struct termios initial, cur;
+  tcgetattr(S.slave, &initial);
+  int ino = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
+  if (ino >= 0) inotify_add_watch(ino, S.slave_path, IN_OPEN);
+  int opened = 0, configured = 0;
+  double t_open = 0, t_conf = 0;
+  while (!g_stop) {
+    char evbuf[512];
+    if (ino >= 0 && read(ino, evbuf, sizeof evbuf) > 0 && !opened) {
+      opened = 1;
+      t_open = wall_s();
+    }
+    if (!configured && tcgetattr(S.slave, &cur) == 0 &&
+        (cfgetispeed(&cur) != cfgetispeed(&initial) || cur.c_cflag != initial.c_cflag ||
+         cur.c_iflag != initial.c_iflag || cur.c_lflag != initial.c_lflag)) {
+      configured = 1;
+      t_conf = wall_s();
+    }
+    double t = wall_s();
+    if (S.has_boot) {
+      struct pollfd p = {S.master, POLLIN, 0};
+      if ((opened || configured) && poll(&p, 1, 0) == 1 && (p.revents & POLLIN)) break;
+      if (configured && t - t_conf > 5.0) break;
+    } else {
+      if (configured && t - t_conf > 0.05) break;        /* its flush has happened by now */
+      if (opened && !configured && t - t_open > 0.3) break; /* a client that never configures */
+    }
+    usleep(2000);
+  }
+  if (ino >= 0) close(ino);
+  if (g_verbose) fprintf(stderr, "arclight-simboard: client attached\n");
+}
+
+/* ---- EEPROM ------------------------------------------------------------------------------------- */
+/* simavr 1.6's EEPROM ioctls return -1 even when they succeed: their result is ignored. */
+static void eeprom_get(uint8_t* out) {
+  avr_eeprom_desc_t d = {.ee = out, .offset = 0, .size = EEPROM_BYTES};
+  avr_ioctl(S.avr, AVR_IOCTL_EEPROM_GET, &d);
+}
+
+static void eeprom_set(uint8_t* in) {
+  avr_eeprom_desc_t d = {.ee = in, .offset = 0, .size = EEPROM_BYTES};
+  avr_ioctl(S.avr, AVR_IOCTL_EEPROM_SET, &d);
+}
+
+static void eeprom_load(const char* path) {
+  FILE* f = fopen(path, "rb");
+  if (!f) {
+    if (errno == ENOENT) return; /* created at exit */
+    die(EXIT_SETUP, "cannot read EEPROM file %s: %s", path, strerror(errno));
+  }
+  uint8_t buf[EEPROM_BYTES];
+  memset(buf, 0xFF, sizeof buf);
+  size_t n = fread(buf, 1, sizeof buf, f);
+  int extra = fgetc(f) != EOF;
+  fclose(f);
+  if (extra) die(EXIT_SETUP, "EEPROM file %s is larger than %d bytes", path, EEPROM_BYTES);
+  (void)n;
+  eeprom_set(buf);
+}
+
+static void eeprom_save(const char* path) {
+  if (!path) return;
+  uint8_t buf[EEPROM_BYTES];
+  memset(buf, 0xFF, sizeof buf);
+  eeprom_get(buf);
+  char tmp[PATH_MAX];
+  snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid());
+  FILE* f = fopen(tmp, "wb");
+  if (!f || fwrite(buf, 1, sizeof buf, f) != sizeof buf || fclose(f) != 0) {
+    fprintf(stderr, "arclight-simboard: error: cannot write EEPROM file %s: %s\n", tmp, strerror(errno));
+    return;
+  }
+  if (rename(tmp, path) != 0)
+    fprintf(stderr, "arclight-simboard: error: cannot rename %s to %s: %s\n", tmp, path, strerror(errno));
+}
+
+/* ---- Firmware ----------------------------------------------------------------------------------- */
+static int ends_with(const char* s, const char* suffix) {
+  size_t n = strlen(s), m = strlen(suffix);
+  return n >= m && strcasecmp(s + n - m, suffix) == 0;
+}
+
+static int hexval(const char* s, int n) {
+  int v = 0;
+  for (int i = 0; i < n; i++) {
+    char c = s[i];
+    int d = c >= '0' && c <= '9' ? c - '0' : c >= 'A' && c <= 'F' ? c - 'A' + 10 : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+    if (d < 0) return -1;
+    v = v * 16 + d;
+  }
+  return v;
+}
+
+/* Debian's optiboot_atmega328.hex (arduino-core-avr 1.8.7) is 532 bytes built for a 512-byte boot
+ * section: its last 20 bytes (the end of watchdogConfig() and appStart()) lie at 0x8000..0x8013,
+ * past the 32 KB flash, and its version record at 0x7FFE overlaps code. simavr does not wrap the PC
+ * at the end of flash, so the harness gives the simulated flash FLASH_SLACK extra bytes and keeps
+ * the code where records overlap: the image then runs as it was built. (On a real Uno this image
+ * cannot work; the warning says so.) */
+#define FLASH_SLACK 256
+static uint8_t g_loaded[32768 + FLASH_SLACK];
+
+static void flash_extend(void) {
+  uint8_t* f = realloc(S.avr->flash, S.avr->flashend + 1 + FLASH_SLACK);
+  if (!f) die(EXIT_SETUP, "out of memory");
+  memset(f + S.avr->flashend + 1, 0xFF, FLASH_SLACK);
+  S.avr->flash = f;
+}
+
+/* Load an Intel HEX file into flash; returns its lowest address. Records 00/01/02/04 are used,
+ * 03/05 (start address) ignored; checksums are verified. Bytes a file sets twice keep their first
+ * value. (simavr's own reader rejects type 03, which optiboot's hex contains.) */
+static uint32_t load_hex(const char* path) {
+  FILE* f = fopen(path, "r");
+  if (!f) die(EXIT_SETUP, "cannot read Intel HEX file %s: %s", path, strerror(errno));
+  memset(g_loaded, 0, sizeof g_loaded);
+  char line[600];
+  uint32_t upper = 0, lowest = UINT32_MAX;
+  int lineno = 0, eof = 0;
+  while (!eof && fgets(line, sizeof line, f)) {
+    lineno++;
+    size_t len = strcspn(line, "\r\n");
+    if (len == 0) continue;
+    int n = len >= 11 && line[0] == ':' ? hexval(line + 1, 2) : -1;
+    if (n < 0 || len != (size_t)(11 + 2 * n)) die(EXIT_SETUP, "%s:%d: not an Intel HEX record", path, lineno);
+    int addr = hexval(line + 3, 4), type = hexval(line + 7, 2), sum = 0;
+    uint8_t data[256];
+    for (int i = 0; i < n + 5; i++) {
+      int b = hexval(line + 1 + 2 * i, 2);
+      if (b < 0) die(EXIT_SETUP, "%s:%d: bad hex digit", path, lineno);
+      sum += b;
+      if (i >= 4 && i < 4 + n) data[i - 4] = (uint8_t)b;
+    }
+    if ((sum & 0xFF) != 0) die(EXIT_SETUP, "%s:%d: checksum mismatch", path, lineno);
+    switch (type) {
+      case 0: {
+        uint32_t a = upper + (uint32_t)addr;
+        if (a + (uint32_t)n > S.avr->flashend + 1u + FLASH_SLACK)
+          die(EXIT_SETUP, "%s:%d: data at 0x%x is beyond the 32 KB flash", path, lineno, a);
+        if (a + (uint32_t)n > S.avr->flashend + 1u)
+          fprintf(stderr,
+                  "arclight-simboard: warning: %s:%d: %d bytes at 0x%x run past the end of the 32 KB flash; "
+                  "simulated as built, but this image would not work on a real ATmega328P\n",
+                  path, lineno, n, a);
+        for (int i = 0; i < n; i++) {
+          if (g_loaded[a + i]) {
+            fprintf(stderr, "arclight-simboard: warning: %s:%d: byte 0x%x set twice; keeping the first\n", path,
+                    lineno, a + i);
+            continue;
+          }
+          g_loaded[a + i] = 1;
+          S.avr->flash[a + i] = data[i];
+        }
+        if (a < lowest) lowest = a;
+      } break;
+      case 1: eof = 1; break;
+      case 2: upper = (uint32_t)((data[0] << 8) | data[1]) << 4; break;
+      case 4: upper = (uint32_t)((data[0] << 8) | data[1]) << 16; break;
+      default: break; /* 03, 05: start address, meaningless here */
+    }
+  }
+  fclose(f);
+  if (lowest == UINT32_MAX) die(EXIT_SETUP, "%s: no data records", path);
+  return lowest;
+}
+
+/* Runs inside every avr_reset(): ours (--reset-at) and the firmware's own (watchdog). */
+static void (*g_core_reset)(avr_t* avr);
+static void on_reset(avr_t* avr) {
+  if (g_core_reset) g_core_reset(avr);
+  /* avr_reset() clears every cycle timer: register the UART poll again. */
+  avr_cycle_timer_register(avr, UART_POLL_CYCLES, uart_poll, NULL);
+  if (g_realtime) avr_cycle_timer_register(avr, F_CPU_HZ / 1000u, pace, NULL);
+  /* RESET tri-states every pin: the DD312 EN inputs fall to their pull-downs (LEDs off). */
+  if (S.rec && (S.last_b || S.last_d7)) {
+    S.last_b = 0;
+    S.last_d7 = 0;
+    rec_emit(now_cycle());
+  }
+  S.resets++;
+}
+
+static void do_reset(const char* eeprom_path) {
+  uint8_t ee[EEPROM_BYTES];
+  memset(ee, 0xFF, sizeof ee);
+  eeprom_get(ee);
+  uint64_t at = now_cycle();
+  avr_reset(S.avr);
+  track_cycle();
+  eeprom_set(ee);
+  S.avr->data[MCUSR_ADDR] |= MCUSR_EXTRF; /* a reset through the RESET pin */
+  eeprom_save(eeprom_path);
+  fprintf(stderr, "arclight-simboard: RESET at cycle %" PRIu64 "\n", at);
+}
+
+static int cmp_u64(const void* a, const void* b) {
+  uint64_t x = *(const uint64_t*)a, y = *(const uint64_t*)b;
+  return x < y ? -1 : x > y;
+}
+
+static uint64_t parse_u64(const char* opt, const char* s) {
+  char* end = NULL;
+  errno = 0;
+  unsigned long long v = strtoull(s, &end, 10);
+  if (errno || !end || *end || s[0] == '-' || !s[0])
+    die(EXIT_USAGE, "%s needs a non-negative integer, got '%s'", opt, s);
+  return (uint64_t)v;
+}
+
+static void usage(FILE* f) {
+  fputs("usage: arclight-simboard [options] [FIRMWARE.elf|FIRMWARE.hex]\n"
+        "  --bootloader optiboot|FILE.hex  load a bootloader (boot section), start in it with MCUSR.EXTRF\n"
+        "  --wait-client                 hold the CPU until a client opened and configured the pty\n"
+        "  --record FILE                 record PB0..PB4 and PD7 changes: CSV (cycle,portb,pd7) or .vcd\n"
+        "  --cycles N | --duration-ms MS stop after this much simulated time (default: until a signal)\n"
+        "  --reset-at CYCLE              reset the MCU at this cycle (repeatable)\n"
+        "  --eeprom FILE                 EEPROM image: loaded if it exists, saved after resets and at exit\n"
+        "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
+        "  --realtime | --fast           pace to the wall clock | run flat out (default: real time only\n"
+        "                                with --bootloader)\n"
+        "  -v                            more simavr log output (repeatable)\n"
+        "Prints \"PTY /dev/pts/N\" on stdout, then \"DONE cycle=N reason=...\" at exit.\n",
+        f);
+}
+
+int main(int argc, char** argv) {
+  const char* boot = NULL;
+  const char* record = NULL;
+  const char* eeprom_path = NULL;
+  const char* uart_log = NULL;
+  int wait = 0;
+  uint64_t budget = 0;
+  static uint64_t resets[MAX_RESETS];
+  size_t n_resets = 0;
+
+  static const struct option opts[] = {
+      {"bootloader", required_argument, 0, 'b'}, {"wait-client", no_argument, 0, 'w'},
+      {"record", required_argument, 0, 'r'},     {"cycles", required_argument, 0, 'c'},
+      {"duration-ms", required_argument, 0, 'd'}, {"reset-at", required_argument, 0, 'R'},
+      {"eeprom", required_argument, 0, 'e'},     {"uart-log", required_argument, 0, 'u'},
+      {"realtime", no_argument, 0, 't'},         {"fast", no_argument, 0, 'f'},
+      {"help", no_argument, 0, 'h'},             {0, 0, 0, 0}};
+  int realtime_opt = -1;
+  int c;
+  while ((c = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
+    switch (c) {
+      case 'b': boot = strcmp(optarg, "optiboot") == 0 ? OPTIBOOT_HEX : optarg; break;
+      case 'w': wait = 1; break;
+      case 'r': record = optarg; break;
+      case 'c': budget = parse_u64("--cycles", optarg); break;
+      case 'd': budget = parse_u64("--duration-ms", optarg) * (F_CPU_HZ / 1000u); break;
+      case 'R':
+        if (n_resets >= MAX_RESETS) die(EXIT_USAGE, "at most %d --reset-at options", MAX_RESETS);
+        resets[n_resets++] = parse_u64("--reset-at", optarg);
+        break;
+      case 'e': eeprom_path = optarg; break;
+      case 'u': uart_log = optarg; break;
+      case 'v': g_verbose++; break;
+      case 't': realtime_opt = 1; break;
+      case 'f': realtime_opt = 0; break;
+      case 'h': usage(stdout); return EXIT_OK;
+      default: usage(stderr); return EXIT_USAGE;
+    }
+  }
+  if (optind < argc - 1) die(EXIT_USAGE, "one firmware file at most (got %d); see --help", argc - optind);
+  const char* fw = optind < argc ? argv[optind] : NULL;
+  if (!fw && !boot) die(EXIT_USAGE, "give a firmware ELF/HEX or --bootloader optiboot; see --help");
+  if (fw && access(fw, R_OK) != 0)
+    die(EXIT_SETUP, "firmware %s: %s (build it with `make firmware`)", fw, strerror(errno));
+  if (boot && access(boot, R_OK) != 0)
+    die(EXIT_SETUP, "bootloader %s: %s (Debian package arduino-core-avr)", boot, strerror(errno));
+  /* With a bootloader, default to real time: optiboot gives up after 1 s, avrdude's retries take
+   * real seconds. Otherwise run as fast as possible. */
+  g_realtime = realtime_opt >= 0 ? realtime_opt : boot != NULL;
+  qsort(resets, n_resets, sizeof resets[0], cmp_u64);
+
+  avr_global_logger_set(sim_logger);
+  elf_firmware_t elf;
+  memset(&elf, 0, sizeof elf);
+  int is_elf = fw && !ends_with(fw, ".hex") && !ends_with(fw, ".ihex");
+  if (is_elf && elf_read_firmware(fw, &elf) != 0) die(EXIT_SETUP, "cannot read ELF firmware %s", fw);
+
+  S.avr = avr_make_mcu_by_name(MCU_NAME);
+  if (!S.avr) die(EXIT_SETUP, "simavr has no %s core", MCU_NAME);
+  avr_init(S.avr);
+  flash_extend();
+  S.avr->log = LOG_ERROR + g_verbose;
+  if (is_elf) {
+    strcpy(elf.mmcu, MCU_NAME);
+    elf.frequency = F_CPU_HZ;
+    avr_load_firmware(S.avr, &elf);
+  } else if (fw) {
+    load_hex(fw);
+  }
+  S.avr->frequency = F_CPU_HZ;
+  S.avr->sleep = sim_sleep;
+  if (boot) {
+    uint32_t base = load_hex(boot);
+    if (base < 0x7000) die(EXIT_SETUP, "bootloader %s starts at 0x%x, not in the boot section", boot, base);
+    S.has_boot = 1;
+    S.boot_base = base;
+    S.avr->reset_pc = base; /* BOOTRST fuse programmed, as on an Uno */
+    S.avr->pc = base;
+    S.avr->codeend = S.avr->flashend;
+    S.avr->data[MCUSR_ADDR] |= MCUSR_EXTRF;
+  }
+  if (eeprom_path) eeprom_load(eeprom_path);
+
+  /* UART0: no stdio echo, no real-time sleeping while polling; pace input with XON/XOFF. */
+  uint32_t flags = 0;
+  avr_ioctl(S.avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
+  flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
+  avr_ioctl(S.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
+  avr_irq_register_notify(avr_io_getirq(S.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_out, NULL);
+  avr_irq_register_notify(avr_io_getirq(S.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_uart_xon, NULL);
+  avr_irq_register_notify(avr_io_getirq(S.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_uart_xoff,
+                          NULL);
+  if (uart_log) {
+    S.uart_log = fopen(uart_log, "wb");
+    if (!S.uart_log) die(EXIT_SETUP, "cannot write the UART log %s: %s", uart_log, strerror(errno));
+  }
+  if (record) {
+    rec_open(record);
+    avr_irq_register_notify(avr_io_getirq(S.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), IOPORT_IRQ_PIN_ALL), on_portb,
+                            NULL);
+    avr_irq_register_notify(avr_io_getirq(S.avr, AVR_IOCTL_IOPORT_GETIRQ('D'), IOPORT_IRQ_PIN_ALL), on_portd,
+                            NULL);
+  }
+
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = on_signal;
+  sigaction(SIGTERM, &sa, NULL);
+  sigaction(SIGINT, &sa, NULL);
+  signal(SIGPIPE, SIG_IGN);
+
+  pty_open();
+  printf("PTY %s\n", S.slave_path);
+  fflush(stdout);
+  if (wait) wait_client();
+  g_core_reset = S.avr->reset;
+  S.avr->reset = on_reset;
+  avr_cycle_timer_register(S.avr, UART_POLL_CYCLES, uart_poll, NULL);
+  if (g_realtime) {
+    g_pace_t0 = wall_s();
+    g_pace_c0 = now_cycle();
+    avr_cycle_timer_register(S.avr, F_CPU_HZ / 1000u, pace, NULL);
+  }
+
+  const char* reason = "signal";
+  int rc = EXIT_OK;
+  size_t next_reset = 0;
+  double t0 = wall_s();
+  uint64_t c0 = now_cycle();
+  while (!g_stop) {
+    const uint64_t cyc = now_cycle();
+    if (budget && cyc >= budget) {
+      reason = "budget";
+      break;
+    }
+    while (next_reset < n_resets && cyc >= resets[next_reset]) {
+      do_reset(eeprom_path);
+      next_reset++;
+    }
+    int state = avr_run(S.avr);
+    track_cycle();
+    if (state == cpu_Done) {
+      reason = "done";
+      break;
+    }
+    if (state == cpu_Crashed) {
+      reason = "crashed";
+      rc = EXIT_CRASH;
+      fprintf(stderr, "arclight-simboard: error: the simulated CPU crashed at pc=0x%04x cycle %" PRIu64 "\n",
+              S.avr->pc, now_cycle());
+      break;
+    }
+  }
+  double dt = wall_s() - t0;
+  uint64_t ran = now_cycle() - c0;
+  pty_flush_out();
+  if (S.rec) fclose(S.rec);
+  if (S.uart_log) fclose(S.uart_log);
+  eeprom_save(eeprom_path);
+  fprintf(stderr,
+          "arclight-simboard: %" PRIu64 " cycles (%.1f ms simulated) in %.2f s wall: %.2fx real time, "
+          "%.1f MHz; uart out %" PRIu64 " B, in %" PRIu64 " B, dropped %" PRIu64 "; %" PRIu64 " pin changes\n",
+          ran, ran / (F_CPU_HZ / 1000.0), dt, dt > 0 ? ran / (double)F_CPU_HZ / dt : 0.0,
+          dt > 0 ? ran / dt / 1e6 : 0.0, S.bytes_out, S.bytes_in, S.out_dropped, S.rec_changes);
+  printf("DONE cycle=%" PRIu64 " reason=%s\n", now_cycle(), reason);
+  fflush(stdout);
+  return rc;
+}
