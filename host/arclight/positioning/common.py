@@ -91,9 +91,7 @@ def ray(camera: Camera, uv: np.ndarray) -> np.ndarray:
     return np.array([x, y, 1.0])
 
 
-def residuals_px(
-    obs: Observations, lum_map: LuminaireMap, R: np.ndarray, t: np.ndarray, ids: list[str]
-) -> np.ndarray:
+def residuals_px(obs: Observations, lum_map: LuminaireMap, R: np.ndarray, t: np.ndarray, ids: list[str]) -> np.ndarray:
     """Sampson distances (px) of the contours and reprojection errors of named points under a pose."""
     K = obs.camera.K
     res = []
@@ -128,9 +126,7 @@ def check_fix(
     for lid in ids:
         lum = lum_map[lid]
         if (t - lum.centre_m) @ lum.normal <= 0:
-            raise NoFixError(
-                f"luminaire {lid}: the solution puts the camera behind the luminaire (mirror solution)"
-            )
+            raise NoFixError(f"luminaire {lid}: the solution puts the camera behind the luminaire (mirror solution)")
         rim = lum.rim(np.linspace(0, 2 * np.pi, 16, endpoint=False))
         if np.any(((rim - t) @ R)[:, 2] <= 0):
             raise NoFixError(f"luminaire {lid}: the solution puts it behind the camera")

@@ -155,8 +155,5 @@ def s1_map(radius_m: float = 0.15) -> LuminaireMap:
     """The V-PA paper's Table III room: four downward luminaires at z = 3 m, marks towards +y."""
     centres = [(2, 2, 3), (6, 2, 3), (2, 4, 3), (6, 4, 3)]
     return LuminaireMap(
-        {
-            f"L{i + 1}": Luminaire(f"L{i + 1}", np.array(c, dtype=float), radius_m)
-            for i, c in enumerate(centres)
-        }
+        {f"L{i + 1}": Luminaire(f"L{i + 1}", np.array(c, dtype=float), radius_m) for i, c in enumerate(centres)}
     )

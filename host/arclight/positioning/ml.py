@@ -270,9 +270,7 @@ def solve(
     if len(ids) < params.min_luminaires:
         missing = unknown_ids(obs, lum_map)
         extra = f" (not in the map: {', '.join(missing)})" if missing else ""
-        return no_fix(
-            NAME, f"need at least {params.min_luminaires} luminaires with contours, got {len(ids)}{extra}"
-        )
+        return no_fix(NAME, f"need at least {params.min_luminaires} luminaires with contours, got {len(ids)}{extra}")
     problem = Problem(obs, lum_map, ids, params.use_points)
     starts = initial_poses(obs, lum_map, ids) + list(extra_starts or [])
     if params.published_start:

@@ -151,9 +151,7 @@ def _points(obj: object, where: str, allow_empty: bool = True) -> np.ndarray:
 
 def _camera(d: object) -> Camera:
     if not isinstance(d, dict):
-        raise ObservationsError(
-            "camera: expected an object with width_px, height_px, fx_px, fy_px, cx_px, cy_px"
-        )
+        raise ObservationsError("camera: expected an object with width_px, height_px, fx_px, fy_px, cx_px, cy_px")
     vals = {}
     for k in ("width_px", "height_px", "fx_px", "fy_px", "cx_px", "cy_px"):
         v = d.get(k)

@@ -113,13 +113,25 @@ def s1_sample(
             for name, P in lum.points().items():
                 if name in ("G", "M", "N", "P", "Q"):
                     puv, _ = _project(camera, P[None], R, t)
-                    pts[name] = puv[0] + rng.normal(0, sig, 2)
-        contour = uv[keep] + rng.normal(0, sig, (int(keep.sum()), 2))
+                    pts[name] = puv[0]
+        contour = uv[keep]
         lobs.append(LuminaireObservation(lum.id, contour, pts, complete=(mode == "full")))
     for lum, _ang, uv in part:
-        lobs.append(LuminaireObservation(lum.id, uv + rng.normal(0, sig, uv.shape), {}, complete=False))
+        lobs.append(LuminaireObservation(lum.id, uv, {}, complete=False))
     obs = Observations(camera, tuple(lobs), pixel_sigma_px=float(sig) if sig > 0 else 1e-3)
-    return Sample(obs, R, t, lum_map, index)
+    clean = Sample(obs, R, t, lum_map, index)
+    return add_noise(clean, np.random.default_rng([seed, index, 1]), sig) if sig > 0 else clean
+
+
+def add_noise(sample: Sample, rng: np.random.Generator, sigma_px: float) -> Sample:
+    """The same capture with independent Gaussian noise (px) on every contour and named point."""
+    lobs = []
+    for lo in sample.obs.luminaires:
+        pts = {k: v + rng.normal(0, sigma_px, 2) for k, v in lo.points_px.items()}
+        contour = lo.contour_px + rng.normal(0, sigma_px, lo.contour_px.shape)
+        lobs.append(replace(lo, contour_px=contour, points_px=pts))
+    obs = replace(sample.obs, luminaires=tuple(lobs), pixel_sigma_px=float(max(sigma_px, 1e-3)))
+    return replace(sample, obs=obs)
 
 
 def with_orientation_prior(

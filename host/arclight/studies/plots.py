@@ -1,0 +1,63 @@
+"""PNG plots like the papers' (matplotlib, Agg backend; written only to the folder the user names)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():  # noqa: ANN202 - matplotlib module
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def cdf_plot(results: dict, labels: list[str], grid_cm: np.ndarray, path: Path, title: str) -> None:
+    """CDF of E_loc, one curve per label (the style of the V-PA paper's Figs. 8 and 11)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for lab in labels:
+        if lab in results and "cdf" in results[lab]:
+            ax.plot(grid_cm, results[lab]["cdf"], label=lab)
+    ax.axvline(10, color="grey", lw=0.6, ls=":")
+    ax.set_xlabel("location error E_loc (cm)")
+    ax.set_ylabel("CDF")
+    ax.set_xlim(0, grid_cm[-1])
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def sweep_plot(
+    results: dict, xs: list, prefix_fmt: str, series: list[str], xlabel: str, path: Path, title: str
+) -> None:
+    """Mean E_loc (cm) and mean E_pos (%) against a swept parameter (the style of Figs. 9, 10, 12, 13)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for s in series:
+        loc, pos = [], []
+        for x in xs:
+            r = results.get(f"{prefix_fmt.format(x)}:{s}", {})
+            loc.append(r.get("mean_cm", np.nan))
+            pos.append(r.get("mean_e_pos_pct", np.nan))
+        axes[0].plot(xs, loc, marker="o", label=s)
+        axes[1].plot(xs, pos, marker="o", label=s)
+    axes[0].set_ylabel("mean E_loc (cm)")
+    axes[1].set_ylabel("mean E_pos (%)")
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+        ax.grid(alpha=0.3)
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
