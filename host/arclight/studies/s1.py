@@ -17,6 +17,7 @@ from arclight.studies.scenes import S1Params, add_noise, s1_sample, with_orienta
 
 FIG8_ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "vimu", "aoa", "ml")
 SWEEP_ALGORITHMS = ("vpa", "pnp", "vimu", "ml")
+DEFAULT_S1 = S1Params()
 CDF_GRID_CM = np.linspace(0, 100, 201)
 
 
@@ -93,7 +94,7 @@ def run_cases(cases: list[Case], samples: int, seed: int, jobs: int | None, prog
     return results
 
 
-def fig8_cases(base: S1Params = S1Params()) -> list[Case]:
+def fig8_cases(base: S1Params = DEFAULT_S1) -> list[Case]:
     """Fig. 8: CDF of E_loc for V-PA (and its parts), the baselines and arclight's ML."""
     return [Case(a, base, a) for a in FIG8_ALGORITHMS]
 
@@ -145,7 +146,7 @@ def arcs_cases() -> list[Case]:
 CRB_CONFIGS = 6
 
 
-def crb_check(index: int, seed: int, realisations: int, params: S1Params = S1Params()) -> dict:
+def crb_check(index: int, seed: int, realisations: int, params: S1Params = DEFAULT_S1) -> dict:
     """One fixed configuration: RMSE of ML over independent noise draws against the CRB."""
     clean = s1_sample(seed, index, replace(params, sigma_px=0.0))
     sig = params.sigma_eff_px
