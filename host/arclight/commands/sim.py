@@ -1,0 +1,77 @@
+"""`arclight sim board`: start the simulated luminaire board (simavr harness) and print its pty path."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+from arclight.cli import CliError
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add `sim board` and its options."""
+    sub = parser.add_subparsers(dest="sim_command", metavar="WHAT")
+    board = sub.add_parser("board", help="run the firmware on a simulated ATmega328P with UART0 on a pty",
+                           description="Run the firmware on a simulated ATmega328P (16 MHz) with UART0 on a pty.")
+    board.add_argument("--elf", type=Path, default=None,
+                       help="firmware ELF or HEX (default firmware/build/<board>/arclight_luminaire.elf)")
+    board.add_argument("--board", choices=("uno", "nano"), default="uno", help="which build to run (default uno)")
+    board.add_argument("--bootloader", default=None, metavar="optiboot|HEX",
+                       help="load a bootloader so avrdude can flash the simulated board over the pty")
+    board.add_argument("--record", type=Path, default=None, metavar="CSV",
+                       help="record LED channel pin changes (cycle,portb,pd7; .vcd for VCD)")
+    board.add_argument("--duration-ms", type=float, default=None, metavar="N",
+                       help="stop after N ms of simulated time (default: run until Ctrl-C)")
+    board.add_argument("--eeprom", type=Path, default=None, metavar="FILE",
+                       help="EEPROM image, loaded if it exists and saved at exit")
+    board.add_argument("--reset-at", type=int, action="append", default=[], metavar="CYCLE",
+                       help="reset the MCU at this cycle (repeatable)")
+    board.add_argument("--no-wait", action="store_true",
+                       help="start the CPU at once instead of when a client opens the pty")
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    """Turn SIGTERM into the same clean stop as Ctrl-C."""
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    """Start the harness, print `PTY /dev/pts/N`, run until the duration ends or Ctrl-C."""
+    from arclight.board.simboard import SimBoard, SimBoardError
+
+    if getattr(args, "sim_command", None) != "board":
+        raise CliError("say what to simulate: `arclight sim board` (see `arclight sim board --help`)")
+    if args.duration_ms is not None and args.duration_ms <= 0:
+        raise CliError(f"--duration-ms must be positive, got {args.duration_ms}")
+    if args.record is not None and args.duration_ms is None:
+        print("arclight sim: recording until Ctrl-C (give --duration-ms N to stop by itself)", file=sys.stderr)
+    try:
+        board = SimBoard(
+            args.elf, board=args.board, bootloader=args.bootloader, wait_client=not args.no_wait,
+            record=args.record if args.record is not None else False, duration_ms=args.duration_ms,
+            reset_at=args.reset_at, eeprom=args.eeprom, keep_workdir=False,
+        )
+        board.start()
+    except SimBoardError as exc:
+        raise CliError(str(exc)) from exc
+    print(f"PTY {board.pty}", flush=True)
+    print(f"arclight sim: firmware {board.elf or '(bootloader only)'}; open the pty at 115200 baud, Ctrl-C to stop",
+          file=sys.stderr)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        while board.running:
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        board.stop()
+        report = board.stderr().strip().splitlines()
+        board.close()
+    for line in report[-3:]:
+        print(line, file=sys.stderr)
+    if args.record is not None:
+        print(f"arclight sim: pin record in {args.record}", file=sys.stderr)
+    return 0 if board.returncode in (0, None) else 1
