@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from arclight.capture.rolling_shutter import RollingShutter
 from arclight.light.waveform import Waveform
 from arclight.protocol.schedule import chip_period, cycle_chips, vpa_edges

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from arclight.protocol.console import Console, parse_reply, set_lines
 from arclight.protocol.provision import checked, settings_from_pairs
 from arclight.protocol.settings import Settings

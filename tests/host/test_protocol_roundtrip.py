@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from arclight.protocol.console import Console
 from arclight.protocol.decoder import chips_from_edges, chips_from_samples, decode_chips
 from arclight.protocol.frames import ShortBeacon
@@ -17,8 +20,6 @@ from arclight.protocol.settings import (
     save_target,
     unpack_blob,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 i24 = st.integers(-(1 << 23), (1 << 23) - 1)
 
