@@ -1,0 +1,70 @@
+// console.h -- the serial provisioning console (SPEC §6): line assembly, commands, errors, counters.
+//
+// Wiring (all static, one object):
+//   static BoardEeprom ee;                         // an al::Eeprom (read/write byte)
+//   static al::Console console(ee, serial, BOARD_NAME_FLASH);
+//   console.boot(out);                             // loads EEPROM (or defaults), prints the banner line
+//   for each received byte: console.feed(b, out);  // replies stream to `out`, CRLF-terminated
+//   if (console.generation() != seen) { seen = console.generation(); light.update(console.settings()); }
+// Replies are written in pieces of at most 16 bytes; nothing is buffered beyond the 96-byte line.
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "al_io.h"
+#include "settings.h"
+
+namespace al {
+
+static const uint8_t CONSOLE_LINE_MAX = 96;
+static const uint8_t CONSOLE_ECHO_MAX = 16;
+
+class Console {
+ public:
+  // `board_name` is an AL_FLASH string ("uno", "nano", "native").
+  Console(Eeprom& ee, uint32_t serial, const char* board_name);
+  void boot(Output& out);
+  void feed(uint8_t byte, Output& out);
+
+  const Settings& settings() const { return live_; }
+  bool booted_from_eeprom() const { return from_eeprom_; }
+  uint8_t generation() const { return gen_; }  // changes whenever the live settings may have changed
+  // STATUS frames=: a function returning the frames sent (null: 0).
+  void set_frames_source(uint32_t (*frames)(void)) { frames_ = frames; }
+  uint32_t errors() const { return errors_; }
+  uint8_t last_error() const { return last_; }
+
+ private:
+  struct Tok {
+    uint8_t at, len;
+  };
+  void finish_line(Output& out);
+  void execute(Output& out);
+  void err(Output& out, uint8_t code);                         // "ERR NN " and counting
+  void end(Output& out);                                       // CRLF
+  void echo(Output& out, uint8_t tok);                         // token cut to 16 chars
+  void cmd_get(Output& out);
+  void cmd_set(Output& out);
+  void cmd_save(Output& out, uint8_t word, const Settings& s);
+  void ok_slot(Output& out, uint8_t word, uint8_t slot, uint16_t seq);
+
+  Eeprom& ee_;
+  uint32_t serial_;
+  const char* board_;
+  uint32_t (*frames_)(void);
+  uint32_t errors_;
+  Settings live_;
+  char line_[CONSOLE_LINE_MAX];
+  uint8_t len_;
+  bool overflow_;
+  bool has_bad_;
+  uint8_t bad_;
+  uint8_t last_;
+  uint8_t gen_;
+  bool from_eeprom_;
+  uint8_t ntok_;
+  Tok tok_[4];  // the command word and up to 3 arguments (more are only counted)
+};
+
+}  // namespace al

@@ -1,0 +1,19 @@
+// crc.h -- the protocol's CRCs (SPEC §2.4), bitwise (no tables: no flash or RAM cost).
+//   crc8:  CRC-8/SMBUS, poly 0x07, init 0x00, no reflection, no final XOR; check("123456789") = 0xF4.
+//   crc16: CRC-16/CCITT-FALSE, poly 0x1021, init 0xFFFF, no reflection, no final XOR; check = 0x29B1.
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+namespace al {
+
+static const uint8_t CRC8_INIT = 0x00;
+static const uint16_t CRC16_INIT = 0xFFFF;
+
+uint8_t crc8_update(uint8_t crc, uint8_t byte);
+uint16_t crc16_update(uint16_t crc, uint8_t byte);
+uint8_t crc8(const uint8_t* data, size_t len, uint8_t crc = CRC8_INIT);
+uint16_t crc16(const uint8_t* data, size_t len, uint16_t crc = CRC16_INIT);
+
+}  // namespace al

@@ -1,0 +1,48 @@
+// record.h -- the 25-byte location record and its fragments (SPEC §3).
+#pragma once
+
+#include <stdint.h>
+
+namespace al {
+
+static const uint8_t RECORD_LEN = 25;
+static const uint8_t CHUNK_MIN = 1;
+static const uint8_t CHUNK_MAX = 8;
+static const uint8_t FRAGMENT_PAYLOAD_MAX = 1 + CHUNK_MAX;  // SEQ + data
+static const uint8_t SEQ_LAST = 0x80;
+static const uint8_t SEQ_RESERVED = 0x60;
+static const uint8_t SEQ_OFFSET = 0x1F;
+
+struct RecordFields {
+  uint16_t id;
+  int32_t g[3];  // mm, signed 24-bit range
+  int32_t m[3];
+  uint16_t radius;
+  uint8_t layout;
+};
+
+// ID, Gx..Mz (i24 big-endian), R, LAYOUT, CRC16 over bytes 0..22.
+void record_pack(const RecordFields& f, uint8_t out[RECORD_LEN]);
+// ceil(25 / chunk); chunk outside 1..8 is clamped into it.
+uint8_t fragment_count(uint8_t chunk);
+// Payload (SEQ + data) of fragment k of the record; returns its length (0 if k is past the last).
+uint8_t fragment_payload(const uint8_t record[RECORD_LEN], uint8_t chunk, uint8_t k,
+                         uint8_t out[FRAGMENT_PAYLOAD_MAX]);
+
+// Receiver side (SPEC §3.2): places fragment bytes by OFFSET, knows the length from LAST, accepts the record
+// when every byte is present and the CRC16 holds. Returns from add(): -1 rejected fragment, 0 stored,
+// 1 a complete record with a good CRC16 is in record().
+class RecordAssembler {
+ public:
+  RecordAssembler() { reset(); }
+  void reset();
+  int8_t add(const uint8_t* payload, uint8_t len);
+  const uint8_t* record() const { return bytes_; }
+
+ private:
+  uint8_t bytes_[32];
+  uint32_t have_;
+  uint8_t length_;  // 0 = unknown
+};
+
+}  // namespace al

@@ -1,0 +1,136 @@
+// schedule.cpp -- see schedule.h.
+#include "schedule.h"
+
+#include <string.h>
+
+namespace al {
+
+uint16_t chip_period(uint16_t rate) {
+  if (!rate) return 0;
+  return (uint16_t)((AL_F_CPU + rate / 2) / rate);
+}
+
+ChipTiming dimming_timing(uint16_t rate, uint8_t dim) {
+  ChipTiming t;
+  t.period = chip_period(rate);
+  if (dim > 100) dim = 100;
+  if (dim <= 50) {
+    t.w_on = (uint16_t)((2UL * dim * t.period + 50) / 100);
+    t.w_off = 0;
+  } else {
+    t.w_on = t.period;
+    t.w_off = (uint16_t)(((2UL * dim - 100) * t.period + 50) / 100);
+  }
+  return t;
+}
+
+FreqTiming freq_timing(uint16_t freq, uint8_t dim) {
+  FreqTiming f;
+  f.period = freq ? (uint16_t)((AL_F_CPU + freq / 2) / freq) : 0;
+  if (dim > 100) dim = 100;
+  f.lit = (uint16_t)(((uint32_t)dim * f.period + 50) / 100);
+  return f;
+}
+
+LightProgram::LightProgram()
+    : pending_(0), frag_(0), beacons_(0), pat_(0), flags_(0), is_fragment_(false), since_switch_(0), frames_(0) {
+  memset(&cur_, 0, sizeof cur_);
+}
+
+void LightProgram::build(const Settings& s, Config& c) {
+  memset(&c, 0, sizeof c);
+  record_pack(settings_record(s), c.record);
+  c.id = s.id;
+  c.burst = s.burst;
+  c.chunk = s.chunk;
+  c.fragments = fragment_count(s.chunk);
+  c.pattern = s.pattern;
+  c.mode = s.mode;
+  c.rate = s.rate;
+  c.period_ms = s.period;
+  c.timing = dimming_timing(s.rate, s.dim);
+  c.freq = freq_timing(s.freq, s.dim);
+  uint32_t cycles = (uint32_t)s.period * (AL_F_CPU / 1000);
+  uint32_t p = c.timing.period ? c.timing.period : 1;
+  c.switch_chips = (cycles + p - 1) / p;
+}
+
+void LightProgram::apply(const Settings& s, bool restart) {
+  Config c;
+  build(s, c);
+  bool restart_count = restart || c.rate != cur_.rate || c.pattern != cur_.pattern ||
+                       c.period_ms != cur_.period_ms || c.mode != cur_.mode;
+  bool same = !restart_count && memcmp(&c, &cur_, sizeof c) == 0;
+  if (same) return;
+  memcpy(&cur_, &c, sizeof c);  // byte copy: padding included, so the memcmp above stays meaningful
+  // The schedule is rebuilt: the cycle starts again with `burst` beacons before fragment 0.
+  frag_ = 0;
+  beacons_ = 0;
+  if (restart_count) {
+    pat_ = 0;
+    since_switch_ = 0;
+  }
+  flags_ |= LIGHT_RECONFIG;
+}
+
+void LightProgram::begin(const Settings& s) {
+  pending_ = 0;
+  frames_ = 0;
+  apply(s, true);
+  enc_ = FrameEncoder();  // done(): the next chip starts a frame at chip 0
+}
+
+void LightProgram::update(const Settings& s) {
+  pending_ = &s;
+  if (cur_.mode == MODE_FREQ) {  // no frame boundaries in freq mode: apply now
+    apply(s, false);
+    pending_ = 0;
+  }
+}
+
+uint8_t LightProgram::pattern_mask() const {
+  if (cur_.pattern != PATTERN_ST) return MASK_ALL;
+  return pat_ ? MASK_B : MASK_A;
+}
+
+void LightProgram::start_frame() {
+  if (pending_) {
+    apply(*pending_, false);
+    pending_ = 0;
+  }
+  // Pattern rule (SPEC §5.2): at a frame boundary, advance when (c - c_s) * P >= period * 16000.
+  if (cur_.pattern == PATTERN_ST && since_switch_ >= cur_.switch_chips) {
+    pat_ ^= 1;
+    since_switch_ = 0;
+    flags_ |= LIGHT_PATTERN_SWITCH;
+  } else if (cur_.pattern != PATTERN_ST) {
+    pat_ = 0;
+  }
+  if (beacons_ < cur_.burst) {
+    enc_.start_short_beacon(cur_.id);
+    ++beacons_;
+    is_fragment_ = false;
+  } else {
+    uint8_t payload[FRAGMENT_PAYLOAD_MAX];
+    uint8_t n = fragment_payload(cur_.record, cur_.chunk, frag_, payload);
+    enc_.start_long(FT_FRAGMENT, payload, n);
+    beacons_ = 0;
+    is_fragment_ = true;
+    if (++frag_ >= cur_.fragments) frag_ = 0;
+  }
+  ++frames_;
+  flags_ |= LIGHT_FRAME_START;
+}
+
+LightChip LightProgram::next_chip() {
+  if (enc_.done()) start_frame();
+  LightChip c;
+  c.level = enc_.next_chip();
+  c.mask = pattern_mask();
+  c.flags = (uint8_t)(flags_ | (is_fragment_ ? LIGHT_FRAGMENT : 0));
+  flags_ = 0;
+  if (since_switch_ != 0xFFFFFFFFUL) ++since_switch_;
+  return c;
+}
+
+}  // namespace al

@@ -1,0 +1,101 @@
+// schedule.h -- what the luminaire sends (SPEC §1.2, §3.3, §4, §5): chip timing, the frame schedule, dimming,
+// space-time patterns and the frequency beacon, as a "light program" the transmitter pulls chips from.
+//
+// Use (from the main loop that refills the board's chip FIFO; not re-entrant, not for an ISR):
+//   static al::LightProgram light;
+//   light.begin(settings);                 // transmission starts: chip 0, pattern A, cycle start
+//   al::LightChip c = light.next_chip();   // per chip: level (1 ON / 0 OFF) and the channel mask
+//   port = c.level ? c.mask : 0;           // undimmed; dimmed: lit for w_on (ON) / w_off (OFF) cycles
+//   light.update(settings);                // after a SET/LOAD: applied at the next frame boundary
+// When a chip has LIGHT_RECONFIG set, chip_timing() (and mode()) may have changed from that chip on.
+// In mode freq no chips are sent: program the square wave from freq_timing() and freq_mask(); update()
+// then applies at once.
+#pragma once
+
+#include <stdint.h>
+
+#include "frames.h"
+#include "record.h"
+#include "settings.h"
+
+namespace al {
+
+static const uint32_t AL_F_CPU = 16000000UL;
+static const uint8_t MASK_ALL = 0x1F;  // pattern `all`
+static const uint8_t MASK_A = 0x07;    // pattern `st`, A: BODY, N, E
+static const uint8_t MASK_B = 0x13;    // pattern `st`, B: BODY, N, W
+
+struct ChipTiming {
+  uint16_t period;  // P, cycles per chip
+  uint16_t w_on;    // cycles lit at the start of an ON chip
+  uint16_t w_off;   // cycles lit at the start of an OFF chip
+};
+struct FreqTiming {
+  uint16_t period;  // T, cycles per square-wave period
+  uint16_t lit;     // cycles lit at the start of each period
+};
+
+// P = floor((F_CPU + r/2) / r) for r in 1000..50000 (SPEC §1.2); 0 for r = 0.
+uint16_t chip_period(uint16_t rate);
+// SPEC §4.
+ChipTiming dimming_timing(uint16_t rate, uint8_t dim);
+// SPEC §5.3.
+FreqTiming freq_timing(uint16_t freq, uint8_t dim);
+
+enum LightFlags : uint8_t {
+  LIGHT_FRAME_START = 1,  // first chip of a PRE + frame unit (a frame boundary)
+  LIGHT_FRAGMENT = 2,     // the current frame is a record fragment (else a short beacon)
+  LIGHT_RECONFIG = 4,     // new settings take effect from this chip on
+  LIGHT_PATTERN_SWITCH = 8,  // the pattern advanced at this frame boundary
+};
+
+struct LightChip {
+  uint8_t level;  // 1 ON, 0 OFF
+  uint8_t mask;   // channels of the current pattern (bit k = channel k)
+  uint8_t flags;  // LightFlags
+};
+
+class LightProgram {
+ public:
+  LightProgram();
+  void begin(const Settings& s);   // (re)start transmission now with these settings
+  void update(const Settings& s);  // keeps a pointer: `s` must stay alive until applied (static storage)
+  LightChip next_chip();
+
+  uint8_t mode() const { return cur_.mode; }
+  ChipTiming chip_timing() const { return cur_.timing; }
+  FreqTiming freq() const { return cur_.freq; }
+  uint8_t freq_mask() const { return cur_.pattern == PATTERN_ST ? MASK_A : MASK_ALL; }
+  uint8_t pattern_mask() const;
+  uint32_t frames_sent() const { return frames_; }
+  // Frames in one schedule cycle: fragments x (burst + 1).
+  uint16_t cycle_frames() const { return (uint16_t)cur_.fragments * (uint16_t)(cur_.burst + 1); }
+
+ private:
+  struct Config {
+    uint8_t record[RECORD_LEN];
+    uint16_t id;
+    uint8_t burst, chunk, fragments;
+    uint8_t pattern, mode;
+    uint16_t rate, period_ms;
+    ChipTiming timing;
+    FreqTiming freq;
+    uint32_t switch_chips;  // ceil(period * 16000 / P): chips from the last switch to the next
+  };
+  static void build(const Settings& s, Config& c);
+  void apply(const Settings& s, bool restart);
+  void start_frame();
+
+  Config cur_;
+  const Settings* pending_;
+  FrameEncoder enc_;
+  uint8_t frag_;      // next fragment index
+  uint8_t beacons_;   // beacons sent since the last fragment
+  uint8_t pat_;       // 0 = A, 1 = B
+  uint8_t flags_;     // flags for the next chip
+  bool is_fragment_;
+  uint32_t since_switch_;  // chips since the last pattern switch (saturating)
+  uint32_t frames_;
+};
+
+}  // namespace al

@@ -1,0 +1,353 @@
+// settings.cpp -- see settings.h.
+#include "settings.h"
+
+#include <string.h>
+
+#include "crc.h"
+
+namespace al {
+
+// NUL-separated words, indexed by Key / Pattern / Mode.
+static const char KEY_NAMES[] AL_FLASH =
+    "id\0gx\0gy\0gz\0mx\0my\0mz\0radius\0layout\0rate\0dim\0pattern\0period\0mode\0freq\0burst\0chunk\0"
+    "grid\0code";
+static const char PATTERN_NAMES[] AL_FLASH = "all\0st";
+static const char MODE_NAMES[] AL_FLASH = "vpa\0freq\0gopa";
+
+static const char* nth_word(const char* words, uint8_t k) { return flash_nth_word(words, k); }
+static uint8_t word_index(const char* words, uint8_t count, const char* tok, size_t len) {
+  return flash_word_index(words, count, tok, len);
+}
+
+const char* key_name(uint8_t key) { return nth_word(KEY_NAMES, key < KEY_COUNT ? key : 0); }
+uint8_t key_lookup(const char* tok, size_t len) { return word_index(KEY_NAMES, KEY_COUNT, tok, len); }
+const char* pattern_name(uint8_t p) { return nth_word(PATTERN_NAMES, p < PATTERN_COUNT ? p : 0); }
+const char* mode_name(uint8_t m) { return nth_word(MODE_NAMES, m < MODE_COUNT ? m : 0); }
+
+int8_t enum_lookup(uint8_t key, const char* tok, size_t len) {
+  uint8_t r;
+  if (key == K_PATTERN) {
+    r = word_index(PATTERN_NAMES, PATTERN_COUNT, tok, len);
+    return r < PATTERN_COUNT ? (int8_t)r : -1;
+  }
+  if (key == K_MODE) {
+    r = word_index(MODE_NAMES, MODE_COUNT, tok, len);
+    return r < MODE_COUNT ? (int8_t)r : -1;
+  }
+  return -1;
+}
+
+KeyKind key_kind(uint8_t key) {
+  switch (key) {
+    case K_PATTERN: case K_MODE: return KIND_ENUM;
+    case K_GRID: return KIND_GRID;
+    case K_CODE: return KIND_CODE;
+    default: return KIND_INT;
+  }
+}
+
+static const int32_t I24_MIN = -8388608L, I24_MAX = 8388607L;
+
+int32_t key_lo(uint8_t key) {
+  switch (key) {
+    case K_GX: case K_GY: case K_GZ: case K_MX: case K_MY: case K_MZ: return I24_MIN;
+    case K_RATE: return 1000;
+    case K_PERIOD: return 10;
+    case K_FREQ: return 1250;
+    case K_PATTERN: case K_MODE: return 0;
+    default: return 1;  // id radius layout dim burst chunk
+  }
+}
+
+int32_t key_hi(uint8_t key) {
+  switch (key) {
+    case K_ID: return 65534L;
+    case K_GX: case K_GY: case K_GZ: case K_MX: case K_MY: case K_MZ: return I24_MAX;
+    case K_RADIUS: return 65535L;
+    case K_LAYOUT: return 255;
+    case K_RATE: return 50000L;
+    case K_DIM: return 100;
+    case K_PERIOD: return 10000;
+    case K_FREQ: return 25000;
+    case K_BURST: case K_CHUNK: return 8;
+    case K_PATTERN: return PATTERN_COUNT - 1;
+    case K_MODE: return MODE_COUNT - 1;
+    default: return 0;
+  }
+}
+
+int32_t settings_get_int(const Settings& s, uint8_t key) {
+  switch (key) {
+    case K_ID: return s.id;
+    case K_GX: case K_GY: case K_GZ: return s.g[key - K_GX];
+    case K_MX: case K_MY: case K_MZ: return s.m[key - K_MX];
+    case K_RADIUS: return s.radius;
+    case K_LAYOUT: return s.layout;
+    case K_RATE: return s.rate;
+    case K_DIM: return s.dim;
+    case K_PATTERN: return s.pattern;
+    case K_PERIOD: return s.period;
+    case K_MODE: return s.mode;
+    case K_FREQ: return s.freq;
+    case K_BURST: return s.burst;
+    case K_CHUNK: return s.chunk;
+    default: return 0;
+  }
+}
+
+void settings_set_int(Settings& s, uint8_t key, int32_t v) {
+  switch (key) {
+    case K_ID: s.id = (uint16_t)v; break;
+    case K_GX: case K_GY: case K_GZ: s.g[key - K_GX] = v; break;
+    case K_MX: case K_MY: case K_MZ: s.m[key - K_MX] = v; break;
+    case K_RADIUS: s.radius = (uint16_t)v; break;
+    case K_LAYOUT: s.layout = (uint8_t)v; break;
+    case K_RATE: s.rate = (uint16_t)v; break;
+    case K_DIM: s.dim = (uint8_t)v; break;
+    case K_PATTERN: s.pattern = (uint8_t)v; break;
+    case K_PERIOD: s.period = (uint16_t)v; break;
+    case K_MODE: s.mode = (uint8_t)v; break;
+    case K_FREQ: s.freq = (uint16_t)v; break;
+    case K_BURST: s.burst = (uint8_t)v; break;
+    case K_CHUNK: s.chunk = (uint8_t)v; break;
+    default: break;
+  }
+}
+
+void settings_print_value(Output& out, const Settings& s, uint8_t key) {
+  switch (key_kind(key)) {
+    case KIND_INT: out_i32(out, settings_get_int(s, key)); break;
+    case KIND_ENUM: out_flash(out, key == K_PATTERN ? pattern_name(s.pattern) : mode_name(s.mode)); break;
+    case KIND_GRID: {
+      char t[3] = {(char)('0' + s.grid_m % 10), 'x', (char)('0' + s.grid_n % 10)};
+      out.write(t, 3);
+      break;
+    }
+    case KIND_CODE: {
+      static const char LETTERS[] AL_FLASH = "RGB?";
+      char buf[16];
+      uint8_t n = 0;
+      uint8_t leds = (uint8_t)(s.grid_m * s.grid_n);
+      for (uint8_t k = 0; k < 64; ++k) {
+        uint8_t v = gopa_led(s.code, k);
+        if (v == GOPA_UNUSED && k >= leds) break;  // the code ends at the first unused LED after the grid
+        buf[n++] = (char)flash_byte(LETTERS + v);
+        if (n == sizeof buf) {
+          out.write(buf, n);
+          n = 0;
+        }
+      }
+      if (n) out.write(buf, n);
+      break;
+    }
+  }
+}
+
+void settings_defaults(Settings& s) {
+  memset(&s, 0, sizeof s);
+  s.id = 1;
+  s.g[2] = 3000;
+  s.m[1] = 150;
+  s.m[2] = 3000;
+  s.radius = 150;
+  s.layout = 1;
+  s.rate = 50000;
+  s.dim = 50;
+  s.pattern = PATTERN_ST;
+  s.period = 100;
+  s.mode = MODE_VPA;
+  s.freq = 5000;
+  s.burst = 2;
+  s.chunk = 4;
+  s.grid_m = 6;
+  s.grid_n = 3;
+  static const char DEFAULT_CODE[] AL_FLASH = "RRRGBGBRBGBGBGRGBR";
+  char text[18];
+  for (uint8_t i = 0; i < sizeof text; ++i) text[i] = (char)flash_byte(DEFAULT_CODE + i);
+  gopa_pack_text(text, sizeof text, s.code);
+}
+
+bool settings_equal(const Settings& a, const Settings& b) {
+  for (uint8_t i = 0; i < 3; ++i)
+    if (a.g[i] != b.g[i] || a.m[i] != b.m[i]) return false;
+  return a.id == b.id && a.radius == b.radius && a.rate == b.rate && a.period == b.period &&
+         a.freq == b.freq && a.layout == b.layout && a.dim == b.dim && a.pattern == b.pattern &&
+         a.mode == b.mode && a.burst == b.burst && a.chunk == b.chunk && a.grid_m == b.grid_m &&
+         a.grid_n == b.grid_n && memcmp(a.code, b.code, sizeof a.code) == 0;
+}
+
+RecordFields settings_record(const Settings& s) {
+  RecordFields f;
+  f.id = s.id;
+  for (uint8_t i = 0; i < 3; ++i) {
+    f.g[i] = s.g[i];
+    f.m[i] = s.m[i];
+  }
+  f.radius = s.radius;
+  f.layout = s.layout;
+  return f;
+}
+
+bool settings_in_range(const Settings& s) {
+  for (uint8_t k = 0; k < K_GRID; ++k) {
+    int32_t v = settings_get_int(s, k);
+    if (v < key_lo(k) || v > key_hi(k)) return false;
+  }
+  return gopa_check_packed(s.code, s.grid_m, s.grid_n) == GOPA_OK;
+}
+
+Consistency settings_consistency(const Settings& s) {
+  int64_t d2 = 0;
+  for (uint8_t i = 0; i < 3; ++i) {
+    int64_t d = (int64_t)s.m[i] - s.g[i];
+    d2 += d * d;
+  }
+  int64_t lo = (int64_t)s.radius - 2;
+  if (lo < 0) lo = 0;
+  int64_t hi = (int64_t)s.radius + 2;
+  if (d2 < lo * lo || d2 > hi * hi) return INCONSISTENT_RIM;
+  if (gopa_check_packed(s.code, s.grid_m, s.grid_n) != GOPA_OK) return INCONSISTENT_CODE;
+  return CONSISTENT;
+}
+
+// ---- blob ----
+static void put16(uint8_t* p, uint16_t v) {
+  p[0] = (uint8_t)(v >> 8);
+  p[1] = (uint8_t)v;
+}
+static uint16_t get16(const uint8_t* p) { return (uint16_t)((p[0] << 8) | p[1]); }
+static int32_t get24(const uint8_t* p) {
+  uint32_t u = ((uint32_t)p[0] << 16) | ((uint32_t)p[1] << 8) | p[2];
+  if (u & 0x800000UL) u |= 0xFF000000UL;
+  return (int32_t)u;
+}
+
+void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
+  // ID, G, M, R, LAYOUT are the first 23 record bytes.
+  uint8_t rec[RECORD_LEN];
+  record_pack(settings_record(s), rec);
+  memcpy(out, rec, 23);
+  put16(out + 23, s.rate);
+  out[25] = s.dim;
+  out[26] = s.pattern;
+  put16(out + 27, s.period);
+  out[29] = s.mode;
+  put16(out + 30, s.freq);
+  out[32] = s.burst;
+  out[33] = s.chunk;
+  out[34] = s.grid_m;
+  out[35] = s.grid_n;
+  memcpy(out + 36, s.code, GOPA_PACKED_LEN);
+}
+static_assert(36 + GOPA_PACKED_LEN == BLOB_LEN, "blob layout");
+
+bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
+  Settings t;
+  memset(&t, 0, sizeof t);
+  t.id = get16(in);
+  for (uint8_t i = 0; i < 3; ++i) {
+    t.g[i] = get24(in + 2 + 3 * i);
+    t.m[i] = get24(in + 11 + 3 * i);
+  }
+  t.radius = get16(in + 20);
+  t.layout = in[22];
+  t.rate = get16(in + 23);
+  t.dim = in[25];
+  t.pattern = in[26];
+  t.period = get16(in + 27);
+  t.mode = in[29];
+  t.freq = get16(in + 30);
+  t.burst = in[32];
+  t.chunk = in[33];
+  t.grid_m = in[34];
+  t.grid_n = in[35];
+  memcpy(t.code, in + 36, GOPA_PACKED_LEN);
+  if (!settings_in_range(t)) return false;
+  s = t;
+  return true;
+}
+
+void slot_pack(const Settings& s, uint16_t seq, uint8_t out[SLOT_LEN]) {
+  out[0] = SLOT_MAGIC0;
+  out[1] = SLOT_MAGIC1;
+  out[2] = SLOT_LAYOUT_VERSION;
+  put16(out + 3, seq);
+  out[5] = BLOB_LEN;
+  blob_pack(s, out + 6);
+  put16(out + 58, crc16(out, 58));
+}
+
+bool slot_unpack(const uint8_t in[SLOT_LEN], Settings* s, uint16_t* seq) {
+  if (in[0] != SLOT_MAGIC0 || in[1] != SLOT_MAGIC1 || in[2] != SLOT_LAYOUT_VERSION || in[5] != BLOB_LEN)
+    return false;
+  if (crc16(in, 58) != get16(in + 58)) return false;
+  Settings t;
+  if (!blob_unpack(in + 6, t)) return false;
+  if (s) *s = t;
+  if (seq) *seq = get16(in + 3);
+  return true;
+}
+
+bool seq_newer(uint16_t a, uint16_t b) {
+  uint16_t d = (uint16_t)(a - b);
+  return d >= 1 && d <= 32767;
+}
+
+// ---- EEPROM ----
+bool eeprom_read_slot(Eeprom& ee, uint8_t slot, Settings* s, uint16_t* seq) {
+  uint8_t buf[SLOT_LEN];
+  for (uint8_t i = 0; i < SLOT_LEN; ++i) buf[i] = ee.read((uint16_t)(slot_addr(slot) + i));
+  return slot_unpack(buf, s, seq);
+}
+
+SlotChoice eeprom_load(Eeprom& ee, Settings* s) {
+  SlotChoice best = {false, 0, 0};
+  for (uint8_t slot = 0; slot < 2; ++slot) {
+    uint16_t seq;
+    if (!eeprom_read_slot(ee, slot, 0, &seq)) continue;
+    if (!best.valid || seq_newer(seq, best.seq)) {
+      best.valid = true;
+      best.slot = slot;
+      best.seq = seq;
+    }
+  }
+  if (best.valid && s) eeprom_read_slot(ee, best.slot, s, 0);
+  return best;
+}
+
+uint8_t eeprom_valid_slots(Eeprom& ee) {
+  return (uint8_t)(eeprom_read_slot(ee, 0, 0, 0) + eeprom_read_slot(ee, 1, 0, 0));
+}
+
+void eeprom_save_target(Eeprom& ee, uint8_t* slot, uint16_t* seq) {
+  SlotChoice cur = eeprom_load(ee, 0);
+  *slot = cur.valid ? (uint8_t)(1 - cur.slot) : 0;
+  *seq = cur.valid ? (uint16_t)(cur.seq + 1) : 1;
+}
+
+bool eeprom_save(Eeprom& ee, const Settings& s, uint8_t* slot, uint16_t* seq) {
+  eeprom_save_target(ee, slot, seq);
+  uint8_t buf[SLOT_LEN];
+  slot_pack(s, *seq, buf);
+  uint16_t base = slot_addr(*slot);
+  for (uint8_t i = 0; i < SLOT_LEN; ++i) ee.write((uint16_t)(base + i), buf[i]);
+  for (uint8_t i = 0; i < SLOT_LEN; ++i)
+    if (ee.read((uint16_t)(base + i)) != buf[i]) return false;
+  return true;
+}
+
+bool eeprom_read_serial(Eeprom& ee, uint32_t* serial) {
+  uint8_t b[5];
+  for (uint8_t i = 0; i < 5; ++i) b[i] = ee.read((uint16_t)(SERIAL_ADDR + i));
+  if (crc8(b, 4) != b[4]) return false;
+  if (serial) *serial = ((uint32_t)b[0] << 24) | ((uint32_t)b[1] << 16) | ((uint32_t)b[2] << 8) | b[3];
+  return true;
+}
+
+void eeprom_write_serial(Eeprom& ee, uint32_t serial) {
+  uint8_t b[5] = {(uint8_t)(serial >> 24), (uint8_t)(serial >> 16), (uint8_t)(serial >> 8), (uint8_t)serial, 0};
+  b[4] = crc8(b, 4);
+  for (uint8_t i = 0; i < 5; ++i) ee.write((uint16_t)(SERIAL_ADDR + i), b[i]);
+}
+
+}  // namespace al
