@@ -27,6 +27,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/inotify.h>
+#include <sys/ioctl.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -52,12 +53,14 @@
 enum { EXIT_OK = 0, EXIT_USAGE = 2, EXIT_CRASH = 3, EXIT_SETUP = 4 };
 
 static volatile sig_atomic_t g_stop = 0;
+static volatile sig_atomic_t g_go = 0; /* SIGUSR1: the client is ready, stop holding the CPU */
 static int g_verbose = 0;
 
 static struct {
   avr_t* avr;
   uint64_t cycle_base; /* cycles accumulated before the last reset (avr->cycle restarts) */
   uint64_t last_avr_cycle;
+  int client_seen;
   uint64_t resets;
   /* pty */
   int master, slave;
@@ -118,8 +121,10 @@ static avr_cycle_count_t pace(avr_t* avr, avr_cycle_count_t when, void* param) {
 }
 
 static void on_signal(int sig) {
-  (void)sig;
-  g_stop = 1;
+  if (sig == SIGUSR1)
+    g_go = 1;
+  else
+    g_stop = 1;
 }
 
 /* simavr's own messages: to stderr with a prefix, filtered by -v. */
@@ -275,7 +280,8 @@ static void pty_open(void) {
 
 /* Hold the CPU until a client has opened (and, as pyserial and avrdude do, configured) the pty, so
  * that its flush-on-open cannot eat the boot banner. With a bootloader, wait for the client's first
- * byte instead (avrdude sends its sync only after its DTR dance). */
+ * byte instead (avrdude sends its sync only after its DTR dance). A client that can signal us sends
+ * SIGUSR1 once its port is open: that is exact, the termios heuristic only a fallback. */
 static void wait_client(void) {
   struct termios initial, cur;
   tcgetattr(S.slave, &initial);
@@ -283,7 +289,7 @@ static void wait_client(void) {
   if (ino >= 0) inotify_add_watch(ino, S.slave_path, IN_OPEN);
   int opened = 0, configured = 0;
   double t_open = 0, t_conf = 0;
-  while (!g_stop) {
+  while (!g_stop && !g_go) {
     char evbuf[512];
     if (ino >= 0 && read(ino, evbuf, sizeof evbuf) > 0 && !opened) {
       opened = 1;
@@ -301,12 +307,13 @@ static void wait_client(void) {
       if ((opened || configured) && poll(&p, 1, 0) == 1 && (p.revents & POLLIN)) break;
       if (configured && t - t_conf > 5.0) break;
     } else {
-      if (configured && t - t_conf > 0.05) break;        /* its flush has happened by now */
+      if (configured && t - t_conf > 0.25) break;        /* its flush has happened by now */
       if (opened && !configured && t - t_open > 0.3) break; /* a client that never configures */
     }
     usleep(2000);
   }
   if (ino >= 0) close(ino);
+  S.client_seen = !g_stop;
   if (g_verbose) fprintf(stderr, "arclight-simboard: client attached\n");
 }
 
@@ -491,6 +498,7 @@ static void usage(FILE* f) {
   fputs("usage: arclight-simboard [options] [FIRMWARE.elf|FIRMWARE.hex]\n"
         "  --bootloader optiboot|FILE.hex  load a bootloader (boot section), start in it with MCUSR.EXTRF\n"
         "  --wait-client                 hold the CPU until a client opened and configured the pty\n"
+        "                                (or until SIGUSR1, sent by a client once its port is open)\n"
         "  --record FILE                 record PB0..PB4 and PD7 changes: CSV (cycle,portb,pd7) or .vcd\n"
         "  --cycles N | --duration-ms MS stop after this much simulated time (default: until a signal)\n"
         "  --reset-at CYCLE              reset the MCU at this cycle (repeatable)\n"
@@ -612,6 +620,7 @@ int main(int argc, char** argv) {
   sa.sa_handler = on_signal;
   sigaction(SIGTERM, &sa, NULL);
   sigaction(SIGINT, &sa, NULL);
+  sigaction(SIGUSR1, &sa, NULL);
   signal(SIGPIPE, SIG_IGN);
 
   pty_open();
@@ -658,6 +667,13 @@ int main(int argc, char** argv) {
   }
   double dt = wall_s() - t0;
   uint64_t ran = now_cycle() - c0;
+  /* Closing the master hangs the pty up, which discards unread input: give an attached client up to
+   * 1 s to read what the firmware sent last. */
+  for (double t_end = wall_s() + 1.0; S.client_seen && !g_stop && wall_s() < t_end; usleep(2000)) {
+    int pending = 0;
+    pty_flush_out();
+    if (S.out_tail == S.out_head && (ioctl(S.slave, FIONREAD, &pending) != 0 || pending == 0)) break;
+  }
   pty_flush_out();
   if (S.rec) fclose(S.rec);
   if (S.uart_log) fclose(S.uart_log);

@@ -71,6 +71,7 @@ def open_port(url: str, baudrate: int = DEFAULT_BAUD, timeout: float | None = 2.
             board.close()
             raise
         port.board = board
+        board.release()  # the port is open and flushed: start the CPU, nothing is lost
         return port
     try:
         return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout)

@@ -255,7 +255,14 @@ class SimBoard:
 
         if self.pty is None:
             raise SimBoardError("SimBoard not started: no pty yet")
-        return serial.Serial(self.pty, baudrate=baudrate, timeout=timeout)
+        port = serial.Serial(self.pty, baudrate=baudrate, timeout=timeout)
+        self.release()
+        return port
+
+    def release(self) -> None:
+        """Tell a wait_client harness that the client's port is open (SIGUSR1): the CPU starts now."""
+        if self.wait_client and self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGUSR1)
 
     def waveform(self) -> PinWaveform:
         """The recorded pin waveform (complete once the harness has stopped)."""

@@ -1,0 +1,202 @@
+"""The real firmware ELF on the simulated board: banner over pyserial, chip-edge timing, parallel runs,
+resets with EEPROM kept, and avrdude flashing through optiboot."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arclight.board import SimBoard, SimBoardError, open_port
+from arclight.board.simboard import find_harness
+
+ROOT = Path(__file__).resolve().parents[2]
+FIRMWARE = ROOT / "firmware"
+BUILD = FIRMWARE / "build"
+BANNER = b"ARCLIGHT BOOT fw=0.1.0 proto=1"
+CYCLES_PER_CHIP = 320  # 16 MHz / 50 kchips/s
+SELFTEST_ELF = BUILD / "sim" / "selftest_eeprom_counter.elf"
+UNO_HEX = BUILD / "uno" / "arclight_luminaire.hex"
+
+
+def _missing_toolchain() -> str | None:
+    """Why the simulated board cannot run here, or None."""
+    for tool in ("make", "avr-gcc", "gcc"):
+        if shutil.which(tool) is None:
+            return f"{tool} not installed (`make setup`: gcc-avr avr-libc gcc)"
+    if not Path("/usr/include/simavr/sim_avr.h").is_file():
+        return "libsimavr-dev not installed (`make setup`)"
+    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
+        return "arduino-core-avr not installed (`make setup`)"
+    return None
+
+
+pytestmark = [pytest.mark.sim, pytest.mark.skipif(_missing_toolchain() is not None, reason=str(_missing_toolchain()))]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built() -> None:
+    """Build the firmware and the harness once (quick when up to date)."""
+    proc = subprocess.run(["make", "-C", str(FIRMWARE), "all", "sim"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def edge_errors(cycles: np.ndarray, period: int) -> np.ndarray:
+    """Each edge's distance in cycles from the ideal chip grid anchored at the first edge."""
+    rel = cycles.astype(np.int64) - int(cycles[0])
+    return rel - np.round(rel / period).astype(np.int64) * period
+
+
+def test_boot_banner_over_pyserial() -> None:
+    port = open_port("sim://uno")
+    try:
+        line = port.readline()
+        assert line.rstrip(b"\r\n") == BANNER
+    finally:
+        port.close()
+    assert getattr(port, "board", None) is None  # closing the port stopped the harness
+
+
+def test_nano_build_boots_too() -> None:
+    with SimBoard(board="nano", duration_ms=5) as board:
+        board.wait(timeout=20)
+        assert BANNER in board.uart_output()
+
+
+def test_chip_edges_on_ideal_grid() -> None:
+    with SimBoard(record=True, duration_ms=200) as board:
+        assert board.wait(timeout=30) == 0
+        wave = board.waveform()
+        speed = board.speed()
+    assert wave.channels[0] == 0
+    started = wave.cycle > 0
+    cyc, chans = wave.cycle[started], wave.channels[started]
+    # Idle Manchester pattern: every chip flips all five channels together, 1,0,1,0...
+    assert set(np.unique(chans).tolist()) == {0x00, 0x1F}
+    assert np.all(chans[1:] != chans[:-1])
+    # The first store is the direct write in board_chip_timer_start(); the grid starts at the ISR's.
+    isr = cyc[1:]
+    err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
+    p50, p999, worst = np.percentile(err, 50), np.percentile(err, 99.9), int(err.max())
+    print(f"\nchip edges: n={isr.size} p50={p50:.0f} p99.9={p999:.1f} max={worst} cycles; "
+          f"harness {speed}x real time")
+    expected = (200 * 16_000 - int(isr[0])) // CYCLES_PER_CHIP
+    assert abs(isr.size - expected) <= 2, (isr.size, expected)
+    assert worst <= 16, f"edge error {worst} cycles exceeds 1 us"
+    # No edge missing: consecutive edges are exactly one chip apart, give or take the jitter.
+    gaps = np.diff(isr.astype(np.int64))
+    assert np.all(np.abs(gaps - CYCLES_PER_CHIP) <= 2 * 16)
+    assert speed is not None and speed > 1.0, f"harness slower than real time: {speed}"
+
+
+def test_two_harnesses_in_parallel_do_not_collide() -> None:
+    a = SimBoard(record=True, duration_ms=40, wait_client=True)
+    b = SimBoard(record=True, duration_ms=40, wait_client=True)
+    with a, b:
+        assert a.pty != b.pty and a.workdir != b.workdir
+        pa, pb = a.open_serial(), b.open_serial()
+        try:
+            assert pa.readline().rstrip() == BANNER
+            assert pb.readline().rstrip() == BANNER
+        finally:
+            pa.close()
+            pb.close()
+        assert a.wait(timeout=30) == 0 and b.wait(timeout=30) == 0
+        wa, wb = a.waveform(), b.waveform()
+    # Same firmware, same simulated time: the two recordings match change for change.
+    assert len(wa) > 1000
+    assert np.array_equal(wa.as_array(), wb.as_array())
+
+
+def test_reset_at_restarts_firmware_and_keeps_eeprom() -> None:
+    image = bytes((i * 7 + 3) & 0xFF for i in range(1024))
+    resets = [400_000, 1_000_003]
+    with SimBoard(record=True, duration_ms=100, reset_at=resets, eeprom=image) as board:
+        assert board.wait(timeout=30) == 0
+        out = board.uart_output()
+        wave = board.waveform()
+        assert board.eeprom() == image
+        assert board.stderr().count("RESET at cycle") == 2
+    assert out.count(BANNER) == 3
+    # The LEDs go dark at each reset and the idle pattern resumes after the reboot.
+    for r in resets:
+        at = int(np.searchsorted(wave.cycle, r + 4, side="right")) - 1  # state just after the reset
+        assert wave.channels[at] == 0
+        nxt = int(wave.cycle[at + 1])  # dark while the firmware reboots (~52k cycles to the first chip)
+        assert 40_000 < nxt - r < 60_000
+        assert wave.channels[at + 1] == 0x1F
+
+
+def test_firmware_eeprom_writes_survive_resets(tmp_path: Path) -> None:
+    # Harness self-test firmware: counts boots in EEPROM byte 0 and prints BOOTCOUNT n.
+    ee = tmp_path / "ee.bin"
+    with SimBoard(SELFTEST_ELF, duration_ms=40, reset_at=[100_000, 300_000, 500_000], eeprom=ee) as board:
+        assert board.wait(timeout=30) == 0
+        out = board.uart_output()
+    assert re.findall(rb"BOOTCOUNT (\d+)", out) == [b"1", b"2", b"3", b"4"]
+    assert ee.read_bytes()[0] == 4
+    with SimBoard(SELFTEST_ELF, duration_ms=5, eeprom=ee) as board:  # a later run continues from the file
+        board.wait(timeout=30)
+        assert b"BOOTCOUNT 5" in board.uart_output()
+
+
+@pytest.mark.skipif(shutil.which("avrdude") is None, reason="avrdude not installed (`make setup`)")
+def test_avrdude_flashes_through_optiboot_and_image_boots() -> None:
+    with SimBoard(bootloader="optiboot", wait_client=True) as board:  # empty application flash
+        t0 = time.monotonic()
+        proc = subprocess.run(
+            ["timeout", "60", "avrdude", "-c", "arduino", "-p", "m328p", "-P", str(board.pty), "-b", "115200",
+             "-D", "-U", f"flash:w:{UNO_HEX}:i"],
+            capture_output=True, text=True,
+        )
+        took = time.monotonic() - t0
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        assert re.search(r"\d+ bytes of flash verified", proc.stderr), proc.stderr[-2000:]
+        print(f"\navrdude flashed and verified {UNO_HEX.stat().st_size} B of hex in {took:.2f} s")
+        # optiboot leaves through a watchdog reset; the flashed image then boots and prints its banner.
+        board.wait_uart(BANNER, timeout=10)
+
+
+def test_bad_inputs_give_clear_errors(tmp_path: Path) -> None:
+    with pytest.raises(SimBoardError, match="make firmware"):
+        SimBoard(tmp_path / "missing.elf")
+    with pytest.raises(SimBoardError, match="board must be one of"):
+        open_port("sim://mega")
+    with pytest.raises(SimBoardError, match="unknown sim:// option"):
+        open_port("sim://uno?speed=9")
+    harness = find_harness()
+    proc = subprocess.run([str(harness), "--cycles", "-5", "x.elf"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "non-negative integer" in proc.stderr
+    proc = subprocess.run([str(harness), str(tmp_path / "nope.elf")], capture_output=True, text=True)
+    assert proc.returncode != 0 and "make firmware" in proc.stderr
+    proc = subprocess.run([str(harness)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "--bootloader" in proc.stderr
+
+
+def test_harness_stops_cleanly_on_sigterm() -> None:
+    board = SimBoard().start()  # no budget: runs until told to stop
+    time.sleep(0.3)
+    assert board.running
+    assert board.stop() == 0
+    assert board.done_line is not None and "reason=signal" in board.done_line
+    board.close()
+    assert not os.path.exists(board.workdir)
+
+
+def test_sim_command_records(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from arclight.commands import sim
+
+    parser = argparse.ArgumentParser(prog="arclight sim")
+    sim.register(parser)
+    csv = tmp_path / "pins.csv"
+    args = parser.parse_args(["board", "--record", str(csv), "--duration-ms", "10", "--no-wait"])
+    assert sim.run(args) == 0
+    assert capsys.readouterr().out.startswith("PTY /dev/pts/")
+    assert csv.read_text().startswith("cycle,portb,pd7\n0,0,0\n")
