@@ -11,13 +11,13 @@ bool gopa_grid_ok(uint8_t m, uint8_t n) {
   return leds <= GOPA_LEDS_MAX && leds % 3 == 0;
 }
 
+// ifs, not a switch: gcc would make a 49-byte lookup table of the switch, which AVR keeps in RAM.
 static uint8_t letter_value(char c) {
-  switch (c) {
-    case 'R': case 'r': return GOPA_R;
-    case 'G': case 'g': return GOPA_G;
-    case 'B': case 'b': return GOPA_B;
-    default: return GOPA_UNUSED;
-  }
+  c = (char)(c & ~0x20);  // upper-case (letters only matter)
+  if (c == 'R') return GOPA_R;
+  if (c == 'G') return GOPA_G;
+  if (c == 'B') return GOPA_B;
+  return GOPA_UNUSED;
 }
 
 void gopa_pack_text(const char* code, size_t len, uint8_t out[GOPA_PACKED_LEN]) {

@@ -1,6 +1,7 @@
 // settings.cpp -- see settings.h.
 #include "settings.h"
 
+#include <stddef.h>
 #include <string.h>
 
 #include "crc.h"
@@ -37,80 +38,79 @@ int8_t enum_lookup(uint8_t key, const char* tok, size_t len) {
   return -1;
 }
 
-KeyKind key_kind(uint8_t key) {
-  switch (key) {
-    case K_PATTERN: case K_MODE: return KIND_ENUM;
-    case K_GRID: return KIND_GRID;
-    case K_CODE: return KIND_CODE;
-    default: return KIND_INT;
-  }
+// Per-key descriptor in flash: where the field is in Settings, its size and its range (SPEC §6.4). Tables
+// instead of switches: gcc turns value switches into lookup tables that AVR keeps in RAM.
+struct KeyDesc {
+  uint8_t offset;  // offsetof(Settings, field)
+  uint8_t size;    // 1, 2 or 4 bytes (4 = signed i24 held in an int32_t)
+  uint8_t kind;    // KeyKind
+  int32_t lo, hi;
+};
+#define AL_KEY(field, size, kind, lo, hi) {(uint8_t)offsetof(Settings, field), size, kind, lo, hi}
+static const KeyDesc KEY_DESC[KEY_COUNT] AL_FLASH = {
+    AL_KEY(id, 2, KIND_INT, 1, 65534L),
+    AL_KEY(g[0], 4, KIND_INT, -8388608L, 8388607L),
+    AL_KEY(g[1], 4, KIND_INT, -8388608L, 8388607L),
+    AL_KEY(g[2], 4, KIND_INT, -8388608L, 8388607L),
+    AL_KEY(m[0], 4, KIND_INT, -8388608L, 8388607L),
+    AL_KEY(m[1], 4, KIND_INT, -8388608L, 8388607L),
+    AL_KEY(m[2], 4, KIND_INT, -8388608L, 8388607L),
+    AL_KEY(radius, 2, KIND_INT, 1, 65535L),
+    AL_KEY(layout, 1, KIND_INT, 1, 255),
+    AL_KEY(rate, 2, KIND_INT, 1000, 50000L),
+    AL_KEY(dim, 1, KIND_INT, 1, 100),
+    AL_KEY(pattern, 1, KIND_ENUM, 0, PATTERN_COUNT - 1),
+    AL_KEY(period, 2, KIND_INT, 10, 10000),
+    AL_KEY(mode, 1, KIND_ENUM, 0, MODE_COUNT - 1),
+    AL_KEY(freq, 2, KIND_INT, 1250, 25000),
+    AL_KEY(burst, 1, KIND_INT, 1, 8),
+    AL_KEY(chunk, 1, KIND_INT, 1, 8),
+    AL_KEY(grid_m, 2, KIND_GRID, 0, 0),
+    AL_KEY(code, 16, KIND_CODE, 0, 0),
+};
+#undef AL_KEY
+
+static KeyDesc key_desc(uint8_t key) {
+  KeyDesc d;
+  if (key >= KEY_COUNT) key = 0;
+  uint8_t* p = (uint8_t*)&d;
+  const uint8_t* f = (const uint8_t*)&KEY_DESC[key];
+  for (uint8_t i = 0; i < sizeof d; ++i) p[i] = flash_byte(f + i);
+  return d;
 }
 
-static const int32_t I24_MIN = -8388608L, I24_MAX = 8388607L;
-
-int32_t key_lo(uint8_t key) {
-  switch (key) {
-    case K_GX: case K_GY: case K_GZ: case K_MX: case K_MY: case K_MZ: return I24_MIN;
-    case K_RATE: return 1000;
-    case K_PERIOD: return 10;
-    case K_FREQ: return 1250;
-    case K_PATTERN: case K_MODE: return 0;
-    default: return 1;  // id radius layout dim burst chunk
-  }
-}
-
-int32_t key_hi(uint8_t key) {
-  switch (key) {
-    case K_ID: return 65534L;
-    case K_GX: case K_GY: case K_GZ: case K_MX: case K_MY: case K_MZ: return I24_MAX;
-    case K_RADIUS: return 65535L;
-    case K_LAYOUT: return 255;
-    case K_RATE: return 50000L;
-    case K_DIM: return 100;
-    case K_PERIOD: return 10000;
-    case K_FREQ: return 25000;
-    case K_BURST: case K_CHUNK: return 8;
-    case K_PATTERN: return PATTERN_COUNT - 1;
-    case K_MODE: return MODE_COUNT - 1;
-    default: return 0;
-  }
-}
+KeyKind key_kind(uint8_t key) { return (KeyKind)key_desc(key).kind; }
+int32_t key_lo(uint8_t key) { return key_desc(key).lo; }
+int32_t key_hi(uint8_t key) { return key_desc(key).hi; }
 
 int32_t settings_get_int(const Settings& s, uint8_t key) {
-  switch (key) {
-    case K_ID: return s.id;
-    case K_GX: case K_GY: case K_GZ: return s.g[key - K_GX];
-    case K_MX: case K_MY: case K_MZ: return s.m[key - K_MX];
-    case K_RADIUS: return s.radius;
-    case K_LAYOUT: return s.layout;
-    case K_RATE: return s.rate;
-    case K_DIM: return s.dim;
-    case K_PATTERN: return s.pattern;
-    case K_PERIOD: return s.period;
-    case K_MODE: return s.mode;
-    case K_FREQ: return s.freq;
-    case K_BURST: return s.burst;
-    case K_CHUNK: return s.chunk;
-    default: return 0;
+  KeyDesc d = key_desc(key);
+  const uint8_t* p = (const uint8_t*)&s + d.offset;
+  if (d.size == 1) return *p;
+  if (d.size == 2) {
+    uint16_t v;
+    memcpy(&v, p, 2);
+    return v;
   }
+  if (d.size == 4) {
+    int32_t v;
+    memcpy(&v, p, 4);
+    return v;
+  }
+  return 0;
 }
 
 void settings_set_int(Settings& s, uint8_t key, int32_t v) {
-  switch (key) {
-    case K_ID: s.id = (uint16_t)v; break;
-    case K_GX: case K_GY: case K_GZ: s.g[key - K_GX] = v; break;
-    case K_MX: case K_MY: case K_MZ: s.m[key - K_MX] = v; break;
-    case K_RADIUS: s.radius = (uint16_t)v; break;
-    case K_LAYOUT: s.layout = (uint8_t)v; break;
-    case K_RATE: s.rate = (uint16_t)v; break;
-    case K_DIM: s.dim = (uint8_t)v; break;
-    case K_PATTERN: s.pattern = (uint8_t)v; break;
-    case K_PERIOD: s.period = (uint16_t)v; break;
-    case K_MODE: s.mode = (uint8_t)v; break;
-    case K_FREQ: s.freq = (uint16_t)v; break;
-    case K_BURST: s.burst = (uint8_t)v; break;
-    case K_CHUNK: s.chunk = (uint8_t)v; break;
-    default: break;
+  KeyDesc d = key_desc(key);
+  uint8_t* p = (uint8_t*)&s + d.offset;
+  if (d.kind != KIND_INT && d.kind != KIND_ENUM) return;
+  if (d.size == 1) {
+    *p = (uint8_t)v;
+  } else if (d.size == 2) {
+    uint16_t u = (uint16_t)v;
+    memcpy(p, &u, 2);
+  } else if (d.size == 4) {
+    memcpy(p, &v, 4);
   }
 }
 
