@@ -44,6 +44,9 @@ class MLParams:
     max_nfev: int = 50  # LM iterations
     use_points: bool = True  # G', M' and other named points
     min_luminaires: int = 2
+    object_space_stage: bool = True  # arcs only: converge on plane-space residuals first (wider basin)
+    grid_starts: bool = True  # global normal-grid starts (needed for short arcs)
+    max_refinements: int = 3  # arcs only: LM runs per start family (closed form, grid), best first
     published_start: bool = True  # also start from the published V-PA fix
     accept_chi2_per_dof: float = 4.0  # stop the multi-start once an optimum is this consistent
 
@@ -54,7 +57,7 @@ class Problem:
     def __init__(self, obs: Observations, lum_map: LuminaireMap, ids: list[str], use_points: bool = True):
         self.K = obs.camera.K
         self.sigma = obs.pixel_sigma_px
-        U, V, G, r2, xs, ys, idx = [], [], [], [], [], [], []
+        U, V, N, G, r2, xs, ys, idx = [], [], [], [], [], [], [], []
         pts_w, pts_uv = [], []
         for lo in obs.luminaires:
             if lo.id not in ids:
@@ -65,6 +68,7 @@ class Problem:
                 idx.append(np.full(len(lo.contour_px), len(U)))
                 U.append(u)
                 V.append(v)
+                N.append(lum.normal)
                 G.append(lum.centre_m)
                 r2.append(lum.radius_m**2)
                 xs.append(lo.contour_px[:, 0])
@@ -75,6 +79,9 @@ class Problem:
                     if k in named:
                         pts_w.append(named[k])
                         pts_uv.append(uv)
+        self.object_space = False
+        self.N = np.array(N).reshape(-1, 3)
+        self.R_m = np.sqrt(np.array(r2))
         self.U, self.V, self.G = (
             np.array(U).reshape(-1, 3),
             np.array(V).reshape(-1, 3),
@@ -92,7 +99,9 @@ class Problem:
         """Whitened residuals (B, n_res) for poses R (B,3,3), t (B,3)."""
         B = len(R)
         out = []
-        if len(self.x):
+        if len(self.x) and self.object_space:
+            out.append(self._object_space(R, t))
+        elif len(self.x):
             KRt = np.einsum("ij,bkj->bik", self.K, R)  # K R^T
             cols = np.stack(
                 [
@@ -122,6 +131,26 @@ class Problem:
             uv = (P[..., :2] / z[..., None]) * np.array([self.K[0, 0], self.K[1, 1]]) + self.K[:2, 2]
             out.append(((uv - self.pts_uv) / self.sigma).reshape(B, -1))
         return np.concatenate(out, axis=1)
+
+    def _object_space(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Contour residuals measured on the luminaire plane: each ray meets the plane, its distance from
+        the centre minus the radius, scaled to px by f / depth. Smooth far from the optimum (no conic
+        degeneracy), so it widens the basin of convergence; the Sampson form then gives the ML optimum."""
+        if not hasattr(self, "_rays"):
+            xn = (self.x - self.K[0, 2]) / self.K[0, 0]
+            yn = (self.y - self.K[1, 2]) / self.K[1, 1]
+            self._rays = np.stack([xn, yn, np.ones_like(xn)], 1)
+        d = np.einsum("bij,nj->bni", R, self._rays)  # world ray directions (B, N, 3)
+        n = self.N[self.idx]
+        G = self.G[self.idx]
+        nd = np.einsum("bnk,nk->bn", d, n)
+        num = np.einsum("bnk,nk->bn", G[None] - t[:, None], n)
+        ok = (np.abs(nd) > 1e-9) & (num / np.where(np.abs(nd) > 1e-9, nd, 1.0) > 0)
+        s = np.where(ok, num / np.where(np.abs(nd) > 1e-9, nd, 1.0), 1e3)
+        X = t[:, None] + s[..., None] * d
+        rad = np.linalg.norm(X - G[None], axis=-1) - self.R_m[self.idx]
+        res = rad * self.K[0, 0] / s  # depth along the optical axis is s (ray z component is 1)
+        return np.where(ok, res, 1e3) / self.sigma
 
     def residuals(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Whitened residuals (n_res,) at one pose (R_c_w, t_c_w)."""
@@ -195,8 +224,95 @@ def initial_poses(
     return starts
 
 
+def _fibonacci_hemisphere(n: int) -> np.ndarray:
+    """n roughly uniform unit vectors with z < 0 (ceiling normals seen from a camera looking at it)."""
+    k = np.arange(n) + 0.5
+    z = -k / n
+    r = np.sqrt(1 - z * z)
+    phi = k * np.pi * (3 - np.sqrt(5))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+
+
+def grid_starts(
+    obs: Observations,
+    lum_map: LuminaireMap,
+    ids: list[str],
+    n_grid: int = 400,
+    keep: int = 6,
+    max_points: int = 24,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Global starts that need no conic fit: for each candidate ceiling normal n (camera frame) every
+    contour, back-projected onto a plane with normal n, must be a circle; its radius fixes the luminaire's
+    depth. The normals whose circles fit best and whose centres are as far apart as the map says give
+    starts (Wahba on n and centre differences). Robust where single-arc conic fits are not (short arcs)."""
+    groups = []
+    for lo in obs.luminaires:
+        if lo.id in ids and len(lo.contour_px) >= 5:
+            step = max(1, len(lo.contour_px) // max_points)
+            xy = obs.camera.pixel_to_normalised(lo.contour_px[::step])
+            groups.append((lo, lum_map[lo.id], np.c_[xy, np.ones(len(xy))], extent_px(lo)))
+    if len(groups) < 2:
+        return []
+    groups = sorted(groups, key=lambda g: -g[3] * np.sqrt(len(g[2])))[:4]
+    normals = _fibonacci_hemisphere(n_grid)
+    # plane basis per normal
+    a = np.where(np.abs(normals[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    e1 = np.cross(normals, a)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(normals, e1)
+    f = obs.camera.fx_px
+    cost = np.zeros(len(normals))
+    centres = []
+    for _lo, lum, rays, ext in groups:
+        nr = rays @ normals.T  # (N, G)
+        valid = np.all(nr < -1e-6, axis=0)
+        P = -rays[:, None, :] / np.where(nr < -1e-6, nr, -1e-6)[..., None]  # plane at distance 1, (N, G, 3)
+        x = np.einsum("ngk,gk->gn", P, e1)
+        y = np.einsum("ngk,gk->gn", P, e2)
+        A = np.stack([2 * x, 2 * y, np.ones_like(x)], -1)  # (G, N, 3)
+        b = x * x + y * y
+        AtA = np.einsum("gni,gnj->gij", A, A) + 1e-15 * np.eye(3)
+        sol = np.linalg.solve(AtA, np.einsum("gni,gn->gi", A, b)[..., None])[..., 0]
+        cx, cy = sol[:, 0], sol[:, 1]
+        r2 = sol[:, 2] + cx**2 + cy**2
+        r = np.sqrt(np.maximum(r2, 1e-30))
+        rho = np.sqrt((x - cx[:, None]) ** 2 + (y - cy[:, None]) ** 2)
+        cost += np.where(valid, ext**2 * np.sum(((rho - r[:, None]) / r[:, None]) ** 2, axis=1), np.inf)
+        depth = lum.radius_m / r  # plane distance
+        c3 = depth[:, None] * (cx[:, None] * e1 + cy[:, None] * e2 - normals)
+        centres.append(c3)
+    sig = obs.pixel_sigma_px
+    for i in range(len(groups)):
+        for j in range(i + 1, len(groups)):
+            dc = centres[j] - centres[i]
+            dw = groups[j][1].centre_m - groups[i][1].centre_m
+            depth = 0.5 * (np.linalg.norm(centres[i], axis=1) + np.linalg.norm(centres[j], axis=1))
+            e_len = (np.linalg.norm(dc, axis=1) - np.linalg.norm(dw)) * f / depth
+            e_h = (np.einsum("gk,gk->g", dc, normals) - dw @ groups[0][1].normal) * f / depth
+            cost += (e_len**2 + e_h**2) / sig**2 * sig**2  # already in px^2, same units as the arc term
+    order = np.argsort(cost)
+    chosen: list[int] = []
+    for g in order:
+        if not np.isfinite(cost[g]):
+            break
+        if all(normals[g] @ normals[c] < np.cos(np.deg2rad(8)) for c in chosen):
+            chosen.append(int(g))
+        if len(chosen) >= keep:
+            break
+    starts = []
+    for g in chosen:
+        n_c = normals[g]
+        pairs = [(n_c, groups[0][1].normal, 8.0)]
+        for i in range(1, len(groups)):
+            pairs.append((centres[i][g] - centres[0][g], groups[i][1].centre_m - groups[0][1].centre_m, 1.0))
+        R = _wahba(pairs)
+        t = np.mean([lum.centre_m - R @ centres[i][g] for i, (_lo, lum, _r, _e) in enumerate(groups)], axis=0)
+        starts.append((R, t))
+    return starts
+
+
 def refine(
-    problem: Problem, R0: np.ndarray, t0: np.ndarray, params: MLParams
+    problem: Problem, R0: np.ndarray, t0: np.ndarray, params: MLParams, abandon_above: float | None = None
 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """Levenberg-Marquardt from (R0, t0); returns R, t, cost (sum of squared whitened residuals), Jacobian.
 
@@ -205,7 +321,9 @@ def refine(
     lam = 1e-3
     r, J = problem.jacobian(R, t)
     cost = _cost(r, params)
-    for _ in range(params.max_nfev):
+    for it in range(params.max_nfev):
+        if abandon_above is not None and it == 4 and cost > abandon_above:
+            break  # hopeless start: a better optimum is already known
         w = _weights(r, params)
         Jw = J * w[:, None]
         A = Jw.T @ J
@@ -279,26 +397,43 @@ def solve(
         pub = adaptive.solve(obs, lum_map)
         if pub.ok:
             starts.append((pub.R_c_w, pub.t_c_w))
-    if not starts:
-        return no_fix(NAME, "no luminaire contour gives an elliptical cone (all fits failed)", tuple(ids))
     # refine the most plausible start first; with G'/M' (no arc ambiguity) a statistically consistent
-    # optimum ends the search, otherwise every start is refined and the lowest cost wins
-    init_cost = [float(np.sum(problem.residuals(R0, t0) ** 2)) for R0, t0 in starts]
+    # optimum ends the search; arcs only: the best few starts, including the global grid, are all refined
     exhaustive = len(problem.pts_w) == 0
     dof = max(problem.n_res - 6, 1)
     best = None
-    reasons = []
-    for k in np.argsort(init_cost):
-        R, t, cost, J = refine(problem, *starts[k], params)
-        try:
-            rms = check_fix(obs, lum_map, R, t, ids, max_rms_px=8 * obs.pixel_sigma_px + 2.0)
-        except NoFixError as exc:
-            reasons.append(str(exc))
+    reasons: list[str] = []
+    tried = 0
+    for phase in (0, 1):
+        if phase == 1:
+            if not params.grid_starts:
+                break
+            if not exhaustive and best is not None and best[2] / dof < params.accept_chi2_per_dof:
+                break
+            starts = grid_starts(obs, lum_map, ids)
+        if not starts:
             continue
-        if best is None or cost < best[2]:
-            best = (R, t, cost, J, rms)
-        if not exhaustive and cost / dof < params.accept_chi2_per_dof:
-            break
+        init_cost = [float(np.sum(problem.residuals(R0, t0) ** 2)) for R0, t0 in starts]
+        order = np.argsort(init_cost)
+        if exhaustive:
+            order = order[: params.max_refinements]
+        for k in order:
+            R0, t0 = starts[k]
+            if exhaustive and params.object_space_stage:
+                problem.object_space = True
+                R0, t0, _, _ = refine(problem, R0, t0, params)
+                problem.object_space = False
+            R, t, cost, J = refine(problem, R0, t0, params, None if best is None else 5 * best[2])
+            tried += 1
+            try:
+                rms = check_fix(obs, lum_map, R, t, ids, max_rms_px=8 * obs.pixel_sigma_px + 2.0)
+            except NoFixError as exc:
+                reasons.append(str(exc))
+                continue
+            if best is None or cost < best[2]:
+                best = (R, t, cost, J, rms)
+            if not exhaustive and cost / dof < params.accept_chi2_per_dof:
+                break
     if best is None:
         return no_fix(NAME, "; ".join(sorted(set(reasons))), tuple(ids))
     R, t, cost, J, rms = best
@@ -317,5 +452,5 @@ def solve(
         tuple(ids),
         rms_px=rms,
         elapsed_ms=1e3 * (time.perf_counter() - t_start),
-        details={"cost": cost, "chi2_per_dof": cost / dof, "starts": len(starts)},
+        details={"cost": cost, "chi2_per_dof": cost / dof, "refinements": tried},
     )
