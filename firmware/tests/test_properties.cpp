@@ -1,0 +1,374 @@
+// test_properties.cpp -- property tests of the portable protocol code (random, seeded, reproducible):
+//   settings: random in-range settings round-trip through blob and slot; any single corrupted slot byte
+//     is rejected; an out-of-range field makes the blob invalid;
+//   EEPROM: repeated saves alternate slots with SEQ + 1 (also across the 65535 -> 0 wrap), and a save torn at
+//     any byte leaves the old or the new settings;
+//   console: random byte streams never overflow a buffer and every LF gets exactly one CRLF reply starting
+//     with OK or ERR; a SET that succeeds reads back by GET and SAVE/LOAD round-trips the live settings;
+//   light program + decoder: the chips a LightProgram sends decode back (beacon IDs, fragments that
+//     reassemble the record), runs never exceed 3 chips, the mask is constant within a unit, and settings
+//     updated mid-stream take effect at the next frame boundary; random chips never crash the decoder.
+//
+// Built and run by `make -C firmware native` / `native-check`. Under the sanitizers (no Makefile rule;
+// from the repository root):
+//   g++ -std=c++17 -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -Wall -Wextra -Werror
+//       -Ifirmware/arclight_luminaire/src firmware/tests/test_properties.cpp
+//       firmware/arclight_luminaire/src/protocol/*.cpp -o /tmp/test_properties_asan   (one command line)
+//   /tmp/test_properties_asan
+// (the same works for firmware/tests/test_vectors.cpp, with protocol/vectors as argument).
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "protocol/console.h"
+#include "protocol/decoder.h"
+#include "protocol/record.h"
+#include "protocol/schedule.h"
+#include "protocol/settings.h"
+
+namespace {
+
+int g_failed = 0, g_checks = 0;
+
+void expect(bool ok, const char* what, long long detail = 0) {
+  ++g_checks;
+  if (!ok) {
+    if (g_failed < 30) std::printf("FAIL %s (%lld)\n", what, detail);
+    ++g_failed;
+  }
+}
+
+uint32_t g_rng = 0x12345678u;
+uint32_t rnd() {
+  g_rng ^= g_rng << 13;
+  g_rng ^= g_rng >> 17;
+  g_rng ^= g_rng << 5;
+  return g_rng;
+}
+int32_t rnd_in(int32_t lo, int32_t hi) { return lo + (int32_t)(rnd() % (uint32_t)((int64_t)hi - lo + 1)); }
+
+// A random valid GOPA code for a random valid grid (M >= 3 so that the header leaves enough reds).
+void random_code(al::Settings& s) {
+  static const uint8_t grids[][2] = {{3, 3}, {4, 3}, {5, 3}, {6, 3}, {3, 6}, {6, 2}, {3, 8}, {6, 4}, {8, 6}, {6, 6}, {4, 6}};
+  for (;;) {
+    const uint8_t* g = grids[rnd() % (sizeof grids / sizeof grids[0])];
+    uint8_t m = g[0], n = g[1], leds = (uint8_t)(m * n), third = (uint8_t)(leds / 3);
+    std::string code(n, 'R');
+    std::string rest = std::string(third - n, 'R') + std::string(third, 'G') + std::string(third, 'B');
+    for (size_t i = rest.size(); i > 1; --i) std::swap(rest[i - 1], rest[rnd() % i]);
+    code += rest;
+    if (al::gopa_check_text(code.data(), code.size(), m, n) != al::GOPA_OK) continue;
+    s.grid_m = m;
+    s.grid_n = n;
+    al::gopa_pack_text(code.data(), code.size(), s.code);
+    return;
+  }
+}
+
+al::Settings random_settings() {
+  al::Settings s;
+  al::settings_defaults(s);
+  for (uint8_t k = 0; k < al::K_GRID; ++k) al::settings_set_int(s, k, rnd_in(al::key_lo(k), al::key_hi(k)));
+  random_code(s);
+  return s;
+}
+
+void test_blob_slot() {
+  for (int it = 0; it < 3000; ++it) {
+    al::Settings s = random_settings(), t;
+    uint8_t blob[al::BLOB_LEN], slot[al::SLOT_LEN];
+    al::blob_pack(s, blob);
+    expect(al::blob_unpack(blob, t) && al::settings_equal(s, t), "blob round trip", it);
+    uint16_t seq = (uint16_t)rnd(), seq2 = 0;
+    al::slot_pack(s, seq, slot);
+    al::settings_defaults(t);
+    expect(al::slot_unpack(slot, &t, &seq2) && al::settings_equal(s, t) && seq == seq2, "slot round trip", it);
+    uint8_t bad[al::SLOT_LEN];
+    memcpy(bad, slot, sizeof bad);
+    uint8_t i = (uint8_t)(rnd() % al::SLOT_LEN);
+    bad[i] ^= (uint8_t)(1 + rnd() % 255);
+    expect(!al::slot_unpack(bad, nullptr, nullptr), "corrupted slot byte rejected", i);
+    // One field out of range (with a correct CRC) makes the slot invalid.
+    uint8_t k = (uint8_t)(rnd() % al::K_GRID);
+    al::Settings o = s;
+    int32_t lo = al::key_lo(k), hi = al::key_hi(k);
+    int32_t v = (rnd() & 1) ? lo - 1 : hi + 1;
+    bool representable = true;  // a u8 field cannot hold 256, a u16 cannot hold 65536, i24 wraps
+    if (k == al::K_LAYOUT && v > 255) representable = false;
+    if (k == al::K_RADIUS && v > 65535) representable = false;
+    if (k >= al::K_GX && k <= al::K_MZ) representable = false;
+    if (!representable) continue;
+    al::settings_set_int(o, k, v);
+    al::slot_pack(o, seq, bad);
+    expect(!al::slot_unpack(bad, nullptr, nullptr), "out-of-range field rejected", k);
+  }
+}
+
+// EEPROM that can stop writing after a number of bytes (a reset during a save).
+struct TornEeprom : al::Eeprom {
+  std::vector<uint8_t> mem = std::vector<uint8_t>(al::EEPROM_SIZE, 0xFF);
+  long budget = -1;  // writes left; -1 = unlimited
+  uint8_t read(uint16_t a) override { return a < mem.size() ? mem[a] : 0xFF; }
+  void write(uint16_t a, uint8_t v) override {
+    if (budget == 0) return;
+    if (budget > 0) --budget;
+    if (a < mem.size()) mem[a] = v;
+  }
+};
+
+void test_eeprom() {
+  TornEeprom ee;
+  al::Settings prev;
+  bool have_prev = false;
+  uint16_t expect_seq = 1;
+  for (int it = 0; it < 400; ++it) {
+    al::Settings s = random_settings(), got;
+    if (have_prev && rnd() % 4 == 0) {  // torn save: old or new afterwards, never neither
+      TornEeprom copy = ee;
+      copy.budget = (long)(rnd() % al::SLOT_LEN);
+      uint8_t slot;
+      uint16_t seq;
+      al::eeprom_save(copy, s, &slot, &seq);
+      al::SlotChoice c = al::eeprom_load(copy, &got);
+      expect(c.valid && (al::settings_equal(got, prev) || al::settings_equal(got, s)), "torn save", copy.budget);
+    }
+    uint8_t slot;
+    uint16_t seq;
+    expect(al::eeprom_save(ee, s, &slot, &seq), "save verifies", it);
+    expect(seq == expect_seq, "seq increments", seq);
+    expect(slot == (uint8_t)(it & 1), "slots alternate", slot);
+    al::SlotChoice c = al::eeprom_load(ee, &got);
+    expect(c.valid && c.slot == slot && c.seq == seq && al::settings_equal(got, s), "load returns the save", it);
+    prev = s;
+    have_prev = true;
+    expect_seq = (uint16_t)(expect_seq + 1);
+    if (it == 200) {  // jump close to the wrap: the older slot gets SEQ 65533, the newest 65534
+      uint8_t img[al::SLOT_LEN];
+      al::slot_pack(s, 65534, img);
+      for (uint8_t i = 0; i < al::SLOT_LEN; ++i) ee.write((uint16_t)(al::slot_addr(slot) + i), img[i]);
+      al::slot_pack(s, 65533, img);
+      for (uint8_t i = 0; i < al::SLOT_LEN; ++i) ee.write((uint16_t)(al::slot_addr(1 - slot) + i), img[i]);
+      expect_seq = 65535;  // then 0, 1, ... (wrapping)
+    }
+  }
+  expect(al::eeprom_valid_slots(ee) == 2, "two valid slots");
+}
+
+struct CaptureOut : al::Output {
+  std::string s;
+  size_t biggest = 0;
+  void write(const char* d, size_t n) override {
+    s.append(d, n);
+    if (n > biggest) biggest = n;
+  }
+};
+
+std::vector<std::string> lines_of(const std::string& s, bool* clean) {
+  std::vector<std::string> out;
+  size_t i = 0;
+  *clean = true;
+  while (i < s.size()) {
+    size_t j = s.find("\r\n", i);
+    if (j == std::string::npos) {
+      *clean = false;
+      break;
+    }
+    out.push_back(s.substr(i, j - i));
+    i = j + 2;
+  }
+  return out;
+}
+
+void test_console_fuzz() {
+  static const char* words[] = {"GET", "SET", "SAVE", "LOAD", "FACTORY", "TEST", "STATUS", "HELP", "IDENT",
+                                "id", "gx", "radius", "rate", "dim", "pattern", "mode", "grid", "code", "st",
+                                "all", "freq", "6x3", "3x3", "RRRGBGBGB", "-", "0", "65535", "99999999999", "x"};
+  for (int it = 0; it < 300; ++it) {
+    TornEeprom ee;
+    al::Console con(ee, rnd(), "native");
+    CaptureOut out;
+    con.boot(out);
+    out.s.clear();
+    int lfs = 0;
+    for (int b = 0; b < 2000; ++b) {
+      uint8_t byte;
+      uint32_t r = rnd() % 100;
+      if (r < 4) byte = '\n';
+      else if (r < 6) byte = '\r';
+      else if (r < 8) byte = (uint8_t)rnd();
+      else if (r < 30) byte = ' ';
+      else if (r < 45) {  // a word
+        const char* w = words[rnd() % (sizeof words / sizeof words[0])];
+        for (const char* p = w; *p; ++p) con.feed((uint8_t)*p, out);
+        continue;
+      } else byte = (uint8_t)(0x20 + rnd() % 95);
+      if (byte == '\n') ++lfs;
+      con.feed(byte, out);
+    }
+    con.feed('\n', out);
+    ++lfs;
+    bool clean;
+    auto lines = lines_of(out.s, &clean);
+    expect(clean, "console output is CRLF-terminated lines", it);
+    expect((int)lines.size() == lfs, "one reply per LF", (long long)lines.size() - lfs);
+    for (auto& l : lines) {
+      bool ok = l == "OK" || l.rfind("OK ", 0) == 0 || l.rfind("ERR ", 0) == 0;
+      expect(ok, "reply starts with OK or ERR", it);
+      for (char c : l) expect(c >= 0x20 && c <= 0x7E, "reply is printable", (unsigned char)c);
+      if (!ok) std::printf("  reply: %s\n", l.c_str());
+    }
+    expect(out.biggest <= 16, "pieces of at most 16 bytes", (long long)out.biggest);
+    expect(al::settings_in_range(con.settings()), "live settings stay in range", it);
+  }
+}
+
+std::string send(al::Console& con, const std::string& line) {
+  CaptureOut out;
+  for (char c : line) con.feed((uint8_t)c, out);
+  con.feed('\n', out);
+  bool clean;
+  auto l = lines_of(out.s, &clean);
+  return l.size() == 1 && clean ? l[0] : std::string("<bad reply>");
+}
+
+void test_console_set_get() {
+  TornEeprom ee;
+  al::Console con(ee, 1, "native");
+  CaptureOut boot;
+  con.boot(boot);
+  for (int it = 0; it < 2000; ++it) {
+    al::Settings s = random_settings();
+    uint8_t k = (uint8_t)(rnd() % al::KEY_COUNT);
+    if (k == al::K_CODE) {  // the code must fit the live grid: set the grid first
+      CaptureOut g;
+      al::settings_print_value(g, s, al::K_GRID);
+      expect(send(con, "set GRID " + g.s) == "OK grid=" + g.s, "SET grid", it);
+    }
+    CaptureOut v;
+    al::settings_print_value(v, s, k);
+    std::string name = al::key_name(k);
+    std::string value = v.s;
+    if (rnd() & 1)
+      for (auto& c : value) c = (char)((rnd() & 1) ? tolower(c) : toupper(c));
+    std::string reply = send(con, "SET  " + name + "   " + value);
+    expect(reply.rfind("OK " + name + "=" + v.s, 0) == 0, "SET accepted", it);
+    expect(send(con, "GET " + name) == "OK " + name + "=" + v.s, "GET reads back", it);
+  }
+  // SAVE (when consistent) then a changed value then LOAD restores what was saved.
+  expect(send(con, "FACTORY").rfind("OK FACTORY slot=", 0) == 0, "FACTORY");
+  expect(send(con, "SET id 4242") == "OK id=4242", "SET id");
+  expect(send(con, "SAVE").rfind("OK SAVE", 0) == 0, "SAVE");
+  expect(send(con, "STATUS").find("saved=yes") != std::string::npos, "saved=yes after SAVE");
+  expect(send(con, "SET id 7") == "OK id=7", "SET id 7");
+  expect(send(con, "STATUS").find("saved=no") != std::string::npos, "saved=no after SET");
+  expect(send(con, "SET id 4242") == "OK id=4242", "SET id back");
+  expect(send(con, "STATUS").find("saved=yes") != std::string::npos, "saved=yes when equal again");
+  expect(send(con, "SET id 9") == "OK id=9", "SET id 9");
+  expect(send(con, "LOAD").rfind("OK LOAD", 0) == 0 && send(con, "GET id") == "OK id=4242", "LOAD restores");
+  // Number edge cases.
+  expect(send(con, "SET gx -0") == "OK gx=0", "-0");
+  expect(send(con, "SET gx 0000000012") == "OK gx=12", "leading zeros");
+  expect(send(con, "SET gx 9999999999") == "ERR 05 gx out of range -8388608..8388607", "10 digits saturate");
+  expect(send(con, "SET gx -9999999999") == "ERR 05 gx out of range -8388608..8388607", "-10 digits");
+  expect(send(con, "SET gx --1") == "ERR 04 bad number '--1' for gx", "--1");
+  std::string l96(96, 'A'), l97(97, 'A');
+  expect(send(con, l96) == "ERR 01 unknown command 'AAAAAAAAAAAAAAAA' (try HELP)", "96 chars is a line");
+  expect(send(con, l97) == "ERR 06 line too long (max 96 characters)", "97 chars is too long");
+  expect(send(con, std::string(200, '\r') + "IDENT").rfind("OK IDENT", 0) == 0, "CRs do not count");
+  expect(send(con, l97 + "\x01") == "ERR 06 line too long (max 96 characters)", "too long wins over bad byte");
+}
+
+struct Frames {
+  std::vector<al::DecodedFrame> v;
+  static void sink(void* c, const al::DecodedFrame& f) { static_cast<Frames*>(c)->v.push_back(f); }
+};
+
+void test_light_roundtrip() {
+  for (int it = 0; it < 60; ++it) {
+    al::Settings s = random_settings();
+    s.mode = al::MODE_VPA;
+    al::LightProgram lp;
+    lp.begin(s);
+    std::vector<uint8_t> chips;
+    std::vector<uint8_t> masks;
+    size_t n = 6000 + rnd() % 4000;
+    int run = 0, longest = 0;
+    uint8_t mask_unit = 0;
+    bool mask_ok = true;
+    al::Settings s2 = s;
+    s2.id = (uint16_t)(s.id == 65534 ? 1 : s.id + 1);
+    size_t update_at = n / 2, applied_at = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (i == update_at) lp.update(s2);
+      al::LightChip c = lp.next_chip();
+      if (c.flags & al::LIGHT_FRAME_START) mask_unit = c.mask;
+      else if (c.mask != mask_unit) mask_ok = false;
+      if ((c.flags & al::LIGHT_RECONFIG) && i > 0 && !applied_at) {
+        applied_at = i;
+        expect(c.flags & al::LIGHT_FRAME_START, "update applied at a frame boundary", (long long)i);
+      }
+      run = (!chips.empty() && chips.back() == c.level) ? run + 1 : 1;
+      if (run > longest) longest = run;
+      chips.push_back(c.level);
+      masks.push_back(c.mask);
+    }
+    expect(longest <= 3, "no run longer than 3 chips", longest);
+    expect(mask_ok, "one mask per unit", it);
+    expect(applied_at >= update_at && applied_at < update_at + 200, "update applied at the next boundary",
+           (long long)applied_at - (long long)update_at);
+    Frames fr;
+    uint32_t delims = 0;
+    al::decode_chips(chips.data(), chips.size(), &Frames::sink, &fr, &delims);
+    uint8_t rec[al::RECORD_LEN];
+    al::record_pack(al::settings_record(s), rec);
+    al::RecordAssembler ra;
+    int beacons = 0, records = 0;
+    for (auto& f : fr.v) {
+      if (f.start >= applied_at) break;
+      if (f.short_beacon) {
+        expect(((f.payload[0] << 8) | f.payload[1]) == s.id, "beacon ID", it);
+        ++beacons;
+      } else if (f.type == al::FT_FRAGMENT && ra.add(f.payload, f.len) == 1) {
+        expect(memcmp(ra.record(), rec, sizeof rec) == 0, "record reassembled", it);
+        ++records;
+      }
+    }
+    expect(beacons > 0, "beacons decoded", it);
+    size_t frags = al::fragment_count(s.chunk);
+    size_t cycle = frags * s.burst * 60 + frags * 60 + 16 * al::RECORD_LEN;  // chips of one schedule cycle
+    if (2 * cycle <= applied_at) expect(records >= 1, "a whole record decoded", it);
+    // Every delimiter starts a valid frame (no delimiter imitated by data or across frame boundaries),
+    // except one cut off by the end of the stream.
+    expect(delims == fr.v.size() || delims == fr.v.size() + 1, "delimiters", (long long)delims - (long long)fr.v.size());
+    size_t after = 0;
+    for (auto& f : fr.v)
+      if (f.start > applied_at && f.short_beacon) {
+        expect(((f.payload[0] << 8) | f.payload[1]) == s2.id, "new ID after the update", it);
+        ++after;
+      }
+    expect(after > 0, "beacons with the new ID", it);
+  }
+  // Random chips: the decoder never fails, every reported frame lies inside the input.
+  for (int it = 0; it < 200; ++it) {
+    std::vector<uint8_t> chips(rnd() % 3000);
+    for (auto& c : chips) c = (uint8_t)(rnd() & 1);
+    Frames fr;
+    al::decode_chips(chips.data(), chips.size(), &Frames::sink, &fr, nullptr);
+    for (auto& f : fr.v) expect(f.end <= chips.size() && f.start < f.end, "frame within input", it);
+  }
+  al::decode_chips(nullptr, 0, nullptr, nullptr, nullptr);
+}
+
+}  // namespace
+
+int main() {
+  test_blob_slot();
+  test_eeprom();
+  test_console_fuzz();
+  test_console_set_get();
+  test_light_roundtrip();
+  std::printf("%d passed, %d failed\n", g_checks - g_failed, g_failed);
+  return g_failed ? 1 : 0;
+}
