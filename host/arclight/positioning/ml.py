@@ -46,9 +46,9 @@ class MLParams:
     min_luminaires: int = 2
     object_space_stage: bool = True  # arcs only: converge on plane-space residuals first (wider basin)
     grid_starts: bool = True  # global normal-grid starts (needed for short arcs)
-    max_refinements: int = 3  # arcs only: LM runs per start family (closed form, grid), best first
+    max_refinements: int = 3  # phase 1: LM runs per start family (closed form, grid), best first
     published_start: bool = True  # also start from the published V-PA fix
-    accept_chi2_per_dof: float = 4.0  # stop the multi-start once an optimum is this consistent
+    accept_sigmas: float = 5.0  # stop the multi-start once chi2/dof < 1 + accept_sigmas * sqrt(2 / dof)
 
 
 class Problem:
@@ -401,25 +401,32 @@ def solve(
     # optimum ends the search; arcs only: the best few starts, including the global grid, are all refined
     exhaustive = len(problem.pts_w) == 0
     dof = max(problem.n_res - 6, 1)
+    accept = 1 + params.accept_sigmas * np.sqrt(2 / dof)
     best = None
     reasons: list[str] = []
     tried = 0
+    closed_form = starts
+    # phase 0 (points seen only): closed-form starts, ML residuals directly - the fast common case;
+    # phase 1: closed-form and global grid starts, each converged on plane-space residuals first
     for phase in (0, 1):
+        if phase == 0 and exhaustive:
+            continue
         if phase == 1:
-            if not params.grid_starts:
+            if best is not None and best[2] / dof < accept:
                 break
-            if not exhaustive and best is not None and best[2] / dof < params.accept_chi2_per_dof:
-                break
-            starts = grid_starts(obs, lum_map, ids)
+            starts = closed_form + (grid_starts(obs, lum_map, ids) if params.grid_starts else [])
         if not starts:
             continue
-        init_cost = [float(np.sum(problem.residuals(R0, t0) ** 2)) for R0, t0 in starts]
+        init_cost = np.array([float(np.sum(problem.residuals(R0, t0) ** 2)) for R0, t0 in starts])
         order = np.argsort(init_cost)
-        if exhaustive:
-            order = order[: params.max_refinements]
+        if phase == 1:
+            n_cf = len(closed_form)
+            cf = [k for k in order if k < n_cf][: params.max_refinements]
+            gr = [k for k in order if k >= n_cf][: params.max_refinements]
+            order = np.array(cf + gr, dtype=int)
         for k in order:
             R0, t0 = starts[k]
-            if exhaustive and params.object_space_stage:
+            if phase == 1 and params.object_space_stage:
                 problem.object_space = True
                 R0, t0, _, _ = refine(problem, R0, t0, params)
                 problem.object_space = False
@@ -432,7 +439,7 @@ def solve(
                 continue
             if best is None or cost < best[2]:
                 best = (R, t, cost, J, rms)
-            if not exhaustive and cost / dof < params.accept_chi2_per_dof:
+            if not exhaustive and cost / dof < accept:
                 break
     if best is None:
         return no_fix(NAME, "; ".join(sorted(set(reasons))), tuple(ids))
