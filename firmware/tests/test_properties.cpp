@@ -16,6 +16,7 @@
 //       firmware/arclight_luminaire/src/protocol/*.cpp -o /tmp/test_properties_asan   (one command line)
 //   /tmp/test_properties_asan
 // (the same works for firmware/tests/test_vectors.cpp, with protocol/vectors as argument).
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -361,9 +362,47 @@ void test_light_roundtrip() {
   al::decode_chips(nullptr, 0, nullptr, nullptr, nullptr);
 }
 
+// Defaults against SPEC §6.4's table (written out here independently of settings.cpp's blob).
+void test_defaults_and_consistency() {
+  al::Settings d;
+  al::settings_defaults(d);
+  const long long want[] = {1, 0, 0, 3000, 0, 150, 3000, 150, 1, 50000, 50, al::PATTERN_ST, 100, al::MODE_VPA,
+                            5000, 2, 4};
+  for (uint8_t k = 0; k < al::K_GRID; ++k) expect(al::settings_get_int(d, k) == want[k], "default value", k);
+  CaptureOut g, c;
+  al::settings_print_value(g, d, al::K_GRID);
+  al::settings_print_value(c, d, al::K_CODE);
+  expect(g.s == "6x3" && c.s == "RRRGBGBRBGBGBGRGBR", "default grid and code");
+  expect(al::settings_consistency(d) == al::CONSISTENT, "defaults are consistent");
+  // The rim rule against a 64-bit reference, near the boundary and at the extremes of every range.
+  for (int it = 0; it < 200000; ++it) {
+    al::Settings s = d;
+    s.radius = (uint16_t)((it % 3 == 0) ? rnd_in(1, 65535) : rnd_in(1, 400));
+    int32_t span = (it % 5 == 0) ? 8388607 : s.radius + 4;
+    for (int i = 0; i < 3; ++i) {
+      s.g[i] = rnd_in(-8388608, 8388607);
+      int32_t lo = std::max<int32_t>(-8388608, s.g[i] - span), hi = std::min<int32_t>(8388607, s.g[i] + span);
+      s.m[i] = (it % 7 == 0 && i > 0) ? s.g[i] : rnd_in(lo, hi);
+    }
+    if (it % 11 == 0) {  // exactly on an axis at radius + {-3..3}
+      s.m[0] = s.g[0];
+      s.m[1] = s.g[1];
+      long long z = (long long)s.g[2] + s.radius + rnd_in(-3, 3);
+      if (z > 8388607 || z < -8388608) continue;
+      s.m[2] = (int32_t)z;
+    }
+    long long d2 = 0;
+    for (int i = 0; i < 3; ++i) d2 += (long long)(s.m[i] - (long long)s.g[i]) * (s.m[i] - (long long)s.g[i]);
+    long long lo = std::max<long long>(s.radius - 2, 0), hi = s.radius + 2;
+    bool ok = lo * lo <= d2 && d2 <= hi * hi;
+    expect((al::settings_consistency(s) == al::CONSISTENT) == ok, "rim rule", it);
+  }
+}
+
 }  // namespace
 
 int main() {
+  test_defaults_and_consistency();
   test_blob_slot();
   test_eeprom();
   test_console_fuzz();

@@ -143,28 +143,20 @@ void settings_print_value(Output& out, const Settings& s, uint8_t key) {
   }
 }
 
+// The defaults of SPEC §6.4 as a blob (SPEC §7): id 1, G (0, 0, 3000), M (0, 150, 3000), radius 150, layout 1,
+// rate 50000, dim 50, st, period 100, vpa, freq 5000, burst 2, chunk 4, 6x3 RRRGBGBRBGBGBGRGBR.
+static const uint8_t DEFAULT_BLOB[BLOB_LEN] AL_FLASH = {
+    0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x0B, 0xB8, 0x00, 0x00,
+    0x00, 0x00, 0x00, 0x96, 0x00, 0x0B, 0xB8, 0x00, 0x96, 0x01, 0xC3, 0x50, 0x32,
+    0x01, 0x00, 0x64, 0x00, 0x13, 0x88, 0x02, 0x04, 0x06, 0x03, 0x01, 0x98, 0x99,
+    0x91, 0x8F, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF,
+};
+
 void settings_defaults(Settings& s) {
+  uint8_t blob[BLOB_LEN];
+  for (uint8_t i = 0; i < BLOB_LEN; ++i) blob[i] = flash_byte(DEFAULT_BLOB + i);
   memset(&s, 0, sizeof s);
-  s.id = 1;
-  s.g[2] = 3000;
-  s.m[1] = 150;
-  s.m[2] = 3000;
-  s.radius = 150;
-  s.layout = 1;
-  s.rate = 50000;
-  s.dim = 50;
-  s.pattern = PATTERN_ST;
-  s.period = 100;
-  s.mode = MODE_VPA;
-  s.freq = 5000;
-  s.burst = 2;
-  s.chunk = 4;
-  s.grid_m = 6;
-  s.grid_n = 3;
-  static const char DEFAULT_CODE[] AL_FLASH = "RRRGBGBRBGBGBGRGBR";
-  char text[18];
-  for (uint8_t i = 0; i < sizeof text; ++i) text[i] = (char)flash_byte(DEFAULT_CODE + i);
-  gopa_pack_text(text, sizeof text, s.code);
+  blob_unpack(blob, s);
 }
 
 bool settings_equal(const Settings& a, const Settings& b) {
@@ -197,15 +189,18 @@ bool settings_in_range(const Settings& s) {
 }
 
 Consistency settings_consistency(const Settings& s) {
-  int64_t d2 = 0;
+  // (radius-2)^2 <= |GM|^2 <= (radius+2)^2 in integers (radius-2 taken as 0 when negative). An axis longer
+  // than radius+2 fails at once, so each square is a 32x32->64 product of values <= 65537.
+  uint32_t hi = (uint32_t)s.radius + 2;
+  uint32_t lo = s.radius > 2 ? (uint32_t)s.radius - 2 : 0;
+  uint64_t d2 = 0;
   for (uint8_t i = 0; i < 3; ++i) {
-    int64_t d = (int64_t)s.m[i] - s.g[i];
-    d2 += d * d;
+    int32_t d = s.m[i] - s.g[i];  // |d| < 2^25: no overflow
+    uint32_t a = (uint32_t)(d < 0 ? -d : d);
+    if (a > hi) return INCONSISTENT_RIM;
+    d2 += (uint64_t)a * a;
   }
-  int64_t lo = (int64_t)s.radius - 2;
-  if (lo < 0) lo = 0;
-  int64_t hi = (int64_t)s.radius + 2;
-  if (d2 < lo * lo || d2 > hi * hi) return INCONSISTENT_RIM;
+  if (d2 < (uint64_t)lo * lo || d2 > (uint64_t)hi * hi) return INCONSISTENT_RIM;
   if (gopa_check_packed(s.code, s.grid_m, s.grid_n) != GOPA_OK) return INCONSISTENT_CODE;
   return CONSISTENT;
 }
