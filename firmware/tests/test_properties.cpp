@@ -281,6 +281,23 @@ void test_console_set_get() {
   expect(send(con, l97 + "\x01") == "ERR 06 line too long (max 96 characters)", "too long wins over bad byte");
 }
 
+// An EEPROM that ignores writes: SAVE and FACTORY answer ERR 08 and change nothing.
+void test_console_write_failure() {
+  TornEeprom ee;
+  ee.budget = 0;
+  al::Console con(ee, 0xABCDEF01u, "uno");
+  CaptureOut boot;
+  con.boot(boot);
+  expect(boot.s == "ARCLIGHT BOOT fw=0.1.0 proto=1 settings=defaults\r\n", "banner");
+  expect(send(con, "IDENT") == "OK IDENT model=arclight-luminaire fw=0.1.0 proto=1 board=uno serial=ABCDEF01", "IDENT");
+  expect(send(con, "SET id 5") == "OK id=5", "SET");
+  expect(send(con, "SAVE") == "ERR 08 eeprom: write failed", "SAVE write failed");
+  expect(send(con, "FACTORY") == "ERR 08 eeprom: write failed", "FACTORY write failed");
+  expect(send(con, "GET id") == "OK id=5", "FACTORY that failed changed nothing");
+  expect(send(con, "STATUS") == "OK STATUS mode=vpa pattern=st frames=0 saved=no errors=2 last=08", "STATUS");
+  expect(send(con, "TEST") == "OK TEST slots=0 settings=ok", "TEST");
+}
+
 struct Frames {
   std::vector<al::DecodedFrame> v;
   static void sink(void* c, const al::DecodedFrame& f) { static_cast<Frames*>(c)->v.push_back(f); }
@@ -407,6 +424,7 @@ int main() {
   test_eeprom();
   test_console_fuzz();
   test_console_set_get();
+  test_console_write_failure();
   test_light_roundtrip();
   std::printf("%d passed, %d failed\n", g_checks - g_failed, g_failed);
   return g_failed ? 1 : 0;

@@ -55,6 +55,9 @@ struct LightChip {
   uint8_t flags;  // LightFlags
 };
 
+// The chip's FIFO byte without in-chip dimming (bit i = channel i lit).
+static inline uint8_t light_port_byte(const LightChip& c) { return c.level ? c.mask : 0; }
+
 class LightProgram {
  public:
   LightProgram();

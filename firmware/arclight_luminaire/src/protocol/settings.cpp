@@ -276,9 +276,12 @@ bool slot_unpack(const uint8_t in[SLOT_LEN], Settings* s, uint16_t* seq) {
   if (in[0] != SLOT_MAGIC0 || in[1] != SLOT_MAGIC1 || in[2] != SLOT_LAYOUT_VERSION || in[5] != BLOB_LEN)
     return false;
   if (crc16(in, 58) != get16(in + 58)) return false;
-  Settings t;
-  if (!blob_unpack(in + 6, t)) return false;
-  if (s) *s = t;
+  if (s) {
+    if (!blob_unpack(in + 6, *s)) return false;  // writes *s only when valid
+  } else {
+    Settings t;
+    if (!blob_unpack(in + 6, t)) return false;
+  }
   if (seq) *seq = get16(in + 3);
   return true;
 }
