@@ -160,12 +160,9 @@ void settings_defaults(Settings& s) {
 }
 
 bool settings_equal(const Settings& a, const Settings& b) {
-  for (uint8_t i = 0; i < 3; ++i)
-    if (a.g[i] != b.g[i] || a.m[i] != b.m[i]) return false;
-  return a.id == b.id && a.radius == b.radius && a.rate == b.rate && a.period == b.period &&
-         a.freq == b.freq && a.layout == b.layout && a.dim == b.dim && a.pattern == b.pattern &&
-         a.mode == b.mode && a.burst == b.burst && a.chunk == b.chunk && a.grid_m == b.grid_m &&
-         a.grid_n == b.grid_n && memcmp(a.code, b.code, sizeof a.code) == 0;
+  for (uint8_t k = 0; k < K_GRID; ++k)
+    if (settings_get_int(a, k) != settings_get_int(b, k)) return false;
+  return a.grid_m == b.grid_m && a.grid_n == b.grid_n && memcmp(a.code, b.code, sizeof a.code) == 0;
 }
 
 RecordFields settings_record(const Settings& s) {
@@ -206,57 +203,54 @@ Consistency settings_consistency(const Settings& s) {
 }
 
 // ---- blob ----
+// The blob holds the keys id..chunk in key order, big-endian, i24 for the coordinates (SPEC §7), then grid M,
+// N and the packed code: one loop over the key descriptors packs and unpacks it.
+static const uint8_t BLOB_GRID = 34;
+static const uint8_t BLOB_CODE = 36;
+static_assert(BLOB_CODE + GOPA_PACKED_LEN == BLOB_LEN, "blob layout");
+
+static uint8_t blob_field_size(uint8_t key) {
+  uint8_t n = key_desc(key).size;
+  return n == 4 ? 3 : n;
+}
+
 static void put16(uint8_t* p, uint16_t v) {
   p[0] = (uint8_t)(v >> 8);
   p[1] = (uint8_t)v;
 }
 static uint16_t get16(const uint8_t* p) { return (uint16_t)((p[0] << 8) | p[1]); }
-static int32_t get24(const uint8_t* p) {
-  uint32_t u = ((uint32_t)p[0] << 16) | ((uint32_t)p[1] << 8) | p[2];
-  if (u & 0x800000UL) u |= 0xFF000000UL;
-  return (int32_t)u;
-}
 
 void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
-  // ID, G, M, R, LAYOUT are the first 23 record bytes.
-  uint8_t rec[RECORD_LEN];
-  record_pack(settings_record(s), rec);
-  memcpy(out, rec, 23);
-  put16(out + 23, s.rate);
-  out[25] = s.dim;
-  out[26] = s.pattern;
-  put16(out + 27, s.period);
-  out[29] = s.mode;
-  put16(out + 30, s.freq);
-  out[32] = s.burst;
-  out[33] = s.chunk;
-  out[34] = s.grid_m;
-  out[35] = s.grid_n;
-  memcpy(out + 36, s.code, GOPA_PACKED_LEN);
+  uint8_t* p = out;
+  for (uint8_t k = 0; k < K_GRID; ++k) {
+    uint8_t n = blob_field_size(k);
+    uint32_t v = (uint32_t)settings_get_int(s, k);
+    for (uint8_t i = n; i > 0; --i) {
+      p[i - 1] = (uint8_t)v;
+      v >>= 8;
+    }
+    p += n;
+  }
+  out[BLOB_GRID] = s.grid_m;
+  out[BLOB_GRID + 1] = s.grid_n;
+  memcpy(out + BLOB_CODE, s.code, GOPA_PACKED_LEN);
 }
-static_assert(36 + GOPA_PACKED_LEN == BLOB_LEN, "blob layout");
 
 bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
   Settings t;
   memset(&t, 0, sizeof t);
-  t.id = get16(in);
-  for (uint8_t i = 0; i < 3; ++i) {
-    t.g[i] = get24(in + 2 + 3 * i);
-    t.m[i] = get24(in + 11 + 3 * i);
+  const uint8_t* p = in;
+  for (uint8_t k = 0; k < K_GRID; ++k) {
+    uint8_t n = blob_field_size(k);
+    uint32_t v = 0;
+    for (uint8_t i = 0; i < n; ++i) v = (v << 8) | p[i];
+    if (n == 3 && (v & 0x800000UL)) v |= 0xFF000000UL;  // sign of an i24
+    settings_set_int(t, k, (int32_t)v);
+    p += n;
   }
-  t.radius = get16(in + 20);
-  t.layout = in[22];
-  t.rate = get16(in + 23);
-  t.dim = in[25];
-  t.pattern = in[26];
-  t.period = get16(in + 27);
-  t.mode = in[29];
-  t.freq = get16(in + 30);
-  t.burst = in[32];
-  t.chunk = in[33];
-  t.grid_m = in[34];
-  t.grid_n = in[35];
-  memcpy(t.code, in + 36, GOPA_PACKED_LEN);
+  t.grid_m = in[BLOB_GRID];
+  t.grid_n = in[BLOB_GRID + 1];
+  memcpy(t.code, in + BLOB_CODE, GOPA_PACKED_LEN);
   if (!settings_in_range(t)) return false;
   s = t;
   return true;
