@@ -107,6 +107,26 @@ void Console::err(Output& out, uint8_t code) {
   out_char(out, ' ');
 }
 
+void Console::err_msg(Output& out, uint8_t code, const char* a, const char* b) {
+  err(out, code);
+  out_flash(out, a);
+  if (b) out_flash(out, b);
+}
+
+void Console::err_echo(Output& out, uint8_t code, const char* pre, uint8_t tok, const char* post, uint8_t key) {
+  err(out, code);
+  out_flash(out, pre);
+  echo(out, tok);
+  out_flash(out, post);
+  if (key < KEY_COUNT) out_flash(out, key_name(key));
+}
+
+void Console::ok_word(Output& out, uint8_t cmd) {
+  out_flash(out, S_OK);
+  out_char(out, ' ');
+  if (cmd < CMD_COUNT) out_flash(out, flash_nth_word(CMD_WORDS, cmd));
+}
+
 void Console::echo(Output& out, uint8_t t) {
   uint8_t n = tok_[t].len < CONSOLE_ECHO_MAX ? tok_[t].len : CONSOLE_ECHO_MAX;
   out_ram(out, line_ + tok_[t].at, n);
@@ -114,8 +134,7 @@ void Console::echo(Output& out, uint8_t t) {
 
 void Console::finish_line(Output& out) {
   if (overflow_) {
-    err(out, 6);
-    out_flash(out, S_E06);
+    err_msg(out, 6, S_E06);
   } else if (has_bad_) {
     err(out, 7);
     out_flash(out, S_E07A);
@@ -168,25 +187,19 @@ void Console::execute(Output& out) {
   }
   uint8_t cmd = flash_word_index(CMD_WORDS, CMD_COUNT, line_ + tok_[0].at, tok_[0].len);
   if (cmd >= CMD_COUNT) {
-    err(out, 1);
-    out_flash(out, S_E01A);
-    echo(out, 0);
-    out_flash(out, S_E01B);
+    err_echo(out, 1, S_E01A, 0, S_E01B);
     return;
   }
   if (cmd == C_GET) return cmd_get(out);
   if (cmd == C_SET) return cmd_set(out);
   if (ntok_ > 1) {
-    err(out, 10);
-    out_flash(out, S_E10);
+    err_msg(out, 10, S_E10);
     return;
   }
   Settings tmp;
   switch (cmd) {
     case C_IDENT:
-      out_flash(out, S_OK);
-      out_char(out, ' ');
-      out_flash(out, flash_nth_word(CMD_WORDS, C_IDENT));
+      ok_word(out, C_IDENT);
       out_flash(out, S_IDENT);
       out_flash(out, S_FW);
       out_flash(out, S_IDENT2);
@@ -202,9 +215,7 @@ void Console::execute(Output& out) {
     case C_LOAD: {
       SlotChoice c = eeprom_load(ee_, &tmp);
       if (!c.valid) {
-        err(out, 8);
-        out_flash(out, S_E08);
-        out_flash(out, S_NO_VALID);
+        err_msg(out, 8, S_E08, S_NO_VALID);
         return;
       }
       live_ = tmp;
@@ -213,13 +224,10 @@ void Console::execute(Output& out) {
     }
     case C_TEST:
       if (settings_consistency(live_) != CONSISTENT) {
-        err(out, 9);
-        out_flash(out, S_E09);
+        err_msg(out, 9, S_E09);
         return;
       }
-      out_flash(out, S_OK);
-      out_char(out, ' ');
-      out_flash(out, flash_nth_word(CMD_WORDS, C_TEST));
+      ok_word(out, C_TEST);
       out_flash(out, S_SLOTS);
       out_u32(out, eeprom_valid_slots(ee_));
       out_flash(out, S_SETTINGS_OK);
@@ -227,9 +235,7 @@ void Console::execute(Output& out) {
     case C_STATUS: {
       SlotChoice c = eeprom_load(ee_, &tmp);
       bool saved = c.valid && settings_equal(tmp, live_);
-      out_flash(out, S_OK);
-      out_char(out, ' ');
-      out_flash(out, flash_nth_word(CMD_WORDS, C_STATUS));
+      ok_word(out, C_STATUS);
       out_flash(out, S_MODE);
       out_flash(out, mode_name(live_.mode));
       out_flash(out, S_PATTERN);
@@ -256,9 +262,7 @@ void Console::execute(Output& out) {
 }
 
 void Console::ok_slot(Output& out, uint8_t word, uint8_t slot, uint16_t seq) {
-  out_flash(out, S_OK);
-  out_char(out, ' ');
-  out_flash(out, flash_nth_word(CMD_WORDS, word));
+  ok_word(out, word);
   out_flash(out, S_SLOT);
   out_u32(out, slot);
   out_flash(out, S_SEQ);
@@ -268,17 +272,13 @@ void Console::ok_slot(Output& out, uint8_t word, uint8_t slot, uint16_t seq) {
 void Console::cmd_save(Output& out, uint8_t word, const Settings& s) {
   Consistency c = settings_consistency(s);
   if (c != CONSISTENT) {
-    err(out, 11);
-    out_flash(out, S_E11);
-    out_flash(out, c == INCONSISTENT_RIM ? S_RIM : S_CODE_FIT);
+    err_msg(out, 11, S_E11, c == INCONSISTENT_RIM ? S_RIM : S_CODE_FIT);
     return;
   }
   uint8_t slot;
   uint16_t seq;
   if (!eeprom_save(ee_, s, &slot, &seq)) {
-    err(out, 8);
-    out_flash(out, S_E08);
-    out_flash(out, S_WRITE_FAILED);
+    err_msg(out, 8, S_E08, S_WRITE_FAILED);
     return;
   }
   if (&s != &live_) {
@@ -290,29 +290,22 @@ void Console::cmd_save(Output& out, uint8_t word, const Settings& s) {
 
 void Console::cmd_get(Output& out) {
   if (ntok_ > 2) {
-    err(out, 10);
-    out_flash(out, S_E10);
+    err_msg(out, 10, S_E10);
     return;
   }
   if (ntok_ == 2) {
     uint8_t key = key_lookup(line_ + tok_[1].at, tok_[1].len);
     if (key >= KEY_COUNT) {
-      err(out, 3);
-      out_flash(out, S_E03A);
-      echo(out, 1);
-      out_flash(out, S_E03B);
+      err_echo(out, 3, S_E03A, 1, S_E03B);
       return;
     }
-    out_flash(out, S_OK);
-    out_char(out, ' ');
+    ok_word(out, CMD_COUNT);
     out_flash(out, key_name(key));
     out_char(out, '=');
     settings_print_value(out, live_, key);
     return;
   }
-  out_flash(out, S_OK);
-  out_char(out, ' ');
-  out_flash(out, flash_nth_word(CMD_WORDS, C_GET));
+  ok_word(out, C_GET);
   for (uint8_t key = 0; key < KEY_COUNT; ++key) {
     out_char(out, ' ');
     out_flash(out, key_name(key));
@@ -323,21 +316,16 @@ void Console::cmd_get(Output& out) {
 
 void Console::cmd_set(Output& out) {
   if (ntok_ < 3) {
-    err(out, 2);
-    out_flash(out, S_E02);
+    err_msg(out, 2, S_E02);
     return;
   }
   if (ntok_ > 3) {
-    err(out, 10);
-    out_flash(out, S_E10);
+    err_msg(out, 10, S_E10);
     return;
   }
   uint8_t key = key_lookup(line_ + tok_[1].at, tok_[1].len);
   if (key >= KEY_COUNT) {
-    err(out, 3);
-    out_flash(out, S_E03A);
-    echo(out, 1);
-    out_flash(out, S_E03B);
+    err_echo(out, 3, S_E03A, 1, S_E03B);
     return;
   }
   const char* v = line_ + tok_[2].at;
@@ -347,11 +335,7 @@ void Console::cmd_set(Output& out) {
     case KIND_INT: {
       int32_t n;
       if (!parse_number(v, vlen, &n)) {
-        err(out, 4);
-        out_flash(out, S_E04);
-        echo(out, 2);
-        out_flash(out, S_FOR);
-        out_flash(out, key_name(key));
+        err_echo(out, 4, S_E04, 2, S_FOR, key);
         return;
       }
       if (n < key_lo(key) || n > key_hi(key)) {
@@ -395,16 +379,11 @@ void Console::cmd_set(Output& out) {
     }
   }
   if (bad_value) {
-    err(out, 12);
-    out_flash(out, S_E12);
-    echo(out, 2);
-    out_flash(out, S_FOR);
-    out_flash(out, key_name(key));
+    err_echo(out, 12, S_E12, 2, S_FOR, key);
     return;
   }
   ++gen_;
-  out_flash(out, S_OK);
-  out_char(out, ' ');
+  ok_word(out, CMD_COUNT);
   out_flash(out, key_name(key));
   out_char(out, '=');
   settings_print_value(out, live_, key);

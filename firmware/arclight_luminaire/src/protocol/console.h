@@ -44,6 +44,9 @@ class Console {
   void err(Output& out, uint8_t code);                         // "ERR NN " and counting
   void end(Output& out);                                       // CRLF
   void echo(Output& out, uint8_t tok);                         // token cut to 16 chars
+  void err_msg(Output& out, uint8_t code, const char* a, const char* b = 0);
+  void err_echo(Output& out, uint8_t code, const char* pre, uint8_t tok, const char* post, uint8_t key = KEY_COUNT);
+  void ok_word(Output& out, uint8_t cmd);                      // "OK " + command word (none for CMD_COUNT)
   void cmd_get(Output& out);
   void cmd_set(Output& out);
   void cmd_save(Output& out, uint8_t word, const Settings& s);
