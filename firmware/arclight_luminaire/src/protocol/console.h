@@ -7,6 +7,10 @@
 //   for each received byte: console.feed(b, out);  // replies stream to `out`, CRLF-terminated
 //   if (console.generation() != seen) { seen = console.generation(); light.update(console.settings()); }
 // Replies are written in pieces of at most 16 bytes; nothing is buffered beyond the 96-byte line.
+// Timing: feed() runs a whole command before it returns (GET writes ~230 bytes = 20 ms at 115200 baud; SAVE
+// writes 60 EEPROM bytes = ~200 ms at 3.4 ms each). The board's chip FIFO holds 1.28 ms at 50 kchips/s, so
+// the Output and Eeprom adapters must keep refilling it from the LightProgram while they wait (UART TX ring
+// full, EEPROM busy); otherwise "processing a line never disturbs the light" (SPEC §6.1) does not hold.
 #pragma once
 
 #include <stddef.h>
