@@ -6,7 +6,8 @@
 // keep everything hardware-specific in src/board/.
 //
 // Timers and pins: see the table in src/board/board.h and firmware/README.md. After board_init()
-// Timer0's millis interrupt is off: do not call delay()/millis() (use board_delay_ms()).
+// Timer0's millis interrupt is off: do not call delay()/millis() (use board_delay_ms()). UART0 is
+// the board layer's (board_uart_*): do not use the Arduino `Serial` (its ISRs delay chip edges).
 #include <avr/wdt.h>
 
 #include "src/board/board.h"
@@ -28,9 +29,9 @@ void setup() {
   MCUSR = 0;       // optiboot or a watchdog reset may leave the watchdog armed:
   wdt_disable();   // clear it before anything slow
   board_init();
-  Serial.begin(BOARD_UART_BAUD);
-  Serial.println(F("ARCLIGHT BOOT fw=" ARCLIGHT_FW_VERSION " proto=" ARCLIGHT_PROTO_VERSION));
-  Serial.flush();  // banner out before the chip clock starts
+  board_uart_begin(BOARD_UART_BAUD);
+  board_uart_write_str("ARCLIGHT BOOT fw=" ARCLIGHT_FW_VERSION " proto=" ARCLIGHT_PROTO_VERSION "\r\n");
+  board_uart_flush();  // banner out before the chip clock starts
   fill_idle_chips();
   board_chip_timer_start(board_cycles_per_chip(BOARD_CHIP_RATE_DEFAULT));
 }
@@ -38,7 +39,7 @@ void setup() {
 void loop() {
   board_wait_chip_space();  // idle-sleep until the chip ISR has taken a chip
   fill_idle_chips();
-  while (Serial.available() > 0) {
-    (void)Serial.read();  // no console yet: drop input so the RX buffer never fills
+  while (board_uart_read() >= 0) {
+    // no console yet: drop input so the RX ring never fills
   }
 }

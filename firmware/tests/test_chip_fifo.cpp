@@ -96,10 +96,29 @@ static void test_board_chip_path(void) {
   CHECK(board_eeprom_read(BOARD_EEPROM_SIZE) == 0xFF);
 }
 
+// The native UART: injected bytes come out of board_uart_read() in order; writes are captured.
+static void test_board_uart(void) {
+  board_native_reset();
+  board_uart_begin(BOARD_UART_BAUD);
+  CHECK(board_uart_read() == -1);
+  const uint8_t in[] = {'P', 'I', 'N', 'G', '\n'};
+  CHECK(board_native_uart_inject(in, sizeof in) == sizeof in);
+  CHECK(board_uart_available() == sizeof in);
+  for (size_t i = 0; i < sizeof in; ++i) CHECK(board_uart_read() == in[i]);
+  uint8_t flood[BOARD_UART_RX_SIZE + 10];
+  for (size_t i = 0; i < sizeof flood; ++i) flood[i] = (uint8_t)i;
+  CHECK(board_native_uart_inject(flood, sizeof flood) == BOARD_UART_RX_SIZE);
+  CHECK(board_uart_errors().rx_dropped == 10);
+  board_uart_write_str("OK\r\n");
+  CHECK(board_native_uart_output_len() == 4);
+  CHECK(board_native_uart_output()[0] == 'O' && board_native_uart_output()[3] == '\n');
+}
+
 int main(void) {
   test_fifo_basic();
   test_fifo_wrap();
   test_board_chip_path();
+  test_board_uart();
   if (g_failures) {
     fprintf(stderr, "test_chip_fifo: %d failure(s)\n", g_failures);
     return 1;

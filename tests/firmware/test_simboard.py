@@ -8,6 +8,7 @@ import os
 import re
 import shutil
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -94,6 +95,40 @@ def test_chip_edges_on_ideal_grid() -> None:
     gaps = np.diff(isr.astype(np.int64))
     assert np.all(np.abs(gaps - CYCLES_PER_CHIP) <= 2 * 16)
     assert speed is not None and speed > 1.0, f"harness slower than real time: {speed}"
+
+
+def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
+    # A saturated 115200-baud RX line: the UART ISRs must not push chip edges off the grid by > 1 us.
+    with SimBoard(record=True, duration_ms=300, wait_client=True) as board:
+        port = board.open_serial()
+        assert port.readline().rstrip() == BANNER
+
+        def flood() -> None:
+            """Keep the simulated RX line busy until the harness ends."""
+            junk = bytes(range(256)) + b"STATUS\r\nSET rate 50000\r\n" * 8
+            while board.running:
+                try:
+                    port.write(junk)
+                except Exception:  # the pty goes away when the harness ends
+                    return
+                time.sleep(0.002)
+
+        sender = threading.Thread(target=flood, daemon=True)
+        sender.start()
+        assert board.wait(timeout=60) == 0
+        sender.join(timeout=5)
+        port.close()
+        wave = board.waveform()
+        received = int(re.search(r"in (\d+) B", board.stderr()).group(1))
+    isr = wave.cycle[wave.cycle > 0][1:]
+    err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
+    p50, p999, worst = np.percentile(err, 50), np.percentile(err, 99.9), int(err.max())
+    print(f"\nchip edges with {received} B of console input: n={isr.size} p50={p50:.0f} "
+          f"p99.9={p999:.1f} max={worst} cycles")
+    assert received > 1000, "the console traffic did not reach the simulated UART"
+    assert worst <= 16, f"edge error {worst} cycles exceeds 1 us under console traffic"
+    chans = wave.channels[wave.cycle > 0]
+    assert np.all(chans[1:] != chans[:-1]), "the idle pattern stopped alternating under traffic"
 
 
 def test_two_harnesses_in_parallel_do_not_collide() -> None:

@@ -22,7 +22,10 @@
 //   PB0..PB4 D8..D12  LED channels ch0..ch4 -> DD312 EN (active high, an ASSUMPTION; see pins.json).
 //   PB5 D13         status LED (kept in the same PORTB write as the channels).
 //   PD7 D7          WS2812 data (GOPA landmark variant), output low at init.
-//   PD0/PD1 D0/D1   UART0 (Arduino Serial) at 115200 baud, console.
+//   PD0/PD1 D0/D1   UART0 at 115200 baud, console: owned by the board layer (board_uart_*), NOT the
+//                   Arduino `Serial`, whose RX/TX ISRs block chip edges by up to 75 cycles (measured in
+//                   simavr). Ours re-enable interrupts after 19 cycles. Using `Serial` as well fails to
+//                   link (two definitions of __vector_18/19).
 //   Watchdog        armed by the application through board_watchdog_enable(); disabled at boot.
 //   EEPROM          1024 bytes, byte access through board_eeprom_read/write.
 #pragma once
@@ -50,6 +53,11 @@ static const uint32_t BOARD_CHIP_RATE_DEFAULT = 50000;  // chips/s
 static const uint16_t BOARD_MIN_CYCLES_PER_CHIP = 160;
 static const uint16_t BOARD_EEPROM_SIZE = 1024;
 static const uint8_t BOARD_CHIP_FIFO_SIZE = 64;  // chips buffered: 1.28 ms at 50 kchips/s
+static const uint8_t BOARD_UART_RX_SIZE = 64;    // bytes: 5.6 ms of input at 115200 baud
+static const uint8_t BOARD_UART_TX_SIZE = 64;
+// Rule for all code: no interrupts-off section longer than BOARD_MAX_IRQ_OFF_CYCLES, or chip edges
+// move by more than 1 us (16 cycles). The UART ISRs' own non-interruptible entry is 17 cycles.
+static const uint8_t BOARD_MAX_IRQ_OFF_CYCLES = 20;
 
 static_assert(F_CPU == 16000000UL, "arclight luminaire timing is derived for a 16 MHz ATmega328P");
 static_assert(F_CPU / BOARD_CHIP_RATE_MIN <= 65536UL,
@@ -100,6 +108,29 @@ uint8_t chip_source_next(void);
 // Sleep (AVR idle mode) until the FIFO has a free slot; returns at once if it has one or the chip
 // clock is stopped. Makes the chip ISR always interrupt the same `sleep`, so its latency is fixed.
 void board_wait_chip_space(void);
+
+// ---- UART0 (console) -------------------------------------------------------------------------------
+// Interrupt-driven, ring-buffered (SPSC with the ISRs), 8N1. The ISRs disable their own interrupt,
+// re-enable interrupts globally and only then do their work, so a chip edge waits for at most their
+// 19-cycle entry. Bytes arriving with the RX ring full are dropped and counted.
+void board_uart_begin(uint32_t baud);
+// Bytes waiting in the RX ring / next byte or -1.
+uint8_t board_uart_available(void);
+int16_t board_uart_read(void);
+// Queue one byte; blocks (interrupts on) while the TX ring is full.
+void board_uart_write(uint8_t b);
+void board_uart_write_str(const char* s);
+// Free TX ring slots (write this many bytes without blocking).
+uint8_t board_uart_tx_free(void);
+// Block until every queued byte has left the shift register.
+void board_uart_flush(void);
+// Receive errors since begin: ring overflows, hardware data overruns (DOR), framing errors (FE).
+struct BoardUartErrors {
+  uint16_t rx_dropped;
+  uint16_t overrun;
+  uint16_t framing;
+};
+BoardUartErrors board_uart_errors(void);
 
 // ---- Direct channel access (chip clock stopped) --------------------------------------------------
 // Set all channels now (bit i = channel i lit); while the chip clock runs the next chip overrides it.

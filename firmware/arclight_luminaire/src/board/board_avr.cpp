@@ -64,6 +64,115 @@ ISR(TIMER1_COMPA_vect, ISR_NAKED) {
 // Runs with interrupts still disabled, right after the edge: prepare the next chip's port value.
 void __vector_arclight_chip_refill(void) { GPIOR0 = board_chip_source_next_inline(); }
 
+// ---- UART0 ISRs -----------------------------------------------------------------------------------
+// Entry stubs: mask their own interrupt source (so they cannot re-enter), re-enable interrupts, then
+// jump to a gcc-generated handler. `andi` changes flags before the handler's prologue could save
+// SREG, so the stub saves and restores SREG itself; `set`/`bld` put the I bit into the saved copy
+// without touching other flags (T is overwritten by the `out` anyway).
+// Interrupts are off for 19 cycles counted from the interrupt (4 response + 3 jmp + push 2 + in 1 +
+// push 2 + lds 2 + andi 1 + sts 2 + sei 1 + the `set` that sei lets through 1): a chip edge falling
+// due then lands at most 15 cycles late (measured max 15 in simavr with a saturated RX line).
+// Everything after runs interruptible by the chip ISR.
+extern "C" void __vector_board_uart_rx_body(void) __attribute__((signal, used, externally_visible));
+extern "C" void __vector_board_uart_udre_body(void) __attribute__((signal, used, externally_visible));
+static volatile bool s_uart_written = false;
+
+#define BOARD_UART_STUB(mask_bit, body)                                            \
+  __asm__ __volatile__(                                                            \
+      "push r24                 \n\t"                                              \
+      "in   r24, __SREG__       \n\t"                                              \
+      "push r24                 \n\t"                                              \
+      "lds  r24, %[ucsrb]       \n\t"                                              \
+      "andi r24, %[mask]        \n\t"                                              \
+      "sts  %[ucsrb], r24       \n\t"                                              \
+      "sei                      \n\t"                                              \
+      "set                      \n\t"                                              \
+      "pop  r24                 \n\t"                                              \
+      "bld  r24, 7              \n\t"                                              \
+      "out  __SREG__, r24       \n\t"                                              \
+      "pop  r24                 \n\t"                                              \
+      "jmp  " body "            \n\t"                                              \
+      :                                                                            \
+      : [ucsrb] "i"(_SFR_MEM_ADDR(UCSR0B)), [mask] "i"(0xFF & ~(1 << (mask_bit))))
+
+ISR(USART_RX_vect, ISR_NAKED) { BOARD_UART_STUB(RXCIE0, "__vector_board_uart_rx_body"); }
+ISR(USART_UDRE_vect, ISR_NAKED) { BOARD_UART_STUB(UDRIE0, "__vector_board_uart_udre_body"); }
+
+static inline void sat_inc(volatile uint16_t* c) {
+  const uint16_t v = *c;
+  if (v != 0xFFFFu) *c = (uint16_t)(v + 1u);
+}
+
+// Interrupts on, RXCIE0 off (so no re-entry): drain every received byte in order, then re-arm.
+void __vector_board_uart_rx_body(void) {
+  while (UCSR0A & (1 << RXC0)) {
+    const uint8_t status = UCSR0A;  // error flags belong to the byte in UDR0: read them first
+    const uint8_t b = UDR0;
+    if (status & (1 << DOR0)) sat_inc(&g_board_uart_overrun);
+    if (status & (1 << FE0)) {
+      sat_inc(&g_board_uart_framing);
+    } else if (!g_board_uart_rx.push(b)) {
+      sat_inc(&g_board_uart_rx_dropped);
+    }
+  }
+  cli();
+  UCSR0B |= (uint8_t)(1 << RXCIE0);
+  sei();  // the epilogue (about 20 cycles of pops) runs with interrupts on
+}
+
+// Interrupts on, UDRIE0 off: move one byte to UDR0, re-arm while bytes remain.
+void __vector_board_uart_udre_body(void) {
+  uint8_t b;
+  if (g_board_uart_tx.pop(&b)) {
+    UDR0 = b;
+    UCSR0A = (uint8_t)((UCSR0A & ((1 << U2X0) | (1 << MPCM0))) | (1 << TXC0));  // clear TXC0 (write 1)
+  }
+  cli();
+  if (!g_board_uart_tx.empty()) UCSR0B |= (uint8_t)(1 << UDRIE0);
+  sei();
+}
+
+void board_uart_begin(uint32_t baud) {
+  const uint16_t ubrr = (uint16_t)((BOARD_F_CPU_HZ / 4u / baud - 1u) / 2u);  // U2X: as the Arduino core
+  const uint8_t sreg = SREG;
+  cli();
+  UCSR0B = 0;
+  g_board_uart_rx.clear();
+  g_board_uart_tx.clear();
+  g_board_uart_rx_dropped = 0;
+  g_board_uart_overrun = 0;
+  g_board_uart_framing = 0;
+  s_uart_written = false;
+  UCSR0A = (uint8_t)(1 << U2X0);
+  UBRR0 = ubrr;
+  UCSR0C = (uint8_t)((1 << UCSZ01) | (1 << UCSZ00));  // 8N1
+  UCSR0B = (uint8_t)((1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0));
+  SREG = sreg;
+}
+
+void board_uart_write(uint8_t b) {
+  while (!g_board_uart_tx.push(b)) {
+  }  // full: the UDRE ISR drains it (interrupts must be on)
+  s_uart_written = true;
+  cli();
+  UCSR0B |= (uint8_t)(1 << UDRIE0);
+  sei();
+}
+
+void board_uart_flush(void) {
+  if (!s_uart_written) return;
+  while (!g_board_uart_tx.empty() || (UCSR0B & (1 << UDRIE0)) || !(UCSR0A & (1 << TXC0))) {
+  }
+}
+
+BoardUartErrors board_uart_errors(void) {
+  const uint8_t sreg = SREG;
+  cli();
+  BoardUartErrors e = {g_board_uart_rx_dropped, g_board_uart_overrun, g_board_uart_framing};
+  SREG = sreg;
+  return e;
+}
+
 // ---- Lifecycle -----------------------------------------------------------------------------------
 void board_init(void) {
   const uint8_t sreg = SREG;
@@ -132,17 +241,22 @@ uint16_t board_chip_underruns(void) {
   return u;
 }
 
+// The interrupts-off section is cli + one load + compare + branch + sei (6 cycles) so that a chip
+// edge falling due in it is barely delayed; `sleep` right after `sei` runs before any interrupt.
 void board_wait_chip_space(void) {
   set_sleep_mode(SLEEP_MODE_IDLE);
-  for (;;) {
+  sleep_enable();
+  while (s_chip_running && g_board_chip_fifo.full()) {
+    const uint8_t mark = g_board_chip_fifo.full_tail_mark();
     cli();
-    if (!s_chip_running || !g_board_chip_fifo.full()) break;
-    sleep_enable();
-    sei();        // the instruction after sei runs before any pending interrupt: no lost wake-up
-    sleep_cpu();
-    sleep_disable();
+    if (g_board_chip_fifo.consumer_at(mark)) {
+      sei();
+      sleep_cpu();
+    } else {
+      sei();
+    }
   }
-  sei();
+  sleep_disable();
 }
 
 // ---- Direct channel access -----------------------------------------------------------------------

@@ -12,6 +12,15 @@ extern volatile uint8_t g_board_chip_last;
 // Chip periods that found the FIFO empty; written by the ISR, read with interrupts off.
 extern volatile uint16_t g_board_chip_underruns;
 
+// UART rings (ISR <-> main loop) and error counters.
+typedef ChipFifo<BOARD_UART_RX_SIZE> BoardUartRxFifo;
+typedef ChipFifo<BOARD_UART_TX_SIZE> BoardUartTxFifo;
+extern BoardUartRxFifo g_board_uart_rx;
+extern BoardUartTxFifo g_board_uart_tx;
+extern volatile uint16_t g_board_uart_rx_dropped;
+extern volatile uint16_t g_board_uart_overrun;
+extern volatile uint16_t g_board_uart_framing;
+
 // Logical channel bits (bit i = channel i) -> PORTB bits, EN polarity applied.
 static inline uint8_t board_chip_to_port(uint8_t chip) {
   uint8_t port = (uint8_t)((uint8_t)(chip << BOARD_CH0_BIT) & BOARD_CHANNEL_MASK);

@@ -25,6 +25,8 @@ int s_wdt = -1;
 uint32_t s_wdt_kicks = 0;
 uint8_t s_eeprom[BOARD_EEPROM_SIZE];
 BoardNativeWrite s_log[BOARD_NATIVE_MAX_WRITES];
+uint8_t s_uart_out[BOARD_NATIVE_UART_CAPTURE];
+size_t s_uart_out_len = 0;
 size_t s_log_count = 0;
 
 void store_portb(uint8_t v) {
@@ -45,6 +47,9 @@ void board_native_reset(void) {
   s_wdt_kicks = 0;
   memset(s_eeprom, 0xFF, sizeof s_eeprom);
   s_log_count = 0;
+  s_uart_out_len = 0;
+  g_board_uart_rx.clear();
+  g_board_uart_tx.clear();
   g_board_chip_fifo.clear();
   g_board_port_static = 0;
   g_board_chip_last = 0;
@@ -72,6 +77,16 @@ size_t board_native_write_count(void) { return s_log_count; }
 const BoardNativeWrite* board_native_writes(void) { return s_log; }
 int board_native_watchdog_timeout(void) { return s_wdt; }
 uint32_t board_native_watchdog_kicks(void) { return s_wdt_kicks; }
+
+size_t board_native_uart_inject(const uint8_t* data, size_t len) {
+  size_t n = 0;
+  while (n < len && g_board_uart_rx.push(data[n])) ++n;
+  if (n < len) g_board_uart_rx_dropped = (uint16_t)(g_board_uart_rx_dropped + (len - n));
+  return n;
+}
+size_t board_native_uart_output_len(void) { return s_uart_out_len; }
+const uint8_t* board_native_uart_output(void) { return s_uart_out; }
+void board_native_uart_clear_output(void) { s_uart_out_len = 0; }
 
 // ---- The contract ---------------------------------------------------------------------------------
 void board_init(void) {
@@ -105,6 +120,24 @@ uint16_t board_chip_underruns(void) { return g_board_chip_underruns; }
 void board_wait_chip_space(void) {
   // The host has no ISR running concurrently: advance simulated time instead of sleeping.
   while (s_running && g_board_chip_fifo.full()) board_native_run_cycles(s_next_match - s_cycle);
+}
+
+void board_uart_begin(uint32_t baud) {
+  (void)baud;
+  g_board_uart_rx.clear();
+  g_board_uart_tx.clear();
+  g_board_uart_rx_dropped = 0;
+  g_board_uart_overrun = 0;
+  g_board_uart_framing = 0;
+}
+
+// The host "wire" is instant: bytes go straight to the capture buffer.
+void board_uart_write(uint8_t b) {
+  if (s_uart_out_len < BOARD_NATIVE_UART_CAPTURE) s_uart_out[s_uart_out_len++] = b;
+}
+void board_uart_flush(void) {}
+BoardUartErrors board_uart_errors(void) {
+  return BoardUartErrors{g_board_uart_rx_dropped, g_board_uart_overrun, g_board_uart_framing};
 }
 
 void board_channels_write(uint8_t mask) {

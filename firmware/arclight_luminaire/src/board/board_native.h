@@ -17,6 +17,7 @@ struct BoardNativeWrite {
 };
 
 static const size_t BOARD_NATIVE_MAX_WRITES = 4096;
+static const size_t BOARD_NATIVE_UART_CAPTURE = 8192;
 
 // Reset every simulated register, the write log, EEPROM (to erased 0xFF) and the FIFO.
 void board_native_reset(void);
@@ -33,3 +34,9 @@ const BoardNativeWrite* board_native_writes(void);
 // The last armed watchdog timeout (-1 = off) and how often it was kicked.
 int board_native_watchdog_timeout(void);
 uint32_t board_native_watchdog_kicks(void);
+// UART: bytes "received" go into the RX ring (returns how many fit; the rest count as dropped);
+// bytes written are captured (first BOARD_NATIVE_UART_CAPTURE).
+size_t board_native_uart_inject(const uint8_t* data, size_t len);
+size_t board_native_uart_output_len(void);
+const uint8_t* board_native_uart_output(void);
+void board_native_uart_clear_output(void);

@@ -47,6 +47,11 @@ class ChipFifo {
     CHIP_FIFO_STORE_RELEASE(head_, h + 1);
     return true;
   }
+  // The tail value at which the FIFO is full, given the producer's current head; with
+  // consumer_at() this lets the producer test "still full?" with one load inside a short
+  // interrupts-off section (board_wait_chip_space()).
+  uint8_t full_tail_mark() const { return (uint8_t)(head_ - N); }
+  bool consumer_at(uint8_t t) const { return CHIP_FIFO_LOAD_ACQUIRE(tail_) == t; }
   // Free slots as seen by the producer (may grow concurrently, never shrinks).
   uint8_t free_slots() const {
     return (uint8_t)(N - (uint8_t)(head_ - CHIP_FIFO_LOAD_ACQUIRE(tail_)));
