@@ -75,9 +75,7 @@ def conic_to_ellipse(coeffs: np.ndarray) -> Ellipse:
     order = np.argsort(-axes)
     axes = axes[order]
     major = v[:, order[0]]
-    return Ellipse(
-        float(x0), float(y0), float(axes[0]), float(axes[1]), float(np.arctan2(major[1], major[0]))
-    )
+    return Ellipse(float(x0), float(y0), float(axes[0]), float(axes[1]), float(np.arctan2(major[1], major[0])))
 
 
 def ellipse_to_conic(el: Ellipse) -> np.ndarray:
@@ -138,7 +136,7 @@ def fit_algebraic(points: np.ndarray) -> np.ndarray:
     T, p = _hartley(pts)
     x, y = p[:, 0], p[:, 1]
     D = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], 1)
-    _, s, vt = np.linalg.svd(D, full_matrices=False)
+    _, s, vt = np.linalg.svd(D, full_matrices=len(D) < 6)  # 5 points: the null vector is the 6th row
     if len(pts) > 5 and s[-2] < 1e-10 * s[0]:
         raise ConicFitError("contour points do not determine a unique conic (degenerate, e.g. collinear)")
     return _denormalise(vt[-1], T)

@@ -271,7 +271,8 @@ def grid_starts(
         y = np.einsum("ngk,gk->gn", P, e2)
         A = np.stack([2 * x, 2 * y, np.ones_like(x)], -1)  # (G, N, 3)
         b = x * x + y * y
-        AtA = np.einsum("gni,gnj->gij", A, A) + 1e-15 * np.eye(3)
+        AtA = np.einsum("gni,gnj->gij", A, A)
+        AtA = AtA + 1e-10 * np.trace(AtA, axis1=1, axis2=2)[:, None, None] * np.eye(3)  # collinear arcs
         sol = np.linalg.solve(AtA, np.einsum("gni,gn->gi", A, b)[..., None])[..., 0]
         cx, cy = sol[:, 0], sol[:, 1]
         r2 = sol[:, 2] + cx**2 + cy**2

@@ -1,0 +1,48 @@
+"""`arclight study` through arclight.cli.main(argv), small sample counts."""
+
+import json
+
+from arclight.cli import main
+
+
+def test_study_fig8_writes_json_and_png(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert (
+        main(["study", "fig8", "--samples", "12", "--seed", "3", "--out", str(out), "--jobs", "2", "--no-progress"])
+        == 0
+    )
+    d = json.loads((out / "fig8.json").read_text())
+    assert d["samples"] == 12 and set(d["results"]) >= {"vpa", "pnp", "vimu", "ml"}
+    assert d["results"]["ml"]["samples"] == 12
+    assert (out / "fig8.png").stat().st_size > 1000
+    assert "p90" in capsys.readouterr().out
+
+
+def test_study_reproducible(tmp_path):
+    for k in ("a", "b"):
+        assert (
+            main(
+                [
+                    "study",
+                    "arcs",
+                    "--samples",
+                    "6",
+                    "--seed",
+                    "5",
+                    "--out",
+                    str(tmp_path / k),
+                    "--jobs",
+                    "1",
+                    "--no-progress",
+                ]
+            )
+            == 0
+        )
+    ra = json.loads((tmp_path / "a" / "arcs.json").read_text())["results"]
+    rb = json.loads((tmp_path / "b" / "arcs.json").read_text())["results"]
+    assert ra["semicircle:ml"]["p50_cm"] == rb["semicircle:ml"]["p50_cm"]
+
+
+def test_study_bad_arguments(capsys):
+    assert main(["study", "fig8", "--samples", "0"]) == 2
+    assert "--samples" in capsys.readouterr().err
