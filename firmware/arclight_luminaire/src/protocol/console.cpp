@@ -254,7 +254,7 @@ void Console::execute(Output& out) {
       out_flash(out, S_OK);
       for (uint8_t k = 0; k <= CMD_COUNT; ++k) {
         out_char(out, ' ');
-        out_flash(out, flash_nth_word(CMD_WORDS, k == 0 ? C_HELP : k - 1));
+        out_flash(out, flash_nth_word(CMD_WORDS, k == 0 ? (uint8_t)C_HELP : (uint8_t)(k - 1)));
       }
       return;
     }
