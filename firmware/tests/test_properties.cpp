@@ -155,6 +155,14 @@ void test_eeprom() {
     }
   }
   expect(al::eeprom_valid_slots(ee) == 2, "two valid slots");
+  al::SettingsStore store(ee);
+  al::Settings last;
+  expect(store.load(&last).valid && store.valid_slots() == 2, "store load");
+  uint32_t serial = 0;
+  expect(!store.read_serial(&serial), "no serial in an erased EEPROM");
+  store.write_serial(0x00C0FFEEu);
+  expect(store.read_serial(&serial) && serial == 0x00C0FFEEu, "serial round trip");
+  expect(ee.mem[al::SERIAL_ADDR] == 0x00 && ee.mem[al::SERIAL_ADDR + 3] == 0xEE, "serial big-endian at 0x3F0");
 }
 
 struct CaptureOut : al::Output {

@@ -122,4 +122,20 @@ bool eeprom_save(Eeprom& ee, const Settings& s, uint8_t* slot, uint16_t* seq);
 bool eeprom_read_serial(Eeprom& ee, uint32_t* serial);
 void eeprom_write_serial(Eeprom& ee, uint32_t serial);
 
+// The same, bound to one EEPROM (what the sketch keeps; the Console uses the functions above directly).
+class SettingsStore {
+ public:
+  explicit SettingsStore(Eeprom& ee) : ee_(ee) {}
+  SlotChoice load(Settings* s) { return eeprom_load(ee_, s); }
+  bool save(const Settings& s, uint8_t* slot, uint16_t* seq) { return eeprom_save(ee_, s, slot, seq); }
+  void save_target(uint8_t* slot, uint16_t* seq) { eeprom_save_target(ee_, slot, seq); }
+  uint8_t valid_slots() { return eeprom_valid_slots(ee_); }
+  bool read_serial(uint32_t* serial) { return eeprom_read_serial(ee_, serial); }
+  void write_serial(uint32_t serial) { eeprom_write_serial(ee_, serial); }
+  Eeprom& eeprom() { return ee_; }
+
+ private:
+  Eeprom& ee_;
+};
+
 }  // namespace al
