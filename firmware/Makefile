@@ -197,7 +197,10 @@ SIM_SRC := $(sort $(wildcard $(FW_DIR)/sim/*.c))
 SIM_BIN := $(BUILD)/sim/arclight-simboard
 
 SELFTEST_SRC := $(sort $(wildcard $(FW_DIR)/sim/selftest/*.c))
-SELFTEST_ELF := $(patsubst $(FW_DIR)/sim/selftest/%.c,$(BUILD)/sim/selftest_%.elf,$(SELFTEST_SRC))
+SELFTEST_CPP := $(sort $(wildcard $(FW_DIR)/sim/selftest/*.cpp))
+SELFTEST_ELF := $(patsubst $(FW_DIR)/sim/selftest/%.c,$(BUILD)/sim/selftest_%.elf,$(SELFTEST_SRC)) \
+                $(patsubst $(FW_DIR)/sim/selftest/%.cpp,$(BUILD)/sim/selftest_%.elf,$(SELFTEST_CPP))
+BOARD_AVR_SRC := $(SRC_DIR)/board/board_avr.cpp $(SRC_DIR)/board/board_common.cpp
 
 sim: $(SIM_BIN) $(SELFTEST_ELF)
 
@@ -206,6 +209,12 @@ $(BUILD)/sim/selftest_%.elf: $(FW_DIR)/sim/selftest/%.c
 	$(Q)mkdir -p $(@D)
 	$(Q)echo "  CC  [sim] $(@F)"
 	$(Q)$(AVR_CC) -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -std=gnu11 -Wall -Wextra -Werror -o $@ $<
+# ... and on the real board layer, without the Arduino core.
+$(BUILD)/sim/selftest_%.elf: $(FW_DIR)/sim/selftest/%.cpp $(BOARD_AVR_SRC) $(wildcard $(SRC_DIR)/board/*.h) | $(PINS_OK)
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  CXX [sim] $(@F)"
+	$(Q)$(AVR_CXX) -mmcu=$(MCU) -DF_CPU=$(F_CPU) -Os -flto $(AVR_CXXFLAGS) -Wall -Wextra -Werror -I$(SRC_DIR) \
+	    -o $@ $< $(BOARD_AVR_SRC)
 
 $(SIM_BIN): $(SIM_SRC) $(wildcard $(FW_DIR)/sim/*.h)
 	$(Q)mkdir -p $(@D)

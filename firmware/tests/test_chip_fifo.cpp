@@ -114,11 +114,34 @@ static void test_board_uart(void) {
   CHECK(board_native_uart_output()[0] == 'O' && board_native_uart_output()[3] == '\n');
 }
 
+// A period change lands exactly on the marked chip: edges before it on the old grid, after on the new.
+static void test_period_change(void) {
+  board_native_reset();
+  board_init();
+  for (int i = 0; i < 4; ++i) CHECK(board_chip_push((uint8_t)(i & 1 ? 0 : 0x1F)));
+  CHECK(board_chip_push_period(0x1F, 800));  // chip 4 and after: 800 cycles (20 kchips/s)
+  CHECK(!board_chip_push_period(0x00, 800));  // one change at a time
+  CHECK(board_chip_period_pending());
+  for (int i = 5; i < 10; ++i) CHECK(board_chip_push((uint8_t)(i & 1 ? 0 : 0x1F)));
+  CHECK(!board_chip_push_period(0x1F, 100));  // out of range
+  const size_t before = board_native_write_count();
+  CHECK(board_chip_timer_start(320));
+  board_native_run_chips(8);
+  CHECK(!board_chip_period_pending());
+  const BoardNativeWrite* w = board_native_writes() + before;
+  // chip k starts at: 0, 320, 640, 960, 1280 (chip 4 = the marked one), then 800 apart.
+  const uint64_t expect[] = {0, 320, 640, 960, 1280, 2080, 2880, 3680, 4480};
+  for (size_t k = 0; k < 9; ++k) CHECK(w[k].cycle == expect[k]);
+  for (size_t k = 0; k < 9; ++k) CHECK(w[k].portb == (k & 1 ? 0x00 : 0x1F));  // flag bit never reaches the port
+  board_chip_timer_stop();
+}
+
 int main(void) {
   test_fifo_basic();
   test_fifo_wrap();
   test_board_chip_path();
   test_board_uart();
+  test_period_change();
   if (g_failures) {
     fprintf(stderr, "test_chip_fifo: %d failure(s)\n", g_failures);
     return 1;

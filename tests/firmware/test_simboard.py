@@ -131,6 +131,20 @@ def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
     assert np.all(chans[1:] != chans[:-1]), "the idle pattern stopped alternating under traffic"
 
 
+def test_period_change_lands_on_its_chip() -> None:
+    # Board-layer self-test firmware: 320 cycles/chip, chip 1000 on 800, chip 2000 on 320 again.
+    elf = BUILD / "sim" / "selftest_period_change.elf"
+    with SimBoard(elf, record=True, duration_ms=120) as board:
+        assert board.wait(timeout=30) == 0
+        wave = board.waveform()
+    starts = wave.cycle[wave.cycle > 0].astype(np.int64)  # starts[k] = start of chip k
+    durations = np.diff(starts)
+    assert durations.size > 2100
+    assert np.all(np.abs(durations[5:1000] - 320) <= 1)
+    assert np.all(durations[1000:2000] == 800), np.unique(durations[1000:2000])
+    assert np.all(np.abs(durations[2000:] - 320) <= 1)
+
+
 def test_two_harnesses_in_parallel_do_not_collide() -> None:
     a = SimBoard(record=True, duration_ms=40, wait_client=True)
     b = SimBoard(record=True, duration_ms=40, wait_client=True)

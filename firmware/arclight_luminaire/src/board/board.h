@@ -86,7 +86,8 @@ void board_init(void);
 // ---- Chip clock ----------------------------------------------------------------------------------
 // Start emitting one FIFO byte per `cycles_per_chip` CPU cycles. The first byte is written at once,
 // each later one at a Timer1 compare. Returns false (timer untouched) if cycles_per_chip is outside
-// [BOARD_MIN_CYCLES_PER_CHIP, 65535] or F_CPU/cycles_per_chip is outside the supported chip rates.
+// [BOARD_MIN_CYCLES_PER_CHIP, F_CPU / BOARD_CHIP_RATE_MIN] = [160, 16000], i.e. 1000..100000 chips/s
+// (the spec's range is 1000..50000; the headroom is for benchmarks).
 bool board_chip_timer_start(uint16_t cycles_per_chip);
 // Stop the chip clock; the channels keep their last level. Clears the FIFO.
 void board_chip_timer_stop(void);
@@ -96,7 +97,19 @@ bool board_chip_timer_running(void);
 // A chip byte: bit i = LED channel i lit (logical level; EN polarity is applied by the board layer).
 typedef ChipFifo<BOARD_CHIP_FIFO_SIZE> BoardChipFifo;
 extern BoardChipFifo g_board_chip_fifo;
-static inline bool board_chip_push(uint8_t chip) { return g_board_chip_fifo.push(chip); }
+// Chip byte bit 7 is reserved for the board layer (period-change marker); bits 0..5 = channels.
+static const uint8_t BOARD_CHIP_FLAG_PERIOD = 0x80;
+static_assert((BOARD_CHANNEL_MASK >> BOARD_CH0_BIT & BOARD_CHIP_FLAG_PERIOD) == 0, "flag bit overlaps a channel");
+static inline bool board_chip_push(uint8_t chip) {
+  return g_board_chip_fifo.push((uint8_t)(chip & (uint8_t)~BOARD_CHIP_FLAG_PERIOD));
+}
+// Queue `chip` and make the chip period `cycles_per_chip` from that chip on (a rate or dimming change
+// exactly at a chip boundary, without stopping the clock). The ISR writes OCR1A right after that chip's
+// edge (TCNT1 is then < 100 < BOARD_MIN_CYCLES_PER_CHIP, so no compare is missed). One change may be
+// queued at a time: returns false, queuing nothing, if the FIFO is full, a change is still queued
+// (board_chip_period_pending()), or cycles_per_chip is out of range.
+bool board_chip_push_period(uint8_t chip, uint16_t cycles_per_chip);
+bool board_chip_period_pending(void);
 static inline uint8_t board_chip_free(void) { return g_board_chip_fifo.free_slots(); }
 // Chip periods that found the FIFO empty since start (saturates at 65535). On underrun the ISR emits
 // the complement of the previous chip on every channel, i.e. it continues the idle pattern 1,0,1,0.

@@ -9,11 +9,11 @@
 //                                                      interrupted instruction (0..3) when awake
 //   pop r24 / jmp refill                  2 + 3
 //   refill: gcc signal prologue (SREG, r0, r1, 6 registers)  20
-//           chip_source_next body, FIFO not empty              25
+//           period-change check, chip_source_next body       33  (FIFO not empty, no change)
 //           epilogue + reti                                    23
 //
-// so 84 cycles per chip including the 4-cycle response (26 % of a 50 kchips/s chip of 320 cycles;
-// counted from `avr-objdump -d build/uno/arclight_luminaire.elf`). The edge is the ISR's first store:
+// so about 92 cycles per chip including the 4-cycle response (29 % of a 50 kchips/s chip of 320
+// cycles; counted from `avr-objdump -d build/uno/arclight_luminaire.elf`). The edge is the ISR's first store:
 // the value was computed during the previous chip and parked in GPIOR0 (an I/O register `in` reaches).
 // No digitalWrite, no division, no allocation, no calls that are not inlined.
 #if defined(__AVR__)
@@ -62,7 +62,14 @@ ISR(TIMER1_COMPA_vect, ISR_NAKED) {
 }
 
 // Runs with interrupts still disabled, right after the edge: prepare the next chip's port value.
-void __vector_arclight_chip_refill(void) { GPIOR0 = board_chip_source_next_inline(); }
+void __vector_arclight_chip_refill(void) {
+  if (g_board_period_apply) {  // the chip that just started carries a new period
+    OCR1A = (uint16_t)(g_board_next_period - 1u);
+    g_board_period_apply = 0;
+    g_board_period_queued = 0;
+  }
+  GPIOR0 = board_chip_source_next_inline();
+}
 
 // ---- UART0 ISRs -----------------------------------------------------------------------------------
 // Entry stubs: mask their own interrupt source (so they cannot re-enter), re-enable interrupts, then
@@ -210,6 +217,8 @@ bool board_chip_timer_start(uint16_t cycles_per_chip) {
   TCNT1 = 0;
   OCR1A = (uint16_t)(cycles_per_chip - 1u);
   g_board_chip_underruns = 0;
+  g_board_period_apply = 0;
+  g_board_period_queued = 0;
   PORTB = chip_source_next();  // chip 0 now
   GPIOR0 = chip_source_next();  // chip 1 at the first compare match
   TIFR1 = (uint8_t)(1 << OCF1A);
@@ -228,6 +237,8 @@ void board_chip_timer_stop(void) {
   TIFR1 = (uint8_t)(1 << OCF1A);
   s_chip_running = false;
   g_board_chip_fifo.clear();
+  g_board_period_apply = 0;
+  g_board_period_queued = 0;
   SREG = sreg;
 }
 

@@ -9,6 +9,10 @@
 extern volatile uint8_t g_board_port_static;
 // Last chip byte emitted (logical channel bits), for the underrun fallback.
 extern volatile uint8_t g_board_chip_last;
+// Period change: the new Timer1 period, "a marked chip is queued", "apply at the next refill".
+extern volatile uint16_t g_board_next_period;
+extern volatile uint8_t g_board_period_queued;
+extern volatile uint8_t g_board_period_apply;
 // Chip periods that found the FIFO empty; written by the ISR, read with interrupts off.
 extern volatile uint16_t g_board_chip_underruns;
 
@@ -44,9 +48,13 @@ static inline uint8_t board_port_to_chip(uint8_t port) {
 __attribute__((always_inline)) static inline uint8_t board_chip_source_next_inline(void) {
   uint8_t chip;
   if (!g_board_chip_fifo.pop(&chip)) {
-    chip = (uint8_t)~g_board_chip_last;
+    chip = (uint8_t)(~g_board_chip_last & (uint8_t)~BOARD_CHIP_FLAG_PERIOD);
     const uint16_t u = g_board_chip_underruns;
     if (u != 0xFFFFu) g_board_chip_underruns = (uint16_t)(u + 1u);
+  }
+  if (chip & BOARD_CHIP_FLAG_PERIOD) {
+    chip = (uint8_t)(chip & (uint8_t)~BOARD_CHIP_FLAG_PERIOD);
+    g_board_period_apply = 1;  // its edge is the next one: the refill after it sets the period
   }
   g_board_chip_last = chip;
   return (uint8_t)(board_chip_to_port(chip) | g_board_port_static);

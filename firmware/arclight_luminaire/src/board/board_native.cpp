@@ -54,6 +54,8 @@ void board_native_reset(void) {
   g_board_port_static = 0;
   g_board_chip_last = 0;
   g_board_chip_underruns = 0;
+  g_board_period_apply = 0;
+  g_board_period_queued = 0;
 }
 
 void board_native_run_cycles(uint64_t cycles) {
@@ -61,6 +63,11 @@ void board_native_run_cycles(uint64_t cycles) {
   while (s_running && s_next_match <= end) {
     s_cycle = s_next_match;
     store_portb(s_gpior0);  // the ISR's first action
+    if (g_board_period_apply) {  // as the AVR refill: the chip that just started has the new period
+      s_period = g_board_next_period;
+      g_board_period_apply = 0;
+      g_board_period_queued = 0;
+    }
     s_gpior0 = chip_source_next();
     s_next_match += s_period;
   }
@@ -102,6 +109,8 @@ bool board_chip_timer_start(uint16_t cycles_per_chip) {
   if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
   s_period = cycles_per_chip;
   g_board_chip_underruns = 0;
+  g_board_period_apply = 0;
+  g_board_period_queued = 0;
   store_portb(chip_source_next());
   s_gpior0 = chip_source_next();
   s_next_match = s_cycle + cycles_per_chip;
@@ -112,6 +121,8 @@ bool board_chip_timer_start(uint16_t cycles_per_chip) {
 void board_chip_timer_stop(void) {
   s_running = false;
   g_board_chip_fifo.clear();
+  g_board_period_apply = 0;
+  g_board_period_queued = 0;
 }
 
 bool board_chip_timer_running(void) { return s_running; }
