@@ -145,6 +145,27 @@ def test_period_change_lands_on_its_chip() -> None:
     assert np.all(np.abs(durations[2000:] - 320) <= 1)
 
 
+def test_watchdog_reset_and_reset_cause() -> None:
+    # Self-test firmware prints board_reset_cause() and lets the watchdog reset it once per boot cause.
+    elf = BUILD / "sim" / "selftest_watchdog.elf"
+    with SimBoard(elf, duration_ms=100, reset_at=[800_000]) as board:
+        assert board.wait(timeout=30) == 0
+        causes = re.findall(rb"CAUSE (\d+)", board.uart_output())
+    # power-on, watchdog, external (--reset-at sets EXTRF), watchdog; then it stays up.
+    assert causes == [b"1", b"8", b"2", b"8"], causes
+
+
+def test_open_port_plain_urls() -> None:
+    port = open_port("loop://")
+    try:
+        port.write(b"PING\n")
+        assert port.readline() == b"PING\n"
+    finally:
+        port.close()
+    with pytest.raises(Exception, match="cannot open port"):
+        open_port("/dev/does-not-exist-arclight")
+
+
 def test_two_harnesses_in_parallel_do_not_collide() -> None:
     a = SimBoard(record=True, duration_ms=40, wait_client=True)
     b = SimBoard(record=True, duration_ms=40, wait_client=True)
