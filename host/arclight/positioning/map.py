@@ -5,7 +5,8 @@ JSON form (`arclight.map/1`):
      "luminaires": [{"id": "L1", "centre_m": [x, y, z], "radius_m": 0.15,
                      "normal": [0, 0, -1],            # optional, unit, facing the room (default down)
                      "mark_m": [x, y, z],             # optional, default centre + radius * (0, 1, 0)
-                     "points_m": {"name": [x, y, z]}  # optional named points, e.g. GOPA LEDs
+                     "points_m": {"name": [x, y, z]},  # optional named points, e.g. GOPA LEDs
+                     "code": "RRRGBB..."              # optional GOPA colour code (row-major)
                     }]}
 Every circular luminaire also gets the named points G (centre), M (mark) and N, P, Q (rim at 90, 180, 270
 degrees from M, counter-clockwise seen from the room), which observations may refer to.
@@ -34,6 +35,7 @@ class Luminaire:
     normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
     mark_m: np.ndarray | None = None
     extra_points_m: dict[str, np.ndarray] = field(default_factory=dict)
+    code: str | None = None  # GOPA colour code, row-major, e.g. "RRRGBG..." (first row = red header)
 
     @property
     def mark(self) -> np.ndarray:
@@ -95,6 +97,8 @@ class LuminaireMap:
             }
             if lum.mark_m is not None:
                 d["mark_m"] = list(map(float, lum.mark_m))
+            if lum.code is not None:
+                d["code"] = lum.code
             if lum.extra_points_m:
                 d["points_m"] = {k: list(map(float, v)) for k, v in lum.extra_points_m.items()}
             out.append(d)
@@ -138,7 +142,10 @@ def map_from_dict(d: object) -> LuminaireMap:
         if not isinstance(pts, dict):
             raise MapError(f"{w}.points_m: expected an object name -> [x, y, z]")
         extra = {k: _vec(v, f"{w}.points_m.{k}") for k, v in pts.items()}
-        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra)
+        code = item.get("code")
+        if code is not None and (not isinstance(code, str) or set(code) - set("RGB")):
+            raise MapError(f"{w}.code: expected a string of R, G, B")
+        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code)
     return LuminaireMap(out)
 
 
