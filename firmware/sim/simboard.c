@@ -535,8 +535,11 @@ int main(int argc, char** argv) {
       case 'b': boot = strcmp(optarg, "optiboot") == 0 ? OPTIBOOT_HEX : optarg; break;
       case 'w': wait = 1; break;
       case 'r': record = optarg; break;
-      case 'c': budget = parse_u64("--cycles", optarg); break;
-      case 'd': budget = parse_u64("--duration-ms", optarg) * (F_CPU_HZ / 1000u); break;
+      case 'c':
+      case 'd':
+        budget = parse_u64(c == 'c' ? "--cycles" : "--duration-ms", optarg) * (c == 'c' ? 1u : F_CPU_HZ / 1000u);
+        if (budget == 0) die(EXIT_USAGE, "--cycles/--duration-ms must be positive (leave it out to run until a signal)");
+        break;
       case 'R':
         if (n_resets >= MAX_RESETS) die(EXIT_USAGE, "at most %d --reset-at options", MAX_RESETS);
         resets[n_resets++] = parse_u64("--reset-at", optarg);

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import re
+import selectors
 import shutil
 import signal
 import subprocess
@@ -182,13 +183,17 @@ class SimBoard:
         assert self.proc.stdout is not None
         deadline = time.monotonic() + timeout
         line = ""
-        while time.monotonic() < deadline:
-            line = self.proc.stdout.readline()
-            if line.startswith("PTY "):
-                self.pty = line.split(None, 1)[1].strip()
-                return self
-            if not line and self.proc.poll() is not None:
-                break
+        with selectors.DefaultSelector() as sel:
+            sel.register(self.proc.stdout, selectors.EVENT_READ)
+            while time.monotonic() < deadline:
+                if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
+                    break
+                line = self.proc.stdout.readline()
+                if line.startswith("PTY "):
+                    self.pty = line.split(None, 1)[1].strip()
+                    return self
+                if not line:
+                    break
         self.stop()
         raise SimBoardError(f"harness did not report its pty (got {line!r}): {self.stderr().strip()}")
 
