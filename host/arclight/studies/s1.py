@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, replace
 from functools import partial
@@ -58,7 +59,8 @@ def _collect(rows: list[dict], alg: str) -> dict:
         ms.append(t)
         if el is None:
             fails += 1
-            reasons[why] = reasons.get(why, 0) + 1
+            key = re.sub(r"\d+(\.\d+)?", "#", why)  # group reasons that differ only in numbers
+            reasons[key] = reasons.get(key, 0) + 1
         else:
             e.append(el)
             p.append(ep)
