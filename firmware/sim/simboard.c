@@ -47,7 +47,7 @@
 #define WS2812_BIT 7      /* PD7 */
 #define OPTIBOOT_HEX "/usr/share/arduino/hardware/arduino/avr/bootloaders/optiboot/optiboot_atmega328.hex"
 #define MAX_RESETS 4096
-#define UART_POLL_CYCLES 800 /* < one byte time at 115200 baud (1389 cycles) */
+#define UART_POLL_CYCLES 400 /* well under one byte time at 115200 baud (~1400 cycles) */
 #define OUT_RING 65536
 
 enum { EXIT_OK = 0, EXIT_USAGE = 2, EXIT_CRASH = 3, EXIT_SETUP = 4 };
@@ -61,6 +61,7 @@ static struct {
   uint64_t cycle_base; /* cycles accumulated before the last reset (avr->cycle restarts) */
   uint64_t last_avr_cycle;
   int client_seen;
+  uint64_t next_rx_cycle; /* earliest cycle for the next UART input byte */
   uint64_t resets;
   /* pty */
   int master, slave;
@@ -224,13 +225,30 @@ static void on_uart_out(struct avr_irq_t* irq, uint32_t value, void* param) {
 #define UCSR0B_ADDR 0xC1
 #define UCSR0B_RXEN0 0x10
 
-/* Hand buffered pty bytes to the UART while it has room (XON) and its receiver is on: bytes a
- * client sends before the firmware enabled the receiver wait instead of vanishing. */
+/* simavr's UART0 module, for its byte time. */
+static avr_uart_t* g_uart0;
+static void find_uart0(void) {
+  for (avr_io_t* io = S.avr->io_port; io; io = io->next)
+    if (io->kind && strcmp(io->kind, "uart") == 0 && ((avr_uart_t*)io)->name == '0') g_uart0 = (avr_uart_t*)io;
+}
+
+/* Cycles per received byte: simavr's own byte time (the one it uses for TX), so input never arrives
+ * faster than the line rate. simavr would otherwise let the firmware read queued bytes back to back. */
+static uint64_t uart_byte_cycles(void) {
+  if (g_uart0 && g_uart0->cycles_per_byte > 0) return g_uart0->cycles_per_byte;
+  return 1389; /* 10 bits at 115200 baud */
+}
+
+/* Hand buffered pty bytes to the UART at the line rate, while it has room (XON) and its receiver is
+ * on: bytes a client sends before the firmware enabled the receiver wait instead of vanishing. */
 static void uart_feed(void) {
   avr_irq_t* in = avr_io_getirq(S.avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
   if (!(S.avr->data[UCSR0B_ADDR] & UCSR0B_RXEN0)) return;
-  while (S.xon && S.in_pos < S.in_len) {
+  const uint64_t now = now_cycle();
+  while (S.xon && S.in_pos < S.in_len && now >= S.next_rx_cycle) {
     S.bytes_in++;
+    /* Back to back while a backlog lasts (keeps the exact line rate), else from now. */
+    S.next_rx_cycle = (now - S.next_rx_cycle < uart_byte_cycles() ? S.next_rx_cycle : now) + uart_byte_cycles();
     avr_raise_irq(in, S.in_buf[S.in_pos++]);
   }
 }
@@ -575,6 +593,7 @@ int main(int argc, char** argv) {
   if (!S.avr) die(EXIT_SETUP, "simavr has no %s core", MCU_NAME);
   avr_init(S.avr);
   flash_extend();
+  find_uart0();
   S.avr->log = LOG_ERROR + g_verbose;
   if (is_elf) {
     strcpy(elf.mmcu, MCU_NAME);

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import random
 import re
 import shutil
 import subprocess
@@ -98,7 +99,8 @@ def test_chip_edges_on_ideal_grid() -> None:
 
 
 def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
-    # A saturated 115200-baud RX line: the UART ISRs must not push chip edges off the grid by > 1 us.
+    # A saturated 115200-baud RX line (the harness paces input to the line rate): the UART ISRs must
+    # not push chip edges off the grid by more than 1 us.
     with SimBoard(record=True, duration_ms=300, wait_client=True) as board:
         port = board.open_serial()
         assert port.readline().rstrip() == BANNER
@@ -129,6 +131,27 @@ def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
     assert worst <= 16, f"edge error {worst} cycles exceeds 1 us under console traffic"
     chans = wave.channels[wave.cycle > 0]
     assert np.all(chans[1:] != chans[:-1]), "the idle pattern stopped alternating under traffic"
+
+
+def test_uart_full_duplex_echo_is_exact_and_edges_hold() -> None:
+    # Board-layer self-test firmware echoes UART0 while emitting chips: RX and TX ISRs both busy.
+    data = bytes(random.Random(7).randrange(256) for _ in range(3000))
+    with SimBoard(BUILD / "sim" / "selftest_uart_echo.elf", record=True, wait_client=True) as board:
+        port = board.open_serial(timeout=10)
+        assert port.readline() == b"ECHO READY\r\n"
+        writer = threading.Thread(target=port.write, args=(data,))
+        writer.start()
+        echoed = port.read(len(data))
+        writer.join()
+        port.close()
+        board.stop()
+        wave = board.waveform()
+    assert echoed == data, f"echo differs: got {len(echoed)} of {len(data)} bytes"
+    isr = wave.cycle[wave.cycle > 0][1:]
+    err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
+    print(f"\nchip edges during a {len(data)} B full-duplex echo: n={isr.size} p50={np.percentile(err, 50):.0f} "
+          f"p99.9={np.percentile(err, 99.9):.1f} max={int(err.max())} cycles")
+    assert int(err.max()) <= 16
 
 
 def test_period_change_lands_on_its_chip() -> None:
