@@ -67,7 +67,7 @@ AVR_LDFLAGS  := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections
 NATIVE_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -Werror -DF_CPU=16000000UL -I$(SRC_DIR) -MMD -MP
 
 SIM_CFLAGS  := -std=gnu11 -O2 -g -Wall -Wextra -Werror -I/usr/include/simavr
-SIM_LDLIBS  := -lsimavr -lelf -lutil -lpthread
+SIM_LDLIBS  := -lsimavr -lutil
 
 Q ?= @
 
