@@ -60,7 +60,7 @@ def test_boot_banner_over_pyserial() -> None:
     port = open_port("sim://uno")
     try:
         line = port.readline()
-        assert line.rstrip(b"\r\n") == BANNER
+        assert line.startswith(BANNER), line  # the console may append settings=... (SPEC 6.1)
     finally:
         port.close()
     assert getattr(port, "board", None) is None  # closing the port stopped the harness
@@ -103,7 +103,7 @@ def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
     # not push chip edges off the grid by more than 1 us.
     with SimBoard(record=True, duration_ms=300, wait_client=True) as board:
         port = board.open_serial()
-        assert port.readline().rstrip() == BANNER
+        assert port.readline().startswith(BANNER)
 
         def flood() -> None:
             """Keep the simulated RX line busy until the harness ends."""
@@ -196,8 +196,8 @@ def test_two_harnesses_in_parallel_do_not_collide() -> None:
         assert a.pty != b.pty and a.workdir != b.workdir
         pa, pb = a.open_serial(), b.open_serial()
         try:
-            assert pa.readline().rstrip() == BANNER
-            assert pb.readline().rstrip() == BANNER
+            assert pa.readline().startswith(BANNER)
+            assert pb.readline().startswith(BANNER)
         finally:
             pa.close()
             pb.close()
