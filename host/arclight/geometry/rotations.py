@@ -7,6 +7,8 @@ algorithm solves; `rotation_eq4` gives the literal eq. 4 product for reference.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -81,14 +83,19 @@ def rotation_angle(R_true: np.ndarray, R_est: np.ndarray) -> float:
 
 def rotvec_to_matrix(w: np.ndarray) -> np.ndarray:
     """Rodrigues: rotation vector (rad) -> matrix."""
-    w = np.asarray(w, dtype=float)
-    th = np.linalg.norm(w)
-    if th < 1e-12:
-        K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-        return np.eye(3) + K
-    k = w / th
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
+    x, y, z = (float(v) for v in w)
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-24:
+        return np.array([[1.0, -z, y], [z, 1.0, -x], [-y, x, 1.0]])
+    th = math.sqrt(th2)
+    s, c = math.sin(th) / th, (1 - math.cos(th)) / th2
+    return np.array(
+        [
+            [1 - c * (y * y + z * z), c * x * y - s * z, c * x * z + s * y],
+            [c * x * y + s * z, 1 - c * (x * x + z * z), c * y * z - s * x],
+            [c * x * z - s * y, c * y * z + s * x, 1 - c * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:

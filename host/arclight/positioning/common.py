@@ -120,6 +120,7 @@ def check_fix(
     t: np.ndarray,
     ids: list[str],
     max_rms_px: float | None = None,
+    residuals: np.ndarray | None = None,
 ) -> float:
     """Reject poses that put a used luminaire behind the camera, the camera behind a luminaire, or that do
     not reproduce the observations; returns the RMS residual (px). Raises NoFixError with the reason."""
@@ -130,7 +131,7 @@ def check_fix(
         rim = lum.rim(np.linspace(0, 2 * np.pi, 16, endpoint=False))
         if np.any(((rim - t) @ R)[:, 2] <= 0):
             raise NoFixError(f"luminaire {lid}: the solution puts it behind the camera")
-    r = residuals_px(obs, lum_map, R, t, ids)
+    r = residuals_px(obs, lum_map, R, t, ids) if residuals is None else residuals
     rms = float(np.sqrt(np.mean(r**2))) if len(r) else 0.0
     limit = max_rms_px if max_rms_px is not None else 20 * obs.pixel_sigma_px + 20.0
     if not np.isfinite(rms) or rms > limit:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +46,7 @@ class Luminaire:
         u = self.axes[0]
         return self.centre_m + self.radius_m * u
 
-    @property
+    @cached_property
     def axes(self) -> np.ndarray:
         """Rows: u (centre->mark), v = n x u, n; rim(a) = G + R (cos a u + sin a v)."""
         n = np.asarray(self.normal, dtype=float)

@@ -161,14 +161,21 @@ class Problem:
         Rs = np.empty((7, 3, 3))
         ts = np.tile(t, (7, 1))
         Rs[0] = R
-        for k in range(3):
-            w = np.zeros(3)
-            w[k] = h
-            Rs[k + 1] = rotvec_to_matrix(w) @ R
-            Rs[k + 4] = R
-            ts[k + 4, k] += h
+        Rs[1:4] = _small_rotations(h) @ R
+        Rs[4:] = R
+        ts[4:] += h * np.eye(3)
         r = self.residuals_batch(Rs, ts)
         return r[0], (r[1:] - r[0]).T / h
+
+
+_SMALL: dict[float, np.ndarray] = {}
+
+
+def _small_rotations(h: float) -> np.ndarray:
+    """The three rotations by h rad about x, y, z (cached: the Jacobian uses them at every step)."""
+    if h not in _SMALL:
+        _SMALL[h] = np.stack([rotvec_to_matrix(h * e) for e in np.eye(3)])
+    return _SMALL[h]
 
 
 def _wahba(pairs: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray:
@@ -313,7 +320,13 @@ def grid_starts(
 
 
 def refine(
-    problem: Problem, R0: np.ndarray, t0: np.ndarray, params: MLParams, abandon_above: float | None = None
+    problem: Problem,
+    R0: np.ndarray,
+    t0: np.ndarray,
+    params: MLParams,
+    abandon_above: float | None = None,
+    max_iter: int | None = None,
+    rel_tol: float = 1e-7,
 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """Levenberg-Marquardt from (R0, t0); returns R, t, cost (sum of squared whitened residuals), Jacobian.
 
@@ -322,7 +335,7 @@ def refine(
     lam = 1e-3
     r, J = problem.jacobian(R, t)
     cost = _cost(r, params)
-    for it in range(params.max_nfev):
+    for it in range(params.max_nfev if max_iter is None else max_iter):
         if abandon_above is not None and it == 4 and cost > abandon_above:
             break  # hopeless start: a better optimum is already known
         w = _weights(r, params)
@@ -350,7 +363,7 @@ def refine(
         R, t, cost = R1, t1, c1
         lam = max(lam / 10, 1e-9)
         r, J = problem.jacobian(R, t)
-        if rel < 1e-7 or np.linalg.norm(dx) < 1e-9:
+        if rel < rel_tol or np.linalg.norm(dx) < 1e-9:
             break
     return R, t, float(np.sum(r**2)), J
 
@@ -407,6 +420,7 @@ def solve(
     reasons: list[str] = []
     tried = 0
     closed_form = starts
+    converged: list[np.ndarray] = []
     # phase 0 (points seen only): closed-form starts, ML residuals directly - the fast common case;
     # phase 1: closed-form and global grid starts, each converged on plane-space residuals first
     for phase in (0, 1):
@@ -429,12 +443,16 @@ def solve(
             R0, t0 = starts[k]
             if phase == 1 and params.object_space_stage:
                 problem.object_space = True
-                R0, t0, _, _ = refine(problem, R0, t0, params)
+                R0, t0, _, _ = refine(problem, R0, t0, params, max_iter=30, rel_tol=1e-6)
                 problem.object_space = False
+                if any(np.linalg.norm(t0 - tc) < 1e-4 for tc in converged):
+                    continue  # same basin as a start already refined
+                converged.append(t0)
             R, t, cost, J = refine(problem, R0, t0, params, None if best is None else 5 * best[2])
             tried += 1
             try:
-                rms = check_fix(obs, lum_map, R, t, ids, max_rms_px=8 * obs.pixel_sigma_px + 2.0)
+                r_px = problem.residuals(R, t) * problem.sigma
+                rms = check_fix(obs, lum_map, R, t, ids, 8 * obs.pixel_sigma_px + 2.0, r_px)
             except NoFixError as exc:
                 reasons.append(str(exc))
                 continue
