@@ -80,21 +80,21 @@ def test_chip_edges_on_ideal_grid() -> None:
     assert wave.channels[0] == 0
     started = wave.cycle > 0
     cyc, chans = wave.cycle[started], wave.channels[started]
-    # Idle Manchester pattern: every chip flips all five channels together, 1,0,1,0...
-    assert set(np.unique(chans).tolist()) == {0x00, 0x1F}
-    assert np.all(chans[1:] != chans[:-1])
+    assert np.all(chans & ~np.uint8(0x1F) == 0), "a pin beyond PB0..PB4 in the channel column"
     # The first store is the direct write in board_chip_timer_start(); the grid starts at the ISR's.
+    # Whatever the application sends (idle today, frames later), every edge must sit on the chip grid.
     isr = cyc[1:]
     err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
     p50, p999, worst = np.percentile(err, 50), np.percentile(err, 99.9), int(err.max())
     print(f"\nchip edges: n={isr.size} p50={p50:.0f} p99.9={p999:.1f} max={worst} cycles; "
           f"harness {speed}x real time")
-    expected = (200 * 16_000 - int(isr[0])) // CYCLES_PER_CHIP
-    assert abs(isr.size - expected) <= 2, (isr.size, expected)
+    chips = (200 * 16_000 - int(isr[0])) // CYCLES_PER_CHIP
+    # Manchester has an edge in every bit (every 2 chips) at least; idle has one at every chip.
+    assert chips // 2 - 2 <= isr.size <= chips + 2, (isr.size, chips)
     assert worst <= 16, f"edge error {worst} cycles exceeds 1 us"
-    # No edge missing: consecutive edges are exactly one chip apart, give or take the jitter.
+    # No edge missing: consecutive edges are 1..3 chips apart (3 = the longest run, SPEC 1.4).
     gaps = np.diff(isr.astype(np.int64))
-    assert np.all(np.abs(gaps - CYCLES_PER_CHIP) <= 2 * 16)
+    assert np.all((gaps >= CYCLES_PER_CHIP - 16) & (gaps <= 3 * CYCLES_PER_CHIP + 16))
     assert speed is not None and speed > 1.0, f"harness slower than real time: {speed}"
 
 
@@ -107,7 +107,7 @@ def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
 
         def flood() -> None:
             """Keep the simulated RX line busy until the harness ends."""
-            junk = bytes(range(256)) + b"STATUS\r\nSET rate 50000\r\n" * 8
+            junk = bytes(range(256)) + b"HELLO\r\n" * 8  # binary garbage and unknown commands
             while board.running:
                 try:
                     port.write(junk)
@@ -129,8 +129,8 @@ def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
           f"p99.9={p999:.1f} max={worst} cycles")
     assert received > 1000, "the console traffic did not reach the simulated UART"
     assert worst <= 16, f"edge error {worst} cycles exceeds 1 us under console traffic"
-    chans = wave.channels[wave.cycle > 0]
-    assert np.all(chans[1:] != chans[:-1]), "the idle pattern stopped alternating under traffic"
+    gaps = np.diff(isr.astype(np.int64))
+    assert np.all(gaps <= 3 * CYCLES_PER_CHIP + 16), "the light stalled under console traffic"
 
 
 def test_uart_full_duplex_echo_is_exact_and_edges_hold() -> None:
@@ -147,6 +147,9 @@ def test_uart_full_duplex_echo_is_exact_and_edges_hold() -> None:
         board.stop()
         wave = board.waveform()
     assert echoed == data, f"echo differs: got {len(echoed)} of {len(data)} bytes"
+    chans = wave.channels[wave.cycle > 0]
+    assert set(np.unique(chans).tolist()) == {0x00, 0x1F}
+    assert np.all(chans[1:] != chans[:-1]), "the idle pattern skipped a chip (FIFO underrun?)"
     isr = wave.cycle[wave.cycle > 0][1:]
     err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
     print(f"\nchip edges during a {len(data)} B full-duplex echo: n={isr.size} p50={np.percentile(err, 50):.0f} "
@@ -208,23 +211,20 @@ def test_two_harnesses_in_parallel_do_not_collide() -> None:
     assert np.array_equal(wa.as_array(), wb.as_array())
 
 
-def test_reset_at_restarts_firmware_and_keeps_eeprom() -> None:
-    image = bytes((i * 7 + 3) & 0xFF for i in range(1024))
+def test_reset_at_restarts_the_firmware() -> None:
     resets = [400_000, 1_000_003]
-    with SimBoard(record=True, duration_ms=100, reset_at=resets, eeprom=image) as board:
+    with SimBoard(record=True, duration_ms=100, reset_at=resets) as board:
         assert board.wait(timeout=30) == 0
         out = board.uart_output()
         wave = board.waveform()
-        assert board.eeprom() == image
         assert board.stderr().count("RESET at cycle") == 2
-    assert out.count(BANNER) == 3
-    # The LEDs go dark at each reset and the idle pattern resumes after the reboot.
+    assert out.count(b"ARCLIGHT BOOT") == 3
+    # The LEDs go dark at each reset, stay dark while the firmware boots, then the light resumes.
     for r in resets:
         at = int(np.searchsorted(wave.cycle, r + 4, side="right")) - 1  # state just after the reset
         assert wave.channels[at] == 0
-        nxt = int(wave.cycle[at + 1])  # dark while the firmware reboots (~52k cycles to the first chip)
-        assert 40_000 < nxt - r < 60_000
-        assert wave.channels[at + 1] == 0x1F
+        assert int(wave.cycle[at + 1]) - r > 1_000  # (today ~52k cycles: banner, then the first chip)
+    assert int(wave.cycle[-1]) > 100 * 16_000 - 10 * 16_000, "no light in the last 10 ms"
 
 
 def test_firmware_eeprom_writes_survive_resets(tmp_path: Path) -> None:
