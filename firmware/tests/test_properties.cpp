@@ -376,6 +376,51 @@ void test_light_roundtrip() {
       }
     expect(after > 0, "beacons with the new ID", it);
   }
+  // fill() and next_chip() give the same stream, with updates (also of rate/pattern/period) mid-stream; a
+  // batch never spans a reconfiguration and reports it on its first chip.
+  for (int it = 0; it < 200; ++it) {
+    al::Settings a = random_settings(), b = random_settings();
+    a.mode = b.mode = al::MODE_VPA;
+    a.period = (uint16_t)rnd_in(10, 30);
+    b.period = (uint16_t)rnd_in(10, 30);
+    al::LightProgram p1, p2;
+    p1.begin(a);
+    p2.begin(a);
+    std::vector<uint8_t> s1, s2;
+    std::vector<size_t> re1, re2;
+    size_t upd = 500 + rnd() % 3000, total = 8000;
+    bool updated2 = false;
+    for (size_t i = 0; i < total; ++i) {
+      if (i == upd) p1.update(b);
+      al::LightChip c = p1.next_chip();
+      if (c.flags & al::LIGHT_RECONFIG) re1.push_back(i);
+      s1.push_back(al::light_port_byte(c));
+    }
+    uint8_t buf[64];
+    while (s2.size() < total) {
+      if (!updated2 && s2.size() >= upd) {
+        p2.update(b);
+        updated2 = true;
+      }
+      size_t room = std::min<size_t>(total - s2.size(), 1 + rnd() % 64);
+      if (!updated2) room = std::min(room, upd - s2.size());
+      bool re = false;
+      uint8_t k = p2.fill(buf, (uint8_t)room, &re);
+      if (re) re2.push_back(s2.size());
+      s2.insert(s2.end(), buf, buf + k);
+    }
+    expect(s1 == s2, "fill() == next_chip() stream", it);
+    expect(re1 == re2, "reconfig at the same chip", it);
+    expect(re1.size() == 2 && re1[0] == 0 && re1[1] >= upd, "reconfig at start and after the update", it);
+  }
+  {  // before begin(): dark chips, no frames counted
+    al::LightProgram lp;
+    uint8_t buf[8];
+    memset(buf, 0xAA, sizeof buf);
+    expect(lp.fill(buf, 8, nullptr) == 8 && buf[0] == 0 && buf[7] == 0, "dark before begin (fill)");
+    al::LightChip c = lp.next_chip();
+    expect(c.level == 0 && c.mask == 0 && lp.frames_sent() == 0, "dark before begin (next_chip)");
+  }
   // Random chips: the decoder never fails, every reported frame lies inside the input.
   for (int it = 0; it < 200; ++it) {
     std::vector<uint8_t> chips(rnd() % 3000);

@@ -229,6 +229,20 @@ void k_schedule(const json& c) {
   }
   al::LightChip ch = lp.next_chip();
   check(ch.flags & al::LIGHT_FRAME_START, "a new cycle must start right after the vector's chips");
+  // The batch form gives the same chips (as port bytes), whatever the batch sizes.
+  al::LightProgram lb;
+  lb.begin(s);
+  std::string got;
+  uint8_t buf[64];
+  unsigned sizes[] = {1, 7, 64, 13, 2, 33};
+  for (size_t k = 0; got.size() < 2 * want.size(); ++k) {
+    bool re = false;
+    uint8_t n = lb.fill(buf, (uint8_t)sizes[k % 6], &re);
+    check(n > 0, "fill() returned no chips");
+    check(re == (k == 0), "fill(): reconfig only on the first batch");
+    for (uint8_t i = 0; i < n; ++i) got += buf[i] ? '1' : '0';
+  }
+  check_str(got.substr(0, 2 * want.size()), want + want, "fill() chips of two cycles");
 }
 
 void k_dimming(const json& c) {
@@ -286,6 +300,26 @@ void k_patterns(const json& c) {
     else if (!units.empty()) check_eq((unsigned)ch.mask, units.back().second, "mask changed inside a unit");
   }
   check_str(edges_text(units), edges_text(c["expect"]["units"]), "units");
+  // fill(): the port byte of every chip of a unit is 0 or the unit's mask.
+  al::LightProgram lb;
+  lb.begin(s);
+  std::vector<uint8_t> bytes;
+  uint8_t buf[50];
+  while (bytes.size() < n) {
+    uint8_t k = lb.fill(buf, sizeof buf, nullptr);
+    bytes.insert(bytes.end(), buf, buf + k);
+  }
+  const json& u = c["expect"]["units"];
+  for (size_t j = 0; j < u.size(); ++j) {
+    size_t a = u[j][0], b = j + 1 < u.size() ? (size_t)u[j + 1][0] : n;
+    unsigned mask = u[j][1];
+    bool lit = false;
+    for (size_t i = a; i < b && i < n; ++i) {
+      check(bytes[i] == 0 || bytes[i] == mask, "fill(): port byte not the unit's mask at chip " + std::to_string(i));
+      lit = lit || bytes[i];
+    }
+    check(lit, "fill(): unit without a lit chip");
+  }
 }
 
 void k_freq(const json& c) {

@@ -4,7 +4,6 @@
 #include <string.h>
 
 #include "crc.h"
-#include "manchester.h"
 
 namespace al {
 
@@ -27,11 +26,23 @@ uint8_t long_frame_body(uint8_t type, const uint8_t* payload, uint8_t len, uint8
   return (uint8_t)(len + 2);
 }
 
+uint16_t manchester_word(uint8_t b) {
+  uint16_t w = 0;
+  for (uint8_t i = 0; i < 8; ++i) {
+    w = (uint16_t)(w << 2);
+    w |= (b & 0x80) ? 1u : 2u;  // bit 1 -> chips 01, bit 0 -> chips 10
+    b = (uint8_t)(b << 1);
+  }
+  return w;
+}
+
 void FrameEncoder::start_short_beacon(uint16_t id) {
   body_len_ = short_beacon_body(id, body_);
   sfd_ = SFD_B;
   pos_ = 0;
   total_ = (uint16_t)(PRE_CHIPS + SFD_CHIPS + 16u * body_len_);
+  left_ = 0;
+  next_byte_ = 0;
 }
 
 bool FrameEncoder::start_long(uint8_t type, const uint8_t* payload, uint8_t len) {
@@ -41,23 +52,45 @@ bool FrameEncoder::start_long(uint8_t type, const uint8_t* payload, uint8_t len)
   sfd_ = SFD_L;
   pos_ = 0;
   total_ = (uint16_t)(PRE_CHIPS + SFD_CHIPS + 16u * body_len_);
+  left_ = 0;
+  next_byte_ = 0;
   return true;
 }
 
-uint8_t FrameEncoder::next_chip() {
-  uint16_t i = pos_;
-  if (i >= total_) {
-    // Idle after the frame: keep the 1010 phase continuous from the end of the frame (frames are whole bits).
-    ++pos_;
-    if (pos_ == 0) pos_ = total_;  // wrapped: keep the parity (total_ is even)
-    return idle_chip(i);
+void FrameEncoder::load_word() {
+  if (pos_ == 0 && total_) {  // PRE (1010) + SFD: 12 chips
+    word_ = (uint16_t)(((uint16_t)PRE_BITS << 12) | ((uint16_t)sfd_ << 4));
+    left_ = PRE_CHIPS + SFD_CHIPS;
+  } else if (next_byte_ < body_len_) {
+    word_ = manchester_word(body_[next_byte_++]);
+    left_ = 16;
+  } else {  // idle: Manchester 0 bits
+    word_ = 0xAAAA;
+    left_ = 16;
   }
-  ++pos_;
-  if (i < PRE_CHIPS) return idle_chip(i);
-  i = (uint16_t)(i - PRE_CHIPS);
-  if (i < SFD_CHIPS) return (uint8_t)((sfd_ >> (7 - i)) & 1);
-  i = (uint16_t)(i - SFD_CHIPS);
-  return manchester_chip(body_[i >> 4], (uint8_t)(i & 15));
+}
+
+uint8_t FrameEncoder::emit(uint8_t* out, uint8_t n, uint8_t mask) {
+  uint16_t remaining = (uint16_t)(total_ - pos_);
+  if (n > remaining) n = (uint8_t)remaining;
+  uint16_t w = word_;
+  uint8_t left = left_;
+  for (uint8_t i = 0; i < n; ++i) {
+    if (!left) {
+      pos_ = (uint16_t)(pos_ + i);  // load_word() looks at the position (PRE + SFD first)
+      load_word();
+      pos_ = (uint16_t)(pos_ - i);
+      w = word_;
+      left = left_;
+    }
+    out[i] = (w & 0x8000u) ? mask : 0;
+    w = (uint16_t)(w << 1);
+    --left;
+  }
+  word_ = w;
+  left_ = left;
+  pos_ = (uint16_t)(pos_ + n);
+  return n;
 }
 
 }  // namespace al

@@ -28,16 +28,25 @@ uint8_t short_beacon_body(uint16_t id, uint8_t out[3]);
 // Body of a long frame (after SFD_L): HDR, payload, CRC8. Returns its length, or 0 if len > 15 or type > 3.
 uint8_t long_frame_body(uint8_t type, const uint8_t* payload, uint8_t len, uint8_t out[FRAME_BODY_MAX]);
 
+// Cost on the AVR: one shift per chip, a Manchester expansion every 16 chips (next_chip() is in the main
+// loop's FIFO refill, which competes with the chip ISR for ~320 cycles per chip at 50 kchips/s).
 class FrameEncoder {
  public:
-  FrameEncoder() : body_len_(0), sfd_(SFD_B), pos_(0), total_(0) {}
+  FrameEncoder() : body_len_(0), sfd_(SFD_B), pos_(0), total_(0), word_(0), left_(0), next_byte_(0) {}
   void start_short_beacon(uint16_t id);
   bool start_long(uint8_t type, const uint8_t* payload, uint8_t len);  // false: nothing started
   // Chips on air of the current frame, PRE included (0 when none was started).
   uint16_t chips_total() const { return total_; }
   bool done() const { return pos_ >= total_; }
   // Next chip (1 = ON) of PRE + SFD + body; idle chips (1010...) once done().
-  uint8_t next_chip();
+  uint8_t next_chip() {
+    if (!left_) load_word();
+    uint8_t chip = (uint8_t)(word_ >> 15);
+    word_ = (uint16_t)(word_ << 1);
+    --left_;
+    if (pos_ < total_) ++pos_;
+    return chip;
+  }
 
  private:
   uint8_t body_[FRAME_BODY_MAX];
@@ -45,6 +54,18 @@ class FrameEncoder {
   uint8_t sfd_;
   uint16_t pos_;
   uint16_t total_;
+  uint16_t word_;      // chips still to send from the current 16-chip word, MSB first
+  uint8_t left_;       // chips left in word_
+  uint8_t next_byte_;  // body byte to expand next
+  void load_word();
+
+ public:
+  // Up to n chips of the current frame (not past its end) as port bytes: `mask` for ON, 0 for OFF. Returns
+  // how many. Works on local copies: `out` may alias anything, so member accesses would not stay in registers.
+  uint8_t emit(uint8_t* out, uint8_t n, uint8_t mask);
 };
+
+// The 16 chips of a byte, MSB first in time (bit 15 = first chip).
+uint16_t manchester_word(uint8_t b);
 
 }  // namespace al

@@ -29,30 +29,40 @@ void gopa_pack_text(const char* code, size_t len, uint8_t out[GOPA_PACKED_LEN]) 
   }
 }
 
+// One pass over the 64 entries, 4 per byte with fixed shifts (AVR shifts by a variable amount loop).
 GopaError gopa_check_packed(const uint8_t packed[GOPA_PACKED_LEN], uint8_t m, uint8_t n) {
   if (!gopa_grid_ok(m, n)) return GOPA_BAD_GRID;
   uint8_t leds = (uint8_t)(m * n);
-  for (uint8_t k = 0; k < 64; ++k) {
-    uint8_t v = gopa_led(packed, k);
-    if ((k < leds) != (v != GOPA_UNUSED)) return GOPA_BAD_LETTERS;
-  }
-  for (uint8_t c = 0; c < n; ++c)
-    if (gopa_led(packed, c) != GOPA_R) return GOPA_NO_HEADER;
-  uint8_t count[3] = {0, 0, 0};
-  for (uint8_t k = 0; k < leds; ++k) ++count[gopa_led(packed, k)];
-  for (uint8_t i = 0; i < 3; ++i)
-    if (count[i] != leds / 3) return GOPA_UNBALANCED;
-  bool last_red = true;
-  for (uint8_t c = 0; c < n; ++c) last_red = last_red && gopa_led(packed, (uint8_t)((m - 1) * n + c)) == GOPA_R;
-  if (last_red) return GOPA_LAST_ROW_RED;
-  if (m == n) {
-    bool west = true, east = true;
-    for (uint8_t r = 0; r < m; ++r) {
-      west = west && gopa_led(packed, (uint8_t)(r * n)) == GOPA_R;
-      east = east && gopa_led(packed, (uint8_t)(r * n + n - 1)) == GOPA_R;
+  uint8_t count[4] = {0, 0, 0, 0};
+  bool header = true, last_red = true, west = true, east = true;
+  uint8_t k = 0, row = 0, col = 0;
+  for (uint8_t i = 0; i < GOPA_PACKED_LEN; ++i) {
+    uint8_t v = packed[i];
+    for (uint8_t j = 0; j < 4; ++j, ++k) {
+      uint8_t led = (uint8_t)(v >> 6);
+      v = (uint8_t)(v << 2);
+      if (k >= leds) {
+        if (led != GOPA_UNUSED) return GOPA_BAD_LETTERS;
+        continue;
+      }
+      if (led == GOPA_UNUSED) return GOPA_BAD_LETTERS;
+      ++count[led];
+      bool red = led == GOPA_R;
+      if (row == 0) header = header && red;
+      if (row == m - 1) last_red = last_red && red;
+      if (col == 0) west = west && red;
+      if (col == n - 1) east = east && red;
+      if (++col == n) {
+        col = 0;
+        ++row;
+      }
     }
-    if (west || east) return GOPA_SIDE_COLUMN_RED;
   }
+  if (!header) return GOPA_NO_HEADER;
+  uint8_t third = (uint8_t)(leds / 3);
+  if (count[0] != third || count[1] != third || count[2] != third) return GOPA_UNBALANCED;
+  if (last_red) return GOPA_LAST_ROW_RED;
+  if (m == n && (west || east)) return GOPA_SIDE_COLUMN_RED;
   return GOPA_OK;
 }
 

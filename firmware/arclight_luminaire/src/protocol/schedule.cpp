@@ -33,7 +33,7 @@ FreqTiming freq_timing(uint16_t freq, uint8_t dim) {
 }
 
 LightProgram::LightProgram()
-    : pending_(0), frag_(0), beacons_(0), pat_(0), flags_(0), is_fragment_(false), since_switch_(0), frames_(0) {
+    : pending_(0), frag_(0), beacons_(0), pat_(0), flags_(0), mask_(0), started_(false), is_fragment_(false), since_switch_(0), frames_(0) {
   memset(&cur_, 0, sizeof cur_);
 }
 
@@ -74,13 +74,15 @@ void LightProgram::apply(const Settings& s, bool restart) {
 }
 
 void LightProgram::begin(const Settings& s) {
+  started_ = true;
   pending_ = 0;
   frames_ = 0;
   apply(s, true);
-  enc_ = FrameEncoder();  // done(): the next chip starts a frame at chip 0
+  enc_ = FrameEncoder();  // done() with 0 chips: the next chip starts a frame at chip 0
 }
 
 void LightProgram::update(const Settings& s) {
+  if (!started_) return begin(s);
   pending_ = &s;
   if (cur_.mode == MODE_FREQ) {  // no frame boundaries in freq mode: apply now
     apply(s, false);
@@ -94,7 +96,9 @@ uint8_t LightProgram::pattern_mask() const {
 }
 
 void LightProgram::start_frame() {
-  if (pending_) {
+  uint32_t sent = enc_.chips_total();  // chips of the unit just finished: c - c_s grows by them
+  since_switch_ = (since_switch_ > 0xFFFFFFFFUL - sent) ? 0xFFFFFFFFUL : since_switch_ + sent;
+  if (pending_) {  // may restart the chip count (and pattern A)
     apply(*pending_, false);
     pending_ = 0;
   }
@@ -120,17 +124,40 @@ void LightProgram::start_frame() {
   }
   ++frames_;
   flags_ |= LIGHT_FRAME_START;
+  mask_ = pattern_mask();
 }
 
 LightChip LightProgram::next_chip() {
+  if (!started_) {
+    LightChip dark = {0, 0, 0};
+    return dark;
+  }
   if (enc_.done()) start_frame();
   LightChip c;
   c.level = enc_.next_chip();
-  c.mask = pattern_mask();
+  c.mask = mask_;
   c.flags = (uint8_t)(flags_ | (is_fragment_ ? LIGHT_FRAGMENT : 0));
   flags_ = 0;
-  if (since_switch_ != 0xFFFFFFFFUL) ++since_switch_;
   return c;
+}
+
+uint8_t LightProgram::fill(uint8_t* out, uint8_t n, bool* reconfig) {
+  uint8_t i = 0;
+  if (reconfig) *reconfig = false;
+  if (!started_) {
+    memset(out, 0, n);
+    return n;
+  }
+  while (i < n) {
+    if (enc_.done()) {
+      if (i && (pending_ || (flags_ & LIGHT_RECONFIG))) break;  // new settings open the next batch
+      start_frame();
+      if ((flags_ & LIGHT_RECONFIG) && reconfig) *reconfig = true;
+      flags_ = 0;
+    }
+    i = (uint8_t)(i + enc_.emit(out + i, (uint8_t)(n - i), mask_));  // the rest of this frame, or what fits
+  }
+  return i;
 }
 
 }  // namespace al

@@ -61,9 +61,16 @@ static inline uint8_t light_port_byte(const LightChip& c) { return c.level ? c.m
 class LightProgram {
  public:
   LightProgram();
-  void begin(const Settings& s);   // (re)start transmission now with these settings
+  void begin(const Settings& s);   // (re)start transmission now with these settings; before the first
+                                   // begin() next_chip()/fill() give dark chips (so a FIFO refill that
+                                   // runs early, e.g. from the boot banner's output, is harmless)
   void update(const Settings& s);  // keeps a pointer: `s` must stay alive until applied (static storage)
   LightChip next_chip();
+  // Batch form for the FIFO refill: the port bytes (light_port_byte) of the next chips, at most n; returns
+  // how many. A batch never spans new settings: fill() stops before the chip they start at, and the next
+  // call begins with it and sets *reconfig (chip_timing()/mode() hold from out[0] on). ~25 cycles per chip
+  // on the AVR against ~150 for next_chip().
+  uint8_t fill(uint8_t* out, uint8_t n, bool* reconfig);
 
   uint8_t mode() const { return cur_.mode; }
   ChipTiming chip_timing() const { return cur_.timing; }
@@ -96,6 +103,8 @@ class LightProgram {
   uint8_t beacons_;   // beacons sent since the last fragment
   uint8_t pat_;       // 0 = A, 1 = B
   uint8_t flags_;     // flags for the next chip
+  uint8_t mask_;      // channel mask of the current unit
+  bool started_;      // begin() was called; before it every chip is dark (mask 0)
   bool is_fragment_;
   uint32_t since_switch_;  // chips since the last pattern switch (saturating)
   uint32_t frames_;

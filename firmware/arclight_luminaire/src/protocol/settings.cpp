@@ -83,8 +83,9 @@ KeyKind key_kind(uint8_t key) { return (KeyKind)key_desc(key).kind; }
 int32_t key_lo(uint8_t key) { return key_desc(key).lo; }
 int32_t key_hi(uint8_t key) { return key_desc(key).hi; }
 
-int32_t settings_get_int(const Settings& s, uint8_t key) {
-  KeyDesc d = key_desc(key);
+// Field access through a descriptor already fetched (one flash copy per key in the loops below: slot
+// validation runs in the main loop between chip FIFO refills, so it must stay short).
+static int32_t get_field(const Settings& s, const KeyDesc& d) {
   const uint8_t* p = (const uint8_t*)&s + d.offset;
   if (d.size == 1) return *p;
   if (d.size == 2) {
@@ -100,8 +101,7 @@ int32_t settings_get_int(const Settings& s, uint8_t key) {
   return 0;
 }
 
-void settings_set_int(Settings& s, uint8_t key, int32_t v) {
-  KeyDesc d = key_desc(key);
+static void set_field(Settings& s, const KeyDesc& d, int32_t v) {
   uint8_t* p = (uint8_t*)&s + d.offset;
   if (d.kind != KIND_INT && d.kind != KIND_ENUM) return;
   if (d.size == 1) {
@@ -113,6 +113,9 @@ void settings_set_int(Settings& s, uint8_t key, int32_t v) {
     memcpy(p, &v, 4);
   }
 }
+
+int32_t settings_get_int(const Settings& s, uint8_t key) { return get_field(s, key_desc(key)); }
+void settings_set_int(Settings& s, uint8_t key, int32_t v) { set_field(s, key_desc(key), v); }
 
 void settings_print_value(Output& out, const Settings& s, uint8_t key) {
   switch (key_kind(key)) {
@@ -160,8 +163,10 @@ void settings_defaults(Settings& s) {
 }
 
 bool settings_equal(const Settings& a, const Settings& b) {
-  for (uint8_t k = 0; k < K_GRID; ++k)
-    if (settings_get_int(a, k) != settings_get_int(b, k)) return false;
+  for (uint8_t k = 0; k < K_GRID; ++k) {
+    KeyDesc d = key_desc(k);
+    if (get_field(a, d) != get_field(b, d)) return false;
+  }
   return a.grid_m == b.grid_m && a.grid_n == b.grid_n && memcmp(a.code, b.code, sizeof a.code) == 0;
 }
 
@@ -179,8 +184,9 @@ RecordFields settings_record(const Settings& s) {
 
 bool settings_in_range(const Settings& s) {
   for (uint8_t k = 0; k < K_GRID; ++k) {
-    int32_t v = settings_get_int(s, k);
-    if (v < key_lo(k) || v > key_hi(k)) return false;
+    KeyDesc d = key_desc(k);
+    int32_t v = get_field(s, d);
+    if (v < d.lo || v > d.hi) return false;
   }
   return gopa_check_packed(s.code, s.grid_m, s.grid_n) == GOPA_OK;
 }
@@ -209,10 +215,7 @@ static const uint8_t BLOB_GRID = 34;
 static const uint8_t BLOB_CODE = 36;
 static_assert(BLOB_CODE + GOPA_PACKED_LEN == BLOB_LEN, "blob layout");
 
-static uint8_t blob_field_size(uint8_t key) {
-  uint8_t n = key_desc(key).size;
-  return n == 4 ? 3 : n;
-}
+static uint8_t blob_field_size(const KeyDesc& d) { return d.size == 4 ? 3 : d.size; }
 
 static void put16(uint8_t* p, uint16_t v) {
   p[0] = (uint8_t)(v >> 8);
@@ -223,8 +226,9 @@ static uint16_t get16(const uint8_t* p) { return (uint16_t)((p[0] << 8) | p[1]);
 void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
   uint8_t* p = out;
   for (uint8_t k = 0; k < K_GRID; ++k) {
-    uint8_t n = blob_field_size(k);
-    uint32_t v = (uint32_t)settings_get_int(s, k);
+    KeyDesc d = key_desc(k);
+    uint8_t n = blob_field_size(d);
+    uint32_t v = (uint32_t)get_field(s, d);
     for (uint8_t i = n; i > 0; --i) {
       p[i - 1] = (uint8_t)v;
       v >>= 8;
@@ -241,17 +245,19 @@ bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
   memset(&t, 0, sizeof t);
   const uint8_t* p = in;
   for (uint8_t k = 0; k < K_GRID; ++k) {
-    uint8_t n = blob_field_size(k);
+    KeyDesc d = key_desc(k);
+    uint8_t n = blob_field_size(d);
     uint32_t v = 0;
     for (uint8_t i = 0; i < n; ++i) v = (v << 8) | p[i];
     if (n == 3 && (v & 0x800000UL)) v |= 0xFF000000UL;  // sign of an i24
-    settings_set_int(t, k, (int32_t)v);
+    if ((int32_t)v < d.lo || (int32_t)v > d.hi) return false;  // every field within its range
+    set_field(t, d, (int32_t)v);
     p += n;
   }
   t.grid_m = in[BLOB_GRID];
   t.grid_n = in[BLOB_GRID + 1];
   memcpy(t.code, in + BLOB_CODE, GOPA_PACKED_LEN);
-  if (!settings_in_range(t)) return false;
+  if (gopa_check_packed(t.code, t.grid_m, t.grid_n) != GOPA_OK) return false;
   s = t;
   return true;
 }
