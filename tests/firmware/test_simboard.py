@@ -133,10 +133,13 @@ def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
     assert np.all(gaps <= 3 * CYCLES_PER_CHIP + 16), "the light stalled under console traffic"
 
 
-def test_uart_full_duplex_echo_is_exact_and_edges_hold() -> None:
+@pytest.mark.parametrize("rate", [1_000, 10_000, 50_000])
+def test_uart_full_duplex_echo_is_exact_and_edges_hold(rate: int) -> None:
     # Board-layer self-test firmware echoes UART0 while emitting chips: RX and TX ISRs both busy.
-    data = bytes(random.Random(7).randrange(256) for _ in range(3000))
-    with SimBoard(BUILD / "sim" / "selftest_uart_echo.elf", record=True, wait_client=True) as board:
+    period = 16_000_000 // rate
+    data = bytes(random.Random(rate).randrange(256) for _ in range(2000))
+    eeprom = rate.to_bytes(4, "little")
+    with SimBoard(BUILD / "sim" / "selftest_uart_echo.elf", record=True, wait_client=True, eeprom=eeprom) as board:
         port = board.open_serial(timeout=10)
         assert port.readline() == b"ECHO READY\r\n"
         writer = threading.Thread(target=port.write, args=(data,))
@@ -151,8 +154,9 @@ def test_uart_full_duplex_echo_is_exact_and_edges_hold() -> None:
     assert set(np.unique(chans).tolist()) == {0x00, 0x1F}
     assert np.all(chans[1:] != chans[:-1]), "the idle pattern skipped a chip (FIFO underrun?)"
     isr = wave.cycle[wave.cycle > 0][1:]
-    err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
-    print(f"\nchip edges during a {len(data)} B full-duplex echo: n={isr.size} p50={np.percentile(err, 50):.0f} "
+    assert isr.size > 100
+    err = np.abs(edge_errors(isr, period))
+    print(f"\n{rate} chips/s, {len(data)} B full-duplex echo: n={isr.size} p50={np.percentile(err, 50):.0f} "
           f"p99.9={np.percentile(err, 99.9):.1f} max={int(err.max())} cycles")
     assert int(err.max()) <= 16
 

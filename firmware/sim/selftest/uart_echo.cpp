@@ -1,5 +1,5 @@
-// uart_echo.cpp -- board-layer self-test firmware: the idle chip pattern at 50 kchips/s while every
-// byte received on UART0 is sent back. The simboard test streams random bytes through it and checks
+// uart_echo.cpp -- board-layer self-test firmware: the idle chip pattern while every byte received on
+// UART0 is sent back. Chip rate: EEPROM bytes 0..3 (little-endian chips/s) if programmed, else 50000. The simboard test streams random bytes through it and checks
 // the echo is exact (order, no loss) and that chip edges stay on the grid with RX and TX ISRs busy.
 // Built by `make -C firmware sim` into build/sim/selftest_uart_echo.elf.
 #include "board/board.h"
@@ -10,9 +10,14 @@ int main(void) {
   board_uart_begin(BOARD_UART_BAUD);
   board_uart_write_str("ECHO READY\r\n");
   board_uart_flush();
+  uint32_t rate = 0;
+  for (uint8_t i = 0; i < 4; ++i) rate |= (uint32_t)board_eeprom_read(i) << (8 * i);
+  if (rate == 0xFFFFFFFFul) rate = BOARD_CHIP_RATE_DEFAULT;
   uint8_t level = 0x1F;
   while (board_chip_push(level)) level ^= 0x1F;
-  board_chip_timer_start(board_cycles_per_chip(BOARD_CHIP_RATE_DEFAULT));
+  if (rate < BOARD_CHIP_RATE_MIN || !board_chip_timer_start(board_cycles_per_chip(rate))) {
+    board_uart_write_str("ECHO BAD RATE\r\n");
+  }
   for (;;) {
     board_wait_chip_space();
     while (board_chip_push(level)) level ^= 0x1F;
