@@ -268,11 +268,13 @@ static void on_uart_xoff(struct avr_irq_t* irq, uint32_t value, void* param) {
   S.xon = 0;
 }
 
-/* Periodic: read the pty into the input buffer, feed the UART, write pending output. */
+/* Periodic: read the pty into the input buffer (a syscall, so every 8th poll: 200 us, ~2 bytes at
+ * 115200 baud, while the buffer holds 512), feed the UART, write pending output. */
 static avr_cycle_count_t uart_poll(avr_t* avr, avr_cycle_count_t when, void* param) {
   (void)avr;
   (void)param;
-  if (S.in_pos >= S.in_len) {
+  static unsigned polls;
+  if (S.in_pos >= S.in_len && (polls++ & 7u) == 0) {
     ssize_t r = read(S.master, S.in_buf, sizeof S.in_buf);
     S.in_len = r > 0 ? (size_t)r : 0;
     S.in_pos = 0;
