@@ -3,6 +3,14 @@
 
 namespace al {
 
+static void (*g_idle_hook)(void) = 0;
+
+void set_idle_hook(void (*hook)(void)) { g_idle_hook = hook; }
+
+void idle() {
+  if (g_idle_hook) g_idle_hook();
+}
+
 void out_ram(Output& out, const char* s, size_t len) {
   if (len) out.write(s, len);
 }

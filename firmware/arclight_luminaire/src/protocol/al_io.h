@@ -47,6 +47,13 @@ void out_i32(Output& out, int32_t v);
 void out_hex(Output& out, uint32_t v, uint8_t digits);  // upper-case, zero-padded
 void out_dec2(Output& out, uint8_t v);                 // two digits, zero-padded
 
+// Idle hook: the long operations of the settings and console code (slot validation, packing, the rim check,
+// whole commands) call it between their phases, at most every ~8000 AVR cycles, so the sketch can refill the
+// chip FIFO there (the FIFO holds 20480 cycles at 50 kchips/s, of which the chip ISR takes ~20 %). The
+// light program never calls it, so the hook may run the light program. Default: none.
+void set_idle_hook(void (*hook)(void));
+void idle();
+
 // Word lists: AL_FLASH strings of NUL-separated words ("id\0gx\0...").
 const char* flash_nth_word(const char* words, uint8_t k);
 // Index of the case-insensitive match of tok[0..len) among the first `count` words, or `count`.

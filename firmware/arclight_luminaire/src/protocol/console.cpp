@@ -181,6 +181,7 @@ static bool parse_number(const char* s, uint8_t len, int32_t* out) {
 }
 
 void Console::execute(Output& out) {
+  idle();
   if (ntok_ == 0) {
     out_flash(out, S_OK);
     return;
@@ -211,6 +212,7 @@ void Console::execute(Output& out) {
       return cmd_save(out, C_SAVE, live_);
     case C_FACTORY:
       settings_defaults(tmp);
+      idle();
       return cmd_save(out, C_FACTORY, tmp);
     case C_LOAD: {
       SlotChoice c = eeprom_load(ee_, &tmp);
@@ -234,6 +236,7 @@ void Console::execute(Output& out) {
       return;
     case C_STATUS: {
       SlotChoice c = eeprom_load(ee_, &tmp);
+      idle();
       bool saved = c.valid && settings_equal(tmp, live_);
       ok_word(out, C_STATUS);
       out_flash(out, S_MODE);
@@ -271,6 +274,7 @@ void Console::ok_slot(Output& out, uint8_t word, uint8_t slot, uint16_t seq) {
 
 void Console::cmd_save(Output& out, uint8_t word, const Settings& s) {
   Consistency c = settings_consistency(s);
+  idle();
   if (c != CONSISTENT) {
     err_msg(out, 11, S_E11, c == INCONSISTENT_RIM ? S_RIM : S_CODE_FIT);
     return;

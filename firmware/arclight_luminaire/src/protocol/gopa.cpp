@@ -3,6 +3,8 @@
 
 #include <string.h>
 
+#include "al_io.h"
+
 namespace al {
 
 bool gopa_grid_ok(uint8_t m, uint8_t n) {
@@ -21,11 +23,12 @@ static uint8_t letter_value(char c) {
 }
 
 void gopa_pack_text(const char* code, size_t len, uint8_t out[GOPA_PACKED_LEN]) {
-  memset(out, 0xFF, GOPA_PACKED_LEN);
   if (len > 64) len = 64;
-  for (uint8_t k = 0; k < len; ++k) {
-    uint8_t shift = (uint8_t)(6 - 2 * (k & 3));
-    out[k >> 2] = (uint8_t)((out[k >> 2] & ~(3u << shift)) | (letter_value(code[k]) << shift));
+  uint8_t k = 0;
+  for (uint8_t i = 0; i < GOPA_PACKED_LEN; ++i) {
+    uint8_t v = 0;
+    for (uint8_t j = 0; j < 4; ++j, ++k) v = (uint8_t)((v << 2) | (k < len ? letter_value(code[k]) : GOPA_UNUSED));
+    out[i] = v;
   }
 }
 
@@ -73,6 +76,7 @@ GopaError gopa_check_text(const char* code, size_t len, uint8_t m, uint8_t n) {
     if (letter_value(code[i]) == GOPA_UNUSED) return GOPA_BAD_LETTERS;
   uint8_t packed[GOPA_PACKED_LEN];
   gopa_pack_text(code, len, packed);
+  idle();
   return gopa_check_packed(packed, m, n);
 }
 

@@ -158,6 +158,7 @@ static const uint8_t DEFAULT_BLOB[BLOB_LEN] AL_FLASH = {
 void settings_defaults(Settings& s) {
   uint8_t blob[BLOB_LEN];
   for (uint8_t i = 0; i < BLOB_LEN; ++i) blob[i] = flash_byte(DEFAULT_BLOB + i);
+  idle();
   memset(&s, 0, sizeof s);
   blob_unpack(blob, s);
 }
@@ -204,6 +205,7 @@ Consistency settings_consistency(const Settings& s) {
     d2 += (uint64_t)a * a;
   }
   if (d2 < (uint64_t)lo * lo || d2 > (uint64_t)hi * hi) return INCONSISTENT_RIM;
+  idle();
   if (gopa_check_packed(s.code, s.grid_m, s.grid_n) != GOPA_OK) return INCONSISTENT_CODE;
   return CONSISTENT;
 }
@@ -257,6 +259,7 @@ bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
   t.grid_m = in[BLOB_GRID];
   t.grid_n = in[BLOB_GRID + 1];
   memcpy(t.code, in + BLOB_CODE, GOPA_PACKED_LEN);
+  idle();
   if (gopa_check_packed(t.code, t.grid_m, t.grid_n) != GOPA_OK) return false;
   s = t;
   return true;
@@ -269,6 +272,7 @@ void slot_pack(const Settings& s, uint16_t seq, uint8_t out[SLOT_LEN]) {
   put16(out + 3, seq);
   out[5] = BLOB_LEN;
   blob_pack(s, out + 6);
+  idle();
   put16(out + 58, crc16(out, 58));
 }
 
@@ -276,6 +280,7 @@ bool slot_unpack(const uint8_t in[SLOT_LEN], Settings* s, uint16_t* seq) {
   if (in[0] != SLOT_MAGIC0 || in[1] != SLOT_MAGIC1 || in[2] != SLOT_LAYOUT_VERSION || in[5] != BLOB_LEN)
     return false;
   if (crc16(in, 58) != get16(in + 58)) return false;
+  idle();
   if (s) {
     if (!blob_unpack(in + 6, *s)) return false;  // writes *s only when valid
   } else {
@@ -295,6 +300,7 @@ bool seq_newer(uint16_t a, uint16_t b) {
 bool eeprom_read_slot(Eeprom& ee, uint8_t slot, Settings* s, uint16_t* seq) {
   uint8_t buf[SLOT_LEN];
   for (uint8_t i = 0; i < SLOT_LEN; ++i) buf[i] = ee.read((uint16_t)(slot_addr(slot) + i));
+  idle();
   return slot_unpack(buf, s, seq);
 }
 
@@ -327,6 +333,7 @@ bool eeprom_save(Eeprom& ee, const Settings& s, uint8_t* slot, uint16_t* seq) {
   eeprom_save_target(ee, slot, seq);
   uint8_t buf[SLOT_LEN];
   slot_pack(s, *seq, buf);
+  idle();
   uint16_t base = slot_addr(*slot);
   for (uint8_t i = 0; i < SLOT_LEN; ++i) ee.write((uint16_t)(base + i), buf[i]);
   for (uint8_t i = 0; i < SLOT_LEN; ++i)
