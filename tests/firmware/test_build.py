@@ -124,6 +124,8 @@ def test_pins_json_validation_rejects_overlap(tmp_path: Path) -> None:
 
 
 def test_native_build_and_fifo_tests() -> None:
-    out = _make("native-check").stdout
-    assert (BUILD / "native" / "test_chip_fifo").is_file()
-    assert "test_chip_fifo: ok" in out
+    _make("native")
+    test = BUILD / "native" / "test_chip_fifo"
+    assert test.is_file()
+    proc = subprocess.run([str(test)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "test_chip_fifo: ok" in proc.stdout, proc.stdout + proc.stderr
