@@ -9,8 +9,9 @@
 // Replies are written in pieces of at most 16 bytes; nothing is buffered beyond the 96-byte line.
 // Timing: feed() runs a whole command before it returns (GET writes ~230 bytes = 20 ms at 115200 baud; SAVE
 // writes 60 EEPROM bytes = ~200 ms at 3.4 ms each). The board's chip FIFO holds 1.28 ms at 50 kchips/s, so
-// the Output and Eeprom adapters must keep refilling it from the LightProgram while they wait (UART TX ring
-// full, EEPROM busy); otherwise "processing a line never disturbs the light" (SPEC §6.1) does not hold.
+// the sketch keeps it filled from inside the command: the Output adapter on every write (and while the TX
+// ring is full), the Eeprom adapter while the EEPROM is busy, and al::set_idle_hook() for the computing
+// phases (see README.md). Then "processing a line never disturbs the light" (SPEC §6.1) holds.
 #pragma once
 
 #include <stddef.h>
