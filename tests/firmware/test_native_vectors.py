@@ -118,3 +118,24 @@ def test_property_tests_pass(built: Path) -> None:
     proc = _run(TEST_PROPERTIES)
     assert proc.returncode == 0, proc.stdout[-3000:]
     assert _counts(proc.stdout)[1] == 0
+
+
+def _sanitizer_build(tmp_path: Path, test: str) -> Path:
+    src = FIRMWARE / "arclight_luminaire" / "src"
+    out = tmp_path / f"{test}_asan"
+    cmd = ["g++", "-std=c++17", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+           "-Wall", "-Wextra", "-Werror", f"-I{src}", str(FIRMWARE / "tests" / f"{test}.cpp"),
+           *sorted(str(p) for p in (src / "protocol").glob("*.cpp")), "-o", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0 and "sanitize" in proc.stderr and "unrecognized" in proc.stderr:
+        pytest.skip("g++ without -fsanitize=address,undefined")
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+@pytest.mark.parametrize("test", ["test_vectors", "test_properties"])
+def test_under_address_and_undefined_sanitizers(test: str, tmp_path: Path) -> None:
+    program = _sanitizer_build(tmp_path, test)
+    proc = _run(program, str(VECTORS))
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert _counts(proc.stdout)[1] == 0
