@@ -2,7 +2,8 @@
 #
 #   make -C firmware            both boards (uno, nano) + size report + build/size.json
 #   make -C firmware uno|nano   one board: build/<board>/arclight_luminaire.{elf,hex}
-#   make -C firmware native     every portable src/**/*.cpp + each tests/*.cpp -> build/native/<test>
+#   make -C firmware native     every portable src/**/*.cpp + each tests/*.cpp -> build/native/<test>,
+#                               and each tools/*.cpp -> build/native/tools/<tool>
 #   make -C firmware native-check   build and run every native test program
 #   make -C firmware sim        the simavr harness -> build/sim/arclight-simboard
 #   make -C firmware pins       regenerate src/board/pins.h from hardware/pins.json
@@ -51,6 +52,9 @@ CORE_S   := $(wildcard $(CORE_DIR)/*.S)
 NATIVE_SRC := $(sort $(shell grep -L -E '^[[:space:]]*\#[[:space:]]*include[[:space:]]*[<"](avr/|util/|Arduino\.h)' $(SRC_CPP) /dev/null 2>/dev/null | grep -v '^/dev/null$$'))
 TEST_SRC   := $(sort $(wildcard $(FW_DIR)/tests/*.cpp))
 TESTS      := $(patsubst $(FW_DIR)/tests/%.cpp,$(BUILD)/native/%,$(TEST_SRC))
+# Host tools built from the portable code (not tests): tools/NAME.cpp -> build/native/tools/NAME.
+TOOL_SRC   := $(sort $(wildcard $(FW_DIR)/tools/*.cpp))
+TOOLS      := $(patsubst $(FW_DIR)/tools/%.cpp,$(BUILD)/native/tools/%,$(TOOL_SRC))
 
 # ---- Flags -----------------------------------------------------------------------------------------
 AVR_COMMON := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_ARCH_AVR \
@@ -173,7 +177,7 @@ size:
 # ---- Native build ----------------------------------------------------------------------------------
 NATIVE_OBJ := $(patsubst $(SRC_DIR)/%.cpp,$(BUILD)/native/obj/src/%.o,$(NATIVE_SRC))
 
-native: $(TESTS)
+native: $(TESTS) $(TOOLS)
 
 native-check: native
 	$(Q)set -e; for t in $(TESTS); do echo "  RUN $$(basename $$t)"; $$t; done
@@ -190,6 +194,16 @@ $(BUILD)/native/%: $(BUILD)/native/obj/tests/%.o $(NATIVE_OBJ)
 	$(Q)echo "  LD  [native] $*"
 	$(Q)$(HOST_CXX) -o $@ $^
 
+$(BUILD)/native/obj/tools/%.o: $(FW_DIR)/tools/%.cpp | $(PINS_OK)
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  CXX [native] tools/$*.cpp"
+	$(Q)$(HOST_CXX) $(NATIVE_CXXFLAGS) -c $< -o $@
+$(BUILD)/native/tools/%: $(BUILD)/native/obj/tools/%.o $(NATIVE_OBJ)
+	$(Q)mkdir -p $(@D)
+	$(Q)echo "  LD  [native] tools/$*"
+	$(Q)$(HOST_CXX) -o $@ $^
+
+-include $(patsubst $(FW_DIR)/tools/%.cpp,$(BUILD)/native/obj/tools/%.d,$(TOOL_SRC))
 -include $(NATIVE_OBJ:.o=.d) $(patsubst $(FW_DIR)/tests/%.cpp,$(BUILD)/native/obj/tests/%.d,$(TEST_SRC))
 
 # ---- Simulation harness ----------------------------------------------------------------------------
