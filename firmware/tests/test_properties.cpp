@@ -52,7 +52,8 @@ int32_t rnd_in(int32_t lo, int32_t hi) { return lo + (int32_t)(rnd() % (uint32_t
 
 // A random valid GOPA code for a random valid grid (M >= 3 so that the header leaves enough reds).
 void random_code(al::Settings& s) {
-  static const uint8_t grids[][2] = {{3, 3}, {4, 3}, {5, 3}, {6, 3}, {3, 6}, {6, 2}, {3, 8}, {6, 4}, {8, 6}, {6, 6}, {4, 6}};
+  static const uint8_t grids[][2] = {{3, 3}, {4, 3}, {5, 3}, {6, 3}, {3, 6}, {6, 2},
+                                     {3, 8}, {6, 4}, {8, 6}, {6, 6}, {4, 6}};
   for (;;) {
     const uint8_t* g = grids[rnd() % (sizeof grids / sizeof grids[0])];
     uint8_t m = g[0], n = g[1], leds = (uint8_t)(m * n), third = (uint8_t)(leds / 3);
@@ -367,7 +368,8 @@ void test_light_roundtrip() {
     if (2 * cycle <= applied_at) expect(records >= 1, "a whole record decoded", it);
     // Every delimiter starts a valid frame (no delimiter imitated by data or across frame boundaries),
     // except one cut off by the end of the stream.
-    expect(delims == fr.v.size() || delims == fr.v.size() + 1, "delimiters", (long long)delims - (long long)fr.v.size());
+    expect(delims == fr.v.size() || delims == fr.v.size() + 1, "delimiters",
+           (long long)delims - (long long)fr.v.size());
     size_t after = 0;
     for (auto& f : fr.v)
       if (f.start > applied_at && f.short_beacon) {

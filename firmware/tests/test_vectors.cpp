@@ -49,7 +49,9 @@ void check_eq(const A& got, const B& want, const std::string& what) {
   }
 }
 
-std::string short_text(const std::string& s) { return s.size() > 80 ? s.substr(0, 80) + "...(" + std::to_string(s.size()) + ")" : s; }
+std::string short_text(const std::string& s) {
+  return s.size() > 80 ? s.substr(0, 80) + "...(" + std::to_string(s.size()) + ")" : s;
+}
 
 void check_str(const std::string& got, const std::string& want, const std::string& what) {
   if (got != want) {
@@ -475,7 +477,8 @@ void k_console(const json& c) {
       bytes.push_back('\n');
     }
     for (uint8_t b : bytes) con.feed(b, out);
-    std::string tag = "step " + std::to_string(step) + " (" + short_text(st.contains("send") ? st["send"].get<std::string>() : st["send_hex"].get<std::string>()) + ")";
+    std::string sent = st.contains("send") ? st["send"].get<std::string>() : st["send_hex"].get<std::string>();
+    std::string tag = "step " + std::to_string(step) + " (" + short_text(sent) + ")";
     auto got = split_lines(out.s, tag);
     std::vector<std::string> want = st["expect"].get<std::vector<std::string>>();
     check_str(join(got), join(want), tag);
@@ -588,7 +591,8 @@ int main(int argc, char** argv) {
       continue;
     }
     for (const json& c : doc["cases"]) {
-      std::string name = c.is_object() && c.contains("name") && c["name"].is_string() ? c["name"].get<std::string>() : "?";
+      bool named = c.is_object() && c.contains("name") && c["name"].is_string();
+      std::string name = named ? c["name"].get<std::string>() : "?";
       try {
         run_case(c);
         ++passed;

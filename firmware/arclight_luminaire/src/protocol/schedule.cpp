@@ -33,7 +33,8 @@ FreqTiming freq_timing(uint16_t freq, uint8_t dim) {
 }
 
 LightProgram::LightProgram()
-    : pending_(0), frag_(0), beacons_(0), pat_(0), flags_(0), mask_(0), started_(false), is_fragment_(false), since_switch_(0), frames_(0) {
+    : pending_(0), frag_(0), beacons_(0), pat_(0), flags_(0), mask_(0), started_(false), is_fragment_(false),
+      since_switch_(0), frames_(0) {
   memset(&cur_, 0, sizeof cur_);
 }
 
