@@ -8,8 +8,8 @@
 //   port = c.level ? c.mask : 0;           // undimmed; dimmed: lit for w_on (ON) / w_off (OFF) cycles
 //   light.update(settings);                // after a SET/LOAD: applied at the next frame boundary
 // When a chip has LIGHT_RECONFIG set, chip_timing() (and mode()) may have changed from that chip on.
-// In mode freq no chips are sent: program the square wave from freq_timing() and freq_mask(); update()
-// then applies at once.
+// In mode freq no chips are sent: program the square wave from freq() and freq_mask(); update() then
+// applies at once. The FIFO refill should use fill() (batch, several times cheaper than next_chip()).
 #pragma once
 
 #include <stdint.h>
@@ -20,7 +20,10 @@
 
 namespace al {
 
-static const uint32_t AL_F_CPU = 16000000UL;
+static const uint32_t AL_F_CPU = 16000000UL;  // SPEC §1.2: every timing is in cycles of a 16 MHz clock
+#if defined(F_CPU)
+static_assert(F_CPU == AL_F_CPU, "the protocol's timings are defined for F_CPU = 16 MHz");
+#endif
 static const uint8_t MASK_ALL = 0x1F;  // pattern `all`
 static const uint8_t MASK_A = 0x07;    // pattern `st`, A: BODY, N, E
 static const uint8_t MASK_B = 0x13;    // pattern `st`, B: BODY, N, W
@@ -68,8 +71,8 @@ class LightProgram {
   LightChip next_chip();
   // Batch form for the FIFO refill: the port bytes (light_port_byte) of the next chips, at most n; returns
   // how many. A batch never spans new settings: fill() stops before the chip they start at, and the next
-  // call begins with it and sets *reconfig (chip_timing()/mode() hold from out[0] on). ~25 cycles per chip
-  // on the AVR against ~150 for next_chip().
+  // call begins with it and sets *reconfig (chip_timing()/mode() hold from out[0] on). ~45 cycles per chip
+  // on the AVR (frame starts included) against ~95 for next_chip().
   uint8_t fill(uint8_t* out, uint8_t n, bool* reconfig);
 
   uint8_t mode() const { return cur_.mode; }
