@@ -1,28 +1,88 @@
 // arclight_luminaire.ino -- arclight ceiling luminaire firmware (ATmega328P Uno / Nano, 16 MHz).
 //
-// For now a minimal application on the board layer (src/board/board.h): boot banner on UART0 at
-// 115200 baud, then the idle Manchester pattern (chips 1,0,1,0... on all channels) at 50 kchips/s
-// through the chip FIFO. The codec, console and transmission engine replace loop()'s body later;
-// keep everything hardware-specific in src/board/.
+// What runs (protocol/SPEC.md v1):
+//   - the light: al::LightProgram (src/protocol/schedule.h) turned into chip FIFO entries by
+//     app::Transmitter (src/app/feeder.h): V-PA frames with space-time patterns, in-chip dimming (SPEC §4)
+//     and the frequency beacon (§5.3), from Timer1 (board layer: COMPA = chip start, COMPB = cut);
+//   - the console: al::Console (src/protocol/console.h) on UART0 at 115200 baud, settings in EEPROM (§7);
+//   - a 1 s watchdog kicked from loop(): a hung board resets into its last saved settings.
+// The chip FIFO holds 64 chips (1.28 ms at 50 kchips/s) while a GET reply takes 16 ms on the line and a
+// SAVE ~200 ms of EEPROM writes: every place that can wait (UART TX room, EEPROM busy, the protocol
+// code's idle hook) refills the FIFO first ("pump points"), so the light never pauses.
 //
 // Timers and pins: see the table in src/board/board.h and firmware/README.md. After board_init()
 // Timer0's millis interrupt is off: do not call delay()/millis() (use board_delay_ms()). UART0 is
 // the board layer's (board_uart_*): do not use the Arduino `Serial` (its ISRs delay chip edges).
 #include <avr/wdt.h>
 
+#include "src/app/feeder.h"
 #include "src/board/board.h"
+#include "src/protocol/console.h"
+#include "src/protocol/settings.h"
 
-#define ARCLIGHT_FW_VERSION "0.1.0"
-#define ARCLIGHT_PROTO_VERSION "1"
+#if defined(ARDUINO_AVR_NANO)
+static const char kBoardName[] AL_FLASH = "nano";
+#else
+static const char kBoardName[] AL_FLASH = "uno";
+#endif
 
-static const uint8_t kIdleChipOn = (uint8_t)((1u << BOARD_CHANNEL_COUNT) - 1u);  // every channel lit
-static uint8_t s_idle_next = kIdleChipOn;
+static app::Transmitter s_tx;
 
-// Top up the chip FIFO with the idle pattern: alternate all-on / all-off chips.
-static void fill_idle_chips(void) {
-  while (board_chip_push(s_idle_next)) {
-    s_idle_next = (uint8_t)(s_idle_next ^ kIdleChipOn);
+// Refill the chip FIFO; the pump point every waiting loop calls.
+static void pump(void) { s_tx.pump(); }
+
+// Console replies into the UART TX ring only as far as it has room, refilling the FIFO in between.
+struct UartOutput : al::Output {
+  void write(const char* data, size_t len) override {
+    while (len) {
+      pump();
+      uint8_t room = board_uart_tx_free();
+      while (room && len) {
+        board_uart_write((uint8_t)*data++);
+        --room;
+        --len;
+      }
+    }
   }
+};
+
+// EEPROM bytes through the board layer; waits for a busy EEPROM (3.4 ms per byte) with the pump running.
+struct BoardEeprom : al::Eeprom {
+  uint8_t read(uint16_t addr) override {
+    while (board_eeprom_busy()) pump();
+    return board_eeprom_read(addr);
+  }
+  void write(uint16_t addr, uint8_t value) override {
+    while (board_eeprom_busy()) pump();
+    board_eeprom_write(addr, value);
+  }
+};
+
+static UartOutput s_out;
+static BoardEeprom s_ee;
+static al::Console* s_console = 0;
+static uint8_t s_seen_generation = 0;
+static uint8_t s_noinit_seed[8] __attribute__((section(".noinit")));
+
+static uint32_t frames_sent(void) { return s_tx.frames_sent(); }
+
+// SPEC §7: the serial number at 0x3F0, chosen once from uninitialised RAM and timer noise when absent.
+static uint32_t board_serial(void) {
+  uint32_t serial = 0;
+  if (al::eeprom_read_serial(s_ee, &serial)) return serial;
+  uint32_t h = 2166136261UL;  // FNV-1a over the power-up RAM contents and the free-running timers
+  for (uint8_t i = 0; i < sizeof s_noinit_seed; ++i) h = (h ^ s_noinit_seed[i]) * 16777619UL;
+  h = (h ^ TCNT0) * 16777619UL;
+  h = (h ^ board_reset_cause()) * 16777619UL;
+  if (h == 0 || h == 0xFFFFFFFFUL) h = 0x5EED0001UL;
+  al::eeprom_write_serial(s_ee, h);
+  return h;
+}
+
+static void apply_settings_if_changed(void) {
+  if (s_console->generation() == s_seen_generation) return;
+  s_seen_generation = s_console->generation();
+  s_tx.update(s_console->settings());
 }
 
 void setup() {
@@ -30,16 +90,26 @@ void setup() {
   wdt_disable();   // clear it before anything slow
   board_init();
   board_uart_begin(BOARD_UART_BAUD);
-  board_uart_write_str("ARCLIGHT BOOT fw=" ARCLIGHT_FW_VERSION " proto=" ARCLIGHT_PROTO_VERSION "\r\n");
-  board_uart_flush();  // banner out before the chip clock starts
-  fill_idle_chips();
-  board_chip_timer_start(board_cycles_per_chip(BOARD_CHIP_RATE_DEFAULT));
+  static al::Console console(s_ee, board_serial(), kBoardName);
+  s_console = &console;
+  al::set_idle_hook(pump);  // before begin() the light program gives dark chips: harmless
+  console.boot(s_out);      // loads the settings (EEPROM or defaults) and prints the banner
+  console.set_frames_source(frames_sent);
+  s_tx.begin(console.settings());
+  s_seen_generation = console.generation();
+  board_watchdog_enable(BOARD_WDT_1S);
 }
 
 void loop() {
+  board_watchdog_kick();
   board_wait_chip_space();  // idle-sleep until the chip ISR has taken a chip
-  fill_idle_chips();
-  while (board_uart_read() >= 0) {
-    // no console yet: drop input so the RX ring never fills
+  pump();
+  // Whole lines may execute inside feed(); between bytes the FIFO is topped up again.
+  for (uint8_t i = 0; i < 8; ++i) {
+    const int16_t b = board_uart_read();
+    if (b < 0) break;
+    s_console->feed((uint8_t)b, s_out);
+    pump();
+    apply_settings_if_changed();
   }
 }

@@ -67,7 +67,7 @@ def test_boot_banner_over_pyserial() -> None:
 
 
 def test_nano_build_boots_too() -> None:
-    with SimBoard(board="nano", duration_ms=5) as board:
+    with SimBoard(board="nano", duration_ms=10) as board:  # the SPEC 6.1 banner takes ~5 ms on the line
         board.wait(timeout=20)
         assert BANNER in board.uart_output()
 

@@ -9,8 +9,10 @@
 // Timer and pin ownership (also in firmware/README.md; pin map data in hardware/pins.json):
 //
 //   resource        owner / use
-//   Timer1          chip clock: CTC mode 4 (TOP = OCR1A), prescaler 1, TIMER1_COMPA ISR = one chip.
-//                   OCR1B and its COMPB interrupt stay free (in-chip dimming later). D9/D10 (OC1A/OC1B)
+//   Timer1          chip clock: CTC mode 4 (TOP = OCR1A), prescaler 1, TIMER1_COMPA ISR = one chip
+//                   start; OCR1B + TIMER1_COMPB ISR = the in-chip cut (SPEC §4 dimming, §5.3 duty):
+//                   OCR1B+1 cycles after a chip start the port takes the chip's second value (dark
+//                   for chips pushed with BOARD_CHIP_FLAG_CUT, else unchanged). D9/D10 (OC1A/OC1B)
 //                   are plain outputs: no analogWrite on them.
 //   Timer0          Arduino millis/micros: its overflow interrupt is DISABLED by board_init() to
 //                   remove up to ~90 cycles of chip-edge jitter. millis(), micros(), delay() and Stream
@@ -19,6 +21,7 @@
 //   Timer2          free (Arduino init() leaves it in phase-correct PWM, no interrupt; no analogWrite
 //                   on D3/D11: D11 = PB3 is channel 3).
 //   GPIOR0          holds the next chip's precomputed PORTB value for the ISR's first instruction.
+//   GPIOR1, GPIOR2  the current / next chip's second (cut) PORTB value for the COMPB ISR.
 //   PB0..PB4 D8..D12  LED channels ch0..ch4 -> DD312 EN (active high, an ASSUMPTION; see pins.json).
 //   PB5 D13         status LED (kept in the same PORTB write as the channels).
 //   PD7 D7          WS2812 data (GOPA landmark variant), output low at init.
@@ -84,11 +87,14 @@ static_assert(board_cycles_per_chip(BOARD_CHIP_RATE_DEFAULT) == 320, "50 kchips/
 void board_init(void);
 
 // ---- Chip clock ----------------------------------------------------------------------------------
-// Start emitting one FIFO byte per `cycles_per_chip` CPU cycles. The first byte is written at once,
-// each later one at a Timer1 compare. Returns false (timer untouched) if cycles_per_chip is outside
+// Start emitting one FIFO byte per `cycles_per_chip` CPU cycles. On the AVR the first byte comes from the
+// chip ISR ~20 cycles after the call (natively: at once), each later one at a Timer1 compare. Returns false
+// (timer untouched) if cycles_per_chip is outside
 // [BOARD_MIN_CYCLES_PER_CHIP, F_CPU / BOARD_CHIP_RATE_MIN] = [160, 16000], i.e. 1000..100000 chips/s
-// (the spec's range is 1000..50000; the headroom is for benchmarks).
-bool board_chip_timer_start(uint16_t cycles_per_chip);
+// (the spec's range is 1000..50000; the headroom is for benchmarks), or cut_cycles is not valid
+// (board_chip_cut_valid()). cut_cycles: chips pushed with BOARD_CHIP_FLAG_CUT go dark that many
+// cycles after their start (0 = no cut; then the flag is ignored).
+bool board_chip_timer_start(uint16_t cycles_per_chip, uint16_t cut_cycles = 0);
 // Stop the chip clock; the channels keep their last level. Clears the FIFO.
 void board_chip_timer_stop(void);
 bool board_chip_timer_running(void);
@@ -100,8 +106,28 @@ extern BoardChipFifo g_board_chip_fifo;
 // Chip byte bit 7 is reserved for the board layer (period-change marker); bits 0..5 = channels.
 static const uint8_t BOARD_CHIP_FLAG_PERIOD = 0x80;
 static_assert((BOARD_CHANNEL_MASK >> BOARD_CH0_BIT & BOARD_CHIP_FLAG_PERIOD) == 0, "flag bit overlaps a channel");
+// Chip byte bit 6: this chip is cut (all channels dark from the cut on, SPEC §4); see board_chip_push_timing.
+static const uint8_t BOARD_CHIP_FLAG_CUT = 0x40;
+static const uint8_t BOARD_CHIP_CHANNEL_BITS = (uint8_t)((1u << BOARD_CHANNEL_COUNT) - 1u);
+static_assert((BOARD_CHIP_CHANNEL_BITS & (BOARD_CHIP_FLAG_CUT | BOARD_CHIP_FLAG_PERIOD)) == 0,
+              "flag bits overlap a channel");
+// Cuts shorter than BOARD_CUT_SHORT_MAX cycles are made by the COMPA stub itself (a delay loop: 11 cycles
+// at the least, then steps of 3); cuts closer than BOARD_CUT_LONG_MIN to the next chip start make the
+// COMPB ISR write that start too (3n + 3 cycles after the cut, n >= 1). See board_avr.cpp.
+static const uint16_t BOARD_CUT_SHORT_MAX = 44;
+static const uint16_t BOARD_CUT_LONG_MIN = 20;
+static const uint16_t BOARD_CUT_MIN_CYCLES = 11;  // shortest cut (shorter ones come at 11 cycles)
+static_assert(BOARD_CUT_SHORT_MAX + BOARD_CUT_LONG_MIN < BOARD_MIN_CYCLES_PER_CHIP, "cut modes overlap");
+// A cut must lie strictly inside the chip (1..P-1); 0 = none.
+static inline constexpr bool board_chip_cut_valid(uint16_t cycles_per_chip, uint16_t cut_cycles) {
+  return cut_cycles < cycles_per_chip;
+}
 static inline bool board_chip_push(uint8_t chip) {
   return g_board_chip_fifo.push((uint8_t)(chip & (uint8_t)~BOARD_CHIP_FLAG_PERIOD));
+}
+// Queue up to n chips at once (the period-change bit is cleared); returns how many fit.
+static inline uint8_t board_chip_push_n(const uint8_t* chips, uint8_t n) {
+  return g_board_chip_fifo.push_n(chips, n, (uint8_t)~BOARD_CHIP_FLAG_PERIOD);
 }
 // Queue `chip` and make the chip period `cycles_per_chip` from that chip on (a rate or dimming change
 // exactly at a chip boundary, without stopping the clock). The ISR writes OCR1A right after that chip's
@@ -109,7 +135,13 @@ static inline bool board_chip_push(uint8_t chip) {
 // queued at a time: returns false, queuing nothing, if the FIFO is full, a change is still queued
 // (board_chip_period_pending()), or cycles_per_chip is out of range.
 bool board_chip_push_period(uint8_t chip, uint16_t cycles_per_chip);
+// The same, also setting the cut (see board_chip_timer_start) from this chip on. The new OCR1B is written
+// with the period, ~25 cycles after that chip's edge: if the new cut is shorter, that first chip keeps its
+// full level (one chip, documented in firmware/README.md).
+bool board_chip_push_timing(uint8_t chip, uint16_t cycles_per_chip, uint16_t cut_cycles);
 bool board_chip_period_pending(void);
+// The cut in force for the chips being emitted (0 = none).
+uint16_t board_chip_cut(void);
 static inline uint8_t board_chip_free(void) { return g_board_chip_fifo.free_slots(); }
 // Chip periods that found the FIFO empty since start (saturates at 65535). On underrun the ISR emits
 // the complement of the previous chip on every channel, i.e. it continues the idle pattern 1,0,1,0.
@@ -118,6 +150,9 @@ uint16_t board_chip_underruns(void);
 // and applies EN polarity and the non-channel PORTB bits. Defined in board_common.cpp; exposed so
 // the native build and tests call the exact code the AVR ISR runs.
 uint8_t chip_source_next(void);
+// The second (cut) port value chip_source_next() computed with its last call: the dark port value when
+// that chip carries BOARD_CHIP_FLAG_CUT, else the same value as the first.
+uint8_t chip_source_second(void);
 // Sleep (AVR idle mode) until the FIFO has a free slot; returns at once if it has one or the chip
 // clock is stopped. Makes the chip ISR always interrupt the same `sleep`, so its latency is fixed.
 void board_wait_chip_space(void);
@@ -170,4 +205,6 @@ void board_delay_ms(uint16_t ms);
 // Byte access; addresses >= BOARD_EEPROM_SIZE read 0xFF and are not written. A write blocks until the
 // previous EEPROM write has finished (about 3.4 ms per byte) and skips bytes that already match.
 uint8_t board_eeprom_read(uint16_t addr);
+// True while the EEPROM is still writing the previous byte (reads and writes would wait for it).
+bool board_eeprom_busy(void);
 void board_eeprom_write(uint16_t addr, uint8_t value);

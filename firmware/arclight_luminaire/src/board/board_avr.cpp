@@ -47,28 +47,123 @@ extern "C" void board_capture_reset_cause(void) {
 
 static volatile bool s_chip_running = false;
 
-// ---- Chip ISR ------------------------------------------------------------------------------------
+// ---- Chip ISRs -----------------------------------------------------------------------------------
+// COMPA = chip start, COMPB = the cut (in-chip dimming, SPEC §4; the freq beacon's duty, §5.3). Three cut
+// modes (board_cut_plan() in board_common.cpp chooses one per timing):
+//   short  cut < BOARD_CUT_SHORT_MAX: the COMPA stub itself waits and writes the cut (COMPB off), because
+//          COMPB could not be taken before the stub re-enables interrupts;
+//   normal the COMPB ISR writes the cut 15 cycles after its match (OCR1B = cut - 5: on COMPA's grid);
+//   long   P - cut < BOARD_CUT_LONG_MIN: COMPB fires BOARD_CUT_LONG_EARLY cycles earlier, waits, writes the
+//          cut, waits and writes the NEXT chip's start value too (GPIOR0 is ready by then), because COMPA
+//          could not be taken in time after a late COMPB; COMPA's own store then rewrites the same value.
+// Delay loops: `dec; brne` = 3 cycles per turn. Short: the cut comes 11 cycles after the edge (n = 0) or
+// 3n + 9. Long: the next start 3n + 3 cycles after the cut (n >= 1).
+// The COMPA stub clears a pending COMPB flag after its edge: a cut that came too late for its chip (the
+// CPU had interrupts off) is dropped instead of cutting the next chip.
+extern "C" {
+volatile uint8_t g_board_cut_short = 0;  // short mode: n + 1 (0 = not short)
+volatile uint8_t g_board_cut_long = 0;   // long mode: 0x80 (0 = not long)
+volatile uint8_t g_board_cut_long_n = 1; // long mode: loop turns (>= 1) between the cut and the next start
+volatile uint8_t g_board_uart_ie_saved = 0;  // UCSR0B as the COMPA stub found it (RXCIE0 restored)
+}
 extern "C" void __vector_arclight_chip_refill(void) __attribute__((signal, used, externally_visible));
 
 ISR(TIMER1_COMPA_vect, ISR_NAKED) {
   __asm__ __volatile__(
       "push r24                        \n\t"
-      "in   r24, %[gpior]              \n\t"
-      "out  %[portb], r24              \n\t"  // the chip edge
+      "in   r24, %[gpior0]             \n\t"
+      "out  %[portb], r24              \n\t"  // the chip edge: 11 cycles after the match
+      "push r25                        \n\t"
+      "in   r25, __SREG__              \n\t"
+      "lds  r24, g_board_cut_short     \n\t"
+      "subi r24, 1                     \n\t"
+      "brcs 2f                         \n\t"  // not short
+      "breq 1f                         \n\t"
+      "0: dec r24                      \n\t"
+      "brne 0b                         \n\t"
+      "1: in r24, %[next2]             \n\t"
+      "out  %[portb], r24              \n\t"  // short cut
+      "2: in r24, %[next2]             \n\t"
+      "out  %[cur2], r24               \n\t"  // this chip's cut value, for COMPB
+      "ldi  r24, %[ocf1b]              \n\t"
+      "out  %[tifr1], r24              \n\t"  // drop a late cut of the previous chip
+      "lds  r24, %[ucsrb]              \n\t"  // the UART RX ISR waits until the refill is done, so
+      "sts  g_board_uart_ie_saved, r24 \n\t"  // that the refill always ends within the chip
+      "andi r24, %[uart_off]           \n\t"
+      "sts  %[ucsrb], r24              \n\t"
+      "out  __SREG__, r25              \n\t"
+      "pop  r25                        \n\t"
+      "sei                             \n\t"  // COMPB may preempt the refill from here on
       "pop  r24                        \n\t"
       "jmp  __vector_arclight_chip_refill \n\t"  // its reti returns from this interrupt
       :
-      : [gpior] "I"(_SFR_IO_ADDR(GPIOR0)), [portb] "I"(_SFR_IO_ADDR(PORTB)));
+      : [gpior0] "I"(_SFR_IO_ADDR(GPIOR0)), [portb] "I"(_SFR_IO_ADDR(PORTB)),
+        [next2] "I"(_SFR_IO_ADDR(GPIOR2)), [cur2] "I"(_SFR_IO_ADDR(GPIOR1)),
+        [tifr1] "I"(_SFR_IO_ADDR(TIFR1)), [ocf1b] "M"(1 << OCF1B), [ucsrb] "i"(_SFR_MEM_ADDR(UCSR0B)),
+        [uart_off] "M"(0xFF & ~(1 << RXCIE0)));
 }
 
-// Runs with interrupts still disabled, right after the edge: prepare the next chip's port value.
+ISR(TIMER1_COMPB_vect, ISR_NAKED) {
+  __asm__ __volatile__(
+      "push r24                        \n\t"
+      "lds  r24, g_board_cut_long      \n\t"
+      "sbrc r24, 7                     \n\t"  // flag-free test: normal mode skips the jump
+      "rjmp 3f                         \n\t"
+      "in   r24, %[cur2]               \n\t"
+      "out  %[portb], r24              \n\t"  // normal: the cut, 15 cycles after the match
+      "pop  r24                        \n\t"
+      "reti                            \n\t"
+      "3: push r25                     \n\t"  // long: fired early, so COMPA cannot overtake it
+      "in   r25, __SREG__              \n\t"
+      "ldi  r24, %[pre]                \n\t"
+      "0: dec r24                      \n\t"
+      "brne 0b                         \n\t"
+      "in   r24, %[cur2]               \n\t"
+      "out  %[portb], r24              \n\t"  // the cut: 19 + 3 * pre cycles after the match
+      "lds  r24, g_board_cut_long_n    \n\t"
+      "1: dec r24                      \n\t"
+      "brne 1b                         \n\t"
+      "in   r24, %[gpior0]             \n\t"
+      "out  %[portb], r24              \n\t"  // the next chip's start: 3n + 3 cycles after the cut
+      "out  __SREG__, r25              \n\t"
+      "pop  r25                        \n\t"
+      "pop  r24                        \n\t"
+      "reti                            \n\t"
+      :
+      : [cur2] "I"(_SFR_IO_ADDR(GPIOR1)), [portb] "I"(_SFR_IO_ADDR(PORTB)),
+        [gpior0] "I"(_SFR_IO_ADDR(GPIOR0)), [pre] "M"(BOARD_CUT_LONG_PRE_LOOPS));
+}
+
+// Runs right after the COMPA stub, interrupts enabled but UART RX masked by the stub, so only COMPB and the
+// short UDRE ISR can preempt it and it ends well within the chip (RX + UDRE bodies nested in it delayed
+// it past the next chip's edge in simavr, which repeated a chip). UDRE stays enabled: masking it too
+// slowed simavr's TX (no TX double buffer there) below the RX rate in the echo test.
 void __vector_arclight_chip_refill(void) {
-  if (g_board_period_apply) {  // the chip that just started carries a new period
-    OCR1A = (uint16_t)(g_board_next_period - 1u);
+  if (g_board_period_apply) {  // the chip that just started carries a new period / cut
+    const uint16_t period = g_board_next_period;
+    const uint16_t ocr1b = g_board_next_plan.ocr1b;
+    const uint8_t compb = g_board_next_plan.compb;
+    g_board_cut_long = g_board_next_plan.long_flag;
+    g_board_cut_long_n = g_board_next_plan.long_n;
+    cli();  // 16-bit timer registers share TEMP: keep the writes together
+    OCR1A = (uint16_t)(period - 1u);
+    OCR1B = ocr1b;
+    TIMSK1 = (uint8_t)((TIMSK1 & (uint8_t)~(1 << OCIE1B)) | (compb ? (1 << OCIE1B) : 0));
+    sei();
+    g_board_cut = g_board_next_cut;
     g_board_period_apply = 0;
     g_board_period_queued = 0;
   }
-  GPIOR0 = board_chip_source_next_inline();
+  uint8_t second;
+  GPIOR0 = board_chip_source_next_inline(&second);
+  GPIOR2 = second;
+  // A timing change starts with the chip just popped: its stub must already run the new short mode.
+  if (g_board_period_apply) g_board_cut_short = g_board_next_plan.short_n;
+  // Re-enable UART RX if the stub masked it (a pending RX interrupt runs right after this).
+  const uint8_t ie = (uint8_t)(g_board_uart_ie_saved & (1 << RXCIE0));
+  cli();
+  UCSR0B |= ie;
+  sei();  // the epilogue (~30 cycles of pops) stays interruptible: a cut due then is not delayed
 }
 
 // ---- UART0 ISRs -----------------------------------------------------------------------------------
@@ -207,22 +302,31 @@ void board_init(void) {
 }
 
 // ---- Chip clock ----------------------------------------------------------------------------------
-bool board_chip_timer_start(uint16_t cycles_per_chip) {
+bool board_chip_timer_start(uint16_t cycles_per_chip, uint16_t cut_cycles) {
   if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
   if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
+  if (!board_chip_cut_valid(cycles_per_chip, cut_cycles)) return false;
   const uint8_t sreg = SREG;
   cli();
   TCCR1B = 0;
   TCCR1A = 0;
   TCNT1 = 0;
+  const BoardCutPlan plan = board_cut_plan(cycles_per_chip, cut_cycles);
   OCR1A = (uint16_t)(cycles_per_chip - 1u);
+  OCR1B = plan.ocr1b;
+  g_board_cut_short = plan.short_n;
+  g_board_cut_long = plan.long_flag;
+  g_board_cut_long_n = plan.long_n;
+  g_board_cut = cut_cycles;
   g_board_chip_underruns = 0;
   g_board_period_apply = 0;
   g_board_period_queued = 0;
-  PORTB = chip_source_next();  // chip 0 now
-  GPIOR0 = chip_source_next();  // chip 1 at the first compare match
-  TIFR1 = (uint8_t)(1 << OCF1A);
-  TIMSK1 |= (uint8_t)(1 << OCIE1A);
+  // Chip 0 comes from the ISR too (so a short cut applies to it): the first match 8 cycles from now.
+  GPIOR0 = chip_source_next();
+  GPIOR2 = chip_source_second();
+  TCNT1 = (uint16_t)(cycles_per_chip - 1u - 8u);
+  TIFR1 = (uint8_t)((1 << OCF1A) | (1 << OCF1B));
+  TIMSK1 = (uint8_t)((TIMSK1 & (uint8_t)~(1 << OCIE1B)) | (1 << OCIE1A) | (plan.compb ? (1 << OCIE1B) : 0));
   TCCR1B = (uint8_t)((1 << WGM12) | (1 << CS10));  // CTC, TOP = OCR1A, clk/1
   s_chip_running = true;
   SREG = sreg;
@@ -233,8 +337,8 @@ void board_chip_timer_stop(void) {
   const uint8_t sreg = SREG;
   cli();
   TCCR1B = 0;
-  TIMSK1 &= (uint8_t)~(1 << OCIE1A);
-  TIFR1 = (uint8_t)(1 << OCF1A);
+  TIMSK1 &= (uint8_t)~((1 << OCIE1A) | (1 << OCIE1B));
+  TIFR1 = (uint8_t)((1 << OCF1A) | (1 << OCF1B));
   s_chip_running = false;
   g_board_chip_fifo.clear();
   g_board_period_apply = 0;
@@ -317,6 +421,8 @@ void board_delay_ms(uint16_t ms) {
 }
 
 // ---- EEPROM ----------------------------------------------------------------------------------------
+bool board_eeprom_busy(void) { return (EECR & (1 << EEPE)) != 0; }
+
 uint8_t board_eeprom_read(uint16_t addr) {
   if (addr >= BOARD_EEPROM_SIZE) return 0xFF;
   return eeprom_read_byte((const uint8_t*)(uintptr_t)addr);

@@ -12,6 +12,41 @@ volatile uint16_t g_board_chip_underruns = 0;
 volatile uint16_t g_board_next_period = 0;
 volatile uint8_t g_board_period_queued = 0;
 volatile uint8_t g_board_period_apply = 0;
+volatile uint16_t g_board_next_cut = 0;
+volatile uint16_t g_board_cut = 0;
+volatile uint8_t g_board_chip_second = 0;
+volatile BoardCutPlan g_board_next_plan = {0, 0, 0, 0, 1};
+
+// Loop count for a wait of `cycles` after an edge in the chip ISRs (11 cycles for n = 0, 3n + 9 after),
+// rounded to the nearest, + 1 (0 means "mode off").
+static uint8_t cut_loop(uint16_t cycles) {
+  if (cycles <= 11) return 1;
+  return (uint8_t)((cycles - 9u + 1u) / 3u + 1u);
+}
+
+BoardCutPlan board_cut_plan(uint16_t cycles_per_chip, uint16_t cut_cycles) {
+  BoardCutPlan p;
+  p.ocr1b = (uint16_t)(cycles_per_chip / 2u - 1u);
+  p.compb = 0;
+  p.short_n = 0;
+  p.long_flag = 0;
+  p.long_n = 1;
+  if (cut_cycles == 0) return p;
+  if (cut_cycles < BOARD_CUT_SHORT_MAX) {
+    p.short_n = cut_loop(cut_cycles);
+    return p;
+  }
+  p.compb = 1;
+  const uint16_t rest = (uint16_t)(cycles_per_chip - cut_cycles);
+  if (rest < BOARD_CUT_LONG_MIN) {
+    p.long_flag = 0x80;
+    p.long_n = (uint8_t)(rest <= 6 ? 1 : (rest - 3u + 1u) / 3u);  // 3n + 3 cycles, nearest
+    p.ocr1b = (uint16_t)(cut_cycles - 1u - BOARD_CUT_LONG_LAG);
+  } else {
+    p.ocr1b = (uint16_t)(cut_cycles - 1u - BOARD_CUT_NORMAL_LAG);
+  }
+  return p;
+}
 BoardUartRxFifo g_board_uart_rx;
 BoardUartTxFifo g_board_uart_tx;
 volatile uint16_t g_board_uart_rx_dropped = 0;
@@ -19,17 +54,36 @@ volatile uint16_t g_board_uart_overrun = 0;
 volatile uint16_t g_board_uart_framing = 0;
 
 // The out-of-line hook (native model, tests); the AVR ISR inlines the same body directly.
-uint8_t chip_source_next(void) { return board_chip_source_next_inline(); }
+uint8_t chip_source_next(void) {
+  uint8_t second;
+  const uint8_t first = board_chip_source_next_inline(&second);
+  g_board_chip_second = second;
+  return first;
+}
+uint8_t chip_source_second(void) { return g_board_chip_second; }
+uint16_t board_chip_cut(void) { return g_board_cut; }
 
 bool board_chip_period_pending(void) { return g_board_period_queued != 0; }
 
 bool board_chip_push_period(uint8_t chip, uint16_t cycles_per_chip) {
+  return board_chip_push_timing(chip, cycles_per_chip, g_board_cut);
+}
+
+bool board_chip_push_timing(uint8_t chip, uint16_t cycles_per_chip, uint16_t cut_cycles) {
+  if (!board_chip_cut_valid(cycles_per_chip, cut_cycles)) return false;
   if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
   if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
   if (g_board_period_queued || g_board_chip_fifo.full()) return false;
   // The ISR reads g_board_next_period only after popping the marked chip, which is pushed last:
   // no race on the 16-bit value.
   g_board_next_period = cycles_per_chip;
+  g_board_next_cut = cut_cycles;
+  const BoardCutPlan plan = board_cut_plan(cycles_per_chip, cut_cycles);
+  g_board_next_plan.ocr1b = plan.ocr1b;
+  g_board_next_plan.compb = plan.compb;
+  g_board_next_plan.short_n = plan.short_n;
+  g_board_next_plan.long_flag = plan.long_flag;
+  g_board_next_plan.long_n = plan.long_n;
   g_board_period_queued = 1;
   g_board_chip_fifo.push((uint8_t)(chip | BOARD_CHIP_FLAG_PERIOD));
   return true;

@@ -13,6 +13,27 @@ extern volatile uint8_t g_board_chip_last;
 extern volatile uint16_t g_board_next_period;
 extern volatile uint8_t g_board_period_queued;
 extern volatile uint8_t g_board_period_apply;
+// Cut (in-chip dimming): the cut queued with the period change, and the cut in force (0 = none).
+extern volatile uint16_t g_board_next_cut;
+extern volatile uint16_t g_board_cut;
+// How a cut is produced (board_avr.cpp): OCR1B, COMPB on/off, the COMPA stub's short-cut loop count + 1
+// and the COMPB ISR's long-mode loop count + 1 (0 = mode off).
+struct BoardCutPlan {
+  uint16_t ocr1b;
+  uint8_t compb;
+  uint8_t short_n;
+  uint8_t long_flag;  // 0x80 in long mode
+  uint8_t long_n;     // long mode's loop turns, >= 1
+};
+// COMPB latencies (board_avr.cpp): the normal cut 15 cycles after the match, COMPA's edge 11; the long
+// path's cut 19 + 3 * BOARD_CUT_LONG_PRE_LOOPS cycles after the match.
+static const uint8_t BOARD_CUT_LONG_PRE_LOOPS = 4;
+static const uint16_t BOARD_CUT_NORMAL_LAG = 15 - 11;
+static const uint16_t BOARD_CUT_LONG_LAG = 19 + 3 * BOARD_CUT_LONG_PRE_LOOPS - 11;
+BoardCutPlan board_cut_plan(uint16_t cycles_per_chip, uint16_t cut_cycles);
+extern volatile BoardCutPlan g_board_next_plan;
+// The second port value of the chip computed last (native model; the AVR keeps it in GPIOR2).
+extern volatile uint8_t g_board_chip_second;
 // Chip periods that found the FIFO empty; written by the ISR, read with interrupts off.
 extern volatile uint16_t g_board_chip_underruns;
 
@@ -45,10 +66,12 @@ static inline uint8_t board_port_to_chip(uint8_t port) {
 // The chip source's body, run by the chip ISR after the edge: the NEXT chip's port value. Constant
 // work, no division, no allocation, no calls. On an empty FIFO it continues the idle alternation
 // (the complement of the previous chip), so an underrun never produces a run of equal chips.
-__attribute__((always_inline)) static inline uint8_t board_chip_source_next_inline(void) {
+// *second gets the chip's cut value: the dark port value for a chip with BOARD_CHIP_FLAG_CUT, else the
+// first value again (the COMPB ISR then rewrites the same level: no edge).
+__attribute__((always_inline)) static inline uint8_t board_chip_source_next_inline(uint8_t* second) {
   uint8_t chip;
   if (!g_board_chip_fifo.pop(&chip)) {
-    chip = (uint8_t)(~g_board_chip_last & (uint8_t)~BOARD_CHIP_FLAG_PERIOD);
+    chip = (uint8_t)(~g_board_chip_last & BOARD_CHIP_CHANNEL_BITS);
     const uint16_t u = g_board_chip_underruns;
     if (u != 0xFFFFu) g_board_chip_underruns = (uint16_t)(u + 1u);
   }
@@ -56,6 +79,9 @@ __attribute__((always_inline)) static inline uint8_t board_chip_source_next_inli
     chip = (uint8_t)(chip & (uint8_t)~BOARD_CHIP_FLAG_PERIOD);
     g_board_period_apply = 1;  // its edge is the next one: the refill after it sets the period
   }
+  const uint8_t stat = g_board_port_static;
+  const uint8_t first = (uint8_t)(board_chip_to_port(chip) | stat);
+  *second = (chip & BOARD_CHIP_FLAG_CUT) ? (uint8_t)(board_chip_to_port(0) | stat) : first;
   g_board_chip_last = chip;
-  return (uint8_t)(board_chip_to_port(chip) | g_board_port_static);
+  return first;
 }

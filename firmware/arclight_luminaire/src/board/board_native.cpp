@@ -20,6 +20,9 @@ uint8_t s_gpior0 = 0;
 uint64_t s_cycle = 0;
 uint64_t s_next_match = 0;
 uint16_t s_period = 0;
+uint8_t s_gpior1 = 0, s_gpior2 = 0;  // current / next chip's cut value
+bool s_cut_pending = false;
+uint64_t s_cut_at = 0;
 bool s_running = false;
 int s_wdt = -1;
 uint32_t s_wdt_kicks = 0;
@@ -39,6 +42,11 @@ void store_portb(uint8_t v) {
 void board_native_reset(void) {
   s_portb = 0;
   s_gpior0 = 0;
+  s_gpior1 = 0;
+  s_gpior2 = 0;
+  s_cut_pending = false;
+  s_cut_at = 0;
+  g_board_cut = 0;
   s_cycle = 0;
   s_next_match = 0;
   s_period = 0;
@@ -60,15 +68,29 @@ void board_native_reset(void) {
 
 void board_native_run_cycles(uint64_t cycles) {
   const uint64_t end = s_cycle + cycles;
-  while (s_running && s_next_match <= end) {
+  while (s_running) {
+    // The cut (COMPB) of the current chip, when it falls before the next chip start.
+    if (s_cut_pending && s_cut_at < s_next_match) {
+      if (s_cut_at > end) break;
+      s_cycle = s_cut_at;
+      store_portb(s_gpior1);
+      s_cut_pending = false;
+      continue;
+    }
+    if (s_next_match > end) break;
     s_cycle = s_next_match;
     store_portb(s_gpior0);  // the ISR's first action
-    if (g_board_period_apply) {  // as the AVR refill: the chip that just started has the new period
+    s_gpior1 = s_gpior2;    // this chip's cut value
+    if (g_board_period_apply) {  // as the AVR refill: the chip that just started has the new timing
       s_period = g_board_next_period;
+      g_board_cut = g_board_next_cut;
       g_board_period_apply = 0;
       g_board_period_queued = 0;
     }
+    s_cut_pending = g_board_cut != 0;
+    s_cut_at = s_cycle + g_board_cut;
     s_gpior0 = chip_source_next();
+    s_gpior2 = chip_source_second();
     s_next_match += s_period;
   }
   s_cycle = end;
@@ -104,15 +126,21 @@ void board_init(void) {
   s_running = false;
 }
 
-bool board_chip_timer_start(uint16_t cycles_per_chip) {
+bool board_chip_timer_start(uint16_t cycles_per_chip, uint16_t cut_cycles) {
   if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
   if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
+  if (!board_chip_cut_valid(cycles_per_chip, cut_cycles)) return false;
   s_period = cycles_per_chip;
+  g_board_cut = cut_cycles;
   g_board_chip_underruns = 0;
   g_board_period_apply = 0;
   g_board_period_queued = 0;
   store_portb(chip_source_next());
+  s_gpior1 = chip_source_second();
+  s_cut_pending = cut_cycles != 0;
+  s_cut_at = s_cycle + cut_cycles;
   s_gpior0 = chip_source_next();
+  s_gpior2 = chip_source_second();
   s_next_match = s_cycle + cycles_per_chip;
   s_running = true;
   return true;
@@ -120,6 +148,7 @@ bool board_chip_timer_start(uint16_t cycles_per_chip) {
 
 void board_chip_timer_stop(void) {
   s_running = false;
+  s_cut_pending = false;
   g_board_chip_fifo.clear();
   g_board_period_apply = 0;
   g_board_period_queued = 0;
@@ -177,6 +206,7 @@ void board_reset(void) {
 void board_delay_ms(uint16_t ms) { board_native_run_cycles((uint64_t)ms * (BOARD_F_CPU_HZ / 1000u)); }
 
 uint8_t board_eeprom_read(uint16_t addr) { return addr < BOARD_EEPROM_SIZE ? s_eeprom[addr] : 0xFF; }
+bool board_eeprom_busy(void) { return false; }
 void board_eeprom_write(uint16_t addr, uint8_t value) {
   if (addr < BOARD_EEPROM_SIZE) s_eeprom[addr] = value;
 }

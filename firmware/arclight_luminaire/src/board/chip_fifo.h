@@ -47,6 +47,16 @@ class ChipFifo {
     CHIP_FIFO_STORE_RELEASE(head_, h + 1);
     return true;
   }
+  // Append up to n bytes (each ANDed with `keep`) with one index update; returns how many fit.
+  uint8_t push_n(const uint8_t* v, uint8_t n, uint8_t keep = 0xFF) {
+    const uint8_t h = head_;
+    const uint8_t t = CHIP_FIFO_LOAD_ACQUIRE(tail_);
+    const uint8_t room = (uint8_t)(N - (uint8_t)(h - t));
+    if (n > room) n = room;
+    for (uint8_t i = 0; i < n; ++i) buf_[(uint8_t)(h + i) & (N - 1)] = (uint8_t)(v[i] & keep);
+    CHIP_FIFO_STORE_RELEASE(head_, h + n);
+    return n;
+  }
   // The tail value at which the FIFO is full, given the producer's current head; with
   // consumer_at() this lets the producer test "still full?" with one load inside a short
   // interrupts-off section (board_wait_chip_space()).

@@ -1,0 +1,148 @@
+"""Checks of the luminaire firmware on the simulated board: EEPROM images, edges against the reference,
+dimming level per window, and a line-oriented console client for the pty.
+
+Shared by tests/firmware/test_luminaire_sim.py and bench/firmware_bench.py.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from arclight.board.simboard import EEPROM_SIZE, F_CPU_HZ, PinWaveform
+from arclight.protocol.crc import crc8
+from arclight.protocol.schedule import chip_period, freq_edges, vpa_edges
+from arclight.protocol.settings import SERIAL_ADDR, SLOT_ADDR, SLOT_LEN, Settings, pack_slot
+
+VECTOR_SERIAL = 0x00C0FFEE  # the serial number the console vectors use
+
+
+def eeprom_image(settings: Settings | None = None, serial: int | None = VECTOR_SERIAL, seq: int = 1,
+                 slot: int = 0) -> bytes:
+    """A 1024-byte EEPROM: optionally `settings` in `slot` with `seq`, and the board serial number."""
+    image = bytearray(b"\xff" * EEPROM_SIZE)
+    if settings is not None:
+        image[SLOT_ADDR[slot] : SLOT_ADDR[slot] + SLOT_LEN] = pack_slot(settings, seq)
+    if serial is not None:
+        raw = serial.to_bytes(4, "big")
+        image[SERIAL_ADDR : SERIAL_ADDR + 5] = raw + bytes([crc8(raw)])
+    return bytes(image)
+
+
+def transmission(wave: PinWaveform, after_cycle: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Channel edges (cycle, mask) from the first lit edge after `after_cycle` on, repeats dropped."""
+    cyc = wave.cycle.astype(np.int64)
+    ch = wave.channels.astype(np.int64)
+    keep = np.ones(cyc.size, dtype=bool)
+    keep[1:] = ch[1:] != ch[:-1]
+    cyc, ch = cyc[keep], ch[keep]
+    sel = cyc > after_cycle
+    cyc, ch = cyc[sel], ch[sel]
+    first = int(np.argmax(ch != 0)) if np.any(ch != 0) else cyc.size
+    return cyc[first:], ch[first:]
+
+
+@dataclass(frozen=True)
+class EdgeMatch:
+    """Recorded edges against the reference: how many, whether the levels agree, timing errors."""
+
+    n: int  # edges compared
+    masks_equal: bool
+    first_mismatch: int | None  # index of the first edge whose mask differs
+    errors: np.ndarray  # recorded - reference - offset, cycles, edges 1..n-1 (edge 0 is the direct write)
+    offset: int  # median recorded - reference
+
+
+def reference_edges(s: Settings, n: int) -> list[tuple[int, int]]:
+    """The reference's port edges for `s` from the start of transmission: at least n edges."""
+    if s.mode == "freq":
+        return freq_edges(s, n // 2 + 2)
+    chips = n + 16
+    while True:
+        edges = vpa_edges(s, chips)
+        if len(edges) >= n:
+            return edges
+        chips *= 2
+
+
+def match_reference(wave: PinWaveform, s: Settings, after_cycle: int = 0, drop_tail: int = 2) -> EdgeMatch:
+    """Compare the recorded transmission (started after `after_cycle`) with the reference for `s`."""
+    cyc, ch = transmission(wave, after_cycle)
+    n = max(0, cyc.size - drop_tail)  # the last edges may be cut off by the end of the recording
+    ref = reference_edges(s, n)[:n]
+    rc = np.array([c for c, _ in ref], dtype=np.int64)
+    rm = np.array([m for _, m in ref], dtype=np.int64)
+    n = min(n, rc.size)
+    bad = np.nonzero(ch[:n] != rm[:n])[0]
+    first_bad = int(bad[0]) if bad.size else None
+    upto = first_bad if first_bad is not None else n
+    diff = cyc[1:upto] - rc[1:upto]
+    offset = int(np.median(diff)) if diff.size else 0
+    return EdgeMatch(n=n, masks_equal=first_bad is None, first_mismatch=first_bad, errors=diff - offset,
+                     offset=offset)
+
+
+def lit_fraction_windows(wave: PinWaveform, start: int, end: int, window: int, channel_mask: int) -> np.ndarray:
+    """Mean lit fraction of the channels in channel_mask (any lit = lit) in consecutive windows."""
+    cyc = wave.cycle.astype(np.int64)
+    lit = (wave.channels.astype(np.int64) & channel_mask) != 0
+    bounds = np.arange(start, end - window + 1, window, dtype=np.int64)
+    bounds = np.append(bounds, bounds[-1] + window) if bounds.size else bounds
+    cum = np.zeros(cyc.size, dtype=np.int64)
+    cum[1:] = np.cumsum(lit[:-1] * np.diff(cyc))
+    pos = np.searchsorted(cyc, bounds, side="right") - 1
+    at = cum[pos] + lit[pos] * (bounds - cyc[pos])
+    return np.diff(at) / window
+
+
+def flux_windows(wave: PinWaveform, start: int, end: int, window: int) -> np.ndarray:
+    """Mean number of lit channels (the luminous flux in strip units) in consecutive windows."""
+    cyc = wave.cycle.astype(np.int64)
+    nlit = np.array([bin(int(m)).count("1") for m in wave.channels], dtype=np.int64)
+    bounds = np.arange(start, end + 1, window, dtype=np.int64)
+    cum = np.zeros(cyc.size, dtype=np.int64)
+    cum[1:] = np.cumsum(nlit[:-1] * np.diff(cyc))
+    pos = np.searchsorted(cyc, bounds, side="right") - 1
+    at = cum[pos] + nlit[pos] * (bounds - cyc[pos])
+    return np.diff(at) / window
+
+
+def chip_cycles(s: Settings) -> int:
+    """Cycles per chip for the settings' rate."""
+    return chip_period(s.rate)
+
+
+class ConsoleClient:
+    """Line-oriented client of the luminaire console on a pyserial port (skips non-reply lines)."""
+
+    def __init__(self, port: object, timeout: float = 10.0) -> None:
+        """Wrap an open port; `timeout` bounds the wait for each reply line."""
+        self.port = port
+        self.timeout = timeout
+        self._buf = b""
+
+    def readline(self) -> bytes:
+        """The next CRLF-terminated line (without CRLF); raises TimeoutError."""
+        deadline = time.monotonic() + self.timeout
+        while b"\r\n" not in self._buf:
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no reply line within {self.timeout} s (pending {self._buf[-80:]!r})")
+            chunk = self.port.read(self.port.in_waiting or 1)  # type: ignore[attr-defined]
+            self._buf += chunk
+        line, self._buf = self._buf.split(b"\r\n", 1)
+        return line
+
+    def reply(self) -> bytes:
+        """The next reply line (starting with OK or ERR); banners and other lines are skipped."""
+        while True:
+            line = self.readline()
+            if line.startswith(b"OK") or line.startswith(b"ERR"):
+                return line
+
+    def command(self, line: bytes | str) -> bytes:
+        """Send one line (LF added) and return its reply."""
+        data = line.encode() if isinstance(line, str) else line
+        self.port.write(data + b"\n")  # type: ignore[attr-defined]
+        return self.reply()
