@@ -48,10 +48,11 @@ def sweep_plot(
             r = results.get(f"{prefix_fmt.format(x)}:{s}", {})
             loc.append(r.get("mean_cm", np.nan))
             pos.append(r.get("mean_e_pos_pct", np.nan))
-        axes[0].plot(xs, loc, marker="o", label=s)
-        axes[1].plot(xs, pos, marker="o", label=s)
-    axes[0].set_ylabel("mean E_loc (cm)")
-    axes[1].set_ylabel("mean E_pos (%)")
+        # log axes with a floor: exact zero-noise results (1e-12) would squash the curves
+        axes[0].plot(xs, np.maximum(loc, 1e-2), marker="o", label=s)
+        axes[1].plot(xs, np.maximum(pos, 1e-3), marker="o", label=s)
+    axes[0].set_ylabel("mean E_loc (cm), floor 0.01")
+    axes[1].set_ylabel("mean E_pos (%), floor 0.001")
     for ax in axes:
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
