@@ -270,11 +270,22 @@ static void on_uart_xoff(struct avr_irq_t* irq, uint32_t value, void* param) {
 
 /* Periodic: read the pty into the input buffer (a syscall, so every 8th poll: 200 us, ~2 bytes at
  * 115200 baud, while the buffer holds 512), feed the UART, write pending output. */
+/* --uart-input FILE: bytes fed as if a client had sent them all at cycle 0 (deterministic runs). */
+static uint8_t* g_file_in;
+static size_t g_file_in_len, g_file_in_pos;
+
 static avr_cycle_count_t uart_poll(avr_t* avr, avr_cycle_count_t when, void* param) {
   (void)avr;
   (void)param;
   static unsigned polls;
-  if (S.in_pos >= S.in_len && (polls++ & 7u) == 0) {
+  if (S.in_pos >= S.in_len && g_file_in_pos < g_file_in_len) {
+    size_t n = g_file_in_len - g_file_in_pos;
+    if (n > sizeof S.in_buf) n = sizeof S.in_buf;
+    memcpy(S.in_buf, g_file_in + g_file_in_pos, n);
+    g_file_in_pos += n;
+    S.in_len = n;
+    S.in_pos = 0;
+  } else if (S.in_pos >= S.in_len && (polls++ & 7u) == 0) {
     ssize_t r = read(S.master, S.in_buf, sizeof S.in_buf);
     S.in_len = r > 0 ? (size_t)r : 0;
     S.in_pos = 0;
@@ -282,6 +293,38 @@ static avr_cycle_count_t uart_poll(avr_t* avr, avr_cycle_count_t when, void* par
   uart_feed();
   pty_flush_out();
   return when + UART_POLL_CYCLES;
+}
+
+static void file_input_load(const char* path) {
+  FILE* f = fopen(path, "rb");
+  if (!f) die(EXIT_SETUP, "cannot read --uart-input %s: %s", path, strerror(errno));
+  size_t cap = 4096;
+  g_file_in = malloc(cap);
+  size_t r;
+  while (g_file_in && (r = fread(g_file_in + g_file_in_len, 1, cap - g_file_in_len, f)) > 0) {
+    g_file_in_len += r;
+    if (g_file_in_len == cap) g_file_in = realloc(g_file_in, cap *= 2);
+  }
+  fclose(f);
+  if (!g_file_in) die(EXIT_SETUP, "out of memory reading %s", path);
+}
+
+/* --watch-eeprom: every WATCH_CYCLES, compare the first WATCH_BYTES of EEPROM with the last copy and
+ * print "EEPROM changed at cycle N" on stderr when it differs (finds the cycles a SAVE writes in). */
+#define WATCH_CYCLES 32
+#define WATCH_BYTES 128
+static uint8_t g_watch_copy[WATCH_BYTES];
+static int g_watch_eeprom;
+static avr_cycle_count_t eeprom_watch(avr_t* avr, avr_cycle_count_t when, void* param) {
+  (void)param;
+  uint8_t now[WATCH_BYTES];
+  avr_eeprom_desc_t d = {.ee = now, .offset = 0, .size = WATCH_BYTES};
+  avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d);
+  if (memcmp(now, g_watch_copy, WATCH_BYTES) != 0) {
+    fprintf(stderr, "EEPROM changed at cycle %" PRIu64 "\n", (uint64_t)when);
+    memcpy(g_watch_copy, now, WATCH_BYTES);
+  }
+  return when + WATCH_CYCLES;
 }
 
 static void pty_open(void) {
@@ -478,6 +521,7 @@ static void on_reset(avr_t* avr) {
   /* avr_reset() clears every cycle timer: register the UART poll again. */
   avr_cycle_timer_register(avr, UART_POLL_CYCLES, uart_poll, NULL);
   if (g_realtime) avr_cycle_timer_register(avr, F_CPU_HZ / 1000u, pace, NULL);
+  if (g_watch_eeprom) avr_cycle_timer_register(avr, WATCH_CYCLES, eeprom_watch, NULL);
   /* RESET tri-states every pin: the DD312 EN inputs fall to their pull-downs (LEDs off). */
   if (S.rec && (S.last_b || S.last_d7)) {
     S.last_b = 0;
@@ -524,6 +568,8 @@ static void usage(FILE* f) {
         "  --reset-at CYCLE              reset the MCU at this cycle (repeatable)\n"
         "  --eeprom FILE                 EEPROM image: loaded if it exists, saved after resets and at exit\n"
         "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
+        "  --uart-input FILE             feed FILE to UART0 from cycle 0 at the line rate (before pty input)\n"
+        "  --watch-eeprom                print \"EEPROM changed at cycle N\" (bytes 0..127, every 32 cycles)\n"
         "  --realtime | --fast           pace to the wall clock | run flat out (default: real time only\n"
         "                                with --bootloader)\n"
         "  -v                            more simavr log output (repeatable)\n"
@@ -536,6 +582,7 @@ int main(int argc, char** argv) {
   const char* record = NULL;
   const char* eeprom_path = NULL;
   const char* uart_log = NULL;
+  const char* uart_input = NULL;
   int wait = 0;
   uint64_t budget = 0;
   static uint64_t resets[MAX_RESETS];
@@ -547,6 +594,7 @@ int main(int argc, char** argv) {
       {"duration-ms", required_argument, 0, 'd'}, {"reset-at", required_argument, 0, 'R'},
       {"eeprom", required_argument, 0, 'e'},     {"uart-log", required_argument, 0, 'u'},
       {"realtime", no_argument, 0, 't'},         {"fast", no_argument, 0, 'f'},
+      {"uart-input", required_argument, 0, 'i'}, {"watch-eeprom", no_argument, 0, 'W'},
       {"help", no_argument, 0, 'h'},             {0, 0, 0, 0}};
   int realtime_opt = -1;
   int c;
@@ -566,6 +614,8 @@ int main(int argc, char** argv) {
         break;
       case 'e': eeprom_path = optarg; break;
       case 'u': uart_log = optarg; break;
+      case 'i': uart_input = optarg; break;
+      case 'W': g_watch_eeprom = 1; break;
       case 'v': g_verbose++; break;
       case 't': realtime_opt = 1; break;
       case 'f': realtime_opt = 0; break;
@@ -617,6 +667,12 @@ int main(int argc, char** argv) {
     S.avr->data[MCUSR_ADDR] |= MCUSR_EXTRF;
   }
   if (eeprom_path) eeprom_load(eeprom_path);
+  if (uart_input) file_input_load(uart_input);
+  if (g_watch_eeprom) {
+    avr_eeprom_desc_t d = {.ee = g_watch_copy, .offset = 0, .size = WATCH_BYTES};
+    avr_ioctl(S.avr, AVR_IOCTL_EEPROM_GET, &d);
+    avr_cycle_timer_register(S.avr, WATCH_CYCLES, eeprom_watch, NULL);
+  }
 
   /* UART0: no stdio echo, no real-time sleeping while polling; pace input with XON/XOFF. */
   uint32_t flags = 0;

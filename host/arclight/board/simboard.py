@@ -108,6 +108,8 @@ class SimBoard:
         workdir: Path | None = None,
         harness: Path | None = None,
         keep_workdir: bool = False,
+        uart_input: bytes | None = None,
+        watch_eeprom: bool = False,
     ) -> None:
         """Describe the run; nothing starts until start() (or `with`)."""
         self.harness = Path(harness) if harness else find_harness()
@@ -143,6 +145,11 @@ class SimBoard:
             self.eeprom_path.write_bytes(bytes(eeprom) + b"\xff" * (EEPROM_SIZE - len(eeprom)))
         elif eeprom is not None:
             self.eeprom_path = Path(eeprom)
+        self.uart_input_path: Path | None = None
+        if uart_input is not None:  # fed to UART0 from cycle 0 at the line rate: deterministic runs
+            self.uart_input_path = self.workdir / "uart.in"
+            self.uart_input_path.write_bytes(bytes(uart_input))
+        self.watch_eeprom = watch_eeprom
         self.uart_log_path = self.workdir / "uart.log"
         self.stderr_path = self.workdir / "harness.stderr"
         self.proc: subprocess.Popen[str] | None = None
@@ -158,6 +165,10 @@ class SimBoard:
             cmd += ["--bootloader", self.bootloader]
         if self.wait_client:
             cmd.append("--wait-client")
+        if self.uart_input_path is not None:
+            cmd += ["--uart-input", str(self.uart_input_path)]
+        if self.watch_eeprom:
+            cmd.append("--watch-eeprom")
         if self.record_path is not None:
             cmd += ["--record", str(self.record_path)]
         if self.cycles is not None:
@@ -301,6 +312,10 @@ class SimBoard:
     def stderr(self) -> str:
         """The harness's messages (warnings, resets, speed line)."""
         return self.stderr_path.read_text(errors="replace") if self.stderr_path.is_file() else ""
+
+    def eeprom_changes(self) -> list[int]:
+        """Cycles at which the first 128 EEPROM bytes changed (needs watch_eeprom=True)."""
+        return [int(m) for m in re.findall(r"EEPROM changed at cycle (\d+)", self.stderr())]
 
     def speed(self) -> float | None:
         """Simulated/wall-clock speed ratio from the harness's exit report (None before exit)."""
