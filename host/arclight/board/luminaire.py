@@ -6,12 +6,13 @@ Shared by tests/firmware/test_luminaire_sim.py and bench/firmware_bench.py.
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from arclight.board.simboard import EEPROM_SIZE, F_CPU_HZ, PinWaveform
+from arclight.board.simboard import EEPROM_SIZE, PinWaveform
 from arclight.protocol.crc import crc8
 from arclight.protocol.schedule import chip_period, freq_edges, vpa_edges
 from arclight.protocol.settings import SERIAL_ADDR, SLOT_ADDR, SLOT_LEN, Settings, pack_slot
@@ -146,3 +147,103 @@ class ConsoleClient:
         data = line.encode() if isinstance(line, str) else line
         self.port.write(data + b"\n")  # type: ignore[attr-defined]
         return self.reply()
+
+
+def windowed_session(port: object, lines: list[bytes], window: int = 48, timeout: float = 20.0) -> list[bytes]:
+    """Send lines (LF added) keeping at most `window` unanswered input bytes; one reply line per line.
+
+    The board's RX ring holds 64 bytes and replies are longer than most commands, so a client that only
+    writes would overrun it; this is the flow control a provisioning program uses.
+    """
+    client = ConsoleClient(port, timeout=timeout)
+    replies: list[bytes] = []
+    pending: list[int] = []
+    outstanding = 0
+    i = 0
+    while len(replies) < len(lines):
+        while i < len(lines) and (not pending or outstanding + len(lines[i]) + 1 <= window):
+            data = lines[i] + b"\n"
+            port.write(data)  # type: ignore[attr-defined]
+            pending.append(len(data))
+            outstanding += len(data)
+            i += 1
+        replies.append(client.reply())
+        outstanding -= pending.pop(0)
+    return replies
+
+
+FUZZ_KEYS = ("id", "gx", "gy", "gz", "mx", "my", "mz", "radius", "layout", "burst", "chunk", "grid", "code",
+             "bogus", "ID", "Gx", "x" * 20, "", "rate", "dim", "mode", "freq", "pattern", "period")
+FUZZ_VALUES = ("0", "1", "-1", "-0", "65534", "65535", "8388607", "-8388608", "8388608", "9999999999",
+               "99999999999", "+5", "1.5", "0x10", "12a", "", "st", "ALL", "vpa", "gopa", "6x3", "9x9", "2x3",
+               "RRRGBGBRBGBGBGRGBR", "rrrgbgbrbgbgbgrgbr", "RRRRRR", "x" * 40, "-", "00000000001")
+FUZZ_WORDS = ("GET", "get", "SET", "set", "SeT", "IDENT", "HELP", "STATUS", "TEST", "status", "NOPE", "G3T",
+              "", "GETT", "S E T")
+# Keys whose successful SET changes the chip timing, the mode or the patterns: the fuzz leaves them out so
+# that "the pins keep toggling at the chip rate" stays a simple check (other tests cover them).
+FUZZ_TIMING_KEYS = ("rate", "dim", "mode", "freq", "pattern", "period")
+FUZZ_EEPROM_WORDS = ("SAVE", "LOAD", "FACTORY")
+
+
+def fuzz_line(rng: np.random.Generator) -> bytes:
+    """One random or malformed console line (no LF)."""
+    kind = int(rng.integers(0, 6))
+    if kind == 0:  # printable junk
+        return bytes(rng.integers(0x20, 0x7F, int(rng.integers(0, 90))).astype(np.uint8))
+    if kind == 1:  # binary garbage (any byte but LF)
+        b = rng.integers(0, 256, int(rng.integers(1, 40))).astype(np.uint8)
+        b[b == 0x0A] = 0x0B
+        return bytes(b)
+    if kind == 2:  # overlong
+        n = int(rng.integers(97, 260))
+        body = bytearray(rng.integers(0x20, 0x7F, n).astype(np.uint8))
+        if rng.random() < 0.3:
+            body[int(rng.integers(0, n))] = int(rng.integers(0x80, 0x100))
+        return bytes(body)
+    words = [FUZZ_WORDS[int(rng.integers(len(FUZZ_WORDS)))]]
+    for _ in range(int(rng.integers(0, 5))):
+        pool = FUZZ_KEYS if rng.random() < 0.5 else FUZZ_VALUES
+        words.append(pool[int(rng.integers(len(pool)))])
+    sep = " " * int(rng.integers(1, 4))
+    line = sep.join(words).encode()
+    if kind == 4 and line:  # one byte flipped
+        pos = int(rng.integers(len(line)))
+        line = line[:pos] + bytes([int(rng.integers(0, 256)) or 1]) + line[pos + 1 :]
+        line = line.replace(b"\n", b"\x0b")
+    if kind == 5:
+        line = line + b"\r" if rng.random() < 0.5 else b"  " + line
+    return line
+
+
+def fuzz_lines(seed: int, n: int) -> list[bytes]:
+    """n fuzz lines that neither write the EEPROM nor change the chip timing, mode or patterns."""
+    rng = np.random.default_rng(seed)
+    out: list[bytes] = []
+    while len(out) < n:
+        line = fuzz_line(rng)
+        words = line.replace(b"\r", b"").split()
+        head = words[0].upper() if words else b""
+        if head.decode(errors="replace") in FUZZ_EEPROM_WORDS:
+            continue
+        if head == b"SET" and len(words) > 1 and words[1].lower().decode(errors="replace") in FUZZ_TIMING_KEYS:
+            continue
+        out.append(line)
+    return out
+
+
+def normalise_reply(line: bytes) -> bytes:
+    """A reply with the parts that differ between boards and runs fixed: board name and frames counter."""
+    line = line.replace(b"board=uno", b"board=native").replace(b"board=nano", b"board=native")
+    return re.sub(rb"frames=\d+", b"frames=0", line)
+
+
+def max_gap(wave: PinWaveform, start: int, end: int) -> int:
+    """Longest time in cycles without a channel change between start and end (the light stopping)."""
+    cyc = wave.cycle.astype(np.int64)
+    ch = wave.channels.astype(np.int64)
+    keep = np.ones(cyc.size, dtype=bool)
+    keep[1:] = ch[1:] != ch[:-1]
+    cyc = cyc[keep]
+    cyc = cyc[(cyc >= start) & (cyc <= end)]
+    points = np.concatenate([[start], cyc, [end]])
+    return int(np.diff(points).max())

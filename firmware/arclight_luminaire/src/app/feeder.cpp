@@ -88,7 +88,10 @@ void Transmitter::begin(const al::Settings& s) {
 }
 
 void Transmitter::pump() {
-  while (board_chip_free() > 0) {
+  // In freq mode a setting applies at once (SPEC §5.3): keep only 16 periods queued (>= 10240 cycles, more
+  // than the longest stretch of console work without a pump point, ~9000).
+  const uint8_t keep_free = freq_ ? (uint8_t)(BOARD_CHIP_FIFO_SIZE - 16u) : (uint8_t)0;
+  while (board_chip_free() > keep_free) {
     if (pos_ == n_) refill_stage();
     if (timing_change_) {  // the first chip of a new timing carries its period and cut
       if (!board_chip_push_timing(buf_[pos_], ft_.period, ft_.cut)) return;  // the last change is queued

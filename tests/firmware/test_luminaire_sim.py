@@ -1,0 +1,288 @@
+"""The luminaire firmware (the real Uno ELF) on the simulated board: console, EEPROM, light, dimming.
+
+Console: provisioning round-trip, the console vectors replayed byte for byte, a fuzz run checked against
+the host reference console. EEPROM: resets at random cycles during SAVE. Light: recorded pins against the
+host reference (edge for edge, and through the host decoder), dimming level per 5 ms window, equal flux
+across patterns, the frequency beacon, settings changes at run time. The full-size fuzz and power-fail
+runs are in bench/firmware_bench.py.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arclight.board import SimBoard
+from arclight.board.luminaire import (
+    VECTOR_SERIAL,
+    ConsoleClient,
+    eeprom_image,
+    flux_windows,
+    fuzz_lines,
+    lit_fraction_windows,
+    match_reference,
+    max_gap,
+    normalise_reply,
+    transmission,
+    windowed_session,
+)
+from arclight.protocol.console import Console
+from arclight.protocol.decoder import chips_from_edges, decode_chips
+from arclight.protocol.frames import ShortBeacon
+from arclight.protocol.schedule import chip_period, cycle_chips, cycle_frames, units
+from arclight.protocol.settings import SERIAL_ADDR, Settings, load_eeprom
+
+ROOT = Path(__file__).resolve().parents[2]
+FIRMWARE = ROOT / "firmware"
+VECTORS = ROOT / "protocol" / "vectors" / "console.json"
+MS = 16_000  # cycles per millisecond
+EDGE_LIMIT = 16  # cycles: the issue's chip-edge target (1 us)
+
+
+def _missing_toolchain() -> str | None:
+    """Why the simulated board cannot run here, or None."""
+    for tool in ("make", "avr-gcc", "gcc"):
+        if shutil.which(tool) is None:
+            return f"{tool} not installed (`make setup`)"
+    if not Path("/usr/include/simavr/sim_avr.h").is_file():
+        return "libsimavr-dev not installed (`make setup`)"
+    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
+        return "arduino-core-avr not installed (`make setup`)"
+    return None
+
+
+pytestmark = [pytest.mark.sim, pytest.mark.skipif(_missing_toolchain() is not None, reason=str(_missing_toolchain()))]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built() -> None:
+    """Build the firmware and the harness once (quick when up to date)."""
+    proc = subprocess.run(["make", "-C", str(FIRMWARE), "all", "sim"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def record_light(s: Settings, ms: float, input_lines: bytes | None = None) -> tuple[object, bytes]:
+    """Boot a board with `s` saved in EEPROM, record `ms` of its pins; returns (waveform, UART output)."""
+    with SimBoard(record=True, duration_ms=ms, eeprom=eeprom_image(s), uart_input=input_lines) as board:
+        assert board.wait(timeout=120) == 0, board.stderr()
+        return board.waveform(), board.uart_output()
+
+
+# ---- console -------------------------------------------------------------------------------------------
+def test_provisioning_round_trip(tmp_path: Path) -> None:
+    ee = tmp_path / "ee.bin"
+    ee.write_bytes(eeprom_image(None))  # erased, with the vectors' serial number
+    target = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35,
+                      burst=3, chunk=6, pattern="all")
+    with SimBoard(eeprom=ee, wait_client=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        assert client.readline() == b"ARCLIGHT BOOT fw=0.1.0 proto=1 settings=defaults"
+        for key in ("id", "gx", "gy", "gz", "mx", "my", "mz", "radius", "dim", "burst", "chunk", "pattern"):
+            reply = client.command(f"SET {key} {getattr(target, key)}")
+            assert reply == f"OK {key}={getattr(target, key)}".encode(), reply
+        assert client.command("STATUS").startswith(b"OK STATUS mode=vpa pattern=all frames=")
+        assert b"saved=no" in client.command("STATUS")
+        assert client.command("SAVE") == b"OK SAVE slot=0 seq=1"
+        assert b"saved=yes" in client.command("STATUS")
+        port.close()
+    loaded = load_eeprom(ee.read_bytes())
+    assert loaded is not None and loaded[0] == target and loaded[1:] == (0, 1)
+    with SimBoard(eeprom=ee, wait_client=True) as board:  # power cycle: a new run on the same EEPROM
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        assert client.readline() == b"ARCLIGHT BOOT fw=0.1.0 proto=1 settings=eeprom"
+        expected = "OK GET " + " ".join(f"{k}={target.value_text(k)}" for k in target.keys())
+        assert client.command("GET") == expected.encode()
+        assert client.command("IDENT") == (b"OK IDENT model=arclight-luminaire fw=0.1.0 proto=1 board=uno "
+                                           b"serial=00C0FFEE")
+        port.close()
+
+
+def _vector_cases() -> list[dict]:
+    """The console vectors (SPEC §8)."""
+    return json.loads(VECTORS.read_text())["cases"]
+
+
+@pytest.mark.parametrize("case", _vector_cases(), ids=lambda c: c["name"])
+def test_console_vectors_byte_identical(case: dict) -> None:
+    given = case["input"]["eeprom_hex"]
+    image = bytearray(bytes.fromhex(given) if given else b"\xff" * 1024)
+    assert case["input"]["serial"] == VECTOR_SERIAL
+    image[SERIAL_ADDR : SERIAL_ADDR + 5] = eeprom_image(None)[SERIAL_ADDR : SERIAL_ADDR + 5]
+    with SimBoard(eeprom=bytes(image), wait_client=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        assert client.readline().decode() == case["expect"]["banner"]
+        for step in case["expect"]["steps"]:
+            data = bytes.fromhex(step["send_hex"]) if "send_hex" in step and step["send_hex"] else None
+            port.write(data if data is not None else step["send"].encode() + b"\n")
+            got = [normalise_reply(client.readline()).decode() for _ in step["expect"]]
+            want = [normalise_reply(e.encode()).decode() for e in step["expect"]]
+            assert got == want, (step, got)
+        port.close()
+        board.stop()
+        final = bytearray(board.eeprom())
+    expected = bytearray(bytes.fromhex(case["expect"]["eeprom_hex"]))
+    final[SERIAL_ADDR : SERIAL_ADDR + 5] = expected[SERIAL_ADDR : SERIAL_ADDR + 5]
+    assert final == expected, "EEPROM image differs from the vector's"
+
+
+def test_fuzz_lines_all_answered_light_runs_eeprom_intact() -> None:
+    n = 600  # 10,000 in bench/firmware_bench.py
+    lines = fuzz_lines(seed=3, n=n)
+    image = eeprom_image(Settings(id=77))
+    ref = Console(eeprom=bytearray(image), board="native", serial=VECTOR_SERIAL)
+    ref.boot()
+    expected = []
+    for line in lines:
+        out = ref.feed(line + b"\n")
+        assert len(out) == 1
+        expected.append(normalise_reply(out[0].encode()))
+    with SimBoard(eeprom=image, wait_client=True, record=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        assert client.readline().endswith(b"settings=eeprom")
+        replies = windowed_session(port, lines)
+        assert client.command("STATUS").startswith(b"OK STATUS mode=vpa")
+        port.close()
+        board.stop()
+        wave = board.waveform()
+        ee = board.eeprom()
+        harness = board.stderr()
+    got = [normalise_reply(r) for r in replies]
+    assert len(got) == n
+    bad = [(lines[i], got[i], expected[i]) for i in range(n) if got[i] != expected[i]]
+    assert not bad, bad[:5]
+    assert "RESET" not in harness and b"" not in [r[:1] for r in replies]
+    cyc, _ = transmission(wave)
+    gap = max_gap(wave, int(cyc[0]), int(wave.cycle[-1]))
+    print(f"\nfuzz: {n} lines answered as the reference, longest pin gap {gap} cycles "
+          f"over {(int(wave.cycle[-1]) - int(cyc[0])) / MS:.0f} ms")
+    assert gap <= 3 * 320 + EDGE_LIMIT, "the light stopped during the fuzz run"
+    assert ee == image, "the fuzz run changed the EEPROM"
+
+
+def test_resets_during_save_leave_old_or_new_settings() -> None:
+    old = Settings(id=7, dim=40)
+    new_lines = b"SET id 4242\nSET dim 30\nSET gx 5\nSET mx 5\nSAVE\n"
+    new = Settings(id=4242, dim=30, gx=5, mx=5)
+    image = eeprom_image(old)
+    with SimBoard(duration_ms=40, eeprom=image, uart_input=new_lines, watch_eeprom=True) as board:
+        assert board.wait(timeout=60) == 0
+        changes = board.eeprom_changes()
+        assert b"OK SAVE slot=1 seq=2" in board.uart_output()
+    assert len(changes) > 10
+    lo, hi = changes[0] - 400, changes[-1] + 400
+    rng = np.random.default_rng(11)
+    outcomes = {"old": 0, "new": 0}
+    for cycle in sorted(int(c) for c in rng.integers(lo, hi, 30)):
+        with SimBoard(duration_ms=(cycle / MS) + 15, eeprom=image, uart_input=new_lines, reset_at=[cycle]) as board:
+            assert board.wait(timeout=60) == 0
+            ee = board.eeprom()
+            out = board.uart_output()
+        loaded = load_eeprom(ee)
+        assert loaded is not None, f"reset at {cycle}: no valid settings left"
+        assert (loaded[0], loaded[2]) in ((old, 1), (new, 2)), f"reset at {cycle}: {loaded}"
+        outcomes["old" if loaded[2] == 1 else "new"] += 1
+        assert out.count(b"settings=eeprom") == 2, out  # the reboot found valid settings
+    print(f"\n30 resets in cycles {lo}..{hi} of a SAVE: {outcomes}")
+    assert outcomes["old"] and outcomes["new"], "the resets did not straddle the save"
+
+
+# ---- light ---------------------------------------------------------------------------------------------
+def test_provisioned_light_equals_reference_and_decodes() -> None:
+    s = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35, burst=3,
+                 chunk=6, period=10)
+    cycle_len = len(cycle_chips(s))
+    P = chip_period(s.rate)
+    wave, _ = record_light(s, 20 + 2.2 * cycle_len * P / MS)
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    print(f"\nprovisioned light: {m.n} edges equal the reference, timing error p50={np.percentile(err, 50):.0f} "
+          f"p99.9={np.percentile(err, 99.9):.1f} max={int(err.max())} cycles")
+    assert m.masks_equal and m.n > 2 * cycle_len // 2, (m.first_mismatch, m.n)
+    assert int(err.max()) <= EDGE_LIMIT
+    # The host decoder, as a photodiode behind the BODY channel would see it: chips, then frames.
+    cyc, _ = transmission(wave)
+    n_chips = (int(wave.cycle[-1]) - int(cyc[0])) // P - 1
+    edges = list(zip(wave.cycle.astype(np.int64).tolist(), wave.channels.astype(np.int64).tolist(), strict=True))
+    chips = chips_from_edges(edges, P, int(cyc[0]), n_chips, channel_mask=0x01)
+    complete = [u for u in units(s, n_chips) if u.start_chip + len(u.chips) <= n_chips]
+    assert len(complete) > 2 * len(cycle_frames(s))
+    for u in complete:
+        assert chips[u.start_chip : u.start_chip + len(u.chips)] == list(u.chips), u.start_chip
+    frames = decode_chips(chips)
+    assert [f.start for f in frames] == [u.start_chip + 4 for u in complete]
+    sched = cycle_frames(s)
+    for k, f in enumerate(frames):
+        ref = sched[k % len(sched)]
+        if isinstance(ref, ShortBeacon):
+            assert f.short and f.luminaire_id == s.id
+        else:
+            assert (f.frame_type, f.payload) == (ref.frame_type, bytes(ref.payload))
+    print(f"decoded {len(frames)} frames = {len(frames) / len(sched):.1f} schedule cycles, all as the reference")
+
+
+DIM_CASES = [(50000, d) for d in (1, 2, 10, 25, 48, 49, 50, 51, 52, 75, 98, 99, 100)] + [(20000, 5), (20000, 97),
+                                                                                           (10000, 33), (1000, 60)]
+
+
+@pytest.mark.parametrize(("rate", "dim"), DIM_CASES, ids=lambda v: str(v))
+def test_dimming_level_every_5ms_window(rate: int, dim: int) -> None:
+    s = Settings(rate=rate, dim=dim)
+    ms = 40 if rate >= 10000 else 120
+    wave, _ = record_light(s, ms)
+    cyc, _ = transmission(wave)
+    level = lit_fraction_windows(wave, int(cyc[0]), int(ms * MS) - MS, 5 * MS, 0x01) * 100
+    tol = 1.0 if rate >= 20000 else 20000 / rate  # SPEC §1.4 F2
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    print(f"\n{rate} chips/s dim {dim}: level {level.min():.3f}..{level.max():.3f} % in {level.size} windows; "
+          f"edges max {int(err.max()) if err.size else 0} cycles")
+    assert level.size >= 5
+    assert np.all(np.abs(level - dim) <= tol), level
+    if dim < 100:
+        assert m.masks_equal, m.first_mismatch
+        assert int(err.max()) <= EDGE_LIMIT
+
+
+def test_equal_flux_across_patterns() -> None:
+    s = Settings(dim=30, period=10)  # patterns A and B alternate every 10 ms
+    wave, _ = record_light(s, 80)
+    cyc, ch = transmission(wave)
+    flux = flux_windows(wave, int(cyc[0]), int(wave.cycle[-1]) - MS, 5 * MS)
+    seen = set(np.unique(ch).tolist()) - {0}
+    assert seen == {0x07, 0x13}, seen  # both patterns were shown
+    print(f"\nflux (lit strips) per 5 ms window: {flux.min():.4f}..{flux.max():.4f}")
+    assert np.all(np.abs(flux - 3 * 0.30) <= 3 * 0.01), flux
+
+
+@pytest.mark.parametrize(("freq", "dim", "pattern"), [(5000, 50, "st"), (25000, 30, "all"), (1250, 99, "st")])
+def test_frequency_beacon(freq: int, dim: int, pattern: str) -> None:
+    s = Settings(mode="freq", freq=freq, dim=dim, pattern=pattern)
+    wave, _ = record_light(s, 30)
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    assert m.masks_equal and m.n > 40, (m.first_mismatch, m.n)
+    assert int(err.max()) <= EDGE_LIMIT, int(err.max())
+
+
+def test_settings_change_at_run_time() -> None:
+    # vpa -> freq -> vpa at a new rate and dim, through the console while the light runs.
+    lines = b"SET mode freq\nSET freq 10000\nSET dim 20\nSET rate 25000\nSET mode vpa\n"
+    wave, out = record_light(Settings(), 60, input_lines=lines)
+    assert out.count(b"OK ") == 5, out
+    cyc, ch = transmission(wave)
+    gaps = np.diff(cyc)
+    # The longest dark stretch at 25000 chips/s dim 20: an ON chip's dark end and 3 OFF chips (SFD_L).
+    assert gaps.max() <= 4 * 640 - 256 + EDGE_LIMIT, "the light paused at a settings change"
+    # The end: 25000 chips/s (P = 640) at dim 20, so every lit pulse is w_on = 256 cycles long.
+    tail = (cyc > int(wave.cycle[-1]) - 10 * MS)[:-1]
+    lit = gaps[tail & (ch[:-1] != 0)]
+    assert lit.size > 50 and np.all(np.abs(lit - 256) <= EDGE_LIMIT), np.unique(lit)
