@@ -83,6 +83,69 @@ class NativeLuminaire:
         return lines[0], edges
 
 
+def _read_reply(port: object, prefixes: tuple[str, ...] = ("OK", "ERR"), timeout_lines: int = 20) -> str:
+    """The next line starting with one of `prefixes` (other lines, e.g. the banner, are skipped)."""
+    for _ in range(timeout_lines):
+        line = port.readline().decode("ascii", errors="replace").rstrip("\r\n")
+        if line.startswith(prefixes):
+            return line
+        if not line:
+            break
+    raise LoopbackError(f"no {'/'.join(prefixes)} line from the board (is the firmware running?)")
+
+
+@dataclass
+class SimLuminaire:
+    """The real firmware ELF on the simulated board: provisioned over its pty, light from recorded pins."""
+
+    eeprom: Path
+    board: str = "uno"
+
+    def provision(self, settings: Settings) -> list[tuple[str, str]]:
+        """SET every changed setting and SAVE over the serial port, as on a real board."""
+        from arclight.board.simboard import SimBoard, SimBoardError
+
+        commands = [*set_lines(settings), "SAVE"]
+        transcript = []
+        try:
+            with SimBoard(board=self.board, eeprom=self.eeprom, wait_client=True) as sim:
+                port = sim.open_serial(timeout=10.0)
+                _read_reply(port, ("ARCLIGHT BOOT",))
+                for command in commands:
+                    port.write((command + "\n").encode("ascii"))
+                    reply = _read_reply(port)
+                    if not parse_reply(reply)[0]:
+                        raise LoopbackError(f"the firmware refused `{command}`: {reply}")
+                    transcript.append((command, reply))
+                port.close()
+        except SimBoardError as exc:
+            raise LoopbackError(str(exc)) from None
+        return transcript
+
+    def boot_edges(self, n_chips: int, settings: Settings) -> tuple[str, list[tuple[int, int]]]:
+        """Reset into the saved settings, record the pins; banner and edges of `n_chips` chips from the
+        first lit edge (the start of transmission)."""
+        from arclight.board.simboard import SimBoard, SimBoardError
+
+        period = chip_period(settings.rate)
+        try:
+            with SimBoard(board=self.board, eeprom=self.eeprom, record=True,
+                          cycles=16_000_000 // 10 + (n_chips + 8) * period) as sim:
+                sim.wait(timeout=300)
+                wave = sim.waveform()
+                banner = sim.uart_output().decode("ascii", errors="replace").splitlines()[0].rstrip("\r")
+        except SimBoardError as exc:
+            raise LoopbackError(str(exc)) from None
+        lit = np.nonzero(wave.channels & 0x1F)[0]
+        if lit.size == 0:
+            raise LoopbackError("the simulated board never lit a channel")
+        origin = int(wave.cycle[lit[0]])
+        end = origin + n_chips * period
+        edges = [(int(c) - origin, int(m) & 0x1F) for c, m in zip(wave.cycle, wave.channels, strict=True)
+                 if origin <= int(c) < end]
+        return banner, edges
+
+
 def _rim_px(cam: Camera, lum: Luminaire, R: np.ndarray, t: np.ndarray, n: int) -> np.ndarray:
     angles = 2 * np.pi * np.arange(n) / n
     return cam.project(lum.rim(angles), R, t)
@@ -119,7 +182,7 @@ class LoopbackResult:
 
 
 def run_loopback(seed: int = 1, max_captures: int = 600, sigma_px: float = 0.5,
-                 shutter: RollingShutter | None = None) -> LoopbackResult:
+                 shutter: RollingShutter | None = None, firmware: str = "native") -> LoopbackResult:
     """Run the whole chain once; raises LoopbackError when a stage cannot run."""
     rng = np.random.default_rng(seed)
     shutter = shutter or RollingShutter(t_row_s=S2_CAMERA.row_time_s, t_exp_s=10e-6)
@@ -127,10 +190,16 @@ def run_loopback(seed: int = 1, max_captures: int = 600, sigma_px: float = 0.5,
     transcripts, banners, waves = [], [], {}
     with tempfile.TemporaryDirectory(prefix="arclight-demo-") as tmp:
         for s in sent:
-            board = NativeLuminaire(Path(tmp) / f"eeprom-{s.id}.bin")
-            transcripts.append(board.provision(s))
+            eeprom = Path(tmp) / f"eeprom-{s.id}.bin"
             n = len(cycle_chips(s))  # one cycle of the schedule (SPEC §3.3)
-            banner, edges = board.boot_edges(n)
+            if firmware == "sim":
+                sim = SimLuminaire(eeprom)
+                transcripts.append(sim.provision(s))
+                banner, edges = sim.boot_edges(n, s)
+            else:
+                board = NativeLuminaire(eeprom)
+                transcripts.append(board.provision(s))
+                banner, edges = board.boot_edges(n)
             banners.append(banner)
             waves[s.id] = Waveform.from_edges(edges, period_cycles=n * chip_period(s.rate), origin=0)
     truth = LuminaireMap({str(s.id): Luminaire(str(s.id), np.array([s.gx, s.gy, s.gz]) / 1e3, s.radius / 1e3,

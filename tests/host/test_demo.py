@@ -5,13 +5,23 @@ from __future__ import annotations
 import json
 import subprocess
 
+import pytest
+
 from arclight.cli import main
 
 
-def test_demo_decodes_every_visible_luminaire_and_fixes(repo_root, capsys):
-    subprocess.run(["make", "-s", "-C", str(repo_root / "firmware"), "native"], check=True, capture_output=True)
-    assert main(["demo", "--json", "--seed", "3"]) == 0
+@pytest.fixture(scope="module")
+def built(repo_root):
+    subprocess.run(["make", "-s", "-C", str(repo_root / "firmware"), "all", "sim", "native"], check=True,
+                   capture_output=True)
+
+
+@pytest.mark.parametrize("firmware", ["sim", "native"])
+def test_demo_decodes_every_visible_luminaire_and_fixes(built, capsys, firmware):
+    assert main(["demo", "--json", "--seed", "3", "--firmware", firmware]) == 0
     out = json.loads(capsys.readouterr().out)
+    assert out["firmware"] == firmware
+    assert all(b == "ARCLIGHT BOOT fw=0.1.0 proto=1 settings=eeprom" for b in out["banners"])
     seen = [r for r in out["luminaires"] if r["in_view"]]
     assert len(seen) >= 2 and all(r["match"] for r in seen)
     for fix in out["fixes"].values():

@@ -14,6 +14,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Add the demo options."""
     parser.add_argument("--seed", type=int, default=1, help="pose, capture times and noise (default 1)")
     parser.add_argument("--sigma-px", type=float, default=0.5, help="pixel noise on outlines, G', M'")
+    parser.add_argument("--firmware", choices=("sim", "native"), default="sim",
+                        help="sim: the real ELF on the simulated board (default); native: its portable code on the host")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -23,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from arclight.loopback import LoopbackError, run_loopback
 
     try:
-        result = run_loopback(seed=args.seed, sigma_px=args.sigma_px)
+        result = run_loopback(seed=args.seed, sigma_px=args.sigma_px, firmware=args.firmware)
     except LoopbackError as exc:
         raise CliError(str(exc)) from None
     rows = []
@@ -44,19 +46,20 @@ def run(args: argparse.Namespace) -> int:
             entry["position_error_cm"] = float(np.linalg.norm(fix.t_c_w - result.t_true) * 100)
             entry["rotation_error_deg"] = float(np.degrees(rotation_angle(result.R_true, fix.R_c_w)))
         fixes[name] = entry
-    out = {"luminaires": rows, "captures": result.captures, "true_position_m": result.t_true.tolist(),
+    out = {"firmware": args.firmware, "luminaires": rows, "captures": result.captures, "true_position_m": result.t_true.tolist(),
            "fixes": fixes, "banners": result.banners}
     if args.json:
         print(json.dumps(out, indent=1))
         return 0 if fixes and all(f["ok"] for f in fixes.values()) else 1
-    _print(result, rows, fixes)
+    _print(result, rows, fixes, args.firmware)
     return 0 if fixes and all(f["ok"] for f in fixes.values()) else 1
 
 
-def _print(result: object, rows: list[dict], fixes: dict) -> None:
-    print("arclight loopback: protocol -> firmware (native build) -> light -> rolling shutter -> receiver -> "
+def _print(result: object, rows: list[dict], fixes: dict, firmware: str) -> None:
+    where = "the Uno ELF on the simulated board (simavr)" if firmware == "sim" else "its portable code built natively"
+    print(f"arclight loopback: protocol -> firmware ({where}) -> light -> rolling shutter -> receiver -> "
           "positioning\n")
-    print("1. provisioning through the firmware's console, saved to its EEPROM:")
+    print("1. provisioning through the firmware's console (serial port), saved to its EEPROM; reboot:")
     for s, transcript, banner in zip(result.sent, result.transcripts, result.banners, strict=True):
         sets = ", ".join(cmd.split(" ", 2)[1] + "=" + cmd.split(" ", 2)[2] for cmd, _ in transcript[:-1])
         print(f"   luminaire {s.id}: {sets}; {transcript[-1][0]} -> {transcript[-1][1]}")
