@@ -15,7 +15,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="pose, capture times and noise (default 1)")
     parser.add_argument("--sigma-px", type=float, default=0.5, help="pixel noise on outlines, G', M'")
     parser.add_argument("--firmware", choices=("sim", "native"), default="sim",
-                        help="sim: the real ELF on the simulated board (default); native: its portable code on the host")
+                        help="sim: the real ELF on the simulated board (default); native: its portable code built "
+                        "for the host")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -46,8 +47,8 @@ def run(args: argparse.Namespace) -> int:
             entry["position_error_cm"] = float(np.linalg.norm(fix.t_c_w - result.t_true) * 100)
             entry["rotation_error_deg"] = float(np.degrees(rotation_angle(result.R_true, fix.R_c_w)))
         fixes[name] = entry
-    out = {"firmware": args.firmware, "luminaires": rows, "captures": result.captures, "true_position_m": result.t_true.tolist(),
-           "fixes": fixes, "banners": result.banners}
+    out = {"firmware": args.firmware, "luminaires": rows, "captures": result.captures,
+           "true_position_m": result.t_true.tolist(), "fixes": fixes, "banners": result.banners}
     if args.json:
         print(json.dumps(out, indent=1))
         return 0 if fixes and all(f["ok"] for f in fixes.values()) else 1
