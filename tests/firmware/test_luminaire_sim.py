@@ -229,8 +229,8 @@ def test_provisioned_light_equals_reference_and_decodes() -> None:
     print(f"decoded {len(frames)} frames = {len(frames) / len(sched):.1f} schedule cycles, all as the reference")
 
 
-DIM_CASES = [(50000, d) for d in (1, 2, 10, 25, 48, 49, 50, 51, 52, 75, 98, 99, 100)] + [(20000, 5), (20000, 97),
-                                                                                           (10000, 33), (1000, 60)]
+DIM_CASES = [(50000, d) for d in (1, 2, 10, 15, 16, 25, 48, 49, 50, 51, 52, 65, 66, 75, 98, 99, 100)]
+DIM_CASES += [(20000, 5), (20000, 97), (10000, 33), (1000, 60)]
 
 
 @pytest.mark.parametrize(("rate", "dim"), DIM_CASES, ids=lambda v: str(v))
@@ -274,14 +274,23 @@ def test_frequency_beacon(freq: int, dim: int, pattern: str) -> None:
 
 
 def test_settings_change_at_run_time() -> None:
-    # vpa -> freq -> vpa at a new rate and dim, through the console while the light runs.
-    lines = b"SET mode freq\nSET freq 10000\nSET dim 20\nSET rate 25000\nSET mode vpa\n"
-    wave, out = record_light(Settings(), 60, input_lines=lines)
-    assert out.count(b"OK ") == 5, out
+    # vpa -> freq -> vpa at a new rate and dim, through the console (one line at a time, as a client waits
+    # for each reply) while the light runs.
+    with SimBoard(record=True, duration_ms=120, eeprom=eeprom_image(Settings()), wait_client=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        client.readline()
+        for line in ("SET mode freq", "SET freq 10000", "SET dim 20", "SET rate 25000", "SET mode vpa"):
+            assert client.command(line).startswith(b"OK "), line
+        assert board.wait(timeout=120) == 0
+        port.close()
+        wave = board.waveform()
     cyc, ch = transmission(wave)
     gaps = np.diff(cyc)
-    # The longest dark stretch at 25000 chips/s dim 20: an ON chip's dark end and 3 OFF chips (SFD_L).
+    # The longest dark stretch at 25000 chips/s dim 20: an ON chip's dark end and 3 OFF chips (SFD_L); in
+    # freq mode at 5000 Hz dim 50: half a period (1600 cycles).
     assert gaps.max() <= 4 * 640 - 256 + EDGE_LIMIT, "the light paused at a settings change"
+    assert np.any(np.abs(gaps - 1600) <= EDGE_LIMIT), "the frequency beacon never ran"
     # The end: 25000 chips/s (P = 640) at dim 20, so every lit pulse is w_on = 256 cycles long.
     tail = (cyc > int(wave.cycle[-1]) - 10 * MS)[:-1]
     lit = gaps[tail & (ch[:-1] != 0)]

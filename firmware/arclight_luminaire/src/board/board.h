@@ -55,7 +55,10 @@ static const uint32_t BOARD_CHIP_RATE_DEFAULT = 50000;  // chips/s
 // main loop needs time to refill the FIFO. 160 cycles = 100 kchips/s, twice the supported maximum.
 static const uint16_t BOARD_MIN_CYCLES_PER_CHIP = 160;
 static const uint16_t BOARD_EEPROM_SIZE = 1024;
-static const uint8_t BOARD_CHIP_FIFO_SIZE = 64;  // chips buffered: 1.28 ms at 50 kchips/s
+// Chips buffered: 2.56 ms at 50 kchips/s. 128 (not 64): with dimming and console traffic the ISRs take up
+// to ~60 % of the CPU at 50 kchips/s, so the ~9000-cycle stretches of console work without a pump point
+// (protocol/README.md) take ~22000 cycles, more than 64 chips (20480); measured as FIFO underruns.
+static const uint8_t BOARD_CHIP_FIFO_SIZE = 128;
 static const uint8_t BOARD_UART_RX_SIZE = 64;    // bytes: 5.6 ms of input at 115200 baud
 static const uint8_t BOARD_UART_TX_SIZE = 64;
 // Rule for all code: no interrupts-off section longer than BOARD_MAX_IRQ_OFF_CYCLES, or chip edges
@@ -112,9 +115,9 @@ static const uint8_t BOARD_CHIP_CHANNEL_BITS = (uint8_t)((1u << BOARD_CHANNEL_CO
 static_assert((BOARD_CHIP_CHANNEL_BITS & (BOARD_CHIP_FLAG_CUT | BOARD_CHIP_FLAG_PERIOD)) == 0,
               "flag bits overlap a channel");
 // Cuts shorter than BOARD_CUT_SHORT_MAX cycles are made by the COMPA stub itself (a delay loop: 11 cycles
-// at the least, then steps of 3); cuts closer than BOARD_CUT_LONG_MIN to the next chip start make the
+// at the least, then steps of 3; COMPB cannot be taken before the refill re-enables interrupts); cuts closer than BOARD_CUT_LONG_MIN to the next chip start make the
 // COMPB ISR write that start too (3n + 3 cycles after the cut, n >= 1). See board_avr.cpp.
-static const uint16_t BOARD_CUT_SHORT_MAX = 44;
+static const uint16_t BOARD_CUT_SHORT_MAX = 100;
 static const uint16_t BOARD_CUT_LONG_MIN = 20;
 static const uint16_t BOARD_CUT_MIN_CYCLES = 11;  // shortest cut (shorter ones come at 11 cycles)
 static_assert(BOARD_CUT_SHORT_MAX + BOARD_CUT_LONG_MIN < BOARD_MIN_CYCLES_PER_CHIP, "cut modes overlap");

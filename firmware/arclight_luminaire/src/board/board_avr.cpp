@@ -64,7 +64,6 @@ extern "C" {
 volatile uint8_t g_board_cut_short = 0;  // short mode: n + 1 (0 = not short)
 volatile uint8_t g_board_cut_long = 0;   // long mode: 0x80 (0 = not long)
 volatile uint8_t g_board_cut_long_n = 1; // long mode: loop turns (>= 1) between the cut and the next start
-volatile uint8_t g_board_uart_ie_saved = 0;  // UCSR0B as the COMPA stub found it (RXCIE0 restored)
 }
 extern "C" void __vector_arclight_chip_refill(void) __attribute__((signal, used, externally_visible));
 
@@ -87,20 +86,14 @@ ISR(TIMER1_COMPA_vect, ISR_NAKED) {
       "out  %[cur2], r24               \n\t"  // this chip's cut value, for COMPB
       "ldi  r24, %[ocf1b]              \n\t"
       "out  %[tifr1], r24              \n\t"  // drop a late cut of the previous chip
-      "lds  r24, %[ucsrb]              \n\t"  // the UART RX ISR waits until the refill is done, so
-      "sts  g_board_uart_ie_saved, r24 \n\t"  // that the refill always ends within the chip
-      "andi r24, %[uart_off]           \n\t"
-      "sts  %[ucsrb], r24              \n\t"
       "out  __SREG__, r25              \n\t"
       "pop  r25                        \n\t"
-      "sei                             \n\t"  // COMPB may preempt the refill from here on
       "pop  r24                        \n\t"
       "jmp  __vector_arclight_chip_refill \n\t"  // its reti returns from this interrupt
       :
       : [gpior0] "I"(_SFR_IO_ADDR(GPIOR0)), [portb] "I"(_SFR_IO_ADDR(PORTB)),
         [next2] "I"(_SFR_IO_ADDR(GPIOR2)), [cur2] "I"(_SFR_IO_ADDR(GPIOR1)),
-        [tifr1] "I"(_SFR_IO_ADDR(TIFR1)), [ocf1b] "M"(1 << OCF1B), [ucsrb] "i"(_SFR_MEM_ADDR(UCSR0B)),
-        [uart_off] "M"(0xFF & ~(1 << RXCIE0)));
+        [tifr1] "I"(_SFR_IO_ADDR(TIFR1)), [ocf1b] "M"(1 << OCF1B));
 }
 
 ISR(TIMER1_COMPB_vect, ISR_NAKED) {
@@ -134,22 +127,19 @@ ISR(TIMER1_COMPB_vect, ISR_NAKED) {
         [gpior0] "I"(_SFR_IO_ADDR(GPIOR0)), [pre] "M"(BOARD_CUT_LONG_PRE_LOOPS));
 }
 
-// Runs right after the COMPA stub, interrupts enabled but UART RX masked by the stub, so only COMPB and the
-// short UDRE ISR can preempt it and it ends well within the chip (RX + UDRE bodies nested in it delayed
-// it past the next chip's edge in simavr, which repeated a chip). UDRE stays enabled: masking it too
-// slowed simavr's TX (no TX double buffer there) below the RX rate in the echo test.
+// Runs right after the COMPA stub with interrupts still off until the next chip's values are in GPIOR0/2
+// (~85 cycles after the match), then re-enables them for its epilogue. So nothing can delay that part
+// past the next chip: with interrupts on from the start, RX + UDRE bodies nested in it did (simavr, chip
+// repeated). Masking UART RX instead loses RX interrupts in simavr (an interrupt raised while disabled is
+// dropped there, not kept pending as on the chip). A COMPB can come only after this part: cuts up to
+// BOARD_CUT_SHORT_MAX are made by the stub.
 void __vector_arclight_chip_refill(void) {
   if (g_board_period_apply) {  // the chip that just started carries a new period / cut
-    const uint16_t period = g_board_next_period;
-    const uint16_t ocr1b = g_board_next_plan.ocr1b;
-    const uint8_t compb = g_board_next_plan.compb;
+    OCR1A = (uint16_t)(g_board_next_period - 1u);
+    OCR1B = g_board_next_plan.ocr1b;
+    TIMSK1 = (uint8_t)((TIMSK1 & (uint8_t)~(1 << OCIE1B)) | (g_board_next_plan.compb ? (1 << OCIE1B) : 0));
     g_board_cut_long = g_board_next_plan.long_flag;
     g_board_cut_long_n = g_board_next_plan.long_n;
-    cli();  // 16-bit timer registers share TEMP: keep the writes together
-    OCR1A = (uint16_t)(period - 1u);
-    OCR1B = ocr1b;
-    TIMSK1 = (uint8_t)((TIMSK1 & (uint8_t)~(1 << OCIE1B)) | (compb ? (1 << OCIE1B) : 0));
-    sei();
     g_board_cut = g_board_next_cut;
     g_board_period_apply = 0;
     g_board_period_queued = 0;
@@ -159,11 +149,7 @@ void __vector_arclight_chip_refill(void) {
   GPIOR2 = second;
   // A timing change starts with the chip just popped: its stub must already run the new short mode.
   if (g_board_period_apply) g_board_cut_short = g_board_next_plan.short_n;
-  // Re-enable UART RX if the stub masked it (a pending RX interrupt runs right after this).
-  const uint8_t ie = (uint8_t)(g_board_uart_ie_saved & (1 << RXCIE0));
-  cli();
-  UCSR0B |= ie;
-  sei();  // the epilogue (~30 cycles of pops) stays interruptible: a cut due then is not delayed
+  sei();  // the epilogue (~30 cycles of pops) is interruptible
 }
 
 // ---- UART0 ISRs -----------------------------------------------------------------------------------

@@ -1,0 +1,203 @@
+"""Firmware benchmark on the simulated board -> bench/results/firmware.json.
+
+Chip-edge timing against the reference grid at every rate, with and without console traffic at 115200 baud
+(both UART directions saturated); the highest chip rate sustained with traffic; a static worst-case cycle
+bound of each ISR from the disassembly; flash/RAM per board; a 10,000-line console fuzz run and 200 resets
+during SAVE. Run by `make bench` (or directly: python bench/firmware_bench.py [--fuzz N] [--resets N]).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from arclight.board import SimBoard
+from arclight.board.luminaire import (
+    VECTOR_SERIAL,
+    ConsoleClient,
+    eeprom_image,
+    fuzz_lines,
+    lit_fraction_windows,
+    match_reference,
+    max_gap,
+    normalise_reply,
+    transmission,
+    windowed_session,
+)
+from arclight.protocol.console import Console
+from arclight.protocol.settings import Settings, load_eeprom
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE = ROOT / "firmware"
+OUT = ROOT / "bench" / "results" / "firmware.json"
+MS = 16_000
+RATES = (1000, 10000, 20000, 33333, 50000)
+TRAFFIC = [b"GET", b"STATUS", b"IDENT", b"HELP", b"SET bogus 1", b"GET id", b"\x01\xff garbage",
+           b"X" * 120, b"TEST", b"SET id 99999999999", b"get code"]
+
+
+def stats(err: np.ndarray) -> dict[str, float]:
+    """p50 / p99.9 / max of |error| (median-anchored) and the peak-to-peak spread, in cycles."""
+    a = np.abs(err)
+    spread = int(err.max() - err.min()) if err.size else 0
+    return {"n": int(err.size), "p50": float(np.percentile(a, 50)), "p99_9": float(np.percentile(a, 99.9)),
+            "max": int(a.max()), "spread": spread, "minimax": (spread + 1) // 2}
+
+
+def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]:
+    """Record the light at rate/dim (optionally with a saturated console) and compare it to the reference."""
+    s = Settings(rate=rate, dim=dim)
+    lines = b"".join(TRAFFIC[i % len(TRAFFIC)] + b"\n" for i in range(4000)) if traffic else None
+    with SimBoard(record=True, duration_ms=ms, eeprom=eeprom_image(s), uart_input=lines) as board:
+        assert board.wait(timeout=600) == 0, board.stderr()
+        wave = board.waveform()
+        harness = board.stderr()
+        out = board.uart_output()
+    m = match_reference(wave, s)
+    speed = re.search(r"in (\d+) B", harness)
+    cyc, _ = transmission(wave)
+    level = lit_fraction_windows(wave, int(cyc[0]), int(ms * MS) - MS, 5 * MS, 0x01) * 100
+    return {"rate": rate, "dim": dim, "traffic": traffic, "edges_equal_reference": bool(m.masks_equal),
+            "edges_compared": m.n, "error_cycles": stats(m.errors),
+            "uart_in_bytes": int(speed.group(1)) if speed else 0, "uart_out_bytes": len(out),
+            "level_min_pct": float(level.min()), "level_max_pct": float(level.max())}
+
+
+def isr_bounds() -> dict[str, object]:
+    """Upper bound of each chip/UART ISR's cycles: every instruction once (no loops), from avr-objdump."""
+    elf = FIRMWARE / "build" / "uno" / "arclight_luminaire.elf"
+    dis = subprocess.run(["avr-objdump", "-d", str(elf)], capture_output=True, text=True, check=True).stdout
+    cost = {"push": 2, "pop": 2, "lds": 2, "sts": 2, "ld": 2, "st": 2, "ldd": 2, "std": 2, "jmp": 3, "rjmp": 2,
+            "call": 4, "rcall": 3, "ret": 4, "reti": 4, "adiw": 2, "sbiw": 2, "lpm": 3, "mul": 2,
+            "breq": 2, "brne": 2, "brcs": 2, "brcc": 2, "brlo": 2, "brsh": 2, "brge": 2, "brlt": 2,
+            "sbrc": 3, "sbrs": 3, "sbic": 3, "sbis": 3, "cpse": 3}
+    funcs: dict[str, int] = {}
+    name = None
+    for line in dis.splitlines():
+        head = re.match(r"^[0-9a-f]+ <(\w+)>:", line)
+        if head:
+            name = head.group(1)
+            funcs[name] = 0
+            continue
+        ins = re.match(r"^\s+[0-9a-f]+:\s+(?:[0-9a-f]{2} )+\s*(\w+)", line)
+        if ins and name is not None:
+            funcs[name] += cost.get(ins.group(1), 1)
+    keep = {k: v for k, v in funcs.items() if k.startswith("__vector")}
+    # Interrupt response (4) + vector jmp (3) are added; the delay loops of the cut modes are not in the sum.
+    return {"method": "sum of every instruction's cycles in the function (branches taken), + 7 for response and "
+                      "vector jmp; the short/long cut delay loops add up to 3 * 11 cycles (see board_avr.cpp)",
+            "functions": {k: v + 7 for k, v in sorted(keep.items())},
+            "chip_start_worst": keep.get("__vector_11", 0) + keep.get("__vector_arclight_chip_refill", 0) + 7}
+
+
+def fuzz_run(n: int) -> dict[str, object]:
+    """n fuzz lines against the board and the reference console; pins must keep toggling, EEPROM intact."""
+    lines = fuzz_lines(seed=2026, n=n)
+    image = eeprom_image(Settings(id=77))
+    ref = Console(eeprom=bytearray(image), board="native", serial=VECTOR_SERIAL)
+    ref.boot()
+    expected = [normalise_reply(ref.feed(line + b"\n")[0].encode()) for line in lines]
+    t0 = time.monotonic()
+    timeouts = 0
+    with SimBoard(eeprom=image, wait_client=True, record=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        client.readline()
+        try:
+            replies = windowed_session(port, lines)
+        except TimeoutError:
+            replies, timeouts = [], 1
+        port.close()
+        board.stop()
+        wave = board.waveform()
+        resets = board.stderr().count("RESET")
+        ee = board.eeprom()
+        out = board.uart_output()
+    got = [normalise_reply(r) for r in replies]
+    mismatches = sum(1 for a, b in zip(got, expected, strict=False) if a != b) + abs(len(got) - len(expected))
+    cyc, _ = transmission(wave)
+    return {"lines": n, "answered": len(got), "mismatched_replies": mismatches, "hangs": timeouts,
+            "resets": resets + max(0, out.count(b"ARCLIGHT BOOT") - 1),
+            "longest_pin_gap_cycles": max_gap(wave, int(cyc[0]), int(wave.cycle[-1])),
+            "light_stopped": max_gap(wave, int(cyc[0]), int(wave.cycle[-1])) > 3 * 320 + 16,
+            "eeprom_intact": ee == image, "wall_s": round(time.monotonic() - t0, 1)}
+
+
+def power_fail_run(n: int) -> dict[str, object]:
+    """n resets at random cycles during a SAVE: settings afterwards must be exactly the old or the new."""
+    old, new = Settings(id=7, dim=40), Settings(id=4242, dim=30, gx=5, mx=5)
+    cmds = b"SET id 4242\nSET dim 30\nSET gx 5\nSET mx 5\nSAVE\n"
+    image = eeprom_image(old)
+    with SimBoard(duration_ms=40, eeprom=image, uart_input=cmds, watch_eeprom=True) as board:
+        board.wait(timeout=60)
+        changes = board.eeprom_changes()
+    lo, hi = changes[0] - 400, changes[-1] + 400
+    rng = np.random.default_rng(7)
+    counts = {"old": 0, "new": 0, "corrupt": 0, "no_reboot": 0}
+    for cycle in rng.integers(lo, hi, n):
+        with SimBoard(duration_ms=int(cycle) / MS + 15, eeprom=image, uart_input=cmds, reset_at=[int(cycle)]) as b:
+            b.wait(timeout=60)
+            ee, out = b.eeprom(), b.uart_output()
+        loaded = load_eeprom(ee)
+        if loaded is not None and (loaded[0], loaded[2]) == (old, 1):
+            counts["old"] += 1
+        elif loaded is not None and (loaded[0], loaded[2]) == (new, 2):
+            counts["new"] += 1
+        else:
+            counts["corrupt"] += 1
+        if out.count(b"settings=eeprom") != 2:
+            counts["no_reboot"] += 1
+    return {"resets": n, "save_window_cycles": [int(lo), int(hi)], **counts}
+
+
+def main() -> None:
+    """Run everything and write bench/results/firmware.json."""
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
+    parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
+    args = parser.parse_args()
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all", "sim"], check=True, capture_output=True)
+    t0 = time.monotonic()
+    edges = []
+    for rate in RATES:
+        ms = 60 if rate >= 10000 else 300
+        for traffic in (False, True):
+            for dim in (50, 20, 80):
+                r = edge_run(rate, dim, traffic, ms)
+                edges.append(r)
+                e = r["error_cycles"]
+                print(f"edges {rate:5d}/s dim {dim:3d} traffic={traffic!s:5}: equal={r['edges_equal_reference']} "
+                      f"n={e['n']} p50={e['p50']:.0f} p99.9={e['p99_9']:.1f} max={e['max']} "
+                      f"spread={e['spread']} level {r['level_min_pct']:.2f}..{r['level_max_pct']:.2f} %",
+                      flush=True)
+    sustained = [r for r in edges if r["traffic"] and r["edges_equal_reference"] and r["error_cycles"]["max"] <= 16]
+    size = json.loads((FIRMWARE / "build" / "size.json").read_text())
+    fuzz = fuzz_run(args.fuzz)
+    print(f"fuzz: {fuzz}", flush=True)
+    power = power_fail_run(args.resets)
+    print(f"power-fail: {power}", flush=True)
+    result = {
+        "machine": "shared 2-core machine, simavr 1.6 (cycle-exact at 16 MHz)",
+        "highest_chip_rate_sustained_with_traffic": max((int(r["rate"]) for r in sustained), default=0),
+        "rate_note": "50000 chips/s is the spec's and the console's maximum; sustained = every edge equals the "
+                     "reference and lands within 16 cycles while RX and TX run at 115200 baud",
+        "edge_timing": edges,
+        "isr_cycles": isr_bounds(),
+        "size": size,
+        "fuzz": fuzz,
+        "power_fail": power,
+        "wall_s": round(time.monotonic() - t0, 1),
+    }
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"wrote {OUT.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
