@@ -44,6 +44,8 @@ class MLParams:
     max_nfev: int = 50  # LM iterations
     use_points: bool = True  # G', M' and other named points
     min_luminaires: int = 2
+    coarse_points: int = 25  # contour points per luminaire in the plane-space stage
+    fine_refinements: int = 2  # phase 1: distinct coarse optima refined with the ML residuals
     object_space_stage: bool = True  # arcs only: converge on plane-space residuals first (wider basin)
     grid_starts: bool = True  # global normal-grid starts (needed for short arcs)
     max_refinements: int = 3  # phase 1: LM runs per start family (closed form, grid), best first
@@ -54,7 +56,14 @@ class MLParams:
 class Problem:
     """Whitened residual function of a pose, vectorised over luminaires, points and a batch of poses."""
 
-    def __init__(self, obs: Observations, lum_map: LuminaireMap, ids: list[str], use_points: bool = True):
+    def __init__(
+        self,
+        obs: Observations,
+        lum_map: LuminaireMap,
+        ids: list[str],
+        use_points: bool = True,
+        max_points: int | None = None,
+    ):
         self.K = obs.camera.K
         self.sigma = obs.pixel_sigma_px
         U, V, N, G, r2, xs, ys, idx = [], [], [], [], [], [], [], []
@@ -63,16 +72,19 @@ class Problem:
             if lo.id not in ids:
                 continue
             lum = lum_map[lo.id]
-            if len(lo.contour_px):
+            contour = lo.contour_px
+            if max_points is not None and len(contour) > max_points:
+                contour = contour[:: int(np.ceil(len(contour) / max_points))]
+            if len(contour):
                 u, v, _ = lum.axes
-                idx.append(np.full(len(lo.contour_px), len(U)))
+                idx.append(np.full(len(contour), len(U)))
                 U.append(u)
                 V.append(v)
                 N.append(lum.normal)
                 G.append(lum.centre_m)
                 r2.append(lum.radius_m**2)
-                xs.append(lo.contour_px[:, 0])
-                ys.append(lo.contour_px[:, 1])
+                xs.append(contour[:, 0])
+                ys.append(contour[:, 1])
             if use_points:
                 named = lum.points()
                 for k, uv in lo.points_px.items():
@@ -368,6 +380,75 @@ def refine(
     return R, t, float(np.sum(r**2)), J
 
 
+def _rotvecs_to_matrices(w: np.ndarray) -> np.ndarray:
+    """Vectorised Rodrigues: (S, 3) rotation vectors -> (S, 3, 3)."""
+    th = np.linalg.norm(w, axis=1)
+    small = th < 1e-12
+    ths = np.where(small, 1.0, th)
+    k = w / ths[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    s = np.where(small, th, np.sin(th))[:, None, None]
+    c = np.where(small, 0.0, 1 - np.cos(th))[:, None, None]
+    return np.eye(3) + s * K + c * (K @ K)
+
+
+def refine_many(
+    problem: Problem, starts: list[tuple[np.ndarray, np.ndarray]], max_iter: int = 20, rel_tol: float = 1e-4
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Levenberg-Marquardt from many starts at once (Gaussian loss): every start's residuals and Jacobian
+    come from one batched evaluation, which is what makes the multi-start cheap."""
+    S = len(starts)
+    if S == 0:
+        return []
+    R = np.stack([r for r, _ in starts]).astype(float)
+    t = np.stack([np.asarray(x, dtype=float) for _, x in starts])
+    lam = np.full(S, 1e-3)
+    active = np.ones(S, bool)
+    h = 1e-7
+    small = _small_rotations(h)
+    cost = np.sum(problem.residuals_batch(R, t) ** 2, axis=1)
+    for _ in range(max_iter):
+        idx = np.nonzero(active)[0]
+        if len(idx) == 0:
+            break
+        Ra, ta = R[idx], t[idx]
+        n = len(idx)
+        Rs = np.concatenate([Ra[:, None], np.einsum("kij,sjl->skil", small, Ra), np.repeat(Ra[:, None], 3, 1)], 1)
+        ts = np.repeat(ta[:, None], 7, 1)
+        ts[:, 4:] += h * np.eye(3)
+        r = problem.residuals_batch(Rs.reshape(-1, 3, 3), ts.reshape(-1, 3)).reshape(n, 7, -1)
+        r0 = r[:, 0]
+        J = (r[:, 1:] - r0[:, None]) / h  # (n, 6, N)
+        A = np.einsum("skn,sln->skl", J, J)
+        g = np.einsum("skn,sn->sk", J, r0)
+        c0 = np.sum(r0**2, axis=1)
+        pending = np.ones(n, bool)
+        new_cost = c0.copy()
+        for _trial in range(4):
+            p = np.nonzero(pending)[0]
+            if len(p) == 0:
+                break
+            D = np.einsum("sk,kl->skl", np.diagonal(A[p], axis1=1, axis2=2) + 1e-12, np.eye(6))
+            dx = -np.linalg.solve(A[p] + lam[idx[p], None, None] * D, g[p][..., None])[..., 0]
+            R1 = _rotvecs_to_matrices(dx[:, :3]) @ Ra[p]
+            t1 = ta[p] + dx[:, 3:]
+            c1 = np.sum(problem.residuals_batch(R1, t1) ** 2, axis=1)
+            ok = np.isfinite(c1) & (c1 < c0[p])
+            acc = p[ok]
+            R[idx[acc]], t[idx[acc]] = R1[ok], t1[ok]
+            new_cost[acc] = c1[ok]
+            lam[idx[acc]] = np.maximum(lam[idx[acc]] / 10, 1e-9)
+            lam[idx[p[~ok]]] *= 10
+            pending[acc] = False
+        rel = (c0 - new_cost) / np.maximum(c0, 1e-300)
+        cost[idx] = new_cost
+        done = pending | (rel < rel_tol)
+        active[idx[done]] = False
+    return [(R[k], t[k], float(cost[k])) for k in range(S)]
+
+
 def _weights(r: np.ndarray, params: MLParams) -> np.ndarray:
     if params.loss == "linear":
         return np.ones_like(r)
@@ -420,7 +501,6 @@ def solve(
     reasons: list[str] = []
     tried = 0
     closed_form = starts
-    converged: list[np.ndarray] = []
     # phase 0 (points seen only): closed-form starts, ML residuals directly - the fast common case;
     # phase 1: closed-form and global grid starts, each converged on plane-space residuals first
     for phase in (0, 1):
@@ -439,15 +519,19 @@ def solve(
             cf = [k for k in order if k < n_cf][: params.max_refinements]
             gr = [k for k in order if k >= n_cf][: params.max_refinements]
             order = np.array(cf + gr, dtype=int)
-        for k in order:
-            R0, t0 = starts[k]
-            if phase == 1 and params.object_space_stage:
-                problem.object_space = True
-                R0, t0, _, _ = refine(problem, R0, t0, params, max_iter=30, rel_tol=1e-6)
-                problem.object_space = False
-                if any(np.linalg.norm(t0 - tc) < 1e-4 for tc in converged):
-                    continue  # same basin as a start already refined
-                converged.append(t0)
+        candidates = [starts[k] for k in order]
+        if phase == 1 and params.object_space_stage:
+            # converge every start on the coarse plane-space problem, merge basins, keep the best few
+            coarse = Problem(obs, lum_map, ids, params.use_points, max_points=params.coarse_points)
+            coarse.object_space = True
+            pooled: list[tuple[float, np.ndarray, np.ndarray]] = []
+            for Rc, tc, _ in refine_many(coarse, candidates, max_iter=20, rel_tol=1e-4):
+                if any(np.linalg.norm(tc - q[2]) < 1e-3 for q in pooled):
+                    continue  # same basin as a start already converged
+                pooled.append((float(np.sum(problem.residuals(Rc, tc) ** 2)), Rc, tc))
+            pooled.sort(key=lambda q: q[0])
+            candidates = [(Rc, tc) for _, Rc, tc in pooled[: params.fine_refinements]]
+        for R0, t0 in candidates:
             R, t, cost, J = refine(problem, R0, t0, params, None if best is None else 5 * best[2])
             tried += 1
             try:
