@@ -69,6 +69,40 @@ def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]
             "level_min_pct": float(level.min()), "level_max_pct": float(level.max())}
 
 
+def pty_flood_runs(n: int) -> dict[str, object]:
+    """The simboard test's flood (binary garbage and unknown commands) through the pty, n times: the phase of
+    the input against the chip grid is random there, unlike the deterministic --uart-input runs."""
+    import threading
+
+    worst = []
+    for _ in range(n):
+        with SimBoard(record=True, duration_ms=300, wait_client=True) as board:
+            port = board.open_serial()
+            port.readline()
+
+            def flood(b: SimBoard = board, p: object = port) -> None:
+                """Keep the RX line busy until the harness ends."""
+                junk = bytes(range(256)) + b"HELLO\r\n" * 8
+                while b.running:
+                    try:
+                        p.write(junk)  # type: ignore[attr-defined]
+                    except Exception:
+                        return
+                    time.sleep(0.002)
+
+            sender = threading.Thread(target=flood, daemon=True)
+            sender.start()
+            board.wait(timeout=120)
+            sender.join(timeout=5)
+            port.close()
+            wave = board.waveform()
+        isr = wave.cycle[wave.cycle > 0][1:].astype(np.int64)
+        rel = isr - isr[0]
+        err = rel - np.round(rel / 320).astype(np.int64) * 320
+        worst.append(int(np.abs(err).max()))
+    return {"runs": n, "max_error_cycles_per_run": worst, "runs_over_16": sum(1 for w in worst if w > 16)}
+
+
 def isr_bounds() -> dict[str, object]:
     """Upper bound of each chip/UART ISR's cycles: every instruction once (no loops), from avr-objdump."""
     elf = FIRMWARE / "build" / "uno" / "arclight_luminaire.elf"
@@ -176,6 +210,8 @@ def main() -> None:
                       f"n={e['n']} p50={e['p50']:.0f} p99.9={e['p99_9']:.1f} max={e['max']} "
                       f"spread={e['spread']} level {r['level_min_pct']:.2f}..{r['level_max_pct']:.2f} %",
                       flush=True)
+    flood = pty_flood_runs(10)
+    print(f"pty flood at 50000 chips/s: {flood}", flush=True)
     sustained = [r for r in edges if r["traffic"] and r["edges_equal_reference"] and r["error_cycles"]["max"] <= 16]
     size = json.loads((FIRMWARE / "build" / "size.json").read_text())
     fuzz = fuzz_run(args.fuzz)
@@ -188,6 +224,7 @@ def main() -> None:
         "rate_note": "50000 chips/s is the spec's and the console's maximum; sustained = every edge equals the "
                      "reference and lands within 16 cycles while RX and TX run at 115200 baud",
         "edge_timing": edges,
+        "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
         "size": size,
         "fuzz": fuzz,

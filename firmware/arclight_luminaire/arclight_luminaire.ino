@@ -4,6 +4,8 @@
 //   - the light: al::LightProgram (src/protocol/schedule.h) turned into chip FIFO entries by
 //     app::Transmitter (src/app/feeder.h): V-PA frames with space-time patterns, in-chip dimming (SPEC §4)
 //     and the frequency beacon (§5.3), from Timer1 (board layer: COMPA = chip start, COMPB = cut);
+//   - the GOPA landmark (§5.3-5.4): the code grid on WS2812 LEDs on D7 (src/app/ws2812.h), rewritten only
+//     when the shown code or level changes;
 //   - the console: al::Console (src/protocol/console.h) on UART0 at 115200 baud, settings in EEPROM (§7);
 //   - a 1 s watchdog kicked from loop(): a hung board resets into its last saved settings.
 // The chip FIFO holds 64 chips (1.28 ms at 50 kchips/s) while a GET reply takes 16 ms on the line and a
@@ -16,6 +18,7 @@
 #include <avr/wdt.h>
 
 #include "src/app/feeder.h"
+#include "src/app/ws2812.h"
 #include "src/board/board.h"
 #include "src/protocol/console.h"
 #include "src/protocol/settings.h"
@@ -30,6 +33,8 @@ static app::Transmitter s_tx;
 
 // Refill the chip FIFO; the pump point every waiting loop calls.
 static void pump(void) { s_tx.pump(); }
+// The short pump between two WS2812 LEDs (a few chips: far below the LEDs' 50 us latch time).
+static void pump_some(void) { s_tx.pump_some(); }
 
 // Console replies into the UART TX ring only as far as it has room, refilling the FIFO in between.
 struct UartOutput : al::Output {
@@ -83,6 +88,7 @@ static void apply_settings_if_changed(void) {
   if (s_console->generation() == s_seen_generation) return;
   s_seen_generation = s_console->generation();
   s_tx.update(s_console->settings());
+  app::ws2812_show_settings(s_console->settings(), pump_some);  // GOPA landmark: only when it changes
 }
 
 void setup() {
@@ -97,6 +103,7 @@ void setup() {
   console.set_frames_source(frames_sent);
   s_tx.begin(console.settings());
   s_seen_generation = console.generation();
+  app::ws2812_show_settings(console.settings(), pump_some);
   board_watchdog_enable(BOARD_WDT_1S);
 }
 

@@ -295,3 +295,38 @@ def test_settings_change_at_run_time() -> None:
     tail = (cyc > int(wave.cycle[-1]) - 10 * MS)[:-1]
     lit = gaps[tail & (ch[:-1] != 0)]
     assert lit.size > 50 and np.all(np.abs(lit - 256) <= EDGE_LIMIT), np.unique(lit)
+
+
+def ws2812_frames(wave: object) -> tuple[bytes, int]:
+    """Bytes sent on PD7 (high 6 cycles = 0, 11 = 1; WS2812 timing at 16 MHz) and the longest low in a frame."""
+    c = wave.cycle.astype(np.int64)  # type: ignore[attr-defined]
+    d = wave.ws2812.astype(np.int64)  # type: ignore[attr-defined]
+    idx = np.nonzero(np.diff(d))[0] + 1
+    t, lv = c[idx], d[idx]
+    rise, fall = t[lv == 1], t[lv == 0]
+    n = min(rise.size, fall.size)
+    high = fall[:n] - rise[:n]
+    assert np.all((np.abs(high - 6) <= 1) | (np.abs(high - 11) <= 1)), np.unique(high)  # T0H 0.4, T1H 0.8 us
+    bits = (high > 8).astype(np.uint8)
+    low = rise[1:n] - fall[: n - 1]
+    return bytes(np.packbits(bits[: n // 8 * 8]).tolist()), int(low.max()) if low.size else 0
+
+
+GOPA_6X8 = "R" * 16 + "G" * 16 + "B" * 16
+
+
+# (rate, grid, code, longest low allowed inside a frame in us): WS2812B latches after >= 50 us low (the V5
+# parts after 280 us). A 48-LED frame at 50 kchips/s outlasts the chip FIFO: one gap computes chips.
+@pytest.mark.parametrize(("rate", "grid", "code", "max_low_us"), [
+    (50000, "6x3", "RRRGBGBRBGBGBGRGBR", 50), (20000, "6x8", GOPA_6X8, 50), (50000, "6x8", GOPA_6X8, 280)])
+def test_gopa_landmark_on_ws2812(rate: int, grid: str, code: str, max_low_us: int) -> None:
+    s = Settings(mode="gopa", dim=40, grid=grid, code=code, rate=rate)
+    wave, _ = record_light(s, 40)
+    sent, longest_low = ws2812_frames(wave)
+    v = (40 * 255 + 50) // 100
+    want = b"".join({"R": bytes([0, v, 0]), "G": bytes([v, 0, 0]), "B": bytes([0, 0, v])}[ch] for ch in code)
+    assert sent == want  # GRB order, LED 0 = the north-west corner
+    print(f"\nGOPA {grid}: {len(code)} LEDs sent once, longest low inside the frame {longest_low / 16:.1f} us")
+    assert longest_low < max_low_us * 16, "a gap inside the frame would latch the LEDs"
+    m = match_reference(wave, s)  # the channels keep sending vpa frames, on time
+    assert m.masks_equal and int(np.abs(m.errors).max()) <= EDGE_LIMIT

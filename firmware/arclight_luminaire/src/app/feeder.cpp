@@ -44,13 +44,13 @@ void Transmitter::stage_freq() {
 }
 
 // Next batch into buf_ (only when the previous one is pushed completely).
-void Transmitter::refill_stage() {
+void Transmitter::refill_stage(uint8_t batch) {
   if (freq_) {
     pos_ = 0;  // constant chips: the stage stays full
     return;
   }
   bool reconfig = false;
-  n_ = light_.fill(buf_, sizeof buf_, &reconfig);
+  n_ = light_.fill(buf_, batch < sizeof buf_ ? batch : (uint8_t)sizeof buf_, &reconfig);
   pos_ = 0;
   if (reconfig) {
     const FeedTiming old = ft_;
@@ -103,6 +103,16 @@ void Transmitter::pump() {
     if (!k) return;
     pos_ = (uint8_t)(pos_ + k);
   }
+}
+
+void Transmitter::pump_some() {
+  const uint8_t free = board_chip_free();
+  if (free < BOARD_CHIP_FIFO_SIZE / 2 || timing_change_) return;  // half full or more (or a change to wait for)
+  if (pos_ == n_) {
+    if (free < BOARD_CHIP_FIFO_SIZE - 32) return;  // computing chips takes longer: only when nearly empty
+    refill_stage();
+  }
+  pos_ = (uint8_t)(pos_ + board_chip_push_n(buf_ + pos_, (uint8_t)(n_ - pos_)));
 }
 
 void Transmitter::update(const al::Settings& s) {

@@ -50,6 +50,10 @@ class Transmitter {
   Transmitter();
   void begin(const al::Settings& s);
   void pump();
+  // A short pump for the WS2812 gaps: pushes chips already computed when the FIFO is half empty; computes
+  // 16 more only when fewer than 32 are queued (that gap, ~100 us, may exceed a WS2812B's 50 us latch time:
+  // only frames longer than the FIFO, i.e. big grids at high chip rates, have one).
+  void pump_some();
   void update(const al::Settings& s);
   uint32_t frames_sent() const { return light_.frames_sent(); }
   bool freq_mode() const { return freq_; }
@@ -58,7 +62,7 @@ class Transmitter {
 
  private:
   void stage_freq();
-  void refill_stage();
+  void refill_stage(uint8_t batch = 16);
 
   al::LightProgram light_;
   FeedTiming ft_;
