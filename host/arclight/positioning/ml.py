@@ -485,8 +485,9 @@ def solve(
         extra = f" (not in the map: {', '.join(missing)})" if missing else ""
         return no_fix(NAME, f"need at least {params.min_luminaires} luminaires with contours, got {len(ids)}{extra}")
     problem = Problem(obs, lum_map, ids, params.use_points)
+    exhaustive = len(problem.pts_w) == 0
     starts = initial_poses(obs, lum_map, ids) + list(extra_starts or [])
-    if params.published_start:
+    if params.published_start and not exhaustive:  # arcs only: the closed-form pairs cover OA-V-PA
         from arclight.positioning import adaptive
 
         pub = adaptive.solve(obs, lum_map)
@@ -494,7 +495,6 @@ def solve(
             starts.append((pub.R_c_w, pub.t_c_w))
     # refine the most plausible start first; with G'/M' (no arc ambiguity) a statistically consistent
     # optimum ends the search; arcs only: the best few starts, including the global grid, are all refined
-    exhaustive = len(problem.pts_w) == 0
     dof = max(problem.n_res - 6, 1)
     accept = 1 + params.accept_sigmas * np.sqrt(2 / dof)
     best = None
