@@ -124,8 +124,10 @@ def isr_bounds() -> dict[str, object]:
             funcs[name] += cost.get(ins.group(1), 1)
     keep = {k: v for k, v in funcs.items() if k.startswith("__vector")}
     # Interrupt response (4) + vector jmp (3) are added; the delay loops of the cut modes are not in the sum.
-    return {"method": "sum of every instruction's cycles in the function (branches taken), + 7 for response and "
-                      "vector jmp; the short/long cut delay loops add up to 3 * 11 cycles (see board_avr.cpp)",
+    return {"method": "upper bound: the sum of every instruction's cycles in the function (both sides of every "
+                      "branch, branches taken), + 7 for response and vector jmp; not included: the cut delay "
+                      "loops, up to 3 * 31 cycles in the COMPA stub (short cuts < 100) and 3 * (4 + 6) in COMPB "
+                      "(long cuts); __vector_11 = TIMER1_COMPA stub, 12 = COMPB, 18/19 = UART RX/UDRE stubs",
             "functions": {k: v + 7 for k, v in sorted(keep.items())},
             "chip_start_worst": keep.get("__vector_11", 0) + keep.get("__vector_arclight_chip_refill", 0) + 7}
 
