@@ -2,9 +2,10 @@
 from the projected radius.
 
 For each luminaire: the ray through the ellipse centre (eq. 24) gives the direction, the range is
-f R / r with r = sqrt(a b) the ellipse's mean semi-axis in px (the projected-radius approximation, exact
-only facing the luminaire squarely); camera = G - R_imu (range * ray). Averaged over luminaires. The IMU
-reading comes in `orientation_prior` (studies draw it with the paper's error model)."""
+f R / r with r the ellipse's semi-major axis in px (the projected-radius approximation: the major axis is
+not foreshortened by tilt; exact only facing the luminaire squarely); camera = G - R_imu (range * ray),
+averaged over luminaires. The IMU reading comes in `orientation_prior` (studies draw it with the paper's
+error model)."""
 
 from __future__ import annotations
 
@@ -20,8 +21,9 @@ from arclight.positioning.observations import Fix, Observations, no_fix
 NAME = "vimu"
 
 
-def solve(obs: Observations, lum_map: LuminaireMap) -> Fix:
-    """V-IMU fix; needs an orientation prior and at least one fitted luminaire (uses up to two)."""
+def solve(obs: Observations, lum_map: LuminaireMap, radius: str = "major") -> Fix:
+    """V-IMU fix; needs an orientation prior and two fitted luminaires. `radius`: 'major' (the semi-major
+    axis, not foreshortened by tilt) or 'mean' (sqrt(a b))."""
     t0 = time.perf_counter()
     if obs.orientation_prior is None:
         return no_fix(NAME, "V-IMU needs an IMU orientation (orientation_prior) in the observations")
@@ -36,7 +38,7 @@ def solve(obs: Observations, lum_map: LuminaireMap) -> Fix:
             el = conic_to_ellipse(fit_conic(lo.contour_px))
         except ConicFitError:
             continue
-        r_px = np.sqrt(el.a * el.b)
+        r_px = el.a if radius == "major" else np.sqrt(el.a * el.b)
         ray = obs.camera.back_project(np.array([el.x0, el.y0]))
         cams.append(lum.centre_m - R @ (ray * f * lum.radius_m / r_px))
         ids.append(lo.id)
