@@ -55,7 +55,7 @@ def test_study_crb_s3_and_sweeps_run(tmp_path, capsys):
     assert len(d["results"]) == 6 and all(r["crb_cm"] > 0 for r in d["results"].values())
     assert main(["study", "s3", "--samples", "3", "--out", str(out), "--jobs", "1", "--no-progress"]) == 0
     d = json.loads((out / "s3.json").read_text())
-    assert "3d-azimuth-tilt35:gopa-ml" in d["results"]
+    assert "3d-azimuth-tilt35:gopa-ml" in d["results"] and (out / "s3.png").exists()
     assert main(["study", "noise", "--samples", "1", "--out", str(out), "--jobs", "1", "--no-progress"]) == 0
     assert (out / "noise_fig9.png").exists() and (out / "noise_fig12.png").exists()
     assert "ratio" in capsys.readouterr().out

@@ -68,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
             args.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise CliError(f"cannot create --out folder {args.out}: {exc}; choose a writable folder") from exc
+    import numpy as np
+
     from arclight.studies import plots, s1
     from arclight.studies.runner import run_parallel
 
@@ -142,6 +144,21 @@ def run(args: argparse.Namespace) -> int:
         from arclight.studies import s3
 
         out["results"] = s3.run_study(args.samples, args.seed, args.jobs, progress)
+        if args.out is not None:
+            r = out["results"]
+            p = args.out / "s3.png"
+            plots.bars_plot(
+                list(s3.CASES),
+                {
+                    "GOPA (published)": [r[f"{c}:gopa"].get("mean_cm", np.nan) for c in s3.CASES],
+                    "arclight gopa-ml": [r[f"{c}:gopa-ml"].get("mean_cm", np.nan) for c in s3.CASES],
+                    "paper (hardware)": [s3.PAPER_MEAN_CM[c] for c in s3.CASES],
+                },
+                "mean location error (cm)",
+                p,
+                "S3: GOPA Table II cases",
+            )
+            pngs.append(p)
     out["wall_s"] = time.perf_counter() - t0
     printable = {k: {kk: vv for kk, vv in v.items() if kk not in ("cdf", "scene")} for k, v in out["results"].items()}
     if args.name == "crb":

@@ -62,3 +62,21 @@ def sweep_plot(
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def bars_plot(groups: list[str], series: dict[str, list[float]], ylabel: str, path: Path, title: str) -> None:
+    """Grouped bars (the GOPA Table II cases: published, arclight, the paper's hardware)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    w = 0.8 / max(len(series), 1)
+    x = np.arange(len(groups))
+    for k, (name, vals) in enumerate(series.items()):
+        ax.bar(x + (k - (len(series) - 1) / 2) * w, vals, w, label=name)
+    ax.set_xticks(x, groups, fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
