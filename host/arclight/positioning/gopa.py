@@ -221,8 +221,11 @@ def solve(obs: Observations, lum_map: LuminaireMap, known_z_m: float | None = No
 # --- arclight: all LEDs + gravity, maximum likelihood ----------------------------------------------------
 
 
-def solve_ml(obs: Observations, lum_map: LuminaireMap, acc_sigma_rad: float = ACC_SIGMA_RAD) -> Fix:
-    """Every identified LED of every landmark seen, plus the gravity direction, by maximum likelihood."""
+def solve_ml(
+    obs: Observations, lum_map: LuminaireMap, acc_sigma_rad: float = ACC_SIGMA_RAD, known_z_m: float | None = None
+) -> Fix:
+    """Every identified LED of every landmark seen, plus the gravity direction, by maximum likelihood;
+    `known_z_m` (height below the first landmark, the 2-D case) enters as a 1 mm prior."""
     from scipy.optimize import least_squares
 
     t0 = time.perf_counter()
@@ -260,6 +263,8 @@ def solve_ml(obs: Observations, lum_map: LuminaireMap, acc_sigma_rad: float = AC
         r = [((uv - pix) / sig).ravel()]
         if g_c is not None:
             r.append((R.T @ np.array([0, 0, 1.0]) - g_c) / acc_sigma_rad)
+        if known_z_m is not None:
+            r.append(np.array([(lum.centre_m[2] - known_z_m - t[2]) / 1e-3]))
         return np.concatenate(r)
 
     sol = least_squares(fun, np.zeros(6), method="lm", x_scale=np.full(6, 1e-2))

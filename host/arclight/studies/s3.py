@@ -1,8 +1,8 @@
 """S3: the GOPA paper's cases (its Table II) at observation level: LED centroids with 0.5 px noise and an
 accelerometer with 0.5 deg per axis (../shared/notes/benchmarks.md, S3).
 
-Published GOPA gets the accelerometer only in the tilted case (the paper's level cases assume zero tilt) and
-the true height in the 2-D case; arclight's gopa-ml always gets the accelerometer and never the height."""
+Published GOPA gets the accelerometer only in the tilted case (the paper's level cases assume zero tilt);
+arclight's gopa-ml always gets the accelerometer. Both get the true height in the 2-D case."""
 
 from __future__ import annotations
 
@@ -78,9 +78,10 @@ def evaluate(index: int, seed: int, params: S3Params) -> dict:
     obs, R, t, lum_map, dz = s3_sample(seed, index, params)
     out = {}
     pub_obs = obs if "tilt" in params.case else replace(obs, accelerometer_mps2=None)
+    known = dz if params.case == "2d" else None
     for name, fn in (
-        ("gopa", partial(gopa.solve, known_z_m=dz if params.case == "2d" else None)),
-        ("gopa-ml", gopa.solve_ml),
+        ("gopa", partial(gopa.solve, known_z_m=known)),
+        ("gopa-ml", partial(gopa.solve_ml, known_z_m=known)),
     ):
         o = pub_obs if name == "gopa" else obs
         t0 = time.perf_counter()
