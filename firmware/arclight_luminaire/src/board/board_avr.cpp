@@ -7,14 +7,15 @@
 //   push r24 / in r24,GPIOR0 / out PORTB  2 + 1 + 1  -> the edge: a fixed 11 cycles after the match
 //                                                      (15 from idle sleep), plus the rest of the
 //                                                      interrupted instruction (0..3) when awake
-//   pop r24 / jmp refill                  2 + 3
-//   refill: gcc signal prologue (SREG, r0, r1, 6 registers)  20
-//           period-change check, chip_source_next body       33  (FIFO not empty, no change)
-//           epilogue + reti                                    23
+//   cut-mode check, GPIOR2 -> GPIOR1, drop a late COMPB   ~12 (+ the short-cut delay loop, cuts < 100)
+//   pop r25 / pop r24 / jmp refill        2 + 2 + 3
+//   refill (interrupts off until GPIOR0/GPIOR2 hold the next chip, ~85 cycles after the match):
+//           gcc signal prologue, period/cut change, chip_source_next body, then sei for the epilogue
 //
-// so about 92 cycles per chip including the 4-cycle response (29 % of a 50 kchips/s chip of 320
-// cycles; counted from `avr-objdump -d build/uno/arclight_luminaire.elf`). The edge is the ISR's first store:
-// the value was computed during the previous chip and parked in GPIOR0 (an I/O register `in` reaches).
+// so about 150 cycles per chip with the refill (47 % of a 50 kchips/s chip of 320 cycles), plus COMPB's 21
+// (normal cut) when dimming; upper bounds per ISR from `avr-objdump` are in bench/results/firmware.json. The
+// edge is the ISR's first store: the value was computed during the previous chip and parked in GPIOR0 (an I/O
+// register `in` reaches).
 // No digitalWrite, no division, no allocation, no calls that are not inlined.
 #if defined(__AVR__)
 
