@@ -132,3 +132,26 @@ def test_dimming_mean_within_one_point_in_every_5ms_window():
         means = (lit_at[1] - lit_at[0]) / window * 100
         assert np.all(np.abs(means - dim) <= 1.0), (dim, means.min(), means.max())
         assert pulse_widths(dim, P)[0] >= pulse_widths(dim, P)[1]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.integers(0, 1), max_size=600))
+def test_decoder_never_raises_on_arbitrary_chips(chips):
+    frames = decode_chips(chips)
+    assert all(0 <= f.start < f.end <= len(chips) for f in frames)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), max_size=400),
+       st.floats(-5.0, 50.0, allow_nan=False))
+def test_sampled_decoder_never_raises_on_arbitrary_samples(samples, spc):
+    decode_chips(chips_from_samples(samples, spc))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.binary(max_size=12), max_size=20))
+def test_assembler_never_raises_and_never_returns_a_bad_record(payloads):
+    assembler = RecordAssembler()
+    for p in payloads:
+        got = assembler.add(p)
+        assert got is None or got.pack()[:23] == bytes(assembler.data[i] for i in range(23))

@@ -118,7 +118,9 @@ def chips_from_samples(samples: Sequence[float], samples_per_chip: float, min_co
     lo, hi = _two_levels(x)
     if hi - lo <= min_contrast:
         return []
-    y = x - 0.5 * (lo + hi)
+    y = (x - 0.5 * (lo + hi)) / (hi - lo)  # scaled: no overflow for any finite input
+    if not np.all(np.isfinite(y)):
+        return []
     state = y >= 0
     idx = np.nonzero(state[1:] != state[:-1])[0]
     if idx.size < 2:
@@ -127,7 +129,7 @@ def chips_from_samples(samples: Sequence[float], samples_per_chip: float, min_co
     runs = np.diff(crossings)
     levels = state[idx[:-1] + 1].astype(int)
     unit = _refine_unit(runs, samples_per_chip, tolerance)
-    counts = np.rint(runs / unit).astype(int)
+    counts = np.rint(np.clip(runs / unit, 0, x.size)).astype(int)
     chips: list[int] = []
     for level, count in zip(levels, counts, strict=True):
         chips.extend([int(level)] * int(count))  # a run rounding to 0 chips is a glitch: dropped
