@@ -82,3 +82,10 @@ def test_registry_and_no_fix():
     for name in ("gopa", "gopa-ml"):
         fix = locate(name, bare, m)
         assert not fix.ok and fix.reason
+
+
+def test_default_ml_handles_landmarks():
+    obs, _R, t, m, _ = s3_sample(1, 5)
+    fix = locate("ml", obs, m)
+    assert fix.ok and fix.algorithm == "ml" and fix.details["via"] == "gopa-ml"
+    assert np.linalg.norm(fix.t_c_w - t) < 0.1

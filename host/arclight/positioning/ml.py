@@ -481,6 +481,20 @@ def solve(
     lums = usable(obs, lum_map)
     ids = [lo.id for lo, _ in lums]
     if len(ids) < params.min_luminaires:
+        led_points = sum(
+            1
+            for lo in obs.luminaires
+            if lo.id in lum_map and not len(lo.contour_px)
+            for k in lo.points_px
+            if k in lum_map[lo.id].extra_points_m
+        )
+        if led_points >= 4:  # colour-coded LED landmarks only: the same ML over LEDs and gravity
+            from dataclasses import replace
+
+            from arclight.positioning import gopa
+
+            fix = gopa.solve_ml(obs, lum_map)
+            return replace(fix, algorithm=NAME, details={**fix.details, "via": "gopa-ml"})
         missing = unknown_ids(obs, lum_map)
         extra = f" (not in the map: {', '.join(missing)})" if missing else ""
         return no_fix(NAME, f"need at least {params.min_luminaires} luminaires with contours, got {len(ids)}{extra}")
