@@ -101,8 +101,8 @@ def test_chip_edges_on_ideal_grid() -> None:
 def test_chip_edges_stay_on_grid_with_console_traffic() -> None:
     # A saturated 115200-baud RX line (the harness feeds the input file at the line rate from cycle 0, so the
     # run is deterministic): the UART ISRs must not push chip edges off the grid by more than 1 us. (A flood
-    # through the pty lands at random phases: it reached 17 cycles in about 1 run of 10 with the luminaire
-    # firmware, see firmware/README.md; bench/firmware_bench.py measures that case.)
+    # through the pty lands at random phases against the chip grid: bench/firmware_bench.py runs that case
+    # ten times, `edge_timing_pty_flood`.)
     junk = bytes(range(256)) + b"HELLO\r\n" * 8  # binary garbage and unknown commands
     with SimBoard(record=True, duration_ms=300, uart_input=junk * 12) as board:
         assert board.wait(timeout=60) == 0

@@ -154,59 +154,61 @@ void __vector_arclight_chip_refill(void) {
 }
 
 // ---- UART0 ISRs -----------------------------------------------------------------------------------
-// Entry stubs: mask their own interrupt source (so they cannot re-enter), re-enable interrupts, then
-// jump to a gcc-generated handler. `andi` changes flags before the handler's prologue could save
-// SREG, so the stub saves and restores SREG itself; `set`/`bld` put the I bit into the saved copy
-// without touching other flags (T is overwritten by the `out` anyway).
-// Interrupts are off for 19 cycles counted from the interrupt (4 response + 3 jmp + push 2 + in 1 +
-// push 2 + lds 2 + andi 1 + sts 2 + sei 1 + the `set` that sei lets through 1): a chip edge falling
-// due then lands at most 15 cycles late (measured max 15 in simavr with a saturated RX line).
-// Everything after runs interruptible by the chip ISR.
+// Entry stubs, short so that a chip edge falling due waits as little as possible, and flag-free (no SREG
+// save needed before `sei`):
+//   RX:   push r24; lds r24,UDR0; sei; sts byte,r24 (runs before any interrupt); pop r24; jmp body.
+//         Reading UDR0 ends the request, so RX needs no masking and never re-enters while the body runs
+//         (unless a second byte were already waiting, i.e. RX had been blocked for a whole byte time,
+//         which nothing in this firmware does: the longest interrupts-off section is ~150 cycles).
+//   UDRE: push r24; ldi r24,RXCIE0|RXEN0|TXEN0; sts UCSR0B,r24 (UDRIE0 off: no re-entry); sei; pop r24;
+//         jmp body (RXCIE0 is always on, so the constant is UCSR0B without UDRIE0).
+// Interrupts are off for 14 (RX) / 15 (UDRE) cycles counted from the interrupt (4 response + 3 vector jmp
+// + the stub up to and including the instruction after `sei`). The former stubs (SREG save, lds/andi/sts
+// mask) took 19, which delayed an edge by up to 19 cycles when the CPU was awake at the match.
+// The framing-error flag belongs to the byte in UDR0 and is no longer read before it: a byte with a framing
+// error reaches the console (which answers it like any other byte); g_board_uart_framing stays 0 and
+// g_board_uart_overrun counts DOR as seen after the read.
 extern "C" void __vector_board_uart_rx_body(void) __attribute__((signal, used, externally_visible));
 extern "C" void __vector_board_uart_udre_body(void) __attribute__((signal, used, externally_visible));
+extern "C" {
+volatile uint8_t g_board_uart_rx_byte = 0;  // the byte the RX stub read
+}
 static volatile bool s_uart_written = false;
+#define BOARD_UCSR0B_ON ((1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0))
 
-#define BOARD_UART_STUB(mask_bit, body)                                            \
-  __asm__ __volatile__(                                                            \
-      "push r24                 \n\t"                                              \
-      "in   r24, __SREG__       \n\t"                                              \
-      "push r24                 \n\t"                                              \
-      "lds  r24, %[ucsrb]       \n\t"                                              \
-      "andi r24, %[mask]        \n\t"                                              \
-      "sts  %[ucsrb], r24       \n\t"                                              \
-      "sei                      \n\t"                                              \
-      "set                      \n\t"                                              \
-      "pop  r24                 \n\t"                                              \
-      "bld  r24, 7              \n\t"                                              \
-      "out  __SREG__, r24       \n\t"                                              \
-      "pop  r24                 \n\t"                                              \
-      "jmp  " body "            \n\t"                                              \
-      :                                                                            \
-      : [ucsrb] "i"(_SFR_MEM_ADDR(UCSR0B)), [mask] "i"(0xFF & ~(1 << (mask_bit))))
+ISR(USART_RX_vect, ISR_NAKED) {
+  __asm__ __volatile__(
+      "push r24                       \n\t"
+      "lds  r24, %[udr]               \n\t"
+      "sei                            \n\t"
+      "sts  g_board_uart_rx_byte, r24 \n\t"
+      "pop  r24                       \n\t"
+      "jmp  __vector_board_uart_rx_body \n\t"
+      :
+      : [udr] "i"(_SFR_MEM_ADDR(UDR0)));
+}
 
-ISR(USART_RX_vect, ISR_NAKED) { BOARD_UART_STUB(RXCIE0, "__vector_board_uart_rx_body"); }
-ISR(USART_UDRE_vect, ISR_NAKED) { BOARD_UART_STUB(UDRIE0, "__vector_board_uart_udre_body"); }
+ISR(USART_UDRE_vect, ISR_NAKED) {
+  __asm__ __volatile__(
+      "push r24                       \n\t"
+      "ldi  r24, %[on]                \n\t"
+      "sts  %[ucsrb], r24             \n\t"
+      "sei                            \n\t"
+      "pop  r24                       \n\t"
+      "jmp  __vector_board_uart_udre_body \n\t"
+      :
+      : [ucsrb] "i"(_SFR_MEM_ADDR(UCSR0B)), [on] "M"(BOARD_UCSR0B_ON));
+}
 
 static inline void sat_inc(volatile uint16_t* c) {
   const uint16_t v = *c;
   if (v != 0xFFFFu) *c = (uint16_t)(v + 1u);
 }
 
-// Interrupts on, RXCIE0 off (so no re-entry): drain every received byte in order, then re-arm.
+// Interrupts on: the byte the stub read into the ring.
 void __vector_board_uart_rx_body(void) {
-  while (UCSR0A & (1 << RXC0)) {
-    const uint8_t status = UCSR0A;  // error flags belong to the byte in UDR0: read them first
-    const uint8_t b = UDR0;
-    if (status & (1 << DOR0)) sat_inc(&g_board_uart_overrun);
-    if (status & (1 << FE0)) {
-      sat_inc(&g_board_uart_framing);
-    } else if (!g_board_uart_rx.push(b)) {
-      sat_inc(&g_board_uart_rx_dropped);
-    }
-  }
-  cli();
-  UCSR0B |= (uint8_t)(1 << RXCIE0);
-  sei();  // the epilogue (about 20 cycles of pops) runs with interrupts on
+  if (UCSR0A & (1 << DOR0)) sat_inc(&g_board_uart_overrun);
+  if (!g_board_uart_rx.push(g_board_uart_rx_byte)) sat_inc(&g_board_uart_rx_dropped);
 }
 
 // Interrupts on, UDRIE0 off: move one byte to UDR0, re-arm while bytes remain.
@@ -216,9 +218,13 @@ void __vector_board_uart_udre_body(void) {
     UDR0 = b;
     UCSR0A = (uint8_t)((UCSR0A & ((1 << U2X0) | (1 << MPCM0))) | (1 << TXC0));  // clear TXC0 (write 1)
   }
-  cli();
-  if (!g_board_uart_tx.empty()) UCSR0B |= (uint8_t)(1 << UDRIE0);
-  sei();
+  // The test outside the interrupts-off part (only the main loop pushes, and it cannot run before this
+  // returns): the read-modify-write of UCSR0B alone keeps interrupts off (~7 cycles, not ~14).
+  if (!g_board_uart_tx.empty()) {
+    cli();
+    UCSR0B |= (uint8_t)(1 << UDRIE0);
+    sei();
+  }
 }
 
 void board_uart_begin(uint32_t baud) {
@@ -235,7 +241,7 @@ void board_uart_begin(uint32_t baud) {
   UCSR0A = (uint8_t)(1 << U2X0);
   UBRR0 = ubrr;
   UCSR0C = (uint8_t)((1 << UCSZ01) | (1 << UCSZ00));  // 8N1
-  UCSR0B = (uint8_t)((1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0));
+  UCSR0B = (uint8_t)BOARD_UCSR0B_ON;  // the UDRE stub writes this constant too
   SREG = sreg;
 }
 
