@@ -27,7 +27,7 @@
 //   PD7 D7          WS2812 data (GOPA landmark variant), output low at init.
 //   PD0/PD1 D0/D1   UART0 at 115200 baud, console: owned by the board layer (board_uart_*), NOT the
 //                   Arduino `Serial`, whose RX/TX ISRs block chip edges by up to 75 cycles (measured in
-//                   simavr). Ours re-enable interrupts after 19 cycles. Using `Serial` as well fails to
+//                   simavr). Ours re-enable interrupts after 14/15 cycles. Using `Serial` as well fails to
 //                   link (two definitions of __vector_18/19).
 //   Watchdog        armed by the application through board_watchdog_enable(); disabled at boot.
 //   EEPROM          1024 bytes, byte access through board_eeprom_read/write.
@@ -161,9 +161,10 @@ uint8_t chip_source_second(void);
 void board_wait_chip_space(void);
 
 // ---- UART0 (console) -------------------------------------------------------------------------------
-// Interrupt-driven, ring-buffered (SPSC with the ISRs), 8N1. The ISRs disable their own interrupt,
-// re-enable interrupts globally and only then do their work, so a chip edge waits for at most their
-// 19-cycle entry. Bytes arriving with the RX ring full are dropped and counted.
+// Interrupt-driven, ring-buffered (SPSC with the ISRs), 8N1. The ISR stubs end their request (RX: read
+// UDR0; UDRE: clear UDRIE0), re-enable interrupts and only then do their work, so a chip edge waits for their
+// 14/15-cycle entry (board_avr.cpp). Bytes arriving with the RX ring full are dropped and counted; framing
+// errors are not detected (the RX stub reads UDR0 before the flags would be read).
 void board_uart_begin(uint32_t baud);
 // Bytes waiting in the RX ring / next byte or -1.
 uint8_t board_uart_available(void);
