@@ -134,7 +134,7 @@ def test_console_vectors_byte_identical(case: dict) -> None:
 
 
 def test_fuzz_lines_all_answered_light_runs_eeprom_intact() -> None:
-    n = 600  # 10,000 in bench/firmware_bench.py
+    n = 10_000  # the count (about 45 s on the shared 2-core machine)
     lines = fuzz_lines(seed=3, n=n)
     image = eeprom_image(Settings(id=77))
     ref = Console(eeprom=bytearray(image), board="native", serial=VECTOR_SERIAL)
@@ -168,6 +168,9 @@ def test_fuzz_lines_all_answered_light_runs_eeprom_intact() -> None:
     assert ee == image, "the fuzz run changed the EEPROM"
 
 
+RESETS = 200  # the count (about 6 s)
+
+
 def test_resets_during_save_leave_old_or_new_settings() -> None:
     old = Settings(id=7, dim=40)
     new_lines = b"SET id 4242\nSET dim 30\nSET gx 5\nSET mx 5\nSAVE\n"
@@ -181,7 +184,7 @@ def test_resets_during_save_leave_old_or_new_settings() -> None:
     lo, hi = changes[0] - 400, changes[-1] + 400
     rng = np.random.default_rng(11)
     outcomes = {"old": 0, "new": 0}
-    for cycle in sorted(int(c) for c in rng.integers(lo, hi, 30)):
+    for cycle in sorted(int(c) for c in rng.integers(lo, hi, RESETS)):
         with SimBoard(duration_ms=(cycle / MS) + 15, eeprom=image, uart_input=new_lines, reset_at=[cycle]) as board:
             assert board.wait(timeout=60) == 0
             ee = board.eeprom()
@@ -191,7 +194,7 @@ def test_resets_during_save_leave_old_or_new_settings() -> None:
         assert (loaded[0], loaded[2]) in ((old, 1), (new, 2)), f"reset at {cycle}: {loaded}"
         outcomes["old" if loaded[2] == 1 else "new"] += 1
         assert out.count(b"settings=eeprom") == 2, out  # the reboot found valid settings
-    print(f"\n30 resets in cycles {lo}..{hi} of a SAVE: {outcomes}")
+    print(f"\n{RESETS} resets in cycles {lo}..{hi} of a SAVE: {outcomes}")
     assert outcomes["old"] and outcomes["new"], "the resets did not straddle the save"
 
 
