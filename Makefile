@@ -52,11 +52,11 @@ sim: apt
 	@$(MAKE) --no-print-directory -C firmware sim
 
 lint: venv
-	@$(VENV)/bin/ruff check host tests bench
+	@$(VENV)/bin/ruff check host tests bench hardware
 
 test: setup
 	@$(MAKE) --no-print-directory -C firmware all native sim
-	@$(VENV)/bin/ruff check host tests bench
+	@$(VENV)/bin/ruff check host tests bench hardware
 	@$(VENV)/bin/pytest -q
 
 demo: setup
