@@ -46,6 +46,7 @@ class MLParams:
     min_luminaires: int = 2
     coarse_points: int = 25  # contour points per luminaire in the plane-space stage
     fine_refinements: int = 2  # phase 1: distinct coarse optima refined with the ML residuals
+    fine_cost_ratio: float = 3.0  # ... unless their ML cost is this many times the best one's
     object_space_stage: bool = True  # arcs only: converge on plane-space residuals first (wider basin)
     grid_starts: bool = True  # global normal-grid starts (needed for short arcs)
     max_refinements: int = 3  # phase 1: LM runs per start family (closed form, grid), best first
@@ -544,7 +545,8 @@ def solve(
                     continue  # same basin as a start already converged
                 pooled.append((float(np.sum(problem.residuals(Rc, tc) ** 2)), Rc, tc))
             pooled.sort(key=lambda q: q[0])
-            candidates = [(Rc, tc) for _, Rc, tc in pooled[: params.fine_refinements]]
+            keep = [q for q in pooled[: params.fine_refinements] if q[0] <= params.fine_cost_ratio * pooled[0][0]]
+            candidates = [(Rc, tc) for _, Rc, tc in keep]
         for R0, t0 in candidates:
             R, t, cost, J = refine(problem, R0, t0, params, None if best is None else 5 * best[2])
             tried += 1
