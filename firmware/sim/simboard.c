@@ -81,6 +81,10 @@ static struct {
   uint64_t rec_changes;
   /* bootloader */
   int has_boot;
+  int external_reset;   /* set by do_reset around avr_reset(): tells on_reset who reset */
+  int hanging;          /* --hang-at: flash patched with an endless loop until the next reset */
+  uint32_t hang_pc;
+  uint8_t hang_saved[2];
   uint32_t boot_base;
 } S;
 
@@ -516,7 +520,11 @@ static uint32_t load_hex(const char* path) {
 
 /* Runs inside every avr_reset(): ours (--reset-at) and the firmware's own (watchdog). */
 static void (*g_core_reset)(avr_t* avr);
+static void hang_undo(void);
 static void on_reset(avr_t* avr) {
+  hang_undo();
+  if (!S.external_reset)
+    fprintf(stderr, "arclight-simboard: firmware reset (watchdog) at cycle %" PRIu64 "\n", now_cycle());
   if (g_core_reset) g_core_reset(avr);
   /* avr_reset() clears every cycle timer: register the UART poll again. */
   avr_cycle_timer_register(avr, UART_POLL_CYCLES, uart_poll, NULL);
@@ -536,12 +544,36 @@ static void do_reset(const char* eeprom_path) {
   memset(ee, 0xFF, sizeof ee);
   eeprom_get(ee);
   uint64_t at = now_cycle();
+  S.external_reset = 1;
   avr_reset(S.avr);
+  S.external_reset = 0;
   track_cycle();
   eeprom_set(ee);
   S.avr->data[MCUSR_ADDR] |= MCUSR_EXTRF; /* a reset through the RESET pin */
   eeprom_save(eeprom_path);
   fprintf(stderr, "arclight-simboard: RESET at cycle %" PRIu64 "\n", at);
+}
+
+/* --hang-at: a firmware hang, as a bug in the application would cause one: the instruction about to run
+ * becomes `rjmp .-2` (an endless loop, interrupts untouched), so the main loop stops kicking the watchdog.
+ * The patch is undone at the next reset (on_reset), like a transient fault, so the board can recover. */
+static void do_hang(void) {
+  if (S.hanging) return;
+  uint32_t pc = S.avr->pc;
+  S.hang_pc = pc;
+  S.hang_saved[0] = S.avr->flash[pc];
+  S.hang_saved[1] = S.avr->flash[pc + 1];
+  S.avr->flash[pc] = 0xFF; /* 0xCFFF = rjmp .-2, little-endian */
+  S.avr->flash[pc + 1] = 0xCF;
+  S.hanging = 1;
+  fprintf(stderr, "arclight-simboard: HANG at cycle %" PRIu64 " pc=0x%04x\n", now_cycle(), (unsigned)pc);
+}
+
+static void hang_undo(void) {
+  if (!S.hanging) return;
+  S.avr->flash[S.hang_pc] = S.hang_saved[0];
+  S.avr->flash[S.hang_pc + 1] = S.hang_saved[1];
+  S.hanging = 0;
 }
 
 static int cmp_u64(const void* a, const void* b) {
@@ -566,6 +598,8 @@ static void usage(FILE* f) {
         "  --record FILE                 record PB0..PB4 and PD7 changes: CSV (cycle,portb,pd7) or .vcd\n"
         "  --cycles N | --duration-ms MS stop after this much simulated time (default: until a signal)\n"
         "  --reset-at CYCLE              reset the MCU at this cycle (repeatable)\n"
+        "  --hang-at CYCLE               make the firmware hang at this cycle (an endless loop where it is,\n"
+        "                                undone at the next reset): for watchdog tests (repeatable)\n"
         "  --eeprom FILE                 EEPROM image: loaded if it exists, saved after resets and at exit\n"
         "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
         "  --uart-input FILE             feed FILE to UART0 from cycle 0 at the line rate (before pty input)\n"
@@ -587,6 +621,8 @@ int main(int argc, char** argv) {
   uint64_t budget = 0;
   static uint64_t resets[MAX_RESETS];
   size_t n_resets = 0;
+  static uint64_t hangs[MAX_RESETS];
+  size_t n_hangs = 0;
 
   static const struct option opts[] = {
       {"bootloader", required_argument, 0, 'b'}, {"wait-client", no_argument, 0, 'w'},
@@ -595,7 +631,8 @@ int main(int argc, char** argv) {
       {"eeprom", required_argument, 0, 'e'},     {"uart-log", required_argument, 0, 'u'},
       {"realtime", no_argument, 0, 't'},         {"fast", no_argument, 0, 'f'},
       {"uart-input", required_argument, 0, 'i'}, {"watch-eeprom", no_argument, 0, 'W'},
-      {"help", no_argument, 0, 'h'},             {0, 0, 0, 0}};
+      {"hang-at", required_argument, 0, 'H'},    {"help", no_argument, 0, 'h'},
+      {0, 0, 0, 0}};
   int realtime_opt = -1;
   int c;
   while ((c = getopt_long(argc, argv, "vh", opts, NULL)) != -1) {
@@ -611,6 +648,10 @@ int main(int argc, char** argv) {
       case 'R':
         if (n_resets >= MAX_RESETS) die(EXIT_USAGE, "at most %d --reset-at options", MAX_RESETS);
         resets[n_resets++] = parse_u64("--reset-at", optarg);
+        break;
+      case 'H':
+        if (n_hangs >= MAX_RESETS) die(EXIT_USAGE, "at most %d --hang-at options", MAX_RESETS);
+        hangs[n_hangs++] = parse_u64("--hang-at", optarg);
         break;
       case 'e': eeprom_path = optarg; break;
       case 'u': uart_log = optarg; break;
@@ -634,6 +675,7 @@ int main(int argc, char** argv) {
    * real seconds. Otherwise run as fast as possible. */
   g_realtime = realtime_opt >= 0 ? realtime_opt : boot != NULL;
   qsort(resets, n_resets, sizeof resets[0], cmp_u64);
+  qsort(hangs, n_hangs, sizeof hangs[0], cmp_u64);
 
   avr_global_logger_set(sim_logger);
   elf_firmware_t elf;
@@ -718,7 +760,7 @@ int main(int argc, char** argv) {
 
   const char* reason = "signal";
   int rc = EXIT_OK;
-  size_t next_reset = 0;
+  size_t next_reset = 0, next_hang = 0;
   double t0 = wall_s();
   uint64_t c0 = now_cycle();
   while (!g_stop) {
@@ -730,6 +772,10 @@ int main(int argc, char** argv) {
     while (next_reset < n_resets && cyc >= resets[next_reset]) {
       do_reset(eeprom_path);
       next_reset++;
+    }
+    while (next_hang < n_hangs && cyc >= hangs[next_hang]) {
+      do_hang();
+      next_hang++;
     }
     int state = avr_run(S.avr);
     track_cycle();

@@ -333,3 +333,44 @@ def test_gopa_landmark_on_ws2812(rate: int, grid: str, code: str, max_low_us: in
     assert longest_low < max_low_us * 16, "a gap inside the frame would latch the LEDs"
     m = match_reference(wave, s)  # the channels keep sending vpa frames, on time
     assert m.masks_equal and int(np.abs(m.errors).max()) <= EDGE_LIMIT
+
+
+# ---- watchdog ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("hang_ms", [200.0, 333.337, 517.0191])
+def test_watchdog_resets_a_hung_board_into_its_last_good_settings(hang_ms: float) -> None:
+    """Provision and SAVE new settings, change them live without saving, then hang the firmware: the
+    watchdog must reset the board, which boots from EEPROM and sends the saved (not the live) settings."""
+    old = Settings(id=7, dim=40)
+    image = eeprom_image(old)
+    lines = b"SET id 4242\nSAVE\nSET id 999\n"
+    hang = int(hang_ms * MS)
+    with SimBoard(record=True, duration_ms=2600, eeprom=image, uart_input=lines, hang_at=[hang]) as board:
+        assert board.wait(timeout=120) == 0, board.stderr()
+        wave, out, harness = board.waveform(), board.uart_output(), board.stderr()
+    assert "HANG at cycle" in harness
+    banners = [line for line in out.split(b"\r\n") if line.startswith(b"ARCLIGHT BOOT")]
+    assert banners == [b"ARCLIGHT BOOT fw=0.1.0 proto=1 settings=eeprom"] * 2, out
+    assert b"OK SAVE slot=1 seq=2" in out and b"OK id=999" in out
+    # The watchdog resets the hung board within its 1 s timeout (simavr's WDT clock: allow 2.1 s).
+    resets = [int(line.rsplit(" ", 1)[1]) for line in harness.splitlines() if "firmware reset (watchdog)" in line]
+    assert len(resets) == 1, harness
+    restart = resets[0]
+    assert 0 < restart - hang < 2100 * MS, f"watchdog reset {(restart - hang) / MS:.0f} ms after the hang"
+    cyc = wave.cycle.astype(np.int64)
+    # Between the hang and the reset no frame is sent: the light either holds (a hang with interrupts off
+    # stops the chip ISR too) or the ISR keeps the idle pattern going when the FIFO runs dry.
+    P0 = chip_period(old.rate)
+    idle = (cyc > hang + 2 * MS) & (cyc < restart)
+    if idle.any():
+        idle_edges = list(zip((cyc[idle] - cyc[idle][0]).tolist(), (wave.channels[idle] & 0x1F).tolist(),
+                              strict=True))
+        assert decode_chips(chips_from_edges(idle_edges, P0, 0, (restart - hang - 3 * MS) // P0)) == []
+    first = int(np.argmax(cyc > restart))
+    restart = int(cyc[first + np.argmax(wave.channels[first:] & 0x1F != 0)])  # first lit edge after boot
+    saved = Settings(id=4242, dim=40)
+    P = chip_period(saved.rate)
+    sel = cyc >= restart
+    edges = list(zip((cyc[sel] - restart).tolist(), (wave.channels[sel] & 0x1F).tolist(), strict=True))
+    n = (int(cyc[-1]) - restart) // P - 2
+    frames = decode_chips(chips_from_edges(edges, P, 0, n))
+    assert {f.luminaire_id for f in frames if f.short} == {4242}, "after the reset the board must send the saved ID"

@@ -103,6 +103,7 @@ class SimBoard:
         cycles: int | None = None,
         duration_ms: float | None = None,
         reset_at: Sequence[int] = (),
+        hang_at: Sequence[int] = (),
         eeprom: bytes | Path | None = None,
         realtime: bool | None = None,
         workdir: Path | None = None,
@@ -130,6 +131,9 @@ class SimBoard:
         self.reset_at = [int(c) for c in reset_at]
         if any(c < 0 for c in self.reset_at):
             raise SimBoardError("reset_at cycles must be >= 0")
+        self.hang_at = [int(c) for c in hang_at]  # firmware hangs there (watchdog tests)
+        if any(c < 0 for c in self.hang_at):
+            raise SimBoardError("hang_at cycles must be >= 0")
         self.realtime = realtime
         self._own_workdir = workdir is None
         self.workdir = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix="arclight-sim-"))
@@ -175,6 +179,8 @@ class SimBoard:
             cmd += ["--cycles", str(self.cycles)]
         for c in self.reset_at:
             cmd += ["--reset-at", str(c)]
+        for c in self.hang_at:
+            cmd += ["--hang-at", str(c)]
         if self.realtime is True:
             cmd.append("--realtime")
         elif self.realtime is False:
