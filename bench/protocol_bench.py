@@ -24,15 +24,15 @@ from arclight.receiver.fringes import LuminaireTrack, decode_rows
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def s4_rows_grid(captures: int, seed: int) -> list[dict]:
+def s4_rows_grid(captures: int, seed: int, chunk: int = 4) -> list[dict]:
     """Share of single captures whose ID decodes, and captures to the whole record, against rows spanned."""
-    s = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150)
+    s = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150, chunk=chunk, burst=2 if chunk >= 4 else 1)
     n = len(cycle_chips(s))
     w = Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
     rs = RollingShutter(t_row_s=10e-6, t_exp_s=10e-6)
     rng = np.random.default_rng(seed)
     out = []
-    for rows in tqdm((112, 138, 155, 200, 232, 300, 400, 600, 900), desc="S4 rows grid"):
+    for rows in tqdm((112, 138, 155, 200, 232, 300, 400, 600, 900), desc=f"S4 rows grid, chunk {chunk}"):
         ok, wrong, needed = 0, 0, []
         for _ in range(captures):
             got = decode_rows(rs.capture(w, rng.uniform(0, 1), rows, 200.0, rng), rs.rows_per_chip(s.rate))
@@ -46,10 +46,11 @@ def s4_rows_grid(captures: int, seed: int) -> list[dict]:
             wrong += track.record is not None and track.record != s.record()
             needed.append(track.captures if track.record else None)
         done = [k for k in needed if k is not None]
-        out.append({"rows": rows, "id_decode_share": ok / captures, "wrong_frames": wrong,
+        out.append({"rows": rows, "chunk": chunk, "burst": s.burst, "id_decode_share": ok / captures,
+                    "wrong_frames": wrong,
                     "record_captures_p50": float(np.percentile(done, 50)) if done else None,
                     "record_captures_p95": float(np.percentile(done, 95)) if done else None,
-                    "record_failures_in_400": needed.count(None),
+                    "record_trials": len(needed), "record_not_assembled_in_400_captures": needed.count(None),
                     "row_rate_limit_bits": rows // 4})
     return out
 
@@ -66,7 +67,7 @@ def main() -> None:
     corrupted = [corrupted_frames(ShortBeacon(17).chips() * 2, 20000, p, seed=args.seed) for p in (0.005, 0.02)]
     corrupted += [corrupted_frames(LongFrame(1, b"\x84\x01\x02\x03\x04").chips() * 2, 20000, 0.01)]
     result = {"machine": "shared 2-core", "random_streams": random, "corrupted_frames": corrupted,
-              "s4_rows": s4_rows_grid(args.captures, args.seed),
+              "s4_rows": s4_rows_grid(args.captures, args.seed, 4) + s4_rows_grid(args.captures, args.seed, 2),
               "camera": {"t_row_us": 10, "t_exp_us": 10, "chip_rate": 50000},
               "seconds": round(time.perf_counter() - t, 1)}
     RESULTS.mkdir(parents=True, exist_ok=True)
