@@ -58,4 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the package's own module object, so that CliError raised by commands is the class caught here.
+    from arclight.cli import main as package_main
+
+    sys.exit(package_main())
