@@ -113,7 +113,7 @@ def chips_from_samples(samples: Sequence[float], samples_per_chip: float, min_co
     is no contrast.
     """
     x = np.asarray(samples, dtype=float)
-    if x.size < 4 or samples_per_chip <= 0 or not np.all(np.isfinite(x)):
+    if x.size < 4 or not samples_per_chip >= 0.5 or not np.all(np.isfinite(x)):  # < 0.5: chips unresolvable
         return []
     lo, hi = _two_levels(x)
     if hi - lo <= min_contrast:
