@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "decode": ("decode", "decode a chip stream into frames and records"),
     "locate": ("locate", "compute the camera pose and location from an observations file"),
     "study": ("study", "run the papers' simulation studies"),
+    "provision": ("provision", "write a luminaire of a site layout into a controller over a serial port"),
     "sim": ("sim", "run the firmware on a simulated board (simavr)"),
     "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
