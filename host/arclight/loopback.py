@@ -83,17 +83,6 @@ class NativeLuminaire:
         return lines[0], edges
 
 
-def _read_reply(port: object, prefixes: tuple[str, ...] = ("OK", "ERR"), timeout_lines: int = 20) -> str:
-    """The next line starting with one of `prefixes` (other lines, e.g. the banner, are skipped)."""
-    for _ in range(timeout_lines):
-        line = port.readline().decode("ascii", errors="replace").rstrip("\r\n")
-        if line.startswith(prefixes):
-            return line
-        if not line:
-            break
-    raise LoopbackError(f"no {'/'.join(prefixes)} line from the board (is the firmware running?)")
-
-
 @dataclass
 class SimLuminaire:
     """The real firmware ELF on the simulated board: provisioned over its pty, light from recorded pins."""
@@ -102,25 +91,19 @@ class SimLuminaire:
     board: str = "uno"
 
     def provision(self, settings: Settings) -> list[tuple[str, str]]:
-        """SET every changed setting and SAVE over the serial port, as on a real board."""
+        """SET every changed setting and SAVE over the serial port, as `arclight provision` does."""
         from arclight.board.simboard import SimBoard, SimBoardError
+        from arclight.provisioning import Provisioner, ProvisionError
 
-        commands = [*set_lines(settings), "SAVE"]
-        transcript = []
         try:
             with SimBoard(board=self.board, eeprom=self.eeprom, wait_client=True) as sim:
                 port = sim.open_serial(timeout=10.0)
-                _read_reply(port, ("ARCLIGHT BOOT",))
-                for command in commands:
-                    port.write((command + "\n").encode("ascii"))
-                    reply = _read_reply(port)
-                    if not parse_reply(reply)[0]:
-                        raise LoopbackError(f"the firmware refused `{command}`: {reply}")
-                    transcript.append((command, reply))
-                port.close()
-        except SimBoardError as exc:
+                try:
+                    return Provisioner(port).apply(settings)
+                finally:
+                    port.close()
+        except (SimBoardError, ProvisionError) as exc:
             raise LoopbackError(str(exc)) from None
-        return transcript
 
     def boot_edges(self, n_chips: int, settings: Settings) -> tuple[str, list[tuple[int, int]]]:
         """Reset into the saved settings, record the pins; banner and edges of `n_chips` chips from the
