@@ -93,6 +93,8 @@ class Problem:
                         pts_w.append(named[k])
                         pts_uv.append(uv)
         self.object_space = False
+        self._os: tuple | None = None
+        self._cols: np.ndarray | None = None
         self.N = np.array(N).reshape(-1, 3)
         self.R_m = np.sqrt(np.array(r2))
         self.U, self.V, self.G = (
@@ -115,29 +117,7 @@ class Problem:
         if len(self.x) and self.object_space:
             out.append(self._object_space(R, t))
         elif len(self.x):
-            KRt = np.einsum("ij,bkj->bik", self.K, R)  # K R^T
-            cols = np.stack(
-                [
-                    np.broadcast_to(self.U, (B,) + self.U.shape),
-                    np.broadcast_to(self.V, (B,) + self.V.shape),
-                    self.G[None] - t[:, None],
-                ],
-                -1,
-            )  # (B, L, 3, 3)
-            H = np.einsum("bij,bljk->blik", KRt, cols)
-            det = np.linalg.det(H)
-            H = np.where(np.abs(det)[..., None, None] > 1e-300, H, np.eye(3))
-            Hi = np.linalg.inv(H)
-            D = np.ones((len(self.r2), 3))
-            D[:, 2] = -self.r2
-            C = np.einsum("blki,lk,blkj->blij", Hi, D, Hi)
-            C = C / np.linalg.norm(C, axis=(2, 3), keepdims=True)
-            Cp = C[:, self.idx]  # (B, N, 3, 3)
-            x, y = self.x, self.y
-            gx = Cp[..., 0, 0] * x + Cp[..., 0, 1] * y + Cp[..., 0, 2]
-            gy = Cp[..., 0, 1] * x + Cp[..., 1, 1] * y + Cp[..., 1, 2]
-            val = gx * x + gy * y + Cp[..., 0, 2] * x + Cp[..., 1, 2] * y + Cp[..., 2, 2]
-            out.append(val / (2 * np.hypot(gx, gy) + 1e-300) / self.sigma)
+            out.append(self._sampson(R, t))
         if len(self.pts_w):
             P = np.einsum("bnj,bjk->bnk", self.pts_w[None] - t[:, None], R)
             z = np.where(P[..., 2] > 1e-9, P[..., 2], 1e-9)
@@ -145,23 +125,52 @@ class Problem:
             out.append(((uv - self.pts_uv) / self.sigma).reshape(B, -1))
         return np.concatenate(out, axis=1)
 
+    def _sampson(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Whitened Sampson distances (B, N) of the contour points to each luminaire's image conic."""
+        B, L = len(R), len(self.r2)
+        if self._cols is None:
+            self._cols = np.stack([self.U, self.V, self.G], -1)  # (L, 3, 3): columns u, v, centre
+            self._D = np.stack([np.ones(L), np.ones(L), -self.r2], 1)
+        KRt = self.K @ R.transpose(0, 2, 1)  # K R^T
+        cols = np.repeat(self._cols[None], B, 0)
+        cols[..., 2] -= t[:, None]
+        H = KRt[:, None] @ cols  # (B, L, 3, 3): rim plane to image homography
+        det = np.linalg.det(H)
+        bad = ~(np.abs(det) > 1e-300)  # also NaN
+        if bad.any():
+            H = np.where(bad[..., None, None], np.eye(3), H)
+        Hi = np.linalg.inv(H)
+        C = Hi.transpose(0, 1, 3, 2) @ (self._D[..., None] * Hi)
+        C = C / np.sqrt(np.einsum("blij,blij->bl", C, C))[..., None, None]
+        Cp = np.take(C.reshape(B, L, 9), self.idx, axis=1)  # (B, N, 9)
+        c00, c01, c02, c11, c12, c22 = (Cp[..., k] for k in (0, 1, 2, 4, 5, 8))
+        x, y = self.x, self.y
+        gx = c00 * x + c01 * y + c02
+        gy = c01 * x + c11 * y + c12
+        val = gx * x + gy * y + c02 * x + c12 * y + c22
+        return val / (2 * np.hypot(gx, gy) + 1e-300) / self.sigma
+
     def _object_space(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Contour residuals measured on the luminaire plane: each ray meets the plane, its distance from
         the centre minus the radius, scaled to px by f / depth. Smooth far from the optimum (no conic
         degeneracy), so it widens the basin of convergence; the Sampson form then gives the ML optimum."""
-        if not hasattr(self, "_rays"):
+        if self._os is None:
             xn = (self.x - self.K[0, 2]) / self.K[0, 0]
             yn = (self.y - self.K[1, 2]) / self.K[1, 1]
-            self._rays = np.stack([xn, yn, np.ones_like(xn)], 1)
-        d = np.einsum("bij,nj->bni", R, self._rays)  # world ray directions (B, N, 3)
-        n = self.N[self.idx]
-        G = self.G[self.idx]
-        nd = np.einsum("bnk,nk->bn", d, n)
-        num = np.einsum("bnk,nk->bn", G[None] - t[:, None], n)
-        ok = (np.abs(nd) > 1e-9) & (num / np.where(np.abs(nd) > 1e-9, nd, 1.0) > 0)
-        s = np.where(ok, num / np.where(np.abs(nd) > 1e-9, nd, 1.0), 1e3)
-        X = t[:, None] + s[..., None] * d
-        rad = np.linalg.norm(X - G[None], axis=-1) - self.R_m[self.idx]
+            rays = np.stack([xn, yn, np.ones_like(xn)])  # (3, N)
+            n = self.N[self.idx].T.copy()  # per-point plane normal, centre, radius (3, N)
+            G = self.G[self.idx].T.copy()
+            self._os = (rays, n, G, np.sum(G * n, axis=0), self.R_m[self.idx])
+        rays, n, G, Gn, Rm = self._os
+        d = R @ rays  # world ray directions (B, 3, N)
+        nd = np.einsum("bkn,kn->bn", d, n)
+        num = Gn - t @ n  # (B, N)
+        safe = np.abs(nd) > 1e-9
+        s = num / np.where(safe, nd, 1.0)
+        ok = safe & (s > 0)
+        s = np.where(ok, s, 1e3)
+        XG = d * s[:, None] + (t[:, :, None] - G)  # X - G, (B, 3, N)
+        rad = np.sqrt(np.einsum("bkn,bkn->bn", XG, XG)) - Rm
         res = rad * self.K[0, 0] / s  # depth along the optical axis is s (ray z component is 1)
         return np.where(ok, res, 1e3) / self.sigma
 
@@ -181,7 +190,23 @@ class Problem:
         return r[0], (r[1:] - r[0]).T / h
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (cheaper than np.cross on small batches)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
+def _adjugate3(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Adjugate (det M times M^-1) and determinant of a batch of 3x3 matrices (..., 3, 3)."""
+    r0, r1, r2 = M[..., 0, :], M[..., 1, :], M[..., 2, :]
+    c0, c1, c2 = _cross(r1, r2), _cross(r2, r0), _cross(r0, r1)
+    return np.stack([c0, c1, c2], -1), np.einsum("...k,...k->...", r0, c0)
+
+
 _SMALL: dict[float, np.ndarray] = {}
+_LM_TRIALS = 3  # damping values per batched LM trial step
+_LAM_STEPS = np.array([1.0, 10.0, 100.0, 1000.0])  # refine_many: damping factors tried at once
 
 
 def _small_rotations(h: float) -> np.ndarray:
@@ -193,10 +218,15 @@ def _small_rotations(h: float) -> np.ndarray:
 
 def _wahba(pairs: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray:
     """R minimising sum w |b_w - R b_c|^2 over (b_c, b_w, w) pairs (SVD solution)."""
-    B = sum(w * np.outer(bw / np.linalg.norm(bw), bc / np.linalg.norm(bc)) for bc, bw, w in pairs)
-    U, _, Vt = np.linalg.svd(B)
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    return U @ D @ Vt
+    bc = np.array([p[0] for p in pairs], dtype=float)
+    bw = np.array([p[1] for p in pairs], dtype=float)
+    w = np.array([p[2] for p in pairs], dtype=float)
+    bc /= np.sqrt(np.einsum("ij,ij->i", bc, bc))[:, None]
+    bw *= (w / np.sqrt(np.einsum("ij,ij->i", bw, bw)))[:, None]
+    U, _, Vt = np.linalg.svd(bw.T @ bc)
+    if np.linalg.det(U @ Vt) < 0:
+        U[:, 2] = -U[:, 2]
+    return U @ Vt
 
 
 def _quality(f: Fitted) -> tuple:
@@ -253,6 +283,23 @@ def _fibonacci_hemisphere(n: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
 
 
+_GRID: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _normal_grid(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The hemisphere of candidate normals and a plane basis (e1, e2) per normal (cached)."""
+    if n not in _GRID:
+        normals = _fibonacci_hemisphere(n)
+        a = np.where(np.abs(normals[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+        e1 = np.cross(normals, a)
+        e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+        e2 = np.cross(normals, e1)
+        for arr in (normals, e1, e2):
+            arr.setflags(write=False)
+        _GRID[n] = (normals, e1, e2)
+    return _GRID[n]
+
+
 def grid_starts(
     obs: Observations,
     lum_map: LuminaireMap,
@@ -274,26 +321,28 @@ def grid_starts(
     if len(groups) < 2:
         return []
     groups = sorted(groups, key=lambda g: -g[3] * np.sqrt(len(g[2])))[:4]
-    normals = _fibonacci_hemisphere(n_grid)
-    # plane basis per normal
-    a = np.where(np.abs(normals[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
-    e1 = np.cross(normals, a)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(normals, e1)
+    normals, e1, e2 = _normal_grid(n_grid)
     f = obs.camera.fx_px
     cost = np.zeros(len(normals))
     centres = []
     for _lo, lum, rays, ext in groups:
-        nr = rays @ normals.T  # (N, G)
-        valid = np.all(nr < -1e-6, axis=0)
-        P = -rays[:, None, :] / np.where(nr < -1e-6, nr, -1e-6)[..., None]  # plane at distance 1, (N, G, 3)
-        x = np.einsum("ngk,gk->gn", P, e1)
-        y = np.einsum("ngk,gk->gn", P, e2)
-        A = np.stack([2 * x, 2 * y, np.ones_like(x)], -1)  # (G, N, 3)
+        nr = normals @ rays.T  # (G, N)
+        valid = np.all(nr < -1e-6, axis=1)
+        inv = -1.0 / np.where(nr < -1e-6, nr, -1e-6)  # rays scaled onto the plane at distance 1
+        x = (e1 @ rays.T) * inv  # in-plane coordinates (G, N)
+        y = (e2 @ rays.T) * inv
         b = x * x + y * y
-        AtA = np.einsum("gni,gnj->gij", A, A)
+        # normal equations of the circle fit [2x 2y 1] (cx, cy, c) = x^2 + y^2, summed in closed form
+        sx, sy, sxx, sxy, syy = x.sum(1), y.sum(1), (x * x).sum(1), (x * y).sum(1), (y * y).sum(1)
+        AtA = np.empty((len(normals), 3, 3))
+        AtA[:, 0, 0], AtA[:, 1, 1], AtA[:, 2, 2] = 4 * sxx, 4 * syy, x.shape[1]
+        AtA[:, 0, 1] = AtA[:, 1, 0] = 4 * sxy
+        AtA[:, 0, 2] = AtA[:, 2, 0] = 2 * sx
+        AtA[:, 1, 2] = AtA[:, 2, 1] = 2 * sy
         AtA = AtA + 1e-10 * np.trace(AtA, axis1=1, axis2=2)[:, None, None] * np.eye(3)  # collinear arcs
-        sol = np.linalg.solve(AtA, np.einsum("gni,gn->gi", A, b)[..., None])[..., 0]
+        Atb = np.stack([2 * (x * b).sum(1), 2 * (y * b).sum(1), b.sum(1)], 1)
+        adj, det = _adjugate3(AtA)  # 3x3 solves by the adjugate: much cheaper than a batched LU
+        sol = np.einsum("gij,gj->gi", adj, Atb) / det[:, None]
         cx, cy = sol[:, 0], sol[:, 1]
         r2 = sol[:, 2] + cx**2 + cy**2
         r = np.sqrt(np.maximum(r2, 1e-30))
@@ -356,20 +405,27 @@ def refine(
         A = Jw.T @ J
         g = Jw.T @ r
         improved = False
-        while lam < 1e12:
-            try:
-                dx = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
-            except np.linalg.LinAlgError:
+        damp = np.diag(np.diag(A) + 1e-12)
+        while lam < 1e12 and not improved:
+            # the next few damping values (x10 each) are tried in one batched residual evaluation; the
+            # smallest that lowers the cost wins, exactly as if they were tried one after the other
+            trials = []
+            while lam < 1e12 and len(trials) < _LM_TRIALS:
+                try:
+                    dx = -np.linalg.solve(A + lam * damp, g)
+                    trials.append((lam, dx, rotvec_to_matrix(dx[:3]) @ R, t + dx[3:]))
+                except np.linalg.LinAlgError:
+                    pass
                 lam *= 10
-                continue
-            R1 = rotvec_to_matrix(dx[:3]) @ R
-            t1 = t + dx[3:]
-            r1 = problem.residuals(R1, t1)
-            c1 = _cost(r1, params)
-            if np.isfinite(c1) and c1 < cost:
-                improved = True
+            if not trials:
                 break
-            lam *= 10
+            r1s = problem.residuals_batch(np.stack([q[2] for q in trials]), np.stack([q[3] for q in trials]))
+            for (lam_k, dx_k, R_k, t_k), r1 in zip(trials, r1s, strict=True):
+                c1 = _cost(r1, params)
+                if np.isfinite(c1) and c1 < cost:
+                    improved = True
+                    lam, dx, R1, t1 = lam_k, dx_k, R_k, t_k
+                    break
         if not improved:
             break
         rel = (cost - c1) / max(cost, 1e-300)
@@ -416,33 +472,37 @@ def refine_many(
             break
         Ra, ta = R[idx], t[idx]
         n = len(idx)
-        Rs = np.concatenate([Ra[:, None], np.einsum("kij,sjl->skil", small, Ra), np.repeat(Ra[:, None], 3, 1)], 1)
+        Rs = np.empty((n, 7, 3, 3))
+        Rs[:, 0] = Ra
+        Rs[:, 1:4] = small[None] @ Ra[:, None]
+        Rs[:, 4:] = Ra[:, None]
         ts = np.repeat(ta[:, None], 7, 1)
         ts[:, 4:] += h * np.eye(3)
         r = problem.residuals_batch(Rs.reshape(-1, 3, 3), ts.reshape(-1, 3)).reshape(n, 7, -1)
         r0 = r[:, 0]
         J = (r[:, 1:] - r0[:, None]) / h  # (n, 6, N)
-        A = np.einsum("skn,sln->skl", J, J)
-        g = np.einsum("skn,sn->sk", J, r0)
+        A = J @ J.transpose(0, 2, 1)
+        g = (J @ r0[..., None])[..., 0]
         c0 = np.sum(r0**2, axis=1)
-        pending = np.ones(n, bool)
+        # the four damping values (x10 each) in one batched solve and residual evaluation; per start the
+        # smallest that lowers the cost wins, exactly as if they were tried one after the other
+        lam_t = lam[idx][:, None] * _LAM_STEPS  # (n, 4)
+        dA = np.diagonal(A, axis1=1, axis2=2) + 1e-12  # (n, 6)
+        M = A[:, None] + (lam_t[..., None] * dA[:, None])[..., None] * np.eye(6)  # (n, 4, 6, 6)
+        dx = -np.linalg.solve(M, np.broadcast_to(g[:, None, :, None], (n, 4, 6, 1)))[..., 0]
+        R1 = _rotvecs_to_matrices(dx[..., :3].reshape(-1, 3)) @ np.repeat(Ra, 4, 0)
+        t1 = ta[:, None] + dx[..., 3:]
+        c1 = np.sum(problem.residuals_batch(R1, t1.reshape(-1, 3)) ** 2, axis=1).reshape(n, 4)
+        ok = np.isfinite(c1) & (c1 < c0[:, None])
+        pending = ~ok.any(axis=1)
+        acc = np.nonzero(~pending)[0]
+        k = np.argmax(ok[acc], axis=1)
+        R[idx[acc]] = R1.reshape(n, 4, 3, 3)[acc, k]
+        t[idx[acc]] = t1[acc, k]
         new_cost = c0.copy()
-        for _trial in range(4):
-            p = np.nonzero(pending)[0]
-            if len(p) == 0:
-                break
-            D = np.einsum("sk,kl->skl", np.diagonal(A[p], axis1=1, axis2=2) + 1e-12, np.eye(6))
-            dx = -np.linalg.solve(A[p] + lam[idx[p], None, None] * D, g[p][..., None])[..., 0]
-            R1 = _rotvecs_to_matrices(dx[:, :3]) @ Ra[p]
-            t1 = ta[p] + dx[:, 3:]
-            c1 = np.sum(problem.residuals_batch(R1, t1) ** 2, axis=1)
-            ok = np.isfinite(c1) & (c1 < c0[p])
-            acc = p[ok]
-            R[idx[acc]], t[idx[acc]] = R1[ok], t1[ok]
-            new_cost[acc] = c1[ok]
-            lam[idx[acc]] = np.maximum(lam[idx[acc]] / 10, 1e-9)
-            lam[idx[p[~ok]]] *= 10
-            pending[acc] = False
+        new_cost[acc] = c1[acc, k]
+        lam[idx[acc]] = np.maximum(lam_t[acc, k] / 10, 1e-9)
+        lam[idx[pending]] = lam_t[pending, 3] * 10
         rel = (c0 - new_cost) / np.maximum(c0, 1e-300)
         cost[idx] = new_cost
         done = pending | (rel < rel_tol)
@@ -527,7 +587,10 @@ def solve(
             starts = closed_form + (grid_starts(obs, lum_map, ids) if params.grid_starts else [])
         if not starts:
             continue
-        init_cost = np.array([float(np.sum(problem.residuals(R0, t0) ** 2)) for R0, t0 in starts])
+        init_cost = np.sum(
+            problem.residuals_batch(np.stack([R0 for R0, _ in starts]), np.stack([t0 for _, t0 in starts])) ** 2,
+            axis=1,
+        )
         order = np.argsort(init_cost)
         if phase == 1:
             n_cf = len(closed_form)
@@ -540,10 +603,14 @@ def solve(
             coarse = Problem(obs, lum_map, ids, params.use_points, max_points=params.coarse_points)
             coarse.object_space = True
             pooled: list[tuple[float, np.ndarray, np.ndarray]] = []
-            for Rc, tc, _ in refine_many(coarse, candidates, max_iter=20, rel_tol=1e-4):
+            conv = refine_many(coarse, candidates, max_iter=20, rel_tol=1e-4)
+            fine_cost = np.sum(
+                problem.residuals_batch(np.stack([c[0] for c in conv]), np.stack([c[1] for c in conv])) ** 2, axis=1
+            )
+            for (Rc, tc, _), fc in zip(conv, fine_cost, strict=True):
                 if any(np.linalg.norm(tc - q[2]) < 1e-3 for q in pooled):
                     continue  # same basin as a start already converged
-                pooled.append((float(np.sum(problem.residuals(Rc, tc) ** 2)), Rc, tc))
+                pooled.append((float(fc), Rc, tc))
             pooled.sort(key=lambda q: q[0])
             keep = [q for q in pooled[: params.fine_refinements] if q[0] <= params.fine_cost_ratio * pooled[0][0]]
             candidates = [(Rc, tc) for _, Rc, tc in keep]
