@@ -17,7 +17,7 @@ BENCH_SAMPLES ?= 10000
 
 # Debian packages the project needs (toolchain, simulator, flasher, native test deps).
 APT_PACKAGES := gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev libsimavrparts1 \
-                avrdude nlohmann-json3-dev gcc g++ make
+                avrdude nlohmann-json3-dev gcc g++ make python3 python3-venv
 
 .PHONY: setup apt venv test lint firmware native sim demo bench vectors clean
 
