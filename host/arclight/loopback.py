@@ -108,6 +108,7 @@ class SimLuminaire:
     def boot_edges(self, n_chips: int, settings: Settings) -> tuple[str, list[tuple[int, int]]]:
         """Reset into the saved settings, record the pins; banner and edges of `n_chips` chips from the
         first lit edge (the start of transmission)."""
+        from arclight.board.luminaire import transmission
         from arclight.board.simboard import SimBoard, SimBoardError
 
         period = chip_period(settings.rate)
@@ -119,14 +120,12 @@ class SimLuminaire:
                 banner = sim.uart_output().decode("ascii", errors="replace").splitlines()[0].rstrip("\r")
         except SimBoardError as exc:
             raise LoopbackError(str(exc)) from None
-        lit = np.nonzero(wave.channels & 0x1F)[0]
-        if lit.size == 0:
+        cycles, masks = transmission(wave)
+        if cycles.size == 0:
             raise LoopbackError("the simulated board never lit a channel")
-        origin = int(wave.cycle[lit[0]])
-        end = origin + n_chips * period
-        edges = [(int(c) - origin, int(m) & 0x1F) for c, m in zip(wave.cycle, wave.channels, strict=True)
-                 if origin <= int(c) < end]
-        return banner, edges
+        rel = cycles - cycles[0]
+        keep = rel < n_chips * period
+        return banner, list(zip(rel[keep].tolist(), masks[keep].tolist(), strict=True))
 
 
 def _rim_px(cam: Camera, lum: Luminaire, R: np.ndarray, t: np.ndarray, n: int) -> np.ndarray:
@@ -191,11 +190,12 @@ def run_loopback(seed: int = 1, max_captures: int = 600, sigma_px: float = 0.5,
     R, t = pick_pose(rng, truth, cam)
     visible = [s for s in sent if _in_view(cam, truth[str(s.id)], R, t)]
     tracks = {s.id: LuminaireTrack() for s in visible}
+    rim_v = {s.id: _rim_px(cam, truth[str(s.id)], R, t, 256)[:, 1] for s in visible}  # the pose is fixed
     captures = 0
     while captures < max_captures and any(tr.record is None for tr in tracks.values()):
         t0 = rng.uniform(0.0, 10.0)
         for s in visible:
-            v = _rim_px(cam, truth[str(s.id)], R, t, 256)[:, 1]
+            v = rim_v[s.id]
             top, rows = int(np.floor(v.min())), int(np.ceil(v.max() - v.min()))
             samples = shutter.capture(waves[s.id], t0 + top * shutter.t_row_s, rows, 200.0, rng)
             tracks[s.id].add(decode_rows(samples, shutter.rows_per_chip(s.rate)))
@@ -205,7 +205,7 @@ def run_loopback(seed: int = 1, max_captures: int = 600, sigma_px: float = 0.5,
         tr = tracks[s.id]
         rec = tr.record
         decoded[str(s.id)] = {"id": tr.luminaire_id, "record": rec, "captures": tr.captures,
-                              "rows": int(np.ptp(_rim_px(cam, truth[str(s.id)], R, t, 256)[:, 1]))}
+                              "rows": int(np.ptp(rim_v[s.id]))}
         if rec is None or tr.luminaire_id is None:
             continue
         key = str(rec.luminaire_id)

@@ -365,12 +365,10 @@ def test_watchdog_resets_a_hung_board_into_its_last_good_settings(hang_ms: float
         idle_edges = list(zip((cyc[idle] - cyc[idle][0]).tolist(), (wave.channels[idle] & 0x1F).tolist(),
                               strict=True))
         assert decode_chips(chips_from_edges(idle_edges, P0, 0, (restart - hang - 3 * MS) // P0)) == []
-    first = int(np.argmax(cyc > restart))
-    restart = int(cyc[first + np.argmax(wave.channels[first:] & 0x1F != 0)])  # first lit edge after boot
+    boot_cyc, boot_masks = transmission(wave, after_cycle=restart)  # from the first lit edge after boot
     saved = Settings(id=4242, dim=40)
     P = chip_period(saved.rate)
-    sel = cyc >= restart
-    edges = list(zip((cyc[sel] - restart).tolist(), (wave.channels[sel] & 0x1F).tolist(), strict=True))
-    n = (int(cyc[-1]) - restart) // P - 2
+    edges = list(zip((boot_cyc - boot_cyc[0]).tolist(), boot_masks.tolist(), strict=True))
+    n = (int(cyc[-1]) - int(boot_cyc[0])) // P - 2
     frames = decode_chips(chips_from_edges(edges, P, 0, n))
     assert {f.luminaire_id for f in frames if f.short} == {4242}, "after the reset the board must send the saved ID"
