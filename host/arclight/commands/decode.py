@@ -40,8 +40,7 @@ def run(args: argparse.Namespace) -> int:
         if f.frame_type == 1:
             record = assembler.add(f.payload) or record
     ids = sorted({f.luminaire_id for f in frames if f.luminaire_id is not None})
-    out = {"frames": [{"short": f.short, "type": int(f.frame_type), "payload_hex": f.payload.hex(),
-                       "start": f.start, "end": f.end} for f in frames],
+    out = {"frames": [f.as_dict() for f in frames],
            "beacon_ids": ids, "record": record.__dict__ if record else None,
            "record_missing_bytes": assembler.missing() if record is None else []}
     if args.json:

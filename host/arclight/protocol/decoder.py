@@ -30,6 +30,11 @@ class DecodedFrame:
     end: int
     short: bool
 
+    def as_dict(self) -> dict[str, object]:
+        """The form the `decode` vectors and `arclight decode --json` use."""
+        return {"short": self.short, "type": int(self.frame_type), "payload_hex": self.payload.hex(),
+                "start": self.start, "end": self.end}
+
     @property
     def luminaire_id(self) -> int | None:
         """The ID of a beacon (short or long), else None."""

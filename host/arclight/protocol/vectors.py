@@ -49,11 +49,6 @@ def xorshift32_chips(seed: int, n: int) -> list[int]:
     return chips
 
 
-def _frame_dict(f: object) -> dict:
-    return {"short": f.short, "type": int(f.frame_type), "payload_hex": f.payload.hex(), "start": f.start,
-            "end": f.end}
-
-
 def crc_cases() -> list[Case]:
     """CRC check values and a few frame-shaped inputs."""
     inputs = [b"123456789", b"", b"\x42\x00\x01", b"\x42\xff\xfe", bytes(range(23))]
@@ -286,7 +281,7 @@ def decode_cases() -> list[Case]:
         "inverted-polarity": [1 - c for c in good],
     }
     out = [_case(f"decode-{name}", "decode", {"chips": chips_to_str(ch)},
-                 {"frames": [_frame_dict(f) for f in decode_chips(ch)]}) for name, ch in streams.items()]
+                 {"frames": [f.as_dict() for f in decode_chips(ch)]}) for name, ch in streams.items()]
     for seed, n in ((1, 100000), (0xC0FFEE, 100000), (12345, 100000)):
         chips = xorshift32_chips(seed, n)
         out.append(_case(f"noise-rejection-{seed}", "noise", {"xorshift32_seed": seed, "chips": n},
