@@ -1,15 +1,51 @@
-"""Shared test helpers: the repository root and the firmware build directory."""
+"""Shared test helpers: the repository root, and the firmware builds the tests run against (made once)."""
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE = ROOT / "firmware"
 
 
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     """The repository root."""
     return ROOT
+
+
+def sim_toolchain_problem() -> str | None:
+    """Why the firmware cannot be built and run in simavr here, or None."""
+    for tool in ("make", "avr-gcc", "gcc"):
+        if shutil.which(tool) is None:
+            return f"{tool} not installed (`make setup`: gcc-avr avr-libc gcc)"
+    if not Path("/usr/include/simavr/sim_avr.h").is_file():
+        return "libsimavr-dev not installed (`make setup`)"
+    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
+        return "arduino-core-avr not installed (`make setup`)"
+    return None
+
+
+def _make(*targets: str) -> None:
+    proc = subprocess.run(["make", "-C", str(FIRMWARE), *targets], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"make {' '.join(targets)} failed:\n{proc.stdout}\n{proc.stderr}"
+
+
+@pytest.fixture(scope="session")
+def sim_built() -> None:
+    """The Uno/Nano ELFs and the simavr harness (`make -C firmware all sim`); skips without the toolchain."""
+    problem = sim_toolchain_problem()
+    if problem:
+        pytest.skip(problem)
+    _make("all", "sim")
+
+
+@pytest.fixture(scope="session")
+def native_built() -> Path:
+    """The firmware's portable code built for the host (`make -C firmware native`); its tools folder."""
+    _make("native")
+    return FIRMWARE / "build" / "native"

@@ -10,8 +10,6 @@ runs are in bench/firmware_bench.py.
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -38,32 +36,12 @@ from arclight.protocol.schedule import chip_period, cycle_chips, cycle_frames, u
 from arclight.protocol.settings import SERIAL_ADDR, Settings, load_eeprom
 
 ROOT = Path(__file__).resolve().parents[2]
-FIRMWARE = ROOT / "firmware"
 VECTORS = ROOT / "protocol" / "vectors" / "console.json"
 MS = 16_000  # cycles per millisecond
 EDGE_LIMIT = 16  # cycles: the issue's chip-edge target (1 us)
 
 
-def _missing_toolchain() -> str | None:
-    """Why the simulated board cannot run here, or None."""
-    for tool in ("make", "avr-gcc", "gcc"):
-        if shutil.which(tool) is None:
-            return f"{tool} not installed (`make setup`)"
-    if not Path("/usr/include/simavr/sim_avr.h").is_file():
-        return "libsimavr-dev not installed (`make setup`)"
-    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
-        return "arduino-core-avr not installed (`make setup`)"
-    return None
-
-
-pytestmark = [pytest.mark.sim, pytest.mark.skipif(_missing_toolchain() is not None, reason=str(_missing_toolchain()))]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def built() -> None:
-    """Build the firmware and the harness once (quick when up to date)."""
-    proc = subprocess.run(["make", "-C", str(FIRMWARE), "all", "sim"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
 
 
 def record_light(s: Settings, ms: float, input_lines: bytes | None = None) -> tuple[object, bytes]:

@@ -3,8 +3,6 @@ and its light program against the host reference, edge for edge (dimming and pat
 
 from __future__ import annotations
 
-import subprocess
-
 import pytest
 
 from arclight.loopback import LoopbackError, NativeLuminaire
@@ -13,9 +11,8 @@ from arclight.protocol.settings import Settings
 
 
 @pytest.fixture(scope="module")
-def built(repo_root):
-    subprocess.run(["make", "-s", "-C", str(repo_root / "firmware"), "native"], check=True, capture_output=True)
-    return repo_root / "firmware" / "build" / "native" / "tools" / "native_luminaire"
+def built(native_built):
+    return native_built / "tools" / "native_luminaire"
 
 
 CASES = [

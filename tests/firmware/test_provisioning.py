@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 
 import pytest
 
@@ -19,13 +18,7 @@ LAYOUT = {"schema": "arclight.layout/1", "defaults": {"dim": 60},
                           "radius_mm": 100}]}
 
 
-@pytest.fixture(scope="module")
-def built(repo_root):
-    subprocess.run(["make", "-s", "-C", str(repo_root / "firmware"), "all", "sim"], check=True,
-                   capture_output=True)
-
-
-def test_provision_writes_eeprom_and_a_second_run_writes_nothing(built, tmp_path, capsys):
+def test_provision_writes_eeprom_and_a_second_run_writes_nothing(sim_built, tmp_path, capsys):
     layout = tmp_path / "site.json"
     layout.write_text(json.dumps(LAYOUT))
     ee = tmp_path / "ee.bin"
@@ -39,7 +32,7 @@ def test_provision_writes_eeprom_and_a_second_run_writes_nothing(built, tmp_path
     assert load_eeprom(ee.read_bytes())[2] == 1  # no second save
 
 
-def test_a_refused_save_discards_the_changes_and_keeps_the_eeprom(built, tmp_path):
+def test_a_refused_save_discards_the_changes_and_keeps_the_eeprom(sim_built, tmp_path):
     ee = tmp_path / "ee.bin"
     good = parse_layout(LAYOUT)[1]
     port = open_port(f"sim://?eeprom={ee}", timeout=5.0)

@@ -28,26 +28,7 @@ SELFTEST_ELF = BUILD / "sim" / "selftest_eeprom_counter.elf"
 UNO_HEX = BUILD / "uno" / "arclight_luminaire.hex"
 
 
-def _missing_toolchain() -> str | None:
-    """Why the simulated board cannot run here, or None."""
-    for tool in ("make", "avr-gcc", "gcc"):
-        if shutil.which(tool) is None:
-            return f"{tool} not installed (`make setup`: gcc-avr avr-libc gcc)"
-    if not Path("/usr/include/simavr/sim_avr.h").is_file():
-        return "libsimavr-dev not installed (`make setup`)"
-    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino/Arduino.h").is_file():
-        return "arduino-core-avr not installed (`make setup`)"
-    return None
-
-
-pytestmark = [pytest.mark.sim, pytest.mark.skipif(_missing_toolchain() is not None, reason=str(_missing_toolchain()))]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def built() -> None:
-    """Build the firmware and the harness once (quick when up to date)."""
-    proc = subprocess.run(["make", "-C", str(FIRMWARE), "all", "sim"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
 
 
 def edge_errors(cycles: np.ndarray, period: int) -> np.ndarray:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 
 import pytest
 
@@ -11,9 +10,8 @@ from arclight.cli import main
 
 
 @pytest.fixture(scope="module")
-def built(repo_root):
-    subprocess.run(["make", "-s", "-C", str(repo_root / "firmware"), "all", "sim", "native"], check=True,
-                   capture_output=True)
+def built(sim_built, native_built):
+    """The demo runs the simulated board or the native build."""
 
 
 @pytest.mark.parametrize("firmware", ["sim", "native"])
