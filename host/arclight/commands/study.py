@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
                 plots.cdf_plot(results, list(results), s1.CDF_GRID_CM, p, STUDIES[args.name])
                 pngs.append(p)
             elif args.name == "noise":
-                xs = [0, 0.5, 1, 2, 3, 4]
+                xs = list(s1.NOISE_SIGMAS_PX)
                 p = args.out / "noise_fig9.png"
                 plots.sweep_plot(
                     results,
@@ -111,14 +111,14 @@ def run(args: argparse.Namespace) -> int:
                     results,
                     xs,
                     "sigma={}",
-                    ["semicircle:oavpa", "superior:oavpa", "circle+semicircle:vpca", "semicircle:ml", "superior:ml"],
+                    list(s1.ARC_SERIES_NAMES),
                     "noise sigma per image (px)",
                     p2,
                     "Fig. 12 style: arc length",
                 )
                 pngs += [p, p2]
             else:
-                xs = [4, 6, 8, 10, 12, 14, 16, 18]
+                xs = list(s1.RADII_CM)
                 p = args.out / "radius_fig10.png"
                 plots.sweep_plot(
                     results, xs, "R={}cm", list(s1.SWEEP_ALGORITHMS), "luminaire radius (cm)", p, "Fig. 10 style: S1"
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
                     results,
                     xs,
                     "R={}cm",
-                    ["semicircle:oavpa", "superior:oavpa", "circle+semicircle:vpca", "semicircle:ml", "superior:ml"],
+                    list(s1.ARC_SERIES_NAMES),
                     "luminaire radius (cm)",
                     p2,
                     "Fig. 13 style: arc length",

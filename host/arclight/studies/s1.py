@@ -18,6 +18,12 @@ from arclight.studies.scenes import S1Params, add_noise, s1_sample, with_orienta
 
 FIG8_ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "vimu", "aoa", "ml")
 SWEEP_ALGORITHMS = ("vpa", "pnp", "vimu", "ml")
+# Figs. 12/13: (arcs seen, algorithm) series of the noise and radius sweeps.
+ARC_SERIES = (("semicircle", "oavpa"), ("superior", "oavpa"), ("circle+semicircle", "vpca"), ("semicircle", "ml"),
+              ("superior", "ml"))
+ARC_SERIES_NAMES = tuple(f"{arcs}:{a}" for arcs, a in ARC_SERIES)
+NOISE_SIGMAS_PX = (0, 0.5, 1, 2, 3, 4)
+RADII_CM = (4, 6, 8, 10, 12, 14, 16, 18)
 DEFAULT_S1 = S1Params()
 CDF_GRID_CM = np.linspace(0, 100, 201)
 
@@ -101,36 +107,24 @@ def fig8_cases(base: S1Params = DEFAULT_S1) -> list[Case]:
     return [Case(a, base, a) for a in FIG8_ALGORITHMS]
 
 
-def noise_cases(sigmas: tuple[float, ...] = (0, 0.5, 1, 2, 3, 4)) -> list[Case]:
+def noise_cases(sigmas: tuple[float, ...] = NOISE_SIGMAS_PX) -> list[Case]:
     """Figs. 9 and 12: mean errors against the per-image noise sigma (px)."""
     cases = []
     for s in sigmas:
         for a in SWEEP_ALGORITHMS:
             cases.append(Case(f"sigma={s}:{a}", S1Params(sigma_px=s), a))
-        for arcs, a in (
-            ("semicircle", "oavpa"),
-            ("superior", "oavpa"),
-            ("circle+semicircle", "vpca"),
-            ("semicircle", "ml"),
-            ("superior", "ml"),
-        ):
+        for arcs, a in ARC_SERIES:
             cases.append(Case(f"sigma={s}:{arcs}:{a}", S1Params(sigma_px=s, arcs=arcs), a))
     return cases
 
 
-def radius_cases(radii_cm: tuple[int, ...] = (4, 6, 8, 10, 12, 14, 16, 18)) -> list[Case]:
+def radius_cases(radii_cm: tuple[int, ...] = RADII_CM) -> list[Case]:
     """Figs. 10 and 13: mean errors against the luminaire radius."""
     cases = []
     for r in radii_cm:
         p = S1Params(radius_m=r / 100)
         cases += [Case(f"R={r}cm:{a}", p, a) for a in SWEEP_ALGORITHMS]
-        for arcs, a in (
-            ("semicircle", "oavpa"),
-            ("superior", "oavpa"),
-            ("circle+semicircle", "vpca"),
-            ("semicircle", "ml"),
-            ("superior", "ml"),
-        ):
+        for arcs, a in ARC_SERIES:
             cases.append(Case(f"R={r}cm:{arcs}:{a}", replace(p, arcs=arcs), a))
     return cases
 
