@@ -14,10 +14,9 @@ import numpy as np
 from tqdm import tqdm
 
 from arclight.capture.rolling_shutter import RollingShutter
-from arclight.light.waveform import Waveform
+from arclight.light.waveform import reference_waveform
 from arclight.protocol.frames import LongFrame, ShortBeacon
 from arclight.protocol.robustness import corrupted_frames, random_streams
-from arclight.protocol.schedule import chip_period, cycle_chips, vpa_edges
 from arclight.protocol.settings import Settings
 from arclight.receiver.fringes import LuminaireTrack, decode_rows
 
@@ -27,8 +26,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 def s4_rows_grid(captures: int, seed: int, chunk: int = 4) -> list[dict]:
     """Share of single captures whose ID decodes, and captures to the whole record, against rows spanned."""
     s = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150, chunk=chunk, burst=2 if chunk >= 4 else 1)
-    n = len(cycle_chips(s))
-    w = Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
+    w = reference_waveform(s)
     rs = RollingShutter(t_row_s=10e-6, t_exp_s=10e-6)
     rng = np.random.default_rng(seed)
     out = []

@@ -6,17 +6,11 @@ import numpy as np
 import pytest
 
 from arclight.capture.rolling_shutter import RollingShutter
-from arclight.light.waveform import Waveform
-from arclight.protocol.schedule import chip_period, cycle_chips, vpa_edges
+from arclight.light.waveform import Waveform, reference_waveform
 from arclight.protocol.settings import Settings
 from arclight.receiver.fringes import LuminaireTrack, decode_rows
 
 SITE = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150)
-
-
-def _waveform(s: Settings) -> Waveform:
-    n = len(cycle_chips(s))
-    return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
 
 
 def test_lit_integral_is_exact_and_periodic():
@@ -27,7 +21,7 @@ def test_lit_integral_is_exact_and_periodic():
 
 def test_mean_light_level_equals_dimming():
     for dim in (20, 50, 80):
-        w = _waveform(SITE.with_value("dim", dim))
+        w = reference_waveform(SITE.with_value("dim", dim))
         level = w.mean_level(np.array([0.0]), np.array([w.period_cycles / w.f_cpu]), 0x01)[0]
         assert level == pytest.approx(dim / 100, abs=0.005)
 
@@ -35,7 +29,7 @@ def test_mean_light_level_equals_dimming():
 def test_large_luminaire_gives_id_and_record_in_few_captures():
     rng = np.random.default_rng(3)
     rs = RollingShutter()
-    w = _waveform(SITE)
+    w = reference_waveform(SITE)
     track = LuminaireTrack()
     while track.record is None and track.captures < 60:
         track.add(decode_rows(rs.capture(w, rng.uniform(0, 1), 800, 200.0, rng), rs.rows_per_chip(SITE.rate)))
@@ -54,7 +48,7 @@ def test_noise_only_rows_decode_nothing():
 def test_rows_of_another_rate_do_not_give_wrong_frames():
     rng = np.random.default_rng(5)
     rs = RollingShutter()
-    w = _waveform(SITE.with_value("rate", 37000))
+    w = reference_waveform(SITE.with_value("rate", 37000))
     for _ in range(100):
         got = decode_rows(rs.capture(w, rng.uniform(0, 1), 600, 200.0, rng), rs.rows_per_chip(50000))
         assert all(f.luminaire_id in (None, 17) for f in got.frames)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from arclight.protocol import F_CPU
+from arclight.protocol.schedule import chip_period, cycle_chips, vpa_edges
+from arclight.protocol.settings import Settings
 
 
 @dataclass(frozen=True)
@@ -63,3 +65,9 @@ class Waveform:
         b = np.asarray(t1_s) * self.f_cpu
         width = np.maximum(b - a, 1e-9)
         return (self.lit_integral(b, channel_mask) - self.lit_integral(a, channel_mask)) / width
+
+
+def reference_waveform(s: Settings) -> Waveform:
+    """The protocol reference's light for `s`: one schedule cycle (SPEC §3.3), repeating."""
+    n = len(cycle_chips(s))
+    return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
