@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from arclight.camera import Camera
+from arclight.camera.presets import S2_CAMERA
 from arclight.capture.rolling_shutter import RollingShutter
 from arclight.light.waveform import Waveform
 from arclight.paths import firmware_build
@@ -32,7 +33,6 @@ from arclight.protocol.schedule import chip_period, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.fringes import LuminaireTrack, decode_rows
 
-S2_CAMERA = Camera(4160, 3120, 3091.07, 3091.07, 2080.0, 1560.0, pixel_pitch_m=1.12e-6, row_time_s=10e-6)
 SITE_CENTRES_MM = ((2000, 2000, 3000), (6000, 2000, 3000), (2000, 4000, 3000), (6000, 4000, 3000))
 
 

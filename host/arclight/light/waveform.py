@@ -71,3 +71,12 @@ def reference_waveform(s: Settings) -> Waveform:
     """The protocol reference's light for `s`: one schedule cycle (SPEC §3.3), repeating."""
     n = len(cycle_chips(s))
     return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
+
+
+def transmission_waveform(s: Settings, duration_s: float = 2.0) -> Waveform:
+    """The reference's light from the start of transmission for `duration_s`, repeating after it.
+
+    Longer than one schedule cycle on purpose: the space-time patterns (SPEC §5.2) switch every `period` ms,
+    which one cycle of the schedule does not show."""
+    n = max(int(round(duration_s * F_CPU / chip_period(s.rate))), len(cycle_chips(s)))
+    return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)

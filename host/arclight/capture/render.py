@@ -1,0 +1,242 @@
+"""Rolling-shutter image renderer: luminaires of a map, each with its own light, seen by a `CameraModel`.
+
+Each image row integrates the light over its own exposure window (SPEC §1.3): row r starts at
+`shutter.row_start_s(r)` and the row's value is the mean lit level of every channel over
+`[start, start + exposure]`, times the channel's radiance at the pixel (`capture.shape`). Geometry is exact
+perspective through the lens model (every pixel's ray meets the luminaire plane), supersampled at the rim;
+then optical blur, vignetting, diffuser glow, ambient light, an occluder, shot and read noise, saturation
+with blooming along columns, quantisation, a Bayer mosaic and JPEG where asked. Only the luminaires' regions
+are rendered over a flat noisy background, so a 4160 x 3120 capture costs little more than its noise.
+
+Radiometry: a lamp's `brightness` is its fully-lit body radiance in electrons per pixel per second at the
+capture's ISO; `ambient_e_per_s` lights the ceiling. The capture's ISO (`iso_gain`) multiplies both, as a
+phone app that sets a short fringe exposure raises the ISO to keep the lamps bright.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from arclight.camera.model import CameraModel
+from arclight.capture.shape import LuminaireShape, load_shape
+from arclight.light.waveform import Waveform
+from arclight.positioning.map import Luminaire
+
+
+@dataclass(frozen=True)
+class SceneLuminaire:
+    """A luminaire in the scene: map geometry, emitting shape, its light, brightness and clock offset."""
+
+    geometry: Luminaire
+    light: Waveform | None = None  # None: steadily lit
+    shape: LuminaireShape = field(default_factory=load_shape)
+    brightness_e_per_s: float = 3.0e8  # body fully lit (e-/px/s at ISO 1): 10 us -> 3000 e-
+    t_offset_s: float = 0.0  # the light's time 0 on the scene clock (luminaires run unsynchronised)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the camera looks at: luminaires, ambient light, and an optional occluder (image polygon, px)."""
+
+    luminaires: tuple[SceneLuminaire, ...]
+    ambient_e_per_s: float = 2.0e5  # ceiling lit by the room: 10 us -> 2 e-, 6.67 ms -> 1300 e-
+    occluder_px: np.ndarray | None = None  # (N,2) polygon in raw image pixels that blocks the luminaires
+
+
+@dataclass(frozen=True)
+class Exposure:
+    """One capture's settings: first row's exposure start on the scene clock, exposure time and ISO gain."""
+
+    t0_s: float
+    exposure_s: float
+    iso_gain: float = 1.0
+
+
+@dataclass(frozen=True)
+class Rendered:
+    """A rendered capture: the image (uint8/uint16, grey or Bayer raw) and its ground truth."""
+
+    image: np.ndarray
+    exposure: Exposure
+    truth: list[dict]
+
+
+def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
+         margin_px: int) -> tuple[int, int, int, int] | None:
+    """Pixel box (x0, y0, x1, y1) holding the luminaire's emitting extent, or None when out of view."""
+    g = lum.geometry
+    ext = lum.shape.extent
+    ang = np.linspace(0, 2 * np.pi, 72, endpoint=False)
+    u, v, _ = g.axes
+    P = g.centre_m + ext * g.radius_m * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
+    P_c = cam.intrinsics.world_to_camera(P, R_c_w, t_c_w)
+    if np.any(P_c[:, 2] <= 1e-3):
+        return None
+    uv = cam.distort(cam.intrinsics.project_camera(P_c))
+    x0, y0 = np.floor(uv.min(axis=0)).astype(int) - margin_px
+    x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + margin_px + 1
+    x0, y0 = max(x0, 0), max(y0, 0)
+    x1, y1 = min(x1, cam.width_px), min(y1, cam.height_px)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return int(x0), int(y0), int(x1), int(y1)
+
+
+def plane_homography(cam: CameraModel, lum: Luminaire, R_c_w: np.ndarray, t_c_w: np.ndarray) -> np.ndarray:
+    """H with (u, v, 1) ~ H (a, b, 1): luminaire-frame points (units of R) -> ideal pinhole pixels."""
+    u, v, _ = lum.axes
+    R_w_c = np.asarray(R_c_w).T
+    cols = np.stack([R_w_c @ (lum.radius_m * u), R_w_c @ (lum.radius_m * v), R_w_c @ (lum.centre_m - t_c_w)], 1)
+    return cam.intrinsics.K @ cols
+
+
+def _plane_coords(cam: CameraModel, lum: Luminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
+                  uv_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Raw pixels -> luminaire-frame (a, b) in units of R where each pixel's ray meets the luminaire plane."""
+    uv = cam.undistort(uv_raw.reshape(-1, 2)) if cam.has_distortion else uv_raw.reshape(-1, 2)
+    Hi = np.linalg.inv(plane_homography(cam, lum, R_c_w, t_c_w))
+    x = uv[:, 0].astype(np.float32)
+    y = uv[:, 1].astype(np.float32)
+    h = Hi.astype(np.float32)
+    w = h[2, 0] * x + h[2, 1] * y + h[2, 2]
+    a = (h[0, 0] * x + h[0, 1] * y + h[0, 2]) / w
+    b = (h[1, 0] * x + h[1, 1] * y + h[1, 2]) / w
+    # the ray meets the plane in front of the camera where w has the sign it has at the centre's image
+    w_centre = (Hi @ (cam.intrinsics.K @ (np.asarray(R_c_w).T @ (lum.centre_m - t_c_w))))[2]
+    return a, b, (w * np.sign(w_centre)) > 0
+
+
+def _supersample(h: int, w: int, x0: int, y0: int, ss: int) -> np.ndarray:
+    """Sub-pixel sample centres of a box, (h*ss*w*ss, 2) raw pixels, row-major by sub-row."""
+    off = (np.arange(ss) + 0.5) / ss - 0.5
+    xs = x0 + (np.arange(w)[:, None] + off[None, :]).ravel()
+    ys = y0 + (np.arange(h)[:, None] + off[None, :]).ravel()
+    X, Y = np.meshgrid(xs, ys)
+    return np.stack([X.ravel(), Y.ravel()], axis=1)
+
+
+def luminaire_radiance(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
+                       box: tuple[int, int, int, int], ss: int = 3) -> np.ndarray:
+    """(n_channels, h, w) per-channel radiance weights of the box's pixels (area-averaged over ss x ss)."""
+    x0, y0, x1, y1 = box
+    h, w = y1 - y0, x1 - x0
+    a, b, front = _plane_coords(cam, lum.geometry, R_c_w, t_c_w, _supersample(h, w, x0, y0, ss))
+    W = lum.shape.radiance(a, b) * front.astype(np.float32)
+    W = W.reshape(lum.shape.n_channels, h, ss, w, ss)
+    return W.mean(axis=(2, 4))
+
+
+def row_levels(cam: CameraModel, lum: SceneLuminaire, exposure: Exposure, rows: np.ndarray) -> np.ndarray:
+    """(n_channels, len(rows)) mean lit level of each channel during each image row's exposure."""
+    n = lum.shape.n_channels
+    if lum.light is None:
+        return np.ones((n, len(rows)))
+    start = cam.shutter.row_start_s(rows, cam.height_px, exposure.t0_s) - lum.t_offset_s
+    end = start + exposure.exposure_s
+    return np.stack([lum.light.mean_level(start, end, 1 << k) for k in range(n)])
+
+
+def _vignetting(cam: CameraModel, box: tuple[int, int, int, int]) -> np.ndarray | float:
+    if cam.sensor.vignetting <= 0:
+        return 1.0
+    x0, y0, x1, y1 = box
+    c = cam.intrinsics
+    X, Y = np.meshgrid(np.arange(x0, x1) - c.cx_px, np.arange(y0, y1) - c.cy_px)
+    r2 = (X**2 + Y**2) / (c.cx_px**2 + c.cy_px**2)
+    return (1.0 - cam.sensor.vignetting * r2).astype(np.float32)
+
+
+def _occluder_mask(scene: Scene, box: tuple[int, int, int, int]) -> np.ndarray | float:
+    if scene.occluder_px is None:
+        return 1.0
+    x0, y0, x1, y1 = box
+    m = np.ones((y1 - y0, x1 - x0), dtype=np.uint8)
+    poly = np.round((np.asarray(scene.occluder_px, dtype=float) - [x0, y0]) * 16).astype(np.int32)
+    cv2.fillPoly(m, [poly], 0, lineType=cv2.LINE_AA, shift=4)
+    return m.astype(np.float32)
+
+
+def _bloom(e: np.ndarray, full_well: float) -> np.ndarray:
+    """Charge above the full well spills up and down its column into the neighbouring pixels."""
+    excess = np.maximum(e - full_well, 0.0)
+    if not excess.any():
+        return e
+    out = np.minimum(e, full_well)
+    spill = excess / 2
+    for direction in (1, -1):
+        carry = spill.copy()
+        for _ in range(64):
+            carry = np.roll(carry, direction, axis=0)
+            carry[0 if direction == 1 else -1] = 0.0
+            room = np.maximum(full_well - out, 0.0)
+            take = np.minimum(room, carry)
+            out += take
+            carry -= take
+            if not carry.any():
+                break
+    return out
+
+
+def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, exposure: Exposure,
+           rng: np.random.Generator) -> Rendered:
+    """One capture: a grey DN image (white lamps: what a demosaiced sensor gives as luminance) + truth."""
+    sen = cam.sensor
+    H, W = cam.height_px, cam.width_px
+    iso = exposure.iso_gain
+    gain = sen.gain_dn_per_e * iso
+    bg_e = scene.ambient_e_per_s * exposure.exposure_s
+    vig_full = _vignetting(cam, (0, 0, W, H))
+    dn = rng.standard_normal((H, W), dtype=np.float32)
+    dn *= np.float32(gain) * np.sqrt(bg_e * vig_full + sen.read_noise_e**2).astype(np.float32)
+    dn += (bg_e * vig_full * gain + sen.black_level_dn)
+    blur_margin = int(np.ceil(4 * sen.blur_sigma_px)) + 2
+    truth = []
+    for lum in scene.luminaires:
+        box = _roi(cam, lum, R_c_w, t_c_w, blur_margin)
+        truth.append(_truth(cam, lum, R_c_w, t_c_w, exposure, box))
+        if box is not None:
+            _render_box(cam, scene, lum, R_c_w, t_c_w, exposure, box, dn, rng)
+    np.clip(dn, 0, sen.max_dn, out=dn)
+    img = np.rint(dn, out=dn).astype(np.uint8 if sen.bit_depth == 8 else np.uint16)
+    return Rendered(img, exposure, truth)
+
+
+def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
+                exposure: Exposure, box: tuple[int, int, int, int], dn: np.ndarray,
+                rng: np.random.Generator) -> None:
+    """Electrons of one luminaire's box (over what is there already), then noise, well and DN, in place."""
+    sen = cam.sensor
+    x0, y0, x1, y1 = box
+    Wt = luminaire_radiance(cam, lum, R_c_w, t_c_w, box)
+    L = row_levels(cam, lum, exposure, np.arange(y0, y1)).astype(np.float32)
+    e = np.float32(lum.brightness_e_per_s * exposure.exposure_s) * np.einsum("khw,kh->hw", Wt, L)
+    if sen.blur_sigma_px > 0:
+        e = cv2.GaussianBlur(e, (0, 0), sen.blur_sigma_px, borderType=cv2.BORDER_REPLICATE)
+    e = e * _occluder_mask(scene, box) * _vignetting(cam, box)
+    gain = sen.gain_dn_per_e * exposure.iso_gain
+    # what the box holds already (background, overlapping lamps), back in electrons at this ISO
+    e += np.maximum((dn[y0:y1, x0:x1] - sen.black_level_dn) / gain, 0.0)
+    e = e * np.float32(exposure.iso_gain)
+    well = np.float32(sen.full_well_e)
+    if sen.bloom:
+        e = _bloom(e, well)
+    np.minimum(e, well, out=e)
+    noise = rng.standard_normal(e.shape, dtype=np.float32) * np.sqrt(e + sen.read_noise_e**2)
+    dn[y0:y1, x0:x1] = (e + noise) * np.float32(sen.gain_dn_per_e) + sen.black_level_dn
+
+
+def _truth(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray, exposure: Exposure,
+           box: tuple[int, int, int, int] | None) -> dict:
+    """Ground truth of one luminaire in one capture: G', M', the rim (px), rows spanned, first row time."""
+    g = lum.geometry
+    rim = cam.project(g.rim(np.linspace(0, 2 * np.pi, 64, endpoint=False)), R_c_w, t_c_w)
+    pts = {k: cam.project(v[None], R_c_w, t_c_w)[0].tolist() for k, v in (("G", g.centre_m), ("M", g.mark))}
+    inside = cam.intrinsics.inside(rim)
+    return {"id": g.id, "in_view": box is not None, "whole": bool(box is not None and inside.all()),
+            "box_px": list(box) if box else None, "G_px": pts["G"], "M_px": pts["M"],
+            "rim_px": np.round(rim, 3).tolist(), "rows": float(np.ptp(rim[:, 1])),
+            "first_row_start_s": float(cam.shutter.row_start_s(np.array([max(rim[:, 1].min(), 0)]),
+                                                               cam.height_px, exposure.t0_s)[0])}

@@ -1,0 +1,67 @@
+"""Stage 7, frequency: a frequency beacon's fringes (SPEC §5.3, Luxapose style) -> its frequency in Hz.
+
+The rows sample the light at the row rate; the fundamental of the lamp's square wave is the periodogram's
+peak. The coarse peak of a zero-padded FFT is refined by maximising the periodogram itself (the maximum
+likelihood frequency of a tone in white noise), so a window of a few periods still gives well under 1 %.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+
+@dataclass(frozen=True)
+class FrequencyEstimate:
+    """A beacon's frequency (Hz), its peak-to-floor ratio (dB), and the samples used."""
+
+    freq_hz: float
+    snr_db: float
+    samples: int
+
+
+def _power(x: np.ndarray, t: np.ndarray, f: float) -> float:
+    z = np.exp(-2j * np.pi * f * t) @ x
+    return float(abs(z) ** 2)
+
+
+def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 200.0,
+                       f_max_hz: float | None = None) -> FrequencyEstimate | None:
+    """The strongest tone of a row signal between f_min and f_max (default: 0.45 of the row rate)."""
+    x = np.asarray(level, dtype=float)
+    x = x[np.isfinite(x)]
+    n = x.size
+    if n < 16:
+        return None
+    x = x - x.mean()
+    if not np.any(x):
+        return None
+    f_row = 1.0 / row_time_s
+    f_max = f_max_hz or 0.45 * f_row
+    pad = 1 << int(np.ceil(np.log2(n * 16)))
+    spec = np.abs(np.fft.rfft(x * np.hanning(n), pad)) ** 2
+    freqs = np.fft.rfftfreq(pad, row_time_s)
+    band = (freqs >= f_min_hz) & (freqs <= f_max)
+    if not band.any():
+        return None
+    k = int(np.flatnonzero(band)[np.argmax(spec[band])])
+    f0 = freqs[k]
+    t = np.arange(n) * row_time_s
+    bin_hz = f_row / n
+    res = minimize_scalar(lambda f: -_power(x, t, f), bounds=(max(f0 - bin_hz, f_min_hz), f0 + bin_hz),
+                          method="bounded", options={"xatol": 1e-4 * bin_hz})
+    f = float(res.x)
+    floor = float(np.median(spec[band])) + 1e-12
+    return FrequencyEstimate(f, float(10 * np.log10(spec[k] / floor)), n)
+
+
+def match_frequency(freq_hz: float, table: dict[str, float], tolerance: float = 0.03) -> str | None:
+    """The map luminaire whose `freq_hz` is nearest, if within the relative tolerance (real lamps drift)."""
+    best, err = None, tolerance
+    for lid, f in table.items():
+        e = abs(freq_hz / f - 1.0)
+        if e < err:
+            best, err = lid, e
+    return best

@@ -1,0 +1,95 @@
+"""Stage 3, fringe: a region's rows -> the light's level per row, in readout order, and the chip clock.
+
+Each row's value is the median of every pixel of the region in that row (every column, not the middle one:
+robust to the bright strips and to the rim's blur), less the background. A row with too few pixels is NaN.
+The chip clock is the nominal rate (SPEC §1.2 default) unless the run lengths say otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arclight.camera.model import Shutter
+from arclight.receiver.image.regions import Region
+
+DEFAULT_CHIP_RATE = 50_000.0
+
+
+@dataclass(frozen=True)
+class RowSignal:
+    """One region's fringe signal: image rows (readout order), level per row (DN above background)."""
+
+    rows: np.ndarray  # image row index of each sample, in readout order
+    level: np.ndarray  # float, NaN where the row has too few pixels
+    t_first_s: float  # exposure start of rows[0] relative to the capture's first read row
+
+    def contiguous(self) -> tuple[np.ndarray, np.ndarray]:
+        """The longest run of finite samples: (rows, levels)."""
+        ok = np.isfinite(self.level)
+        if not ok.any():
+            return self.rows[:0], self.level[:0]
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+        starts, ends = edges[::2], edges[1::2]
+        k = int(np.argmax(ends - starts))
+        return self.rows[starts[k]:ends[k]], self.level[starts[k]:ends[k]]
+
+
+def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: int,
+               min_pixels: int = 3) -> RowSignal:
+    """Per-row median over the region's pixels (trimmed by one pixel at each end of the row)."""
+    x0, y0, x1, y1 = region.box
+    roi = grey[y0:y1, x0:x1]
+    m = region.mask.copy()
+    # trim the blurred rim: drop the first and last pixel of each row's run
+    left = np.roll(m, 1, axis=1)
+    left[:, 0] = False
+    right = np.roll(m, -1, axis=1)
+    right[:, -1] = False
+    inner = m & left & right
+    vals = np.where(inner, roi, np.nan)
+    counts = inner.sum(axis=1)
+    with np.errstate(all="ignore"):
+        level = np.nanmedian(np.where(counts[:, None] > 0, vals, 0.0), axis=1) - region.background_dn
+    level[counts < min_pixels] = np.nan
+    rows = np.arange(y0, y1)
+    if shutter.readout == "bottom-up":
+        rows, level = rows[::-1], level[::-1]
+    t_first = float(shutter.row_start_s(rows[:1], height_px)[0])
+    return RowSignal(rows, level, t_first)
+
+
+def normalised(level: np.ndarray) -> np.ndarray:
+    """Levels scaled so OFF ~ 0 and ON ~ 1 from the signal's own histogram (survives dimming and ambient)."""
+    finite = level[np.isfinite(level)]
+    if finite.size == 0:
+        return level
+    lo, hi = np.percentile(finite, [3, 97])
+    return (level - lo) / max(hi - lo, 1e-6)
+
+
+def estimate_rows_per_chip(level: np.ndarray) -> float | None:
+    """Rows per chip from the run lengths of the thresholded signal (Manchester runs are 1, 2 or 3 chips)."""
+    x = normalised(level)
+    x = x[np.isfinite(x)]
+    if x.size < 16:
+        return None
+    b = x > 0.5
+    edges = np.flatnonzero(np.diff(b.astype(int))) + 1
+    runs = np.diff(edges)
+    if runs.size < 6:
+        return None
+    one = np.percentile(runs, 25)
+    near = runs[(runs > 0.6 * one) & (runs < 1.5 * one)]
+    return float(near.mean()) if near.size else float(one)
+
+
+def candidate_rows_per_chip(shutter: Shutter, level: np.ndarray, chip_rates: tuple[float, ...] = ()) -> list[float]:
+    """Rows-per-chip values to try: the given/default chip rates, then the run-length estimate."""
+    rates = chip_rates or (DEFAULT_CHIP_RATE,)
+    out = [1.0 / (r * shutter.row_time_s) for r in rates]
+    est = estimate_rows_per_chip(level)
+    if est is not None and all(abs(est / c - 1) > 0.03 for c in out):
+        out.append(est)
+    return out

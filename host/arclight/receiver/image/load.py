@@ -1,0 +1,91 @@
+"""Stage 1, load: an image file -> a linear grey image in DN, with what the file says about itself.
+
+PNG or JPEG (also TIFF, BMP), 8- or 16-bit, grey or colour (colour -> luminance), EXIF orientation applied.
+sRGB-encoded files (8-bit phone JPEGs) are linearised when the camera's sensor says `transfer: srgb`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+MAX_PIXELS = 250_000_000  # refuse decompression bombs: a 200 MP phone photo fits
+
+
+class ImageError(ValueError):
+    """An image cannot be read or used; the message names the file and the way out."""
+
+
+@dataclass(frozen=True)
+class LoadedImage:
+    """A capture's pixels as the receiver uses them: float32 DN, grey, plus the file's facts."""
+
+    path: str
+    grey: np.ndarray  # (H, W) float32, DN at the file's bit depth
+    bit_depth: int
+    channels: int
+
+    @property
+    def max_dn(self) -> float:
+        """Full scale of the file's samples."""
+        return float((1 << self.bit_depth) - 1)
+
+
+def _check_header(path: Path) -> None:
+    try:
+        with path.open("rb") as f:
+            head = f.read(16)
+    except OSError as e:
+        raise ImageError(f"{path}: cannot read: {e.strerror}") from None
+    if not head:
+        raise ImageError(f"{path}: empty file; give a PNG or JPEG capture")
+    known = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")
+    if not head.startswith(known):
+        raise ImageError(f"{path}: not a PNG, JPEG, TIFF or BMP image (first bytes {head[:4].hex()}); "
+                         "observations JSON goes to `arclight locate OBS.json`")
+
+
+def load_image(path: str | Path) -> LoadedImage:
+    """Read one capture; ImageError names what is wrong (missing, not an image, truncated, too big)."""
+    p = Path(path)
+    if not p.exists():
+        raise ImageError(f"{p}: no such file")
+    if p.is_dir():
+        raise ImageError(f"{p}: is a folder; give image files")
+    _check_header(p)
+    img = cv2.imread(str(p), cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR)
+    if img is None or img.size == 0:
+        raise ImageError(f"{p}: truncated or corrupt image (OpenCV could not decode it)")
+    if img.shape[0] * img.shape[1] > MAX_PIXELS:
+        raise ImageError(f"{p}: {img.shape[1]} x {img.shape[0]} px is over the {MAX_PIXELS // 10**6} MP limit")
+    if img.dtype == np.uint8:
+        depth = 8
+    elif img.dtype == np.uint16:
+        depth = 16
+    else:
+        raise ImageError(f"{p}: {img.dtype} samples are not supported; save 8- or 16-bit PNG/JPEG")
+    channels = 1 if img.ndim == 2 else img.shape[2]
+    if channels == 4:
+        img = img[:, :, :3]
+    if img.ndim == 3:
+        grey = img.astype(np.float32) @ np.array([0.114, 0.587, 0.299], dtype=np.float32)  # BGR luminance
+    else:
+        grey = img.astype(np.float32)
+    return LoadedImage(str(p), grey, depth, channels)
+
+
+def srgb_to_linear(grey: np.ndarray, max_dn: float) -> np.ndarray:
+    """Undo the sRGB transfer curve (values stay in DN of the same full scale)."""
+    x = np.clip(grey / max_dn, 0.0, 1.0)
+    lin = np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
+    return (lin * max_dn).astype(np.float32)
+
+
+def linear_to_srgb(grey: np.ndarray, max_dn: float) -> np.ndarray:
+    """The sRGB transfer curve, for renders that imitate phone JPEGs."""
+    x = np.clip(grey / max_dn, 0.0, 1.0)
+    enc = np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)
+    return (enc * max_dn).astype(np.float32)

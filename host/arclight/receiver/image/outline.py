@@ -1,0 +1,92 @@
+"""Stage 5, outline: sub-pixel rim points of a luminaire, from the long exposure or the fringes alone.
+
+Long exposure: rays from the region's centre; along each the last crossing of the half level between the
+disc's body and the background (bilinear samples every 0.25 px). Short exposure only: the left and right
+half-level crossings of each lit row (a row's own level, as fringes give). Points near the image edge or in
+saturated bloom are dropped; an occluder's false edges are left to the robust ellipse fit.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from arclight.receiver.image.regions import Region
+
+
+def _half_crossing(profile: np.ndarray, half: float) -> float | None:
+    """Index (fractional) of the last fall of `profile` through `half`, or None."""
+    above = profile >= half
+    idx = np.flatnonzero(above[:-1] & ~above[1:])
+    if idx.size == 0:
+        return None
+    i = int(idx[-1])
+    a, b = profile[i], profile[i + 1]
+    return i + (a - half) / (a - b) if a != b else float(i)
+
+
+def rim_from_rays(grey: np.ndarray, region: Region, n_rays: int = 180, saturation_dn: float | None = None,
+                  edge_margin_px: float = 2.0) -> np.ndarray:
+    """(N, 2) rim points (raw pixels) of a smoothly lit luminaire (long exposure)."""
+    x0, y0, x1, y1 = region.box
+    ys, xs = np.nonzero(region.mask)
+    c = np.array([xs.mean() + x0, ys.mean() + y0])
+    r_max = 0.5 * np.hypot(x1 - x0, y1 - y0)
+    inside = grey[y0:y1, x0:x1][region.mask]
+    body = float(np.median(inside))
+    half = region.background_dn + 0.5 * (body - region.background_dn)
+    step = 0.25
+    radii = np.arange(0.0, r_max, step, dtype=np.float32)
+    ang = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    dirs = np.stack([np.cos(ang), np.sin(ang)], 1).astype(np.float32)
+    mx = (c[0] + dirs[:, 0:1] * radii[None, :]).astype(np.float32)
+    my = (c[1] + dirs[:, 1:2] * radii[None, :]).astype(np.float32)
+    prof = cv2.remap(grey, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    H, W = grey.shape
+    pts = []
+    for k in range(n_rays):
+        p = prof[k]
+        good = np.isfinite(p)
+        if not good.all():
+            p = p[: int(np.argmin(good))]
+        s = _half_crossing(p, half)
+        if s is None:
+            continue
+        r = s * step
+        u, v = c + dirs[k] * r
+        if not (edge_margin_px <= u <= W - 1 - edge_margin_px and edge_margin_px <= v <= H - 1 - edge_margin_px):
+            continue
+        if saturation_dn is not None and np.nanmax(p[max(int(s) - 8, 0): int(s) + 1]) >= saturation_dn:
+            continue  # the edge lies in saturated bloom: its position is not the rim's
+        pts.append((u, v))
+    return np.array(pts, dtype=float).reshape(-1, 2)
+
+
+def rim_from_rows(grey: np.ndarray, region: Region, row_level: np.ndarray, edge_margin_px: float = 2.0,
+                  min_level: float = 0.6) -> np.ndarray:
+    """(N, 2) rim points from the left and right edges of each lit row (fringe images)."""
+    x0, y0, x1, y1 = region.box
+    roi = grey[y0:y1, x0:x1]
+    H, W = grey.shape
+    finite = row_level[np.isfinite(row_level)]
+    if finite.size == 0:
+        return np.zeros((0, 2))
+    on = np.percentile(finite, 97)
+    pts = []
+    for i in range(roi.shape[0]):
+        lvl = row_level[i]
+        if not np.isfinite(lvl) or lvl < min_level * on:
+            continue
+        row = roi[i]
+        half = region.background_dn + 0.5 * lvl
+        cols = np.flatnonzero(region.mask[i])
+        if cols.size < 4:
+            continue
+        mid = int(np.median(cols))
+        right = _half_crossing(row[mid:], half)
+        left = _half_crossing(row[: mid + 1][::-1], half)
+        for u in ([mid + right] if right is not None else []) + ([mid - left] if left is not None else []):
+            uu, vv = u + x0, i + y0
+            if edge_margin_px <= uu <= W - 1 - edge_margin_px and edge_margin_px <= vv <= H - 1 - edge_margin_px:
+                pts.append((uu, vv))
+    return np.array(pts, dtype=float).reshape(-1, 2)

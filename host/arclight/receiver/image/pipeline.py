@@ -1,0 +1,289 @@
+"""Stage 8, pipeline: captures of one pose -> luminaires tracked over captures -> `Observations`.
+
+A `Capture` (a loaded image, the camera, its first row's time, its exposure) goes in; per capture each region
+is matched to a luminaire track by position (the pose is the same for the captures of one fix, as in the
+V-PA prototype's dual exposure). Short exposures feed the fringe decoder (IDs, records) or the frequency
+estimator; long exposures give the rim and the strips. `observations()` turns the tracks into the
+positioning input, with a confidence and the reasons for what is missing, per luminaire.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arclight.camera.model import CameraModel
+from arclight.geometry.conics import ConicFitError, fit_conic, fit_conic_robust, sampson_distance
+from arclight.positioning.observations import LuminaireObservation, Observations
+from arclight.protocol.record import LocationRecord
+from arclight.receiver.fringes import LuminaireTrack, decode_rows
+from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency, match_frequency
+from arclight.receiver.image.fringe import candidate_rows_per_chip, row_signal
+from arclight.receiver.image.load import LoadedImage, srgb_to_linear
+from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
+from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
+from arclight.receiver.image.regions import Region, RegionParams, find_regions
+
+LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, the capture is for geometry
+
+
+@dataclass(frozen=True)
+class Capture:
+    """One image as the receiver takes it: pixels, camera, first read row's exposure start, exposure."""
+
+    image: LoadedImage
+    camera: CameraModel
+    t0_s: float = 0.0
+    exposure_s: float | None = None  # None: the camera's; decides long (geometry) or short (fringes)
+
+    @property
+    def is_long(self) -> bool:
+        """A geometry capture (long exposure) rather than a fringe capture."""
+        exp = self.exposure_s if self.exposure_s is not None else self.camera.shutter.exposure_s
+        return exp >= LONG_EXPOSURE_MIN_S
+
+    def linear(self) -> np.ndarray:
+        """The pixels in linear DN (sRGB undone when the camera's sensor says so)."""
+        if self.camera.sensor.transfer == "srgb":
+            return srgb_to_linear(self.image.grey, self.image.max_dn)
+        return self.image.grey
+
+
+@dataclass
+class Track:
+    """One luminaire followed over the captures of a fix."""
+
+    centroid_px: np.ndarray
+    radius_px: float
+    fringe: LuminaireTrack = field(default_factory=LuminaireTrack)
+    patterns: PatternTrack = field(default_factory=PatternTrack)
+    rim_long: list[np.ndarray] = field(default_factory=list)
+    rim_short: list[np.ndarray] = field(default_factory=list)
+    freqs: list[FrequencyEstimate] = field(default_factory=list)
+    rows: int = 0
+    short_captures: int = 0
+    long_captures: int = 0
+    touches_edge: bool = False
+
+    @property
+    def record(self) -> LocationRecord | None:
+        """The whole location record, once assembled."""
+        return self.fringe.record
+
+    @property
+    def beacon_id(self) -> int | None:
+        """The ID the fringes carry (beacons or the record)."""
+        return self.fringe.luminaire_id
+
+    def frequency(self) -> float | None:
+        """Median frequency over the captures (Hz) when it is a steady tone (a frequency beacon), else None:
+        one capture needs a clean peak (> 25 dB), several must agree within 1 %."""
+        if not self.freqs:
+            return None
+        f = np.array([e.freq_hz for e in self.freqs])
+        med = float(np.median(f))
+        if len(f) == 1:
+            return med if self.freqs[0].snr_db > 25 else None
+        return med if np.ptp(f) / med < 0.01 else None
+
+
+@dataclass(frozen=True)
+class ReceiverParams:
+    """Image receiver settings; defaults in one place."""
+
+    regions: RegionParams = RegionParams()
+    chip_rates: tuple[float, ...] = ()  # empty: SPEC's default rate, then the run-length estimate
+    rim_rays: int = 180
+    max_long_captures: int = 4  # rim points pooled from at most this many long exposures
+
+
+class ImageReceiver:
+    """Feed captures of one pose with `add`; read `tracks` and `observations()`."""
+
+    def __init__(self, params: ReceiverParams = ReceiverParams()) -> None:
+        self.params = params
+        self.tracks: list[Track] = []
+        self.timing_ms: dict[str, float] = {}
+        self.camera: CameraModel | None = None
+
+    def _time(self, stage: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        self.timing_ms[stage] = self.timing_ms.get(stage, 0.0) + 1e3 * (t1 - t0)
+        return t1
+
+    def _track_for(self, region: Region) -> Track:
+        c = region.centroid_px
+        r = float(np.sqrt(region.area_px / np.pi))
+        for tr in self.tracks:
+            if np.linalg.norm(tr.centroid_px - c) < 0.5 * max(tr.radius_px, r):
+                return tr
+        tr = Track(c, r)
+        self.tracks.append(tr)
+        return tr
+
+    def add(self, cap: Capture) -> None:
+        """Decode one capture into the tracks."""
+        self.camera = self.camera or cap.camera
+        t = time.perf_counter()
+        grey = cap.linear()
+        regions = find_regions(grey, self.params.regions)
+        t = self._time("regions", t)
+        for region in regions:
+            tr = self._track_for(region)
+            tr.touches_edge |= region.touches_edge
+            if cap.is_long:
+                self._add_long(tr, grey, region, cap)
+            else:
+                self._add_short(tr, grey, region, cap)
+        self._time("luminaires", t)
+
+    def _add_short(self, tr: Track, grey: np.ndarray, region: Region, cap: Capture) -> None:
+        cam = cap.camera
+        sig = row_signal(grey, region, cam.shutter, cam.height_px)
+        rows, level = sig.contiguous()
+        tr.short_captures += 1
+        tr.rows = max(tr.rows, len(rows))
+        best = None
+        for rpc in candidate_rows_per_chip(cam.shutter, level, self.params.chip_rates):
+            dec = decode_rows(level, rpc)
+            if dec.frames and (best is None or len(dec.frames) > len(best.frames)):
+                best = dec
+        if best is not None:
+            tr.fringe.add(best)
+        else:
+            tr.fringe.captures += 1
+            f = estimate_frequency(level, cam.shutter.row_time_s)
+            if f is not None and f.snr_db > 15:
+                tr.freqs.append(f)
+        x0, y0, x1, y1 = region.box
+        full = np.full(y1 - y0, np.nan)
+        full[sig.rows - y0] = sig.level
+        tr.rim_short.append(cam.undistort(rim_from_rows(grey, region, full)))
+
+    def _add_long(self, tr: Track, grey: np.ndarray, region: Region, cap: Capture) -> None:
+        cam = cap.camera
+        tr.long_captures += 1
+        sat = 0.98 * cap.image.max_dn if cap.camera.sensor.transfer == "linear" else 0.98 * cap.image.max_dn
+        rim = cam.undistort(rim_from_rays(grey, region, self.params.rim_rays, saturation_dn=sat))
+        if len(tr.rim_long) < self.params.max_long_captures:
+            tr.rim_long.append(rim)
+        if len(rim) >= 5:
+            try:
+                conic = fit_conic(rim)
+                centre = _conic_centre(conic)
+            except (ConicFitError, np.linalg.LinAlgError):
+                return
+            tr.patterns.add(lit_strips(grey, region, centre, to_ideal=cam.undistort))
+
+    def observations(self, pixel_sigma_px: float | None = None) -> tuple[Observations, list[dict]]:
+        """Observations of every identified luminaire, and a report line per track (id, confidence, why)."""
+        if self.camera is None:
+            raise ValueError("no capture was added")
+        lobs, report = [], []
+        for tr in self.tracks:
+            entry = _track_report(tr)
+            report.append(entry)
+            lid = entry["id"]
+            if lid is None:
+                continue
+            contour, sigma = _contour(tr)
+            entry["rim_points"] = int(len(contour))
+            entry["rim_rms_px"] = sigma
+            points: dict[str, np.ndarray] = {}
+            if len(contour) >= 5:
+                g = tr.patterns.centre()
+                if g is not None:
+                    points["G"] = g
+                    n = tr.patterns.north()
+                    if n is not None:
+                        m = line_meets_conic(n, fit_conic(contour))
+                        if m is not None:
+                            points["M"] = m
+            elif tr.long_captures == 0 and not tr.rim_short:
+                points["centroid"] = tr.centroid_px
+            entry["points"] = sorted(points)
+            complete = not tr.touches_edge and len(contour) >= 5
+            lobs.append(LuminaireObservation(str(lid), contour, points, complete=complete if complete else None))
+            entry["confidence"] = _confidence(tr, len(contour))
+        sig = pixel_sigma_px
+        if sig is None:
+            rms = [e["rim_rms_px"] for e in report if e.get("rim_rms_px")]
+            sig = float(np.median(rms)) if rms else 1.0
+        return Observations(self.camera.intrinsics, tuple(lobs), pixel_sigma_px=max(sig, 0.05)), report
+
+
+def _conic_centre(conic: np.ndarray) -> np.ndarray:
+    a, b, c, d, e, _ = conic
+    return np.linalg.solve(np.array([[2 * a, b], [b, 2 * c]]), -np.array([d, e]))
+
+
+def _contour(tr: Track) -> tuple[np.ndarray, float | None]:
+    """Pooled rim points (long exposures if any, else fringe rows), outliers dropped by a robust ellipse."""
+    parts = tr.rim_long if any(len(r) for r in tr.rim_long) else tr.rim_short
+    pts = np.concatenate([p for p in parts if len(p)], axis=0) if any(len(p) for p in parts) else np.zeros((0, 2))
+    if len(pts) < 8:
+        return pts, None
+    try:
+        conic, inl = fit_conic_robust(pts, threshold=2.0, iterations=100)
+    except ConicFitError:
+        return pts[:0], None
+    kept = pts[inl]
+    d = sampson_distance(conic, kept)
+    # pooled captures: each point is the mean-free rim of one capture; sigma per point
+    return kept, float(np.sqrt(np.mean(d**2)))
+
+
+def _confidence(tr: Track, n_rim: int) -> float:
+    """0..1: agreement of the beacons seen, and enough rim to fit."""
+    ids = tr.fringe.ids
+    agree = max(ids.values()) / sum(ids.values()) if ids else (1.0 if tr.record else 0.5)
+    rim = min(n_rim / 60.0, 1.0)
+    return round(float(agree * (0.5 + 0.5 * rim)), 3)
+
+
+def _track_report(tr: Track) -> dict:
+    """What one track gave and, if no ID, why (in words a user understands)."""
+    entry: dict = {"centroid_px": np.round(tr.centroid_px, 1).tolist(), "rows": tr.rows,
+                   "short_captures": tr.short_captures, "long_captures": tr.long_captures,
+                   "beacon_id": tr.beacon_id, "record": tr.record is not None, "freq_hz": tr.frequency()}
+    entry["id"] = tr.beacon_id if tr.beacon_id is not None else (tr.record.luminaire_id if tr.record else None)
+    if entry["id"] is None:
+        entry["why"] = _why_no_id(tr)
+    return entry
+
+
+def _why_no_id(tr: Track) -> str:
+    if tr.short_captures == 0:
+        return "no fringe (short-exposure) capture of it: IDs come from fringes"
+    if tr.frequency() is not None:
+        return f"frequency beacon at {tr.frequency():.1f} Hz: needs a map with freq_hz to be identified"
+    return (f"spans {tr.rows} rows: no beacon decoded in {tr.short_captures} fringe captures "
+            "(a short beacon needs about 112 rows at 2 rows per chip)")
+
+
+def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Track],
+                         freq_table: dict[str, float]) -> Observations:
+    """Give frequency-beacon tracks the map ID whose freq_hz matches; returns the observations with them."""
+    lobs = list(obs.luminaires)
+    for entry, tr in zip(report, tracks, strict=True):
+        if entry["id"] is not None or tr.frequency() is None:
+            continue
+        lid = match_frequency(tr.frequency(), freq_table)
+        if lid is None:
+            entry["why"] = f"frequency {tr.frequency():.1f} Hz matches no map luminaire's freq_hz within 3 %"
+            continue
+        entry["id"], entry["id_from"] = lid, "frequency"
+        entry.pop("why", None)
+        contour, sigma = _contour(tr)
+        pts = {"centroid": tr.centroid_px if not len(contour) else _centre_of(contour)}
+        lobs.append(LuminaireObservation(str(lid), contour, pts, complete=None))
+    return Observations(obs.camera, tuple(lobs), pixel_sigma_px=obs.pixel_sigma_px)
+
+
+def _centre_of(contour: np.ndarray) -> np.ndarray:
+    try:
+        return _conic_centre(fit_conic(contour))
+    except (ConicFitError, np.linalg.LinAlgError):
+        return contour.mean(axis=0)

@@ -1,0 +1,108 @@
+"""Stage 2, regions: bright luminaire blobs in an image, found on a downscaled copy, refined at full resolution.
+
+A short-exposure luminaire is a stack of bright fringes with dark rows between them: the mask is closed
+along the readout axis (columns) by a few chips' worth of rows, so that one luminaire is one region.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RegionParams:
+    """Region search settings; defaults in one place."""
+
+    max_side_px: int = 1024  # the search copy's longest side
+    k_sigma: float = 8.0  # threshold above the background, in background noise sigmas
+    min_fraction: float = 0.12  # ... and at least this fraction of the way from background to the brightest
+    close_rows: int = 24  # full-resolution rows bridged along the readout axis (dark fringes)
+    min_area_px: int = 40  # full-resolution area below which a blob is not a luminaire
+    margin_px: int = 6  # around each region's box at full resolution
+
+
+@dataclass(frozen=True)
+class Region:
+    """One luminaire's pixels: box (x0, y0, x1, y1), its mask inside the box, and image-level facts."""
+
+    box: tuple[int, int, int, int]
+    mask: np.ndarray  # bool (y1-y0, x1-x0)
+    background_dn: float
+    noise_dn: float
+    touches_edge: bool
+
+    @property
+    def centroid_px(self) -> np.ndarray:
+        """Mask centroid (u, v) in image pixels."""
+        ys, xs = np.nonzero(self.mask)
+        return np.array([xs.mean() + self.box[0], ys.mean() + self.box[1]])
+
+    @property
+    def area_px(self) -> int:
+        """Pixels in the mask."""
+        return int(self.mask.sum())
+
+
+def background_level(grey: np.ndarray) -> tuple[float, float]:
+    """Median and robust sigma (MAD) of an image's background (lamps are a small part of it)."""
+    sample = grey[:: max(grey.shape[0] // 256, 1), :: max(grey.shape[1] // 256, 1)]
+    med = float(np.median(sample))
+    mad = float(np.median(np.abs(sample - med))) * 1.4826
+    return med, max(mad, 0.5)
+
+
+def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> list[Region]:
+    """Luminaire regions, largest first; merges a luminaire's fringes into one region."""
+    H, W = grey.shape
+    scale = min(1.0, params.max_side_px / max(H, W))
+    small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else grey
+    bg, sigma = background_level(grey)
+    peak = float(np.percentile(small, 99.99))
+    thr = max(bg + params.k_sigma * sigma * max(scale, 0.25), bg + params.min_fraction * (peak - bg))
+    if peak <= bg + params.k_sigma * sigma * max(scale, 0.25):
+        return []
+    mask = (small > thr).astype(np.uint8)
+    k = max(int(round(params.close_rows * scale)), 1) | 1
+    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    regions = []
+    for i in range(1, n):
+        x, y, w, h, area = stats[i]
+        if area * (1 / scale) ** 2 < params.min_area_px:
+            continue
+        x0 = max(int(x / scale) - params.margin_px, 0)
+        y0 = max(int(y / scale) - params.margin_px, 0)
+        x1 = min(int((x + w) / scale) + params.margin_px + 1, W)
+        y1 = min(int((y + h) / scale) + params.margin_px + 1, H)
+        region = _refine(grey, (x0, y0, x1, y1), thr, bg, sigma, params)
+        if region is not None:
+            regions.append(region)
+    regions.sort(key=lambda r: -r.area_px)
+    return regions
+
+
+def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: float, sigma: float,
+            params: RegionParams) -> Region | None:
+    """The full-resolution mask of the largest blob in a box, closed along columns and filled."""
+    x0, y0, x1, y1 = box
+    roi = grey[y0:y1, x0:x1]
+    m = (roi > thr).astype(np.uint8)
+    k = params.close_rows | 1
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n < 2:
+        return None
+    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[best, cv2.CC_STAT_AREA] < params.min_area_px:
+        return None
+    blob = (labels == best).astype(np.uint8)
+    contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(blob)
+    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    H, W = grey.shape
+    ys, xs = np.nonzero(filled)
+    touches = bool(xs.min() + x0 <= 0 or ys.min() + y0 <= 0 or xs.max() + x0 >= W - 1 or ys.max() + y0 >= H - 1)
+    return Region(box, filled.astype(bool), bg, sigma, touches)
