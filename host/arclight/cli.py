@@ -15,8 +15,9 @@ from arclight import __version__
 COMMANDS: dict[str, tuple[str, str]] = {
     "vectors": ("vectors", "check or regenerate the protocol test vectors"),
     "encode": ("encode", "encode a luminaire's settings into frames and chips"),
-    "decode": ("decode", "decode a chip stream into frames and records"),
-    "locate": ("locate", "compute the camera pose and location from an observations file"),
+    "decode": ("decode", "decode captures (images) or a chip stream into luminaires, IDs and records"),
+    "locate": ("locate", "compute the camera pose and location from images or an observations file"),
+    "render": ("render", "render rolling-shutter captures of a site from a camera pose"),
     "study": ("study", "run the papers' simulation studies"),
     "provision": ("provision", "write a luminaire of a site layout into a controller over a serial port"),
     "sim": ("sim", "run the firmware on a simulated board (simavr)"),

@@ -1,4 +1,4 @@
-"""`arclight decode`: a chip stream -> the frames, beacon IDs and location records in it."""
+"""`arclight decode`: images (captures) -> luminaires, IDs, records and observations; or a chip stream -> frames."""
 
 from __future__ import annotations
 
@@ -12,7 +12,15 @@ from arclight.cli import CliError
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the decode options."""
-    src = parser.add_mutually_exclusive_group(required=True)
+    from arclight.commands.captures import add_camera_argument
+
+    parser.add_argument("images", nargs="*", type=Path, help="captures (PNG/JPEG, 8/16-bit); sidecars NAME.json "
+                        "give exposure and time")
+    add_camera_argument(parser)
+    parser.add_argument("--map", default=None, help="luminaire map (JSON, or s1/s2/s5) to name the luminaires "
+                        "and identify frequency beacons by freq_hz")
+    parser.add_argument("--observations-out", type=Path, default=None, help="write the observations JSON here")
+    src = parser.add_mutually_exclusive_group(required=False)
     src.add_argument("--chips", help="chips as a string of 0 and 1 (other characters are ignored)")
     src.add_argument("--file", type=Path, help="text file of chips ('-' for standard input)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
@@ -20,6 +28,14 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Decode and print; exit 1 when nothing valid was found."""
+    if args.images:
+        if args.chips is not None or args.file is not None:
+            raise CliError("give images or --chips/--file, not both")
+        from arclight.commands.imaging import decode_images
+
+        return decode_images(args)
+    if args.chips is None and args.file is None:
+        raise CliError("nothing to decode: give images, --chips BITS or --file FILE")
     from arclight.protocol.decoder import decode_chips
     from arclight.protocol.manchester import str_to_chips
     from arclight.protocol.record import RecordAssembler
@@ -27,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     if args.file is not None:
         try:
             text = sys.stdin.read() if str(args.file) == "-" else args.file.read_text()
+        except UnicodeDecodeError:
+            raise CliError(f"{args.file}: not a text file of chips; images are given without --file") from None
         except OSError as exc:
             raise CliError(f"cannot read {args.file}: {exc}") from None
     else:

@@ -13,10 +13,13 @@ import numpy as np
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight locate`."""
+    from arclight.commands.captures import add_camera_argument
     from arclight.positioning import ALGORITHMS, DEFAULT_ALGORITHM
 
-    parser.add_argument("file", type=Path, help="observations JSON (schema arclight.observations/1)")
-    parser.add_argument("--map", required=True, help="luminaire map JSON (arclight.map/1), or 's1' for the S1 room")
+    parser.add_argument("files", nargs="+", type=Path, help="observations JSON (schema arclight.observations/1), "
+                        "or the images (captures) of one pose")
+    parser.add_argument("--map", required=True, help="luminaire map JSON (arclight.map/1), or s1, s2, s5")
+    add_camera_argument(parser)
     parser.add_argument(
         "--algorithm",
         default=DEFAULT_ALGORITHM,
@@ -29,26 +32,35 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load, solve, print; see the module docstring for the exit status."""
     from arclight.cli import CliError
+    from arclight.commands.captures import is_image
     from arclight.positioning import locate
-    from arclight.positioning.map import MapError, load_map, s1_map
     from arclight.positioning.observations import ObservationsError, load_observations
 
+    if is_image(args.files[0]):
+        from arclight.commands.imaging import locate_images
+
+        return locate_images(args)
+    if len(args.files) > 1:
+        raise CliError("give one observations file, or images only")
+    args.file = args.files[0]
     if not args.file.is_file():
         raise CliError(f"observations file {args.file} not found; give the path of an observations JSON file")
     try:
         obs = load_observations(args.file)
+    except UnicodeDecodeError:
+        raise CliError(f"{args.file}: not a text file; give an observations JSON or images (PNG/JPEG)") from None
     except ObservationsError as exc:
         raise CliError(f"{args.file}: {exc} (see docs/positioning.md for the schema)") from exc
-    if args.map == "s1" and not Path(args.map).exists():
-        lum_map = s1_map()
-    else:
-        if not Path(args.map).is_file():
-            raise CliError(f"map file {args.map} not found; give a luminaire map JSON or 's1'")
-        try:
-            lum_map = load_map(args.map)
-        except MapError as exc:
-            raise CliError(f"{args.map}: {exc} (see docs/positioning.md for the map format)") from exc
+    from arclight.commands.captures import load_map_arg
+
+    lum_map, _ = load_map_arg(args.map)
     fix = locate(args.algorithm, obs, lum_map)
+    print_fix(args, fix, obs, lum_map)
+    return 0 if fix.ok else 1
+
+
+def print_fix(args: argparse.Namespace, fix, obs, lum_map) -> None:  # noqa: ANN001
+    """The fix as text or JSON (shared by the observations and the image paths)."""
     ignored = [lo.id for lo in obs.luminaires if lo.id not in lum_map]
     if args.json:
         d = fix.to_dict()
@@ -69,4 +81,3 @@ def run(args: argparse.Namespace) -> int:
             print(f"not in the map (ignored): {', '.join(ignored)}")
     else:
         print(f"algorithm {fix.algorithm}: no fix: {fix.reason}")
-    return 0 if fix.ok else 1

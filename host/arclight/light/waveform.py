@@ -80,3 +80,10 @@ def transmission_waveform(s: Settings, duration_s: float = 2.0) -> Waveform:
     which one cycle of the schedule does not show."""
     n = max(int(round(duration_s * F_CPU / chip_period(s.rate))), len(cycle_chips(s)))
     return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
+
+
+def square_wave(freq_hz: float, duty: float = 0.5, channel_mask: int = 0x01, ticks_per_s: int = 10**9) -> Waveform:
+    """A lamp blinking at `freq_hz` with the given duty (a Luxapose-style frequency beacon, any frequency)."""
+    period = int(round(ticks_per_s / freq_hz))
+    on = int(round(duty * period))
+    return Waveform.from_edges([(0, channel_mask), (on, 0)], period_cycles=period, f_cpu=ticks_per_s, origin=0)

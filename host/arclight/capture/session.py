@@ -1,0 +1,89 @@
+"""Capture sessions: the captures a phone takes for one fix, rendered and written as files with sidecars.
+
+The V-PA prototype's dual exposure is a pair per fix: a long exposure for the geometry (6.67 ms, low ISO so
+the body and the strips stay below saturation) and, one frame later, a short exposure for the fringes
+(10 us at full ISO, `fringe_exposure_s`). Each image gets a sidecar `NAME.json` (`arclight.capture/1`) with
+its exposure and first-row time and the ground truth; the receiver reads the exposure and time from it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from arclight.camera.model import CameraModel
+from arclight.camera.presets import LONG_EXPOSURE_S
+from arclight.capture.render import Exposure, Rendered, Scene, render
+from arclight.receiver.image.load import linear_to_srgb
+
+SIDECAR_SCHEMA = "arclight.capture/1"
+
+
+@dataclass(frozen=True)
+class CapturePlan:
+    """How a phone app captures one fix."""
+
+    pairs: int = 4  # dual-exposure pairs (long + short); 0 with `singles` for fringe-only captures
+    singles: int = 0  # extra short-exposure captures
+    fringe_exposure_s: float = 10e-6
+    fringe_iso: float = 1.0
+    long_exposure_s: float = LONG_EXPOSURE_S
+    long_iso: float = 1.5e-3  # body at about a quarter of the full well at dim 50, strips below saturation
+
+
+def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, plan: CapturePlan,
+                    rng: np.random.Generator, t_start_s: float | None = None) -> list[Rendered]:
+    """Render the plan's captures at one pose: long, short, long, short, ... then singles; one frame apart."""
+    t = rng.uniform(0.0, 1.0) if t_start_s is None else t_start_s
+    dt = cam.shutter.frame_interval_s
+    out = []
+    for _ in range(plan.pairs):
+        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, plan.long_exposure_s, plan.long_iso), rng))
+        t += dt
+        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, plan.fringe_exposure_s, plan.fringe_iso), rng))
+        t += dt
+    for _ in range(plan.singles):
+        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, plan.fringe_exposure_s, plan.fringe_iso), rng))
+        t += dt
+    return out
+
+
+def encode_image(cam: CameraModel, r: Rendered, jpeg_quality: int | None) -> bytes:
+    """PNG (lossless, 8/16 bit) or JPEG bytes of a capture; sRGB-encoded when the sensor says so."""
+    img = r.image
+    if cam.sensor.transfer == "srgb":
+        img = np.rint(linear_to_srgb(img.astype(np.float32), cam.sensor.max_dn)).astype(img.dtype)
+    if jpeg_quality is not None:
+        if img.dtype != np.uint8:
+            img = (img >> (cam.sensor.bit_depth - 8)).astype(np.uint8)
+        if cam.sensor.bayer != "none":
+            img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)  # white lamps: colour JPEG as phones write it
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    else:
+        ok, buf = cv2.imencode(".png", img)
+    if not ok:
+        raise OSError("OpenCV could not encode the image")
+    return buf.tobytes()
+
+
+def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_w: np.ndarray, t_c_w: np.ndarray,
+                  jpeg_quality: int | None = None, prefix: str = "capture") -> list[Path]:
+    """Write each capture and its sidecar into `folder` (created); returns the image paths in order."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    ext = ".jpg" if jpeg_quality is not None else ".png"
+    for i, r in enumerate(captures):
+        kind = "long" if r.exposure.exposure_s >= 0.5e-3 else "short"
+        p = folder / f"{prefix}-{i:03d}-{kind}{ext}"
+        p.write_bytes(encode_image(cam, r, jpeg_quality))
+        side = {"schema": SIDECAR_SCHEMA, "camera": cam.name, "exposure_s": r.exposure.exposure_s,
+                "t0_s": r.exposure.t0_s, "iso_gain": r.exposure.iso_gain,
+                "truth": {"R_c_w": np.asarray(R_c_w).tolist(), "t_c_w_m": np.asarray(t_c_w).tolist(),
+                          "luminaires": r.truth}}
+        p.with_suffix(".json").write_text(json.dumps(side, indent=1))
+        paths.append(p)
+    return paths

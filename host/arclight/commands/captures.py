@@ -1,0 +1,112 @@
+"""Argument helpers shared by the commands that read images: `--camera`, images with their sidecars, maps."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from arclight.cli import CliError
+
+IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")
+
+
+def add_camera_argument(parser: argparse.ArgumentParser, default: str | None = "s2") -> None:
+    """`--camera FILE|PRESET` (OpenCV or ROS calibration, arclight camera file, or s1/s2/s3/s5)."""
+    parser.add_argument("--camera", default=default,
+                        help="camera: a preset (s1, s2, s3, s5) or a file: OpenCV calibration YAML/XML, ROS "
+                        f"camera_info YAML, or an arclight.camera/1 file (default {default})")
+
+
+def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily for a fast --help)
+    """The camera named on the command line, or a CliError saying what is wrong with it."""
+    from arclight.camera import CameraFileError, load_camera
+
+    try:
+        return load_camera(spec)
+    except (CameraFileError, KeyError) as exc:
+        raise CliError(str(exc).strip("'\"")) from None
+
+
+def is_image(path: Path) -> bool:
+    """True when the file starts like an image (PNG, JPEG, TIFF, BMP)."""
+    try:
+        with path.open("rb") as f:
+            return f.read(4).startswith(IMAGE_MAGIC)
+    except OSError:
+        return False
+
+
+def _sidecar(path: Path) -> dict:
+    side = path.with_suffix(".json")
+    if not side.is_file():
+        return {}
+    try:
+        d = json.loads(side.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        raise CliError(f"{side}: the capture sidecar is not valid JSON; fix it or remove it") from None
+    if not isinstance(d, dict):
+        raise CliError(f"{side}: the capture sidecar must be a JSON object")
+    for k in ("exposure_s", "t0_s"):
+        if k in d and (not isinstance(d[k], (int, float)) or isinstance(d[k], bool)):
+            raise CliError(f"{side}: {k} must be a number (s)")
+    return d
+
+
+def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> list:  # noqa: ANN001
+    """Images -> receiver Captures: exposure and first-row time from each sidecar, else the camera's and the
+    frame interval; a wrong size is refused with the camera's size named."""
+    from arclight.receiver.image.load import ImageError, load_image
+    from arclight.receiver.image.pipeline import Capture
+
+    out = []
+    for i, p in enumerate(paths):
+        try:
+            img = load_image(p)
+        except ImageError as exc:
+            raise CliError(str(exc)) from None
+        h, w = img.grey.shape
+        if (w, h) != (cam.width_px, cam.height_px):
+            if (h, w) == (cam.width_px, cam.height_px):
+                raise CliError(f"{p}: {w} x {h} px is the camera's {cam.width_px} x {cam.height_px} turned by 90 "
+                               "degrees (a portrait photo): rotate it back or give a camera file for this orientation")
+            if abs(w / h - cam.width_px / cam.height_px) < 1e-3:
+                cam_i = cam.scaled(w, h)
+            else:
+                raise CliError(f"{p}: {w} x {h} px does not match the camera ({cam.width_px} x {cam.height_px}); "
+                               "give --camera for the camera that took it")
+        else:
+            cam_i = cam
+        side = _sidecar(p)
+        exp = side.get("exposure_s", exposure_s)
+        if exp is not None:
+            cam_i = cam_i.with_exposure(float(exp))
+        out.append(Capture(img, cam_i, float(side.get("t0_s", i * cam.shutter.frame_interval_s)), exp))
+    return out
+
+
+def load_map_arg(spec: str | None):  # noqa: ANN201
+    """A map file, or a built-in site (s1, s2, s5); None stays None. Returns (map, freq table)."""
+    if spec is None:
+        return None, {}
+    from arclight.positioning.map import MapError, load_map, s1_map
+    from arclight.studies.sites import map_from_settings, s2_settings, s5_map
+
+    builtin = {"s1": lambda: (s1_map(), {}), "s2": lambda: (map_from_settings(s2_settings()), {}), "s5": s5_map}
+    if spec in builtin and not Path(spec).exists():
+        return builtin[spec]()
+    p = Path(spec)
+    if not p.is_file():
+        raise CliError(f"map file {spec} not found; give a luminaire map JSON or one of s1, s2, s5")
+    try:
+        lum_map = load_map(p)
+    except (MapError, UnicodeDecodeError, OSError) as exc:
+        raise CliError(f"{spec}: {exc} (see docs/positioning.md for the map format)") from None
+    freqs = {}
+    try:
+        raw = json.loads(p.read_text())
+        freqs = {str(e["id"]): float(e["freq_hz"]) for e in raw.get("luminaires", [])
+                 if isinstance(e, dict) and isinstance(e.get("freq_hz"), (int, float))}
+    except (ValueError, KeyError, TypeError, AttributeError):
+        freqs = {}
+    return lum_map, freqs

@@ -1,0 +1,100 @@
+"""The image paths of `arclight decode IMAGE...` and `arclight locate IMAGE...`: captures -> receiver -> fix."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from arclight.cli import CliError
+from arclight.commands.captures import load_camera_arg, load_captures, load_map_arg
+
+
+def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
+    """Run the image receiver over the captures: (receiver, observations, report, map, freq table)."""
+    from arclight.receiver.image.pipeline import ImageReceiver, identify_frequencies
+
+    cam = load_camera_arg(args.camera)
+    caps = load_captures(paths, cam)
+    lum_map, freqs = load_map_arg(getattr(args, "map", None))
+    rx = ImageReceiver()
+    for c in caps:
+        rx.add(c)
+    obs, report = rx.observations()
+    if freqs:
+        obs = identify_frequencies(report, obs, rx.tracks, freqs)
+    return rx, obs, report, lum_map, freqs
+
+
+def _report_lines(report: list[dict]) -> list[str]:
+    lines = []
+    for e in report:
+        where = f"at ({e['centroid_px'][0]:.0f}, {e['centroid_px'][1]:.0f}) px, {e['rows']} rows"
+        if e["id"] is None:
+            lines.append(f"luminaire {where}: no ID: {e['why']}")
+            continue
+        got = ", ".join(e.get("points", [])) or "no G'/M'"
+        rec = "record complete" if e["record"] else "record incomplete"
+        freq = f", {e['freq_hz']:.1f} Hz" if e.get("id_from") == "frequency" else ""
+        lines.append(f"luminaire {e['id']} {where}: {rec}{freq}; rim {e.get('rim_points', 0)} points "
+                     f"(rms {e.get('rim_rms_px') or 0:.2f} px); points {got}; confidence {e.get('confidence', 0)}")
+    return lines
+
+
+def decode_images(args: argparse.Namespace) -> int:
+    """`arclight decode IMAGE...`: what each luminaire gave; exit 1 when no luminaire was identified."""
+    rx, obs, report, _, _ = receive(args, args.images)
+    if args.observations_out is not None:
+        try:
+            args.observations_out.write_text(json.dumps(obs.to_dict(), indent=1))
+        except OSError as exc:
+            raise CliError(f"cannot write {args.observations_out}: {exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps({"luminaires": report, "observations": obs.to_dict(),
+                          "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()}}, indent=1, default=str))
+    else:
+        if not report:
+            print("no luminaire found in the images (nothing brighter than the background)")
+        for line in _report_lines(report):
+            print(line)
+    return 0 if obs.luminaires else 1
+
+
+def locate_images(args: argparse.Namespace) -> int:
+    """`arclight locate IMAGE... --map MAP`: the pose from images in one command."""
+    from arclight.commands.locate import print_fix
+    from arclight.positioning import locate
+
+    rx, obs, report, lum_map, _ = receive(args, args.files)
+    if not args.json:
+        for line in _report_lines(report):
+            print(line)
+    if not obs.luminaires:
+        print("no fix: no luminaire identified in the images (see above)")
+        return 1
+    fix = locate(args.algorithm, obs, lum_map)
+    print_fix(args, fix, obs, lum_map)
+    return 0 if fix.ok else 1
+
+
+def overlay(image: np.ndarray, obs, report: list[dict], path: Path) -> None:  # noqa: ANN001
+    """A PNG of the capture with the decoded rims, IDs, G' and M' drawn on it."""
+    img = image if image.ndim == 3 else cv2.cvtColor(np.clip(image, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    for lo in obs.luminaires:
+        c = np.asarray(lo.contour_px)
+        if len(c):
+            cv2.polylines(img, [np.round(c[np.argsort(np.arctan2(*(c - c.mean(0)).T[::-1]))]).astype(np.int32)],
+                          True, (0, 255, 0), 1)
+        for name, colour in (("G", (0, 0, 255)), ("M", (255, 0, 0))):
+            if name in lo.points_px:
+                u, v = np.round(lo.points_px[name]).astype(int)
+                cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, 12, 2)
+        if len(c):
+            u, v = np.round(c.min(axis=0)).astype(int)
+            cv2.putText(img, str(lo.id), (int(u), max(int(v) - 6, 12)), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
+                        (0, 255, 255), 2)
+    if not cv2.imwrite(str(path), img):
+        raise CliError(f"cannot write {path}")

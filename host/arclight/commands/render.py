@@ -1,0 +1,97 @@
+"""`arclight render`: rolling-shutter captures of a site from a camera pose, with ground-truth sidecars."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from arclight.cli import CliError
+from arclight.commands.captures import add_camera_argument, load_camera_arg
+
+
+def _floats(text: str, n: int, what: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}: expected {n} comma-separated numbers, got {text!r}") from None
+    if v.size != n or not np.all(np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"{what}: expected {n} comma-separated finite numbers, got {text!r}")
+    return v
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Options of `arclight render`."""
+    parser.add_argument("--site", choices=("s2", "s5"), default="s2",
+                        help="s2: the V-PA prototype's 12 luminaires (firmware light); s5: six frequency beacons")
+    add_camera_argument(parser, default=None)
+    parser.add_argument("--pose", type=lambda s: _floats(s, 3, "--pose"), default=None,
+                        help="camera centre x,y,z in m (default: S2's test point 0.90,0.90,1.27)")
+    parser.add_argument("--tilt", type=float, default=0.0, help="tilt about world y in degrees (S2: 0, 15, 30)")
+    parser.add_argument("--yaw", type=float, default=0.0, help="rotation about the optical axis in degrees")
+    parser.add_argument("--pairs", type=int, default=4, help="dual-exposure pairs (long + short), default 4")
+    parser.add_argument("--singles", type=int, default=0, help="extra fringe-only captures")
+    parser.add_argument("--dim", type=int, default=50, help="dimming level of the site's luminaires (1..100)")
+    parser.add_argument("--jpeg", type=int, default=None, metavar="QUALITY", help="write JPEG at this quality")
+    parser.add_argument("--occluder", type=lambda s: _floats(s, 4, "--occluder"), default=None,
+                        metavar="X0,Y0,X1,Y1", help="a dark rectangle (px) in front of the luminaires")
+    parser.add_argument("--seed", type=int, default=1, help="noise and capture times")
+    parser.add_argument("--out", type=Path, required=True, help="folder for the images and sidecars (created)")
+
+
+def build_scene(site: str, dim: int, occluder: np.ndarray | None, rng: np.random.Generator):  # noqa: ANN201
+    """The site's Scene (luminaires with their light) and its map: firmware light (reference) or frequency beacons."""
+    from arclight.capture.render import Scene, SceneLuminaire
+    from arclight.capture.shape import plain_disc
+    from arclight.light.waveform import square_wave, transmission_waveform
+    from arclight.studies.sites import map_from_settings, s2_settings, s5_map
+
+    occ = None if occluder is None else np.array([[occluder[0], occluder[1]], [occluder[2], occluder[1]],
+                                                   [occluder[2], occluder[3]], [occluder[0], occluder[3]]])
+    if site == "s5":
+        lum_map, freqs = s5_map()
+        lums = tuple(SceneLuminaire(g, square_wave(freqs[lid]), plain_disc(), 4.0e8, rng.uniform(0, 1))
+                     for lid, g in lum_map.luminaires.items())
+        return Scene(lums, ambient_e_per_s=2.0e6, occluder_px=occ), lum_map
+    settings = s2_settings(dim)
+    lum_map = map_from_settings(settings)
+    lums = tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
+                 for s in settings)
+    return Scene(lums, occluder_px=occ), lum_map
+
+
+def pose_from_args(pose: np.ndarray | None, tilt_deg: float, yaw_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """R_c_w looking straight up, tilted about world y, turned about the optical axis; and t_c_w."""
+    from arclight.geometry.rotations import rot_y, rot_z
+
+    R = rot_y(np.deg2rad(tilt_deg)) @ rot_z(np.deg2rad(yaw_deg))
+    return R, (np.array([0.90, 0.90, 1.27]) if pose is None else pose)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Render the captures and write them; prints one line per capture."""
+    from arclight.capture.session import CapturePlan, capture_session, write_session
+
+    if not 1 <= args.dim <= 100:
+        raise CliError(f"--dim {args.dim}: the dimming level is 1..100 %")
+    if args.pairs < 0 or args.singles < 0 or args.pairs + args.singles == 0:
+        raise CliError("--pairs and --singles must be >= 0 and give at least one capture")
+    if args.jpeg is not None and not 1 <= args.jpeg <= 100:
+        raise CliError(f"--jpeg {args.jpeg}: JPEG quality is 1..100")
+    cam = load_camera_arg(args.camera or args.site)
+    rng = np.random.default_rng(args.seed)
+    scene, _ = build_scene(args.site, args.dim, args.occluder, rng)
+    R, t = pose_from_args(args.pose, args.tilt, args.yaw)
+    plan = CapturePlan(pairs=args.pairs, singles=args.singles,
+                       fringe_exposure_s=cam.shutter.exposure_s if args.site == "s5" else 10e-6,
+                       fringe_iso=1.0)
+    caps = capture_session(cam, scene, R, t, plan, rng)
+    try:
+        paths = write_session(args.out, cam, caps, R, t, args.jpeg)
+    except OSError as exc:
+        raise CliError(f"cannot write into {args.out}: {exc.strerror or exc}") from None
+    for p, c in zip(paths, caps, strict=True):
+        seen = [d["id"] for d in c.truth if d["in_view"]]
+        print(f"{p}  exposure {c.exposure.exposure_s * 1e3:.3f} ms  luminaires in view: {', '.join(seen) or 'none'}")
+    return 0

@@ -1,0 +1,45 @@
+"""Benchmark sites as maps and transmitter settings (`../shared/notes/benchmarks.md`): S2's 12-luminaire
+prototype ceiling and S5's frequency-beacon ceiling, defined once for the renderer, the demo and the benches."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arclight.positioning.map import Luminaire, LuminaireMap
+from arclight.protocol.settings import Settings
+
+S2_XS_M = (0.25, 0.85, 1.45, 2.05)
+S2_YS_M = (0.40, 1.20, 2.00)
+S2_HEIGHT_M = 2.84
+S2_RADIUS_M = 0.035
+S5_FREQS_HZ = (1000.0, 2500.0, 4000.0, 5500.0, 7000.0, 8500.0)
+
+
+def s2_settings(dim: int = 50) -> list[Settings]:
+    """The S2 ceiling's luminaires (IDs 201..212) as the firmware holds them; marks towards world +y."""
+    out = []
+    r_mm = int(round(S2_RADIUS_M * 1000))
+    for k, (x, y) in enumerate((x, y) for x in S2_XS_M for y in S2_YS_M):
+        gx, gy, gz = (int(round(v * 1000)) for v in (x, y, S2_HEIGHT_M))
+        out.append(Settings(id=201 + k, gx=gx, gy=gy, gz=gz, mx=gx, my=gy + r_mm, mz=gz, radius=r_mm, dim=dim,
+                            chunk=2, burst=1))
+    return out
+
+
+def map_from_settings(settings: list[Settings]) -> LuminaireMap:
+    """The positioning map that a list of luminaire settings describes (IDs as strings)."""
+    return LuminaireMap({str(s.id): Luminaire(str(s.id), np.array([s.gx, s.gy, s.gz]) / 1e3, s.radius / 1e3,
+                                              mark_m=np.array([s.mx, s.my, s.mz]) / 1e3) for s in settings})
+
+
+def s5_map() -> tuple[LuminaireMap, dict[str, float]]:
+    """S5: six 12 cm diffuser lamps on a 2 x 3 grid, 0.9 m pitch at 2.7 m; and each one's frequency (Hz)."""
+    lums, freqs = {}, {}
+    k = 0
+    for y in (0.0, 0.9):
+        for x in (0.0, 0.9, 1.8):
+            lid = f"F{k + 1}"
+            lums[lid] = Luminaire(lid, np.array([x, y, 2.7]), 0.06)
+            freqs[lid] = S5_FREQS_HZ[k]
+            k += 1
+    return LuminaireMap(lums), freqs
