@@ -23,6 +23,9 @@ def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
     rx = ImageReceiver()
     for c in caps:
         rx.add(c)
+    if not rx.tracks:
+        raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
+                       "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
     obs, report = rx.observations()
     if freqs:
         obs = identify_frequencies(report, obs, rx.tracks, freqs)
@@ -56,8 +59,6 @@ def decode_images(args: argparse.Namespace) -> int:
         print(json.dumps({"luminaires": report, "observations": obs.to_dict(),
                           "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()}}, indent=1, default=str))
     else:
-        if not report:
-            print("no luminaire found in the images (nothing brighter than the background)")
         for line in _report_lines(report):
             print(line)
     return 0 if obs.luminaires else 1

@@ -1,8 +1,9 @@
 """Stage 7, frequency: a frequency beacon's fringes (SPEC §5.3, Luxapose style) -> its frequency in Hz.
 
 The rows sample the light at the row rate; the fundamental of the lamp's square wave is the periodogram's
-peak. The coarse peak of a zero-padded FFT is refined by maximising the periodogram itself (the maximum
-likelihood frequency of a tone in white noise), so a window of a few periods still gives well under 1 %.
+peak. The coarse peak of a zero-padded FFT is refined by a least-squares fit of a real tone with its third
+harmonic (the maximum likelihood frequency in white noise), so a window of a few periods still gives well
+under 1 %.
 """
 
 from __future__ import annotations
@@ -22,9 +23,14 @@ class FrequencyEstimate:
     samples: int
 
 
-def _power(x: np.ndarray, t: np.ndarray, f: float) -> float:
-    z = np.exp(-2j * np.pi * f * t) @ x
-    return float(abs(z) ** 2)
+def _residual(x: np.ndarray, t: np.ndarray, f: float) -> float:
+    """Least-squares residual of a real square-wave-like tone at f (offset, fundamental, third harmonic):
+    unlike the periodogram, unbiased when the window holds only a few periods."""
+    w = 2 * np.pi * f * t
+    A = np.stack([np.ones_like(t), np.cos(w), np.sin(w), np.cos(3 * w), np.sin(3 * w)], 1)
+    coef, *_ = np.linalg.lstsq(A, x, rcond=None)
+    r = x - A @ coef
+    return float(r @ r)
 
 
 def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 200.0,
@@ -50,7 +56,7 @@ def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 2
     f0 = freqs[k]
     t = np.arange(n) * row_time_s
     bin_hz = f_row / n
-    res = minimize_scalar(lambda f: -_power(x, t, f), bounds=(max(f0 - bin_hz, f_min_hz), f0 + bin_hz),
+    res = minimize_scalar(lambda f: _residual(x, t, f), bounds=(max(f0 - bin_hz, f_min_hz), f0 + bin_hz),
                           method="bounded", options={"xatol": 1e-4 * bin_hz})
     f = float(res.x)
     floor = float(np.median(spec[band])) + 1e-12

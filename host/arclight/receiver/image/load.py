@@ -46,6 +46,13 @@ def _check_header(path: Path) -> None:
     if not head.startswith(known):
         raise ImageError(f"{path}: not a PNG, JPEG, TIFF or BMP image (first bytes {head[:4].hex()}); "
                          "observations JSON goes to `arclight locate OBS.json`")
+    if head.startswith(b"\x89PNG"):
+        with path.open("rb") as f:
+            ihdr = f.read(24)
+        if len(ihdr) == 24:
+            w, h = int.from_bytes(ihdr[16:20], "big"), int.from_bytes(ihdr[20:24], "big")
+            if w * h > MAX_PIXELS:
+                raise ImageError(f"{path}: {w} x {h} px is over the {MAX_PIXELS // 10**6} MP limit")
 
 
 def load_image(path: str | Path) -> LoadedImage:
