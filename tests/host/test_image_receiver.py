@@ -13,9 +13,9 @@ from arclight.light.waveform import square_wave
 from arclight.positioning import locate
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.receiver.image.frequency import estimate_frequency
+from arclight.receiver.image.fringe import row_signal
 from arclight.receiver.image.load import LoadedImage
 from arclight.receiver.image.pipeline import Capture, ImageReceiver
-from arclight.receiver.image.fringe import row_signal
 from arclight.receiver.image.regions import find_regions
 
 
