@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from arclight.camera.model import CameraModel
+from arclight.camera.model import CameraModel, Sensor
 from arclight.capture.shape import LuminaireShape, load_shape
 from arclight.light.waveform import Waveform
 from arclight.positioning.map import Luminaire
@@ -124,9 +124,12 @@ def luminaire_radiance(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray,
     x0, y0, x1, y1 = box
     h, w = y1 - y0, x1 - x0
     a, b, front = _plane_coords(cam, lum.geometry, R_c_w, t_c_w, _supersample(h, w, x0, y0, ss))
-    W = lum.shape.radiance(a, b) * front.astype(np.float32)
-    W = W.reshape(lum.shape.n_channels, h, ss, w, ss)
-    return W.mean(axis=(2, 4))
+    W = lum.shape.radiance(a, b, glow=False) * front.astype(np.float32)
+    W = W.reshape(lum.shape.n_channels, h, ss, w, ss).mean(axis=(2, 4))
+    if lum.shape.glow > 0:  # smooth: one sample per pixel is enough
+        a1, b1, front1 = _plane_coords(cam, lum.geometry, R_c_w, t_c_w, _supersample(h, w, x0, y0, 1))
+        W[0] += (lum.shape.glow_radiance(np.sqrt(a1 * a1 + b1 * b1)) * front1).reshape(h, w)
+    return W
 
 
 def row_levels(cam: CameraModel, lum: SceneLuminaire, exposure: Exposure, rows: np.ndarray) -> np.ndarray:
@@ -186,12 +189,14 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
     sen = cam.sensor
     H, W = cam.height_px, cam.width_px
     iso = exposure.iso_gain
-    gain = sen.gain_dn_per_e * iso
     bg_e = scene.ambient_e_per_s * exposure.exposure_s
-    vig_full = _vignetting(cam, (0, 0, W, H))
-    dn = rng.standard_normal((H, W), dtype=np.float32)
-    dn *= np.float32(gain) * np.sqrt(bg_e * vig_full + sen.read_noise_e**2).astype(np.float32)
-    dn += (bg_e * vig_full * gain + sen.black_level_dn)
+    if sen.vignetting > 0:
+        vig_full = _vignetting(cam, (0, 0, W, H))
+        dn = rng.standard_normal((H, W), dtype=np.float32)
+        dn *= np.float32(sen.gain_dn_per_e) * np.sqrt(iso * bg_e * vig_full + sen.read_noise_e**2).astype(np.float32)
+        dn += bg_e * iso * vig_full * sen.gain_dn_per_e + sen.black_level_dn
+    else:
+        dn = flat_background(H, W, iso * bg_e, sen, rng)
     blur_margin = int(np.ceil(4 * sen.blur_sigma_px)) + 2
     truth = []
     for lum in scene.luminaires:
@@ -199,9 +204,29 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
         truth.append(_truth(cam, lum, R_c_w, t_c_w, exposure, box))
         if box is not None:
             _render_box(cam, scene, lum, R_c_w, t_c_w, exposure, box, dn, rng)
+    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth)
+
+
+def _quantise(dn: np.ndarray, sen: Sensor) -> np.ndarray:
     np.clip(dn, 0, sen.max_dn, out=dn)
-    img = np.rint(dn, out=dn).astype(np.uint8 if sen.bit_depth == 8 else np.uint16)
-    return Rendered(img, exposure, truth)
+    return np.rint(dn, out=dn).astype(np.uint8 if sen.bit_depth == 8 else np.uint16)
+
+
+def flat_background(H: int, W: int, e_mean: float, sen: Sensor, rng: np.random.Generator) -> np.ndarray:
+    """The quantised DN of a flat, noisy background, sampled exactly (to 2^-16 in probability) from its
+    discrete distribution through a 65,536-entry table: an order of magnitude faster than drawing a normal
+    variate per pixel of a 13 MP frame, with the same histogram."""
+    sigma_dn = np.sqrt(e_mean + sen.read_noise_e**2) * sen.gain_dn_per_e
+    mean_dn = e_mean * sen.gain_dn_per_e + sen.black_level_dn
+    levels = np.arange(max(int(mean_dn - 8 * sigma_dn) - 1, 0), min(int(mean_dn + 8 * sigma_dn) + 2, sen.max_dn) + 1)
+    from scipy.stats import norm
+
+    cdf = norm.cdf((levels + 0.5 - mean_dn) / max(sigma_dn, 1e-9))
+    cdf[-1] = 1.0
+    table = levels[np.searchsorted(cdf, (np.arange(65536) + 0.5) / 65536)]
+    dtype = np.uint8 if sen.bit_depth == 8 else np.uint16
+    u = np.frombuffer(rng.bytes(2 * H * W), dtype=np.uint16).reshape(H, W)
+    return np.take(table.astype(dtype), u)
 
 
 def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
@@ -218,14 +243,15 @@ def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, R_c_w: np.n
     e = e * _occluder_mask(scene, box) * _vignetting(cam, box)
     gain = sen.gain_dn_per_e * exposure.iso_gain
     # what the box holds already (background, overlapping lamps), back in electrons at this ISO
-    e += np.maximum((dn[y0:y1, x0:x1] - sen.black_level_dn) / gain, 0.0)
+    e += np.maximum((dn[y0:y1, x0:x1].astype(np.float32) - sen.black_level_dn) / gain, 0.0)
     e = e * np.float32(exposure.iso_gain)
     well = np.float32(sen.full_well_e)
     if sen.bloom:
         e = _bloom(e, well)
     np.minimum(e, well, out=e)
     noise = rng.standard_normal(e.shape, dtype=np.float32) * np.sqrt(e + sen.read_noise_e**2)
-    dn[y0:y1, x0:x1] = (e + noise) * np.float32(sen.gain_dn_per_e) + sen.black_level_dn
+    box_dn = (e + noise) * np.float32(sen.gain_dn_per_e) + sen.black_level_dn
+    dn[y0:y1, x0:x1] = box_dn if dn.dtype == np.float32 else _quantise(box_dn, sen)
 
 
 def _truth(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray, exposure: Exposure,

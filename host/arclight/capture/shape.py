@@ -51,6 +51,10 @@ class LuminaireShape:
         """Radius (units of R) outside which nothing is emitted to speak of."""
         return 1.0 + (6 * self.glow_width if self.glow > 0 else 0.0)
 
+    def glow_radiance(self, r: np.ndarray) -> np.ndarray:
+        """The diffuser's glow outside the rim at radius r (units of R), relative to the body."""
+        return np.where(r <= 1.0, 0.0, self.glow * np.exp(-(np.maximum(r, 1.0) - 1.0) / self.glow_width))
+
     def strip(self, name: str) -> Strip:
         """The strip called `name` (N, E, S, W)."""
         for s in self.strips:
@@ -58,16 +62,17 @@ class LuminaireShape:
                 return s
         raise KeyError(name)
 
-    def radiance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(n_channels, *a.shape) relative radiance at luminaire-frame points (a, b) (units of R)."""
+    def radiance(self, a: np.ndarray, b: np.ndarray, glow: bool = True) -> np.ndarray:
+        """(n_channels, *a.shape) relative radiance at luminaire-frame points (a, b) (units of R); `glow=False`
+        leaves out the diffuser glow (smooth: the renderer adds it at pixel resolution, see `glow_radiance`)."""
         a = np.asarray(a, dtype=np.float32)
         b = np.asarray(b, dtype=np.float32)
         out = np.zeros((self.n_channels, *a.shape), dtype=np.float32)
         r = np.sqrt(a * a + b * b)
         inside = r <= 1.0
         out[0] = inside
-        if self.glow > 0:
-            out[0] += np.where(inside, 0.0, self.glow * np.exp(-(r - 1.0) / self.glow_width))
+        if glow and self.glow > 0:
+            out[0] += self.glow_radiance(r)
         half = self.strip_width / 2
         for s in self.strips:
             along = a * s.direction[0] + b * s.direction[1]

@@ -73,7 +73,7 @@ def reference_waveform(s: Settings) -> Waveform:
     return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
 
 
-def transmission_waveform(s: Settings, duration_s: float = 2.0) -> Waveform:
+def transmission_waveform(s: Settings, duration_s: float = 1.0) -> Waveform:
     """The reference's light from the start of transmission for `duration_s`, repeating after it.
 
     Longer than one schedule cycle on purpose: the space-time patterns (SPEC §5.2) switch every `period` ms,
