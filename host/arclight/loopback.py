@@ -1,14 +1,15 @@
 """The end-to-end loopback (`arclight demo`): protocol -> firmware -> light -> camera -> receiver -> positioning.
 
-1. Four luminaires (the S1 room) are provisioned through the firmware's own console: the firmware's portable
-   code built natively (`firmware/build/native/tools/native_luminaire`), settings saved to its EEPROM image.
-2. Each luminaire then boots from that EEPROM and emits its light: port edges with dimming, one schedule cycle.
-3. A camera (the S2 phone camera's intrinsics and 10 us rolling shutter) at a random pose captures the
-   fringes of every luminaire it sees, capture after capture at random times, until the receiver has each
-   luminaire's ID and whole location record.
-4. The luminaire map is built only from the decoded records; the luminaires' outlines, G' and M' (what the
-   space-time patterns give) are observed with pixel noise, and the pose is computed with the published V-PA
-   and with arclight's estimator, against the truth.
+1. Four luminaires (the S1 room) are provisioned through the firmware's own console: the real Uno ELF on the
+   simulated board over its serial port (default), or the firmware's portable code built natively; settings
+   are saved to EEPROM.
+2. Each luminaire reboots from that EEPROM and its LED pins are recorded for long enough to show both
+   space-time patterns (SPEC §5.2): that pin log is the luminaire's light.
+3. A phone camera (the S2 camera model: 4160 x 3120, 10 us rolling-shutter rows) at a random pose takes
+   dual-exposure pairs and then fringe captures, rendered as images from the pin logs (`capture.render`).
+4. The image receiver finds each luminaire, decodes its ID and location record from the fringes, its rim from
+   the long exposures and G', M' from the strips; the map is built only from the decoded records and the pose
+   is computed with the published V-PA and with arclight's estimator. Each stage is compared with the truth.
 """
 
 from __future__ import annotations
@@ -20,18 +21,21 @@ from pathlib import Path
 
 import numpy as np
 
-from arclight.camera import Camera
-from arclight.camera.presets import S2_CAMERA
-from arclight.capture.rolling_shutter import RollingShutter
+from arclight.camera import Camera, preset
+from arclight.camera.model import CameraModel
+from arclight.capture.render import Rendered, Scene, SceneLuminaire
+from arclight.capture.session import CapturePlan, capture_session, write_session
 from arclight.light.waveform import Waveform
 from arclight.paths import firmware_build
 from arclight.positioning import locate
 from arclight.positioning.map import Luminaire, LuminaireMap
-from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.console import parse_reply, set_lines
 from arclight.protocol.schedule import chip_period, cycle_chips
 from arclight.protocol.settings import Settings
-from arclight.receiver.fringes import LuminaireTrack, decode_rows
+from arclight.receiver.image.load import LoadedImage
+from arclight.receiver.image.pipeline import Capture, ImageReceiver
+
+LIGHT_SECONDS = 0.35  # pins recorded per luminaire: more than three 100 ms pattern periods (SPEC §5.2)
 
 SITE_CENTRES_MM = ((2000, 2000, 3000), (6000, 2000, 3000), (2000, 4000, 3000), (6000, 4000, 3000))
 
@@ -128,11 +132,6 @@ class SimLuminaire:
         return banner, list(zip(rel[keep].tolist(), masks[keep].tolist(), strict=True))
 
 
-def _rim_px(cam: Camera, lum: Luminaire, R: np.ndarray, t: np.ndarray, n: int) -> np.ndarray:
-    angles = 2 * np.pi * np.arange(n) / n
-    return cam.project(lum.rim(angles), R, t)
-
-
 def _in_view(cam: Camera, lum: Luminaire, R: np.ndarray, t: np.ndarray) -> bool:
     P_c = cam.world_to_camera(lum.rim(np.linspace(0, 2 * np.pi, 64)), R, t)
     return bool(np.all(P_c[:, 2] > 0.05) and np.all(cam.inside(cam.project_camera(P_c), 4.0)))
@@ -151,7 +150,7 @@ def pick_pose(rng: np.random.Generator, truth: LuminaireMap, cam: Camera) -> tup
 
 @dataclass
 class LoopbackResult:
-    """Everything the demo prints."""
+    """Everything the demo prints: what was sent, each stage against the truth, and the fixes."""
 
     sent: list[Settings]
     transcripts: list[list[tuple[str, str]]]
@@ -161,64 +160,150 @@ class LoopbackResult:
     R_true: np.ndarray
     t_true: np.ndarray
     fixes: dict[str, object]
+    saved: list[str] = field(default_factory=list)
 
 
-def run_loopback(seed: int = 1, max_captures: int = 600, sigma_px: float = 0.5,
-                 shutter: RollingShutter | None = None, firmware: str = "native") -> LoopbackResult:
+def record_light(sent: list[Settings], firmware: str, tmp: Path) -> tuple[list, list, dict[int, Waveform]]:
+    """Provision each luminaire, reboot it, record its pins: transcripts, banners and each one's light."""
+    transcripts, banners, waves = [], [], {}
+    for s in sent:
+        eeprom = tmp / f"eeprom-{s.id}.bin"
+        n = max(len(cycle_chips(s)), int(LIGHT_SECONDS * s.rate))
+        if firmware == "sim":
+            board = SimLuminaire(eeprom)
+            transcripts.append(board.provision(s))
+            banner, edges = board.boot_edges(n, s)
+        else:
+            native = NativeLuminaire(eeprom)
+            transcripts.append(native.provision(s))
+            banner, edges = native.boot_edges(n)
+        banners.append(banner)
+        waves[s.id] = Waveform.from_edges(edges, period_cycles=n * chip_period(s.rate), origin=0)
+    return transcripts, banners, waves
+
+
+def _scene(sent: list[Settings], truth: LuminaireMap, waves: dict[int, Waveform], rng: np.random.Generator) -> Scene:
+    return Scene(tuple(SceneLuminaire(truth[str(s.id)], waves[s.id], t_offset_s=rng.uniform(0.0, 0.3))
+                       for s in sent))
+
+
+def _receive(cam: CameraModel, caps: list[Rendered], rx: ImageReceiver) -> None:
+    for r in caps:
+        c = cam.with_exposure(r.exposure.exposure_s)
+        rx.add(Capture(LoadedImage("render", r.image.astype(np.float32), cam.sensor.bit_depth, 1), c,
+                       r.exposure.t0_s, r.exposure.exposure_s))
+
+
+def _all_records(rx: ImageReceiver) -> bool:
+    return bool(rx.tracks) and all(tr.record is not None for tr in rx.tracks)
+
+
+def run_loopback(seed: int = 1, max_captures: int = 24, firmware: str = "sim",
+                 save_dir: Path | None = None) -> LoopbackResult:
     """Run the whole chain once; raises LoopbackError when a stage cannot run."""
     rng = np.random.default_rng(seed)
-    shutter = shutter or RollingShutter(t_row_s=S2_CAMERA.row_time_s, t_exp_s=10e-6)
     sent = site()
-    transcripts, banners, waves = [], [], {}
     with tempfile.TemporaryDirectory(prefix="arclight-demo-") as tmp:
-        for s in sent:
-            eeprom = Path(tmp) / f"eeprom-{s.id}.bin"
-            n = len(cycle_chips(s))  # one cycle of the schedule (SPEC §3.3)
-            if firmware == "sim":
-                sim = SimLuminaire(eeprom)
-                transcripts.append(sim.provision(s))
-                banner, edges = sim.boot_edges(n, s)
-            else:
-                board = NativeLuminaire(eeprom)
-                transcripts.append(board.provision(s))
-                banner, edges = board.boot_edges(n)
-            banners.append(banner)
-            waves[s.id] = Waveform.from_edges(edges, period_cycles=n * chip_period(s.rate), origin=0)
+        transcripts, banners, waves = record_light(sent, firmware, Path(tmp))
     truth = LuminaireMap({str(s.id): Luminaire(str(s.id), np.array([s.gx, s.gy, s.gz]) / 1e3, s.radius / 1e3,
                                                mark_m=np.array([s.mx, s.my, s.mz]) / 1e3) for s in sent})
-    cam = S2_CAMERA
-    R, t = pick_pose(rng, truth, cam)
-    visible = [s for s in sent if _in_view(cam, truth[str(s.id)], R, t)]
-    tracks = {s.id: LuminaireTrack() for s in visible}
-    rim_v = {s.id: _rim_px(cam, truth[str(s.id)], R, t, 256)[:, 1] for s in visible}  # the pose is fixed
-    captures = 0
-    while captures < max_captures and any(tr.record is None for tr in tracks.values()):
-        t0 = rng.uniform(0.0, 10.0)
-        for s in visible:
-            v = rim_v[s.id]
-            top, rows = int(np.floor(v.min())), int(np.ceil(v.max() - v.min()))
-            samples = shutter.capture(waves[s.id], t0 + top * shutter.t_row_s, rows, 200.0, rng)
-            tracks[s.id].add(decode_rows(samples, shutter.rows_per_chip(s.rate)))
-        captures += 1
-    decoded, lums, lobs = {}, {}, []
-    for s in visible:
-        tr = tracks[s.id]
-        rec = tr.record
-        decoded[str(s.id)] = {"id": tr.luminaire_id, "record": rec, "captures": tr.captures,
-                              "rows": int(np.ptp(rim_v[s.id]))}
-        if rec is None or tr.luminaire_id is None:
-            continue
-        key = str(rec.luminaire_id)
-        lums[key] = Luminaire(key, np.array(rec.G_mm) / 1e3, rec.radius_mm / 1e3, mark_m=np.array(rec.M_mm) / 1e3)
-        true_lum = truth[str(s.id)]
-        contour = _rim_px(cam, true_lum, R, t, 100) + rng.normal(0, sigma_px, (100, 2))
-        points = {name: cam.project(P[None], R, t)[0] + rng.normal(0, sigma_px, 2)
-                  for name, P in (("G", true_lum.centre_m), ("M", true_lum.mark))}
-        lobs.append(LuminaireObservation(str(tr.luminaire_id), contour, points, complete=True))
+    cam = preset("s2")
+    R, t = pick_pose(rng, truth, cam.intrinsics)
+    scene = _scene(sent, truth, waves, rng)
+    rx = ImageReceiver()
+    caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng)
+    _receive(cam, caps, rx)
+    t_next = caps[-1].exposure.t0_s + cam.shutter.frame_interval_s
+    while len(caps) < max_captures and not _all_records(rx):
+        more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=4), rng, t_start_s=t_next)
+        t_next = more[-1].exposure.t0_s + cam.shutter.frame_interval_s
+        _receive(cam, more, rx)
+        caps += more
+    obs, report = rx.observations()
+    decoded = compare_stages(sent, truth, caps, rx, report, obs, cam, R, t)
+    # the map: each luminaire's own decoded record; where a record is still incomplete, the entry of the site
+    # layout it was provisioned from (what commissioning hands the receivers), said so in `map_source`
+    lums = {str(tr.record.luminaire_id): _map_entry(tr.record) for tr in rx.tracks if tr.record is not None}
+    for lo in obs.luminaires:
+        if lo.id not in lums and lo.id in truth:
+            lums[lo.id] = truth[lo.id]
+            if lo.id in decoded:
+                decoded[lo.id]["map_source"] = "layout"
     fixes: dict[str, object] = {}
-    if len(lobs) >= 2:
-        obs = Observations(cam, tuple(lobs), pixel_sigma_px=sigma_px)
+    usable = [lo for lo in obs.luminaires if lo.id in lums]
+    if len(usable) >= 2:
         decoded_map = LuminaireMap(lums)
         for name in ("vpa", "ml"):
             fixes[name] = locate(name, obs, decoded_map)
-    return LoopbackResult(sent, transcripts, banners, decoded, captures, R, t, fixes)
+    saved = _save(save_dir, cam, caps, R, t, obs, report) if save_dir is not None else []
+    return LoopbackResult(sent, transcripts, banners, decoded, len(caps), R, t, fixes, saved)
+
+
+def _map_entry(rec: object) -> Luminaire:
+    return Luminaire(str(rec.luminaire_id), np.array(rec.G_mm) / 1e3, rec.radius_mm / 1e3,
+                     mark_m=np.array(rec.M_mm) / 1e3)
+
+
+def compare_stages(sent: list[Settings], truth: LuminaireMap, caps: list[Rendered], rx: ImageReceiver,
+                   report: list[dict], obs: object, cam: CameraModel, R: np.ndarray,
+                   t: np.ndarray) -> dict[str, dict]:
+    """Per sent luminaire in view: rows, decoded ID and record, rim/G'/M' errors (px) against the truth, and the
+    first stage that disagreed, in words."""
+    truth_px = {d["id"]: d for d in caps[0].truth}
+    by_id = {lo.id: lo for lo in obs.luminaires}
+    out = {}
+    for s in sent:
+        tp = truth_px[str(s.id)]
+        if not tp["whole"]:
+            continue
+        c = np.array(tp["G_px"])
+        k = min(range(len(report)), key=lambda i: np.linalg.norm(np.array(report[i]["centroid_px"]) - c),
+                default=None)
+        if k is None or np.linalg.norm(np.array(report[k]["centroid_px"]) - c) > 0.5 * tp["rows"]:
+            out[str(s.id)] = {"id": None, "record": None, "rows": int(tp["rows"]),
+                              "stage": "regions: the receiver did not find it in the images"}
+            continue
+        entry, track = report[k], rx.tracks[k]
+        d: dict = {"id": entry["id"], "rows": int(tp["rows"]), "captures": entry["short_captures"],
+                   "record": track.record}
+        lo = by_id.get(str(entry["id"])) if entry["id"] is not None else None
+        if lo is not None:
+            for name in ("G", "M"):
+                if name in lo.points_px:
+                    d[f"{name}_error_px"] = float(np.linalg.norm(lo.points_px[name] - np.array(tp[f"{name}_px"])))
+            if len(lo.contour_px):
+                rim = cam.intrinsics.project(truth[str(s.id)].rim(np.linspace(0, 2 * np.pi, 2000)), R, t)
+                dist = np.min(np.linalg.norm(lo.contour_px[:, None, :] - rim[None], axis=2), axis=1)
+                d["rim_error_px"] = float(np.median(dist))
+        d["stage"] = _first_disagreement(d, s, entry)
+        out[str(s.id)] = d
+    return out
+
+
+def _first_disagreement(d: dict, s: Settings, entry: dict) -> str:
+    if d["id"] is None:
+        return "fringes: " + entry.get("why", "no ID decoded")
+    if d["id"] != s.id:
+        return f"fringes: decoded ID {d['id']} but {s.id} was sent"
+    if d["record"] is None:
+        return (f"records: ID {s.id} decoded but its location record is incomplete after {d['captures']} "
+                f"fringe captures ({d['rows']} rows per capture)")
+    if d["record"] != s.record():
+        return "records: the decoded record differs from the sent settings"
+    if d.get("G_error_px", 0) > 1.0 or d.get("M_error_px", 0) > 1.5 or d.get("rim_error_px", 0) > 0.5:
+        return "geometry: rim, G' or M' more than a pixel from the truth"
+    return "ok"
+
+
+def _save(folder: Path, cam: CameraModel, caps: list[Rendered], R: np.ndarray, t: np.ndarray, obs: object,
+          report: list[dict]) -> list[str]:
+    """Write the captures with their sidecars and an overlay PNG of the decoded rims, IDs, G' and M'."""
+    from arclight.commands.imaging import overlay
+
+    try:
+        paths = write_session(folder, cam, caps, R, t)
+        long_caps = [c for c in caps if c.exposure.exposure_s >= 0.5e-3] or caps
+        overlay(long_caps[-1].image.copy(), obs, report, folder / "decoded-overlay.png")
+    except OSError as exc:
+        raise LoopbackError(f"cannot write into {folder}: {exc.strerror or exc}") from None
+    return [str(p) for p in paths] + [str(folder / "decoded-overlay.png")]

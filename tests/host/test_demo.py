@@ -1,4 +1,4 @@
-"""`arclight demo` runs the whole loopback for real and reports a fix from the decoded map."""
+"""`arclight demo` runs the whole loopback for real, through rendered images, and reports a fix."""
 
 from __future__ import annotations
 
@@ -15,12 +15,26 @@ def built(sim_built, native_built):
 
 
 @pytest.mark.parametrize("firmware", ["sim", "native"])
-def test_demo_decodes_every_visible_luminaire_and_fixes(built, capsys, firmware):
-    assert main(["demo", "--json", "--seed", "3", "--firmware", firmware]) == 0
+def test_demo_identifies_every_visible_luminaire_and_fixes(built, capsys, tmp_path, firmware):
+    save = ["--save", str(tmp_path / "caps")] if firmware == "native" else []
+    assert main(["demo", "--json", "--seed", "3", "--firmware", firmware, *save]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["firmware"] == firmware
     assert all(b == "ARCLIGHT BOOT fw=0.1.0 proto=1 settings=eeprom" for b in out["banners"])
     seen = [r for r in out["luminaires"] if r["in_view"]]
-    assert len(seen) >= 2 and all(r["match"] for r in seen)
+    assert len(seen) >= 2
+    for r in seen:
+        assert r["decoded_id"] == r["id"]  # the ID came out of the fringes of the rendered images
+        assert r["match"] or r["decoded_G_mm"] is None  # a record, when complete, is the one sent
+        assert r["rim_error_px"] < 0.5 and r["G_error_px"] < 1.0
     for fix in out["fixes"].values():
-        assert fix["ok"] and fix["position_error_cm"] < 5.0
+        assert fix["ok"] and fix["position_error_cm"] < 1.0
+    if save:
+        names = sorted(p.name for p in (tmp_path / "caps").iterdir())
+        assert "decoded-overlay.png" in names and "capture-000-long.png" in names
+        assert "capture-001-short.json" in names
+
+
+def test_demo_refuses_a_tiny_capture_budget(capsys):
+    assert main(["demo", "--max-captures", "2"]) == 2
+    assert "at least 6" in capsys.readouterr().err

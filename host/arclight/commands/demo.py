@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -13,32 +14,42 @@ from arclight.cli import CliError
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the demo options."""
     parser.add_argument("--seed", type=int, default=1, help="pose, capture times and noise (default 1)")
-    parser.add_argument("--sigma-px", type=float, default=0.5, help="pixel noise on outlines, G', M'")
     parser.add_argument("--firmware", choices=("sim", "native"), default="sim",
                         help="sim: the real ELF on the simulated board (default); native: its portable code built "
                         "for the host")
+    parser.add_argument("--max-captures", type=int, default=24, help="captures before giving up (default 24)")
+    parser.add_argument("--save", type=Path, default=None, metavar="DIR",
+                        help="write the captures, their sidecars and a PNG with the decoded overlay into DIR")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the loopback and print what was sent, what was decoded and the position error."""
+    """Run the loopback and print what was sent, what was decoded at each stage and the position error."""
     from arclight.geometry.rotations import rotation_angle
     from arclight.loopback import LoopbackError, run_loopback
 
+    if args.max_captures < 6:
+        raise CliError(f"--max-captures {args.max_captures}: at least 6 (three dual-exposure pairs come first)")
     try:
-        result = run_loopback(seed=args.seed, sigma_px=args.sigma_px, firmware=args.firmware)
+        result = run_loopback(seed=args.seed, firmware=args.firmware, max_captures=args.max_captures,
+                              save_dir=args.save)
     except LoopbackError as exc:
         raise CliError(str(exc)) from None
     rows = []
     for s in result.sent:
         d = result.decoded.get(str(s.id))
         rec = d["record"] if d else None
-        rows.append({"id": s.id, "sent_G_mm": [s.gx, s.gy, s.gz], "sent_M_mm": [s.mx, s.my, s.mz],
-                     "sent_radius_mm": s.radius, "in_view": d is not None,
-                     "rows_spanned": d["rows"] if d else None, "decoded_id": d["id"] if d else None,
-                     "decoded_G_mm": list(rec.G_mm) if rec else None, "decoded_M_mm": list(rec.M_mm) if rec else None,
-                     "decoded_radius_mm": rec.radius_mm if rec else None,
-                     "match": bool(rec and rec == s.record())})
+        row = {"id": s.id, "sent_G_mm": [s.gx, s.gy, s.gz], "sent_M_mm": [s.mx, s.my, s.mz],
+               "sent_radius_mm": s.radius, "in_view": d is not None,
+               "rows_spanned": d["rows"] if d else None, "decoded_id": d["id"] if d else None,
+               "decoded_G_mm": list(rec.G_mm) if rec else None, "decoded_M_mm": list(rec.M_mm) if rec else None,
+               "decoded_radius_mm": rec.radius_mm if rec else None,
+               "match": bool(rec and rec == s.record()), "stage": d["stage"] if d else "not in view",
+               "map_source": (d.get("map_source", "record") if rec or d.get("map_source") else None) if d else None}
+        for k in ("rim_error_px", "G_error_px", "M_error_px"):
+            if d and k in d:
+                row[k] = round(d[k], 3)
+        rows.append(row)
     fixes = {}
     for name, fix in result.fixes.items():
         entry = {"ok": fix.ok, "reason": fix.reason, "luminaires_used": list(fix.luminaires_used)}
@@ -47,36 +58,50 @@ def run(args: argparse.Namespace) -> int:
             entry["position_error_cm"] = float(np.linalg.norm(fix.t_c_w - result.t_true) * 100)
             entry["rotation_error_deg"] = float(np.degrees(rotation_angle(result.R_true, fix.R_c_w)))
         fixes[name] = entry
+    reason = None if fixes else _no_fix_reason(rows)
     out = {"firmware": args.firmware, "luminaires": rows, "captures": result.captures,
-           "true_position_m": result.t_true.tolist(), "fixes": fixes, "banners": result.banners}
+           "true_position_m": result.t_true.tolist(), "fixes": fixes, "banners": result.banners,
+           "no_fix_reason": reason, "saved": result.saved}
     if args.json:
         print(json.dumps(out, indent=1))
-        return 0 if fixes and all(f["ok"] for f in fixes.values()) else 1
-    _print(result, rows, fixes, args.firmware)
+    else:
+        _print(result, rows, fixes, args.firmware, reason)
     return 0 if fixes and all(f["ok"] for f in fixes.values()) else 1
 
 
-def _print(result: object, rows: list[dict], fixes: dict, firmware: str) -> None:
+def _no_fix_reason(rows: list[dict]) -> str:
+    """Why there is no fix, naming each luminaire in view that could not be used."""
+    seen = [r for r in rows if r["in_view"]]
+    bad = [f"luminaire {r['id']}: {r['stage']}" for r in seen if r["map_source"] is None]
+    return (f"a fix needs two luminaires identified in the images; {len(seen) - len(bad)} of {len(seen)} in view "
+            "are. " + "; ".join(bad))
+
+
+def _print(result: object, rows: list[dict], fixes: dict, firmware: str, reason: str | None) -> None:
     where = "the Uno ELF on the simulated board (simavr)" if firmware == "sim" else "its portable code built natively"
-    print(f"arclight loopback: protocol -> firmware ({where}) -> light -> rolling shutter -> receiver -> "
+    print(f"arclight loopback: protocol -> firmware ({where}) -> light -> camera images -> receiver -> "
           "positioning\n")
     print("1. provisioning through the firmware's console (serial port), saved to its EEPROM; reboot:")
     for s, transcript, banner in zip(result.sent, result.transcripts, result.banners, strict=True):
         sets = ", ".join(cmd.split(" ", 2)[1] + "=" + cmd.split(" ", 2)[2] for cmd, _ in transcript[:-1])
         print(f"   luminaire {s.id}: {sets}; {transcript[-1][0]} -> {transcript[-1][1]}")
         print(f"      reboot: {banner}")
-    print(f"\n2-4. camera at {np.round(result.t_true, 3).tolist()} m; {result.captures} rolling-shutter "
-          "captures (10 us rows, 10 us exposure, 50 kchip/s):")
-    print(f"   {'id':>4} {'rows':>5}  {'sent G / M / R (mm)':<40} {'decoded':<40} match")
+    print(f"\n2-4. pins recorded -> {result.captures} rendered 4160 x 3120 captures from "
+          f"{np.round(result.t_true, 3).tolist()} m (3 dual-exposure pairs: 6.67 ms and 10 us; then 10 us fringe "
+          "captures; 10 us rows) -> image receiver:")
+    print(f"   {'id':>4} {'rows':>5}  {'sent G / M.y / R (mm)':<28} {'decoded':<34} {'rim/G/M err px':<16} stage")
     for r in rows:
         sent = f"{r['sent_G_mm']} {r['sent_M_mm'][1]} {r['sent_radius_mm']}"
         if not r["in_view"]:
-            print(f"   {r['id']:>4} {'-':>5}  {sent:<40} {'(not in view)':<40}")
+            print(f"   {r['id']:>4} {'-':>5}  {sent:<28} {'(not wholly in view)':<34}")
             continue
         got = (f"id {r['decoded_id']} {r['decoded_G_mm']} {r['decoded_M_mm'][1]} {r['decoded_radius_mm']}"
                if r["decoded_G_mm"] else f"id {r['decoded_id']}, record incomplete")
-        print(f"   {r['id']:>4} {r['rows_spanned']:>5}  {sent:<40} {got:<40} {'yes' if r['match'] else 'NO'}")
-    print("\n5. pose from the decoded map (outline, G' and M' simulated at observation level, sigma 0.5 px):")
+        errs = "/".join(f"{r[k]:.2f}" if k in r else "-" for k in ("rim_error_px", "G_error_px", "M_error_px"))
+        print(f"   {r['id']:>4} {r['rows_spanned']:>5}  {sent:<28} {got:<34} {errs:<16} {r['stage']}")
+    layout = [str(r["id"]) for r in rows if r.get("map_source") == "layout"]
+    print("\n5. pose from the images and the map decoded from the luminaires' own records"
+          + (f" (from the site layout for {', '.join(layout)}: record incomplete)" if layout else "") + ":")
     for name, f in fixes.items():
         if f["ok"]:
             print(f"   {name:<4} position {np.round(f['t_c_w_m'], 4).tolist()} m   error "
@@ -84,5 +109,7 @@ def _print(result: object, rows: list[dict], fixes: dict, firmware: str) -> None
                   f"luminaires {f['luminaires_used']}")
         else:
             print(f"   {name:<4} no fix: {f['reason']}")
-    if not fixes:
-        print("   no fix: fewer than two luminaires decoded")
+    if reason:
+        print(f"   no fix: {reason}")
+    if result.saved:
+        print(f"\n   saved {len(result.saved)} files, overlay: {result.saved[-1]}")
