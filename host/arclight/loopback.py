@@ -190,7 +190,7 @@ def _scene(sent: list[Settings], truth: LuminaireMap, waves: dict[int, Waveform]
 def _receive(cam: CameraModel, caps: list[Rendered], rx: ImageReceiver) -> None:
     for r in caps:
         c = cam.with_exposure(r.exposure.exposure_s)
-        rx.add(Capture(LoadedImage("render", r.image.astype(np.float32), cam.sensor.bit_depth, 1), c,
+        rx.add(Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1), c,
                        r.exposure.t0_s, r.exposure.exposure_s))
 
 

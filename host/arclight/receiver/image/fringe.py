@@ -37,10 +37,11 @@ class RowSignal:
 
 
 def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: int,
-               min_pixels: int = 3) -> RowSignal:
-    """Per-row median over the region's pixels (trimmed by one pixel at each end of the row)."""
+               min_pixels: int = 3, row0: int = 0) -> RowSignal:
+    """Per-row median over the region's pixels (trimmed by one pixel at each end of the row); `row0` is the
+    image row of the array's row 0 (when `grey` is a crop)."""
     x0, y0, x1, y1 = region.box
-    roi = grey[y0:y1, x0:x1]
+    roi = grey[y0:y1, x0:x1].astype(np.float32, copy=False)
     m = region.mask.copy()
     # trim the blurred rim: drop the first and last pixel of each row's run
     left = np.roll(m, 1, axis=1)
@@ -48,12 +49,16 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
     right = np.roll(m, -1, axis=1)
     right[:, -1] = False
     inner = m & left & right
-    vals = np.where(inner, roi, np.nan)
     counts = inner.sum(axis=1)
-    with np.errstate(all="ignore"):
-        level = np.nanmedian(np.where(counts[:, None] > 0, vals, 0.0), axis=1) - region.background_dn
+    # row medians without nan-aware sorting: pixels outside the mask sort first as -inf
+    srt = np.sort(np.where(inner, roi, -np.inf), axis=1)
+    w = roi.shape[1]
+    lo = np.clip(w - counts + (counts - 1) // 2, 0, w - 1)
+    hi = np.clip(w - counts + counts // 2, 0, w - 1)
+    r = np.arange(len(counts))
+    level = 0.5 * (srt[r, lo] + srt[r, hi]) - region.background_dn
     level[counts < min_pixels] = np.nan
-    rows = np.arange(y0, y1)
+    rows = np.arange(y0, y1) + row0
     if shutter.readout == "bottom-up":
         rows, level = rows[::-1], level[::-1]
     t_first = float(shutter.row_start_s(rows[:1], height_px)[0])

@@ -21,10 +21,10 @@ class ImageError(ValueError):
 
 @dataclass(frozen=True)
 class LoadedImage:
-    """A capture's pixels as the receiver uses them: float32 DN, grey, plus the file's facts."""
+    """A capture's pixels as the receiver uses them (grey DN, as stored: converted per region), and its facts."""
 
     path: str
-    grey: np.ndarray  # (H, W) float32, DN at the file's bit depth
+    grey: np.ndarray  # (H, W) uint8/uint16 as read (or float32), DN at the file's bit depth; colour -> luminance
     bit_depth: int
     channels: int
 
@@ -63,7 +63,8 @@ def load_image(path: str | Path) -> LoadedImage:
     if p.is_dir():
         raise ImageError(f"{p}: is a folder; give image files")
     _check_header(p)
-    img = cv2.imread(str(p), cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR)
+    # luminance straight from the decoder: for a colour JPEG libjpeg skips the chroma (several times faster)
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
     if img is None or img.size == 0:
         raise ImageError(f"{p}: truncated or corrupt image (OpenCV could not decode it)")
     if img.shape[0] * img.shape[1] > MAX_PIXELS:
@@ -74,14 +75,7 @@ def load_image(path: str | Path) -> LoadedImage:
         depth = 16
     else:
         raise ImageError(f"{p}: {img.dtype} samples are not supported; save 8- or 16-bit PNG/JPEG")
-    channels = 1 if img.ndim == 2 else img.shape[2]
-    if channels == 4:
-        img = img[:, :, :3]
-    if img.ndim == 3:
-        grey = img.astype(np.float32) @ np.array([0.114, 0.587, 0.299], dtype=np.float32)  # BGR luminance
-    else:
-        grey = img.astype(np.float32)
-    return LoadedImage(str(p), grey, depth, channels)
+    return LoadedImage(str(p), img, depth, 1)
 
 
 def srgb_to_linear(grey: np.ndarray, max_dn: float) -> np.ndarray:

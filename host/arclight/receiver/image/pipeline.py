@@ -10,7 +10,7 @@ positioning input, with a confidence and the reasons for what is missing, per lu
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -44,12 +44,6 @@ class Capture:
         exp = self.exposure_s if self.exposure_s is not None else self.camera.shutter.exposure_s
         return exp >= LONG_EXPOSURE_MIN_S
 
-    def linear(self) -> np.ndarray:
-        """The pixels in linear DN (sRGB undone when the camera's sensor says so)."""
-        if self.camera.sensor.transfer == "srgb":
-            return srgb_to_linear(self.image.grey, self.image.max_dn)
-        return self.image.grey
-
 
 @dataclass
 class Track:
@@ -62,6 +56,8 @@ class Track:
     rim_long: list[np.ndarray] = field(default_factory=list)
     rim_short: list[np.ndarray] = field(default_factory=list)
     freqs: list[FrequencyEstimate] = field(default_factory=list)
+    fringe_crops: list = field(default_factory=list)  # (crop, level per crop row, contiguous level, camera)
+    finished: bool = False
     rows: int = 0
     short_captures: int = 0
     long_captures: int = 0
@@ -97,6 +93,7 @@ class ReceiverParams:
     chip_rates: tuple[float, ...] = ()  # empty: SPEC's default rate, then the run-length estimate
     rim_rays: int = 180
     max_long_captures: int = 4  # rim points pooled from at most this many long exposures
+    max_fringe_crops: int = 3  # fringe crops kept per track for the frequency and fringe-only rims
 
 
 class ImageReceiver:
@@ -124,24 +121,24 @@ class ImageReceiver:
         return tr
 
     def add(self, cap: Capture) -> None:
-        """Decode one capture into the tracks."""
+        """Decode one capture into the tracks (regions on the stored pixels, everything else per region crop)."""
         self.camera = self.camera or cap.camera
         t = time.perf_counter()
-        grey = cap.linear()
-        regions = find_regions(grey, self.params.regions)
+        regions = find_regions(cap.image.grey, self.params.regions)
         t = self._time("regions", t)
         for region in regions:
             tr = self._track_for(region)
             tr.touches_edge |= region.touches_edge
+            crop = _crop(cap, region)
             if cap.is_long:
-                self._add_long(tr, grey, region, cap)
+                self._add_long(tr, crop, cap)
             else:
-                self._add_short(tr, grey, region, cap)
+                self._add_short(tr, crop, cap)
         self._time("luminaires", t)
 
-    def _add_short(self, tr: Track, grey: np.ndarray, region: Region, cap: Capture) -> None:
+    def _add_short(self, tr: Track, crop: RegionCrop, cap: Capture) -> None:
         cam = cap.camera
-        sig = row_signal(grey, region, cam.shutter, cam.height_px)
+        sig = row_signal(crop.pixels, crop.region, cam.shutter, cam.height_px, row0=crop.y0)
         rows, level = sig.contiguous()
         tr.short_captures += 1
         tr.rows = max(tr.rows, len(rows))
@@ -154,28 +151,38 @@ class ImageReceiver:
             tr.fringe.add(best)
         else:
             tr.fringe.captures += 1
-            f = estimate_frequency(level, cam.shutter.row_time_s)
-            if f is not None and f.snr_db > 15:
-                tr.freqs.append(f)
-        x0, y0, x1, y1 = region.box
-        full = np.full(y1 - y0, np.nan)
-        full[sig.rows - y0] = sig.level
-        tr.rim_short.append(cam.undistort(rim_from_rows(grey, region, full)))
+        if len(tr.fringe_crops) < self.params.max_fringe_crops:  # for the frequency and the rim, if needed
+            full = np.full(crop.pixels.shape[0], np.nan)
+            full[sig.rows - crop.y0] = sig.level
+            tr.fringe_crops.append((crop, full, level, cam))
 
-    def _add_long(self, tr: Track, grey: np.ndarray, region: Region, cap: Capture) -> None:
+    def _add_long(self, tr: Track, crop: RegionCrop, cap: Capture) -> None:
         cam = cap.camera
         tr.long_captures += 1
-        sat = 0.98 * cap.image.max_dn if cap.camera.sensor.transfer == "linear" else 0.98 * cap.image.max_dn
-        rim = cam.undistort(rim_from_rays(grey, region, self.params.rim_rays, saturation_dn=sat))
+        sat = crop.saturation_dn
+        rim = crop.to_ideal(rim_from_rays(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat))
         if len(tr.rim_long) < self.params.max_long_captures:
             tr.rim_long.append(rim)
         if len(rim) >= 5:
             try:
-                conic = fit_conic(rim)
-                centre = _conic_centre(conic)
+                centre = _conic_centre(fit_conic(rim))
             except (ConicFitError, np.linalg.LinAlgError):
                 return
-            tr.patterns.add(lit_strips(grey, region, centre, to_ideal=cam.undistort))
+            tr.patterns.add(lit_strips(crop.pixels, crop.region, centre, to_ideal=crop.to_ideal))
+        del cam
+
+    def _finish_fringes(self, tr: Track) -> None:
+        """Lazily, for tracks that need them: the frequency of undecoded fringes, and rims from fringe rows."""
+        if tr.finished:
+            return
+        tr.finished = True
+        for crop, full, level, cam in tr.fringe_crops:
+            if tr.beacon_id is None and tr.record is None:
+                f = estimate_frequency(level, cam.shutter.row_time_s)
+                if f is not None and f.snr_db > 15:
+                    tr.freqs.append(f)
+            if not tr.rim_long:
+                tr.rim_short.append(crop.to_ideal(rim_from_rows(crop.pixels, crop.region, full)))
 
     def observations(self, pixel_sigma_px: float | None = None) -> tuple[Observations, list[dict]]:
         """Observations of every identified luminaire, and a report line per track (id, confidence, why)."""
@@ -183,6 +190,7 @@ class ImageReceiver:
             raise ValueError("no capture was added")
         lobs, report = [], []
         for tr in self.tracks:
+            self._finish_fringes(tr)
             entry = _track_report(tr)
             report.append(entry)
             lid = entry["id"]
@@ -212,6 +220,36 @@ class ImageReceiver:
             rms = [e["rim_rms_px"] for e in report if e.get("rim_rms_px")]
             sig = float(np.median(rms)) if rms else 1.0
         return Observations(self.camera.intrinsics, tuple(lobs), pixel_sigma_px=max(sig, 0.05)), report
+
+
+@dataclass(frozen=True)
+class RegionCrop:
+    """One region's pixels as float32 linear DN, with the region in crop coordinates and the crop's offset."""
+
+    pixels: np.ndarray
+    region: Region
+    x0: int
+    y0: int
+    camera: CameraModel
+    saturation_dn: float
+
+    def to_ideal(self, uv_crop: np.ndarray) -> np.ndarray:
+        """Crop pixels -> ideal (undistorted) image pixels."""
+        uv = np.asarray(uv_crop, dtype=float).reshape(-1, 2) + [self.x0, self.y0]
+        return self.camera.undistort(uv)
+
+
+def _crop(cap: Capture, region: Region) -> RegionCrop:
+    """The region's pixels, linearised (sRGB undone where the sensor says so), in crop coordinates."""
+    x0, y0, x1, y1 = region.box
+    pix = cap.image.grey[y0:y1, x0:x1].astype(np.float32)
+    bg, noise, sat = region.background_dn, region.noise_dn, 0.98 * cap.image.max_dn
+    if cap.camera.sensor.transfer == "srgb":
+        pix = srgb_to_linear(pix, cap.image.max_dn)
+        lin = srgb_to_linear(np.array([bg, bg + noise, sat], dtype=np.float32), cap.image.max_dn)
+        bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
+    local = replace(region, box=(0, 0, x1 - x0, y1 - y0), background_dn=bg, noise_dn=noise)
+    return RegionCrop(pix, local, x0, y0, cap.camera, sat)
 
 
 def _conic_centre(conic: np.ndarray) -> np.ndarray:

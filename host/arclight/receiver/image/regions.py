@@ -1,4 +1,4 @@
-"""Stage 2, regions: bright luminaire blobs in an image, found on a downscaled copy, refined at full resolution.
+"""Stage 2, regions: bright luminaire blobs in an image, found on a subsampled view, refined at full resolution.
 
 A short-exposure luminaire is a stack of bright fringes with dark rows between them: the mask is closed
 along the readout axis (columns) by a few chips' worth of rows, so that one luminaire is one region.
@@ -16,7 +16,7 @@ import numpy as np
 class RegionParams:
     """Region search settings; defaults in one place."""
 
-    max_side_px: int = 1024  # the search copy's longest side
+    max_side_px: int = 1024  # the search view's longest side (every k-th pixel of the image)
     k_sigma: float = 8.0  # threshold above the background, in background noise sigmas
     min_fraction: float = 0.12  # ... and at least this fraction of the way from background to the brightest
     close_rows: int = 24  # full-resolution rows bridged along the readout axis (dark fringes)
@@ -48,7 +48,7 @@ class Region:
 
 def background_level(grey: np.ndarray) -> tuple[float, float]:
     """Median and robust sigma (MAD) of an image's background (lamps are a small part of it)."""
-    sample = grey[:: max(grey.shape[0] // 256, 1), :: max(grey.shape[1] // 256, 1)]
+    sample = grey[:: max(grey.shape[0] // 256, 1), :: max(grey.shape[1] // 256, 1)].astype(np.float32)
     med = float(np.median(sample))
     mad = float(np.median(np.abs(sample - med))) * 1.4826
     return med, max(mad, 0.5)
@@ -57,12 +57,13 @@ def background_level(grey: np.ndarray) -> tuple[float, float]:
 def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> list[Region]:
     """Luminaire regions, largest first; merges a luminaire's fringes into one region."""
     H, W = grey.shape
-    scale = min(1.0, params.max_side_px / max(H, W))
-    small = cv2.resize(grey, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA) if scale < 1 else grey
+    step = max(int(np.ceil(max(H, W) / params.max_side_px)), 1)
+    small = grey[::step, ::step]  # every step-th pixel: no copy, no averaging (the threshold is per pixel)
+    scale = 1.0 / step
     bg, sigma = background_level(grey)
     peak = float(np.percentile(small, 99.99))
-    thr = max(bg + params.k_sigma * sigma * max(scale, 0.25), bg + params.min_fraction * (peak - bg))
-    if peak <= bg + params.k_sigma * sigma * max(scale, 0.25):
+    thr = max(bg + params.k_sigma * sigma, bg + params.min_fraction * (peak - bg))
+    if peak <= bg + params.k_sigma * sigma:
         return []
     mask = (small > thr).astype(np.uint8)
     k = max(int(round(params.close_rows * scale)), 1) | 1
@@ -71,12 +72,12 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
     regions = []
     for i in range(1, n):
         x, y, w, h, area = stats[i]
-        if area * (1 / scale) ** 2 < params.min_area_px:
+        if area * step**2 < params.min_area_px:
             continue
-        x0 = max(int(x / scale) - params.margin_px, 0)
-        y0 = max(int(y / scale) - params.margin_px, 0)
-        x1 = min(int((x + w) / scale) + params.margin_px + 1, W)
-        y1 = min(int((y + h) / scale) + params.margin_px + 1, H)
+        x0 = max(x * step - step - params.margin_px, 0)
+        y0 = max(y * step - step - params.margin_px, 0)
+        x1 = min((x + w) * step + step + params.margin_px, W)
+        y1 = min((y + h) * step + step + params.margin_px, H)
         region = _refine(grey, (x0, y0, x1, y1), thr, bg, sigma, params)
         if region is not None:
             regions.append(region)
