@@ -154,9 +154,11 @@ def s5_photo(i: int) -> dict:
         az = rng.uniform(0, 2 * np.pi)
         axis = np.array([np.cos(az), np.sin(az), 0.0])
         R = cv2.Rodrigues(axis * np.deg2rad(tilt))[0] @ pose_from_args(t, 0, rng.uniform(0, 360))[0]
-        r = render(cam, scene, R, t, Exposure(rng.uniform(0, 1), cam.shutter.exposure_s, 1.0), rng)
-        if sum(d["whole"] for d in r.truth) >= 3:
+        whole = sum(bool(np.all(cam.intrinsics.inside(cam.project(g.rim(np.linspace(0, 6.3, 32)), R, t), 2)))
+                    for g in lum_map.luminaires.values())
+        if whole >= 3:
             break
+    r = render(cam, scene, R, t, Exposure(rng.uniform(0, 1), cam.shutter.exposure_s, 1.0), rng)
     jpg = encode_image(cam, r, 90)
     path = Path(f"/tmp/arclight-s5-{os.getpid()}.jpg")
     path.write_bytes(jpg)
@@ -169,7 +171,8 @@ def s5_photo(i: int) -> dict:
     dt = time.perf_counter() - t0
     path.unlink()
     fix = locate("aoa", obs, lum_map)
-    truth = {d["id"]: d for d in r.truth if d["whole"]}
+    fix_ml = locate("ml", obs, lum_map)
+    truth = {d["id"]: d for d in r.truth if d["in_view"]}
     right = wrong = 0
     freq_err = []
     for e in report:
@@ -181,15 +184,18 @@ def s5_photo(i: int) -> dict:
             freq_err.append(abs(e["freq_hz"] / freqs[e["id"]] - 1))
         else:
             wrong += 1
-    return {"in_view": len(truth), "identified": right, "wrong": wrong, "freq_err_max": max(freq_err, default=None),
+    return {"in_view": sum(d["whole"] for d in truth.values()), "identified": right, "wrong": wrong, "freq_err_max": max(freq_err, default=None),
             "ok": bool(fix.ok), "reason": fix.reason, "decode_s": dt,
-            "error_cm": float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None}
+            "error_cm": float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None,
+            "ml_error_cm": float(np.linalg.norm(fix_ml.t_c_w - t) * 100) if fix_ml.ok else None}
 
 
 def bench_s5(photos: int, workers: int) -> dict:
     with Pool(workers) as pool:
         rows = list(tqdm(pool.imap(s5_photo, range(photos)), total=photos, desc="S5 photos"))
-    out = _summary([r["error_cm"] for r in rows if r["ok"]], sum(not r["ok"] for r in rows))
+    out = {"aoa": _summary([r["error_cm"] for r in rows if r["ok"]], sum(not r["ok"] for r in rows)),
+           "ml_same_observations": _summary([r["ml_error_cm"] for r in rows if r["ml_error_cm"] is not None],
+                                            sum(r["ml_error_cm"] is None for r in rows))}
     out.update({"photos": photos, "lamps_in_view": int(sum(r["in_view"] for r in rows)),
                 "lamps_identified": int(sum(r["identified"] for r in rows)),
                 "wrong_ids": int(sum(r["wrong"] for r in rows)),

@@ -1,9 +1,9 @@
 """Stage 7, frequency: a frequency beacon's fringes (SPEC §5.3, Luxapose style) -> its frequency in Hz.
 
 The rows sample the light at the row rate; the fundamental of the lamp's square wave is the periodogram's
-peak. The coarse peak of a zero-padded FFT is refined by a least-squares fit of a real tone with its third
-harmonic (the maximum likelihood frequency in white noise), so a window of a few periods still gives well
-under 1 %.
+peak. The coarse peak of a zero-padded FFT is refined by a least-squares fit of a periodic signal (offset and up
+to 7 harmonics: the maximum likelihood frequency in white noise), so a window of a few periods still gives
+well under 1 %.
 """
 
 from __future__ import annotations
@@ -23,11 +23,16 @@ class FrequencyEstimate:
     samples: int
 
 
-def _residual(x: np.ndarray, t: np.ndarray, f: float) -> float:
-    """Least-squares residual of a real square-wave-like tone at f (offset, fundamental, third harmonic):
-    unlike the periodogram, unbiased when the window holds only a few periods."""
+def _residual(x: np.ndarray, t: np.ndarray, f: float, n_harmonics: int) -> float:
+    """Least-squares residual of a periodic signal of fundamental f (offset + `n_harmonics` harmonics, each
+    with a linear amplitude drift across the lamp's rows): any pulse shape the exposure and saturation give a
+    square wave, and the lamp's brightness falling off towards its rim; unbiased over a few periods."""
     w = 2 * np.pi * f * t
-    A = np.stack([np.ones_like(t), np.cos(w), np.sin(w), np.cos(3 * w), np.sin(3 * w)], 1)
+    tc = (t - t.mean()) / max(np.ptp(t), 1e-12)
+    cols = [np.ones_like(t), tc]
+    for h in range(1, n_harmonics + 1):
+        cols += [np.cos(h * w), np.sin(h * w), tc * np.cos(h * w), tc * np.sin(h * w)]
+    A = np.stack(cols, 1)
     coef, *_ = np.linalg.lstsq(A, x, rcond=None)
     r = x - A @ coef
     return float(r @ r)
@@ -38,6 +43,8 @@ def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 2
     """The strongest tone of a row signal between f_min and f_max (default: 0.45 of the row rate)."""
     x = np.asarray(level, dtype=float)
     x = x[np.isfinite(x)]
+    trim = x.size // 20  # the lamp's first and last rows (rim, glow) carry a weaker copy of the tone
+    x = x[trim: x.size - trim]
     n = x.size
     if n < 16:
         return None
@@ -56,7 +63,8 @@ def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 2
     f0 = freqs[k]
     t = np.arange(n) * row_time_s
     bin_hz = f_row / n
-    res = minimize_scalar(lambda f: _residual(x, t, f), bounds=(max(f0 - bin_hz, f_min_hz), f0 + bin_hz),
+    harmonics = int(max(1, min(7, (0.45 * f_row) // max(f0, 1.0), (n - 3) // 8)))
+    res = minimize_scalar(lambda f: _residual(x, t, f, harmonics), bounds=(max(f0 - bin_hz, f_min_hz), f0 + bin_hz),
                           method="bounded", options={"xatol": 1e-4 * bin_hz})
     f = float(res.x)
     floor = float(np.median(spec[band])) + 1e-12

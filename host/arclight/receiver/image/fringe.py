@@ -98,3 +98,51 @@ def candidate_rows_per_chip(shutter: Shutter, level: np.ndarray, chip_rates: tup
     if est is not None and all(abs(est / c - 1) > 0.03 for c in out):
         out.append(est)
     return out
+
+
+def chip_matched(level: np.ndarray, rows_per_chip: float, shutter: Shutter) -> np.ndarray | None:
+    """The row signal through a moving sum that, with the exposure, spans one chip: dimming's short pulses
+    (SPEC §4: an ON chip lit for its first w_on cycles) then cross the threshold one chip apart, whatever
+    w_on is. None when the exposure already spans a chip."""
+    k = int(round(rows_per_chip - shutter.exposure_s / shutter.row_time_s)) + 1
+    if k < 2 or level.size < 4 * k:
+        return None
+    c = np.cumsum(np.concatenate([[0.0], level]))
+    return (c[k:] - c[:-k]) / k
+
+
+def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
+    """A saturation and pulse-shape equaliser: the row signal re-drawn as a clean two-level signal whose
+    ON and OFF runs are corrected by the same offset, oversampled `oversample` times.
+
+    Saturated rows, blooming and dimming's short pulses widen every ON run and narrow every OFF run by one
+    amount (a threshold crossing moves the same way at each edge). Manchester is balanced (ON and OFF runs
+    have the same mix of 1, 2 and 3 chips), so half the difference of the mean ON and OFF runs is that
+    amount; it is taken off each edge. Decode the result with `oversample` times the rows per chip."""
+    x = np.asarray(level, dtype=float)
+    if x.size < 16 or not np.all(np.isfinite(x)):
+        return None
+    lo, hi = np.percentile(x, [5, 95])
+    if hi - lo <= 0:
+        return None
+    y = x - 0.5 * (lo + hi)
+    state = y >= 0
+    idx = np.flatnonzero(state[1:] != state[:-1])
+    if idx.size < 8:
+        return None
+    cross = idx + y[idx] / (y[idx] - y[idx + 1])
+    runs = np.diff(cross)
+    on = state[idx[:-1] + 1]
+    if on.sum() < 3 or (~on).sum() < 3:
+        return None
+    delta = 0.5 * (runs[on].mean() - runs[~on].mean())
+    # move every rising edge later and every falling edge earlier by delta / 2
+    rising = state[idx + 1]
+    cross = cross + np.where(rising, delta / 2, -delta / 2)
+    if np.any(np.diff(cross) <= 0):
+        return None
+    t = (np.arange(x.size * oversample) + 0.5) / oversample - 0.5
+    k = np.searchsorted(cross, t)
+    first = bool(state[0])
+    out = np.where(k % 2 == 0, first, not first).astype(float)
+    return out

@@ -20,7 +20,7 @@ from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
 from arclight.receiver.fringes import LuminaireTrack, decode_rows
 from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency, match_frequency
-from arclight.receiver.image.fringe import candidate_rows_per_chip, row_signal
+from arclight.receiver.image.fringe import candidate_rows_per_chip, chip_matched, duty_balanced, row_signal
 from arclight.receiver.image.load import LoadedImage, srgb_to_linear
 from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
@@ -144,9 +144,13 @@ class ImageReceiver:
         tr.rows = max(tr.rows, len(rows))
         best = None
         for rpc in candidate_rows_per_chip(cam.shutter, level, self.params.chip_rates):
-            dec = decode_rows(level, rpc)
-            if dec.frames and (best is None or len(dec.frames) > len(best.frames)):
-                best = dec
+            for signal, spc in ((level, rpc), (chip_matched(level, rpc, cam.shutter), rpc),
+                                (duty_balanced(level, 4), 4 * rpc)):
+                if signal is None:
+                    continue
+                dec = decode_rows(signal, spc)
+                if dec.frames and (best is None or len(dec.frames) > len(best.frames)):
+                    best = dec
         if best is not None:
             tr.fringe.add(best)
         else:

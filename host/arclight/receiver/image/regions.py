@@ -70,8 +70,7 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
     mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
     n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     regions = []
-    for i in range(1, n):
-        x, y, w, h, area = stats[i]
+    for x, y, w, h, area in _merge_stacked([tuple(int(v) for v in stats[i]) for i in range(1, n)]):
         if area * step**2 < params.min_area_px:
             continue
         x0 = max(x * step - step - params.margin_px, 0)
@@ -85,6 +84,31 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
     return regions
 
 
+def _merge_stacked(boxes: list[tuple[int, int, int, int, int]]) -> list[tuple[int, int, int, int, int]]:
+    """Join blobs stacked along the readout axis (a luminaire's fringes split by a long dark run): boxes that
+    share most of their columns and are closer than half the taller one's height."""
+    boxes = sorted(boxes, key=lambda b: b[1])
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                xa, ya, wa, ha, aa = boxes[i]
+                xb, yb, wb, hb, ab = boxes[j]
+                overlap = min(xa + wa, xb + wb) - max(xa, xb)
+                gap = max(yb - (ya + ha), ya - (yb + hb))
+                if overlap > 0.6 * min(wa, wb) and gap < 0.5 * max(ha, hb):
+                    x0, y0 = min(xa, xb), min(ya, yb)
+                    x1, y1 = max(xa + wa, xb + wb), max(ya + ha, yb + hb)
+                    boxes[i] = (x0, y0, x1 - x0, y1 - y0, aa + ab)
+                    del boxes[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return boxes
+
+
 def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: float, sigma: float,
             params: RegionParams) -> Region | None:
     """The full-resolution mask of the largest blob in a box, closed along columns and filled."""
@@ -96,13 +120,15 @@ def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: fl
     n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
     if n < 2:
         return None
-    best = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    if stats[best, cv2.CC_STAT_AREA] < params.min_area_px:
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    if areas.max() < params.min_area_px:
         return None
-    blob = (labels == best).astype(np.uint8)
-    contours, _ = cv2.findContours(blob, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    keep = 1 + np.flatnonzero(areas >= 0.05 * areas.max())
+    blob = np.isin(labels, keep).astype(np.uint8)
+    # a luminaire's image is convex (an ellipse, or one cut by a straight image edge or occluder edge)
+    hull = cv2.convexHull(cv2.findNonZero(blob))
     filled = np.zeros_like(blob)
-    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    cv2.fillConvexPoly(filled, hull, 1)
     H, W = grey.shape
     ys, xs = np.nonzero(filled)
     touches = bool(xs.min() + x0 <= 0 or ys.min() + y0 <= 0 or xs.max() + x0 >= W - 1 or ys.max() + y0 >= H - 1)
