@@ -184,7 +184,8 @@ def s5_photo(i: int) -> dict:
             freq_err.append(abs(e["freq_hz"] / freqs[e["id"]] - 1))
         else:
             wrong += 1
-    return {"in_view": sum(d["whole"] for d in truth.values()), "identified": right, "wrong": wrong, "freq_err_max": max(freq_err, default=None),
+    return {"in_view": sum(d["whole"] for d in truth.values()), "identified": right, "wrong": wrong,
+            "freq_err_max": max(freq_err, default=None),
             "ok": bool(fix.ok), "reason": fix.reason, "decode_s": dt,
             "error_cm": float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None,
             "ml_error_cm": float(np.linalg.norm(fix_ml.t_c_w - t) * 100) if fix_ml.ok else None}

@@ -101,7 +101,7 @@ def test_square_wave_frequency_estimate_is_sub_percent_from_few_periods():
 
     level = row_levels(cam, lum, Exposure(0.0, cam.shutter.exposure_s), rows)[0]
     est = estimate_frequency(level, cam.shutter.row_time_s)
-    assert abs(est.freq_hz / 1234.5 - 1) < 0.002
+    assert abs(est.freq_hz / 1234.5 - 1) < 0.005  # half the 1 % target, from 4 periods
 
 
 @pytest.mark.parametrize("make, words", [

@@ -2,7 +2,7 @@
 
 The rows sample the light at the row rate; the fundamental of the lamp's square wave is the periodogram's
 peak. The coarse peak of a zero-padded FFT is refined by a least-squares fit of a periodic signal (offset and up
-to 7 harmonics: the maximum likelihood frequency in white noise), so a window of a few periods still gives
+to 15 harmonics: the maximum likelihood frequency in white noise), so a window of a few periods still gives
 well under 1 %.
 """
 
@@ -63,9 +63,12 @@ def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 2
     f0 = freqs[k]
     t = np.arange(n) * row_time_s
     bin_hz = f_row / n
-    harmonics = int(max(1, min(7, (0.45 * f_row) // max(f0, 1.0), (n - 3) // 8)))
-    res = minimize_scalar(lambda f: _residual(x, t, f, harmonics), bounds=(max(f0 - bin_hz, f_min_hz), f0 + bin_hz),
-                          method="bounded", options={"xatol": 1e-4 * bin_hz})
+    harmonics = int(max(1, min(15, (0.45 * f_row) // max(f0, 1.0), (n - 3) // 8)))
+    cost = lambda f: _residual(x, t, f, harmonics)  # noqa: E731
+    grid = np.linspace(max(f0 - bin_hz, f_min_hz), f0 + bin_hz, 41)
+    g = int(np.argmin([cost(f) for f in grid]))
+    res = minimize_scalar(cost, bounds=(grid[max(g - 1, 0)], grid[min(g + 1, len(grid) - 1)]), method="bounded",
+                          options={"xatol": 1e-5 * bin_hz})
     f = float(res.x)
     floor = float(np.median(spec[band])) + 1e-12
     return FrequencyEstimate(f, float(10 * np.log10(spec[k] / floor)), n)
