@@ -47,16 +47,26 @@ def _report_lines(report: list[dict]) -> list[str]:
     return lines
 
 
+def observations_dict(obs, report: list[dict]) -> dict:  # noqa: ANN001
+    """The observations file (docs/positioning.md), each luminaire with the receiver's `confidence` (0..1)."""
+    d = obs.to_dict()
+    conf = {str(e["id"]): e.get("confidence") for e in report if e["id"] is not None}
+    for lum in d["luminaires"]:
+        if conf.get(lum["id"]) is not None:
+            lum["confidence"] = conf[lum["id"]]
+    return d
+
+
 def decode_images(args: argparse.Namespace) -> int:
     """`arclight decode IMAGE...`: what each luminaire gave; exit 1 when no luminaire was identified."""
     rx, obs, report, _, _ = receive(args, args.images)
     if args.observations_out is not None:
         try:
-            args.observations_out.write_text(json.dumps(obs.to_dict(), indent=1))
+            args.observations_out.write_text(json.dumps(observations_dict(obs, report), indent=1))
         except OSError as exc:
             raise CliError(f"cannot write {args.observations_out}: {exc.strerror or exc}") from None
     if args.json:
-        print(json.dumps({"luminaires": report, "observations": obs.to_dict(),
+        print(json.dumps({"luminaires": report, "observations": observations_dict(obs, report),
                           "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()}}, indent=1, default=str))
     else:
         for line in _report_lines(report):

@@ -20,12 +20,19 @@ from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
 from arclight.receiver.fringes import LuminaireTrack, decode_rows
 from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency, match_frequency
-from arclight.receiver.image.fringe import candidate_rows_per_chip, chip_matched, duty_balanced, row_signal
+from arclight.receiver.image.fringe import (
+    DEFAULT_CHIP_RATE,
+    candidate_rows_per_chip,
+    chip_matched,
+    duty_balanced,
+    row_signal,
+)
 from arclight.receiver.image.load import LoadedImage, srgb_to_linear
 from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
 
+BEACON_CHIPS = 56  # a short beacon with its delimiter (SPEC §2.2)
 LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, the capture is for geometry
 
 
@@ -58,6 +65,7 @@ class Track:
     freqs: list[FrequencyEstimate] = field(default_factory=list)
     fringe_crops: list = field(default_factory=list)  # (crop, level per crop row, contiguous level, camera)
     finished: bool = False
+    rows_per_chip: float = 2.0
     rows: int = 0
     short_captures: int = 0
     long_captures: int = 0
@@ -142,6 +150,7 @@ class ImageReceiver:
         rows, level = sig.contiguous()
         tr.short_captures += 1
         tr.rows = max(tr.rows, len(rows))
+        tr.rows_per_chip = 1.0 / (DEFAULT_CHIP_RATE * cam.shutter.row_time_s)
         best = None
         for rpc in candidate_rows_per_chip(cam.shutter, level, self.params.chip_rates):
             for signal, spc in ((level, rpc), (chip_matched(level, rpc, cam.shutter), rpc),
@@ -301,8 +310,10 @@ def _why_no_id(tr: Track) -> str:
         return "no fringe (short-exposure) capture of it: IDs come from fringes"
     if tr.frequency() is not None:
         return f"frequency beacon at {tr.frequency():.1f} Hz: needs a map with freq_hz to be identified"
-    return (f"spans {tr.rows} rows: no beacon decoded in {tr.short_captures} fringe captures "
-            "(a short beacon needs about 112 rows at 2 rows per chip)")
+    beacon_rows = BEACON_CHIPS * tr.rows_per_chip
+    return (f"spans {tr.rows} rows: none of {tr.short_captures} fringe captures held a whole beacon "
+            f"({BEACON_CHIPS} chips = {beacon_rows:.0f} rows at {tr.rows_per_chip:.1f} rows per chip, which must "
+            "fall between the other frames)")
 
 
 def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Track],
