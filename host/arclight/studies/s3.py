@@ -7,14 +7,16 @@ arclight's gopa-ml always gets the accelerometer. Both get the true height in th
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 
 import numpy as np
 
 from arclight.camera import Camera
+from arclight.capture.landmark import landmark_leds
 from arclight.geometry.rotations import pose_error, rot_x, rot_y, rot_z
 from arclight.positioning import gopa
+from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.studies.metrics import summarise
 from arclight.studies.runner import run_parallel
@@ -33,12 +35,13 @@ class S3Params:
     acc_sigma_deg: float = 0.5
     max_tilt_deg: float = 35.0
     margin_px: float = 2.0
+    pitch_m: float = field(default_factory=lambda: landmark_leds().pitch_m)  # hardware/luminaire.json
 
 
 def s3_sample(seed: int, index: int, params: S3Params = S3Params()) -> tuple:
     """(observations, R_c_w, t_c_w, map, known height below the landmark)."""
     rng = np.random.default_rng([seed, index])
-    lum_map = gopa.s3_map()
+    lum_map = gopa.s3_map(params.pitch_m)
     lums = list(lum_map.luminaires.values())
     for _ in range(10_000):
         lum = lums[rng.integers(len(lums))]
@@ -76,6 +79,12 @@ def s3_sample(seed: int, index: int, params: S3Params = S3Params()) -> tuple:
 def evaluate(index: int, seed: int, params: S3Params) -> dict:
     """Published GOPA and gopa-ml on one S3 sample."""
     obs, R, t, lum_map, dz = s3_sample(seed, index, params)
+    return solve_sample(obs, R, t, lum_map, dz, params)
+
+
+def solve_sample(obs: Observations, R: np.ndarray, t: np.ndarray, lum_map: LuminaireMap, dz: float,
+                 params: S3Params) -> dict:
+    """Published GOPA and gopa-ml on one S3 sample's observations: (error m, E_pos, ms, reason) each."""
     out = {}
     pub_obs = obs if "tilt" in params.case else replace(obs, accelerometer_mps2=None)
     known = dz if params.case == "2d" else None
