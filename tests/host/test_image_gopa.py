@@ -14,17 +14,15 @@ from arclight.positioning.map import LuminaireMap
 from arclight.protocol.gopa import code_error
 from arclight.receiver.image.colours import add_landmarks, classify, load_colour, read_landmarks, to_colour
 from arclight.receiver.image.load import ImageError
-from arclight.studies.s3 import CASES, PAPER_MEAN_CM, S3Params, s3_sample, solve_sample
+from arclight.studies.s3 import CASES, PAPER_MEAN_CM, S3Params, solve_sample
+from arclight.studies.s3_image import render_sample
 
 CAM = preset("s3")
 
 
 def _capture(case: str, index: int, cam=CAM, scene_map: LuminaireMap | None = None):
     """One S3 sample rendered in colour: (rendered, observation-level obs, R, t, map, height below)."""
-    obs, R, t, lum_map, dz = s3_sample(1, index, S3Params(case=case))
-    lms = tuple(SceneLandmark(g) for g in (scene_map or lum_map).luminaires.values())
-    r = render_landmarks(cam, lms, R, t, Exposure(0.0, cam.shutter.exposure_s), np.random.default_rng(index))
-    return r, obs, R, t, lum_map, dz
+    return render_sample(1, index, S3Params(case=case), cam, scene_map)
 
 
 def _whole(r) -> dict:
@@ -162,3 +160,13 @@ def test_grey_and_bad_files_give_one_clear_error(tmp_path):
     path = tmp_path / "s3.png"
     cv2.imwrite(str(path), r.image)
     assert np.array_equal(load_colour(path, CAM), r.image.astype(np.float32))
+
+
+def test_the_image_bench_study_reports_every_figure():
+    from arclight.studies.s3_image import CASES as IMAGE_CASES
+    from arclight.studies.s3_image import run_study
+
+    res = run_study(3, 1, 1, False, cases=(IMAGE_CASES[-1],))["3d-level-30mm"]
+    assert res["pitch_m"] == 0.03 and res["identified_share"] == 1.0 and res["wrong_ids"] == 0
+    assert res["image:gopa-ml"]["fixes"] == 3 and res["observation:gopa"]["fixes"] == 3
+    assert res["led_err_px"]["max"] < 0.4
