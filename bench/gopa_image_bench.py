@@ -1,7 +1,7 @@
 """GOPA image benchmark (make bench): S3 rendered as colour captures, decoded by the colour receiver, published
 GOPA and gopa-ml per case beside the observation-level S3 on the same poses; JSON to bench/results/gopa_image.json.
 Cases: the paper's Table II (2-D, 3-D level, azimuth, azimuth + tilt to 35 deg), the tilted case on a Bayer
-sensor, and the level case at the BOM's former 30 mm LED pitch."""
+sensor and saved as JPEG, and the level case at the BOM's former 30 mm LED pitch."""
 
 from __future__ import annotations
 

@@ -67,6 +67,20 @@ def test_bayer_raw_captures_are_demosaiced_and_decoded(pattern):
     assert max(_point_errors(readings, truth)) < 0.6
 
 
+def test_jpeg_captures_decode_and_poor_ones_are_refused_not_misread():
+    from arclight.studies.s3_image import jpeg_roundtrip
+
+    err = []
+    for i in range(3):
+        r, _, _, _, lum_map, _ = _capture("3d-azimuth-tilt35", i)
+        good = read_landmarks(to_colour(jpeg_roundtrip(r.image, 90), CAM, 255), CAM, lum_map)
+        assert {rd.id for rd in good if rd.id} == set(_whole(r)), [rd.why for rd in good]
+        err += _point_errors(good, _whole(r))
+        poor = read_landmarks(to_colour(jpeg_roundtrip(r.image, 40), CAM, 255), CAM, lum_map)
+        _point_errors(poor, _whole(r))  # whatever is identified is really there, with its LEDs
+    assert np.mean(err) < 0.4
+
+
 def _mirrored(code: str, m: int, n: int) -> str:
     return "".join(np.array(list(code)).reshape(m, n)[:, ::-1].ravel())
 

@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass, replace
 from functools import partial
 
+import cv2
 import numpy as np
 
 from arclight.camera import CameraModel, preset
@@ -26,12 +27,14 @@ from arclight.studies.s3 import PAPER_MEAN_CM, S3Params, s3_sample, solve_sample
 
 @dataclass(frozen=True)
 class ImageCase:
-    """One bench case: the S3 case, the sensor's Bayer pattern and the LED pitch (None: the hardware's)."""
+    """One bench case: the S3 case, the sensor's Bayer pattern, the LED pitch (None: the hardware's) and the
+    JPEG quality the capture is saved at (None: lossless)."""
 
     name: str
     case: str
     bayer: str = "none"
     pitch_m: float | None = None
+    jpeg_quality: int | None = None
 
     def params(self) -> S3Params:
         """The S3 scene parameters of this case."""
@@ -46,6 +49,7 @@ class ImageCase:
 
 CASES = tuple(ImageCase(c, c) for c in ("2d", "3d-level", "3d-azimuth", "3d-azimuth-tilt35")) + (
     ImageCase("3d-azimuth-tilt35-bayer", "3d-azimuth-tilt35", bayer="RGGB"),
+    ImageCase("3d-azimuth-tilt35-jpeg90", "3d-azimuth-tilt35", jpeg_quality=90),
     ImageCase("3d-level-30mm", "3d-level", pitch_m=0.03),
 )
 
@@ -60,6 +64,14 @@ def render_sample(seed: int, index: int, params: S3Params, cam: CameraModel,
     return r, obs, R, t, lum_map, dz
 
 
+def jpeg_roundtrip(image: np.ndarray, quality: int) -> np.ndarray:
+    """The capture as a phone saves it (OpenCV's JPEG, 4:2:0 chroma) and reads it back."""
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    if not ok:
+        raise OSError("OpenCV could not encode the JPEG")
+    return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+
+
 def led_errors(points: dict[str, dict[str, np.ndarray]], r: Rendered) -> list[float]:
     """Decoded LED points against the renderer's truth (px), for the identified landmarks."""
     truth = {d["id"]: d["points_px"] for d in r.truth}
@@ -72,8 +84,9 @@ def evaluate(index: int, seed: int, case: ImageCase) -> dict:
     params, cam = case.params(), case.camera()
     t0 = time.perf_counter()
     r, obs, R, t, lum_map, dz = render_sample(seed, index, params, cam)
+    pixels = r.image if case.jpeg_quality is None else jpeg_roundtrip(r.image, case.jpeg_quality)
     t1 = time.perf_counter()
-    obs_img, _ = add_landmarks(replace(obs, luminaires=()), to_colour(r.image, cam, cam.sensor.max_dn), cam, lum_map)
+    obs_img, _ = add_landmarks(replace(obs, luminaires=()), to_colour(pixels, cam, cam.sensor.max_dn), cam, lum_map)
     t2 = time.perf_counter()
     wanted = obs.luminaires[0].id
     got = {lo.id: lo.points_px for lo in obs_img.luminaires}
@@ -101,7 +114,7 @@ def run_study(samples: int, seed: int, jobs: int | None, progress: bool,
         rows = run_parallel(partial(evaluate, seed=seed, case=case), range(samples), jobs, desc=case.name,
                             progress=progress)
         err = np.concatenate([r["led_err_px"] for r in rows]) if rows else np.zeros(0)
-        entry = {"case": case.case, "bayer": case.bayer, "pitch_m": case.params().pitch_m,
+        entry = {"case": case.case, "bayer": case.bayer, "pitch_m": case.params().pitch_m, "jpeg": case.jpeg_quality,
                  "paper_hardware_mean_cm": PAPER_MEAN_CM[case.case],
                  "identified_share": float(np.mean([r["identified"] for r in rows])),
                  "wrong_ids": int(sum(len(r["wrong_ids"]) for r in rows)),

@@ -31,7 +31,11 @@ class ColourParams:
 
     k_sigma: float = 6.0  # blob threshold above the background, in noise sigmas of the channel sum
     min_fraction: float = 0.03  # ... and at least this share of the brightest blob's peak
-    min_saturation: float = 0.3  # HSV saturation below which a blob's colour is unknown
+    min_saturation: float = 0.15  # HSV saturation below which a blob's colour is unknown (JPEG's 4:2:0 chroma
+    # leaves a 1-2 px LED about a third of its saturation; a clipped white core has none)
+    min_flux: float = 5.0  # a blob's flux must reach this many pixel thresholds (JPEG blips are a pixel or two)
+    artefact_ratio: float = 0.25  # a blob this much fainter than a neighbour within artefact_px is its ringing
+    artefact_px: float = 16.0  # (two JPEG blocks)
     link: float = 2.5  # blobs closer than this many times their nearest-neighbour distance are one landmark
     max_residual: float = 0.25  # grid node to blob, as a share of the smallest node spacing
     max_blobs: int = 2000  # more than this is not a ceiling of landmarks (noise, a lit scene)
@@ -117,21 +121,35 @@ def find_leds(colour: np.ndarray, params: ColourParams = ColourParams()) -> list
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n - 1 > params.max_blobs:
         return []
-    H, W = total.shape
     blobs = []
     for i in range(1, n):
-        x, y, w, h, _ = stats[i]
-        x0, y0, x1, y1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, W), min(y + h + 2, H)
+        x0, y0, w, h, _ = stats[i]
+        x1, y1 = x0 + w, y0 + h
         lab = labels[y0:y1, x0:x1]
-        win = np.where((lab != i) & (lab != 0), 0.0, total[y0:y1, x0:x1])  # background kept: zero-mean noise
+        # the blob's box, other blobs' pixels out; the sub-threshold pixels stay in (zero-mean noise, no bias)
+        win = np.where((lab != i) & (lab != 0), 0.0, total[y0:y1, x0:x1])
         flux = float(win.sum())
         if flux <= 0:
             continue
         ys, xs = np.mgrid[y0:y1, x0:x1]
         centre = np.array([(win * xs).sum() / flux, (win * ys).sum() / flux])
-        letter, hue, sat = classify(sub[y0:y1, x0:x1][lab == i].sum(axis=0), params.min_saturation)
+        keep = (lab == i) | (lab == 0)  # the blob and the faint pixels beside it, where JPEG spreads its chroma
+        letter, hue, sat = classify(sub[y0:y1, x0:x1][keep].sum(axis=0), params.min_saturation)
         blobs.append(Blob(centre, letter, hue, sat, flux))
-    return blobs
+    return _drop_artefacts(blobs, thr, params)
+
+
+def _drop_artefacts(blobs: list[Blob], thr: float, params: ColourParams) -> list[Blob]:
+    """Blobs much fainter than a neighbour a few px away are ringing (JPEG) or glare, and blobs of a pixel or
+    two just over the threshold are noise (JPEG blips): not LEDs."""
+    blobs = [b for b in blobs if b.flux_dn >= params.min_flux * thr]
+    if len(blobs) < 2:
+        return blobs
+    c = np.array([b.centre_px for b in blobs])
+    f = np.array([b.flux_dn for b in blobs])
+    d = np.linalg.norm(c[:, None] - c[None], axis=2)
+    fainter = (d < params.artefact_px) & (f[:, None] < params.artefact_ratio * f[None, :])
+    return [b for b, bad in zip(blobs, fainter.any(axis=1), strict=True) if not bad]
 
 
 def group_blobs(points: np.ndarray, link: float) -> list[np.ndarray]:
