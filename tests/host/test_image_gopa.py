@@ -81,6 +81,16 @@ def test_jpeg_captures_decode_and_poor_ones_are_refused_not_misread():
     assert np.mean(err) < 0.4
 
 
+def test_an_led_cut_by_the_image_edge_counts_for_the_code_but_gives_no_point():
+    r, _, _, _, lum_map, _ = _capture("3d-azimuth-tilt35", 215)  # one of LM3's LEDs sits on the last column
+    cut = {d["id"]: d for d in r.truth}["LM3"]
+    assert cut["leds_in_view"] == 17
+    readings = {rd.id: rd for rd in read_landmarks(to_colour(r.image, CAM, 255), CAM, lum_map) if rd.id}
+    assert set(readings) == {"LM3", "LM4"}
+    assert len(readings["LM3"].points_px) == 17
+    assert max(_point_errors(list(readings.values()), {d["id"]: d for d in r.truth})) < 0.5
+
+
 def _mirrored(code: str, m: int, n: int) -> str:
     return "".join(np.array(list(code)).reshape(m, n)[:, ::-1].ravel())
 
@@ -184,3 +194,20 @@ def test_the_image_bench_study_reports_every_figure():
     assert res["pitch_m"] == 0.03 and res["identified_share"] == 1.0 and res["wrong_ids"] == 0
     assert res["image:gopa-ml"]["fixes"] == 3 and res["observation:gopa"]["fixes"] == 3
     assert res["led_err_px"]["max"] < 0.4
+
+
+def test_a_malformed_landmark_entry_names_the_problem(tmp_path, repo_root):
+    import json
+
+    from arclight.capture.shape import ShapeError
+
+    good = json.loads((repo_root / "hardware" / "luminaire.json").read_text())
+    for patch, words in ((lambda d: d.pop("landmark"), "landmark entry malformed"),
+                         (lambda d: d["landmark"].update(pitch_m=0.003), "pitch_m > emitter_diameter_m"),
+                         (lambda d: d["landmark"]["camera_rgb"].pop("G"), "malformed")):
+        d = json.loads(json.dumps(good))
+        patch(d)
+        p = tmp_path / "luminaire.json"
+        p.write_text(json.dumps(d))
+        with pytest.raises(ShapeError, match=words):
+            landmark_leds(p)

@@ -72,6 +72,14 @@ def jpeg_roundtrip(image: np.ndarray, quality: int) -> np.ndarray:
     return cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
 
 
+def wrong_ids(points: dict[str, dict[str, np.ndarray]], r: Rendered, tolerance_px: float = 2.0) -> list[str]:
+    """Identified landmarks that are not where the decoded LEDs are: not in view, or a point off its LED."""
+    truth = {d["id"]: d["points_px"] for d in r.truth}
+    return sorted(lid for lid, pts in points.items()
+                  if not truth.get(lid) or any(k not in truth[lid] or np.linalg.norm(p - truth[lid][k]) > tolerance_px
+                                               for k, p in pts.items()))
+
+
 def led_errors(points: dict[str, dict[str, np.ndarray]], r: Rendered) -> list[float]:
     """Decoded LED points against the renderer's truth (px), for the identified landmarks."""
     truth = {d["id"]: d["points_px"] for d in r.truth}
@@ -91,7 +99,7 @@ def evaluate(index: int, seed: int, case: ImageCase) -> dict:
     wanted = obs.luminaires[0].id
     got = {lo.id: lo.points_px for lo in obs_img.luminaires}
     out = {"render_ms": 1e3 * (t1 - t0), "decode_ms": 1e3 * (t2 - t1), "identified": wanted in got,
-           "wrong_ids": sorted(set(got) - {d["id"] for d in r.truth if d["whole"]}),
+           "wrong_ids": wrong_ids(got, r),
            "led_err_px": led_errors(got, r), "observation": solve_sample(obs, R, t, lum_map, dz, params)}
     out["image"] = solve_sample(obs_img, R, t, lum_map, dz, params) if got else {}
     return out

@@ -43,13 +43,15 @@ class ColourParams:
 
 @dataclass(frozen=True)
 class Blob:
-    """One LED image: centre (raw px), colour letter (R, G, B, or ? when unsure), hue (deg), saturation."""
+    """One LED image: centre (raw px), colour letter (R, G, B, or ? when unsure), hue (deg), saturation; `cut`
+    when it touches the image edge (its colour counts, its centre is biased and is not given)."""
 
     centre_px: np.ndarray
     colour: str
     hue_deg: float
     saturation: float
     flux_dn: float
+    cut: bool = False
 
 
 @dataclass(frozen=True)
@@ -135,7 +137,8 @@ def find_leds(colour: np.ndarray, params: ColourParams = ColourParams()) -> list
         centre = np.array([(win * xs).sum() / flux, (win * ys).sum() / flux])
         keep = (lab == i) | (lab == 0)  # the blob and the faint pixels beside it, where JPEG spreads its chroma
         letter, hue, sat = classify(sub[y0:y1, x0:x1][keep].sum(axis=0), params.min_saturation)
-        blobs.append(Blob(centre, letter, hue, sat, flux))
+        cut = x0 == 0 or y0 == 0 or x1 == total.shape[1] or y1 == total.shape[0]
+        blobs.append(Blob(centre, letter, hue, sat, flux, cut))
     return _drop_artefacts(blobs, thr, params)
 
 
@@ -294,7 +297,7 @@ def _read_group(group: np.ndarray, ideal: np.ndarray, blobs: list[Blob], candida
                                f"no red header row in any orientation (colours seen {seen})")
     m, n, step, idx, rms = header[0]
     code = "".join(letters[idx])
-    points = {f"r{k // n}c{k % n}": pts[j] for k, j in enumerate(idx)}
+    points = {f"r{k // n}c{k % n}": pts[j] for k, j in enumerate(idx) if not blobs[group[j]].cut}
     for lid, (lum, s) in candidates.items():
         if s == (m, n) and lum.code == code:
             return LandmarkReading(lid, code, 90 * step, points, rms, len(group))
