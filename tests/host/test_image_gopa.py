@@ -211,3 +211,21 @@ def test_a_malformed_landmark_entry_names_the_problem(tmp_path, repo_root):
         p.write_text(json.dumps(d))
         with pytest.raises(ShapeError, match=words):
             landmark_leds(p)
+
+
+def test_arclight_decode_reads_landmarks_from_a_colour_capture(tmp_path, capsys):
+    import json
+
+    from arclight.cli import main
+
+    r, _, _, _, lum_map, _ = _capture("3d-level", 3)
+    img = tmp_path / "landmark.png"
+    cv2.imwrite(str(img), r.image)
+    m = tmp_path / "map.json"
+    m.write_text(json.dumps(lum_map.to_dict()))
+    assert main(["decode", str(img), "--map", str(m), "--camera", "s3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ids = {lo["id"] for lo in out["observations"]["luminaires"]}
+    assert ids & set(_whole(r))  # a landmark wholly in view is identified by its code
+    for lo in out["observations"]["luminaires"]:
+        assert any(k.startswith("r0c") for k in lo.get("points_px", {}))

@@ -23,18 +23,50 @@ def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
     rx = ImageReceiver()
     for c in caps:
         rx.add(c)
-    if not rx.tracks:
+    landmarks = lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
+    if not rx.tracks and not landmarks:
         raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
                        "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
     obs, report = rx.observations()
     if freqs:
         obs = identify_frequencies(report, obs, rx.tracks, freqs)
+    if landmarks:
+        obs, lm_report = _add_landmarks(paths, caps, obs, lum_map)
+        report = report + lm_report
+        if not obs.luminaires and not rx.tracks and not lm_report:
+            raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
+                           "background (blank, saturated or pure-noise capture?)")
     return rx, obs, report, lum_map, freqs
+
+
+def _add_landmarks(paths: list[Path], caps: list, obs, lum_map):  # noqa: ANN001, ANN202
+    """GOPA landmarks (colour LED grids whose codes the map holds), from each capture's colours."""
+    from arclight.receiver.image.colours import add_landmarks, load_colour
+    from arclight.receiver.image.load import ImageError
+
+    report: list[dict] = []
+    for p, cap in zip(paths, caps, strict=True):
+        try:
+            colour = load_colour(p, cap.camera)
+        except (ImageError, ValueError) as exc:
+            raise CliError(str(exc)) from None
+        obs, rep = add_landmarks(obs, colour, cap.camera, lum_map)
+        report += [{"landmark": True, **e} for e in rep]
+        seen = {lo.id for lo in obs.luminaires}
+        if any(e.get("id") in seen for e in rep):
+            break  # one capture of a static pose is enough: later ones would add the same points twice
+    return obs, report
 
 
 def _report_lines(report: list[dict]) -> list[str]:
     lines = []
     for e in report:
+        if e.get("landmark"):
+            what = f"landmark {e['id']}" if e["id"] is not None else "landmark-like LED group"
+            lines.append(f"{what}: {e['leds']} LEDs, code seen {e.get('code_seen')}"
+                         + (f", grid residual {e['residual_px']} px" if e.get("residual_px") is not None else "")
+                         + (f"; not identified: {e['why']}" if e.get("why") else ""))
+            continue
         where = f"at ({e['centroid_px'][0]:.0f}, {e['centroid_px'][1]:.0f}) px, {e['rows']} rows"
         if e["id"] is None:
             lines.append(f"luminaire {where}: no ID: {e['why']}")
