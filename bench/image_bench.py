@@ -268,6 +268,45 @@ def bench_demo(seeds: int) -> dict:
             "max_s": max(r["s"] for r in rows)}
 
 
+def _false_chunk(args: tuple[int, int]) -> dict:
+    """Row signals that carry no frame of the luminaire: noise, mains flicker and ambient, other lamps'
+    square waves; through the image receiver's fringe decoding (every clock and equaliser it tries)."""
+    from arclight.receiver.image.pipeline import decode_fringes
+
+    seed, n = args
+    rng = np.random.default_rng([77, seed])
+    shutter = preset("s2").shutter
+    counts = {"noise": 0, "flicker": 0, "square": 0}
+    frames = dict.fromkeys(counts, 0)
+    for i in range(n):
+        kind = ("noise", "flicker", "square")[i % 3]
+        rows = int(rng.integers(100, 601))
+        t = np.arange(rows) * shutter.row_time_s + rng.uniform(0, 1)
+        x = rng.normal(0, rng.uniform(0.5, 5), rows) + 50
+        if kind == "flicker":
+            x += 40 * (1 + np.sin(2 * np.pi * 100 * t)) + 20 * np.sin(2 * np.pi * rng.uniform(500, 20000) * t)
+        elif kind == "square":
+            x += 100 * ((t * rng.uniform(500, 20000)) % 1 < rng.uniform(0.2, 0.8))
+        dec = decode_fringes(x, shutter)
+        counts[kind] += 1
+        frames[kind] += 0 if dec is None else len(dec.frames)
+    return {"captures": counts, "frames_accepted": frames}
+
+
+def bench_false(n: int, workers: int) -> dict:
+    chunks = [(k, n // 20) for k in range(20)]
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap(_false_chunk, chunks), total=len(chunks), desc="false frames"))
+    out = {"captures": {}, "frames_accepted": {}}
+    for r in rows:
+        for key in ("captures", "frames_accepted"):
+            for k, v in r[key].items():
+                out[key][k] = out[key].get(k, 0) + v
+    out["note"] = ("row signals of noise, 100 Hz flicker with a tone, and other lamps' square waves (100-600 rows), "
+                   "through every chip clock and equaliser the image receiver tries")
+    return out
+
+
 def main() -> None:
     """Run the image benchmarks and write bench/results/image.json."""
     p = argparse.ArgumentParser(description=__doc__)
@@ -275,10 +314,11 @@ def main() -> None:
     p.add_argument("--s1-samples", type=int, default=200)
     p.add_argument("--s5-photos", type=int, default=30)
     p.add_argument("--demo-seeds", type=int, default=20)
+    p.add_argument("--false-captures", type=int, default=100_000)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo")
+    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false")
     a = p.parse_args()
-    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo"}
+    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false"}
     old = json.loads(OUT.read_text()) if OUT.exists() else {}
     res = old.get("results", {})
     t0 = time.time()
@@ -290,6 +330,8 @@ def main() -> None:
         res["s2"] = bench_s2(a.s2_fixes, a.workers)
     if "s1" in only:
         res["s1_image"] = bench_s1(a.s1_samples, a.workers)
+    if "false" in only:
+        res["false_frames"] = bench_false(a.false_captures, a.workers)
     if "demo" in only:
         res["demo"] = bench_demo(a.demo_seeds)
     OUT.parent.mkdir(exist_ok=True)

@@ -14,11 +14,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from arclight.camera.model import CameraModel
+from arclight.camera.model import CameraModel, Shutter
 from arclight.geometry.conics import ConicFitError, fit_conic, fit_conic_robust, sampson_distance
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
-from arclight.receiver.fringes import LuminaireTrack, decode_rows
+from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency, match_frequency
 from arclight.receiver.image.fringe import (
     DEFAULT_CHIP_RATE,
@@ -151,15 +151,7 @@ class ImageReceiver:
         tr.short_captures += 1
         tr.rows = max(tr.rows, len(rows))
         tr.rows_per_chip = 1.0 / (DEFAULT_CHIP_RATE * cam.shutter.row_time_s)
-        best = None
-        for rpc in candidate_rows_per_chip(cam.shutter, level, self.params.chip_rates):
-            for signal, spc in ((level, rpc), (chip_matched(level, rpc, cam.shutter), rpc),
-                                (duty_balanced(level, 4), 4 * rpc)):
-                if signal is None:
-                    continue
-                dec = decode_rows(signal, spc)
-                if dec.frames and (best is None or len(dec.frames) > len(best.frames)):
-                    best = dec
+        best = decode_fringes(level, cam.shutter, self.params.chip_rates)
         if best is not None:
             tr.fringe.add(best)
         else:
@@ -233,6 +225,21 @@ class ImageReceiver:
             rms = [e["rim_rms_px"] for e in report if e.get("rim_rms_px")]
             sig = float(np.median(rms)) if rms else 1.0
         return Observations(self.camera.intrinsics, tuple(lobs), pixel_sigma_px=max(sig, 0.05)), report
+
+
+def decode_fringes(level: np.ndarray, shutter: Shutter, chip_rates: tuple[float, ...] = ()) -> CaptureDecode | None:
+    """One region's row signal -> the decode with most frames over the chip clocks and equalisers tried
+    (plain, chip-matched, duty-balanced), or None. Every frame passed its CRC; records pass theirs later."""
+    best = None
+    for rpc in candidate_rows_per_chip(shutter, level, chip_rates):
+        for signal, spc in ((level, rpc), (chip_matched(level, rpc, shutter), rpc),
+                            (duty_balanced(level, 4), 4 * rpc)):
+            if signal is None:
+                continue
+            dec = decode_rows(signal, spc)
+            if dec.frames and (best is None or len(dec.frames) > len(best.frames)):
+                best = dec
+    return best
 
 
 @dataclass(frozen=True)
