@@ -39,7 +39,7 @@ OUT = ROOT / "bench" / "results" / "firmware.json"
 MS = 16_000
 RATES = (1000, 10000, 20000, 33333, 50000)
 TRAFFIC = [b"GET", b"STATUS", b"IDENT", b"HELP", b"SET bogus 1", b"GET id", b"\x01\xff garbage",
-           b"X" * 120, b"TEST", b"SET id 99999999999", b"get code"]
+           b"X" * 120, b"TEST", b"SET id zz", b"get code"]
 
 
 def stats(err: np.ndarray) -> dict[str, float]:
@@ -53,7 +53,7 @@ def stats(err: np.ndarray) -> dict[str, float]:
 def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]:
     """Record the light at rate/dim (optionally with a saturated console) and compare it to the reference."""
     s = Settings(rate=rate, dim=dim)
-    lines = b"".join(TRAFFIC[i % len(TRAFFIC)] + b"\n" for i in range(4000)) if traffic else None
+    lines = b"".join(TRAFFIC[i % len(TRAFFIC)] + b"\n" for i in range(int(ms) + 400)) if traffic else None
     with SimBoard(record=True, duration_ms=ms, eeprom=eeprom_image(s), uart_input=lines) as board:
         assert board.wait(timeout=600) == 0, board.stderr()
         wave = board.waveform()

@@ -218,13 +218,9 @@ void __vector_board_uart_udre_body(void) {
     UDR0 = b;
     UCSR0A = (uint8_t)((UCSR0A & ((1 << U2X0) | (1 << MPCM0))) | (1 << TXC0));  // clear TXC0 (write 1)
   }
-  // The test outside the interrupts-off part (only the main loop pushes, and it cannot run before this
-  // returns): the read-modify-write of UCSR0B alone keeps interrupts off (~7 cycles, not ~14).
-  if (!g_board_uart_tx.empty()) {
-    cli();
-    UCSR0B |= (uint8_t)(1 << UDRIE0);
-    sei();
-  }
+  // Re-arm with one store of the constant (UCSR0B's other bits never change while the UART runs): no
+  // interrupts-off section at all (only the main loop pushes, and it cannot run before this returns).
+  if (!g_board_uart_tx.empty()) UCSR0B = (uint8_t)(BOARD_UCSR0B_ON | (1 << UDRIE0));
 }
 
 void board_uart_begin(uint32_t baud) {
@@ -249,9 +245,11 @@ void board_uart_write(uint8_t b) {
   while (!g_board_uart_tx.push(b)) {
   }  // full: the UDRE ISR drains it (interrupts must be on)
   s_uart_written = true;
-  cli();
-  UCSR0B |= (uint8_t)(1 << UDRIE0);
-  sei();
+  // One `sts` of a constant, no cli/read-modify-write: the UDRE stub writes UCSR0B too, but never while
+  // this store runs (one instruction), and the other bits are the constant BOARD_UCSR0B_ON. A `cli` here,
+  // right after the refill ISR's non-interruptible tail (its SREG restore, pops and reti), delayed a chip
+  // edge by up to 20 cycles at 50 kchips/s (SPEC target 16).
+  UCSR0B = (uint8_t)(BOARD_UCSR0B_ON | (1 << UDRIE0));
 }
 
 void board_uart_flush(void) {
@@ -286,7 +284,8 @@ void board_init(void) {
   TIMSK1 = 0;
   TIFR1 = (uint8_t)((1 << OCF1A) | (1 << OCF1B) | (1 << TOV1) | (1 << ICF1));
 #if !defined(BOARD_KEEP_TIMER0_MILLIS) || !BOARD_KEEP_TIMER0_MILLIS
-  // Timer0 keeps counting (PWM on D5/D6 still works) but its millis overflow ISR is off.
+  // Timer0 stays stopped (the sketch's own main() does not call the core's init()) and its millis
+  // interrupt off.
   TIMSK0 = 0;
 #endif
   GPIOR0 = PORTB;
@@ -349,21 +348,14 @@ uint16_t board_chip_underruns(void) {
   return u;
 }
 
-// The interrupts-off section is cli + one load + compare + branch + sei (6 cycles) so that a chip
-// edge falling due in it is barely delayed; `sleep` right after `sei` runs before any interrupt.
+// No interrupts-off section: a `cli` window here, right after the refill ISR's own non-interruptible tail
+// (SREG restore, pops, reti: 9 cycles), delayed a cut edge by 17+ cycles (instruction trace). The race it
+// guarded against is harmless: a chip taken between the test and `sleep` only makes the CPU sleep until
+// the next interrupt (the next chip at the latest, with 63 chips still queued).
 void board_wait_chip_space(void) {
   set_sleep_mode(SLEEP_MODE_IDLE);
   sleep_enable();
-  while (s_chip_running && g_board_chip_fifo.full()) {
-    const uint8_t mark = g_board_chip_fifo.full_tail_mark();
-    cli();
-    if (g_board_chip_fifo.consumer_at(mark)) {
-      sei();
-      sleep_cpu();
-    } else {
-      sei();
-    }
-  }
+  while (s_chip_running && g_board_chip_fifo.full()) sleep_cpu();
   sleep_disable();
 }
 
