@@ -57,7 +57,7 @@ TOOL_SRC   := $(sort $(wildcard $(FW_DIR)/tools/*.cpp))
 TOOLS      := $(patsubst $(FW_DIR)/tools/%.cpp,$(BUILD)/native/tools/%,$(TOOL_SRC))
 
 # ---- Flags -----------------------------------------------------------------------------------------
-AVR_COMMON := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_ARCH_AVR \
+AVR_COMMON := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_ARCH_AVR -mcall-prologues -mrelax -fno-move-loop-invariants --param=max-inline-insns-auto=4 \
               -DDECIMAL_DIG=__DECIMAL_DIG__ -Os -g -ffunction-sections -fdata-sections -flto -MMD -MP
 AVR_CFLAGS   := -std=gnu11
 AVR_CXXFLAGS := -std=gnu++11 -fno-exceptions -fno-threadsafe-statics
@@ -66,7 +66,7 @@ CORE_WARN    := -w
 CORE_CXXX    := -fpermissive
 # Our code: warnings on (no -Werror on the AVR side; the native build is -Werror).
 SKETCH_WARN  := -Wall -Wextra
-AVR_LDFLAGS  := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections
+AVR_LDFLAGS  := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections -mcall-prologues -mrelax -fno-move-loop-invariants --param=max-inline-insns-auto=4
 
 NATIVE_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -Werror -DF_CPU=16000000UL -I$(SRC_DIR) -MMD -MP
 
@@ -155,23 +155,27 @@ endef
 $(foreach b,$(BOARDS),$(eval $(call BOARD_RULES,$(b))))
 
 # ---- Size report -----------------------------------------------------------------------------------
-# flash = .text + .data (initialisers live in flash), RAM = .data + .bss + .noinit (static RAM).
+# flash = .text + .data (initialisers live in flash), RAM = .data + .bss + .noinit (static RAM), stack = the
+# peak measured on the simulated board by painting (sim/stack_workload.txt: boot, GOPA mode, SAVE, a live
+# change, TEST, LOAD, GET, STATUS, a reset into the saved settings; simboard --stack-paint). The RAM budget
+# holds static + stack.
 SIZE_BOARDS ?= $(BOARDS)
-size:
+size: $(foreach b,$(BOARDS),$(BUILD)/$(b)/stack.txt)
 	$(Q)for b in $(BOARDS); do \
 	  elf=$(BUILD)/$$b/$(SKETCH).elf; [ -f $$elf ] || continue; \
-	  $(AVR_SIZE) -A $$elf | awk -v b=$$b '$$1==".text"||$$1==".data"{f+=$$2} \
-	    $$1==".data"||$$1==".bss"||$$1==".noinit"{r+=$$2} END{print b, f+0, r+0}'; \
+	  $(AVR_SIZE) -A $$elf | awk -v b=$$b -v st=$$(cat $(BUILD)/$$b/stack.txt) \
+	    '$$1==".text"||$$1==".data"{f+=$$2} \
+	    $$1==".data"||$$1==".bss"||$$1==".noinit"{r+=$$2} END{print b, f+0, r+0, st+0}'; \
 	done > $(BUILD)/size.txt
 	$(Q)awk -v fl=$(FLASH_LIMIT) -v rl=$(RAM_LIMIT) -v show="$(SIZE_BOARDS)" ' \
 	  BEGIN{n=split(show,s," "); for(i=1;i<=n;i++) want[s[i]]=1} \
-	  {if($$1 in want) printf "  SIZE [%s] flash %5d / %d B (%4.1f%%)   RAM %4d / %d B (%4.1f%%)\n", \
-	     $$1,$$2,fl,100*$$2/fl,$$3,rl,100*$$3/rl; \
-	   j=j sep sprintf("\"%s\": {\"flash_bytes\": %d, \"ram_bytes\": %d}",$$1,$$2,$$3); sep=", "; \
-	   if($$2>fl||$$3>rl) over=over " " $$1} \
+	  {if($$1 in want) printf "  SIZE [%s] flash %5d / %d B (%4.1f%%)   RAM %4d static + %3d stack = %4d / %d B (%4.1f%%)\n", \
+	     $$1,$$2,fl,100*$$2/fl,$$3,$$4,$$3+$$4,rl,100*($$3+$$4)/rl; \
+	   j=j sep sprintf("\"%s\": {\"flash_bytes\": %d, \"ram_bytes\": %d, \"stack_peak_bytes\": %d, \"ram_with_stack_bytes\": %d}",$$1,$$2,$$3,$$4,$$3+$$4); sep=", "; \
+	   if($$2>fl||$$3+$$4>rl) over=over " " $$1} \
 	  END{printf "{\"flash_limit_bytes\": %d, \"ram_limit_bytes\": %d, \"boards\": {%s}}\n",fl,rl,j \
 	        > "$(BUILD)/size.json"; \
-	      if(over!=""){print "  SIZE error: over the flash/RAM limit:" over > "/dev/stderr"; exit 1}}' \
+	      if(over!=""){print "  SIZE error: over the flash or RAM (static + stack) limit:" over > "/dev/stderr"; exit 1}}' \
 	  $(BUILD)/size.txt
 
 # ---- Native build ----------------------------------------------------------------------------------
@@ -234,6 +238,17 @@ $(SIM_BIN): $(SIM_SRC) $(wildcard $(FW_DIR)/sim/*.h)
 	$(Q)mkdir -p $(@D)
 	$(Q)echo "  CC  [sim] $(@F)"
 	$(Q)$(HOST_CC) $(SIM_CFLAGS) -o $@ $(SIM_SRC) $(SIM_LDLIBS)
+
+# The stack peak for the size report (after SIM_BIN: prerequisites are expanded when read).
+STACK_INPUT := $(FW_DIR)/sim/stack_workload.txt
+$(BUILD)/%/stack.txt: $(BUILD)/%/$(SKETCH).elf $(SIM_BIN) $(STACK_INPUT)
+	$(Q)rm -f $(@D)/stack-eeprom.bin
+	$(Q)end=$$(avr-nm $< | awk '$$3=="_end"{print "0x" substr($$1, length($$1) - 3)}'); \
+	  $(SIM_BIN) --fast --eeprom $(@D)/stack-eeprom.bin --uart-input $(STACK_INPUT) --duration-ms 1500 \
+	    --reset-at 16000000 --stack-paint $$end $< 2>&1 >/dev/null \
+	  | sed -n 's/.*STACK peak \([0-9]*\) B.*/\1/p' > $@.tmp
+	$(Q)test -s $@.tmp || { echo "  SIZE error: no stack measurement for $<" >&2; exit 1; }
+	$(Q)mv $@.tmp $@
 
 clean:
 	rm -rf $(BUILD)

@@ -331,6 +331,49 @@ static avr_cycle_count_t eeprom_watch(avr_t* avr, avr_cycle_count_t when, void* 
   return when + WATCH_CYCLES;
 }
 
+/* --stack-paint ADDR: stack depth by painting. SRAM from ADDR (the firmware's static end, the ELF symbol
+ * `_end`) to RAMEND is filled with STACK_PAINT before the CPU starts and again after every reset; the
+ * stack grows down from RAMEND, so the lowest byte that is no longer paint is the deepest the stack (and
+ * any local buffer on it, written or not below a written byte) reached. The peak over all resets is
+ * printed at exit as "STACK peak N B ...". A value that happens to equal the paint only errs low by the
+ * bytes below it that were never written, which a deeper call would have overwritten anyway. */
+#define STACK_PAINT 0xA5
+#define SP_ADDR 0x5D /* SPL, SPH in data space */
+static uint32_t g_stack_from; /* 0 = off */
+static uint32_t g_stack_peak;
+static uint32_t g_stack_sp_min = 0xFFFF;
+/* The stack pointer wherever an interrupt could arrive (I set): a frame reserved but not (yet) written,
+ * such as a local buffer, counts too, because an interrupt would push below it. A frame set-up's
+ * `cli; out SPH; out SREG; out SPL` passes through an inconsistent SP that no interrupt can see (the
+ * instruction after the SREG restore runs first): skipped. */
+static void stack_track_sp(void) {
+  if (!S.avr->sreg[S_I]) return;
+  const uint16_t next = (uint16_t)(S.avr->flash[S.avr->pc] | (S.avr->flash[S.avr->pc + 1] << 8));
+  if ((next & 0xFE0F) == 0xBE0D) return; /* `out SPL, r` next: runs before any interrupt (after out SREG) */
+  const uint32_t sp = S.avr->data[SP_ADDR] | ((uint32_t)S.avr->data[SP_ADDR + 1] << 8);
+  if (sp < g_stack_sp_min) g_stack_sp_min = sp;
+}
+static void stack_paint(void) {
+  if (!g_stack_from) return;
+  for (uint32_t a = g_stack_from; a <= S.avr->ramend; a++) S.avr->data[a] = STACK_PAINT;
+}
+static void stack_sample(void) {
+  if (!g_stack_from) return;
+  uint32_t a = g_stack_from;
+  while (a <= S.avr->ramend && S.avr->data[a] == STACK_PAINT) a++;
+  const uint32_t depth = S.avr->ramend + 1 - a;
+  if (depth > g_stack_peak) g_stack_peak = depth;
+}
+static void stack_report(void) {
+  if (!g_stack_from) return;
+  stack_sample();
+  const uint32_t sp_depth = g_stack_sp_min <= S.avr->ramend ? S.avr->ramend - g_stack_sp_min : 0;
+  const uint32_t peak = g_stack_peak > sp_depth ? g_stack_peak : sp_depth;
+  fprintf(stderr, "arclight-simboard: STACK peak %" PRIu32 " B (painted %" PRIu32 " B, stack pointer %" PRIu32
+          " B; 0x%04" PRIx32 "..0x%04x: %" PRIu32 " B never reached)\n", peak, g_stack_peak, sp_depth,
+          g_stack_from, (unsigned)S.avr->ramend, S.avr->ramend + 1 - g_stack_from - peak);
+}
+
 static void pty_open(void) {
   struct termios tio;
   memset(&tio, 0, sizeof tio);
@@ -525,7 +568,9 @@ static void on_reset(avr_t* avr) {
   hang_undo();
   if (!S.external_reset)
     fprintf(stderr, "arclight-simboard: firmware reset (watchdog) at cycle %" PRIu64 "\n", now_cycle());
+  stack_sample();
   if (g_core_reset) g_core_reset(avr);
+  stack_paint();
   /* avr_reset() clears every cycle timer: register the UART poll again. */
   avr_cycle_timer_register(avr, UART_POLL_CYCLES, uart_poll, NULL);
   if (g_realtime) avr_cycle_timer_register(avr, F_CPU_HZ / 1000u, pace, NULL);
@@ -590,6 +635,16 @@ static uint64_t parse_u64(const char* opt, const char* s) {
   return (uint64_t)v;
 }
 
+/* --stack-paint's address: decimal or 0x hex, inside the ATmega328P's SRAM (0x100..0x8FF). */
+static uint32_t stack_from_arg(const char* s) {
+  char* end = NULL;
+  errno = 0;
+  unsigned long v = strtoul(s, &end, 0);
+  if (errno || !end || *end || !s[0] || v < 0x100 || v > 0x8FF)
+    die(EXIT_USAGE, "--stack-paint needs an SRAM address 0x100..0x8ff (avr-nm FIRMWARE.elf | grep ' _end'), got '%s'", s);
+  return (uint32_t)v;
+}
+
 static void usage(FILE* f) {
   fputs("usage: arclight-simboard [options] [FIRMWARE.elf|FIRMWARE.hex]\n"
         "  --bootloader optiboot|FILE.hex  load a bootloader (boot section), start in it with MCUSR.EXTRF\n"
@@ -603,6 +658,7 @@ static void usage(FILE* f) {
         "  --eeprom FILE                 EEPROM image: loaded if it exists, saved after resets and at exit\n"
         "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
         "  --uart-input FILE             feed FILE to UART0 from cycle 0 at the line rate (before pty input)\n"
+        "  --stack-paint ADDR            paint SRAM from ADDR (the ELF's _end) up; print the stack peak at exit\n"
         "  --watch-eeprom                print \"EEPROM changed at cycle N\" (bytes 0..127, every 32 cycles)\n"
         "  --realtime | --fast           pace to the wall clock | run flat out (default: real time only\n"
         "                                with --bootloader)\n"
@@ -632,6 +688,7 @@ int main(int argc, char** argv) {
       {"realtime", no_argument, 0, 't'},         {"fast", no_argument, 0, 'f'},
       {"uart-input", required_argument, 0, 'i'}, {"watch-eeprom", no_argument, 0, 'W'},
       {"hang-at", required_argument, 0, 'H'},    {"help", no_argument, 0, 'h'},
+      {"stack-paint", required_argument, 0, 'S'},
       {0, 0, 0, 0}};
   int realtime_opt = -1;
   int c;
@@ -657,6 +714,7 @@ int main(int argc, char** argv) {
       case 'u': uart_log = optarg; break;
       case 'i': uart_input = optarg; break;
       case 'W': g_watch_eeprom = 1; break;
+      case 'S': g_stack_from = stack_from_arg(optarg); break;
       case 'v': g_verbose++; break;
       case 't': realtime_opt = 1; break;
       case 'f': realtime_opt = 0; break;
@@ -751,6 +809,7 @@ int main(int argc, char** argv) {
   if (wait) wait_client();
   g_core_reset = S.avr->reset;
   S.avr->reset = on_reset;
+  stack_paint();
   avr_cycle_timer_register(S.avr, UART_POLL_CYCLES, uart_poll, NULL);
   if (g_realtime) {
     g_pace_t0 = wall_s();
@@ -779,6 +838,7 @@ int main(int argc, char** argv) {
     }
     int state = avr_run(S.avr);
     track_cycle();
+    if (g_stack_from) stack_track_sp();
     if (state == cpu_Done) {
       reason = "done";
       break;
@@ -804,6 +864,7 @@ int main(int argc, char** argv) {
   if (S.rec) fclose(S.rec);
   if (S.uart_log) fclose(S.uart_log);
   eeprom_save(eeprom_path);
+  stack_report();
   fprintf(stderr,
           "arclight-simboard: %" PRIu64 " cycles (%.1f ms simulated) in %.2f s wall: %.2fx real time, "
           "%.1f MHz; uart out %" PRIu64 " B, in %" PRIu64 " B, dropped %" PRIu64 "; %" PRIu64 " pin changes\n",

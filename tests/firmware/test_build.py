@@ -57,13 +57,16 @@ def test_size_report_printed_and_within_limits(built: str) -> None:
     again = _make("all").stdout  # up to date: still reports sizes
     for out in (built, again):
         for board in ("uno", "nano"):
-            assert re.search(rf"SIZE \[{board}\] flash +\d+ / 16384 B .* RAM +\d+ / 1024 B", out), out
+            assert re.search(rf"SIZE \[{board}\] flash +\d+ / 16384 B .* RAM +\d+ static \+ +\d+ stack = +\d+ / 1024 B",
+                             out), out
     size = json.loads((BUILD / "size.json").read_text())
     assert size["flash_limit_bytes"] == 16384 and size["ram_limit_bytes"] == 1024
     for board in ("uno", "nano"):
         entry = size["boards"][board]
-        assert 0 < entry["flash_bytes"] <= 16384, entry
-        assert 0 < entry["ram_bytes"] <= 1024, entry
+        # Issue 10's targets: flash <= 85 % (room for the next feature), static RAM + measured stack <= 1 KB.
+        assert 0 < entry["flash_bytes"] <= 0.85 * 16384, entry
+        assert 200 < entry["stack_peak_bytes"] < 1024, entry  # measured, not a placeholder
+        assert entry["ram_with_stack_bytes"] == entry["ram_bytes"] + entry["stack_peak_bytes"] <= 1024, entry
 
 
 def test_boards_use_their_variant(built: str) -> None:
@@ -129,3 +132,18 @@ def test_native_build_and_fifo_tests() -> None:
     assert test.is_file()
     proc = subprocess.run([str(test)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "test_chip_fifo: ok" in proc.stdout, proc.stdout + proc.stderr
+
+
+NATIVE_TESTS = sorted(p.stem for p in (FIRMWARE / "tests").glob("*.cpp"))
+
+
+@pytest.mark.parametrize("name", NATIVE_TESTS)
+def test_every_native_test_program_runs_and_passes(name: str) -> None:
+    """Each firmware/tests/*.cpp is built by `make native` and run here (test_app_feeder was only built)."""
+    _make("native")
+    program = BUILD / "native" / name
+    assert program.is_file(), f"{program} was not built"
+    proc = subprocess.run([str(program)], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    tail = proc.stdout.rstrip().splitlines()[-1] if proc.stdout.strip() else ""
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert re.search(r"(\b0 failed$)|(: ok$)", tail), f"{name}: no pass line at the end: {tail!r}"

@@ -34,17 +34,18 @@ void ws2812_show_settings(const al::Settings& s, void (*pump_some)(void)) {
                                    memcmp(s.code, s_shown_code, sizeof s_shown_code) == 0))) {
     return;
   }
-  // Off: darken the LEDs of the grid shown last (or of the settings' grid). Colours first, so that the gaps
-  // between LEDs are only the pump (pushing already computed chips: ~10 us; < 50 us, the latch time).
+  // Off: darken the LEDs of the grid shown last (or of the settings' grid). Each LED's colour is computed
+  // just before it is sent (3 bytes of stack, not 192): the gap between two LEDs is that and the pump
+  // (pushing already computed chips), a few us, under the 50 us latch time.
   const uint8_t count = on ? (uint8_t)(s.grid_m * s.grid_n)
                            : (uint8_t)((s_shown_m ? s_shown_m : s.grid_m) * (s_shown_n ? s_shown_n : s.grid_n));
-  uint8_t grb[3 * 64];
-  for (uint8_t k = 0; k < count; ++k) ws2812_led_grb(s, k, grb + 3 * k);  // all zero when not in gopa mode
   if (pump_some) pump_some();
   for (uint8_t k = 0; k < count; ++k) {
-    ws_byte(grb[3 * k]);
-    ws_byte(grb[3 * k + 1]);
-    ws_byte(grb[3 * k + 2]);
+    uint8_t grb[3];
+    ws2812_led_grb(s, k, grb);  // all zero when not in gopa mode
+    ws_byte(grb[0]);
+    ws_byte(grb[1]);
+    ws_byte(grb[2]);
     if (pump_some) pump_some();
   }
   // >= 50 us low latches the frame: the pump points of the caller's loop give that.

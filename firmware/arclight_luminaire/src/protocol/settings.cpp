@@ -242,9 +242,9 @@ void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
   memcpy(out + BLOB_CODE, s.code, GOPA_PACKED_LEN);
 }
 
-bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
-  Settings t;
-  memset(&t, 0, sizeof t);
+// The blob's fields, checked (out == 0) or written to *out (after a check: every field is in range). No
+// Settings copy on the stack: the blob is read twice instead (stack depth, firmware/README.md).
+static bool blob_fields(const uint8_t in[BLOB_LEN], Settings* out) {
   const uint8_t* p = in;
   for (uint8_t k = 0; k < K_GRID; ++k) {
     KeyDesc d = key_desc(k);
@@ -253,15 +253,25 @@ bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
     for (uint8_t i = 0; i < n; ++i) v = (v << 8) | p[i];
     if (n == 3 && (v & 0x800000UL)) v |= 0xFF000000UL;  // sign of an i24
     if ((int32_t)v < d.lo || (int32_t)v > d.hi) return false;  // every field within its range
-    set_field(t, d, (int32_t)v);
+    if (out) set_field(*out, d, (int32_t)v);
     p += n;
   }
-  t.grid_m = in[BLOB_GRID];
-  t.grid_n = in[BLOB_GRID + 1];
-  memcpy(t.code, in + BLOB_CODE, GOPA_PACKED_LEN);
+  return true;
+}
+
+bool blob_valid(const uint8_t in[BLOB_LEN]) {
+  if (!blob_fields(in, 0)) return false;
   idle();
-  if (gopa_check_packed(t.code, t.grid_m, t.grid_n) != GOPA_OK) return false;
-  s = t;
+  return gopa_check_packed(in + BLOB_CODE, in[BLOB_GRID], in[BLOB_GRID + 1]) == GOPA_OK;
+}
+
+bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s) {
+  if (!blob_valid(in)) return false;
+  memset(&s, 0, sizeof s);
+  blob_fields(in, &s);
+  s.grid_m = in[BLOB_GRID];
+  s.grid_n = in[BLOB_GRID + 1];
+  memcpy(s.code, in + BLOB_CODE, GOPA_PACKED_LEN);
   return true;
 }
 
@@ -281,12 +291,7 @@ bool slot_unpack(const uint8_t in[SLOT_LEN], Settings* s, uint16_t* seq) {
     return false;
   if (crc16(in, 58) != get16(in + 58)) return false;
   idle();
-  if (s) {
-    if (!blob_unpack(in + 6, *s)) return false;  // writes *s only when valid
-  } else {
-    Settings t;
-    if (!blob_unpack(in + 6, t)) return false;
-  }
+  if (s ? !blob_unpack(in + 6, *s) : !blob_valid(in + 6)) return false;  // writes *s only when valid
   if (seq) *seq = get16(in + 3);
   return true;
 }

@@ -76,6 +76,7 @@ Consistency settings_consistency(const Settings& s);  // SPEC §6.5
 // ---- blob and slot ----
 void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]);
 bool blob_unpack(const uint8_t in[BLOB_LEN], Settings& s);  // false when any field is out of range
+bool blob_valid(const uint8_t in[BLOB_LEN]);                 // blob_unpack's check alone (no Settings)
 void slot_pack(const Settings& s, uint16_t seq, uint8_t out[SLOT_LEN]);
 bool slot_unpack(const uint8_t in[SLOT_LEN], Settings* s, uint16_t* seq);
 bool seq_newer(uint16_t a, uint16_t b);  // (a - b) mod 65536 in 1..32767
