@@ -343,6 +343,11 @@ def test_watchdog_resets_a_hung_board_into_its_last_good_settings(hang_ms: float
         idle_edges = list(zip((cyc[idle] - cyc[idle][0]).tolist(), (wave.channels[idle] & 0x1F).tolist(),
                               strict=True))
         assert decode_chips(chips_from_edges(idle_edges, P0, 0, (restart - hang - 3 * MS) // P0)) == []
+    # While the feeder starves the chip ISR's fallback keeps the set level on the pattern's channels (BODY,
+    # ch0, is in every pattern): every 5-ms window within +-2 points of dim, not a 50 % flash.
+    level = lit_fraction_windows(wave, hang, restart - MS, 5 * MS, 0x01) * 100
+    assert level.size > 30 and np.all(np.abs(level - old.dim) <= 2), (level.min(), level.max())
+    assert np.all((wave.channels[idle] & ~np.uint8(0x13 | 0x07)) == 0), "a channel outside the patterns lit"
     boot_cyc, boot_masks = transmission(wave, after_cycle=restart)  # from the first lit edge after boot
     saved = Settings(id=4242, dim=40)
     P = chip_period(saved.rate)

@@ -14,11 +14,11 @@
 //                   OCR1B+1 cycles after a chip start the port takes the chip's second value (dark
 //                   for chips pushed with BOARD_CHIP_FLAG_CUT, else unchanged). D9/D10 (OC1A/OC1B)
 //                   are plain outputs: no analogWrite on them.
-//   Timer0          Arduino millis/micros: its overflow interrupt is DISABLED by board_init() to
+//   Timer0          Arduino millis/micros: stopped (no init()) and its interrupt DISABLED by board_init() to
 //                   remove up to ~90 cycles of chip-edge jitter. millis(), micros(), delay() and Stream
 //                   timeouts stop advancing after board_init(); count chips for time, or use
 //                   board_delay_ms(). Build with -DBOARD_KEEP_TIMER0_MILLIS=1 to keep it.
-//   Timer2          free (Arduino init() leaves it in phase-correct PWM, no interrupt; no analogWrite
+//   Timer2          free (stopped: the sketch does not call the core's init(); no analogWrite
 //                   on D3/D11: D11 = PB3 is channel 3).
 //   GPIOR0          holds the next chip's precomputed PORTB value for the ISR's first instruction.
 //   GPIOR1, GPIOR2  the current / next chip's second (cut) PORTB value for the COMPB ISR.
@@ -146,8 +146,9 @@ bool board_chip_period_pending(void);
 // The cut in force for the chips being emitted (0 = none).
 uint16_t board_chip_cut(void);
 static inline uint8_t board_chip_free(void) { return g_board_chip_fifo.free_slots(); }
-// Chip periods that found the FIFO empty since start (saturates at 65535). On underrun the ISR emits
-// the complement of the previous chip on every channel, i.e. it continues the idle pattern 1,0,1,0.
+// Chip periods that found the FIFO empty since start (saturates at 65535). On underrun the ISR
+// alternates the last two different chip bytes it sent (flags included, so the cut in force applies):
+// the idle pattern 1,0,1,0 on the pattern's channels at the dimming level, not a full-width flash.
 uint16_t board_chip_underruns(void);
 // Hook the chip ISR calls once per chip, after the edge, to fetch the NEXT port value: pops the FIFO
 // and applies EN polarity and the non-channel PORTB bits. Defined in board_common.cpp; exposed so

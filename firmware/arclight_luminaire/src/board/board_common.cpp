@@ -8,6 +8,7 @@
 BoardChipFifo g_board_chip_fifo;
 volatile uint8_t g_board_port_static = 0;
 volatile uint8_t g_board_chip_last = 0;
+volatile uint8_t g_board_chip_other = BOARD_CHIP_CHANNEL_BITS;  // before any chip: the fallback is 1F/00
 volatile uint16_t g_board_chip_underruns = 0;
 volatile uint16_t g_board_next_period = 0;
 volatile uint8_t g_board_period_queued = 0;

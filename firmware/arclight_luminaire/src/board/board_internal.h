@@ -9,6 +9,8 @@
 extern volatile uint8_t g_board_port_static;
 // Last chip byte emitted (logical channel bits), for the underrun fallback.
 extern volatile uint8_t g_board_chip_last;
+// The last chip byte sent that differs from g_board_chip_last: with it the underrun fallback alternates.
+extern volatile uint8_t g_board_chip_other;
 // Period change: the new Timer1 period, "a marked chip is queued", "apply at the next refill".
 extern volatile uint16_t g_board_next_period;
 extern volatile uint8_t g_board_period_queued;
@@ -64,14 +66,16 @@ static inline uint8_t board_port_to_chip(uint8_t port) {
 }
 
 // The chip source's body, run by the chip ISR after the edge: the NEXT chip's port value. Constant
-// work, no division, no allocation, no calls. On an empty FIFO it continues the idle alternation
-// (the complement of the previous chip), so an underrun never produces a run of equal chips.
+// work, no division, no allocation, no calls. On an empty FIFO (the feeder starving, e.g. a hung main
+// loop until the watchdog fires) it alternates the last two different chip bytes: in Manchester data
+// these are an ON and an OFF chip of the timing in force, so the fallback is the idle pattern 1010 on the
+// pattern's channels at the dimming level (SPEC §4), not a full-width flash (~5 cycles per chip).
 // *second gets the chip's cut value: the dark port value for a chip with BOARD_CHIP_FLAG_CUT, else the
 // first value again (the COMPB ISR then rewrites the same level: no edge).
 __attribute__((always_inline)) static inline uint8_t board_chip_source_next_inline(uint8_t* second) {
   uint8_t chip;
   if (!g_board_chip_fifo.pop(&chip)) {
-    chip = (uint8_t)(~g_board_chip_last & BOARD_CHIP_CHANNEL_BITS);
+    chip = g_board_chip_other;
     const uint16_t u = g_board_chip_underruns;
     if (u != 0xFFFFu) g_board_chip_underruns = (uint16_t)(u + 1u);
   }
@@ -82,6 +86,8 @@ __attribute__((always_inline)) static inline uint8_t board_chip_source_next_inli
   const uint8_t stat = g_board_port_static;
   const uint8_t first = (uint8_t)(board_chip_to_port(chip) | stat);
   *second = (chip & BOARD_CHIP_FLAG_CUT) ? (uint8_t)(board_chip_to_port(0) | stat) : first;
+  const uint8_t last = g_board_chip_last;
+  if (chip != last) g_board_chip_other = last;
   g_board_chip_last = chip;
   return first;
 }
