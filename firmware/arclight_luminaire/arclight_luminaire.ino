@@ -71,13 +71,14 @@ static uint8_t s_noinit_seed[8] __attribute__((section(".noinit")));
 
 static uint32_t frames_sent(void) { return s_tx.frames_sent(); }
 
-// SPEC §7: the serial number at 0x3F0, chosen once from uninitialised RAM and timer noise when absent.
+// SPEC §7: the serial number at 0x3F0, chosen once from uninitialised RAM when absent.
 static uint32_t board_serial(void) {
   uint32_t serial = 0;
   if (al::eeprom_read_serial(s_ee, &serial)) return serial;
-  uint32_t h = 2166136261UL;  // FNV-1a over the power-up RAM contents and the free-running timers
+  // FNV-1a over the power-up RAM contents (the entropy) and the reset cause. (A timer read here would add
+  // none: the boot path to this point takes the same number of cycles every time.)
+  uint32_t h = 2166136261UL;
   for (uint8_t i = 0; i < sizeof s_noinit_seed; ++i) h = (h ^ s_noinit_seed[i]) * 16777619UL;
-  h = (h ^ TCNT0) * 16777619UL;
   h = (h ^ board_reset_cause()) * 16777619UL;
   if (h == 0 || h == 0xFFFFFFFFUL) h = 0x5EED0001UL;
   al::eeprom_write_serial(s_ee, h);
@@ -119,4 +120,16 @@ void loop() {
     pump();
     apply_settings_if_changed();
   }
+}
+
+// The sketch's own main(), so the Arduino core's main() and init() are not linked: init() starts Timer0's
+// millis interrupt and sets up PWM and the ADC, none of which this firmware uses (board_init() owns the
+// timers; 260 B of flash and 8 B of RAM saved). The Arduino IDE builds it the same way.
+int main(void) {
+#if defined(BOARD_KEEP_TIMER0_MILLIS) && BOARD_KEEP_TIMER0_MILLIS
+  init();  // millis()/delay() wanted: the core's timer set-up and its overflow interrupt
+#endif
+  sei();  // as init() would: the board layer's ISRs run from here on
+  setup();
+  for (;;) loop();
 }

@@ -31,8 +31,8 @@ FeedTiming feed_timing_freq(const al::FreqTiming& f) {
 }
 
 Transmitter::Transmitter()
-    : pos_(0), n_(0), timing_change_(false), freq_(false), freq_byte_(0), last_mask_(al::MASK_A) {
-  ft_ = feed_timing_vpa(al::dimming_timing(50000, 50));
+    : ft_(), pos_(0), n_(0), timing_change_(false), freq_(false), freq_byte_(0), last_mask_(al::MASK_A) {
+  // ft_ (value-initialised): begin() sets the timing before anything is sent
 }
 
 void Transmitter::stage_freq() {

@@ -91,7 +91,7 @@ class ChipFifo {
   }
 
  private:
-  uint8_t buf_[N];
+  uint8_t buf_[N] = {};  // (initialised: a constexpr constructor, so no start-up code zeroes .bss again)
   uint8_t head_ = 0;  // next slot to write; written by the producer only
   uint8_t tail_ = 0;  // next slot to read; written by the consumer only
 };
