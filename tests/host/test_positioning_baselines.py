@@ -38,7 +38,8 @@ def test_vimu_needs_imu_and_is_rough_with_paper_errors():
     assert not locate("vimu", s.obs, s.lum_map).ok
     s = with_orientation_prior(s, np.random.default_rng(0))
     fix = locate("vimu", s.obs, s.lum_map)
-    assert fix.ok and np.linalg.norm(fix.t_c_w - s.t_c_w) > 1e-3
+    # the projected-radius approximation with the paper's IMU errors: tens of cm here (47 cm), not mm, not m
+    assert fix.ok and 0.3 < np.linalg.norm(fix.t_c_w - s.t_c_w) < 0.7
 
 
 def test_aoa_zero_noise_exact_with_three_lamps():
@@ -61,12 +62,25 @@ def test_aoa_zero_noise_exact_with_three_lamps():
         assert np.linalg.norm(fix.t_c_w - t) < 1e-6
 
 
+# What each registered algorithm must give on one noisy S1 sample (two lamps, no IMU, no GOPA landmark): a fix
+# within the bound (m), or no fix with a reason naming what is missing.
+REGISTRY_EXPECT = {"vpca": 0.05, "vpa": 0.05, "ml": 0.05, "oavpa": 0.1, "pnp": 0.5, "aoa": "three lamps",
+                   "vimu": "IMU", "gopa": "landmark", "gopa-ml": "LEDs"}
+
+
+def test_registry_expectations_cover_every_algorithm():
+    assert set(REGISTRY_EXPECT) == set(ALGORITHMS)
+
+
 @pytest.mark.parametrize("name", sorted(ALGORITHMS))
 def test_registry_walk(name):
-    if name.startswith("gopa"):
-        pytest.importorskip("arclight.positioning.gopa")
     fn = get_algorithm(name)
     s = s1_sample(4, 1, S1Params())
     fix = fn(s.obs, s.lum_map)
     assert isinstance(fix, Fix)
-    assert fix.ok or fix.reason
+    want = REGISTRY_EXPECT[name]
+    if isinstance(want, str):
+        assert not fix.ok and want in fix.reason, fix.reason
+    else:
+        assert fix.ok, fix.reason
+        assert np.linalg.norm(fix.t_c_w - s.t_c_w) < want

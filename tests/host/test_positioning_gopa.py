@@ -71,7 +71,8 @@ def test_s3_tilt_target_and_ml_beats_published():
     rows = [evaluate(i, 2, p) for i in range(60)]
     pub = np.mean([r["gopa"][0] for r in rows])
     ml = np.mean([r["gopa-ml"][0] for r in rows])
-    assert ml < 0.03 and ml < 0.6 * pub
+    # measured 2.10 cm (ML) and 6.72 cm (published GOPA, same simulation): ML a third of published, not ~0.6
+    assert 0.015 < ml < 0.025 and 0.055 < pub < 0.08 and ml < 0.35 * pub
 
 
 def test_registry_and_no_fix():

@@ -27,17 +27,19 @@ def test_covariance_matches_errors_and_crb():
     clean = s1_sample(5, 3, S1Params(sigma_px=0.0))
     sig = S1Params().sigma_eff_px
     nees, errs = [], []
-    for k in range(40):
+    for k in range(120):
         s = add_noise(clean, np.random.default_rng([5, k]), sig)
         fix = locate("ml", s.obs, s.lum_map)
         assert fix.ok and fix.covariance is not None
         e = fix.t_c_w - clean.t_c_w
         nees.append(e @ np.linalg.solve(fix.covariance[3:, 3:], e))
         errs.append(e @ e)
-    assert 1.5 < np.mean(nees) < 5.0
+    # 120 realisations: the mean of a chi-square(3) within 4 sigma (0.22) of 3; RMSE/CRB within 4 sigma (~4 %)
+    # of 1 (measured 2.88 and 0.95; the README's "<= 1.08 x CRB" is the six-configuration study's worst)
+    assert 2.1 < np.mean(nees) < 3.9
     bound = crb(s.obs, s.lum_map, clean.R_c_w, clean.t_c_w)
     ratio = np.sqrt(np.mean(errs) / np.trace(bound[3:, 3:]))
-    assert 0.7 < ratio < 1.4
+    assert 0.85 < ratio < 1.15
 
 
 def test_mirror_solution_is_rejected():

@@ -22,7 +22,8 @@ def test_zero_noise_exact(alg):
         assert fix.ok, fix.reason
         assert np.linalg.norm(fix.t_c_w - s.t_c_w) <= 1e-6
         assert rotation_angle(s.R_c_w, fix.R_c_w) <= 1e-6
-    assert fix.details.get("chosen", "vpca") == "vpca"
+        if alg == "vpa":  # V-PA with both patterns' lines takes the exact V-PCA route in every sample
+            assert fix.details["chosen"] == "vpca", (i, fix.details)
 
 
 def test_oavpa_within_its_approximation():

@@ -149,9 +149,17 @@ def test_sampled_decoder_never_raises_on_arbitrary_samples(samples, spc):
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.binary(max_size=12), max_size=20))
-def test_assembler_never_raises_and_never_returns_a_bad_record(payloads):
+@given(luminaire_settings(), st.lists(st.binary(max_size=12), max_size=20), st.randoms(use_true_random=False))
+def test_assembler_never_raises_and_never_returns_a_bad_record(s, junk, rnd):
+    """A record's real fragments shuffled among random payloads: whatever the assembler returns is exactly the
+    bytes it holds with a valid CRC16, and once the real fragments come after the junk it returns the record."""
+    real = [f.payload for f in fragment_frames(s.record().pack(), s.chunk)]
+    mixed = junk + real
+    rnd.shuffle(mixed)
     assembler = RecordAssembler()
-    for p in payloads:
+    for p in mixed + real:  # the real fragments once more at the end: they overwrite any junk bytes
         got = assembler.add(p)
-        assert got is None or got.pack()[:23] == bytes(assembler.data[i] for i in range(23))
+        if got is not None:
+            held = bytes(assembler.data[i] for i in range(assembler.length or 0))
+            assert got.pack() == held, "returned a record other than the bytes held"
+    assert got == s.record()

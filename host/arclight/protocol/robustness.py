@@ -11,7 +11,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from arclight.protocol.decoder import decode_chips
-from arclight.protocol.frames import SFD_B, SFD_L
+from arclight.protocol.frames import PRE, SFD_B, SFD_L
+from arclight.protocol.manchester import encode_bytes
 
 _WEIGHTS = (1 << np.arange(7, -1, -1)).astype(np.uint8)
 _CODE_B = int(np.dot(SFD_B, _WEIGHTS))
@@ -78,3 +79,17 @@ def corrupted_frames(frame_chips: list[int], n_trials: int, flip_probability: fl
         exact += any((f.frame_type, f.payload) in truth for f in got)
         wrong += sum((f.frame_type, f.payload) not in truth for f in got)
     return {"trials": n_trials, "flip_probability": flip_probability, "decoded": exact, "wrong": wrong}
+
+
+def random_bodies(n_trials: int, long: bool, n_bytes: int, seed: int = 3) -> dict[str, int]:
+    """Random bytes, Manchester-coded, behind a real delimiter (PRE + SFD_B or SFD_L): every trial passes the
+    delimiter and Manchester checks, so only the frame checks (CRC8, version, ID and LEN rules) can refuse
+    it. A short beacon is then accepted with probability ~2^-8 (a random CRC byte matches)."""
+    rng = np.random.default_rng(seed)
+    head = list(PRE) + list(SFD_L if long else SFD_B)
+    tail = list(PRE) * 2
+    accepted = 0
+    for _ in range(n_trials):
+        body = rng.integers(0, 256, n_bytes).tolist()
+        accepted += len(decode_chips(head + encode_bytes(body) + tail))
+    return {"trials": n_trials, "bytes": n_bytes, "long": long, "accepted": accepted}
