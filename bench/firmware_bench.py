@@ -1,15 +1,19 @@
 """Firmware benchmark on the simulated board -> bench/results/firmware.json.
 
-Chip-edge timing against the reference grid at every rate, with and without console traffic at 115200 baud
-(both UART directions saturated); the highest chip rate sustained with traffic; a static worst-case cycle
-bound of each ISR from the disassembly; flash/RAM per board; a 10,000-line console fuzz run and 200 resets
-during SAVE. Run by `make bench` (or directly: python bench/firmware_bench.py [--fuzz N] [--resets N]).
+Chip-edge timing against the reference grid at every rate and dim 10/20/50/80/90/97, 10 simulated seconds
+each with the console saturated at 115200 baud (both UART directions); the highest chip rate sustained with
+traffic; the light's level in 5-ms windows while a hung firmware waits for the watchdog; a static worst-case
+cycle bound of each ISR from the disassembly; flash, static RAM and the painted stack peak per board; a
+10,000-line console fuzz run and 200 resets during SAVE. Run by `make bench` (or directly:
+python bench/firmware_bench.py [--fuzz N] [--resets N] [--seconds S]).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import re
 import subprocess
 import time
@@ -38,6 +42,7 @@ FIRMWARE = ROOT / "firmware"
 OUT = ROOT / "bench" / "results" / "firmware.json"
 MS = 16_000
 RATES = (1000, 10000, 20000, 33333, 50000)
+DIMS = (10, 20, 50, 80, 90, 97)
 TRAFFIC = [b"GET", b"STATUS", b"IDENT", b"HELP", b"SET bogus 1", b"GET id", b"\x01\xff garbage",
            b"X" * 120, b"TEST", b"SET id zz", b"get code"]
 
@@ -67,6 +72,22 @@ def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]
             "edges_compared": m.n, "error_cycles": stats(m.errors),
             "uart_in_bytes": int(speed.group(1)) if speed else 0, "uart_out_bytes": len(out),
             "level_min_pct": float(level.min()), "level_max_pct": float(level.max())}
+
+
+def hang_run(dim: int) -> dict[str, object]:
+    """A firmware hang at 300 ms until the watchdog resets the board: the light's level in 5-ms windows
+    meanwhile (the chip ISR's underrun fallback must hold the set level)."""
+    s = Settings(dim=dim)
+    hang = 300 * MS
+    with SimBoard(record=True, duration_ms=1800, eeprom=eeprom_image(s), hang_at=[hang]) as board:
+        assert board.wait(timeout=120) == 0, board.stderr()
+        wave, harness = board.waveform(), board.stderr()
+    resets = [int(line.rsplit(" ", 1)[1]) for line in harness.splitlines() if "firmware reset (watchdog)" in line]
+    restart = resets[0] if resets else int(wave.cycle[-1])
+    level = lit_fraction_windows(wave, hang, restart - MS, 5 * MS, 0x01) * 100
+    return {"dim": dim, "hang_cycle": hang, "watchdog_reset_cycle": restart, "windows": int(level.size),
+            "level_min_pct": float(level.min()), "level_max_pct": float(level.max()),
+            "within_2_points": bool(abs(level - dim).max() <= 2)}
 
 
 def pty_flood_runs(n: int) -> dict[str, object]:
@@ -192,26 +213,37 @@ def power_fail_run(n: int) -> dict[str, object]:
     return {"resets": n, "save_window_cycles": [int(lo), int(hi)], **counts}
 
 
+def machine() -> str:
+    """The machine and simulator this ran on, as measured (not written by hand)."""
+    sim = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", "simavr"], capture_output=True, text=True)
+    version = sim.stdout.strip() if sim.returncode == 0 else "unknown"
+    return (f"{os.cpu_count()}-core {platform.machine()} ({platform.system()} {platform.release()}), "
+            f"simavr {version} (cycle-exact at 16 MHz)")
+
+
 def main() -> None:
     """Run everything and write bench/results/firmware.json."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
     parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
+    parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per edge-timing run")
     args = parser.parse_args()
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all", "sim"], check=True, capture_output=True)
     t0 = time.monotonic()
     edges = []
     for rate in RATES:
-        ms = 60 if rate >= 10000 else 300
-        for traffic in (False, True):
-            for dim in (50, 20, 80):
-                r = edge_run(rate, dim, traffic, ms)
-                edges.append(r)
-                e = r["error_cycles"]
-                print(f"edges {rate:5d}/s dim {dim:3d} traffic={traffic!s:5}: equal={r['edges_equal_reference']} "
-                      f"n={e['n']} p50={e['p50']:.0f} p99.9={e['p99_9']:.1f} max={e['max']} "
-                      f"spread={e['spread']} level {r['level_min_pct']:.2f}..{r['level_max_pct']:.2f} %",
-                      flush=True)
+        for dim in DIMS:
+            r = edge_run(rate, dim, True, args.seconds * 1000.0)
+            edges.append(r)
+            e = r["error_cycles"]
+            print(f"edges {rate:5d}/s dim {dim:3d} traffic=True {args.seconds:.0f} s: "
+                  f"equal={r['edges_equal_reference']} n={e['n']} p50={e['p50']:.0f} p99.9={e['p99_9']:.1f} "
+                  f"max={e['max']} spread={e['spread']} level {r['level_min_pct']:.2f}..{r['level_max_pct']:.2f} %",
+                  flush=True)
+    hangs = [hang_run(dim) for dim in (20, 50, 80)]
+    for h in hangs:
+        print(f"hang at dim {h['dim']}: 5-ms windows {h['level_min_pct']:.2f}..{h['level_max_pct']:.2f} % "
+              f"over {h['windows']} windows until the watchdog reset", flush=True)
     flood = pty_flood_runs(10)
     print(f"pty flood at 50000 chips/s: {flood}", flush=True)
     sustained = [r for r in edges if r["traffic"] and r["edges_equal_reference"] and r["error_cycles"]["max"] <= 16]
@@ -221,11 +253,15 @@ def main() -> None:
     power = power_fail_run(args.resets)
     print(f"power-fail: {power}", flush=True)
     result = {
-        "machine": "shared 2-core machine, simavr 1.6 (cycle-exact at 16 MHz)",
+        "machine": machine(),
         "highest_chip_rate_sustained_with_traffic": max((int(r["rate"]) for r in sustained), default=0),
         "rate_note": "50000 chips/s is the spec's and the console's maximum; sustained = every edge equals the "
                      "reference and lands within 16 cycles while RX and TX run at 115200 baud",
+        "edge_timing_note": f"{args.seconds:g} simulated s per rate and dim, console saturated at 115200 baud "
+                            "(RX fed at the line rate, replies filling TX); error = recorded edge - reference "
+                            "edge - the median offset, cycles",
         "edge_timing": edges,
+        "hang": hangs,
         "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
         "size": size,
