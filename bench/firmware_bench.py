@@ -34,7 +34,9 @@ from arclight.board.luminaire import (
     transmission,
     windowed_session,
 )
+from arclight.light.waveform import reference_waveform
 from arclight.protocol.console import Console
+from arclight.protocol.schedule import chip_period
 from arclight.protocol.settings import Settings, load_eeprom
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,6 +74,52 @@ def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]
             "edges_compared": m.n, "error_cycles": stats(m.errors),
             "uart_in_bytes": int(speed.group(1)) if speed else 0, "uart_out_bytes": len(out),
             "level_min_pct": float(level.min()), "level_max_pct": float(level.max())}
+
+
+def window_deviation(s: Settings, window_ms: float = 5.0) -> float:
+    """Largest |mean - dim| (points) of the reference light (ch0) over windows starting every quarter chip of
+    a whole schedule cycle (the firmware's edges equal the reference's: edge_timing)."""
+    w = reference_waveform(s)
+    P = chip_period(s.rate)
+    starts = np.arange(0, w.period_cycles, max(1, P // 4), dtype=np.float64)
+    win = window_ms * MS
+    level = (w.lit_integral(starts + win, 0x01) - w.lit_integral(starts, 0x01)) / win * 100
+    return float(np.abs(level - s.dim).max())
+
+
+def spectrum(s: Settings, bins_per_chip: int = 8) -> dict[str, float]:
+    """Line spectrum of the reference light (ch0, one schedule cycle, periodic): the strongest line below r/6
+    as % of the mean, and the worst ratio of any line to IEEE 1789's low-risk limit (Mod% < 0.025 f below
+    90 Hz, < 0.08 f up to 1250 Hz, none above)."""
+    w = reference_waveform(s)
+    nb = bins_per_chip * (w.period_cycles // chip_period(s.rate))
+    edges = np.linspace(0, w.period_cycles, nb + 1)
+    x = np.diff(w.lit_integral(edges, 0x01)) / np.diff(edges)
+    f = np.arange(1, nb // 2 + 1) * (16_000_000 / w.period_cycles)
+    amp = 2 * np.abs(np.fft.rfft(x)[1 : nb // 2 + 1]) / nb / x.mean() * 100
+    limit = np.where(f < 90, 0.025 * f, np.where(f <= 1250, 0.08 * f, np.inf))
+    below = f < s.rate / 6
+    k = int(np.argmax(np.where(below, amp, 0.0)))
+    worst = int(np.argmax(amp / limit))
+    return {"rate": s.rate, "dim": s.dim, "cycle_hz": float(f[0]), "lowest_line_pct": float(amp[0]),
+            "strongest_below_r_over_6_hz": float(f[k]), "strongest_below_r_over_6_pct": float(amp[k]),
+            "worst_line_hz": float(f[worst]), "worst_line_pct": float(amp[worst]),
+            "worst_ratio_to_ieee1789_low_risk": float(amp[worst] / limit[worst])}
+
+
+def light_measurement() -> dict[str, object]:
+    """SPEC §1.4's flicker claims measured: 5-ms window means at every rate 1000..50000 (step 500) at dim 50,
+    and line spectra at six rates and three levels."""
+    rates = list(range(1000, 50001, 500))
+    dev = [window_deviation(Settings(rate=r, dim=50)) for r in rates]
+    spectra = [spectrum(Settings(rate=r, dim=d))
+               for r in (1000, 5000, 10000, 20000, 33333, 50000) for d in (10, 50, 90)]
+    return {"window_ms": 5, "dim": 50, "rates": rates, "max_deviation_points": dev,
+            "max_deviation_x_rate_over_20000": max(d * r / 20000 for d, r in zip(dev, rates, strict=True)),
+            "rates_20k_50k_over_1_point": sum(1 for d, r in zip(dev, rates, strict=True) if r >= 20000 and d > 1),
+            "spectra": spectra,
+            "method": "reference light of channel 0 (BODY, lit in every pattern) over one schedule cycle; the "
+                      "firmware's recorded edges equal the reference's (edge_timing)"}
 
 
 def hang_run(dim: int) -> dict[str, object]:
@@ -227,7 +275,14 @@ def main() -> None:
     parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
     parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per edge-timing run")
+    parser.add_argument("--only", choices=["light"], help="recompute only this part into the existing JSON")
     args = parser.parse_args()
+    if args.only == "light":
+        result = json.loads(OUT.read_text())
+        result["light"] = light_measurement()
+        OUT.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"light: {json.dumps(result['light']['spectra'][4])}; wrote {OUT.relative_to(ROOT)}")
+        return
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all", "sim"], check=True, capture_output=True)
     t0 = time.monotonic()
     edges = []
@@ -262,6 +317,7 @@ def main() -> None:
                             "edge - the median offset, cycles",
         "edge_timing": edges,
         "hang": hangs,
+        "light": light_measurement(),
         "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
         "size": size,

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from arclight.protocol import F_CPU
-from arclight.protocol.frames import PRE, LongFrame, ShortBeacon
+from arclight.protocol.frames import LongFrame, ShortBeacon
 from arclight.protocol.record import fragment_frames
 from arclight.protocol.settings import Settings
 
@@ -23,17 +23,25 @@ def chip_period(rate: int) -> int:
     return (F_CPU + rate // 2) // rate
 
 
+PULSE_MIN_CYCLES = 11  # SPEC §4: a lit part shorter than this is made this long (the shortest pulse made)
+
+
+def _pulse(cycles: int) -> int:
+    """A lit part's length with the SPEC §4 minimum applied (0 stays 0: dark)."""
+    return max(cycles, PULSE_MIN_CYCLES) if cycles else 0
+
+
 def pulse_widths(dim: int, period: int) -> tuple[int, int]:
     """(w_on, w_off): cycles lit at the start of an ON and an OFF chip (SPEC §4)."""
     if dim <= 50:
-        return (2 * dim * period + 50) // 100, 0
-    return period, ((2 * dim - 100) * period + 50) // 100
+        return _pulse((2 * dim * period + 50) // 100), 0
+    return period, _pulse(((2 * dim - 100) * period + 50) // 100)
 
 
 def freq_timing(freq: int, dim: int) -> tuple[int, int]:
     """(period, lit) in cycles of the frequency beacon (SPEC §5.3)."""
     period = (F_CPU + freq // 2) // freq
-    return period, (dim * period + 50) // 100
+    return period, _pulse((dim * period + 50) // 100)
 
 
 def cycle_frames(s: Settings) -> list[ShortBeacon | LongFrame]:
@@ -122,8 +130,3 @@ def freq_edges(s: Settings, n_periods: int) -> list[tuple[int, int]]:
         if not out or out[-1][1] != m:
             out.append((cycle, m))
     return out
-
-
-def idle_chips(n_bits: int) -> list[int]:
-    """The idle pattern: Manchester 0 bits."""
-    return list(PRE[:2]) * n_bits

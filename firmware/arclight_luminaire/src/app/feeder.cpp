@@ -1,6 +1,8 @@
 // feeder.cpp -- see feeder.h.
 #include "feeder.h"
 
+static_assert(al::PULSE_MIN_CYCLES >= BOARD_CUT_MIN_CYCLES, "SPEC §4's shortest pulse must be one the board makes");
+
 namespace app {
 
 FeedTiming feed_timing_vpa(const al::ChipTiming& t) {
@@ -28,11 +30,6 @@ FeedTiming feed_timing_freq(const al::FreqTiming& f) {
   ft.on_flag = ft.cut ? BOARD_CHIP_FLAG_CUT : 0;
   ft.off_kind = OFF_DARK;
   return ft;
-}
-
-Transmitter::Transmitter()
-    : ft_(), pos_(0), n_(0), timing_change_(false), freq_(false), freq_byte_(0), last_mask_(al::MASK_A) {
-  // ft_ (value-initialised): begin() sets the timing before anything is sent
 }
 
 void Transmitter::stage_freq() {

@@ -47,7 +47,10 @@ static inline uint8_t feed_byte(uint8_t b, uint8_t* last_mask, const FeedTiming&
 
 class Transmitter {
  public:
-  Transmitter();
+  // constexpr (no start-up code for the static one); ft_ is set by begin() before anything is sent
+  constexpr Transmitter()
+      : light_(), ft_(), buf_(), pos_(0), n_(0), timing_change_(false), freq_(false), freq_byte_(0),
+        last_mask_(al::MASK_A) {}
   void begin(const al::Settings& s);
   void pump();
   // A short pump for the WS2812 gaps: pushes chips already computed when the FIFO is half empty; computes

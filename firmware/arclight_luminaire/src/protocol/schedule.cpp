@@ -21,6 +21,8 @@ ChipTiming dimming_timing(uint16_t rate, uint8_t dim) {
     t.w_on = t.period;
     t.w_off = (uint16_t)(((2UL * dim - 100) * t.period + 50) / 100);
   }
+  if (t.w_on && t.w_on < PULSE_MIN_CYCLES) t.w_on = PULSE_MIN_CYCLES;
+  if (t.w_off && t.w_off < PULSE_MIN_CYCLES) t.w_off = PULSE_MIN_CYCLES;
   return t;
 }
 
@@ -29,13 +31,8 @@ FreqTiming freq_timing(uint16_t freq, uint8_t dim) {
   f.period = freq ? (uint16_t)((AL_F_CPU + freq / 2) / freq) : 0;
   if (dim > 100) dim = 100;
   f.lit = (uint16_t)(((uint32_t)dim * f.period + 50) / 100);
+  if (f.lit && f.lit < PULSE_MIN_CYCLES) f.lit = PULSE_MIN_CYCLES;
   return f;
-}
-
-LightProgram::LightProgram()
-    : pending_(0), frag_(0), beacons_(0), pat_(0), flags_(0), mask_(0), started_(false), is_fragment_(false),
-      since_switch_(0), frames_(0) {
-  memset(&cur_, 0, sizeof cur_);
 }
 
 void LightProgram::build(const Settings& s, Config& c) {

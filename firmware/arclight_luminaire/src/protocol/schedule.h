@@ -41,6 +41,9 @@ struct FreqTiming {
 // P = floor((F_CPU + r/2) / r) for r in 1000..50000 (SPEC §1.2); 0 for r = 0.
 uint16_t chip_period(uint16_t rate);
 // SPEC §4.
+// SPEC §4 / §5.3: a lit part shorter than this (0.69 us) is made this long (the shortest pulse the chip ISR
+// makes: board.h BOARD_CUT_MIN_CYCLES).
+static const uint16_t PULSE_MIN_CYCLES = 11;
 ChipTiming dimming_timing(uint16_t rate, uint8_t dim);
 // SPEC §5.3.
 FreqTiming freq_timing(uint16_t freq, uint8_t dim);
@@ -63,7 +66,9 @@ static inline uint8_t light_port_byte(const LightChip& c) { return c.level ? c.m
 
 class LightProgram {
  public:
-  LightProgram();
+  constexpr LightProgram()  // constexpr: the static program is zero in .bss, no start-up code
+      : cur_(), pending_(0), enc_(), frag_(0), beacons_(0), pat_(0), flags_(0), mask_(0), started_(false),
+        is_fragment_(false), since_switch_(0), frames_(0) {}
   void begin(const Settings& s);   // (re)start transmission now with these settings; before the first
                                    // begin() next_chip()/fill() give dark chips (so a FIFO refill that
                                    // runs early, e.g. from the boot banner's output, is harmless)
