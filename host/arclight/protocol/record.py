@@ -12,6 +12,7 @@ I24_MIN, I24_MAX = -(1 << 23), (1 << 23) - 1
 SEQ_LAST = 0x80
 SEQ_RESERVED = 0x60
 SEQ_OFFSET = 0x1F
+FRAGMENT_PAYLOAD_MAX = 9  # SEQ + 8 record bytes
 
 
 def _i24(value: int) -> bytes:
@@ -85,8 +86,8 @@ class RecordAssembler:
 
     def add(self, payload: bytes) -> LocationRecord | None:
         """Add one FRAGMENT payload; returns the record once it is complete and its CRC holds."""
-        if len(payload) < 2 or payload[0] & SEQ_RESERVED:
-            return None
+        if not 2 <= len(payload) <= FRAGMENT_PAYLOAD_MAX or payload[0] & SEQ_RESERVED:
+            return None  # SPEC §3.2: LEN 2..9 and the reserved SEQ bits are the assembler's checks
         offset = payload[0] & SEQ_OFFSET
         piece = payload[1:]
         if offset + len(piece) > 32:

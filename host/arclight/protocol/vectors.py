@@ -123,6 +123,10 @@ def dimming_cases() -> list[Case]:
             w_on, w_off = pulse_widths(dim, P)
             out.append(_case(f"dimming-r{rate}-d{dim}", "dimming", {"rate": rate, "dim": dim},
                              {"chip_period": P, "w_on": w_on, "w_off": w_off}))
+    # chip-period rounding (SPEC §1.2): 27 700 chips/s (the iPhone 5 front camera's limit) -> P = 578
+    out.append(_case("dimming-r27700-d50", "dimming", {"rate": 27700, "dim": 50},
+                     {"chip_period": chip_period(27700), "w_on": pulse_widths(50, chip_period(27700))[0],
+                      "w_off": 0}))
     for dim in (25, 50, 80):
         s = Settings(id=17, dim=dim, pattern="all")
         out.append(_case(f"edges-d{dim}", "edges", {**s.as_dict(), "chips": 120},
@@ -190,6 +194,8 @@ def eeprom_cases() -> list[Case]:
         "torn-write-crc": (pack_slot(a, 4), pack_slot(b, 5)[:59] + b"\x00"),
         "torn-write-seq-only": (pack_slot(a, 4), pack_slot(b, 5)[:5] + pack_slot(a, 3)[5:]),
         "bad-range": (pack_slot(a, 4), _with_crc(pack_slot(b, 5)[:6] + b"\x00\x00" + pack_slot(b, 5)[8:58])),
+        "equal-seq": (pack_slot(a, 6), pack_slot(b, 6)),  # neither newer: slot 0 (SPEC §7)
+        "half-apart": (pack_slot(a, 100), pack_slot(b, 100 + 32768)),  # neither newer either: slot 0
     }
     for name, (s0, s1) in scenarios.items():
         image = bytearray(b"\xff" * EEPROM_SIZE)

@@ -1,0 +1,164 @@
+"""An oracle written from protocol/SPEC.md alone, independent of the host's protocol package (which generates
+the vectors): every vector of the kinds it covers must equal what the SPEC text says, plus hand-derived values.
+
+The host's vector check compares the vectors with the host's own output, so a rule misread in the host would
+also be in the vectors; this file reads the rules again, literally and without the host's code.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+VECTORS = Path(__file__).resolve().parents[2] / "protocol" / "vectors"
+
+
+def _cases(name: str, kind: str) -> list[dict]:
+    return [c for c in json.loads((VECTORS / f"{name}.json").read_text())["cases"] if c["kind"] == kind]
+
+
+# ---- SPEC §2.4: the two CRCs, bit by bit as their parameter lists say ---------------------------------------
+def spec_crc(data: bytes, width: int, poly: int, init: int) -> int:
+    """A non-reflected CRC without final XOR: shift each message bit, MSB first, into the register."""
+    top, mask, reg = 1 << (width - 1), (1 << width) - 1, init
+    for byte in data:
+        for i in range(7, -1, -1):
+            feedback = bool(reg & top) ^ bool((byte >> i) & 1)
+            reg = ((reg << 1) & mask) ^ (poly if feedback else 0)
+    return reg
+
+
+def crc8(data: bytes) -> int:
+    return spec_crc(data, 8, 0x07, 0x00)
+
+
+def crc16(data: bytes) -> int:
+    return spec_crc(data, 16, 0x1021, 0xFFFF)
+
+
+def test_crc_check_values_from_the_spec_text():
+    assert crc8(b"123456789") == 0xF4
+    assert crc16(b"123456789") == 0x29B1
+
+
+@pytest.mark.parametrize("case", _cases("crc", "crc8") + _cases("crc", "crc16"), ids=lambda c: c["name"])
+def test_crc_vectors(case):
+    fn = crc8 if case["kind"] == "crc8" else crc16
+    assert fn(bytes.fromhex(case["input"]["data_hex"])) == case["expect"]["crc"]
+
+
+# ---- SPEC §1.1, §2.1-2.3: Manchester (IEEE 802.3: 0 -> 10, 1 -> 01), delimiters, frames ---------------------
+PRE, SFD_B, SFD_L = "1010", "01110001", "10001110"
+
+
+def manchester(data: bytes) -> str:
+    return "".join("01" if (b >> i) & 1 else "10" for b in data for i in range(7, -1, -1))
+
+
+def test_manchester_by_hand():
+    assert manchester(b"\x00") == "10" * 8
+    assert manchester(b"\xff") == "01" * 8
+    assert manchester(b"\x5a") == "10011001" + "01100110"
+
+
+@pytest.mark.parametrize("case", _cases("frames", "manchester"), ids=lambda c: c["name"])
+def test_manchester_vectors(case):
+    assert manchester(bytes.fromhex(case["input"]["data_hex"])) == case["expect"]["chips"]
+
+
+@pytest.mark.parametrize("case", _cases("frames", "short-beacon"), ids=lambda c: c["name"])
+def test_short_beacon_vectors(case):
+    ident = case["input"]["id"].to_bytes(2, "big")
+    body = ident + bytes([crc8(b"\x42" + ident)])  # implicit header 0x42: version 1, type 0, length 2
+    assert body.hex() == case["expect"]["body_hex"]
+    assert PRE + SFD_B + manchester(body) == case["expect"]["chips"]
+    assert len(case["expect"]["chips"]) == 60  # SPEC §2.2: 60 chips on air with PRE
+
+
+@pytest.mark.parametrize("case", _cases("frames", "long-frame"), ids=lambda c: c["name"])
+def test_long_frame_vectors(case):
+    payload = bytes.fromhex(case["input"]["payload_hex"])
+    hdr = bytes([(1 << 6) | (case["input"]["type"] << 4) | len(payload)])  # VV TT LLLL
+    body = hdr + payload + bytes([crc8(hdr + payload)])
+    assert body.hex() == case["expect"]["body_hex"]
+    assert PRE + SFD_L + manchester(body) == case["expect"]["chips"]
+
+
+def test_fragment_frame_length_with_chunk_4():
+    # SPEC §3.2: "4 + 8 + 16 + 16 + 64 + 16 = 124 chips on air"
+    payload = bytes([0x00, 1, 2, 3, 4])
+    hdr = bytes([0x40 | 0x10 | len(payload)])
+    assert len(PRE + SFD_L + manchester(hdr + payload + bytes([crc8(hdr + payload)]))) == 124
+
+
+# ---- SPEC §3.1-3.2: the record and its fragments ------------------------------------------------------------
+def record_bytes(i: dict) -> bytes:
+    def i24(v: int) -> bytes:
+        return (v & 0xFFFFFF).to_bytes(3, "big")  # two's complement, 24 bits
+
+    body = i["id"].to_bytes(2, "big") + b"".join(i24(i[k]) for k in ("gx", "gy", "gz", "mx", "my", "mz"))
+    body += i["radius"].to_bytes(2, "big") + bytes([i["layout"]])
+    return body + crc16(body).to_bytes(2, "big")
+
+
+@pytest.mark.parametrize("case", _cases("record", "record"), ids=lambda c: c["name"])
+def test_record_vectors(case):
+    record = record_bytes(case["input"])
+    assert len(record) == 25 and record.hex() == case["expect"]["record_hex"]
+    chunk = case["input"]["chunk"]
+    want = []
+    for k in range(0, 25, chunk):
+        piece = record[k : k + chunk]
+        seq = (0x80 if k + len(piece) >= 25 else 0) | k  # LAST in bit 7, OFFSET in bits 4-0
+        want.append(bytes([seq]) + piece)
+    assert [bytes.fromhex(f["payload_hex"]) for f in case["expect"]["fragments"]] == want
+
+
+def test_record_negative_coordinates_by_hand():
+    r = record_bytes({"id": 0x1234, "gx": -1, "gy": -8388608, "gz": 8388607, "mx": 0, "my": 1, "mz": -2,
+                      "radius": 65535, "layout": 1})
+    assert r[:2] == b"\x12\x34" and r[2:5] == b"\xff\xff\xff" and r[5:8] == b"\x80\x00\x00"
+    assert r[8:11] == b"\x7f\xff\xff" and r[17:20] == b"\xff\xff\xfe" and r[20:23] == b"\xff\xff\x01"
+
+
+# ---- SPEC §1.2 and §4: chip period, pulse widths, W_MIN -----------------------------------------------------
+F_CPU = 16_000_000
+W_MIN = 11
+
+
+def chip_period(rate: int) -> int:
+    return (F_CPU + rate // 2) // rate
+
+
+def pulse(cycles: int) -> int:
+    return max(cycles, W_MIN) if cycles else 0
+
+
+def widths(rate: int, dim: int) -> tuple[int, int, int]:
+    P = chip_period(rate)
+    if dim <= 50:
+        return P, pulse((2 * dim * P + 50) // 100), 0
+    return P, P, pulse(((2 * dim - 100) * P + 50) // 100)
+
+
+def test_chip_periods_by_hand():
+    # 16e6/50000 = 320; 16e6/33333 = 480.005 -> 480; (16e6 + 13850) / 27700 = 578.1 -> 578; 16e6/1000 = 16000
+    assert [chip_period(r) for r in (50000, 33333, 27700, 1000, 20000)] == [320, 480, 578, 16000, 800]
+
+
+def test_pulse_widths_by_hand():
+    assert widths(50000, 50) == (320, 320, 0)  # half of 2P = P: every ON chip lit whole
+    assert widths(50000, 25) == (320, 160, 0)
+    assert widths(50000, 75) == (320, 320, 160)
+    assert widths(50000, 1) == (320, 11, 0)  # 6.9 -> 6 cycles, raised to W_MIN
+    assert widths(50000, 51) == (320, 320, 11)
+    assert widths(1000, 1) == (16000, 320, 0)  # no W_MIN at low rates
+    assert widths(50000, 100) == (320, 320, 320)
+
+
+@pytest.mark.parametrize("case", _cases("dimming", "dimming"), ids=lambda c: c["name"])
+def test_dimming_vectors(case):
+    P, w_on, w_off = widths(case["input"]["rate"], case["input"]["dim"])
+    assert (P, w_on, w_off) == (case["expect"]["chip_period"], case["expect"]["w_on"], case["expect"]["w_off"])
