@@ -70,7 +70,8 @@ def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]
     speed = re.search(r"in (\d+) B", harness)
     cyc, _ = transmission(wave)
     level = lit_fraction_windows(wave, int(cyc[0]), int(ms * MS) - MS, 5 * MS, 0x01) * 100
-    return {"rate": rate, "dim": dim, "traffic": traffic, "edges_equal_reference": bool(m.masks_equal),
+    return {"rate": rate, "dim": dim, "traffic": traffic, "simulated_s": ms / 1000,
+            "edges_equal_reference": bool(m.masks_equal),
             "edges_compared": m.n, "error_cycles": stats(m.errors),
             "uart_in_bytes": int(speed.group(1)) if speed else 0, "uart_out_bytes": len(out),
             "level_min_pct": float(level.min()), "level_max_pct": float(level.max())}

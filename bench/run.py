@@ -33,6 +33,7 @@ def main() -> None:
     size = ROOT / "firmware" / "build" / "size.json"
     if size.exists():
         (HERE / "results" / "firmware_size.json").write_text(size.read_text())
+    run("readme_figures.py", "--write")  # README's and docs/positioning.md's figures from the new results
     for path in sorted((HERE / "results").glob("*.json")):
         print(f"bench: wrote {path.relative_to(ROOT)} ({len(json.loads(path.read_text()))} keys)")
 

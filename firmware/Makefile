@@ -30,6 +30,7 @@ HOST_CC     ?= gcc
 HOST_CXX    ?= g++
 
 MCU      := atmega328p
+# The one definition of the clock (SPEC §1.2): the AVR, native, self-test and simboard builds all take it.
 F_CPU    := 16000000L
 FLASH_LIMIT := 16384
 RAM_LIMIT   := 1024
@@ -68,9 +69,9 @@ CORE_CXXX    := -fpermissive
 SKETCH_WARN  := -Wall -Wextra
 AVR_LDFLAGS  := -mmcu=$(MCU) -Os -flto -fuse-linker-plugin -Wl,--gc-sections -mcall-prologues -mrelax -fno-move-loop-invariants --param=max-inline-insns-auto=4
 
-NATIVE_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -Werror -DF_CPU=16000000UL -I$(SRC_DIR) -MMD -MP
+NATIVE_CXXFLAGS := -std=c++17 -O1 -g -Wall -Wextra -Werror -DF_CPU=$(F_CPU) -I$(SRC_DIR) -MMD -MP
 
-SIM_CFLAGS  := -std=gnu11 -O2 -g -Wall -Wextra -Werror -I/usr/include/simavr
+SIM_CFLAGS  := -std=gnu11 -O2 -g -Wall -Wextra -Werror -DF_CPU_HZ=$(F_CPU) -I/usr/include/simavr
 SIM_LDLIBS  := -lsimavr -lutil
 
 Q ?= @

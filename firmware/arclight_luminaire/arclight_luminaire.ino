@@ -8,7 +8,7 @@
 //     when the shown code or level changes;
 //   - the console: al::Console (src/protocol/console.h) on UART0 at 115200 baud, settings in EEPROM (§7);
 //   - a 1 s watchdog kicked from loop(): a hung board resets into its last saved settings.
-// The chip FIFO holds 64 chips (1.28 ms at 50 kchips/s) while a GET reply takes 16 ms on the line and a
+// The chip FIFO holds 128 chips (2.56 ms at 50 kchips/s) while a GET reply takes 16 ms on the line and a
 // SAVE ~200 ms of EEPROM writes: every place that can wait (UART TX room, EEPROM busy, the protocol
 // code's idle hook) refills the FIFO first ("pump points"), so the light never pauses.
 //

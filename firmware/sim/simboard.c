@@ -39,7 +39,9 @@
 #include "sim_elf.h"
 
 #define MCU_NAME "atmega328p"
+#ifndef F_CPU_HZ /* from the firmware Makefile's F_CPU, the one definition of the clock */
 #define F_CPU_HZ 16000000u
+#endif
 #define MCUSR_ADDR 0x54 /* data-space address of MCUSR on the ATmega328P */
 #define MCUSR_EXTRF 0x02
 #define EEPROM_BYTES 1024

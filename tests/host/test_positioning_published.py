@@ -112,3 +112,10 @@ def test_noisy_vpca_is_in_the_papers_range():
         if fix.ok:
             e.append(np.linalg.norm(fix.t_c_w - s.t_c_w))
     assert 0.005 < np.median(e) < 0.15  # noise matters (cm level), but no gross failure on average
+
+
+def test_a_misspelt_arc_mode_is_refused():
+    """ARC_MODES validates S1Params.arcs: a typo used to give full contours silently."""
+    with pytest.raises(ValueError, match="unknown arc mode 'semicircles'"):
+        S1Params(arcs="semicircles")
+    assert S1Params(arcs="circle+semicircle").arcs == "circle+semicircle"

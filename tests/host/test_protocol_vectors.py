@@ -42,3 +42,17 @@ def test_crc_check_values():
 
     assert crc8(b"123456789") == 0xF4
     assert crc16(b"123456789") == 0x29B1
+
+
+def test_pattern_masks_have_one_source(repo_root):
+    """hardware/luminaire.json's pattern masks (SPEC §5.2) are the ones the host and the firmware use."""
+    import re
+
+    from arclight.protocol.schedule import PATTERN_MASKS
+
+    layout = json.loads((repo_root / "hardware" / "luminaire.json").read_text())["layouts"][0]
+    declared = {k: tuple(v) for k, v in layout["patterns"].items()}
+    header = (repo_root / "firmware" / "arclight_luminaire" / "src" / "protocol" / "schedule.h").read_text()
+    fw = {name: int(value, 16) for name, value in re.findall(r"MASK_(ALL|A|B) = (0x[0-9A-Fa-f]+);", header)}
+    assert declared == PATTERN_MASKS
+    assert declared == {"all": (fw["ALL"],), "st": (fw["A"], fw["B"])}

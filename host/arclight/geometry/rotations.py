@@ -103,19 +103,3 @@ def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     return Rotation.from_matrix(R).as_rotvec()
-
-
-def frame_from_two_vectors(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Right-handed orthonormal frame with first axis along a and b in the first-second plane (columns)."""
-    e1 = np.asarray(a, dtype=float) / np.linalg.norm(a)
-    e2 = np.asarray(b, dtype=float) - (e1 @ b) * e1
-    n2 = np.linalg.norm(e2)
-    if n2 < 1e-12:
-        raise ValueError("vectors are parallel")
-    e2 /= n2
-    return np.stack([e1, e2, np.cross(e1, e2)], 1)
-
-
-def triad(a_c: np.ndarray, b_c: np.ndarray, a_w: np.ndarray, b_w: np.ndarray) -> np.ndarray:
-    """R_c_w aligning a_c -> a_w exactly and b_c -> b_w as well as possible (TRIAD)."""
-    return frame_from_two_vectors(a_w, b_w) @ frame_from_two_vectors(a_c, b_c).T

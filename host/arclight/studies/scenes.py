@@ -31,6 +31,11 @@ class S1Params:
     min_partial_points: int = 10
     max_tilt_deg: float = 45.0
 
+    def __post_init__(self) -> None:
+        """A misspelt arc mode would silently give full contours: refuse it."""
+        if self.arcs not in ARC_MODES:
+            raise ValueError(f"unknown arc mode {self.arcs!r}; one of {', '.join(ARC_MODES)}")
+
     @property
     def sigma_eff_px(self) -> float:
         """Per-point noise after averaging the images (px)."""

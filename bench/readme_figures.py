@@ -1,0 +1,148 @@
+"""The measured figures of README.md's Status section and of docs/positioning.md's benchmark block, generated
+from bench/results/*.json so that they cannot go stale.
+
+    python bench/readme_figures.py            print both blocks
+    python bench/readme_figures.py --write    rewrite them between their markers
+    python bench/readme_figures.py --check    exit 1 when a block differs from the results (make test runs it)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "results"
+VECTORS = ROOT / "protocol" / "vectors"
+README = ROOT / "README.md"
+POSITIONING_DOC = ROOT / "docs" / "positioning.md"
+BEGIN, END = "<!-- figures:begin -->", "<!-- figures:end -->"
+BENCH_BEGIN, BENCH_END = "<!-- bench:begin -->", "<!-- bench:end -->"
+
+
+def _load(name: str) -> dict:
+    """One results file; a clear error naming the command that makes it when it is missing."""
+    path = RESULTS / name
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SystemExit(f"readme_figures: cannot read {path.relative_to(ROOT)} ({exc}); run `make bench`") from exc
+
+
+def _n(x: float) -> str:
+    """A count with thousands separators."""
+    return f"{int(x):,}"
+
+
+def figures_table() -> str:
+    """README's figures: one row per measured figure, each with the JSON it comes from."""
+    proto, pos, fw, size = (_load(n) for n in ("protocol.json", "positioning.json", "firmware.json",
+                                               "firmware_size.json"))
+    vectors = sum(len(json.loads(p.read_text())["cases"]) for p in sorted(VECTORS.glob("*.json")))
+    rs = proto["random_streams"]
+    uno = size["boards"]["uno"]
+    edges = fw["edge_timing"]
+    worst = max(r["error_cycles"]["max"] for r in edges)
+    rates = sorted({r["rate"] for r in edges})
+    dims = sorted({r["dim"] for r in edges})
+    seconds = min(r.get("simulated_s", 0) for r in edges)
+    fuzz, power, hang = fw["fuzz"], fw["power_fail"], fw["hang"]
+    light = fw["light"]
+    spec50 = next(s for s in light["spectra"] if s["rate"] == 50000 and s["dim"] == 50)
+    spec10 = next(s for s in light["spectra"] if s["rate"] == 10000 and s["dim"] == 50)
+    res = pos["results"]
+    s1 = {k.split(":")[1]: v for k, v in res.items() if k.startswith("S1:")}
+    semi = {k.split(":")[1]: v for k, v in res.items() if k.startswith("S1-semicircle:")}
+    rows = [
+        ("protocol test vectors (host and firmware)", f"{vectors} cases", "`arclight vectors`; "
+         "`tests/firmware/test_native_vectors.py`"),
+        ("random 120-chip streams", f"{_n(rs['streams'])} streams, {_n(rs['delimiters'])} delimiter matches, "
+         f"{rs['accepted_frames']} frames accepted", "protocol.json"),
+        ("flash / RAM (Uno, Nano the same)", f"{_n(uno['flash_bytes'])} / {_n(size['flash_limit_bytes'])} B flash "
+         f"({100 * uno['flash_bytes'] / size['flash_limit_bytes']:.1f} %); {uno['ram_bytes']} B static + "
+         f"{uno['stack_peak_bytes']} B stack (painted, simavr) = {uno['ram_with_stack_bytes']} / "
+         f"{size['ram_limit_bytes']} B", "firmware_size.json (`make firmware`)"),
+        ("chip-edge error, console saturated at 115200 baud", f"max {worst} cycles (target ≤ 16) over "
+         f"{len(edges)} runs of ≥ {seconds:.0f} simulated s: rates {', '.join(_n(r) for r in rates)} × dim "
+         f"{'/'.join(str(d) for d in dims)}; every edge equal to the reference: "
+         f"{'yes' if all(r['edges_equal_reference'] for r in edges) else 'NO'}", "firmware.json `edge_timing`"),
+        ("light while a hung firmware waits for the watchdog", "; ".join(
+            f"dim {h['dim']}: {h['level_min_pct']:.1f}–{h['level_max_pct']:.1f} %" for h in hang)
+         + " in 5-ms windows (target ± 2 points)", "firmware.json `hang`"),
+        ("flicker (SPEC §1.4)", f"5-ms means within {light['max_deviation_x_rate_over_20000']:.2f} × 20000/r points; "
+         f"worst spectral line {spec50['worst_ratio_to_ieee1789_low_risk']:.3f} × IEEE 1789 low-risk limit at "
+         f"50 kchips/s, {spec10['worst_ratio_to_ieee1789_low_risk']:.2f} × at 10 kchips/s", "firmware.json `light`"),
+        ("console fuzz (simulated board)", f"{_n(fuzz['lines'])} lines, {fuzz['mismatched_replies']} replies "
+         f"differing from the reference, light stopped: {'yes' if fuzz['light_stopped'] else 'no'} "
+         "(SAVE/LOAD/FACTORY and SETs of rate, dim, mode, freq, pattern, period left out)", "firmware.json `fuzz`"),
+        ("resets during SAVE", f"{power['resets']}: {power['old']} old, {power['new']} new, "
+         f"{power['corrupt']} corrupt (simavr writes an EEPROM byte at once, not over 3.4 ms)",
+         "firmware.json `power_fail`"),
+        ("S1 positioning, full contours", f"V-PCA p90 {s1['vpca']['p90_cm']:.1f} cm ({s1['vpca']['failures']} "
+         f"no fix); arclight ML p90 {s1['ml']['p90_cm']:.2f} cm, {100 * s1['ml']['share_gt_50cm']:.2f} % over "
+         f"50 cm, {s1['ml']['ms_per_fix_median']:.1f} ms median per fix",
+         f"positioning.json ({_n(s1['ml']['samples'])} samples)"),
+        ("S1 positioning, two semicircles only", f"OA-V-PA p90 {semi['oavpa']['p90_cm']:.1f} cm; ML p90 "
+         f"{semi['ml']['p90_cm']:.2f} cm, {100 * semi['ml']['share_gt_50cm']:.2f} % over 50 cm, "
+         f"{semi['ml']['ms_per_fix_median']:.1f} ms median per fix", "positioning.json"),
+    ]
+    out = ["| figure | measured | from `bench/results/` |", "|---|---|---|"]
+    out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    machine = fw.get("machine", "?")
+    out.append("")
+    out.append(f"Generated by `python bench/readme_figures.py --write` from the JSON of `make bench`; firmware "
+               f"figures on {machine}, a machine shared with other jobs.")
+    return "\n".join(out)
+
+
+def positioning_block() -> str:
+    """docs/positioning.md's benchmark block, from positioning.json."""
+    pos = _load("positioning.json")
+    lines = ["```"]
+    for key, v in pos["results"].items():
+        lines.append(f"{key:22s} p50 {v['p50_cm']:6.2f}  p90 {v['p90_cm']:6.2f} cm  >50cm {v['share_gt_50cm']:.4f}  "
+                     f"fail {v['failures']}  {v['ms_per_fix_median']:.2f} ms  (scene wall {v['wall_s']:.0f} s)")
+    lines.append("```")
+    lines.append(f"{_n(pos['samples'])} samples per scene, {pos['machine'].get('cpus', '?')} cores (shared), "
+                 f"{pos['wall_s']:.0f} s in all; generated by `python bench/readme_figures.py --write`.")
+    return "\n".join(lines)
+
+
+def _replace(text: str, begin: str, end: str, body: str, path: Path) -> str:
+    if begin not in text or end not in text:
+        raise SystemExit(f"readme_figures: {path.relative_to(ROOT)} has no {begin} ... {end} markers")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{body}\n{end}{tail}"
+
+
+def main() -> int:
+    """Print, write or check the generated blocks."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--write", action="store_true", help="rewrite the blocks in README.md and the doc")
+    mode.add_argument("--check", action="store_true", help="exit 1 when a block is not what the results give")
+    args = parser.parse_args()
+    blocks = [(README, BEGIN, END, figures_table()), (POSITIONING_DOC, BENCH_BEGIN, BENCH_END, positioning_block())]
+    stale = []
+    for path, begin, end, body in blocks:
+        text = path.read_text()
+        new = _replace(text, begin, end, body, path)
+        if args.write and new != text:
+            path.write_text(new)
+            print(f"readme_figures: wrote {path.relative_to(ROOT)}")
+        elif args.check and new != text:
+            stale.append(str(path.relative_to(ROOT)))
+        elif not args.write and not args.check:
+            print(body + "\n")
+    if stale:
+        print(f"readme_figures: stale figures in {', '.join(stale)}; run `python bench/readme_figures.py --write`",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
