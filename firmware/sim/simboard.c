@@ -656,6 +656,7 @@ static void usage(FILE* f) {
         "  --cycles N | --duration-ms MS stop after this much simulated time (default: until a signal)\n"
         "  --reset-at CYCLE              reset the MCU at this cycle (repeatable)\n"
         "  --hang-at CYCLE               make the firmware hang at this cycle (an endless loop where it is,\n"
+        "                                from then on where the main loop sleeps, not inside an ISR),\n"
         "                                undone at the next reset): for watchdog tests (repeatable)\n"
         "  --eeprom FILE                 EEPROM image: loaded if it exists, saved after resets and at exit\n"
         "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
@@ -834,7 +835,11 @@ int main(int argc, char** argv) {
       do_reset(eeprom_path);
       next_reset++;
     }
-    while (next_hang < n_hangs && cyc >= hangs[next_hang]) {
+    /* A hang lands in the main loop, not in an ISR (which would stop or endlessly nest the chip ISR: not
+     * the application bug this models): at the first instant from CYCLE on where the CPU idle-sleeps in
+     * the main loop (its wake-up then runs the endless loop), or 1 ms later anywhere with interrupts on. */
+    while (next_hang < n_hangs && cyc >= hangs[next_hang] &&
+           (S.avr->state == cpu_Sleeping || (cyc >= hangs[next_hang] + F_CPU_HZ / 1000u && S.avr->sreg[S_I]))) {
       do_hang();
       next_hang++;
     }

@@ -5,10 +5,11 @@
 
 namespace app {
 
-void ws2812_led_grb(const al::Settings& s, uint8_t k, uint8_t grb[3]) {
+uint8_t ws2812_level(const al::Settings& s) { return (uint8_t)(((uint16_t)s.dim * 255u + 50u) / 100u); }
+
+void ws2812_led_grb_at(const al::Settings& s, uint8_t k, uint8_t v, uint8_t grb[3]) {
   grb[0] = grb[1] = grb[2] = 0;
   if (s.mode != al::MODE_GOPA || k >= (uint8_t)(s.grid_m * s.grid_n)) return;
-  const uint8_t v = (uint8_t)(((uint16_t)s.dim * 255u + 50u) / 100u);
   const uint8_t c = al::gopa_led(s.code, k);  // 0 R, 1 G, 2 B
   if (c == 0) grb[1] = v;
   if (c == 1) grb[0] = v;

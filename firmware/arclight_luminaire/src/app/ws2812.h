@@ -19,7 +19,9 @@ namespace app {
 // the LEDs already show that. `pump_some` is called between LEDs.
 void ws2812_show_settings(const al::Settings& s, void (*pump_some)(void));
 
-// GRB bytes of LED k for the settings (what ws2812_show_settings sends), for tests.
-void ws2812_led_grb(const al::Settings& s, uint8_t k, uint8_t grb[3]);
+// GRB bytes of LED k for the settings (what ws2812_show_settings sends), with
+// v = ws2812_level(s), the LED level for dim (0..255), computed once per frame: no division per LED.
+uint8_t ws2812_level(const al::Settings& s);
+void ws2812_led_grb_at(const al::Settings& s, uint8_t k, uint8_t v, uint8_t grb[3]);
 
 }  // namespace app

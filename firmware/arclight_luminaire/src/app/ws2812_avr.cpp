@@ -39,10 +39,11 @@ void ws2812_show_settings(const al::Settings& s, void (*pump_some)(void)) {
   // (pushing already computed chips), a few us, under the 50 us latch time.
   const uint8_t count = on ? (uint8_t)(s.grid_m * s.grid_n)
                            : (uint8_t)((s_shown_m ? s_shown_m : s.grid_m) * (s_shown_n ? s_shown_n : s.grid_n));
+  const uint8_t v = ws2812_level(s);
   if (pump_some) pump_some();
   for (uint8_t k = 0; k < count; ++k) {
     uint8_t grb[3];
-    ws2812_led_grb(s, k, grb);  // all zero when not in gopa mode
+    ws2812_led_grb_at(s, k, v, grb);  // all zero when not in gopa mode
     ws_byte(grb[0]);
     ws_byte(grb[1]);
     ws_byte(grb[2]);
