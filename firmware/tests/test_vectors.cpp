@@ -432,6 +432,21 @@ void k_eeprom_load(const json& c) {
   check_eq((unsigned)seq, e["save_seq"].get<unsigned>(), "save_seq");
 }
 
+// SPEC §7: the board serial number at 0x3F0 (4 bytes big-endian + crc8), read by al::eeprom_read_serial.
+void k_eeprom_serial(const json& c) {
+  std::vector<uint8_t> mem(al::EEPROM_SIZE, 0xFF);
+  auto raw = unhex(c["input"]["bytes_hex"]);
+  const unsigned at = c["input"]["at"].get<unsigned>();
+  check(raw.size() == 5 && at == al::SERIAL_ADDR, "5 bytes at the SERIAL_ADDR the firmware uses");
+  std::copy(raw.begin(), raw.end(), mem.begin() + at);
+  al::ArrayEeprom ee(mem.data(), (uint16_t)mem.size());
+  uint32_t serial = 0;
+  const bool valid = al::eeprom_read_serial(ee, &serial);
+  const json& e = c["expect"];
+  check_eq(valid, e["valid"].get<bool>(), "valid");
+  if (valid) check_eq((unsigned long)serial, e["serial"].get<unsigned long>(), "serial");
+}
+
 std::vector<std::string> split_lines(const std::string& s, const std::string& what) {
   std::vector<std::string> out;
   size_t i = 0;
@@ -543,6 +558,7 @@ void run_case(const json& c) {
   if (kind == "gopa-count") return k_gopa_count(c);
   if (kind == "eeprom-slot") return k_eeprom_slot(c);
   if (kind == "eeprom-load") return k_eeprom_load(c);
+  if (kind == "eeprom-serial") return k_eeprom_serial(c);
   if (kind == "console") return k_console(c);
   if (kind == "decode") return k_decode(c);
   if (kind == "noise") return k_noise(c);

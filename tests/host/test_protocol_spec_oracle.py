@@ -162,3 +162,12 @@ def test_pulse_widths_by_hand():
 def test_dimming_vectors(case):
     P, w_on, w_off = widths(case["input"]["rate"], case["input"]["dim"])
     assert (P, w_on, w_off) == (case["expect"]["chip_period"], case["expect"]["w_on"], case["expect"]["w_off"])
+
+
+# ---- SPEC §7: the board serial number at 0x3F0 ---------------------------------------------------------------
+@pytest.mark.parametrize("case", _cases("eeprom", "eeprom-serial"), ids=lambda c: c["name"])
+def test_serial_vectors(case):
+    raw = bytes.fromhex(case["input"]["bytes_hex"])
+    assert case["input"]["at"] == 0x3F0
+    valid = crc8(raw[:4]) == raw[4]  # "4 bytes, big-endian, at 0x3F0 followed by their crc8 at 0x3F4"
+    assert case["expect"] == {"valid": valid, "serial": int.from_bytes(raw[:4], "big") if valid else None}

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields, replace
 
 from arclight.protocol import gopa
-from arclight.protocol.crc import crc16
+from arclight.protocol.crc import crc8, crc16
 from arclight.protocol.record import LocationRecord
 
 PATTERNS = ("all", "st")
@@ -191,3 +191,16 @@ def save_eeprom(eeprom: bytearray, s: Settings) -> tuple[int, int]:
     addr = SLOT_ADDR[slot]
     eeprom[addr : addr + SLOT_LEN] = pack_slot(s, seq)
     return slot, seq
+
+
+def pack_serial(serial: int) -> bytes:
+    """The 5 bytes at SERIAL_ADDR (SPEC §7): the serial big-endian, then their crc8."""
+    raw = serial.to_bytes(4, "big")
+    return raw + bytes([crc8(raw)])
+
+
+def unpack_serial(data: bytes) -> int | None:
+    """The serial from the 5 bytes at SERIAL_ADDR, or None when absent (their crc8 does not match)."""
+    if len(data) != 5 or crc8(data[:4]) != data[4]:
+        return None
+    return int.from_bytes(data[:4], "big")

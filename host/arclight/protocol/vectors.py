@@ -28,7 +28,16 @@ from arclight.protocol.schedule import (
     units,
     vpa_edges,
 )
-from arclight.protocol.settings import EEPROM_SIZE, Settings, load_eeprom, pack_slot, save_target
+from arclight.protocol.settings import (
+    EEPROM_SIZE,
+    SERIAL_ADDR,
+    Settings,
+    load_eeprom,
+    pack_serial,
+    pack_slot,
+    save_target,
+    unpack_serial,
+)
 
 Case = dict[str, object]
 SPEC_TAG = "arclight protocol v1 (protocol/SPEC.md)"
@@ -206,6 +215,11 @@ def eeprom_cases() -> list[Case]:
                          {"valid": got is not None, "slot": got[1] if got else None,
                           "seq": got[2] if got else None, "settings": got[0].as_dict() if got else None,
                           "save_slot": target[0], "save_seq": target[1]}))
+    for name, raw in (("vector", pack_serial(0x00C0FFEE)), ("one", pack_serial(1)),
+                      ("bad-crc", pack_serial(0x12345678)[:4] + b"\x00"), ("erased", b"\xff" * 5)):
+        serial = unpack_serial(raw)
+        out.append(_case(f"eeprom-serial-{name}", "eeprom-serial", {"at": SERIAL_ADDR, "bytes_hex": raw.hex()},
+                         {"valid": serial is not None, "serial": serial}))
     return out
 
 
