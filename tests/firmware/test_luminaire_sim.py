@@ -256,8 +256,9 @@ def test_frequency_beacon(freq: int, dim: int, pattern: str) -> None:
 
 def test_settings_change_at_run_time() -> None:
     # vpa -> freq -> vpa at a new rate and dim, through the console (one line at a time, as a client waits
-    # for each reply) while the light runs.
-    with SimBoard(record=True, duration_ms=120, eeprom=eeprom_image(Settings()), wait_client=True) as board:
+    # for each reply) while the light runs. 1 s simulated: with 120 ms a loaded machine's client did not get
+    # its five replies before the board's budget ran out (pty closed under it).
+    with SimBoard(record=True, duration_ms=1000, eeprom=eeprom_image(Settings()), wait_client=True) as board:
         port = board.open_serial(timeout=10)
         client = ConsoleClient(port)
         client.readline()
