@@ -1,15 +1,19 @@
 """Firmware benchmark on the simulated board -> bench/results/firmware.json.
 
-Chip-edge timing against the reference grid at every rate, with and without console traffic at 115200 baud
-(both UART directions saturated); the highest chip rate sustained with traffic; a static worst-case cycle
-bound of each ISR from the disassembly; flash/RAM per board; a 10,000-line console fuzz run and 200 resets
-during SAVE. Run by `make bench` (or directly: python bench/firmware_bench.py [--fuzz N] [--resets N]).
+Chip-edge timing against the reference grid at every rate and dim 10/20/50/80/90/97, 10 simulated seconds
+each with the console saturated at 115200 baud (both UART directions); the highest chip rate sustained with
+traffic; the light's level in 5-ms windows while a hung firmware waits for the watchdog; a static worst-case
+cycle bound of each ISR from the disassembly; flash, static RAM and the painted stack peak per board; a
+10,000-line console fuzz run and 200 resets during SAVE. Run by `make bench` (or directly:
+python bench/firmware_bench.py [--fuzz N] [--resets N] [--seconds S]).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import re
 import subprocess
 import time
@@ -30,7 +34,9 @@ from arclight.board.luminaire import (
     transmission,
     windowed_session,
 )
+from arclight.light.waveform import reference_waveform
 from arclight.protocol.console import Console
+from arclight.protocol.schedule import chip_period
 from arclight.protocol.settings import Settings, load_eeprom
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,8 +44,9 @@ FIRMWARE = ROOT / "firmware"
 OUT = ROOT / "bench" / "results" / "firmware.json"
 MS = 16_000
 RATES = (1000, 10000, 20000, 33333, 50000)
+DIMS = (10, 20, 50, 80, 90, 97)
 TRAFFIC = [b"GET", b"STATUS", b"IDENT", b"HELP", b"SET bogus 1", b"GET id", b"\x01\xff garbage",
-           b"X" * 120, b"TEST", b"SET id 99999999999", b"get code"]
+           b"X" * 120, b"TEST", b"SET id zz", b"get code"]
 
 
 def stats(err: np.ndarray) -> dict[str, float]:
@@ -53,7 +60,7 @@ def stats(err: np.ndarray) -> dict[str, float]:
 def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]:
     """Record the light at rate/dim (optionally with a saturated console) and compare it to the reference."""
     s = Settings(rate=rate, dim=dim)
-    lines = b"".join(TRAFFIC[i % len(TRAFFIC)] + b"\n" for i in range(4000)) if traffic else None
+    lines = b"".join(TRAFFIC[i % len(TRAFFIC)] + b"\n" for i in range(int(ms) + 400)) if traffic else None
     with SimBoard(record=True, duration_ms=ms, eeprom=eeprom_image(s), uart_input=lines) as board:
         assert board.wait(timeout=600) == 0, board.stderr()
         wave = board.waveform()
@@ -63,10 +70,73 @@ def edge_run(rate: int, dim: int, traffic: bool, ms: float) -> dict[str, object]
     speed = re.search(r"in (\d+) B", harness)
     cyc, _ = transmission(wave)
     level = lit_fraction_windows(wave, int(cyc[0]), int(ms * MS) - MS, 5 * MS, 0x01) * 100
-    return {"rate": rate, "dim": dim, "traffic": traffic, "edges_equal_reference": bool(m.masks_equal),
+    return {"rate": rate, "dim": dim, "traffic": traffic, "simulated_s": ms / 1000,
+            "edges_equal_reference": bool(m.masks_equal),
             "edges_compared": m.n, "error_cycles": stats(m.errors),
             "uart_in_bytes": int(speed.group(1)) if speed else 0, "uart_out_bytes": len(out),
             "level_min_pct": float(level.min()), "level_max_pct": float(level.max())}
+
+
+def window_deviation(s: Settings, window_ms: float = 5.0) -> float:
+    """Largest |mean - dim| (points) of the reference light (ch0) over windows starting every quarter chip of
+    a whole schedule cycle (the firmware's edges equal the reference's: edge_timing)."""
+    w = reference_waveform(s)
+    P = chip_period(s.rate)
+    starts = np.arange(0, w.period_cycles, max(1, P // 4), dtype=np.float64)
+    win = window_ms * MS
+    level = (w.lit_integral(starts + win, 0x01) - w.lit_integral(starts, 0x01)) / win * 100
+    return float(np.abs(level - s.dim).max())
+
+
+def spectrum(s: Settings, bins_per_chip: int = 8) -> dict[str, float]:
+    """Line spectrum of the reference light (ch0, one schedule cycle, periodic): the strongest line below r/6
+    as % of the mean, and the worst ratio of any line to IEEE 1789's low-risk limit (Mod% < 0.025 f below
+    90 Hz, < 0.08 f up to 1250 Hz, none above)."""
+    w = reference_waveform(s)
+    nb = bins_per_chip * (w.period_cycles // chip_period(s.rate))
+    edges = np.linspace(0, w.period_cycles, nb + 1)
+    x = np.diff(w.lit_integral(edges, 0x01)) / np.diff(edges)
+    f = np.arange(1, nb // 2 + 1) * (16_000_000 / w.period_cycles)
+    amp = 2 * np.abs(np.fft.rfft(x)[1 : nb // 2 + 1]) / nb / x.mean() * 100
+    limit = np.where(f < 90, 0.025 * f, np.where(f <= 1250, 0.08 * f, np.inf))
+    below = f < s.rate / 6
+    k = int(np.argmax(np.where(below, amp, 0.0)))
+    worst = int(np.argmax(amp / limit))
+    return {"rate": s.rate, "dim": s.dim, "cycle_hz": float(f[0]), "lowest_line_pct": float(amp[0]),
+            "strongest_below_r_over_6_hz": float(f[k]), "strongest_below_r_over_6_pct": float(amp[k]),
+            "worst_line_hz": float(f[worst]), "worst_line_pct": float(amp[worst]),
+            "worst_ratio_to_ieee1789_low_risk": float(amp[worst] / limit[worst])}
+
+
+def light_measurement() -> dict[str, object]:
+    """SPEC §1.4's flicker claims measured: 5-ms window means at every rate 1000..50000 (step 500) at dim 50,
+    and line spectra at six rates and three levels."""
+    rates = list(range(1000, 50001, 500))
+    dev = [window_deviation(Settings(rate=r, dim=50)) for r in rates]
+    spectra = [spectrum(Settings(rate=r, dim=d))
+               for r in (1000, 5000, 10000, 20000, 33333, 50000) for d in (10, 50, 90)]
+    return {"window_ms": 5, "dim": 50, "rates": rates, "max_deviation_points": dev,
+            "max_deviation_x_rate_over_20000": max(d * r / 20000 for d, r in zip(dev, rates, strict=True)),
+            "rates_20k_50k_over_1_point": sum(1 for d, r in zip(dev, rates, strict=True) if r >= 20000 and d > 1),
+            "spectra": spectra,
+            "method": "reference light of channel 0 (BODY, lit in every pattern) over one schedule cycle; the "
+                      "firmware's recorded edges equal the reference's (edge_timing)"}
+
+
+def hang_run(dim: int) -> dict[str, object]:
+    """A firmware hang at 300 ms until the watchdog resets the board: the light's level in 5-ms windows
+    meanwhile (the chip ISR's underrun fallback must hold the set level)."""
+    s = Settings(dim=dim)
+    hang = 300 * MS
+    with SimBoard(record=True, duration_ms=1800, eeprom=eeprom_image(s), hang_at=[hang]) as board:
+        assert board.wait(timeout=120) == 0, board.stderr()
+        wave, harness = board.waveform(), board.stderr()
+    resets = [int(line.rsplit(" ", 1)[1]) for line in harness.splitlines() if "firmware reset (watchdog)" in line]
+    restart = resets[0] if resets else int(wave.cycle[-1])
+    level = lit_fraction_windows(wave, hang, restart - MS, 5 * MS, 0x01) * 100
+    return {"dim": dim, "hang_cycle": hang, "watchdog_reset_cycle": restart, "windows": int(level.size),
+            "level_min_pct": float(level.min()), "level_max_pct": float(level.max()),
+            "within_2_points": bool(abs(level - dim).max() <= 2)}
 
 
 def pty_flood_runs(n: int) -> dict[str, object]:
@@ -192,26 +262,44 @@ def power_fail_run(n: int) -> dict[str, object]:
     return {"resets": n, "save_window_cycles": [int(lo), int(hi)], **counts}
 
 
+def machine() -> str:
+    """The machine and simulator this ran on, as measured (not written by hand)."""
+    sim = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", "simavr"], capture_output=True, text=True)
+    version = sim.stdout.strip() if sim.returncode == 0 else "unknown"
+    return (f"{os.cpu_count()}-core {platform.machine()} ({platform.system()} {platform.release()}), "
+            f"simavr {version} (cycle-exact at 16 MHz)")
+
+
 def main() -> None:
     """Run everything and write bench/results/firmware.json."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
     parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
+    parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per edge-timing run")
+    parser.add_argument("--only", choices=["light"], help="recompute only this part into the existing JSON")
     args = parser.parse_args()
+    if args.only == "light":
+        result = json.loads(OUT.read_text())
+        result["light"] = light_measurement()
+        OUT.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"light: {json.dumps(result['light']['spectra'][4])}; wrote {OUT.relative_to(ROOT)}")
+        return
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all", "sim"], check=True, capture_output=True)
     t0 = time.monotonic()
     edges = []
     for rate in RATES:
-        ms = 60 if rate >= 10000 else 300
-        for traffic in (False, True):
-            for dim in (50, 20, 80):
-                r = edge_run(rate, dim, traffic, ms)
-                edges.append(r)
-                e = r["error_cycles"]
-                print(f"edges {rate:5d}/s dim {dim:3d} traffic={traffic!s:5}: equal={r['edges_equal_reference']} "
-                      f"n={e['n']} p50={e['p50']:.0f} p99.9={e['p99_9']:.1f} max={e['max']} "
-                      f"spread={e['spread']} level {r['level_min_pct']:.2f}..{r['level_max_pct']:.2f} %",
-                      flush=True)
+        for dim in DIMS:
+            r = edge_run(rate, dim, True, args.seconds * 1000.0)
+            edges.append(r)
+            e = r["error_cycles"]
+            print(f"edges {rate:5d}/s dim {dim:3d} traffic=True {args.seconds:.0f} s: "
+                  f"equal={r['edges_equal_reference']} n={e['n']} p50={e['p50']:.0f} p99.9={e['p99_9']:.1f} "
+                  f"max={e['max']} spread={e['spread']} level {r['level_min_pct']:.2f}..{r['level_max_pct']:.2f} %",
+                  flush=True)
+    hangs = [hang_run(dim) for dim in (20, 50, 80)]
+    for h in hangs:
+        print(f"hang at dim {h['dim']}: 5-ms windows {h['level_min_pct']:.2f}..{h['level_max_pct']:.2f} % "
+              f"over {h['windows']} windows until the watchdog reset", flush=True)
     flood = pty_flood_runs(10)
     print(f"pty flood at 50000 chips/s: {flood}", flush=True)
     sustained = [r for r in edges if r["traffic"] and r["edges_equal_reference"] and r["error_cycles"]["max"] <= 16]
@@ -221,11 +309,16 @@ def main() -> None:
     power = power_fail_run(args.resets)
     print(f"power-fail: {power}", flush=True)
     result = {
-        "machine": "shared 2-core machine, simavr 1.6 (cycle-exact at 16 MHz)",
+        "machine": machine(),
         "highest_chip_rate_sustained_with_traffic": max((int(r["rate"]) for r in sustained), default=0),
         "rate_note": "50000 chips/s is the spec's and the console's maximum; sustained = every edge equals the "
                      "reference and lands within 16 cycles while RX and TX run at 115200 baud",
+        "edge_timing_note": f"{args.seconds:g} simulated s per rate and dim, console saturated at 115200 baud "
+                            "(RX fed at the line rate, replies filling TX); error = recorded edge - reference "
+                            "edge - the median offset, cycles",
         "edge_timing": edges,
+        "hang": hangs,
+        "light": light_measurement(),
         "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
         "size": size,

@@ -256,8 +256,9 @@ def test_frequency_beacon(freq: int, dim: int, pattern: str) -> None:
 
 def test_settings_change_at_run_time() -> None:
     # vpa -> freq -> vpa at a new rate and dim, through the console (one line at a time, as a client waits
-    # for each reply) while the light runs.
-    with SimBoard(record=True, duration_ms=120, eeprom=eeprom_image(Settings()), wait_client=True) as board:
+    # for each reply) while the light runs. 1 s simulated: with 120 ms a loaded machine's client did not get
+    # its five replies before the board's budget ran out (pty closed under it).
+    with SimBoard(record=True, duration_ms=1000, eeprom=eeprom_image(Settings()), wait_client=True) as board:
         port = board.open_serial(timeout=10)
         client = ConsoleClient(port)
         client.readline()
@@ -343,6 +344,11 @@ def test_watchdog_resets_a_hung_board_into_its_last_good_settings(hang_ms: float
         idle_edges = list(zip((cyc[idle] - cyc[idle][0]).tolist(), (wave.channels[idle] & 0x1F).tolist(),
                               strict=True))
         assert decode_chips(chips_from_edges(idle_edges, P0, 0, (restart - hang - 3 * MS) // P0)) == []
+    # While the feeder starves the chip ISR's fallback keeps the set level on the pattern's channels (BODY,
+    # ch0, is in every pattern): every 5-ms window within +-2 points of dim, not a 50 % flash.
+    level = lit_fraction_windows(wave, hang, restart - MS, 5 * MS, 0x01) * 100
+    assert level.size > 30 and np.all(np.abs(level - old.dim) <= 2), (level.min(), level.max())
+    assert np.all((wave.channels[idle] & ~np.uint8(0x13 | 0x07)) == 0), "a channel outside the patterns lit"
     boot_cyc, boot_masks = transmission(wave, after_cycle=restart)  # from the first lit edge after boot
     saved = Settings(id=4242, dim=40)
     P = chip_period(saved.rate)

@@ -28,7 +28,16 @@ from arclight.protocol.schedule import (
     units,
     vpa_edges,
 )
-from arclight.protocol.settings import EEPROM_SIZE, Settings, load_eeprom, pack_slot, save_target
+from arclight.protocol.settings import (
+    EEPROM_SIZE,
+    SERIAL_ADDR,
+    Settings,
+    load_eeprom,
+    pack_serial,
+    pack_slot,
+    save_target,
+    unpack_serial,
+)
 
 Case = dict[str, object]
 SPEC_TAG = "arclight protocol v1 (protocol/SPEC.md)"
@@ -123,6 +132,10 @@ def dimming_cases() -> list[Case]:
             w_on, w_off = pulse_widths(dim, P)
             out.append(_case(f"dimming-r{rate}-d{dim}", "dimming", {"rate": rate, "dim": dim},
                              {"chip_period": P, "w_on": w_on, "w_off": w_off}))
+    # chip-period rounding (SPEC §1.2): 27 700 chips/s (the iPhone 5 front camera's limit) -> P = 578
+    out.append(_case("dimming-r27700-d50", "dimming", {"rate": 27700, "dim": 50},
+                     {"chip_period": chip_period(27700), "w_on": pulse_widths(50, chip_period(27700))[0],
+                      "w_off": 0}))
     for dim in (25, 50, 80):
         s = Settings(id=17, dim=dim, pattern="all")
         out.append(_case(f"edges-d{dim}", "edges", {**s.as_dict(), "chips": 120},
@@ -190,6 +203,8 @@ def eeprom_cases() -> list[Case]:
         "torn-write-crc": (pack_slot(a, 4), pack_slot(b, 5)[:59] + b"\x00"),
         "torn-write-seq-only": (pack_slot(a, 4), pack_slot(b, 5)[:5] + pack_slot(a, 3)[5:]),
         "bad-range": (pack_slot(a, 4), _with_crc(pack_slot(b, 5)[:6] + b"\x00\x00" + pack_slot(b, 5)[8:58])),
+        "equal-seq": (pack_slot(a, 6), pack_slot(b, 6)),  # neither newer: slot 0 (SPEC §7)
+        "half-apart": (pack_slot(a, 100), pack_slot(b, 100 + 32768)),  # neither newer either: slot 0
     }
     for name, (s0, s1) in scenarios.items():
         image = bytearray(b"\xff" * EEPROM_SIZE)
@@ -200,6 +215,11 @@ def eeprom_cases() -> list[Case]:
                          {"valid": got is not None, "slot": got[1] if got else None,
                           "seq": got[2] if got else None, "settings": got[0].as_dict() if got else None,
                           "save_slot": target[0], "save_seq": target[1]}))
+    for name, raw in (("vector", pack_serial(0x00C0FFEE)), ("one", pack_serial(1)),
+                      ("bad-crc", pack_serial(0x12345678)[:4] + b"\x00"), ("erased", b"\xff" * 5)):
+        serial = unpack_serial(raw)
+        out.append(_case(f"eeprom-serial-{name}", "eeprom-serial", {"at": SERIAL_ADDR, "bytes_hex": raw.hex()},
+                         {"valid": serial is not None, "serial": serial}))
     return out
 
 
