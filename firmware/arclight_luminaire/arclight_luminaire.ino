@@ -70,6 +70,10 @@ static uint8_t s_seen_generation = 0;
 static uint8_t s_noinit_seed[8] __attribute__((section(".noinit")));
 
 static uint32_t frames_sent(void) { return s_tx.frames_sent(); }
+static uint16_t bytes_lost(void) {
+  const BoardUartErrors e = board_uart_errors();
+  return (uint16_t)(e.rx_dropped + e.overrun);
+}
 
 // SPEC §7: the serial number at 0x3F0, chosen once from uninitialised RAM and timer noise when absent.
 static uint32_t board_serial(void) {
@@ -101,6 +105,7 @@ void setup() {
   al::set_idle_hook(pump);  // before begin() the light program gives dark chips: harmless
   console.boot(s_out);      // loads the settings (EEPROM or defaults) and prints the banner
   console.set_frames_source(frames_sent);
+  console.set_lost_source(bytes_lost);
   s_tx.begin(console.settings());
   s_seen_generation = console.generation();
   app::ws2812_show_settings(console.settings(), pump_some);
@@ -115,6 +120,7 @@ void loop() {
   for (uint8_t i = 0; i < 8; ++i) {
     const int16_t b = board_uart_read();
     if (b < 0) break;
+    if (b & BOARD_UART_LOST) s_console->mark_lost();
     s_console->feed((uint8_t)b, s_out);
     pump();
     apply_settings_if_changed();

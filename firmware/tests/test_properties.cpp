@@ -303,7 +303,7 @@ void test_console_write_failure() {
   expect(send(con, "SAVE") == "ERR 08 eeprom: write failed", "SAVE write failed");
   expect(send(con, "FACTORY") == "ERR 08 eeprom: write failed", "FACTORY write failed");
   expect(send(con, "GET id") == "OK id=5", "FACTORY that failed changed nothing");
-  expect(send(con, "STATUS") == "OK STATUS mode=vpa pattern=st frames=0 saved=no errors=2 last=08", "STATUS");
+  expect(send(con, "STATUS") == "OK STATUS mode=vpa pattern=st frames=0 saved=no errors=2 last=08 lost=0 refused=0", "STATUS");
   expect(send(con, "TEST") == "OK TEST slots=0 settings=ok", "TEST");
 }
 

@@ -450,6 +450,9 @@ std::string join(const std::vector<std::string>& v) {
   return s;
 }
 
+uint16_t g_vector_lost_bytes = 0;  // STATUS lost= of the console vectors (the board's count)
+uint16_t vector_lost_bytes() { return g_vector_lost_bytes; }
+
 void k_console(const json& c) {
   const json& in = c["input"];
   std::vector<uint8_t> mem(al::EEPROM_SIZE, 0xFF);
@@ -460,6 +463,8 @@ void k_console(const json& c) {
   al::ArrayEeprom ee(mem.data(), (uint16_t)mem.size());
   std::string board = in["board"];
   al::Console con(ee, in["serial"].get<uint32_t>(), board.c_str());
+  g_vector_lost_bytes = in.contains("lost_bytes") ? in["lost_bytes"].get<uint16_t>() : 0;
+  con.set_lost_source(vector_lost_bytes);
   StringOut out;
   con.boot(out);
   auto banner = split_lines(out.s, "banner");
@@ -476,7 +481,11 @@ void k_console(const json& c) {
       bytes.assign(l.begin(), l.end());
       bytes.push_back('\n');
     }
-    for (uint8_t b : bytes) con.feed(b, out);
+    const size_t lost_before = st.contains("lost_before") ? st["lost_before"].get<size_t>() : bytes.size() + 1;
+    for (size_t i = 0; i < bytes.size(); ++i) {
+      if (i == lost_before) con.mark_lost();
+      con.feed(bytes[i], out);
+    }
     std::string sent = st.contains("send") ? st["send"].get<std::string>() : st["send_hex"].get<std::string>();
     std::string tag = "step " + std::to_string(step) + " (" + short_text(sent) + ")";
     auto got = split_lines(out.s, tag);

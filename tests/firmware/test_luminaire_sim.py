@@ -83,8 +83,9 @@ def test_provisioning_round_trip(tmp_path: Path) -> None:
 
 
 def _vector_cases() -> list[dict]:
-    """The console vectors (SPEC §8)."""
-    return json.loads(VECTORS.read_text())["cases"]
+    """The console vectors (SPEC §8) a client can replay: not those that tell the console a byte was lost."""
+    cases = json.loads(VECTORS.read_text())["cases"]
+    return [c for c in cases if not any("lost_before" in st for st in c["expect"]["steps"])]
 
 
 @pytest.mark.parametrize("case", _vector_cases(), ids=lambda c: c["name"])

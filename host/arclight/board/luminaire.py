@@ -247,3 +247,55 @@ def max_gap(wave: PinWaveform, start: int, end: int) -> int:
     cyc = cyc[(cyc >= start) & (cyc <= end)]
     points = np.concatenate([[start], cyc, [end]])
     return int(np.diff(points).max())
+
+
+@dataclass(frozen=True)
+class PasteResult:
+    """A paste of `SET <key> <value>` lines at the line rate: what was acknowledged, refused, and stored."""
+
+    sent: int  # lines sent
+    applied: int  # OK replies, each naming the value of a distinct sent line, in order
+    refused: int  # ERR 13/14 replies (a lost byte, a failed check): nothing applied
+    other_errors: int  # other ERR replies (a line garbled into another command's error)
+    wrong: int  # OK replies naming a value never sent (or out of order), plus a wrong stored value
+    stored: str  # the value GET read back after the paste
+    expected: str  # the value of the last applied line
+
+
+def paste_values(port: object, key: str, values: list[str], checked: bool = False, settle_s: float = 2.0
+                 ) -> PasteResult:
+    """Write every `SET key value` line at once, as a terminal paste does (no pacing), then judge the replies
+    and the value stored (SPEC §6.1: each line applied exactly, or refused and reported)."""
+    from arclight.protocol.console import with_check
+
+    lines = [f"SET {key} {v}" for v in values]
+    data = "".join((with_check(line) if checked else line) + "\n" for line in lines).encode("ascii")
+    port.write(data)  # type: ignore[attr-defined]
+    client = ConsoleClient(port, timeout=settle_s)
+    replies: list[bytes] = []
+    while True:
+        try:
+            replies.append(client.reply())
+        except TimeoutError:
+            break
+    index = {v: i for i, v in enumerate(values)}
+    applied = refused = other = wrong = 0
+    last, expected = -1, ""
+    for r in replies:
+        text = r.decode("ascii", errors="replace")
+        if text.startswith(f"OK {key}="):
+            v = text.split()[1].split("=", 1)[1]
+            if index.get(v, -1) > last:
+                applied, last, expected = applied + 1, index[v], v
+            else:
+                wrong += 1
+        elif text[:6] in ("ERR 13", "ERR 14"):
+            refused += 1
+        else:
+            other += 1
+    from arclight.board.link import ConsoleLink
+
+    stored = ConsoleLink(port).fields(f"GET {key}")[key]
+    if expected and stored != expected:
+        wrong += 1
+    return PasteResult(len(lines), applied, refused, other, wrong, stored, expected)

@@ -11,34 +11,50 @@ from arclight.cli import CliError
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the provision options."""
-    parser.add_argument("layout", type=Path, help="site layout JSON (arclight.layout/1, see docs)")
+    parser.add_argument("layout", type=Path, help="site layout (.toml, .json or .csv; see docs/site-layout.md)")
     parser.add_argument("--id", type=int, help="the luminaire of the layout to write into the controller")
     parser.add_argument("--port", help="serial port URL: /dev/ttyUSB0, /dev/pts/N, sim://, loop://")
     parser.add_argument("--check", action="store_true", help="only check the layout file")
     parser.add_argument("--map-out", type=Path, help="also write the positioning map (arclight.map/1) here")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the settings of a controller that already holds another luminaire")
+
+
+def write_json_atomic(path: Path, data: object) -> None:
+    """Write JSON through a temporary file, so a reader never sees half a file; CliError when it cannot."""
+    if not path.parent.is_dir():
+        raise CliError(f"cannot write {path}: folder {path.parent} does not exist (create it or choose another)")
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        tmp.replace(path)
+    except OSError as exc:
+        raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
 def run(args: argparse.Namespace) -> int:
     """Check the layout; optionally write the map; provision one luminaire."""
-    from arclight.provisioning import LayoutError, Provisioner, ProvisionError, layout_map, load_layout
+    from arclight.layout import LayoutError, layout_map, load_layout
+    from arclight.provisioning import Provisioner, ProvisionError
 
     try:
         site = load_layout(args.layout)
     except LayoutError as exc:
         raise CliError(f"{exc} (nothing was sent)") from None
+    for warning in site.warnings:
+        print(f"warning: {warning}")
+    settings = [p.settings for p in site.luminaires]
     if args.map_out:
-        tmp = args.map_out.with_suffix(args.map_out.suffix + ".tmp")
-        tmp.write_text(json.dumps(layout_map(site), indent=1) + "\n")
-        tmp.replace(args.map_out)  # never a half-written map
-        print(f"wrote {args.map_out} ({len(site)} luminaires)")
+        write_json_atomic(args.map_out, layout_map(settings))
+        print(f"wrote {args.map_out} ({len(settings)} luminaires)")
     if args.check:
-        print(f"{args.layout}: {len(site)} luminaires, all valid")
+        print(f"{args.layout}: {len(settings)} luminaires, all valid")
         return 0
     if args.id is None or args.port is None:
         raise CliError("give --id N and --port URL to provision a controller (or --check / --map-out)")
-    target = next((s for s in site if s.id == args.id), None)
-    if target is None:
-        raise CliError(f"luminaire {args.id} is not in {args.layout} (ids: {', '.join(str(s.id) for s in site)})")
+    planned = site.by_id(args.id)
+    if planned is None:
+        raise CliError(f"luminaire {args.id} is not in {args.layout} (ids: {', '.join(str(s.id) for s in settings)})")
     from arclight.board.ports import open_port
 
     try:
@@ -46,12 +62,15 @@ def run(args: argparse.Namespace) -> int:
     except Exception as exc:  # pyserial and the simulated board raise several types
         raise CliError(f"cannot open {args.port}: {exc}") from None
     try:
-        transcript = Provisioner(port).apply(target)
+        transcript = Provisioner(port).apply(planned.settings, overwrite=args.overwrite)
     except ProvisionError as exc:
         raise CliError(str(exc)) from None
     finally:
         port.close()
     for line, reply in transcript:
         print(f"> {line}\n< {reply}")
-    print(f"luminaire {target.id} provisioned and saved")
+    if transcript:
+        print(f"luminaire {planned.id} provisioned, saved and read back")
+    else:
+        print(f"luminaire {planned.id} already provisioned: nothing written")
     return 0

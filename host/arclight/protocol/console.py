@@ -10,6 +10,7 @@ import re
 from dataclasses import dataclass, field
 
 from arclight.protocol import gopa
+from arclight.protocol.crc import crc8
 from arclight.protocol.settings import (
     EEPROM_SIZE,
     ENUMS,
@@ -29,6 +30,7 @@ ECHO_MAX = 16
 COMMANDS = ("IDENT", "GET", "SET", "SAVE", "LOAD", "FACTORY", "TEST", "STATUS", "HELP")
 _NUMBER = re.compile(r"-?[0-9]{1,10}")
 _GRID = re.compile(r"([0-9])[xX]([0-9])")
+_CHECK = re.compile(rb"\*([0-9A-Fa-f]{2})\Z")
 
 
 class ConsoleError(Exception):
@@ -89,10 +91,13 @@ class Console:
     frames: int = 0
     errors: int = 0
     last_error: int = 0
+    lost_bytes: int = 0  # bytes the board's receiver lost (STATUS lost=); the board counts them, not the console
+    refused: int = 0  # lines refused for a lost byte (ERR 13) or a failed check (ERR 14)
     live: Settings = field(default_factory=Settings)
     saved: Settings | None = None
     _buffer: bytearray = field(default_factory=bytearray)
     _overflow: bool = False
+    _lost: bool = False
 
     def boot(self) -> str:
         """Load settings as at reset and return the banner line."""
@@ -103,6 +108,10 @@ class Console:
             self.live, self.saved = Settings(), None
         source = "eeprom" if loaded else "defaults"
         return f"ARCLIGHT BOOT fw={FW_VERSION} proto=1 settings={source}"
+
+    def mark_lost(self) -> None:
+        """A byte was lost just before the next byte fed: the line it belongs to is refused (ERR 13)."""
+        self._lost = True
 
     def feed(self, data: bytes) -> list[str]:
         """Feed received bytes; returns the reply lines (without CRLF) for every completed line."""
@@ -119,16 +128,20 @@ class Console:
         return replies
 
     def _finish_line(self) -> str:
-        line, overflow = bytes(self._buffer), self._overflow
+        line, overflow, lost = bytes(self._buffer), self._overflow, self._lost
         self._buffer.clear()
-        self._overflow = False
+        self._overflow = self._lost = False
+        check = None if overflow else _CHECK.search(line)
         try:
+            if lost or (check and crc8(line[:-3]) != int(check[1], 16)):
+                self.refused += 1
+                raise ConsoleError(13 if lost else 14, f"{'byte lost' if lost else 'check failed'}: resend")
             if overflow:
                 raise ConsoleError(6, f"line too long (max {MAX_LINE} characters)")
             bad = next((b for b in line if not 0x20 <= b <= 0x7E), None)
             if bad is not None:
                 raise ConsoleError(7, f"invalid byte 0x{bad:02X} (printable ASCII only)")
-            return self.execute(line.decode("ascii"))
+            return self.execute(line[:-3].decode("ascii") if check else line.decode("ascii"))
         except ConsoleError as err:
             self.errors += 1
             self.last_error = err.code
@@ -215,7 +228,8 @@ class Console:
         self._no_args(args)
         saved = "yes" if self.saved == self.live else "no"
         return (f"OK STATUS mode={self.live.mode} pattern={self.live.pattern} frames={self.frames} "
-                f"saved={saved} errors={self.errors} last={self.last_error:02d}")
+                f"saved={saved} errors={self.errors} last={self.last_error:02d} lost={self.lost_bytes} "
+                f"refused={self.refused}")
 
     def _cmd_help(self, args: list[str]) -> str:
         self._no_args(args)
@@ -230,6 +244,11 @@ def parse_reply(line: str) -> tuple[bool, dict[str, str], str]:
     if line.startswith("ERR "):
         return False, {"code": line[4:6]}, line[7:]
     raise ValueError(f"not a console reply: {line!r}")
+
+
+def with_check(line: str) -> str:
+    """The line with its check suffix `*HH` (SPEC §6.1): crc8 of the line's bytes, two upper-case hex digits."""
+    return f"{line}*{crc8(line.encode('ascii')):02X}"
 
 
 def set_lines(settings: Settings, base: Settings | None = None) -> list[str]:

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from arclight.protocol import gopa
-from arclight.protocol.console import Console
+from arclight.protocol.console import Console, with_check
 from arclight.protocol.crc import crc8, crc16
 from arclight.protocol.decoder import decode_chips, find_delimiters
 from arclight.protocol.frames import LongFrame, ShortBeacon
@@ -207,20 +207,32 @@ def _with_crc(head58: bytes) -> bytes:
     return head58 + crc16(head58).to_bytes(2, "big")
 
 
-def _session(name: str, lines: list[str | bytes], eeprom: bytes | None = None) -> Case:
-    con = Console(serial=0x00C0FFEE)
+def _session(name: str, lines: list[str | bytes | tuple[str, int]], eeprom: bytes | None = None,
+             lost_bytes: int = 0) -> Case:
+    """A console exchange; a (line, k) step tells the console that a byte was lost before the line's byte k."""
+    con = Console(serial=0x00C0FFEE, lost_bytes=lost_bytes)
     if eeprom is not None:
         con.eeprom[:] = eeprom
     banner = con.boot()
     steps = []
     for line in lines:
+        line, lost_before = line if isinstance(line, tuple) else (line, None)
         data = line if isinstance(line, bytes) else (line + "\n").encode("ascii")
-        replies = con.feed(data)
+        if lost_before is None:
+            replies = con.feed(data)
+        else:
+            replies = con.feed(data[:lost_before])
+            con.mark_lost()
+            replies += con.feed(data[lost_before:])
         step: dict = {"send_hex": data.hex()} if isinstance(line, bytes) else {"send": line}
+        if lost_before is not None:
+            step["lost_before"] = lost_before
         step["expect"] = replies
         steps.append(step)
-    return _case(name, "console", {"serial": con.serial, "board": con.board,
-                                   "eeprom_hex": eeprom.hex() if eeprom is not None else None},
+    inputs = {"serial": con.serial, "board": con.board, "eeprom_hex": eeprom.hex() if eeprom is not None else None}
+    if lost_bytes:
+        inputs["lost_bytes"] = lost_bytes
+    return _case(name, "console", inputs,
                  {"banner": banner, "steps": steps, "eeprom_hex": bytes(con.eeprom).hex(),
                   "settings": con.live.as_dict()})
 
@@ -259,6 +271,13 @@ def console_cases() -> list[Case]:
                                          b"GE", b"T id\n", "STATUS"]),
         _session("console-overlong-then-ok", [b"A" * 300 + b"\n", b"IDENT\n", "STATUS"]),
         _session("console-test-status", ["TEST", "SAVE", "TEST", "STATUS"]),
+        _session("console-check", [
+            with_check("SET gx 1234"), with_check("SET gx 12345")[:-1] + "0",
+            with_check("GET gx")[:-2] + with_check("GET gx")[-2:].lower(), "SET gx 5*ZZ", "SET gx 5*",
+            with_check("SET gx"), with_check("X" * 93), with_check("X" * 94), with_check("SAVE"), "STATUS"]),
+        _session("console-lost-byte", [
+            ("SET gx 100", 7), ("SET gx 1000", 10), ("SET gy 25", 0), "GET gx", (with_check("SET gy 7"), 11),
+            (with_check("SET gy 7"), 4), with_check("SET gy 7"), "STATUS"], lost_bytes=3),
     ]
 
 

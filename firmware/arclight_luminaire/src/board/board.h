@@ -163,10 +163,13 @@ void board_wait_chip_space(void);
 // ---- UART0 (console) -------------------------------------------------------------------------------
 // Interrupt-driven, ring-buffered (SPSC with the ISRs), 8N1. The ISR stubs end their request (RX: read
 // UDR0; UDRE: clear UDRIE0), re-enable interrupts and only then do their work, so a chip edge waits for their
-// 14/15-cycle entry (board_avr.cpp). Bytes arriving with the RX ring full are dropped and counted; framing
+// 14/15-cycle entry (board_avr.cpp). Bytes arriving with the RX ring full are dropped, counted and
+// flagged on the byte after them (BOARD_UART_LOST); framing
 // errors are not detected (the RX stub reads UDR0 before the flags would be read).
 void board_uart_begin(uint32_t baud);
-// Bytes waiting in the RX ring / next byte or -1.
+// Bytes waiting in the RX ring / next byte or -1; the byte has BOARD_UART_LOST set when a byte was lost
+// (ring full or data overrun) just before it, or may have been (a loss is never reported late).
+static const int16_t BOARD_UART_LOST = 0x100;
 uint8_t board_uart_available(void);
 int16_t board_uart_read(void);
 // Queue one byte; blocks (interrupts on) while the TX ring is full.

@@ -206,9 +206,19 @@ static inline void sat_inc(volatile uint16_t* c) {
 }
 
 // Interrupts on: the byte the stub read into the ring.
+// A loss flags the bytes after it (board_uart_rx_gap): a dropped byte the next one pushed; an overrun, as
+// the lost byte came after the one still in UDR0, this byte and the next two. Only the loss paths grow.
 void __vector_board_uart_rx_body(void) {
-  if (UCSR0A & (1 << DOR0)) sat_inc(&g_board_uart_overrun);
-  if (!g_board_uart_rx.push(g_board_uart_rx_byte)) sat_inc(&g_board_uart_rx_dropped);
+  if (UCSR0A & (1 << DOR0)) {
+    sat_inc(&g_board_uart_overrun);
+    const uint8_t h = g_board_uart_rx.producer_index();
+    board_uart_rx_gap(h, (uint8_t)(h + 2u));
+  }
+  if (!g_board_uart_rx.push(g_board_uart_rx_byte)) {
+    sat_inc(&g_board_uart_rx_dropped);
+    const uint8_t h = g_board_uart_rx.producer_index();
+    board_uart_rx_gap(h, h);
+  }
 }
 
 // Interrupts on, UDRIE0 off: move one byte to UDR0, re-arm while bytes remain.
@@ -235,6 +245,7 @@ void board_uart_begin(uint32_t baud) {
   g_board_uart_rx.clear();
   g_board_uart_tx.clear();
   g_board_uart_rx_dropped = 0;
+  g_board_uart_gap_first = g_board_uart_gap_last = g_board_uart_gap_done = 0;
   g_board_uart_overrun = 0;
   g_board_uart_framing = 0;
   s_uart_written = false;

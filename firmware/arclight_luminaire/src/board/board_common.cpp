@@ -52,6 +52,7 @@ BoardUartTxFifo g_board_uart_tx;
 volatile uint16_t g_board_uart_rx_dropped = 0;
 volatile uint16_t g_board_uart_overrun = 0;
 volatile uint16_t g_board_uart_framing = 0;
+volatile uint8_t g_board_uart_gap_first = 0, g_board_uart_gap_last = 0, g_board_uart_gap_done = 0;
 
 // The out-of-line hook (native model, tests); the AVR ISR inlines the same body directly.
 uint8_t chip_source_next(void) {
@@ -92,9 +93,17 @@ bool board_chip_push_timing(uint8_t chip, uint16_t cycles_per_chip, uint16_t cut
 // ---- UART: the target-independent half ------------------------------------------------------------
 uint8_t board_uart_available(void) { return g_board_uart_rx.size(); }
 
+// No interrupts-off section (it would delay chip edges): see board_uart_rx_gap() in board_internal.h.
 int16_t board_uart_read(void) {
+  const uint8_t at = g_board_uart_rx.consumer_index();
   uint8_t b;
-  return g_board_uart_rx.pop(&b) ? (int16_t)b : (int16_t)-1;
+  if (!g_board_uart_rx.pop(&b)) return -1;
+  const uint8_t last = g_board_uart_gap_last;
+  if (g_board_uart_gap_done == last) return b;  // no loss pending: the common path
+  const uint8_t first = g_board_uart_gap_first;
+  if ((uint8_t)(at - first) > (uint8_t)(last - first)) return b;
+  if (at == last) g_board_uart_gap_done = at;  // the region is passed
+  return (int16_t)(b | BOARD_UART_LOST);
 }
 
 uint8_t board_uart_tx_free(void) { return g_board_uart_tx.free_slots(); }

@@ -45,6 +45,27 @@ extern BoardUartTxFifo g_board_uart_tx;
 extern volatile uint16_t g_board_uart_rx_dropped;
 extern volatile uint16_t g_board_uart_overrun;
 extern volatile uint16_t g_board_uart_framing;
+// Lost RX bytes (ring full, data overrun), without disabling interrupts: the stream indices (mod 256) from
+// gap_first to gap_last follow a loss; the region is finished once the reader has passed gap_last and stored
+// gap_done = gap_last. Only the RX ISR writes first/last (and done when it opens a region), only the reader
+// writes done while a region is open; the reader never runs inside the ISR, so the ISR's writes are atomic
+// to it, and a reader interrupted between its loads sees a larger region, never a smaller one.
+extern volatile uint8_t g_board_uart_gap_first, g_board_uart_gap_last, g_board_uart_gap_done;
+// From the RX ISR: the bytes from stream index `first` to `last` follow a lost byte.
+static inline void board_uart_rx_gap(uint8_t first, uint8_t last) {
+  const uint8_t open_last = g_board_uart_gap_last;
+  if (g_board_uart_gap_done == open_last) {  // no open region: open one
+    g_board_uart_gap_first = first;
+    if (last == open_last) g_board_uart_gap_done = (uint8_t)(last - 1u);
+  } else if ((uint8_t)(last - g_board_uart_gap_first) < (uint8_t)(open_last - g_board_uart_gap_first)) {
+    return;  // inside the open region already
+  } else {  // extend it; its start follows the reader (which may still be flagging the byte before its index)
+    const uint8_t behind = (uint8_t)(g_board_uart_rx.consumer_index() - 1u);
+    if ((uint8_t)(behind - g_board_uart_gap_first) < (uint8_t)(open_last - g_board_uart_gap_first))
+      g_board_uart_gap_first = behind;
+  }
+  g_board_uart_gap_last = last;
+}
 
 // Logical channel bits (bit i = channel i) -> PORTB bits, EN polarity applied.
 static inline uint8_t board_chip_to_port(uint8_t chip) {

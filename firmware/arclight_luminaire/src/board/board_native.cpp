@@ -110,7 +110,10 @@ uint32_t board_native_watchdog_kicks(void) { return s_wdt_kicks; }
 size_t board_native_uart_inject(const uint8_t* data, size_t len) {
   size_t n = 0;
   while (n < len && g_board_uart_rx.push(data[n])) ++n;
-  if (n < len) g_board_uart_rx_dropped = (uint16_t)(g_board_uart_rx_dropped + (len - n));
+  if (n < len) {
+    g_board_uart_rx_dropped = (uint16_t)(g_board_uart_rx_dropped + (len - n));
+    board_uart_rx_gap(g_board_uart_rx.producer_index(), g_board_uart_rx.producer_index());
+  }
   return n;
 }
 size_t board_native_uart_output_len(void) { return s_uart_out_len; }
@@ -167,6 +170,7 @@ void board_uart_begin(uint32_t baud) {
   g_board_uart_rx.clear();
   g_board_uart_tx.clear();
   g_board_uart_rx_dropped = 0;
+  g_board_uart_gap_first = g_board_uart_gap_last = g_board_uart_gap_done = 0;
   g_board_uart_overrun = 0;
   g_board_uart_framing = 0;
 }

@@ -83,6 +83,9 @@ class ChipFifo {
     return (uint8_t)(CHIP_FIFO_LOAD_ACQUIRE(head_) - CHIP_FIFO_LOAD_ACQUIRE(tail_));
   }
   bool empty() const { return size() == 0; }
+  // The free-running index of the next slot to write / to read (a byte's place in the stream, mod 256).
+  uint8_t producer_index() const { return CHIP_FIFO_LOAD_ACQUIRE(head_); }
+  uint8_t consumer_index() const { return CHIP_FIFO_LOAD_ACQUIRE(tail_); }
   bool full() const { return size() >= N; }
   // Only while the consumer is stopped (chip timer off).
   void clear() {

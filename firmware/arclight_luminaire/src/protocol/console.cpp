@@ -3,6 +3,8 @@
 
 #include <string.h>
 
+#include "crc.h"
+
 namespace al {
 
 enum Cmd : uint8_t { C_IDENT, C_GET, C_SET, C_SAVE, C_LOAD, C_FACTORY, C_TEST, C_STATUS, C_HELP, CMD_COUNT };
@@ -29,6 +31,8 @@ static const char S_YES[] AL_FLASH = "yes";
 static const char S_NO[] AL_FLASH = "no";
 static const char S_ERRORS[] AL_FLASH = " errors=";
 static const char S_LAST[] AL_FLASH = " last=";
+static const char S_LOST[] AL_FLASH = " lost=";
+static const char S_REFUSED[] AL_FLASH = " refused=";
 static const char S_WARN_FLICKER[] AL_FLASH = " warn=flicker";
 static const char S_WARN_CONTRAST[] AL_FLASH = " warn=contrast";
 static const char S_ERR[] AL_FLASH = "ERR ";
@@ -52,14 +56,17 @@ static const char S_E11[] AL_FLASH = "inconsistent: ";
 static const char S_RIM[] AL_FLASH = "mark M must lie on the rim (|GM| = radius +-2 mm)";
 static const char S_CODE_FIT[] AL_FLASH = "code does not fit grid";
 static const char S_E12[] AL_FLASH = "bad value '";
+static const char S_E13[] AL_FLASH = "byte lost";
+static const char S_E14[] AL_FLASH = "check failed";
+static const char S_RESEND[] AL_FLASH = ": resend";
 static const char S_DOTS[] AL_FLASH = "..";
 static const char S_CRLF[] AL_FLASH = "\r\n";
 
 static_assert(CONSOLE_LINE_MAX <= 255, "line length is kept in a uint8_t");
 
 Console::Console(Eeprom& ee, uint32_t serial, const char* board_name)
-    : ee_(ee), serial_(serial), board_(board_name), frames_(0), errors_(0), len_(0), overflow_(false),
-      has_bad_(false), bad_(0), last_(0), gen_(0), from_eeprom_(false), ntok_(0) {
+    : ee_(ee), serial_(serial), board_(board_name), frames_(0), lost_bytes_(0), errors_(0), refused_(0), len_(0),
+      overflow_(false), lost_(false), has_bad_(false), bad_(0), last_(0), gen_(0), from_eeprom_(false), ntok_(0) {
   settings_defaults(live_);
   memset(line_, 0, sizeof line_);
   memset(tok_, 0, sizeof tok_);
@@ -83,6 +90,7 @@ void Console::feed(uint8_t byte, Output& out) {
     finish_line(out);
     len_ = 0;
     overflow_ = false;
+    lost_ = false;
     has_bad_ = false;
     return;
   }
@@ -132,8 +140,29 @@ void Console::echo(Output& out, uint8_t t) {
   out_ram(out, line_ + tok_[t].at, n);
 }
 
+static uint8_t hex_digit(char c) {  // 0..15, or 16 and more for a non-hex character
+  const uint8_t d = (uint8_t)(c - '0');
+  if (d < 10) return d;
+  const uint8_t a = (uint8_t)(ascii_upper(c) - 'A');
+  return a < 6 ? (uint8_t)(a + 10u) : (uint8_t)16;
+}
+
+// SPEC §6.1: a line ending in "*HH" carries a check, HH = crc8 of the bytes before the '*'.
+// CHECK_NONE, CHECK_OK (the caller drops the 3 characters) or CHECK_FAILED.
+enum : uint8_t { CHECK_NONE, CHECK_OK, CHECK_FAILED };
+static uint8_t __attribute__((noinline)) line_check(const char* line, uint8_t len) {
+  if (len < 3 || line[len - 3] != '*') return CHECK_NONE;
+  const uint8_t hi = hex_digit(line[len - 2]), lo = hex_digit(line[len - 1]);
+  if (hi > 15 || lo > 15) return CHECK_NONE;
+  return crc8((const uint8_t*)line, (size_t)(len - 3)) == (uint8_t)(hi * 16u + lo) ? CHECK_OK : CHECK_FAILED;
+}
+
 void Console::finish_line(Output& out) {
-  if (overflow_) {
+  const uint8_t check = overflow_ ? (uint8_t)CHECK_NONE : line_check(line_, len_);
+  if (lost_ || check == CHECK_FAILED) {
+    err_msg(out, lost_ ? 13 : 14, lost_ ? S_E13 : S_E14, S_RESEND);
+    ++refused_;
+  } else if (overflow_) {
     err_msg(out, 6, S_E06);
   } else if (has_bad_) {
     err(out, 7);
@@ -141,6 +170,7 @@ void Console::finish_line(Output& out) {
     out_hex(out, bad_, 2);
     out_flash(out, S_E07B);
   } else {
+    if (check == CHECK_OK) len_ = (uint8_t)(len_ - 3);
     // Tokens: runs of non-space characters; only the first 4 are kept, all are counted.
     ntok_ = 0;
     uint8_t i = 0;
@@ -251,6 +281,10 @@ void Console::execute(Output& out) {
       out_u32(out, errors_);
       out_flash(out, S_LAST);
       out_dec2(out, last_);
+      out_flash(out, S_LOST);
+      out_u32(out, lost_bytes_ ? lost_bytes_() : 0);
+      out_flash(out, S_REFUSED);
+      out_u32(out, refused_);
       return;
     }
     default: {  // C_HELP

@@ -31,12 +31,18 @@ class Console {
   Console(Eeprom& ee, uint32_t serial, const char* board_name);
   void boot(Output& out);
   void feed(uint8_t byte, Output& out);
+  // A byte was lost just before the next byte fed (RX ring full, UART data overrun): the line that byte
+  // belongs to is refused with ERR 13, never applied (SPEC §6.1).
+  void mark_lost() { lost_ = true; }
 
   const Settings& settings() const { return live_; }
   bool booted_from_eeprom() const { return from_eeprom_; }
   uint8_t generation() const { return gen_; }  // changes whenever the live settings may have changed
   // STATUS frames=: a function returning the frames sent (null: 0).
   void set_frames_source(uint32_t (*frames)(void)) { frames_ = frames; }
+  // STATUS lost=: a function returning the bytes the receiver lost since reset (null: 0).
+  void set_lost_source(uint16_t (*lost)(void)) { lost_bytes_ = lost; }
+  uint16_t refused() const { return refused_; }
   uint32_t errors() const { return errors_; }
   uint8_t last_error() const { return last_; }
 
@@ -61,11 +67,14 @@ class Console {
   uint32_t serial_;
   const char* board_;
   uint32_t (*frames_)(void);
+  uint16_t (*lost_bytes_)(void);
   uint32_t errors_;
+  uint16_t refused_;  // lines refused for a lost byte (ERR 13) or a failed check (ERR 14), wrapping
   Settings live_;
   char line_[CONSOLE_LINE_MAX];
   uint8_t len_;
   bool overflow_;
+  bool lost_;
   bool has_bad_;
   uint8_t bad_;
   uint8_t last_;

@@ -1,0 +1,115 @@
+"""The host side of the console line discipline (SPEC §6.1): one line in flight, every line with its check.
+
+`ConsoleLink.command` sends a line with its `*HH` check, waits for its reply, and sends it again when the
+controller refused it for a lost byte or a failed check (ERR 13/14) or did not answer in time; an OK reply
+that does not fit the command (a late reply to an earlier try) is skipped. So a host tool can never take a
+wrong reply for a right one, and never leaves more than one line unanswered (the pacing rule).
+"""
+
+from __future__ import annotations
+
+import time
+
+from arclight.protocol.console import with_check
+
+RESEND_CODES = ("13", "14")  # byte lost, check failed: nothing was applied, send the line again
+
+
+class LinkError(RuntimeError):
+    """The controller did not answer, or the port went away; the message says which and what to do."""
+
+
+def _expected_prefix(line: str) -> str:
+    """The start of the OK reply this command line must get (SPEC §6.2)."""
+    words = line.split()
+    if not words:
+        return "OK"
+    word = words[0].upper()
+    if word in ("SET", "GET") and len(words) > 1:
+        return f"OK {words[1].lower()}="
+    return f"OK {word}"
+
+
+class ConsoleLink:
+    """One controller's console over an open pyserial-like port."""
+
+    def __init__(self, port: object, timeout: float = 2.0, tries: int = 4, name: str = "") -> None:
+        """`timeout` bounds the wait for each reply; a line is sent at most `tries` times."""
+        self.port = port
+        self.timeout = timeout
+        self.tries = tries
+        self.name = name or str(getattr(port, "port", "") or getattr(port, "name", "") or "port")
+        self._buf = b""
+        self.banners: list[str] = []  # boot banners seen (a controller that reset)
+        self.resent = 0  # lines sent again (refused for a lost byte / failed check, or no reply in time)
+
+    def _io_error(self, exc: Exception) -> LinkError:
+        return LinkError(f"{self.name}: the port failed ({exc}); is the controller still plugged in? "
+                         "Plug it in again and rerun: the journal resumes where it stopped")
+
+    def write(self, data: bytes) -> None:
+        """Write raw bytes (an OSError or SerialException becomes a LinkError)."""
+        try:
+            self.port.write(data)  # type: ignore[attr-defined]
+        except Exception as exc:  # serial.SerialException, OSError, ValueError on a closed port
+            raise self._io_error(exc) from None
+
+    def readline(self, timeout: float) -> str | None:
+        """The next CRLF- or LF-ended line, or None when none came within `timeout` s."""
+        deadline = time.monotonic() + timeout
+        while b"\n" not in self._buf:
+            if time.monotonic() > deadline:
+                return None
+            try:
+                waiting = self.port.in_waiting  # type: ignore[attr-defined]
+                chunk = self.port.read(waiting or 1)  # type: ignore[attr-defined]
+            except Exception as exc:
+                raise self._io_error(exc) from None
+            self._buf += chunk
+        raw, self._buf = self._buf.split(b"\n", 1)
+        return raw.rstrip(b"\r").decode("ascii", errors="replace")
+
+    def reply(self, prefix: str = "", timeout: float | None = None) -> str | None:
+        """The next OK/ERR reply (an OK one must start with `prefix`); banners are recorded and skipped."""
+        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        while True:
+            line = self.readline(max(0.0, deadline - time.monotonic()))
+            if line is None:
+                return None
+            if line.startswith("ARCLIGHT BOOT"):
+                self.banners.append(line)
+            elif line.startswith("ERR ") or (line.startswith("OK") and line.startswith(prefix)):
+                return line
+
+    def command(self, line: str) -> str:
+        """Send `line` with its check until it gets a reply that is not ERR 13/14; returns that reply."""
+        prefix = _expected_prefix(line)
+        for attempt in range(self.tries):
+            if attempt:
+                self.resent += 1
+            self.write((with_check(line) + "\n").encode("ascii"))
+            got = self.reply(prefix)
+            if got is None:
+                self.drain()
+                continue
+            if got.startswith("ERR ") and got[4:6] in RESEND_CODES:
+                continue
+            return got
+        raise LinkError(f"{self.name}: no usable reply to `{line}` after {self.tries} tries; check the port, the "
+                        "baud rate (115200) and that the controller runs arclight firmware (`arclight flash`)")
+
+    def drain(self, quiet: float = 0.05) -> None:
+        """Discard input until the line has been quiet for `quiet` s (late replies of an unanswered try)."""
+        while self.readline(quiet) is not None:
+            pass
+        self._buf = b""
+
+    def fields(self, line: str) -> dict[str, str]:
+        """Send a command that must succeed and return its reply's key=value fields."""
+        from arclight.protocol.console import parse_reply
+
+        got = self.command(line)
+        ok, fields, text = parse_reply(got)
+        if not ok:
+            raise LinkError(f"{self.name}: `{line}` failed: {got}")
+        return fields

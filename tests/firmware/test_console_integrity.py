@@ -1,0 +1,49 @@
+"""Console integrity on the real firmware (simulated board): pasted lines at the line rate lose bytes in the
+64-byte ring, and every line that lost one is refused, never applied (SPEC §6.1); the `*HH` check; the host
+link resends refused lines and never leaves more than one line unanswered."""
+
+from __future__ import annotations
+
+import pytest
+
+from arclight.board.link import ConsoleLink
+from arclight.board.luminaire import paste_values
+from arclight.board.ports import open_port
+from arclight.protocol.console import parse_reply, with_check
+
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
+
+
+def _values(n: int) -> list[str]:
+    """n distinct 6-digit values: a lost or garbled digit never turns one into another."""
+    return [str(100000 + 7919 * i % 800000) for i in range(n)]
+
+
+@pytest.mark.parametrize("checked", [False, True])
+def test_a_paste_at_line_rate_stores_no_wrong_value(checked: bool) -> None:
+    port = open_port("sim://", timeout=0.1)
+    try:
+        port.reset_input_buffer()
+        res = paste_values(port, "gx", _values(200), checked=checked)
+        status = ConsoleLink(port).fields("STATUS")
+    finally:
+        port.close()
+    assert res.wrong == 0, res
+    assert res.refused > 20, res  # the ring really overflowed: this is the case the issue measured
+    assert res.applied >= 1 and res.stored == res.expected, res
+    assert int(status["lost"]) > 0 and int(status["refused"]) == res.refused, status
+
+
+def test_the_check_refuses_a_garbled_line_and_the_link_resends_it() -> None:
+    port = open_port("sim://", timeout=0.1)
+    try:
+        link = ConsoleLink(port)
+        good = with_check("SET gy 4242")
+        port.write(good.replace("4242", "4243").encode() + b"\n")  # a garbled digit: the check no longer holds
+        assert link.reply() == "ERR 14 check failed: resend"
+        assert link.command("SET gy 4242") == "OK gy=4242"
+        assert link.command("GET gy") == "OK gy=4242"
+        fields = parse_reply(link.command("STATUS"))[1]
+        assert fields["refused"] == "1" and fields["last"] == "14"
+    finally:
+        port.close()
