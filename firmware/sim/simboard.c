@@ -518,6 +518,42 @@ static uint32_t load_hex(const char* path) {
   return lowest;
 }
 
+/* --dtr-reset: a real Uno resets whenever a program opens its serial port (DTR goes low and the capacitor
+ * on RESET pulses it), which is how avrdude reaches the bootloader of a running board. A pty has no modem
+ * lines, so the open itself is the signal: every open of the pty after the first client's is a reset. */
+static int g_dtr_fd = -1;
+static volatile int g_dtr_pending; /* the main loop resets (not a timer: avr_reset clears the timers) */
+static avr_cycle_count_t dtr_poll(avr_t* avr, avr_cycle_count_t when, void* param) {
+  (void)avr;
+  (void)param;
+  char evbuf[512];
+  while (read(g_dtr_fd, evbuf, sizeof evbuf) > 0) g_dtr_pending = 1;
+  return when + F_CPU_HZ / 1000u;
+}
+
+static void dtr_reset_begin(void) {
+  g_dtr_fd = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
+  if (g_dtr_fd < 0 || inotify_add_watch(g_dtr_fd, S.slave_path, IN_OPEN) < 0)
+    die(EXIT_SETUP, "--dtr-reset: cannot watch %s: %s", S.slave_path, strerror(errno));
+  avr_cycle_timer_register(S.avr, F_CPU_HZ / 1000u, dtr_poll, NULL);
+}
+
+/* Power-up SRAM holds noise on a real chip; the firmware seeds the board serial from its .noinit part
+ * (SPEC §7), so simulated boards get distinct serials too (--sram-seed N: repeatable noise). */
+static void sram_noise(uint64_t seed) {
+  if (!seed) {
+    FILE* f = fopen("/dev/urandom", "rb");
+    if (!f || fread(&seed, sizeof seed, 1, f) != 1) seed = (uint64_t)time(NULL) ^ ((uint64_t)getpid() << 32);
+    if (f) fclose(f);
+  }
+  for (uint32_t a = 0x100; a <= S.avr->ramend; ++a) { /* xorshift64 */
+    seed ^= seed << 13;
+    seed ^= seed >> 7;
+    seed ^= seed << 17;
+    S.avr->data[a] = (uint8_t)seed;
+  }
+}
+
 /* Runs inside every avr_reset(): ours (--reset-at) and the firmware's own (watchdog). */
 static void (*g_core_reset)(avr_t* avr);
 static void hang_undo(void);
@@ -530,6 +566,7 @@ static void on_reset(avr_t* avr) {
   avr_cycle_timer_register(avr, UART_POLL_CYCLES, uart_poll, NULL);
   if (g_realtime) avr_cycle_timer_register(avr, F_CPU_HZ / 1000u, pace, NULL);
   if (g_watch_eeprom) avr_cycle_timer_register(avr, WATCH_CYCLES, eeprom_watch, NULL);
+  if (g_dtr_fd >= 0) avr_cycle_timer_register(avr, F_CPU_HZ / 1000u, dtr_poll, NULL);
   /* RESET tri-states every pin: the DD312 EN inputs fall to their pull-downs (LEDs off). */
   if (S.rec && (S.last_b || S.last_d7)) {
     S.last_b = 0;
@@ -604,6 +641,10 @@ static void usage(FILE* f) {
         "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
         "  --uart-input FILE             feed FILE to UART0 from cycle 0 at the line rate (before pty input)\n"
         "  --watch-eeprom                print \"EEPROM changed at cycle N\" (bytes 0..127, every 32 cycles)\n"
+        "  --dtr-reset                   reset the MCU whenever a client opens the pty again, as a real Uno's\n"
+        "                                DTR line does (so avrdude can flash a running board)\n"
+        "  --sram-seed N                 power-up SRAM noise from seed N (default: random; the firmware\n"
+        "                                seeds the board serial number from it)\n"
         "  --realtime | --fast           pace to the wall clock | run flat out (default: real time only\n"
         "                                with --bootloader)\n"
         "  -v                            more simavr log output (repeatable)\n"
@@ -617,8 +658,8 @@ int main(int argc, char** argv) {
   const char* eeprom_path = NULL;
   const char* uart_log = NULL;
   const char* uart_input = NULL;
-  int wait = 0;
-  uint64_t budget = 0;
+  int wait = 0, dtr_reset = 0;
+  uint64_t budget = 0, sram_seed = 0;
   static uint64_t resets[MAX_RESETS];
   size_t n_resets = 0;
   static uint64_t hangs[MAX_RESETS];
@@ -632,6 +673,7 @@ int main(int argc, char** argv) {
       {"realtime", no_argument, 0, 't'},         {"fast", no_argument, 0, 'f'},
       {"uart-input", required_argument, 0, 'i'}, {"watch-eeprom", no_argument, 0, 'W'},
       {"hang-at", required_argument, 0, 'H'},    {"help", no_argument, 0, 'h'},
+      {"dtr-reset", no_argument, 0, 'D'},        {"sram-seed", required_argument, 0, 'S'},
       {0, 0, 0, 0}};
   int realtime_opt = -1;
   int c;
@@ -657,6 +699,8 @@ int main(int argc, char** argv) {
       case 'u': uart_log = optarg; break;
       case 'i': uart_input = optarg; break;
       case 'W': g_watch_eeprom = 1; break;
+      case 'D': dtr_reset = 1; break;
+      case 'S': sram_seed = parse_u64("--sram-seed", optarg); break;
       case 'v': g_verbose++; break;
       case 't': realtime_opt = 1; break;
       case 'f': realtime_opt = 0; break;
@@ -698,6 +742,7 @@ int main(int argc, char** argv) {
   }
   S.avr->frequency = F_CPU_HZ;
   S.avr->sleep = sim_sleep;
+  sram_noise(sram_seed);
   if (boot) {
     uint32_t base = load_hex(boot);
     if (base < 0x7000) die(EXIT_SETUP, "bootloader %s starts at 0x%x, not in the boot section", boot, base);
@@ -749,6 +794,7 @@ int main(int argc, char** argv) {
   printf("PTY %s\n", S.slave_path);
   fflush(stdout);
   if (wait) wait_client();
+  if (dtr_reset) dtr_reset_begin();
   g_core_reset = S.avr->reset;
   S.avr->reset = on_reset;
   avr_cycle_timer_register(S.avr, UART_POLL_CYCLES, uart_poll, NULL);
@@ -772,6 +818,11 @@ int main(int argc, char** argv) {
     while (next_reset < n_resets && cyc >= resets[next_reset]) {
       do_reset(eeprom_path);
       next_reset++;
+    }
+    if (g_dtr_pending) {
+      g_dtr_pending = 0;
+      fputs("arclight-simboard: DTR (the pty was opened): ", stderr);
+      do_reset(eeprom_path);
     }
     while (next_hang < n_hangs && cyc >= hangs[next_hang]) {
       do_hang();

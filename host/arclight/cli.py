@@ -20,6 +20,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "study": ("study", "run the papers' simulation studies"),
     "provision": ("provision", "write a luminaire of a site layout into a controller over a serial port"),
     "sim": ("sim", "run the firmware on a simulated board (simavr)"),
+    "ports": ("ports", "list the USB serial adapters (controllers) attached"),
+    "flash": ("flash", "build, write and verify the firmware on a controller with avrdude"),
     "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
 

@@ -1,6 +1,6 @@
 """Open any luminaire port by URL: a device, a pyserial URL (loop://, spy://, socket://) or sim://.
 
-`sim://[BOARD][?elf=PATH&bootloader=optiboot&eeprom=PATH&record=PATH]` starts the simulated board
+`sim://[BOARD][?elf=PATH&bootloader=optiboot&eeprom=PATH&record=PATH&dtr_reset=1]` starts the simulated board
 (arclight-simboard on the built firmware) and returns a pyserial port on its pty; closing the port stops
 the harness. So a test opens `sim://` exactly as a user opens `/dev/ttyUSB0` (principle 8).
 """
@@ -16,7 +16,7 @@ import serial
 from arclight.board.simboard import BOARDS, SimBoard, SimBoardError
 
 DEFAULT_BAUD = 115200
-SIM_OPTIONS = ("elf", "bootloader", "eeprom", "record")
+SIM_OPTIONS = ("elf", "bootloader", "eeprom", "record", "dtr_reset")
 
 
 class SimSerial(serial.Serial):
@@ -49,6 +49,8 @@ def parse_sim_url(url: str) -> dict[str, Any]:
         value = values[-1]
         if key == "bootloader":
             kwargs["bootloader"] = value
+        elif key == "dtr_reset":
+            kwargs["dtr_reset"] = value.lower() in ("", "1", "yes", "true")
         elif key == "record":
             kwargs["record"] = Path(value)
         else:
@@ -79,3 +81,22 @@ def open_port(url: str, baudrate: int = DEFAULT_BAUD, timeout: float | None = 2.
         raise serial.SerialException(
             f"cannot open port {url!r}: {exc} (use a device such as /dev/ttyUSB0, loop://, spy://DEVICE or sim://)"
         ) from exc
+
+
+# USB serial adapters found on Arduino Unos and Nanos (VID, PID) -> what they usually are.
+KNOWN_ADAPTERS = {(0x2341, 0x0043): "Arduino Uno (ATmega16U2)", (0x2341, 0x0001): "Arduino Uno (8U2)",
+                  (0x2A03, 0x0043): "Arduino Uno (arduino.org)", (0x1A86, 0x7523): "CH340 (Nano clone)",
+                  (0x0403, 0x6001): "FTDI FT232R (Nano, old bootloader)", (0x10C4, 0xEA60): "CP210x"}
+
+
+def usb_ports() -> list[dict[str, str]]:
+    """Serial ports with a USB VID:PID (pyserial's list_ports): device, vid_pid, description, serial, likely."""
+    from serial.tools import list_ports
+
+    out = []
+    for p in sorted(list_ports.comports(), key=lambda p: p.device):
+        if p.vid is None:
+            continue
+        out.append({"device": p.device, "vid_pid": f"{p.vid:04X}:{p.pid:04X}", "description": p.description or "",
+                    "serial": p.serial_number or "", "likely": KNOWN_ADAPTERS.get((p.vid, p.pid), "")})
+    return out

@@ -111,6 +111,8 @@ class SimBoard:
         keep_workdir: bool = False,
         uart_input: bytes | None = None,
         watch_eeprom: bool = False,
+        dtr_reset: bool = False,
+        sram_seed: int | None = None,
     ) -> None:
         """Describe the run; nothing starts until start() (or `with`)."""
         self.harness = Path(harness) if harness else find_harness()
@@ -149,11 +151,18 @@ class SimBoard:
             self.eeprom_path.write_bytes(bytes(eeprom) + b"\xff" * (EEPROM_SIZE - len(eeprom)))
         elif eeprom is not None:
             self.eeprom_path = Path(eeprom)
+            if not self.eeprom_path.parent.is_dir():
+                raise SimBoardError(f"EEPROM file {self.eeprom_path}: folder {self.eeprom_path.parent} does not "
+                                    "exist (create it, or give a file in an existing folder)")
+            if self.eeprom_path.is_dir():
+                raise SimBoardError(f"EEPROM file {self.eeprom_path} is a folder: give a file name")
         self.uart_input_path: Path | None = None
         if uart_input is not None:  # fed to UART0 from cycle 0 at the line rate: deterministic runs
             self.uart_input_path = self.workdir / "uart.in"
             self.uart_input_path.write_bytes(bytes(uart_input))
         self.watch_eeprom = watch_eeprom
+        self.dtr_reset = dtr_reset  # reset whenever a client opens the pty again, as a real Uno's DTR does
+        self.sram_seed = sram_seed  # power-up SRAM noise (the board serial's seed); None: random
         self.uart_log_path = self.workdir / "uart.log"
         self.stderr_path = self.workdir / "harness.stderr"
         self.proc: subprocess.Popen[str] | None = None
@@ -173,6 +182,10 @@ class SimBoard:
             cmd += ["--uart-input", str(self.uart_input_path)]
         if self.watch_eeprom:
             cmd.append("--watch-eeprom")
+        if self.dtr_reset:
+            cmd.append("--dtr-reset")
+        if self.sram_seed is not None:
+            cmd += ["--sram-seed", str(self.sram_seed)]
         if self.record_path is not None:
             cmd += ["--record", str(self.record_path)]
         if self.cycles is not None:
@@ -314,6 +327,10 @@ class SimBoard:
             if time.monotonic() > deadline:
                 raise SimBoardError(f"no {needle!r} on UART0 within {timeout} s; got {out[-200:]!r}")
             time.sleep(0.01)
+
+    def resets(self) -> int:
+        """MCU resets so far (--reset-at, DTR opens)."""
+        return self.stderr().count("RESET at cycle")
 
     def stderr(self) -> str:
         """The harness's messages (warnings, resets, speed line)."""

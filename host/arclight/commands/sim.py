@@ -20,7 +20,11 @@ def register(parser: argparse.ArgumentParser) -> None:
                        help="firmware ELF or HEX (default firmware/build/<board>/arclight_luminaire.elf)")
     board.add_argument("--board", choices=("uno", "nano"), default="uno", help="which build to run (default uno)")
     board.add_argument("--bootloader", default=None, metavar="optiboot|HEX",
-                       help="load a bootloader so avrdude can flash the simulated board over the pty")
+                       help="load a bootloader (with the firmware, unless --blank) so avrdude can flash the "
+                            "simulated board over the pty; the board then resets on DTR (each open) like an Uno")
+    board.add_argument("--blank", action="store_true", help="with --bootloader: no application, as a new chip")
+    board.add_argument("--dtr-reset", action="store_true",
+                       help="reset whenever a program opens the pty (a real Uno's DTR; on with --bootloader)")
     board.add_argument("--record", type=Path, default=None, metavar="CSV",
                        help="record LED channel pin changes (cycle,portb,pd7; .vcd for VCD)")
     board.add_argument("--duration-ms", type=float, default=None, metavar="N",
@@ -40,17 +44,25 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Start the harness, print `PTY /dev/pts/N`, run until the duration ends or Ctrl-C."""
-    from arclight.board.simboard import SimBoard, SimBoardError
+    from arclight.board.simboard import SimBoard, SimBoardError, find_elf
 
     if getattr(args, "sim_command", None) != "board":
         raise CliError("say what to simulate: `arclight sim board` (see `arclight sim board --help`)")
     if args.duration_ms is not None and args.duration_ms <= 0:
         raise CliError(f"--duration-ms must be positive, got {args.duration_ms}")
+    if args.blank and not args.bootloader:
+        raise CliError("--blank needs --bootloader (a chip with neither runs nothing)")
+    if args.eeprom is not None and (args.eeprom.is_dir() or not args.eeprom.parent.is_dir()):
+        raise CliError(f"--eeprom {args.eeprom}: give a file in an existing folder (it is saved there at exit)")
+    if args.record is not None and not args.record.parent.is_dir():
+        raise CliError(f"--record {args.record}: folder {args.record.parent} does not exist")
     if args.record is not None and args.duration_ms is None:
         print("arclight sim: recording until Ctrl-C (give --duration-ms N to stop by itself)", file=sys.stderr)
     try:
+        elf = args.elf if args.elf is not None or not args.bootloader or args.blank else find_elf(args.board)
         board = SimBoard(
-            args.elf, board=args.board, bootloader=args.bootloader, wait_client=not args.no_wait,
+            elf, board=args.board, bootloader=args.bootloader, wait_client=not args.no_wait,
+            dtr_reset=args.dtr_reset or bool(args.bootloader),
             record=args.record if args.record is not None else False, duration_ms=args.duration_ms,
             reset_at=args.reset_at, eeprom=args.eeprom, keep_workdir=False,
         )
