@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim", "run the firmware on a simulated board (simavr)"),
     "ports": ("ports", "list the USB serial adapters (controllers) attached"),
     "flash": ("flash", "build, write and verify the firmware on a controller with avrdude"),
+    "commission": ("commission", "provision a whole site from a layout: journal, report and map"),
     "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
 

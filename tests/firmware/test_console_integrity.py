@@ -47,3 +47,24 @@ def test_the_check_refuses_a_garbled_line_and_the_link_resends_it() -> None:
         assert fields["refused"] == "1" and fields["last"] == "14"
     finally:
         port.close()
+
+
+def test_a_reset_during_save_is_reported_not_taken_for_its_reply() -> None:
+    import os
+
+    from arclight.board.link import ControllerResetError
+    from arclight.board.simboard import SimBoard
+
+    board = SimBoard(dtr_reset=True, wait_client=True).start()
+    port = board.open_serial(timeout=0.05)
+    try:
+        link = ConsoleLink(port)
+        assert link.wait_banner(3.0)
+        assert link.command("SET dim 33") == "OK dim=33"
+        os.close(os.open(board.pty, os.O_RDWR | os.O_NOCTTY))  # DTR: the reset comes within 1 ms, before the reply
+        with pytest.raises(ControllerResetError, match="reset while answering `SAVE`"):
+            link.command("SAVE")
+        assert link.command("GET dim") == "OK dim=50"  # the unsaved change is gone, as the error says
+    finally:
+        port.close()
+        board.close()

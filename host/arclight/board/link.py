@@ -19,6 +19,10 @@ class LinkError(RuntimeError):
     """The controller did not answer, or the port went away; the message says which and what to do."""
 
 
+class ControllerResetError(LinkError):
+    """The controller printed its boot banner while a command was in flight: unsaved changes are gone."""
+
+
 def _expected_prefix(line: str) -> str:
     """The start of the OK reply this command line must get (SPEC §6.2)."""
     words = line.split()
@@ -41,6 +45,7 @@ class ConsoleLink:
         self.name = name or str(getattr(port, "port", "") or getattr(port, "name", "") or "port")
         self._buf = b""
         self.banners: list[str] = []  # boot banners seen (a controller that reset)
+        self._answered = False  # a reply came: from now on a boot banner means a reset mid-command
         self.resent = 0  # lines sent again (refused for a lost byte / failed check, or no reply in time)
 
     def _io_error(self, exc: Exception) -> LinkError:
@@ -87,16 +92,28 @@ class ConsoleLink:
         for attempt in range(self.tries):
             if attempt:
                 self.resent += 1
+            boots = len(self.banners)
             self.write((with_check(line) + "\n").encode("ascii"))
             got = self.reply(prefix)
+            if len(self.banners) > boots and self._answered:  # the first boot is the open's (DTR reset)
+                raise ControllerResetError(f"{self.name}: the controller reset while answering `{line}` (its live "
+                                      "settings are now the saved ones)")
             if got is None:
                 self.drain()
                 continue
             if got.startswith("ERR ") and got[4:6] in RESEND_CODES:
                 continue
+            self._answered = True
             return got
         raise LinkError(f"{self.name}: no usable reply to `{line}` after {self.tries} tries; check the port, the "
                         "baud rate (115200) and that the controller runs arclight firmware (`arclight flash`)")
+
+    def wait_banner(self, timeout: float) -> bool:
+        """Wait until a boot banner has been seen (a controller reset by opening its port); False on timeout."""
+        deadline = time.monotonic() + timeout
+        while not self.banners and time.monotonic() < deadline:
+            self.reply("BOOT-NEVER", timeout=min(0.1, max(0.0, deadline - time.monotonic())))
+        return bool(self.banners)
 
     def drain(self, quiet: float = 0.05) -> None:
         """Discard input until the line has been quiet for `quiet` s (late replies of an unanswered try)."""

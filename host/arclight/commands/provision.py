@@ -5,8 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from arclight.cli import CliError
+
+if TYPE_CHECKING:
+    from arclight.layout import Layout
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -32,17 +36,25 @@ def write_json_atomic(path: Path, data: object) -> None:
         raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
-def run(args: argparse.Namespace) -> int:
-    """Check the layout; optionally write the map; provision one luminaire."""
-    from arclight.layout import LayoutError, layout_map, load_layout
-    from arclight.provisioning import Provisioner, ProvisionError
+def checked_layout(path: Path) -> Layout:
+    """Load and check a layout for a command: CliError for a bad one, its warnings printed."""
+    from arclight.layout import LayoutError, load_layout
 
     try:
-        site = load_layout(args.layout)
+        layout = load_layout(path)
     except LayoutError as exc:
         raise CliError(f"{exc} (nothing was sent)") from None
-    for warning in site.warnings:
+    for warning in layout.warnings:
         print(f"warning: {warning}")
+    return layout
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the layout; optionally write the map; provision one luminaire."""
+    from arclight.layout import layout_map
+    from arclight.provisioning import Provisioner, ProvisionError
+
+    site = checked_layout(args.layout)
     settings = [p.settings for p in site.luminaires]
     if args.map_out:
         write_json_atomic(args.map_out, layout_map(settings))

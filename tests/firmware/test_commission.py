@@ -1,0 +1,117 @@
+"""`arclight commission` against the real firmware on simulated controllers: a whole site from TOML with report
+and map, resume from the journal, refusal to overwrite, faults on the line, and clear errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from arclight.board.faults import FaultRates, FaultyPort
+from arclight.board.luminaire import eeprom_image
+from arclight.board.ports import open_port
+from arclight.cli import main
+from arclight.commissioning import Commissioner, Journal
+from arclight.layout import load_layout
+from arclight.protocol.settings import Settings, load_eeprom
+
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _eeproms(out: Path) -> dict[int, Settings]:
+    """Luminaire ID -> settings saved in each simulated controller's EEPROM file."""
+    got = {}
+    for path in sorted((out / "sim-controllers").glob("controller-*.bin")):
+        saved = load_eeprom(path.read_bytes())
+        if saved:
+            got[saved[0].id] = saved[0]
+    return got
+
+
+def test_a_new_user_commissions_the_s2_site_from_toml_with_report_and_map(tmp_path, capsys) -> None:
+    layout = tmp_path / "site.toml"
+    shutil.copy(DOCS / "site-layout.toml", layout)
+    assert main(["commission", str(layout), *["--port", "sim://"] * 4]) == 0
+    out = tmp_path / "site-commissioning"
+    assert "all 12 luminaires verified" in capsys.readouterr().out
+    rows = list(csv.DictReader(open(out / "report.csv")))
+    assert [int(r["id"]) for r in rows] == list(range(201, 213))
+    assert {r["result"] for r in rows} == {"verified"} and len({r["serial"] for r in rows}) == 12
+    planned = {p.id: p.settings for p in load_layout(layout).luminaires}
+    assert _eeproms(out) == planned  # what each controller boots into is the layout's
+    from arclight.positioning.map import load_map
+
+    assert all(str(i) in load_map(out / "map.json") for i in range(201, 213))
+    assert main(["commission", str(layout), "--port", "sim://"]) == 0  # a rerun: nothing left, nothing written
+    assert "12 already verified" in capsys.readouterr().out
+
+
+def test_an_interrupted_run_resumes_from_the_journal(tmp_path, capsys) -> None:
+    layout = tmp_path / "site.json"
+    shutil.copy(DOCS / "site-layout.json", layout)
+    assert main(["commission", str(layout), "--port", "sim://", "--limit", "2"]) == 1
+    assert "2 luminaire(s) not verified yet: 103, 104" in capsys.readouterr().out
+    assert main(["commission", str(layout), "--dry-run"]) == 0
+    assert "would commission: 103, 104" in capsys.readouterr().out
+    assert main(["commission", str(layout), "--port", "sim://", "--port", "sim://"]) == 0
+    journal = Journal(tmp_path / "site-commissioning" / "journal.jsonl")
+    assert sorted(journal.done()) == [101, 102, 103, 104] and len(journal.entries()) == 4
+
+
+def test_a_controller_holding_another_luminaire_is_not_overwritten_unless_told(tmp_path, capsys) -> None:
+    layout = tmp_path / "site.json"
+    shutil.copy(DOCS / "site-layout.json", layout)
+    other = Settings(id=999, gx=0, gy=0, gz=3000, mx=0, my=150, mz=3000)
+    ee = tmp_path / "held.bin"
+    ee.write_bytes(eeprom_image(other, serial=0x0BADCAFE))
+    url = f"sim://?eeprom={ee}&dtr_reset=1"
+    assert main(["commission", str(layout), "--port", url]) == 1
+    assert "controller 0BADCAFE holds luminaire 999 (not in this layout): left as it is" in capsys.readouterr().out
+    assert load_eeprom(ee.read_bytes())[0] == other
+    assert main(["commission", str(layout), "--port", url, "--overwrite"]) == 1  # one controller, 4 luminaires
+    assert load_eeprom(ee.read_bytes())[0].id == 101
+
+
+def test_faults_on_the_line_end_verified_or_failed_never_wrong(tmp_path) -> None:
+    site = load_layout(DOCS / "site-layout.toml")
+    site.luminaires = site.luminaires[:4]
+    counts: Counter = Counter()
+    seeds = iter(range(1000))
+
+    def faulty(url: str) -> FaultyPort:
+        rates = FaultRates(drop=0.004, garble=0.004, close=0.02, stall=0.02, reset_on_save=0.5)
+        return FaultyPort(open_port(url, timeout=0.05), rates, next(seeds), counts)
+
+    (tmp_path / "sim-controllers").mkdir()
+    runner = Commissioner(site, ["sim://", "sim://"], Journal(tmp_path / "j.jsonl"), opener=faulty,
+                          sim_dir=tmp_path / "sim-controllers", timeout=0.5, attempts=6)
+    outcomes = runner.run()
+    assert counts["reset during SAVE"] >= 1 and counts["byte dropped"] + counts["byte garbled"] >= 1, counts
+    verified = {o.id for o in outcomes if o.result == "verified"}
+    assert verified == {p.id for p in site.luminaires}, [(o.id, o.result, o.detail) for o in outcomes]
+    stored = _eeproms(tmp_path)
+    assert all(stored[i] == site.by_id(i).settings for i in verified)  # verified means what it boots into
+    assert sum(o.retries for o in outcomes) >= 1
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--port", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE"),
+    ([], "give --port URL"),
+    (["--port", "sim://", "--limit", "0"], "--limit must be at least 1"),
+    (["--port", "sim://", "--out", "/nonexistent/dir/x"], "folder /nonexistent/dir does not exist"),
+])
+def test_bad_commission_input_gets_one_line_and_no_traceback(tmp_path, capsys, argv, message) -> None:
+    layout = tmp_path / "site.json"
+    shutil.copy(DOCS / "site-layout.json", layout)
+    rc = main(["commission", str(layout), *argv])
+    captured = capsys.readouterr()
+    assert rc in (1, 2) and message in captured.out + captured.err
+    assert "Traceback" not in captured.out + captured.err
+    report = tmp_path / "site-commissioning" / "report.json"
+    if report.is_file():
+        assert json.loads(report.read_text())["verified"] == 0
