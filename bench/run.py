@@ -30,6 +30,7 @@ def main() -> None:
     run("protocol_bench.py")
     run("positioning_bench.py", "--samples", str(args.samples))
     run("firmware_bench.py")
+    run("commission_bench.py")
     size = ROOT / "firmware" / "build" / "size.json"
     if size.exists():
         (HERE / "results" / "firmware_size.json").write_text(size.read_text())

@@ -23,6 +23,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ports": ("ports", "list the USB serial adapters (controllers) attached"),
     "flash": ("flash", "build, write and verify the firmware on a controller with avrdude"),
     "commission": ("commission", "provision a whole site from a layout: journal, report and map"),
+    "console": ("console", "interactive console of a controller (every line sent with its check)"),
+    "status": ("status", "read-only live state of one or more controllers"),
+    "map": ("map", "export the positioning map of a layout as JSON and a PNG floor plan"),
     "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
 

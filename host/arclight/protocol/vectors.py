@@ -339,8 +339,13 @@ def check(directory: Path) -> list[str]:
         if not path.exists():
             problems.append(f"{path}: missing (run `arclight vectors --write`)")
             continue
-        stored = json.loads(path.read_text())
-        stored_cases = {c["name"]: c for c in stored.get("cases", [])}
+        try:
+            stored = json.loads(path.read_bytes().decode("utf-8"))
+            stored_cases = {c["name"]: c for c in stored.get("cases", [])}
+        except (UnicodeDecodeError, json.JSONDecodeError, AttributeError, TypeError, KeyError) as exc:
+            problems.append(f"{path}: not a vector file ({type(exc).__name__}: {exc}); "
+                            "regenerate it with `arclight vectors --write`")
+            continue
         for case in content["cases"]:
             got = stored_cases.get(case["name"])
             if got is None:

@@ -1,0 +1,98 @@
+"""`arclight console PORT`: an interactive console of a controller. Every line is sent with its check (SPEC
+§6.1) and waits for its reply, so pasted text goes line by line and can never store a wrong value; line
+editing and history (~/.arclight_history) when the terminal has them."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from arclight.cli import CliError
+
+HISTORY = Path.home() / ".arclight_history"
+MAX_LINE = 92  # 96 characters per line (SPEC §6.1) less the 3-character check and a margin of one
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the console options."""
+    parser.add_argument("port", help="serial port URL: /dev/ttyUSB0, /dev/pts/N, sim://")
+    parser.add_argument("--timeout", type=float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
+
+
+def _line_problem(line: str) -> str | None:
+    """Why a typed line cannot be sent as it is, or None."""
+    if any(not 0x20 <= ord(c) <= 0x7E for c in line):
+        return "printable ASCII only (SPEC §6.1): retype the line without accents, tabs or control characters"
+    if len(line) > MAX_LINE:
+        return f"line too long ({len(line)} characters, at most {MAX_LINE} with its check)"
+    return None
+
+
+def _history(enable: bool) -> object | None:
+    """GNU readline with the history file, when stdin is a terminal."""
+    if not enable:
+        return None
+    try:
+        import readline
+    except ImportError:
+        return None
+    try:
+        readline.read_history_file(HISTORY)
+    except OSError:
+        pass
+    return readline
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read lines, send each with its check, print its reply; Ctrl-D or `exit` ends."""
+    from arclight.board.link import ConsoleLink, LinkError
+    from arclight.board.ports import open_port
+
+    if args.timeout <= 0:
+        raise CliError(f"--timeout must be positive, got {args.timeout}")
+    try:
+        port = open_port(args.port, timeout=0.05)
+    except Exception as exc:
+        raise CliError(f"cannot open {args.port}: {exc}") from None
+    interactive = sys.stdin.isatty()
+    readline = _history(interactive)
+    link = ConsoleLink(port, timeout=args.timeout, name=args.port)
+    try:
+        link.wait_banner(1.5 if interactive else 0.5)
+        for banner in link.banners:
+            print(banner)
+        print(f"connected to {args.port}: HELP lists the commands, Ctrl-D ends", file=sys.stderr)
+        shown = len(link.banners)
+        while True:
+            try:
+                line = input("arclight> " if interactive else "").strip()
+            except EOFError:
+                break
+            except KeyboardInterrupt:
+                print()
+                break
+            if line.lower() in ("exit", "quit"):
+                break
+            if not line:
+                continue
+            problem = _line_problem(line)
+            if problem:
+                print(f"not sent: {problem}")
+                continue
+            try:
+                reply = link.command(line)
+            except LinkError as exc:
+                raise CliError(str(exc)) from None
+            for banner in link.banners[shown:]:
+                print(f"(the controller reset) {banner}")
+            shown = len(link.banners)
+            print(reply)
+    finally:
+        port.close()
+        if readline is not None:
+            try:
+                readline.write_history_file(HISTORY)  # type: ignore[attr-defined]
+            except OSError:
+                pass
+    return 0

@@ -1,0 +1,70 @@
+"""`arclight status PORT...`: the live state of one or more controllers, read-only (IDENT, GET id, STATUS).
+Opening a port resets an Uno or Nano (its DTR auto-reset), as any serial program does."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from arclight.cli import CliError
+
+COLUMNS = ("port", "serial", "fw", "id", "mode", "pattern", "saved", "frames", "errors", "last", "lost", "refused")
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the status options."""
+    parser.add_argument("ports", nargs="+", metavar="PORT", help="serial port URLs (/dev/ttyUSB0, sim://, ...)")
+    parser.add_argument("--watch", type=float, default=None, metavar="S", help="repeat every S seconds until Ctrl-C")
+    parser.add_argument("--json", action="store_true", help="one JSON object per controller and round")
+
+
+def read_status(link: object, name: str) -> dict[str, str]:
+    """One controller's state: IDENT, GET id and STATUS fields."""
+    ident = link.fields("IDENT")  # type: ignore[attr-defined]
+    state = {"port": name, "serial": ident.get("serial", "?"), "fw": ident.get("fw", "?")}
+    state["id"] = link.fields("GET id").get("id", "?")  # type: ignore[attr-defined]
+    state.update(link.fields("STATUS"))  # type: ignore[attr-defined]
+    return state
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print every controller's state (again every --watch seconds); exit 1 when one did not answer."""
+    from arclight.board.link import ConsoleLink, LinkError
+    from arclight.board.ports import open_port
+
+    if args.watch is not None and args.watch <= 0:
+        raise CliError(f"--watch must be positive, got {args.watch}")
+    links, failed = [], 0
+    for url in args.ports:
+        try:
+            links.append((url, open_port(url, timeout=0.05)))
+        except Exception as exc:
+            print(f"{url}: cannot open: {exc}")
+            failed += 1
+    if not links:
+        raise CliError("no port could be opened (see `arclight ports`)")
+    try:
+        for url, port in links:
+            ConsoleLink(port, name=url).wait_banner(0.3)
+        if not args.json:
+            print("  ".join(f"{c:<8}" for c in COLUMNS))
+        while True:
+            for url, port in links:
+                try:
+                    state = read_status(ConsoleLink(port, name=url), url)
+                except LinkError as exc:
+                    print(f"{url}: {exc}")
+                    failed += 1
+                    continue
+                print(json.dumps(state) if args.json else "  ".join(f"{state.get(c, '-'):<8}" for c in COLUMNS))
+            if args.watch is None:
+                break
+            try:
+                time.sleep(args.watch)
+            except KeyboardInterrupt:
+                break
+    finally:
+        for _, port in links:
+            port.close()
+    return 1 if failed else 0

@@ -1,0 +1,37 @@
+"""`arclight console` and `arclight status` on the real firmware (simulated board), and `sim board` input."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+from arclight.cli import main
+
+pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
+
+
+def test_console_sends_pasted_lines_one_by_one_with_the_check(monkeypatch, capsys) -> None:
+    pasted = "".join(f"SET gx {v}\n" for v in range(1000, 1040)) + "SET gx 1é\nGET gx\nSTATUS\n"
+    monkeypatch.setattr("sys.stdin", io.StringIO(pasted))
+    assert main(["console", "sim://"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("ARCLIGHT BOOT")
+    assert out[1:41] == [f"OK gx={v}" for v in range(1000, 1040)]  # every pasted line applied, in order
+    assert out[41].startswith("not sent: printable ASCII only")
+    assert out[42] == "OK gx=1039"
+    assert out[43].endswith("lost=0 refused=0")  # paced: nothing lost, nothing refused
+
+
+def test_status_reads_several_controllers(capsys) -> None:
+    assert main(["status", "sim://", "sim://", "--json"]) == 0
+    import json
+
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert len(rows) == 2 and rows[0]["serial"] != rows[1]["serial"]  # distinct boards, distinct serials
+    assert all(r["mode"] == "vpa" and r["saved"] == "no" and r["lost"] == "0" for r in rows)
+
+
+def test_sim_board_refuses_an_eeprom_in_a_missing_folder(tmp_path, capsys) -> None:
+    assert main(["sim", "board", "--eeprom", str(tmp_path / "no" / "ee.bin"), "--duration-ms", "5"]) == 2
+    assert "existing folder" in capsys.readouterr().err
