@@ -24,14 +24,14 @@ def test_a_paste_at_line_rate_stores_no_wrong_value(checked: bool) -> None:
     port = open_port("sim://", timeout=0.1)
     try:
         port.reset_input_buffer()
-        res = paste_values(port, "gx", _values(200), checked=checked)
+        res = paste_values(port, "gx", _values(1000), checked=checked)
         status = ConsoleLink(port).fields("STATUS")
     finally:
         port.close()
-    assert res.wrong == 0, res
+    assert res.wrong == 0 and res.other_errors == 0, res  # every damaged line is flagged as such (ERR 13)
     assert res.refused > 20, res  # the ring really overflowed: this is the case the issue measured
     assert res.applied >= 1 and res.stored == res.expected, res
-    assert int(status["lost"]) > 0 and int(status["refused"]) == res.refused, status
+    assert int(status["lost"]) > 0 and int(status["refused"]) >= res.refused, status  # + the link's own resends
 
 
 def test_the_check_refuses_a_garbled_line_and_the_link_resends_it() -> None:

@@ -56,7 +56,6 @@ static inline void board_uart_rx_gap(uint8_t first, uint8_t last) {
   const uint8_t open_last = g_board_uart_gap_last;
   if (g_board_uart_gap_done == open_last) {  // no open region: open one
     g_board_uart_gap_first = first;
-    if (last == open_last) g_board_uart_gap_done = (uint8_t)(last - 1u);
   } else if ((uint8_t)(last - g_board_uart_gap_first) < (uint8_t)(open_last - g_board_uart_gap_first)) {
     return;  // inside the open region already
   } else {  // extend it; its start follows the reader (which may still be flagging the byte before its index)
@@ -65,6 +64,9 @@ static inline void board_uart_rx_gap(uint8_t first, uint8_t last) {
       g_board_uart_gap_first = behind;
   }
   g_board_uart_gap_last = last;
+  // A `done` left from an old region must not equal the new end (the region would look passed). Moved half
+  // the index space away, it cannot equal any end a reader interrupted in between may hold either.
+  if (g_board_uart_gap_done == last) g_board_uart_gap_done = (uint8_t)(last + 128u);
 }
 
 // Logical channel bits (bit i = channel i) -> PORTB bits, EN polarity applied.
