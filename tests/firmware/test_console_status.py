@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import pytest
 
@@ -35,3 +36,19 @@ def test_status_reads_several_controllers(capsys) -> None:
 def test_sim_board_refuses_an_eeprom_in_a_missing_folder(tmp_path, capsys) -> None:
     assert main(["sim", "board", "--eeprom", str(tmp_path / "no" / "ee.bin"), "--duration-ms", "5"]) == 2
     assert "existing folder" in capsys.readouterr().err
+
+
+def test_a_busy_port_is_named_busy(capsys) -> None:
+    from arclight.board.ports import open_port
+    from arclight.board.simboard import SimBoard
+
+    with SimBoard(wait_client=True) as board:
+        first = open_port(board.pty)
+        try:
+            assert main(["status", board.pty]) == 2
+            assert f"port {board.pty} is busy: another program has it open" in capsys.readouterr().out
+            layout = Path(__file__).resolve().parents[2] / "docs" / "site-layout.json"
+            assert main(["provision", str(layout), "--id", "101", "--port", board.pty]) == 2
+            assert "is busy" in capsys.readouterr().err
+        finally:
+            first.close()

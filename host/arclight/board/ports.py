@@ -76,8 +76,14 @@ def open_port(url: str, baudrate: int = DEFAULT_BAUD, timeout: float | None = 2.
         board.release()  # the port is open and flushed: start the CPU, nothing is lost
         return port
     try:
+        if url.startswith("/"):  # a device: locked, so two programs never talk to one controller at once
+            return serial.Serial(url, baudrate=baudrate, timeout=timeout, exclusive=True)
         return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout)
     except (serial.SerialException, ValueError) as exc:
+        if "lock" in str(exc).lower():
+            raise serial.SerialException(
+                f"port {url} is busy: another program has it open (a serial monitor, `arclight console`); "
+                "close it and try again") from exc
         raise serial.SerialException(
             f"cannot open port {url!r}: {exc} (use a device such as /dev/ttyUSB0, loop://, spy://DEVICE or sim://)"
         ) from exc
