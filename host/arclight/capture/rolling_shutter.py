@@ -41,5 +41,6 @@ class RollingShutter:
         return np.clip(self.black_dn + level + shot + read, 0.0, self.full_scale_dn)
 
     def rows_per_chip(self, chip_rate: float) -> float:
-        """Rows per chip at `chip_rate` chips/s: at least 2 are needed (SPEC §1.3)."""
+        """Rows per chip at `chip_rate` chips/s: about 2 for the threshold decoder, about 1 for the sequence
+        detector given the exposure (`receiver.sequence`; a row reaches full level only if t_exp <= t_chip - t_row)."""
         return 1.0 / (chip_rate * self.t_row_s)

@@ -1,8 +1,20 @@
 """Fringe decoding: one luminaire's rows in one capture -> frames; records assembled across captures.
 
-Stacked on the protocol decoder (style principle 9): rows -> chips (`chips_from_samples`) -> frames
-(`decode_chips`) -> records (`RecordAssembler`). A luminaire is tracked across captures by the caller (its
-image position); this stage never raises on bad rows, it reports what it found.
+Stacked on the protocol decoder (style principle 9): rows -> chips -> frames (`decode_chips`, and
+`receiver.cyclic` for beacons cut by the window) -> records (`RecordAssembler`). A luminaire is tracked across
+captures by the caller (its image position); this stage never raises on bad rows, it reports what it found.
+
+Calling it: `decode_rows(rows, rows_per_chip)` takes one luminaire's per-row signal in one capture (any
+scale, e.g. 0..1 after dividing by the luminaire's brightness; NaN for rows to ignore, such as rows outside
+the luminaire or saturated) and the nominal rows per chip (row time × chip rate). Without timing it thresholds
+the rows (needs about 2 rows per chip and an exposure under a chip). Given the capture's timing as keywords,
+
+    decode_rows(rows, rows_per_chip, t_exp_s=..., t_row_s=..., t_start_s=...)
+
+it also runs the sequence detector (`receiver.sequence`: the exposure's inter-symbol interference modelled,
+down to about 1.2 rows per chip) and reports where its chips lie in time (`t_first_chip_s`,
+`chip_period_s`) when `t_start_s` (row 0's exposure start) is given. Feed each capture's `CaptureDecode`
+to that luminaire's `LuminaireTrack().add(...)`; read `.luminaire_id` and `.record`.
 """
 
 from __future__ import annotations
@@ -14,14 +26,24 @@ import numpy as np
 from arclight.protocol.decoder import DecodedFrame, chips_from_samples, decode_chips
 from arclight.protocol.frames import FrameType
 from arclight.protocol.record import LocationRecord, RecordAssembler
+from arclight.receiver.cyclic import cyclic_beacons
+from arclight.receiver.sequence import detect_chips
+from arclight.receiver.stitch import FragmentStitcher
 
 
 @dataclass(frozen=True)
 class CaptureDecode:
-    """What one capture of one luminaire gave: its frames and the chip count recovered."""
+    """What one capture of one luminaire gave: its frames and the chip count recovered.
+
+    With the capture's timing, the sequence detector's chips too: chip k started at
+    `t_first_chip_s + k·chip_period_s` (seconds on the capture clock).
+    """
 
     frames: tuple[DecodedFrame, ...]
     chips: int
+    chip_values: tuple[int, ...] = ()
+    t_first_chip_s: float | None = None
+    chip_period_s: float | None = None
 
     @property
     def beacon_ids(self) -> set[int]:
@@ -29,25 +51,67 @@ class CaptureDecode:
         return {f.luminaire_id for f in self.frames if f.luminaire_id is not None}
 
 
-def decode_rows(rows: np.ndarray, rows_per_chip: float) -> CaptureDecode:
-    """Frames in one luminaire's fringe rows, given the nominal rows per chip (row time x chip rate)."""
-    chips = chips_from_samples(rows, rows_per_chip)
-    return CaptureDecode(tuple(decode_chips(chips)), len(chips))
+def _frames(chips: list[int]) -> list[DecodedFrame]:
+    return decode_chips(chips) + cyclic_beacons(chips)
+
+
+def _longest_finite_run(x: np.ndarray) -> np.ndarray:
+    """The longest stretch of rows without NaN (the threshold decoder needs contiguous rows)."""
+    ok = np.concatenate([[False], np.isfinite(x), [False]])
+    edges = np.nonzero(ok[1:] != ok[:-1])[0]
+    if edges.size == 0:
+        return x[:0]
+    starts, ends = edges[0::2], edges[1::2]
+    i = int(np.argmax(ends - starts))
+    return x[starts[i] : ends[i]]
+
+
+def _unique(frames: list[DecodedFrame]) -> tuple[DecodedFrame, ...]:
+    """One frame per content (two chip estimates of one capture find the same frames)."""
+    seen: dict[tuple[int, bytes, bool], DecodedFrame] = {}
+    for f in frames:
+        seen.setdefault((f.frame_type, f.payload, f.short), f)
+    return tuple(seen.values())
+
+
+def decode_rows(rows: np.ndarray, rows_per_chip: float, *, t_exp_s: float | None = None,
+                t_row_s: float | None = None, t_start_s: float | None = None) -> CaptureDecode:
+    """Frames in one luminaire's fringe rows, given the nominal rows per chip (row time x chip rate).
+
+    `t_exp_s` and `t_row_s` (the exposure and the row time) switch the sequence detector on; `t_start_s`
+    (row 0's exposure start) places its chips in time.
+    """
+    x = np.asarray(rows, dtype=float)
+    threshold = chips_from_samples(_longest_finite_run(x), rows_per_chip) if x.ndim == 1 else []
+    frames = _frames(threshold)
+    if not (t_exp_s and t_row_s and t_exp_s > 0 and t_row_s > 0) or x.ndim != 1:
+        return CaptureDecode(_unique(frames), len(threshold))
+    est = detect_chips(x, rows_per_chip, t_exp_s / t_row_s)
+    if est is None:
+        return CaptureDecode(_unique(frames), len(threshold))
+    frames += _frames(list(est.chips))
+    t_first = None if t_start_s is None else t_start_s + est.first_chip_row * t_row_s
+    return CaptureDecode(_unique(frames), len(est.chips), est.chips, t_first, est.rows_per_chip * t_row_s)
 
 
 @dataclass
 class LuminaireTrack:
-    """One luminaire followed over captures: beacon IDs seen, record bytes assembled."""
+    """One luminaire followed over captures: beacon IDs seen, record bytes assembled.
+
+    Fragments the windows cut are joined across captures (`receiver.stitch`) from the sequence detector's
+    chips, so records complete with fewer rows than a whole fragment.
+    """
 
     ids: dict[int, int] = field(default_factory=dict)
     assembler: RecordAssembler = field(default_factory=RecordAssembler)
     record: LocationRecord | None = None
     captures: int = 0
+    stitcher: FragmentStitcher = field(default_factory=FragmentStitcher)
 
     def add(self, decoded: CaptureDecode) -> None:
         """Fold one capture's frames in."""
         self.captures += 1
-        for frame in decoded.frames:
+        for frame in decoded.frames + tuple(self.stitcher.add(decoded.chip_values)):
             if frame.luminaire_id is not None:
                 self.ids[frame.luminaire_id] = self.ids.get(frame.luminaire_id, 0) + 1
             elif frame.frame_type == FrameType.FRAGMENT:

@@ -1,0 +1,151 @@
+"""Sequence detection of chips under the exposure's inter-symbol interference, cyclic beacons, stitched fragments."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from arclight.capture.rolling_shutter import RollingShutter
+from arclight.light.waveform import reference_waveform
+from arclight.protocol.decoder import decode_chips
+from arclight.protocol.frames import ShortBeacon
+from arclight.protocol.record import fragment_frames
+from arclight.protocol.schedule import chip_period, cycle_chips
+from arclight.protocol.settings import Settings
+from arclight.receiver.cyclic import UNIT, cyclic_beacons
+from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
+from arclight.receiver.sequence import detect_chips
+from arclight.receiver.stitch import FragmentStitcher, join
+
+SITE = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150)
+
+
+def _true_chips(s: Settings, t_start: float, t_row: float, first_row: float, rho: float, n: int) -> np.ndarray:
+    """The chips sent at the middle of each estimated chip slot."""
+    cycle = np.array(cycle_chips(s))
+    t = t_start + (first_row + (np.arange(n) + 0.5) * rho) * t_row
+    return cycle[np.floor(t * 16e6 / chip_period(s.rate)).astype(int) % cycle.size]
+
+
+def test_one_row_per_chip_with_full_row_exposure_gives_every_chip():
+    rs = RollingShutter(t_row_s=20e-6, t_exp_s=20e-6)  # 1 row per chip at 50 000 chips/s, each row two chips
+    w = reference_waveform(SITE)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        t0 = rng.uniform(0, 0.05)
+        est = detect_chips(rs.capture(w, t0, 200, 200.0, rng), rs.rows_per_chip(SITE.rate), 1.0)
+        assert est is not None and abs(est.rows_per_chip - 1.0) < 0.01
+        truth = _true_chips(SITE, t0, rs.t_row_s, est.first_chip_row, est.rows_per_chip, len(est.chips))
+        assert np.array_equal(np.array(est.chips)[1:-1], truth[1:-1])
+
+
+def test_exposure_of_a_whole_chip_decodes_with_timing_more_often_than_by_threshold():
+    rs = RollingShutter(t_row_s=20e-6, t_exp_s=20e-6)
+    w = reference_waveform(SITE)
+    rng = np.random.default_rng(12)
+    plain = timed = 0
+    for _ in range(12):
+        t0 = rng.uniform(0, 1)
+        rows = rs.capture(w, t0, 240, 200.0, rng)
+        plain += 17 in decode_rows(rows, 1.0).beacon_ids
+        got = decode_rows(rows, 1.0, t_exp_s=rs.t_exp_s, t_row_s=rs.t_row_s, t_start_s=t0)
+        timed += 17 in got.beacon_ids
+        assert got.beacon_ids <= {17}
+    assert timed >= 10 and timed > plain
+
+
+def test_chip_times_place_the_capture_on_the_chip_grid():
+    rs = RollingShutter(t_row_s=10e-6, t_exp_s=10e-6)
+    w = reference_waveform(SITE)
+    rng = np.random.default_rng(13)
+    t0 = 0.0123457
+    got = decode_rows(rs.capture(w, t0, 300, 200.0, rng), 2.0, t_exp_s=10e-6, t_row_s=10e-6, t_start_s=t0)
+    assert got.chip_period_s is not None and abs(got.chip_period_s - 20e-6) < 0.2e-6
+    phase = (got.t_first_chip_s * SITE.rate) % 1.0
+    assert min(phase, 1 - phase) < 0.1
+
+
+def test_nan_rows_are_ignored_and_noise_gives_nothing():
+    rs = RollingShutter()
+    w = reference_waveform(SITE)
+    rng = np.random.default_rng(14)
+    rows = rs.capture(w, 0.0, 400, 200.0, rng)
+    rows[:60] = np.nan
+    rows[-40:] = np.nan
+    est = detect_chips(rows, 2.0, 1.0)
+    assert est is not None and {f.luminaire_id for f in decode_chips(list(est.chips))} >= {17}
+    assert decode_rows(rows, 2.0, t_exp_s=10e-6, t_row_s=10e-6).beacon_ids == {17}
+    assert decode_rows(np.full(200, np.nan), 2.0, t_exp_s=10e-6, t_row_s=10e-6).frames == ()
+    for _ in range(20):
+        noise = 100 + rng.normal(0, 20, 300)
+        assert decode_rows(noise, 2.0, t_exp_s=10e-6, t_row_s=10e-6, t_start_s=0.0).frames == ()
+
+
+def test_cyclic_beacon_from_a_window_shorter_than_a_whole_beacon():
+    unit = ShortBeacon(17).chips()
+    stream = unit * 3
+    # a window of 90 chips ending 20 chips into a body: the body's end comes from the unit before
+    sfd = 2 * UNIT + 4
+    window = stream[sfd + 28 - 90 : sfd + 28]
+    assert [f.luminaire_id for f in cyclic_beacons(window)] == [17]
+
+
+def test_cyclic_beacon_after_a_fragment_never_gives_another_id():
+    for luminaire_id in range(101, 65000, 1600):
+        site = SITE.with_value("id", luminaire_id)
+        unit = ShortBeacon(luminaire_id).chips()
+        for fragment in fragment_frames(site.record().pack(), 4):
+            stream = fragment.chips() + unit  # the frame before is a fragment, not a beacon
+            sfd = len(stream) - UNIT + 4
+            for end in range(sfd + 8, sfd + 56):
+                for length in (60, 70, 90, 120):
+                    found = cyclic_beacons(stream[max(0, end - length) : end])
+                    assert all(f.luminaire_id == luminaire_id for f in found)
+                    if end < sfd + 40:  # ID chips borrowed: the fragment shows no periodicity
+                        assert found == []
+
+
+def test_cyclic_beacon_borrowing_id_chips_needs_the_periodicity_seen():
+    unit = ShortBeacon(17).chips()
+    window = (unit * 2)[UNIT - 30 : UNIT + 40]  # 70 chips, body cut 20 chips in: ID chips borrowed
+    assert cyclic_beacons(window) == []  # 10 chips seen twice: too few
+    assert [f.luminaire_id for f in cyclic_beacons((unit * 2)[UNIT - 30 : UNIT + 54])] == [17]  # 6 CRC chips borrowed
+
+
+def _fragment_body(index: int) -> list[int]:
+    return fragment_frames(SITE.record().pack(), 4)[index].chips(preamble=False)[8:]
+
+
+def test_fragment_joined_from_a_head_and_a_tail_of_two_captures():
+    beacon = ShortBeacon(17).chips()
+    stitcher = FragmentStitcher()
+    fragment = fragment_frames(SITE.record().pack(), 4)[2].chips()
+    stream = beacon + fragment + beacon
+    sfd_l = len(beacon) + 4
+    assert stitcher.add(stream[sfd_l - 20 : sfd_l + 80]) == []  # the head only
+    joined = stitcher.add(stream[sfd_l + 40 : sfd_l + 140])  # the tail, then the next beacon's delimiter
+    assert [f.payload for f in joined] == [fragment_frames(SITE.record().pack(), 4)[2].payload]
+
+
+def test_pieces_that_disagree_where_both_saw_the_frame_are_not_joined():
+    body = _fragment_body(1)
+    head, tail = body[:70], body[40:]
+    assert join(head, tail) is not None
+    bad = list(tail)
+    bad[10], bad[11] = bad[11], bad[10]  # a Manchester-valid error inside the overlap: the head's copy is right
+    assert join(head, bad) is None
+    assert join(body[:50], tail[:0] + body[40 + 6 :]) is None  # 4 chips of overlap: too few
+    assert join(_fragment_body(0)[:70], tail) is None  # another fragment's head
+
+
+def test_record_from_windows_too_short_for_a_whole_fragment():
+    chips = cycle_chips(SITE)
+    stream = chips * 2
+    rng = np.random.default_rng(15)
+    track = LuminaireTrack()
+    for _ in range(300):
+        start = int(rng.integers(0, len(chips)))
+        window = tuple(stream[start : start + 110])  # a fragment is 124 chips
+        track.add(CaptureDecode(tuple(decode_chips(list(window))), len(window), window))
+        if track.record is not None:
+            break
+    assert track.record == SITE.record() and track.captures < 300
