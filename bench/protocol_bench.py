@@ -1,6 +1,12 @@
-"""Protocol and fringe-decoding benchmark: false accepts (SPEC §2.4) and a first S4 grid (rows spanned).
+"""Protocol and fringe-decoding benchmark: false accepts (SPEC §2.4) and S4 (rolling-shutter captures).
 
-Writes bench/results/protocol.json. Run: `.venv/bin/python bench/protocol_bench.py [--streams N]`.
+S4: the share of single captures whose ID decodes against rows spanned (60-600) for row times 10-30 µs,
+exposures, dimming 10-90 % and noise, with the threshold decoder alone (`threshold_id_share`, the decoder
+before issue 8) and with the capture's timing (sequence detector and cyclic beacons, `id_share`); payload bits
+per capture against the row-rate limit; captures to the whole record (p50, p95); wrong IDs and records
+accepted; wrong cyclic beacons over every window of many random luminaires' exact chips.
+Writes bench/results/protocol.json and bench/results/s4_id_share.png.
+Run: `.venv/bin/python bench/protocol_bench.py [--streams N] [--captures N]`.
 """
 
 from __future__ import annotations
@@ -14,50 +20,245 @@ import numpy as np
 from tqdm import tqdm
 
 from arclight.capture.rolling_shutter import RollingShutter
-from arclight.light.waveform import reference_waveform
-from arclight.protocol.frames import LongFrame, ShortBeacon
+from arclight.light.waveform import Waveform, reference_waveform
+from arclight.protocol.decoder import decode_chips, find_delimiters
+from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
 from arclight.protocol.robustness import corrupted_frames, random_streams
+from arclight.protocol.schedule import cycle_chips
 from arclight.protocol.settings import Settings
-from arclight.receiver.fringes import LuminaireTrack, decode_rows
+from arclight.receiver.cyclic import cyclic_beacons
+from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def s4_rows_grid(captures: int, seed: int, chunk: int = 4) -> list[dict]:
-    """Share of single captures whose ID decodes, and captures to the whole record, against rows spanned."""
-    s = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150, chunk=chunk, burst=2 if chunk >= 4 else 1)
-    w = reference_waveform(s)
-    rs = RollingShutter(t_row_s=10e-6, t_exp_s=10e-6)
-    rng = np.random.default_rng(seed)
+SITE = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150)
+ROWS = (60, 100, 140, 200, 300, 400, 600)
+PEAK_DN = 200.0
+# (label, row time s, exposure s, settings changes, noise scale)
+CONDITIONS = (
+    ("S2 10us rows, t_exp 10us", 10e-6, 10e-6, {}, 1.0),
+    ("10us rows, t_exp 20us = t_chip", 10e-6, 20e-6, {}, 1.0),
+    ("15us rows, t_exp 10us", 15e-6, 10e-6, {}, 1.0),
+    ("20us rows, t_exp 10us", 20e-6, 10e-6, {}, 1.0),
+    ("20us rows, t_exp 20us", 20e-6, 20e-6, {}, 1.0),
+    ("30us rows, t_exp 10us, rate 25000", 30e-6, 10e-6, {"rate": 25000}, 1.0),
+    ("S2, dim 10", 10e-6, 10e-6, {"dim": 10}, 1.0),
+    ("S2, dim 90", 10e-6, 10e-6, {"dim": 90}, 1.0),
+    ("S2, noise x4", 10e-6, 10e-6, {}, 4.0),
+    ("S2, burst 8 chunk 2", 10e-6, 10e-6, {"burst": 8, "chunk": 2}, 1.0),
+    ("20us rows, t_exp 20us, burst 8 chunk 2", 20e-6, 20e-6, {"burst": 8, "chunk": 2}, 1.0),
+)
+
+
+def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
+    return RollingShutter(t_row_s=t_row, t_exp_s=t_exp, read_noise_dn=2.0 * noise, photons_per_dn=20.0 / noise ** 2)
+
+
+def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator
+            ) -> tuple[CaptureDecode, CaptureDecode]:
+    """One capture at a random time: (threshold decoder alone, with the capture's timing)."""
+    t0 = rng.uniform(0, 1)
+    y = rs.capture(w, t0, rows, PEAK_DN, rng)
+    rpc = rs.rows_per_chip(s.rate)
+    return decode_rows(y, rpc), decode_rows(y, rpc, t_exp_s=rs.t_exp_s, t_row_s=rs.t_row_s, t_start_s=t0)
+
+
+def _payload_bits(d: CaptureDecode) -> int:
+    """Payload bits of the distinct frames a capture gave (ID 16 bits, fragment data 8 per byte)."""
+    return sum(16 if f.luminaire_id is not None else 8 * (len(f.payload) - 1) for f in d.frames
+               if f.luminaire_id is not None or f.frame_type == FrameType.FRAGMENT)
+
+
+def _wrong(d: CaptureDecode, s: Settings) -> int:
+    record = s.record().pack()
+    bad = len(d.beacon_ids - {s.id})
+    for f in d.frames:
+        if f.frame_type == FrameType.FRAGMENT and len(f.payload) >= 2:
+            offset = f.payload[0] & 0x1F
+            bad += record[offset : offset + len(f.payload) - 1] != f.payload[1:]
+    return bad
+
+
+def s4_id_grid(captures: int, seed: int) -> list[dict]:
+    """Share of single captures whose ID decodes (before and after), bits per capture, wrong frames."""
     out = []
-    for rows in tqdm((112, 138, 155, 200, 232, 300, 400, 600, 900), desc=f"S4 rows grid, chunk {chunk}"):
-        ok, wrong, needed = 0, 0, []
-        for _ in range(captures):
-            got = decode_rows(rs.capture(w, rng.uniform(0, 1), rows, 200.0, rng), rs.rows_per_chip(s.rate))
-            ok += 17 in got.beacon_ids
-            wrong += sum(1 for f in got.frames if f.luminaire_id not in (None, 17))
-        for _ in range(40):
-            track = LuminaireTrack()
-            while track.record is None and track.captures < 400:
-                track.add(decode_rows(rs.capture(w, rng.uniform(0, 1), rows, 200.0, rng),
-                                      rs.rows_per_chip(s.rate)))
-            wrong += track.record is not None and track.record != s.record()
-            needed.append(track.captures if track.record else None)
-        done = [k for k in needed if k is not None]
-        out.append({"rows": rows, "chunk": chunk, "burst": s.burst, "id_decode_share": ok / captures,
-                    "wrong_frames": wrong,
-                    "record_captures_p50": float(np.percentile(done, 50)) if done else None,
-                    "record_captures_p95": float(np.percentile(done, 95)) if done else None,
-                    "record_trials": len(needed), "record_not_assembled_in_400_captures": needed.count(None),
-                    "row_rate_limit_bits": rows // 4})
+    for label, t_row, t_exp, change, noise in tqdm(CONDITIONS, desc="S4 conditions"):
+        s = SITE
+        for key, value in change.items():
+            s = s.with_value(key, value)
+        w = reference_waveform(s)
+        rs = _shutter(t_row, t_exp, noise)
+        rng = np.random.default_rng(seed)
+        for rows in ROWS:
+            old = new = wrong = bits = 0
+            for _ in range(captures):
+                a, b = _decode(rs, w, s, rows, rng)
+                old += s.id in a.beacon_ids
+                new += s.id in b.beacon_ids
+                wrong += _wrong(a, s) + _wrong(b, s)
+                bits += _payload_bits(b)
+            out.append({"condition": label, "rows": rows, "rows_per_chip": round(rs.rows_per_chip(s.rate), 3),
+                        "t_row_us": t_row * 1e6, "t_exp_us": t_exp * 1e6, "rate": s.rate, "dim": s.dim,
+                        "noise_scale": noise, "burst": s.burst, "chunk": s.chunk, "captures": captures,
+                        "threshold_id_share": old / captures, "id_share": new / captures, "wrong_frames": wrong,
+                        "payload_bits_per_capture": round(bits / captures, 1), "row_rate_limit_bits": rows // 2,
+                        "share_of_row_rate_limit": round(bits / captures / (rows // 2), 3)})
     return out
+
+
+def s4_records(trials: int, seed: int, max_captures: int) -> list[dict]:
+    """Captures to the whole record (p50, p95) with the capture's timing, S2 camera, two schedules."""
+    out = []
+    for change, all_rows in (({}, (300, 400, 600)), ({"burst": 1, "chunk": 8}, (400, 600))):
+        s = SITE
+        for key, value in change.items():
+            s = s.with_value(key, value)
+        w = reference_waveform(s)
+        rs = _shutter(10e-6, 10e-6, 1.0)
+        rng = np.random.default_rng(seed)
+        for rows in tqdm(all_rows, desc=f"S4 records {change or 'default'}"):
+            needed, wrong = [], 0
+            for _ in range(trials):
+                track = LuminaireTrack()
+                while track.record is None and track.captures < max_captures:
+                    track.add(_decode(rs, w, s, rows, rng)[1])
+                wrong += track.record is not None and track.record != s.record()
+                wrong += track.luminaire_id not in (None, s.id)
+                needed.append(track.captures if track.record else None)
+            done = [k for k in needed if k is not None]
+            out.append({"rows": rows, "burst": s.burst, "chunk": s.chunk, "trials": trials,
+                        "record_captures_p50": float(np.percentile(done, 50)) if done else None,
+                        "record_captures_p95": float(np.percentile(done, 95)) if done else None,
+                        f"not_assembled_in_{max_captures}_captures": needed.count(None),
+                        "wrong_records_or_ids": int(wrong)})
+    return out
+
+
+def cyclic_false_accepts(luminaires: int, seed: int) -> dict:
+    """Windows of random luminaires' exact chip cycles that cut a short beacon's body: cyclic beacons found.
+
+    Only a window ending inside a short beacon's body can give a cyclic beacon (`cyclic_beacons` completes
+    cut bodies only), so those are the windows tried: every start, lengths 60-200 chips.
+    """
+    rng = np.random.default_rng(seed)
+    windows = cut = wrong = right = 0
+    for _ in tqdm(range(luminaires), desc="cyclic beacons, exact chips"):
+        s = _random_site(rng)
+        chips = cycle_chips(s)
+        n = len(chips)
+        stream = chips * 3
+        sfds = [i + n for i, short in find_delimiters(chips) if short]
+        for length in (60, 70, 84, 100, 140, 200):
+            for sfd in sfds:
+                for end in range(sfd + 8, sfd + 56):
+                    window = stream[end - length : end]
+                    found = cyclic_beacons(window)
+                    windows += 1
+                    cut += bool(found)
+                    right += sum(f.luminaire_id == s.id for f in found)
+                    wrong += sum(f.luminaire_id != s.id for f in found)
+    return {"luminaires": luminaires, "windows_cutting_a_beacon": windows, "windows_with_cyclic_beacons": cut,
+            "cyclic_beacons_right": right, "cyclic_beacons_wrong": wrong}
+
+
+def _random_site(rng: np.random.Generator) -> Settings:
+    def coord() -> int:
+        return int(rng.integers(-9999, 9999))
+
+    return Settings(id=int(rng.integers(1, 65535)), gx=coord(), gy=coord(), mx=coord(), my=coord(),
+                    burst=int(rng.integers(1, 9)), chunk=int(rng.integers(1, 9)))
+
+
+def stitch_false_accepts(luminaires: int, windows: int, seed: int) -> dict:
+    """Random luminaires' chip cycles seen through random windows (90-300 chips, chips flipped at 0 or 1 %):
+    fragments joined across windows and records assembled, right and wrong."""
+    rng = np.random.default_rng(seed)
+    joined = joined_wrong = records = records_wrong = 0
+    for k in tqdm(range(luminaires), desc="stitched fragments, exact chips"):
+        s = _random_site(rng)
+        record = s.record().pack()
+        chips = np.array(cycle_chips(s), dtype=np.uint8)
+        stream = np.concatenate([chips, chips])
+        flip = 0.01 if k % 2 else 0.0
+        track = LuminaireTrack()
+        for _ in range(windows):
+            start, length = int(rng.integers(0, chips.size)), int(rng.integers(90, 300))
+            window = stream[start : start + length] ^ (rng.random(length) < flip)
+            for f in track.stitcher.add(window.tolist()):
+                joined += 1
+                offset = f.payload[0] & 0x1F
+                joined_wrong += record[offset : offset + len(f.payload) - 1] != f.payload[1:]
+                got = track.assembler.add(f.payload)
+                if got is not None:
+                    records += 1
+                    records_wrong += got != s.record()
+                    track.assembler = type(track.assembler)()
+    return {"luminaires": luminaires, "windows": luminaires * windows, "fragments_joined": joined,
+            "fragments_joined_wrong": joined_wrong, "records_from_joined_fragments": records,
+            "records_wrong": records_wrong}
+
+
+def schedule_ceiling(step: int = 5) -> list[dict]:
+    """Share of windows of W exact chips (every `step`-th start on the cycle) that hold the ID: the most any
+    receiver gets from one capture of W chips on this schedule (W = rows spanned / rows per chip)."""
+    out = []
+    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1)):
+        s = SITE.with_value("burst", burst).with_value("chunk", chunk)
+        chips = cycle_chips(s)
+        stream = chips * 2
+        for length in (50, 60, 70, 76, 84, 100, 116, 140, 200, 300):
+            starts = range(0, len(chips), step)
+            hit = sum(any(f.luminaire_id == s.id for f in decode_chips(w) + cyclic_beacons(w))
+                      for w in (stream[a : a + length] for a in starts))
+            out.append({"burst": burst, "chunk": chunk, "window_chips": length, "id_share": round(hit / len(starts), 3),
+                        "rows_at_2_rows_per_chip": 2 * length, "rows_at_1.2_rows_per_chip": round(1.2 * length)})
+    return out
+
+
+def noise_captures(captures: int, seed: int) -> dict:
+    """Rows of noise alone (no luminaire's modulation) through the decoder with timing: frames accepted."""
+    rng = np.random.default_rng(seed)
+    accepted = 0
+    for _ in range(captures):
+        rows = int(rng.integers(60, 600))
+        y = 100 + rng.normal(0, rng.uniform(1, 40), rows)
+        accepted += len(decode_rows(y, 2.0, t_exp_s=10e-6, t_row_s=10e-6, t_start_s=0.0).frames)
+    return {"captures": captures, "frames_accepted": accepted}
+
+
+def plot_id_share(grid: list[dict], path: Path) -> None:
+    """Share of single captures whose ID decodes against rows spanned, one curve per condition."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for label, *_ in CONDITIONS:
+        cells = [c for c in grid if c["condition"] == label]
+        line, = ax.plot([c["rows"] for c in cells], [c["id_share"] for c in cells], marker="o", ms=3, label=label)
+        if label == CONDITIONS[0][0]:
+            ax.plot([c["rows"] for c in cells], [c["threshold_id_share"] for c in cells], ls="--",
+                    color=line.get_color(), label=label + " (threshold decoder)")
+    ax.set_xlabel("rows spanned by the luminaire")
+    ax.set_ylabel("share of single captures with the ID")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6.5)
+    ax.set_title("S4: ID from one capture (50 000 chips/s unless noted; shared 2-core machine)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def main() -> None:
     """Run and write the JSON."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--streams", type=int, default=1_000_000)
-    parser.add_argument("--captures", type=int, default=400)
+    parser.add_argument("--captures", type=int, default=40, help="captures per S4 cell")
+    parser.add_argument("--record-trials", type=int, default=6)
+    parser.add_argument("--luminaires", type=int, default=400, help="random luminaires for cyclic beacons")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     t = time.perf_counter()
@@ -65,11 +266,16 @@ def main() -> None:
     corrupted = [corrupted_frames(ShortBeacon(17).chips() * 2, 20000, p, seed=args.seed) for p in (0.005, 0.02)]
     corrupted += [corrupted_frames(LongFrame(1, b"\x84\x01\x02\x03\x04").chips() * 2, 20000, 0.01)]
     result = {"machine": "shared 2-core", "random_streams": random, "corrupted_frames": corrupted,
-              "s4_rows": s4_rows_grid(args.captures, args.seed, 4) + s4_rows_grid(args.captures, args.seed, 2),
-              "camera": {"t_row_us": 10, "t_exp_us": 10, "chip_rate": 50000},
+              "s4_id": s4_id_grid(args.captures, args.seed),
+              "s4_records": s4_records(args.record_trials, args.seed, 250),
+              "cyclic_exact_chips": cyclic_false_accepts(args.luminaires, args.seed),
+              "stitch_exact_chips": stitch_false_accepts(args.luminaires // 2, 500, args.seed),
+              "noise_captures": noise_captures(500, args.seed),
+              "schedule_ceiling_exact_chips": schedule_ceiling(),
               "seconds": round(time.perf_counter() - t, 1)}
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "protocol.json").write_text(json.dumps(result, indent=1) + "\n")
+    plot_id_share(result["s4_id"], RESULTS / "s4_id_share.png")
     print(json.dumps(result, indent=1))
 
 

@@ -24,6 +24,7 @@ MEMORY = 3  # chips of trellis state: a row may overlap MEMORY + 1 chips
 MAX_RUN = 3  # longest run of equal chips on the light (the delimiters' code violation)
 PULSE_SHAPES = ((0.2, 0.0), (0.6, 0.0), (1.0, 0.0), (1.0, 0.4), (1.0, 0.8))  # (w_on, w_off) / chip: dim 10..90 %
 PHASES = 8  # chip phases tried per shape
+KEEP_HYPOTHESES = 16  # of the first pass, refined by the second
 CLOCK_TOLERANCE = 0.03  # SPEC §1.2
 
 
@@ -175,7 +176,11 @@ def detect_chips(rows: np.ndarray, rows_per_chip: float, exposure_rows: float) -
     grid = np.array([(r, p, s) for r in range(rhos.size) for p in range(PHASES) for s in range(len(shapes))])
     rho = rhos[grid[:, 0]]
     tau0 = -rho * grid[:, 1] / PHASES
-    chips, res, a, b = _detect(y, ok, exposure_rows, rho, tau0, shapes[grid[:, 2], 0], shapes[grid[:, 2], 1])
+    w_on_all, w_off_all = shapes[grid[:, 2], 0], shapes[grid[:, 2], 1]
+    _, res, _, b = _detect(y, ok, exposure_rows, rho, tau0, w_on_all, w_off_all, passes=1)
+    keep = np.argsort(np.where(b > 0, res, np.inf))[:KEEP_HYPOTHESES]  # the second pass on the likeliest only
+    grid, rho, tau0 = grid[keep], rho[keep], tau0[keep]
+    chips, res, a, b = _detect(y, ok, exposure_rows, rho, tau0, w_on_all[keep], w_off_all[keep])
     best = int(np.argmin(np.where(b > 0, res, np.inf)))
     if not b[best] > 0:
         return None
