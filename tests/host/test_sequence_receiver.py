@@ -75,6 +75,7 @@ def test_nan_rows_are_ignored_and_noise_gives_nothing():
     assert est is not None and {f.luminaire_id for f in decode_chips(list(est.chips))} >= {17}
     assert decode_rows(rows, 2.0, t_exp_s=10e-6, t_row_s=10e-6).beacon_ids == {17}
     assert decode_rows(np.full(200, np.nan), 2.0, t_exp_s=10e-6, t_row_s=10e-6).frames == ()
+    assert detect_chips(rows, 2.0, 667.0) is None  # the geometry exposure (6.67 ms): rows average 333 chips
     for _ in range(20):
         noise = 100 + rng.normal(0, 20, 300)
         assert decode_rows(noise, 2.0, t_exp_s=10e-6, t_row_s=10e-6, t_start_s=0.0).frames == ()

@@ -168,7 +168,9 @@ def detect_chips(rows: np.ndarray, rows_per_chip: float, exposure_rows: float) -
     """The most likely chip sequence under the exposure model, or None when rows carry no usable signal."""
     y = np.asarray(rows, dtype=float)
     ok = np.isfinite(y)
-    if ok.sum() < 8 or not rows_per_chip >= 0.5 or not exposure_rows > 0 or np.ptp(y[ok]) <= 1e-9:
+    if ok.sum() < 8 or not rows_per_chip >= 0.5 or not 0 < exposure_rows <= (MEMORY + 1) * rows_per_chip:
+        return None  # too few rows, chips unresolvable, or each row averages more chips than the trellis holds
+    if np.ptp(y[ok]) <= 1e-9:
         return None
     y = np.where(ok, y, 0.0)
     rhos = np.unique(np.append(clock_candidates(y, ok, rows_per_chip), rows_per_chip))
