@@ -235,9 +235,11 @@ def plot_id_share(grid: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    for label, *_ in CONDITIONS:
+    colours = plt.cm.tab20(np.linspace(0, 1, len(CONDITIONS)))
+    for (label, *_), colour in zip(CONDITIONS, colours, strict=True):
         cells = [c for c in grid if c["condition"] == label]
-        line, = ax.plot([c["rows"] for c in cells], [c["id_share"] for c in cells], marker="o", ms=3, label=label)
+        line, = ax.plot([c["rows"] for c in cells], [c["id_share"] for c in cells], marker="o", ms=3, label=label,
+                        color=colour)
         if label == CONDITIONS[0][0]:
             ax.plot([c["rows"] for c in cells], [c["threshold_id_share"] for c in cells], ls="--",
                     color=line.get_color(), label=label + " (threshold decoder)")
