@@ -31,7 +31,12 @@ from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
 from arclight.receiver.image.load import LoadedImage, load_image  # noqa: E402
-from arclight.receiver.image.pipeline import Capture, ImageReceiver, identify_frequencies  # noqa: E402
+from arclight.receiver.image.pipeline import (  # noqa: E402
+    Capture,
+    ImageReceiver,
+    ReceiverParams,
+    identify_frequencies,
+)
 from arclight.studies.sites import map_from_settings  # noqa: E402
 
 cv2.setNumThreads(1)
@@ -224,15 +229,20 @@ def bench_timing() -> dict:
             scene = Scene(tuple(SceneLuminaire(g, transmission_waveform(s)) for g, s in
                                 zip(lm.luminaires.values(), s1_site(), strict=True)))
             R, t = sample.R_c_w, sample.t_c_w
-        ts, tr = [], []
+        ts, tr, tk = [], [], []
+        tracked = ImageReceiver(ReceiverParams(sequence_detector=False))
         for k in range(10):
             t0 = time.perf_counter()
             r = render(cam, scene, R, t, Exposure(k / 30, 10e-6), rng)
             t1 = time.perf_counter()
             _receive(cam, [r])
-            tr.append(time.perf_counter() - t1)
+            t2 = time.perf_counter()
+            _receive(cam, [r], tracked)
+            tr.append(t2 - t1)
+            tk.append(time.perf_counter() - t2)
             ts.append(t1 - t0)
-        out[name] = {"decode_ms_median": round(1e3 * float(np.median(tr)), 2),
+        out[name] = {"decode_ms_median_new_luminaires": round(1e3 * float(np.median(tr)), 2),
+                     "decode_ms_median_known_luminaires": round(1e3 * float(np.median(tk)), 2),
                      "render_ms_median": round(1e3 * float(np.median(ts)), 2)}
     # a 33 MP phone JPEG (7680 x 4320) with the S5 lamps
     cam = preset("s5").scaled(7680, 4320)
@@ -289,7 +299,7 @@ def _false_chunk(args: tuple[int, int]) -> dict:
             x += 100 * ((t * rng.uniform(500, 20000)) % 1 < rng.uniform(0.2, 0.8))
         dec = decode_fringes(x, shutter)
         counts[kind] += 1
-        frames[kind] += 0 if dec is None else len(dec.frames)
+        frames[kind] += len(dec.frames)
     return {"captures": counts, "frames_accepted": frames}
 
 

@@ -35,7 +35,7 @@ from arclight.protocol.settings import Settings
 from arclight.receiver.image.load import LoadedImage
 from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
-LIGHT_SECONDS = 0.35  # pins recorded per luminaire: more than three 100 ms pattern periods (SPEC §5.2)
+LIGHT_SECONDS = 0.35  # pins recorded per luminaire (whole schedule cycles): over three 100 ms pattern periods
 
 SITE_CENTRES_MM = ((2000, 2000, 3000), (6000, 2000, 3000), (2000, 4000, 3000), (6000, 4000, 3000))
 
@@ -47,7 +47,7 @@ class LoopbackError(RuntimeError):
 def site(radius_mm: int = 150, dim: int = 50) -> list[Settings]:
     """The demo site: S1's four luminaires, IDs 101..104, marks towards world +y."""
     return [Settings(id=101 + k, gx=x, gy=y, gz=z, mx=x, my=y + radius_mm, mz=z, radius=radius_mm, dim=dim,
-                     chunk=2, burst=1)
+                     chunk=4, burst=1)
             for k, (x, y, z) in enumerate(SITE_CENTRES_MM)]
 
 
@@ -168,7 +168,8 @@ def record_light(sent: list[Settings], firmware: str, tmp: Path) -> tuple[list, 
     transcripts, banners, waves = [], [], {}
     for s in sent:
         eeprom = tmp / f"eeprom-{s.id}.bin"
-        n = max(len(cycle_chips(s)), int(LIGHT_SECONDS * s.rate))
+        cycle = len(cycle_chips(s))
+        n = cycle * max(1, int(np.ceil(LIGHT_SECONDS * s.rate / cycle)))  # whole cycles: no seam in the data
         if firmware == "sim":
             board = SimLuminaire(eeprom)
             transcripts.append(board.provision(s))
@@ -198,7 +199,7 @@ def _all_records(rx: ImageReceiver) -> bool:
     return bool(rx.tracks) and all(tr.record is not None for tr in rx.tracks)
 
 
-def run_loopback(seed: int = 1, max_captures: int = 24, firmware: str = "sim",
+def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
                  save_dir: Path | None = None) -> LoopbackResult:
     """Run the whole chain once; raises LoopbackError when a stage cannot run."""
     rng = np.random.default_rng(seed)

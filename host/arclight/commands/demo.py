@@ -17,7 +17,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--firmware", choices=("sim", "native"), default="sim",
                         help="sim: the real ELF on the simulated board (default); native: its portable code built "
                         "for the host")
-    parser.add_argument("--max-captures", type=int, default=24, help="captures before giving up (default 24)")
+    parser.add_argument("--max-captures", type=int, default=48, help="captures before giving up (default 48)")
     parser.add_argument("--save", type=Path, default=None, metavar="DIR",
                         help="write the captures, their sidecars and a PNG with the decoded overlay into DIR")
     parser.add_argument("--json", action="store_true", help="machine-readable output")

@@ -78,7 +78,8 @@ def transmission_waveform(s: Settings, duration_s: float = 1.0) -> Waveform:
 
     Longer than one schedule cycle on purpose: the space-time patterns (SPEC §5.2) switch every `period` ms,
     which one cycle of the schedule does not show."""
-    n = max(int(round(duration_s * F_CPU / chip_period(s.rate))), len(cycle_chips(s)))
+    cycle = len(cycle_chips(s))
+    n = cycle * max(1, int(np.ceil(duration_s * F_CPU / chip_period(s.rate) / cycle)))  # whole cycles
     return Waveform.from_edges(vpa_edges(s, n), period_cycles=n * chip_period(s.rate), origin=0)
 
 

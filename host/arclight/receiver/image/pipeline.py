@@ -101,6 +101,7 @@ class ReceiverParams:
     chip_rates: tuple[float, ...] = ()  # empty: SPEC's default rate, then the run-length estimate
     rim_rays: int = 180
     max_long_captures: int = 4  # rim points pooled from at most this many long exposures
+    sequence_detector: bool = True  # while a luminaire's ID or record is missing (receiver.sequence)
     max_fringe_crops: int = 3  # fringe crops kept per track for the frequency and fringe-only rims
 
 
@@ -151,11 +152,10 @@ class ImageReceiver:
         tr.short_captures += 1
         tr.rows = max(tr.rows, len(rows))
         tr.rows_per_chip = 1.0 / (DEFAULT_CHIP_RATE * cam.shutter.row_time_s)
-        best = decode_fringes(level, cam.shutter, self.params.chip_rates)
-        if best is not None:
-            tr.fringe.add(best)
-        else:
-            tr.fringe.captures += 1
+        t_start = float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0]) if len(rows) else None
+        # the sequence detector (costly) only while the luminaire still lacks its ID or record
+        sequence = self.params.sequence_detector and (tr.record is None or tr.beacon_id is None)
+        tr.fringe.add(decode_fringes(level, cam.shutter, self.params.chip_rates, t_start, sequence))
         if len(tr.fringe_crops) < self.params.max_fringe_crops:  # for the frequency and the rim, if needed
             full = np.full(crop.pixels.shape[0], np.nan)
             full[sig.rows - crop.y0] = sig.level
@@ -227,19 +227,29 @@ class ImageReceiver:
         return Observations(self.camera.intrinsics, tuple(lobs), pixel_sigma_px=max(sig, 0.05)), report
 
 
-def decode_fringes(level: np.ndarray, shutter: Shutter, chip_rates: tuple[float, ...] = ()) -> CaptureDecode | None:
-    """One region's row signal -> the decode with most frames over the chip clocks and equalisers tried
-    (plain, chip-matched, duty-balanced), or None. Every frame passed its CRC; records pass theirs later."""
-    best = None
-    for rpc in candidate_rows_per_chip(shutter, level, chip_rates):
-        for signal, spc in ((level, rpc), (chip_matched(level, rpc, shutter), rpc),
-                            (duty_balanced(level, 4), 4 * rpc)):
-            if signal is None:
-                continue
-            dec = decode_rows(signal, spc)
-            if dec.frames and (best is None or len(dec.frames) > len(best.frames)):
-                best = dec
-    return best
+def decode_fringes(level: np.ndarray, shutter: Shutter, chip_rates: tuple[float, ...] = (),
+                   t_start_s: float | None = None, sequence: bool = True) -> CaptureDecode:
+    """One region's row signal -> its frames over the chip clocks and equalisers tried: the 1-D receiver with
+    the exposure's timing (threshold and, with `sequence`, the sequence detector, whose chips feed the track's
+    fragment stitcher), then the chip-matched and duty-balanced signals. Every frame passed its CRC."""
+    rpcs = candidate_rows_per_chip(shutter, level, chip_rates)
+    if sequence:
+        timed = decode_rows(level, rpcs[0], t_exp_s=shutter.exposure_s, t_row_s=shutter.row_time_s,
+                            t_start_s=t_start_s)
+    else:
+        timed = decode_rows(level, rpcs[0])
+    frames = list(timed.frames)
+    for k, rpc in enumerate(rpcs):
+        tries = [(chip_matched(level, rpc, shutter), rpc), (duty_balanced(level, 4), 4 * rpc)]
+        if k > 0:
+            tries.insert(0, (level, rpc))
+        for signal, spc in tries:
+            if signal is not None:
+                frames += decode_rows(signal, spc).frames
+    seen: dict = {}
+    for f in frames:
+        seen.setdefault((f.frame_type, f.payload, f.short), f)
+    return replace(timed, frames=tuple(seen.values()))
 
 
 @dataclass(frozen=True)
