@@ -18,6 +18,7 @@ STUDIES = {
     "arcs": "S1: CDF for semicircles, superior arcs, circle+semicircle, two circles (paper Fig. 11)",
     "crb": "S1: ML RMSE against the Cramer-Rao bound on six fixed configurations",
     "s3": "S3: GOPA Table II cases, published and arclight (observation level)",
+    "integrity": "S1 with one luminaire's map entry moved 0-100 cm: detection, exclusion, protection levels",
 }
 
 
@@ -140,6 +141,14 @@ def run(args: argparse.Namespace) -> int:
         out["results"] = {f"config{r['index']}": r for r in rows}
         out["realisations"] = args.realisations
         out["max_ratio"] = max(r["ratio"] for r in rows)
+    elif args.name == "integrity":
+        from arclight.studies import integrity
+
+        out["results"] = integrity.run_study(args.samples, args.seed, args.jobs, progress)
+        out["targets"] = integrity.targets(out["results"])
+        if args.out is not None:
+            pngs.append(args.out / "integrity.png")
+            integrity.plot(out["results"], pngs[-1])
     else:
         from arclight.studies import s3
 
@@ -161,7 +170,9 @@ def run(args: argparse.Namespace) -> int:
             pngs.append(p)
     out["wall_s"] = time.perf_counter() - t0
     printable = {k: {kk: vv for kk, vv in v.items() if kk not in ("cdf", "scene")} for k, v in out["results"].items()}
-    if args.name == "crb":
+    if args.name == "integrity":
+        print(integrity.table(out["results"]) + f"\ntargets: {out['targets']['met']}")
+    elif args.name == "crb":
         for k, r in printable.items():
             print(
                 f"{k}: rmse {r['rmse_cm']:.3f} cm  crb {r['crb_cm']:.3f} cm  ratio {r['ratio']:.3f}"

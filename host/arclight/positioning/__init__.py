@@ -2,7 +2,9 @@
 arclight's maximum-likelihood estimator, all on the observation dataclasses of `observations`.
 
 `ALGORITHMS` maps a name (as given to `arclight locate --algorithm`) to its module path and function;
-`locate(name, obs, lum_map)` runs one. Modules are imported lazily.
+`locate(name, obs, lum_map)` runs one; `locate_checked(name, obs, lum_map)` runs it with integrity
+monitoring (consistency tests, exclusion of a faulty luminaire, protection levels: `integrity`). Modules
+are imported lazily.
 """
 
 from __future__ import annotations
@@ -37,3 +39,11 @@ def get_algorithm(name: str) -> Callable[[Observations, LuminaireMap], Fix]:
 def locate(name: str, obs: Observations, lum_map: LuminaireMap) -> Fix:
     """Run the algorithm `name` on the observations."""
     return get_algorithm(name)(obs, lum_map)
+
+
+def locate_checked(name: str, obs: Observations, lum_map: LuminaireMap, params: object = None) -> Fix:
+    """Run the algorithm `name` with integrity monitoring; the Fix carries `integrity` (see
+    `arclight.positioning.integrity`), a refused fix has no pose and says which luminaires disagree."""
+    from arclight.positioning import integrity
+
+    return integrity.locate_checked(name, obs, lum_map, params or integrity.IntegrityParams())

@@ -1,5 +1,6 @@
 """Baseline: Luxapose-style angle of arrival. Each lamp is a point (its projected centre G' when given,
-else the ellipse centre, eq. 24); the pose is the least-squares fit of those directions to the lamps' map
+else its blob centroid, else the ellipse centre of its outline, eq. 24), so point lamps with a centroid
+only (no outline, no radius in the map) work; the pose is the least-squares fit of those directions to the lamps' map
 positions (SQPnP start, Levenberg-Marquardt refinement). Needs three lamps, as Luxapose does."""
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ import time
 import numpy as np
 
 from arclight.geometry.conics import ConicFitError, ellipse_centre, fit_conic
-from arclight.positioning.common import NoFixError, check_fix, usable
+from arclight.positioning.common import NoFixError, check_fix
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import Fix, Observations, no_fix
 from arclight.positioning.pnp import pose_from_points
@@ -21,10 +22,14 @@ def solve(obs: Observations, lum_map: LuminaireMap) -> Fix:
     """AoA fix from three or more lamp centres."""
     t0 = time.perf_counter()
     world, pix, ids = [], [], []
-    for lo, lum in usable(obs, lum_map):
-        if "G" in lo.points_px:
-            c = lo.points_px["G"]
-        else:
+    for lo in obs.luminaires:
+        if lo.id not in lum_map or lo.id in ids:
+            continue  # unknown, or an ID seen twice (which of the two is it?)
+        lum = lum_map[lo.id]
+        c = lo.centre_px()
+        if c is None:
+            if len(lo.contour_px) < 5:
+                continue
             try:
                 c = ellipse_centre(fit_conic(lo.contour_px))
             except ConicFitError:
@@ -33,7 +38,9 @@ def solve(obs: Observations, lum_map: LuminaireMap) -> Fix:
         pix.append(c)
         ids.append(lo.id)
     if len(world) < 3:
-        return no_fix(NAME, f"angle of arrival needs three lamps, got {len(world)}")
+        return no_fix(
+            NAME, f"angle of arrival needs three lamps with a centre (G', a centroid or an outline), got {len(world)}"
+        )
     world = np.array(world)
     lum = lum_map[ids[0]]
     if np.linalg.matrix_rank(world[1:] - world[0], tol=1e-6) < 2:

@@ -36,7 +36,7 @@ def usable(
     better conditioned images."""
     out = []
     for lo in obs.luminaires:
-        if lo.id in lum_map and len(lo.contour_px) >= min_points:
+        if lo.id in lum_map and len(lo.contour_px) >= min_points and not lum_map[lo.id].is_point:
             out.append((lo, lum_map[lo.id]))
     out.sort(key=lambda p: (-len(p[0].contour_px), -_extent(p[0].contour_px)))
     return out

@@ -270,6 +270,9 @@ def solve_ml(
     sol = least_squares(fun, np.zeros(6), method="lm", x_scale=np.full(6, 1e-2))
     R = rotvec_to_matrix(sol.x[:3]) @ R0
     t = tt0 + sol.x[3:]
+    for lid in ids:  # lit side: the camera below each landmark, every LED in front of the camera
+        if (t - lum_map[lid].centre_m) @ lum_map[lid].normal <= 0 or np.any(((world - t) @ R)[:, 2] <= 0):
+            return no_fix("gopa-ml", f"landmark {lid}: the solution puts the camera behind it (mirror solution)")
     try:
         cov = np.linalg.inv(sol.jac.T @ sol.jac)
     except np.linalg.LinAlgError:

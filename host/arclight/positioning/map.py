@@ -2,19 +2,23 @@
 
 JSON form (`arclight.map/1`):
     {"schema": "arclight.map/1",
-     "luminaires": [{"id": "L1", "centre_m": [x, y, z], "radius_m": 0.15,
+     "luminaires": [{"id": "L1", "centre_m": [x, y, z],  # id: a string or an integer (layout IDs)
+                     "radius_m": 0.15,                # optional: leave out for a point lamp (AoA only)
                      "normal": [0, 0, -1],            # optional, unit, facing the room (default down)
                      "mark_m": [x, y, z],             # optional, default centre + radius * (0, 1, 0)
                      "points_m": {"name": [x, y, z]},  # optional named points, e.g. GOPA LEDs
-                     "code": "RRRGBB..."              # optional GOPA colour code (row-major)
+                     "code": "RRRGBB...",             # optional GOPA colour code (row-major)
+                     "freq_hz": 2500                  # optional: frequency-beacon lamp (SPEC 5.3)
                     }]}
 Every circular luminaire also gets the named points G (centre), M (mark) and N, P, Q (rim at 90, 180, 270
-degrees from M, counter-clockwise seen from the room), which observations may refer to.
+degrees from M, counter-clockwise seen from the room), which observations may refer to; a point lamp
+(no radius) has only G.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -28,15 +32,22 @@ class MapError(ValueError):
 
 @dataclass(frozen=True)
 class Luminaire:
-    """One luminaire: centre G, mark M (on the rim), radius and normal, in world metres."""
+    """One luminaire: centre G, mark M (on the rim), radius and normal, in world metres; radius 0 is a point
+    lamp (seen as a centroid only)."""
 
     id: str
     centre_m: np.ndarray
-    radius_m: float
+    radius_m: float = 0.0
     normal: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
     mark_m: np.ndarray | None = None
     extra_points_m: dict[str, np.ndarray] = field(default_factory=dict)
     code: str | None = None  # GOPA colour code, row-major, e.g. "RRRGBG..." (first row = red header)
+    freq_hz: float | None = None  # frequency-beacon lamp: its square-wave frequency (SPEC 5.3)
+
+    @property
+    def is_point(self) -> bool:
+        """A point lamp: no radius, so no outline to fit (AoA from its centroid only)."""
+        return not self.radius_m > 0
 
     @property
     def mark(self) -> np.ndarray:
@@ -68,10 +79,15 @@ class Luminaire:
     def points(self) -> dict[str, np.ndarray]:
         """All named points of this luminaire (world, m)."""
         p = {"G": np.asarray(self.centre_m, dtype=float)}
-        for name, ang in (("M", 0.0), ("N", np.pi / 2), ("P", np.pi), ("Q", 1.5 * np.pi)):
+        for name, ang in () if self.is_point else (("M", 0.0), ("N", np.pi / 2), ("P", np.pi), ("Q", 1.5 * np.pi)):
             p[name] = self.rim(np.array(ang))
         p.update(self.extra_points_m)
         return p
+
+
+def _key(key: object) -> str:
+    """Luminaire IDs are strings here; integer IDs (as in layouts and records) are accepted."""
+    return str(key) if isinstance(key, int) and not isinstance(key, bool) else key  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -80,11 +96,19 @@ class LuminaireMap:
 
     luminaires: dict[str, Luminaire]
 
-    def __getitem__(self, key: str) -> Luminaire:
-        return self.luminaires[key]
+    def __getitem__(self, key: str | int) -> Luminaire:
+        return self.luminaires[_key(key)]
 
     def __contains__(self, key: object) -> bool:
-        return key in self.luminaires
+        return _key(key) in self.luminaires
+
+    def by_frequency(self, freq_hz: float, rel_tol: float = 0.01) -> Luminaire | None:
+        """The frequency-beacon lamp whose `freq_hz` is nearest to a measured frequency, if within rel_tol."""
+        lamps = [lum for lum in self.luminaires.values() if lum.freq_hz is not None]
+        if not lamps:
+            return None
+        best = min(lamps, key=lambda lum: abs(lum.freq_hz - freq_hz))
+        return best if abs(best.freq_hz - freq_hz) <= rel_tol * best.freq_hz else None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (`arclight.map/1`)."""
@@ -93,9 +117,12 @@ class LuminaireMap:
             d = {
                 "id": lum.id,
                 "centre_m": list(map(float, lum.centre_m)),
-                "radius_m": float(lum.radius_m),
                 "normal": list(map(float, lum.normal)),
             }
+            if not lum.is_point:
+                d["radius_m"] = float(lum.radius_m)
+            if lum.freq_hz is not None:
+                d["freq_hz"] = float(lum.freq_hz)
             if lum.mark_m is not None:
                 d["mark_m"] = list(map(float, lum.mark_m))
             if lum.code is not None:
@@ -106,9 +133,19 @@ class LuminaireMap:
         return {"schema": "arclight.map/1", "luminaires": out}
 
 
+def finite_number(x: object) -> bool:
+    """A finite JSON number (not a bool, not NaN or Infinity)."""
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
 def _vec(obj: object, where: str, n: int = 3) -> np.ndarray:
-    if not isinstance(obj, list) or len(obj) != n or not all(isinstance(x, (int, float)) for x in obj):
-        raise MapError(f"{where}: expected a list of {n} numbers")
+    if not isinstance(obj, list) or len(obj) != n or not all(finite_number(x) for x in obj):
+        raise MapError(f"{where}: expected a list of {n} finite numbers")
     return np.asarray(obj, dtype=float)
 
 
@@ -126,15 +163,18 @@ def map_from_dict(d: object) -> LuminaireMap:
         w = f"luminaires[{i}]"
         if not isinstance(item, dict):
             raise MapError(f"{w}: expected an object")
-        lid = item.get("id")
+        lid = _key(item.get("id"))
         if not isinstance(lid, str) or not lid:
-            raise MapError(f"{w}.id: expected a non-empty string")
+            raise MapError(f"{w}.id: expected a non-empty string or an integer")
         if lid in out:
             raise MapError(f"{w}.id: duplicate id {lid!r}")
         centre = _vec(item.get("centre_m"), f"{w}.centre_m")
-        r = item.get("radius_m")
-        if not isinstance(r, (int, float)) or not r > 0:
-            raise MapError(f"{w}.radius_m: expected a positive number (metres)")
+        r = item.get("radius_m", 0.0)
+        if not finite_number(r) or ("radius_m" in item and not r > 0):
+            raise MapError(f"{w}.radius_m: expected a positive number (metres), or leave it out for a point lamp")
+        freq = item.get("freq_hz")
+        if freq is not None and not (finite_number(freq) and freq > 0):
+            raise MapError(f"{w}.freq_hz: expected a positive number (Hz)")
         normal = _vec(item.get("normal", [0, 0, -1]), f"{w}.normal")
         if np.linalg.norm(normal) < 1e-9:
             raise MapError(f"{w}.normal: must not be zero")
@@ -146,17 +186,34 @@ def map_from_dict(d: object) -> LuminaireMap:
         code = item.get("code")
         if code is not None and (not isinstance(code, str) or set(code) - set("RGB")):
             raise MapError(f"{w}.code: expected a string of R, G, B")
-        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code)
+        if mark is not None and r > 0 and np.linalg.norm(np.cross(mark - centre, normal)) < 1e-9:
+            raise MapError(f"{w}.mark_m: must be off the centre and not along the normal")
+        freq = float(freq) if freq is not None else None
+        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code, freq)
     return LuminaireMap(out)
 
 
 def load_map(path: str | Path) -> LuminaireMap:
     """Load a map JSON file; MapError names the bad field (or the JSON problem)."""
+    return map_from_dict(read_json(path, MapError))
+
+
+def read_json(path: str | Path, error: type[ValueError]) -> object:
+    """A JSON file's content; `error` with one line for a missing, unreadable, binary or non-UTF-8 file."""
     try:
-        d = json.loads(Path(path).read_text())
+        text = Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not a JSON text file (binary or not UTF-8 at byte {exc.start})") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror})") from None
+    if "\x00" in text:
+        raise error(f"{path}: not a JSON text file (binary: contains NUL bytes)")
+    try:
+        return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise MapError(f"{path}: not valid JSON ({exc})") from exc
-    return map_from_dict(d)
+        raise error(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise error(f"{path}: JSON nested too deeply") from None
 
 
 def s1_map(radius_m: float = 0.15) -> LuminaireMap:

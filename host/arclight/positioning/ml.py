@@ -7,7 +7,8 @@ distance, exact to O(sigma^2 / radius)). Named points contribute their reproject
 minimised by Levenberg-Marquardt over (rotation increment in world frame, camera position) from several
 closed-form starts (both normals of the best luminaire; the published V-PA fix when it exists); solutions
 that put the camera behind a luminaire (the mirror solution, which fits rims as well) or a luminaire behind
-the camera are rejected. Covariance: (J^T J)^-1 of the whitened residuals at the optimum.
+the camera are rejected. Covariance: (J^T J)^-1 of the whitened residuals at the optimum, scaled by
+chi2 / dof when the residual says the model is off (see `covariance_scale`).
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ class MLParams:
     max_refinements: int = 3  # phase 1: LM runs per start family (closed form, grid), best first
     published_start: bool = True  # also start from the published V-PA fix
     accept_sigmas: float = 5.0  # stop the multi-start once chi2/dof < 1 + accept_sigmas * sqrt(2 / dof)
+    model_check_p: float = 1e-3  # covariance scaled by chi2/dof when chi2 exceeds its 1 - p quantile
+    max_rms_px: float | None = None  # a fix's rms limit (default 8 sigma + 2 px); integrity sets it loose
 
 
 class Problem:
@@ -69,14 +72,17 @@ class Problem:
         self.sigma = obs.pixel_sigma_px
         U, V, N, G, r2, xs, ys, idx = [], [], [], [], [], [], [], []
         pts_w, pts_uv = [], []
+        self.contour_ids: list[str] = []  # luminaire of each contour group (rows in idx order)
+        self.point_keys: list[tuple[str, str]] = []  # (luminaire, point name) of each named point
         for lo in obs.luminaires:
             if lo.id not in ids:
                 continue
             lum = lum_map[lo.id]
-            contour = lo.contour_px
+            contour = lo.contour_px if not lum.is_point else lo.contour_px[:0]
             if max_points is not None and len(contour) > max_points:
                 contour = contour[:: int(np.ceil(len(contour) / max_points))]
             if len(contour):
+                self.contour_ids.append(lo.id)
                 u, v, _ = lum.axes
                 idx.append(np.full(len(contour), len(U)))
                 U.append(u)
@@ -88,10 +94,14 @@ class Problem:
                 ys.append(contour[:, 1])
             if use_points:
                 named = lum.points()
-                for k, uv in lo.points_px.items():
+                seen = dict(lo.points_px)
+                if not len(contour) and "G" not in seen and lo.centroid_px is not None:
+                    seen["G"] = lo.centroid_px  # a lamp seen as a blob only: its centroid images the centre
+                for k, uv in seen.items():
                     if k in named:
                         pts_w.append(named[k])
                         pts_uv.append(uv)
+                        self.point_keys.append((lo.id, k))
         self.object_space = False
         self._os: tuple | None = None
         self._cols: np.ndarray | None = None
@@ -268,9 +278,12 @@ def initial_poses(
                             pairs.append((pm - pg, fo.lum.mark - fo.lum.centre_m, 2.0))
                         except ConeError:
                             pass
+                if not all(np.all(np.isfinite(a)) and np.all(np.isfinite(b)) for a, b, _ in pairs):
+                    continue  # a degenerate circle solution (e.g. a near-line arc): no start from it
                 R = _wahba(pairs)
                 t = np.mean([fo.lum.centre_m - R @ s.centre_c for fo, s in chosen], axis=0)
-                starts.append((R, t))
+                if np.all(np.isfinite(t)):
+                    starts.append((R, t))
     return starts
 
 
@@ -556,6 +569,14 @@ def solve(
 
             fix = gopa.solve_ml(obs, lum_map)
             return replace(fix, algorithm=NAME, details={**fix.details, "via": "gopa-ml"})
+        lamps = sum(1 for lo in obs.luminaires if lo.id in lum_map and lo.centre_px() is not None)
+        if lamps >= 3 and not ids:  # point lamps (centroids only): the points' ML is the AoA fit
+            from dataclasses import replace
+
+            from arclight.positioning import aoa
+
+            fix = aoa.solve(obs, lum_map)
+            return replace(fix, algorithm=NAME, details={**fix.details, "via": "aoa"})
         missing = unknown_ids(obs, lum_map)
         extra = f" (not in the map: {', '.join(missing)})" if missing else ""
         return no_fix(NAME, f"need at least {params.min_luminaires} luminaires with contours, got {len(ids)}{extra}")
@@ -619,7 +640,8 @@ def solve(
             tried += 1
             try:
                 r_px = problem.residuals(R, t) * problem.sigma
-                rms = check_fix(obs, lum_map, R, t, ids, 8 * obs.pixel_sigma_px + 2.0, r_px)
+                limit = 8 * obs.pixel_sigma_px + 2.0 if params.max_rms_px is None else params.max_rms_px
+                rms = check_fix(obs, lum_map, R, t, ids, limit, r_px)
             except NoFixError as exc:
                 reasons.append(str(exc))
                 continue
@@ -631,10 +653,11 @@ def solve(
         return no_fix(NAME, "; ".join(sorted(set(reasons))), tuple(ids))
     R, t, cost, J, rms = best
     cov = None
+    scale = covariance_scale(cost, dof, params.model_check_p)
     try:
         info = J.T @ J
         # parameters were (rotvec increment, position): same ordering as the Fix covariance
-        cov = np.linalg.inv(info)
+        cov = scale * np.linalg.inv(info)
     except np.linalg.LinAlgError:
         pass
     return Fix(
@@ -645,5 +668,13 @@ def solve(
         tuple(ids),
         rms_px=rms,
         elapsed_ms=1e3 * (time.perf_counter() - t_start),
-        details={"cost": cost, "chi2_per_dof": cost / dof, "refinements": tried},
+        details={"cost": cost, "chi2_per_dof": cost / dof, "refinements": tried, "covariance_scale": scale},
     )
+
+
+def covariance_scale(chi2: float, dof: int, p: float = 1e-3) -> float:
+    """Factor for (J^T J)^-1: chi2 / dof when the fitted residual says the model is off (chi2 above its
+    1 - p quantile: the declared noise is too small or the outlines are not the map's circles), else 1."""
+    from scipy.special import chdtri
+
+    return float(chi2 / dof) if dof > 0 and chi2 > chdtri(dof, p) else 1.0

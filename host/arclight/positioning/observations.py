@@ -5,11 +5,13 @@ Observations JSON (`arclight.observations/1`), pixels in px, accelerations in m/
      "camera": {"width_px": 640, "height_px": 480, "fx_px": 500, "fy_px": 500, "cx_px": 320, "cy_px": 240},
      "pixel_sigma_px": 0.45,                 # optional: per-point noise standard deviation (default 1)
      "luminaires": [
-        {"id": "L1",                         # must be in the map
+        {"id": "L1",                         # must be in the map (a string, or an integer ID)
          "contour_px": [[u, v], ...],         # rim/arc points of the luminaire's outline (>= 5, or [])
          "complete": true,                    # optional: whole outline seen (else inferred from coverage)
-         "points_px": {"G": [u, v], "M": [u, v]}  # optional: named map points seen (G', M', LEDs)
-        }],
+         "points_px": {"G": [u, v], "M": [u, v]},  # optional: named map points seen (G', M', LEDs)
+         "centroid_px": [u, v],               # optional: blob centroid (a point lamp: no outline needed)
+         "record_centre_m": [x, y, z]         # optional: the centre the luminaire's own record broadcasts
+        }],                                   # an ID seen twice in one capture is flagged, not used
      "accelerometer_mps2": [ax, ay, az],      # optional: specific force in the camera frame (GOPA tilt)
      "orientation_prior": {"R_c_w": [[...], [...], [...]]}  # optional: IMU orientation (V-IMU)
     }
@@ -17,13 +19,17 @@ Observations JSON (`arclight.observations/1`), pixels in px, accelerations in m/
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from arclight.camera import Camera
+from arclight.positioning.map import finite_number, read_json
+
+if TYPE_CHECKING:
+    from arclight.positioning.integrity import Integrity
 
 SCHEMA = "arclight.observations/1"
 
@@ -40,6 +46,14 @@ class LuminaireObservation:
     contour_px: np.ndarray  # (N, 2)
     points_px: dict[str, np.ndarray] = field(default_factory=dict)
     complete: bool | None = None
+    centroid_px: np.ndarray | None = None  # blob centroid: all a point lamp gives
+    record_centre_m: np.ndarray | None = None  # the centre its decoded record broadcasts (beacon check)
+
+    def centre_px(self) -> np.ndarray | None:
+        """The projected centre G' if seen, else the blob centroid (the point lamp model), else None."""
+        if "G" in self.points_px:
+            return np.asarray(self.points_px["G"], dtype=float)
+        return None if self.centroid_px is None else np.asarray(self.centroid_px, dtype=float)
 
     def coverage_rad(self) -> float:
         """Angular span of the contour around its mean point (rad); 2 pi for a whole outline."""
@@ -76,6 +90,10 @@ class Observations:
                 d["complete"] = lo.complete
             if lo.points_px:
                 d["points_px"] = {k: np.asarray(v).round(4).tolist() for k, v in lo.points_px.items()}
+            if lo.centroid_px is not None:
+                d["centroid_px"] = np.asarray(lo.centroid_px).round(4).tolist()
+            if lo.record_centre_m is not None:
+                d["record_centre_m"] = list(map(float, lo.record_centre_m))
             lums.append(d)
         out: dict = {"schema": SCHEMA, "camera": self.camera.to_dict(), "pixel_sigma_px": self.pixel_sigma_px}
         out["luminaires"] = lums
@@ -101,6 +119,7 @@ class Fix:
     rms_px: float | None = None
     elapsed_ms: float | None = None
     details: dict = field(default_factory=dict)
+    integrity: Integrity | None = None  # set by positioning.locate_checked
 
     @property
     def ok(self) -> bool:
@@ -125,6 +144,8 @@ class Fix:
             d["rms_px"] = self.rms_px
         if self.elapsed_ms is not None:
             d["elapsed_ms"] = self.elapsed_ms
+        if self.integrity is not None:
+            d["integrity"] = self.integrity.as_dict()
         return d
 
 
@@ -141,7 +162,7 @@ def _points(obj: object, where: str, allow_empty: bool = True) -> np.ndarray:
             return np.zeros((0, 2))
         raise ObservationsError(f"{where}: must not be empty")
     for j, p in enumerate(obj):
-        if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) for x in p)):
+        if not (isinstance(p, list) and len(p) == 2 and all(finite_number(x) for x in p)):
             raise ObservationsError(f"{where}[{j}]: expected [u, v] (two numbers, px)")
     arr = np.asarray(obj, dtype=float)
     if not np.all(np.isfinite(arr)):
@@ -187,17 +208,15 @@ def observations_from_dict(d: object) -> Observations:
     if not isinstance(lums, list):
         raise ObservationsError("luminaires: expected a list")
     out = []
-    seen = set()
     for i, item in enumerate(lums):
         w = f"luminaires[{i}]"
         if not isinstance(item, dict):
             raise ObservationsError(f"{w}: expected an object")
         lid = item.get("id")
+        if isinstance(lid, int) and not isinstance(lid, bool):
+            lid = str(lid)
         if not isinstance(lid, str) or not lid:
-            raise ObservationsError(f"{w}.id: expected a non-empty string")
-        if lid in seen:
-            raise ObservationsError(f"{w}.id: duplicate id {lid!r}")
-        seen.add(lid)
+            raise ObservationsError(f"{w}.id: expected a non-empty string or an integer")
         contour = _points(item.get("contour_px", []), f"{w}.contour_px")
         pts = item.get("points_px", {})
         if not isinstance(pts, dict):
@@ -209,7 +228,15 @@ def observations_from_dict(d: object) -> Observations:
         complete = item.get("complete")
         if complete is not None and not isinstance(complete, bool):
             raise ObservationsError(f"{w}.complete: expected true or false")
-        out.append(LuminaireObservation(lid, contour, named, complete))
+        centroid = item.get("centroid_px")
+        if centroid is not None:
+            centroid = _points([centroid], f"{w}.centroid_px", allow_empty=False)[0]
+        record = item.get("record_centre_m")
+        if record is not None:
+            if not (isinstance(record, list) and len(record) == 3 and all(finite_number(x) for x in record)):
+                raise ObservationsError(f"{w}.record_centre_m: expected [x, y, z] in metres")
+            record = np.asarray(record, dtype=float)
+        out.append(LuminaireObservation(lid, contour, named, complete, centroid, record))
     acc = d.get("accelerometer_mps2")
     if acc is not None:
         if not (isinstance(acc, list) and len(acc) == 3 and all(isinstance(x, (int, float)) for x in acc)):
@@ -228,8 +255,4 @@ def observations_from_dict(d: object) -> Observations:
 
 def load_observations(path: str | Path) -> Observations:
     """Load an observations JSON file; ObservationsError names the bad field (or the JSON problem)."""
-    try:
-        d = json.loads(Path(path).read_text())
-    except json.JSONDecodeError as exc:
-        raise ObservationsError(f"{path}: not valid JSON ({exc})") from exc
-    return observations_from_dict(d)
+    return observations_from_dict(read_json(path, ObservationsError))

@@ -28,11 +28,23 @@ def pose_from_points(
     obj = np.ascontiguousarray(np.c_[plane[:, :2], np.zeros(len(plane))], dtype=np.float64)
     img = np.ascontiguousarray(pixels, dtype=np.float64)
     method = cv2.SOLVEPNP_IPPE if len(obj) >= 4 else cv2.SOLVEPNP_SQPNP
-    ok, rvec, tvec = cv2.solvePnP(obj, img, camera_K, None, flags=method)
-    if not ok:
+    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(obj, img, camera_K, None, flags=method)
+    if not n:
         raise NoFixError("OpenCV solvePnP failed")
-    ok, rvec, tvec = cv2.solvePnP(obj, img, camera_K, None, rvec, tvec, True, cv2.SOLVEPNP_ITERATIVE)
-    R_pc, _ = cv2.Rodrigues(rvec)  # plane -> camera
+    # a planar target has two poses (IPPE gives both); keep the best one on the lit side of the plane: the
+    # other side is the mirror solution (a camera behind the ceiling sees the layout mirrored)
+    best = None
+    for rvec0, tvec0 in zip(rvecs, tvecs, strict=True):
+        ok, rvec, tvec = cv2.solvePnP(obj, img, camera_K, None, rvec0, tvec0, True, cv2.SOLVEPNP_ITERATIVE)
+        R_pc, _ = cv2.Rodrigues(rvec)  # plane -> camera
+        if (R_pc.T @ tvec.ravel())[2] >= 0 or np.any((obj @ R_pc.T + tvec.ravel())[:, 2] <= 0):
+            continue  # camera behind the plane, or points behind the camera
+        err = float(np.sum((cv2.projectPoints(obj, rvec, tvec, camera_K, None)[0][:, 0] - img) ** 2))
+        if best is None or err < best[0]:
+            best = (err, R_pc, tvec)
+    if best is None:
+        raise NoFixError("every PnP solution puts the camera behind the luminaire plane (mirror solution)")
+    _, R_pc, tvec = best
     R_c_w = frame @ R_pc.T
     t_c_w = origin - frame @ R_pc.T @ tvec.ravel()
     return R_c_w, t_c_w

@@ -74,11 +74,18 @@ def _project(cam: Camera, P_w: np.ndarray, R: np.ndarray, t: np.ndarray) -> tupl
 
 
 def s1_sample(
-    seed: int, index: int, params: S1Params = S1Params(), camera: Camera = S1_CAMERA, max_tries: int = 10_000
+    seed: int,
+    index: int,
+    params: S1Params = S1Params(),
+    camera: Camera = S1_CAMERA,
+    max_tries: int = 10_000,
+    lum_map: LuminaireMap | None = None,
+    min_full: int = 2,
 ) -> Sample:
-    """Draw one S1 capture: resample the pose until at least two luminaires lie wholly in the image."""
+    """Draw one S1 capture: resample the pose until at least `min_full` luminaires (of the S1 room, or of
+    `lum_map`) lie wholly in the image."""
     rng = np.random.default_rng([seed, index])
-    lum_map = s1_map(params.radius_m)
+    lum_map = s1_map(params.radius_m) if lum_map is None else lum_map
     sig = params.sigma_eff_px
     for _ in range(max_tries):
         R, t = random_pose(rng, params.max_tilt_deg)
@@ -94,10 +101,10 @@ def s1_sample(
                 full.append((lum, ang, uv))
             elif params.partial and inside.sum() >= params.min_partial_points and front.all():
                 part.append((lum, ang[inside], uv[inside]))
-        if len(full) >= 2:
+        if len(full) >= min_full:
             break
     else:
-        raise RuntimeError("no S1 pose with two luminaires in view found")
+        raise RuntimeError(f"no S1 pose with {min_full} luminaires in view found")
     lobs = []
     for k, (lum, ang, uv) in enumerate(full):
         mode = params.arcs

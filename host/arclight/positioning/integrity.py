@@ -1,0 +1,476 @@
+"""Integrity monitoring: every fix checked against the map it used (RAIM, as satellite navigation does it).
+
+A luminaire whose map entry is wrong (typed wrong at commissioning, moved since) moves every fix under it
+while the fit still looks plausible. The monitor re-expresses any algorithm's fix in arclight's
+measurement model (`ml.Problem`: Sampson distances of the outlines, reprojection errors of named points and
+centroids, whitened by the declared pixel sigma) and asks three questions:
+
+1. Noise: each outline fitted alone with a free conic (no map) shows the noise the contours really have;
+   with enough points that estimate (sigma_est) replaces the declared `pixel_sigma_px`.
+2. Consistency: the likelihood ratio between the joint fit and every luminaire fitted alone (map-free),
+   an F test at the chosen false-alarm probability (a chi-square test with the declared sigma when the
+   outlines are too short to estimate the noise); and, per luminaire, the generalised likelihood ratio of
+   "this luminaire's map position is off by an unknown 3-D shift" (the single-fault model), Bonferroni
+   split over luminaires. The fault test's shift estimate says by how much a luminaire disagrees.
+3. Protection levels: the horizontal and vertical radii the position error stays within at the integrity
+   risk, under no fault (the honest covariance) and under the worst undetected shift of any one luminaire
+   (its detection limit at missed-detection probability p_ir / 2, mapped to position); a fix that is not
+   the ML optimum (published algorithms) adds its distance from it.
+
+`locate_checked` adds fault detection and exclusion around any algorithm, and beacon-level checks (an ID
+decoded twice in one capture, a record whose centre disagrees with the map) before it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from functools import partial
+
+import numpy as np
+from scipy.special import chdtri, chndtrinc, fdtri, ndtri
+
+from arclight.geometry.conics import ConicFitError, fit_algebraic, is_ellipse, sampson_distance
+from arclight.positioning.map import LuminaireMap
+from arclight.positioning.observations import Fix, LuminaireObservation, Observations
+
+
+@dataclass(frozen=True)
+class IntegrityParams:
+    """Risks and tolerances of the monitor (defaults in one place)."""
+
+    p_fa: float = 1e-3  # false-alarm probability of the consistency tests on an honest scene
+    p_ir: float = 1e-5  # integrity risk of the protection levels
+    record_tol_m: float = 0.01  # a decoded record's centre may differ from the map by this much (mm records)
+    min_noise_dof: int = 20  # outline residual degrees of freedom needed to estimate the noise from the data
+    min_outline_points: int = 30  # an outline needs this many points to enter the noise estimate
+    max_exclusions_tried: int = 3  # candidates refitted without, most suspect first
+
+
+@dataclass(frozen=True)
+class Flag:
+    """One luminaire observation left out before the fix, and why."""
+
+    id: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class Integrity:
+    """The integrity of one fix. status: ok | excluded (a faulty luminaire was left out) | refused (no fix)
+    | unchecked (no redundancy: nothing to test against) | no fix (the algorithm gave none)."""
+
+    status: str
+    reason: str = ""
+    statistic: float = float("nan")  # consistency test statistic (F, or chi2/dof with the declared sigma)
+    threshold: float = float("nan")
+    test: str = ""  # "F" or "chi2"
+    dof: tuple[int, int] = (0, 0)  # (joint-minus-alone, outline noise) degrees of freedom
+    fault_statistic: float = float("nan")  # the worst luminaire's shift test over its threshold (> 1 flags)
+    suspect: str = ""  # the luminaire most likely faulty
+    suspect_shift_m: float = float("nan")  # its estimated map shift
+    suspect_sigmas: float = float("nan")  # that shift in standard deviations (root of its test statistic)
+    sigma_declared_px: float = float("nan")
+    sigma_est_px: float = float("nan")  # from the outlines alone (nan: too few points)
+    covariance_scale: float = 1.0
+    hpl_m: float = float("inf")
+    vpl_m: float = float("inf")
+    excluded: tuple[str, ...] = ()
+    flags: tuple[Flag, ...] = ()
+    p_fa: float = IntegrityParams.p_fa
+    p_ir: float = IntegrityParams.p_ir
+    elapsed_ms: float = 0.0
+    covariance: np.ndarray | None = field(default=None, repr=False)  # honest 6x6 at the ML optimum
+
+    @property
+    def ok(self) -> bool:
+        """True when the fix passed (possibly after excluding a luminaire)."""
+        return self.status in ("ok", "excluded")
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict (the `integrity` object of `arclight locate --json`)."""
+
+        def num(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        d: dict = {
+            "status": self.status,
+            "ok": self.ok,
+            "test": self.test,
+            "statistic": num(self.statistic),
+            "threshold": num(self.threshold),
+            "dof": list(self.dof),
+            "fault_statistic": num(self.fault_statistic),
+            "suspect": self.suspect or None,
+            "suspect_shift_m": num(self.suspect_shift_m),
+            "suspect_sigmas": num(self.suspect_sigmas),
+            "sigma_declared_px": num(self.sigma_declared_px),
+            "sigma_est_px": num(self.sigma_est_px),
+            "covariance_scale": self.covariance_scale,
+            "hpl_m": num(self.hpl_m),
+            "vpl_m": num(self.vpl_m),
+            "excluded_ids": list(self.excluded),
+            "flags": [{"id": f.id, "reason": f.reason} for f in self.flags],
+            "p_fa": self.p_fa,
+            "p_ir": self.p_ir,
+            "elapsed_ms": self.elapsed_ms,
+        }
+        if self.reason:
+            d["reason"] = self.reason
+        return d
+
+    def summary_line(self) -> str:
+        """One line for `arclight locate`'s text output."""
+        parts = [f"integrity {self.status}"]
+        if np.isfinite(self.statistic):
+            parts.append(f"test {self.statistic:.2f} vs {self.threshold:.2f} ({self.test}, p_fa {self.p_fa:g})")
+        if np.isfinite(self.sigma_est_px):
+            parts.append(f"noise {self.sigma_est_px:.2f} px (declared {self.sigma_declared_px:.2f})")
+        if self.ok or self.status == "unchecked":
+            pl = [
+                f"{n} {100 * v:.1f} cm" if np.isfinite(v) else f"{n} unbounded"
+                for n, v in (("H", self.hpl_m), ("V", self.vpl_m))
+            ]
+            parts.append(f"protection {' '.join(pl)} at {self.p_ir:g}")
+        line = ", ".join(parts)
+        extra = [self.reason] if self.reason else []
+        extra += [f"{f.id}: {f.reason}" for f in self.flags]
+        return line + ("; " + "; ".join(extra) if extra else "")
+
+
+# --- beacon-level checks ---------------------------------------------------------------------------------
+
+
+def beacon_checks(obs: Observations, lum_map: LuminaireMap, params: IntegrityParams) -> tuple[Observations, list]:
+    """Observations without the luminaires that cannot be trusted before any fit, and a Flag for each: an
+    ID decoded at two places in one capture (which one is it?), a record whose centre is not the map's."""
+    flags, keep = [], []
+    ids = [lo.id for lo in obs.luminaires]
+    for lo in obs.luminaires:
+        where = _where(lo)
+        if ids.count(lo.id) > 1:
+            others = [_where(o) for o in obs.luminaires if o.id == lo.id and o is not lo]
+            flags.append(Flag(lo.id, f"decoded at two places in one capture ({where} and {others[0]}): not used"))
+            continue
+        if lo.record_centre_m is not None and lo.id in lum_map:
+            d = float(np.linalg.norm(lo.record_centre_m - lum_map[lo.id].centre_m))
+            if d > params.record_tol_m:
+                flags.append(
+                    Flag(
+                        lo.id,
+                        f"its record says centre {np.round(lo.record_centre_m, 3).tolist()} m, the map "
+                        f"{np.round(lum_map[lo.id].centre_m, 3).tolist()} m ({100 * d:.1f} cm apart): not used; "
+                        "check the map or re-provision the luminaire",
+                    )
+                )
+                continue
+        keep.append(lo)
+    # one flag per duplicated ID is enough
+    seen, unique = set(), []
+    for f in flags:
+        if (f.id, f.reason[:10]) not in seen:
+            seen.add((f.id, f.reason[:10]))
+            unique.append(f)
+    return replace(obs, luminaires=tuple(keep)), unique
+
+
+def _where(lo: LuminaireObservation) -> str:
+    """Where a luminaire was seen, for messages: its centre or outline mean in px."""
+    c = lo.centre_px()
+    if c is None and len(lo.contour_px):
+        c = lo.contour_px.mean(axis=0)
+    if c is None and lo.points_px:
+        c = np.mean(list(lo.points_px.values()), axis=0)
+    return "?" if c is None else f"({c[0]:.0f}, {c[1]:.0f}) px"
+
+
+# --- the consistency tests and protection levels ----------------------------------------------------------
+
+
+def _groups(problem, obs: Observations) -> tuple[list[str], np.ndarray]:  # noqa: ANN001 - ml.Problem
+    """Fault units and the unit of every residual row: luminaires; the LEDs of a lone landmark each."""
+    keys = [problem.contour_ids[i] for i in problem.idx]
+    pts = problem.point_keys
+    lum_ids = set(problem.contour_ids) | {k[0] for k in pts}
+    per_point = len(lum_ids) == 1 and not problem.contour_ids and len(pts) >= 5
+    keys += [f"{lid}:{name}" if per_point else lid for lid, name in pts for _ in range(2)]
+    names = list(dict.fromkeys(keys))
+    index = {k: i for i, k in enumerate(names)}
+    return names, np.array([index[k] for k in keys], dtype=int)
+
+
+def _outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> tuple:
+    """Sum of squared Sampson distances (px^2) of the outlines to their own free conic fits, and its dof.
+    Outlines whose free fit is not an ellipse, or with few points, are left out: on short arcs the
+    algebraic fit is far from the least-squares conic and would inflate the noise."""
+    ss, dof = 0.0, 0
+    for lo in obs.luminaires:
+        if lo.id not in ids or lum_map[lo.id].is_point or len(lo.contour_px) < params.min_outline_points:
+            continue
+        try:
+            conic = fit_algebraic(lo.contour_px)
+        except ConicFitError:
+            continue
+        if not is_ellipse(conic):
+            continue
+        d = sampson_distance(conic, lo.contour_px)
+        ss += float(d @ d)
+        dof += len(d) - 5
+    return ss, dof
+
+
+def _monitored_ids(obs: Observations, lum_map: LuminaireMap) -> list[str]:
+    """Every luminaire in the map with evidence the measurement model can use."""
+    out = []
+    for lo in obs.luminaires:
+        if lo.id not in lum_map or lo.id in out:
+            continue
+        lum = lum_map[lo.id]
+        named = set(lo.points_px) & set(lum.points())
+        if (len(lo.contour_px) >= 5 and not lum.is_point) or named or lo.centroid_px is not None:
+            out.append(lo.id)
+    return out
+
+
+def assess(
+    fix: Fix, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams()
+) -> Integrity:
+    """Consistency tests and protection levels of one fix (no exclusion); see the module docstring."""
+    from arclight.positioning.ml import MLParams, Problem, covariance_scale, refine
+
+    t0 = time.perf_counter()
+    sig = obs.pixel_sigma_px
+    base = dict(sigma_declared_px=sig, p_fa=params.p_fa, p_ir=params.p_ir)
+    if not fix.ok:
+        return Integrity("no fix", fix.reason, **base)
+    ids = _monitored_ids(obs, lum_map)
+    problem = Problem(obs, lum_map, ids, use_points=True)
+    n = problem.n_res
+    if n <= 6:
+        return Integrity("unchecked", f"no redundancy to check: {n} measurements for 6 pose unknowns", **base)
+    R, t = np.asarray(fix.R_c_w, dtype=float), np.asarray(fix.t_c_w, dtype=float)
+    if fix.algorithm != "ml" or "via" in fix.details:
+        R, t, _, _ = refine(problem, R, t, MLParams(), max_iter=10)  # the ML optimum in this fix's basin
+    r, J = problem.jacobian(R, t)
+    bias = np.asarray(fix.t_c_w, dtype=float) - t  # the fix's distance from the ML optimum
+    names, unit = _groups(problem, obs)
+    S = float(r @ r)
+    ss_px, d2 = _outline_noise(obs, ids, lum_map, params)
+    S_alone = ss_px / sig**2
+    use_f = d2 >= params.min_noise_dof
+    d1 = n - 6 - (d2 if use_f else 0)
+    if d1 <= 0:
+        return Integrity("unchecked", "no redundancy between the outlines and the map to check", **base)
+    s2 = S_alone / d2 if use_f else 1.0  # noise variance over the declared one
+    alpha = params.p_fa / 2  # half to the joint test, half to the per-luminaire fault tests
+    if use_f:
+        stat, thr = max(S - S_alone, 0.0) / d1 / s2, float(fdtri(d1, d2, 1 - alpha))
+    else:
+        stat, thr = S / d1, float(chdtri(d1, alpha)) / d1
+    scale = max(s2, covariance_scale(S, n - 6, params.p_fa))
+    try:
+        W = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return Integrity("unchecked", "the pose is not determined by these observations", **base)
+    a_unit = alpha / max(len(names), 1)
+    p_md = params.p_ir / 2
+    worst = (0.0, "", float("nan"), float("nan"))
+    bias_h = bias_v = 0.0
+    Jt = J[:, 3:]
+    for k, name in enumerate(names):
+        rows = unit == k
+        Fk = Jt[rows]  # a shift b of this unit's map position moves its residuals by -Fk b
+        B = J[rows].T @ Fk
+        M = Fk.T @ Fk - B.T @ W @ B  # information about b left after the joint pose absorbed what it can
+        w, V = np.linalg.eigh(M)
+        keep = w > 1e-9 * max(w.max(), 1e-300)
+        rank = int(keep.sum())
+        D = (W @ B)[3:]  # position response to the shift
+        if rank == 0:
+            bias_h = bias_v = float("inf")  # a fault here is invisible and moves the fix
+            continue
+        u = V[:, keep].T @ (Fk.T @ r[rows])
+        T = float(np.sum(u**2 / w[keep])) / s2
+        thr_k = float(rank * fdtri(rank, d2, 1 - a_unit)) if use_f else float(chdtri(rank, a_unit))
+        if T / thr_k > worst[0]:
+            shift = V[:, keep] @ (u / w[keep])
+            worst = (T / thr_k, name, float(np.linalg.norm(shift)), float(np.sqrt(T)))
+        # worst undetected shift: b^T M b = s2 lambda_md, its largest position effect
+        lam = float(chndtrinc(thr_k, rank, p_md))
+        Dk, Dn = D @ V[:, keep], D @ V[:, ~keep]
+        if np.any(np.abs(Dn) > 1e-6):
+            bias_h = bias_v = float("inf")
+            continue
+        G = (Dk / np.sqrt(w[keep])) * np.sqrt(s2 * lam)  # unit ball of b -> position bias
+        bias_h = max(bias_h, float(np.sqrt(np.linalg.eigvalsh(G[:2] @ G[:2].T)[-1])))
+        bias_v = max(bias_v, float(np.linalg.norm(G[2])))
+    P = scale * W[3:, 3:]
+    sh, sv = float(np.sqrt(np.linalg.eigvalsh(P[:2, :2])[-1])), float(np.sqrt(P[2, 2]))
+    k_h0, k_h1 = np.sqrt(-2 * np.log(params.p_ir)), np.sqrt(-2 * np.log(params.p_ir / 2))
+    k_v0, k_v1 = float(ndtri(1 - params.p_ir / 2)), float(ndtri(1 - params.p_ir / 4))
+    hpl = max(k_h0 * sh, bias_h + k_h1 * sh) + float(np.linalg.norm(bias[:2]))
+    vpl = max(k_v0 * sv, bias_v + k_v1 * sv) + abs(float(bias[2]))
+    ok = stat <= thr and worst[0] <= 1
+    return Integrity(
+        "ok" if ok else "refused",
+        statistic=stat,
+        threshold=thr,
+        test="F" if use_f else "chi2",
+        dof=(int(d1), int(d2 if use_f else 0)),
+        fault_statistic=worst[0],
+        suspect=worst[1],
+        suspect_shift_m=worst[2],
+        suspect_sigmas=worst[3],
+        sigma_est_px=float(np.sqrt(ss_px / d2)) if d2 > 0 else float("nan"),
+        covariance_scale=float(scale),
+        hpl_m=hpl,
+        vpl_m=vpl,
+        elapsed_ms=1e3 * (time.perf_counter() - t0),
+        covariance=scale * W,
+        **base,
+    )
+
+
+# --- fault detection and exclusion ------------------------------------------------------------------------
+
+
+def _without(obs: Observations, unit: str) -> Observations:
+    """The observations without one fault unit: a luminaire, or one LED ('LM1:r0c2') of a landmark."""
+    if (
+        ":" in unit
+        and unit.split(":", 1)[0] in {lo.id for lo in obs.luminaires}
+        and unit not in {lo.id for lo in obs.luminaires}
+    ):
+        lid, name = unit.split(":", 1)
+        lums = tuple(
+            replace(lo, points_px={k: v for k, v in lo.points_px.items() if k != name}) if lo.id == lid else lo
+            for lo in obs.luminaires
+        )
+    else:
+        lums = tuple(lo for lo in obs.luminaires if lo.id != unit)
+    return replace(obs, luminaires=lums)
+
+
+def _disagreement(integ: Integrity, units: list[str]) -> str:
+    """The refusal reason: who disagrees, by how much, what to check."""
+    if len(units) == 2 and integ.fault_statistic > 1:
+        return (
+            f"luminaires {units[0]} and {units[1]} disagree by {100 * integ.suspect_shift_m:.0f} cm "
+            f"({integ.suspect_sigmas:.0f} sigma): check their map entries"
+        )
+    return (
+        f"observations inconsistent with the map (test {integ.statistic:.2f} > {integ.threshold:.2f}, "
+        f"{integ.test}): check the map entries of {', '.join(units)}"
+    )
+
+
+def locate_checked(
+    name: str, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams()
+) -> Fix:
+    """Run algorithm `name` with integrity monitoring: beacon checks, the fix, its consistency tests and
+    protection levels; an inconsistent fix with three or more luminaires (or LEDs of a landmark) has the
+    most suspect one excluded and is refitted; otherwise it is refused with a reason naming the
+    luminaires. The returned Fix carries `integrity`; a refused fix has no pose."""
+    t0 = time.perf_counter()
+    locate = _solver(name)
+    clean, flags = beacon_checks(obs, lum_map, params)
+    fix = locate(clean, lum_map)
+    integ = replace(assess(fix, clean, lum_map, params), flags=tuple(flags))
+    if integ.status in ("ok", "unchecked"):
+        return _finish(fix, integ, t0)
+    ids = _monitored_ids(clean, lum_map)
+    units = _groups_of(clean, lum_map, ids) if ids else []
+    if integ.status == "no fix" and len(units) < 3:
+        return _finish(fix, integ, t0)  # nothing to exclude: the algorithm's own reason stands
+    tried, passing = [], []
+    if len(units) >= 3:
+        # refit without each unit, the suspect first; exclude only when exactly one exclusion leaves a
+        # consistent fix (two candidates that both do cannot be told apart: refuse)
+        order = sorted(units, key=lambda u: u != integ.suspect)
+        limit = params.max_exclusions_tried if integ.suspect else len(units)  # no fix: no suspect either
+        start = fix
+        for unit in order[:limit]:
+            sub = _without(clean, unit)
+            # the suspect gets the algorithm's full search; the others (is the exclusion unique?) a refit
+            # from the best pose so far
+            fix_k = locate(sub, lum_map) if unit == order[0] else _refit(name, locate, sub, lum_map, start)
+            integ_k = assess(fix_k, sub, lum_map, params)
+            tried.append(unit)
+            if integ_k.ok:
+                passing.append((unit, fix_k, integ_k))
+                start = fix_k if unit == order[0] else start
+        if len(passing) == 1:
+            unit, fix_k, integ_k = passing[0]
+            if unit != order[0] and name == "ml":  # a local refit: the full search on the rest
+                sub = _without(clean, unit)
+                fix_k = locate(sub, lum_map)
+                integ_k = assess(fix_k, sub, lum_map, params)
+            reason = (
+                f"{unit} excluded: it disagrees with the others by {100 * integ.suspect_shift_m:.0f} cm "
+                f"({integ.suspect_sigmas:.0f} sigma): check its map entry"
+                if unit == integ.suspect
+                else f"{unit} excluded: the others agree without it: check its map entry"
+            )
+            out = replace(integ_k, status="excluded", excluded=(unit,), reason=reason, flags=tuple(flags))
+            return _finish(fix_k, out, t0)
+    if integ.status == "no fix":
+        why = (
+            "; no single luminaire's exclusion gives a consistent fix"
+            if not passing
+            else (f"; excluding {' or '.join(u for u, _, _ in passing)} each gives a consistent fix: which is wrong?")
+        )
+        return _finish(replace(fix, reason=fix.reason + why), replace(integ, reason=fix.reason + why), t0)
+    reason = _disagreement(integ, units)
+    if len(passing) > 1:
+        reason += f" (excluding {' or '.join(u for u, _, _ in passing)} each leaves a consistent fix: which is wrong?)"
+    elif tried:
+        reason += f" (excluding {' or '.join(tried)} did not help)"
+    refused = replace(integ, status="refused", reason=reason)
+    return _finish(
+        Fix(name, luminaires_used=fix.luminaires_used, reason=f"integrity: {reason}", details=fix.details),
+        refused,
+        t0,
+    )
+
+
+def _solver(name: str):  # noqa: ANN202 - a solve function
+    """The algorithm's solve function; ML with its rms limit opened, since the tests here decide (and
+    need the best pose of an inconsistent scene to find the faulty luminaire)."""
+    from arclight.positioning import get_algorithm
+
+    if name == "ml":
+        from arclight.positioning import ml
+
+        return partial(ml.solve, params=ml.MLParams(max_rms_px=float("inf")))
+    return get_algorithm(name)
+
+
+def _refit(name: str, locate, sub: Observations, lum_map: LuminaireMap, fix: Fix) -> Fix:  # noqa: ANN001
+    """A candidate exclusion's fix: ML refined locally from the full set's pose (an inconsistent set's full
+    search is slow, and the pose is close once the faulty luminaire is out), other algorithms rerun."""
+    if name != "ml" or not fix.ok:
+        return locate(sub, lum_map)
+    from arclight.positioning.ml import MLParams, Problem, refine
+
+    ids = [i for i in _monitored_ids(sub, lum_map) if not lum_map[i].is_point]
+    problem = Problem(sub, lum_map, ids, use_points=True)
+    if problem.n_res <= 6:
+        return locate(sub, lum_map)
+    R, t, _, _ = refine(problem, fix.R_c_w, fix.t_c_w, MLParams(), max_iter=30)
+    return Fix("ml", R, t, None, tuple(ids))
+
+
+def _groups_of(obs: Observations, lum_map: LuminaireMap, ids: list[str]) -> list[str]:
+    """The fault units of these observations (as `assess` tests them)."""
+    from arclight.positioning.ml import Problem
+
+    return _groups(Problem(obs, lum_map, ids, use_points=True), obs)[0]
+
+
+def _finish(fix: Fix, integ: Integrity, t0: float) -> Fix:
+    """The fix with its integrity, the honest covariance where the algorithm gives one, total time."""
+    integ = replace(integ, elapsed_ms=1e3 * (time.perf_counter() - t0) - (fix.elapsed_ms or 0.0))
+    cov = fix.covariance
+    if cov is not None and integ.covariance is not None and fix.ok:
+        cov = integ.covariance
+    return replace(fix, integrity=integ, covariance=cov)

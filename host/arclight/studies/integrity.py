@@ -1,0 +1,239 @@
+"""Integrity study: S1 with one luminaire's map entry moved by 0-100 cm in x, fixes with integrity
+monitoring (`positioning.locate_checked`): detection and exclusion against the shift, false alarms on
+honest scenes, accepted fixes more than 5 cm off, and accepted fixes whose error exceeds their protection
+level. A dense room (1.5 m grid) gives scenes with three or more whole luminaires in view for exclusion."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from functools import partial
+
+import numpy as np
+
+from arclight.positioning import locate, locate_checked
+from arclight.positioning.map import Luminaire, LuminaireMap
+from arclight.studies.runner import run_parallel
+from arclight.studies.scenes import S1Params, s1_sample
+
+SHIFTS_CM = (0, 2, 5, 10, 15, 20, 30, 50, 100)
+HONEST_FACTOR = 5  # honest scenes (shift 0) get this many times the samples: false alarms are rare
+BAD_FIX_M = 0.05
+ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "aoa", "ml")  # the cross-algorithm check (vimu: IMU pose)
+SCENES = ("s1", "dense")
+
+
+def dense_map(radius_m: float = 0.15) -> LuminaireMap:
+    """A 4 x 3 grid of luminaires 1.5 m apart at z = 3 m over the S1 room: three to six in view."""
+    lums = {}
+    for i, x in enumerate((1.5, 3.0, 4.5, 6.0)):
+        for j, y in enumerate((1.5, 3.0, 4.5)):
+            lid = f"D{j}{i}"
+            lums[lid] = Luminaire(lid, np.array([x, y, 3.0]), radius_m)
+    return LuminaireMap(lums)
+
+
+def moved(lum_map: LuminaireMap, lid: str, shift_m: float) -> LuminaireMap:
+    """The map with luminaire `lid` (centre and mark) moved by shift_m along x."""
+    lum = lum_map[lid]
+    d = np.array([shift_m, 0.0, 0.0])
+    mark = None if lum.mark_m is None else lum.mark_m + d
+    return LuminaireMap({**lum_map.luminaires, lid: replace(lum, centre_m=lum.centre_m + d, mark_m=mark)})
+
+
+def sample(scene: str, seed: int, index: int):  # noqa: ANN201 - scenes.Sample
+    """One capture of the scene: S1 (two or more whole luminaires) or dense (three or more)."""
+    if scene == "dense":
+        return s1_sample(seed, index, S1Params(), lum_map=dense_map(), min_full=3)
+    return s1_sample(seed, index)
+
+
+def evaluate(index: int, seed: int, scene: str, shift_cm: float, algorithm: str) -> dict:
+    """One sample: the first whole luminaire's map entry moved; the checked fix against the truth."""
+    s = sample(scene, seed, index)
+    faulty = s.obs.luminaires[0].id
+    lum_map = moved(s.lum_map, faulty, shift_cm / 100) if shift_cm else s.lum_map
+    t0 = time.perf_counter()
+    fix = locate_checked(algorithm, s.obs, lum_map)
+    ms = 1e3 * (time.perf_counter() - t0)
+    integ = fix.integrity
+    out = {
+        "index": index,
+        "status": integ.status,
+        "excluded": list(integ.excluded),
+        "faulty": faulty,
+        "ms": ms,
+        "integrity_ms": integ.elapsed_ms,
+        "ok": integ.ok,
+    }
+    if fix.ok:
+        e = fix.t_c_w - s.t_c_w
+        out.update(
+            e_loc=float(np.linalg.norm(e)),
+            e_h=float(np.linalg.norm(e[:2])),
+            e_v=float(abs(e[2])),
+            hpl=integ.hpl_m,
+            vpl=integ.vpl_m,
+        )
+    if integ.excluded and scene == "dense":
+        # the same algorithm on the same observations without the faulty luminaire
+        sub = replace(s.obs, luminaires=tuple(lo for lo in s.obs.luminaires if lo.id != faulty))
+        ref = locate(algorithm, sub, s.lum_map)
+        out["e_loc_without_faulty"] = float(np.linalg.norm(ref.t_c_w - s.t_c_w)) if ref.ok else None
+    return out
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Shares (of all samples) and medians for one (scene, shift, algorithm)."""
+    n = len(rows)
+    acc = [r for r in rows if r["ok"] and "e_loc" in r]
+    status = {}
+    for r in rows:
+        status[r["status"]] = status.get(r["status"], 0) + 1
+    excl = [r for r in rows if r["excluded"]]
+    right = [r for r in excl if r["excluded"] == [r["faulty"]]]
+    exceed = [r for r in acc if r["e_h"] > r["hpl"] or r["e_v"] > r["vpl"]]
+    out = {
+        "samples": n,
+        "status": status,
+        "flagged_or_refused": float(sum(1 for r in rows if r["status"] != "ok") / n),
+        "excluded": float(len(excl) / n),
+        "excluded_right": float(len(right) / n),
+        "accepted": float(len(acc) / n),
+        "accepted_gt_5cm": float(sum(1 for r in acc if r["e_loc"] > BAD_FIX_M) / n),
+        "pl_exceeded": float(len(exceed) / max(len(acc), 1)),
+        "pl_exceeded_count": len(exceed),
+        "ms_per_fix_median": float(np.median([r["ms"] for r in rows])),
+        "integrity_ms_median": float(np.median([r["integrity_ms"] for r in rows])),
+        "integrity_ms_mean": float(np.mean([r["integrity_ms"] for r in rows])),
+    }
+    if acc:
+        e = np.array([r["e_loc"] for r in acc]) * 100
+        out.update(
+            median_accepted_cm=float(np.median(e)),
+            p95_accepted_cm=float(np.percentile(e, 95)),
+            hpl_median_cm=float(np.median([r["hpl"] for r in acc]) * 100),
+            vpl_median_cm=float(np.median([r["vpl"] for r in acc]) * 100),
+            hpl_p95_cm=float(np.percentile([r["hpl"] for r in acc], 95) * 100),
+        )
+    after = [r for r in right if "e_loc" in r and r.get("e_loc_without_faulty") is not None]
+    if after:
+        out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
+        out["median_without_faulty_cm"] = float(np.median([r["e_loc_without_faulty"] for r in after]) * 100)
+    return out
+
+
+def run_study(
+    samples: int,
+    seed: int,
+    jobs: int | None,
+    progress: bool,
+    shifts_cm: tuple = SHIFTS_CM,
+    algorithms: tuple = ALGORITHMS,
+) -> dict:
+    """Every scene and shift with the default `ml`; the other algorithms at 0 and 30 cm with a fifth of
+    the samples. Results keyed 'scene:shift=Ncm:algorithm'."""
+    jobs_list = []
+    for scene in SCENES:
+        for shift in shifts_cm:
+            n = samples * (HONEST_FACTOR if shift == 0 else 1)
+            jobs_list.append((scene, shift, "ml", n))
+        for alg in algorithms:
+            if alg != "ml":
+                for shift in (0, 30):
+                    jobs_list.append((scene, shift, alg, max(samples // 5, 1)))
+    results = {}
+    for scene, shift, alg, n in jobs_list:
+        fn = partial(evaluate, seed=seed, scene=scene, shift_cm=shift, algorithm=alg)
+        t0 = time.perf_counter()
+        rows = run_parallel(fn, range(n), jobs, desc=f"{scene} {shift} cm {alg}", progress=progress)
+        res = summarise(rows)
+        res.update(scene=scene, shift_cm=shift, algorithm=alg, wall_s=time.perf_counter() - t0)
+        results[f"{scene}:shift={shift}cm:{alg}"] = res
+    return results
+
+
+def targets(results: dict) -> dict:
+    """The issue's targets, each with the measured value and whether it is met (default `ml`)."""
+    ml = {k: v for k, v in results.items() if v["algorithm"] == "ml"}
+    honest = [v for v in ml.values() if v["shift_cm"] == 0]
+    big = [v for v in ml.values() if v["shift_cm"] >= 15]
+    d30 = [v for v in ml.values() if v["scene"] == "dense" and v["shift_cm"] == 30]
+    out = {
+        "honest_flagged_max": max(v["flagged_or_refused"] for v in honest),
+        "detected_at_15cm_plus_min": min(v["flagged_or_refused"] for v in big),
+        "accepted_gt_5cm_max": max(v["accepted_gt_5cm"] for v in ml.values()),
+        "pl_exceeded_max": max(v["pl_exceeded"] for v in ml.values()),
+        "integrity_ms_median_max": max(v["integrity_ms_median"] for v in ml.values()),
+    }
+    if d30:
+        out["dense_30cm_excluded_right"] = d30[0]["excluded_right"]
+    out["met"] = {
+        "honest_flagged_le_0.2pct": out["honest_flagged_max"] <= 0.002,
+        "detected_ge_99pct_at_15cm_plus": out["detected_at_15cm_plus_min"] >= 0.99,
+        "accepted_gt_5cm_le_1pct": out["accepted_gt_5cm_max"] <= 0.01,
+        "pl_exceeded_le_0.1pct": out["pl_exceeded_max"] <= 0.001,
+        "dense_30cm_right_exclusion_ge_95pct": out.get("dense_30cm_excluded_right", 0) >= 0.95,
+        "integrity_le_2ms": out["integrity_ms_median_max"] <= 2.0,
+    }
+    return out
+
+
+def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
+    """Detection, exclusion and accepted-bad-fix shares against the shift; protection-level exceedance."""
+    from arclight.studies.plots import _plt
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for scene, ls in (("s1", "-"), ("dense", "--")):
+        rows = sorted(
+            (v for v in results.values() if v["scene"] == scene and v["algorithm"] == "ml"), key=lambda v: v["shift_cm"]
+        )
+        xs = [max(v["shift_cm"], 0.5) for v in rows]
+        axes[0].plot(xs, [v["flagged_or_refused"] for v in rows], ls, marker="o", label=f"{scene}: flagged/refused")
+        axes[0].plot(xs, [v["excluded_right"] for v in rows], ls, marker="s", label=f"{scene}: right one excluded")
+        axes[0].plot(xs, [v["accepted_gt_5cm"] for v in rows], ls, marker="x", label=f"{scene}: accepted, > 5 cm off")
+        axes[1].plot(xs, [max(v["pl_exceeded"], 1e-5) for v in rows], ls, marker="o", label=f"{scene}: error > PL")
+        axes[1].plot(
+            xs,
+            [v.get("median_accepted_cm", np.nan) / 100 for v in rows],
+            ls,
+            marker="s",
+            label=f"{scene}: median error accepted (m)",
+        )
+        axes[1].plot(
+            xs, [v.get("hpl_median_cm", np.nan) / 100 for v in rows], ls, marker="^", label=f"{scene}: median HPL (m)"
+        )
+    axes[0].set_ylabel("share of fixes")
+    axes[1].set_ylabel("share of accepted fixes (floor 1e-5) / metres")
+    axes[1].set_yscale("log")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("map entry moved by (cm; 0 drawn at 0.5)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Integrity: S1 and dense room, one luminaire's map entry moved in x (ml)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def table(results: dict) -> str:
+    """The study's summary table, one line per (scene, shift, algorithm)."""
+    cols = (
+        "flagged_or_refused",
+        "excluded_right",
+        "accepted",
+        "accepted_gt_5cm",
+        "pl_exceeded",
+        "median_accepted_cm",
+        "hpl_median_cm",
+        "integrity_ms_median",
+    )
+    heads = ("flagged", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
+    w = max(len(k) for k in results)
+    lines = [f"{'case':<{w}} {'n':>6} " + " ".join(f"{h:>8}" for h in heads)]
+    for k, r in results.items():
+        vals = " ".join(f"{r[c]:8.4f}" if isinstance(r.get(c), float) else f"{'-':>8}" for c in cols)
+        lines.append(f"{k:<{w}} {r['samples']:>6} {vals}")
+    return "\n".join(lines)
