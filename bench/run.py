@@ -29,6 +29,7 @@ def main() -> None:
     args = parser.parse_args()
     run("protocol_bench.py")
     run("positioning_bench.py", "--samples", str(args.samples))
+    run("integrity_bench.py")
     run("firmware_bench.py")
     size = ROOT / "firmware" / "build" / "size.json"
     if size.exists():

@@ -29,7 +29,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load, solve, print; see the module docstring for the exit status."""
     from arclight.cli import CliError
-    from arclight.positioning import locate
+    from arclight.positioning import locate_checked as locate  # every fix with its integrity
     from arclight.positioning.map import MapError, load_map, s1_map
     from arclight.positioning.observations import ObservationsError, load_observations
 
@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"R_c_w {np.round(fix.R_c_w, 6).tolist()}")
         print(f"luminaires used: {', '.join(fix.luminaires_used)}")
+        print(fix.integrity.summary_line())
         if ignored:
             print(f"not in the map (ignored): {', '.join(ignored)}")
     else:

@@ -17,6 +17,7 @@ from arclight.studies.runner import run_parallel
 from arclight.studies.scenes import S1Params, s1_sample
 
 SHIFTS_CM = (0, 2, 5, 10, 15, 20, 30, 50, 100)
+DENSE_SHIFTS_CM = (0, 5, 15, 30, 100)  # exclusion scenes: an inconsistent scene's full ML search is slow
 HONEST_FACTOR = 5  # honest scenes (shift 0) get this many times the samples: false alarms are rare
 BAD_FIX_M = 0.05
 ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "aoa", "ml")  # the cross-algorithm check (vimu: IMU pose)
@@ -135,7 +136,7 @@ def run_study(
     the samples. Results keyed 'scene:shift=Ncm:algorithm'."""
     jobs_list = []
     for scene in SCENES:
-        for shift in shifts_cm:
+        for shift in shifts_cm if scene == "s1" else [x for x in shifts_cm if x in DENSE_SHIFTS_CM]:
             n = samples * (HONEST_FACTOR if shift == 0 else 1)
             jobs_list.append((scene, shift, "ml", n))
         for alg in algorithms:

@@ -1,0 +1,85 @@
+"""Integrity benchmark (make bench): the integrity study (S1 and the dense room, one luminaire's map entry
+moved 0-100 cm) and the monitor's added time per fix in one process, JSON to bench/results/integrity.json."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def added_ms(samples: int, seed: int) -> dict:
+    """Median and mean time locate_checked adds to locate ('ml', honest S1, full circles and semicircles),
+    and the consistency test alone (assess), in this one process."""
+    from arclight.positioning import locate, locate_checked
+    from arclight.positioning.integrity import assess
+    from arclight.studies.scenes import S1Params, s1_sample
+
+    out = {}
+    for arcs in ("full", "semicircle"):
+        scenes = [s1_sample(seed, i, S1Params(arcs=arcs)) for i in range(samples)]
+        plain, checked, alone = [], [], []
+        for s in scenes:
+            t0 = time.perf_counter()
+            fix = locate("ml", s.obs, s.lum_map)
+            t1 = time.perf_counter()
+            assess(fix, s.obs, s.lum_map)
+            t2 = time.perf_counter()
+            locate_checked("ml", s.obs, s.lum_map)
+            t3 = time.perf_counter()
+            plain.append(t1 - t0)
+            alone.append(t2 - t1)
+            checked.append(t3 - t2)
+        added = 1e3 * (np.array(checked) - np.array(plain))
+        out[arcs] = {
+            "locate_ms_median": float(1e3 * np.median(plain)),
+            "locate_checked_ms_median": float(1e3 * np.median(checked)),
+            "added_ms_median": float(np.median(added)),
+            "added_ms_mean": float(np.mean(added)),
+            "assess_ms_median": float(1e3 * np.median(alone)),
+            "assess_ms_mean": float(1e3 * np.mean(alone)),
+        }
+    return out
+
+
+def main() -> int:
+    """Run the study and the timing, print and write the summary."""
+    from arclight.studies import integrity
+
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--samples", type=int, default=500, help="samples per shift (honest scenes: 5x)")
+    ap.add_argument("--timing-samples", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "integrity.json")
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    timing = added_ms(args.timing_samples, args.seed)
+    res = integrity.run_study(args.samples, args.seed, args.jobs, progress=True)
+    out = {
+        "benchmark": "integrity",
+        "samples": args.samples,
+        "seed": args.seed,
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        "wall_s": time.perf_counter() - t0,
+        "timing_one_process": timing,
+        "targets": integrity.targets(res),
+        "results": res,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1))
+    print(integrity.table(res))
+    for arcs, t in timing.items():
+        print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix")
+    print(f"targets: {out['targets']['met']}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,186 @@
+"""Integrity monitoring: consistency tests, exclusion, protection levels, beacon checks (positioning.integrity)."""
+
+import json
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from arclight.cli import main
+from arclight.positioning import ALGORITHMS, locate, locate_checked
+from arclight.positioning.crb import crb
+from arclight.positioning.integrity import IntegrityParams
+from arclight.studies import integrity as study
+from arclight.studies.s3 import S3Params, s3_sample
+from arclight.studies.scenes import add_noise, s1_sample
+
+
+def _error(fix, s):
+    return float(np.linalg.norm(fix.t_c_w - s.t_c_w))
+
+
+def test_honest_fix_passes_with_protection_levels():
+    for i in range(5):
+        s = s1_sample(1, i)
+        fix = locate_checked("ml", s.obs, s.lum_map)
+        integ = fix.integrity
+        assert fix.ok and integ.status == "ok" and integ.test == "F"
+        assert integ.statistic < integ.threshold and integ.fault_statistic <= 1
+        assert 0.3 < integ.sigma_est_px < 0.6  # S1: 2 px over sqrt(20) images = 0.45 px
+        e = fix.t_c_w - s.t_c_w
+        assert np.linalg.norm(e[:2]) < integ.hpl_m < 1.0 and abs(e[2]) < integ.vpl_m < 1.0
+        d = fix.to_dict()["integrity"]
+        assert d["ok"] and d["hpl_m"] == integ.hpl_m and d["excluded_ids"] == []
+        assert integ.summary_line().startswith("integrity ok")
+
+
+def test_two_luminaires_that_disagree_are_refused_with_both_named():
+    for i in range(4):
+        s = s1_sample(1, i)
+        if len(s.obs.luminaires) != 2:
+            continue
+        faulty = s.obs.luminaires[0].id
+        fix = locate_checked("ml", s.obs, study.moved(s.lum_map, faulty, 0.30))
+        assert not fix.ok and fix.integrity.status == "refused"
+        a, b = (lo.id for lo in s.obs.luminaires)
+        m = re.search(rf"luminaires {a} and {b} disagree by (\d+) cm \((\d+) sigma\)", fix.reason)
+        assert m, fix.reason
+        assert 20 <= int(m.group(1)) <= 40 and int(m.group(2)) > 4
+        assert locate("ml", s.obs, study.moved(s.lum_map, faulty, 0.30)).ok  # unchecked, it is accepted
+
+
+def test_the_moved_luminaire_is_excluded_with_three_in_view():
+    for i in range(3):
+        s = study.sample("dense", 1, i)
+        faulty = s.obs.luminaires[0].id
+        fix = locate_checked("ml", s.obs, study.moved(s.lum_map, faulty, 0.30))
+        assert fix.ok and fix.integrity.status == "excluded" and fix.integrity.excluded == (faulty,)
+        assert faulty not in fix.luminaires_used and faulty in fix.integrity.reason
+        assert _error(fix, s) < 0.03
+
+
+def test_noise_is_estimated_from_the_outlines_when_the_declared_sigma_is_wrong():
+    clean = s1_sample(1, 3, replace(study.S1Params(), sigma_px=0.0))
+    noisy = add_noise(clean, np.random.default_rng(7), 1.5)
+    s = replace(noisy, obs=replace(noisy.obs, pixel_sigma_px=0.5))  # declared 3x too small
+    fix = locate_checked("ml", s.obs, s.lum_map)
+    integ = fix.integrity
+    assert integ.ok, integ.summary_line()  # the F test needs no trusted sigma
+    assert 1.3 < integ.sigma_est_px < 1.7 and 6 < integ.covariance_scale < 12
+    raw = locate("ml", s.obs, s.lum_map)
+    scale = raw.details["covariance_scale"]
+    assert 6 < scale < 12  # chi2 / dof: the ML covariance alone is scaled too
+    bound = crb(s.obs, s.lum_map, s.R_c_w, s.t_c_w)  # what the declared sigma claims
+    for cov in (raw.covariance, fix.covariance):
+        assert np.all(np.diag(cov)[3:] > 0.6 * scale * np.diag(bound)[3:])
+
+
+def test_protection_level_covers_faults_too_small_to_detect():
+    # shifts the tests cannot always see: every accepted fix must still lie within its protection level
+    n_accepted = 0
+    for i in range(12):
+        s = s1_sample(2, i)
+        for shift in (0.03, 0.06, 0.10):
+            fix = locate_checked("ml", s.obs, study.moved(s.lum_map, s.obs.luminaires[0].id, shift))
+            if fix.integrity.ok:
+                n_accepted += 1
+                e = fix.t_c_w - s.t_c_w
+                assert np.linalg.norm(e[:2]) <= fix.integrity.hpl_m and abs(e[2]) <= fix.integrity.vpl_m
+    assert n_accepted >= 10
+
+
+def test_beacon_checks_flag_a_twice_decoded_id_and_a_wrong_record():
+    s = study.sample("dense", 1, 0)
+    lums = s.obs.luminaires
+    dup = replace(lums[1], id=lums[0].id)
+    fix = locate_checked("ml", replace(s.obs, luminaires=(*lums, dup)), s.lum_map)
+    flags = {f.id: f.reason for f in fix.integrity.flags}
+    assert "decoded at two places" in flags[lums[0].id] and lums[0].id not in fix.luminaires_used
+    rec = replace(lums[1], record_centre_m=s.lum_map[lums[1].id].centre_m + [0.2, 0, 0])
+    fix = locate_checked("ml", replace(s.obs, luminaires=(lums[0], rec, *lums[2:])), s.lum_map)
+    assert "20.0 cm apart" in {f.id: f.reason for f in fix.integrity.flags}[lums[1].id]
+    assert lums[1].id not in fix.luminaires_used and fix.ok
+    ok = replace(lums[1], record_centre_m=s.lum_map[lums[1].id].centre_m + [0.004, 0, 0])  # mm records
+    fix = locate_checked("ml", replace(s.obs, luminaires=(lums[0], ok, *lums[2:])), s.lum_map)
+    assert not fix.integrity.flags and lums[1].id in fix.luminaires_used
+
+
+def test_vpa_fix_from_a_wrong_map_is_refused():
+    caught = 0
+    for i in range(6):
+        s = s1_sample(1, i)
+        faulty = s.obs.luminaires[0].id
+        lum_map = study.moved(s.lum_map, faulty, 0.45)
+        raw = locate("vpa", s.obs, lum_map)
+        if raw.ok and _error(raw, s) > 0.1:  # accepted by vpa's own check, far off
+            fix = locate_checked("vpa", s.obs, lum_map)
+            integ = fix.integrity
+            assert not integ.ok or (integ.excluded == (faulty,) and _error(fix, s) <= integ.hpl_m), integ.summary_line()
+            caught += 1
+    assert caught >= 3
+
+
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_every_algorithm_is_checked(name):
+    if name.startswith("gopa"):
+        obs, R, t, lum_map, _ = s3_sample(1, 0, S3Params(case="3d-azimuth-tilt35"))
+    else:
+        from arclight.studies.scenes import with_orientation_prior
+
+        s = with_orientation_prior(s1_sample(1, 1), np.random.default_rng(0))
+        obs, t, lum_map = s.obs, s.t_c_w, s.lum_map
+    raw = locate(name, obs, lum_map)
+    fix = locate_checked(name, obs, lum_map)
+    assert fix.integrity is not None and fix.ok == raw.ok  # an honest scene: nothing refused
+    if fix.ok:
+        assert fix.integrity.status in ("ok", "unchecked"), fix.integrity.summary_line()
+        e = fix.t_c_w - t
+        assert np.linalg.norm(e[:2]) <= fix.integrity.hpl_m and abs(e[2]) <= fix.integrity.vpl_m
+
+
+def test_a_wrong_led_of_a_landmark_is_excluded():
+    obs, R, t, lum_map, _ = s3_sample(1, 2, S3Params(case="3d-azimuth"))
+    lo = obs.luminaires[0]
+    pts = dict(lo.points_px)
+    pts["r3c1"] = pts["r3c1"] + [25.0, 0.0]  # one LED misread (a colour decoded wrong)
+    bad = replace(obs, luminaires=(replace(lo, points_px=pts),))
+    fix = locate_checked("gopa-ml", bad, lum_map)
+    assert fix.integrity.status == "excluded" and fix.integrity.excluded == (f"{lo.id}:r3c1",)
+    assert np.linalg.norm(fix.t_c_w - t) < 0.05
+
+
+def test_locate_cli_prints_the_integrity(tmp_path, capsys):
+    s = s1_sample(1, 0)
+    o, m = tmp_path / "obs.json", tmp_path / "map.json"
+    o.write_text(json.dumps(s.obs.to_dict()))
+    m.write_text(json.dumps(s.lum_map.to_dict()))
+    assert main(["locate", str(o), "--map", str(m), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)["integrity"]
+    assert d["ok"] and d["statistic"] < d["threshold"] and d["hpl_m"] > 0 and d["excluded_ids"] == []
+    assert main(["locate", str(o), "--map", str(m)]) == 0
+    assert "integrity ok" in capsys.readouterr().out
+    bad = study.moved(s.lum_map, s.obs.luminaires[0].id, 0.5)
+    m.write_text(json.dumps(bad.to_dict()))
+    assert main(["locate", str(o), "--map", str(m)]) == 1
+    assert "disagree by" in capsys.readouterr().out
+
+
+def test_params_change_the_thresholds():
+    s = s1_sample(1, 0)
+    strict = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(p_fa=0.5)).integrity
+    loose = locate_checked("ml", s.obs, s.lum_map).integrity
+    assert strict.threshold < loose.threshold
+    tight = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(p_ir=1e-2)).integrity
+    assert tight.hpl_m < loose.hpl_m
+
+
+def test_study_integrity_writes_json_and_png(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["study", "integrity", "--samples", "1", "--out", str(out), "--jobs", "1", "--no-progress"]) == 0
+    d = json.loads((out / "integrity.json").read_text())
+    assert d["results"]["s1:shift=0cm:ml"]["samples"] == study.HONEST_FACTOR
+    assert "dense:shift=30cm:ml" in d["results"] and "s1:shift=30cm:vpa" in d["results"]
+    assert set(d["targets"]["met"]) >= {"honest_flagged_le_0.2pct", "pl_exceeded_le_0.1pct"}
+    assert (out / "integrity.png").stat().st_size > 1000
+    assert "targets:" in capsys.readouterr().out
