@@ -382,18 +382,29 @@ def locate_checked(
     units = _groups_of(clean, lum_map, ids) if ids else []
     if integ.status == "no fix" and len(units) < 3:
         return _finish(fix, integ, t0)  # nothing to exclude: the algorithm's own reason stands
+    if name != "ml" and fix.ok:
+        # is it the map or this algorithm's solution? ML over the same observations tells them apart
+        ml_fix = _solver("ml")(clean, lum_map)
+        if assess(ml_fix, clean, lum_map, params).ok:
+            reason = (
+                f"the {name} solution does not fit the observations (test {integ.statistic:.2f} > "
+                f"{integ.threshold:.2f}) although they fit the map elsewhere (ml finds a consistent fix): "
+                f"a wrong {name} solution, not a map fault"
+            )
+            refused = replace(integ, status="refused", reason=reason)
+            return _finish(Fix(name, luminaires_used=fix.luminaires_used, reason=f"integrity: {reason}"), refused, t0)
     tried, passing = [], []
     if len(units) >= 3:
         # refit without each unit, the suspect first; exclude only when exactly one exclusion leaves a
         # consistent fix (two candidates that both do cannot be told apart: refuse)
         order = sorted(units, key=lambda u: u != integ.suspect)
         limit = params.max_exclusions_tried if integ.suspect else len(units)  # no fix: no suspect either
-        start = fix
+        start = None
         for unit in order[:limit]:
             sub = _without(clean, unit)
-            # the suspect gets the algorithm's full search; the others (is the exclusion unique?) a refit
-            # from the best pose so far
-            fix_k = locate(sub, lum_map) if unit == order[0] else _refit(name, locate, sub, lum_map, start)
+            # the suspect gets the algorithm's full search; once it passes, the others (is the exclusion
+            # unique?) a local refit from its pose; if it did not, each the full search
+            fix_k = locate(sub, lum_map) if start is None else _refit(name, locate, sub, lum_map, start)
             integ_k = assess(fix_k, sub, lum_map, params)
             tried.append(unit)
             if integ_k.ok:
@@ -401,7 +412,7 @@ def locate_checked(
                 start = fix_k if unit == order[0] else start
         if len(passing) == 1:
             unit, fix_k, integ_k = passing[0]
-            if unit != order[0] and name == "ml":  # a local refit: the full search on the rest
+            if unit != order[0] and start is not None and name == "ml":  # a local refit: the full search
                 sub = _without(clean, unit)
                 fix_k = locate(sub, lum_map)
                 integ_k = assess(fix_k, sub, lum_map, params)

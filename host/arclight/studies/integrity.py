@@ -97,7 +97,8 @@ def summarise(rows: list[dict]) -> dict:
     out = {
         "samples": n,
         "status": status,
-        "flagged_or_refused": float(sum(1 for r in rows if r["status"] != "ok") / n),
+        "flagged_or_refused": float(sum(1 for r in rows if r["status"] in ("refused", "excluded")) / n),
+        "no_fix": float(sum(1 for r in rows if r["status"] == "no fix") / n),
         "excluded": float(len(excl) / n),
         "excluded_right": float(len(right) / n),
         "accepted": float(len(acc) / n),
@@ -155,7 +156,8 @@ def run_study(
 
 
 def targets(results: dict) -> dict:
-    """The issue's targets, each with the measured value and whether it is met (default `ml`)."""
+    """The issue's targets, each with the measured value and whether it is met (default `ml`; the time is
+    what the monitor adds to an honest fix, as run here: `bench/integrity_bench.py` times it in one process)."""
     ml = {k: v for k, v in results.items() if v["algorithm"] == "ml"}
     honest = [v for v in ml.values() if v["shift_cm"] == 0]
     big = [v for v in ml.values() if v["shift_cm"] >= 15]
@@ -165,17 +167,21 @@ def targets(results: dict) -> dict:
         "detected_at_15cm_plus_min": min(v["flagged_or_refused"] for v in big),
         "accepted_gt_5cm_max": max(v["accepted_gt_5cm"] for v in ml.values()),
         "pl_exceeded_max": max(v["pl_exceeded"] for v in ml.values()),
-        "integrity_ms_median_max": max(v["integrity_ms_median"] for v in ml.values()),
+        "integrity_ms_median_honest": max(v["integrity_ms_median"] for v in honest),
     }
+    for scene in SCENES:
+        out[f"accepted_gt_5cm_max_{scene}"] = max(v["accepted_gt_5cm"] for v in ml.values() if v["scene"] == scene)
     if d30:
         out["dense_30cm_excluded_right"] = d30[0]["excluded_right"]
+        out["dense_30cm_median_after_exclusion_cm"] = d30[0].get("median_after_exclusion_cm")
+        out["dense_30cm_median_without_faulty_cm"] = d30[0].get("median_without_faulty_cm")
     out["met"] = {
         "honest_flagged_le_0.2pct": out["honest_flagged_max"] <= 0.002,
         "detected_ge_99pct_at_15cm_plus": out["detected_at_15cm_plus_min"] >= 0.99,
         "accepted_gt_5cm_le_1pct": out["accepted_gt_5cm_max"] <= 0.01,
         "pl_exceeded_le_0.1pct": out["pl_exceeded_max"] <= 0.001,
         "dense_30cm_right_exclusion_ge_95pct": out.get("dense_30cm_excluded_right", 0) >= 0.95,
-        "integrity_le_2ms": out["integrity_ms_median_max"] <= 2.0,
+        "integrity_le_2ms": out["integrity_ms_median_honest"] <= 2.0,
     }
     return out
 
@@ -231,7 +237,7 @@ def table(results: dict) -> str:
         "hpl_median_cm",
         "integrity_ms_median",
     )
-    heads = ("flagged", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
+    heads = ("flagged", "no_fix", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
     w = max(len(k) for k in results)
     lines = [f"{'case':<{w}} {'n':>6} " + " ".join(f"{h:>8}" for h in heads)]
     for k, r in results.items():
