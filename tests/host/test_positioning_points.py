@@ -137,3 +137,14 @@ def test_binary_or_non_utf8_files_give_one_line_and_exit_2(tmp_path, capsys, con
         load_observations(bad)
     with pytest.raises(MapError, match="not a JSON text file"):
         load_map(bad)
+
+
+def test_pnp_refuses_rim_points_seen_mirrored():
+    s = s1_sample(1, 0)
+    lo = max(s.obs.luminaires, key=lambda x: len(x.points_px))
+    pts = dict(lo.points_px)
+    pts["N"], pts["Q"] = pts["Q"], pts["N"]  # N and Q swapped: the rim as seen from above the ceiling
+    obs = replace(s.obs, luminaires=(replace(lo, points_px=pts),))
+    fix = locate("pnp", obs, s.lum_map)
+    assert not fix.ok and "mirror" in fix.reason
+    assert locate("pnp", replace(s.obs, luminaires=(lo,)), s.lum_map).ok
