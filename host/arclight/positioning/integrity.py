@@ -189,14 +189,15 @@ def _where(lo: LuminaireObservation) -> str:
 
 def _groups(problem, obs: Observations) -> tuple[list[str], np.ndarray]:  # noqa: ANN001 - ml.Problem
     """Fault units and the unit of every residual row: luminaires; the LEDs of a lone landmark each."""
-    keys = [problem.contour_ids[i] for i in problem.idx]
     pts = problem.point_keys
     lum_ids = set(problem.contour_ids) | {k[0] for k in pts}
     per_point = len(lum_ids) == 1 and not problem.contour_ids and len(pts) >= 5
-    keys += [f"{lid}:{name}" if per_point else lid for lid, name in pts for _ in range(2)]
-    names = list(dict.fromkeys(keys))
+    point_units = [f"{lid}:{name}" if per_point else lid for lid, name in pts]
+    names = list(dict.fromkeys(problem.contour_ids + point_units))
     index = {k: i for i, k in enumerate(names)}
-    return names, np.array([index[k] for k in keys], dtype=int)
+    contour_unit = np.array([index[k] for k in problem.contour_ids], dtype=int)
+    point_unit = np.repeat(np.array([index[k] for k in point_units], dtype=int), 2)
+    return names, np.concatenate([contour_unit[problem.idx] if len(contour_unit) else problem.idx, point_unit])
 
 
 def _outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> tuple:

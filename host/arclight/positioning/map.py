@@ -78,6 +78,11 @@ class Luminaire:
 
     def points(self) -> dict[str, np.ndarray]:
         """All named points of this luminaire (world, m)."""
+        return dict(self._points)
+
+    @cached_property
+    def _points(self) -> dict[str, np.ndarray]:
+        """The named points, computed once (every fix and its integrity check ask for them)."""
         p = {"G": np.asarray(self.centre_m, dtype=float)}
         for name, ang in () if self.is_point else (("M", 0.0), ("N", np.pi / 2), ("P", np.pi), ("Q", 1.5 * np.pi)):
             p[name] = self.rim(np.array(ang))
@@ -199,21 +204,22 @@ def load_map(path: str | Path) -> LuminaireMap:
 
 
 def read_json(path: str | Path, error: type[ValueError]) -> object:
-    """A JSON file's content; `error` with one line for a missing, unreadable, binary or non-UTF-8 file."""
+    """A JSON file's content; `error` with one line for an unreadable, binary or non-UTF-8 file or bad JSON
+    (the message leaves the path to the caller, which names the file)."""
     try:
         text = Path(path).read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise error(f"{path}: not a JSON text file (binary or not UTF-8 at byte {exc.start})") from None
+        raise error(f"not a JSON text file (binary or not UTF-8 at byte {exc.start})") from None
     except OSError as exc:
-        raise error(f"{path}: cannot read ({exc.strerror})") from None
+        raise error(f"cannot read it ({exc.strerror})") from None
     if "\x00" in text:
-        raise error(f"{path}: not a JSON text file (binary: contains NUL bytes)")
+        raise error("not a JSON text file (binary: contains NUL bytes)")
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
-        raise error(f"{path}: not valid JSON ({exc})") from None
+        raise error(f"not valid JSON ({exc})") from None
     except RecursionError:
-        raise error(f"{path}: JSON nested too deeply") from None
+        raise error("JSON nested too deeply") from None
 
 
 def s1_map(radius_m: float = 0.15) -> LuminaireMap:
