@@ -229,6 +229,7 @@ def table(results: dict) -> str:
     """The study's summary table, one line per (scene, shift, algorithm)."""
     cols = (
         "flagged_or_refused",
+        "no_fix",
         "excluded_right",
         "accepted",
         "accepted_gt_5cm",
