@@ -31,9 +31,11 @@ def main() -> None:
     run("positioning_bench.py", "--samples", str(args.samples))
     run("integrity_bench.py")
     run("firmware_bench.py")
+    run("gopa_image_bench.py")
     size = ROOT / "firmware" / "build" / "size.json"
     if size.exists():
         (HERE / "results" / "firmware_size.json").write_text(size.read_text())
+    run("readme_figures.py", "--write")  # README's and docs/positioning.md's figures from the new results
     for path in sorted((HERE / "results").glob("*.json")):
         print(f"bench: wrote {path.relative_to(ROOT)} ({len(json.loads(path.read_text()))} keys)")
 

@@ -132,7 +132,9 @@ def test_binary_or_non_utf8_files_give_one_line_and_exit_2(tmp_path, capsys, con
     for obs_file, map_file in ((bad, good_map), (good_obs, bad)):
         assert main(["locate", str(obs_file), "--map", str(map_file)]) == 2
         err = capsys.readouterr().err
-        assert "not a JSON text file" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+        # a PNG header in the observations' place goes to the image path, which names the problem itself
+        assert "not a JSON text file" in err or (obs_file == bad and "image" in err), err
     with pytest.raises(ObservationsError, match="not a JSON text file"):
         load_observations(bad)
     with pytest.raises(MapError, match="not a JSON text file"):

@@ -22,7 +22,8 @@ def test_zero_noise_exact(alg):
         assert fix.ok, fix.reason
         assert np.linalg.norm(fix.t_c_w - s.t_c_w) <= 1e-6
         assert rotation_angle(s.R_c_w, fix.R_c_w) <= 1e-6
-    assert fix.details.get("chosen", "vpca") == "vpca"
+        if alg == "vpa":  # V-PA with both patterns' lines takes the exact V-PCA route in every sample
+            assert fix.details["chosen"] == "vpca", (i, fix.details)
 
 
 def test_oavpa_within_its_approximation():
@@ -111,3 +112,10 @@ def test_noisy_vpca_is_in_the_papers_range():
         if fix.ok:
             e.append(np.linalg.norm(fix.t_c_w - s.t_c_w))
     assert 0.005 < np.median(e) < 0.15  # noise matters (cm level), but no gross failure on average
+
+
+def test_a_misspelt_arc_mode_is_refused():
+    """ARC_MODES validates S1Params.arcs: a typo used to give full contours silently."""
+    with pytest.raises(ValueError, match="unknown arc mode 'semicircles'"):
+        S1Params(arcs="semicircles")
+    assert S1Params(arcs="circle+semicircle").arcs == "circle+semicircle"

@@ -1,0 +1,143 @@
+"""The image paths of `arclight decode IMAGE...` and `arclight locate IMAGE...`: captures -> receiver -> fix."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from arclight.cli import CliError
+from arclight.commands.captures import load_camera_arg, load_captures, load_map_arg
+
+
+def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
+    """Run the image receiver over the captures: (receiver, observations, report, map, freq table)."""
+    from arclight.receiver.image.pipeline import ImageReceiver, identify_frequencies
+
+    cam = load_camera_arg(args.camera)
+    caps = load_captures(paths, cam)
+    lum_map, freqs = load_map_arg(getattr(args, "map", None))
+    rx = ImageReceiver()
+    for c in caps:
+        rx.add(c)
+    landmarks = lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
+    if not rx.tracks and not landmarks:
+        raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
+                       "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
+    obs, report = rx.observations()
+    if freqs:
+        obs = identify_frequencies(report, obs, rx.tracks, freqs)
+    if landmarks:
+        obs, lm_report = _add_landmarks(paths, caps, obs, lum_map)
+        report = report + lm_report
+        if not obs.luminaires and not rx.tracks and not lm_report:
+            raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
+                           "background (blank, saturated or pure-noise capture?)")
+    return rx, obs, report, lum_map, freqs
+
+
+def _add_landmarks(paths: list[Path], caps: list, obs, lum_map):  # noqa: ANN001, ANN202
+    """GOPA landmarks (colour LED grids whose codes the map holds), from each capture's colours."""
+    from arclight.receiver.image.colours import add_landmarks, load_colour
+    from arclight.receiver.image.load import ImageError
+
+    report: list[dict] = []
+    for p, cap in zip(paths, caps, strict=True):
+        try:
+            colour = load_colour(p, cap.camera)
+        except (ImageError, ValueError) as exc:
+            raise CliError(str(exc)) from None
+        obs, rep = add_landmarks(obs, colour, cap.camera, lum_map)
+        report += [{"landmark": True, **e} for e in rep]
+        seen = {lo.id for lo in obs.luminaires}
+        if any(e.get("id") in seen for e in rep):
+            break  # one capture of a static pose is enough: later ones would add the same points twice
+    return obs, report
+
+
+def _report_lines(report: list[dict]) -> list[str]:
+    lines = []
+    for e in report:
+        if e.get("landmark"):
+            what = f"landmark {e['id']}" if e["id"] is not None else "landmark-like LED group"
+            lines.append(f"{what}: {e['leds']} LEDs, code seen {e.get('code_seen')}"
+                         + (f", grid residual {e['residual_px']} px" if e.get("residual_px") is not None else "")
+                         + (f"; not identified: {e['why']}" if e.get("why") else ""))
+            continue
+        where = f"at ({e['centroid_px'][0]:.0f}, {e['centroid_px'][1]:.0f}) px, {e['rows']} rows"
+        if e["id"] is None:
+            lines.append(f"luminaire {where}: no ID: {e['why']}")
+            continue
+        got = ", ".join(e.get("points", [])) or "no G'/M'"
+        rec = "record complete" if e["record"] else "record incomplete"
+        freq = f", {e['freq_hz']:.1f} Hz" if e.get("id_from") == "frequency" else ""
+        lines.append(f"luminaire {e['id']} {where}: {rec}{freq}; rim {e.get('rim_points', 0)} points "
+                     f"(rms {e.get('rim_rms_px') or 0:.2f} px); points {got}; confidence {e.get('confidence', 0)}")
+    return lines
+
+
+def observations_dict(obs, report: list[dict]) -> dict:  # noqa: ANN001
+    """The observations file (docs/positioning.md), each luminaire with the receiver's `confidence` (0..1)."""
+    d = obs.to_dict()
+    conf = {str(e["id"]): e.get("confidence") for e in report if e["id"] is not None}
+    for lum in d["luminaires"]:
+        if conf.get(lum["id"]) is not None:
+            lum["confidence"] = conf[lum["id"]]
+    return d
+
+
+def decode_images(args: argparse.Namespace) -> int:
+    """`arclight decode IMAGE...`: what each luminaire gave; exit 1 when no luminaire was identified."""
+    rx, obs, report, _, _ = receive(args, args.images)
+    if args.observations_out is not None:
+        try:
+            args.observations_out.write_text(json.dumps(observations_dict(obs, report), indent=1))
+        except OSError as exc:
+            raise CliError(f"cannot write {args.observations_out}: {exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps({"luminaires": report, "observations": observations_dict(obs, report),
+                          "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()}}, indent=1, default=str))
+    else:
+        for line in _report_lines(report):
+            print(line)
+    return 0 if obs.luminaires else 1
+
+
+def locate_images(args: argparse.Namespace) -> int:
+    """`arclight locate IMAGE... --map MAP`: the pose from images in one command."""
+    from arclight.commands.locate import print_fix
+    from arclight.positioning import locate
+
+    rx, obs, report, lum_map, _ = receive(args, args.files)
+    if not args.json:
+        for line in _report_lines(report):
+            print(line)
+    if not obs.luminaires:
+        print("no fix: no luminaire identified in the images (see above)")
+        return 1
+    fix = locate(args.algorithm, obs, lum_map)
+    print_fix(args, fix, obs, lum_map)
+    return 0 if fix.ok else 1
+
+
+def overlay(image: np.ndarray, obs, report: list[dict], path: Path) -> None:  # noqa: ANN001
+    """A PNG of the capture with the decoded rims, IDs, G' and M' drawn on it."""
+    img = image if image.ndim == 3 else cv2.cvtColor(np.clip(image, 0, 255).astype(np.uint8), cv2.COLOR_GRAY2BGR)
+    for lo in obs.luminaires:
+        c = np.asarray(lo.contour_px)
+        if len(c):
+            cv2.polylines(img, [np.round(c[np.argsort(np.arctan2(*(c - c.mean(0)).T[::-1]))]).astype(np.int32)],
+                          True, (0, 255, 0), 1)
+        for name, colour in (("G", (0, 0, 255)), ("M", (255, 0, 0))):
+            if name in lo.points_px:
+                u, v = np.round(lo.points_px[name]).astype(int)
+                cv2.drawMarker(img, (int(u), int(v)), colour, cv2.MARKER_CROSS, 12, 2)
+        if len(c):
+            u, v = np.round(c.min(axis=0)).astype(int)
+            cv2.putText(img, str(lo.id), (int(u), max(int(v) - 6, 12)), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
+                        (0, 255, 255), 2)
+    if not cv2.imwrite(str(path), img):
+        raise CliError(f"cannot write {path}")
