@@ -32,6 +32,7 @@ def main() -> None:
     run("integrity_bench.py")
     run("firmware_bench.py")
     run("gopa_image_bench.py")
+    run("commission_bench.py")
     size = ROOT / "firmware" / "build" / "size.json"
     if size.exists():
         (HERE / "results" / "firmware_size.json").write_text(size.read_text())

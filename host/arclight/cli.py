@@ -21,6 +21,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "study": ("study", "run the papers' simulation studies"),
     "provision": ("provision", "write a luminaire of a site layout into a controller over a serial port"),
     "sim": ("sim", "run the firmware on a simulated board (simavr)"),
+    "ports": ("ports", "list the USB serial adapters (controllers) attached"),
+    "flash": ("flash", "build, write and verify the firmware on a controller with avrdude"),
+    "commission": ("commission", "provision a whole site from a layout: journal, report and map"),
+    "console": ("console", "interactive console of a controller (every line sent with its check)"),
+    "status": ("status", "read-only live state of one or more controllers"),
+    "map": ("map", "export the positioning map of a layout as JSON and a PNG floor plan"),
     "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
 
