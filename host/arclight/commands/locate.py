@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     """Load, solve, print; see the module docstring for the exit status."""
     from arclight.cli import CliError
     from arclight.commands.captures import is_image
-    from arclight.positioning import locate
+    from arclight.positioning import locate_checked as locate  # every fix with its integrity
     from arclight.positioning.observations import ObservationsError, load_observations
 
     if is_image(args.files[0]):
@@ -77,6 +77,8 @@ def print_fix(args: argparse.Namespace, fix, obs, lum_map) -> None:  # noqa: ANN
         )
         print(f"R_c_w {np.round(fix.R_c_w, 6).tolist()}")
         print(f"luminaires used: {', '.join(fix.luminaires_used)}")
+        if fix.integrity is not None:
+            print(fix.integrity.summary_line())
         if ignored:
             print(f"not in the map (ignored): {', '.join(ignored)}")
     else:
