@@ -109,7 +109,7 @@ def decode_images(args: argparse.Namespace) -> int:
 def locate_images(args: argparse.Namespace) -> int:
     """`arclight locate IMAGE... --map MAP`: the pose from images in one command."""
     from arclight.commands.locate import print_fix
-    from arclight.positioning import locate
+    from arclight.positioning import locate  # integrity at image level: see docs/receiver.md, limits
 
     rx, obs, report, lum_map, _ = receive(args, args.files)
     if not args.json:

@@ -214,11 +214,13 @@ class ImageReceiver:
                         m = line_meets_conic(n, fit_conic(contour))
                         if m is not None:
                             points["M"] = m
-            elif tr.long_captures == 0 and not tr.rim_short:
-                points["centroid"] = tr.centroid_px
             entry["points"] = sorted(points)
             complete = not tr.touches_edge and len(contour) >= 5
-            lobs.append(LuminaireObservation(str(lid), contour, points, complete=complete if complete else None))
+            rec = tr.record
+            lobs.append(LuminaireObservation(
+                str(lid), contour, points, complete=complete if complete else None,
+                centroid_px=None if len(contour) >= 5 else tr.centroid_px,
+                record_centre_m=None if rec is None else np.array(rec.G_mm, dtype=float) / 1e3))
             entry["confidence"] = _confidence(tr, len(contour))
         sig = pixel_sigma_px
         if sig is None:
@@ -346,9 +348,9 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
             continue
         entry["id"], entry["id_from"] = lid, "frequency"
         entry.pop("why", None)
-        contour, sigma = _contour(tr)
-        pts = {"centroid": tr.centroid_px if not len(contour) else _centre_of(contour)}
-        lobs.append(LuminaireObservation(str(lid), contour, pts, complete=None))
+        contour, _ = _contour(tr)
+        centroid = tr.centroid_px if len(contour) < 5 else _centre_of(contour)
+        lobs.append(LuminaireObservation(str(lid), contour, {}, complete=None, centroid_px=centroid))
     return Observations(obs.camera, tuple(lobs), pixel_sigma_px=obs.pixel_sigma_px)
 
 
