@@ -68,9 +68,10 @@ void out_i32(Output& out, int32_t v) {
 void out_hex(Output& out, uint32_t v, uint8_t digits) {
   char buf[8];
   if (digits > 8) digits = 8;
-  for (uint8_t i = 0; i < digits; ++i) {
-    uint8_t d = (uint8_t)((v >> (4 * (digits - 1 - i))) & 0xF);
-    buf[i] = (char)(d < 10 ? '0' + d : 'A' + d - 10);
+  for (uint8_t i = digits; i > 0; --i) {  // last digit first: one 4-bit shift per digit
+    const uint8_t d = (uint8_t)(v & 0xF);
+    buf[i - 1] = (char)(d < 10 ? '0' + d : 'A' + d - 10);
+    v >>= 4;
   }
   out.write(buf, digits);
 }

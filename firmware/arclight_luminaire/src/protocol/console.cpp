@@ -190,21 +190,18 @@ void Console::finish_line(Output& out) {
   end(out);
 }
 
+// Saturates at 2^28: far outside every key's range (|value| <= 8388608), so an out-of-range reply is the same.
+static const uint32_t NUMBER_SATURATED = 0x10000000UL;
 static bool parse_number(const char* s, uint8_t len, int32_t* out) {
-  uint8_t i = 0;
-  bool neg = false;
-  if (len && s[0] == '-') {
-    neg = true;
-    i = 1;
-  }
-  uint8_t digits = (uint8_t)(len - i);
+  const bool neg = len && s[0] == '-';
+  uint8_t i = neg ? 1 : 0;
+  const uint8_t digits = (uint8_t)(len - i);
   if (digits < 1 || digits > 10) return false;
   uint32_t v = 0;
   for (; i < len; ++i) {
-    if (s[i] < '0' || s[i] > '9') return false;
-    uint32_t d = (uint32_t)(s[i] - '0');
-    v = (v > 0x7FFFFFFFUL / 10) ? 0x7FFFFFFFUL : v * 10 + d;  // saturate: every range is far inside
-    if (v > 0x7FFFFFFFUL) v = 0x7FFFFFFFUL;
+    const uint8_t d = (uint8_t)(s[i] - '0');
+    if (d > 9) return false;
+    v = v < NUMBER_SATURATED ? v * 10 + d : NUMBER_SATURATED;
   }
   *out = neg ? -(int32_t)v : (int32_t)v;
   return true;

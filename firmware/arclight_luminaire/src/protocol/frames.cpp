@@ -12,9 +12,7 @@ static_assert(FRAME_BODY_MAX == 17, "HDR + 15 payload bytes + CRC8");
 uint8_t short_beacon_body(uint16_t id, uint8_t out[3]) {
   out[0] = (uint8_t)(id >> 8);
   out[1] = (uint8_t)id;
-  uint8_t crc = crc8_update(CRC8_INIT, SHORT_BEACON_HDR);
-  crc = crc8_update(crc, out[0]);
-  out[2] = crc8_update(crc, out[1]);
+  out[2] = crc8(out, 2, crc8_const(CRC8_INIT, SHORT_BEACON_HDR));  // crc8(0x42, ID_hi, ID_lo)
   return 3;
 }
 

@@ -163,13 +163,11 @@ void settings_defaults(Settings& s) {
   blob_unpack(blob, s);
 }
 
-bool settings_equal(const Settings& a, const Settings& b) {
-  for (uint8_t k = 0; k < K_GRID; ++k) {
-    KeyDesc d = key_desc(k);
-    if (get_field(a, d) != get_field(b, d)) return false;
-  }
-  return a.grid_m == b.grid_m && a.grid_n == b.grid_n && memcmp(a.code, b.code, sizeof a.code) == 0;
-}
+// Every byte of Settings up to the end of the code is a key's field (no padding between fields, checked below),
+// each held one way only (i24 sign-extended, enums and grid as set): equal fields are equal bytes.
+static const size_t SETTINGS_FIELD_BYTES = offsetof(Settings, code) + GOPA_PACKED_LEN;
+static_assert(SETTINGS_FIELD_BYTES == 6 * 4 + 5 * 2 + 8 + GOPA_PACKED_LEN, "Settings has padding between fields");
+bool settings_equal(const Settings& a, const Settings& b) { return memcmp(&a, &b, SETTINGS_FIELD_BYTES) == 0; }
 
 RecordFields settings_record(const Settings& s) {
   RecordFields f;
@@ -192,19 +190,35 @@ bool settings_in_range(const Settings& s) {
   return gopa_check_packed(s.code, s.grid_m, s.grid_n) == GOPA_OK;
 }
 
+// A sum of squares of values <= 65537 (each square < 2^33) held exactly in 40 bits: a 32-bit word and a
+// carry byte. No 64-bit arithmetic (on the AVR its library helpers and inline code cost ~300 B of flash).
+struct Squares {
+  uint32_t lo;
+  uint8_t hi;
+};
+static void squares_add(Squares& s, uint32_t a) {
+  const uint32_t p = a * a;  // a*a mod 2^32; a*a >= 2^32 exactly when a >= 65536 (a <= 65537)
+  s.hi = (uint8_t)(s.hi + (uint8_t)(a >> 16));
+  s.lo += p;
+  if (s.lo < p) ++s.hi;
+}
+static bool squares_less(const Squares& x, const Squares& y) { return x.hi != y.hi ? x.hi < y.hi : x.lo < y.lo; }
+
 Consistency settings_consistency(const Settings& s) {
   // (radius-2)^2 <= |GM|^2 <= (radius+2)^2 in integers (radius-2 taken as 0 when negative). An axis longer
-  // than radius+2 fails at once, so each square is a 32x32->64 product of values <= 65537.
-  uint32_t hi = (uint32_t)s.radius + 2;
-  uint32_t lo = s.radius > 2 ? (uint32_t)s.radius - 2 : 0;
-  uint64_t d2 = 0;
+  // than radius+2 fails at once, so each square is of a value <= 65537.
+  const uint32_t hi = (uint32_t)s.radius + 2;
+  const uint32_t lo = s.radius > 2 ? (uint32_t)s.radius - 2 : 0;
+  Squares d2 = {0, 0}, lo2 = {0, 0}, hi2 = {0, 0};
   for (uint8_t i = 0; i < 3; ++i) {
-    int32_t d = s.m[i] - s.g[i];  // |d| < 2^25: no overflow
-    uint32_t a = (uint32_t)(d < 0 ? -d : d);
+    const int32_t d = s.m[i] - s.g[i];  // |d| < 2^25: no overflow
+    const uint32_t a = (uint32_t)(d < 0 ? -d : d);
     if (a > hi) return INCONSISTENT_RIM;
-    d2 += (uint64_t)a * a;
+    squares_add(d2, a);
   }
-  if (d2 < (uint64_t)lo * lo || d2 > (uint64_t)hi * hi) return INCONSISTENT_RIM;
+  squares_add(lo2, lo);
+  squares_add(hi2, hi);
+  if (squares_less(d2, lo2) || squares_less(hi2, d2)) return INCONSISTENT_RIM;
   idle();
   if (gopa_check_packed(s.code, s.grid_m, s.grid_n) != GOPA_OK) return INCONSISTENT_CODE;
   return CONSISTENT;
