@@ -10,14 +10,12 @@ namespace al {
 enum Cmd : uint8_t { C_IDENT, C_GET, C_SET, C_SAVE, C_LOAD, C_FACTORY, C_TEST, C_STATUS, C_HELP, CMD_COUNT };
 static const char CMD_WORDS[] AL_FLASH = "IDENT\0GET\0SET\0SAVE\0LOAD\0FACTORY\0TEST\0STATUS\0HELP";
 
-static const char S_FW[] AL_FLASH = "0.1.0";
-static const char S_BANNER[] AL_FLASH = "ARCLIGHT BOOT fw=";
-static const char S_BANNER2[] AL_FLASH = " proto=1 settings=";
+#define AL_FW_VERSION "0.1.0"  // one definition, spliced into both replies (one string each: fewer calls)
+static const char S_BANNER[] AL_FLASH = "ARCLIGHT BOOT fw=" AL_FW_VERSION " proto=1 settings=";
 static const char S_EEPROM[] AL_FLASH = "eeprom";
 static const char S_DEFAULTS[] AL_FLASH = "defaults";
 static const char S_OK[] AL_FLASH = "OK";
-static const char S_IDENT[] AL_FLASH = " model=arclight-luminaire fw=";
-static const char S_IDENT2[] AL_FLASH = " proto=1 board=";
+static const char S_IDENT[] AL_FLASH = " model=arclight-luminaire fw=" AL_FW_VERSION " proto=1 board=";
 static const char S_SERIAL[] AL_FLASH = " serial=";
 static const char S_SLOT[] AL_FLASH = " slot=";
 static const char S_SEQ[] AL_FLASH = " seq=";
@@ -78,8 +76,6 @@ void Console::boot(Output& out) {
   if (!c.valid) settings_defaults(live_);
   ++gen_;
   out_flash(out, S_BANNER);
-  out_flash(out, S_FW);
-  out_flash(out, S_BANNER2);
   out_flash(out, c.valid ? S_EEPROM : S_DEFAULTS);
   end(out);
 }
@@ -229,8 +225,6 @@ void Console::execute(Output& out) {
     case C_IDENT:
       ok_word(out, C_IDENT);
       out_flash(out, S_IDENT);
-      out_flash(out, S_FW);
-      out_flash(out, S_IDENT2);
       out_flash(out, board_);
       out_flash(out, S_SERIAL);
       out_hex(out, serial_, 8);
@@ -335,18 +329,20 @@ void Console::cmd_get(Output& out) {
       return;
     }
     ok_word(out, CMD_COUNT);
-    out_flash(out, key_name(key));
-    out_char(out, '=');
-    settings_print_value(out, live_, key);
+    print_key(out, key);
     return;
   }
   ok_word(out, C_GET);
   for (uint8_t key = 0; key < KEY_COUNT; ++key) {
     out_char(out, ' ');
-    out_flash(out, key_name(key));
-    out_char(out, '=');
-    settings_print_value(out, live_, key);
+    print_key(out, key);
   }
+}
+
+void Console::print_key(Output& out, uint8_t key) {
+  out_flash(out, key_name(key));
+  out_char(out, '=');
+  settings_print_value(out, live_, key);
 }
 
 void Console::cmd_set(Output& out) {
@@ -373,13 +369,14 @@ void Console::cmd_set(Output& out) {
         err_echo(out, 4, S_E04, 2, S_FOR, key);
         return;
       }
-      if (n < key_lo(key) || n > key_hi(key)) {
+      const int32_t lo = key_lo(key), hi = key_hi(key);
+      if (n < lo || n > hi) {
         err(out, 5);
         out_flash(out, key_name(key));
         out_flash(out, S_E05);
-        out_i32(out, key_lo(key));
+        out_i32(out, lo);
         out_flash(out, S_DOTS);
-        out_i32(out, key_hi(key));
+        out_i32(out, hi);
         return;
       }
       settings_set_int(live_, key, n);
@@ -419,9 +416,7 @@ void Console::cmd_set(Output& out) {
   }
   ++gen_;
   ok_word(out, CMD_COUNT);
-  out_flash(out, key_name(key));
-  out_char(out, '=');
-  settings_print_value(out, live_, key);
+  print_key(out, key);
   if (key == K_RATE && live_.rate < 10000) out_flash(out, S_WARN_FLICKER);
   if (key == K_DIM && (live_.dim < 10 || live_.dim > 90)) out_flash(out, S_WARN_CONTRAST);
 }

@@ -59,6 +59,7 @@ class Console {
   void err_echo(Output& out, uint8_t code, const char* pre, uint8_t tok, const char* post, uint8_t key = KEY_COUNT);
   void ok_word(Output& out, uint8_t cmd);                      // "OK " + command word (none for CMD_COUNT)
   void cmd_get(Output& out);
+  void print_key(Output& out, uint8_t key);                   // "<key>=<value>"
   void cmd_set(Output& out);
   void cmd_save(Output& out, uint8_t word, const Settings& s);
   void ok_slot(Output& out, uint8_t word, uint8_t slot, uint16_t seq);
@@ -70,8 +71,6 @@ class Console {
   uint16_t (*lost_bytes_)(void);
   uint32_t errors_;
   uint16_t refused_;  // lines refused for a lost byte (ERR 13) or a failed check (ERR 14), wrapping
-  Settings live_;
-  char line_[CONSOLE_LINE_MAX];
   uint8_t len_;
   bool overflow_;
   bool lost_;
@@ -82,6 +81,10 @@ class Console {
   bool from_eeprom_;
   uint8_t ntok_;
   Tok tok_[4];  // the command word and up to 3 arguments (more are only counted)
+  // The two arrays last: the small members above stay within the AVR's 63-byte load/store displacement
+  // (2-byte instructions instead of an address computation each; ~100 B of flash).
+  Settings live_;
+  char line_[CONSOLE_LINE_MAX];
 };
 
 }  // namespace al

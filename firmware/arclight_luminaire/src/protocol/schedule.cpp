@@ -5,33 +5,33 @@
 
 namespace al {
 
-uint16_t chip_period(uint16_t rate) {
+uint16_t __attribute__((noinline)) chip_period(uint16_t rate) {
   if (!rate) return 0;
   return (uint16_t)((AL_F_CPU + rate / 2) / rate);
 }
+
+// floor((pct * period + 50) / 100): the cycles lit for a share in percent, shared by SPEC §4 and §5.3 (one
+// 32-bit division on the AVR for both).
+static uint16_t __attribute__((noinline)) percent_of(uint8_t pct, uint16_t period) { return (uint16_t)(((uint32_t)pct * period + 50) / 100); }
+static uint16_t pulse_min(uint16_t w) { return (w && w < PULSE_MIN_CYCLES) ? PULSE_MIN_CYCLES : w; }
 
 ChipTiming dimming_timing(uint16_t rate, uint8_t dim) {
   ChipTiming t;
   t.period = chip_period(rate);
   if (dim > 100) dim = 100;
-  if (dim <= 50) {
-    t.w_on = (uint16_t)((2UL * dim * t.period + 50) / 100);
-    t.w_off = 0;
-  } else {
-    t.w_on = t.period;
-    t.w_off = (uint16_t)(((2UL * dim - 100) * t.period + 50) / 100);
-  }
-  if (t.w_on && t.w_on < PULSE_MIN_CYCLES) t.w_on = PULSE_MIN_CYCLES;
-  if (t.w_off && t.w_off < PULSE_MIN_CYCLES) t.w_off = PULSE_MIN_CYCLES;
+  const uint16_t w = percent_of(dim <= 50 ? (uint8_t)(2 * dim) : (uint8_t)(2 * dim - 100), t.period);
+  t.w_on = dim <= 50 ? w : t.period;
+  t.w_off = dim <= 50 ? 0 : w;
+  t.w_on = pulse_min(t.w_on);
+  t.w_off = pulse_min(t.w_off);
   return t;
 }
 
 FreqTiming freq_timing(uint16_t freq, uint8_t dim) {
   FreqTiming f;
-  f.period = freq ? (uint16_t)((AL_F_CPU + freq / 2) / freq) : 0;
+  f.period = chip_period(freq);  // the same rounding: floor((F_CPU + f/2) / f), 0 for 0
   if (dim > 100) dim = 100;
-  f.lit = (uint16_t)(((uint32_t)dim * f.period + 50) / 100);
-  if (f.lit && f.lit < PULSE_MIN_CYCLES) f.lit = PULSE_MIN_CYCLES;
+  f.lit = pulse_min(percent_of(dim, f.period));
   return f;
 }
 
