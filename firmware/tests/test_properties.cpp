@@ -469,6 +469,25 @@ void test_defaults_and_consistency() {
     bool ok = lo * lo <= d2 && d2 <= hi * hi;
     expect((al::settings_consistency(s) == al::CONSISTENT) == ok, "rim rule", it);
   }
+  // The 40-bit sum at its edges (radius 65535: axes of 65536 and 65537, whose squares pass 2^32, and sums
+  // that carry past 2^32), against the same 64-bit reference.
+  const int32_t edge[][4] = {{65535, 65537, 0, 0}, {65535, 65538, 0, 0}, {65535, 65537, 1, 0},
+                             {65535, 65536, 362, 0}, {65535, 65536, 363, 0}, {65535, 65533, 0, 0},
+                             {65535, 65532, 0, 0}, {65535, 46341, 46341, 0}, {65535, 37838, 37838, 37838},
+                             {65534, 65536, 0, 0}, {65533, 65535, 1, 0}, {1, 3, 0, 0}, {2, 0, 0, 0}};
+  for (const auto& e : edge) {
+    al::Settings s = d;
+    s.radius = (uint16_t)e[0];
+    long long d2 = 0;
+    for (int i = 0; i < 3; ++i) {
+      s.g[i] = -30000;
+      s.m[i] = s.g[i] + e[1 + i];
+      d2 += (long long)e[1 + i] * e[1 + i];
+    }
+    long long lo = std::max<long long>(s.radius - 2, 0), hi = s.radius + 2;
+    bool ok = lo * lo <= d2 && d2 <= hi * hi;
+    expect((al::settings_consistency(s) == al::CONSISTENT) == ok, "rim rule at the 40-bit edges", e[1]);
+  }
 }
 
 }  // namespace

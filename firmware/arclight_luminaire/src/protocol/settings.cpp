@@ -202,23 +202,27 @@ static void squares_add(Squares& s, uint32_t a) {
   s.lo += p;
   if (s.lo < p) ++s.hi;
 }
-static bool squares_less(const Squares& x, const Squares& y) { return x.hi != y.hi ? x.hi < y.hi : x.lo < y.lo; }
+// -1, 0 or 1 as x is below, equal to or above v*v (v <= 65537).
+static int8_t squares_cmp(const Squares& x, uint32_t v) {
+  Squares y = {0, 0};
+  squares_add(y, v);
+  if (x.hi != y.hi) return x.hi < y.hi ? -1 : 1;
+  return x.lo < y.lo ? -1 : (x.lo > y.lo ? 1 : 0);
+}
 
 Consistency settings_consistency(const Settings& s) {
   // (radius-2)^2 <= |GM|^2 <= (radius+2)^2 in integers (radius-2 taken as 0 when negative). An axis longer
   // than radius+2 fails at once, so each square is of a value <= 65537.
   const uint32_t hi = (uint32_t)s.radius + 2;
   const uint32_t lo = s.radius > 2 ? (uint32_t)s.radius - 2 : 0;
-  Squares d2 = {0, 0}, lo2 = {0, 0}, hi2 = {0, 0};
+  Squares d2 = {0, 0};
   for (uint8_t i = 0; i < 3; ++i) {
     const int32_t d = s.m[i] - s.g[i];  // |d| < 2^25: no overflow
     const uint32_t a = (uint32_t)(d < 0 ? -d : d);
     if (a > hi) return INCONSISTENT_RIM;
     squares_add(d2, a);
   }
-  squares_add(lo2, lo);
-  squares_add(hi2, hi);
-  if (squares_less(d2, lo2) || squares_less(hi2, d2)) return INCONSISTENT_RIM;
+  if (squares_cmp(d2, lo) < 0 || squares_cmp(d2, hi) > 0) return INCONSISTENT_RIM;
   idle();
   if (gopa_check_packed(s.code, s.grid_m, s.grid_n) != GOPA_OK) return INCONSISTENT_CODE;
   return CONSISTENT;
