@@ -12,7 +12,8 @@ static_assert(FRAME_BODY_MAX == 17, "HDR + 15 payload bytes + CRC8");
 uint8_t short_beacon_body(uint16_t id, uint8_t out[3]) {
   out[0] = (uint8_t)(id >> 8);
   out[1] = (uint8_t)id;
-  out[2] = crc8(out, 2, crc8_const(CRC8_INIT, SHORT_BEACON_HDR));  // crc8(0x42, ID_hi, ID_lo)
+  static constexpr uint8_t SEED = crc8_const(CRC8_INIT, SHORT_BEACON_HDR);  // folded at compile time
+  out[2] = crc8(out, 2, SEED);  // crc8(0x42, ID_hi, ID_lo)
   return 3;
 }
 
@@ -34,24 +35,21 @@ uint16_t manchester_word(uint8_t b) {
   return w;
 }
 
-void FrameEncoder::start_short_beacon(uint16_t id) {
-  body_len_ = short_beacon_body(id, body_);
-  sfd_ = SFD_B;
+void __attribute__((noinline)) FrameEncoder::start_body(uint8_t sfd, uint8_t body_len) {
+  body_len_ = body_len;
+  sfd_ = sfd;
   pos_ = 0;
   total_ = (uint16_t)(PRE_CHIPS + SFD_CHIPS + 16u * body_len_);
   left_ = 0;
   next_byte_ = 0;
 }
 
+void FrameEncoder::start_short_beacon(uint16_t id) { start_body(SFD_B, short_beacon_body(id, body_)); }
+
 bool FrameEncoder::start_long(uint8_t type, const uint8_t* payload, uint8_t len) {
   uint8_t n = long_frame_body(type, payload, len, body_);
   if (!n) return false;
-  body_len_ = n;
-  sfd_ = SFD_L;
-  pos_ = 0;
-  total_ = (uint16_t)(PRE_CHIPS + SFD_CHIPS + 16u * body_len_);
-  left_ = 0;
-  next_byte_ = 0;
+  start_body(SFD_L, n);
   return true;
 }
 

@@ -59,6 +59,7 @@ class FrameEncoder {
   uint8_t left_;       // chips left in word_
   uint8_t next_byte_;  // body byte to expand next
   void load_word();
+  void start_body(uint8_t sfd, uint8_t body_len);  // body_ holds the body: start at PRE
 
  public:
   // Up to n chips of the current frame (not past its end) as port bytes: `mask` for ON, 0 for OFF. Returns
