@@ -63,11 +63,9 @@ static const char S_CRLF[] AL_FLASH = "\r\n";
 static_assert(CONSOLE_LINE_MAX <= 255, "line length is kept in a uint8_t");
 
 Console::Console(Eeprom& ee, uint32_t serial, const char* board_name)
-    : ee_(ee), serial_(serial), board_(board_name), frames_(0), lost_bytes_(0), errors_(0), refused_(0), len_(0),
-      overflow_(false), lost_(false), has_bad_(false), bad_(0), last_(0), gen_(0), from_eeprom_(false), ntok_(0) {
+    : ConsoleState(), ee_(ee), serial_(serial), board_(board_name) {
   settings_defaults(live_);
   memset(line_, 0, sizeof line_);
-  memset(tok_, 0, sizeof tok_);
 }
 
 void Console::boot(Output& out) {

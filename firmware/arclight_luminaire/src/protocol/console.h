@@ -25,7 +25,30 @@ namespace al {
 static const uint8_t CONSOLE_LINE_MAX = 96;
 static const uint8_t CONSOLE_ECHO_MAX = 16;
 
-class Console {
+// The console's counters and line state, all zero at construction: a base cleared as one block (one loop on
+// the AVR instead of a store per member). Small members only, so they sit within the AVR's 63-byte
+// load/store displacement (2-byte instructions instead of an address computation each).
+struct ConsoleState {
+  struct Tok {
+    uint8_t at, len;
+  };
+  uint32_t (*frames_)(void);
+  uint16_t (*lost_bytes_)(void);
+  uint32_t errors_;
+  uint16_t refused_;  // lines refused for a lost byte (ERR 13) or a failed check (ERR 14), wrapping
+  uint8_t len_;
+  bool overflow_;
+  bool lost_;
+  bool has_bad_;
+  uint8_t bad_;
+  uint8_t last_;
+  uint8_t gen_;
+  bool from_eeprom_;
+  uint8_t ntok_;
+  Tok tok_[4];  // the command word and up to 3 arguments (more are only counted)
+};
+
+class Console : private ConsoleState {
  public:
   // `board_name` is an AL_FLASH string ("uno", "nano", "native").
   Console(Eeprom& ee, uint32_t serial, const char* board_name);
@@ -47,9 +70,6 @@ class Console {
   uint8_t last_error() const { return last_; }
 
  private:
-  struct Tok {
-    uint8_t at, len;
-  };
   void finish_line(Output& out);
   void execute(Output& out);
   void err(Output& out, uint8_t code);                         // "ERR NN " and counting
@@ -67,23 +87,7 @@ class Console {
   Eeprom& ee_;
   uint32_t serial_;
   const char* board_;
-  uint32_t (*frames_)(void);
-  uint16_t (*lost_bytes_)(void);
-  uint32_t errors_;
-  uint16_t refused_;  // lines refused for a lost byte (ERR 13) or a failed check (ERR 14), wrapping
-  uint8_t len_;
-  bool overflow_;
-  bool lost_;
-  bool has_bad_;
-  uint8_t bad_;
-  uint8_t last_;
-  uint8_t gen_;
-  bool from_eeprom_;
-  uint8_t ntok_;
-  Tok tok_[4];  // the command word and up to 3 arguments (more are only counted)
-  // The two arrays last: the small members above stay within the AVR's 63-byte load/store displacement
-  // (2-byte instructions instead of an address computation each; ~100 B of flash).
-  Settings live_;
+  Settings live_;  // the arrays last, after every small member
   char line_[CONSOLE_LINE_MAX];
 };
 
