@@ -349,7 +349,7 @@ void test_light_roundtrip() {
     uint32_t delims = 0;
     al::decode_chips(chips.data(), chips.size(), &Frames::sink, &fr, &delims);
     uint8_t rec[al::RECORD_LEN];
-    al::record_pack(al::settings_record(s), rec);
+    al::settings_record_pack(s, rec);
     al::RecordAssembler ra;
     int beacons = 0, records = 0;
     for (auto& f : fr.v) {

@@ -192,7 +192,7 @@ void k_long_frame(const json& c) {
 void k_record(const json& c) {
   al::Settings s = settings_from_json(c["input"]);
   uint8_t rec[al::RECORD_LEN];
-  al::record_pack(al::settings_record(s), rec);
+  al::settings_record_pack(s, rec);
   check_str(hex(rec, sizeof rec), c["expect"]["record_hex"], "record_hex");
   const json& frags = c["expect"]["fragments"];
   check_eq((size_t)al::fragment_count(s.chunk), frags.size(), "fragment count");

@@ -7,26 +7,6 @@
 
 namespace al {
 
-static void put_i24(uint8_t* p, int32_t v) {
-  uint32_t u = (uint32_t)v & 0xFFFFFFu;
-  p[0] = (uint8_t)(u >> 16);
-  p[1] = (uint8_t)(u >> 8);
-  p[2] = (uint8_t)u;
-}
-
-void record_pack(const RecordFields& f, uint8_t out[RECORD_LEN]) {
-  out[0] = (uint8_t)(f.id >> 8);
-  out[1] = (uint8_t)f.id;
-  for (uint8_t i = 0; i < 3; ++i) put_i24(out + 2 + 3 * i, f.g[i]);
-  for (uint8_t i = 0; i < 3; ++i) put_i24(out + 11 + 3 * i, f.m[i]);
-  out[20] = (uint8_t)(f.radius >> 8);
-  out[21] = (uint8_t)f.radius;
-  out[22] = f.layout;
-  uint16_t crc = crc16(out, 23);
-  out[23] = (uint8_t)(crc >> 8);
-  out[24] = (uint8_t)crc;
-}
-
 static uint8_t clamp_chunk(uint8_t chunk) {
   return chunk < CHUNK_MIN ? CHUNK_MIN : (chunk > CHUNK_MAX ? CHUNK_MAX : chunk);
 }

@@ -13,16 +13,8 @@ static const uint8_t SEQ_LAST = 0x80;
 static const uint8_t SEQ_RESERVED = 0x60;
 static const uint8_t SEQ_OFFSET = 0x1F;
 
-struct RecordFields {
-  uint16_t id;
-  int32_t g[3];  // mm, signed 24-bit range
-  int32_t m[3];
-  uint16_t radius;
-  uint8_t layout;
-};
-
-// ID, Gx..Mz (i24 big-endian), R, LAYOUT, CRC16 over bytes 0..22.
-void record_pack(const RecordFields& f, uint8_t out[RECORD_LEN]);
+// The record itself (ID, Gx..Mz as i24 big-endian, R, LAYOUT, CRC16 over bytes 0..22) is packed from the
+// settings by settings_record_pack() (settings.h), with the blob's key loop: the blob starts with those bytes.
 // ceil(25 / chunk); chunk outside 1..8 is clamped into it.
 uint8_t fragment_count(uint8_t chunk);
 // Payload (SEQ + data) of fragment k of the record; returns its length (0 if k is past the last).

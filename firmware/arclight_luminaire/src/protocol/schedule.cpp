@@ -37,7 +37,7 @@ FreqTiming freq_timing(uint16_t freq, uint8_t dim) {
 
 void LightProgram::build(const Settings& s, Config& c) {
   memset(&c, 0, sizeof c);
-  record_pack(settings_record(s), c.record);
+  settings_record_pack(s, c.record);
   c.id = s.id;
   c.burst = s.burst;
   c.chunk = s.chunk;

@@ -169,18 +169,6 @@ static const size_t SETTINGS_FIELD_BYTES = offsetof(Settings, code) + GOPA_PACKE
 static_assert(SETTINGS_FIELD_BYTES == 6 * 4 + 5 * 2 + 8 + GOPA_PACKED_LEN, "Settings has padding between fields");
 bool settings_equal(const Settings& a, const Settings& b) { return memcmp(&a, &b, SETTINGS_FIELD_BYTES) == 0; }
 
-RecordFields settings_record(const Settings& s) {
-  RecordFields f;
-  f.id = s.id;
-  for (uint8_t i = 0; i < 3; ++i) {
-    f.g[i] = s.g[i];
-    f.m[i] = s.m[i];
-  }
-  f.radius = s.radius;
-  f.layout = s.layout;
-  return f;
-}
-
 bool settings_in_range(const Settings& s) {
   for (uint8_t k = 0; k < K_GRID; ++k) {
     KeyDesc d = key_desc(k);
@@ -243,18 +231,30 @@ static void put16(uint8_t* p, uint16_t v) {
 }
 static uint16_t get16(const uint8_t* p) { return (uint16_t)((p[0] << 8) | p[1]); }
 
-void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
-  uint8_t* p = out;
-  for (uint8_t k = 0; k < K_GRID; ++k) {
-    KeyDesc d = key_desc(k);
-    uint8_t n = blob_field_size(d);
-    uint32_t v = (uint32_t)get_field(s, d);
-    for (uint8_t i = n; i > 0; --i) {
-      p[i - 1] = (uint8_t)v;
-      v >>= 8;
-    }
-    p += n;
+// Keys 0..end-1 as the blob holds them, from `p` on: each field's low 1, 2 or 3 bytes, most significant first.
+// Only the offset and size are read from the descriptor and the field's bytes are copied (~30 cycles a key on
+// the AVR; the light program packs its record with this at a frame boundary, inside the FIFO refill).
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "fields are read as little-endian bytes");
+static void pack_keys(const Settings& s, uint8_t* p, uint8_t end) {
+  for (uint8_t k = 0; k < end; ++k) {
+    const uint8_t* f = (const uint8_t*)&KEY_DESC[k];
+    const uint8_t* field = (const uint8_t*)&s + flash_byte(f + offsetof(KeyDesc, offset));
+    const uint8_t size = flash_byte(f + offsetof(KeyDesc, size));
+    for (uint8_t i = size == 4 ? 3 : size; i > 0; --i) *p++ = field[i - 1];
   }
+}
+
+// SPEC §3.1: ID, G and M (i24), R and LAYOUT, big-endian, are the blob's first 23 bytes (SPEC §7: keys id..layout
+// in key order), then their CRC16: one packing loop for both.
+static const uint8_t RECORD_BODY_LEN = RECORD_LEN - 2;
+static_assert(RECORD_BODY_LEN == 2 + 6 * 3 + 2 + 1 && K_LAYOUT + 1 == 9, "record = keys id..layout");
+void settings_record_pack(const Settings& s, uint8_t out[RECORD_LEN]) {
+  pack_keys(s, out, K_LAYOUT + 1);
+  put16(out + RECORD_BODY_LEN, crc16(out, RECORD_BODY_LEN));
+}
+
+void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
+  pack_keys(s, out, K_GRID);
   out[BLOB_GRID] = s.grid_m;
   out[BLOB_GRID + 1] = s.grid_n;
   memcpy(out + BLOB_CODE, s.code, GOPA_PACKED_LEN);

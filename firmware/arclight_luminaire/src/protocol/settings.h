@@ -50,7 +50,8 @@ static_assert(0x040 >= SLOT_LEN, "slots must not overlap");
 
 void settings_defaults(Settings& s);
 bool settings_equal(const Settings& a, const Settings& b);
-RecordFields settings_record(const Settings& s);
+// The location record (SPEC §3.1) of these settings: ID, G, M, R, LAYOUT and the CRC16.
+void settings_record_pack(const Settings& s, uint8_t out[RECORD_LEN]);
 
 // ---- keys ----
 KeyKind key_kind(uint8_t key);
