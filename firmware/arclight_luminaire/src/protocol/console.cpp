@@ -10,14 +10,12 @@ namespace al {
 enum Cmd : uint8_t { C_IDENT, C_GET, C_SET, C_SAVE, C_LOAD, C_FACTORY, C_TEST, C_STATUS, C_HELP, CMD_COUNT };
 static const char CMD_WORDS[] AL_FLASH = "IDENT\0GET\0SET\0SAVE\0LOAD\0FACTORY\0TEST\0STATUS\0HELP";
 
-static const char S_FW[] AL_FLASH = "0.1.0";
-static const char S_BANNER[] AL_FLASH = "ARCLIGHT BOOT fw=";
-static const char S_BANNER2[] AL_FLASH = " proto=1 settings=";
+#define AL_FW_VERSION "0.1.0"  // one definition, spliced into both replies (one string each: fewer calls)
+static const char S_BANNER[] AL_FLASH = "ARCLIGHT BOOT fw=" AL_FW_VERSION " proto=1 settings=";
 static const char S_EEPROM[] AL_FLASH = "eeprom";
 static const char S_DEFAULTS[] AL_FLASH = "defaults";
 static const char S_OK[] AL_FLASH = "OK";
-static const char S_IDENT[] AL_FLASH = " model=arclight-luminaire fw=";
-static const char S_IDENT2[] AL_FLASH = " proto=1 board=";
+static const char S_IDENT[] AL_FLASH = " model=arclight-luminaire fw=" AL_FW_VERSION " proto=1 board=";
 static const char S_SERIAL[] AL_FLASH = " serial=";
 static const char S_SLOT[] AL_FLASH = " slot=";
 static const char S_SEQ[] AL_FLASH = " seq=";
@@ -65,11 +63,9 @@ static const char S_CRLF[] AL_FLASH = "\r\n";
 static_assert(CONSOLE_LINE_MAX <= 255, "line length is kept in a uint8_t");
 
 Console::Console(Eeprom& ee, uint32_t serial, const char* board_name)
-    : ee_(ee), serial_(serial), board_(board_name), frames_(0), lost_bytes_(0), errors_(0), refused_(0), len_(0),
-      overflow_(false), lost_(false), has_bad_(false), bad_(0), last_(0), gen_(0), from_eeprom_(false), ntok_(0) {
+    : ConsoleState(), ee_(ee), serial_(serial), board_(board_name) {
   settings_defaults(live_);
   memset(line_, 0, sizeof line_);
-  memset(tok_, 0, sizeof tok_);
 }
 
 void Console::boot(Output& out) {
@@ -78,8 +74,6 @@ void Console::boot(Output& out) {
   if (!c.valid) settings_defaults(live_);
   ++gen_;
   out_flash(out, S_BANNER);
-  out_flash(out, S_FW);
-  out_flash(out, S_BANNER2);
   out_flash(out, c.valid ? S_EEPROM : S_DEFAULTS);
   end(out);
 }
@@ -190,21 +184,18 @@ void Console::finish_line(Output& out) {
   end(out);
 }
 
+// Saturates at 2^28: far outside every key's range (|value| <= 8388608), so an out-of-range reply is the same.
+static const uint32_t NUMBER_SATURATED = 0x10000000UL;
 static bool parse_number(const char* s, uint8_t len, int32_t* out) {
-  uint8_t i = 0;
-  bool neg = false;
-  if (len && s[0] == '-') {
-    neg = true;
-    i = 1;
-  }
-  uint8_t digits = (uint8_t)(len - i);
+  const bool neg = len && s[0] == '-';
+  uint8_t i = neg ? 1 : 0;
+  const uint8_t digits = (uint8_t)(len - i);
   if (digits < 1 || digits > 10) return false;
   uint32_t v = 0;
   for (; i < len; ++i) {
-    if (s[i] < '0' || s[i] > '9') return false;
-    uint32_t d = (uint32_t)(s[i] - '0');
-    v = (v > 0x7FFFFFFFUL / 10) ? 0x7FFFFFFFUL : v * 10 + d;  // saturate: every range is far inside
-    if (v > 0x7FFFFFFFUL) v = 0x7FFFFFFFUL;
+    const uint8_t d = (uint8_t)(s[i] - '0');
+    if (d > 9) return false;
+    v = v < NUMBER_SATURATED ? v * 10 + d : NUMBER_SATURATED;
   }
   *out = neg ? -(int32_t)v : (int32_t)v;
   return true;
@@ -232,8 +223,6 @@ void Console::execute(Output& out) {
     case C_IDENT:
       ok_word(out, C_IDENT);
       out_flash(out, S_IDENT);
-      out_flash(out, S_FW);
-      out_flash(out, S_IDENT2);
       out_flash(out, board_);
       out_flash(out, S_SERIAL);
       out_hex(out, serial_, 8);
@@ -338,18 +327,20 @@ void Console::cmd_get(Output& out) {
       return;
     }
     ok_word(out, CMD_COUNT);
-    out_flash(out, key_name(key));
-    out_char(out, '=');
-    settings_print_value(out, live_, key);
+    print_key(out, key);
     return;
   }
   ok_word(out, C_GET);
   for (uint8_t key = 0; key < KEY_COUNT; ++key) {
     out_char(out, ' ');
-    out_flash(out, key_name(key));
-    out_char(out, '=');
-    settings_print_value(out, live_, key);
+    print_key(out, key);
   }
+}
+
+void Console::print_key(Output& out, uint8_t key) {
+  out_flash(out, key_name(key));
+  out_char(out, '=');
+  settings_print_value(out, live_, key);
 }
 
 void Console::cmd_set(Output& out) {
@@ -376,13 +367,14 @@ void Console::cmd_set(Output& out) {
         err_echo(out, 4, S_E04, 2, S_FOR, key);
         return;
       }
-      if (n < key_lo(key) || n > key_hi(key)) {
+      const int32_t lo = key_lo(key), hi = key_hi(key);
+      if (n < lo || n > hi) {
         err(out, 5);
         out_flash(out, key_name(key));
         out_flash(out, S_E05);
-        out_i32(out, key_lo(key));
+        out_i32(out, lo);
         out_flash(out, S_DOTS);
-        out_i32(out, key_hi(key));
+        out_i32(out, hi);
         return;
       }
       settings_set_int(live_, key, n);
@@ -422,9 +414,7 @@ void Console::cmd_set(Output& out) {
   }
   ++gen_;
   ok_word(out, CMD_COUNT);
-  out_flash(out, key_name(key));
-  out_char(out, '=');
-  settings_print_value(out, live_, key);
+  print_key(out, key);
   if (key == K_RATE && live_.rate < 10000) out_flash(out, S_WARN_FLICKER);
   if (key == K_DIM && (live_.dim < 10 || live_.dim > 90)) out_flash(out, S_WARN_CONTRAST);
 }

@@ -163,25 +163,11 @@ void settings_defaults(Settings& s) {
   blob_unpack(blob, s);
 }
 
-bool settings_equal(const Settings& a, const Settings& b) {
-  for (uint8_t k = 0; k < K_GRID; ++k) {
-    KeyDesc d = key_desc(k);
-    if (get_field(a, d) != get_field(b, d)) return false;
-  }
-  return a.grid_m == b.grid_m && a.grid_n == b.grid_n && memcmp(a.code, b.code, sizeof a.code) == 0;
-}
-
-RecordFields settings_record(const Settings& s) {
-  RecordFields f;
-  f.id = s.id;
-  for (uint8_t i = 0; i < 3; ++i) {
-    f.g[i] = s.g[i];
-    f.m[i] = s.m[i];
-  }
-  f.radius = s.radius;
-  f.layout = s.layout;
-  return f;
-}
+// Every byte of Settings up to the end of the code is a key's field (no padding between fields, checked below),
+// each held one way only (i24 sign-extended, enums and grid as set): equal fields are equal bytes.
+static const size_t SETTINGS_FIELD_BYTES = offsetof(Settings, code) + GOPA_PACKED_LEN;
+static_assert(SETTINGS_FIELD_BYTES == 6 * 4 + 5 * 2 + 8 + GOPA_PACKED_LEN, "Settings has padding between fields");
+bool settings_equal(const Settings& a, const Settings& b) { return memcmp(&a, &b, SETTINGS_FIELD_BYTES) == 0; }
 
 bool settings_in_range(const Settings& s) {
   for (uint8_t k = 0; k < K_GRID; ++k) {
@@ -192,19 +178,39 @@ bool settings_in_range(const Settings& s) {
   return gopa_check_packed(s.code, s.grid_m, s.grid_n) == GOPA_OK;
 }
 
+// A sum of squares of values <= 65537 (each square < 2^33) held exactly in 40 bits: a 32-bit word and a
+// carry byte. No 64-bit arithmetic (on the AVR its library helpers and inline code cost ~300 B of flash).
+struct Squares {
+  uint32_t lo;
+  uint8_t hi;
+};
+static void squares_add(Squares& s, uint32_t a) {
+  const uint32_t p = a * a;  // a*a mod 2^32; a*a >= 2^32 exactly when a >= 65536 (a <= 65537)
+  s.hi = (uint8_t)(s.hi + (uint8_t)(a >> 16));
+  s.lo += p;
+  if (s.lo < p) ++s.hi;
+}
+// -1, 0 or 1 as x is below, equal to or above v*v (v <= 65537).
+static int8_t squares_cmp(const Squares& x, uint32_t v) {
+  Squares y = {0, 0};
+  squares_add(y, v);
+  if (x.hi != y.hi) return x.hi < y.hi ? -1 : 1;
+  return x.lo < y.lo ? -1 : (x.lo > y.lo ? 1 : 0);
+}
+
 Consistency settings_consistency(const Settings& s) {
   // (radius-2)^2 <= |GM|^2 <= (radius+2)^2 in integers (radius-2 taken as 0 when negative). An axis longer
-  // than radius+2 fails at once, so each square is a 32x32->64 product of values <= 65537.
-  uint32_t hi = (uint32_t)s.radius + 2;
-  uint32_t lo = s.radius > 2 ? (uint32_t)s.radius - 2 : 0;
-  uint64_t d2 = 0;
+  // than radius+2 fails at once, so each square is of a value <= 65537.
+  const uint32_t hi = (uint32_t)s.radius + 2;
+  const uint32_t lo = s.radius > 2 ? (uint32_t)s.radius - 2 : 0;
+  Squares d2 = {0, 0};
   for (uint8_t i = 0; i < 3; ++i) {
-    int32_t d = s.m[i] - s.g[i];  // |d| < 2^25: no overflow
-    uint32_t a = (uint32_t)(d < 0 ? -d : d);
+    const int32_t d = s.m[i] - s.g[i];  // |d| < 2^25: no overflow
+    const uint32_t a = (uint32_t)(d < 0 ? -d : d);
     if (a > hi) return INCONSISTENT_RIM;
-    d2 += (uint64_t)a * a;
+    squares_add(d2, a);
   }
-  if (d2 < (uint64_t)lo * lo || d2 > (uint64_t)hi * hi) return INCONSISTENT_RIM;
+  if (squares_cmp(d2, lo) < 0 || squares_cmp(d2, hi) > 0) return INCONSISTENT_RIM;
   idle();
   if (gopa_check_packed(s.code, s.grid_m, s.grid_n) != GOPA_OK) return INCONSISTENT_CODE;
   return CONSISTENT;
@@ -225,18 +231,30 @@ static void put16(uint8_t* p, uint16_t v) {
 }
 static uint16_t get16(const uint8_t* p) { return (uint16_t)((p[0] << 8) | p[1]); }
 
-void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
-  uint8_t* p = out;
-  for (uint8_t k = 0; k < K_GRID; ++k) {
-    KeyDesc d = key_desc(k);
-    uint8_t n = blob_field_size(d);
-    uint32_t v = (uint32_t)get_field(s, d);
-    for (uint8_t i = n; i > 0; --i) {
-      p[i - 1] = (uint8_t)v;
-      v >>= 8;
-    }
-    p += n;
+// Keys 0..end-1 as the blob holds them, from `p` on: each field's low 1, 2 or 3 bytes, most significant first.
+// Only the offset and size are read from the descriptor and the field's bytes are copied (~30 cycles a key on
+// the AVR; the light program packs its record with this at a frame boundary, inside the FIFO refill).
+static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "fields are read as little-endian bytes");
+static void pack_keys(const Settings& s, uint8_t* p, uint8_t end) {
+  for (uint8_t k = 0; k < end; ++k) {
+    const uint8_t* f = (const uint8_t*)&KEY_DESC[k];
+    const uint8_t* field = (const uint8_t*)&s + flash_byte(f + offsetof(KeyDesc, offset));
+    const uint8_t size = flash_byte(f + offsetof(KeyDesc, size));
+    for (uint8_t i = size == 4 ? 3 : size; i > 0; --i) *p++ = field[i - 1];
   }
+}
+
+// SPEC §3.1: ID, G and M (i24), R and LAYOUT, big-endian, are the blob's first 23 bytes (SPEC §7: keys id..layout
+// in key order), then their CRC16: one packing loop for both.
+static const uint8_t RECORD_BODY_LEN = RECORD_LEN - 2;
+static_assert(RECORD_BODY_LEN == 2 + 6 * 3 + 2 + 1 && K_LAYOUT + 1 == 9, "record = keys id..layout");
+void settings_record_pack(const Settings& s, uint8_t out[RECORD_LEN]) {
+  pack_keys(s, out, K_LAYOUT + 1);
+  put16(out + RECORD_BODY_LEN, crc16(out, RECORD_BODY_LEN));
+}
+
+void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
+  pack_keys(s, out, K_GRID);
   out[BLOB_GRID] = s.grid_m;
   out[BLOB_GRID + 1] = s.grid_n;
   memcpy(out + BLOB_CODE, s.code, GOPA_PACKED_LEN);
