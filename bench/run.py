@@ -33,6 +33,7 @@ def main() -> None:
     run("firmware_bench.py")
     run("gopa_image_bench.py")
     run("commission_bench.py")
+    run("image_bench.py")
     size = ROOT / "firmware" / "build" / "size.json"
     if size.exists():
         (HERE / "results" / "firmware_size.json").write_text(size.read_text())
