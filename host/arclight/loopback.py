@@ -28,7 +28,7 @@ from arclight.capture.session import CapturePlan, capture_session, write_session
 from arclight.light.waveform import Waveform
 from arclight.paths import firmware_build
 from arclight.positioning import locate
-from arclight.positioning.map import Luminaire, LuminaireMap
+from arclight.positioning.map import Luminaire, LuminaireMap, s1_map
 from arclight.protocol.console import parse_reply, set_lines
 from arclight.protocol.schedule import chip_period, cycle_chips
 from arclight.protocol.settings import Settings
@@ -37,7 +37,8 @@ from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
 LIGHT_SECONDS = 0.35  # pins recorded per luminaire (whole schedule cycles): over three 100 ms pattern periods
 
-SITE_CENTRES_MM = ((2000, 2000, 3000), (6000, 2000, 3000), (2000, 4000, 3000), (6000, 4000, 3000))
+# the S1 room's luminaire centres (mm), from its one definition in positioning.map
+SITE_CENTRES_MM = tuple(tuple(int(round(1000 * c)) for c in lum.centre_m) for lum in s1_map().luminaires.values())
 
 
 class LoopbackError(RuntimeError):

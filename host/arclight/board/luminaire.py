@@ -14,7 +14,7 @@ import numpy as np
 
 from arclight.board.simboard import EEPROM_SIZE, PinWaveform
 from arclight.protocol.crc import crc8
-from arclight.protocol.schedule import chip_period, freq_edges, vpa_edges
+from arclight.protocol.schedule import freq_edges, vpa_edges
 from arclight.protocol.settings import SERIAL_ADDR, SLOT_ADDR, SLOT_LEN, Settings, pack_slot
 
 VECTOR_SERIAL = 0x00C0FFEE  # the serial number the console vectors use
@@ -108,11 +108,6 @@ def flux_windows(wave: PinWaveform, start: int, end: int, window: int) -> np.nda
     pos = np.searchsorted(cyc, bounds, side="right") - 1
     at = cum[pos] + nlit[pos] * (bounds - cyc[pos])
     return np.diff(at) / window
-
-
-def chip_cycles(s: Settings) -> int:
-    """Cycles per chip for the settings' rate."""
-    return chip_period(s.rate)
 
 
 class ConsoleClient:
