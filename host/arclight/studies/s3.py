@@ -12,7 +12,7 @@ from functools import partial
 
 import numpy as np
 
-from arclight.camera import Camera
+from arclight.camera.presets import S3_CAMERA  # the one definition of the S3 camera
 from arclight.capture.landmark import landmark_leds
 from arclight.geometry.rotations import pose_error, rot_x, rot_y, rot_z
 from arclight.positioning import gopa
@@ -21,7 +21,6 @@ from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.studies.metrics import summarise
 from arclight.studies.runner import run_parallel
 
-S3_CAMERA = Camera(640, 480, 500.0, 500.0, 320.0, 240.0)
 CASES = ("2d", "3d-level", "3d-azimuth", "3d-azimuth-tilt35")
 PAPER_MEAN_CM = {"2d": 0.54, "3d-level": 1.24, "3d-azimuth": 1.85, "3d-azimuth-tilt35": 6.02}
 
