@@ -262,6 +262,6 @@ def load_layout(path: Path | str) -> Layout:
 def layout_map(luminaires: list[Settings]) -> dict:
     """The positioning map (`arclight.map/1`, metres) of a layout's luminaires, for `arclight locate --map`."""
     return {"schema": "arclight.map/1",
-            "luminaires": [{"id": str(s.id), "centre_m": [s.gx / 1e3, s.gy / 1e3, s.gz / 1e3],
+            "luminaires": [{"id": s.id, "centre_m": [s.gx / 1e3, s.gy / 1e3, s.gz / 1e3],
                             "mark_m": [s.mx / 1e3, s.my / 1e3, s.mz / 1e3], "radius_m": s.radius / 1e3}
                            for s in luminaires]}

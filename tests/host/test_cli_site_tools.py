@@ -19,7 +19,7 @@ def test_map_export_writes_the_map_and_a_floor_plan(tmp_path, capsys) -> None:
     shutil.copy(DOCS / "site-layout.toml", layout)
     assert main(["map", "export", str(layout)]) == 0
     data = json.loads((tmp_path / "site-map.json").read_text())
-    assert [lum["id"] for lum in data["luminaires"]] == [str(i) for i in range(201, 213)]
+    assert [lum["id"] for lum in data["luminaires"]] == list(range(201, 213))  # IDs are integers in maps as in layouts
     assert data["luminaires"][0]["mark_m"] == [0.25, 0.435, 2.84]
     png = (tmp_path / "site-plan.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000  # a drawn plan, not an empty canvas
