@@ -26,11 +26,11 @@ from tqdm import tqdm  # noqa: E402
 
 from arclight.camera import preset  # noqa: E402
 from arclight.capture.render import Exposure, Scene, SceneLuminaire, render  # noqa: E402
-from arclight.capture.session import CapturePlan, capture_session, encode_image  # noqa: E402
+from arclight.capture.session import CapturePlan, capture_session, encode_image, receive  # noqa: E402
 from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
-from arclight.receiver.image.load import LoadedImage, load_image  # noqa: E402
+from arclight.receiver.image.load import load_image  # noqa: E402
 from arclight.receiver.image.pipeline import (  # noqa: E402
     Capture,
     ImageReceiver,
@@ -43,14 +43,6 @@ cv2.setNumThreads(1)
 OUT = Path(__file__).resolve().parent / "results" / "image.json"
 S2_POINTS = [(x, y) for x in (0.45, 0.90, 1.35, 1.80) for y in (0.30, 0.90, 1.50, 2.10)]
 S2_CASES = {0: 1.27, 15: 1.30, 30: 1.33}
-
-
-def _receive(cam, caps, rx=None):  # noqa: ANN001, ANN202
-    rx = rx or ImageReceiver()
-    for r in caps:
-        rx.add(Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1),
-                       cam.with_exposure(r.exposure.exposure_s), r.exposure.t0_s, r.exposure.exposure_s))
-    return rx
 
 
 def _summary(errors_cm: list[float], fails: int) -> dict:
@@ -75,7 +67,7 @@ def s2_fix(job: tuple[int, int, int]) -> dict:
     t0 = time.perf_counter()
     caps = capture_session(cam, scene, R, t, CapturePlan(pairs=4, singles=8), rng)
     t1 = time.perf_counter()
-    rx = _receive(cam, caps)
+    rx = receive(cam, caps)
     obs, report = rx.observations()
     fix = locate("ml", obs, lum_map)
     t2 = time.perf_counter()
@@ -121,7 +113,7 @@ def s1_image_sample(i: int) -> dict:
     scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
                         for s in sent))
     caps = capture_session(cam, scene, sample.R_c_w, sample.t_c_w, CapturePlan(pairs=3, singles=9), rng)
-    rx = _receive(cam, caps)
+    rx = receive(cam, caps)
     obs, _ = rx.observations()
     fix = locate("ml", obs, lum_map)
     fix_obs = locate("ml", sample.obs, sample.lum_map)
@@ -152,7 +144,8 @@ def s5_photo(i: int) -> dict:
     scene, lum_map = build_scene("s5", 50, None, rng)
     from arclight.studies.sites import s5_map
 
-    _, freqs = s5_map()
+    s5 = s5_map()
+    freqs = {lid: g.freq_hz for lid, g in s5.luminaires.items()}
     for _ in range(1000):
         t = np.array([rng.uniform(-0.2, 2.0), rng.uniform(-0.2, 1.1), rng.uniform(0.8, 1.5)])
         tilt = rng.uniform(0, 20)
@@ -172,7 +165,7 @@ def s5_photo(i: int) -> dict:
     rx = ImageReceiver()
     rx.add(Capture(img, cam, 0.0, cam.shutter.exposure_s))
     obs, report = rx.observations()
-    obs = identify_frequencies(report, obs, rx.tracks, freqs)
+    obs = identify_frequencies(report, obs, rx.tracks, s5)
     dt = time.perf_counter() - t0
     path.unlink()
     fix = locate("aoa", obs, lum_map)
@@ -235,9 +228,9 @@ def bench_timing() -> dict:
             t0 = time.perf_counter()
             r = render(cam, scene, R, t, Exposure(k / 30, 10e-6), rng)
             t1 = time.perf_counter()
-            _receive(cam, [r])
+            receive(cam, [r])
             t2 = time.perf_counter()
-            _receive(cam, [r], tracked)
+            receive(cam, [r], tracked)
             tr.append(t2 - t1)
             tk.append(time.perf_counter() - t2)
             ts.append(t1 - t0)

@@ -24,7 +24,7 @@ import numpy as np
 from arclight.camera import Camera, preset
 from arclight.camera.model import CameraModel
 from arclight.capture.render import Rendered, Scene, SceneLuminaire
-from arclight.capture.session import CapturePlan, capture_session, write_session
+from arclight.capture.session import CapturePlan, capture_session, receive, write_session
 from arclight.light.waveform import Waveform
 from arclight.paths import firmware_build
 from arclight.positioning import locate
@@ -32,8 +32,7 @@ from arclight.positioning.map import Luminaire, LuminaireMap, s1_map
 from arclight.protocol.console import parse_reply, set_lines
 from arclight.protocol.schedule import chip_period, cycle_chips
 from arclight.protocol.settings import Settings
-from arclight.receiver.image.load import LoadedImage
-from arclight.receiver.image.pipeline import Capture, ImageReceiver
+from arclight.receiver.image.pipeline import ImageReceiver
 
 LIGHT_SECONDS = 0.35  # pins recorded per luminaire (whole schedule cycles): over three 100 ms pattern periods
 
@@ -189,13 +188,6 @@ def _scene(sent: list[Settings], truth: LuminaireMap, waves: dict[int, Waveform]
                        for s in sent))
 
 
-def _receive(cam: CameraModel, caps: list[Rendered], rx: ImageReceiver) -> None:
-    for r in caps:
-        c = cam.with_exposure(r.exposure.exposure_s)
-        rx.add(Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1), c,
-                       r.exposure.t0_s, r.exposure.exposure_s))
-
-
 def _all_records(rx: ImageReceiver) -> bool:
     return bool(rx.tracks) and all(tr.record is not None for tr in rx.tracks)
 
@@ -214,12 +206,12 @@ def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
     scene = _scene(sent, truth, waves, rng)
     rx = ImageReceiver()
     caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng)
-    _receive(cam, caps, rx)
+    receive(cam, caps, rx)
     t_next = caps[-1].exposure.t0_s + cam.shutter.frame_interval_s
     while len(caps) < max_captures and not _all_records(rx):
         more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=4), rng, t_start_s=t_next)
         t_next = more[-1].exposure.t0_s + cam.shutter.frame_interval_s
-        _receive(cam, more, rx)
+        receive(cam, more, rx)
         caps += more
     obs, report = rx.observations()
     decoded = compare_stages(sent, truth, caps, rx, report, obs, cam, R, t)

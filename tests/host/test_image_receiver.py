@@ -5,7 +5,7 @@ import pytest
 
 from arclight.camera import preset
 from arclight.capture.render import Exposure, Scene, SceneLuminaire, render
-from arclight.capture.session import CapturePlan, capture_session
+from arclight.capture.session import CapturePlan, capture_session, receive
 from arclight.capture.shape import plain_disc
 from arclight.cli import main
 from arclight.commands.render import build_scene, pose_from_args
@@ -14,17 +14,7 @@ from arclight.positioning import locate
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.receiver.image.frequency import estimate_frequency
 from arclight.receiver.image.fringe import row_signal
-from arclight.receiver.image.load import LoadedImage
-from arclight.receiver.image.pipeline import Capture, ImageReceiver
 from arclight.receiver.image.regions import find_regions
-
-
-def _receive(cam, caps):
-    rx = ImageReceiver()
-    for r in caps:
-        c = cam.with_exposure(r.exposure.exposure_s)
-        rx.add(Capture(LoadedImage("mem", r.image.astype(np.float32), 8, 1), c, r.exposure.t0_s, r.exposure.exposure_s))
-    return rx
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +29,7 @@ def s2_session():
 
 def test_s2_images_give_ids_points_and_a_centimetre_fix(s2_session):
     cam, lum_map, R, t, caps = s2_session
-    rx = _receive(cam, caps)
+    rx = receive(cam, caps)
     obs, report = rx.observations()
     truth = {d["id"]: d for d in caps[0].truth if d["whole"]}
     assert len(obs.luminaires) >= 2
@@ -58,7 +48,7 @@ def test_s2_images_give_ids_points_and_a_centimetre_fix(s2_session):
 
 def test_image_path_agrees_with_observation_path(s2_session):
     cam, lum_map, R, t, caps = s2_session
-    obs_img, _ = _receive(cam, caps).observations()
+    obs_img, _ = receive(cam, caps).observations()
     rng = np.random.default_rng(2)
     lobs = []
     for lo in obs_img.luminaires:
@@ -79,7 +69,7 @@ def test_frequency_beacon_photo_gives_each_lamp_within_one_percent():
     scene, lum_map = build_scene("s5", 50, None, rng)
     from arclight.studies.sites import s5_map
 
-    _, freqs = s5_map()
+    freqs = {lid: g.freq_hz for lid, g in s5_map().luminaires.items()}
     R, t = pose_from_args(np.array([0.9, 0.45, 1.2]), 0.0, 0.0)
     r = render(cam, scene, R, t, Exposure(0.2, cam.shutter.exposure_s, 1.0), rng)
     regions = find_regions(r.image.astype(np.float32))
@@ -140,7 +130,7 @@ def test_occluded_luminaire_keeps_its_true_rim():
                     [centre[0] + 200, centre[1] + 200], [centre[0] + 20, centre[1] + 200]])
     scene = Scene(scene.luminaires, occluder_px=occ)
     r = render(cam, scene, R, t, Exposure(0.1, 6.67e-3, 1.5e-3), rng)
-    rx = _receive(cam, [r])
+    rx = receive(cam, [r])
     tr = min(rx.tracks, key=lambda k: np.linalg.norm(k.centroid_px - centre))
     from arclight.receiver.image.pipeline import _contour
 

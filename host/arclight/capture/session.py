@@ -18,7 +18,8 @@ import numpy as np
 from arclight.camera.model import CameraModel
 from arclight.camera.presets import LONG_EXPOSURE_S
 from arclight.capture.render import Exposure, Rendered, Scene, render
-from arclight.receiver.image.load import linear_to_srgb
+from arclight.receiver.image.load import LoadedImage, linear_to_srgb
+from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
 SIDECAR_SCHEMA = "arclight.capture/1"
 
@@ -87,3 +88,12 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
         p.with_suffix(".json").write_text(json.dumps(side, indent=1))
         paths.append(p)
     return paths
+
+
+def receive(cam: CameraModel, captures: list[Rendered], rx: ImageReceiver | None = None) -> ImageReceiver:
+    """Feed rendered captures (in memory, as they would be read from their files) to an image receiver."""
+    rx = rx or ImageReceiver()
+    for r in captures:
+        rx.add(Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1),
+                       cam.with_exposure(r.exposure.exposure_s), r.exposure.t0_s, r.exposure.exposure_s))
+    return rx

@@ -7,8 +7,7 @@ import json
 from pathlib import Path
 
 from arclight.cli import CliError
-
-IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")
+from arclight.receiver.image.load import IMAGE_MAGIC
 
 
 def add_camera_argument(parser: argparse.ArgumentParser, default: str | None = "s2") -> None:
@@ -32,7 +31,7 @@ def is_image(path: Path) -> bool:
     """True when the file starts like an image (PNG, JPEG, TIFF, BMP)."""
     try:
         with path.open("rb") as f:
-            return f.read(4).startswith(IMAGE_MAGIC)
+            return f.read(4).startswith(IMAGE_MAGIC)  # the formats `receiver.image.load` reads
     except OSError:
         return False
 
@@ -86,27 +85,19 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
 
 
 def load_map_arg(spec: str | None):  # noqa: ANN201
-    """A map file, or a built-in site (s1, s2, s5); None stays None. Returns (map, freq table)."""
+    """A map file, or a built-in site (s1, s2, s5); None stays None."""
     if spec is None:
-        return None, {}
+        return None
     from arclight.positioning.map import MapError, load_map, s1_map
     from arclight.studies.sites import map_from_settings, s2_settings, s5_map
 
-    builtin = {"s1": lambda: (s1_map(), {}), "s2": lambda: (map_from_settings(s2_settings()), {}), "s5": s5_map}
+    builtin = {"s1": s1_map, "s2": lambda: map_from_settings(s2_settings()), "s5": s5_map}
     if spec in builtin and not Path(spec).exists():
         return builtin[spec]()
     p = Path(spec)
     if not p.is_file():
         raise CliError(f"map file {spec} not found; give a luminaire map JSON or one of s1, s2, s5")
     try:
-        lum_map = load_map(p)
+        return load_map(p)
     except (MapError, UnicodeDecodeError, OSError) as exc:
         raise CliError(f"{spec}: {exc} (see docs/positioning.md for the map format)") from None
-    freqs = {}
-    try:
-        raw = json.loads(p.read_text())
-        freqs = {str(e["id"]): float(e["freq_hz"]) for e in raw.get("luminaires", [])
-                 if isinstance(e, dict) and isinstance(e.get("freq_hz"), (int, float))}
-    except (ValueError, KeyError, TypeError, AttributeError):
-        freqs = {}
-    return lum_map, freqs

@@ -14,12 +14,12 @@ from arclight.commands.captures import load_camera_arg, load_captures, load_map_
 
 
 def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
-    """Run the image receiver over the captures: (receiver, observations, report, map, freq table)."""
+    """Run the image receiver over the captures: (receiver, observations, report, map)."""
     from arclight.receiver.image.pipeline import ImageReceiver, identify_frequencies
 
     cam = load_camera_arg(args.camera)
     caps = load_captures(paths, cam)
-    lum_map, freqs = load_map_arg(getattr(args, "map", None))
+    lum_map = load_map_arg(getattr(args, "map", None))
     rx = ImageReceiver()
     for c in caps:
         rx.add(c)
@@ -28,15 +28,15 @@ def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
         raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
                        "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
     obs, report = rx.observations()
-    if freqs:
-        obs = identify_frequencies(report, obs, rx.tracks, freqs)
+    if lum_map is not None and any(lum.freq_hz for lum in lum_map.luminaires.values()):
+        obs = identify_frequencies(report, obs, rx.tracks, lum_map)
     if landmarks:
         obs, lm_report = _add_landmarks(paths, caps, obs, lum_map)
         report = report + lm_report
         if not obs.luminaires and not rx.tracks and not lm_report:
             raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
                            "background (blank, saturated or pure-noise capture?)")
-    return rx, obs, report, lum_map, freqs
+    return rx, obs, report, lum_map
 
 
 def _add_landmarks(paths: list[Path], caps: list, obs, lum_map):  # noqa: ANN001, ANN202
@@ -91,7 +91,7 @@ def observations_dict(obs, report: list[dict]) -> dict:  # noqa: ANN001
 
 def decode_images(args: argparse.Namespace) -> int:
     """`arclight decode IMAGE...`: what each luminaire gave; exit 1 when no luminaire was identified."""
-    rx, obs, report, _, _ = receive(args, args.images)
+    rx, obs, report, _ = receive(args, args.images)
     if args.observations_out is not None:
         try:
             args.observations_out.write_text(json.dumps(observations_dict(obs, report), indent=1))
@@ -111,7 +111,7 @@ def locate_images(args: argparse.Namespace) -> int:
     from arclight.commands.locate import print_fix
     from arclight.positioning import locate  # integrity at image level: see docs/receiver.md, limits
 
-    rx, obs, report, lum_map, _ = receive(args, args.files)
+    rx, obs, report, lum_map = receive(args, args.files)
     if not args.json:
         for line in _report_lines(report):
             print(line)

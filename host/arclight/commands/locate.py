@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.file}: {exc} (see docs/positioning.md for the schema)") from exc
     from arclight.commands.captures import load_map_arg
 
-    lum_map, _ = load_map_arg(args.map)
+    lum_map = load_map_arg(args.map)
     fix = locate(args.algorithm, obs, lum_map)
     print_fix(args, fix, obs, lum_map)
     return 0 if fix.ok else 1

@@ -50,9 +50,9 @@ def build_scene(site: str, dim: int, occluder: np.ndarray | None, rng: np.random
     occ = None if occluder is None else np.array([[occluder[0], occluder[1]], [occluder[2], occluder[1]],
                                                    [occluder[2], occluder[3]], [occluder[0], occluder[3]]])
     if site == "s5":
-        lum_map, freqs = s5_map()
-        lums = tuple(SceneLuminaire(g, square_wave(freqs[lid]), plain_disc(), 1.2e8, rng.uniform(0, 1))
-                     for lid, g in lum_map.luminaires.items())
+        lum_map = s5_map()
+        lums = tuple(SceneLuminaire(g, square_wave(g.freq_hz), plain_disc(), 1.2e8, rng.uniform(0, 1))
+                     for g in lum_map.luminaires.values())
         return Scene(lums, ambient_e_per_s=2.0e6, occluder_px=occ), lum_map
     settings = s2_settings(dim)
     lum_map = map_from_settings(settings)

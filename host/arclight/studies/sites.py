@@ -32,14 +32,13 @@ def map_from_settings(settings: list[Settings]) -> LuminaireMap:
                                               mark_m=np.array([s.mx, s.my, s.mz]) / 1e3) for s in settings})
 
 
-def s5_map() -> tuple[LuminaireMap, dict[str, float]]:
+def s5_map() -> LuminaireMap:
     """S5: six 12 cm diffuser lamps on a 2 x 3 grid, 0.9 m pitch at 2.7 m; and each one's frequency (Hz)."""
-    lums, freqs = {}, {}
+    lums = {}
     k = 0
     for y in (0.0, 0.9):
         for x in (0.0, 0.9, 1.8):
             lid = f"F{k + 1}"
-            lums[lid] = Luminaire(lid, np.array([x, y, 2.7]), 0.06)
-            freqs[lid] = S5_FREQS_HZ[k]
+            lums[lid] = Luminaire(lid, np.array([x, y, 2.7]), 0.06, freq_hz=S5_FREQS_HZ[k])
             k += 1
-    return LuminaireMap(lums), freqs
+    return LuminaireMap(lums)

@@ -72,13 +72,3 @@ def estimate_frequency(level: np.ndarray, row_time_s: float, f_min_hz: float = 2
     f = float(res.x)
     floor = float(np.median(spec[band])) + 1e-12
     return FrequencyEstimate(f, float(10 * np.log10(spec[k] / floor)), n)
-
-
-def match_frequency(freq_hz: float, table: dict[str, float], tolerance: float = 0.03) -> str | None:
-    """The map luminaire whose `freq_hz` is nearest, if within the relative tolerance (real lamps drift)."""
-    best, err = None, tolerance
-    for lid, f in table.items():
-        e = abs(freq_hz / f - 1.0)
-        if e < err:
-            best, err = lid, e
-    return best

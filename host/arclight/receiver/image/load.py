@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")  # PNG, JPEG, TIFF (LE, BE), BMP
 MAX_PIXELS = 250_000_000  # refuse decompression bombs: a 200 MP phone photo fits
 
 
@@ -42,8 +43,7 @@ def _check_header(path: Path) -> None:
         raise ImageError(f"{path}: cannot read: {e.strerror}") from None
     if not head:
         raise ImageError(f"{path}: empty file; give a PNG or JPEG capture")
-    known = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")
-    if not head.startswith(known):
+    if not head.startswith(IMAGE_MAGIC):
         raise ImageError(f"{path}: not a PNG, JPEG, TIFF or BMP image (first bytes {head[:4].hex()}); "
                          "observations JSON goes to `arclight locate OBS.json`")
     if head.startswith(b"\x89PNG"):

@@ -16,10 +16,11 @@ import numpy as np
 
 from arclight.camera.model import CameraModel, Shutter
 from arclight.geometry.conics import ConicFitError, fit_conic, fit_conic_robust, sampson_distance
+from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
-from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency, match_frequency
+from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency
 from arclight.receiver.image.fringe import (
     DEFAULT_CHIP_RATE,
     candidate_rows_per_chip,
@@ -33,6 +34,7 @@ from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
 
 BEACON_CHIPS = 56  # a short beacon with its delimiter (SPEC §2.2)
+FREQ_MATCH_TOL = 0.03  # a measured frequency names the map lamp within 3 % (real lamps drift)
 LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, the capture is for geometry
 
 
@@ -162,7 +164,6 @@ class ImageReceiver:
             tr.fringe_crops.append((crop, full, level, cam))
 
     def _add_long(self, tr: Track, crop: RegionCrop, cap: Capture) -> None:
-        cam = cap.camera
         tr.long_captures += 1
         sat = crop.saturation_dn
         rim = crop.to_ideal(rim_from_rays(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat))
@@ -174,7 +175,6 @@ class ImageReceiver:
             except (ConicFitError, np.linalg.LinAlgError):
                 return
             tr.patterns.add(lit_strips(crop.pixels, crop.region, centre, to_ideal=crop.to_ideal))
-        del cam
 
     def _finish_fringes(self, tr: Track) -> None:
         """Lazily, for tracks that need them: the frequency of undecoded fringes, and rims from fringe rows."""
@@ -336,13 +336,14 @@ def _why_no_id(tr: Track) -> str:
 
 
 def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Track],
-                         freq_table: dict[str, float]) -> Observations:
+                         lum_map: LuminaireMap) -> Observations:
     """Give frequency-beacon tracks the map ID whose freq_hz matches; returns the observations with them."""
     lobs = list(obs.luminaires)
     for entry, tr in zip(report, tracks, strict=True):
         if entry["id"] is not None or tr.frequency() is None:
             continue
-        lid = match_frequency(tr.frequency(), freq_table)
+        lamp = lum_map.by_frequency(tr.frequency(), rel_tol=FREQ_MATCH_TOL)
+        lid = None if lamp is None else lamp.id
         if lid is None:
             entry["why"] = f"frequency {tr.frequency():.1f} Hz matches no map luminaire's freq_hz within 3 %"
             continue
