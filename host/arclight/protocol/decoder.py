@@ -97,15 +97,29 @@ def decode_chips(chips: Sequence[int]) -> list[DecodedFrame]:
     return frames
 
 
+def percentile_sorted(xs: np.ndarray, q: float) -> float:
+    """numpy's default (linear) q-th percentile of already sorted samples, without numpy's per-call cost
+    (the receivers take a few percentiles of short signals many times per capture)."""
+    pos = q / 100 * (xs.size - 1)
+    i = int(pos)
+    return float(xs[i] + (pos - i) * (xs[min(i + 1, xs.size - 1)] - xs[i]))
+
+
 def _two_levels(x: np.ndarray) -> tuple[float, float]:
     """Low and high light levels by 2-means (robust to dimming and to unequal ON/OFF counts)."""
-    lo, hi = float(np.percentile(x, 10)), float(np.percentile(x, 90))
+    xs = np.sort(x)
+    n = xs.size
+    cs = np.concatenate(([0.0], np.cumsum(xs)))  # class means from prefix sums: each step is one bisection
+
+    lo, hi = percentile_sorted(xs, 10), percentile_sorted(xs, 90)
     for _ in range(20):
-        mid = 0.5 * (lo + hi)
-        below, above = x[x < mid], x[x >= mid]
-        if below.size == 0 or above.size == 0:
+        i = int(np.searchsorted(xs, 0.5 * (lo + hi), side="left"))  # samples below the midpoint
+        if i == 0 or i == n:
             break
-        lo, hi = float(below.mean()), float(above.mean())
+        new = float(cs[i] / i), float((cs[n] - cs[i]) / (n - i))
+        if new == (lo, hi):
+            break
+        lo, hi = new
     return lo, hi
 
 

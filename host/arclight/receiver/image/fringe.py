@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arclight.camera.model import Shutter
+from arclight.protocol.decoder import percentile_sorted
 from arclight.receiver.image.regions import Region
 
 DEFAULT_CHIP_RATE = 50_000.0
@@ -70,7 +71,8 @@ def normalised(level: np.ndarray) -> np.ndarray:
     finite = level[np.isfinite(level)]
     if finite.size == 0:
         return level
-    lo, hi = np.percentile(finite, [3, 97])
+    finite = np.sort(finite)
+    lo, hi = percentile_sorted(finite, 3), percentile_sorted(finite, 97)
     return (level - lo) / max(hi - lo, 1e-6)
 
 
@@ -85,7 +87,7 @@ def estimate_rows_per_chip(level: np.ndarray) -> float | None:
     runs = np.diff(edges)
     if runs.size < 6:
         return None
-    one = np.percentile(runs, 25)
+    one = percentile_sorted(np.sort(runs), 25)
     near = runs[(runs > 0.6 * one) & (runs < 1.5 * one)]
     return float(near.mean()) if near.size else float(one)
 

@@ -48,7 +48,7 @@ class Region:
 
 def background_level(grey: np.ndarray) -> tuple[float, float]:
     """Median and robust sigma (MAD) of an image's background (lamps are a small part of it)."""
-    sample = grey[:: max(grey.shape[0] // 256, 1), :: max(grey.shape[1] // 256, 1)].astype(np.float32)
+    sample = grey[:: max(grey.shape[0] // 128, 1), :: max(grey.shape[1] // 128, 1)].astype(np.float32)
     med = float(np.median(sample))
     mad = float(np.median(np.abs(sample - med))) * 1.4826
     return med, max(mad, 0.5)
@@ -61,16 +61,15 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
     small = grey[::step, ::step]  # every step-th pixel: no copy, no averaging (the threshold is per pixel)
     scale = 1.0 / step
     bg, sigma = background_level(grey)
-    peak = float(np.percentile(small, 99.99))
+    peak = _peak(small, bg + params.k_sigma * sigma)
     thr = max(bg + params.k_sigma * sigma, bg + params.min_fraction * (peak - bg))
     if peak <= bg + params.k_sigma * sigma:
         return []
     mask = (small > thr).astype(np.uint8)
     k = max(int(round(params.close_rows * scale)), 1) | 1
     mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
-    n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     regions = []
-    for x, y, w, h, area in _merge_stacked([tuple(int(v) for v in stats[i]) for i in range(1, n)]):
+    for x, y, w, h, area in _merge_stacked(_blobs(mask)):
         if area * step**2 < params.min_area_px:
             continue
         x0 = max(x * step - step - params.margin_px, 0)
@@ -82,6 +81,27 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
             regions.append(region)
     regions.sort(key=lambda r: -r.area_px)
     return regions
+
+
+def _peak(small: np.ndarray, floor: float, share: float = 1e-4) -> float:
+    """The image's 99.99th percentile (a few hot pixels do not set it), from the pixels above `floor` only:
+    the same value as over the whole view, at a fraction of the cost (lamps are a small part of a frame)."""
+    k = max(int(small.size * share), 1)
+    above = small[small > floor]
+    if above.size < k:
+        return floor
+    return float(np.partition(above, above.size - k)[above.size - k])
+
+
+def _blobs(mask: np.ndarray) -> list[tuple[int, int, int, int, int]]:
+    """Outer blobs of a binary mask as (x, y, w, h, area): external contours (cheaper than labelling every
+    pixel on a mostly empty frame); the area counts the enclosed pixels."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    out = []
+    for c in contours:
+        x, y, w, h = cv2.boundingRect(c)
+        out.append((x, y, w, h, max(int(round(cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True))), 1)))
+    return out
 
 
 def _merge_stacked(boxes: list[tuple[int, int, int, int, int]]) -> list[tuple[int, int, int, int, int]]:
@@ -117,17 +137,16 @@ def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: fl
     m = (roi > thr).astype(np.uint8)
     k = params.close_rows | 1
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    if n < 2:
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
         return None
-    areas = stats[1:, cv2.CC_STAT_AREA]
+    areas = np.array([cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) for c in contours])
     if areas.max() < params.min_area_px:
         return None
-    keep = 1 + np.flatnonzero(areas >= 0.05 * areas.max())
-    blob = np.isin(labels, keep).astype(np.uint8)
+    keep = [c for c, a in zip(contours, areas, strict=True) if a >= 0.05 * areas.max()]
     # a luminaire's image is convex (an ellipse, or one cut by a straight image edge or occluder edge)
-    hull = cv2.convexHull(cv2.findNonZero(blob))
-    filled = np.zeros_like(blob)
+    hull = cv2.convexHull(np.concatenate(keep))
+    filled = np.zeros_like(m)
     cv2.fillConvexPoly(filled, hull, 1)
     H, W = grey.shape
     ys, xs = np.nonzero(filled)
