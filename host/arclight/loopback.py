@@ -205,11 +205,13 @@ def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
     R, t = pick_pose(rng, truth, cam.intrinsics)
     scene = _scene(sent, truth, waves, rng)
     rx = ImageReceiver()
-    caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng)
+    weights: dict = {}
+    caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng, weights=weights)
     receive(cam, caps, rx)
     t_next = caps[-1].exposure.t0_s + cam.shutter.frame_interval_s
     while len(caps) < max_captures and not _all_records(rx):
-        more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=4), rng, t_start_s=t_next)
+        more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=4), rng, t_start_s=t_next,
+                               weights=weights)
         t_next = more[-1].exposure.t0_s + cam.shutter.frame_interval_s
         receive(cam, more, rx)
         caps += more

@@ -184,8 +184,12 @@ def _bloom(e: np.ndarray, full_well: float) -> np.ndarray:
 
 
 def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, exposure: Exposure,
-           rng: np.random.Generator) -> Rendered:
-    """One capture: a grey DN image (white lamps: what a demosaiced sensor gives as luminance) + truth."""
+           rng: np.random.Generator, weights: dict | None = None) -> Rendered:
+    """One capture: a grey DN image (white lamps: what a demosaiced sensor gives as luminance) + truth.
+
+    `weights`: a dict the caller keeps across captures of one scene and camera (a capture session): each
+    luminaire's radiance weights depend on the pose only, so they are computed once per pose, not per capture.
+    """
     sen = cam.sensor
     H, W = cam.height_px, cam.width_px
     iso = exposure.iso_gain
@@ -199,11 +203,19 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
         dn = flat_background(H, W, iso * bg_e, sen, rng)
     blur_margin = int(np.ceil(4 * sen.blur_sigma_px)) + 2
     truth = []
-    for lum in scene.luminaires:
+    pose = np.asarray(R_c_w, dtype=float).tobytes() + np.asarray(t_c_w, dtype=float).tobytes()
+    for i, lum in enumerate(scene.luminaires):
         box = _roi(cam, lum, R_c_w, t_c_w, blur_margin)
         truth.append(_truth(cam, lum, R_c_w, t_c_w, exposure, box))
-        if box is not None:
-            _render_box(cam, scene, lum, R_c_w, t_c_w, exposure, box, dn, rng)
+        if box is None:
+            continue
+        key = (i, box, pose)
+        Wt = None if weights is None else weights.get(key)
+        if Wt is None:
+            Wt = luminaire_radiance(cam, lum, R_c_w, t_c_w, box)
+            if weights is not None:
+                weights[key] = Wt
+        _render_box(cam, scene, lum, exposure, box, Wt, dn, rng)
     return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth)
 
 
@@ -214,8 +226,9 @@ def _quantise(dn: np.ndarray, sen: Sensor) -> np.ndarray:
 
 def flat_background(H: int, W: int, e_mean: float, sen: Sensor, rng: np.random.Generator) -> np.ndarray:
     """The quantised DN of a flat, noisy background, sampled exactly (to 2^-16 in probability) from its
-    discrete distribution through a 65,536-entry table: an order of magnitude faster than drawing a normal
-    variate per pixel of a 13 MP frame, with the same histogram."""
+    discrete distribution: an order of magnitude faster than drawing a normal variate per pixel of a 13 MP
+    frame, with the same histogram. A 16-bit uniform u picks the level from the inverse CDF; its high byte
+    alone decides it except in the few 1/256 cells that hold a step of the CDF, where the low byte is drawn."""
     sigma_dn = np.sqrt(e_mean + sen.read_noise_e**2) * sen.gain_dn_per_e
     mean_dn = e_mean * sen.gain_dn_per_e + sen.black_level_dn
     levels = np.arange(max(int(mean_dn - 8 * sigma_dn) - 1, 0), min(int(mean_dn + 8 * sigma_dn) + 2, sen.max_dn) + 1)
@@ -223,19 +236,24 @@ def flat_background(H: int, W: int, e_mean: float, sen: Sensor, rng: np.random.G
 
     cdf = norm.cdf((levels + 0.5 - mean_dn) / max(sigma_dn, 1e-9))
     cdf[-1] = 1.0
-    table = levels[np.searchsorted(cdf, (np.arange(65536) + 0.5) / 65536)]
     dtype = np.uint8 if sen.bit_depth == 8 else np.uint16
-    u = np.frombuffer(rng.bytes(2 * H * W), dtype=np.uint16).reshape(H, W)
-    return np.take(table.astype(dtype), u)
+    table = levels[np.searchsorted(cdf, (np.arange(65536) + 0.5) / 65536)].astype(dtype).reshape(256, 256)
+    split = (table != table[:, :1]).any(axis=1)  # high-byte cells that hold a CDF step
+    hi = rng.integers(0, 256, (H, W), dtype=np.uint8)
+    out = cv2.LUT(hi, np.ascontiguousarray(table[:, 0]))
+    where = cv2.findNonZero(cv2.LUT(hi, split.astype(np.uint8))) if split.any() else None
+    if where is not None:
+        x, y = where.reshape(-1, 2).T
+        out[y, x] = table[hi[y, x], rng.integers(0, 256, x.size, dtype=np.uint8)]
+    return out
 
 
-def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
-                exposure: Exposure, box: tuple[int, int, int, int], dn: np.ndarray,
-                rng: np.random.Generator) -> None:
-    """Electrons of one luminaire's box (over what is there already), then noise, well and DN, in place."""
+def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, exposure: Exposure,
+                box: tuple[int, int, int, int], Wt: np.ndarray, dn: np.ndarray, rng: np.random.Generator) -> None:
+    """Electrons of one luminaire's box from its radiance weights `Wt` (over what is there already), then
+    noise, well and DN, in place."""
     sen = cam.sensor
     x0, y0, x1, y1 = box
-    Wt = luminaire_radiance(cam, lum, R_c_w, t_c_w, box)
     L = row_levels(cam, lum, exposure, np.arange(y0, y1)).astype(np.float32)
     e = np.float32(lum.brightness_e_per_s * exposure.exposure_s) * np.einsum("khw,kh->hw", Wt, L)
     if sen.blur_sigma_px > 0:

@@ -37,19 +37,25 @@ class CapturePlan:
 
 
 def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, plan: CapturePlan,
-                    rng: np.random.Generator, t_start_s: float | None = None) -> list[Rendered]:
-    """Render the plan's captures at one pose: long, short, long, short, ... then singles; one frame apart."""
+                    rng: np.random.Generator, t_start_s: float | None = None,
+                    weights: dict | None = None) -> list[Rendered]:
+    """Render the plan's captures at one pose: long, short, long, short, ... then singles; one frame apart.
+    `weights`: keep the radiance weights across sessions of one scene (see `render`)."""
     t = rng.uniform(0.0, 1.0) if t_start_s is None else t_start_s
     dt = cam.shutter.frame_interval_s
+    weights = {} if weights is None else weights
     out = []
+
+    def shoot(exposure_s: float, iso: float) -> None:
+        nonlocal t
+        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights))
+        t += dt
+
     for _ in range(plan.pairs):
-        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, plan.long_exposure_s, plan.long_iso), rng))
-        t += dt
-        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, plan.fringe_exposure_s, plan.fringe_iso), rng))
-        t += dt
+        shoot(plan.long_exposure_s, plan.long_iso)
+        shoot(plan.fringe_exposure_s, plan.fringe_iso)
     for _ in range(plan.singles):
-        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, plan.fringe_exposure_s, plan.fringe_iso), rng))
-        t += dt
+        shoot(plan.fringe_exposure_s, plan.fringe_iso)
     return out
 
 
