@@ -271,42 +271,100 @@ def bench_demo(seeds: int) -> dict:
             "max_s": max(r["s"] for r in rows)}
 
 
-def _false_chunk(args: tuple[int, int]) -> dict:
-    """Row signals that carry no frame of the luminaire: noise, mains flicker and ambient, other lamps'
-    square waves; through the image receiver's fringe decoding (every clock and equaliser it tries)."""
+def _wrong_frames(frames: tuple, s: object) -> int:
+    """Frames that passed every check but do not carry what luminaire `s` sends (ID, or record bytes)."""
+    from arclight.protocol.frames import FrameType
+
+    record = s.record().pack()
+    bad = 0
+    for f in frames:
+        if f.luminaire_id is not None:
+            bad += f.luminaire_id != s.id
+        elif f.frame_type == FrameType.FRAGMENT and len(f.payload) >= 2:
+            offset = f.payload[0] & 0x1F
+            bad += record[offset : offset + len(f.payload) - 1] != f.payload[1:]
+        else:
+            bad += 1
+    return bad
+
+
+def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generator,
+                  lum: tuple | None = None) -> tuple[np.ndarray, tuple | None]:
+    """A region's row signal that carries no frame (noise, flicker and ambient, other lamps' square waves) or
+    another luminaire's frames at low SNR, dimmed and fast (its own frames are right, anything else wrong)."""
+    t = np.arange(rows) * shutter.row_time_s + rng.uniform(0, 1)
+    if kind == "luminaire":
+        from arclight.capture.rolling_shutter import RollingShutter
+        from arclight.light.waveform import reference_waveform
+        from arclight.protocol.settings import Settings
+
+        def coord() -> int:
+            return int(rng.integers(-9999, 9999))
+
+        if lum is None or rng.random() < 0.1:  # a new luminaire every 10 captures of this kind on average
+            s = Settings(id=int(rng.integers(1, 65535)), gx=coord(), gy=coord(), mx=coord(), my=coord(),
+                         dim=int(rng.integers(10, 91)), burst=int(rng.integers(1, 9)), chunk=int(rng.integers(1, 9)))
+            lum = (s, reference_waveform(s))
+        noise = rng.uniform(1, 6)
+        rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
+                            photons_per_dn=20 / noise**2)
+        return rs.capture(lum[1], float(t[0]), rows, rng.uniform(30, 200), rng), lum
+    x = rng.normal(0, rng.uniform(0.5, 5), rows) + 50
+    if kind == "flicker":
+        x += 40 * (1 + np.sin(2 * np.pi * 100 * t)) + 20 * np.sin(2 * np.pi * rng.uniform(500, 20000) * t)
+    elif kind == "square":
+        x += 100 * ((t * rng.uniform(500, 20000)) % 1 < rng.uniform(0.2, 0.8))
+    return x, lum
+
+
+FALSE_KINDS = ("noise", "flicker", "square", "luminaire")
+
+
+def _false_chunk(args: tuple[int, int, int]) -> dict:
+    """Row signals through the image receiver's fringe decoding (every chip clock and equaliser it tries; the
+    sequence detector on every `seq_every`-th, it costs 50x more): frames accepted that are wrong."""
     from arclight.receiver.image.pipeline import decode_fringes
 
-    seed, n = args
+    seed, n, seq_every = args
     rng = np.random.default_rng([77, seed])
     shutter = preset("s2").shutter
-    counts = {"noise": 0, "flicker": 0, "square": 0}
-    frames = dict.fromkeys(counts, 0)
+    counts = dict.fromkeys(FALSE_KINDS, 0)
+    wrong = dict.fromkeys(FALSE_KINDS, 0)
+    right = sequence = 0
+    lum = None
     for i in range(n):
-        kind = ("noise", "flicker", "square")[i % 3]
-        rows = int(rng.integers(100, 601))
-        t = np.arange(rows) * shutter.row_time_s + rng.uniform(0, 1)
-        x = rng.normal(0, rng.uniform(0.5, 5), rows) + 50
-        if kind == "flicker":
-            x += 40 * (1 + np.sin(2 * np.pi * 100 * t)) + 20 * np.sin(2 * np.pi * rng.uniform(500, 20000) * t)
-        elif kind == "square":
-            x += 100 * ((t * rng.uniform(500, 20000)) % 1 < rng.uniform(0.2, 0.8))
-        dec = decode_fringes(x, shutter)
+        kind = FALSE_KINDS[i % len(FALSE_KINDS)]
+        x, lum = _false_signal(kind, int(rng.integers(100, 601)), shutter, rng, lum)
+        seq = i % seq_every == 0
+        sequence += seq
+        frames = decode_fringes(x, shutter, sequence=seq).frames
         counts[kind] += 1
-        frames[kind] += len(dec.frames)
-    return {"captures": counts, "frames_accepted": frames}
+        if kind != "luminaire":
+            wrong[kind] += len(frames)
+        else:
+            bad = _wrong_frames(frames, lum[0])
+            wrong[kind] += bad
+            right += len(frames) - bad
+    return {"captures": counts, "wrong_frames_accepted": wrong, "right_frames": right,
+            "with_sequence_detector": sequence}
 
 
-def bench_false(n: int, workers: int) -> dict:
-    chunks = [(k, n // 20) for k in range(20)]
+def bench_false(n: int, workers: int, seq_every: int = 100) -> dict:
+    chunks = [(k, n // 100, seq_every) for k in range(100)]
     with Pool(workers) as pool:
-        rows = list(tqdm(pool.imap(_false_chunk, chunks), total=len(chunks), desc="false frames"))
-    out = {"captures": {}, "frames_accepted": {}}
+        rows = list(tqdm(pool.imap_unordered(_false_chunk, chunks), total=len(chunks), desc="false frames"))
+    out: dict = {"captures": {}, "wrong_frames_accepted": {}}
     for r in rows:
-        for key in ("captures", "frames_accepted"):
+        for key in ("captures", "wrong_frames_accepted"):
             for k, v in r[key].items():
                 out[key][k] = out[key].get(k, 0) + v
-    out["note"] = ("row signals of noise, 100 Hz flicker with a tone, and other lamps' square waves (100-600 rows), "
-                   "through every chip clock and equaliser the image receiver tries")
+    out["captures_total"] = sum(out["captures"].values())
+    out["captures_with_sequence_detector"] = sum(r["with_sequence_detector"] for r in rows)
+    out["right_frames_from_other_luminaires"] = sum(r["right_frames"] for r in rows)
+    out["note"] = ("region row signals (S2 shutter, 100-600 rows): noise; 100 Hz flicker with a tone; other lamps' "
+                   "square waves; random luminaires' own frames at low SNR, dimmed 10-90 % (any frame not theirs "
+                   "is wrong); through every chip clock and equaliser, the sequence detector on every "
+                   f"{seq_every}th")
     return out
 
 
@@ -317,29 +375,32 @@ def main() -> None:
     p.add_argument("--s1-samples", type=int, default=200)
     p.add_argument("--s5-photos", type=int, default=30)
     p.add_argument("--demo-seeds", type=int, default=20)
-    p.add_argument("--false-captures", type=int, default=100_000)
+    p.add_argument("--false-captures", type=int, default=1_000_000)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false")
     a = p.parse_args()
     only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false"}
+    parts = {"timing": ("timing_one_core", bench_timing),
+             "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
+             "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
+             "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
+             "false": ("false_frames", lambda: bench_false(a.false_captures, a.workers)),
+             "demo": ("demo", lambda: bench_demo(a.demo_seeds))}
+    res: dict = {}
+    walls: dict = {}
+    for name, (key, run) in parts.items():
+        if name in only:
+            t0 = time.time()
+            res[key] = run()
+            walls[key] = round(time.time() - t0, 1)
+    # read the file again now: another run (`--only` another part) may have written it meanwhile
     old = json.loads(OUT.read_text()) if OUT.exists() else {}
-    res = old.get("results", {})
-    t0 = time.time()
-    if "timing" in only:
-        res["timing_one_core"] = bench_timing()
-    if "s5" in only:
-        res["s5"] = bench_s5(a.s5_photos, a.workers)
-    if "s2" in only:
-        res["s2"] = bench_s2(a.s2_fixes, a.workers)
-    if "s1" in only:
-        res["s1_image"] = bench_s1(a.s1_samples, a.workers)
-    if "false" in only:
-        res["false_frames"] = bench_false(a.false_captures, a.workers)
-    if "demo" in only:
-        res["demo"] = bench_demo(a.demo_seeds)
+    wall = old.get("wall_s_by_part", {})
+    wall.update(walls)
     OUT.parent.mkdir(exist_ok=True)
     OUT.write_text(json.dumps({"benchmark": "image", "machine": f"{platform.machine()}, {os.cpu_count()} cores "
-                               "(shared)", "wall_s": round(time.time() - t0, 1), "results": res}, indent=1))
+                               "(shared)", "wall_s_by_part": wall, "results": {**old.get("results", {}), **res}},
+                              indent=1))
     print(json.dumps(res, indent=1)[:4000])
 
 
