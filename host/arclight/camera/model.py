@@ -16,6 +16,20 @@ from arclight.camera.pinhole import Camera
 
 READOUT_DIRECTIONS = ("top-down", "bottom-up")
 BAYER_PATTERNS = ("none", "RGGB", "BGGR", "GRBG", "GBRG")
+# a white LED (about 4000 K) through a phone's colour filters, raw, before white balance, relative to green
+WHITE_LED_RAW_RESPONSE = {"R": 0.55, "G": 1.0, "B": 0.70}
+
+
+def cfa_response(pattern: str, response: dict[str, float] = WHITE_LED_RAW_RESPONSE) -> np.ndarray:
+    """(2, 2) raw response of the sites of a Bayer cell (`pattern` names it row by row) to white light."""
+    return np.array([[response[pattern[0]], response[pattern[1]]], [response[pattern[2]], response[pattern[3]]]],
+                    dtype=np.float32)
+
+
+def site_tile(cell: np.ndarray, x0: int, y0: int, h: int, w: int) -> np.ndarray:
+    """A (2, 2) per-site array laid over the (h, w) pixels of a box whose top-left pixel is (x0, y0)."""
+    rows = cell[(np.arange(y0, y0 + h) % 2)]
+    return rows[:, (np.arange(x0, x0 + w) % 2)]
 
 
 @dataclass(frozen=True)

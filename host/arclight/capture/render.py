@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from arclight.camera.model import CameraModel, Sensor
+from arclight.camera.model import CameraModel, Sensor, cfa_response, site_tile
 from arclight.capture.shape import LuminaireShape, load_shape
 from arclight.light.waveform import Waveform
 from arclight.positioning.map import Luminaire
@@ -62,6 +62,7 @@ class Rendered:
     image: np.ndarray
     exposure: Exposure
     truth: list[dict]
+    mosaic: str = "none"  # the Bayer pattern when `image` is a raw mosaic of white light
 
 
 def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
@@ -184,8 +185,9 @@ def _bloom(e: np.ndarray, full_well: float) -> np.ndarray:
 
 
 def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, exposure: Exposure,
-           rng: np.random.Generator, weights: dict | None = None) -> Rendered:
-    """One capture: a grey DN image (white lamps: what a demosaiced sensor gives as luminance) + truth.
+           rng: np.random.Generator, weights: dict | None = None, raw: bool = False) -> Rendered:
+    """One capture: a grey DN image (white lamps: what a demosaiced sensor gives as luminance) + truth; with
+    `raw` and a Bayer sensor, the raw mosaic instead (each site's response to white light, `cfa_response`).
 
     `weights`: a dict the caller keeps across captures of one scene and camera (a capture session): each
     luminaire's radiance weights depend on the pose only, so they are computed once per pose, not per capture.
@@ -194,11 +196,12 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
     H, W = cam.height_px, cam.width_px
     iso = exposure.iso_gain
     bg_e = scene.ambient_e_per_s * exposure.exposure_s
-    if sen.vignetting > 0:
-        vig_full = _vignetting(cam, (0, 0, W, H))
+    cell = cfa_response(sen.bayer) if raw and sen.bayer != "none" else np.ones((2, 2), dtype=np.float32)
+    if sen.vignetting > 0 or raw:
+        e_bg = iso * bg_e * _vignetting(cam, (0, 0, W, H)) * site_tile(cell, 0, 0, H, W)
         dn = rng.standard_normal((H, W), dtype=np.float32)
-        dn *= np.float32(sen.gain_dn_per_e) * np.sqrt(iso * bg_e * vig_full + sen.read_noise_e**2).astype(np.float32)
-        dn += bg_e * iso * vig_full * sen.gain_dn_per_e + sen.black_level_dn
+        dn *= np.float32(sen.gain_dn_per_e) * np.sqrt(e_bg + sen.read_noise_e**2).astype(np.float32)
+        dn += e_bg * sen.gain_dn_per_e + sen.black_level_dn
     else:
         dn = flat_background(H, W, iso * bg_e, sen, rng)
     blur_margin = int(np.ceil(4 * sen.blur_sigma_px)) + 2
@@ -215,8 +218,9 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
             Wt = luminaire_radiance(cam, lum, R_c_w, t_c_w, box)
             if weights is not None:
                 weights[key] = Wt
-        _render_box(cam, scene, lum, exposure, box, Wt, dn, rng)
-    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth)
+        _render_box(cam, scene, lum, exposure, box, Wt, dn, rng, cell)
+    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth,
+                    sen.bayer if raw else "none")
 
 
 def _quantise(dn: np.ndarray, sen: Sensor) -> np.ndarray:
@@ -249,9 +253,10 @@ def flat_background(H: int, W: int, e_mean: float, sen: Sensor, rng: np.random.G
 
 
 def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, exposure: Exposure,
-                box: tuple[int, int, int, int], Wt: np.ndarray, dn: np.ndarray, rng: np.random.Generator) -> None:
-    """Electrons of one luminaire's box from its radiance weights `Wt` (over what is there already), then
-    noise, well and DN, in place."""
+                box: tuple[int, int, int, int], Wt: np.ndarray, dn: np.ndarray, rng: np.random.Generator,
+                cell: np.ndarray) -> None:
+    """Electrons of one luminaire's box from its radiance weights `Wt` (over what is there already; `cell`: the
+    colour filters' response per Bayer site, ones for a luminance image), then noise, well and DN, in place."""
     sen = cam.sensor
     x0, y0, x1, y1 = box
     L = row_levels(cam, lum, exposure, np.arange(y0, y1)).astype(np.float32)
@@ -259,6 +264,8 @@ def _render_box(cam: CameraModel, scene: Scene, lum: SceneLuminaire, exposure: E
     if sen.blur_sigma_px > 0:
         e = cv2.GaussianBlur(e, (0, 0), sen.blur_sigma_px, borderType=cv2.BORDER_REPLICATE)
     e = e * _occluder_mask(scene, box) * _vignetting(cam, box)
+    if not (cell == 1).all():  # optics first (blur), then the colour filter of each site
+        e = e * site_tile(cell, x0, y0, y1 - y0, x1 - x0)
     gain = sen.gain_dn_per_e * exposure.iso_gain
     # what the box holds already (background, overlapping lamps), back in electrons at this ISO
     e += np.maximum((dn[y0:y1, x0:x1].astype(np.float32) - sen.black_level_dn) / gain, 0.0)

@@ -34,6 +34,7 @@ class CapturePlan:
     fringe_iso: float = 1.0
     long_exposure_s: float = LONG_EXPOSURE_S
     long_iso: float = 1.5e-3  # body at about a quarter of the full well at dim 50, strips below saturation
+    raw: bool = False  # a Bayer sensor's raw mosaic (PNG) instead of the luminance image
 
 
 def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, plan: CapturePlan,
@@ -48,7 +49,7 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
 
     def shoot(exposure_s: float, iso: float) -> None:
         nonlocal t
-        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights))
+        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw))
         t += dt
 
     for _ in range(plan.pairs):
@@ -62,7 +63,9 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
 def encode_image(cam: CameraModel, r: Rendered, jpeg_quality: int | None) -> bytes:
     """PNG (lossless, 8/16 bit) or JPEG bytes of a capture; sRGB-encoded when the sensor says so."""
     img = r.image
-    if cam.sensor.transfer == "srgb":
+    if r.mosaic != "none" and jpeg_quality is not None:
+        raise ValueError("a raw Bayer mosaic is written as PNG (JPEG is for demosaiced images): drop --jpeg")
+    if cam.sensor.transfer == "srgb" and r.mosaic == "none":
         img = np.rint(linear_to_srgb(img.astype(np.float32), cam.sensor.max_dn)).astype(img.dtype)
     if jpeg_quality is not None:
         if img.dtype != np.uint8:
@@ -87,7 +90,7 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
         kind = "long" if r.exposure.exposure_s >= 0.5e-3 else "short"
         p = folder / f"{prefix}-{i:03d}-{kind}{ext}"
         p.write_bytes(encode_image(cam, r, jpeg_quality))
-        side = {"schema": SIDECAR_SCHEMA, "camera": cam.name, "exposure_s": r.exposure.exposure_s,
+        side = {"schema": SIDECAR_SCHEMA, "camera": cam.name, "mosaic": r.mosaic, "exposure_s": r.exposure.exposure_s,
                 "t0_s": r.exposure.t0_s, "iso_gain": r.exposure.iso_gain,
                 "truth": {"R_c_w": np.asarray(R_c_w).tolist(), "t_c_w_m": np.asarray(t_c_w).tolist(),
                           "luminaires": r.truth}}

@@ -34,6 +34,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--singles", type=int, default=0, help="extra fringe-only captures")
     parser.add_argument("--dim", type=int, default=50, help="dimming level of the site's luminaires (1..100)")
     parser.add_argument("--jpeg", type=int, default=None, metavar="QUALITY", help="write JPEG at this quality")
+    parser.add_argument("--raw", action="store_true",
+                        help="write the raw Bayer mosaic (PNG; the camera's sensor must name its bayer pattern)")
     parser.add_argument("--occluder", type=lambda s: _floats(s, 4, "--occluder"), default=None,
                         metavar="X0,Y0,X1,Y1", help="a dark rectangle (px) in front of the luminaires")
     parser.add_argument("--seed", type=int, default=1, help="noise and capture times")
@@ -80,12 +82,17 @@ def run(args: argparse.Namespace) -> int:
     if args.jpeg is not None and not 1 <= args.jpeg <= 100:
         raise CliError(f"--jpeg {args.jpeg}: JPEG quality is 1..100")
     cam = load_camera_arg(args.camera or args.site)
+    if args.raw and args.jpeg is not None:
+        raise CliError("--raw writes the Bayer mosaic as PNG: drop --jpeg")
+    if args.raw and cam.sensor.bayer == "none":
+        raise CliError(f"--raw: camera {cam.name} has no Bayer pattern; give one whose sensor names it "
+                       "(e.g. --camera s5, or `bayer: RGGB` in a camera file)")
     rng = np.random.default_rng(args.seed)
     scene, _ = build_scene(args.site, args.dim, args.occluder, rng)
     R, t = pose_from_args(args.pose, args.tilt, args.yaw)
     plan = CapturePlan(pairs=args.pairs, singles=args.singles,
                        fringe_exposure_s=cam.shutter.exposure_s if args.site == "s5" else 10e-6,
-                       fringe_iso=1.0)
+                       fringe_iso=1.0, raw=args.raw)
     caps = capture_session(cam, scene, R, t, plan, rng)
     try:
         paths = write_session(args.out, cam, caps, R, t, args.jpeg)

@@ -29,6 +29,7 @@ from arclight.receiver.image.fringe import (
     row_signal,
 )
 from arclight.receiver.image.load import LoadedImage, srgb_to_linear
+from arclight.receiver.image.mosaic import balance, site_gains
 from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
@@ -136,11 +137,15 @@ class ImageReceiver:
         self.camera = self.camera or cap.camera
         t = time.perf_counter()
         regions = find_regions(cap.image.grey, self.params.regions)
+        gains = None
+        if cap.camera.sensor.bayer != "none" and regions:  # a raw mosaic of white lamps is balanced per site
+            gains = site_gains(cap.image.grey, regions, cap.camera.sensor.bayer, cap.camera.sensor.black_level_dn,
+                               0.98 * cap.image.max_dn)
         t = self._time("regions", t)
         for region in regions:
             tr = self._track_for(region)
             tr.touches_edge |= region.touches_edge
-            crop = _crop(cap, region)
+            crop = _crop(cap, region, gains)
             if cap.is_long:
                 self._add_long(tr, crop, cap)
             else:
@@ -271,12 +276,15 @@ class RegionCrop:
         return self.camera.undistort(uv)
 
 
-def _crop(cap: Capture, region: Region) -> RegionCrop:
-    """The region's pixels, linearised (sRGB undone where the sensor says so), in crop coordinates."""
+def _crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> RegionCrop:
+    """The region's pixels, linearised (sRGB undone where the sensor says so; a raw mosaic, linear already,
+    balanced by its site `gains`), in crop coordinates."""
     x0, y0, x1, y1 = region.box
     pix = cap.image.grey[y0:y1, x0:x1].astype(np.float32)
     bg, noise, sat = region.background_dn, region.noise_dn, 0.98 * cap.image.max_dn
-    if cap.camera.sensor.transfer == "srgb":
+    if gains is not None:
+        pix = balance(pix, gains, x0, y0, cap.camera.sensor.black_level_dn)
+    elif cap.camera.sensor.transfer == "srgb":
         pix = srgb_to_linear(pix, cap.image.max_dn)
         lin = srgb_to_linear(np.array([bg, bg + noise, sat], dtype=np.float32), cap.image.max_dn)
         bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
