@@ -35,6 +35,7 @@ from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
 
 BEACON_CHIPS = 56  # a short beacon with its delimiter (SPEC §2.2)
+MIN_ROWS_PER_CHIP = 1.0  # below one row per chip the sequence detector cannot tell the chips apart
 FREQ_MATCH_TOL = 0.03  # a measured frequency names the map lamp within 3 % (real lamps drift)
 LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, the capture is for geometry
 
@@ -335,8 +336,14 @@ def _track_report(tr: Track) -> dict:
 def _why_no_id(tr: Track) -> str:
     if tr.short_captures == 0:
         return "no fringe (short-exposure) capture of it: IDs come from fringes"
-    if tr.frequency() is not None:
-        return f"frequency beacon at {tr.frequency():.1f} Hz: needs a map with freq_hz to be identified"
+    f = tr.frequency()
+    manchester = f is not None and abs(f / (DEFAULT_CHIP_RATE / 2) - 1) < 0.02  # the chips' own fundamental
+    if f is not None and not manchester:
+        return f"frequency beacon at {f:.1f} Hz: needs a map with freq_hz to be identified"
+    if tr.rows_per_chip < MIN_ROWS_PER_CHIP:
+        return (f"{tr.rows_per_chip:.1f} rows per chip: the chips ({1e6 / DEFAULT_CHIP_RATE:.0f} us) are too short "
+                f"for this camera's rows; fringes need at least {MIN_ROWS_PER_CHIP} rows per chip (a lower `rate`, "
+                "or a camera with shorter rows)")
     beacon_rows = BEACON_CHIPS * tr.rows_per_chip
     return (f"spans {tr.rows} rows: none of {tr.short_captures} fringe captures held a whole beacon "
             f"({BEACON_CHIPS} chips = {beacon_rows:.0f} rows at {tr.rows_per_chip:.1f} rows per chip, which must "
