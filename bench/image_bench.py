@@ -137,6 +137,68 @@ def bench_s1(samples: int, workers: int) -> dict:
                 if both else None}}
 
 
+R15_MAX_CAPTURES = 16
+
+
+def r15_trial(i: int) -> dict:
+    """One R = 15 cm luminaire (the demo site's settings, host reference light) 2-3 m from the S2 camera, tilt
+    up to 15 degrees, anywhere in the central image: fringe captures one frame apart until its record is whole
+    (at most R15_MAX_CAPTURES); whether the first capture alone gave the ID."""
+    from arclight.geometry.rotations import rot_x, rot_y
+    from arclight.loopback import site
+
+    rng = np.random.default_rng([15, i])
+    cam = preset("s2")
+    s = site()[0]
+    lum_map = map_from_settings([s])
+    lum = lum_map[str(s.id)]
+    dist = rng.uniform(2.0, 3.0)
+    R = rot_x(np.deg2rad(rng.uniform(-15, 15))) @ rot_y(np.deg2rad(rng.uniform(-15, 15)))
+    # put the luminaire at a random spot within the central half of the image, `dist` along its ray
+    ray = np.linalg.inv(cam.intrinsics.K) @ np.array([cam.width_px * rng.uniform(0.25, 0.75),
+                                                      cam.height_px * rng.uniform(0.25, 0.75), 1.0])
+    ray_w = R.T @ (ray / np.linalg.norm(ray))
+    t = lum.centre_m - dist * ray_w
+    scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=rng.uniform(0, 1)),))
+    plan = CapturePlan(pairs=0, singles=1)
+    rx = ImageReceiver()
+    weights: dict = {}
+    t0 = rng.uniform(0, 1)
+    first_id, record_at, rows, wrong = None, None, None, 0
+    for k in range(R15_MAX_CAPTURES):
+        cap = capture_session(cam, scene, R, t, plan, rng, t_start_s=t0 + k * cam.shutter.frame_interval_s,
+                              weights=weights)
+        rows = cap[0].truth[0]["rows"]
+        receive(cam, cap, rx)
+        tr = max(rx.tracks, key=lambda x: x.short_captures) if rx.tracks else None
+        if k == 0:
+            first_id = tr.beacon_id if tr is not None else None
+        if tr is not None and tr.record is not None:
+            wrong += tr.record.luminaire_id != s.id or tuple(tr.record.G_mm) != (s.gx, s.gy, s.gz)
+            record_at = k + 1
+            break
+    wrong += first_id is not None and first_id != s.id
+    return {"distance_m": dist, "rows": rows, "first_capture_id": first_id == s.id, "record_captures": record_at,
+            "wrong": int(wrong)}
+
+
+def bench_r15(trials: int, workers: int) -> dict:
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap(r15_trial, range(trials)), total=trials, desc="R=15 cm at 2-3 m"))
+    rec = [r["record_captures"] for r in rows]
+    done = np.array([r for r in rec if r is not None])
+    return {"trials": trials, "rows_spanned_min_max": [round(min(r["rows"] for r in rows)),
+                                                       round(max(r["rows"] for r in rows))],
+            "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),
+            "records_whole": int(done.size), "records_not_whole_after": R15_MAX_CAPTURES,
+            "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
+            "record_captures_p95": float(np.percentile(rec if None not in rec else
+                                                       [r if r is not None else 99 for r in rec], 95)),
+            "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
+            "note": "demo site settings (chunk 4, burst 1), S2 camera 10 us rows and exposure, dim 50; "
+                    "p95 counts a record not whole after 16 captures as 99"}
+
+
 def s5_photo(i: int) -> dict:
     """One S5 photo (JPEG q90, sRGB, colour): lamps identified by frequency, AoA position."""
     cam = preset("s5")
@@ -376,15 +438,17 @@ def main() -> None:
     p.add_argument("--s5-photos", type=int, default=30)
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
+    p.add_argument("--r15-trials", type=int, default=200)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false")
+    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15")
     a = p.parse_args()
-    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false"}
+    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
              "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
              "false": ("false_frames", lambda: bench_false(a.false_captures, a.workers)),
+             "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers)),
              "demo": ("demo", lambda: bench_demo(a.demo_seeds))}
     res: dict = {}
     walls: dict = {}
