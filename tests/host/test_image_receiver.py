@@ -134,7 +134,7 @@ def test_occluded_luminaire_keeps_its_true_rim():
     tr = min(rx.tracks, key=lambda k: np.linalg.norm(k.centroid_px - centre))
     from arclight.receiver.image.pipeline import _contour
 
-    contour, _ = _contour(tr)
+    contour, _, _ = _contour(tr)
     rim = cam.intrinsics.project(lum_map["205"].rim(np.linspace(0, 2 * np.pi, 720)), R, t)
     d = np.min(np.linalg.norm(contour[:, None, :] - rim[None], axis=2), axis=1)
     assert len(contour) > 40 and np.percentile(d, 95) < 1.0  # the occluder's straight edge is not taken as rim

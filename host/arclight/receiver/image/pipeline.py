@@ -207,7 +207,7 @@ class ImageReceiver:
             lid = entry["id"]
             if lid is None:
                 continue
-            contour, sigma = _contour(tr)
+            contour, sigma, conic = _contour(tr)
             entry["rim_points"] = int(len(contour))
             entry["rim_rms_px"] = sigma
             points: dict[str, np.ndarray] = {}
@@ -217,7 +217,7 @@ class ImageReceiver:
                     points["G"] = g
                     n = tr.patterns.north()
                     if n is not None:
-                        m = line_meets_conic(n, fit_conic(contour))
+                        m = line_meets_conic(n, conic if conic is not None else fit_conic(contour))
                         if m is not None:
                             points["M"] = m
             entry["points"] = sorted(points)
@@ -298,20 +298,21 @@ def _conic_centre(conic: np.ndarray) -> np.ndarray:
     return np.linalg.solve(np.array([[2 * a, b], [b, 2 * c]]), -np.array([d, e]))
 
 
-def _contour(tr: Track) -> tuple[np.ndarray, float | None]:
-    """Pooled rim points (long exposures if any, else fringe rows), outliers dropped by a robust ellipse."""
+def _contour(tr: Track) -> tuple[np.ndarray, float | None, np.ndarray | None]:
+    """Pooled rim points (long exposures if any, else fringe rows), outliers dropped by a robust ellipse; the
+    points kept, their rms distance from it (px) and the ellipse (a conic), None where too few points."""
     parts = tr.rim_long if any(len(r) for r in tr.rim_long) else tr.rim_short
     pts = np.concatenate([p for p in parts if len(p)], axis=0) if any(len(p) for p in parts) else np.zeros((0, 2))
     if len(pts) < 8:
-        return pts, None
+        return pts, None, None
     try:
         conic, inl = fit_conic_robust(pts, threshold=2.0, iterations=100)
     except ConicFitError:
-        return pts[:0], None
+        return pts[:0], None, None
     kept = pts[inl]
     d = sampson_distance(conic, kept)
     # pooled captures: each point is the mean-free rim of one capture; sigma per point
-    return kept, float(np.sqrt(np.mean(d**2)))
+    return kept, float(np.sqrt(np.mean(d**2))), conic
 
 
 def _confidence(tr: Track, n_rim: int) -> float:
@@ -364,7 +365,7 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
             continue
         entry["id"], entry["id_from"] = lid, "frequency"
         entry.pop("why", None)
-        contour, _ = _contour(tr)
+        contour, _, _ = _contour(tr)
         centroid = tr.centroid_px if len(contour) < 5 else _centre_of(contour)
         lobs.append(LuminaireObservation(str(lid), contour, {}, complete=None, centroid_px=centroid))
     return Observations(obs.camera, tuple(lobs), pixel_sigma_px=obs.pixel_sigma_px)
