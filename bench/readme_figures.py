@@ -128,6 +128,28 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      f"({tm['4160x3120']['decode_ms_median_new_luminaires']:.0f}); 33 MP JPEG read + decode "
                      f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms (machine under load)",
                      "image.json `timing_one_core`"))
+    if "s1_image" in res:
+        s1 = res["s1_image"]
+        img, obs = s1["image"], s1["observation_level_same_poses"]
+        got = (f"ML p90 {img['p90_cm']:.2f} cm over {img['fixes']} fixes, {100 * img['failure_share']:.0f} % no fix"
+               if img["fixes"] else f"no fix in {s1['samples']} samples ({'; '.join(img.get('reasons', []))})")
+        rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light)",
+                     f"{got}; observation level on the same poses: p90 {obs['p90_cm']:.2f} cm",
+                     f"image.json `s1_image` ({s1['samples']} samples)"))
+    if "r15_single_luminaire" in res:
+        r = res["r15_single_luminaire"]
+        p95 = r["record_captures_p95"]
+        rows.append(("R = 15 cm luminaire 2–3 m from the S2 camera",
+                     f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} %; whole record in "
+                     f"{r['records_whole']} of {r['trials']} trials within {r['records_not_whole_after']} captures, "
+                     f"p95 {'> ' + str(r['records_not_whole_after']) if p95 > r['records_not_whole_after'] else p95:}"
+                     f" captures; wrong {r['wrong_ids_or_records']}", "image.json `r15_single_luminaire`"))
+    if "captures_total" in res.get("false_frames", {}):
+        f = res["false_frames"]
+        rows.append(("wrong frames accepted from region signals of noise, flicker, other lamps and other "
+                     "luminaires at low SNR", f"{sum(f['wrong_frames_accepted'].values())} in "
+                     f"{f['captures_total']:,} captures ({f['captures_with_sequence_detector']:,} through the "
+                     "sequence detector)", "image.json `false_frames`"))
     if "demo" in res:
         d = res["demo"]
         rows.append(("`arclight demo --firmware native` over seeds", f"{d['fixes']} of {d['seeds']} seeds fix "
