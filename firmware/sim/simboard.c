@@ -109,6 +109,13 @@ static void track_cycle(void) {
   S.last_avr_cycle = S.avr->cycle;
 }
 
+/* CPU seconds this process used: the harness's own speed, whatever else shares the machine. */
+static double cpu_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
 static double wall_s(void) {
   struct timespec ts;
   clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -276,15 +283,17 @@ static void on_uart_xoff(struct avr_irq_t* irq, uint32_t value, void* param) {
 
 /* Periodic: read the pty into the input buffer (a syscall, so every 8th poll: 200 us, ~2 bytes at
  * 115200 baud, while the buffer holds 512), feed the UART, write pending output. */
-/* --uart-input FILE: bytes fed as if a client had sent them all at cycle 0 (deterministic runs). */
+/* --uart-input FILE: bytes fed as if a client had sent them all at cycle 0 (deterministic runs), or at
+ * --uart-input-from CYCLE (after the boot, whose ~6 ms would otherwise leave only the first 64 bytes). */
 static uint8_t* g_file_in;
 static size_t g_file_in_len, g_file_in_pos;
+static uint64_t g_file_in_from;
 
 static avr_cycle_count_t uart_poll(avr_t* avr, avr_cycle_count_t when, void* param) {
   (void)avr;
   (void)param;
   static unsigned polls;
-  if (S.in_pos >= S.in_len && g_file_in_pos < g_file_in_len) {
+  if (S.in_pos >= S.in_len && g_file_in_pos < g_file_in_len && now_cycle() >= g_file_in_from) {
     size_t n = g_file_in_len - g_file_in_pos;
     if (n > sizeof S.in_buf) n = sizeof S.in_buf;
     memcpy(S.in_buf, g_file_in + g_file_in_pos, n);
@@ -698,6 +707,7 @@ static void usage(FILE* f) {
         "  --eeprom FILE                 EEPROM image: loaded if it exists, saved after resets and at exit\n"
         "  --uart-log FILE               also copy everything the firmware sends on UART0 to FILE\n"
         "  --uart-input FILE             feed FILE to UART0 from cycle 0 at the line rate (before pty input)\n"
+        "  --uart-input-from CYCLE       start feeding --uart-input at this cycle (CRs in FILE pace lines)\n"
         "  --stack-paint ADDR            paint SRAM from ADDR (the ELF's _end) up; print the stack peak at exit\n"
         "  --watch-eeprom                print \"EEPROM changed at cycle N\" (bytes 0..127, every 32 cycles)\n"
         "  --dtr-reset                   reset the MCU whenever a client opens the pty again, as a real Uno's\n"
@@ -734,6 +744,7 @@ int main(int argc, char** argv) {
       {"hang-at", required_argument, 0, 'H'},    {"help", no_argument, 0, 'h'},
       {"stack-paint", required_argument, 0, 'P'},
       {"dtr-reset", no_argument, 0, 'D'},        {"sram-seed", required_argument, 0, 'S'},
+      {"uart-input-from", required_argument, 0, 'I'},
       {0, 0, 0, 0}};
   int realtime_opt = -1;
   int c;
@@ -758,6 +769,7 @@ int main(int argc, char** argv) {
       case 'e': eeprom_path = optarg; break;
       case 'u': uart_log = optarg; break;
       case 'i': uart_input = optarg; break;
+      case 'I': g_file_in_from = parse_u64("--uart-input-from", optarg); break;
       case 'W': g_watch_eeprom = 1; break;
       case 'P': g_stack_from = stack_from_arg(optarg); break;
       case 'D': dtr_reset = 1; break;
@@ -869,7 +881,7 @@ int main(int argc, char** argv) {
   const char* reason = "signal";
   int rc = EXIT_OK;
   size_t next_reset = 0, next_hang = 0;
-  double t0 = wall_s();
+  double t0 = wall_s(), cpu0 = cpu_s();
   uint64_t c0 = now_cycle();
   while (!g_stop) {
     const uint64_t cyc = now_cycle();
@@ -909,7 +921,7 @@ int main(int argc, char** argv) {
       break;
     }
   }
-  double dt = wall_s() - t0;
+  double dt = wall_s() - t0, dc = cpu_s() - cpu0;
   uint64_t ran = now_cycle() - c0;
   /* Closing the master hangs the pty up, which discards unread input: give an attached client up to
    * 1 s to read what the firmware sent last. */
@@ -925,8 +937,10 @@ int main(int argc, char** argv) {
   stack_report();
   fprintf(stderr,
           "arclight-simboard: %" PRIu64 " cycles (%.1f ms simulated) in %.2f s wall: %.2fx real time, "
-          "%.1f MHz; uart out %" PRIu64 " B, in %" PRIu64 " B, dropped %" PRIu64 "; %" PRIu64 " pin changes\n",
+          "%.2fx per CPU second, %.1f MHz; uart out %" PRIu64 " B, in %" PRIu64 " B, dropped %" PRIu64
+          "; %" PRIu64 " pin changes\n",
           ran, ran / (F_CPU_HZ / 1000.0), dt, dt > 0 ? ran / (double)F_CPU_HZ / dt : 0.0,
+          dc > 0 ? ran / (double)F_CPU_HZ / dc : 0.0,
           dt > 0 ? ran / dt / 1e6 : 0.0, S.bytes_out, S.bytes_in, S.out_dropped, S.rec_changes);
   printf("DONE cycle=%" PRIu64 " reason=%s\n", now_cycle(), reason);
   fflush(stdout);

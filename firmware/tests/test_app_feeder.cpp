@@ -179,6 +179,56 @@ void change_case() {
   }
 }
 
+// vpa -> freq -> vpa with the second change `k` chips after the first, for every k over a few frames: the
+// light never pauses (no FIFO underrun, no dark stretch longer than vpa's own) whether the switch to vpa
+// comes before the beacon was produced, while its first chip is still queued, or while it runs. Each
+// change is a Transmitter::update() between two chips, as the main loop makes one after a console line.
+void mode_switch_case() {
+  static al::Settings a, f, v;
+  al::settings_defaults(a);
+  a.dim = 20;
+  f = a;
+  f.mode = al::MODE_FREQ;
+  f.freq = 10000;
+  v = f;
+  v.mode = al::MODE_VPA;
+  v.rate = 25000;
+  const al::ChipTiming tv = al::dimming_timing(v.rate, v.dim);
+  const uint64_t longest_ok = 4u * tv.period - tv.w_on;  // an ON chip's dark end and 3 OFF chips (SFD)
+  static app::Transmitter tx;
+  uint32_t bad = 0, runs = 0;
+  for (uint32_t k = 0; k < 600; k += 3) {
+    board_native_reset();
+    board_init();
+    tx.begin(a);
+    run_chips(tx, 200);
+    tx.update(f);
+    run_chips(tx, k);
+    tx.update(v);
+    run_chips(tx, 700);
+    ++runs;
+    const size_t ng = edges_from_log(g_got, 4096);
+    uint64_t longest = 0;
+    for (size_t i = 0; i + 1 < ng; ++i) {
+      if (g_got[i].port) continue;
+      const uint64_t dark = g_got[i + 1].cycle - g_got[i].cycle;
+      if (dark > longest) longest = dark;
+    }
+    const uint16_t under = board_chip_underruns();
+    if (under || longest > longest_ok) {
+      if (!bad) printf("FAIL mode switch %u chips after freq: %u underruns, dark %llu cycles (max %llu)\n", k,
+                       under, (unsigned long long)longest, (unsigned long long)longest_ok);
+      ++bad;
+    }
+  }
+  if (bad) {
+    ++g_failed;
+    printf("FAIL mode switch: %u of %u runs paused\n", bad, runs);
+  } else {
+    ++g_passed;
+  }
+}
+
 }  // namespace
 
 int main() {
@@ -193,6 +243,7 @@ int main() {
   freq_case(1250, 99, al::PATTERN_ST);
   freq_case(1250, 100, al::PATTERN_ST);
   change_case();
+  mode_switch_case();
   printf("test_app_feeder: %d passed, %d failed\n", g_passed, g_failed);
   return g_failed ? 1 : 0;
 }

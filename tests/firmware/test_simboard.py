@@ -57,7 +57,7 @@ def test_chip_edges_on_ideal_grid() -> None:
     with SimBoard(record=True, duration_ms=200) as board:
         assert board.wait(timeout=30) == 0
         wave = board.waveform()
-        speed = board.speed()
+        speed, cpu_speed = board.speed(), board.cpu_speed()
     assert wave.channels[0] == 0
     started = wave.cycle > 0
     cyc, chans = wave.cycle[started], wave.channels[started]
@@ -68,7 +68,7 @@ def test_chip_edges_on_ideal_grid() -> None:
     err = np.abs(edge_errors(isr, CYCLES_PER_CHIP))
     p50, p999, worst = np.percentile(err, 50), np.percentile(err, 99.9), int(err.max())
     print(f"\nchip edges: n={isr.size} p50={p50:.0f} p99.9={p999:.1f} max={worst} cycles; "
-          f"harness {speed}x real time")
+          f"harness {speed}x real time, {cpu_speed}x per CPU second")
     chips = (200 * 16_000 - int(isr[0])) // CYCLES_PER_CHIP
     # Manchester has an edge in every bit (every 2 chips) at least; idle has one at every chip.
     assert chips // 2 - 2 <= isr.size <= chips + 2, (isr.size, chips)
@@ -76,7 +76,9 @@ def test_chip_edges_on_ideal_grid() -> None:
     # No edge missing: consecutive edges are 1..3 chips apart (3 = the longest run, SPEC 1.4).
     gaps = np.diff(isr.astype(np.int64))
     assert np.all((gaps >= CYCLES_PER_CHIP - 16) & (gaps <= 3 * CYCLES_PER_CHIP + 16))
-    assert speed is not None and speed > 1.0, f"harness slower than real time: {speed}"
+    # Faster than real time per CPU second of the harness (the wall-clock ratio also counts the time other
+    # work on a loaded machine takes the core away: it may drop below 1 there without the harness changing).
+    assert cpu_speed is not None and cpu_speed > 1.0, f"harness slower than real time: {cpu_speed}x per CPU second"
 
 
 def test_chip_edges_stay_on_grid_with_console_traffic() -> None:

@@ -110,6 +110,7 @@ class SimBoard:
         harness: Path | None = None,
         keep_workdir: bool = False,
         uart_input: bytes | None = None,
+        uart_input_from: int = 0,
         watch_eeprom: bool = False,
         dtr_reset: bool = False,
         sram_seed: int | None = None,
@@ -160,6 +161,9 @@ class SimBoard:
         if uart_input is not None:  # fed to UART0 from cycle 0 at the line rate: deterministic runs
             self.uart_input_path = self.workdir / "uart.in"
             self.uart_input_path.write_bytes(bytes(uart_input))
+        self.uart_input_from = int(uart_input_from)  # cycle the feed starts at (after the boot); CRs pace lines
+        if self.uart_input_from < 0:
+            raise SimBoardError("uart_input_from must be a cycle >= 0")
         self.watch_eeprom = watch_eeprom
         self.dtr_reset = dtr_reset  # reset whenever a client opens the pty again, as a real Uno's DTR does
         self.sram_seed = sram_seed  # power-up SRAM noise (the board serial's seed); None: random
@@ -180,6 +184,8 @@ class SimBoard:
             cmd.append("--wait-client")
         if self.uart_input_path is not None:
             cmd += ["--uart-input", str(self.uart_input_path)]
+            if self.uart_input_from:
+                cmd += ["--uart-input-from", str(self.uart_input_from)]
         if self.watch_eeprom:
             cmd.append("--watch-eeprom")
         if self.dtr_reset:
@@ -343,4 +349,10 @@ class SimBoard:
     def speed(self) -> float | None:
         """Simulated/wall-clock speed ratio from the harness's exit report (None before exit)."""
         m = re.search(r"([0-9.]+)x real time", self.stderr())
+        return float(m.group(1)) if m else None
+
+    def cpu_speed(self) -> float | None:
+        """Simulated seconds per CPU second of the harness (None before exit): its own speed, which other
+        load on the machine does not change as it changes the wall-clock ratio of speed()."""
+        m = re.search(r"([0-9.]+)x per CPU second", self.stderr())
         return float(m.group(1)) if m else None

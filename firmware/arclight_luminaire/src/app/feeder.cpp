@@ -91,7 +91,15 @@ void Transmitter::pump() {
   while (board_chip_free() > keep_free) {
     if (pos_ == n_) refill_stage();
     if (timing_change_) {  // the first chip of a new timing carries its period and cut
-      if (!board_chip_push_timing(buf_[pos_], ft_.period, ft_.cut)) return;  // the last change is queued
+      if (!board_chip_push_timing(buf_[pos_], ft_.period, ft_.cut)) {  // the last change is still queued
+        // Behind a beacon's first chip (often the FIFO's last: the beacon keeps only 16 queued) the new
+        // first chip can follow only once that one has started, which empties the FIFO: one dark fallback
+        // chip (2,880 cycles at 10 kHz dim 20 -> vpa). More beacon periods fill the wait instead.
+        if (beacon_queued_ && board_chip_free() > (uint8_t)(BOARD_CHIP_FIFO_SIZE - 16u))
+          board_chip_push_n(&freq_byte_, 1);
+        return;
+      }
+      beacon_queued_ = freq_;
       timing_change_ = false;
       ++pos_;
       continue;
@@ -122,6 +130,7 @@ void Transmitter::update(const al::Settings& s) {
     freq_ = false;
     light_.begin(s);
     refill_stage();  // reports the reconfig: the first chip carries the new timing if it differs
+    if (!timing_change_) beacon_queued_ = false;  // frames follow the beacon at once: nothing to pad
     return;
   }
   const FeedTiming old = ft_;

@@ -49,8 +49,8 @@ class Transmitter {
  public:
   // constexpr (no start-up code for the static one); ft_ is set by begin() before anything is sent
   constexpr Transmitter()
-      : light_(), ft_(), buf_(), pos_(0), n_(0), timing_change_(false), freq_(false), freq_byte_(0),
-        last_mask_(al::MASK_A) {}
+      : light_(), ft_(), buf_(), pos_(0), n_(0), timing_change_(false), freq_(false), beacon_queued_(false),
+        freq_byte_(0), last_mask_(al::MASK_A) {}
   void begin(const al::Settings& s);
   void pump();
   // A short pump for the WS2812 gaps: pushes chips already computed when the FIFO is half empty; computes
@@ -73,6 +73,7 @@ class Transmitter {
   uint8_t pos_, n_;
   bool timing_change_;  // buf_[pos_] is the first chip of ft_: push it with its period and cut
   bool freq_;
+  bool beacon_queued_;  // the timing change queued last is a beacon's (its periods may pad a wait behind it)
   uint8_t freq_byte_;
   uint8_t last_mask_;
 };
