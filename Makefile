@@ -35,11 +35,11 @@ $(STAMPS)/apt: $(ROOT)/Makefile
 	@touch $@
 
 venv: $(STAMPS)/venv
-$(STAMPS)/venv: $(ROOT)/host/pyproject.toml
+$(STAMPS)/venv: $(ROOT)/host/pyproject.toml $(ROOT)/tests/support/pyproject.toml
 	@mkdir -p $(STAMPS)
 	@test -x $(PY) || $(PYTHON3) -m venv $(VENV)
 	@$(PY) -m pip install -q --upgrade pip >/dev/null
-	@$(PY) -m pip install -q -e "$(ROOT)/host[test]"
+	@$(PY) -m pip install -q -e "$(ROOT)/host[test]" -e "$(ROOT)/tests/support"  # the package + test support
 	@touch $@
 
 firmware: apt

@@ -22,22 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from arclight.board import SimBoard
-from arclight.board.luminaire import (
-    VECTOR_SERIAL,
-    ConsoleClient,
-    eeprom_image,
-    fuzz_lines,
-    lit_fraction_windows,
-    match_reference,
-    max_gap,
-    normalise_reply,
-    transmission,
-    windowed_session,
-)
+from arclight.board.simboard import transmission
 from arclight.light.waveform import reference_waveform
 from arclight.protocol.console import Console
 from arclight.protocol.schedule import chip_period
 from arclight.protocol.settings import Settings, load_eeprom
+from arclight_testkit.console import ConsoleClient, fuzz_lines, normalise_reply, windowed_session
+from arclight_testkit.edges import lit_fraction_windows, match_reference, max_gap
+from arclight_testkit.eeprom import VECTOR_SERIAL, eeprom_image
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"

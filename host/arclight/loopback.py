@@ -112,8 +112,7 @@ class SimLuminaire:
     def boot_edges(self, n_chips: int, settings: Settings) -> tuple[str, list[tuple[int, int]]]:
         """Reset into the saved settings, record the pins; banner and edges of `n_chips` chips from the
         first lit edge (the start of transmission)."""
-        from arclight.board.luminaire import transmission
-        from arclight.board.simboard import SimBoard, SimBoardError
+        from arclight.board.simboard import SimBoard, SimBoardError, transmission
 
         period = chip_period(settings.rate)
         try:

@@ -12,12 +12,12 @@ from pathlib import Path
 import pytest
 
 from arclight.board.faults import FaultRates, FaultyPort
-from arclight.board.luminaire import eeprom_image
 from arclight.board.ports import open_port
 from arclight.cli import main
 from arclight.commissioning import Commissioner, Journal
 from arclight.layout import load_layout
 from arclight.protocol.settings import Settings, load_eeprom
+from arclight_testkit.eeprom import eeprom_image
 
 pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
 DOCS = Path(__file__).resolve().parents[2] / "docs"

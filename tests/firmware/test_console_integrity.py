@@ -7,9 +7,9 @@ from __future__ import annotations
 import pytest
 
 from arclight.board.link import ConsoleLink
-from arclight.board.luminaire import paste_values
 from arclight.board.ports import open_port
 from arclight.protocol.console import parse_reply, with_check
+from arclight_testkit.console import paste_values
 
 pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
 

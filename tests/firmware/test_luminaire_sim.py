@@ -16,24 +16,15 @@ import numpy as np
 import pytest
 
 from arclight.board import SimBoard
-from arclight.board.luminaire import (
-    VECTOR_SERIAL,
-    ConsoleClient,
-    eeprom_image,
-    flux_windows,
-    fuzz_lines,
-    lit_fraction_windows,
-    match_reference,
-    max_gap,
-    normalise_reply,
-    transmission,
-    windowed_session,
-)
+from arclight.board.simboard import transmission
 from arclight.protocol.console import Console
 from arclight.protocol.decoder import chips_from_edges, decode_chips
 from arclight.protocol.frames import ShortBeacon
 from arclight.protocol.schedule import chip_period, cycle_chips, cycle_frames, units
 from arclight.protocol.settings import SERIAL_ADDR, Settings, load_eeprom
+from arclight_testkit.console import ConsoleClient, fuzz_lines, normalise_reply, windowed_session
+from arclight_testkit.edges import flux_windows, lit_fraction_windows, match_reference, max_gap
+from arclight_testkit.eeprom import VECTOR_SERIAL, eeprom_image
 
 ROOT = Path(__file__).resolve().parents[2]
 VECTORS = ROOT / "protocol" / "vectors" / "console.json"

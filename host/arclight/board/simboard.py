@@ -60,6 +60,19 @@ class PinWaveform:
         return self.cycle.astype(np.float64) / F_CPU_HZ
 
 
+def transmission(wave: PinWaveform, after_cycle: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Channel edges (cycle, mask) from the first lit edge after `after_cycle` on, repeats dropped."""
+    cyc = wave.cycle.astype(np.int64)
+    ch = wave.channels.astype(np.int64)
+    keep = np.ones(cyc.size, dtype=bool)
+    keep[1:] = ch[1:] != ch[:-1]
+    cyc, ch = cyc[keep], ch[keep]
+    sel = cyc > after_cycle
+    cyc, ch = cyc[sel], ch[sel]
+    first = int(np.argmax(ch != 0)) if np.any(ch != 0) else cyc.size
+    return cyc[first:], ch[first:]
+
+
 def read_waveform(path: Path) -> PinWaveform:
     """Load a harness CSV record (`cycle,portb,pd7`) into arrays."""
     path = Path(path)

@@ -1,8 +1,5 @@
-"""Checks of the luminaire firmware on the simulated board: EEPROM images, edges against the reference,
-dimming level per window, and a line-oriented console client for the pty.
-
-Shared by tests/firmware/test_luminaire_sim.py and bench/firmware_bench.py.
-"""
+"""Console clients for tests and benches: reply matching, windowed sessions, the fuzz generator and the
+paste judge (SPEC §6.1: each line applied exactly, or refused and reported)."""
 
 from __future__ import annotations
 
@@ -12,102 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arclight.board.simboard import EEPROM_SIZE, PinWaveform
-from arclight.protocol.crc import crc8
-from arclight.protocol.schedule import freq_edges, vpa_edges
-from arclight.protocol.settings import SERIAL_ADDR, SLOT_ADDR, SLOT_LEN, Settings, pack_slot
-
-VECTOR_SERIAL = 0x00C0FFEE  # the serial number the console vectors use
-
-
-def eeprom_image(settings: Settings | None = None, serial: int | None = VECTOR_SERIAL, seq: int = 1,
-                 slot: int = 0) -> bytes:
-    """A 1024-byte EEPROM: optionally `settings` in `slot` with `seq`, and the board serial number."""
-    image = bytearray(b"\xff" * EEPROM_SIZE)
-    if settings is not None:
-        image[SLOT_ADDR[slot] : SLOT_ADDR[slot] + SLOT_LEN] = pack_slot(settings, seq)
-    if serial is not None:
-        raw = serial.to_bytes(4, "big")
-        image[SERIAL_ADDR : SERIAL_ADDR + 5] = raw + bytes([crc8(raw)])
-    return bytes(image)
-
-
-def transmission(wave: PinWaveform, after_cycle: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Channel edges (cycle, mask) from the first lit edge after `after_cycle` on, repeats dropped."""
-    cyc = wave.cycle.astype(np.int64)
-    ch = wave.channels.astype(np.int64)
-    keep = np.ones(cyc.size, dtype=bool)
-    keep[1:] = ch[1:] != ch[:-1]
-    cyc, ch = cyc[keep], ch[keep]
-    sel = cyc > after_cycle
-    cyc, ch = cyc[sel], ch[sel]
-    first = int(np.argmax(ch != 0)) if np.any(ch != 0) else cyc.size
-    return cyc[first:], ch[first:]
-
-
-@dataclass(frozen=True)
-class EdgeMatch:
-    """Recorded edges against the reference: how many, whether the levels agree, timing errors."""
-
-    n: int  # edges compared
-    masks_equal: bool
-    first_mismatch: int | None  # index of the first edge whose mask differs
-    errors: np.ndarray  # recorded - reference - offset, cycles, edges 1..n-1 (edge 0 is the direct write)
-    offset: int  # median recorded - reference
-
-
-def reference_edges(s: Settings, n: int) -> list[tuple[int, int]]:
-    """The reference's port edges for `s` from the start of transmission: at least n edges."""
-    if s.mode == "freq":
-        return freq_edges(s, n // 2 + 2)
-    chips = n + 16
-    while True:
-        edges = vpa_edges(s, chips)
-        if len(edges) >= n:
-            return edges
-        chips *= 2
-
-
-def match_reference(wave: PinWaveform, s: Settings, after_cycle: int = 0, drop_tail: int = 2) -> EdgeMatch:
-    """Compare the recorded transmission (started after `after_cycle`) with the reference for `s`."""
-    cyc, ch = transmission(wave, after_cycle)
-    n = max(0, cyc.size - drop_tail)  # the last edges may be cut off by the end of the recording
-    ref = reference_edges(s, n)[:n]
-    rc = np.array([c for c, _ in ref], dtype=np.int64)
-    rm = np.array([m for _, m in ref], dtype=np.int64)
-    n = min(n, rc.size)
-    bad = np.nonzero(ch[:n] != rm[:n])[0]
-    first_bad = int(bad[0]) if bad.size else None
-    upto = first_bad if first_bad is not None else n
-    diff = cyc[1:upto] - rc[1:upto]
-    offset = int(np.median(diff)) if diff.size else 0
-    return EdgeMatch(n=n, masks_equal=first_bad is None, first_mismatch=first_bad, errors=diff - offset,
-                     offset=offset)
-
-
-def lit_fraction_windows(wave: PinWaveform, start: int, end: int, window: int, channel_mask: int) -> np.ndarray:
-    """Mean lit fraction of the channels in channel_mask (any lit = lit) in consecutive windows."""
-    cyc = wave.cycle.astype(np.int64)
-    lit = (wave.channels.astype(np.int64) & channel_mask) != 0
-    bounds = np.arange(start, end - window + 1, window, dtype=np.int64)
-    bounds = np.append(bounds, bounds[-1] + window) if bounds.size else bounds
-    cum = np.zeros(cyc.size, dtype=np.int64)
-    cum[1:] = np.cumsum(lit[:-1] * np.diff(cyc))
-    pos = np.searchsorted(cyc, bounds, side="right") - 1
-    at = cum[pos] + lit[pos] * (bounds - cyc[pos])
-    return np.diff(at) / window
-
-
-def flux_windows(wave: PinWaveform, start: int, end: int, window: int) -> np.ndarray:
-    """Mean number of lit channels (the luminous flux in strip units) in consecutive windows."""
-    cyc = wave.cycle.astype(np.int64)
-    nlit = np.array([bin(int(m)).count("1") for m in wave.channels], dtype=np.int64)
-    bounds = np.arange(start, end + 1, window, dtype=np.int64)
-    cum = np.zeros(cyc.size, dtype=np.int64)
-    cum[1:] = np.cumsum(nlit[:-1] * np.diff(cyc))
-    pos = np.searchsorted(cyc, bounds, side="right") - 1
-    at = cum[pos] + nlit[pos] * (bounds - cyc[pos])
-    return np.diff(at) / window
+from arclight.board.link import ConsoleLink
+from arclight.protocol.console import with_check
 
 
 class ConsoleClient:
@@ -232,18 +135,6 @@ def normalise_reply(line: bytes) -> bytes:
     return re.sub(rb"frames=\d+", b"frames=0", line)
 
 
-def max_gap(wave: PinWaveform, start: int, end: int) -> int:
-    """Longest time in cycles without a channel change between start and end (the light stopping)."""
-    cyc = wave.cycle.astype(np.int64)
-    ch = wave.channels.astype(np.int64)
-    keep = np.ones(cyc.size, dtype=bool)
-    keep[1:] = ch[1:] != ch[:-1]
-    cyc = cyc[keep]
-    cyc = cyc[(cyc >= start) & (cyc <= end)]
-    points = np.concatenate([[start], cyc, [end]])
-    return int(np.diff(points).max())
-
-
 @dataclass(frozen=True)
 class PasteResult:
     """A paste of `SET <key> <value>` lines at the line rate: what was acknowledged, refused, and stored."""
@@ -261,8 +152,6 @@ def paste_values(port: object, key: str, values: list[str], checked: bool = Fals
                  ) -> PasteResult:
     """Write every `SET key value` line at once, as a terminal paste does (no pacing), then judge the replies
     and the value stored (SPEC §6.1: each line applied exactly, or refused and reported)."""
-    from arclight.protocol.console import with_check
-
     lines = [f"SET {key} {v}" for v in values]
     data = "".join((with_check(line) if checked else line) + "\n" for line in lines).encode("ascii")
     port.write(data)  # type: ignore[attr-defined]
@@ -288,8 +177,6 @@ def paste_values(port: object, key: str, values: list[str], checked: bool = Fals
             refused += 1
         else:
             other += 1
-    from arclight.board.link import ConsoleLink
-
     stored = ConsoleLink(port).fields(f"GET {key}")[key]
     if expected and stored != expected:
         wrong += 1
