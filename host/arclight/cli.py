@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 
 from arclight import __version__
 
@@ -48,6 +49,17 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _notes_on_one_line(show: Callable[..., None]) -> Callable[..., None]:
+    """A showwarning that prints a file's former names (VocabularyWarning) as one line on stderr, and passes
+    other warnings to `show`."""
+    def note(message: Warning | str, category: type[Warning], *rest: object) -> None:
+        if category.__name__ == "VocabularyWarning":
+            print(f"arclight: note: {message}", file=sys.stderr)
+        else:
+            show(message, category, *rest)
+    return note
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the process exit code (tests call this directly)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -59,7 +71,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     module = importlib.import_module(f"arclight.commands.{args._module}")
     try:
-        return int(module.run(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _notes_on_one_line(warnings.showwarning)
+            return int(module.run(args) or 0)
     except CliError as exc:
         print(f"arclight: error: {exc}", file=sys.stderr)
         return 2

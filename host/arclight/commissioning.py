@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from arclight.board.link import ConsoleLink, LinkError
-from arclight.layout import Layout, Planned, layout_map
+from arclight.layout import Layout, Planned, file_settings, layout_map
 from arclight.protocol.console import FW_VERSION
 from arclight.provisioning import Controller, Provisioner, ProvisionError
 
@@ -242,7 +242,7 @@ class Commissioner:
                     if planned is None:
                         out.result, out.detail = "refused", why
                         break
-                out.id, out.settings = planned.id, planned.settings.as_dict()
+                out.id, out.settings = planned.id, file_settings(planned.settings)
                 wrote = wrote or holder.settings != planned.settings
                 transcript = prov.apply(planned.settings, overwrite=True, holder=holder)
                 if not reset_controller(port, prov.link):

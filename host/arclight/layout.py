@@ -259,9 +259,16 @@ def load_layout(path: Path | str) -> Layout:
     return parse_layout(data, where)
 
 
+def geometry(s: Settings) -> dict:
+    """A luminaire's ID and geometry in the files' vocabulary (layouts, maps, reports; SPEC §6.4's table)."""
+    return {"id": s.id, "centre_mm": [s.gx, s.gy, s.gz], "mark_mm": [s.mx, s.my, s.mz], "radius_mm": s.radius}
+
+
+def file_settings(s: Settings) -> dict:
+    """All of a luminaire's settings as files name them: geometry() first, then the other console keys."""
+    return {**geometry(s), **{k: v for k, v in s.as_dict().items() if k not in GEOMETRY_SETTINGS}}
+
+
 def layout_map(luminaires: list[Settings]) -> dict:
-    """The positioning map (`arclight.map/1`, metres) of a layout's luminaires, for `arclight locate --map`."""
-    return {"schema": "arclight.map/1",
-            "luminaires": [{"id": s.id, "centre_m": [s.gx / 1e3, s.gy / 1e3, s.gz / 1e3],
-                            "mark_m": [s.mx / 1e3, s.my / 1e3, s.mz / 1e3], "radius_m": s.radius / 1e3}
-                           for s in luminaires]}
+    """The positioning map (`arclight.map/1`) of a layout's luminaires, for `arclight locate --map`."""
+    return {"schema": "arclight.map/1", "luminaires": [geometry(s) for s in luminaires]}

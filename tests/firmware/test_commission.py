@@ -42,6 +42,8 @@ def test_a_new_user_commissions_the_s2_site_from_toml_with_report_and_map(tmp_pa
     rows = list(csv.DictReader(open(out / "report.csv")))
     assert [int(r["id"]) for r in rows] == list(range(201, 213))
     assert {r["result"] for r in rows} == {"verified"} and len({r["serial"] for r in rows}) == 12
+    first = json.loads(rows[0]["settings"])  # the layout's vocabulary, not the console's wire keys
+    assert first["centre_mm"] == [250, 400, 2840] and "radius_mm" in first and "gx" not in first
     planned = {p.id: p.settings for p in load_layout(layout).luminaires}
     assert _eeproms(out) == planned  # what each controller boots into is the layout's
     from arclight.positioning.map import load_map

@@ -12,6 +12,33 @@ import pytest
 from arclight.cli import main
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
+SPEC = DOCS.parent / "protocol" / "SPEC.md"
+
+
+def vocabulary_table(text: str) -> list[list[str]]:
+    """The rows of the file/console vocabulary table (SPEC §6.4) in a Markdown text."""
+    start = text.index("| quantity | files | console key |")
+    rows = text[start:].split("\n\n", 1)[0].splitlines()
+    return [[c.strip() for c in r.strip("|").split("|")] for r in rows if not r.startswith("|---")]
+
+
+def test_one_vocabulary_shared_by_spec_and_docs_and_spoken_by_the_files(tmp_path) -> None:
+    from arclight.layout import ENTRY_KEYS, geometry, layout_map
+    from arclight.positioning.map import map_from_dict
+    from arclight.protocol.settings import Settings
+
+    table = vocabulary_table(SPEC.read_text())
+    assert vocabulary_table((DOCS / "site-layout.md").read_text()) == table  # one table, not two versions
+    file_keys = [row[1].split("`")[1].split(" ")[0] for row in table[1:-1]]
+    wire_keys = [[k.strip("`") for k in row[2].split(", ")] for row in table[1:-1]]
+    assert file_keys == ["id", "centre_mm", "mark_mm", "radius_mm"]
+    s = Settings(id=7, gx=1, gy=2, gz=3, mx=1, my=152, mz=3)
+    assert list(geometry(s)) == file_keys and set(file_keys) <= set(ENTRY_KEYS)  # layouts and reports
+    assert all(k in s.as_dict() for keys in wire_keys for k in keys)  # the console's keys
+    written = layout_map([s])["luminaires"][0]
+    assert written == {"id": 7, "centre_mm": [1, 2, 3], "mark_mm": [1, 152, 3], "radius_mm": 150}
+    again = map_from_dict({"luminaires": [written]}).to_dict()["luminaires"][0]
+    assert {k: again[k] for k in file_keys} == written  # maps read and write the same names
 
 
 def test_map_export_writes_the_map_and_a_floor_plan(tmp_path, capsys) -> None:
@@ -20,7 +47,7 @@ def test_map_export_writes_the_map_and_a_floor_plan(tmp_path, capsys) -> None:
     assert main(["map", "export", str(layout)]) == 0
     data = json.loads((tmp_path / "site-map.json").read_text())
     assert [lum["id"] for lum in data["luminaires"]] == list(range(201, 213))  # IDs are integers in maps as in layouts
-    assert data["luminaires"][0]["mark_m"] == [0.25, 0.435, 2.84]
+    assert data["luminaires"][0]["mark_mm"] == [250, 435, 2840]  # the vocabulary of layouts (mm)
     png = (tmp_path / "site-plan.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20000  # a drawn plan, not an empty canvas
     from arclight.positioning.map import load_map

@@ -21,7 +21,7 @@ def test_roundtrip(tmp_path):
     m = tmp_path / "map.json"
     m.write_text(json.dumps(s1_map().to_dict()))
     lm = load_map(m)
-    assert np.allclose(lm["L1"].mark, [2, 2.15, 3])
+    assert np.allclose(lm[1].mark, [2, 2.15, 3])
 
 
 @pytest.mark.parametrize(
@@ -49,10 +49,10 @@ def test_errors_name_the_field(mutate, field):
 def test_map_errors_name_the_field():
     good = s1_map().to_dict()
     bad = json.loads(json.dumps(good))
-    bad["luminaires"][2]["radius_m"] = 0
-    with pytest.raises(MapError, match=r"luminaires\[2\].radius_m"):
+    bad["luminaires"][2]["radius_mm"] = 0
+    with pytest.raises(MapError, match=r"luminaires\[2\].radius_mm"):
         map_from_dict(bad)
     bad = json.loads(json.dumps(good))
-    bad["luminaires"][1]["id"] = "L1"
+    bad["luminaires"][1]["id"] = 1
     with pytest.raises(MapError, match="duplicate"):
         map_from_dict(bad)

@@ -2,6 +2,7 @@
 
 import json
 import re
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from arclight.camera import S1_CAMERA
 from arclight.cli import main
 from arclight.positioning import locate, locate_checked
-from arclight.positioning.map import LuminaireMap, MapError, load_map, map_from_dict
+from arclight.positioning.map import LuminaireMap, MapError, VocabularyWarning, load_map, map_from_dict
 from arclight.positioning.observations import (
     LuminaireObservation,
     Observations,
@@ -30,7 +31,8 @@ def _point_lamp_scene(seed=0, sigma=0.3):
     d = {
         "schema": "arclight.map/1",
         "luminaires": [
-            {"id": 201 + k, "centre_m": [x, y, 3.0], "freq_hz": 1000.0 + 250 * k} for k, (x, y) in enumerate(LAMPS)
+            {"id": 201 + k, "centre_mm": [1000 * x, 1000 * y, 3000], "freq_hz": 1000.0 + 250 * k}
+            for k, (x, y) in enumerate(LAMPS)
         ],
     }
     lum_map = map_from_dict(d)
@@ -73,38 +75,71 @@ def test_a_misplaced_point_lamp_is_excluded():
 def test_map_ids_radius_and_frequency_fields():
     d = {
         "luminaires": [
-            {"id": 101, "centre_m": [1, 2, 3], "radius_m": 0.1},
-            {"id": "L2", "centre_m": [2, 2, 3], "freq_hz": 2500},
+            {"id": 101, "centre_mm": [1000, 2000, 3000], "radius_mm": 100},
+            {"id": 102, "centre_mm": [2000, 2000, 3000], "freq_hz": 2500},
         ]
     }
     m = map_from_dict(d)
     assert m[101].radius_m == 0.1 and not m[101].is_point and "101" in m and 101 in m
-    assert m["L2"].is_point and set(m["L2"].points()) == {"G"}
-    assert m.by_frequency(2510.0).id == "L2" and m.by_frequency(2600.0) is None
-    again = map_from_dict(json.loads(json.dumps(m.to_dict())))
-    assert again["L2"].freq_hz == 2500 and "radius_m" not in m.to_dict()["luminaires"][1]
+    assert np.allclose(m[101].centre_m, [1, 2, 3])  # millimetres in the file, metres in memory
+    assert m[102].is_point and set(m[102].points()) == {"G"}
+    assert m.by_frequency(2510.0).id == "102" and m.by_frequency(2600.0) is None
+    assert m.to_dict()["luminaires"] == [{**d["luminaires"][0], "normal": [0.0, 0.0, -1.0]},
+                                         {**d["luminaires"][1], "normal": [0.0, 0.0, -1.0]}]  # written as read
     for item, field in (
-        ({"id": 1, "centre_m": [1, 2, 3], "freq_hz": -5}, "freq_hz"),
-        ({"id": 1, "centre_m": [1, 2, 3], "radius_m": 0}, "radius_m"),
-        ({"id": True, "centre_m": [1, 2, 3]}, "id"),
-        ({"id": 1, "centre_m": [1, 2, float("nan")]}, "centre_m"),
-        ({"id": 1, "centre_m": [1, 2, 10**400]}, "centre_m"),
+        ({"id": 1, "centre_mm": [1, 2, 3], "freq_hz": -5}, "freq_hz"),
+        ({"id": 1, "centre_mm": [1, 2, 3], "radius_mm": 0}, "radius_mm"),
+        ({"id": True, "centre_mm": [1, 2, 3]}, "id"),
+        ({"id": 1, "centre_mm": [1, 2, float("nan")]}, "centre_mm"),
+        ({"id": 1, "centre_mm": [1, 2, 10**400]}, "centre_mm"),
+        ({"id": 1}, "centre_mm"),
+        ({"id": 1, "centre_mm": [1, 2, 3], "centre_m": [1, 2, 3]}, ""),  # one name, not both
     ):
-        with pytest.raises(MapError, match=rf"luminaires\[0\]\.{field}"):
+        with pytest.raises(MapError, match=rf"luminaires\[0\]\.?{field}"):
             map_from_dict({"luminaires": [item]})
+
+
+def test_maps_in_the_former_vocabulary_are_read_with_a_note():
+    old = {"luminaires": [{"id": "101", "centre_m": [1, 2, 3], "radius_m": 0.1, "mark_m": [1, 2.1, 3],
+                           "points_m": {"LED0": [1, 2, 3.01]}},
+                          {"id": "L2", "centre_m": [2, 2, 3], "freq_hz": 2500}]}
+    with pytest.warns(VocabularyWarning) as notes:
+        m = map_from_dict(old)
+    said = " ".join(str(n.message) for n in notes)
+    for name in ("'centre_m' (metres)", "'radius_m'", "'mark_m'", "'points_m'", "string ID '101'", "string ID 'L2'"):
+        assert name in said, (name, said)
+    assert m[101].radius_m == 0.1 and np.allclose(m[101].mark, [1, 2.1, 3]) and m["L2"].freq_hz == 2500
+    new = m.to_dict()["luminaires"]
+    assert new[0]["id"] == 101 and new[0]["centre_mm"] == [1000, 2000, 3000] and new[0]["radius_mm"] == 100
+    assert new[0]["mark_mm"] == [1000, 2100, 3000] and new[0]["points_mm"] == {"LED0": [1000, 2000, 3010]}
+    assert new[1]["id"] == "L2"  # a name is kept (it has no integer)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the new form reads without a note
+        again = map_from_dict({"luminaires": new[:1]})
+    assert np.allclose(again[101].mark, m[101].mark)
 
 
 def test_observations_accept_integer_ids_and_check_new_fields():
     d = s1_sample(1, 0).obs.to_dict()
+    assert all(isinstance(lo["id"], int) for lo in d["luminaires"])  # written as integers, as in maps
     d["luminaires"][0]["id"] = 7
-    d["luminaires"][1]["record_centre_m"] = [2, 2, 3]
+    d["luminaires"][1]["record_centre_mm"] = [2000, 2000, 3000]
     obs = observations_from_dict(d)
     assert obs.luminaires[0].id == "7" and np.allclose(obs.luminaires[1].record_centre_m, [2, 2, 3])
-    for key, val in (("centroid_px", [1]), ("record_centre_m", [1, 2]), ("centroid_px", [1, float("inf")])):
+    assert obs.to_dict()["luminaires"][1]["record_centre_mm"] == [2000, 2000, 3000]
+    for key, val in (("centroid_px", [1]), ("record_centre_mm", [1, 2]), ("centroid_px", [1, float("inf")])):
         bad = json.loads(json.dumps(d))
         bad["luminaires"][1][key] = val
         with pytest.raises(ObservationsError, match=rf"luminaires\[1\]\.{key}"):
             observations_from_dict(bad)
+    old = json.loads(json.dumps(d))
+    old["luminaires"][0]["id"] = "7"
+    old["luminaires"][1]["record_centre_m"] = old["luminaires"][1].pop("record_centre_mm") and [2, 2, 3]
+    with pytest.warns(VocabularyWarning) as notes:
+        again = observations_from_dict(old)
+    assert {"string ID '7'", "'record_centre_m' (metres)"} <= {m for n in notes for m in (
+        "string ID '7'", "'record_centre_m' (metres)") if m in str(n.message)}
+    assert again.luminaires[0].id == "7" and np.allclose(again.luminaires[1].record_centre_m, [2, 2, 3])
 
 
 def test_gopa_ml_refuses_the_mirror_solution():
@@ -150,3 +185,20 @@ def test_pnp_refuses_rim_points_seen_mirrored():
     fix = locate("pnp", obs, s.lum_map)
     assert not fix.ok and "mirror" in fix.reason
     assert locate("pnp", replace(s.obs, luminaires=(lo,)), s.lum_map).ok
+
+
+def test_locate_reads_former_names_with_a_one_line_note(tmp_path, capsys):
+    s = s1_sample(1, 0)
+    old = s.lum_map.to_dict()
+    for lum in old["luminaires"]:  # the map as it was written before: metres and string IDs
+        lum["id"] = str(lum["id"])
+        lum["centre_m"] = [x / 1000 for x in lum.pop("centre_mm")]
+        lum["radius_m"] = lum.pop("radius_mm") / 1000
+    (tmp_path / "map.json").write_text(json.dumps(old))
+    (tmp_path / "obs.json").write_text(json.dumps(s.obs.to_dict()))
+    assert main(["locate", str(tmp_path / "obs.json"), "--map", str(tmp_path / "map.json"), "--json"]) == 0
+    captured = capsys.readouterr()
+    notes = captured.err.strip().splitlines()
+    assert notes and all(n.startswith("arclight: note: luminaires[") for n in notes), captured.err
+    assert "'centre_m' (metres)" in captured.err and "Traceback" not in captured.err
+    assert json.loads(captured.out)["ok"]

@@ -1,24 +1,26 @@
-"""Luminaire map: luminaire ID -> world geometry (metres).
+"""Luminaire map: luminaire ID -> world geometry (metres in memory, millimetres in the file).
 
-JSON form (`arclight.map/1`):
+JSON form (`arclight.map/1`), in the vocabulary of layouts and records (the table of SPEC §6.4):
     {"schema": "arclight.map/1",
-     "luminaires": [{"id": "L1", "centre_m": [x, y, z],  # id: a string or an integer (layout IDs)
-                     "radius_m": 0.15,                # optional: leave out for a point lamp (AoA only)
-                     "normal": [0, 0, -1],            # optional, unit, facing the room (default down)
-                     "mark_m": [x, y, z],             # optional, default centre + radius * (0, 1, 0)
-                     "points_m": {"name": [x, y, z]},  # optional named points, e.g. GOPA LEDs
-                     "code": "RRRGBB...",             # optional GOPA colour code (row-major)
-                     "freq_hz": 2500                  # optional: frequency-beacon lamp (SPEC 5.3)
+     "luminaires": [{"id": 101, "centre_mm": [x, y, z],  # id: an integer 1..65534, as in layouts
+                     "radius_mm": 150,                 # optional: leave out for a point lamp (AoA only)
+                     "normal": [0, 0, -1],             # optional, unit, facing the room (default down)
+                     "mark_mm": [x, y, z],             # optional, default centre + radius * (0, 1, 0)
+                     "points_mm": {"name": [x, y, z]},  # optional named points, e.g. GOPA LEDs
+                     "code": "RRRGBB...",              # optional GOPA colour code (row-major)
+                     "freq_hz": 2500                   # optional: frequency-beacon lamp (SPEC 5.3)
                     }]}
-Every circular luminaire also gets the named points G (centre), M (mark) and N, P, Q (rim at 90, 180, 270
-degrees from M, counter-clockwise seen from the room), which observations may refer to; a point lamp
-(no radius) has only G.
+Still read, with a note (VocabularyWarning): the former metre keys `centre_m`, `mark_m`, `radius_m`,
+`points_m` and string IDs ("101"; a name such as "L1" is kept as it is). Every circular luminaire also gets the
+named points G (centre), M (mark) and N, P, Q (rim at 90, 180, 270 degrees from M, counter-clockwise seen from
+the room), which observations may refer to; a point lamp (no radius) has only G.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -28,6 +30,29 @@ import numpy as np
 
 class MapError(ValueError):
     """A map file is malformed; the message names the field."""
+
+
+class VocabularyWarning(FutureWarning):
+    """A file uses a former name (or unit, or ID type) that is still read: write the current one."""
+
+
+def former_name(where: str, old: str, new: str) -> None:
+    """Note that `where` uses the former form `old` (read as before), so that the file can be brought up to date."""
+    warnings.warn(f"{where}: {old} is a former form, read as before; write {new} (docs/site-layout.md)",
+                  VocabularyWarning, stacklevel=3)
+
+
+def file_id(lid: str) -> int | str:
+    """A luminaire ID as files write it: the integer of SPEC §2.2 (a name such as "L1" stays a string)."""
+    return int(lid) if lid.isascii() and lid.isdigit() else lid
+
+
+def _mm(v: np.ndarray | float) -> list[float] | float:
+    """Metres -> millimetres for a file, integers where exact (layouts and records hold whole mm)."""
+    def one(x: float) -> float:
+        mm = round(float(x) * 1000.0, 6)
+        return int(mm) if mm.is_integer() else mm
+    return [one(x) for x in v] if np.ndim(v) else one(v)  # type: ignore[union-attr]
 
 
 @dataclass(frozen=True)
@@ -91,7 +116,7 @@ class Luminaire:
 
 
 def _key(key: object) -> str:
-    """Luminaire IDs are strings here; integer IDs (as in layouts and records) are accepted."""
+    """Luminaire IDs are strings in memory (the receivers' keys); integer IDs (as files write them) are accepted."""
     return str(key) if isinstance(key, int) and not isinstance(key, bool) else key  # type: ignore[return-value]
 
 
@@ -120,20 +145,20 @@ class LuminaireMap:
         out = []
         for lum in self.luminaires.values():
             d = {
-                "id": lum.id,
-                "centre_m": list(map(float, lum.centre_m)),
+                "id": file_id(lum.id),
+                "centre_mm": _mm(lum.centre_m),
                 "normal": list(map(float, lum.normal)),
             }
             if not lum.is_point:
-                d["radius_m"] = float(lum.radius_m)
+                d["radius_mm"] = _mm(lum.radius_m)
             if lum.freq_hz is not None:
                 d["freq_hz"] = float(lum.freq_hz)
             if lum.mark_m is not None:
-                d["mark_m"] = list(map(float, lum.mark_m))
+                d["mark_mm"] = _mm(lum.mark_m)
             if lum.code is not None:
                 d["code"] = lum.code
             if lum.extra_points_m:
-                d["points_m"] = {k: list(map(float, v)) for k, v in lum.extra_points_m.items()}
+                d["points_mm"] = {k: _mm(v) for k, v in lum.extra_points_m.items()}
             out.append(d)
         return {"schema": "arclight.map/1", "luminaires": out}
 
@@ -154,6 +179,26 @@ def _vec(obj: object, where: str, n: int = 3) -> np.ndarray:
     return np.asarray(obj, dtype=float)
 
 
+def _metres(item: dict, name: str, where: str) -> tuple[object, str] | None:
+    """The raw value of `<name>_mm` (scaled to metres later) or of the former `<name>_m`, and the key used."""
+    new, old = f"{name}_mm", f"{name}_m"
+    if new in item and old in item:
+        raise MapError(f"{where}: give {new} or the former {old}, not both")
+    if old in item:
+        former_name(f"{where}.{old}", f"'{old}' (metres)", f"'{new}' (millimetres)")
+        return item[old], old
+    return (item[new], new) if new in item else None
+
+
+def _vec_m(item: dict, name: str, where: str) -> np.ndarray | None:
+    """A point in metres from `<name>_mm` (or the former `<name>_m`); None when absent."""
+    got = _metres(item, name, where)
+    if got is None:
+        return None
+    v = _vec(got[0], f"{where}.{got[1]}")
+    return v / 1000.0 if got[1].endswith("_mm") else v
+
+
 def map_from_dict(d: object) -> LuminaireMap:
     """Parse and validate a map dict; MapError names the bad field."""
     if not isinstance(d, dict):
@@ -170,29 +215,39 @@ def map_from_dict(d: object) -> LuminaireMap:
             raise MapError(f"{w}: expected an object")
         lid = _key(item.get("id"))
         if not isinstance(lid, str) or not lid:
-            raise MapError(f"{w}.id: expected a non-empty string or an integer")
+            raise MapError(f"{w}.id: expected an integer 1..65534 (or a former string ID)")
+        if isinstance(item.get("id"), str):
+            former_name(f"{w}.id", f"the string ID {lid!r}", "an integer ID 1..65534")
         if lid in out:
             raise MapError(f"{w}.id: duplicate id {lid!r}")
-        centre = _vec(item.get("centre_m"), f"{w}.centre_m")
-        r = item.get("radius_m", 0.0)
-        if not finite_number(r) or ("radius_m" in item and not r > 0):
-            raise MapError(f"{w}.radius_m: expected a positive number (metres), or leave it out for a point lamp")
+        centre = _vec_m(item, "centre", w)
+        if centre is None:
+            raise MapError(f"{w}.centre_mm: expected a list of 3 finite numbers (mm)")
+        got = _metres(item, "radius", w)
+        r = 0.0 if got is None else got[0]
+        if not finite_number(r) or (got is not None and not r > 0):
+            key = "radius_mm" if got is None else got[1]
+            raise MapError(f"{w}.{key}: expected a positive number ({'mm' if key.endswith('_mm') else 'metres'}), "
+                           "or leave it out for a point lamp")
+        r = float(r) / 1000.0 if got is not None and got[1] == "radius_mm" else float(r)
         freq = item.get("freq_hz")
         if freq is not None and not (finite_number(freq) and freq > 0):
             raise MapError(f"{w}.freq_hz: expected a positive number (Hz)")
         normal = _vec(item.get("normal", [0, 0, -1]), f"{w}.normal")
         if np.linalg.norm(normal) < 1e-9:
             raise MapError(f"{w}.normal: must not be zero")
-        mark = _vec(item["mark_m"], f"{w}.mark_m") if "mark_m" in item else None
-        pts = item.get("points_m", {})
+        mark = _vec_m(item, "mark", w)
+        got = _metres(item, "points", w)
+        pts, pkey = got if got is not None else ({}, "points_mm")
         if not isinstance(pts, dict):
-            raise MapError(f"{w}.points_m: expected an object name -> [x, y, z]")
-        extra = {k: _vec(v, f"{w}.points_m.{k}") for k, v in pts.items()}
+            raise MapError(f"{w}.{pkey}: expected an object name -> [x, y, z]")
+        scale = 1000.0 if pkey == "points_mm" else 1.0
+        extra = {k: _vec(v, f"{w}.{pkey}.{k}") / scale for k, v in pts.items()}
         code = item.get("code")
         if code is not None and (not isinstance(code, str) or set(code) - set("RGB")):
             raise MapError(f"{w}.code: expected a string of R, G, B")
         if mark is not None and r > 0 and np.linalg.norm(np.cross(mark - centre, normal)) < 1e-9:
-            raise MapError(f"{w}.mark_m: must be off the centre and not along the normal")
+            raise MapError(f"{w}.mark_mm: must be off the centre and not along the normal")
         freq = float(freq) if freq is not None else None
         out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code, freq)
     return LuminaireMap(out)
@@ -223,8 +278,8 @@ def read_json(path: str | Path, error: type[ValueError]) -> object:
 
 
 def s1_map(radius_m: float = 0.15) -> LuminaireMap:
-    """The V-PA paper's Table III room: four downward luminaires at z = 3 m, marks towards +y."""
+    """The V-PA paper's Table III room: four downward luminaires (IDs 1..4) at z = 3 m, marks towards +y."""
     centres = [(2, 2, 3), (6, 2, 3), (2, 4, 3), (6, 4, 3)]
     return LuminaireMap(
-        {f"L{i + 1}": Luminaire(f"L{i + 1}", np.array(c, dtype=float), radius_m) for i, c in enumerate(centres)}
+        {str(i + 1): Luminaire(str(i + 1), np.array(c, dtype=float), radius_m) for i, c in enumerate(centres)}
     )

@@ -5,16 +5,17 @@ Observations JSON (`arclight.observations/1`), pixels in px, accelerations in m/
      "camera": {"width_px": 640, "height_px": 480, "fx_px": 500, "fy_px": 500, "cx_px": 320, "cy_px": 240},
      "pixel_sigma_px": 0.45,                 # optional: per-point noise standard deviation (default 1)
      "luminaires": [
-        {"id": "L1",                         # must be in the map (a string, or an integer ID)
+        {"id": 101,                          # must be in the map: an integer ID, as in layouts and maps
          "contour_px": [[u, v], ...],         # rim/arc points of the luminaire's outline (>= 5, or [])
          "complete": true,                    # optional: whole outline seen (else inferred from coverage)
          "points_px": {"G": [u, v], "M": [u, v]},  # optional: named map points seen (G', M', LEDs)
          "centroid_px": [u, v],               # optional: blob centroid (a point lamp: no outline needed)
-         "record_centre_m": [x, y, z]         # optional: the centre the luminaire's own record broadcasts
+         "record_centre_mm": [x, y, z]        # optional: the centre G its own record broadcasts (mm)
         }],                                   # an ID seen twice in one capture is flagged, not used
      "accelerometer_mps2": [ax, ay, az],      # optional: specific force in the camera frame (GOPA tilt)
      "orientation_prior": {"R_c_w": [[...], [...], [...]]}  # optional: IMU orientation (V-IMU)
     }
+Still read, with a note (VocabularyWarning): string IDs ("101") and the former `record_centre_m` (metres).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from arclight.camera import Camera
-from arclight.positioning.map import finite_number, read_json
+from arclight.positioning.map import file_id, finite_number, former_name, read_json
 
 if TYPE_CHECKING:
     from arclight.positioning.integrity import Integrity
@@ -85,7 +86,7 @@ class Observations:
         """JSON-ready dict following the schema above."""
         lums = []
         for lo in self.luminaires:
-            d: dict = {"id": lo.id, "contour_px": np.asarray(lo.contour_px).round(4).tolist()}
+            d: dict = {"id": file_id(lo.id), "contour_px": np.asarray(lo.contour_px).round(4).tolist()}
             if lo.complete is not None:
                 d["complete"] = lo.complete
             if lo.points_px:
@@ -93,7 +94,7 @@ class Observations:
             if lo.centroid_px is not None:
                 d["centroid_px"] = np.asarray(lo.centroid_px).round(4).tolist()
             if lo.record_centre_m is not None:
-                d["record_centre_m"] = list(map(float, lo.record_centre_m))
+                d["record_centre_mm"] = [round(float(x) * 1000.0, 6) for x in lo.record_centre_m]
             lums.append(d)
         out: dict = {"schema": SCHEMA, "camera": self.camera.to_dict(), "pixel_sigma_px": self.pixel_sigma_px}
         out["luminaires"] = lums
@@ -194,6 +195,23 @@ def _camera(d: object) -> Camera:
     )
 
 
+def _record_centre(item: dict, where: str) -> np.ndarray | None:
+    """The broadcast centre in metres, from `record_centre_mm` (or the former `record_centre_m`)."""
+    if "record_centre_mm" in item and "record_centre_m" in item:
+        raise ObservationsError(f"{where}: give record_centre_mm or the former record_centre_m, not both")
+    key = "record_centre_m" if "record_centre_m" in item else "record_centre_mm"
+    record = item.get(key)
+    if record is None:
+        return None
+    unit = "metres" if key == "record_centre_m" else "mm"
+    if not (isinstance(record, list) and len(record) == 3 and all(finite_number(x) for x in record)):
+        raise ObservationsError(f"{where}.{key}: expected [x, y, z] in {unit}")
+    if key == "record_centre_m":
+        former_name(f"{where}.{key}", "'record_centre_m' (metres)", "'record_centre_mm' (millimetres)")
+        return np.asarray(record, dtype=float)
+    return np.asarray(record, dtype=float) / 1000.0
+
+
 def observations_from_dict(d: object) -> Observations:
     """Parse and validate an observations dict; ObservationsError names the bad field."""
     if not isinstance(d, dict):
@@ -215,8 +233,10 @@ def observations_from_dict(d: object) -> Observations:
         lid = item.get("id")
         if isinstance(lid, int) and not isinstance(lid, bool):
             lid = str(lid)
+        elif isinstance(lid, str) and lid:
+            former_name(f"{w}.id", f"the string ID {lid!r}", "an integer ID 1..65534")
         if not isinstance(lid, str) or not lid:
-            raise ObservationsError(f"{w}.id: expected a non-empty string or an integer")
+            raise ObservationsError(f"{w}.id: expected an integer 1..65534 (or a former string ID)")
         contour = _points(item.get("contour_px", []), f"{w}.contour_px")
         pts = item.get("points_px", {})
         if not isinstance(pts, dict):
@@ -231,11 +251,7 @@ def observations_from_dict(d: object) -> Observations:
         centroid = item.get("centroid_px")
         if centroid is not None:
             centroid = _points([centroid], f"{w}.centroid_px", allow_empty=False)[0]
-        record = item.get("record_centre_m")
-        if record is not None:
-            if not (isinstance(record, list) and len(record) == 3 and all(finite_number(x) for x in record)):
-                raise ObservationsError(f"{w}.record_centre_m: expected [x, y, z] in metres")
-            record = np.asarray(record, dtype=float)
+        record = _record_centre(item, w)
         out.append(LuminaireObservation(lid, contour, named, complete, centroid, record))
     acc = d.get("accelerometer_mps2")
     if acc is not None:
