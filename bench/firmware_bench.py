@@ -4,8 +4,9 @@ Chip-edge timing against the reference grid at every rate and dim 10/20/50/80/90
 each with the console saturated at 115200 baud (both UART directions); the highest chip rate sustained with
 traffic; the light's level in 5-ms windows while a hung firmware waits for the watchdog; a static worst-case
 cycle bound of each ISR from the disassembly; flash, static RAM and the painted stack peak per board; a
-10,000-line console fuzz run and 200 resets during SAVE. Run by `make bench` (or directly:
-python bench/firmware_bench.py [--fuzz N] [--resets N] [--seconds S]).
+10,000-line console fuzz run and 200 resets during SAVE; 300 beacon -> frames switches (no pause). Run by
+`make bench` (or directly: python bench/firmware_bench.py [--fuzz N] [--resets N] [--seconds S]
+[--only light|mode_switch]).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from arclight.protocol.settings import Settings, load_eeprom
 from arclight_testkit.console import ConsoleClient, fuzz_lines, normalise_reply, windowed_session
 from arclight_testkit.edges import lit_fraction_windows, match_reference, max_gap
 from arclight_testkit.eeprom import VECTOR_SERIAL, eeprom_image
+from arclight_testkit.switches import LONGEST_DARK, switch_run
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"
@@ -254,6 +256,23 @@ def power_fail_run(n: int) -> dict[str, object]:
     return {"resets": n, "save_window_cycles": [int(lo), int(hi)], **counts}
 
 
+def mode_switch_runs(boards: int = 5, switches: int = 60) -> dict[str, object]:
+    """freq -> vpa switches through the console (SET mode vpa 0..10 ms after SET mode freq, random from a seed
+    per board), fed in simulated time: the longest dark stretch against the frames' own (SFD_L)."""
+    runs = []
+    for seed in range(boards):
+        gaps = np.random.default_rng(seed).integers(0, 120, switches).tolist()
+        r = switch_run(gaps)
+        ok = len(r.replies) == 5 + 2 * switches and not any(x.startswith(b"ERR") for x in r.replies)
+        runs.append({"seed": seed, "switches": switches, "replies_ok": ok, "longest_dark_cycles": r.longest_dark,
+                     "beacon_runs": r.beacon_runs, "simulated_s": round(r.simulated_s, 2)})
+    return {"note": "25000 chips/s dim 20 frames and a 10000 Hz dim 20 beacon; a pause is a dark stretch longer "
+                    f"than the frames' own {LONGEST_DARK} cycles (+16); one dark fallback chip made 2880",
+            "switches": boards * switches, "simulated_s": round(sum(r["simulated_s"] for r in runs), 2),
+            "longest_dark_cycles": max(r["longest_dark_cycles"] for r in runs),
+            "pauses": sum(r["longest_dark_cycles"] > LONGEST_DARK + 16 for r in runs), "runs": runs}
+
+
 def machine() -> str:
     """The machine and simulator this ran on, as measured (not written by hand)."""
     sim = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", "simavr"], capture_output=True, text=True)
@@ -268,13 +287,22 @@ def main() -> None:
     parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
     parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per edge-timing run")
-    parser.add_argument("--only", choices=["light"], help="recompute only this part into the existing JSON")
+    parser.add_argument("--only", choices=["light", "mode_switch"],
+                        help="recompute only this part into the existing JSON")
     args = parser.parse_args()
     if args.only == "light":
         result = json.loads(OUT.read_text())
         result["light"] = light_measurement()
         OUT.write_text(json.dumps(result, indent=1) + "\n")
         print(f"light: {json.dumps(result['light']['spectra'][4])}; wrote {OUT.relative_to(ROOT)}")
+        return
+    if args.only == "mode_switch":
+        result = json.loads(OUT.read_text())
+        result["mode_switch"] = switches = mode_switch_runs()
+        OUT.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"mode switch: {switches['switches']} switches, {switches['simulated_s']} s simulated, longest dark "
+              f"{switches['longest_dark_cycles']} cycles, {switches['pauses']} runs paused; "
+              f"wrote {OUT.relative_to(ROOT)}")
         return
     subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all", "sim"], check=True, capture_output=True)
     t0 = time.monotonic()
@@ -311,6 +339,7 @@ def main() -> None:
         "edge_timing": edges,
         "hang": hangs,
         "light": light_measurement(),
+        "mode_switch": mode_switch_runs(),
         "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
         "size": size,

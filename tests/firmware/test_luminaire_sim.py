@@ -25,6 +25,7 @@ from arclight.protocol.settings import SERIAL_ADDR, Settings, load_eeprom
 from arclight_testkit.console import ConsoleClient, fuzz_lines, normalise_reply, windowed_session
 from arclight_testkit.edges import flux_windows, lit_fraction_windows, match_reference, max_gap
 from arclight_testkit.eeprom import VECTOR_SERIAL, eeprom_image
+from arclight_testkit.switches import FRAME_LIT, LONGEST_DARK, switch_run
 
 ROOT = Path(__file__).resolve().parents[2]
 VECTORS = ROOT / "protocol" / "vectors" / "console.json"
@@ -246,43 +247,19 @@ def test_frequency_beacon(freq: int, dim: int, pattern: str) -> None:
     assert int(err.max()) <= EDGE_LIMIT, int(err.max())
 
 
-def paced(lines: list[bytes], gaps: list[int]) -> bytes:
-    """Console input with `gaps[i]` CRs (one byte time each, ignored by the console) after line i: lines
-    arriving at chosen simulated times, as a client that waits for each reply sends them."""
-    return b"".join(line + b"\n" + b"\r" * gap for line, gap in zip(lines, gaps, strict=True))
-
-
 def test_settings_change_at_run_time() -> None:
     # vpa -> freq -> vpa at a new rate and dim through the console while the light runs, then 60 more
     # freq -> vpa switches, `SET mode vpa` arriving 0..118 byte times (0..10 ms) after `SET mode freq`: before
     # the beacon was produced, while its first chip is still queued behind the frames, and while it runs.
-    # The input is fed in simulated time (after the boot), so a loaded machine changes nothing. 1.2 s.
-    switches = 60
-    lines = [b"SET mode freq", b"SET freq 10000", b"SET dim 20", b"SET rate 25000", b"SET mode vpa"]
-    gaps = [40] * 5
-    for k in range(switches):
-        lines += [b"SET mode freq", b"SET mode vpa"]
-        gaps += [2 * k, 60]
-    with SimBoard(record=True, duration_ms=1200, eeprom=eeprom_image(Settings()), uart_input=paced(lines, gaps),
-                  uart_input_from=20 * MS) as board:
-        assert board.wait(timeout=300) == 0, board.stderr()
-        wave, out = board.waveform(), board.uart_output()
-    replies = [r for r in out.split(b"\r\n") if r.startswith((b"OK", b"ERR"))]
-    assert replies[-1] == b"OK mode=vpa" and replies.count(b"OK mode=vpa") == switches + 1, replies[-4:]
-    assert len(replies) == len(lines) and not any(r.startswith(b"ERR") for r in replies), replies
-    cyc, ch = transmission(wave)
-    gaps_c = np.diff(cyc)
-    # The longest dark stretch at 25000 chips/s dim 20: an ON chip's dark end and 3 OFF chips (SFD_L); in
-    # freq mode at 10000 Hz dim 20: 1280 of 1600 cycles. A fallback chip where the FIFO ran dry at a switch
-    # made 2,880 (the beacon's dark end and one dark 1600-cycle chip).
-    assert gaps_c.max() <= 4 * 640 - 256 + EDGE_LIMIT, f"the light paused at a settings change: {gaps_c.max()}"
-    beacon = (ch[:-1] != 0) & (np.abs(gaps_c - 320) <= EDGE_LIMIT)  # the beacon's pulses, 320 cycles lit
-    runs = int(np.count_nonzero(beacon[1:] & ~beacon[:-1]))
-    assert runs >= switches // 2, f"the frequency beacon ran only {runs} times in {switches} switches"
+    # Fed in simulated time (arclight_testkit.switches), so a loaded machine changes nothing. 1.2 s simulated.
+    run = switch_run([2 * k for k in range(60)])
+    assert run.replies[-1] == b"OK mode=vpa" and run.replies.count(b"OK mode=vpa") == run.switches + 1
+    assert len(run.replies) == 5 + 2 * run.switches and not any(r.startswith(b"ERR") for r in run.replies)
+    assert run.longest_dark <= LONGEST_DARK + EDGE_LIMIT, f"the light paused at a settings change: {run.longest_dark}"
+    assert run.beacon_runs >= run.switches // 2, f"the beacon ran only {run.beacon_runs} times"
     # The end: 25000 chips/s (P = 640) at dim 20, so every lit pulse is w_on = 256 cycles long.
-    tail = (cyc > int(wave.cycle[-1]) - 10 * MS)[:-1]
-    lit = gaps_c[tail & (ch[:-1] != 0)]
-    assert lit.size > 50 and np.all(np.abs(lit - 256) <= EDGE_LIMIT), np.unique(lit)
+    lit = run.frame_pulses
+    assert lit.size > 50 and np.all(np.abs(lit - FRAME_LIT) <= EDGE_LIMIT), np.unique(lit)
 
 
 def ws2812_frames(wave: object) -> tuple[bytes, int]:
