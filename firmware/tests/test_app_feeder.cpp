@@ -179,8 +179,8 @@ void change_case() {
   }
 }
 
-// vpa -> freq -> vpa with the second change `k` chips after the first, for every k over a few frames: the
-// light never pauses (no FIFO underrun, no dark stretch longer than vpa's own) whether the switch to vpa
+// vpa -> freq -> vpa with the second change `k` chips after the first, for every k over a few frames (and
+// vpa -> freq -> freq at another dim -> vpa): the light never pauses (no FIFO underrun, no dark stretch longer than vpa's own) whether the switch to vpa
 // comes before the beacon was produced, while its first chip is still queued, or while it runs. Each
 // change is a Transmitter::update() between two chips, as the main loop makes one after a console line.
 void mode_switch_case() {
@@ -195,16 +195,24 @@ void mode_switch_case() {
   v.rate = 25000;
   const al::ChipTiming tv = al::dimming_timing(v.rate, v.dim);
   const uint64_t longest_ok = 4u * tv.period - tv.w_on;  // an ON chip's dark end and 3 OFF chips (SFD)
+  static al::Settings f2;  // a second beacon change: the beacon's own timing changes back to back
+  f2 = f;
+  f2.dim = 30;
   static app::Transmitter tx;
   uint32_t bad = 0, runs = 0;
-  for (uint32_t k = 0; k < 600; k += 3) {
+  for (uint32_t k = 0; k < 1200; k += 3) {
+    const bool beacon_twice = k >= 600;
     board_native_reset();
     board_init();
     tx.begin(a);
     run_chips(tx, 200);
     tx.update(f);
-    run_chips(tx, k);
-    tx.update(v);
+    run_chips(tx, beacon_twice ? k - 600 : k);
+    tx.update(beacon_twice ? f2 : v);
+    if (beacon_twice) {
+      run_chips(tx, 40);
+      tx.update(v);
+    }
     run_chips(tx, 700);
     ++runs;
     const size_t ng = edges_from_log(g_got, 4096);
@@ -216,7 +224,7 @@ void mode_switch_case() {
     }
     const uint16_t under = board_chip_underruns();
     if (under || longest > longest_ok) {
-      if (!bad) printf("FAIL mode switch %u chips after freq: %u underruns, dark %llu cycles (max %llu)\n", k,
+      if (!bad) printf("FAIL mode switch %u chips after freq (run %u): %u underruns, dark %llu cycles (max %llu)\n", k % 600, runs,
                        under, (unsigned long long)longest, (unsigned long long)longest_ok);
       ++bad;
     }
