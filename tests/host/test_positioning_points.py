@@ -106,7 +106,7 @@ def test_maps_in_the_former_vocabulary_are_read_with_a_note():
     with pytest.warns(VocabularyWarning) as notes:
         m = map_from_dict(old)
     said = " ".join(str(n.message) for n in notes)
-    for name in ("'centre_m' (metres)", "'radius_m'", "'mark_m'", "'points_m'", "string ID '101'", "string ID 'L2'"):
+    for name in ("'centre_m' (metres)", "'radius_m'", "'mark_m'", "'points_m'", "luminaires[].id: a string ID"):
         assert name in said, (name, said)
     assert m[101].radius_m == 0.1 and np.allclose(m[101].mark, [1, 2.1, 3]) and m["L2"].freq_hz == 2500
     new = m.to_dict()["luminaires"]
@@ -137,8 +137,8 @@ def test_observations_accept_integer_ids_and_check_new_fields():
     old["luminaires"][1]["record_centre_m"] = old["luminaires"][1].pop("record_centre_mm") and [2, 2, 3]
     with pytest.warns(VocabularyWarning) as notes:
         again = observations_from_dict(old)
-    assert {"string ID '7'", "'record_centre_m' (metres)"} <= {m for n in notes for m in (
-        "string ID '7'", "'record_centre_m' (metres)") if m in str(n.message)}
+    said = " ".join(str(n.message) for n in notes)
+    assert "luminaires[].id: a string ID" in said and "'record_centre_m' (metres)" in said, said
     assert again.luminaires[0].id == "7" and np.allclose(again.luminaires[1].record_centre_m, [2, 2, 3])
 
 
@@ -199,6 +199,7 @@ def test_locate_reads_former_names_with_a_one_line_note(tmp_path, capsys):
     assert main(["locate", str(tmp_path / "obs.json"), "--map", str(tmp_path / "map.json"), "--json"]) == 0
     captured = capsys.readouterr()
     notes = captured.err.strip().splitlines()
-    assert notes and all(n.startswith("arclight: note: luminaires[") for n in notes), captured.err
+    assert all(n.startswith("arclight: note: luminaires[].") for n in notes), captured.err
+    assert len(notes) == 3, captured.err  # one per former key (id, centre_m, radius_m), not one per luminaire
     assert "'centre_m' (metres)" in captured.err and "Traceback" not in captured.err
     assert json.loads(captured.out)["ok"]

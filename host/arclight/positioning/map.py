@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -38,6 +39,7 @@ class VocabularyWarning(FutureWarning):
 
 def former_name(where: str, old: str, new: str) -> None:
     """Note that `where` uses the former form `old` (read as before), so that the file can be brought up to date."""
+    where = re.sub(r"\[\d+\]", "[]", where)  # one note per key and file, not one per luminaire
     warnings.warn(f"{where}: {old} is a former form, read as before; write {new} (docs/site-layout.md)",
                   VocabularyWarning, stacklevel=3)
 
@@ -217,7 +219,7 @@ def map_from_dict(d: object) -> LuminaireMap:
         if not isinstance(lid, str) or not lid:
             raise MapError(f"{w}.id: expected an integer 1..65534 (or a former string ID)")
         if isinstance(item.get("id"), str):
-            former_name(f"{w}.id", f"the string ID {lid!r}", "an integer ID 1..65534")
+            former_name(f"{w}.id", "a string ID", "integers 1..65534")
         if lid in out:
             raise MapError(f"{w}.id: duplicate id {lid!r}")
         centre = _vec_m(item, "centre", w)

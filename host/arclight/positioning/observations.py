@@ -234,7 +234,7 @@ def observations_from_dict(d: object) -> Observations:
         if isinstance(lid, int) and not isinstance(lid, bool):
             lid = str(lid)
         elif isinstance(lid, str) and lid:
-            former_name(f"{w}.id", f"the string ID {lid!r}", "an integer ID 1..65534")
+            former_name(f"{w}.id", "a string ID", "integers 1..65534")
         if not isinstance(lid, str) or not lid:
             raise ObservationsError(f"{w}.id: expected an integer 1..65534 (or a former string ID)")
         contour = _points(item.get("contour_px", []), f"{w}.contour_px")
