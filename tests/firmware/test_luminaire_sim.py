@@ -16,24 +16,16 @@ import numpy as np
 import pytest
 
 from arclight.board import SimBoard
-from arclight.board.luminaire import (
-    VECTOR_SERIAL,
-    ConsoleClient,
-    eeprom_image,
-    flux_windows,
-    fuzz_lines,
-    lit_fraction_windows,
-    match_reference,
-    max_gap,
-    normalise_reply,
-    transmission,
-    windowed_session,
-)
+from arclight.board.simboard import transmission
 from arclight.protocol.console import Console
 from arclight.protocol.decoder import chips_from_edges, decode_chips
 from arclight.protocol.frames import ShortBeacon
 from arclight.protocol.schedule import chip_period, cycle_chips, cycle_frames, units
 from arclight.protocol.settings import SERIAL_ADDR, Settings, load_eeprom
+from arclight_testkit.console import ConsoleClient, fuzz_lines, normalise_reply, windowed_session
+from arclight_testkit.edges import flux_windows, lit_fraction_windows, match_reference, max_gap
+from arclight_testkit.eeprom import VECTOR_SERIAL, eeprom_image
+from arclight_testkit.switches import FRAME_LIT, LONGEST_DARK, switch_run
 
 ROOT = Path(__file__).resolve().parents[2]
 VECTORS = ROOT / "protocol" / "vectors" / "console.json"
@@ -256,32 +248,18 @@ def test_frequency_beacon(freq: int, dim: int, pattern: str) -> None:
 
 
 def test_settings_change_at_run_time() -> None:
-    # vpa -> freq -> vpa at a new rate and dim, through the console (one line at a time, as a client waits
-    # for each reply) while the light runs. 1 s simulated: with 120 ms a loaded machine's client did not get
-    # its five replies before the board's budget ran out (pty closed under it).
-    with SimBoard(record=True, duration_ms=1000, eeprom=eeprom_image(Settings()), wait_client=True) as board:
-        port = board.open_serial(timeout=10)
-        client = ConsoleClient(port)
-        client.readline()
-        for line in ("SET mode freq", "SET freq 10000", "SET dim 20", "SET rate 25000", "SET mode vpa"):
-            assert client.command(line).startswith(b"OK "), line
-        assert board.wait(timeout=120) == 0
-        port.close()
-        wave = board.waveform()
-    cyc, ch = transmission(wave)
-    gaps = np.diff(cyc)
-    # The longest dark stretch at 25000 chips/s dim 20: an ON chip's dark end and 3 OFF chips (SFD_L); in
-    # freq mode at 5000 Hz dim 50: half a period (1600 cycles).
-    # Known defect (in the notes): when `SET mode vpa` ends the frequency beacon, the first frame can start up to
-    # 2,880 cycles (0.18 ms) after the last pulse, depending on when the line arrives (about 1 run in 10): one
-    # such pause at that switch is tolerated, anything longer or anywhere else is not.
-    long_gaps = gaps[gaps > 4 * 640 - 256 + EDGE_LIMIT]
-    assert long_gaps.size <= 1 and np.all(long_gaps <= 2880 + EDGE_LIMIT), "the light paused at a settings change"
-    assert np.any(np.abs(gaps - 1600) <= EDGE_LIMIT), "the frequency beacon never ran"
+    # vpa -> freq -> vpa at a new rate and dim through the console while the light runs, then 60 more
+    # freq -> vpa switches, `SET mode vpa` arriving 0..118 byte times (0..10 ms) after `SET mode freq`: before
+    # the beacon was produced, while its first chip is still queued behind the frames, and while it runs.
+    # Fed in simulated time (arclight_testkit.switches), so a loaded machine changes nothing. 1.2 s simulated.
+    run = switch_run([2 * k for k in range(60)])
+    assert run.replies[-1] == b"OK mode=vpa" and run.replies.count(b"OK mode=vpa") == run.switches + 1
+    assert len(run.replies) == 5 + 2 * run.switches and not any(r.startswith(b"ERR") for r in run.replies)
+    assert run.longest_dark <= LONGEST_DARK + EDGE_LIMIT, f"the light paused at a settings change: {run.longest_dark}"
+    assert run.beacon_runs >= run.switches // 2, f"the beacon ran only {run.beacon_runs} times"
     # The end: 25000 chips/s (P = 640) at dim 20, so every lit pulse is w_on = 256 cycles long.
-    tail = (cyc > int(wave.cycle[-1]) - 10 * MS)[:-1]
-    lit = gaps[tail & (ch[:-1] != 0)]
-    assert lit.size > 50 and np.all(np.abs(lit - 256) <= EDGE_LIMIT), np.unique(lit)
+    lit = run.frame_pulses
+    assert lit.size > 50 and np.all(np.abs(lit - FRAME_LIT) <= EDGE_LIMIT), np.unique(lit)
 
 
 def ws2812_frames(wave: object) -> tuple[bytes, int]:

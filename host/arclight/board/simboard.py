@@ -60,6 +60,19 @@ class PinWaveform:
         return self.cycle.astype(np.float64) / F_CPU_HZ
 
 
+def transmission(wave: PinWaveform, after_cycle: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Channel edges (cycle, mask) from the first lit edge after `after_cycle` on, repeats dropped."""
+    cyc = wave.cycle.astype(np.int64)
+    ch = wave.channels.astype(np.int64)
+    keep = np.ones(cyc.size, dtype=bool)
+    keep[1:] = ch[1:] != ch[:-1]
+    cyc, ch = cyc[keep], ch[keep]
+    sel = cyc > after_cycle
+    cyc, ch = cyc[sel], ch[sel]
+    first = int(np.argmax(ch != 0)) if np.any(ch != 0) else cyc.size
+    return cyc[first:], ch[first:]
+
+
 def read_waveform(path: Path) -> PinWaveform:
     """Load a harness CSV record (`cycle,portb,pd7`) into arrays."""
     path = Path(path)
@@ -110,6 +123,7 @@ class SimBoard:
         harness: Path | None = None,
         keep_workdir: bool = False,
         uart_input: bytes | None = None,
+        uart_input_from: int = 0,
         watch_eeprom: bool = False,
         dtr_reset: bool = False,
         sram_seed: int | None = None,
@@ -160,6 +174,9 @@ class SimBoard:
         if uart_input is not None:  # fed to UART0 from cycle 0 at the line rate: deterministic runs
             self.uart_input_path = self.workdir / "uart.in"
             self.uart_input_path.write_bytes(bytes(uart_input))
+        self.uart_input_from = int(uart_input_from)  # cycle the feed starts at (after the boot); CRs pace lines
+        if self.uart_input_from < 0:
+            raise SimBoardError("uart_input_from must be a cycle >= 0")
         self.watch_eeprom = watch_eeprom
         self.dtr_reset = dtr_reset  # reset whenever a client opens the pty again, as a real Uno's DTR does
         self.sram_seed = sram_seed  # power-up SRAM noise (the board serial's seed); None: random
@@ -180,6 +197,8 @@ class SimBoard:
             cmd.append("--wait-client")
         if self.uart_input_path is not None:
             cmd += ["--uart-input", str(self.uart_input_path)]
+            if self.uart_input_from:
+                cmd += ["--uart-input-from", str(self.uart_input_from)]
         if self.watch_eeprom:
             cmd.append("--watch-eeprom")
         if self.dtr_reset:
@@ -343,4 +362,10 @@ class SimBoard:
     def speed(self) -> float | None:
         """Simulated/wall-clock speed ratio from the harness's exit report (None before exit)."""
         m = re.search(r"([0-9.]+)x real time", self.stderr())
+        return float(m.group(1)) if m else None
+
+    def cpu_speed(self) -> float | None:
+        """Simulated seconds per CPU second of the harness (None before exit): its own speed, which other
+        load on the machine does not change as it changes the wall-clock ratio of speed()."""
+        m = re.search(r"([0-9.]+)x per CPU second", self.stderr())
         return float(m.group(1)) if m else None
