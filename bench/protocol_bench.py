@@ -24,7 +24,7 @@ from arclight.light.waveform import Waveform, reference_waveform
 from arclight.protocol.decoder import decode_chips, find_delimiters
 from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
 from arclight.protocol.robustness import corrupted_frames, random_streams
-from arclight.protocol.schedule import cycle_chips
+from arclight.protocol.schedule import LONG_BURST_MIN, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
@@ -49,6 +49,18 @@ CONDITIONS = (
     ("S2, burst 8 chunk 2", 10e-6, 10e-6, {"burst": 8, "chunk": 2}, 1.0),
     ("20us rows, t_exp 20us, burst 8 chunk 2", 20e-6, 20e-6, {"burst": 8, "chunk": 2}, 1.0),
 )
+# SPEC §3.4's long bursts, for small luminaires (the receiver is told: `long_burst`)
+SMALL_SCHEDULES = (("long burst 255 chunk 2", {"burst": 255, "chunk": 2}),
+                   ("long burst 64 chunk 8", {"burst": 64, "chunk": 8}))
+SMALL_CONDITIONS = ("S2 10us rows, t_exp 10us", "20us rows, t_exp 10us", "20us rows, t_exp 20us",
+                    "30us rows, t_exp 10us, rate 25000", "S2, dim 10", "S2, dim 90", "S2, noise x4")
+CONDITIONS += tuple((label + ", " + name, t_row, t_exp, {**change, **sched}, noise) for name, sched in SMALL_SCHEDULES
+                    for label, t_row, t_exp, change, noise in CONDITIONS if label in SMALL_CONDITIONS)
+# The issue's single-capture targets: (label, row time, exposure, rows, share) on the default and the small-
+# luminaire schedule (SPEC §3.4), with more captures per cell than the grid.
+TARGETS = (("S2 10us rows, t_exp 10us", 10e-6, 10e-6, 140, 0.95), ("S2 10us rows, t_exp 10us", 10e-6, 10e-6, 200, 0.99),
+           ("20us rows, t_exp 10us", 20e-6, 10e-6, 140, 0.90), ("20us rows, t_exp 20us", 20e-6, 20e-6, 140, 0.90))
+SCHEDULES = (("default (burst 2 chunk 4)", {}), *SMALL_SCHEDULES)
 
 
 def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
@@ -61,7 +73,16 @@ def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.ran
     t0 = rng.uniform(0, 1)
     y = rs.capture(w, t0, rows, PEAK_DN, rng)
     rpc = rs.rows_per_chip(s.rate)
-    return decode_rows(y, rpc), decode_rows(y, rpc, t_exp_s=rs.t_exp_s, t_row_s=rs.t_row_s, t_start_s=t0)
+    long_burst = s.burst >= LONG_BURST_MIN  # the receiver is told the site's schedule (SPEC §3.4)
+    return (decode_rows(y, rpc, long_burst=long_burst),
+            decode_rows(y, rpc, t_exp_s=rs.t_exp_s, t_row_s=rs.t_row_s, t_start_s=t0, long_burst=long_burst))
+
+
+def _settings(change: dict) -> Settings:
+    s = SITE
+    for key, value in change.items():
+        s = s.with_value(key, value)
+    return s
 
 
 def _payload_bits(d: CaptureDecode) -> int:
@@ -84,9 +105,7 @@ def s4_id_grid(captures: int, seed: int) -> list[dict]:
     """Share of single captures whose ID decodes (before and after), bits per capture, wrong frames."""
     out = []
     for label, t_row, t_exp, change, noise in tqdm(CONDITIONS, desc="S4 conditions"):
-        s = SITE
-        for key, value in change.items():
-            s = s.with_value(key, value)
+        s = _settings(change)
         w = reference_waveform(s)
         rs = _shutter(t_row, t_exp, noise)
         rng = np.random.default_rng(seed)
@@ -104,6 +123,25 @@ def s4_id_grid(captures: int, seed: int) -> list[dict]:
                         "threshold_id_share": old / captures, "id_share": new / captures, "wrong_frames": wrong,
                         "payload_bits_per_capture": round(bits / captures, 1), "row_rate_limit_bits": rows // 2,
                         "share_of_row_rate_limit": round(bits / captures / (rows // 2), 3)})
+    return out
+
+
+def s4_targets(captures: int, seed: int) -> list[dict]:
+    """The issue's single-capture ID targets, each schedule, `captures` captures per cell (wrong IDs too)."""
+    out = []
+    for name, sched in SCHEDULES:
+        s = _settings(sched)
+        w = reference_waveform(s)
+        for label, t_row, t_exp, rows, target in tqdm(TARGETS, desc=f"S4 targets {name}"):
+            rs = _shutter(t_row, t_exp, 1.0)
+            rng = np.random.default_rng(seed)
+            got = [_decode(rs, w, s, rows, rng)[1] for _ in range(captures)]
+            share = sum(s.id in d.beacon_ids for d in got) / captures
+            out.append({"schedule": name, "condition": label, "rows": rows, "burst": s.burst, "chunk": s.chunk,
+                        "captures": captures, "id_share": share, "target": target, "met": share >= target,
+                        "wrong_ids": sum(len(d.beacon_ids - {s.id}) for d in got),
+                        "payload_bits_per_capture": round(sum(map(_payload_bits, got)) / captures, 1),
+                        "row_rate_limit_bits": rows // 2})
     return out
 
 
@@ -135,30 +173,38 @@ def s4_records(trials: int, seed: int, max_captures: int) -> list[dict]:
     return out
 
 
-def cyclic_false_accepts(luminaires: int, seed: int) -> dict:
+def cyclic_false_accepts(luminaires: int, seed: int, long_burst: bool = False, flip: float = 0.0) -> dict:
     """Windows of random luminaires' exact chip cycles that cut a short beacon's body: cyclic beacons found.
 
     Only a window ending inside a short beacon's body can give a cyclic beacon (`cyclic_beacons` completes
-    cut bodies only), so those are the windows tried: every start, lengths 60-200 chips.
+    cut bodies only), so those are the windows tried: every start, lengths 60-200 chips. `long_burst`: the
+    luminaires send SPEC §3.4's long bursts (burst 9..255) and the receiver is told so (at most 40 of each
+    cycle's beacons tried); `flip`: the share of chips flipped in each window.
     """
     rng = np.random.default_rng(seed)
     windows = cut = wrong = right = 0
-    for _ in tqdm(range(luminaires), desc="cyclic beacons, exact chips"):
+    for _ in tqdm(range(luminaires), desc=f"cyclic beacons{', long bursts' if long_burst else ''}, flip {flip}"):
         s = _random_site(rng)
+        if long_burst:
+            s = s.with_value("burst", int(rng.integers(LONG_BURST_MIN, 256)))
         chips = cycle_chips(s)
         n = len(chips)
-        stream = chips * 3
+        stream = np.array(chips * 3, dtype=np.uint8)
         sfds = [i + n for i, short in find_delimiters(chips) if short]
+        if long_burst:
+            sfds = [int(x) for x in rng.choice(sfds, size=min(40, len(sfds)), replace=False)]
         for length in (60, 70, 84, 100, 140, 200):
             for sfd in sfds:
                 for end in range(sfd + 8, sfd + 56):
                     window = stream[end - length : end]
-                    found = cyclic_beacons(window)
+                    window = window ^ (rng.random(length) < flip) if flip else window
+                    found = cyclic_beacons(window.tolist(), long_burst=long_burst)
                     windows += 1
                     cut += bool(found)
                     right += sum(f.luminaire_id == s.id for f in found)
                     wrong += sum(f.luminaire_id != s.id for f in found)
-    return {"luminaires": luminaires, "windows_cutting_a_beacon": windows, "windows_with_cyclic_beacons": cut,
+    return {"luminaires": luminaires, "long_burst": long_burst, "chips_flipped": flip,
+            "windows_cutting_a_beacon": windows, "windows_with_cyclic_beacons": cut,
             "cyclic_beacons_right": right, "cyclic_beacons_wrong": wrong}
 
 
@@ -203,13 +249,15 @@ def schedule_ceiling(step: int = 5) -> list[dict]:
     """Share of windows of W exact chips (every `step`-th start on the cycle) that hold the ID: the most any
     receiver gets from one capture of W chips on this schedule (W = rows spanned / rows per chip)."""
     out = []
-    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1)):
+    rng = np.random.default_rng(1)
+    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1), (64, 8), (255, 2)):
         s = SITE.with_value("burst", burst).with_value("chunk", chunk)
         chips = cycle_chips(s)
         stream = chips * 2
+        long_burst = burst >= LONG_BURST_MIN
         for length in (50, 60, 70, 76, 84, 100, 116, 140, 200, 300):
-            starts = range(0, len(chips), step)
-            hit = sum(any(f.luminaire_id == s.id for f in decode_chips(w) + cyclic_beacons(w))
+            starts = range(0, len(chips), step) if len(chips) < 20000 else rng.integers(0, len(chips), 4000)
+            hit = sum(any(f.luminaire_id == s.id for f in decode_chips(w) + cyclic_beacons(w, long_burst=long_burst))
                       for w in (stream[a : a + length] for a in starts))
             out.append({"burst": burst, "chunk": chunk, "window_chips": length, "id_share": round(hit / len(starts), 3),
                         "rows_at_2_rows_per_chip": 2 * length, "rows_at_1.2_rows_per_chip": round(1.2 * length)})
@@ -271,6 +319,8 @@ def main() -> None:
               "s4_id": s4_id_grid(args.captures, args.seed),
               "s4_records": s4_records(args.record_trials, args.seed, 250),
               "cyclic_exact_chips": cyclic_false_accepts(args.luminaires, args.seed),
+              "cyclic_long_bursts": [cyclic_false_accepts(args.luminaires // 2, args.seed, True, flip)
+                                     for flip in (0.0, 0.01)],
               "stitch_exact_chips": stitch_false_accepts(args.luminaires // 2, 500, args.seed),
               "noise_captures": noise_captures(500, args.seed),
               "schedule_ceiling_exact_chips": schedule_ceiling(),

@@ -316,6 +316,7 @@ void test_light_roundtrip() {
   for (int it = 0; it < 60; ++it) {
     al::Settings s = random_settings();
     s.mode = al::MODE_VPA;
+    s.burst = (uint8_t)(1 + rnd() % 12);  // v1 bursts and short long bursts (SPEC §3.4): a cycle fits the run
     al::LightProgram lp;
     lp.begin(s);
     std::vector<uint8_t> chips;
@@ -354,8 +355,8 @@ void test_light_roundtrip() {
     int beacons = 0, records = 0;
     for (auto& f : fr.v) {
       if (f.start >= applied_at) break;
-      if (f.short_beacon) {
-        expect(((f.payload[0] << 8) | f.payload[1]) == s.id, "beacon ID", it);
+      if (f.short_beacon || f.type == al::FT_BEACON) {  // long BEACONs open long bursts (SPEC §3.4)
+        expect(((f.payload[0] << 8) | f.payload[1]) == s.id && f.len == 2, "beacon ID", it);
         ++beacons;
       } else if (f.type == al::FT_FRAGMENT && ra.add(f.payload, f.len) == 1) {
         expect(memcmp(ra.record(), rec, sizeof rec) == 0, "record reassembled", it);
@@ -364,7 +365,8 @@ void test_light_roundtrip() {
     }
     expect(beacons > 0, "beacons decoded", it);
     size_t frags = al::fragment_count(s.chunk);
-    size_t cycle = frags * s.burst * 60 + frags * 60 + 16 * al::RECORD_LEN;  // chips of one schedule cycle
+    size_t cycle = frags * s.burst * 60 + frags * 60 + 16 * al::RECORD_LEN  // chips of one schedule cycle
+                   + (s.burst >= al::LONG_BURST_MIN ? frags * 16 : 0);   // a long burst's long BEACON: +16
     if (2 * cycle <= applied_at) expect(records >= 1, "a whole record decoded", it);
     // Every delimiter starts a valid frame (no delimiter imitated by data or across frame boundaries),
     // except one cut off by the end of the stream.

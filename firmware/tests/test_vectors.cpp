@@ -220,11 +220,17 @@ void k_schedule(const json& c) {
   check_eq((size_t)lp.cycle_frames(), letters_want.size(), "frames per cycle");
   for (int cycle = 0; cycle < 2; ++cycle) {
     std::string got, letters;
+    std::vector<std::pair<size_t, size_t>> beacons;  // (letter, first chip) of each beacon
     for (size_t i = 0; i < want.size(); ++i) {
       al::LightChip ch = lp.next_chip();
-      if (ch.flags & al::LIGHT_FRAME_START) letters += (ch.flags & al::LIGHT_FRAGMENT) ? 'F' : 'B';
+      if (ch.flags & al::LIGHT_FRAME_START) {
+        if (!(ch.flags & al::LIGHT_FRAGMENT)) beacons.push_back({letters.size(), i});
+        letters += (ch.flags & al::LIGHT_FRAGMENT) ? 'F' : 'B';
+      }
       got += (char)('0' + ch.level);
     }
+    for (auto& b : beacons)  // L: a long BEACON (SFD_L after the PRE), which opens a long burst (SPEC §3.4)
+      if (got.compare(b.second + al::PRE_CHIPS, al::SFD_CHIPS, "10001110") == 0) letters[b.first] = 'L';
     std::string tag = "cycle " + std::to_string(cycle);
     check_str(got, want, tag + " chips");
     check_str(letters, letters_want, tag + " frames");

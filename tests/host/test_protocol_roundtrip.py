@@ -31,15 +31,17 @@ def luminaire_settings(draw: st.DrawFn) -> Settings:
                     layout=draw(st.integers(1, 255)), rate=draw(st.integers(1000, 50000)),
                     dim=draw(st.integers(1, 100)), pattern=draw(st.sampled_from(["all", "st"])),
                     period=draw(st.integers(10, 10000)), mode=draw(st.sampled_from(["vpa", "freq", "gopa"])),
-                    freq=draw(st.integers(1250, 25000)), burst=draw(st.integers(1, 8)),
+                    freq=draw(st.integers(1250, 25000)), burst=draw(st.integers(1, 255)),
                     chunk=draw(st.integers(1, 8)))
 
 
 @settings(max_examples=200, deadline=None)
 @given(luminaire_settings())
 def test_schedule_cycle_decodes_to_the_record(s):
+    s = s.with_value("burst", 1 + s.burst % 16)  # v1 bursts and long ones (SPEC §3.4), cycles short enough
     frames = decode_chips(cycle_chips(s))
     assert {f.luminaire_id for f in frames if f.short} == {s.id}
+    assert {f.short for f in frames if f.luminaire_id is not None} == ({True, False} if s.burst > 8 else {True})
     assembler = RecordAssembler()
     records = [assembler.add(f.payload) for f in frames if f.frame_type == 1]
     assert records[-1] == s.record()

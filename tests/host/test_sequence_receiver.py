@@ -6,7 +6,7 @@ import numpy as np
 
 from arclight.capture.rolling_shutter import RollingShutter
 from arclight.light.waveform import reference_waveform
-from arclight.protocol.decoder import decode_chips
+from arclight.protocol.decoder import decode_chips, find_delimiters
 from arclight.protocol.frames import ShortBeacon
 from arclight.protocol.record import fragment_frames
 from arclight.protocol.schedule import chip_period, cycle_chips
@@ -150,3 +150,40 @@ def test_record_from_windows_too_short_for_a_whole_fragment():
         if track.record is not None:
             break
     assert track.record == SITE.record() and track.captures < 300
+
+
+LONG_BURST = SITE.with_value("burst", 12).with_value("chunk", 8)
+
+
+def test_long_burst_every_short_beacon_follows_a_beacon_body():
+    chips = cycle_chips(LONG_BURST)
+    body = ShortBeacon(17).chips(preamble=False)[8:]
+    marks = [s for s, short in find_delimiters(chips * 2) if short and s >= 52]
+    assert len(marks) > 2 * 4 * 10
+    assert all((chips * 2)[s - 52 : s - 4] == body for s in marks)  # SPEC §3.4, incl. after each fragment
+
+
+def test_long_burst_ids_from_windows_of_70_chips():
+    chips = cycle_chips(LONG_BURST)
+    stream = chips * 2
+    starts = range(0, len(chips), 3)
+    long_burst = guarded = 0
+    for a in starts:
+        window = stream[a : a + 70]
+        found = decode_chips(window) + cyclic_beacons(window, long_burst=True)
+        assert {f.luminaire_id for f in found} <= {17}
+        long_burst += any(f.luminaire_id == 17 for f in found)
+        guarded += any(f.luminaire_id == 17 for f in decode_chips(window) + cyclic_beacons(window))
+    assert long_burst / len(starts) > 0.7 > 0.4 > guarded / len(starts)  # exact chips: 0.73 and 0.37
+
+
+def test_long_burst_single_captures_of_140_rows():
+    rs = RollingShutter(t_row_s=10e-6, t_exp_s=10e-6)
+    w = reference_waveform(SITE.with_value("burst", 64))
+    rng = np.random.default_rng(16)
+    got = []
+    for _ in range(8):
+        t0 = rng.uniform(0, 1)
+        got.append(decode_rows(rs.capture(w, t0, 140, 200.0, rng), 2.0, t_exp_s=10e-6, t_row_s=10e-6,
+                               t_start_s=t0, long_burst=True).beacon_ids)
+    assert all(ids <= {17} for ids in got) and sum(17 in ids for ids in got) >= 7

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from arclight.protocol import F_CPU
-from arclight.protocol.frames import LongFrame, ShortBeacon
+from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
 from arclight.protocol.record import fragment_frames
 from arclight.protocol.settings import Settings
 
@@ -44,12 +44,22 @@ def freq_timing(freq: int, dim: int) -> tuple[int, int]:
     return period, _pulse((dim * period + 50) // 100)
 
 
+LONG_BURST_MIN = 9  # SPEC §3.4: from this burst on, each burst opens with a long BEACON
+
+
 def cycle_frames(s: Settings) -> list[ShortBeacon | LongFrame]:
-    """One cycle of the schedule: `burst` beacons then the next fragment, for every fragment (SPEC §3.3)."""
+    """One cycle of the schedule: `burst` beacons then the next fragment, for every fragment (SPEC §3.3).
+
+    A long burst (SPEC §3.4) opens with a long BEACON, whose last 48 body chips are a short beacon's body:
+    so every short beacon follows a beacon body, and a receiver may complete a cut one from the chips before.
+    """
     beacon = ShortBeacon(s.id)
+    head: ShortBeacon | LongFrame = beacon
+    if s.burst >= LONG_BURST_MIN:
+        head = LongFrame(FrameType.BEACON, s.id.to_bytes(2, "big"))
     out: list[ShortBeacon | LongFrame] = []
     for fragment in fragment_frames(s.record().pack(), s.chunk):
-        out.extend([beacon] * s.burst)
+        out.extend([head] + [beacon] * (s.burst - 1))
         out.append(fragment)
     return out
 

@@ -24,7 +24,7 @@ INT_RANGES: dict[str, tuple[int, int]] = {
     "dim": (1, 100),
     "period": (10, 10000),
     "freq": (1250, 25000),
-    "burst": (1, 8),
+    "burst": (1, 255),  # 9..255: v1.1 long bursts (SPEC §3.4)
     "chunk": (1, 8),
 }
 ENUMS: dict[str, tuple[str, ...]] = {"pattern": PATTERNS, "mode": MODES}

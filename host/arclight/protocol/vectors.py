@@ -93,6 +93,7 @@ EXAMPLES = {
     "negative": Settings(id=40000, gx=-1250, gy=-8388608, gz=2840, mx=-1285, my=-8388608, mz=2840, radius=35,
                          chunk=3, burst=1),
     "chunk8": Settings(id=65534, gx=8388607, gy=0, gz=-1, mx=8388607, my=0, mz=-1, radius=1, chunk=8),
+    "long-burst": Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150, burst=9, chunk=8),
 }
 
 
@@ -114,9 +115,9 @@ def record_cases() -> list[Case]:
 def schedule_cases() -> list[Case]:
     """Chip period, the frame order and the exact chips of one schedule cycle."""
     out = []
-    for name in ("default", "site-a", "negative"):
+    for name in ("default", "site-a", "negative", "long-burst"):
         s = EXAMPLES[name]
-        kinds = ["B" if isinstance(f, ShortBeacon) else "F" for f in cycle_frames(s)]
+        kinds = ["B" if isinstance(f, ShortBeacon) else "LF"[f.frame_type] for f in cycle_frames(s)]
         out.append(_case(f"schedule-{name}", "schedule", s.as_dict(),
                          {"chip_period": chip_period(s.rate), "frames": "".join(kinds),
                           "chips": chips_to_str(cycle_chips(s))}))
@@ -277,6 +278,8 @@ def console_cases() -> list[Case]:
                                            "SET rate 50001", "SET dim 0", "SET dim 101", "STATUS"]),
         _session("console-warnings", ["SET rate 9999", "SET rate 10000", "SET dim 9", "SET dim 91",
                                       "SET dim 90"]),
+        _session("console-long-burst", ["SET burst 8", "SET burst 9", "SET burst 255", "SET burst 256",
+                                        "SET burst 0", "GET burst"]),
         _session("console-enums", ["SET pattern ALL", "SET pattern st", "SET pattern stripes", "SET mode freq",
                                    "SET mode gopa", "SET mode xyz", "GET mode"]),
         _session("console-grid-code", ["SET grid 3x3", "SAVE", "SET code rrrgbgbgb", "SET code RRRGGGBBB",

@@ -8,6 +8,10 @@ is a fragment, whose Manchester data align with the beacon's). When only CRC chi
 are all seen after the real delimiter (which data cannot imitate), so a fragment before can only make the
 check fail, never give another ID. When ID chips are borrowed too, the window must show the periodicity: at
 least `MIN_OVERLAP` chips seen in both units must agree, on top of the CRC8, ID range and Manchester checks.
+
+A luminaire on a v1.1 long burst (SPEC §3.4, `burst` ≥ 9) opens each burst with a long BEACON, so every short
+beacon follows a beacon body of its ID (the long BEACON's body ends with the same 48 chips): for it the unit
+before is a beacon whatever the window shows, and `long_burst=True` completes any cut body (`min_overlap` 0).
 """
 
 from __future__ import annotations
@@ -24,8 +28,14 @@ MIN_OVERLAP = 24  # chips (12 Manchester bits) of periodicity evidence when ID c
 CRC_CHIPS = 16  # the body's last 16 chips are its CRC8
 
 
-def cyclic_beacons(chips: Sequence[int], min_overlap: int = MIN_OVERLAP) -> list[DecodedFrame]:
-    """Short beacons whose body the window cuts, completed from the unit before; `end` is past the window."""
+def cyclic_beacons(chips: Sequence[int], min_overlap: int = MIN_OVERLAP, *, long_burst: bool = False
+                   ) -> list[DecodedFrame]:
+    """Short beacons whose body the window cuts, completed from the unit before; `end` is past the window.
+
+    `long_burst`: the luminaire sends SPEC §3.4's long bursts, so no periodicity evidence is needed.
+    """
+    if long_burst:
+        min_overlap = 0
     n = len(chips)
     out = []
     for s, short in find_delimiters(chips):

@@ -14,7 +14,9 @@ the rows (needs about 2 rows per chip and an exposure under a chip). Given the c
 it also runs the sequence detector (`receiver.sequence`: the exposure's inter-symbol interference modelled,
 down to about 1.2 rows per chip) and reports where its chips lie in time (`t_first_chip_s`,
 `chip_period_s`) when `t_start_s` (row 0's exposure start) is given. Feed each capture's `CaptureDecode`
-to that luminaire's `LuminaireTrack().add(...)`; read `.luminaire_id` and `.record`.
+to that luminaire's `LuminaireTrack().add(...)`; read `.luminaire_id` and `.record`. Where the site's luminaires
+send SPEC §3.4's long bursts (`burst` 9..255, for small luminaires) pass `long_burst=True`: beacons cut by
+the window are then completed from any 60 chips (about 95 % of 140-row captures at 2 rows per chip).
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ class CaptureDecode:
         return {f.luminaire_id for f in self.frames if f.luminaire_id is not None}
 
 
-def _frames(chips: list[int]) -> list[DecodedFrame]:
-    return decode_chips(chips) + cyclic_beacons(chips)
+def _frames(chips: list[int], long_burst: bool = False) -> list[DecodedFrame]:
+    return decode_chips(chips) + cyclic_beacons(chips, long_burst=long_burst)
 
 
 def _longest_finite_run(x: np.ndarray) -> np.ndarray:
@@ -75,21 +77,23 @@ def _unique(frames: list[DecodedFrame]) -> tuple[DecodedFrame, ...]:
 
 
 def decode_rows(rows: np.ndarray, rows_per_chip: float, *, t_exp_s: float | None = None,
-                t_row_s: float | None = None, t_start_s: float | None = None) -> CaptureDecode:
+                t_row_s: float | None = None, t_start_s: float | None = None,
+                long_burst: bool = False) -> CaptureDecode:
     """Frames in one luminaire's fringe rows, given the nominal rows per chip (row time x chip rate).
 
     `t_exp_s` and `t_row_s` (the exposure and the row time) switch the sequence detector on; `t_start_s`
-    (row 0's exposure start) places its chips in time.
+    (row 0's exposure start) places its chips in time. `long_burst`: the site's luminaires send SPEC §3.4's
+    long bursts (`burst` ≥ 9), so a beacon the window cuts is completed without periodicity evidence.
     """
     x = np.asarray(rows, dtype=float)
     threshold = chips_from_samples(_longest_finite_run(x), rows_per_chip) if x.ndim == 1 else []
-    frames = _frames(threshold)
+    frames = _frames(threshold, long_burst)
     if not (t_exp_s and t_row_s and t_exp_s > 0 and t_row_s > 0) or x.ndim != 1:
         return CaptureDecode(_unique(frames), len(threshold))
     est = detect_chips(x, rows_per_chip, t_exp_s / t_row_s)
     if est is None:
         return CaptureDecode(_unique(frames), len(threshold))
-    frames += _frames(list(est.chips))
+    frames += _frames(list(est.chips), long_burst)
     t_first = None if t_start_s is None else t_start_s + est.first_chip_row * t_row_s
     return CaptureDecode(_unique(frames), len(est.chips), est.chips, t_first, est.rows_per_chip * t_row_s)
 

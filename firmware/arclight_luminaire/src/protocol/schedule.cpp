@@ -109,7 +109,12 @@ void LightProgram::start_frame() {
     pat_ = 0;
   }
   if (beacons_ < cur_.burst) {
-    enc_.start_short_beacon(cur_.id);
+    // SPEC §3.4: a long burst opens with a long BEACON (its payload is the record's first two bytes, the ID),
+    // so every short beacon follows a beacon body.
+    if (beacons_ == 0 && cur_.burst >= LONG_BURST_MIN)
+      enc_.start_long(FT_BEACON, cur_.record, 2);
+    else
+      enc_.start_short_beacon(cur_.id);
     ++beacons_;
     is_fragment_ = false;
   } else {

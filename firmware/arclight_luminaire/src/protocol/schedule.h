@@ -48,6 +48,9 @@ ChipTiming dimming_timing(uint16_t rate, uint8_t dim);
 // SPEC §5.3.
 FreqTiming freq_timing(uint16_t freq, uint8_t dim);
 
+// SPEC §3.4: bursts of this many beacons or more open with a long BEACON (v1.1 long bursts).
+static const uint8_t LONG_BURST_MIN = 9;
+
 enum LightFlags : uint8_t {
   LIGHT_FRAME_START = 1,  // first chip of a PRE + frame unit (a frame boundary)
   LIGHT_FRAGMENT = 2,     // the current frame is a record fragment (else a short beacon)
@@ -86,7 +89,7 @@ class LightProgram {
   uint8_t freq_mask() const { return cur_.pattern == PATTERN_ST ? MASK_A : MASK_ALL; }
   uint8_t pattern_mask() const;
   uint32_t frames_sent() const { return frames_; }
-  // Frames in one schedule cycle: fragments x (burst + 1).
+  // Frames in one schedule cycle: fragments x (burst + 1) (a long burst's long BEACON counts as a beacon).
   uint16_t cycle_frames() const { return (uint16_t)cur_.fragments * (uint16_t)(cur_.burst + 1); }
 
  private:
