@@ -6,7 +6,7 @@ before issue 8) and with the capture's timing (sequence detector and cyclic beac
 per capture against the row-rate limit; captures to the whole record (p50, p95); wrong IDs and records
 accepted; wrong cyclic beacons over every window of many random luminaires' exact chips.
 Writes bench/results/protocol.json and bench/results/s4_id_share.png.
-Run: `.venv/bin/python bench/protocol_bench.py [--streams N] [--captures N]`.
+Run: `.venv/bin/python bench/protocol_bench.py [--streams N] [--captures N] [--only PART ...]`.
 """
 
 from __future__ import annotations
@@ -23,11 +23,13 @@ from arclight.capture.rolling_shutter import RollingShutter
 from arclight.light.waveform import Waveform, reference_waveform
 from arclight.protocol.decoder import decode_chips, find_delimiters
 from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
+from arclight.protocol.record import RecordAssembler
 from arclight.protocol.robustness import corrupted_frames, random_streams
 from arclight.protocol.schedule import LONG_BURST_MIN, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
+from arclight.receiver.timeline import CycleStitcher
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -67,11 +69,12 @@ def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
     return RollingShutter(t_row_s=t_row, t_exp_s=t_exp, read_noise_dn=2.0 * noise, photons_per_dn=20.0 / noise ** 2)
 
 
-def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator
-            ) -> tuple[CaptureDecode, CaptureDecode]:
-    """One capture at a random time: (threshold decoder alone, with the capture's timing)."""
+def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
+            clock_ppm: float = 0.0) -> tuple[CaptureDecode, CaptureDecode]:
+    """One capture at a random time: (threshold decoder alone, with the capture's timing). The luminaire's
+    clock runs `clock_ppm` fast against the capture clock, which dates the capture."""
     t0 = rng.uniform(0, 1)
-    y = rs.capture(w, t0, rows, PEAK_DN, rng)
+    y = rs.capture(w, t0 * (1 + clock_ppm * 1e-6), rows, PEAK_DN, rng)
     rpc = rs.rows_per_chip(s.rate)
     long_burst = s.burst >= LONG_BURST_MIN  # the receiver is told the site's schedule (SPEC §3.4)
     return (decode_rows(y, rpc, long_burst=long_burst),
@@ -145,32 +148,79 @@ def s4_targets(captures: int, seed: int) -> list[dict]:
     return out
 
 
-def s4_records(trials: int, seed: int, max_captures: int) -> list[dict]:
-    """Captures to the whole record (p50, p95) with the capture's timing, S2 camera, two schedules."""
+def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.0) -> list[dict]:
+    """Captures to the whole record (p50, p95), S2 camera, captures at random times with the luminaire's clock
+    `clock_ppm` fast: fragments joined by delimiters alone (`LuminaireTrack()`) and also with the captures
+    placed on the cycle by their times (`LuminaireTrack(cycle=...)`, receiver.timeline), on the same captures."""
     out = []
-    for change, all_rows in (({}, (300, 400, 600)), ({"burst": 1, "chunk": 8}, (400, 600))):
-        s = SITE
-        for key, value in change.items():
-            s = s.with_value(key, value)
+    for change, all_rows in (({}, (140, 200, 300, 400, 600)), ({"burst": 1, "chunk": 8}, (300, 600))):
+        s = _settings(change)
         w = reference_waveform(s)
         rs = _shutter(10e-6, 10e-6, 1.0)
         rng = np.random.default_rng(seed)
         for rows in tqdm(all_rows, desc=f"S4 records {change or 'default'}"):
-            needed, wrong = [], 0
+            needed: dict[str, list] = {"delimiters": [], "by_time": []}
+            wrong = 0
             for _ in range(trials):
-                track = LuminaireTrack()
-                while track.record is None and track.captures < max_captures:
-                    track.add(_decode(rs, w, s, rows, rng)[1])
-                wrong += track.record is not None and track.record != s.record()
-                wrong += track.luminaire_id not in (None, s.id)
-                needed.append(track.captures if track.record else None)
-            done = [k for k in needed if k is not None]
-            out.append({"rows": rows, "burst": s.burst, "chunk": s.chunk, "trials": trials,
-                        "record_captures_p50": float(np.percentile(done, 50)) if done else None,
-                        "record_captures_p95": float(np.percentile(done, 95)) if done else None,
-                        f"not_assembled_in_{max_captures}_captures": needed.count(None),
-                        "wrong_records_or_ids": int(wrong)})
+                tracks = {"delimiters": LuminaireTrack(),
+                          "by_time": LuminaireTrack(cycle=CycleStitcher.for_schedule(s.burst, s.chunk, s.rate))}
+                for _ in range(max_captures):
+                    if all(tr.record is not None for tr in tracks.values()):
+                        break
+                    d = _decode(rs, w, s, rows, rng, clock_ppm)[1]
+                    for tr in tracks.values():
+                        if tr.record is None:
+                            tr.add(d)
+                for name, tr in tracks.items():
+                    wrong += tr.record is not None and tr.record != s.record()
+                    wrong += tr.luminaire_id not in (None, s.id)
+                    needed[name].append(tr.captures if tr.record else None)
+            row = {"rows": rows, "burst": s.burst, "chunk": s.chunk, "trials": trials, "clock_ppm": clock_ppm}
+            for name, got in needed.items():
+                done = [k for k in got if k is not None]
+                key = "record_captures" if name == "by_time" else "delimiters_only_captures"
+                row[f"{key}_p50"] = float(np.percentile(done, 50)) if done else None
+                row[f"{key}_p95"] = float(np.percentile(done, 95)) if done else None
+                row[f"{key}_not_in_{max_captures}"] = got.count(None)
+            row["wrong_records_or_ids"] = int(wrong)
+            out.append(row)
     return out
+
+
+def timeline_false_accepts(luminaires: int, windows: int, seed: int) -> dict:
+    """Random luminaires' exact chips through dated windows (60-160 chips at random times in 2 s, the clock
+    ±150 ppm off, the chip phase ±0.1 chip, chips flipped at 0 or 1 %) into the cycle stitcher: frames it
+    gave and records assembled from them, right and wrong."""
+    rng = np.random.default_rng(seed)
+    given = given_wrong = records = records_wrong = 0
+    for k in tqdm(range(luminaires), desc="stitched by time, exact chips"):
+        s = _random_site(rng)
+        if k % 4 == 3:
+            s = s.with_value("burst", int(rng.integers(LONG_BURST_MIN, 256)))
+        record = s.record().pack()
+        chips = np.array(cycle_chips(s), dtype=np.uint8)
+        period = 20e-6 * (1 + rng.uniform(-150, 150) * 1e-6)
+        flip = 0.01 if k % 2 else 0.0
+        stitcher = CycleStitcher.for_schedule(s.burst, s.chunk, s.rate)
+        assembler = RecordAssembler()
+        for _ in range(windows):
+            n, length = int(rng.integers(0, 100_000)), int(rng.integers(60, 161))
+            window = chips[(n + np.arange(length)) % chips.size] ^ (rng.random(length) < flip)
+            t = (n + rng.uniform(-0.1, 0.1)) * period
+            for f in stitcher.add(t, tuple(window.tolist())):
+                given += 1
+                if f.luminaire_id is not None:
+                    given_wrong += f.luminaire_id != s.id
+                    continue
+                offset = f.payload[0] & 0x1F
+                given_wrong += record[offset : offset + len(f.payload) - 1] != f.payload[1:]
+                got = assembler.add(f.payload)
+                if got is not None:
+                    records += 1
+                    records_wrong += got != s.record()
+                    assembler = RecordAssembler()
+    return {"luminaires": luminaires, "windows": luminaires * windows, "frames_given": given,
+            "frames_given_wrong": given_wrong, "records_from_stitched_frames": records, "records_wrong": records_wrong}
 
 
 def cyclic_false_accepts(luminaires: int, seed: int, long_burst: bool = False, flip: float = 0.0) -> dict:
@@ -303,30 +353,48 @@ def plot_id_share(grid: list[dict], path: Path) -> None:
 
 
 def main() -> None:
-    """Run and write the JSON."""
+    """Run every part (or those named by --only, keeping the others from the last protocol.json) and write it."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--streams", type=int, default=1_000_000)
     parser.add_argument("--captures", type=int, default=40, help="captures per S4 cell")
+    parser.add_argument("--target-captures", type=int, default=200, help="captures per S4 target cell")
     parser.add_argument("--record-trials", type=int, default=6)
     parser.add_argument("--luminaires", type=int, default=400, help="random luminaires for cyclic beacons")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--only", nargs="+", metavar="PART", help="recompute these parts (keys of protocol.json)")
     args = parser.parse_args()
-    t = time.perf_counter()
-    random = random_streams(args.streams, 120, seed=args.seed).as_dict()
-    corrupted = [corrupted_frames(ShortBeacon(17).chips() * 2, 20000, p, seed=args.seed) for p in (0.005, 0.02)]
-    corrupted += [corrupted_frames(LongFrame(1, b"\x84\x01\x02\x03\x04").chips() * 2, 20000, 0.01)]
-    result = {"machine": "shared 2-core", "random_streams": random, "corrupted_frames": corrupted,
-              "s4_id": s4_id_grid(args.captures, args.seed),
-              "s4_records": s4_records(args.record_trials, args.seed, 250),
-              "cyclic_exact_chips": cyclic_false_accepts(args.luminaires, args.seed),
-              "cyclic_long_bursts": [cyclic_false_accepts(args.luminaires // 2, args.seed, True, flip)
-                                     for flip in (0.0, 0.01)],
-              "stitch_exact_chips": stitch_false_accepts(args.luminaires // 2, 500, args.seed),
-              "noise_captures": noise_captures(500, args.seed),
-              "schedule_ceiling_exact_chips": schedule_ceiling(),
-              "seconds": round(time.perf_counter() - t, 1)}
+    parts = {
+        "random_streams": lambda: random_streams(args.streams, 120, seed=args.seed).as_dict(),
+        "corrupted_frames": lambda: [corrupted_frames(ShortBeacon(17).chips() * 2, 20000, p, seed=args.seed)
+                                     for p in (0.005, 0.02)]
+        + [corrupted_frames(LongFrame(1, b"\x84\x01\x02\x03\x04").chips() * 2, 20000, 0.01)],
+        "s4_id": lambda: s4_id_grid(args.captures, args.seed),
+        "s4_targets": lambda: s4_targets(args.target_captures, args.seed),
+        "s4_records": lambda: s4_records(args.record_trials, args.seed, 250),
+        "cyclic_exact_chips": lambda: cyclic_false_accepts(args.luminaires, args.seed),
+        "cyclic_long_bursts": lambda: [cyclic_false_accepts(args.luminaires // 4, args.seed, True, flip)
+                                       for flip in (0.0, 0.01)],
+        "stitch_exact_chips": lambda: stitch_false_accepts(args.luminaires // 2, 500, args.seed),
+        "timeline_exact_chips": lambda: timeline_false_accepts(args.luminaires // 8, 200, args.seed),
+        "noise_captures": lambda: noise_captures(500, args.seed),
+        "schedule_ceiling_exact_chips": schedule_ceiling,
+    }
+    unknown = set(args.only or ()) - set(parts)
+    if unknown:
+        parser.error(f"unknown part(s) {', '.join(sorted(unknown))}; choose from {', '.join(parts)}")
+    path = RESULTS / "protocol.json"
+    result = json.loads(path.read_text()) if args.only and path.exists() else {}
+    result["machine"] = "shared 2-core"
+    seconds = result.setdefault("seconds_per_part", {})
+    for name, run in parts.items():
+        if args.only and name not in args.only:
+            continue
+        t = time.perf_counter()
+        result[name] = run()
+        seconds[name] = round(time.perf_counter() - t, 1)
+    result["seconds"] = round(sum(seconds.values()), 1)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "protocol.json").write_text(json.dumps(result, indent=1) + "\n")
+    path.write_text(json.dumps(result, indent=1) + "\n")
     plot_id_share(result["s4_id"], RESULTS / "s4_id_share.png")
     print(json.dumps(result, indent=1))
 

@@ -15,6 +15,7 @@ from arclight.receiver.cyclic import UNIT, cyclic_beacons
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 from arclight.receiver.sequence import detect_chips
 from arclight.receiver.stitch import FragmentStitcher, join
+from arclight.receiver.timeline import CycleStitcher, cycle_length
 
 SITE = Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150)
 
@@ -187,3 +188,46 @@ def test_long_burst_single_captures_of_140_rows():
         got.append(decode_rows(rs.capture(w, t0, 140, 200.0, rng), 2.0, t_exp_s=10e-6, t_row_s=10e-6,
                                t_start_s=t0, long_burst=True).beacon_ids)
     assert all(ids <= {17} for ids in got) and sum(17 in ids for ids in got) >= 7
+
+
+def _dated_windows(s: Settings, spans: list[tuple[int, int]], ppm: float, cycles: list[int]) -> list[tuple]:
+    """(t_first_chip_s, chips) of exact windows [a, b) of the cycle, `cycles` cycles in, clock `ppm` fast."""
+    chips = cycle_chips(s)
+    period = chip_period(s.rate) / 16e6 * (1 + ppm * 1e-6)
+    return [((n * len(chips) + a) * period, tuple(chips[a:b])) for (a, b), n in zip(spans, cycles, strict=True)]
+
+
+def _fragment_span(s: Settings, k: int) -> tuple[int, int]:
+    chips = cycle_chips(s)
+    starts = [i for i, short in find_delimiters(chips) if not short]
+    return starts[k], starts[k] + len(fragment_frames(s.record().pack(), s.chunk)[k].chips(preamble=False))
+
+
+def test_captures_placed_by_their_times_make_a_fragment_none_holds():
+    a, b = _fragment_span(SITE, 3)  # 120 chips from SFD_L: three windows of 60, the middle one without delimiters
+    spans = [(a - 10, a + 50), (a + 30, a + 90), (a + 70, b + 2)]
+    stitcher = CycleStitcher.for_schedule(SITE.burst, SITE.chunk, SITE.rate)
+    got = [f for t, c in _dated_windows(SITE, spans, 80.0, [3, 17, 9]) for f in stitcher.add(t, c)]
+    assert [f.payload for f in got] == [fragment_frames(SITE.record().pack(), 4)[3].payload]
+    by_delimiters = FragmentStitcher()  # head and tail do not meet: without the times the middle has no place
+    assert [f for x, y in spans for f in by_delimiters.add(cycle_chips(SITE)[x:y])] == []
+
+
+def test_stitching_by_time_needs_confirmed_seams_and_agreeing_chips():
+    a, b = _fragment_span(SITE, 1)
+    cases = {"seams of 10 chips": [(a - 10, a + 50), (a + 40, a + 100), (a + 90, b + 2)],
+             "a capture missing": [(a - 10, a + 50), (a + 70, b + 2)]}
+    for spans in cases.values():
+        stitcher = CycleStitcher.for_schedule(SITE.burst, SITE.chunk, SITE.rate)
+        dated = _dated_windows(SITE, spans, -120.0, [0, 5, 2][: len(spans)])
+        assert [f for t, c in dated for f in stitcher.add(t, c)] == []
+    spans = [(a - 10, a + 50), (a + 30, a + 90), (a + 70, b + 2)]
+    windows = _dated_windows(SITE, spans, 0.0, [1, 4, 7])
+    t, c = windows[1]
+    flipped = list(c)
+    flipped[14], flipped[15] = flipped[15], flipped[14]  # a bit flipped (Manchester-valid) where two captures overlap
+    stitcher = CycleStitcher.for_schedule(SITE.burst, SITE.chunk, SITE.rate)
+    assert [f for t, c in [windows[0], (t, tuple(flipped)), windows[2]] for f in stitcher.add(t, c)] == []
+    wrong_cycle = CycleStitcher(cycle_length(SITE.burst, SITE.chunk) + 2, chip_period(SITE.rate) / 16e6)
+    assert all(f.payload == fragment_frames(SITE.record().pack(), 4)[1].payload
+               for t, c in windows for f in wrong_cycle.add(t, c))

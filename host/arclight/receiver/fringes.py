@@ -31,6 +31,7 @@ from arclight.protocol.record import LocationRecord, RecordAssembler
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.sequence import detect_chips
 from arclight.receiver.stitch import FragmentStitcher
+from arclight.receiver.timeline import CycleStitcher
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,9 @@ class LuminaireTrack:
     """One luminaire followed over captures: beacon IDs seen, record bytes assembled.
 
     Fragments the windows cut are joined across captures (`receiver.stitch`) from the sequence detector's
-    chips, so records complete with fewer rows than a whole fragment.
+    chips, so records complete with fewer rows than a whole fragment. With `cycle`
+    (`CycleStitcher.for_schedule(burst, chunk, rate)`) the dated captures are also placed on the schedule
+    cycle by their times and stitched there (`receiver.timeline`), delimiters or not.
     """
 
     ids: dict[int, int] = field(default_factory=dict)
@@ -111,11 +114,15 @@ class LuminaireTrack:
     record: LocationRecord | None = None
     captures: int = 0
     stitcher: FragmentStitcher = field(default_factory=FragmentStitcher)
+    cycle: CycleStitcher | None = None  # captures placed by their times (needs the site's burst, chunk, rate)
 
     def add(self, decoded: CaptureDecode) -> None:
         """Fold one capture's frames in."""
         self.captures += 1
-        for frame in decoded.frames + tuple(self.stitcher.add(decoded.chip_values)):
+        stitched = self.stitcher.add(decoded.chip_values)
+        if self.cycle is not None:
+            stitched += self.cycle.add(decoded.t_first_chip_s, decoded.chip_values)
+        for frame in decoded.frames + tuple(stitched):
             if frame.luminaire_id is not None:
                 self.ids[frame.luminaire_id] = self.ids.get(frame.luminaire_id, 0) + 1
             elif frame.frame_type == FrameType.FRAGMENT:

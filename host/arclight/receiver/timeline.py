@@ -1,0 +1,182 @@
+"""Captures placed on the schedule cycle by their times, stitched, and checked by the frame CRCs.
+
+Every capture of a luminaire is a window onto one periodic cycle of `C` chips (SPEC §3.3, §3.4; `C` follows from
+`burst` and `chunk` alone). The sequence detector dates each capture's chips (`CaptureDecode.t_first_chip_s`,
+from the readout start a phone reports), so capture k's first chip is chip `x_k = (t_k − t_0) / T` of the
+luminaire's clock, T its chip period. The capture clock and the luminaire's crystal agree only within
+`clock_ppm` (a few chips a second), so T is a hypothesis: the one under which the captures' chip grids
+coincide (every `x_k` near a whole number) and the chips that captures share agree wins. Placed on the cycle
+(`x_k mod C`), the chips are voted position by position, and frames are decoded from runs of decided chips
+with every check of the protocol decoder (delimiters, Manchester, CRC8). A frame is given only when at least
+two captures made it and every seam between them is confirmed by `MIN_OVERLAP` chips that both sides saw
+alike; the record is still accepted only with its CRC16 (`RecordAssembler`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from arclight.protocol import F_CPU
+from arclight.protocol.decoder import DecodedFrame, decode_chips
+from arclight.protocol.schedule import chip_period, cycle_chips
+from arclight.protocol.settings import Settings
+
+MIN_OVERLAP = 16  # chips (8 Manchester bits) both captures saw at a seam
+EDGE = 1  # chips dropped at each end of a capture (partly exposed)
+KEEP = 200  # captures remembered
+MAX_SPAN_S = 4.0  # captures older than this before the newest are dropped (the clock search grows with it)
+CLOCK_PPM = 200.0  # capture clock against the luminaire's crystal (not the row time: SPEC §1.2's ±3 %)
+PHASE_TOLERANCE = 0.3  # chips: a capture whose grid misses the hypothesis's by more is left out
+MISMATCH_COST = 4  # a shared chip that disagrees outweighs this many that agree
+
+
+def cycle_length(burst: int, chunk: int) -> int:
+    """Chips of one schedule cycle; frame lengths depend on `burst` and `chunk` only, not on the record."""
+    return len(cycle_chips(Settings(burst=burst, chunk=chunk)))
+
+
+@dataclass(frozen=True)
+class _Capture:
+    serial: int  # order of arrival (keys the cached pair scores)
+    t_first_s: float  # the first kept chip's start on the capture clock
+    chips: np.ndarray  # int8
+
+
+@dataclass
+class CycleStitcher:
+    """One luminaire's dated captures on its schedule cycle; `add` returns the frames newly made by stitching."""
+
+    cycle: int  # chips of the schedule cycle
+    chip_period_s: float  # nominal
+    clock_ppm: float = CLOCK_PPM
+    captures: list[_Capture] = field(default_factory=list)
+    given: set[tuple[int, bytes, bool]] = field(default_factory=set)
+    _eps: np.ndarray = field(init=False, repr=False)  # clock hypotheses: the luminaire's chips are T·(1 + eps)
+    _evidence: dict[int, np.ndarray] = field(default_factory=dict, repr=False)  # serial -> score of its pairs
+
+    def __post_init__(self) -> None:
+        step = min(self.clock_ppm, 0.1e6 * self.chip_period_s / MAX_SPAN_S) or 1.0  # 0.1 chip across the span
+        self._eps = np.arange(-self.clock_ppm, self.clock_ppm + step / 2, step) * 1e-6
+
+    @classmethod
+    def for_schedule(cls, burst: int, chunk: int, rate: int) -> CycleStitcher:
+        """The stitcher for a luminaire provisioned with these settings (the site's layout gives them)."""
+        return cls(cycle_length(burst, chunk), chip_period(rate) / F_CPU)
+
+    def add(self, t_first_chip_s: float | None, chips: tuple[int, ...]) -> list[DecodedFrame]:
+        """Fold in one capture's dated chips; frames that two or more captures made, not given before."""
+        if t_first_chip_s is None or len(chips) < 2 * EDGE + MIN_OVERLAP:
+            return []
+        t = t_first_chip_s + EDGE * self.chip_period_s
+        serial = self.captures[-1].serial + 1 if self.captures else 0
+        new = _Capture(serial, t, np.array(chips[EDGE : len(chips) - EDGE], dtype=np.int8))
+        keep = [c for c in self.captures[-(KEEP - 1) :] if t - c.t_first_s <= MAX_SPAN_S]
+        for old in self.captures[: len(self.captures) - len(keep)]:  # the oldest leave: so does their evidence
+            for c in keep:
+                self._evidence[c.serial] -= self._pairs_score([old], c)
+            self._evidence.pop(old.serial, None)
+        self._evidence[serial] = self._pairs_score(keep, new)
+        self.captures = keep + [new]
+        starts = self._place()
+        if starts is None:
+            return []
+        out = []
+        for f in self._frames(starts):
+            key = (f.frame_type, f.payload, f.short)
+            if key not in self.given:
+                self.given.add(key)
+                out.append(f)
+        return out
+
+    def _pairs_score(self, earlier: list[_Capture], new: _Capture) -> np.ndarray:
+        """Score per clock hypothesis of the pairs (each earlier capture, new): chip grids that coincide, and
+        the chips both saw where they meet on the cycle."""
+        score = np.zeros(self._eps.size)
+        if not earlier:
+            return score
+        dt = new.t_first_s - np.array([c.t_first_s for c in earlier])
+        x = dt[None, :] / (self.chip_period_s * (1 + self._eps[:, None]))  # chips from each earlier first chip
+        d = np.round(x).astype(np.int64)
+        on_grid = np.abs(x - d) < PHASE_TOLERANCE
+        score += on_grid.sum(1) * float(MIN_OVERLAP)
+        d %= self.cycle
+        size = np.array([c.chips.size for c in earlier])
+        meet = ((d < size[None, :]) | (d > self.cycle - new.chips.size)).any(0)
+        for k in np.flatnonzero(meet):
+            offsets, index = np.unique(d[:, k], return_inverse=True)
+            pair = np.array([_pair_score(earlier[k].chips, new.chips, int(o), self.cycle) for o in offsets])
+            score += np.where(on_grid[:, k], pair[index], 0.0)
+        return score
+
+    def _place(self) -> dict[int, int] | None:
+        """Cycle position of each capture's first chip under the best clock hypothesis (captures on its grid)."""
+        if len(self.captures) < 2:
+            return None
+        best = float(self._eps[int(np.argmax(sum(self._evidence.values())))])
+        t = np.array([c.t_first_s for c in self.captures]) - self.captures[0].t_first_s
+        x = t / (self.chip_period_s * (1 + best))
+        x -= np.angle(np.exp(2j * np.pi * x).mean()) / (2 * np.pi)  # the captures' common chip phase
+        m = np.round(x).astype(np.int64)
+        placed = {k: int(m[k] % self.cycle) for k in np.flatnonzero(np.abs(x - m) < PHASE_TOLERANCE)}
+        return placed if len(placed) >= 2 else None
+
+    def _frames(self, starts: dict[int, int]) -> list[DecodedFrame]:
+        """Frames decoded from the voted cycle, where two captures or more made them with confirmed seams."""
+        n = 2 * self.cycle + max(c.chips.size for c in self.captures)
+        ones, zeros = np.zeros(n, dtype=np.int32), np.zeros(n, dtype=np.int32)
+        windows = []
+        for k, s in starts.items():
+            chips = self.captures[k].chips
+            for a in (s, s + self.cycle):  # twice, so frames across the cycle's end are whole once
+                ones[a : a + chips.size] += chips
+                zeros[a : a + chips.size] += 1 - chips
+                windows.append((a, chips))
+        decided = ones != zeros
+        value = (ones > zeros).astype(np.int8)
+        out = []
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], decided.astype(np.int8), [0]])))
+        for lo, hi in zip(edges[0::2], edges[1::2], strict=True):
+            for f in decode_chips(value[lo:hi].tolist()):
+                a, b = lo + f.start, lo + f.end
+                if a >= self.cycle or (f.frame_type, f.payload, f.short) in self.given:
+                    continue
+                if _stitched(a, b, [w for w in windows if w[0] < b and w[0] + w[1].size > a], value, decided):
+                    out.append(DecodedFrame(f.frame_type, f.payload, a, b, f.short))
+        return out
+
+
+def _pair_score(a: np.ndarray, b: np.ndarray, offset: int, cycle: int) -> float:
+    """Agreement of window b placed `offset` chips after window a on the cycle (0 where they do not meet)."""
+    out = 0.0
+    for shift in (offset, offset - cycle):  # b starts `offset` chips after a, or (wrapping) offset − C
+        lo, hi = max(0, shift), min(a.size, shift + b.size)
+        if hi - lo >= MIN_OVERLAP // 2:
+            same = int(np.count_nonzero(a[lo:hi] == b[lo - shift : hi - shift]))
+            out += same - MISMATCH_COST * (hi - lo - same)
+    return out
+
+
+def _stitched(a: int, b: int, windows: list[tuple[int, np.ndarray]], value: np.ndarray, decided: np.ndarray
+              ) -> bool:
+    """True if chips a..b are covered by captures that agree with the vote, chained with MIN_OVERLAP at each seam,
+    and no one capture holds them all (that capture's own decoder gives the frame). `windows` meet a..b."""
+    agree = []
+    for s, chips in windows:
+        e = s + chips.size
+        lo, hi = max(a - MIN_OVERLAP, s), min(b + MIN_OVERLAP, e)
+        if s >= b or e <= a:
+            continue
+        if s <= a and e >= b:
+            return False
+        mask = decided[lo:hi]
+        if np.array_equal(chips[lo - s : hi - s][mask], value[lo:hi][mask]):
+            agree.append((s, e))
+    reach = max((e for s, e in agree if s <= a), default=None)
+    if reach is None:
+        return False
+    for s, e in sorted(agree):
+        if a < s <= reach - MIN_OVERLAP:
+            reach = max(reach, e)
+    return reach >= b
