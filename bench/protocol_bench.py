@@ -332,12 +332,16 @@ def plot_id_share(grid: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    colours = plt.cm.tab20(np.linspace(0, 1, len(CONDITIONS)))
-    for (label, *_), colour in zip(CONDITIONS, colours, strict=True):
+    fig, ax = plt.subplots(figsize=(8.5, 5.4))
+    bases = [label for label, *_ in CONDITIONS if not any(label.endswith(n) for n, _ in SMALL_SCHEDULES)]
+    colours = dict(zip(bases, plt.cm.tab20(np.linspace(0, 1, len(bases))), strict=True))
+    styles = {"": "-", **{n: s for (n, _), s in zip(SMALL_SCHEDULES, (":", "-."), strict=True)}}
+    for label, *_ in CONDITIONS:
+        small = next((n for n, _ in SMALL_SCHEDULES if label.endswith(n)), "")
+        base = label[: len(label) - len(small) - 2] if small else label
         cells = [c for c in grid if c["condition"] == label]
         line, = ax.plot([c["rows"] for c in cells], [c["id_share"] for c in cells], marker="o", ms=3, label=label,
-                        color=colour)
+                        color=colours[base], ls=styles[small])
         if label == CONDITIONS[0][0]:
             ax.plot([c["rows"] for c in cells], [c["threshold_id_share"] for c in cells], ls="--",
                     color=line.get_color(), label=label + " (threshold decoder)")
@@ -345,8 +349,9 @@ def plot_id_share(grid: list[dict], path: Path) -> None:
     ax.set_ylabel("share of single captures with the ID")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6.5)
-    ax.set_title("S4: ID from one capture (50 000 chips/s unless noted; shared 2-core machine)", fontsize=9)
+    ax.legend(fontsize=5.5, ncol=2)
+    ax.set_title("S4: ID from one capture (50 000 chips/s unless noted; dotted/dash-dot: SPEC 3.4 long bursts;"
+                 " shared 2-core machine)", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
