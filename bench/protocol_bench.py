@@ -6,7 +6,7 @@ before issue 8) and with the capture's timing (sequence detector and cyclic beac
 per capture against the row-rate limit; captures to the whole record (p50, p95); wrong IDs and records
 accepted; wrong cyclic beacons over every window of many random luminaires' exact chips.
 Writes bench/results/protocol.json and bench/results/s4_id_share.png.
-Run: `.venv/bin/python bench/protocol_bench.py [--streams N] [--captures N]`.
+Run: `.venv/bin/python bench/protocol_bench.py [--streams N] [--captures N] [--only PART ...]`.
 """
 
 from __future__ import annotations
@@ -23,11 +23,13 @@ from arclight.capture.rolling_shutter import RollingShutter
 from arclight.light.waveform import Waveform, reference_waveform
 from arclight.protocol.decoder import decode_chips, find_delimiters
 from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
+from arclight.protocol.record import RecordAssembler
 from arclight.protocol.robustness import corrupted_frames, random_streams
-from arclight.protocol.schedule import cycle_chips
+from arclight.protocol.schedule import LONG_BURST_MIN, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
+from arclight.receiver.timeline import CycleStitcher
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -49,19 +51,41 @@ CONDITIONS = (
     ("S2, burst 8 chunk 2", 10e-6, 10e-6, {"burst": 8, "chunk": 2}, 1.0),
     ("20us rows, t_exp 20us, burst 8 chunk 2", 20e-6, 20e-6, {"burst": 8, "chunk": 2}, 1.0),
 )
+# SPEC §3.4's long bursts, for small luminaires (the receiver is told: `long_burst`)
+SMALL_SCHEDULES = (("long burst 255 chunk 2", {"burst": 255, "chunk": 2}),
+                   ("long burst 64 chunk 8", {"burst": 64, "chunk": 8}))
+SMALL_CONDITIONS = ("S2 10us rows, t_exp 10us", "20us rows, t_exp 10us", "20us rows, t_exp 20us",
+                    "30us rows, t_exp 10us, rate 25000", "S2, dim 10", "S2, dim 90", "S2, noise x4")
+CONDITIONS += tuple((label + ", " + name, t_row, t_exp, {**change, **sched}, noise) for name, sched in SMALL_SCHEDULES
+                    for label, t_row, t_exp, change, noise in CONDITIONS if label in SMALL_CONDITIONS)
+# The issue's single-capture targets: (label, row time, exposure, rows, share) on the default and the small-
+# luminaire schedule (SPEC §3.4), with more captures per cell than the grid.
+TARGETS = (("S2 10us rows, t_exp 10us", 10e-6, 10e-6, 140, 0.95), ("S2 10us rows, t_exp 10us", 10e-6, 10e-6, 200, 0.99),
+           ("20us rows, t_exp 10us", 20e-6, 10e-6, 140, 0.90), ("20us rows, t_exp 20us", 20e-6, 20e-6, 140, 0.90))
+SCHEDULES = (("default (burst 2 chunk 4)", {}), *SMALL_SCHEDULES)
 
 
 def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
     return RollingShutter(t_row_s=t_row, t_exp_s=t_exp, read_noise_dn=2.0 * noise, photons_per_dn=20.0 / noise ** 2)
 
 
-def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator
-            ) -> tuple[CaptureDecode, CaptureDecode]:
-    """One capture at a random time: (threshold decoder alone, with the capture's timing)."""
+def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
+            clock_ppm: float = 0.0) -> tuple[CaptureDecode, CaptureDecode]:
+    """One capture at a random time: (threshold decoder alone, with the capture's timing). The luminaire's
+    clock runs `clock_ppm` fast against the capture clock, which dates the capture."""
     t0 = rng.uniform(0, 1)
-    y = rs.capture(w, t0, rows, PEAK_DN, rng)
+    y = rs.capture(w, t0 * (1 + clock_ppm * 1e-6), rows, PEAK_DN, rng)
     rpc = rs.rows_per_chip(s.rate)
-    return decode_rows(y, rpc), decode_rows(y, rpc, t_exp_s=rs.t_exp_s, t_row_s=rs.t_row_s, t_start_s=t0)
+    long_burst = s.burst >= LONG_BURST_MIN  # the receiver is told the site's schedule (SPEC §3.4)
+    return (decode_rows(y, rpc, long_burst=long_burst),
+            decode_rows(y, rpc, t_exp_s=rs.t_exp_s, t_row_s=rs.t_row_s, t_start_s=t0, long_burst=long_burst))
+
+
+def _settings(change: dict) -> Settings:
+    s = SITE
+    for key, value in change.items():
+        s = s.with_value(key, value)
+    return s
 
 
 def _payload_bits(d: CaptureDecode) -> int:
@@ -84,9 +108,7 @@ def s4_id_grid(captures: int, seed: int) -> list[dict]:
     """Share of single captures whose ID decodes (before and after), bits per capture, wrong frames."""
     out = []
     for label, t_row, t_exp, change, noise in tqdm(CONDITIONS, desc="S4 conditions"):
-        s = SITE
-        for key, value in change.items():
-            s = s.with_value(key, value)
+        s = _settings(change)
         w = reference_waveform(s)
         rs = _shutter(t_row, t_exp, noise)
         rng = np.random.default_rng(seed)
@@ -107,58 +129,132 @@ def s4_id_grid(captures: int, seed: int) -> list[dict]:
     return out
 
 
-def s4_records(trials: int, seed: int, max_captures: int) -> list[dict]:
-    """Captures to the whole record (p50, p95) with the capture's timing, S2 camera, two schedules."""
+def s4_targets(captures: int, seed: int) -> list[dict]:
+    """The issue's single-capture ID targets, each schedule, `captures` captures per cell (wrong IDs too)."""
     out = []
-    for change, all_rows in (({}, (300, 400, 600)), ({"burst": 1, "chunk": 8}, (400, 600))):
-        s = SITE
-        for key, value in change.items():
-            s = s.with_value(key, value)
+    for name, sched in SCHEDULES:
+        s = _settings(sched)
+        w = reference_waveform(s)
+        for label, t_row, t_exp, rows, target in tqdm(TARGETS, desc=f"S4 targets {name}"):
+            rs = _shutter(t_row, t_exp, 1.0)
+            rng = np.random.default_rng(seed)
+            got = [_decode(rs, w, s, rows, rng)[1] for _ in range(captures)]
+            share = sum(s.id in d.beacon_ids for d in got) / captures
+            out.append({"schedule": name, "condition": label, "rows": rows, "burst": s.burst, "chunk": s.chunk,
+                        "captures": captures, "id_share": share, "target": target, "met": share >= target,
+                        "wrong_ids": sum(len(d.beacon_ids - {s.id}) for d in got),
+                        "payload_bits_per_capture": round(sum(map(_payload_bits, got)) / captures, 1),
+                        "row_rate_limit_bits": rows // 2})
+    return out
+
+
+def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.0) -> list[dict]:
+    """Captures to the whole record (p50, p95), S2 camera, captures at random times with the luminaire's clock
+    `clock_ppm` fast: fragments joined by delimiters alone (`LuminaireTrack()`) and also with the captures
+    placed on the cycle by their times (`LuminaireTrack(cycle=...)`, receiver.timeline), on the same captures."""
+    out = []
+    for change, all_rows in (({}, (140, 200, 300, 400, 600)), ({"burst": 1, "chunk": 8}, (300, 600))):
+        s = _settings(change)
         w = reference_waveform(s)
         rs = _shutter(10e-6, 10e-6, 1.0)
         rng = np.random.default_rng(seed)
         for rows in tqdm(all_rows, desc=f"S4 records {change or 'default'}"):
-            needed, wrong = [], 0
+            needed: dict[str, list] = {"delimiters": [], "by_time": []}
+            wrong = 0
             for _ in range(trials):
-                track = LuminaireTrack()
-                while track.record is None and track.captures < max_captures:
-                    track.add(_decode(rs, w, s, rows, rng)[1])
-                wrong += track.record is not None and track.record != s.record()
-                wrong += track.luminaire_id not in (None, s.id)
-                needed.append(track.captures if track.record else None)
-            done = [k for k in needed if k is not None]
-            out.append({"rows": rows, "burst": s.burst, "chunk": s.chunk, "trials": trials,
-                        "record_captures_p50": float(np.percentile(done, 50)) if done else None,
-                        "record_captures_p95": float(np.percentile(done, 95)) if done else None,
-                        f"not_assembled_in_{max_captures}_captures": needed.count(None),
-                        "wrong_records_or_ids": int(wrong)})
+                tracks = {"delimiters": LuminaireTrack(),
+                          "by_time": LuminaireTrack(cycle=CycleStitcher.for_schedule(s.burst, s.chunk, s.rate))}
+                for _ in range(max_captures):
+                    if all(tr.record is not None for tr in tracks.values()):
+                        break
+                    d = _decode(rs, w, s, rows, rng, clock_ppm)[1]
+                    for tr in tracks.values():
+                        if tr.record is None:
+                            tr.add(d)
+                for name, tr in tracks.items():
+                    wrong += tr.record is not None and tr.record != s.record()
+                    wrong += tr.luminaire_id not in (None, s.id)
+                    needed[name].append(tr.captures if tr.record else None)
+            row = {"rows": rows, "burst": s.burst, "chunk": s.chunk, "trials": trials, "clock_ppm": clock_ppm}
+            for name, got in needed.items():
+                done = [k for k in got if k is not None]
+                key = "record_captures" if name == "by_time" else "delimiters_only_captures"
+                row[f"{key}_p50"] = float(np.percentile(done, 50)) if done else None
+                row[f"{key}_p95"] = float(np.percentile(done, 95)) if done else None
+                row[f"{key}_not_in_{max_captures}"] = got.count(None)
+            row["wrong_records_or_ids"] = int(wrong)
+            out.append(row)
     return out
 
 
-def cyclic_false_accepts(luminaires: int, seed: int) -> dict:
+def timeline_false_accepts(luminaires: int, windows: int, seed: int) -> dict:
+    """Random luminaires' exact chips through dated windows (60-160 chips at random times in 2 s, the clock
+    ±150 ppm off, the chip phase ±0.1 chip, chips flipped at 0 or 1 %) into the cycle stitcher: frames it
+    gave and records assembled from them, right and wrong."""
+    rng = np.random.default_rng(seed)
+    given = given_wrong = records = records_wrong = 0
+    for k in tqdm(range(luminaires), desc="stitched by time, exact chips"):
+        s = _random_site(rng)
+        if k % 4 == 3:
+            s = s.with_value("burst", int(rng.integers(LONG_BURST_MIN, 256)))
+        record = s.record().pack()
+        chips = np.array(cycle_chips(s), dtype=np.uint8)
+        period = 20e-6 * (1 + rng.uniform(-150, 150) * 1e-6)
+        flip = 0.01 if k % 2 else 0.0
+        stitcher = CycleStitcher.for_schedule(s.burst, s.chunk, s.rate)
+        assembler = RecordAssembler()
+        for _ in range(windows):
+            n, length = int(rng.integers(0, 100_000)), int(rng.integers(60, 161))
+            window = chips[(n + np.arange(length)) % chips.size] ^ (rng.random(length) < flip)
+            t = (n + rng.uniform(-0.1, 0.1)) * period
+            for f in stitcher.add(t, tuple(window.tolist())):
+                given += 1
+                if f.luminaire_id is not None:
+                    given_wrong += f.luminaire_id != s.id
+                    continue
+                offset = f.payload[0] & 0x1F
+                given_wrong += record[offset : offset + len(f.payload) - 1] != f.payload[1:]
+                got = assembler.add(f.payload)
+                if got is not None:
+                    records += 1
+                    records_wrong += got != s.record()
+                    assembler = RecordAssembler()
+    return {"luminaires": luminaires, "windows": luminaires * windows, "frames_given": given,
+            "frames_given_wrong": given_wrong, "records_from_stitched_frames": records, "records_wrong": records_wrong}
+
+
+def cyclic_false_accepts(luminaires: int, seed: int, long_burst: bool = False, flip: float = 0.0) -> dict:
     """Windows of random luminaires' exact chip cycles that cut a short beacon's body: cyclic beacons found.
 
     Only a window ending inside a short beacon's body can give a cyclic beacon (`cyclic_beacons` completes
-    cut bodies only), so those are the windows tried: every start, lengths 60-200 chips.
+    cut bodies only), so those are the windows tried: every start, lengths 60-200 chips. `long_burst`: the
+    luminaires send SPEC §3.4's long bursts (burst 9..255) and the receiver is told so (at most 40 of each
+    cycle's beacons tried); `flip`: the share of chips flipped in each window.
     """
     rng = np.random.default_rng(seed)
     windows = cut = wrong = right = 0
-    for _ in tqdm(range(luminaires), desc="cyclic beacons, exact chips"):
+    for _ in tqdm(range(luminaires), desc=f"cyclic beacons{', long bursts' if long_burst else ''}, flip {flip}"):
         s = _random_site(rng)
+        if long_burst:
+            s = s.with_value("burst", int(rng.integers(LONG_BURST_MIN, 256)))
         chips = cycle_chips(s)
         n = len(chips)
-        stream = chips * 3
+        stream = np.array(chips * 3, dtype=np.uint8)
         sfds = [i + n for i, short in find_delimiters(chips) if short]
+        if long_burst:
+            sfds = [int(x) for x in rng.choice(sfds, size=min(40, len(sfds)), replace=False)]
         for length in (60, 70, 84, 100, 140, 200):
             for sfd in sfds:
                 for end in range(sfd + 8, sfd + 56):
                     window = stream[end - length : end]
-                    found = cyclic_beacons(window)
+                    window = window ^ (rng.random(length) < flip) if flip else window
+                    found = cyclic_beacons(window.tolist(), long_burst=long_burst)
                     windows += 1
                     cut += bool(found)
                     right += sum(f.luminaire_id == s.id for f in found)
                     wrong += sum(f.luminaire_id != s.id for f in found)
-    return {"luminaires": luminaires, "windows_cutting_a_beacon": windows, "windows_with_cyclic_beacons": cut,
+    return {"luminaires": luminaires, "long_burst": long_burst, "chips_flipped": flip,
+            "windows_cutting_a_beacon": windows, "windows_with_cyclic_beacons": cut,
             "cyclic_beacons_right": right, "cyclic_beacons_wrong": wrong}
 
 
@@ -203,13 +299,15 @@ def schedule_ceiling(step: int = 5) -> list[dict]:
     """Share of windows of W exact chips (every `step`-th start on the cycle) that hold the ID: the most any
     receiver gets from one capture of W chips on this schedule (W = rows spanned / rows per chip)."""
     out = []
-    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1)):
+    rng = np.random.default_rng(1)
+    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1), (64, 8), (255, 2)):
         s = SITE.with_value("burst", burst).with_value("chunk", chunk)
         chips = cycle_chips(s)
         stream = chips * 2
+        long_burst = burst >= LONG_BURST_MIN
         for length in (50, 60, 70, 76, 84, 100, 116, 140, 200, 300):
-            starts = range(0, len(chips), step)
-            hit = sum(any(f.luminaire_id == s.id for f in decode_chips(w) + cyclic_beacons(w))
+            starts = range(0, len(chips), step) if len(chips) < 20000 else rng.integers(0, len(chips), 4000)
+            hit = sum(any(f.luminaire_id == s.id for f in decode_chips(w) + cyclic_beacons(w, long_burst=long_burst))
                       for w in (stream[a : a + length] for a in starts))
             out.append({"burst": burst, "chunk": chunk, "window_chips": length, "id_share": round(hit / len(starts), 3),
                         "rows_at_2_rows_per_chip": 2 * length, "rows_at_1.2_rows_per_chip": round(1.2 * length)})
@@ -234,12 +332,16 @@ def plot_id_share(grid: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    colours = plt.cm.tab20(np.linspace(0, 1, len(CONDITIONS)))
-    for (label, *_), colour in zip(CONDITIONS, colours, strict=True):
+    fig, ax = plt.subplots(figsize=(8.5, 5.4))
+    bases = [label for label, *_ in CONDITIONS if not any(label.endswith(n) for n, _ in SMALL_SCHEDULES)]
+    colours = dict(zip(bases, plt.cm.tab20(np.linspace(0, 1, len(bases))), strict=True))
+    styles = {"": "-", **{n: s for (n, _), s in zip(SMALL_SCHEDULES, (":", "-."), strict=True)}}
+    for label, *_ in CONDITIONS:
+        small = next((n for n, _ in SMALL_SCHEDULES if label.endswith(n)), "")
+        base = label[: len(label) - len(small) - 2] if small else label
         cells = [c for c in grid if c["condition"] == label]
         line, = ax.plot([c["rows"] for c in cells], [c["id_share"] for c in cells], marker="o", ms=3, label=label,
-                        color=colour)
+                        color=colours[base], ls=styles[small])
         if label == CONDITIONS[0][0]:
             ax.plot([c["rows"] for c in cells], [c["threshold_id_share"] for c in cells], ls="--",
                     color=line.get_color(), label=label + " (threshold decoder)")
@@ -247,36 +349,57 @@ def plot_id_share(grid: list[dict], path: Path) -> None:
     ax.set_ylabel("share of single captures with the ID")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6.5)
-    ax.set_title("S4: ID from one capture (50 000 chips/s unless noted; shared 2-core machine)", fontsize=9)
+    ax.legend(fontsize=5.5, ncol=2)
+    ax.set_title("S4: ID from one capture (50 000 chips/s unless noted; dotted/dash-dot: SPEC 3.4 long bursts;"
+                 " shared 2-core machine)", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def main() -> None:
-    """Run and write the JSON."""
+    """Run every part (or those named by --only, keeping the others from the last protocol.json) and write it."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--streams", type=int, default=1_000_000)
     parser.add_argument("--captures", type=int, default=40, help="captures per S4 cell")
+    parser.add_argument("--target-captures", type=int, default=200, help="captures per S4 target cell")
     parser.add_argument("--record-trials", type=int, default=6)
     parser.add_argument("--luminaires", type=int, default=400, help="random luminaires for cyclic beacons")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--only", nargs="+", metavar="PART", help="recompute these parts (keys of protocol.json)")
     args = parser.parse_args()
-    t = time.perf_counter()
-    random = random_streams(args.streams, 120, seed=args.seed).as_dict()
-    corrupted = [corrupted_frames(ShortBeacon(17).chips() * 2, 20000, p, seed=args.seed) for p in (0.005, 0.02)]
-    corrupted += [corrupted_frames(LongFrame(1, b"\x84\x01\x02\x03\x04").chips() * 2, 20000, 0.01)]
-    result = {"machine": "shared 2-core", "random_streams": random, "corrupted_frames": corrupted,
-              "s4_id": s4_id_grid(args.captures, args.seed),
-              "s4_records": s4_records(args.record_trials, args.seed, 250),
-              "cyclic_exact_chips": cyclic_false_accepts(args.luminaires, args.seed),
-              "stitch_exact_chips": stitch_false_accepts(args.luminaires // 2, 500, args.seed),
-              "noise_captures": noise_captures(500, args.seed),
-              "schedule_ceiling_exact_chips": schedule_ceiling(),
-              "seconds": round(time.perf_counter() - t, 1)}
+    parts = {
+        "random_streams": lambda: random_streams(args.streams, 120, seed=args.seed).as_dict(),
+        "corrupted_frames": lambda: [corrupted_frames(ShortBeacon(17).chips() * 2, 20000, p, seed=args.seed)
+                                     for p in (0.005, 0.02)]
+        + [corrupted_frames(LongFrame(1, b"\x84\x01\x02\x03\x04").chips() * 2, 20000, 0.01)],
+        "s4_id": lambda: s4_id_grid(args.captures, args.seed),
+        "s4_targets": lambda: s4_targets(args.target_captures, args.seed),
+        "s4_records": lambda: s4_records(args.record_trials, args.seed, 250),
+        "cyclic_exact_chips": lambda: cyclic_false_accepts(args.luminaires, args.seed),
+        "cyclic_long_bursts": lambda: [cyclic_false_accepts(args.luminaires // 4, args.seed, True, flip)
+                                       for flip in (0.0, 0.01)],
+        "stitch_exact_chips": lambda: stitch_false_accepts(args.luminaires // 2, 500, args.seed),
+        "timeline_exact_chips": lambda: timeline_false_accepts(args.luminaires // 8, 200, args.seed),
+        "noise_captures": lambda: noise_captures(500, args.seed),
+        "schedule_ceiling_exact_chips": schedule_ceiling,
+    }
+    unknown = set(args.only or ()) - set(parts)
+    if unknown:
+        parser.error(f"unknown part(s) {', '.join(sorted(unknown))}; choose from {', '.join(parts)}")
+    path = RESULTS / "protocol.json"
+    result = json.loads(path.read_text()) if args.only and path.exists() else {}
+    result["machine"] = "shared 2-core"
+    seconds = result.setdefault("seconds_per_part", {})
+    for name, run in parts.items():
+        if args.only and name not in args.only:
+            continue
+        t = time.perf_counter()
+        result[name] = run()
+        seconds[name] = round(time.perf_counter() - t, 1)
+    result["seconds"] = round(sum(seconds.values()), 1)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "protocol.json").write_text(json.dumps(result, indent=1) + "\n")
+    path.write_text(json.dumps(result, indent=1) + "\n")
     plot_id_share(result["s4_id"], RESULTS / "s4_id_share.png")
     print(json.dumps(result, indent=1))
 
