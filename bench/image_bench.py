@@ -37,7 +37,7 @@ from arclight.receiver.image.pipeline import (  # noqa: E402
     ReceiverParams,
     identify_frequencies,
 )
-from arclight.studies.sites import map_from_settings  # noqa: E402
+from arclight.studies.sites import S2_SCHEDULE, map_from_settings  # noqa: E402
 
 cv2.setNumThreads(1)
 OUT = Path(__file__).resolve().parent / "results" / "image.json"
@@ -67,7 +67,7 @@ def s2_fix(job: tuple[int, int, int]) -> dict:
     t0 = time.perf_counter()
     caps = capture_session(cam, scene, R, t, CapturePlan(pairs=4, singles=8), rng)
     t1 = time.perf_counter()
-    rx = receive(cam, caps)
+    rx = receive(cam, caps, ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE)))  # the site's schedule
     obs, report = rx.observations()
     fix = locate("ml", obs, lum_map)
     t2 = time.perf_counter()

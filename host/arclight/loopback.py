@@ -32,7 +32,7 @@ from arclight.positioning.map import Luminaire, LuminaireMap, s1_map
 from arclight.protocol.console import parse_reply, set_lines
 from arclight.protocol.schedule import chip_period, cycle_chips
 from arclight.protocol.settings import Settings
-from arclight.receiver.image.pipeline import ImageReceiver
+from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
 
 LIGHT_SECONDS = 0.35  # pins recorded per luminaire (whole schedule cycles): over three 100 ms pattern periods
 
@@ -203,7 +203,7 @@ def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
     cam = preset("s2")
     R, t = pick_pose(rng, truth, cam.intrinsics)
     scene = _scene(sent, truth, waves, rng)
-    rx = ImageReceiver()
+    rx = ImageReceiver(ReceiverParams(schedule=(sent[0].burst, sent[0].chunk, sent[0].rate)))  # as provisioned
     weights: dict = {}
     caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng, weights=weights)
     receive(cam, caps, rx)

@@ -17,6 +17,28 @@ def add_camera_argument(parser: argparse.ArgumentParser, default: str | None = "
                         f"camera_info YAML, or an arclight.camera/1 file (default {default})")
 
 
+def _schedule(text: str) -> tuple[int, int, int]:
+    parts = text.split(",")
+    try:
+        vals = [int(v) for v in parts]
+    except ValueError:
+        vals = []
+    if len(vals) == 2:
+        vals.append(50_000)
+    if len(vals) != 3 or not (1 <= vals[0] <= 255 and 1 <= vals[1] <= 8 and 1000 <= vals[2] <= 50_000):
+        raise argparse.ArgumentTypeError(f"--schedule {text!r}: expected BURST,CHUNK[,RATE] as the luminaires are "
+                                         "provisioned (burst 1..255, chunk 1..8, rate 1000..50000 chips/s; SPEC §6.4)")
+    return vals[0], vals[1], vals[2]
+
+
+def add_receiver_arguments(parser: argparse.ArgumentParser) -> None:
+    """`--camera` and `--schedule`: what the image receiver needs besides the images."""
+    add_camera_argument(parser)
+    parser.add_argument("--schedule", type=_schedule, default=None, metavar="BURST,CHUNK[,RATE]",
+                        help="the luminaires' schedule settings as provisioned: captures are placed on the schedule "
+                        "cycle by their times, and with burst >= 9 (SPEC §3.4 long bursts) cut beacons are completed")
+
+
 def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily for a fast --help)
     """The camera named on the command line, or a CliError saying what is wrong with it."""
     from arclight.camera import CameraFileError, load_camera

@@ -12,11 +12,11 @@ from arclight.cli import CliError
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the decode options."""
-    from arclight.commands.captures import add_camera_argument
+    from arclight.commands.captures import add_receiver_arguments
 
     parser.add_argument("images", nargs="*", type=Path, help="captures (PNG/JPEG, 8/16-bit); sidecars NAME.json "
                         "give exposure and time")
-    add_camera_argument(parser)
+    add_receiver_arguments(parser)
     parser.add_argument("--map", default=None, help="luminaire map (JSON, or s1/s2/s5) to name the luminaires "
                         "and identify frequency beacons by freq_hz")
     parser.add_argument("--observations-out", type=Path, default=None, help="write the observations JSON here")

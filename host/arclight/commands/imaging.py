@@ -15,12 +15,12 @@ from arclight.commands.captures import load_camera_arg, load_captures, load_map_
 
 def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
     """Run the image receiver over the captures: (receiver, observations, report, map)."""
-    from arclight.receiver.image.pipeline import ImageReceiver, identify_frequencies
+    from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams, identify_frequencies
 
     cam = load_camera_arg(args.camera)
     caps = load_captures(paths, cam)
     lum_map = load_map_arg(getattr(args, "map", None))
-    rx = ImageReceiver()
+    rx = ImageReceiver(ReceiverParams(schedule=getattr(args, "schedule", None)))
     for c in caps:
         rx.add(c)
     landmarks = lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())

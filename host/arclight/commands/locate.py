@@ -13,13 +13,13 @@ import numpy as np
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight locate`."""
-    from arclight.commands.captures import add_camera_argument
+    from arclight.commands.captures import add_receiver_arguments
     from arclight.positioning import ALGORITHMS, DEFAULT_ALGORITHM
 
     parser.add_argument("files", nargs="+", type=Path, help="observations JSON (schema arclight.observations/1), "
                         "or the images (captures) of one pose")
     parser.add_argument("--map", required=True, help="luminaire map JSON (arclight.map/1), or s1, s2, s5")
-    add_camera_argument(parser)
+    add_receiver_arguments(parser)
     parser.add_argument(
         "--algorithm",
         default=DEFAULT_ALGORITHM,

@@ -13,16 +13,20 @@ S2_YS_M = (0.40, 1.20, 2.00)
 S2_HEIGHT_M = 2.84
 S2_RADIUS_M = 0.035
 S5_FREQS_HZ = (1000.0, 2500.0, 4000.0, 5500.0, 7000.0, 8500.0)
+# S2's 3.5 cm luminaires span about 140 rows of the S2 camera: SPEC §3.4's long bursts give the ID from any 60
+# chips (bench/results/protocol.json `s4_targets`); positioning there takes the map, not the records
+S2_SCHEDULE = (255, 2, 50_000)  # burst, chunk, rate
 
 
 def s2_settings(dim: int = 50) -> list[Settings]:
-    """The S2 ceiling's luminaires (IDs 201..212) as the firmware holds them; marks towards world +y."""
+    """The S2 ceiling's luminaires (IDs 201..212) as the firmware holds them, with `S2_SCHEDULE`; marks towards
+    world +y."""
     out = []
     r_mm = int(round(S2_RADIUS_M * 1000))
     for k, (x, y) in enumerate((x, y) for x in S2_XS_M for y in S2_YS_M):
         gx, gy, gz = (int(round(v * 1000)) for v in (x, y, S2_HEIGHT_M))
         out.append(Settings(id=201 + k, gx=gx, gy=gy, gz=gz, mx=gx, my=gy + r_mm, mz=gz, radius=r_mm, dim=dim,
-                            chunk=2, burst=1))
+                            burst=S2_SCHEDULE[0], chunk=S2_SCHEDULE[1], rate=S2_SCHEDULE[2]))
     return out
 
 

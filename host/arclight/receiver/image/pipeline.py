@@ -33,6 +33,7 @@ from arclight.receiver.image.mosaic import balance, site_gains
 from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
+from arclight.receiver.timeline import CycleStitcher
 
 BEACON_CHIPS = 56  # a short beacon with its delimiter (SPEC §2.2)
 MIN_ROWS_PER_CHIP = 1.0  # below one row per chip the sequence detector cannot tell the chips apart
@@ -107,6 +108,14 @@ class ReceiverParams:
     max_long_captures: int = 4  # rim points pooled from at most this many long exposures
     sequence_detector: bool = True  # while a luminaire's ID or record is missing (receiver.sequence)
     max_fringe_crops: int = 3  # fringe crops kept per track for the frequency and fringe-only rims
+    # the site's schedule (burst, chunk, rate) as provisioned: with burst >= 9 cut beacons are completed (SPEC
+    # §3.4 long bursts); and captures are placed on the cycle by their times (receiver.timeline)
+    schedule: tuple[int, int, int] | None = None
+
+    @property
+    def long_burst(self) -> bool:
+        """The site sends SPEC §3.4 long bursts."""
+        return self.schedule is not None and self.schedule[0] >= 9
 
 
 class ImageReceiver:
@@ -130,6 +139,8 @@ class ImageReceiver:
             if np.linalg.norm(tr.centroid_px - c) < 0.5 * max(tr.radius_px, r):
                 return tr
         tr = Track(c, r)
+        if self.params.schedule is not None:
+            tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
         self.tracks.append(tr)
         return tr
 
@@ -163,7 +174,8 @@ class ImageReceiver:
         t_start = float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0]) if len(rows) else None
         # the sequence detector (costly) only while the luminaire still lacks its ID or record
         sequence = self.params.sequence_detector and (tr.record is None or tr.beacon_id is None)
-        tr.fringe.add(decode_fringes(level, cam.shutter, self.params.chip_rates, t_start, sequence))
+        tr.fringe.add(decode_fringes(level, cam.shutter, self.params.chip_rates, t_start, sequence,
+                                     self.params.long_burst))
         if len(tr.fringe_crops) < self.params.max_fringe_crops:  # for the frequency and the rim, if needed
             full = np.full(crop.pixels.shape[0], np.nan)
             full[sig.rows - crop.y0] = sig.level
@@ -236,16 +248,17 @@ class ImageReceiver:
 
 
 def decode_fringes(level: np.ndarray, shutter: Shutter, chip_rates: tuple[float, ...] = (),
-                   t_start_s: float | None = None, sequence: bool = True) -> CaptureDecode:
+                   t_start_s: float | None = None, sequence: bool = True, long_burst: bool = False) -> CaptureDecode:
     """One region's row signal -> its frames over the chip clocks and equalisers tried: the 1-D receiver with
     the exposure's timing (threshold and, with `sequence`, the sequence detector, whose chips feed the track's
-    fragment stitcher), then the chip-matched and duty-balanced signals. Every frame passed its CRC."""
+    fragment stitcher), then the chip-matched and duty-balanced signals. Every frame passed its CRC.
+    `long_burst`: the site sends SPEC §3.4 long bursts (cut beacons are completed)."""
     rpcs = candidate_rows_per_chip(shutter, level, chip_rates)
     if sequence:
         timed = decode_rows(level, rpcs[0], t_exp_s=shutter.exposure_s, t_row_s=shutter.row_time_s,
-                            t_start_s=t_start_s)
+                            t_start_s=t_start_s, long_burst=long_burst)
     else:
-        timed = decode_rows(level, rpcs[0])
+        timed = decode_rows(level, rpcs[0], long_burst=long_burst)
     frames = list(timed.frames)
     for k, rpc in enumerate(rpcs):
         tries = [(chip_matched(level, rpc, shutter), rpc), (duty_balanced(level, 4), 4 * rpc)]
@@ -253,7 +266,7 @@ def decode_fringes(level: np.ndarray, shutter: Shutter, chip_rates: tuple[float,
             tries.insert(0, (level, rpc))
         for signal, spc in tries:
             if signal is not None:
-                frames += decode_rows(signal, spc).frames
+                frames += decode_rows(signal, spc, long_burst=long_burst).frames
     seen: dict = {}
     for f in frames:
         seen.setdefault((f.frame_type, f.payload, f.short), f)
