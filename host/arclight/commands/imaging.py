@@ -108,8 +108,8 @@ def decode_images(args: argparse.Namespace) -> int:
 
 def locate_images(args: argparse.Namespace) -> int:
     """`arclight locate IMAGE... --map MAP`: the pose from images in one command."""
-    from arclight.commands.locate import print_fix
-    from arclight.positioning import locate  # integrity at image level: see docs/receiver.md, limits
+    from arclight.commands.locate import locate_and_print
+    from arclight.positioning.integrity import IMAGE_PARAMS  # the rims' model error beside their noise
 
     rx, obs, report, lum_map = receive(args, args.files)
     if not args.json:
@@ -118,9 +118,7 @@ def locate_images(args: argparse.Namespace) -> int:
     if not obs.luminaires:
         print("no fix: no luminaire identified in the images (see above)")
         return 1
-    fix = locate(args.algorithm, obs, lum_map)
-    print_fix(args, fix, obs, lum_map)
-    return 0 if fix.ok else 1
+    return locate_and_print(args, obs, lum_map, IMAGE_PARAMS)
 
 
 def overlay(image: np.ndarray, obs, report: list[dict], path: Path) -> None:  # noqa: ANN001

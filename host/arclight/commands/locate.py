@@ -33,7 +33,6 @@ def run(args: argparse.Namespace) -> int:
     """Load, solve, print; see the module docstring for the exit status."""
     from arclight.cli import CliError
     from arclight.commands.captures import is_image
-    from arclight.positioning import locate_checked as locate  # every fix with its integrity
     from arclight.positioning.observations import ObservationsError, load_observations
 
     if is_image(args.files[0]):
@@ -53,8 +52,15 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.file}: {exc} (see docs/positioning.md for the schema)") from exc
     from arclight.commands.captures import load_map_arg
 
-    lum_map = load_map_arg(args.map)
-    fix = locate(args.algorithm, obs, lum_map)
+    return locate_and_print(args, obs, load_map_arg(args.map))
+
+
+def locate_and_print(args: argparse.Namespace, obs, lum_map, params=None) -> int:  # noqa: ANN001
+    """The one path of both inputs (observations, images): the fix with its integrity (params: the
+    monitor's, e.g. the image receiver's model error), printed; the exit status."""
+    from arclight.positioning import locate_checked
+
+    fix = locate_checked(args.algorithm, obs, lum_map, params)
     print_fix(args, fix, obs, lum_map)
     return 0 if fix.ok else 1
 

@@ -45,6 +45,17 @@ class IntegrityParams:
     min_noise_dof: int = 20  # outline residual degrees of freedom needed to estimate the noise from the data
     min_outline_points: int = 30  # an outline needs this many points to enter the noise estimate
     max_exclusions_tried: int = 3  # candidates refitted without, most suspect first
+    # model error (px) beside the noise: the whole outline's error, which does not average down with its
+    # number of points (an outline of n points weighs as if its noise were sqrt(sigma^2 + n delta^2)), and
+    # each named point's; 0 for observations that follow the model (simulated rims), see IMAGE_PARAMS
+    outline_model_error_px: float = 0.0
+    point_model_error_px: float = 0.0
+
+
+IMAGE_PARAMS = IntegrityParams(outline_model_error_px=0.05, point_model_error_px=0.15)
+"""For observations from the image receiver (`arclight locate IMAGE...`): rims pooled from rendered long
+exposures have about 0.06 px of noise but a whole-outline error (mean radial offset) of 0.02-0.05 px, and
+G', M' errors of 0.05-0.25 px; calibrated on rendered S1 captures (docs/positioning.md, Integrity)."""
 
 
 @dataclass(frozen=True)
@@ -200,11 +211,11 @@ def _groups(problem, obs: Observations) -> tuple[list[str], np.ndarray]:  # noqa
     return names, np.concatenate([contour_unit[problem.idx] if len(contour_unit) else problem.idx, point_unit])
 
 
-def _outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> tuple:
-    """Sum of squared Sampson distances (px^2) of the outlines to their own free conic fits, and its dof.
+def _outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> dict:
+    """Per outline, the sum of squared Sampson distances (px^2) to its own free conic fit and its dof.
     Outlines whose free fit is not an ellipse, or with few points, are left out: on short arcs the
     algebraic fit is far from the least-squares conic and would inflate the noise."""
-    ss, dof = 0.0, 0
+    out = {}
     for lo in obs.luminaires:
         if lo.id not in ids or lum_map[lo.id].is_point or len(lo.contour_px) < params.min_outline_points:
             continue
@@ -215,9 +226,8 @@ def _outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, par
         if not is_ellipse(conic):
             continue
         d = sampson_distance(conic, lo.contour_px)
-        ss += float(d @ d)
-        dof += len(d) - 5
-    return ss, dof
+        out[lo.id] = (float(d @ d), len(d) - 5)
+    return out
 
 
 def _monitored_ids(obs: Observations, lum_map: LuminaireMap) -> list[str]:
@@ -233,79 +243,144 @@ def _monitored_ids(obs: Observations, lum_map: LuminaireMap) -> list[str]:
     return out
 
 
-def assess(
-    fix: Fix, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams()
-) -> Integrity:
-    """Consistency tests and protection levels of one fix (no exclusion); see the module docstring."""
-    from arclight.positioning.ml import MLParams, Problem, covariance_scale, refine
+def _model_weights(problem, s2: float, params: IntegrityParams) -> np.ndarray:  # noqa: ANN001 - ml.Problem
+    """Per residual row, 1 / (1 + model error variance over the noise variance): an outline's rows by its
+    whole-outline error (n points: n delta^2 over sigma^2, so a long outline weighs like sqrt(n) shorter
+    ones, not n), named points' by their own; all ones without a model error."""
+    var = s2 * problem.sigma**2  # the noise variance (px^2)
+    n_pts = np.bincount(problem.idx, minlength=len(problem.contour_ids)) if len(problem.idx) else np.zeros(0)
+    m_out = 1 + n_pts[problem.idx] * params.outline_model_error_px**2 / var if len(problem.idx) else np.zeros(0)
+    m_pts = np.full(2 * len(problem.point_keys), 1 + params.point_model_error_px**2 / var)
+    return 1 / np.concatenate([m_out, m_pts])
 
-    t0 = time.perf_counter()
+
+@dataclass(frozen=True)
+class UnitFault:
+    """What the single-fault test knows about one unit's map shift b (see `assess`)."""
+
+    rank: int  # dimensions of b the other units see
+    statistic: float  # T_k (chi-square-like, in the estimated noise)
+    threshold: float
+    shift_m: np.ndarray  # the estimated b (the part the others see)
+    bias_h_m: float  # largest horizontal position bias of a shift the test misses with p_ir / 2
+    bias_v_m: float
+    M: np.ndarray = field(repr=False)  # information about b left after the pose absorbed what it can
+    D: np.ndarray = field(repr=False)  # position response to b
+
+
+def _unit_fault(J, r, rows, W, s2, thr_args, params) -> UnitFault:  # noqa: ANN001 - arrays
+    """The generalised likelihood ratio of one unit's map shift, and the worst undetected shift's bias."""
+    Fk = J[rows, 3:]  # a shift b of this unit's map position moves its residuals by -Fk b
+    B = J[rows].T @ Fk
+    M = Fk.T @ Fk - B.T @ W @ B
+    D = (W @ B)[3:]
+    w, V = np.linalg.eigh(M)
+    keep = w > 1e-9 * max(w.max(), 1e-300)
+    rank = int(keep.sum())
+    if rank == 0:  # a fault here is invisible and moves the fix
+        return UnitFault(0, 0.0, float("inf"), np.zeros(3), float("inf"), float("inf"), M, D)
+    u = V[:, keep].T @ (Fk.T @ r[rows])
+    T = float(np.sum(u**2 / w[keep])) / s2
+    use_f, d2, a_unit = thr_args
+    thr = float(rank * fdtri(rank, d2, 1 - a_unit)) if use_f else float(chdtri(rank, a_unit))
+    shift = V[:, keep] @ (u / w[keep])
+    if np.any(np.abs(D @ V[:, ~keep]) > 1e-6):  # an unseen shift direction moves the fix
+        return UnitFault(rank, T, thr, shift, float("inf"), float("inf"), M, D)
+    lam = float(chndtrinc(thr, rank, params.p_ir / 2))  # b^T M b = s2 lambda: missed with p_ir / 2
+    G = ((D @ V[:, keep]) / np.sqrt(w[keep])) * np.sqrt(s2 * lam)  # unit ball of b -> position bias
+    return UnitFault(rank, T, thr, shift, float(np.sqrt(np.linalg.eigvalsh(G[:2] @ G[:2].T)[-1])),
+                     float(np.linalg.norm(G[2])), M, D)
+
+
+@dataclass(frozen=True)
+class Linearised:
+    """The measurement model at the fix, whitened by the noise and model error: what every test uses."""
+
+    problem: object = field(repr=False)  # ml.Problem
+    r: np.ndarray = field(repr=False)  # residuals at the weighted optimum (first order)
+    J: np.ndarray = field(repr=False)
+    W: np.ndarray = field(repr=False)  # (J^T J)^-1
+    t_opt: np.ndarray = field(repr=False)  # the weighted optimum's position
+    names: list[str]
+    unit: np.ndarray = field(repr=False)
+    S: float  # weighted joint cost
+    S_alone: float  # weighted outline-alone cost
+    ss_px: float  # outline-alone sum of squares (px^2), unweighted: the noise
+    d1: int
+    d2: int
+    use_f: bool
+    s2: float
+
+
+def linearise(
+    fix: Fix, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams()
+) -> Linearised | str:
+    """The whitened, model-error-weighted measurement model at the ML optimum in this fix's basin, or the
+    reason nothing can be checked."""
+    from arclight.positioning.ml import MLParams, Problem, refine
+
     sig = obs.pixel_sigma_px
-    base = dict(sigma_declared_px=sig, p_fa=params.p_fa, p_ir=params.p_ir)
-    if not fix.ok:
-        return Integrity("no fix", fix.reason, **base)
     ids = _monitored_ids(obs, lum_map)
     problem = Problem(obs, lum_map, ids, use_points=True)
     n = problem.n_res
     if n <= 6:
-        return Integrity("unchecked", f"no redundancy to check: {n} measurements for 6 pose unknowns", **base)
+        return f"no redundancy to check: {n} measurements for 6 pose unknowns"
     R, t = np.asarray(fix.R_c_w, dtype=float), np.asarray(fix.t_c_w, dtype=float)
     if fix.algorithm != "ml" or "via" in fix.details:
         R, t, _, _ = refine(problem, R, t, MLParams(), max_iter=10)  # the ML optimum in this fix's basin
     r, J = problem.jacobian(R, t)
-    bias = np.asarray(fix.t_c_w, dtype=float) - t  # the fix's distance from the ML optimum
     names, unit = _groups(problem, obs)
-    S = float(r @ r)
-    ss_px, d2 = _outline_noise(obs, ids, lum_map, params)
-    S_alone = ss_px / sig**2
+    alone = _outline_noise(obs, ids, lum_map, params)
+    ss_px, d2 = sum(a for a, _ in alone.values()), sum(d for _, d in alone.values())
     use_f = d2 >= params.min_noise_dof
     d1 = n - 6 - (d2 if use_f else 0)
     if d1 <= 0:
-        return Integrity("unchecked", "no redundancy between the outlines and the map to check", **base)
-    s2 = S_alone / d2 if use_f else 1.0  # noise variance over the declared one
+        return "no redundancy between the outlines and the map to check"
+    s2 = ss_px / sig**2 / d2 if use_f else 1.0  # noise variance over the declared one
+    wts = _model_weights(problem, s2, params)
+    rw, Jw = r * np.sqrt(wts), J * np.sqrt(wts)[:, None]
+    try:
+        W = np.linalg.inv(Jw.T @ Jw)
+    except np.linalg.LinAlgError:
+        return "the pose is not determined by these observations"
+    dx = -W @ (Jw.T @ rw)  # Gauss-Newton step to the weighted optimum (zero without a model error)
+    rw = rw + Jw @ dx
+    row = {lid: wts[int(np.argmax(problem.idx == g))] for g, lid in enumerate(problem.contour_ids)}
+    S_alone = sum(row[lid] * a for lid, (a, _) in alone.items()) / sig**2  # each outline's rows share a weight
+    return Linearised(problem, rw, Jw, W, t + dx[3:], names, unit, float(rw @ rw), float(S_alone), ss_px,
+                      int(d1), int(d2), use_f, float(s2))
+
+
+def assess(
+    fix: Fix, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams()
+) -> Integrity:
+    """Consistency tests and protection levels of one fix (no exclusion); see the module docstring."""
+    from arclight.positioning.ml import covariance_scale
+
+    t0 = time.perf_counter()
+    base = dict(sigma_declared_px=obs.pixel_sigma_px, p_fa=params.p_fa, p_ir=params.p_ir)
+    if not fix.ok:
+        return Integrity("no fix", fix.reason, **base)
+    lin = linearise(fix, obs, lum_map, params)
+    if isinstance(lin, str):
+        return Integrity("unchecked", lin, **base)
+    d1, d2, s2, use_f = lin.d1, lin.d2, lin.s2, lin.use_f
     alpha = params.p_fa / 2  # half to the joint test, half to the per-luminaire fault tests
     if use_f:
-        stat, thr = max(S - S_alone, 0.0) / d1 / s2, float(fdtri(d1, d2, 1 - alpha))
+        stat, thr = max(lin.S - lin.S_alone, 0.0) / d1 / s2, float(fdtri(d1, d2, 1 - alpha))
     else:
-        stat, thr = S / d1, float(chdtri(d1, alpha)) / d1
-    scale = max(s2, covariance_scale(S, n - 6, params.p_fa))
-    try:
-        W = np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        return Integrity("unchecked", "the pose is not determined by these observations", **base)
-    a_unit = alpha / max(len(names), 1)
-    p_md = params.p_ir / 2
+        stat, thr = lin.S / d1, float(chdtri(d1, alpha)) / d1
+    scale = max(s2, covariance_scale(lin.S, lin.problem.n_res - 6, params.p_fa))
+    bias = np.asarray(fix.t_c_w, dtype=float) - lin.t_opt  # the fix's distance from the ML optimum
+    thr_args = (use_f, d2, alpha / max(len(lin.names), 1))
     worst = (0.0, "", float("nan"), float("nan"))
     bias_h = bias_v = 0.0
-    Jt = J[:, 3:]
-    for k, name in enumerate(names):
-        rows = unit == k
-        Fk = Jt[rows]  # a shift b of this unit's map position moves its residuals by -Fk b
-        B = J[rows].T @ Fk
-        M = Fk.T @ Fk - B.T @ W @ B  # information about b left after the joint pose absorbed what it can
-        w, V = np.linalg.eigh(M)
-        keep = w > 1e-9 * max(w.max(), 1e-300)
-        rank = int(keep.sum())
-        D = (W @ B)[3:]  # position response to the shift
-        if rank == 0:
-            bias_h = bias_v = float("inf")  # a fault here is invisible and moves the fix
-            continue
-        u = V[:, keep].T @ (Fk.T @ r[rows])
-        T = float(np.sum(u**2 / w[keep])) / s2
-        thr_k = float(rank * fdtri(rank, d2, 1 - a_unit)) if use_f else float(chdtri(rank, a_unit))
-        if T / thr_k > worst[0]:
-            shift = V[:, keep] @ (u / w[keep])
-            worst = (T / thr_k, name, float(np.linalg.norm(shift)), float(np.sqrt(T)))
-        # worst undetected shift: b^T M b = s2 lambda_md, its largest position effect
-        lam = float(chndtrinc(thr_k, rank, p_md))
-        Dk, Dn = D @ V[:, keep], D @ V[:, ~keep]
-        if np.any(np.abs(Dn) > 1e-6):
-            bias_h = bias_v = float("inf")
-            continue
-        G = (Dk / np.sqrt(w[keep])) * np.sqrt(s2 * lam)  # unit ball of b -> position bias
-        bias_h = max(bias_h, float(np.sqrt(np.linalg.eigvalsh(G[:2] @ G[:2].T)[-1])))
-        bias_v = max(bias_v, float(np.linalg.norm(G[2])))
-    P = scale * W[3:, 3:]
+    for k, name in enumerate(lin.names):
+        uf = _unit_fault(lin.J, lin.r, lin.unit == k, lin.W, s2, thr_args, params)
+        if uf.rank and uf.statistic / uf.threshold > worst[0]:
+            worst = (uf.statistic / uf.threshold, name, float(np.linalg.norm(uf.shift_m)), float(np.sqrt(uf.statistic)))
+        bias_h, bias_v = max(bias_h, uf.bias_h_m), max(bias_v, uf.bias_v_m)
+    P = scale * lin.W[3:, 3:]
     sh, sv = float(np.sqrt(np.linalg.eigvalsh(P[:2, :2])[-1])), float(np.sqrt(P[2, 2]))
     k_h0, k_h1 = np.sqrt(-2 * np.log(params.p_ir)), np.sqrt(-2 * np.log(params.p_ir / 2))
     k_v0, k_v1 = float(ndtri(1 - params.p_ir / 2)), float(ndtri(1 - params.p_ir / 4))
@@ -322,12 +397,12 @@ def assess(
         suspect=worst[1],
         suspect_shift_m=worst[2],
         suspect_sigmas=worst[3],
-        sigma_est_px=float(np.sqrt(ss_px / d2)) if d2 > 0 else float("nan"),
+        sigma_est_px=float(np.sqrt(lin.ss_px / d2)) if d2 > 0 else float("nan"),
         covariance_scale=float(scale),
         hpl_m=hpl,
         vpl_m=vpl,
         elapsed_ms=1e3 * (time.perf_counter() - t0),
-        covariance=scale * W,
+        covariance=scale * lin.W,
         **base,
     )
 

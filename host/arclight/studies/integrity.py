@@ -43,10 +43,44 @@ def moved(lum_map: LuminaireMap, lid: str, shift_m: float) -> LuminaireMap:
 
 
 def sample(scene: str, seed: int, index: int):  # noqa: ANN201 - scenes.Sample
-    """One capture of the scene: S1 (two or more whole luminaires) or dense (three or more)."""
+    """One capture of the scene: S1 (two or more whole luminaires), dense (three or more), or s1-image (the
+    S1 pose rendered and decoded from images)."""
     if scene == "dense":
         return s1_sample(seed, index, S1Params(), lum_map=dense_map(), min_full=3)
+    if scene == "s1-image":
+        return s1_image_sample(seed, index)
     return s1_sample(seed, index)
+
+
+def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0):  # noqa: ANN201 - scenes.Sample
+    """An S1 pose rendered at 640 x 480 (the demo site's firmware light, 3 dual-exposure pairs and 9 fringe
+    captures) and decoded by the image receiver: rims, G' and M' from the images. Where the fringes carry no
+    ID (S1's luminaires span 60-100 rows at 640 x 480, one beacon needs 112) the track takes the ID of the
+    true luminaire under it (within max_id_px): this study checks geometry against the map, not IDs."""
+    from arclight.camera import preset
+    from arclight.capture.render import Scene, SceneLuminaire
+    from arclight.capture.session import CapturePlan, capture_session, receive
+    from arclight.light.waveform import transmission_waveform
+    from arclight.loopback import site
+    from arclight.studies.sites import map_from_settings
+
+    pose = s1_sample(seed, index)
+    cam = preset("s1")
+    rng = np.random.default_rng([seed, index, 1])
+    sent = site()
+    lum_map = map_from_settings(sent)
+    scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
+                        for s in sent))
+    caps = capture_session(cam, scene, pose.R_c_w, pose.t_c_w, CapturePlan(pairs=3, singles=9), rng)
+    rx = receive(cam, caps)
+    truth = [(int(d["id"]), np.array(d["G_px"])) for d in caps[0].truth if d["in_view"]]
+    for tr in rx.tracks:
+        if tr.beacon_id is None and truth:
+            lid, g = min(truth, key=lambda q: float(np.linalg.norm(q[1] - tr.centroid_px)))
+            if np.linalg.norm(g - tr.centroid_px) < max_id_px:
+                tr.fringe.ids[lid] = 1  # the ID oracle (see above)
+    obs, _ = rx.observations()
+    return replace(pose, obs=obs, lum_map=lum_map)
 
 
 def evaluate(index: int, seed: int, scene: str, shift_cm: float, algorithm: str) -> dict:

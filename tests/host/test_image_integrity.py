@@ -1,0 +1,79 @@
+"""Integrity on fixes from images: `arclight locate IMAGE...` checked like the observations path, with the
+image receiver's model error (positioning.integrity.IMAGE_PARAMS) beside the rims' noise."""
+
+import json
+
+import numpy as np
+import pytest
+
+from arclight.camera import preset
+from arclight.capture.render import Scene, SceneLuminaire
+from arclight.capture.session import CapturePlan, capture_session, receive, write_session
+from arclight.cli import main
+from arclight.commands.render import pose_from_args
+from arclight.light.waveform import transmission_waveform
+from arclight.positioning import locate_checked
+from arclight.positioning.integrity import IMAGE_PARAMS, IntegrityParams
+from arclight.protocol.settings import Settings
+from arclight.studies import integrity as study
+from arclight.studies.sites import map_from_settings
+
+
+@pytest.fixture(scope="module")
+def close_pair(tmp_path_factory):
+    """Two R = 15 cm luminaires 0.6 m apart seen from 0.9 m by the S1 camera (each spans ~180 rows, so the
+    fringes carry their IDs): 3 dual-exposure pairs and 12 fringe captures written as PNGs."""
+    sent = [Settings(id=201 + k, gx=x, gy=2000, gz=3000, mx=x, my=2150, mz=3000, radius=150, dim=50, chunk=4,
+                     burst=1) for k, x in enumerate((1700, 2300))]
+    lum_map = map_from_settings(sent)
+    cam = preset("s1")
+    rng = np.random.default_rng([7, 1])
+    scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
+                        for s in sent))
+    R, t = pose_from_args(np.array([2.0 + rng.uniform(-0.1, 0.1), 2.0 + rng.uniform(-0.1, 0.1), 2.1]),
+                          rng.uniform(0, 5), rng.uniform(0, 360))
+    caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3, singles=12), rng)
+    folder = tmp_path_factory.mktemp("close_pair")
+    paths = [str(p) for p in write_session(folder, cam, caps, R, t)]
+    (folder / "map.json").write_text(json.dumps(lum_map.to_dict()))
+    return {"paths": paths, "folder": folder, "map": lum_map, "t": t, "obs": receive(cam, caps).observations()[0]}
+
+
+def test_locate_images_is_checked_and_honest_fixes_pass(close_pair, capsys):
+    argv = ["locate", *close_pair["paths"], "--map", str(close_pair["folder"] / "map.json"), "--camera", "s1"]
+    assert main([*argv, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    integ = d["integrity"]
+    assert integ["ok"] and integ["status"] == "ok" and integ["statistic"] < integ["threshold"]
+    e = np.array(d["t_c_w_m"]) - close_pair["t"]
+    assert np.linalg.norm(e[:2]) <= integ["hpl_m"] < 0.2 and abs(e[2]) <= integ["vpl_m"]
+    assert main(argv) == 0
+    assert "integrity ok" in capsys.readouterr().out
+    # without the model error the rims' 0.05 px noise makes this honest fix look inconsistent
+    plain = locate_checked("ml", close_pair["obs"], close_pair["map"], IntegrityParams())
+    assert plain.integrity.status == "refused", plain.integrity.summary_line()
+
+
+def test_locate_images_refuses_a_wrong_map_naming_both(close_pair, capsys):
+    bad = study.moved(close_pair["map"], "201", 0.15)
+    (close_pair["folder"] / "bad.json").write_text(json.dumps(bad.to_dict()))
+    argv = ["locate", *close_pair["paths"], "--map", str(close_pair["folder"] / "bad.json"), "--camera", "s1"]
+    assert main(argv) == 1
+    out = capsys.readouterr().out
+    assert "luminaires 201 and 202 disagree by" in out or "luminaires 202 and 201 disagree by" in out, out
+
+
+def test_an_outline_weighs_by_its_whole_outline_error():
+    from arclight.positioning.integrity import _model_weights
+    from arclight.positioning.ml import Problem
+
+    s = study.s1_image_sample(1, 6)  # S1 rendered and decoded: two whole outlines with G' and M'
+    problem = Problem(s.obs, s.lum_map, [lo.id for lo in s.obs.luminaires])
+    w = _model_weights(problem, 1.0, IMAGE_PARAMS)
+    n = np.bincount(problem.idx)
+    var = problem.sigma**2
+    assert np.allclose(w[: len(problem.idx)], 1 / (1 + n[problem.idx] * 0.05**2 / var))
+    assert np.allclose(w[len(problem.idx):], 1 / (1 + 0.15**2 / var))
+    assert np.all(_model_weights(problem, 1.0, IntegrityParams()) == 1)  # simulated rims: no model error
+    fix = locate_checked("ml", s.obs, s.lum_map, IMAGE_PARAMS)
+    assert fix.integrity.ok and np.linalg.norm(fix.t_c_w - s.t_c_w) < fix.integrity.hpl_m
