@@ -1,5 +1,7 @@
-"""Integrity benchmark (make bench): the integrity study (S1 and the dense room, one luminaire's map entry
-moved 0-100 cm) and the monitor's added time per fix in one process, JSON to bench/results/integrity.json."""
+"""Integrity benchmark (make bench): the integrity study (S1 and the dense room at observation level, and S1
+rendered and decoded from images, one luminaire's map entry moved 0-100 cm), the bound on detecting small
+shifts in S1 (what any test could do), and the monitor's added time per fix in one process, JSON to
+bench/results/integrity.json."""
 
 from __future__ import annotations
 
@@ -53,6 +55,8 @@ def main() -> int:
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--samples", type=int, default=500, help="samples per shift (honest scenes: 5x)")
+    ap.add_argument("--image-samples", type=int, default=1000, help="rendered S1 poses (each checked at every shift)")
+    ap.add_argument("--bound-samples", type=int, default=500, help="S1 samples for the shift-detection bound")
     ap.add_argument("--timing-samples", type=int, default=300)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=None)
@@ -60,15 +64,18 @@ def main() -> int:
     args = ap.parse_args()
     t0 = time.perf_counter()
     timing = added_ms(args.timing_samples, args.seed)
-    res = integrity.run_study(args.samples, args.seed, args.jobs, progress=True)
+    res = integrity.run_study(args.samples, args.seed, args.jobs, progress=True, image_samples=args.image_samples)
+    bound = integrity.run_detection_bound(args.bound_samples, args.seed, args.jobs, progress=True)
     out = {
         "benchmark": "integrity",
         "samples": args.samples,
+        "image_samples": args.image_samples,
         "seed": args.seed,
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
         "wall_s": time.perf_counter() - t0,
         "timing_one_process": timing,
         "targets": integrity.targets(res),
+        "s1_detection_bound": bound,
         "results": res,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -76,6 +83,9 @@ def main() -> int:
     print(integrity.table(res))
     for arcs, t in timing.items():
         print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix")
+    for shift, b in bound.items():
+        print(f"S1 {shift}: fixes > 5 cm off {b['fix_gt_5cm']:.3f}; accepted > 5 cm off: the monitor's test "
+              f"{b['accepted_gt_5cm_glrt']:.3f}, any test at p_fa 1e-3 >= {b['accepted_gt_5cm_bound_0.001']:.3f}")
     print(f"targets: {out['targets']['met']}")
     print(f"wrote {args.out}")
     return 0

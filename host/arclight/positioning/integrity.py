@@ -268,7 +268,7 @@ class UnitFault:
     D: np.ndarray = field(repr=False)  # position response to b
 
 
-def _unit_fault(J, r, rows, W, s2, thr_args, params) -> UnitFault:  # noqa: ANN001 - arrays
+def unit_fault(J, r, rows, W, s2, thr_args, params) -> UnitFault:  # noqa: ANN001 - arrays
     """The generalised likelihood ratio of one unit's map shift, and the worst undetected shift's bias."""
     Fk = J[rows, 3:]  # a shift b of this unit's map position moves its residuals by -Fk b
     B = J[rows].T @ Fk
@@ -376,7 +376,7 @@ def assess(
     worst = (0.0, "", float("nan"), float("nan"))
     bias_h = bias_v = 0.0
     for k, name in enumerate(lin.names):
-        uf = _unit_fault(lin.J, lin.r, lin.unit == k, lin.W, s2, thr_args, params)
+        uf = unit_fault(lin.J, lin.r, lin.unit == k, lin.W, s2, thr_args, params)
         if uf.rank and uf.statistic / uf.threshold > worst[0]:
             worst = (uf.statistic / uf.threshold, name, float(np.linalg.norm(uf.shift_m)), float(np.sqrt(uf.statistic)))
         bias_h, bias_v = max(bias_h, uf.bias_h_m), max(bias_v, uf.bias_v_m)

@@ -22,6 +22,7 @@ HONEST_FACTOR = 5  # honest scenes (shift 0) get this many times the samples: fa
 BAD_FIX_M = 0.05
 ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "aoa", "ml")  # the cross-algorithm check (vimu: IMU pose)
 SCENES = ("s1", "dense")
+IMAGE_SHIFTS_CM = (0, 2, 5, 10, 15, 30, 100)  # s1-image: every shift on the same decoded poses
 
 
 def dense_map(radius_m: float = 0.15) -> LuminaireMap:
@@ -48,15 +49,16 @@ def sample(scene: str, seed: int, index: int):  # noqa: ANN201 - scenes.Sample
     if scene == "dense":
         return s1_sample(seed, index, S1Params(), lum_map=dense_map(), min_full=3)
     if scene == "s1-image":
-        return s1_image_sample(seed, index)
+        return s1_image_sample(seed, index)[0]
     return s1_sample(seed, index)
 
 
-def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0):  # noqa: ANN201 - scenes.Sample
+def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
     """An S1 pose rendered at 640 x 480 (the demo site's firmware light, 3 dual-exposure pairs and 9 fringe
     captures) and decoded by the image receiver: rims, G' and M' from the images. Where the fringes carry no
     ID (S1's luminaires span 60-100 rows at 640 x 480, one beacon needs 112) the track takes the ID of the
-    true luminaire under it (within max_id_px): this study checks geometry against the map, not IDs."""
+    true luminaire under it (within max_id_px): this study checks geometry against the map, not IDs.
+    Returns the sample and, per luminaire whose decoded geometry is off (`decode_faults`), why."""
     from arclight.camera import preset
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.session import CapturePlan, capture_session, receive
@@ -73,48 +75,136 @@ def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0):  # noqa: AN
                         for s in sent))
     caps = capture_session(cam, scene, pose.R_c_w, pose.t_c_w, CapturePlan(pairs=3, singles=9), rng)
     rx = receive(cam, caps)
-    truth = [(int(d["id"]), np.array(d["G_px"])) for d in caps[0].truth if d["in_view"]]
+    truth = {str(d["id"]): d for d in caps[0].truth if d["in_view"]}
     for tr in rx.tracks:
         if tr.beacon_id is None and truth:
-            lid, g = min(truth, key=lambda q: float(np.linalg.norm(q[1] - tr.centroid_px)))
-            if np.linalg.norm(g - tr.centroid_px) < max_id_px:
-                tr.fringe.ids[lid] = 1  # the ID oracle (see above)
+            d = min(truth.values(), key=lambda d: float(np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px)))
+            if np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px) < max_id_px:
+                tr.fringe.ids[int(d["id"])] = 1  # the ID oracle (see above)
     obs, _ = rx.observations()
-    return replace(pose, obs=obs, lum_map=lum_map)
+    return replace(pose, obs=obs, lum_map=lum_map), decode_faults(obs, truth)
+
+
+POINT_TOL_PX = 0.5  # a decoded G', M' or centroid farther than this from the truth is a receiver fault
+RIM_TOL_PX = 0.15  # likewise a rim whose mean offset from the true outline exceeds this (typical: 0.02-0.05)
+
+
+def decode_faults(obs, truth: dict) -> dict[str, str]:  # noqa: ANN001 - Observations
+    """Per luminaire whose decoded geometry is off against the renderer's truth, what is off."""
+    from arclight.geometry.conics import fit_algebraic, sampson_distance
+
+    out = {}
+    for lo in obs.luminaires:
+        d = truth.get(lo.id)
+        if d is None:
+            out[lo.id] = "not in view"
+            continue
+        pts = dict(lo.points_px)
+        if lo.centroid_px is not None and not len(lo.contour_px):
+            pts["centroid"] = lo.centroid_px
+        for k, uv in pts.items():
+            e = float(np.linalg.norm(np.asarray(uv) - np.array(d["M_px" if k == "M" else "G_px"])))
+            if e > POINT_TOL_PX:
+                out[lo.id] = f"{k} {e:.2f} px off"
+        if len(lo.contour_px) >= 5:
+            off = float(np.mean(sampson_distance(fit_algebraic(np.array(d["rim_px"])), lo.contour_px)))
+            if abs(off) > RIM_TOL_PX:
+                out[lo.id] = f"rim {off:+.2f} px off"
+    return out
+
+
+def evaluate_image(index: int, seed: int, shifts_cm: tuple) -> list[dict]:
+    """One rendered S1 pose, decoded once, checked against the map with each shift (the first luminaire's
+    entry moved): rows as `evaluate` gives, plus whether the decoded geometry was right."""
+    from arclight.positioning.integrity import IMAGE_PARAMS
+
+    s, faults = s1_image_sample(seed, index)
+    rows = []
+    if len(s.obs.luminaires) < 2:
+        return [{"index": index, "shift_cm": sh, "status": "not decoded", "ok": False, "excluded": [],
+                 "faulty": "", "ms": 0.0, "integrity_ms": 0.0, "decode_ok": not faults} for sh in shifts_cm]
+    raw = locate("ml", s.obs, s.lum_map)
+    for sh in shifts_cm:
+        row = _checked_row(s, s.obs.luminaires[0].id, sh, "ml", IMAGE_PARAMS)
+        row.update(index=index, shift_cm=sh, decode_ok=not faults,
+                   raw_e_loc=float(np.linalg.norm(raw.t_c_w - s.t_c_w)) if raw.ok and not sh else None)
+        rows.append(row)
+    return rows
+
+
+def _checked_row(s, faulty: str, shift_cm: float, algorithm: str, params=None) -> dict:  # noqa: ANN001
+    """The checked fix of sample s with `faulty`'s map entry moved by shift_cm, against the truth."""
+    lum_map = moved(s.lum_map, faulty, shift_cm / 100) if shift_cm else s.lum_map
+    t0 = time.perf_counter()
+    fix = locate_checked(algorithm, s.obs, lum_map, params)
+    ms = 1e3 * (time.perf_counter() - t0)
+    integ = fix.integrity
+    out = {"status": integ.status, "excluded": list(integ.excluded), "faulty": faulty, "ms": ms,
+           "integrity_ms": integ.elapsed_ms, "ok": integ.ok}
+    if fix.ok:
+        e = fix.t_c_w - s.t_c_w
+        out.update(e_loc=float(np.linalg.norm(e)), e_h=float(np.linalg.norm(e[:2])), e_v=float(abs(e[2])),
+                   hpl=integ.hpl_m, vpl=integ.vpl_m)
+    return out
 
 
 def evaluate(index: int, seed: int, scene: str, shift_cm: float, algorithm: str) -> dict:
     """One sample: the first whole luminaire's map entry moved; the checked fix against the truth."""
     s = sample(scene, seed, index)
     faulty = s.obs.luminaires[0].id
-    lum_map = moved(s.lum_map, faulty, shift_cm / 100) if shift_cm else s.lum_map
-    t0 = time.perf_counter()
-    fix = locate_checked(algorithm, s.obs, lum_map)
-    ms = 1e3 * (time.perf_counter() - t0)
-    integ = fix.integrity
-    out = {
-        "index": index,
-        "status": integ.status,
-        "excluded": list(integ.excluded),
-        "faulty": faulty,
-        "ms": ms,
-        "integrity_ms": integ.elapsed_ms,
-        "ok": integ.ok,
-    }
-    if fix.ok:
-        e = fix.t_c_w - s.t_c_w
-        out.update(
-            e_loc=float(np.linalg.norm(e)),
-            e_h=float(np.linalg.norm(e[:2])),
-            e_v=float(abs(e[2])),
-            hpl=integ.hpl_m,
-            vpl=integ.vpl_m,
-        )
-    if integ.excluded and scene == "dense":
+    out = {"index": index, **_checked_row(s, faulty, shift_cm, algorithm)}
+    if out["excluded"] and scene == "dense":
         # the same algorithm on the same observations without the faulty luminaire
         sub = replace(s.obs, luminaires=tuple(lo for lo in s.obs.luminaires if lo.id != faulty))
         ref = locate(algorithm, sub, s.lum_map)
         out["e_loc_without_faulty"] = float(np.linalg.norm(ref.t_c_w - s.t_c_w)) if ref.ok else None
+    return out
+
+
+def detection_bound(index: int, seed: int, shifts_cm: tuple = (2, 5, 10), p_fa: tuple = (1e-3, 2e-3)) -> dict:
+    """What any test could do against one S1 sample's first luminaire moved by each shift along x: the
+    non-centrality lam = b^T M b / s^2 of the shift (M: the information about it left after the pose
+    absorbed what it can), the power of the monitor's test (GLRT, rank-3 chi-square at its threshold) and
+    the Neyman-Pearson bound (a test told the fault's exact size and direction, the whole p_fa on it:
+    Phi(sqrt(lam) - z_pfa)), and the error of the ML fix on the moved map."""
+    from scipy.stats import ncx2, norm
+
+    from arclight.positioning.integrity import IntegrityParams, _solver, linearise, unit_fault
+
+    s = s1_sample(seed, index)
+    params = IntegrityParams()
+    lin = linearise(_solver("ml")(s.obs, s.lum_map), s.obs, s.lum_map, params)
+    faulty = s.obs.luminaires[0].id
+    thr_args = (lin.use_f, lin.d2, params.p_fa / 2 / len(lin.names))
+    uf = unit_fault(lin.J, lin.r, lin.unit == lin.names.index(faulty), lin.W, lin.s2, thr_args, params)
+    out = {}
+    for sh in shifts_cm:
+        b = np.array([sh / 100, 0.0, 0.0])
+        lam = float(b @ uf.M @ b) / lin.s2
+        fix = _solver("ml")(s.obs, moved(s.lum_map, faulty, sh / 100))
+        out[sh] = {"lam": lam, "p_glrt": float(ncx2.sf(uf.threshold, uf.rank, lam)),
+                   "e_loc": float(np.linalg.norm(fix.t_c_w - s.t_c_w)) if fix.ok else float("nan"),
+                   **{f"p_np_{p:g}": float(norm.sf(norm.isf(p) - np.sqrt(lam))) for p in p_fa}}
+    return out
+
+
+def run_detection_bound(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """`detection_bound` over S1 samples: per shift, the share of fixes > 5 cm off and the least share of
+    accepted fixes > 5 cm off that the monitor's test, and any test at p_fa (Neyman-Pearson), would leave."""
+    rows = run_parallel(partial(detection_bound, seed=seed), range(samples), jobs, desc="detection bound",
+                        progress=progress)
+    out = {}
+    for sh in rows[0]:
+        r = [x[sh] for x in rows]
+        bad = np.array([x["e_loc"] > BAD_FIX_M for x in r])
+        res = {"samples": samples, "sqrt_lam_median": float(np.median(np.sqrt([x["lam"] for x in r]))),
+               "sqrt_lam_p10": float(np.percentile(np.sqrt([x["lam"] for x in r]), 10)),
+               "fix_gt_5cm": float(bad.mean()),
+               "accepted_gt_5cm_glrt": float(np.mean((1 - np.array([x["p_glrt"] for x in r])) * bad))}
+        for k in r[0]:
+            if k.startswith("p_np_"):
+                res[f"accepted_gt_5cm_bound_{k[5:]}"] = float(np.mean((1 - np.array([x[k] for x in r])) * bad))
+        out[f"shift={sh}cm"] = res
     return out
 
 
@@ -152,6 +242,19 @@ def summarise(rows: list[dict]) -> dict:
             vpl_median_cm=float(np.median([r["vpl"] for r in acc]) * 100),
             hpl_p95_cm=float(np.percentile([r["hpl"] for r in acc], 95) * 100),
         )
+    if "decode_ok" in rows[0]:  # image scenes: were the receiver's rims and points right?
+        flagged = [r["status"] in ("refused", "excluded") for r in rows]
+        good = [f for f, r in zip(flagged, rows, strict=True) if r["decode_ok"]]
+        out.update(
+            not_decoded=float(sum(1 for r in rows if r["status"] == "not decoded") / n),
+            decode_fault_share=float(sum(1 for r in rows if not r["decode_ok"]) / n),
+            right_decodes=len(good),
+            flagged_right_decode=float(np.mean(good)) if good else float("nan"),
+        )
+        raw = [(f, r["raw_e_loc"]) for f, r in zip(flagged, rows, strict=True) if r.get("raw_e_loc") is not None]
+        if raw:  # honest map: how far off the unchecked fixes were that the monitor flagged, and let through
+            out["flagged_unchecked_within_2cm"] = float(sum(1 for f, e in raw if f and e <= 0.02) / n)
+            out["unchecked_gt_5cm"] = float(sum(1 for _, e in raw if e > BAD_FIX_M) / n)
     after = [r for r in right if "e_loc" in r and r.get("e_loc_without_faulty") is not None]
     if after:
         out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
@@ -166,9 +269,12 @@ def run_study(
     progress: bool,
     shifts_cm: tuple = SHIFTS_CM,
     algorithms: tuple = ALGORITHMS,
+    image_samples: int | None = None,
 ) -> dict:
     """Every scene and shift with the default `ml`; the other algorithms at 0 and 30 cm with a fifth of
-    the samples. Results keyed 'scene:shift=Ncm:algorithm'."""
+    the samples; rendered S1 poses (image_samples, default `samples`; 0: none). Results keyed
+    'scene:shift=Ncm:algorithm'."""
+    image_samples = samples if image_samples is None else image_samples
     jobs_list = []
     for scene in SCENES:
         for shift in shifts_cm if scene == "s1" else [x for x in shifts_cm if x in DENSE_SHIFTS_CM]:
@@ -179,6 +285,8 @@ def run_study(
                 for shift in (0, 30):
                     jobs_list.append((scene, shift, alg, max(samples // 5, 1)))
     results = {}
+    if image_samples:
+        results.update(run_image_study(image_samples, seed, jobs, progress))
     for scene, shift, alg, n in jobs_list:
         fn = partial(evaluate, seed=seed, scene=scene, shift_cm=shift, algorithm=alg)
         t0 = time.perf_counter()
@@ -189,10 +297,25 @@ def run_study(
     return results
 
 
+def run_image_study(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """S1 rendered and decoded (`s1_image_sample`), each pose checked with every shift in IMAGE_SHIFTS_CM
+    (default `ml`, the image receiver's model error): results keyed 's1-image:shift=Ncm:ml'."""
+    t0 = time.perf_counter()
+    fn = partial(evaluate_image, seed=seed, shifts_cm=IMAGE_SHIFTS_CM)
+    per_pose = run_parallel(fn, range(samples), jobs, desc="s1-image", progress=progress)
+    wall = time.perf_counter() - t0
+    out = {}
+    for k, shift in enumerate(IMAGE_SHIFTS_CM):
+        res = summarise([rows[k] for rows in per_pose])
+        res.update(scene="s1-image", shift_cm=shift, algorithm="ml", wall_s=wall)
+        out[f"s1-image:shift={shift}cm:ml"] = res
+    return out
+
+
 def targets(results: dict) -> dict:
     """The issue's targets, each with the measured value and whether it is met (default `ml`; the time is
     what the monitor adds to an honest fix, as run here: `bench/integrity_bench.py` times it in one process)."""
-    ml = {k: v for k, v in results.items() if v["algorithm"] == "ml"}
+    ml = {k: v for k, v in results.items() if v["algorithm"] == "ml" and v["scene"] in SCENES}
     honest = [v for v in ml.values() if v["shift_cm"] == 0]
     big = [v for v in ml.values() if v["shift_cm"] >= 15]
     d30 = [v for v in ml.values() if v["scene"] == "dense" and v["shift_cm"] == 30]
@@ -217,6 +340,34 @@ def targets(results: dict) -> dict:
         "dense_30cm_right_exclusion_ge_95pct": out.get("dense_30cm_excluded_right", 0) >= 0.95,
         "integrity_le_2ms": out["integrity_ms_median_honest"] <= 2.0,
     }
+    img = [v for v in results.values() if v["scene"] == "s1-image"]
+    if img:
+        out["s1_image"] = image_targets(img)
+        out["met"].update({f"s1_image_{k}": v for k, v in out["s1_image"]["met"].items()})
+    return out
+
+
+def image_targets(rows: list[dict]) -> dict:
+    """The S1-image targets: honest flagged (all poses, and those the receiver decoded right), moved >= 15 cm
+    flagged or excluded, accepted fixes beyond their protection level, accepted fixes > 5 cm off."""
+    honest = next(v for v in rows if v["shift_cm"] == 0)
+    big = [v for v in rows if v["shift_cm"] >= 15]
+    out = {
+        "honest_flagged": honest["flagged_or_refused"],
+        "honest_flagged_right_decodes": honest["flagged_right_decode"],
+        "right_decodes": honest["right_decodes"],
+        "decode_fault_share": honest["decode_fault_share"],
+        "detected_at_15cm_plus_min": min(v["flagged_or_refused"] for v in big),
+        "pl_exceeded_max": max(v["pl_exceeded"] for v in rows),
+        "accepted_gt_5cm_max": max(v["accepted_gt_5cm"] for v in rows),
+    }
+    out["met"] = {
+        "honest_flagged_le_0.2pct": out["honest_flagged"] <= 0.002,
+        "honest_flagged_right_decodes_le_0.2pct": out["honest_flagged_right_decodes"] <= 0.002,
+        "detected_ge_99pct_at_15cm_plus": out["detected_at_15cm_plus_min"] >= 0.99,
+        "pl_exceeded_le_0.1pct": out["pl_exceeded_max"] <= 0.001,
+        "accepted_gt_5cm_le_1pct": out["accepted_gt_5cm_max"] <= 0.01,
+    }
     return out
 
 
@@ -226,7 +377,7 @@ def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
 
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for scene, ls in (("s1", "-"), ("dense", "--")):
+    for scene, ls in (("s1", "-"), ("dense", "--"), ("s1-image", ":")):
         rows = sorted(
             (v for v in results.values() if v["scene"] == scene and v["algorithm"] == "ml"), key=lambda v: v["shift_cm"]
         )
