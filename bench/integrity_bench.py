@@ -50,7 +50,7 @@ def added_ms(samples: int, seed: int) -> dict:
 
 
 def main() -> int:
-    """Run the study and the timing, print and write the summary."""
+    """Run the parts asked for (all by default), merge them into the results file, print the summary."""
     from arclight.studies import integrity
 
     ap = argparse.ArgumentParser(description=__doc__)
@@ -60,30 +60,34 @@ def main() -> int:
     ap.add_argument("--timing-samples", type=int, default=300)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--only", default="", help="comma list of timing,study,image,bound (default: all)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "integrity.json")
     args = ap.parse_args()
+    only = set(args.only.split(",")) if args.only else {"timing", "study", "image", "bound"}
+    out = json.loads(args.out.read_text()) if args.out.exists() else {"benchmark": "integrity", "results": {}}
     t0 = time.perf_counter()
-    timing = added_ms(args.timing_samples, args.seed)
-    res = integrity.run_study(args.samples, args.seed, args.jobs, progress=True, image_samples=args.image_samples)
-    bound = integrity.run_detection_bound(args.bound_samples, args.seed, args.jobs, progress=True)
-    out = {
-        "benchmark": "integrity",
-        "samples": args.samples,
-        "image_samples": args.image_samples,
-        "seed": args.seed,
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
-        "wall_s": time.perf_counter() - t0,
-        "timing_one_process": timing,
-        "targets": integrity.targets(res),
-        "s1_detection_bound": bound,
-        "results": res,
-    }
+    if "timing" in only:
+        out["timing_one_process"] = added_ms(args.timing_samples, args.seed)
+    if "study" in only:
+        out["results"] = {k: v for k, v in out["results"].items() if v["scene"] == "s1-image"}
+        out["results"].update(integrity.run_study(args.samples, args.seed, args.jobs, progress=True, image_samples=0))
+        out["samples"] = args.samples
+    if "image" in only:
+        out["results"] = {k: v for k, v in out["results"].items() if v["scene"] != "s1-image"}
+        out["results"].update(integrity.run_image_study(args.image_samples, args.seed, args.jobs, progress=True))
+        out["image_samples"] = args.image_samples
+    if "bound" in only:
+        out["s1_detection_bound"] = integrity.run_detection_bound(args.bound_samples, args.seed, args.jobs, True)
+    out.update(seed=args.seed, machine={"cpus": os.cpu_count(), "python": platform.python_version(),
+                                        "note": "a shared 2-core machine: times are upper bounds"})
+    out[f"wall_s_{'_'.join(sorted(only))}"] = time.perf_counter() - t0
+    out["targets"] = integrity.targets(out["results"])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
-    print(integrity.table(res))
-    for arcs, t in timing.items():
+    print(integrity.table(out["results"]))
+    for arcs, t in out.get("timing_one_process", {}).items():
         print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix")
-    for shift, b in bound.items():
+    for shift, b in out.get("s1_detection_bound", {}).items():
         print(f"S1 {shift}: fixes > 5 cm off {b['fix_gt_5cm']:.3f}; accepted > 5 cm off: the monitor's test "
               f"{b['accepted_gt_5cm_glrt']:.3f}, any test at p_fa 1e-3 >= {b['accepted_gt_5cm_bound_0.001']:.3f}")
     print(f"targets: {out['targets']['met']}")

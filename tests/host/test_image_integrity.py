@@ -12,7 +12,7 @@ from arclight.capture.session import CapturePlan, capture_session, receive, writ
 from arclight.cli import main
 from arclight.commands.render import pose_from_args
 from arclight.light.waveform import transmission_waveform
-from arclight.positioning import locate_checked
+from arclight.positioning import locate, locate_checked
 from arclight.positioning.integrity import IMAGE_PARAMS, IntegrityParams
 from arclight.protocol.settings import Settings
 from arclight.studies import integrity as study
@@ -67,7 +67,8 @@ def test_an_outline_weighs_by_its_whole_outline_error():
     from arclight.positioning.integrity import _model_weights
     from arclight.positioning.ml import Problem
 
-    s = study.s1_image_sample(1, 6)  # S1 rendered and decoded: two whole outlines with G' and M'
+    s, faults = study.s1_image_sample(1, 9)  # S1 rendered and decoded: two whole outlines with G' and M'
+    assert not faults
     problem = Problem(s.obs, s.lum_map, [lo.id for lo in s.obs.luminaires])
     w = _model_weights(problem, 1.0, IMAGE_PARAMS)
     n = np.bincount(problem.idx)
@@ -77,3 +78,13 @@ def test_an_outline_weighs_by_its_whole_outline_error():
     assert np.all(_model_weights(problem, 1.0, IntegrityParams()) == 1)  # simulated rims: no model error
     fix = locate_checked("ml", s.obs, s.lum_map, IMAGE_PARAMS)
     assert fix.integrity.ok and np.linalg.norm(fix.t_c_w - s.t_c_w) < fix.integrity.hpl_m
+
+
+def test_ml_covariance_is_scaled_when_the_outlines_disagree_with_the_map():
+    # issue 7: "the ML covariance claimed 0.3 cm where the error was 2.6 cm"; on image rims chi2 / dof stays
+    # near 1 (0.06 px noise over 1000 points), only the joint-minus-outline-alone residual shows the model error
+    s, _ = study.s1_image_sample(1, 9)
+    raw = locate("ml", s.obs, s.lum_map)
+    assert raw.details["chi2_per_dof"] < 1.5 and raw.details["covariance_scale"] > 3
+    e = raw.t_c_w - s.t_c_w
+    assert e @ np.linalg.solve(raw.covariance[3:, 3:], e) < 11.34  # inside its 99 % ellipsoid (chi2, 3 dof)

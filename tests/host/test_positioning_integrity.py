@@ -181,6 +181,38 @@ def test_study_integrity_writes_json_and_png(tmp_path, capsys):
     d = json.loads((out / "integrity.json").read_text())
     assert d["results"]["s1:shift=0cm:ml"]["samples"] == study.HONEST_FACTOR
     assert "dense:shift=30cm:ml" in d["results"] and "s1:shift=30cm:vpa" in d["results"]
+    img = d["results"]["s1-image:shift=0cm:ml"]  # one rendered pose, decoded, checked at every shift
+    assert img["samples"] == 1 and img["right_decodes"] + img["decode_fault_share"] == 1
+    assert set(d["targets"]["met"]) >= {"s1_image_honest_flagged_le_0.2pct", "s1_image_pl_exceeded_le_0.1pct"}
     assert set(d["targets"]["met"]) >= {"honest_flagged_le_0.2pct", "pl_exceeded_le_0.1pct"}
     assert (out / "integrity.png").stat().st_size > 1000
     assert "targets:" in capsys.readouterr().out
+
+
+def test_gopa_ml_lit_side_check_refuses_a_mirror_optimum(monkeypatch):
+    # PnP's own lit-side filter refuses mirrored LEDs before gopa-ml's check is reached (issue 7, item 4:
+    # "gopa-ml has no lit-side check"); here the start is the mirror solution itself, the camera reflected
+    # through the landmark plane, which fits the mirrored LEDs exactly: only gopa-ml's check can refuse it
+    from arclight.positioning import gopa
+
+    obs, R, t, lum_map, _ = s3_sample(1, 0, S3Params(case="3d-azimuth"))
+    lo = obs.luminaires[0]
+    lum = lum_map[lo.id]
+    cols = lum.axes[1]  # the LED columns c0..c2 run along the landmark's v axis
+    flip = (np.eye(3) - 2 * np.outer(lum.normal, lum.normal)) @ (np.eye(3) - 2 * np.outer(cols, cols))
+    mirrored = {re.sub(r"c(\d)", lambda k: f"c{2 - int(k.group(1))}", n): v for n, v in lo.points_px.items()}
+    bad = replace(obs, luminaires=(replace(lo, points_px=mirrored),))
+    monkeypatch.setattr(gopa, "pose_from_points", lambda *a: (flip @ R, lum.centre_m + flip @ (t - lum.centre_m)))
+    fix = locate("gopa-ml", bad, lum_map)
+    assert not fix.ok and "mirror solution" in fix.reason
+    monkeypatch.undo()
+    assert locate("gopa-ml", obs, lum_map).ok
+
+
+def test_detection_bound_no_test_beats_neyman_pearson():
+    rows = [study.detection_bound(i, 1, shifts_cm=(5, 10)) for i in range(4)]
+    for r in rows:
+        assert r[10]["lam"] == pytest.approx(4 * r[5]["lam"], rel=1e-9)  # lam = b^T M b / s^2: quadratic
+        for sh in (5, 10):  # the test told the fault is at least as powerful as the monitor's GLRT
+            assert r[sh]["p_np_0.001"] >= r[sh]["p_glrt"] and r[sh]["p_np_0.002"] >= r[sh]["p_np_0.001"]
+            assert r[sh]["e_loc"] > 0.2 * sh / 100  # the moved entry moves the ML fix

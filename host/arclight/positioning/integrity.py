@@ -211,7 +211,7 @@ def _groups(problem, obs: Observations) -> tuple[list[str], np.ndarray]:  # noqa
     return names, np.concatenate([contour_unit[problem.idx] if len(contour_unit) else problem.idx, point_unit])
 
 
-def _outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> dict:
+def outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> dict:
     """Per outline, the sum of squared Sampson distances (px^2) to its own free conic fit and its dof.
     Outlines whose free fit is not an ellipse, or with few points, are left out: on short arcs the
     algebraic fit is far from the least-squares conic and would inflate the noise."""
@@ -330,7 +330,7 @@ def linearise(
         R, t, _, _ = refine(problem, R, t, MLParams(), max_iter=10)  # the ML optimum in this fix's basin
     r, J = problem.jacobian(R, t)
     names, unit = _groups(problem, obs)
-    alone = _outline_noise(obs, ids, lum_map, params)
+    alone = outline_noise(obs, ids, lum_map, params)
     ss_px, d2 = sum(a for a, _ in alone.values()), sum(d for _, d in alone.values())
     use_f = d2 >= params.min_noise_dof
     d1 = n - 6 - (d2 if use_f else 0)

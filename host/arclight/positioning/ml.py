@@ -653,7 +653,10 @@ def solve(
         return no_fix(NAME, "; ".join(sorted(set(reasons))), tuple(ids))
     R, t, cost, J, rms = best
     cov = None
-    scale = covariance_scale(cost, dof, params.model_check_p)
+    scale = max(
+        covariance_scale(cost, dof, params.model_check_p),
+        outline_scale(obs, lum_map, ids, cost, problem.n_res, params.model_check_p),
+    )
     try:
         info = J.T @ J
         # parameters were (rotvec increment, position): same ordering as the Fix covariance
@@ -678,3 +681,24 @@ def covariance_scale(chi2: float, dof: int, p: float = 1e-3) -> float:
     from scipy.special import chdtri
 
     return float(chi2 / dof) if dof > 0 and chi2 > chdtri(dof, p) else 1.0
+
+
+def outline_scale(
+    obs: Observations, lum_map: LuminaireMap, ids: list[str], cost: float, n_res: int, p: float = 1e-3
+) -> float:
+    """Factor for (J^T J)^-1 from the pose-relevant part of the residual: the joint cost minus every outline
+    fitted alone (a free conic each) per degree of freedom, when an F test against the outlines' own noise
+    says it is significant, else 1. A whole-outline error (rims from images: a mean offset of a few
+    hundredths of a pixel over hundreds of points) hardly moves chi2 / dof but is what moves the pose."""
+    from scipy.special import fdtri
+
+    from arclight.positioning.integrity import IntegrityParams, outline_noise
+
+    alone = outline_noise(obs, ids, lum_map, IntegrityParams())
+    ss, d2 = sum(a for a, _ in alone.values()), sum(d for _, d in alone.values())
+    d1 = n_res - 6 - d2
+    if d2 < IntegrityParams.min_noise_dof or d1 <= 0 or ss <= 0:
+        return 1.0
+    excess = max(cost - ss / obs.pixel_sigma_px**2, 0.0) / d1
+    f = excess / (ss / obs.pixel_sigma_px**2 / d2)
+    return float(excess) if f > fdtri(d1, d2, 1 - p) else 1.0

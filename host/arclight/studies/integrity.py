@@ -315,7 +315,19 @@ def run_image_study(samples: int, seed: int, jobs: int | None, progress: bool) -
 def targets(results: dict) -> dict:
     """The issue's targets, each with the measured value and whether it is met (default `ml`; the time is
     what the monitor adds to an honest fix, as run here: `bench/integrity_bench.py` times it in one process)."""
+    out: dict = {"met": {}}
     ml = {k: v for k, v in results.items() if v["algorithm"] == "ml" and v["scene"] in SCENES}
+    if ml:
+        out = observation_targets(ml)
+    img = [v for v in results.values() if v["scene"] == "s1-image"]
+    if img:
+        out["s1_image"] = image_targets(img)
+        out["met"].update({f"s1_image_{k}": v for k, v in out["s1_image"]["met"].items()})
+    return out
+
+
+def observation_targets(ml: dict) -> dict:
+    """The observation-level targets over the `ml` results of S1 and the dense room."""
     honest = [v for v in ml.values() if v["shift_cm"] == 0]
     big = [v for v in ml.values() if v["shift_cm"] >= 15]
     d30 = [v for v in ml.values() if v["scene"] == "dense" and v["shift_cm"] == 30]
@@ -340,10 +352,6 @@ def targets(results: dict) -> dict:
         "dense_30cm_right_exclusion_ge_95pct": out.get("dense_30cm_excluded_right", 0) >= 0.95,
         "integrity_le_2ms": out["integrity_ms_median_honest"] <= 2.0,
     }
-    img = [v for v in results.values() if v["scene"] == "s1-image"]
-    if img:
-        out["s1_image"] = image_targets(img)
-        out["met"].update({f"s1_image_{k}": v for k, v in out["s1_image"]["met"].items()})
     return out
 
 
