@@ -83,6 +83,7 @@ class Integrity:
     suspect_sigmas: float = float("nan")  # that shift in standard deviations (root of its test statistic)
     sigma_declared_px: float = float("nan")
     sigma_est_px: float = float("nan")  # from the outlines alone (nan: too few points)
+    model_error_px: tuple[float, float] = (0.0, 0.0)  # (whole outline, named point) beside the noise
     covariance_scale: float = 1.0
     hpl_m: float = float("inf")
     vpl_m: float = float("inf")
@@ -117,6 +118,7 @@ class Integrity:
             "suspect_sigmas": num(self.suspect_sigmas),
             "sigma_declared_px": num(self.sigma_declared_px),
             "sigma_est_px": num(self.sigma_est_px),
+            "model_error_px": {"outline": self.model_error_px[0], "point": self.model_error_px[1]},
             "covariance_scale": self.covariance_scale,
             "hpl_m": num(self.hpl_m),
             "vpl_m": num(self.vpl_m),
@@ -137,6 +139,9 @@ class Integrity:
             parts.append(f"test {self.statistic:.2f} vs {self.threshold:.2f} ({self.test}, p_fa {self.p_fa:g})")
         if np.isfinite(self.sigma_est_px):
             parts.append(f"noise {self.sigma_est_px:.2f} px (declared {self.sigma_declared_px:.2f})")
+        if any(self.model_error_px):
+            outline, point = self.model_error_px
+            parts.append(f"model error {outline:.2f} px an outline, {point:.2f} a point")
         if self.ok or self.status == "unchecked":
             pl = [
                 f"{n} {100 * v:.1f} cm" if np.isfinite(v) else f"{n} unbounded"
@@ -358,7 +363,8 @@ def assess(
     from arclight.positioning.ml import covariance_scale
 
     t0 = time.perf_counter()
-    base = dict(sigma_declared_px=obs.pixel_sigma_px, p_fa=params.p_fa, p_ir=params.p_ir)
+    base = dict(sigma_declared_px=obs.pixel_sigma_px, p_fa=params.p_fa, p_ir=params.p_ir,
+                model_error_px=(params.outline_model_error_px, params.point_model_error_px))
     if not fix.ok:
         return Integrity("no fix", fix.reason, **base)
     lin = linearise(fix, obs, lum_map, params)

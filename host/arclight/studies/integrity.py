@@ -20,6 +20,7 @@ SHIFTS_CM = (0, 2, 5, 10, 15, 20, 30, 50, 100)
 DENSE_SHIFTS_CM = (0, 5, 15, 30, 100)  # exclusion scenes: an inconsistent scene's full ML search is slow
 HONEST_FACTOR = 5  # honest scenes (shift 0) get this many times the samples: false alarms are rare
 BAD_FIX_M = 0.05
+NEES_99 = 11.345  # chi-square, 3 dof, 99 %: an honest covariance has 1 % of position errors beyond it
 ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "aoa", "ml")  # the cross-algorithm check (vimu: IMU pose)
 SCENES = ("s1", "dense")
 IMAGE_SHIFTS_CM = (0, 2, 5, 10, 15, 30, 100)  # s1-image: every shift on the same decoded poses
@@ -127,7 +128,8 @@ def evaluate_image(index: int, seed: int, shifts_cm: tuple) -> list[dict]:
     for sh in shifts_cm:
         row = _checked_row(s, s.obs.luminaires[0].id, sh, "ml", IMAGE_PARAMS)
         row.update(index=index, shift_cm=sh, decode_ok=not faults,
-                   raw_e_loc=float(np.linalg.norm(raw.t_c_w - s.t_c_w)) if raw.ok and not sh else None)
+                   raw_e_loc=float(np.linalg.norm(raw.t_c_w - s.t_c_w)) if raw.ok and not sh else None,
+                   raw_nees=_nees(raw, s) if not sh else None)
         rows.append(row)
     return rows
 
@@ -144,8 +146,16 @@ def _checked_row(s, faulty: str, shift_cm: float, algorithm: str, params=None) -
     if fix.ok:
         e = fix.t_c_w - s.t_c_w
         out.update(e_loc=float(np.linalg.norm(e)), e_h=float(np.linalg.norm(e[:2])), e_v=float(abs(e[2])),
-                   hpl=integ.hpl_m, vpl=integ.vpl_m)
+                   hpl=integ.hpl_m, vpl=integ.vpl_m, nees=_nees(fix, s))
     return out
+
+
+def _nees(fix, s) -> float | None:  # noqa: ANN001 - Fix, scenes.Sample
+    """The position error squared in the fix's own covariance (chi-square with 3 dof when it is honest)."""
+    if not fix.ok or fix.covariance is None:
+        return None
+    e = fix.t_c_w - s.t_c_w
+    return float(e @ np.linalg.solve(fix.covariance[3:, 3:], e))
 
 
 def evaluate(index: int, seed: int, scene: str, shift_cm: float, algorithm: str) -> dict:
@@ -255,6 +265,11 @@ def summarise(rows: list[dict]) -> dict:
         if raw:  # honest map: how far off the unchecked fixes were that the monitor flagged, and let through
             out["flagged_unchecked_within_2cm"] = float(sum(1 for f, e in raw if f and e <= 0.02) / n)
             out["unchecked_gt_5cm"] = float(sum(1 for _, e in raw if e > BAD_FIX_M) / n)
+    for key, name in (("nees", "accepted"), ("raw_nees", "unchecked")):  # is the covariance honest?
+        v = np.array([r[key] for r in rows if r.get(key) is not None])
+        if len(v):
+            out[f"nees_median_{name}"] = float(np.median(v))
+            out[f"nees_gt_chi2_99pct_{name}"] = float(np.mean(v > NEES_99))
     after = [r for r in right if "e_loc" in r and r.get("e_loc_without_faulty") is not None]
     if after:
         out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
