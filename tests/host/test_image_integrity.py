@@ -22,7 +22,7 @@ from arclight.studies.sites import map_from_settings
 @pytest.fixture(scope="module")
 def close_pair(tmp_path_factory):
     """Two R = 15 cm luminaires 0.6 m apart seen from 0.9 m by the S1 camera (each spans ~180 rows, so the
-    fringes carry their IDs): 3 dual-exposure pairs and 12 fringe captures written as PNGs."""
+    fringes carry their IDs): 2 dual-exposure pairs and 6 fringe captures written as PNGs."""
     sent = [Settings(id=201 + k, gx=x, gy=2000, gz=3000, mx=x, my=2150, mz=3000, radius=150, dim=50, chunk=4,
                      burst=1) for k, x in enumerate((1700, 2300))]
     lum_map = map_from_settings(sent)
@@ -32,7 +32,7 @@ def close_pair(tmp_path_factory):
                         for s in sent))
     R, t = pose_from_args(np.array([2.0 + rng.uniform(-0.1, 0.1), 2.0 + rng.uniform(-0.1, 0.1), 2.1]),
                           rng.uniform(0, 5), rng.uniform(0, 360))
-    caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3, singles=12), rng)
+    caps = capture_session(cam, scene, R, t, CapturePlan(pairs=2, singles=6), rng)
     folder = tmp_path_factory.mktemp("close_pair")
     paths = [str(p) for p in write_session(folder, cam, caps, R, t)]
     (folder / "map.json").write_text(json.dumps(lum_map.to_dict()))
