@@ -88,3 +88,18 @@ def test_ml_covariance_is_scaled_when_the_outlines_disagree_with_the_map():
     assert raw.details["chi2_per_dof"] < 1.5 and raw.details["covariance_scale"] > 3
     e = raw.t_c_w - s.t_c_w
     assert e @ np.linalg.solve(raw.covariance[3:, 3:], e) < 11.34  # inside its 99 % ellipsoid (chi2, 3 dof)
+
+
+def test_an_observations_file_from_images_takes_the_model_error(close_pair, capsys):
+    obs_file = close_pair["folder"] / "obs.json"
+    obs_file.write_text(json.dumps(close_pair["obs"].to_dict()))  # what `arclight decode --observations-out` writes
+    argv = ["locate", str(obs_file), "--map", str(close_pair["folder"] / "map.json")]
+    assert main(argv) == 1  # a file does not say it came from images: no model error, the honest fix refused
+    assert "no fix: integrity:" in capsys.readouterr().out
+    assert main([*argv, "--model-error", "image"]) == 0
+    assert main([*argv, "--model-error", "0.05,0.15"]) == 0
+    assert "integrity ok" in capsys.readouterr().out
+    for bad in ("abc", "0.1", "-1,0", "nan,0"):
+        assert main([*argv, f"--model-error={bad}"]) == 2
+        err = capsys.readouterr().err
+        assert "--model-error" in err and "OUTLINE,POINT" in err and "Traceback" not in err

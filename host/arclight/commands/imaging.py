@@ -108,9 +108,9 @@ def decode_images(args: argparse.Namespace) -> int:
 
 def locate_images(args: argparse.Namespace) -> int:
     """`arclight locate IMAGE... --map MAP`: the pose from images in one command."""
-    from arclight.commands.locate import locate_and_print
-    from arclight.positioning.integrity import IMAGE_PARAMS  # the rims' model error beside their noise
+    from arclight.commands.locate import integrity_params, locate_and_print
 
+    integrity_params(args, images=True)  # a bad --model-error before the receiver's work
     rx, obs, report, lum_map = receive(args, args.files)
     if not args.json:
         for line in _report_lines(report):
@@ -118,7 +118,7 @@ def locate_images(args: argparse.Namespace) -> int:
     if not obs.luminaires:
         print("no fix: no luminaire identified in the images (see above)")
         return 1
-    return locate_and_print(args, obs, lum_map, IMAGE_PARAMS)
+    return locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
 
 
 def overlay(image: np.ndarray, obs, report: list[dict], path: Path) -> None:  # noqa: ANN001

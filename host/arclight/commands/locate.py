@@ -27,6 +27,10 @@ def register(parser: argparse.ArgumentParser) -> None:
         help="; ".join(f"{k}: {v[2]}" for k, v in ALGORITHMS.items()),
     )
     parser.add_argument("--json", action="store_true", help="print the fix as JSON")
+    parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
+                        help="the integrity monitor's model error beside the noise, px of a whole outline and of a "
+                        "named point, or 'image' (the image receiver's; the default for images, 0,0 for "
+                        "observations files: give 'image' for one that `arclight decode` wrote)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,12 +59,33 @@ def run(args: argparse.Namespace) -> int:
     return locate_and_print(args, obs, load_map_arg(args.map))
 
 
-def locate_and_print(args: argparse.Namespace, obs, lum_map, params=None) -> int:  # noqa: ANN001
-    """The one path of both inputs (observations, images): the fix with its integrity (params: the
-    monitor's, e.g. the image receiver's model error), printed; the exit status."""
+def integrity_params(args: argparse.Namespace, images: bool):  # noqa: ANN201 - IntegrityParams
+    """The monitor's parameters: --model-error, else the image receiver's for images, none for files."""
+    from dataclasses import replace
+
+    from arclight.cli import CliError
+    from arclight.positioning.integrity import IMAGE_PARAMS, IntegrityParams
+
+    text = getattr(args, "model_error", None)
+    if text is None:
+        return IMAGE_PARAMS if images else IntegrityParams()
+    if text.strip().lower() == "image":
+        return IMAGE_PARAMS
+    try:
+        outline, point = (float(x) for x in text.split(","))
+    except ValueError:
+        outline = point = float("nan")
+    if not (np.isfinite(outline) and np.isfinite(point) and outline >= 0 and point >= 0):
+        raise CliError(f"--model-error {text!r}: give OUTLINE,POINT in px (e.g. 0.05,0.15), both >= 0, or 'image'")
+    return replace(IntegrityParams(), outline_model_error_px=outline, point_model_error_px=point)
+
+
+def locate_and_print(args: argparse.Namespace, obs, lum_map, images: bool = False) -> int:  # noqa: ANN001
+    """The one path of both inputs (observations, images): the fix with its integrity (the monitor's
+    model error: `integrity_params`), printed; the exit status."""
     from arclight.positioning import locate_checked
 
-    fix = locate_checked(args.algorithm, obs, lum_map, params)
+    fix = locate_checked(args.algorithm, obs, lum_map, integrity_params(args, images))
     print_fix(args, fix, obs, lum_map)
     return 0 if fix.ok else 1
 

@@ -23,7 +23,7 @@ BAD_FIX_M = 0.05
 NEES_99 = 11.345  # chi-square, 3 dof, 99 %: an honest covariance has 1 % of position errors beyond it
 ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "aoa", "ml")  # the cross-algorithm check (vimu: IMU pose)
 SCENES = ("s1", "dense")
-IMAGE_SHIFTS_CM = (0, 2, 5, 10, 15, 30, 100)  # s1-image: every shift on the same decoded poses
+IMAGE_SHIFTS_CM = (0, 5, 15, 30, 100)  # s1-image: every shift on the same decoded poses
 
 
 def dense_map(radius_m: float = 0.15) -> LuminaireMap:
