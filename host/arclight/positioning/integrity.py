@@ -6,7 +6,9 @@ measurement model (`ml.Problem`: Sampson distances of the outlines, reprojection
 centroids, whitened by the declared pixel sigma) and asks three questions:
 
 1. Noise: each outline fitted alone with a free conic (no map) shows the noise the contours really have;
-   with enough points that estimate (sigma_est) replaces the declared `pixel_sigma_px`.
+   with enough points that estimate (sigma_est) replaces the declared `pixel_sigma_px`. Beside it, a model
+   error (IntegrityParams; IMAGE_PARAMS for the image receiver's rims): a whole outline's error, which does
+   not average down with its points, and each named point's; every test below weighs the rows by it.
 2. Consistency: the likelihood ratio between the joint fit and every luminaire fitted alone (map-free),
    an F test at the chosen false-alarm probability (a chi-square test with the declared sigma when the
    outlines are too short to estimate the noise); and, per luminaire, the generalised likelihood ratio of

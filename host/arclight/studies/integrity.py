@@ -248,9 +248,10 @@ def summarise(rows: list[dict]) -> dict:
         out.update(
             median_accepted_cm=float(np.median(e)),
             p95_accepted_cm=float(np.percentile(e, 95)),
-            hpl_median_cm=float(np.median([r["hpl"] for r in acc]) * 100),
-            vpl_median_cm=float(np.median([r["vpl"] for r in acc]) * 100),
-            hpl_p95_cm=float(np.percentile([r["hpl"] for r in acc], 95) * 100),
+            # unbounded levels (inf) are order statistics too: no interpolation between them; None in JSON
+            hpl_median_cm=_finite(100 * np.percentile([r["hpl"] for r in acc], 50, method="higher")),
+            vpl_median_cm=_finite(100 * np.percentile([r["vpl"] for r in acc], 50, method="higher")),
+            hpl_p95_cm=_finite(100 * np.percentile([r["hpl"] for r in acc], 95, method="higher")),
         )
     if "decode_ok" in rows[0]:  # image scenes: were the receiver's rims and points right?
         flagged = [r["status"] in ("refused", "excluded") for r in rows]
@@ -275,6 +276,11 @@ def summarise(rows: list[dict]) -> dict:
         out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
         out["median_without_faulty_cm"] = float(np.median([r["e_loc_without_faulty"] for r in after]) * 100)
     return out
+
+
+def _finite(x: float) -> float | None:
+    """x as a float, None when it is not finite (an unbounded protection level)."""
+    return float(x) if np.isfinite(x) else None
 
 
 def run_study(
@@ -417,7 +423,11 @@ def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
             label=f"{scene}: median error accepted (m)",
         )
         axes[1].plot(
-            xs, [v.get("hpl_median_cm", np.nan) / 100 for v in rows], ls, marker="^", label=f"{scene}: median HPL (m)"
+            xs,
+            [(v.get("hpl_median_cm") or np.inf) / 100 for v in rows],  # None: unbounded
+            ls,
+            marker="^",
+            label=f"{scene}: median HPL (m)",
         )
     axes[0].set_ylabel("share of fixes")
     axes[1].set_ylabel("share of accepted fixes (floor 1e-5) / metres")
