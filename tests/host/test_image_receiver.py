@@ -138,3 +138,12 @@ def test_occluded_luminaire_keeps_its_true_rim():
     rim = cam.intrinsics.project(lum_map["205"].rim(np.linspace(0, 2 * np.pi, 720)), R, t)
     d = np.min(np.linalg.norm(contour[:, None, :] - rim[None], axis=2), axis=1)
     assert len(contour) > 40 and np.percentile(d, 95) < 1.0  # the occluder's straight edge is not taken as rim
+
+
+def test_g_prime_away_from_the_rims_centre_is_not_a_centre():
+    from arclight.geometry.conics import Ellipse, ellipse_to_conic
+    from arclight.receiver.image.pipeline import _near_centre
+
+    rim = ellipse_to_conic(Ellipse(100.0, 80.0, 60.0, 40.0, 0.3))
+    assert _near_centre(np.array([103.0, 82.0]), rim)  # perspective moves G' by a few px at most
+    assert not _near_centre(np.array([100.0, 130.0]), rim)  # lines of misread strips meeting elsewhere

@@ -15,7 +15,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from arclight.camera.model import CameraModel, Shutter
-from arclight.geometry.conics import ConicFitError, fit_conic, fit_conic_robust, sampson_distance
+from arclight.geometry.conics import (
+    ConicFitError,
+    conic_to_ellipse,
+    fit_conic,
+    fit_conic_robust,
+    sampson_distance,
+)
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
@@ -224,12 +230,16 @@ class ImageReceiver:
             entry["rim_rms_px"] = sigma
             points: dict[str, np.ndarray] = {}
             if len(contour) >= 5:
+                conic = conic if conic is not None else fit_conic(contour)
                 g = tr.patterns.centre()
+                if g is not None and not _near_centre(g, conic):
+                    entry["dropped"] = "G' (the strips' lines meet away from the rim's centre)"
+                    g = None
                 if g is not None:
                     points["G"] = g
                     n = tr.patterns.north()
                     if n is not None:
-                        m = line_meets_conic(n, conic if conic is not None else fit_conic(contour))
+                        m = line_meets_conic(n, conic)
                         if m is not None:
                             points["M"] = m
             entry["points"] = sorted(points)
@@ -304,6 +314,18 @@ def _crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> Regi
         bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
     local = replace(region, box=(0, 0, x1 - x0, y1 - y0), background_dn=bg, noise_dn=noise)
     return RegionCrop(pix, local, x0, y0, cap.camera, sat)
+
+
+G_MAX_OFFSET = 0.25  # G' lies this close to the rim ellipse's centre (in minor semi-axes): perspective moves it less
+
+
+def _near_centre(g: np.ndarray, conic: np.ndarray) -> bool:
+    """Whether G' is where a disc's projected centre can be: near the centre of its rim's ellipse."""
+    try:
+        el = conic_to_ellipse(conic)
+    except ConicFitError:
+        return False
+    return bool(np.hypot(g[0] - el.x0, g[1] - el.y0) < G_MAX_OFFSET * el.b)
 
 
 def _conic_centre(conic: np.ndarray) -> np.ndarray:
