@@ -101,25 +101,19 @@ def bench_s2(fixes_per_point: int, workers: int) -> dict:
 
 
 def s1_image_sample(i: int) -> dict:
-    """One S1 pose rendered at 640 x 480 (firmware light, 10 us rows): 3 pairs + 9 fringe captures."""
-    from arclight.loopback import site
+    """One S1 pose rendered at 640 x 480 and decoded (`studies.integrity.s1_image_sample`: firmware light, 10 us
+    rows, 3 pairs + 9 fringe captures); IDs from the fringes where they carry one, else the true luminaire's."""
+    from arclight.studies.integrity import s1_image_sample as render_and_decode
     from arclight.studies.scenes import s1_sample
 
-    sample = s1_sample(11, i)
-    cam = preset("s1")
-    rng = np.random.default_rng([1, i])
-    sent = site()
-    lum_map = map_from_settings(sent)
-    scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
-                        for s in sent))
-    caps = capture_session(cam, scene, sample.R_c_w, sample.t_c_w, CapturePlan(pairs=3, singles=9), rng)
-    rx = receive(cam, caps)
-    obs, _ = rx.observations()
-    fix = locate("ml", obs, lum_map)
-    fix_obs = locate("ml", sample.obs, sample.lum_map)
-    return {"ok": bool(fix.ok), "reason": fix.reason, "identified": len(obs.luminaires),
-            "error_cm": float(np.linalg.norm(fix.t_c_w - sample.t_c_w) * 100) if fix.ok else None,
-            "obs_level_error_cm": float(np.linalg.norm(fix_obs.t_c_w - sample.t_c_w) * 100) if fix_obs.ok else None}
+    truth = s1_sample(11, i)
+    sample, faults, from_fringes = render_and_decode(11, i)
+    fix = locate("ml", sample.obs, sample.lum_map)
+    fix_obs = locate("ml", truth.obs, truth.lum_map)
+    return {"ok": bool(fix.ok), "reason": fix.reason, "identified": len(sample.obs.luminaires),
+            "ids_from_fringes": from_fringes, "decode_faults": len(faults),
+            "error_cm": float(np.linalg.norm(fix.t_c_w - truth.t_c_w) * 100) if fix.ok else None,
+            "obs_level_error_cm": float(np.linalg.norm(fix_obs.t_c_w - truth.t_c_w) * 100) if fix_obs.ok else None}
 
 
 def bench_s1(samples: int, workers: int) -> dict:
@@ -127,6 +121,11 @@ def bench_s1(samples: int, workers: int) -> dict:
         rows = list(tqdm(pool.imap(s1_image_sample, range(samples)), total=samples, desc="S1 images"))
     img = _summary([r["error_cm"] for r in rows if r["ok"]], sum(not r["ok"] for r in rows))
     img["reasons"] = sorted({r["reason"] for r in rows if not r["ok"]})
+    img["luminaires_identified"] = int(sum(r["identified"] for r in rows))
+    img["ids_from_fringes"] = int(sum(r["ids_from_fringes"] for r in rows))
+    img["poses_with_decode_faults"] = int(sum(r["decode_faults"] > 0 for r in rows))
+    img["note"] = ("S1's luminaires span 50-100 rows at 640 x 480 (a beacon needs 112): where the fringes carry no "
+                   "ID the track takes the true luminaire's (studies.integrity.s1_image_sample); geometry only")
     both = [r for r in rows if r["ok"] and r["obs_level_error_cm"] is not None]
     return {"samples": samples, "image": img,
             "observation_level_same_poses": _summary([r["obs_level_error_cm"] for r in rows

@@ -131,7 +131,9 @@ def _image_rows() -> list[tuple[str, str, str]]:
     if "s1_image" in res:
         s1 = res["s1_image"]
         img, obs = s1["image"], s1["observation_level_same_poses"]
-        got = (f"ML p90 {img['p90_cm']:.2f} cm over {img['fixes']} fixes, {100 * img['failure_share']:.0f} % no fix"
+        got = (f"ML p90 {img['p90_cm']:.2f} cm over {img['fixes']} fixes, {100 * img['failure_share']:.0f} % no fix "
+               f"(IDs: {img.get('ids_from_fringes', 0)} of {img.get('luminaires_identified', 0)} from the fringes, "
+               "the rest given: S1's luminaires span 50–100 rows, a beacon needs 112)"
                if img["fixes"] else f"no fix in {s1['samples']} samples ({'; '.join(img.get('reasons', []))})")
         rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light)",
                      f"{got}; observation level on the same poses: p90 {obs['p90_cm']:.2f} cm",

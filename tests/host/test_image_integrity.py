@@ -67,7 +67,7 @@ def test_an_outline_weighs_by_its_whole_outline_error():
     from arclight.positioning.integrity import _model_weights
     from arclight.positioning.ml import Problem
 
-    s, faults = study.s1_image_sample(1, 9)  # S1 rendered and decoded: two whole outlines with G' and M'
+    s, faults, _ = study.s1_image_sample(1, 9)  # S1 rendered and decoded: two whole outlines with G' and M'
     assert not faults
     problem = Problem(s.obs, s.lum_map, [lo.id for lo in s.obs.luminaires])
     w = _model_weights(problem, 1.0, IMAGE_PARAMS)
@@ -83,7 +83,7 @@ def test_an_outline_weighs_by_its_whole_outline_error():
 def test_ml_covariance_is_scaled_when_the_outlines_disagree_with_the_map():
     # issue 7: "the ML covariance claimed 0.3 cm where the error was 2.6 cm"; on image rims chi2 / dof stays
     # near 1 (0.06 px noise over 1000 points), only the joint-minus-outline-alone residual shows the model error
-    s, _ = study.s1_image_sample(1, 9)
+    s, _, _ = study.s1_image_sample(1, 9)
     raw = locate("ml", s.obs, s.lum_map)
     assert raw.details["chi2_per_dof"] < 1.5 and raw.details["covariance_scale"] > 3
     e = raw.t_c_w - s.t_c_w

@@ -59,7 +59,8 @@ def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
     captures) and decoded by the image receiver: rims, G' and M' from the images. Where the fringes carry no
     ID (S1's luminaires span 60-100 rows at 640 x 480, one beacon needs 112) the track takes the ID of the
     true luminaire under it (within max_id_px): this study checks geometry against the map, not IDs.
-    Returns the sample and, per luminaire whose decoded geometry is off (`decode_faults`), why."""
+    Returns the sample, per luminaire whose decoded geometry is off (`decode_faults`) why, and how many
+    tracks had their ID from the fringes."""
     from arclight.camera import preset
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.session import CapturePlan, capture_session, receive
@@ -77,13 +78,14 @@ def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
     caps = capture_session(cam, scene, pose.R_c_w, pose.t_c_w, CapturePlan(pairs=3, singles=9), rng)
     rx = receive(cam, caps)
     truth = {str(d["id"]): d for d in caps[0].truth if d["in_view"]}
+    from_fringes = sum(tr.beacon_id is not None for tr in rx.tracks)
     for tr in rx.tracks:
         if tr.beacon_id is None and truth:
             d = min(truth.values(), key=lambda d: float(np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px)))
             if np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px) < max_id_px:
                 tr.fringe.ids[int(d["id"])] = 1  # the ID oracle (see above)
     obs, _ = rx.observations()
-    return replace(pose, obs=obs, lum_map=lum_map), decode_faults(obs, truth)
+    return replace(pose, obs=obs, lum_map=lum_map), decode_faults(obs, truth), from_fringes
 
 
 POINT_TOL_PX = 0.5  # a decoded G', M' or centroid farther than this from the truth is a receiver fault
@@ -119,7 +121,7 @@ def evaluate_image(index: int, seed: int, shifts_cm: tuple) -> list[dict]:
     entry moved): rows as `evaluate` gives, plus whether the decoded geometry was right."""
     from arclight.positioning.integrity import IMAGE_PARAMS
 
-    s, faults = s1_image_sample(seed, index)
+    s, faults, _ = s1_image_sample(seed, index)
     rows = []
     if len(s.obs.luminaires) < 2:
         return [{"index": index, "shift_cm": sh, "status": "not decoded", "ok": False, "excluded": [],
