@@ -147,3 +147,12 @@ def test_g_prime_away_from_the_rims_centre_is_not_a_centre():
     rim = ellipse_to_conic(Ellipse(100.0, 80.0, 60.0, 40.0, 0.3))
     assert _near_centre(np.array([103.0, 82.0]), rim)  # perspective moves G' by a few px at most
     assert not _near_centre(np.array([100.0, 130.0]), rim)  # lines of misread strips meeting elsewhere
+
+
+def test_rims_seen_nearly_edge_on_are_not_used():
+    from arclight.geometry.conics import Ellipse, ellipse_to_conic
+    from arclight.receiver.image.pipeline import MIN_MINOR_SEMI_AXIS_PX, _minor_semi_axis
+
+    thin = ellipse_to_conic(Ellipse(100.0, 80.0, 30.0, 7.5, 0.0))  # rendered S1: 15 rows, rim 1.7 px off
+    assert _minor_semi_axis(thin) < MIN_MINOR_SEMI_AXIS_PX <= _minor_semi_axis(ellipse_to_conic(
+        Ellipse(100.0, 80.0, 30.0, 12.0, 0.0)))

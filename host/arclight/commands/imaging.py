@@ -71,6 +71,9 @@ def _report_lines(report: list[dict]) -> list[str]:
         if e["id"] is None:
             lines.append(f"luminaire {where}: no ID: {e['why']}")
             continue
+        if e.get("why_not_used"):
+            lines.append(f"luminaire {e['id']} {where}: not used: {e['why_not_used']}")
+            continue
         got = ", ".join(e.get("points", [])) or "no G'/M'"
         rec = "record complete" if e["record"] else "record incomplete"
         freq = f", {e['freq_hz']:.1f} Hz" if e.get("id_from") == "frequency" else ""

@@ -231,6 +231,11 @@ class ImageReceiver:
             points: dict[str, np.ndarray] = {}
             if len(contour) >= 5:
                 conic = conic if conic is not None else fit_conic(contour)
+                thin = _minor_semi_axis(conic)
+                if thin < MIN_MINOR_SEMI_AXIS_PX:
+                    entry["why_not_used"] = (f"seen nearly edge-on: its rim is {2 * thin:.0f} px across, too thin for "
+                                             "an outline without bias (blur and glow move it by a pixel)")
+                    continue
                 g = tr.patterns.centre()
                 if g is not None and not _near_centre(g, conic):
                     entry["dropped"] = "G' (the strips' lines meet away from the rim's centre)"
@@ -317,6 +322,16 @@ def _crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> Regi
 
 
 G_MAX_OFFSET = 0.25  # G' lies this close to the rim ellipse's centre (in minor semi-axes): perspective moves it less
+
+
+MIN_MINOR_SEMI_AXIS_PX = 10.0  # thinner rim ellipses (rendered S1: 14-18 rows) are biased by up to 1.8 px
+
+
+def _minor_semi_axis(conic: np.ndarray) -> float:
+    try:
+        return conic_to_ellipse(conic).b
+    except ConicFitError:
+        return 0.0
 
 
 def _near_centre(g: np.ndarray, conic: np.ndarray) -> bool:
