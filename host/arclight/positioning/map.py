@@ -107,13 +107,17 @@ class LuminaireMap:
     def __contains__(self, key: object) -> bool:
         return _key(key) in self.luminaires
 
+    def frequency_matches(self, freq_hz: float, rel_tol: float = 0.01) -> list[Luminaire]:
+        """The frequency-beacon lamps whose `freq_hz` is within rel_tol of a measured frequency, nearest first."""
+        lamps = [lum for lum in self.luminaires.values()
+                 if lum.freq_hz is not None and abs(lum.freq_hz - freq_hz) <= rel_tol * lum.freq_hz]
+        return sorted(lamps, key=lambda lum: abs(lum.freq_hz - freq_hz))
+
     def by_frequency(self, freq_hz: float, rel_tol: float = 0.01) -> Luminaire | None:
-        """The frequency-beacon lamp whose `freq_hz` is nearest to a measured frequency, if within rel_tol."""
-        lamps = [lum for lum in self.luminaires.values() if lum.freq_hz is not None]
-        if not lamps:
-            return None
-        best = min(lamps, key=lambda lum: abs(lum.freq_hz - freq_hz))
-        return best if abs(best.freq_hz - freq_hz) <= rel_tol * best.freq_hz else None
+        """The one frequency-beacon lamp within rel_tol of a measured frequency; None when there is none, or
+        when the frequency lies between two lamps' that both match (the nearer one would be a guess)."""
+        lamps = self.frequency_matches(freq_hz, rel_tol)
+        return lamps[0] if len(lamps) == 1 else None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (`arclight.map/1`)."""

@@ -181,9 +181,12 @@ class ImageReceiver:
         if tr.finished:
             return
         tr.finished = True
-        for crop, full, level, cam in tr.fringe_crops:
+        for crop, full, _level, cam in tr.fringe_crops:
             if tr.beacon_id is None and tr.record is None:
-                f = estimate_frequency(level, cam.shutter.row_time_s)
+                chord = np.zeros(len(full))  # the lamp's pixels per crop row: its rim's rows are left out
+                y0, y1 = crop.region.box[1], crop.region.box[3]
+                chord[y0:y1] = crop.region.mask.sum(1)
+                f = estimate_frequency(full, cam.shutter.row_time_s, chord_px=chord)
                 if f is not None and f.snr_db > 15:
                     tr.freqs.append(f)
             if not tr.rim_long:
@@ -345,7 +348,10 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
         lamp = lum_map.by_frequency(tr.frequency(), rel_tol=FREQ_MATCH_TOL)
         lid = None if lamp is None else lamp.id
         if lid is None:
-            entry["why"] = f"frequency {tr.frequency():.1f} Hz matches no map luminaire's freq_hz within 3 %"
+            near = [f"{m.id} ({m.freq_hz:g} Hz)" for m in lum_map.frequency_matches(tr.frequency(), FREQ_MATCH_TOL)]
+            entry["why"] = (f"frequency {tr.frequency():.1f} Hz lies between {' and '.join(near)}: names neither"
+                            if near else f"frequency {tr.frequency():.1f} Hz matches no map luminaire's freq_hz "
+                            "within 3 %")
             continue
         entry["id"], entry["id_from"] = lid, "frequency"
         entry.pop("why", None)
