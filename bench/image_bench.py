@@ -172,18 +172,21 @@ def s5_photo(i: int) -> dict:
     fix_ml = locate("ml", obs, lum_map)
     truth = {d["id"]: d for d in r.truth if d["in_view"]}
     right = wrong = 0
-    freq_err = []
-    for e in report:
+    freq = []  # (relative error, its Cramér–Rao bound relative, |error| Hz, lamp diameter px)
+    for e, tr in zip(report, rx.tracks, strict=True):
         if e.get("id_from") != "frequency":
             continue
         near = min(truth.values(), key=lambda d: np.linalg.norm(np.array(d["G_px"]) - e["centroid_px"]), default=None)
         if near is not None and near["id"] == e["id"]:
             right += 1
-            freq_err.append(abs(e["freq_hz"] / freqs[e["id"]] - 1))
+            f_true = freqs[e["id"]]
+            freq.append((abs(e["freq_hz"] / f_true - 1), float(np.median([x.crb_hz for x in tr.freqs])) / f_true,
+                         abs(e["freq_hz"] - f_true), 2 * tr.radius_px))
         else:
             wrong += 1
     return {"in_view": sum(d["whole"] for d in truth.values()), "identified": right, "wrong": wrong,
-            "freq_err_max": max(freq_err, default=None),
+            "freq_err_max": max((f[0] for f in freq), default=None), "freq": freq,
+            "lamps_used": len(fix.luminaires_used), "aoa_details": fix.details,
             "ok": bool(fix.ok), "reason": fix.reason, "decode_s": dt,
             "error_cm": float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None,
             "ml_error_cm": float(np.linalg.norm(fix_ml.t_c_w - t) * 100) if fix_ml.ok else None}
@@ -195,10 +198,23 @@ def bench_s5(photos: int, workers: int) -> dict:
     out = {"aoa": _summary([r["error_cm"] for r in rows if r["ok"]], sum(not r["ok"] for r in rows)),
            "ml_same_observations": _summary([r["ml_error_cm"] for r in rows if r["ml_error_cm"] is not None],
                                             sum(r["ml_error_cm"] is None for r in rows))}
+    three = [r for r in rows if r["reason"].startswith("three lamps") or r["aoa_details"].get("p3p_poses")]
+    out["aoa"]["three_lamp_photos"] = len(three)
+    out["aoa"]["three_lamp"] = _summary([r["error_cm"] for r in three if r["ok"]], sum(not r["ok"] for r in three))
+    out["aoa"]["three_lamp"]["decided_by_outlines"] = sum(r["aoa_details"].get("consistent", 0) == 1 and
+                                                          r["aoa_details"].get("p3p_poses", 0) > 1 for r in three)
+    freq = [f for r in rows for f in r["freq"]]
+    worst = max(freq, key=lambda f: f[0])
     out.update({"photos": photos, "lamps_in_view": int(sum(r["in_view"] for r in rows)),
                 "lamps_identified": int(sum(r["identified"] for r in rows)),
                 "wrong_ids": int(sum(r["wrong"] for r in rows)),
-                "freq_error_max_pct": round(100 * max((r["freq_err_max"] or 0) for r in rows), 4),
+                "freq_error_max_pct": round(100 * worst[0], 4),
+                "freq_error_p99_pct": round(100 * float(np.percentile([f[0] for f in freq], 99)), 4),
+                "freq_error_max_hz": round(max(f[2] for f in freq), 2),
+                "freq_worst_lamp": {"error_pct": round(100 * worst[0], 4), "crb_pct": round(100 * worst[1], 4),
+                                    "diameter_px": round(worst[3])},
+                "freq_error_over_crb_p90": round(float(np.percentile([f[0] / f[1] for f in freq], 90)), 2),
+                "smallest_lamp_identified_px": round(min(f[3] for f in freq)),
                 "decode_ms_per_photo_incl_jpeg_read": round(1e3 * float(np.mean([r["decode_s"] for r in rows])), 1),
                 "reasons": sorted({r["reason"] for r in rows if not r["ok"]})})
     return out

@@ -94,26 +94,26 @@ def p3p_poses(K: np.ndarray, world: np.ndarray, pix: np.ndarray) -> list[tuple[n
     s12, s13 = np.sqrt(max(1 - c12**2, 1e-15)), np.sqrt(max(1 - c13**2, 1e-15))
     d1_max = min(d12 / s12, d13 / s13)
 
-    def distances(theta: float, s2: int, s3: int) -> np.ndarray:
+    def distances(theta: np.ndarray | float, s2: int, s3: int) -> np.ndarray:
         d1 = d1_max * np.sin(theta)
-        return np.array([d1, d1 * c12 + s2 * np.sqrt(max(d12**2 - (d1 * s12) ** 2, 0.0)),
-                         d1 * c13 + s3 * np.sqrt(max(d13**2 - (d1 * s13) ** 2, 0.0))])
+        return np.array([d1, d1 * c12 + s2 * np.sqrt(np.maximum(d12**2 - (d1 * s12) ** 2, 0.0)),
+                         d1 * c13 + s3 * np.sqrt(np.maximum(d13**2 - (d1 * s13) ** 2, 0.0))])
 
-    def misfit(theta: float, s2: int, s3: int) -> float:
+    def misfit(theta: np.ndarray | float, s2: int, s3: int) -> np.ndarray:
         _, a, e = distances(theta, s2, s3)
-        return float(a**2 + e**2 - 2 * a * e * c23 - d23**2)
+        return a**2 + e**2 - 2 * a * e * c23 - d23**2
 
     grid = np.linspace(0.0, np.pi / 2, P3P_GRID + 1)[1:]
     out = []
     for s2 in (1, -1):
         for s3 in (1, -1):
-            f = np.array([misfit(th, s2, s3) for th in grid])
-            roots = [brentq(misfit, grid[k], grid[k + 1], args=(s2, s3), xtol=1e-14)
+            f = misfit(grid, s2, s3)
+            roots = [brentq(lambda th, s2=s2, s3=s3: float(misfit(th, s2, s3)), grid[k], grid[k + 1], xtol=1e-14)
                      for k in np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)]
             g = np.abs(f)
             for k in np.flatnonzero((g[1:-1] < g[:-2]) & (g[1:-1] < g[2:])) + 1:
                 if np.sign(f[k - 1]) == np.sign(f[k]) == np.sign(f[k + 1]) and g[k] < P3P_NEAR_ROOT * d23**2:
-                    roots.append(minimize_scalar(lambda th, s2=s2, s3=s3: abs(misfit(th, s2, s3)),
+                    roots.append(minimize_scalar(lambda th, s2=s2, s3=s3: abs(float(misfit(th, s2, s3))),
                                                  bounds=(grid[k - 1], grid[k + 1]), method="bounded").x)
             for th in roots:
                 d = distances(th, s2, s3)
