@@ -117,7 +117,8 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append(("S5 frequency-beacon JPEG photos", f"{s5['lamps_identified']} lamps identified in "
                      f"{s5['photos']} photos, {s5['wrong_ids']} wrong, frequency error max "
                      f"{s5['freq_error_max_pct']:.2f} %; position p50 AoA {s5['aoa']['p50_cm']:.2f} cm / p90 "
-                     f"{s5['aoa']['p90_cm']:.0f} cm (3-lamp ambiguity), ML p90 "
+                     f"{s5['aoa']['p90_cm']:.2f} cm / max {s5['aoa']['max_cm']:.1f} cm "
+                     f"({s5['aoa']['failures']} refused), ML p90 "
                      f"{s5['ml_same_observations']['p90_cm']:.2f} cm", "image.json `s5`"))
     if "timing_one_core" in res:
         tm = res["timing_one_core"]

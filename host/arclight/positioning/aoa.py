@@ -246,9 +246,9 @@ def three_lamp_pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray,
         raise NoFixError(f"three lamps: {seen}, none is consistent with the lit side, tilt prior and outlines")
     if len(kept) > 1 and not (outlined and kept[0][2] < OUTLINE_RATIO * kept[1][2]):
         heights = ", ".join(f"{t[2]:.2f}" for _, t, _ in kept)
-        tells = "their outlines" if outlined else "without outlines nothing"
+        tells = "their outlines fit them alike" if outlined else "point lamps have no outline to tell them apart"
         raise NoFixError(f"three lamps: {seen}; {len(kept)} remain consistent (camera at z = {heights} m) and "
-                         f"{tells} can tell them apart: a fourth lamp or a tilt prior (accelerometer) is needed")
+                         f"{tells}: a fourth lamp or a tilt prior (accelerometer) is needed")
     R, t, _ = kept[0]
     sigma = centre_position_sigma_m(K, world, pix, R, t, obs.pixel_sigma_px)
     details["position_sigma_m"] = round(sigma, 4)
