@@ -129,3 +129,18 @@ def test_a_frequency_between_two_map_entries_names_neither():
     assert m.by_frequency(8510.0, 0.03).id == "A" and m.by_frequency(8990.0, 0.03).id == "B"
     assert m.by_frequency(8745.0, 0.03) is None  # within 3 % of both: the nearer one would be a guess
     assert [x.id for x in m.frequency_matches(8745.0, 0.03)] == ["A", "B"]
+
+
+def test_four_lamps_drop_the_one_whose_centre_disagrees():
+    # a fourth lamp cut by the image edge: half its rim seen, its centre 20 px off; the four centres' least
+    # squares would move the camera by cm, and their rms (px) shows it; the lamp is dropped, the rest decide
+    obs, lum_map, R, t = _three_lamp_observations(outlines=True)
+    cam = obs.camera
+    g = s5_map()["F4"]
+    half = cam.project(g.rim(np.linspace(0, np.pi, 24)), R, t)
+    c = cam.project(g.centre_m[None], R, t)[0] + [20.0, 0.0]
+    obs = replace(obs, luminaires=obs.luminaires + (LuminaireObservation("F4", half, {}, centroid_px=c),))
+    lum_map = LuminaireMap({**lum_map.luminaires, "F4": g})
+    fix = locate("aoa", obs, lum_map)
+    assert fix.ok, fix.reason
+    assert fix.details["dropped"] == "F4" and np.linalg.norm(fix.t_c_w - t) < 1e-6

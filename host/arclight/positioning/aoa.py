@@ -30,6 +30,7 @@ SAME_POSE_M = 0.05  # P3P poses nearer than this are one answer (near the danger
 TILT_PRIOR_DEG = 10.0  # a pose's up direction within this of the accelerometer's or the IMU's
 OUTLINE_RMS_PX = 4.0  # a pose that reproduces the lamps' outlines: Sampson rms at most this (px) ...
 OUTLINE_RMS_SIGMAS = 5.0  # ... or this many of the observations' pixel sigma, whichever is larger
+CENTRE_RMS_PX = 2.0  # four or more lamps: their centres agree with the pose within this rms (px), or 2 sigma
 OUTLINE_RATIO = 0.5  # of two consistent poses, the outlines pick one only if its rms is under this share of the other's
 
 
@@ -56,25 +57,51 @@ def solve(obs: Observations, lum_map: LuminaireMap) -> Fix:
         return no_fix(
             NAME, f"angle of arrival needs three lamps with a centre (G', a centroid or an outline), got {len(world)}"
         )
-    world = np.array(world)
-    lum = lum_map[ids[0]]
-    if np.linalg.matrix_rank(world[1:] - world[0], tol=1e-6) < 2:
-        return no_fix(NAME, "lamps are collinear: angle of arrival is ambiguous")
-    u, v, n = lum.axes
     try:
-        if len(world) == 3:
-            R, t, details = three_lamp_pose(obs, lum_map, world, np.array(pix), ids)
-        else:
-            details = {}
-            try:
-                R, t = pose_from_points(obs.camera.K, world, np.array(pix), np.stack([u, v, n], 1), lum.centre_m)
-            except NoFixError:  # IPPE fails on some layouts (three of four lamps in a row)
-                R, t = pose_from_widest_triple(obs, lum_map, world, np.array(pix), ids)
+        R, t, details, ids = _pose(obs, lum_map, np.array(world), np.array(pix), ids)
         rms = check_fix(obs, lum_map, R, t, ids, max_rms_px=1e9)
     except NoFixError as exc:
         return no_fix(NAME, str(exc), tuple(ids))
     return Fix(NAME, R, t, None, tuple(ids), rms_px=rms, elapsed_ms=1e3 * (time.perf_counter() - t0),
                details=details)
+
+
+def _pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray, pix: np.ndarray,
+          ids: list[str]) -> tuple[np.ndarray, np.ndarray, dict, list[str]]:
+    """Pose, details and the lamps used. Four or more lamps whose centres disagree (rms over CENTRE_RMS_PX:
+    a lamp cut by the image edge has its centre off) lose one: of the poses without one lamp each, the one
+    whose lamps' outlines (and named points) it reproduces best."""
+    if np.linalg.matrix_rank(world[1:] - world[0], tol=1e-6) < 2:
+        raise NoFixError("lamps are collinear: angle of arrival is ambiguous")
+    if len(world) == 3:
+        return (*three_lamp_pose(obs, lum_map, world, pix, ids), ids)
+    lum = lum_map[ids[0]]
+    u, v, n = lum.axes
+    try:
+        R, t = pose_from_points(obs.camera.K, world, pix, np.stack([u, v, n], 1), lum.centre_m)
+    except NoFixError:  # IPPE fails on some layouts (three of four lamps in a row)
+        R, t = pose_from_widest_triple(obs, lum_map, world, pix, ids)
+    rms = float(np.sqrt(np.mean(_centre_residuals(np.zeros(6), obs.camera.K, world, pix, R, t) ** 2)))
+    limit = max(CENTRE_RMS_PX, 2 * obs.pixel_sigma_px)
+    if rms <= limit:
+        return R, t, {}, ids
+    best = None
+    for k in range(len(ids)):
+        keep = [i for i in range(len(ids)) if i != k]
+        try:
+            Rk, tk, dk, used = _pose(obs, lum_map, world[keep], pix[keep], [ids[i] for i in keep])
+        except NoFixError:
+            continue
+        try:  # the rest's outlines (and named points) judge: the pose from the agreeing lamps fits them best
+            rk = check_fix(obs, lum_map, Rk, tk, used, max_rms_px=1e9)
+        except NoFixError:
+            continue
+        if best is None or rk < best[0]:
+            best = (rk, Rk, tk, {**dk, "dropped": ids[k], "centre_rms_px_all": round(rms, 2)}, used)
+    if best is None:
+        raise NoFixError(f"the {len(ids)} lamps' centres disagree (rms {rms:.1f} px over {limit:.1f}) and leaving out "
+                         "any one lamp does not mend it")
+    return best[1], best[2], best[3], best[4]
 
 
 def p3p_poses(K: np.ndarray, world: np.ndarray, pix: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -191,7 +218,7 @@ def pose_from_widest_triple(obs: Observations, lum_map: LuminaireMap, world: np.
     every lamp's centre; the one on the lit side that fits them best."""
     K = obs.camera.K
     triples = [(i, j, k) for i in range(len(pix)) for j in range(i + 1, len(pix)) for k in range(j + 1, len(pix))]
-    area = [abs(np.cross(pix[j] - pix[i], pix[k] - pix[i])) for i, j, k in triples]
+    area = [abs(np.linalg.det(np.stack([pix[j] - pix[i], pix[k] - pix[i]]))) for i, j, k in triples]
     tri = list(triples[int(np.argmax(area))])
     best = None
     for R0, t0 in p3p_poses(K, world[tri], pix[tri]):
