@@ -311,9 +311,13 @@ def bench_timing() -> dict:
             tr.append(t2 - t1)
             tk.append(time.perf_counter() - t2)
             ts.append(t1 - t0)
+        # the minimum too: on a shared machine it is the closest to the cost on an idle core
         out[name] = {"decode_ms_median_new_luminaires": round(1e3 * float(np.median(tr)), 2),
                      "decode_ms_median_known_luminaires": round(1e3 * float(np.median(tk)), 2),
-                     "render_ms_median": round(1e3 * float(np.median(ts)), 2)}
+                     "decode_ms_min_new_luminaires": round(1e3 * float(np.min(tr)), 2),
+                     "decode_ms_min_known_luminaires": round(1e3 * float(np.min(tk)), 2),
+                     "render_ms_median": round(1e3 * float(np.median(ts)), 2),
+                     "load_average_1min": round(os.getloadavg()[0], 1)}
     # a 33 MP phone JPEG (7680 x 4320) with the S5 lamps
     cam = preset("s5").scaled(7680, 4320)
     rng = np.random.default_rng(1)

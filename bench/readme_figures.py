@@ -122,12 +122,15 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      f"{s5['ml_same_observations']['p90_cm']:.2f} cm", "image.json `s5`"))
     if "timing_one_core" in res:
         tm = res["timing_one_core"]
+        stat = "min" if "decode_ms_min_known_luminaires" in tm["640x480"] else "median"
+        a, b = tm["640x480"], tm["4160x3120"]
         rows.append(("image decode time per capture, one core",
-                     f"640 × 480: {tm['640x480']['decode_ms_median_known_luminaires']:.1f} ms "
-                     f"({tm['640x480']['decode_ms_median_new_luminaires']:.1f} ms with the sequence detector); "
-                     f"4160 × 3120: {tm['4160x3120']['decode_ms_median_known_luminaires']:.0f} ms "
-                     f"({tm['4160x3120']['decode_ms_median_new_luminaires']:.0f}); 33 MP JPEG read + decode "
-                     f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms (machine under load)",
+                     f"640 × 480: {a[f'decode_ms_{stat}_known_luminaires']:.1f} ms "
+                     f"({a[f'decode_ms_{stat}_new_luminaires']:.1f} ms with the sequence detector); "
+                     f"4160 × 3120: {b[f'decode_ms_{stat}_known_luminaires']:.0f} ms "
+                     f"({b[f'decode_ms_{stat}_new_luminaires']:.0f}); {stat} of 10; 33 MP JPEG read + decode "
+                     f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms (machine under load"
+                     + (f" {a['load_average_1min']})" if "load_average_1min" in a else ")"),
                      "image.json `timing_one_core`"))
     if "s1_image" in res:
         s1 = res["s1_image"]
