@@ -413,6 +413,7 @@ def _false_chunk(args: tuple[int, int, int]) -> dict:
     wrong = dict.fromkeys(FALSE_KINDS, 0)
     right = sequence = 0
     lum = None
+    cases: list[dict] = []
     for i in range(n):
         kind = FALSE_KINDS[i % len(FALSE_KINDS)]
         x, lum = _false_signal(kind, int(rng.integers(100, 601)), shutter, rng, lum)
@@ -420,14 +421,15 @@ def _false_chunk(args: tuple[int, int, int]) -> dict:
         sequence += seq
         frames = decode_fringes(x, shutter, sequence=seq).frames
         counts[kind] += 1
-        if kind != "luminaire":
-            wrong[kind] += len(frames)
-        else:
-            bad = _wrong_frames(frames, lum[0])
-            wrong[kind] += bad
-            right += len(frames) - bad
+        bad = len(frames) if kind != "luminaire" else _wrong_frames(frames, lum[0])
+        wrong[kind] += bad
+        right += len(frames) - bad if kind == "luminaire" else 0
+        if bad and len(cases) < 10:  # what was accepted, to trace it
+            cases.append({"kind": kind, "capture": i, "sequence_detector": seq, "sent_id": lum[0].id if lum else None,
+                          "frames": [{"type": int(f.frame_type), "short": bool(f.short), "id": f.luminaire_id,
+                                      "payload": bytes(f.payload).hex()} for f in frames]})
     return {"captures": counts, "wrong_frames_accepted": wrong, "right_frames": right,
-            "with_sequence_detector": sequence}
+            "with_sequence_detector": sequence, "wrong_cases": cases, "seed": seed}
 
 
 def bench_false(n: int, workers: int, seq_every: int = 100) -> dict:
@@ -440,6 +442,7 @@ def bench_false(n: int, workers: int, seq_every: int = 100) -> dict:
             for k, v in r[key].items():
                 out[key][k] = out[key].get(k, 0) + v
     out["captures_total"] = sum(out["captures"].values())
+    out["wrong_cases"] = [{"chunk_seed": r["seed"], **c} for r in rows for c in r["wrong_cases"]]
     out["captures_with_sequence_detector"] = sum(r["with_sequence_detector"] for r in rows)
     out["right_frames_from_other_luminaires"] = sum(r["right_frames"] for r in rows)
     out["note"] = ("region row signals (S2 shutter, 100-600 rows): noise; 100 Hz flicker with a tone; other lamps' "
