@@ -191,8 +191,7 @@ def bench_r15(trials: int, workers: int) -> dict:
             "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),
             "records_whole": int(done.size), "records_not_whole_after": R15_MAX_CAPTURES,
             "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
-            "record_captures_p95": float(np.percentile(rec if None not in rec else
-                                                       [r if r is not None else 99 for r in rec], 95)),
+            "record_captures_p95": float(np.percentile([99 if r is None else r for r in rec], 95)),
             "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
             "note": "demo site settings (chunk 4, burst 1), S2 camera 10 us rows and exposure, dim 50; "
                     "p95 counts a record not whole after 16 captures as 99"}

@@ -140,19 +140,44 @@ def test_occluded_luminaire_keeps_its_true_rim():
     assert len(contour) > 40 and np.percentile(d, 95) < 1.0  # the occluder's straight edge is not taken as rim
 
 
-def test_g_prime_away_from_the_rims_centre_is_not_a_centre():
-    from arclight.geometry.conics import Ellipse, ellipse_to_conic
-    from arclight.receiver.image.pipeline import _near_centre
+def _receiver_with_rims(*ellipses):
+    """An image receiver holding one identified track per rim ellipse (rim points as a long exposure gives)."""
+    from arclight.geometry.conics import ellipse_points
+    from arclight.receiver.image.pipeline import ImageReceiver, Track
 
-    rim = ellipse_to_conic(Ellipse(100.0, 80.0, 60.0, 40.0, 0.3))
-    assert _near_centre(np.array([103.0, 82.0]), rim)  # perspective moves G' by a few px at most
-    assert not _near_centre(np.array([100.0, 130.0]), rim)  # lines of misread strips meeting elsewhere
+    rx = ImageReceiver()
+    rx.camera = preset("s2")
+    for k, el in enumerate(ellipses):
+        tr = Track(np.array([el.x0, el.y0]), el.a)
+        tr.rim_long.append(ellipse_points(el, np.linspace(0, 2 * np.pi, 180, endpoint=False)))
+        tr.fringe.ids[201 + k] = 1
+        tr.short_captures = tr.long_captures = 1
+        rx.tracks.append(tr)
+    return rx
+
+
+def test_g_prime_away_from_the_rims_centre_is_not_a_centre():
+    from types import SimpleNamespace
+
+    from arclight.geometry.conics import Ellipse
+    from arclight.receiver.image.pipeline import _near_centre, _rim_ellipse
+
+    el = Ellipse(100.0, 80.0, 60.0, 40.0, 0.3)
+    assert _near_centre(np.array([103.0, 82.0]), el)  # perspective moves G' by a few px at most
+    assert not _near_centre(np.array([100.0, 130.0]), el)  # lines of misread strips meeting elsewhere
+    for g, kept in ((np.array([103.0, 82.0]), True), (np.array([100.0, 130.0]), False)):
+        rx = _receiver_with_rims(el)
+        rx.tracks[0].patterns = SimpleNamespace(centre=lambda g=g: g, north=lambda: None)  # strips' lines meet at g
+        obs, report = rx.observations()
+        assert ("G" in obs.luminaires[0].points_px) == kept and ("dropped" in report[0]) != kept
+    assert _rim_ellipse(np.array([1.0, 0.0, -1.0, 0.0, 0.0, -1.0])) is None  # a hyperbola is no rim
 
 
 def test_rims_seen_nearly_edge_on_are_not_used():
-    from arclight.geometry.conics import Ellipse, ellipse_to_conic
-    from arclight.receiver.image.pipeline import MIN_MINOR_SEMI_AXIS_PX, _minor_semi_axis
+    from arclight.geometry.conics import Ellipse
 
-    thin = ellipse_to_conic(Ellipse(100.0, 80.0, 30.0, 7.5, 0.0))  # rendered S1: 15 rows, rim 1.7 px off
-    assert _minor_semi_axis(thin) < MIN_MINOR_SEMI_AXIS_PX <= _minor_semi_axis(ellipse_to_conic(
-        Ellipse(100.0, 80.0, 30.0, 12.0, 0.0)))
+    # rendered S1: a 15-row ellipse's rim was 1.7 px off; one 24 px across is used
+    rx = _receiver_with_rims(Ellipse(100.0, 80.0, 30.0, 7.5, 0.0), Ellipse(300.0, 80.0, 30.0, 12.0, 0.0))
+    obs, report = rx.observations()
+    assert [lo.id for lo in obs.luminaires] == ["202"]
+    assert "edge-on" in report[0]["why_not_used"] and "why_not_used" not in report[1]

@@ -196,8 +196,9 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
     H, W = cam.height_px, cam.width_px
     iso = exposure.iso_gain
     bg_e = scene.ambient_e_per_s * exposure.exposure_s
-    cell = cfa_response(sen.bayer) if raw and sen.bayer != "none" else np.ones((2, 2), dtype=np.float32)
-    if sen.vignetting > 0 or raw:
+    mosaic = sen.bayer if raw else "none"
+    cell = cfa_response(mosaic) if mosaic != "none" else np.ones((2, 2), dtype=np.float32)
+    if sen.vignetting > 0 or mosaic != "none":
         e_bg = iso * bg_e * _vignetting(cam, (0, 0, W, H)) * site_tile(cell, 0, 0, H, W)
         dn = rng.standard_normal((H, W), dtype=np.float32)
         dn *= np.float32(sen.gain_dn_per_e) * np.sqrt(e_bg + sen.read_noise_e**2).astype(np.float32)
@@ -219,8 +220,7 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
             if weights is not None:
                 weights[key] = Wt
         _render_box(cam, scene, lum, exposure, box, Wt, dn, rng, cell)
-    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth,
-                    sen.bayer if raw else "none")
+    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth, mosaic)
 
 
 def _quantise(dn: np.ndarray, sen: Sensor) -> np.ndarray:

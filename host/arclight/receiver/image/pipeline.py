@@ -17,7 +17,9 @@ import numpy as np
 from arclight.camera.model import CameraModel, Shutter
 from arclight.geometry.conics import (
     ConicFitError,
+    Ellipse,
     conic_to_ellipse,
+    ellipse_centre,
     fit_conic,
     fit_conic_robust,
     sampson_distance,
@@ -45,6 +47,8 @@ BEACON_CHIPS = 56  # a short beacon with its delimiter (SPEC §2.2)
 MIN_ROWS_PER_CHIP = 1.0  # below one row per chip the sequence detector cannot tell the chips apart
 FREQ_MATCH_TOL = 0.03  # a measured frequency names the map lamp within 3 % (real lamps drift)
 LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, the capture is for geometry
+G_MAX_OFFSET = 0.25  # G' lies this close to the rim ellipse's centre (in minor semi-axes): perspective moves it less
+MIN_MINOR_SEMI_AXIS_PX = 10.0  # thinner rim ellipses (rendered S1: 14-18 rows) are biased by up to 1.8 px
 
 
 @dataclass(frozen=True)
@@ -195,7 +199,7 @@ class ImageReceiver:
             tr.rim_long.append(rim)
         if len(rim) >= 5:
             try:
-                centre = _conic_centre(fit_conic(rim))
+                centre = ellipse_centre(fit_conic(rim))
             except (ConicFitError, np.linalg.LinAlgError):
                 return
             tr.patterns.add(lit_strips(crop.pixels, crop.region, centre, to_ideal=crop.to_ideal))
@@ -234,13 +238,14 @@ class ImageReceiver:
             points: dict[str, np.ndarray] = {}
             if len(contour) >= 5:
                 conic = conic if conic is not None else fit_conic(contour)
-                thin = _minor_semi_axis(conic)
-                if thin < MIN_MINOR_SEMI_AXIS_PX:
+                el = _rim_ellipse(conic)
+                if el is None or el.b < MIN_MINOR_SEMI_AXIS_PX:
+                    thin = 0.0 if el is None else el.b
                     entry["why_not_used"] = (f"seen nearly edge-on: its rim is {2 * thin:.0f} px across, too thin for "
                                              "an outline without bias (blur and glow move it by a pixel)")
                     continue
                 g = tr.patterns.centre()
-                if g is not None and not _near_centre(g, conic):
+                if g is not None and not _near_centre(g, el):
                     entry["dropped"] = "G' (the strips' lines meet away from the rim's centre)"
                     g = None
                 if g is not None:
@@ -324,31 +329,17 @@ def _crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> Regi
     return RegionCrop(pix, local, x0, y0, cap.camera, sat)
 
 
-G_MAX_OFFSET = 0.25  # G' lies this close to the rim ellipse's centre (in minor semi-axes): perspective moves it less
-
-
-MIN_MINOR_SEMI_AXIS_PX = 10.0  # thinner rim ellipses (rendered S1: 14-18 rows) are biased by up to 1.8 px
-
-
-def _minor_semi_axis(conic: np.ndarray) -> float:
+def _rim_ellipse(conic: np.ndarray) -> Ellipse | None:
+    """The rim's ellipse, None when the conic is not one."""
     try:
-        return conic_to_ellipse(conic).b
+        return conic_to_ellipse(conic)
     except ConicFitError:
-        return 0.0
+        return None
 
 
-def _near_centre(g: np.ndarray, conic: np.ndarray) -> bool:
+def _near_centre(g: np.ndarray, el: Ellipse) -> bool:
     """Whether G' is where a disc's projected centre can be: near the centre of its rim's ellipse."""
-    try:
-        el = conic_to_ellipse(conic)
-    except ConicFitError:
-        return False
     return bool(np.hypot(g[0] - el.x0, g[1] - el.y0) < G_MAX_OFFSET * el.b)
-
-
-def _conic_centre(conic: np.ndarray) -> np.ndarray:
-    a, b, c, d, e, _ = conic
-    return np.linalg.solve(np.array([[2 * a, b], [b, 2 * c]]), -np.array([d, e]))
 
 
 def _contour(tr: Track) -> tuple[np.ndarray, float | None, np.ndarray | None]:
@@ -429,6 +420,6 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
 
 def _centre_of(contour: np.ndarray) -> np.ndarray:
     try:
-        return _conic_centre(fit_conic(contour))
+        return ellipse_centre(fit_conic(contour))
     except (ConicFitError, np.linalg.LinAlgError):
         return contour.mean(axis=0)

@@ -93,14 +93,20 @@ def _peak(small: np.ndarray, floor: float, share: float = 1e-4) -> float:
     return float(np.partition(above, above.size - k)[above.size - k])
 
 
+def _blob_area(contour: np.ndarray) -> float:
+    """Pixels enclosed by an external contour: its polygon (through the boundary pixels' centres) plus the half
+    pixel outside it all round."""
+    return cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True)
+
+
 def _blobs(mask: np.ndarray) -> list[tuple[int, int, int, int, int]]:
     """Outer blobs of a binary mask as (x, y, w, h, area): external contours (cheaper than labelling every
-    pixel on a mostly empty frame); the area counts the enclosed pixels."""
+    pixel on a mostly empty frame)."""
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     out = []
     for c in contours:
         x, y, w, h = cv2.boundingRect(c)
-        out.append((x, y, w, h, max(int(round(cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True))), 1)))
+        out.append((x, y, w, h, max(int(round(_blob_area(c))), 1)))
     return out
 
 
@@ -140,7 +146,7 @@ def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: fl
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
-    areas = np.array([cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) for c in contours])
+    areas = np.array([_blob_area(c) for c in contours])
     if areas.max() < params.min_area_px:
         return None
     keep = [c for c, a in zip(contours, areas, strict=True) if a >= 0.05 * areas.max()]
