@@ -2,6 +2,7 @@
 image receiver's model error (positioning.integrity.IMAGE_PARAMS) beside the rims' noise."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -84,10 +85,15 @@ def test_ml_covariance_is_scaled_when_the_outlines_disagree_with_the_map():
     # issue 7: "the ML covariance claimed 0.3 cm where the error was 2.6 cm"; on image rims chi2 / dof stays
     # near 1 (0.06 px noise over 1000 points), only the joint-minus-outline-alone residual shows the model error
     s, _, _ = study.s1_image_sample(1, 9)
-    raw = locate("ml", s.obs, s.lum_map)
-    assert raw.details["chi2_per_dof"] < 1.5 and raw.details["covariance_scale"] > 3
+    raw = locate("ml", s.obs, s.lum_map)  # rendered rims agree with the map: the covariance is left as it is
+    assert raw.details["covariance_scale"] == 1
     e = raw.t_c_w - s.t_c_w
     assert e @ np.linalg.solve(raw.covariance[3:, 3:], e) < 11.34  # inside its 99 % ellipsoid (chi2, 3 dof)
+    lo = s.obs.luminaires[0]  # one rim 0.1 px outward all round (a glow or blur the edge model lacks)
+    r = lo.contour_px - lo.contour_px.mean(0)
+    grown = replace(lo, contour_px=lo.contour_px + 0.1 * r / np.linalg.norm(r, axis=1, keepdims=True))
+    raw = locate("ml", replace(s.obs, luminaires=(grown, *s.obs.luminaires[1:])), s.lum_map)
+    assert raw.details["chi2_per_dof"] < 1.5 and raw.details["covariance_scale"] > 3
 
 
 def test_an_observations_file_from_images_takes_the_model_error(close_pair, capsys):

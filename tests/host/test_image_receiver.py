@@ -176,8 +176,27 @@ def test_g_prime_away_from_the_rims_centre_is_not_a_centre():
 def test_rims_seen_nearly_edge_on_are_not_used():
     from arclight.geometry.conics import Ellipse
 
-    # rendered S1: a 15-row ellipse's rim was 1.7 px off; one 24 px across is used
-    rx = _receiver_with_rims(Ellipse(100.0, 80.0, 30.0, 7.5, 0.0), Ellipse(300.0, 80.0, 30.0, 12.0, 0.0))
+    # rims as thin as 8 px across are used (rendered S1: within 0.04 px of the truth); thinner ones are not
+    rx = _receiver_with_rims(Ellipse(100.0, 80.0, 30.0, 2.5, 0.0), Ellipse(300.0, 80.0, 30.0, 4.0, 0.0))
     obs, report = rx.observations()
     assert [lo.id for lo in obs.luminaires] == ["202"]
     assert "edge-on" in report[0]["why_not_used"] and "why_not_used" not in report[1]
+
+
+def test_a_thin_lamps_region_mask_holds_the_lamp_not_its_box():
+    """The mask is the lamp: closing the fringes' gaps must not fill it out to the box (OpenCV's default border
+    did: a 10 px-tall ellipse's mask reached the box's top and bottom, its median fell to the background's and
+    the rim's half level with it, 0.5 px outward)."""
+    import cv2
+
+    from arclight.receiver.image.regions import find_regions
+
+    img = np.full((120, 160), 8.0, np.float32)
+    cv2.ellipse(img, ((80.0, 60.0), (50.0, 12.0), 25.0), 70.0, -1, cv2.LINE_AA)
+    img = cv2.GaussianBlur(img, (0, 0), 1.0) + np.random.default_rng(0).normal(0, 1, img.shape)
+    grey = np.clip(np.round(img), 0, 255).astype(np.uint8)
+    (region,) = find_regions(grey)
+    x0, y0, x1, y1 = region.box
+    inside = grey[y0:y1, x0:x1][region.mask]
+    assert np.mean(inside < 20) < 0.15  # a rim's blur, not the background around the lamp
+    assert np.linalg.norm(region.centroid_px - [80, 60]) < 0.3

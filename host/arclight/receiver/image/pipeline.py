@@ -48,7 +48,8 @@ MIN_ROWS_PER_CHIP = 1.0  # below one row per chip the sequence detector cannot t
 FREQ_MATCH_TOL = 0.03  # a measured frequency names the map lamp within 3 % (real lamps drift)
 LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, the capture is for geometry
 G_MAX_OFFSET = 0.25  # G' lies this close to the rim ellipse's centre (in minor semi-axes): perspective moves it less
-MIN_MINOR_SEMI_AXIS_PX = 10.0  # thinner rim ellipses (rendered S1: 14-18 rows) are biased by up to 1.8 px
+MIN_MINOR_SEMI_AXIS_PX = 3.0  # thinner rims are not used: rendered S1 rims are within 0.04 px of the truth
+# down to a minor semi-axis of 4 px (146 rims, 1 px blur), none thinner was tested
 
 
 @dataclass(frozen=True)

@@ -142,7 +142,11 @@ def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: fl
     roi = grey[y0:y1, x0:x1]
     m = (roi > thr).astype(np.uint8)
     k = params.close_rows | 1
-    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
+    # closed inside a zero border as tall as the kernel: OpenCV's default border lets the dilation's growth
+    # survive the erosion where the box ends, which filled the mask out to the box's top and bottom
+    pad = k // 2 + 1
+    m = cv2.copyMakeBorder(m, pad, pad, 2, 2, cv2.BORDER_CONSTANT, value=0)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))[pad:-pad, 2:-2]
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
