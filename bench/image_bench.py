@@ -139,16 +139,24 @@ def bench_s1(samples: int, workers: int) -> dict:
 R15_MAX_CAPTURES = 16
 
 
-def r15_trial(i: int) -> dict:
-    """One R = 15 cm luminaire (the demo site's settings, host reference light) 2-3 m from the S2 camera, tilt
-    up to 15 degrees, anywhere in the central image: fringe captures one frame apart until its record is whole
-    (at most R15_MAX_CAPTURES); whether the first capture alone gave the ID."""
+R15_SCHEDULES = {"demo": (1, 4), "long_burst": (255, 2)}  # (burst, chunk): the demo site's, SPEC §3.4's
+
+
+def r15_trial(args: tuple[int, str]) -> dict:
+    """One R = 15 cm luminaire (host reference light) 2-3 m from the S2 camera, tilt up to 15 degrees, anywhere
+    in the central image, provisioned with the named schedule and the receiver told it (as the site's map
+    tells a phone): fringe captures one frame apart until its record is whole (at most R15_MAX_CAPTURES);
+    whether the first capture alone gave the ID."""
+    from dataclasses import replace
+
     from arclight.geometry.rotations import rot_x, rot_y
     from arclight.loopback import site
 
+    i, schedule = args
+    burst, chunk = R15_SCHEDULES[schedule]
     rng = np.random.default_rng([15, i])
     cam = preset("s2")
-    s = site()[0]
+    s = replace(site()[0], burst=burst, chunk=chunk)
     lum_map = map_from_settings([s])
     lum = lum_map[str(s.id)]
     dist = rng.uniform(2.0, 3.0)
@@ -160,7 +168,7 @@ def r15_trial(i: int) -> dict:
     t = lum.centre_m - dist * ray_w
     scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=rng.uniform(0, 1)),))
     plan = CapturePlan(pairs=0, singles=1)
-    rx = ImageReceiver()
+    rx = ImageReceiver(ReceiverParams(schedule=(burst, chunk, s.rate)))
     weights: dict = {}
     t0 = rng.uniform(0, 1)
     first_id, record_at, rows, wrong = None, None, None, 0
@@ -182,19 +190,26 @@ def r15_trial(i: int) -> dict:
 
 
 def bench_r15(trials: int, workers: int) -> dict:
+    """R = 15 cm at 2-3 m under each schedule of R15_SCHEDULES."""
+    return {name: _r15_schedule(name, trials, workers) for name in R15_SCHEDULES}
+
+
+def _r15_schedule(name: str, trials: int, workers: int) -> dict:
     with Pool(workers) as pool:
-        rows = list(tqdm(pool.imap(r15_trial, range(trials)), total=trials, desc="R=15 cm at 2-3 m"))
+        rows = list(tqdm(pool.imap(r15_trial, [(i, name) for i in range(trials)]), total=trials,
+                         desc=f"R=15 cm at 2-3 m, {name}"))
     rec = [r["record_captures"] for r in rows]
     done = np.array([r for r in rec if r is not None])
-    return {"trials": trials, "rows_spanned_min_max": [round(min(r["rows"] for r in rows)),
-                                                       round(max(r["rows"] for r in rows))],
+    burst, chunk = R15_SCHEDULES[name]
+    return {"trials": trials, "burst": burst, "chunk": chunk,
+            "rows_spanned_min_max": [round(min(r["rows"] for r in rows)), round(max(r["rows"] for r in rows))],
             "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),
             "records_whole": int(done.size), "records_not_whole_after": R15_MAX_CAPTURES,
             "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
             "record_captures_p95": float(np.percentile([99 if r is None else r for r in rec], 95)),
             "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
-            "note": "demo site settings (chunk 4, burst 1), S2 camera 10 us rows and exposure, dim 50; "
-                    "p95 counts a record not whole after 16 captures as 99"}
+            "note": f"burst {burst} chunk {chunk}, the receiver told the schedule; S2 camera 10 us rows and "
+                    "exposure, dim 50; p95 counts a record not whole after 16 captures as 99"}
 
 
 def s5_photo(i: int) -> dict:

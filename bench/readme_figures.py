@@ -142,14 +142,15 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light)",
                      f"{got}; observation level on the same poses: p90 {obs['p90_cm']:.2f} cm",
                      f"image.json `s1_image` ({s1['samples']} samples)"))
-    if "r15_single_luminaire" in res:
-        r = res["r15_single_luminaire"]
+    for name, r in res.get("r15_single_luminaire", {}).items():
+        if not isinstance(r, dict):
+            continue  # a result of the former single-schedule layout
         p95 = r["record_captures_p95"]
-        rows.append(("R = 15 cm luminaire 2–3 m from the S2 camera",
+        rows.append((f"R = 15 cm luminaire 2–3 m from the S2 camera, burst {r['burst']} chunk {r['chunk']}",
                      f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} %; whole record in "
                      f"{r['records_whole']} of {r['trials']} trials within {r['records_not_whole_after']} captures, "
                      f"p95 {'> ' + str(r['records_not_whole_after']) if p95 > r['records_not_whole_after'] else p95:}"
-                     f" captures; wrong {r['wrong_ids_or_records']}", "image.json `r15_single_luminaire`"))
+                     f" captures; wrong {r['wrong_ids_or_records']}", f"image.json `r15_single_luminaire.{name}`"))
     if "captures_total" in res.get("false_frames", {}):
         f = res["false_frames"]
         rows.append(("wrong frames accepted from region signals of noise, flicker, other lamps and other "
