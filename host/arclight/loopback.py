@@ -24,7 +24,14 @@ import numpy as np
 from arclight.camera import Camera, preset
 from arclight.camera.model import CameraModel
 from arclight.capture.render import Rendered, Scene, SceneLuminaire
-from arclight.capture.session import CapturePlan, capture_session, receive, write_session
+from arclight.capture.session import (
+    TILING_OVERLAP_CHIPS,
+    CapturePlan,
+    capture_session,
+    receive,
+    tiling_interval_for,
+    write_session,
+)
 from arclight.light.waveform import Waveform
 from arclight.paths import firmware_build
 from arclight.positioning import locate
@@ -203,15 +210,16 @@ def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
     cam = preset("s2")
     R, t = pick_pose(rng, truth, cam.intrinsics)
     scene = _scene(sent, truth, waves, rng)
-    rx = ImageReceiver(ReceiverParams(schedule=(sent[0].burst, sent[0].chunk, sent[0].rate)))  # as provisioned
+    schedule = (sent[0].burst, sent[0].chunk, sent[0].rate)  # as provisioned
+    rx = ImageReceiver(ReceiverParams(schedule=schedule))
     weights: dict = {}
     caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng, weights=weights)
     receive(cam, caps, rx)
-    t_next = caps[-1].exposure.t0_s + cam.shutter.frame_interval_s
     while len(caps) < max_captures and not _all_records(rx):
-        more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=4), rng, t_start_s=t_next,
+        # fringe captures one at a time, each a frame duration after the last that tiles the schedule cycle
+        t_next = caps[-1].exposure.t0_s + (tiling_interval_for(rx, cam, schedule) or cam.shutter.frame_interval_s)
+        more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=1), rng, t_start_s=t_next,
                                weights=weights)
-        t_next = more[-1].exposure.t0_s + cam.shutter.frame_interval_s
         receive(cam, more, rx)
         caps += more
     obs, report = rx.observations()
@@ -281,8 +289,12 @@ def _first_disagreement(d: dict, s: Settings, entry: dict) -> str:
     if d["id"] != s.id:
         return f"fringes: decoded ID {d['id']} but {s.id} was sent"
     if d["record"] is None:
+        window = d["rows"] / entry.get("rows_per_chip", 2.0)
+        cycle = len(cycle_chips(s))
+        need = (f"; tiling its {cycle}-chip schedule cycle with windows of {window:.0f} chips takes about "
+                f"{int(np.ceil(cycle / (window - TILING_OVERLAP_CHIPS)))}" if window > TILING_OVERLAP_CHIPS else "")
         return (f"records: ID {s.id} decoded but its location record is incomplete after {d['captures']} "
-                f"fringe captures ({d['rows']} rows per capture)")
+                f"fringe captures ({d['rows']} rows per capture{need})")
     if d["record"] != s.record():
         return "records: the decoded record differs from the sent settings"
     if d.get("G_error_px", 0) > 1.0 or d.get("M_error_px", 0) > 1.5 or d.get("rim_error_px", 0) > 0.5:

@@ -371,6 +371,7 @@ def _confidence(tr: Track, n_rim: int) -> float:
 def _track_report(tr: Track) -> dict:
     """What one track gave and, if no ID, why (in words a user understands)."""
     entry: dict = {"centroid_px": np.round(tr.centroid_px, 1).tolist(), "rows": tr.rows,
+                   "rows_per_chip": round(tr.rows_per_chip, 3),
                    "short_captures": tr.short_captures, "long_captures": tr.long_captures,
                    "beacon_id": tr.beacon_id, "record": tr.record is not None, "freq_hz": tr.frequency()}
     entry["id"] = tr.beacon_id if tr.beacon_id is not None else (tr.record.luminaire_id if tr.record else None)

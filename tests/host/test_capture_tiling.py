@@ -1,0 +1,71 @@
+"""Frame intervals that tile a luminaire's schedule cycle: consecutive fringe windows meet with a seam and cover
+the cycle in about cycle / (window − overlap) captures, where 30 fps revisits the same few stretches."""
+
+import numpy as np
+import pytest
+
+from arclight.camera import preset
+from arclight.capture.render import Scene, SceneLuminaire
+from arclight.capture.session import (
+    TILING_OVERLAP_CHIPS,
+    CapturePlan,
+    capture_session,
+    receive,
+    tiling_frame_interval,
+    tiling_interval_for,
+)
+from arclight.commands.render import pose_from_args
+from arclight.light.waveform import transmission_waveform
+from arclight.positioning.map import Luminaire
+from arclight.protocol.settings import Settings
+from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
+from arclight.receiver.timeline import cycle_length
+
+
+@pytest.mark.parametrize("cycle, window", [(1240, 195), (1240, 60), (880, 256), (200288, 150), (1240, 900)])
+def test_consecutive_windows_tile_the_cycle(cycle, window):
+    rate = 50_000.0
+    dt = tiling_frame_interval(cycle, rate, window, 1 / 30)
+    assert dt >= 1 / 30 - 1e-12
+    step = (dt * rate) % cycle
+    assert min(step, cycle - step) == pytest.approx(min(window - TILING_OVERLAP_CHIPS, cycle / 2))
+    n = int(np.ceil(cycle / min(window - TILING_OVERLAP_CHIPS, cycle / 2))) + 1
+    if n > 50:
+        return  # a long-burst cycle: no record is meant to be read from captures (SPEC §3.4)
+    covered = np.zeros(cycle, bool)
+    for k in range(n):
+        start = int(round(k * dt * rate)) % cycle
+        covered[(start + np.arange(window)) % cycle] = True
+    assert covered.all()
+
+
+def test_windows_too_short_for_a_seam_keep_the_cameras_interval():
+    assert tiling_frame_interval(1240, 50_000.0, TILING_OVERLAP_CHIPS, 1 / 30) is None
+
+
+def _records_within(n: int, tiled: bool) -> int | None:
+    """Fringe captures of one R = 15 cm luminaire about 2.7 m from the S2 camera (about 390 rows, 195 chips)
+    until its record is whole: the capture count, or None within n."""
+    s = Settings(id=777, gx=1000, gy=1000, gz=3000, mx=1000, my=1150, mz=3000, radius=150, burst=1, chunk=4)
+    lum = Luminaire("777", np.array([1.0, 1.0, 3.0]), 0.15, mark_m=np.array([1.0, 1.15, 3.0]))
+    scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=0.37),))
+    cam = preset("s2")
+    R, t = pose_from_args(np.array([1.0, 1.0, 0.3]), 0, 0)  # looking straight up
+    rx = ImageReceiver(ReceiverParams(schedule=(s.burst, s.chunk, s.rate)))
+    rng = np.random.default_rng(7)
+    t0, weights = 0.2, {}
+    for k in range(n):
+        receive(cam, capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=1), rng, t0, weights), rx)
+        if rx.tracks[0].record is not None:
+            assert rx.tracks[0].record.luminaire_id == 777
+            return k + 1
+        t0 += (tiling_interval_for(rx, cam, rx.params.schedule) if tiled else None) or cam.shutter.frame_interval_s
+    return None
+
+
+def test_a_record_too_long_for_one_window_completes_when_the_frames_tile_its_cycle():
+    window = 195  # chips: about 390 rows at 2 rows per chip
+    need = int(np.ceil(cycle_length(1, 4) / (window - TILING_OVERLAP_CHIPS))) + 1
+    assert _records_within(need, tiled=False) is None  # at 30 fps the windows keep to three stretches
+    got = _records_within(need, tiled=True)
+    assert got is not None and got <= need
