@@ -26,7 +26,13 @@ from tqdm import tqdm  # noqa: E402
 
 from arclight.camera import preset  # noqa: E402
 from arclight.capture.render import Exposure, Scene, SceneLuminaire, render  # noqa: E402
-from arclight.capture.session import CapturePlan, capture_session, encode_image, receive  # noqa: E402
+from arclight.capture.session import (  # noqa: E402
+    CapturePlan,
+    capture_session,
+    encode_image,
+    receive,
+    tiling_interval_for,
+)
 from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
@@ -139,7 +145,9 @@ def bench_s1(samples: int, workers: int) -> dict:
 R15_MAX_CAPTURES = 16
 
 
-R15_SCHEDULES = {"demo": (1, 4), "long_burst": (255, 2)}  # (burst, chunk): the demo site's, SPEC §3.4's
+# (burst, chunk, captures at most): the demo site's; the shortest cycle of whole 8-byte chunks; SPEC §3.4's long
+# bursts, whose record comes from the site's map (a 4 s cycle), so only the first capture's ID is measured
+R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES), "chunk_8": (1, 8, R15_MAX_CAPTURES), "long_burst": (255, 2, 1)}
 
 
 def r15_trial(args: tuple[int, str]) -> dict:
@@ -153,7 +161,7 @@ def r15_trial(args: tuple[int, str]) -> dict:
     from arclight.loopback import site
 
     i, schedule = args
-    burst, chunk = R15_SCHEDULES[schedule]
+    burst, chunk, max_captures = R15_SCHEDULES[schedule]
     rng = np.random.default_rng([15, i])
     cam = preset("s2")
     s = replace(site()[0], burst=burst, chunk=chunk)
@@ -164,7 +172,7 @@ def r15_trial(args: tuple[int, str]) -> dict:
     # put the luminaire at a random spot within the central half of the image, `dist` along its ray
     ray = np.linalg.inv(cam.intrinsics.K) @ np.array([cam.width_px * rng.uniform(0.25, 0.75),
                                                       cam.height_px * rng.uniform(0.25, 0.75), 1.0])
-    ray_w = R.T @ (ray / np.linalg.norm(ray))
+    ray_w = R @ (ray / np.linalg.norm(ray))  # R_c_w: camera axes in the world (P_c = R^T (P_w - t))
     t = lum.centre_m - dist * ray_w
     scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=rng.uniform(0, 1)),))
     plan = CapturePlan(pairs=0, singles=1)
@@ -172,11 +180,12 @@ def r15_trial(args: tuple[int, str]) -> dict:
     weights: dict = {}
     t0 = rng.uniform(0, 1)
     first_id, record_at, rows, wrong = None, None, None, 0
-    for k in range(R15_MAX_CAPTURES):
-        cap = capture_session(cam, scene, R, t, plan, rng, t_start_s=t0 + k * cam.shutter.frame_interval_s,
-                              weights=weights)
+    for k in range(max_captures):
+        cap = capture_session(cam, scene, R, t, plan, rng, t_start_s=t0, weights=weights)
         rows = cap[0].truth[0]["rows"]
         receive(cam, cap, rx)
+        # the next frame when its window tiles the cycle after this one (the app sets the frame duration)
+        t0 += tiling_interval_for(rx, cam, rx.params.schedule) or cam.shutter.frame_interval_s
         tr = max(rx.tracks, key=lambda x: x.short_captures) if rx.tracks else None
         if k == 0:
             first_id = tr.beacon_id if tr is not None else None
@@ -200,16 +209,17 @@ def _r15_schedule(name: str, trials: int, workers: int) -> dict:
                          desc=f"R=15 cm at 2-3 m, {name}"))
     rec = [r["record_captures"] for r in rows]
     done = np.array([r for r in rec if r is not None])
-    burst, chunk = R15_SCHEDULES[name]
+    burst, chunk, max_captures = R15_SCHEDULES[name]
     return {"trials": trials, "burst": burst, "chunk": chunk,
             "rows_spanned_min_max": [round(min(r["rows"] for r in rows)), round(max(r["rows"] for r in rows))],
             "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),
-            "records_whole": int(done.size), "records_not_whole_after": R15_MAX_CAPTURES,
+            "records_whole": int(done.size), "records_not_whole_after": max_captures,
             "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
             "record_captures_p95": float(np.percentile([99 if r is None else r for r in rec], 95)),
             "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
             "note": f"burst {burst} chunk {chunk}, the receiver told the schedule; S2 camera 10 us rows and "
-                    "exposure, dim 50; p95 counts a record not whole after 16 captures as 99"}
+                    f"exposure, dim 50; p95 counts a record not whole after {max_captures} captures as 99; captures "
+                    "a tiling frame interval apart (capture.session.tiling_interval_for)"}
 
 
 def s5_photo(i: int) -> dict:

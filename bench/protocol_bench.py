@@ -29,7 +29,7 @@ from arclight.protocol.schedule import LONG_BURST_MIN, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
-from arclight.receiver.timeline import CycleStitcher
+from arclight.receiver.timeline import CycleStitcher, cycle_length
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -70,10 +70,10 @@ def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
 
 
 def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
-            clock_ppm: float = 0.0) -> tuple[CaptureDecode, CaptureDecode]:
-    """One capture at a random time: (threshold decoder alone, with the capture's timing). The luminaire's
-    clock runs `clock_ppm` fast against the capture clock, which dates the capture."""
-    t0 = rng.uniform(0, 1)
+            clock_ppm: float = 0.0, t0: float | None = None) -> tuple[CaptureDecode, CaptureDecode]:
+    """One capture at a random time (or at `t0`): (threshold decoder alone, with the capture's timing). The
+    luminaire's clock runs `clock_ppm` fast against the capture clock, which dates the capture."""
+    t0 = rng.uniform(0, 1) if t0 is None else t0
     y = rs.capture(w, t0 * (1 + clock_ppm * 1e-6), rows, PEAK_DN, rng)
     rpc = rs.rows_per_chip(s.rate)
     long_burst = s.burst >= LONG_BURST_MIN  # the receiver is told the site's schedule (SPEC §3.4)
@@ -182,9 +182,39 @@ def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.
                 row[f"{key}_p50"] = float(np.percentile(done, 50)) if done else None
                 row[f"{key}_p95"] = float(np.percentile(done, 95)) if done else None
                 row[f"{key}_not_in_{max_captures}"] = got.count(None)
+            tiled = [_tiled_record(rs, w, s, rows, rng, clock_ppm, max_captures) for _ in range(trials)]
+            done = [k for k in tiled if k is not None]
+            row["tiled_record_captures_p50"] = float(np.percentile(done, 50)) if done else None
+            row["tiled_record_captures_p95"] = float(np.percentile(done, 95)) if done else None
+            row[f"tiled_record_captures_not_in_{max_captures}"] = tiled.count(None)
+            row["tiling_interval_ms"] = round(1e3 * (_tiling_interval(s, rows) or 1 / 30), 2)
             row["wrong_records_or_ids"] = int(wrong)
             out.append(row)
     return out
+
+
+def _tiling_interval(s: Settings, rows: int) -> float | None:
+    from arclight.capture.session import tiling_frame_interval
+    from arclight.protocol import F_CPU
+    from arclight.protocol.schedule import chip_period
+
+    rate = F_CPU / chip_period(s.rate)
+    return tiling_frame_interval(cycle_length(s.burst, s.chunk), rate, rows * 10e-6 * rate, 1 / 30)
+
+
+def _tiled_record(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
+                  clock_ppm: float, max_captures: int) -> int | None:
+    """Captures to the whole record when each comes a tiling frame interval after the last (capture.session):
+    consecutive windows meet with a seam instead of revisiting the cycle as 30 fps does."""
+    tr = LuminaireTrack(cycle=CycleStitcher.for_schedule(s.burst, s.chunk, s.rate))
+    dt = _tiling_interval(s, rows) or 1 / 30
+    t = rng.uniform(0, 1)
+    for _ in range(max_captures):
+        tr.add(_decode(rs, w, s, rows, rng, clock_ppm, t)[1])
+        if tr.record is not None:
+            return tr.captures if tr.record == s.record() else None
+        t += dt
+    return None
 
 
 def timeline_false_accepts(luminaires: int, windows: int, seed: int) -> dict:

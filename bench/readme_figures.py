@@ -145,12 +145,13 @@ def _image_rows() -> list[tuple[str, str, str]]:
     for name, r in res.get("r15_single_luminaire", {}).items():
         if not isinstance(r, dict):
             continue  # a result of the former single-schedule layout
-        p95 = r["record_captures_p95"]
+        p95, most = r["record_captures_p95"], r["records_not_whole_after"]
+        record = ("record from the site's map (a long-burst cycle is 4 s)" if most <= 1 else
+                  f"whole record in {r['records_whole']} of {r['trials']} trials within {most} captures, p95 "
+                  f"{'> ' + str(most) if p95 > most else format(p95, '.1f')} captures")
         rows.append((f"R = 15 cm luminaire 2–3 m from the S2 camera, burst {r['burst']} chunk {r['chunk']}",
-                     f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} %; whole record in "
-                     f"{r['records_whole']} of {r['trials']} trials within {r['records_not_whole_after']} captures, "
-                     f"p95 {'> ' + str(r['records_not_whole_after']) if p95 > r['records_not_whole_after'] else p95:}"
-                     f" captures; wrong {r['wrong_ids_or_records']}", f"image.json `r15_single_luminaire.{name}`"))
+                     f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} % of {r['trials']}; {record}; "
+                     f"wrong {r['wrong_ids_or_records']}", f"image.json `r15_single_luminaire.{name}`"))
     if "captures_total" in res.get("false_frames", {}):
         f = res["false_frames"]
         rows.append(("wrong frames accepted from region signals of noise, flicker, other lamps and other "

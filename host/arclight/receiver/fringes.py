@@ -29,6 +29,7 @@ from arclight.protocol.decoder import DecodedFrame, chips_from_samples, decode_c
 from arclight.protocol.frames import FrameType
 from arclight.protocol.record import LocationRecord, RecordAssembler
 from arclight.receiver.cyclic import cyclic_beacons
+from arclight.receiver.folding import BeaconFold
 from arclight.receiver.sequence import detect_chips
 from arclight.receiver.stitch import FragmentStitcher
 from arclight.receiver.timeline import CycleStitcher
@@ -115,6 +116,7 @@ class LuminaireTrack:
     captures: int = 0
     stitcher: FragmentStitcher = field(default_factory=FragmentStitcher)
     cycle: CycleStitcher | None = None  # captures placed by their times (needs the site's burst, chunk, rate)
+    fold: BeaconFold | None = None  # a long-burst site's windows folded onto the beacon unit (receiver.folding)
 
     def add(self, decoded: CaptureDecode) -> None:
         """Fold one capture's frames in."""
@@ -122,6 +124,8 @@ class LuminaireTrack:
         stitched = self.stitcher.add(decoded.chip_values)
         if self.cycle is not None:
             stitched += self.cycle.add(decoded.t_first_chip_s, decoded.chip_values)
+        if self.fold is not None:
+            stitched += self.fold.add(decoded.t_first_chip_s, decoded.chip_values)
         for frame in decoded.frames + tuple(stitched):
             if frame.luminaire_id is not None:
                 self.ids[frame.luminaire_id] = self.ids.get(frame.luminaire_id, 0) + 1

@@ -27,6 +27,7 @@ from arclight.geometry.conics import (
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
+from arclight.receiver.folding import BeaconFold
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency
 from arclight.receiver.image.fringe import (
@@ -152,6 +153,8 @@ class ImageReceiver:
         tr = Track(c, r)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
+        if self.params.long_burst:
+            tr.fringe.fold = BeaconFold(tr.fringe.cycle.chip_period_s)
         self.tracks.append(tr)
         return tr
 
