@@ -130,8 +130,10 @@ def bench_s1(samples: int, workers: int) -> dict:
     img["luminaires_identified"] = int(sum(r["identified"] for r in rows))
     img["ids_from_fringes"] = int(sum(r["ids_from_fringes"] for r in rows))
     img["poses_with_decode_faults"] = int(sum(r["decode_faults"] > 0 for r in rows))
-    img["note"] = ("S1's luminaires span 50-100 rows at 640 x 480 (a beacon needs 112): where the fringes carry no "
-                   "ID the track takes the true luminaire's (studies.integrity.s1_image_sample); geometry only")
+    img["note"] = ("S1's luminaires on SPEC 3.4 long bursts span 25-100 rows at 640 x 480 (a beacon needs 120): IDs "
+                   "from the fringes folded across the 9 fringe captures (receiver.folding); where the fringes carry "
+                   "none the track takes the true luminaire's (studies.integrity.s1_image_sample); a wrong ID from "
+                   "the fringes counts as a decode fault")
     both = [r for r in rows if r["ok"] and r["obs_level_error_cm"] is not None]
     return {"samples": samples, "image": img,
             "observation_level_same_poses": _summary([r["obs_level_error_cm"] for r in rows

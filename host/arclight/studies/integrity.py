@@ -54,11 +54,16 @@ def sample(scene: str, seed: int, index: int):  # noqa: ANN201 - scenes.Sample
     return s1_sample(seed, index)
 
 
+S1_IMAGE_SCHEDULE = (255, 2)  # burst, chunk of the S1-image site (SPEC §3.4 long bursts)
+
+
 def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
-    """An S1 pose rendered at 640 x 480 (the demo site's firmware light, 3 dual-exposure pairs and 9 fringe
-    captures) and decoded by the image receiver: rims, G' and M' from the images. Where the fringes carry no
-    ID (S1's luminaires span 60-100 rows at 640 x 480, one beacon needs 112) the track takes the ID of the
-    true luminaire under it (within max_id_px): this study checks geometry against the map, not IDs.
+    """An S1 pose rendered at 640 x 480 (the demo site's luminaires on SPEC §3.4 long bursts, as a site whose
+    luminaires every camera sees small is provisioned; 3 dual-exposure pairs and 9 fringe captures) and decoded
+    by the image receiver, told the schedule: rims, G' and M' from the images, IDs from the fringes folded
+    across captures (receiver.folding; S1's luminaires span 25-100 rows, one beacon needs 120). Where the
+    fringes still carry no ID the track takes the ID of the true luminaire under it (within max_id_px): this
+    study checks geometry against the map; `ids_from_fringes` counts the others.
     Returns the sample, per luminaire whose decoded geometry is off (`decode_faults`) why, and how many
     tracks had their ID from the fringes."""
     from arclight.camera import preset
@@ -66,26 +71,32 @@ def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
     from arclight.capture.session import CapturePlan, capture_session, receive
     from arclight.light.waveform import transmission_waveform
     from arclight.loopback import site
+    from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
     from arclight.studies.sites import map_from_settings
 
     pose = s1_sample(seed, index)
     cam = preset("s1")
     rng = np.random.default_rng([seed, index, 1])
-    sent = site()
+    sent = [replace(s, burst=S1_IMAGE_SCHEDULE[0], chunk=S1_IMAGE_SCHEDULE[1]) for s in site()]
     lum_map = map_from_settings(sent)
     scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
                         for s in sent))
     caps = capture_session(cam, scene, pose.R_c_w, pose.t_c_w, CapturePlan(pairs=3, singles=9), rng)
-    rx = receive(cam, caps)
+    rx = receive(cam, caps, ImageReceiver(ReceiverParams(schedule=(*S1_IMAGE_SCHEDULE, sent[0].rate))))
     truth = {str(d["id"]): d for d in caps[0].truth if d["in_view"]}
     from_fringes = sum(tr.beacon_id is not None for tr in rx.tracks)
+    wrong_ids = {}
     for tr in rx.tracks:
-        if tr.beacon_id is None and truth:
-            d = min(truth.values(), key=lambda d: float(np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px)))
-            if np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px) < max_id_px:
-                tr.fringe.ids[int(d["id"])] = 1  # the ID oracle (see above)
+        if not truth:
+            break
+        d = min(truth.values(), key=lambda d: float(np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px)))
+        near = np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px) < max_id_px
+        if tr.beacon_id is None and near:
+            tr.fringe.ids[int(d["id"])] = 1  # the ID oracle (see above)
+        elif tr.beacon_id is not None and near and tr.beacon_id != int(d["id"]):
+            wrong_ids[str(tr.beacon_id)] = f"the fringes gave ID {tr.beacon_id} to luminaire {d['id']}"
     obs, _ = rx.observations()
-    return replace(pose, obs=obs, lum_map=lum_map), decode_faults(obs, truth), from_fringes
+    return replace(pose, obs=obs, lum_map=lum_map), {**decode_faults(obs, truth), **wrong_ids}, from_fringes
 
 
 POINT_TOL_PX = 0.5  # a decoded G', M' or centroid farther than this from the truth is a receiver fault
