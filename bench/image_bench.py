@@ -117,7 +117,7 @@ def s1_image_sample(i: int) -> dict:
     fix = locate("ml", sample.obs, sample.lum_map)
     fix_obs = locate("ml", truth.obs, truth.lum_map)
     return {"ok": bool(fix.ok), "reason": fix.reason, "identified": len(sample.obs.luminaires),
-            "ids_from_fringes": from_fringes, "decode_faults": len(faults),
+            "ids_from_fringes": from_fringes, "decode_faults": len(faults), "fault_kinds": sorted(faults.values()),
             "error_cm": float(np.linalg.norm(fix.t_c_w - truth.t_c_w) * 100) if fix.ok else None,
             "obs_level_error_cm": float(np.linalg.norm(fix_obs.t_c_w - truth.t_c_w) * 100) if fix_obs.ok else None}
 
@@ -130,6 +130,8 @@ def bench_s1(samples: int, workers: int) -> dict:
     img["luminaires_identified"] = int(sum(r["identified"] for r in rows))
     img["ids_from_fringes"] = int(sum(r["ids_from_fringes"] for r in rows))
     img["poses_with_decode_faults"] = int(sum(r["decode_faults"] > 0 for r in rows))
+    img["decode_faults"] = [f"pose {i}: {k}" for i, r in enumerate(rows) for k in r["fault_kinds"]]
+    img["wrong_ids_from_fringes"] = sum("the fringes gave ID" in f for f in img["decode_faults"])
     img["note"] = ("S1's luminaires on SPEC 3.4 long bursts span 25-100 rows at 640 x 480 (a beacon needs 120): IDs "
                    "from the fringes folded across the 9 fringe captures (receiver.folding); where the fringes carry "
                    "none the track takes the true luminaire's (studies.integrity.s1_image_sample); a wrong ID from "
@@ -200,9 +202,11 @@ def r15_trial(args: tuple[int, str]) -> dict:
             "wrong": int(wrong)}
 
 
-def bench_r15(trials: int, workers: int) -> dict:
-    """R = 15 cm at 2-3 m under each schedule of R15_SCHEDULES."""
-    return {name: _r15_schedule(name, trials, workers) for name in R15_SCHEDULES}
+def bench_r15(trials: int, workers: int, names: tuple[str, ...] = tuple(R15_SCHEDULES)) -> dict:
+    """R = 15 cm at 2-3 m under the named schedules of R15_SCHEDULES (the others kept from the last run)."""
+    old = json.loads(OUT.read_text()).get("results", {}).get("r15_single_luminaire", {}) if OUT.exists() else {}
+    kept = {k: v for k, v in old.items() if k in R15_SCHEDULES and isinstance(v, dict)}
+    return {**kept, **{name: _r15_schedule(name, trials, workers) for name in names}}
 
 
 def _r15_schedule(name: str, trials: int, workers: int) -> dict:
@@ -487,16 +491,20 @@ def main() -> None:
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
     p.add_argument("--r15-trials", type=int, default=200)
+    p.add_argument("--r15-schedules", default=",".join(R15_SCHEDULES), help="comma list of " + ",".join(R15_SCHEDULES))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15")
     a = p.parse_args()
+    if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
+        p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
     only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
              "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
              "false": ("false_frames", lambda: bench_false(a.false_captures, a.workers)),
-             "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers)),
+             "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers,
+                                                               tuple(a.r15_schedules.split(",")))),
              "demo": ("demo", lambda: bench_demo(a.demo_seeds))}
     res: dict = {}
     walls: dict = {}
