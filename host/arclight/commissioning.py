@@ -29,6 +29,8 @@ from arclight.provisioning import Controller, Provisioner, ProvisionError
 
 REPORT_FIELDS = ("id", "serial", "firmware", "board", "port", "result", "detail", "seconds", "retries",
                  "settings")
+CONTROLLER_FIELDS = ("at", "serial", "firmware", "board", "port", "luminaire", "result", "detail", "seconds",
+                     "retries")
 RESET_BANNER_S = 3.0  # a reset controller prints its banner within this (optiboot waits ~1 s first)
 
 
@@ -75,8 +77,9 @@ class Journal:
         return out
 
     def done(self) -> dict[int, dict]:
-        """Luminaire ID -> its last successful record (verified or unchanged)."""
-        return {e["id"]: e for e in self.entries() if e.get("result") in ("verified", "unchanged")}
+        """Luminaire ID -> its last record, for the luminaires whose last record is verified or unchanged."""
+        last = {e["id"]: e for e in self.entries() if e.get("id") is not None}
+        return {i: e for i, e in last.items() if e.get("result") in ("verified", "unchanged")}
 
     def append(self, outcome: Outcome) -> None:
         """Record one outcome durably."""
@@ -87,17 +90,36 @@ class Journal:
 
 
 class _Plan:
-    """The luminaires still to do, claimed by the workers one at a time (thread-safe)."""
+    """The luminaires still to do, claimed by the workers one at a time (thread-safe).
+
+    A worker reserves a luminaire before it connects a controller (`reserve`), so no controller is touched
+    when every luminaire left is already with another one; a luminaire whose controller failed comes back
+    (`finish`) and a waiting worker takes it."""
 
     def __init__(self, layout: Layout, done: dict[int, dict]) -> None:
         self.layout = layout
         self.done_serial = {e["serial"]: i for i, e in done.items()}
         self.pending = [p for p in layout.luminaires if p.id not in done]
-        self._lock = threading.Lock()
+        self._cond = threading.Condition()
+        self._reserved = 0  # reservations not yet claimed: always <= len(pending)
+        self._busy = 0  # workers with a reservation or a claimed luminaire not yet finished
+
+    def reserve(self) -> bool:
+        """Wait until a luminaire is free for the next controller; False when none is left and none can come
+        back (every other worker has finished)."""
+        with self._cond:
+            while len(self.pending) <= self._reserved:
+                if self._busy == 0:
+                    return False
+                self._cond.wait()
+            self._reserved += 1
+            self._busy += 1
+            return True
 
     def claim(self, holder: Controller, overwrite: bool) -> tuple[Planned | None, str]:
-        """The luminaire for this controller, or (None, why not)."""
-        with self._lock:
+        """The luminaire for this controller (taking this worker's reservation), or (None, why not)."""
+        with self._cond:
+            self._reserved -= 1
             held = holder.settings.id if holder.saved_slots else None
             mine = self.done_serial.get(holder.serial)
             if mine is not None and self.layout.by_id(mine) is not None:
@@ -111,15 +133,18 @@ class _Plan:
                     "not in this layout"
                 return None, (f"controller {holder.serial} holds luminaire {held} ({where}): left as it is "
                               "(--overwrite to reuse it)")
-            if not self.pending:
-                return None, "nothing left to commission"
-            return self.pending.pop(0), ""
+            return self.pending.pop(0), ""  # there is one: this worker's reservation
 
-    def give_back(self, planned: Planned) -> None:
-        """A luminaire whose controller failed goes back to the queue, first."""
-        with self._lock:
-            if planned not in self.pending:
+    def finish(self, planned: Planned | None, ok: bool, claimed: bool) -> None:
+        """A worker is done with its controller: an unverified luminaire goes back to the queue, first; an
+        unclaimed reservation is dropped."""
+        with self._cond:
+            if not claimed:
+                self._reserved -= 1
+            if planned is not None and not ok and planned not in self.pending:
                 self.pending.insert(0, planned)
+            self._busy -= 1
+            self._cond.notify_all()
 
 
 def reset_controller(port: object, link: ConsoleLink) -> bool:
@@ -204,24 +229,28 @@ class Commissioner:
 
     def _worker(self, url: str) -> None:
         failures = 0  # consecutive controllers that did not end verified: stop this port after `attempts`
-        while self._plan.pending and self._take_turn():
+        while self._take_turn() and self._plan.reserve():
             controller = self._controller_url(url)
             repeat = controller != url  # a new simulated controller each time; a real port holds one
-            outcome = self.one(controller)
+            outcome, planned, claimed = self._one(controller)
+            ok = outcome.result in ("verified", "unchanged")
             with self._lock:
                 self.outcomes.append(outcome)
-            self.journal.append(outcome)
+            self.journal.append(outcome)  # before the luminaire goes back: the journal keeps the order
+            self._plan.finish(planned, ok, claimed)
             if self.on_done:
                 self.on_done(outcome)
-            failures = 0 if outcome.result in ("verified", "unchanged") else failures + 1
-            if not repeat or outcome.detail == "nothing left to commission" or failures >= self.attempts:
+            failures = 0 if ok else failures + 1
+            if not repeat or failures >= self.attempts:
                 break
 
-    def one(self, url: str) -> Outcome:
-        """Commission the controller on `url`: its luminaire written and verified after a reset."""
+    def _one(self, url: str) -> tuple[Outcome, Planned | None, bool]:
+        """Commission the controller on `url`: its luminaire written and verified after a reset. Returns the
+        outcome, the luminaire it was given (None: none) and whether the plan was asked for one."""
         t0 = time.monotonic()
         out = Outcome(id=None, port=url)
         planned: Planned | None = None
+        claimed = False
         wrote = False  # an earlier attempt may have written before it failed: then it is not "unchanged"
         for attempt in range(self.attempts):
             out.retries = attempt
@@ -237,7 +266,8 @@ class Commissioner:
                     out.result, out.detail = "refused", (f"firmware {holder.firmware}, this host expects "
                                                          f"{FW_VERSION}: run `arclight flash` first")
                     break
-                if planned is None:
+                if not claimed:
+                    claimed = True
                     planned, why = self._plan.claim(holder, self.overwrite)
                     if planned is None:
                         out.result, out.detail = "refused", why
@@ -269,30 +299,52 @@ class Commissioner:
                         port.close()  # type: ignore[attr-defined]
                     except Exception:  # noqa: S110 (a port that died is closed already)
                         pass
-        if out.result == "failed" and planned is not None:
-            self._plan.give_back(planned)
         out.seconds = round(time.monotonic() - t0, 3)
         out.at = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        return out
+        return out, planned, claimed
 
 
-def write_report(outdir: Path, journal: Journal, layout: Layout) -> tuple[Path, Path, Path]:
-    """report.csv and report.json (the last record of every luminaire, then the unassigned ones) and the map
-    (`map.json`, the luminaires that ended verified or unchanged)."""
-    last: dict[object, dict] = {}
-    for e in journal.entries():
-        last[e.get("id") if e.get("id") is not None else f"serial:{e.get('serial')}"] = e
-    rows = sorted(last.values(), key=lambda e: (e.get("id") is None, e.get("id") or 0))
-    csv_path, json_path, map_path = outdir / "report.csv", outdir / "report.json", outdir / "map.json"
-    with open(csv_path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=REPORT_FIELDS)
-        w.writeheader()
-        for e in rows:
-            w.writerow(Outcome(**{k: e.get(k) for k in Outcome.__dataclass_fields__ if k in e}).row())
-    ok = {e["id"] for e in rows if e.get("result") in ("verified", "unchanged")}
+def _luminaire_row(planned: Planned, tries: list[dict]) -> dict[str, object]:
+    """One luminaire's report row: its last controller's record (or "not started"), with how many controllers
+    were tried for it."""
+    last = tries[-1] if tries else {"result": "not started", "detail": "no controller tried yet",
+                                    "settings": file_settings(planned.settings)}
+    row = Outcome(**{**{k: last[k] for k in Outcome.__dataclass_fields__ if k in last}, "id": planned.id}).row()
+    row["controllers_tried"] = len(tries)
+    return row
+
+
+def _controller_row(entry: dict) -> dict[str, object]:
+    """One controller run as the controllers table shows it: which luminaire it got (`none`), what happened."""
+    row = {k: entry.get(k, "") for k in CONTROLLER_FIELDS}
+    row["luminaire"] = entry.get("id") if entry.get("id") is not None else "none"
+    row["serial"] = entry.get("serial") or "unknown"
+    return row
+
+
+def write_report(outdir: Path, journal: Journal, layout: Layout) -> tuple[Path, Path, Path, Path]:
+    """report.csv (one row per luminaire of the layout: its last controller's result), controllers.csv (one
+    row per controller run, failed and refused ones with their reason), report.json (both) and the map
+    (`map.json`: only the luminaires whose last run ended verified or unchanged)."""
+    entries = journal.entries()
+    tries: dict[int, list[dict]] = {p.id: [] for p in layout.luminaires}
+    for e in entries:
+        if e.get("id") in tries:
+            tries[e["id"]].append(e)
+    rows = [_luminaire_row(p, tries[p.id]) for p in layout.luminaires]
+    controllers = [_controller_row(e) for e in entries]
+    paths = outdir / "report.csv", outdir / "controllers.csv", outdir / "report.json", outdir / "map.json"
+    for path, fields, table in ((paths[0], (*REPORT_FIELDS, "controllers_tried"), rows),
+                                (paths[1], CONTROLLER_FIELDS, controllers)):
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields)
+            w.writeheader()
+            w.writerows(table)
+    ok = {r["id"] for r in rows if r["result"] in ("verified", "unchanged")}
     summary = {"layout": layout.source, "luminaires": len(layout.luminaires), "verified": len(ok),
-               "missing": sorted(p.id for p in layout.luminaires if p.id not in ok), "controllers": rows}
-    json_path.write_text(json.dumps(summary, indent=1) + "\n")
-    map_path.write_text(json.dumps(layout_map([p.settings for p in layout.luminaires if p.id in ok]), indent=1)
+               "missing": [p.id for p in layout.luminaires if p.id not in ok], "by_luminaire": rows,
+               "controllers": controllers}
+    paths[2].write_text(json.dumps(summary, indent=1) + "\n")
+    paths[3].write_text(json.dumps(layout_map([p.settings for p in layout.luminaires if p.id in ok]), indent=1)
                         + "\n")
-    return csv_path, json_path, map_path
+    return paths

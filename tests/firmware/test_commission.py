@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import pytest
 from arclight.board.faults import FaultRates, FaultyPort
 from arclight.board.ports import open_port
 from arclight.cli import main
-from arclight.commissioning import Commissioner, Journal
+from arclight.commissioning import Commissioner, Journal, write_report
 from arclight.layout import load_layout
 from arclight.protocol.settings import Settings, load_eeprom
 from arclight_testkit.eeprom import eeprom_image
@@ -33,24 +34,62 @@ def _eeproms(out: Path) -> dict[int, Settings]:
     return got
 
 
+def _tables(out: Path) -> tuple[list[dict], list[dict]]:
+    """report.csv (one row per luminaire) and controllers.csv (one row per controller run)."""
+    return [list(csv.DictReader(open(out / name))) for name in ("report.csv", "controllers.csv")]
+
+
 def test_a_new_user_commissions_the_s2_site_from_toml_with_report_and_map(tmp_path, capsys) -> None:
     layout = tmp_path / "site.toml"
     shutil.copy(DOCS / "site-layout.toml", layout)
     assert main(["commission", str(layout), *["--port", "sim://"] * 4]) == 0
     out = tmp_path / "site-commissioning"
     assert "all 12 luminaires verified" in capsys.readouterr().out
-    rows = list(csv.DictReader(open(out / "report.csv")))
-    assert [int(r["id"]) for r in rows] == list(range(201, 213))
+    rows, controllers = _tables(out)
+    assert [int(r["id"]) for r in rows] == list(range(201, 213))  # every luminaire, each with its ID
     assert {r["result"] for r in rows} == {"verified"} and len({r["serial"] for r in rows}) == 12
     first = json.loads(rows[0]["settings"])  # the layout's vocabulary, not the console's wire keys
     assert first["centre_mm"] == [250, 400, 2840] and "radius_mm" in first and "gx" not in first
+    # Every controller touched is in controllers.csv: the 12 that hold a luminaire, and any that failed on a
+    # loaded machine with its reason (never a luminaire row without an ID, never "nothing left").
+    assert {(r["luminaire"], r["serial"]) for r in controllers if r["result"] == "verified"} == \
+        {(r["id"], r["serial"]) for r in rows}
+    assert all(r["result"] == "failed" and r["detail"] for r in controllers if r["result"] != "verified"), controllers
     planned = {p.id: p.settings for p in load_layout(layout).luminaires}
     assert _eeproms(out) == planned  # what each controller boots into is the layout's
     from arclight.positioning.map import load_map
 
-    assert all(str(i) in load_map(out / "map.json") for i in range(201, 213))
+    assert sorted(load_map(out / "map.json").luminaires) == [str(i) for i in range(201, 213)]  # verified only
     assert main(["commission", str(layout), "--port", "sim://"]) == 0  # a rerun: nothing left, nothing written
     assert "12 already verified" in capsys.readouterr().out
+
+
+def test_a_starved_host_touches_no_spare_controller_and_a_dead_one_is_reported(tmp_path) -> None:
+    """4 ports, 2 luminaires, every port opening 0.3 s late (a host starved by load) and the first controller
+    on a dead cable: only the controllers that get a luminaire or fail are touched, and the dead one is a
+    controller row with its reason, not a luminaire row."""
+    site = load_layout(DOCS / "site-layout.toml")
+    site.luminaires = site.luminaires[:2]
+    opened: list[str] = []
+
+    def slow(url: str) -> object:
+        time.sleep(0.3)
+        opened.append(url)
+        port = open_port(url, timeout=0.05)
+        return FaultyPort(port, FaultRates(close=1.0), 0) if url == opened[0] else port
+
+    (tmp_path / "sim-controllers").mkdir()
+    journal = Journal(tmp_path / "journal.jsonl")
+    runner = Commissioner(site, ["sim://"] * 4, journal, opener=slow, sim_dir=tmp_path / "sim-controllers")
+    outcomes = runner.run()
+    assert sorted((o.id, o.result) for o in outcomes if o.id is not None) == [(201, "verified"), (202, "verified")]
+    dead = [o for o in outcomes if o.id is None]
+    assert len(dead) == 1 and dead[0].result == "failed" and "the port failed" in dead[0].detail, outcomes
+    write_report(tmp_path, journal, site)
+    rows, controllers = _tables(tmp_path)
+    assert [(r["id"], r["result"]) for r in rows] == [("201", "verified"), ("202", "verified")]
+    assert [(r["luminaire"], r["result"]) for r in controllers].count(("none", "failed")) == 1
+    assert len(controllers) == 3 and {r["port"] for r in controllers} == set(opened)  # 3 controllers, not 4
 
 
 def test_an_interrupted_run_resumes_from_the_journal(tmp_path, capsys) -> None:

@@ -17,7 +17,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="a port with a controller on it (repeat for several in parallel); sim:// is a "
                              "simulated controller, a new one for every luminaire")
     parser.add_argument("--out", type=Path, default=None,
-                        help="folder for journal.jsonl, report.csv, report.json, map.json "
+                        help="folder for journal.jsonl, report.csv, controllers.csv, report.json, map.json "
                              "(default: LAYOUT's folder / <layout name>-commissioning)")
     parser.add_argument("--overwrite", action="store_true",
                         help="reuse controllers that already hold a luminaire this run does not give them")
@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
 
     def done_one(o: Outcome) -> None:
         why = f": {o.detail}" if o.result in ("failed", "refused") else ""
-        bar.write(f"{o.result:<9} luminaire {o.id} on controller {o.serial or '?'} ({o.seconds:.1f} s){why}")
+        what = f"luminaire {o.id}" if o.id is not None else "no luminaire"
+        bar.write(f"{o.result:<9} {what} on controller {o.serial or 'unknown'} ({o.seconds:.1f} s){why}")
         if o.result in ("verified", "unchanged"):
             bar.update(1)
 
@@ -79,9 +80,9 @@ def run(args: argparse.Namespace) -> int:
         return 130
     finally:
         bar.close()
-    csv_path, json_path, map_path = write_report(out, journal, layout)
+    csv_path, controllers_path, json_path, map_path = write_report(out, journal, layout)
     left = [p.id for p in layout.luminaires if p.id not in journal.done()]
-    print(f"report: {csv_path}, {json_path}; map: {map_path}")
+    print(f"report: {csv_path}, {controllers_path}, {json_path}; map: {map_path}")
     if left:
         print(f"{len(left)} luminaire(s) not verified yet: {', '.join(map(str, left))} "
               "(connect controllers and run the same command again)")
