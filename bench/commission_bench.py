@@ -20,12 +20,12 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from arclight.board.faults import FaultRates, FaultyPort
 from arclight.board.ports import open_port
 from arclight.commissioning import Commissioner, Journal
 from arclight.layout import parse_layout
 from arclight.protocol.settings import load_eeprom
 from arclight_testkit.console import paste_values
+from arclight_testkit.faults import FaultRates, FaultyPort
 
 RESULTS = Path(__file__).resolve().parent / "results"
 RATES = FaultRates(drop=0.002, garble=0.002, close=0.01, stall=0.01, reset_on_save=0.2)

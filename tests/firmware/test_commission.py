@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from arclight.board.faults import FaultRates, FaultyPort
 from arclight.board.ports import open_port
 from arclight.cli import main
 from arclight.commissioning import Commissioner, Journal, write_report
 from arclight.layout import load_layout
 from arclight.protocol.settings import Settings, load_eeprom
 from arclight_testkit.eeprom import eeprom_image
+from arclight_testkit.faults import FaultRates, FaultyPort
 
 pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
 DOCS = Path(__file__).resolve().parents[2] / "docs"
