@@ -161,10 +161,7 @@ def reset_controller(port: object, link: ConsoleLink) -> bool:
             port.dtr = True  # type: ignore[attr-defined]
     except OSError:
         return False
-    deadline = time.monotonic() + RESET_BANNER_S
-    while len(link.banners) == seen and time.monotonic() < deadline:
-        link.reply("BOOT-NEVER", timeout=0.1)  # reads (and records) the banner; replies are not expected here
-    return len(link.banners) > seen
+    return link.wait_banner(RESET_BANNER_S, after=seen)
 
 
 @dataclass

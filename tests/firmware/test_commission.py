@@ -140,6 +140,29 @@ def test_faults_on_the_line_end_verified_or_failed_never_wrong(tmp_path) -> None
     assert sum(o.retries for o in outcomes) >= 1
 
 
+def test_a_starved_machine_stretches_the_waits_and_a_silent_controller_still_times_out(tmp_path) -> None:
+    """Host and board stopped for 0.6 s after a quarter of the lines (replies wait 0.3 s): no line is resent,
+    the luminaire ends verified; a controller that swallows every line still fails within a few seconds."""
+    site = load_layout(DOCS / "site-layout.toml")
+    site.luminaires = site.luminaires[:1]
+    counts: Counter = Counter()
+
+    def run(rates: FaultRates, name: str) -> Commissioner:
+        (tmp_path / name).mkdir()
+        runner = Commissioner(site, ["sim://"], Journal(tmp_path / name / "j.jsonl"), timeout=0.3, attempts=1,
+                              opener=lambda url: FaultyPort(open_port(url, timeout=0.05), rates, 3, counts),
+                              sim_dir=tmp_path / name)
+        runner.run()
+        return runner
+
+    starved = run(FaultRates(starve=0.25, starve_s=0.6), "starved").outcomes
+    assert counts["machine starved"] >= 2, counts
+    assert [(o.result, o.retries) for o in starved] == [("verified", 0)], starved
+    silent = run(FaultRates(stall=1.0), "silent").outcomes
+    assert [o.result for o in silent] == ["failed"] and "no usable reply to `IDENT`" in silent[0].detail, silent
+    assert silent[0].seconds < 4.0, silent
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["--port", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE"),
     ([], "give --port URL"),

@@ -13,6 +13,29 @@ import time
 from arclight.protocol.console import with_check
 
 RESEND_CODES = ("13", "14")  # byte lost, check failed: nothing was applied, send the line again
+BANNER_PREFIX = "ARCLIGHT BOOT"  # a controller's boot line (SPEC §6): it reset
+POLL_SLACK_S = 0.1  # a poll may come this much later than the port's read timeout before the host counts as starved
+
+
+class Deadline:
+    """A wait of `seconds` that counts only the time this process was polling on schedule.
+
+    A gap between two polls longer than `step` (the port's read timeout plus POLL_SLACK_S) means the host was
+    not running (a loaded machine; a simulated board is starved with it), and counts as `step`: a loaded
+    machine stretches the wait instead of failing it, while a silent controller still times out after
+    `seconds` of polling."""
+
+    def __init__(self, seconds: float, step: float) -> None:
+        self.left = seconds
+        self.step = step
+        self._last = time.monotonic()
+
+    def expired(self) -> bool:
+        """Count the time since the last poll (at most one step); True once the wait is used up."""
+        now = time.monotonic()
+        self.left -= min(now - self._last, self.step)
+        self._last = now
+        return self.left <= 0
 
 
 class LinkError(RuntimeError):
@@ -59,11 +82,15 @@ class ConsoleLink:
         except Exception as exc:  # serial.SerialException, OSError, ValueError on a closed port
             raise self._io_error(exc) from None
 
-    def readline(self, timeout: float) -> str | None:
-        """The next CRLF- or LF-ended line, or None when none came within `timeout` s."""
-        deadline = time.monotonic() + timeout
+    def deadline(self, seconds: float) -> Deadline:
+        """A wait of `seconds` of polling this port (time the host was starved does not count)."""
+        return Deadline(seconds, float(getattr(self.port, "timeout", None) or 0.0) + POLL_SLACK_S)
+
+    def readline(self, timeout: float | Deadline) -> str | None:
+        """The next CRLF- or LF-ended line, or None when none came within `timeout` s of polling."""
+        deadline = timeout if isinstance(timeout, Deadline) else self.deadline(timeout)
         while b"\n" not in self._buf:
-            if time.monotonic() > deadline:
+            if deadline.expired():
                 return None
             try:
                 waiting = self.port.in_waiting  # type: ignore[attr-defined]
@@ -76,12 +103,12 @@ class ConsoleLink:
 
     def reply(self, prefix: str = "", timeout: float | None = None) -> str | None:
         """The next OK/ERR reply (an OK one must start with `prefix`); banners are recorded and skipped."""
-        deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        deadline = self.deadline(self.timeout if timeout is None else timeout)
         while True:
-            line = self.readline(max(0.0, deadline - time.monotonic()))
+            line = self.readline(deadline)
             if line is None:
                 return None
-            if line.startswith("ARCLIGHT BOOT"):
+            if line.startswith(BANNER_PREFIX):
                 self.banners.append(line)
             elif line.startswith("ERR ") or (line.startswith("OK") and line.startswith(prefix)):
                 return line
@@ -108,12 +135,17 @@ class ConsoleLink:
         raise LinkError(f"{self.name}: no usable reply to `{line}` after {self.tries} tries; check the port, the "
                         "baud rate (115200) and that the controller runs arclight firmware (`arclight flash`)")
 
-    def wait_banner(self, timeout: float) -> bool:
-        """Wait until a boot banner has been seen (a controller reset by opening its port); False on timeout."""
-        deadline = time.monotonic() + timeout
-        while not self.banners and time.monotonic() < deadline:
-            self.reply("BOOT-NEVER", timeout=min(0.1, max(0.0, deadline - time.monotonic())))
-        return bool(self.banners)
+    def wait_banner(self, timeout: float, after: int = 0) -> bool:
+        """Wait until more than `after` boot banners have been seen (a controller reset by opening its port, or
+        by a DTR pulse); False after `timeout` s of polling without one."""
+        deadline = self.deadline(timeout)
+        while len(self.banners) <= after:
+            line = self.readline(deadline)
+            if line is None:
+                return False
+            if line.startswith(BANNER_PREFIX):
+                self.banners.append(line)  # other lines here are late replies to an earlier try: skipped
+        return True
 
     def drain(self, quiet: float = 0.05) -> None:
         """Discard input until the line has been quiet for `quiet` s (late replies of an unanswered try)."""

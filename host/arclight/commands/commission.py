@@ -23,7 +23,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="reuse controllers that already hold a luminaire this run does not give them")
     parser.add_argument("--dry-run", action="store_true", help="check the layout and show the plan; touch nothing")
     parser.add_argument("--limit", type=int, default=None, metavar="N", help="stop after N controllers")
-    parser.add_argument("--timeout", type=float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
+    parser.add_argument("--timeout", type=float, default=2.0, metavar="S",
+                        help="wait per reply, in seconds of polling: time a loaded machine kept this program "
+                             "from running does not count (default 2 s)")
 
 
 def _outdir(args: argparse.Namespace) -> Path:

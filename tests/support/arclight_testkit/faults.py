@@ -1,5 +1,6 @@
 """Faults on a real serial line, for commissioning tests and benchmark S6: bytes dropped or garbled on the way
-to the controller, the port closing mid-command, a controller that stops answering, a reset during SAVE.
+to the controller, the port closing mid-command, a controller that stops answering, a reset during SAVE, and
+a machine so loaded that the host and the simulated board both stop for a while.
 
 `FaultyPort` wraps an open port (a simulated board's pty, or a real one) and changes only what is written,
 each fault at a fixed rate from a seeded generator, so a run can be repeated; it counts what it did.
@@ -8,6 +9,7 @@ each fault at a fixed rate from a seeded generator, so a run can be repeated; it
 from __future__ import annotations
 
 import os
+import signal
 import threading
 import time
 from collections import Counter
@@ -19,13 +21,17 @@ import serial
 
 @dataclass(frozen=True)
 class FaultRates:
-    """Probabilities: per byte written (drop, garble), per line written (close, stall, reset_on_save: per SAVE)."""
+    """Probabilities: per byte written (drop, garble), per line written (close, stall, starve; reset_on_save:
+    per SAVE). A starved line's next read stops the simulated board and this process for `starve_s` and
+    returns nothing, as a poll on a machine starved by other load does."""
 
     drop: float = 0.0
     garble: float = 0.0
     close: float = 0.0
     stall: float = 0.0
     reset_on_save: float = 0.0
+    starve: float = 0.0
+    starve_s: float = 1.0
 
 
 class FaultyPort:
@@ -39,6 +45,7 @@ class FaultyPort:
         self.counts = counts if counts is not None else Counter()
         self.board = getattr(port, "board", None)
         self._closed = False
+        self._starve_next_read = False
 
     def __getattr__(self, name: str) -> object:
         return getattr(self.port, name)
@@ -67,6 +74,9 @@ class FaultyPort:
                 b ^= 1 << int(self.rng.integers(8))
             out.append(b)
         n = self.port.write(bytes(out))  # type: ignore[attr-defined]
+        if r.starve and self.rng.random() < r.starve:
+            self.counts["machine starved"] += 1
+            self._starve_next_read = True
         if r.reset_on_save and data.startswith(b"SAVE") and self.rng.random() < r.reset_on_save:
             self.counts["reset during SAVE"] += 1
             self._reset_later(float(self.rng.uniform(0.0, 0.02)))  # a SAVE takes ~20 ms on the simulated board
@@ -91,7 +101,22 @@ class FaultyPort:
         """Read through (a closed port raises as pyserial does)."""
         if self._closed:
             raise serial.SerialException("read on a closed port (the controller was unplugged)")
+        if self._starve_next_read:
+            self._starve_next_read = False
+            self._starve(self.rates.starve_s)
+            return b""
         return self.port.read(n)  # type: ignore[attr-defined]
+
+    def _starve(self, seconds: float) -> None:
+        """Stop the simulated board's harness and this thread for `seconds`, then let both go on."""
+        proc = getattr(self.board, "proc", None)
+        if proc is not None:
+            proc.send_signal(signal.SIGSTOP)
+        try:
+            time.sleep(seconds)
+        finally:
+            if proc is not None:
+                proc.send_signal(signal.SIGCONT)
 
     @property
     def in_waiting(self) -> int:
