@@ -50,11 +50,10 @@ def test_a_new_user_commissions_the_s2_site_from_toml_with_report_and_map(tmp_pa
     assert {r["result"] for r in rows} == {"verified"} and len({r["serial"] for r in rows}) == 12
     first = json.loads(rows[0]["settings"])  # the layout's vocabulary, not the console's wire keys
     assert first["centre_mm"] == [250, 400, 2840] and "radius_mm" in first and "gx" not in first
-    # Every controller touched is in controllers.csv: the 12 that hold a luminaire, and any that failed on a
-    # loaded machine with its reason (never a luminaire row without an ID, never "nothing left").
-    assert {(r["luminaire"], r["serial"]) for r in controllers if r["result"] == "verified"} == \
-        {(r["id"], r["serial"]) for r in rows}
-    assert all(r["result"] == "failed" and r["detail"] for r in controllers if r["result"] != "verified"), controllers
+    # Every controller touched is in controllers.csv, and on healthy boards (even on a loaded machine) that is
+    # the 12 that hold a luminaire: no spare controller opened, none failed.
+    assert sorted((r["luminaire"], r["serial"], r["result"]) for r in controllers) == \
+        [(r["id"], r["serial"], "verified") for r in rows], controllers
     planned = {p.id: p.settings for p in load_layout(layout).luminaires}
     assert _eeproms(out) == planned  # what each controller boots into is the layout's
     from arclight.positioning.map import load_map
