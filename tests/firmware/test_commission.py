@@ -164,17 +164,19 @@ def test_a_starved_machine_stretches_the_waits_and_a_silent_controller_still_tim
 
 @pytest.mark.parametrize(("argv", "message"), [
     (["--port", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE"),
+    (["--port", "sim://mega"], "cannot open sim://mega: sim:// board must be one of uno, nano"),
+    (["--port", "sim://?speed=9"], "unknown sim:// option 'speed'"),
+    (["--port", "site.json"], "cannot open site.json: it is a file, not a serial device"),
     ([], "give --port URL"),
     (["--port", "sim://", "--limit", "0"], "--limit must be at least 1"),
     (["--port", "sim://", "--out", "/nonexistent/dir/x"], "folder /nonexistent/dir does not exist"),
 ])
-def test_bad_commission_input_gets_one_line_and_no_traceback(tmp_path, capsys, argv, message) -> None:
+def test_bad_commission_input_gets_one_line_and_no_traceback(tmp_path, capsys, monkeypatch, argv, message) -> None:
     layout = tmp_path / "site.json"
     shutil.copy(DOCS / "site-layout.json", layout)
+    monkeypatch.chdir(tmp_path)
     rc = main(["commission", str(layout), *argv])
     captured = capsys.readouterr()
-    assert rc in (1, 2) and message in captured.out + captured.err
+    assert rc == 2 and message in captured.out + captured.err
+    assert not (tmp_path / "site-commissioning").exists()  # refused before anything was written
     assert "Traceback" not in captured.out + captured.err
-    report = tmp_path / "site-commissioning" / "report.json"
-    if report.is_file():
-        assert json.loads(report.read_text())["verified"] == 0

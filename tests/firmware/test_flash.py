@@ -31,6 +31,8 @@ def test_a_board_without_bootloader_and_a_missing_port_give_one_clear_line(capsy
     assert "does not answer its bootloader" in err and "Traceback" not in err
     assert main(["flash", "--board", "nano-old", "--port", "/dev/ttyNOPE", "--no-build"]) == 2
     assert "cannot open /dev/ttyNOPE: no such port" in capsys.readouterr().err
+    assert main(["flash", "--board", "uno", "--port", __file__, "--no-build"]) == 2  # a file, not a port
+    assert "it is a file, not a serial device" in capsys.readouterr().err
     assert main(["flash", "--board", "uno", "--no-build", "--attempts", "0"]) == 2
 
 

@@ -70,6 +70,9 @@ def test_the_csv_layout_in_docs_is_the_toml_one(tmp_path) -> None:
     (["map", "export", "{dir}"], "is a folder"),
     (["map", "export", "{docs}/site-layout.toml", "--png", "{dir}/no/plan.png"], "does not exist"),
     (["map", "export", "{docs}/site-layout.toml", "--json", "{dir}/no/map.json"], "does not exist"),
+    (["map", "export", "{dir}/site.toml", "--png", "{dir}/bin.json"], "give a file name ending in .png"),
+    (["map", "export", "{dir}/bin.json", "--json", "{dir}/bin.json"], "not a text file"),
+    (["map", "export", "{dir}/site.toml", "--json", "{dir}/site.toml"], "is the layout itself"),
     (["map"], "arclight map export LAYOUT"),
     (["provision", "{dir}/bin.json", "--check"], "not a text file"),
     (["commission", "{dir}/bin.json", "--dry-run"], "not a text file"),
@@ -78,6 +81,7 @@ def test_the_csv_layout_in_docs_is_the_toml_one(tmp_path) -> None:
 ])
 def test_bad_input_gets_one_line_and_exit_2(tmp_path, capsys, argv, message) -> None:
     (tmp_path / "bin.json").write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff\xfe")
+    shutil.copy(DOCS / "site-layout.toml", tmp_path / "site.toml")
     args = [a.format(dir=tmp_path, docs=DOCS) for a in argv]
     assert main(args) == 2
     err = capsys.readouterr().err

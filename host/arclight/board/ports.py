@@ -7,6 +7,7 @@ the harness. So a test opens `sim://` exactly as a user opens `/dev/ttyUSB0` (pr
 
 from __future__ import annotations
 
+import stat
 from pathlib import Path
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
@@ -56,6 +57,27 @@ def parse_sim_url(url: str) -> dict[str, Any]:
         else:
             kwargs[key] = Path(value)
     return kwargs
+
+
+def port_problem(url: str) -> str | None:
+    """Why `url` cannot name a port, found before anything is opened or written (a sim:// URL that does not
+    parse, a device path that does not exist or is not a serial device), or None."""
+    if url.startswith("sim:"):
+        try:
+            parse_sim_url(url)
+        except ValueError as exc:
+            return f"cannot open {url}: {exc}"
+        return None
+    if "://" in url:
+        return None  # pyserial's URL handlers (loop://, spy://, socket://) check their own
+    try:
+        mode = Path(url).stat().st_mode
+    except OSError:
+        return f"cannot open {url}: no such port (see `arclight ports`)"
+    if not stat.S_ISCHR(mode):
+        what = "a folder" if stat.S_ISDIR(mode) else "a file"
+        return f"cannot open {url}: it is {what}, not a serial device (see `arclight ports` for the controllers)"
+    return None
 
 
 def open_port(url: str, baudrate: int = DEFAULT_BAUD, timeout: float | None = 2.0) -> serial.SerialBase:

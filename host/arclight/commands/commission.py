@@ -58,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.port:
         raise CliError("give --port URL (repeat it for several controllers in parallel; see `arclight ports`)")
+    from arclight.board.ports import port_problem
+
+    for problem in filter(None, map(port_problem, args.port)):
+        raise CliError(problem)
     out.mkdir(exist_ok=True)
     sim_dir = out / "sim-controllers"  # the EEPROM files of simulated controllers (sim:// ports)
     if any(u.startswith("sim:") for u in args.port):

@@ -40,7 +40,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.attempts < 1:
         raise CliError(f"--attempts must be at least 1, got {args.attempts}")
+    from arclight.board.ports import port_problem
+
     port = pick_port(args.port)
+    problem = port_problem(port)
+    if problem:
+        raise CliError(problem)
     print(f"flashing {args.board} firmware on {port} ...", flush=True)
     try:
         res = flash(port, args.board, build=not args.no_build, attempts=args.attempts)

@@ -64,7 +64,7 @@ def floor_plan(layout: object, path: Path) -> None:
                  f"discs enlarged where small)", fontsize=10)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
     plt.close(fig)
 
 
@@ -81,6 +81,11 @@ def run(args: argparse.Namespace) -> int:
     png_path = args.png or Path(f"{stem}-plan.png")
     if not png_path.parent.is_dir():
         raise CliError(f"cannot write {png_path}: folder {png_path.parent} does not exist")
+    if png_path.suffix.lower() != ".png" or png_path.is_dir():
+        raise CliError(f"--png {png_path}: the floor plan is a PNG file: give a file name ending in .png")
+    for out in (json_path, png_path):
+        if out.resolve() == args.layout.resolve():
+            raise CliError(f"{out} is the layout itself: give another file name (the layout is not overwritten)")
     write_json_atomic(json_path, layout_map([p.settings for p in layout.luminaires]))
     try:
         floor_plan(layout, png_path)
