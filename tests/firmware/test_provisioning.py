@@ -82,6 +82,9 @@ def test_map_out_is_the_positioning_map(tmp_path):
     assert main(["provision", str(path), "--check", "--map-out", str(tmp_path / "map.json")]) == 0
     m = load_map(tmp_path / "map.json")
     assert m["8"].radius_m == pytest.approx(0.1)
+    before = path.read_bytes()
+    assert main(["provision", str(path), "--check", "--map-out", str(path)]) == 2  # never onto the layout
+    assert path.read_bytes() == before
 
 
 TOML = """schema = "arclight.layout/1"

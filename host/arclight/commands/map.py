@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     """Check the layout, write the JSON map and the PNG plan."""
     if getattr(args, "map_command", None) != "export":
         raise CliError("say what to do with the map: `arclight map export LAYOUT` (see `arclight map export --help`)")
-    from arclight.commands.provision import checked_layout, write_json_atomic
+    from arclight.commands.provision import checked_layout, refuse_layout_as_output, write_json_atomic
     from arclight.layout import layout_map
 
     layout = checked_layout(args.layout)
@@ -84,8 +84,7 @@ def run(args: argparse.Namespace) -> int:
     if png_path.suffix.lower() != ".png" or png_path.is_dir():
         raise CliError(f"--png {png_path}: the floor plan is a PNG file: give a file name ending in .png")
     for out in (json_path, png_path):
-        if out.resolve() == args.layout.resolve():
-            raise CliError(f"{out} is the layout itself: give another file name (the layout is not overwritten)")
+        refuse_layout_as_output(out, args.layout)
     write_json_atomic(json_path, layout_map([p.settings for p in layout.luminaires]))
     try:
         floor_plan(layout, png_path)

@@ -36,6 +36,12 @@ def write_json_atomic(path: Path, data: object) -> None:
         raise CliError(f"cannot write {path}: {exc.strerror}") from None
 
 
+def refuse_layout_as_output(out: Path, layout: Path) -> None:
+    """CliError when an output file would overwrite the layout it is made from."""
+    if out.resolve() == layout.resolve():
+        raise CliError(f"{out} is the layout itself: give another file name (the layout is not overwritten)")
+
+
 def checked_layout(path: Path) -> Layout:
     """Load and check a layout for a command: CliError for a bad one, its warnings printed."""
     from arclight.layout import LayoutError, load_layout
@@ -57,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     site = checked_layout(args.layout)
     settings = [p.settings for p in site.luminaires]
     if args.map_out:
+        refuse_layout_as_output(args.map_out, args.layout)
         write_json_atomic(args.map_out, layout_map(settings))
         print(f"wrote {args.map_out} ({len(settings)} luminaires)")
     if args.check:
