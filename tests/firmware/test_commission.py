@@ -113,6 +113,9 @@ def test_a_controller_holding_another_luminaire_is_not_overwritten_unless_told(t
     assert main(["commission", str(layout), "--port", url]) == 1
     assert "controller 0BADCAFE holds luminaire 999 (not in this layout): left as it is" in capsys.readouterr().out
     assert load_eeprom(ee.read_bytes())[0] == other
+    rows, controllers = _tables(tmp_path / "site-commissioning")
+    assert [(r["id"], r["result"]) for r in rows] == [(str(i), "not started") for i in (101, 102, 103, 104)]
+    assert [(r["serial"], r["luminaire"], r["result"]) for r in controllers] == [("0BADCAFE", "none", "refused")]
     assert main(["commission", str(layout), "--port", url, "--overwrite"]) == 1  # one controller, 4 luminaires
     assert load_eeprom(ee.read_bytes())[0].id == 101
 
