@@ -52,3 +52,21 @@ def test_a_busy_port_is_named_busy(capsys) -> None:
             assert "is busy" in capsys.readouterr().err
         finally:
             first.close()
+
+
+def test_status_watch_lets_go_of_an_unplugged_controller(capsys) -> None:
+    """A board that goes away during --watch is named once and no longer watched; status ends, exit 1."""
+    import threading
+
+    from arclight.board.simboard import SimBoard
+
+    with SimBoard() as board:
+        threading.Timer(1.0, board.stop).start()  # the controller unplugged a second into the watch
+        done: list[int] = []
+        watcher = threading.Thread(target=lambda: done.append(main(["status", board.pty, "--watch", "0.2"])),
+                                   daemon=True)
+        watcher.start()
+        watcher.join(timeout=20)
+    assert done == [1], "status kept watching a port that had gone"
+    out = capsys.readouterr().out
+    assert out.count("the port failed") == 1 and "is no longer watched" in out and "Traceback" not in out

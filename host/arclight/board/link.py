@@ -42,6 +42,10 @@ class LinkError(RuntimeError):
     """The controller did not answer, or the port went away; the message says which and what to do."""
 
 
+class PortGoneError(LinkError):
+    """The port itself failed (unplugged, closed): nothing more can be read or written on it."""
+
+
 class ControllerResetError(LinkError):
     """The controller printed its boot banner while a command was in flight: unsaved changes are gone."""
 
@@ -71,9 +75,9 @@ class ConsoleLink:
         self._answered = False  # a reply came: from now on a boot banner means a reset mid-command
         self.resent = 0  # lines sent again (refused for a lost byte / failed check, or no reply in time)
 
-    def _io_error(self, exc: Exception) -> LinkError:
-        return LinkError(f"{self.name}: the port failed ({exc}); is the controller still plugged in? "
-                         "Plug it in again and rerun: the journal resumes where it stopped")
+    def _io_error(self, exc: Exception) -> PortGoneError:
+        return PortGoneError(f"{self.name}: the port failed ({exc}); is the controller still plugged in? "
+                             "Plug it in again and rerun")
 
     def write(self, data: bytes) -> None:
         """Write raw bytes (an OSError or SerialException becomes a LinkError)."""

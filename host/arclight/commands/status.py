@@ -4,6 +4,7 @@ Opening a port resets an Uno or Nano (its DTR auto-reset), as any serial program
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import time
 
@@ -30,12 +31,12 @@ def read_status(link: object, name: str) -> dict[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     """Print every controller's state (again every --watch seconds); exit 1 when one did not answer."""
-    from arclight.board.link import ConsoleLink, LinkError
+    from arclight.board.link import ConsoleLink, LinkError, PortGoneError
     from arclight.board.ports import open_port
 
     if args.watch is not None and args.watch <= 0:
         raise CliError(f"--watch must be positive, got {args.watch}")
-    links, failed = [], 0
+    links, gone, failed = [], [], 0
     for url in args.ports:
         try:
             links.append((url, open_port(url, timeout=0.05)))
@@ -53,12 +54,22 @@ def run(args: argparse.Namespace) -> int:
             for url, port in links:
                 try:
                     state = read_status(ConsoleLink(port, name=url), url)
+                except PortGoneError as exc:
+                    print(f"{exc}; {url} is no longer watched")
+                    gone.append((url, port))
+                    failed += 1
+                    continue
                 except LinkError as exc:
-                    print(f"{url}: {exc}")
+                    print(exc)
                     failed += 1
                     continue
                 print(json.dumps(state) if args.json else "  ".join(f"{state.get(c, '-'):<8}" for c in COLUMNS))
-            if args.watch is None:
+            for url, port in gone:
+                links.remove((url, port))
+                with contextlib.suppress(OSError):  # a port that failed may be closed already
+                    port.close()
+            gone.clear()
+            if args.watch is None or not links:
                 break
             try:
                 time.sleep(args.watch)
