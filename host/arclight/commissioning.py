@@ -288,8 +288,9 @@ class Commissioner:
                     break
             except LinkError as exc:
                 out.detail = str(exc)
-            except Exception as exc:  # opening a port: pyserial, the simulated board, a missing device
-                out.detail = f"cannot open {url}: {exc}"
+            except Exception as exc:  # opening a port (pyserial, the simulated board), or a reply that does not parse
+                where = "cannot open" if port is None else f"{type(exc).__name__} talking to"
+                out.detail = f"{where} {url}: {exc}"  # kept in the journal; the worker goes on (no traceback)
             finally:
                 if port is not None:
                     try:

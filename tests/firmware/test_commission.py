@@ -165,6 +165,24 @@ def test_a_starved_machine_stretches_the_waits_and_a_silent_controller_still_tim
     assert silent[0].seconds < 4.0, silent
 
 
+def test_a_busy_port_is_a_failed_controller_with_its_reason(tmp_path, capsys) -> None:
+    from arclight.board.simboard import SimBoard
+
+    layout = tmp_path / "site.json"
+    shutil.copy(DOCS / "site-layout.json", layout)
+    with SimBoard(wait_client=True) as board:
+        first = open_port(board.pty)  # a serial monitor holds the controller's port
+        try:
+            assert main(["commission", str(layout), "--port", board.pty]) == 1
+        finally:
+            first.close()
+    assert f"port {board.pty} is busy: another program has it open" in capsys.readouterr().out
+    rows, controllers = _tables(tmp_path / "site-commissioning")
+    assert [(r["luminaire"], r["result"]) for r in controllers] == [("none", "failed")]
+    assert controllers[0]["detail"].startswith(f"cannot open {board.pty}: port {board.pty} is busy")
+    assert {r["result"] for r in rows} == {"not started"}
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["--port", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE"),
     (["--port", "sim://mega"], "cannot open sim://mega: sim:// board must be one of uno, nano"),
