@@ -143,7 +143,7 @@ def test_faults_on_the_line_end_verified_or_failed_never_wrong(tmp_path) -> None
 
 
 def test_a_starved_machine_stretches_the_waits_and_a_silent_controller_still_times_out(tmp_path) -> None:
-    """Host and board stopped for 0.6 s after a quarter of the lines (replies wait 0.3 s): no line is resent,
+    """Host and board stopped for 0.8 s after a fifth of the lines (replies wait 0.5 s): no line is resent,
     the luminaire ends verified; a controller that swallows every line still fails within a few seconds."""
     site = load_layout(DOCS / "site-layout.toml")
     site.luminaires = site.luminaires[:1]
@@ -151,13 +151,13 @@ def test_a_starved_machine_stretches_the_waits_and_a_silent_controller_still_tim
 
     def run(rates: FaultRates, name: str) -> Commissioner:
         (tmp_path / name).mkdir()
-        runner = Commissioner(site, ["sim://"], Journal(tmp_path / name / "j.jsonl"), timeout=0.3, attempts=1,
+        runner = Commissioner(site, ["sim://"], Journal(tmp_path / name / "j.jsonl"), timeout=0.5, attempts=1,
                               opener=lambda url: FaultyPort(open_port(url, timeout=0.05), rates, 3, counts),
                               sim_dir=tmp_path / name)
         runner.run()
         return runner
 
-    starved = run(FaultRates(starve=0.25, starve_s=0.6), "starved").outcomes
+    starved = run(FaultRates(starve=0.2, starve_s=0.8), "starved").outcomes
     assert counts["machine starved"] >= 2, counts
     assert [(o.result, o.retries) for o in starved] == [("verified", 0)], starved
     silent = run(FaultRates(stall=1.0), "silent").outcomes
