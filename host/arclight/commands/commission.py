@@ -17,13 +17,15 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="a port with a controller on it (repeat for several in parallel); sim:// is a "
                              "simulated controller, a new one for every luminaire")
     parser.add_argument("--out", type=Path, default=None,
-                        help="folder for journal.jsonl, report.csv, report.json, map.json "
+                        help="folder for journal.jsonl, report.csv, controllers.csv, report.json, map.json "
                              "(default: LAYOUT's folder / <layout name>-commissioning)")
     parser.add_argument("--overwrite", action="store_true",
                         help="reuse controllers that already hold a luminaire this run does not give them")
     parser.add_argument("--dry-run", action="store_true", help="check the layout and show the plan; touch nothing")
     parser.add_argument("--limit", type=int, default=None, metavar="N", help="stop after N controllers")
-    parser.add_argument("--timeout", type=float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
+    parser.add_argument("--timeout", type=float, default=2.0, metavar="S",
+                        help="wait per reply, in seconds of polling: time a loaded machine kept this program "
+                             "from running does not count (default 2 s)")
 
 
 def _outdir(args: argparse.Namespace) -> Path:
@@ -56,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not args.port:
         raise CliError("give --port URL (repeat it for several controllers in parallel; see `arclight ports`)")
+    from arclight.board.ports import port_problem
+
+    for problem in filter(None, map(port_problem, args.port)):
+        raise CliError(problem)
     out.mkdir(exist_ok=True)
     sim_dir = out / "sim-controllers"  # the EEPROM files of simulated controllers (sim:// ports)
     if any(u.startswith("sim:") for u in args.port):
@@ -66,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
 
     def done_one(o: Outcome) -> None:
         why = f": {o.detail}" if o.result in ("failed", "refused") else ""
-        bar.write(f"{o.result:<9} luminaire {o.id} on controller {o.serial or '?'} ({o.seconds:.1f} s){why}")
+        what = f"luminaire {o.id}" if o.id is not None else "no luminaire"
+        bar.write(f"{o.result:<9} {what} on controller {o.serial or 'unknown'} ({o.seconds:.1f} s){why}")
         if o.result in ("verified", "unchanged"):
             bar.update(1)
 
@@ -79,9 +86,9 @@ def run(args: argparse.Namespace) -> int:
         return 130
     finally:
         bar.close()
-    csv_path, json_path, map_path = write_report(out, journal, layout)
+    csv_path, controllers_path, json_path, map_path = write_report(out, journal, layout)
     left = [p.id for p in layout.luminaires if p.id not in journal.done()]
-    print(f"report: {csv_path}, {json_path}; map: {map_path}")
+    print(f"report: {csv_path}, {controllers_path}, {json_path}; map: {map_path}")
     if left:
         print(f"{len(left)} luminaire(s) not verified yet: {', '.join(map(str, left))} "
               "(connect controllers and run the same command again)")
