@@ -36,7 +36,7 @@ from arclight.capture.session import (  # noqa: E402
 from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
-from arclight.receiver.image.load import load_image  # noqa: E402
+from arclight.receiver.image.load import LoadedImage, load_image  # noqa: E402
 from arclight.receiver.image.pipeline import (  # noqa: E402
     Capture,
     ImageReceiver,
@@ -226,6 +226,73 @@ def _r15_schedule(name: str, trials: int, workers: int) -> dict:
             "note": f"burst {burst} chunk {chunk}, the receiver told the schedule; S2 camera 10 us rows and "
                     f"exposure, dim 50; p95 counts a record not whole after {max_captures} captures as 99; captures "
                     "a tiling frame interval apart (capture.session.tiling_interval_for)"}
+
+
+S4_ROWS = (60, 100, 140, 200, 300, 600)
+# (label, row time s, ambient e-/s, ISO gain, dim, tilt deg, occluder share of the lamp's width)
+S4_CONDITIONS = (("S2 10us rows, dim 50", 10e-6, 2e5, 1.0, 50, 0.0, 0.0),
+                 ("dim 10", 10e-6, 2e5, 1.0, 10, 0.0, 0.0),
+                 ("dim 90", 10e-6, 2e5, 1.0, 90, 0.0, 0.0),
+                 ("20us rows", 20e-6, 2e5, 1.0, 50, 0.0, 0.0),
+                 ("ambient half the lamp", 10e-6, 1.5e8, 1.0, 50, 0.0, 0.0),
+                 ("over-exposed, saturated", 10e-6, 2e5, 2.2, 50, 0.0, 0.0),
+                 ("tilt 20 deg", 10e-6, 2e5, 1.0, 50, 20.0, 0.0),
+                 ("occluder over a third", 10e-6, 2e5, 1.0, 50, 0.0, 0.33))
+S4_SCHEDULES = {"default": (2, 4), "long_burst": (255, 2)}
+
+
+def s4_image_cell(args: tuple[str, str, int, int]) -> dict:
+    """Single rendered fringe captures of one luminaire spanning `rows` rows (S2 camera, radius set so at 2.5 m,
+    10 us exposure) under one S4 condition and schedule, the receiver told the schedule: IDs decoded, wrong."""
+    from dataclasses import replace
+
+    from arclight.camera.model import Shutter
+    from arclight.geometry.rotations import rot_y
+    from arclight.positioning.map import Luminaire
+    from arclight.protocol.settings import Settings
+
+    label, schedule, rows, n = args
+    _, t_row, ambient, iso, dim, tilt, occ = next(c for c in S4_CONDITIONS if c[0] == label)
+    burst, chunk = S4_SCHEDULES[schedule]
+    cam = preset("s2")
+    cam = replace(cam, shutter=Shutter(row_time_s=t_row, exposure_s=10e-6))
+    radius = rows * 2.5 / (2 * cam.intrinsics.fy_px)
+    rmm = int(round(radius * 1e3))
+    s = Settings(id=4321, gx=1000, gy=1000, gz=3000, mx=1000, my=1000 + rmm, mz=3000, radius=rmm, dim=dim,
+                 burst=burst, chunk=chunk)
+    lum = Luminaire("4321", np.array([1.0, 1.0, 3.0]), radius, mark_m=np.array([1.0, 1.0 + radius, 3.0]))
+    R = rot_y(np.deg2rad(tilt))
+    t = np.array([1.0, 1.0, 3.0]) - 2.5 * (R @ np.array([0.0, 0.0, 1.0]))
+    occluder = None
+    if occ:  # a beam across the lamp's left third
+        u, v = cam.project(lum.centre_m[None], R, t)[0]
+        half = rows / 2
+        occluder = np.array([[u - 2 * half, v - 2 * half], [u - half + 2 * occ * half, v - 2 * half],
+                             [u - half + 2 * occ * half, v + 2 * half], [u - 2 * half, v + 2 * half]])
+    scene = Scene((SceneLuminaire(lum, transmission_waveform(s)),), ambient_e_per_s=ambient, occluder_px=occluder)
+    rng = np.random.default_rng([4, rows, len(label), burst])
+    got = wrong = 0
+    for _ in range(n):
+        r = render(cam, scene, R, t, Exposure(rng.uniform(0, 4.0), 10e-6, iso), rng)
+        rx = ImageReceiver(ReceiverParams(schedule=(burst, chunk, s.rate)))
+        rx.add(Capture(LoadedImage("s4", r.image, 8, 1), cam, r.exposure.t0_s, 10e-6))
+        ids = set().union(*(tr.fringe.ids for tr in rx.tracks)) if rx.tracks else set()
+        got += s.id in ids
+        wrong += len(ids - {s.id})
+    return {"condition": label, "schedule": schedule, "rows": rows, "captures": n, "id_share": round(got / n, 3),
+            "wrong_ids": wrong}
+
+
+def bench_s4_image(captures: int, workers: int) -> dict:
+    """S4 on rendered images: the share of single captures whose ID decodes against rows spanned, per condition
+    (dimming, row time, ambient light, saturation, tilt, an occluder) and schedule; wrong IDs."""
+    cells = [(c[0], sch, rows, captures) for sch in S4_SCHEDULES for c in S4_CONDITIONS for rows in S4_ROWS]
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap(s4_image_cell, cells), total=len(cells), desc="S4 images"))
+    return {"cells": rows, "wrong_ids": int(sum(r["wrong_ids"] for r in rows)),
+            "note": f"{captures} single captures a cell at random times, S2 camera (4160 x 3120, f 3091 px) 2.5 m from "
+                    "the luminaire, its radius set for the rows, 10 us exposure, 50 000 chips/s, the receiver told "
+                    "the schedule (SPEC 3.4: long bursts are completed from any cut beacon)"}
 
 
 def s5_photo(i: int) -> dict:
@@ -491,13 +558,14 @@ def main() -> None:
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
     p.add_argument("--r15-trials", type=int, default=200)
+    p.add_argument("--s4-captures", type=int, default=12, help="single captures per S4-image cell")
     p.add_argument("--r15-schedules", default=",".join(R15_SCHEDULES), help="comma list of " + ",".join(R15_SCHEDULES))
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15")
+    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15,s4")
     a = p.parse_args()
     if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
         p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
-    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15"}
+    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15", "s4"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
@@ -505,7 +573,8 @@ def main() -> None:
              "false": ("false_frames", lambda: bench_false(a.false_captures, a.workers)),
              "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers,
                                                                tuple(a.r15_schedules.split(",")))),
-             "demo": ("demo", lambda: bench_demo(a.demo_seeds))}
+             "demo": ("demo", lambda: bench_demo(a.demo_seeds)),
+             "s4": ("s4_image", lambda: bench_s4_image(a.s4_captures, a.workers))}
     res: dict = {}
     walls: dict = {}
     for name, (key, run) in parts.items():

@@ -28,6 +28,7 @@ from arclight.protocol.robustness import corrupted_frames, random_streams
 from arclight.protocol.schedule import LONG_BURST_MIN, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
+from arclight.receiver.folding import BeaconFold
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 from arclight.receiver.timeline import CycleStitcher, cycle_length
 
@@ -253,6 +254,35 @@ def timeline_false_accepts(luminaires: int, windows: int, seed: int) -> dict:
             "frames_given_wrong": given_wrong, "records_from_stitched_frames": records, "records_wrong": records_wrong}
 
 
+def fold_false_accepts(luminaires: int, sequences: int, seed: int) -> dict:
+    """Random long-burst luminaires' exact chips through sequences of 2-12 dated windows of 10-70 chips (a frame
+    or a random 10-100 ms apart, anywhere in the cycle, so across bursts, fragments and long BEACONs too; the
+    clock ±150 ppm off, the chip phase ±0.1 chip, chips flipped at 0, 1 or 5 %) into the beacon fold
+    (receiver.folding): IDs it gave, right and wrong; and as many sequences of random chips."""
+    rng = np.random.default_rng(seed)
+    right = wrong = noise = windows = 0
+    for k in tqdm(range(luminaires), desc="beacon folds"):
+        s = _random_site(rng).with_value("burst", int(rng.integers(LONG_BURST_MIN, 256)))
+        chips = np.array(cycle_chips(s), dtype=np.uint8)
+        period = 20e-6 * (1 + rng.uniform(-150, 150) * 1e-6)
+        flip = (0.0, 0.01, 0.05)[k % 3]
+        for _ in range(sequences):
+            fold, blind = BeaconFold(20e-6), BeaconFold(20e-6)
+            n = int(rng.integers(0, chips.size))
+            for _ in range(int(rng.integers(2, 13))):
+                length = int(rng.integers(10, 71))
+                window = chips[(n + np.arange(length)) % chips.size] ^ (rng.random(length) < flip)
+                t = (n + rng.uniform(-0.1, 0.1)) * period
+                for f in fold.add(t, tuple(window.tolist())):
+                    right += f.luminaire_id == s.id
+                    wrong += f.luminaire_id != s.id
+                noise += len(blind.add(t, tuple(rng.integers(0, 2, length).tolist())))
+                windows += 1
+                n += int(round((1 / 30 if rng.random() < 0.5 else rng.uniform(0.01, 0.1)) / period))
+    return {"luminaires": luminaires, "sequences": luminaires * sequences, "windows": windows,
+            "ids_right": right, "ids_wrong": wrong, "ids_from_random_chips": noise}
+
+
 def cyclic_false_accepts(luminaires: int, seed: int, long_burst: bool = False, flip: float = 0.0) -> dict:
     """Windows of random luminaires' exact chip cycles that cut a short beacon's body: cyclic beacons found.
 
@@ -411,6 +441,7 @@ def main() -> None:
                                        for flip in (0.0, 0.01)],
         "stitch_exact_chips": lambda: stitch_false_accepts(args.luminaires // 2, 500, args.seed),
         "timeline_exact_chips": lambda: timeline_false_accepts(args.luminaires // 8, 200, args.seed),
+        "fold_exact_chips": lambda: fold_false_accepts(args.luminaires // 4, 500, args.seed),
         "noise_captures": lambda: noise_captures(500, args.seed),
         "schedule_ceiling_exact_chips": schedule_ceiling,
     }

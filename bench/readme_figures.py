@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 from pathlib import Path
 
@@ -152,6 +153,18 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append((f"R = 15 cm luminaire 2–3 m from the S2 camera, burst {r['burst']} chunk {r['chunk']}",
                      f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} % of {r['trials']}; {record}; "
                      f"wrong {r['wrong_ids_or_records']}", f"image.json `r15_single_luminaire.{name}`"))
+    for name in ("default", "long_burst"):
+        cells = [c for c in res.get("s4_image", {}).get("cells", []) if c["schedule"] == name]
+        if not cells:
+            continue
+        by_rows = sorted({c["rows"] for c in cells})
+        share = [statistics.mean(c["id_share"] for c in cells if c["rows"] == r) for r in by_rows]
+        worst = [min(c["id_share"] for c in cells if c["rows"] == r) for r in by_rows]
+        rows.append((f"S4 on rendered images, {'burst 255 chunk 2' if name == 'long_burst' else 'burst 2 chunk 4'}",
+                     "ID from one capture at " + "/".join(map(str, by_rows)) + " rows: " +
+                     "/".join(f"{100 * x:.0f}" for x in share) + " % (mean of the conditions; worst " +
+                     "/".join(f"{100 * x:.0f}" for x in worst) + " %); wrong " +
+                     str(sum(c["wrong_ids"] for c in cells)), "image.json `s4_image`"))
     if "captures_total" in res.get("false_frames", {}):
         f = res["false_frames"]
         rows.append(("wrong frames accepted from region signals of noise, flicker, other lamps and other "
