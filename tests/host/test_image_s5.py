@@ -57,6 +57,7 @@ def test_s5_photo_gives_every_lamp_within_one_percent(s5_photo):
         near = min(truth, key=lambda d: np.linalg.norm(np.array(d["G_px"]) - e["centroid_px"]))
         assert near["id"] == lid
         assert abs(e["freq_hz"] / lum_map[lid].freq_hz - 1) < 0.002
+        assert e["confidence"] > 0.9  # 0.2 % off against the 3 % match tolerance, a whole rim
 
 
 def test_s5_photo_three_lamp_aoa_fix_within_5_cm(s5_photo):

@@ -418,6 +418,9 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
         entry["id"], entry["id_from"] = lid, "frequency"
         entry.pop("why", None)
         contour, _, _ = _contour(tr)
+        # how far inside the match tolerance, and enough rim to fit (as _confidence for beacons)
+        off = abs(tr.frequency() / lamp.freq_hz - 1) / FREQ_MATCH_TOL
+        entry["confidence"] = round(float(max(0.0, 1.0 - off) * (0.5 + 0.5 * min(len(contour) / 60.0, 1.0))), 3)
         centroid = tr.centroid_px if len(contour) < 5 else _centre_of(contour)
         lobs.append(LuminaireObservation(str(lid), contour, {}, complete=None, centroid_px=centroid))
     return Observations(obs.camera, tuple(lobs), pixel_sigma_px=obs.pixel_sigma_px)
