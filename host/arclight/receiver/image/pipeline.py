@@ -186,8 +186,10 @@ class ImageReceiver:
         tr.rows = max(tr.rows, len(rows))
         tr.rows_per_chip = 1.0 / (DEFAULT_CHIP_RATE * cam.shutter.row_time_s)
         t_start = float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0]) if len(rows) else None
-        # the sequence detector (costly) only while the luminaire still lacks its ID or record
-        sequence = self.params.sequence_detector and (tr.record is None or tr.beacon_id is None)
+        # the sequence detector (costly) only while the luminaire still lacks its ID or record; on a long-burst
+        # site only while it lacks its ID (the record comes from the site's map: SPEC §3.4's cycle is seconds)
+        wants_record = tr.record is None and not self.params.long_burst
+        sequence = self.params.sequence_detector and (tr.beacon_id is None or wants_record)
         tr.fringe.add(decode_fringes(level, cam.shutter, self.params.chip_rates, t_start, sequence,
                                      self.params.long_burst))
         if len(tr.fringe_crops) < self.params.max_fringe_crops:  # for the frequency and the rim, if needed
