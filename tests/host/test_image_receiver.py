@@ -200,3 +200,18 @@ def test_a_thin_lamps_region_mask_holds_the_lamp_not_its_box():
     inside = grey[y0:y1, x0:x1][region.mask]
     assert np.mean(inside < 20) < 0.15  # a rim's blur, not the background around the lamp
     assert np.linalg.norm(region.centroid_px - [80, 60]) < 0.3
+
+
+def test_a_row_mostly_covered_by_a_lit_strip_keeps_the_bodys_level():
+    """A strip running along a row (or an occluder hiding the rest of it) can light most of the row's pixels:
+    the row's level is the body's, not the strip's (rendered S4 with an occluder: 0.75 -> 1.00 IDs)."""
+    from arclight.camera import preset
+    from arclight.receiver.image.fringe import row_signal
+    from arclight.receiver.image.regions import Region
+
+    roi = np.full((5, 20), 50.0)
+    roi[2, :12] = 150.0  # 9 of the row's 14 inner pixels
+    mask = np.zeros((5, 20), bool)
+    mask[:, 2:18] = True
+    level = row_signal(roi, Region((0, 0, 20, 5), mask, 8.0, 1.0, False), preset("s2").shutter, 3120).level
+    assert np.allclose(level, 42.0)

@@ -1,8 +1,8 @@
 """Stage 3, fringe: a region's rows -> the light's level per row, in readout order, and the chip clock.
 
-Each row's value is the median of every pixel of the region in that row (every column, not the middle one:
-robust to the bright strips and to the rim's blur), less the background. A row with too few pixels is NaN.
-The chip clock is the nominal rate (SPEC §1.2 default) unless the run lengths say otherwise.
+Each row's value is a low quantile (ROW_QUANTILE, 0.3) of every pixel of the region in that row (every column,
+not the middle one: robust to the bright strips and to the rim's blur), less the background. A row with too
+few pixels is NaN. The chip clock is the nominal rate (SPEC §1.2 default) unless the run lengths say otherwise.
 """
 
 from __future__ import annotations
@@ -37,10 +37,18 @@ class RowSignal:
         return self.rows[starts[k]:ends[k]], self.level[starts[k]:ends[k]]
 
 
+# of each row's pixels: the row's level. Below the median, because a row's bright minority (a strip lit by
+# the pattern, most of a row where a strip runs along it or an occluder hides the rest) must not set it: on
+# rendered S4 single captures with long bursts, 0.3 against the median: an occluder over a third of the lamp
+# 1.00 / 1.00 at 140 / 200 rows (0.83 / 0.75), dim 90 at 140 rows 0.42 (0.08), the other conditions alike
+ROW_QUANTILE = 0.3
+
+
 def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: int,
-               min_pixels: int = 3, row0: int = 0) -> RowSignal:
-    """Per-row median over the region's pixels (trimmed by one pixel at each end of the row); `row0` is the
-    image row of the array's row 0 (when `grey` is a crop)."""
+               min_pixels: int = 3, row0: int = 0, quantile: float | None = None) -> RowSignal:
+    """Per-row quantile (ROW_QUANTILE) over the region's pixels (trimmed by one pixel at each end of the row);
+    `row0` is the image row of the array's row 0 (when `grey` is a crop)."""
+    q = ROW_QUANTILE if quantile is None else quantile
     x0, y0, x1, y1 = region.box
     roi = grey[y0:y1, x0:x1].astype(np.float32, copy=False)
     m = region.mask.copy()
@@ -54,10 +62,14 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
     # row medians without nan-aware sorting: pixels outside the mask sort first as -inf
     srt = np.sort(np.where(inner, roi, -np.inf), axis=1)
     w = roi.shape[1]
-    lo = np.clip(w - counts + (counts - 1) // 2, 0, w - 1)
-    hi = np.clip(w - counts + counts // 2, 0, w - 1)
+    pos = q * np.maximum(counts - 1, 0)
+    frac = (pos - np.floor(pos)).astype(np.float32)
+    lo = np.clip(w - counts + np.floor(pos).astype(int), 0, w - 1)
+    hi = np.clip(w - counts + np.ceil(pos).astype(int), 0, w - 1)
     r = np.arange(len(counts))
-    level = 0.5 * (srt[r, lo] + srt[r, hi]) - region.background_dn
+    a = np.where(counts > 0, srt[r, lo], 0.0)  # rows without pixels sort -inf only: NaN below
+    b = np.where(counts > 0, srt[r, hi], 0.0)
+    level = a + frac * (b - a) - region.background_dn
     level[counts < min_pixels] = np.nan
     rows = np.arange(y0, y1) + row0
     if shutter.readout == "bottom-up":
