@@ -78,13 +78,23 @@ def s2_fix(job: tuple[int, int, int]) -> dict:
     fix = locate("ml", obs, lum_map)
     t2 = time.perf_counter()
     in_view = sum(d["whole"] for d in caps[0].truth)
-    wrong = [lo.id for lo in obs.luminaires
-             if np.linalg.norm(lo.points_px.get("G", lo.contour_px.mean(0)) -
-                               next(d["G_px"] for d in caps[0].truth if d["id"] == lo.id)) > 20]
+    wrong = [lo.id for lo in obs.luminaires if _nearest_in_view(caps[0].truth, lo.points_px.get(
+        "G", lo.contour_px.mean(0))) != lo.id]
     return {"tilt": tilt, "point": k, "ok": bool(fix.ok), "reason": fix.reason,
             "error_cm": float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None,
             "identified": len(obs.luminaires), "in_view": int(in_view), "wrong_ids": wrong,
             "render_s": t1 - t0, "receive_locate_s": t2 - t1, "captures": len(caps)}
+
+
+def _nearest_in_view(truth: list[dict], uv: np.ndarray) -> str | None:
+    """The luminaire in view whose image box is nearest a decoded point (0 inside it): a luminaire cut by the
+    image edge has its decoded outline's mean far from its true G', but inside its box."""
+    def gap(d: dict) -> float:
+        x0, y0, x1, y1 = d["box_px"]
+        return float(np.hypot(max(x0 - uv[0], 0, uv[0] - x1), max(y0 - uv[1], 0, uv[1] - y1)))
+
+    seen = [d for d in truth if d["in_view"]]
+    return str(min(seen, key=gap)["id"]) if seen else None
 
 
 def bench_s2(fixes_per_point: int, workers: int) -> dict:
