@@ -138,9 +138,10 @@ def _image_rows() -> list[tuple[str, str, str]]:
         img, obs = s1["image"], s1["observation_level_same_poses"]
         got = (f"ML p90 {img['p90_cm']:.2f} cm over {img['fixes']} fixes, {100 * img['failure_share']:.0f} % no fix "
                f"(IDs: {img.get('ids_from_fringes', 0)} of {img.get('luminaires_identified', 0)} from the fringes, "
-               "the rest given: S1's luminaires span 50–100 rows, a beacon needs 112)"
+               f"{img.get('wrong_ids_from_fringes', 0)} wrong, the rest given: S1's luminaires span 25–100 rows, a "
+               "beacon 120, so IDs come from long bursts folded across the 9 fringe captures)"
                if img["fixes"] else f"no fix in {s1['samples']} samples ({'; '.join(img.get('reasons', []))})")
-        rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light)",
+        rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light, long bursts)",
                      f"{got}; observation level on the same poses: p90 {obs['p90_cm']:.2f} cm",
                      f"image.json `s1_image` ({s1['samples']} samples)"))
     for name, r in res.get("r15_single_luminaire", {}).items():
