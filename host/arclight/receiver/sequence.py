@@ -10,8 +10,13 @@ and an OFF chip for the first `w_off`, so a row's level is linear in the chips i
 most 3 (SPEC §1.1, §2.1), which the trellis enforces; its state is the last three chips, so a row may overlap
 four chips (`e` up to about `2·rho`). The chip clock (`rho` within ±3 % of nominal), its phase and the
 dimming's pulse width are unknown to a camera: they are hypotheses, the one whose best path leaves the least
-residual wins. Gain `a`, `b` are fitted by least squares on the decided chips (decision-directed, twice).
+residual wins. Gain `a`, `b` are fitted by least squares on the decided chips (decision-directed).
 NaN rows carry no information and are skipped.
+
+The search is staged so that it costs about as much as the threshold decoder's tries (a few ms per region):
+every clock candidate x shape x every other of PHASES phases on at most FIRST_PASS_ROWS middle rows, then the
+phases beside the best, then one pass over every row for the KEEP_HYPOTHESES likeliest. The trellis runs
+compiled (numba, cached beside this file after the first call).
 """
 
 from __future__ import annotations
@@ -19,12 +24,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+from scipy.signal import zoom_fft
 
 MEMORY = 3  # chips of trellis state: a row may overlap MEMORY + 1 chips
 MAX_RUN = 3  # longest run of equal chips on the light (the delimiters' code violation)
 PULSE_SHAPES = ((0.2, 0.0), (0.6, 0.0), (1.0, 0.0), (1.0, 0.4), (1.0, 0.8))  # (w_on, w_off) / chip: dim 10..90 %
 PHASES = 8  # chip phases tried per shape
-KEEP_HYPOTHESES = 16  # of the first pass, refined by the second
+KEEP_COARSE = 8  # hypotheses on every other phase whose neighbours are tried too
+KEEP_HYPOTHESES = 16  # ranked on the first pass's rows, then decided over every row
+FIRST_PASS_ROWS = 96  # rows the hypotheses are ranked on (the middle ones)
 CLOCK_TOLERANCE = 0.03  # SPEC §1.2
 
 
@@ -39,110 +48,130 @@ class ChipEstimate:
     contrast: float  # b·(w_on − w_off): the ON−OFF step in the rows' units
 
 
-def _overlap(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
-    return np.maximum(0.0, np.minimum(a1, b1) - np.maximum(a0, b0))
+@njit(cache=True)
+def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
+    return max(0.0, min(a1, b1) - max(a0, b0))
 
 
-def _row_model(n: int, e: float, rho: np.ndarray, tau0: np.ndarray, w_on: np.ndarray, w_off: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Per hypothesis and row: the chip the row ends in, the g of it and the MEMORY chips before, and base.
-
-    Returns (k_last (H, n) int, g (H, n, MEMORY+1) oldest first, base (H, n), chip count K).
-    """
-    i = np.arange(n, dtype=float)[None, :]
-    rho_, tau_ = rho[:, None], tau0[:, None]
-    k_last = np.floor((i + e - tau_) / rho_ - 1e-9).astype(int)
-    g = np.zeros(k_last.shape + (MEMORY + 1,))
-    base = np.zeros(k_last.shape)
-    k_first = np.floor((i - tau_) / rho_).astype(int)
-    span = int((k_last - k_first).max()) + 1
-    for m in range(span):  # chips k_last - m
-        k = k_last - m
-        s = tau_ + k * rho_
-        on = _overlap(i, i + e, s, s + w_on[:, None] * rho_) / e
-        off = _overlap(i, i + e, s, s + w_off[:, None] * rho_) / e
-        base += off
-        if m <= MEMORY:
-            g[:, :, MEMORY - m] = on - off
-        else:  # older than the trellis remembers: its expected value
-            base += 0.5 * (on - off)
-    return k_last, g, base, int(k_last.max()) + 1
+@njit(cache=True)
+def _row_model(n: int, e: float, rho: float, tau0: float, w_on: float, w_off: float, k_last: np.ndarray,
+               g: np.ndarray, base: np.ndarray) -> int:
+    """Per row: the chip the row ends in, the g of it and the MEMORY chips before (oldest first), and base;
+    filled into `k_last` (n,), `g` (n, MEMORY+1), `base` (n,). Returns the chip count K."""
+    for i in range(n):
+        kl = int(np.floor((i + e - tau0) / rho - 1e-9))
+        kf = int(np.floor((i - tau0) / rho))
+        k_last[i] = kl
+        g[i, :] = 0.0
+        level = 0.0
+        for m in range(kl - kf + 1):  # chips kl - m
+            s = tau0 + (kl - m) * rho
+            on = _overlap(i, i + e, s, s + w_on * rho) / e
+            off = _overlap(i, i + e, s, s + w_off * rho) / e
+            level += off
+            if m <= MEMORY:
+                g[i, MEMORY - m] = on - off
+            else:  # older than the trellis remembers: its expected value
+                level += 0.5 * (on - off)
+        base[i] = level
+    return max(k_last[n - 1], 0) + 1
 
 
-_COMBOS = np.array([[(c >> (MEMORY - j)) & 1 for j in range(MEMORY + 1)] for c in range(1 << (MEMORY + 1))],
-                   dtype=float)  # combo bits oldest first: (c_{k-3}, c_{k-2}, c_{k-1}, c_k)
-_RUN_FORBIDDEN = np.array([len(set(row)) == 1 for row in _COMBOS.astype(int).tolist()])  # MAX_RUN + 1 equal
-
-
-def _viterbi(chip_cost: np.ndarray) -> np.ndarray:
-    """Best chip path per hypothesis through costs (H, K, 16) of combos; returns chips (H, K)."""
-    h, k_count, _ = chip_cost.shape
+@njit(cache=True)
+def _viterbi(cost: np.ndarray, k_count: int, chips: np.ndarray) -> None:
+    """Best chip path through costs (K, 16) of combos (oldest chip the high bit) into `chips` (K,)."""
     states = 1 << MEMORY
-    cost = np.zeros((h, states))
-    back = np.zeros((k_count, h, states), dtype=np.int8)
-    s_new = np.arange(states)
-    prev0, prev1 = s_new >> 1, (s_new >> 1) + (states >> 1)
+    path = np.zeros(states)
+    new = np.empty(states)
+    back = np.empty((k_count, states), dtype=np.int8)
     for k in range(k_count):
-        c0 = cost[:, prev0] + chip_cost[:, k, s_new]
-        c1 = cost[:, prev1] + chip_cost[:, k, s_new + states]
-        back[k] = c1 < c0
-        cost = np.minimum(c0, c1)
-    chips = np.zeros((h, k_count), dtype=np.int8)
-    state = np.argmin(cost, axis=1)
-    rows = np.arange(h)
+        for s in range(states):
+            c0 = path[s >> 1] + cost[k, s]
+            c1 = path[(s >> 1) + (states >> 1)] + cost[k, s + states]
+            back[k, s] = c1 < c0
+            new[s] = min(c0, c1)
+        path[:] = new
+    state = int(np.argmin(path))
     for k in range(k_count - 1, -1, -1):
-        chips[:, k] = state & 1
-        x = back[k, rows, state]
-        state = (state >> 1) + x * (states >> 1)
-    return chips
+        chips[k] = state & 1
+        state = (state >> 1) + back[k, state] * (states >> 1)
 
 
-def _levels(chips: np.ndarray, k_last: np.ndarray, g: np.ndarray, base: np.ndarray) -> np.ndarray:
-    """Model light level L (H, n) of each row for decided chips."""
-    idx = k_last[:, :, None] - MEMORY + np.arange(MEMORY + 1)[None, None, :]
-    c = chips[np.arange(chips.shape[0])[:, None, None], np.clip(idx, 0, chips.shape[1] - 1)]
-    c = np.where(idx >= 0, c, 0.5)
-    return base + (g * c).sum(axis=2)
+@njit(cache=True)
+def _level(chips: np.ndarray, kl: int, g: np.ndarray, base: float) -> float:
+    """Model light level of a row ending in chip `kl` for decided chips (before chip 0: their mean)."""
+    level = base
+    for j in range(MEMORY + 1):
+        k = kl - MEMORY + j
+        level += g[j] * (chips[k] if k >= 0 else 0.5)
+    return level
 
 
-def _fit_gain(y: np.ndarray, level: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Least-squares a, b of y = a + b·L per hypothesis, and the residual sum of squares."""
-    n = ok.sum()
-    lv = np.where(ok, level, 0.0)
-    yv = np.where(ok, y, 0.0)
-    sl, sy = lv.sum(1), yv.sum(1)
-    sll, sly = (lv * lv).sum(1), (lv * yv).sum(1)
+@njit(cache=True)
+def _fit_gain(y: np.ndarray, ok: np.ndarray, k_last: np.ndarray, g: np.ndarray, base: np.ndarray,
+              chips: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares a, b of y = a + b·L over the usable rows, and the residual sum of squares."""
+    n = sl = sy = sll = sly = 0.0
+    for i in range(y.size):
+        if ok[i]:
+            lv = _level(chips, k_last[i], g[i], base[i])
+            n += 1.0
+            sl += lv
+            sy += y[i]
+            sll += lv * lv
+            sly += lv * y[i]
     den = n * sll - sl * sl
-    b = np.where(den > 1e-12, (n * sly - sl * sy) / np.where(den > 1e-12, den, 1.0), 0.0)
+    b = (n * sly - sl * sy) / den if den > 1e-12 else 0.0
     a = (sy - b * sl) / n
-    res = (np.where(ok, y - a[:, None] - b[:, None] * level, 0.0) ** 2).sum(1)
+    res = 0.0
+    for i in range(y.size):
+        if ok[i]:
+            r = y[i] - a - b * _level(chips, k_last[i], g[i], base[i])
+            res += r * r
     return a, b, res
 
 
+@njit(cache=True)
 def _detect(y: np.ndarray, ok: np.ndarray, e: float, rho: np.ndarray, tau0: np.ndarray, w_on: np.ndarray,
-            w_off: np.ndarray, passes: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Viterbi for every hypothesis; returns chips (H, K), residual (H,), a, b."""
-    k_last, g, base, k_count = _row_model(y.size, e, rho, tau0, w_on, w_off)
-    h = rho.size
-    mean_l = base + 0.5 * g.sum(2)
-    var_l = 0.25 * (g * g).sum(2)
-    yv = y[ok]
-    b = np.full(h, np.std(yv) / np.sqrt(max(float(var_l[:, ok].mean()), 1e-12)))
-    a = yv.mean() - b * mean_l[:, ok].mean(1)
-    pred_bits = base[:, :, None] + g @ _COMBOS.T  # (H, n, 16)
-    flat = (np.arange(h)[:, None] * k_count + np.clip(k_last, 0, None)).ravel()
-    chips = np.zeros((h, k_count), dtype=np.int8)
-    res = np.zeros(h)
-    for _ in range(passes):
-        err = (y[None, :, None] - a[:, None, None] - b[:, None, None] * pred_bits) ** 2
-        err = np.where(ok[None, :, None], err, 0.0)
-        err = err.reshape(-1, 16)
-        cost = np.stack([np.bincount(flat, err[:, c], h * k_count) for c in range(16)], axis=1)
-        cost = cost.reshape(h, k_count, 16)
-        cost[:, :, _RUN_FORBIDDEN] = np.inf
-        chips = _viterbi(cost)
-        a, b, res = _fit_gain(y, _levels(chips, k_last, g, base), ok[None, :].repeat(h, 0))
-    return chips, res, a, b
+            w_off: np.ndarray, a: np.ndarray, b: np.ndarray, init: bool, chips: np.ndarray) -> np.ndarray:
+    """One decision-directed pass per hypothesis: chip costs under gains `a`, `b` (fitted to the rows' spread
+    first when `init`), Viterbi, gains refitted. Updates a, b and chips (H, K) in place; returns residuals."""
+    n = y.size
+    mean = y[ok].mean()
+    spread = np.sqrt(((y[ok] - mean) ** 2).mean())
+    k_last = np.empty(n, dtype=np.int64)
+    g = np.empty((n, MEMORY + 1))
+    base = np.empty(n)
+    res = np.empty(rho.size)
+    cost = np.empty((chips.shape[1], 1 << (MEMORY + 1)))
+    pred = np.empty(1 << (MEMORY + 1))
+    for h in range(rho.size):
+        k_count = _row_model(n, e, rho[h], tau0[h], w_on[h], w_off[h], k_last, g, base)
+        if init:
+            m = sm = sv = 0.0
+            for i in range(n):
+                if ok[i]:
+                    m += 1.0
+                    sm += base[i] + 0.5 * g[i].sum()
+                    sv += 0.25 * (g[i] * g[i]).sum()
+            b[h] = spread / np.sqrt(max(sv / m, 1e-12))
+            a[h] = mean - b[h] * sm / m
+        cost[:k_count] = 0.0
+        for i in range(n):
+            if ok[i]:
+                k = max(k_last[i], 0)
+                pred[0] = y[i] - a[h] - b[h] * base[i]  # the row's residual under each combo of its chips
+                for bit in range(MEMORY + 1):  # combo bit `bit` is chip k - bit, g column MEMORY - bit
+                    step = b[h] * g[i, MEMORY - bit]
+                    for c in range(1 << bit):
+                        pred[c + (1 << bit)] = pred[c] - step
+                for c in range(1 << (MEMORY + 1)):
+                    cost[k, c] += pred[c] * pred[c]
+        cost[:k_count, 0] = np.inf  # a run of MEMORY + 1 equal chips: longer than MAX_RUN
+        cost[:k_count, (1 << (MEMORY + 1)) - 1] = np.inf
+        _viterbi(cost, k_count, chips[h])
+        a[h], b[h], res[h] = _fit_gain(y, ok, k_last, g, base, chips[h])
+    return res
 
 
 def clock_candidates(y: np.ndarray, ok: np.ndarray, nominal: float, tolerance: float = CLOCK_TOLERANCE,
@@ -155,13 +184,56 @@ def clock_candidates(y: np.ndarray, ok: np.ndarray, nominal: float, tolerance: f
     d = np.abs(np.diff(y))
     good = ok[1:] & ok[:-1]
     d = np.where(good, d - d[good].mean(), 0.0)
-    i = np.arange(d.size) + 0.5
     n_steps = max(17, int(np.ceil(16 * tolerance * d.size / nominal)) * 2 + 1)
-    grid = nominal * np.linspace(1 - tolerance, 1 + tolerance, n_steps)
-    power = np.abs(np.exp(-2j * np.pi * i[None, :] / grid[:, None]) @ d)
+    f = np.linspace(1 - tolerance, 1 + tolerance, n_steps) / nominal  # cycles per row, the nominal in the middle
+    grid = 1 / f[::-1]  # rows per chip, ascending
+    power = np.abs(zoom_fft(d, [f[0], f[-1]], n_steps, fs=1.0, endpoint=True))[::-1]  # the DFT on that band
     peak = np.nonzero((power[1:-1] >= power[:-2]) & (power[1:-1] >= power[2:]))[0] + 1
     best = peak[np.argsort(power[peak])[::-1][:count]]
     return grid[best] if best.size else np.array([nominal])
+
+
+def _chip_count(n: int, e: float, rho: np.ndarray, tau0: np.ndarray) -> int:
+    """Chips any row of n can touch under any of the hypotheses."""
+    return int(np.floor((n - 1 + e - tau0.min()) / rho.min())) + 2
+
+
+def _first_pass_rows(ok: np.ndarray) -> tuple[int, int]:
+    """The rows the hypotheses are ranked on: at most FIRST_PASS_ROWS around the middle of the usable ones."""
+    seen = np.flatnonzero(ok)
+    lo, hi = int(seen[0]), int(seen[-1]) + 1
+    if hi - lo <= FIRST_PASS_ROWS:
+        return lo, hi
+    mid = (lo + hi) // 2
+    return mid - FIRST_PASS_ROWS // 2, mid + FIRST_PASS_ROWS // 2
+
+
+def _pass(y: np.ndarray, ok: np.ndarray, e: float, rhos: np.ndarray, shapes: np.ndarray, grid: np.ndarray,
+          shift: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One pass of hypotheses (clock, phase, shape indices) over rows whose first is `-shift` rows after row 0:
+    residuals (inf where the gain is not positive), a, b."""
+    rho = rhos[grid[:, 0]]
+    tau0 = -rho * grid[:, 1] / PHASES + shift
+    a, b = np.zeros(rho.size), np.zeros(rho.size)
+    chips = np.zeros((rho.size, _chip_count(y.size, e, rho, tau0)), dtype=np.int8)
+    res = _detect(y, ok, e, rho, tau0, shapes[grid[:, 2], 0], shapes[grid[:, 2], 1], a, b, True, chips)
+    return np.where(b > 0, res, np.inf), a, b
+
+
+def _likeliest(y: np.ndarray, ok: np.ndarray, e: float, rhos: np.ndarray, shapes: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The KEEP_HYPOTHESES likeliest (clock, phase, shape) on the first pass's rows, with their gains a, b: every
+    other phase first, then the phases beside the KEEP_COARSE best."""
+    lo, hi = _first_pass_rows(ok)
+    coarse = np.array([(r, p, s) for r in range(rhos.size) for p in range(0, PHASES, 2) for s in range(len(shapes))])
+    res, a, b = _pass(y[lo:hi], ok[lo:hi], e, rhos, shapes, coarse, -lo)
+    near = coarse[np.argsort(res)[:KEEP_COARSE]]
+    fine = np.concatenate([near + [0, 1, 0], near - [0, 1, 0]])
+    fine = np.unique(fine % [rhos.size, PHASES, len(shapes)], axis=0)  # the phase wraps round the chip
+    res_f, a_f, b_f = _pass(y[lo:hi], ok[lo:hi], e, rhos, shapes, fine, -lo)
+    grid, res, a, b = (np.concatenate([u, v]) for u, v in ((coarse, fine), (res, res_f), (a, a_f), (b, b_f)))
+    keep = np.argsort(res)[:KEEP_HYPOTHESES]
+    return grid[keep], a[keep], b[keep]
 
 
 def detect_chips(rows: np.ndarray, rows_per_chip: float, exposure_rows: float) -> ChipEstimate | None:
@@ -175,14 +247,10 @@ def detect_chips(rows: np.ndarray, rows_per_chip: float, exposure_rows: float) -
     y = np.where(ok, y, 0.0)
     rhos = np.unique(np.append(clock_candidates(y, ok, rows_per_chip), rows_per_chip))
     shapes = np.array(PULSE_SHAPES)
-    grid = np.array([(r, p, s) for r in range(rhos.size) for p in range(PHASES) for s in range(len(shapes))])
-    rho = rhos[grid[:, 0]]
-    tau0 = -rho * grid[:, 1] / PHASES
-    w_on_all, w_off_all = shapes[grid[:, 2], 0], shapes[grid[:, 2], 1]
-    _, res, _, b = _detect(y, ok, exposure_rows, rho, tau0, w_on_all, w_off_all, passes=1)
-    keep = np.argsort(np.where(b > 0, res, np.inf))[:KEEP_HYPOTHESES]  # the second pass on the likeliest only
-    grid, rho, tau0 = grid[keep], rho[keep], tau0[keep]
-    chips, res, a, b = _detect(y, ok, exposure_rows, rho, tau0, w_on_all[keep], w_off_all[keep])
+    grid, a, b = _likeliest(y, ok, exposure_rows, rhos, shapes)
+    rho, tau0 = rhos[grid[:, 0]], -rhos[grid[:, 0]] * grid[:, 1] / PHASES
+    chips = np.zeros((rho.size, _chip_count(y.size, exposure_rows, rho, tau0)), dtype=np.int8)
+    res = _detect(y, ok, exposure_rows, rho, tau0, shapes[grid[:, 2], 0], shapes[grid[:, 2], 1], a, b, False, chips)
     best = int(np.argmin(np.where(b > 0, res, np.inf)))
     if not b[best] > 0:
         return None
