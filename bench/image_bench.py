@@ -281,7 +281,8 @@ def bench_s5(photos: int, workers: int) -> dict:
 
 
 def bench_timing() -> dict:
-    """Decode time per capture on one core (median of 10), and a 33 MP JPEG read + decode."""
+    """Decode time per capture on one core (median of 10; wall and this process's CPU time), and a 33 MP JPEG
+    read + decode."""
     out = {}
     for name, cam_name, site in (("640x480", "s1", None), ("4160x3120", "s2", "s2")):
         cam = preset(cam_name)
@@ -298,23 +299,29 @@ def bench_timing() -> dict:
             scene = Scene(tuple(SceneLuminaire(g, transmission_waveform(s)) for g, s in
                                 zip(lm.luminaires.values(), s1_site(), strict=True)))
             R, t = sample.R_c_w, sample.t_c_w
-        ts, tr, tk = [], [], []
+        ts, tr, tk, cr, ck = [], [], [], [], []
         tracked = ImageReceiver(ReceiverParams(sequence_detector=False))
+        receive(cam, [render(cam, scene, R, t, Exposure(1.0, 10e-6), rng)])  # compiled code loaded once
         for k in range(10):
             t0 = time.perf_counter()
             r = render(cam, scene, R, t, Exposure(k / 30, 10e-6), rng)
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.process_time()
             receive(cam, [r])
-            t2 = time.perf_counter()
+            t2, c2 = time.perf_counter(), time.process_time()
             receive(cam, [r], tracked)
             tr.append(t2 - t1)
             tk.append(time.perf_counter() - t2)
+            cr.append(c2 - c1)
+            ck.append(time.process_time() - c2)
             ts.append(t1 - t0)
         # the minimum too: on a shared machine it is the closest to the cost on an idle core
         out[name] = {"decode_ms_median_new_luminaires": round(1e3 * float(np.median(tr)), 2),
                      "decode_ms_median_known_luminaires": round(1e3 * float(np.median(tk)), 2),
                      "decode_ms_min_new_luminaires": round(1e3 * float(np.min(tr)), 2),
                      "decode_ms_min_known_luminaires": round(1e3 * float(np.min(tk)), 2),
+                     # this process's CPU time: what one core costs, whatever else the machine runs
+                     "decode_cpu_ms_median_new_luminaires": round(1e3 * float(np.median(cr)), 2),
+                     "decode_cpu_ms_median_known_luminaires": round(1e3 * float(np.median(ck)), 2),
                      "render_ms_median": round(1e3 * float(np.median(ts)), 2),
                      "load_average_1min": round(os.getloadavg()[0], 1)}
     # a 33 MP phone JPEG (7680 x 4320) with the S5 lamps
@@ -400,23 +407,27 @@ def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generato
 FALSE_KINDS = ("noise", "flicker", "square", "luminaire")
 
 
-def _false_chunk(args: tuple[int, int, int]) -> dict:
+def _false_chunk(args: tuple[int, int, int, tuple[str, ...]]) -> dict:
     """Row signals through the image receiver's fringe decoding (every chip clock and equaliser it tries; the
-    sequence detector on every `seq_every`-th, it costs 50x more): frames accepted that are wrong."""
+    sequence detector on every `seq_every`-th capture of each kind): frames accepted that are wrong. Only the
+    `kinds` named are decoded (the others are drawn all the same, so that every capture is the one of a full
+    run)."""
     from arclight.receiver.image.pipeline import decode_fringes
 
-    seed, n, seq_every = args
+    seed, n, seq_every, kinds = args
     rng = np.random.default_rng([77, seed])
     shutter = preset("s2").shutter
-    counts = dict.fromkeys(FALSE_KINDS, 0)
-    wrong = dict.fromkeys(FALSE_KINDS, 0)
+    counts = dict.fromkeys(kinds, 0)
+    wrong = dict.fromkeys(kinds, 0)
     right = sequence = 0
     lum = None
     cases: list[dict] = []
     for i in range(n):
         kind = FALSE_KINDS[i % len(FALSE_KINDS)]
         x, lum = _false_signal(kind, int(rng.integers(100, 601)), shutter, rng, lum)
-        seq = i % seq_every == 0
+        if kind not in kinds:
+            continue
+        seq = (i // len(FALSE_KINDS)) % seq_every == 0  # every kind gets it (i % seq_every once fell on one)
         sequence += seq
         frames = decode_fringes(x, shutter, sequence=seq).frames
         counts[kind] += 1
@@ -431,8 +442,9 @@ def _false_chunk(args: tuple[int, int, int]) -> dict:
             "with_sequence_detector": sequence, "wrong_cases": cases, "seed": seed}
 
 
-def bench_false(n: int, workers: int, seq_every: int = 100) -> dict:
-    chunks = [(k, n // 100, seq_every) for k in range(100)]
+def bench_false(n: int, workers: int, seq_every: int = 2, kinds: tuple[str, ...] = FALSE_KINDS) -> dict:
+    """`n` captures of the false-frame kinds (100 chunks, seeds 0..99), those of `kinds` decoded."""
+    chunks = [(k, n // 100, seq_every, kinds) for k in range(100)]
     with Pool(workers) as pool:
         rows = list(tqdm(pool.imap_unordered(_false_chunk, chunks), total=len(chunks), desc="false frames"))
     out: dict = {"captures": {}, "wrong_frames_accepted": {}}
@@ -447,7 +459,124 @@ def bench_false(n: int, workers: int, seq_every: int = 100) -> dict:
     out["note"] = ("region row signals (S2 shutter, 100-600 rows): noise; 100 Hz flicker with a tone; other lamps' "
                    "square waves; random luminaires' own frames at low SNR, dimmed 10-90 % (any frame not theirs "
                    "is wrong); through every chip clock and equaliser, the sequence detector on every "
-                   f"{seq_every}th")
+                   f"{seq_every}th capture of each kind; decoded: {', '.join(kinds)}")
+    return out
+
+
+def _slip_chunk(args: tuple[int, int]) -> dict:
+    """Every single-chip slip (a chip lost, or one gained of either value) at every chip of random luminaires'
+    schedule cycles, as a run-length receiver makes them: wrong frames that pass the frame checks alone
+    (`decode_chips`) and those the receiver accepts (`receiver.fringes.chip_frames`, SPEC §2.1)."""
+    from arclight.protocol.decoder import decode_chips
+    from arclight.protocol.schedule import cycle_chips
+    from arclight.receiver.fringes import chip_frames
+
+    seed, luminaires = args
+    rng = np.random.default_rng([80, seed])
+    slips = frame_layer = receiver = 0
+    refused_exact = 0  # frames of the exact chips the rule refuses (none: delimiters never overlap on the light)
+    for _ in range(luminaires):
+        s = _random_settings(rng)
+        cycle = cycle_chips(s)
+        stream = cycle * 3
+        kept = chip_frames(stream)
+        refused_exact += sum(f not in kept for f in decode_chips(stream))
+        for p in range(len(cycle), 2 * len(cycle)):
+            for cut in ([], [0], [1]):  # lost, or a 0 or a 1 gained
+                window = stream[p - 100 : p] + cut + stream[p + (0 if cut else 1) : p + 100]
+                slips += 1
+                frame_layer += _wrong_frames(tuple(decode_chips(window)), s)
+                receiver += _wrong_frames(tuple(chip_frames(window)), s)
+    return {"slips": slips, "wrong_frame_layer": frame_layer, "wrong_receiver": receiver,
+            "exact_frames_refused": refused_exact}
+
+
+def bench_slips(luminaires: int, workers: int) -> dict:
+    """Wrong frames from single-chip slips, with and without the receiver's overlap rule (SPEC §2.1)."""
+    chunks = [(k, luminaires // 20) for k in range(20)]
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap_unordered(_slip_chunk, chunks), total=len(chunks), desc="chip slips"))
+    keys = ("slips", "wrong_frame_layer", "wrong_receiver", "exact_frames_refused")
+    out = {key: sum(r[key] for r in rows) for key in keys}
+    out["luminaires"] = luminaires
+    out["note"] = ("every chip of each random luminaire's schedule cycle (random ID, record, burst 1-8, chunk 1-8) "
+                   "lost, or a 0 or 1 gained there, in a 200-chip window: wrong frames passing the frame checks "
+                   "alone, and those the receiver accepts with delimiters that overlap another match refused")
+    return out
+
+
+HUNT_NOTE = ("another luminaire's own frames where the risk is highest: 100-250 rows, dim 10-20 or 80-90 %, "
+             "low SNR (noise 3-6x the S4 default, peak 30-100 DN), S2 shutter; every capture through the threshold "
+             "tries and the sequence detector; delimiters counted on the sequence detector's chips")
+
+
+def _random_settings(rng: np.random.Generator) -> object:
+    """A random luminaire: ID, G and M, burst 1-8, chunk 1-8."""
+    from arclight.protocol.settings import Settings
+
+    def coord() -> int:
+        return int(rng.integers(-9999, 9999))
+
+    return Settings(id=int(rng.integers(1, 65535)), gx=coord(), gy=coord(), mx=coord(), my=coord(),
+                    burst=int(rng.integers(1, 9)), chunk=int(rng.integers(1, 9)))
+
+
+def _hunt_signal(rng: np.random.Generator, shutter: object) -> tuple[np.ndarray, object]:
+    """One high-risk capture of a random luminaire (its settings and record random)."""
+    from arclight.capture.rolling_shutter import RollingShutter
+    from arclight.light.waveform import reference_waveform
+
+    dim = int(rng.integers(10, 21)) if rng.random() < 0.5 else int(rng.integers(80, 91))
+    s = _random_settings(rng).with_value("dim", dim)
+    noise = rng.uniform(3, 6)
+    rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
+                        photons_per_dn=20 / noise**2)
+    return rs.capture(reference_waveform(s), rng.uniform(0, 1), int(rng.integers(100, 251)), rng.uniform(30, 100),
+                      rng), s
+
+
+def _hunt_chunk(args: tuple[int, int]) -> dict:
+    """`n` high-risk captures through decode_fringes with the sequence detector: wrong frames, and where from."""
+    from arclight.protocol.decoder import decode_chips, find_delimiters
+    from arclight.receiver.image.pipeline import decode_fringes
+
+    seed, n = args
+    rng = np.random.default_rng([78, seed])
+    shutter = preset("s2").shutter
+    wrong = right = delimiters = 0
+    cases: list[dict] = []
+    for i in range(n):
+        x, s = _hunt_signal(rng, shutter)
+        got = decode_fringes(x, shutter, sequence=True)
+        delimiters += len(find_delimiters(got.chip_values))
+        bad = _wrong_frames(got.frames, s)
+        wrong += bad
+        right += len(got.frames) - bad
+        if bad and len(cases) < 20:
+            plain = {(f.frame_type, f.payload) for f in decode_fringes(x, shutter, sequence=False).frames}
+            direct = {(f.frame_type, f.payload) for f in decode_chips(list(got.chip_values))}
+            cases.append({"capture": i, "sent_id": s.id, "dim": s.dim, "burst": s.burst, "chunk": s.chunk,
+                          "rows": int(x.size), "frames": [
+                              {"type": int(f.frame_type), "short": bool(f.short), "id": f.luminaire_id,
+                               "payload": bytes(f.payload).hex(),
+                               "from": "threshold" if (f.frame_type, f.payload) in plain else
+                               "sequence" if (f.frame_type, f.payload) in direct else "sequence, cyclic"}
+                              for f in got.frames if _wrong_frames((f,), s)]})
+    return {"captures": n, "wrong_frames": wrong, "right_frames": right, "sequence_delimiters": delimiters,
+            "wrong_cases": cases, "seed": seed}
+
+
+def bench_false_hunt(n: int, workers: int) -> dict:
+    """The false-frame hunt at the highest-risk conditions, every capture through the sequence detector; the
+    rate per million candidate delimiters lets it be extrapolated to other mixes."""
+    chunks = [(k, n // 50) for k in range(50)]
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap_unordered(_hunt_chunk, chunks), total=len(chunks), desc="false-frame hunt"))
+    keys = ("captures", "wrong_frames", "right_frames", "sequence_delimiters")
+    out = {key: sum(r[key] for r in rows) for key in keys}
+    out["wrong_per_million_delimiters"] = round(1e6 * out["wrong_frames"] / max(out["sequence_delimiters"], 1), 3)
+    out["wrong_cases"] = [{"chunk_seed": r["seed"], **c} for r in rows for c in r["wrong_cases"]]
+    out["note"] = HUNT_NOTE
     return out
 
 
@@ -459,16 +588,25 @@ def main() -> None:
     p.add_argument("--s5-photos", type=int, default=30)
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
+    p.add_argument("--false-kinds", default=",".join(FALSE_KINDS), help="the kinds decoded (all are drawn)")
     p.add_argument("--r15-trials", type=int, default=200)
+    p.add_argument("--hunt-captures", type=int, default=100_000)
+    p.add_argument("--slip-luminaires", type=int, default=200)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15")
+    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,hunt,slips,r15")
     a = p.parse_args()
-    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15"}
+    kinds = tuple(a.false_kinds.split(","))
+    if not set(kinds) <= set(FALSE_KINDS):
+        p.error(f"--false-kinds: choose from {','.join(FALSE_KINDS)}")
+    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "hunt", "slips", "r15"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
              "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
-             "false": ("false_frames", lambda: bench_false(a.false_captures, a.workers)),
+             "false": ("false_frames" + ("" if set(kinds) == set(FALSE_KINDS) else "_" + "_".join(kinds)),
+                       lambda: bench_false(a.false_captures, a.workers, kinds=kinds)),
+             "hunt": ("false_frames_hunt", lambda: bench_false_hunt(a.hunt_captures, a.workers)),
+             "slips": ("false_frames_chip_slips", lambda: bench_slips(a.slip_luminaires, a.workers)),
              "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers)),
              "demo": ("demo", lambda: bench_demo(a.demo_seeds))}
     res: dict = {}

@@ -123,12 +123,15 @@ def _image_rows() -> list[tuple[str, str, str]]:
     if "timing_one_core" in res:
         tm = res["timing_one_core"]
         stat = "min" if "decode_ms_min_known_luminaires" in tm["640x480"] else "median"
+        key, label = f"ms_{stat}", f"{stat} of 10"
+        if "decode_cpu_ms_median_known_luminaires" in tm["640x480"]:  # CPU time: the one core's cost under load
+            key, label = "cpu_ms_median", "the process's CPU time, median of 10"
         a, b = tm["640x480"], tm["4160x3120"]
         rows.append(("image decode time per capture, one core",
-                     f"640 × 480: {a[f'decode_ms_{stat}_known_luminaires']:.1f} ms "
-                     f"({a[f'decode_ms_{stat}_new_luminaires']:.1f} ms with the sequence detector); "
-                     f"4160 × 3120: {b[f'decode_ms_{stat}_known_luminaires']:.0f} ms "
-                     f"({b[f'decode_ms_{stat}_new_luminaires']:.0f}); {stat} of 10; 33 MP JPEG read + decode "
+                     f"640 × 480: {a[f'decode_{key}_known_luminaires']:.1f} ms "
+                     f"({a[f'decode_{key}_new_luminaires']:.1f} ms with the sequence detector); "
+                     f"4160 × 3120: {b[f'decode_{key}_known_luminaires']:.0f} ms "
+                     f"({b[f'decode_{key}_new_luminaires']:.0f}); {label}; 33 MP JPEG read + decode "
                      f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms (machine under load"
                      + (f" {a['load_average_1min']})" if "load_average_1min" in a else ")"),
                      "image.json `timing_one_core`"))
@@ -156,6 +159,17 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      "luminaires at low SNR", f"{sum(f['wrong_frames_accepted'].values())} in "
                      f"{f['captures_total']:,} captures ({f['captures_with_sequence_detector']:,} through the "
                      "sequence detector)", "image.json `false_frames`"))
+    for key, f in res.items():  # reruns of some kinds of that run, after a receiver change
+        if key.startswith("false_frames_") and "captures_total" in f:
+            rows.append((f"wrong frames accepted, {', '.join(f['captures'])} kind of the 10^6 run again",
+                         f"{sum(f['wrong_frames_accepted'].values())} in {f['captures_total']:,} captures "
+                         f"({f['captures_with_sequence_detector']:,} through the sequence detector)",
+                         f"image.json `{key}`"))
+    if "false_frames_chip_slips" in res:
+        f = res["false_frames_chip_slips"]
+        rows.append(("wrong frames from single-chip slips (every chip of random luminaires' cycles)",
+                     f"{f['wrong_receiver']} in {f['slips']:,} slips ({f['wrong_frame_layer']} without SPEC §2.1's "
+                     "overlapping-delimiter rule)", "image.json `false_frames_chip_slips`"))
     if "demo" in res:
         d = res["demo"]
         rows.append(("`arclight demo --firmware native` over seeds", f"{d['fixes']} of {d['seeds']} seeds fix "

@@ -52,3 +52,18 @@ def test_rows_of_another_rate_do_not_give_wrong_frames():
     for _ in range(100):
         got = decode_rows(rs.capture(w, rng.uniform(0, 1), 600, 200.0, rng), rs.rows_per_chip(50000))
         assert all(f.luminaire_id in (None, 17) for f in got.frames)
+
+
+def test_a_chip_lost_after_an_sfd_l_does_not_become_a_beacon():
+    # the 10^6 false-frame bench's one wrong frame: a run-length slip just after fragment 4's SFD_L made an
+    # SFD_B 3 chips later, followed by the fragment's own bits, and crc8 passed (ID 0x5441 for 37800)
+    from arclight.protocol.decoder import decode_chips
+    from arclight.protocol.record import fragment_frames
+
+    site = Settings(id=37800, gx=-5736, gy=5956, mx=-2118, my=882, dim=82, burst=4, chunk=4)
+    chips = fragment_frames(site.record().pack(), 4)[4].chips()
+    slipped = chips[:12] + chips[13:] + [1, 0, 1, 0]  # the first body chip lost, then idle
+    assert [f.luminaire_id for f in decode_chips(slipped)] == [0x5441]  # the frame layer alone accepts it
+    rows = np.repeat(np.array(slipped, dtype=float), 2) * 100 + 20  # clean rows, 2 per chip
+    assert decode_rows(rows, 2.0).frames == ()
+    assert decode_rows(np.repeat(np.array(chips + [1, 0, 1, 0], dtype=float), 2) * 100 + 20, 2.0).frames != ()

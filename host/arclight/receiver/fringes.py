@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from arclight.protocol.decoder import DecodedFrame, chips_from_samples, decode_chips
+from arclight.protocol.decoder import SFD_LEN, DecodedFrame, chips_from_samples, decode_chips, find_delimiters
 from arclight.protocol.frames import FrameType
 from arclight.protocol.record import LocationRecord, RecordAssembler
 from arclight.receiver.cyclic import cyclic_beacons
@@ -54,8 +54,16 @@ class CaptureDecode:
         return {f.luminaire_id for f in self.frames if f.luminaire_id is not None}
 
 
-def _frames(chips: list[int], long_burst: bool = False) -> list[DecodedFrame]:
-    return decode_chips(chips) + cyclic_beacons(chips, long_burst=long_burst)
+def chip_frames(chips: list[int], long_burst: bool = False) -> list[DecodedFrame]:
+    """Frames in one chip estimate, none whose delimiter overlaps another delimiter match (SPEC §2.1).
+
+    On the light delimiters never overlap; in a run-length receiver's chips they do where a chip was lost or
+    gained next to one: a chip lost after an SFD_L turns it and the fragment's header into an SFD_B followed
+    by the fragment's own Manchester bits, which crc8 then refuses only with probability 1 − 2^-8.
+    """
+    starts = [s for s, _ in find_delimiters(chips)]
+    frames = decode_chips(chips) + cyclic_beacons(chips, long_burst=long_burst)
+    return [f for f in frames if not any(s != f.start and abs(s - f.start) < SFD_LEN for s in starts)]
 
 
 def _longest_finite_run(x: np.ndarray) -> np.ndarray:
@@ -88,13 +96,13 @@ def decode_rows(rows: np.ndarray, rows_per_chip: float, *, t_exp_s: float | None
     """
     x = np.asarray(rows, dtype=float)
     threshold = chips_from_samples(_longest_finite_run(x), rows_per_chip) if x.ndim == 1 else []
-    frames = _frames(threshold, long_burst)
+    frames = chip_frames(threshold, long_burst)
     if not (t_exp_s and t_row_s and t_exp_s > 0 and t_row_s > 0) or x.ndim != 1:
         return CaptureDecode(_unique(frames), len(threshold))
     est = detect_chips(x, rows_per_chip, t_exp_s / t_row_s)
     if est is None:
         return CaptureDecode(_unique(frames), len(threshold))
-    frames += _frames(list(est.chips), long_burst)
+    frames += chip_frames(list(est.chips), long_burst)
     t_first = None if t_start_s is None else t_start_s + est.first_chip_row * t_row_s
     return CaptureDecode(_unique(frames), len(est.chips), est.chips, t_first, est.rows_per_chip * t_row_s)
 
