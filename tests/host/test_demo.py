@@ -14,7 +14,16 @@ def built(sim_built, native_built):
     """The demo runs the simulated board or the native build."""
 
 
-@pytest.mark.parametrize("firmware", ["sim", "native"])
+def test_demo_prints_the_chain_on_the_simulated_board(built, capsys):
+    """What `make demo` shows: each stage in words, from the real ELF's console to the fix (no traceback)."""
+    assert main(["demo", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "luminaire 101: id=101, gx=2000, gy=2000, mx=2000, my=2150, burst=1; SAVE -> OK SAVE" in out
+    assert out.count("reboot: ARCLIGHT BOOT fw=0.1.0 proto=1 settings=eeprom") == 4
+    assert "   ml   position" in out and "error 0." in out
+
+
+@pytest.mark.parametrize("firmware", ["native"])
 def test_demo_identifies_every_visible_luminaire_and_fixes(built, capsys, tmp_path, firmware):
     save = ["--save", str(tmp_path / "caps")] if firmware == "native" else []
     assert main(["demo", "--json", "--seed", "3", "--firmware", firmware, *save]) == 0

@@ -83,8 +83,9 @@ def _print(result: object, rows: list[dict], fixes: dict, firmware: str, reason:
           "positioning\n")
     print("1. provisioning through the firmware's console (serial port), saved to its EEPROM; reboot:")
     for s, transcript, banner in zip(result.sent, result.transcripts, result.banners, strict=True):
-        sets = ", ".join(cmd.split(" ", 2)[1] + "=" + cmd.split(" ", 2)[2] for cmd, _ in transcript[:-1])
-        print(f"   luminaire {s.id}: {sets}; {transcript[-1][0]} -> {transcript[-1][1]}")
+        sets = ", ".join("=".join(cmd.split(" ", 2)[1:]) for cmd, _ in transcript if cmd.startswith("SET "))
+        rest = "; ".join(f"{cmd} -> {reply}" for cmd, reply in transcript if not cmd.startswith("SET "))
+        print(f"   luminaire {s.id}: {sets}; {rest}")
         print(f"      reboot: {banner}")
     print(f"\n2-4. pins recorded -> {result.captures} rendered 4160 x 3120 captures from "
           f"{np.round(result.t_true, 3).tolist()} m (3 dual-exposure pairs: 6.67 ms and 10 us; then 10 us fringe "
