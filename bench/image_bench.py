@@ -454,16 +454,19 @@ def bench_demo(seeds: int) -> dict:
 
     rows = []
     for seed in tqdm(range(1, seeds + 1), desc="demo seeds"):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = run_loopback(seed=seed, firmware="native")
         fix = res.fixes.get("ml")
         stages = {k: v["stage"] for k, v in res.decoded.items()}
         rows.append({"seed": seed, "fix": bool(fix and fix.ok), "s": round(time.perf_counter() - t0, 2),
+                     "cpu_s": round(time.process_time() - c0, 2), "load_1min": round(os.getloadavg()[0], 1),
                      "error_cm": round(float(np.linalg.norm(fix.t_c_w - res.t_true) * 100), 3)
                      if fix and fix.ok else None, "stages": stages,
                      "records": sum(1 for v in res.decoded.values() if v.get("record") is not None)})
     return {"seeds": seeds, "fixes": sum(r["fix"] for r in rows), "rows": rows,
-            "max_s": max(r["s"] for r in rows)}
+            "max_s": max(r["s"] for r in rows), "max_cpu_s": max(r["cpu_s"] for r in rows),
+            "records_whole": sum(r["records"] for r in rows),
+            "note": "wall and host-process CPU seconds per seed (the native luminaires' own processes not counted)"}
 
 
 def _wrong_frames(frames: tuple, s: object) -> int:

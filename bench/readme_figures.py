@@ -188,9 +188,11 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      "overlapping-delimiter rule)", "image.json `false_frames_chip_slips`"))
     if "demo" in res:
         d = res["demo"]
+        cpu = f", {d['max_cpu_s']:.0f} s of CPU" if "max_cpu_s" in d else ""
+        recs = f"; {d['records_whole']} records whole from the luminaires" if "records_whole" in d else ""
         rows.append(("`arclight demo --firmware native` over seeds", f"{d['fixes']} of {d['seeds']} seeds fix "
-                     f"(the others give their reason); at most {d['max_s']:.0f} s per seed (machine under load)",
-                     "image.json `demo`"))
+                     f"(the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
+                     "under load)", "image.json `demo`"))
     return rows
 
 
