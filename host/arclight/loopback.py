@@ -25,11 +25,12 @@ from arclight.camera import Camera, preset
 from arclight.camera.model import CameraModel
 from arclight.capture.render import Rendered, Scene, SceneLuminaire
 from arclight.capture.session import (
-    TILING_OVERLAP_CHIPS,
+    MIN_SEAM_CHIPS,
     CapturePlan,
     capture_session,
     receive,
     tiling_interval_for,
+    tiling_overlap,
     write_session,
 )
 from arclight.light.waveform import Waveform
@@ -292,7 +293,7 @@ def _first_disagreement(d: dict, s: Settings, entry: dict) -> str:
         window = d["rows"] / entry.get("rows_per_chip", 2.0)
         cycle = len(cycle_chips(s))
         need = (f"; tiling its {cycle}-chip schedule cycle with windows of {window:.0f} chips takes about "
-                f"{int(np.ceil(cycle / (window - TILING_OVERLAP_CHIPS)))}" if window > TILING_OVERLAP_CHIPS else "")
+                f"{int(np.ceil(cycle / (window - tiling_overlap(window))))}" if window > MIN_SEAM_CHIPS else "")
         return (f"records: ID {s.id} decoded but its location record is incomplete after {d['captures']} "
                 f"fringe captures ({d['rows']} rows per capture{need})")
     if d["record"] != s.record():

@@ -7,12 +7,13 @@ import pytest
 from arclight.camera import preset
 from arclight.capture.render import Scene, SceneLuminaire
 from arclight.capture.session import (
-    TILING_OVERLAP_CHIPS,
+    MIN_SEAM_CHIPS,
     CapturePlan,
     capture_session,
     receive,
     tiling_frame_interval,
     tiling_interval_for,
+    tiling_overlap,
 )
 from arclight.commands.render import pose_from_args
 from arclight.light.waveform import transmission_waveform
@@ -28,8 +29,8 @@ def test_consecutive_windows_tile_the_cycle(cycle, window):
     dt = tiling_frame_interval(cycle, rate, window, 1 / 30)
     assert dt >= 1 / 30 - 1e-12
     step = (dt * rate) % cycle
-    assert min(step, cycle - step) == pytest.approx(min(window - TILING_OVERLAP_CHIPS, cycle / 2))
-    n = int(np.ceil(cycle / min(window - TILING_OVERLAP_CHIPS, cycle / 2))) + 1
+    assert min(step, cycle - step) == pytest.approx(min(window - tiling_overlap(window), cycle / 2))
+    n = int(np.ceil(cycle / min(window - tiling_overlap(window), cycle / 2))) + 1
     if n > 50:
         return  # a long-burst cycle: no record is meant to be read from captures (SPEC §3.4)
     covered = np.zeros(cycle, bool)
@@ -40,7 +41,7 @@ def test_consecutive_windows_tile_the_cycle(cycle, window):
 
 
 def test_windows_too_short_for_a_seam_keep_the_cameras_interval():
-    assert tiling_frame_interval(1240, 50_000.0, TILING_OVERLAP_CHIPS, 1 / 30) is None
+    assert tiling_frame_interval(1240, 50_000.0, MIN_SEAM_CHIPS, 1 / 30) is None
 
 
 def _records_within(n: int, tiled: bool) -> int | None:
@@ -65,7 +66,7 @@ def _records_within(n: int, tiled: bool) -> int | None:
 
 def test_a_record_too_long_for_one_window_completes_when_the_frames_tile_its_cycle():
     window = 195  # chips: about 390 rows at 2 rows per chip
-    need = int(np.ceil(cycle_length(1, 4) / (window - TILING_OVERLAP_CHIPS))) + 1
+    need = int(np.ceil(cycle_length(1, 4) / (window - tiling_overlap(window)))) + 1
     assert _records_within(need, tiled=False) is None  # at 30 fps the windows keep to three stretches
     got = _records_within(need, tiled=True)
     assert got is not None and got <= need

@@ -39,16 +39,23 @@ class CapturePlan:
 
 
 TILING_OVERLAP_CHIPS = 32  # chips consecutive windows share: the stitcher's 16-chip seam, the cut ends, chip errors
+MIN_SEAM_CHIPS = 18  # ... at least: the 16-chip seam and one cut chip at each end (windows under 64 chips)
+
+
+def tiling_overlap(window_chips: float) -> float:
+    """Chips two consecutive windows share: TILING_OVERLAP_CHIPS, or half a short window down to the bare seam
+    (a 35-chip window moving 3 chips a frame would take hundreds of frames to reach a beacon)."""
+    return min(TILING_OVERLAP_CHIPS, max(MIN_SEAM_CHIPS, window_chips / 2))
 
 
 def tiling_frame_interval(cycle_chips: int, chip_rate_hz: float, window_chips: float, shortest_s: float,
-                          overlap_chips: int = TILING_OVERLAP_CHIPS) -> float | None:
+                          overlap_chips: float | None = None) -> float | None:
     """The shortest frame interval, at least `shortest_s`, after which a luminaire's next fringe window starts
-    `window_chips − overlap` chips after (or before) the last one on its schedule cycle, so that consecutive
-    captures tile the cycle instead of revisiting it (at 30 fps and 50 000 chips/s a frame is 1667 chips: with
-    the 1240-chip cycle of `burst 1 chunk 4` every third window lands 40 chips from an earlier one). A phone
-    app sets it as the sensor's frame duration. None when windows are too short to share a seam."""
-    step = window_chips - overlap_chips
+    `window_chips − overlap` chips (`tiling_overlap`) after (or before) the last one on its schedule cycle, so that
+    consecutive captures tile the cycle instead of revisiting it (at 30 fps and 50 000 chips/s a frame is 1667
+    chips: with the 1240-chip cycle of `burst 1 chunk 4` every third window lands 40 chips from an earlier one).
+    A phone app sets it as the sensor's frame duration. None when windows are too short to share a seam."""
+    step = window_chips - (tiling_overlap(window_chips) if overlap_chips is None else overlap_chips)
     if step < 1 or cycle_chips < 1:
         return None
     step = min(step, cycle_chips / 2)
@@ -67,7 +74,7 @@ def tiling_interval_for(rx: ImageReceiver, cam: CameraModel, schedule: tuple[int
 
     burst, chunk, rate = schedule
     windows = [tr.rows / tr.rows_per_chip for tr in rx.tracks if tr.record is None and tr.short_captures]
-    windows = [w for w in windows if w > TILING_OVERLAP_CHIPS]
+    windows = [w for w in windows if w > MIN_SEAM_CHIPS]
     if not windows:
         return None
     return tiling_frame_interval(cycle_length(burst, chunk), F_CPU / chip_period(rate), max(windows),
