@@ -39,7 +39,7 @@ class CapturePlan:
 
 
 TILING_OVERLAP_CHIPS = 32  # chips consecutive windows share: the stitcher's 16-chip seam, the cut ends, chip errors
-MIN_SEAM_CHIPS = 18  # ... at least: the 16-chip seam and one cut chip at each end (windows under 64 chips)
+MIN_SEAM_CHIPS = 22  # ... at least: the 16-chip seam, a cut chip at each end, and the window's own length error
 
 
 def tiling_overlap(window_chips: float) -> float:
@@ -66,15 +66,16 @@ def tiling_frame_interval(cycle_chips: int, chip_rate_hz: float, window_chips: f
 
 def tiling_interval_for(rx: ImageReceiver, cam: CameraModel, schedule: tuple[int, int, int]) -> float | None:
     """The frame interval that tiles the cycle (`tiling_frame_interval`) for the longest fringe window among the
-    luminaires still lacking their record, as rows spanned so far tell it (it completes first; then the next
-    one's turn comes); None: keep the camera's."""
+    luminaires still lacking their ID, else their record, as rows spanned so far tell it (it completes first;
+    then the next one's turn comes); None: keep the camera's."""
     from arclight.protocol import F_CPU
     from arclight.protocol.schedule import chip_period
     from arclight.receiver.timeline import cycle_length
 
     burst, chunk, rate = schedule
-    windows = [tr.rows / tr.rows_per_chip for tr in rx.tracks if tr.record is None and tr.short_captures]
-    windows = [w for w in windows if w > MIN_SEAM_CHIPS]
+    lacking = [tr for tr in rx.tracks if tr.short_captures and tr.rows / tr.rows_per_chip > MIN_SEAM_CHIPS]
+    no_id = [tr for tr in lacking if tr.beacon_id is None]  # IDs first: a fix needs them, a map can give records
+    windows = [tr.rows / tr.rows_per_chip for tr in (no_id or [tr for tr in lacking if tr.record is None])]
     if not windows:
         return None
     return tiling_frame_interval(cycle_length(burst, chunk), F_CPU / chip_period(rate), max(windows),

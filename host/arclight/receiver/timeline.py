@@ -24,7 +24,7 @@ from arclight.protocol.schedule import chip_period, cycle_chips
 from arclight.protocol.settings import Settings
 
 MIN_OVERLAP = 16  # chips (8 Manchester bits) both captures saw at a seam
-EDGE = 1  # chips dropped at each end of a capture (partly exposed)
+EDGE = 2  # chips dropped at each end of a capture (partly exposed; in images the rim rows too: their chords are short)
 KEEP = 200  # captures remembered
 MAX_SPAN_S = 4.0  # captures older than this before the newest are dropped (the clock search grows with it)
 CLOCK_PPM = 200.0  # capture clock against the luminaire's crystal (not the row time: SPEC §1.2's ±3 %)
