@@ -15,8 +15,10 @@ pytestmark = [pytest.mark.sim, pytest.mark.usefixtures("sim_built")]
 def test_console_sends_pasted_lines_one_by_one_with_the_check(monkeypatch, capsys) -> None:
     pasted = "".join(f"SET gx {v}\n" for v in range(1000, 1040)) + "SET gx 1é\nGET gx\nSTATUS\n"
     monkeypatch.setattr("sys.stdin", io.StringIO(pasted))
-    assert main(["console", "sim://"]) == 0
-    out = capsys.readouterr().out.splitlines()
+    assert main(["console", "sim://"]) == 1  # piped lines, one not sent: a script sees it
+    captured = capsys.readouterr()
+    assert "1 of 43 lines not applied" in captured.err
+    out = captured.out.splitlines()
     assert out[0].startswith("ARCLIGHT BOOT")
     assert out[1:41] == [f"OK gx={v}" for v in range(1000, 1040)]  # every pasted line applied, in order
     assert out[41].startswith("not sent: printable ASCII only")
@@ -70,3 +72,9 @@ def test_status_watch_lets_go_of_an_unplugged_controller(capsys) -> None:
     assert done == [1], "status kept watching a port that had gone"
     out = capsys.readouterr().out
     assert out.count("the port failed") == 1 and "is no longer watched" in out and "Traceback" not in out
+
+
+def test_console_piped_lines_all_applied_exit_0(monkeypatch, capsys) -> None:
+    monkeypatch.setattr("sys.stdin", io.StringIO("SET gx 5\nGET gx\n"))
+    assert main(["console", "sim://"]) == 0
+    assert capsys.readouterr().out.splitlines()[1:] == ["OK gx=5", "OK gx=5"]

@@ -45,7 +45,8 @@ def _history(enable: bool) -> object | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read lines, send each with its check, print its reply; Ctrl-D or `exit` ends."""
+    """Read lines, send each with its check, print its reply; Ctrl-D or `exit` ends. Lines piped in: exit 1 when
+    any was not applied."""
     from arclight.board.link import ConsoleLink, LinkError
     from arclight.board.ports import open_port
 
@@ -64,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
             print(banner)
         print(f"connected to {args.port}: HELP lists the commands, Ctrl-D ends", file=sys.stderr)
         shown = len(link.banners)
+        sent = failed = 0
         while True:
             try:
                 line = input("arclight> " if interactive else "").strip()
@@ -77,8 +79,10 @@ def run(args: argparse.Namespace) -> int:
             if not line:
                 continue
             problem = _line_problem(line)
+            sent += 1
             if problem:
                 print(f"not sent: {problem}")
+                failed += 1
                 continue
             try:
                 reply = link.command(line)
@@ -88,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"(the controller reset) {banner}")
             shown = len(link.banners)
             print(reply)
+            failed += reply.startswith("ERR")
     finally:
         port.close()
         if readline is not None:
@@ -95,4 +100,8 @@ def run(args: argparse.Namespace) -> int:
                 readline.write_history_file(HISTORY)  # type: ignore[attr-defined]
             except OSError:
                 pass
+    if failed and not interactive:  # a script piping lines in must see that some were not applied
+        print(f"console: {failed} of {sent} lines not applied (not sent, or answered ERR): see above",
+              file=sys.stderr)
+        return 1
     return 0
