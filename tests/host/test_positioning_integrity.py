@@ -216,3 +216,20 @@ def test_detection_bound_no_test_beats_neyman_pearson():
         for sh in (5, 10):  # the test told the fault is at least as powerful as the monitor's GLRT
             assert r[sh]["p_np_0.001"] >= r[sh]["p_glrt"] and r[sh]["p_np_0.002"] >= r[sh]["p_np_0.001"]
             assert r[sh]["e_loc"] > 0.2 * sh / 100  # the moved entry moves the ML fix
+
+
+def test_an_unbounded_protection_level_is_not_reported_ok(tmp_path, capsys):
+    # two luminaires seen as circles without G'/M': consistent, but a shift of either is invisible to the other
+    s = s1_sample(1, 0)
+    lums = tuple(replace(lo, points_px={}, centroid_px=None) for lo in s.obs.luminaires)
+    o, m = tmp_path / "obs.json", tmp_path / "map.json"
+    o.write_text(json.dumps(replace(s.obs, luminaires=lums).to_dict()))
+    m.write_text(json.dumps(s.lum_map.to_dict()))
+    assert main(["locate", str(o), "--map", str(m), "--json"]) == 0  # a pose, not a protected one
+    out = json.loads(capsys.readouterr().out)
+    d = out["integrity"]
+    assert out["ok"] and not d["ok"] and d["status"] == "unavailable" and d["hpl_m"] is None
+    assert d["reason"].startswith("protection level unbounded") and all(lo.id in d["reason"] for lo in lums)
+    assert main(["locate", str(o), "--map", str(m)]) == 0
+    text = capsys.readouterr().out
+    assert "integrity unavailable" in text and "H unbounded" in text and "integrity ok" not in text

@@ -71,7 +71,9 @@ class Flag:
 @dataclass(frozen=True)
 class Integrity:
     """The integrity of one fix. status: ok | excluded (a faulty luminaire was left out) | refused (no fix)
-    | unchecked (no redundancy: nothing to test against) | no fix (the algorithm gave none)."""
+    | unavailable (consistent, but a protection level is unbounded: nothing bounds the error, the reason
+    says which luminaire's shift the others cannot see) | unchecked (no redundancy: nothing to test against)
+    | no fix (the algorithm gave none)."""
 
     status: str
     reason: str = ""
@@ -98,8 +100,13 @@ class Integrity:
 
     @property
     def ok(self) -> bool:
-        """True when the fix passed (possibly after excluding a luminaire)."""
+        """True when the fix passed (possibly after excluding a luminaire) with bounded protection levels."""
         return self.status in ("ok", "excluded")
+
+    @property
+    def consistent(self) -> bool:
+        """True when the observations agree with the map (whether or not the error can be bounded)."""
+        return self.ok or self.status == "unavailable"
 
     def as_dict(self) -> dict:
         """JSON-ready dict (the `integrity` object of `arclight locate --json`)."""
@@ -144,7 +151,7 @@ class Integrity:
         if any(self.model_error_px):
             outline, point = self.model_error_px
             parts.append(f"model error {outline:.2f} px an outline, {point:.2f} a point")
-        if self.ok or self.status == "unchecked":
+        if self.ok or self.status in ("unavailable", "unchecked"):
             pl = [
                 f"{n} {100 * v:.1f} cm" if np.isfinite(v) else f"{n} unbounded"
                 for n, v in (("H", self.hpl_m), ("V", self.vpl_m))
@@ -383,11 +390,14 @@ def assess(
     thr_args = (use_f, d2, alpha / max(len(lin.names), 1))
     worst = (0.0, "", float("nan"), float("nan"))
     bias_h = bias_v = 0.0
+    unseen = []  # units whose shift the others cannot see but which moves the fix: no bound
     for k, name in enumerate(lin.names):
         uf = unit_fault(lin.J, lin.r, lin.unit == k, lin.W, s2, thr_args, params)
         if uf.rank and uf.statistic / uf.threshold > worst[0]:
             worst = (uf.statistic / uf.threshold, name, float(np.linalg.norm(uf.shift_m)), float(np.sqrt(uf.statistic)))
         bias_h, bias_v = max(bias_h, uf.bias_h_m), max(bias_v, uf.bias_v_m)
+        if not (np.isfinite(uf.bias_h_m) and np.isfinite(uf.bias_v_m)):
+            unseen.append(name)
     P = scale * lin.W[3:, 3:]
     sh, sv = float(np.sqrt(np.linalg.eigvalsh(P[:2, :2])[-1])), float(np.sqrt(P[2, 2]))
     k_h0, k_h1 = np.sqrt(-2 * np.log(params.p_ir)), np.sqrt(-2 * np.log(params.p_ir / 2))
@@ -395,8 +405,13 @@ def assess(
     hpl = max(k_h0 * sh, bias_h + k_h1 * sh) + float(np.linalg.norm(bias[:2]))
     vpl = max(k_v0 * sv, bias_v + k_v1 * sv) + abs(float(bias[2]))
     ok = stat <= thr and worst[0] <= 1
+    status = "ok" if ok else "refused"
+    reason = ""
+    if ok and not (np.isfinite(hpl) and np.isfinite(vpl)):
+        status, reason = "unavailable", _unbounded(unseen, hpl, vpl)
     return Integrity(
-        "ok" if ok else "refused",
+        status,
+        reason,
         statistic=stat,
         threshold=thr,
         test="F" if use_f else "chi2",
@@ -412,6 +427,18 @@ def assess(
         elapsed_ms=1e3 * (time.perf_counter() - t0),
         covariance=scale * lin.W,
         **base,
+    )
+
+
+def _unbounded(unseen: list[str], hpl: float, vpl: float) -> str:
+    """Why a consistent fix has no protection level: whose map shift the others cannot see, what helps."""
+    which = " and ".join(n for n, v in (("horizontal", hpl), ("vertical", vpl)) if not np.isfinite(v))
+    if not unseen:
+        return f"protection level not computable ({which}): the covariance is not finite"
+    return (
+        f"protection level unbounded ({which}): a shift of the map entry of luminaire {' or '.join(unseen)} would move "
+        "the fix unseen by the others; consistent but not protected (G'/M' marks, or a third luminaire, in "
+        "view bound it)"
     )
 
 
@@ -460,7 +487,7 @@ def locate_checked(
     clean, flags = beacon_checks(obs, lum_map, params)
     fix = locate(clean, lum_map)
     integ = replace(assess(fix, clean, lum_map, params), flags=tuple(flags))
-    if integ.status in ("ok", "unchecked"):
+    if integ.status in ("ok", "unavailable", "unchecked"):
         return _finish(fix, integ, t0)
     ids = _monitored_ids(clean, lum_map)
     units = _groups_of(clean, lum_map, ids) if ids else []
@@ -469,7 +496,7 @@ def locate_checked(
     if name != "ml" and fix.ok:
         # is it the map or this algorithm's solution? ML over the same observations tells them apart
         ml_fix = _solver("ml")(clean, lum_map)
-        if assess(ml_fix, clean, lum_map, params).ok:
+        if assess(ml_fix, clean, lum_map, params).consistent:
             reason = (
                 f"the {name} solution does not fit the observations (test {integ.statistic:.2f} > "
                 f"{integ.threshold:.2f}) although they fit the map elsewhere (ml finds a consistent fix): "
@@ -491,7 +518,7 @@ def locate_checked(
             fix_k = locate(sub, lum_map) if start is None else _refit(name, locate, sub, lum_map, start)
             integ_k = assess(fix_k, sub, lum_map, params)
             tried.append(unit)
-            if integ_k.ok:
+            if integ_k.consistent:
                 passing.append((unit, fix_k, integ_k))
                 start = fix_k if unit == order[0] else start
         if len(passing) == 1:
@@ -506,7 +533,9 @@ def locate_checked(
                 if unit == integ.suspect
                 else f"{unit} excluded: the others agree without it: check its map entry"
             )
-            out = replace(integ_k, status="excluded", excluded=(unit,), reason=reason, flags=tuple(flags))
+            status = "excluded" if integ_k.ok else integ_k.status  # unavailable: consistent, not protected
+            reason += f"; {integ_k.reason}" if integ_k.reason else ""
+            out = replace(integ_k, status=status, excluded=(unit,), reason=reason, flags=tuple(flags))
             return _finish(fix_k, out, t0)
     if integ.status == "no fix":
         why = (
