@@ -15,36 +15,55 @@ from pathlib import Path
 import numpy as np
 
 
-def added_ms(samples: int, seed: int) -> dict:
-    """Median and mean time locate_checked adds to locate ('ml', honest S1, full circles and semicircles),
-    and the consistency test alone (assess), in this one process."""
+def added_ms(samples: int, seed: int, repeats: int = 3) -> dict:
+    """The time locate_checked adds to locate ('ml', honest scenes: S1 full circles and semicircles, the
+    dense room with three to six luminaires in view) and the consistency test alone (assess), in this one
+    process (run it under `taskset -c 0`), with the load average and the cores it may use. Each scene is
+    timed `repeats` times, interleaved, and its minima are kept: on a shared machine another job's slice
+    lands in one call or the other, and a difference of two single calls is mostly that. The outline fits'
+    cache is cleared before each locate, as a new capture finds it."""
     from arclight.positioning import locate, locate_checked
-    from arclight.positioning.integrity import assess
+    from arclight.positioning.integrity import _free_fit_of, assess
+    from arclight.studies.integrity import sample as dense_or_s1
     from arclight.studies.scenes import S1Params, s1_sample
 
     out = {}
-    for arcs in ("full", "semicircle"):
-        scenes = [s1_sample(seed, i, S1Params(arcs=arcs)) for i in range(samples)]
+    for case in ("full", "semicircle", "dense"):
+        n = samples if case != "dense" else max(samples // 3, 1)
+        load0 = os.getloadavg()[0]
+        scenes = [dense_or_s1("dense", seed, i) if case == "dense" else s1_sample(seed, i, S1Params(arcs=case))
+                  for i in range(n)]
         plain, checked, alone = [], [], []
         for s in scenes:
-            t0 = time.perf_counter()
-            fix = locate("ml", s.obs, s.lum_map)
-            t1 = time.perf_counter()
-            assess(fix, s.obs, s.lum_map)
-            t2 = time.perf_counter()
-            locate_checked("ml", s.obs, s.lum_map)
-            t3 = time.perf_counter()
-            plain.append(t1 - t0)
-            alone.append(t2 - t1)
-            checked.append(t3 - t2)
+            t = np.empty((repeats, 3))
+            for k in range(repeats):
+                _free_fit_of.cache_clear()
+                t0 = time.perf_counter()
+                fix = locate("ml", s.obs, s.lum_map)
+                t1 = time.perf_counter()
+                assess(fix, s.obs, s.lum_map)
+                t2 = time.perf_counter()
+                _free_fit_of.cache_clear()
+                t3 = time.perf_counter()
+                locate_checked("ml", s.obs, s.lum_map)
+                t[k] = (t1 - t0, t2 - t1, time.perf_counter() - t3)
+            plain.append(t[:, 0].min())
+            alone.append(t[:, 1].min())
+            checked.append(t[:, 2].min())
         added = 1e3 * (np.array(checked) - np.array(plain))
-        out[arcs] = {
+        out[case] = {
+            "samples": n,
+            "repeats": repeats,
             "locate_ms_median": float(1e3 * np.median(plain)),
             "locate_checked_ms_median": float(1e3 * np.median(checked)),
             "added_ms_median": float(np.median(added)),
             "added_ms_mean": float(np.mean(added)),
+            "added_ms_p90": float(np.percentile(added, 90)),
             "assess_ms_median": float(1e3 * np.median(alone)),
             "assess_ms_mean": float(1e3 * np.mean(alone)),
+            "assess_ms_p90": float(1e3 * np.percentile(alone, 90)),
+            "load_average_1min": [round(load0, 2), round(os.getloadavg()[0], 2)],  # before, after
+            "cores_allowed": len(os.sched_getaffinity(0)),
         }
     return out
 
@@ -86,7 +105,9 @@ def main() -> int:
     args.out.write_text(json.dumps(out, indent=1))
     print(integrity.table(out["results"]))
     for arcs, t in out.get("timing_one_process", {}).items():
-        print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix")
+        print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix; "
+              f"assess {t['assess_ms_median']:.2f} median, {t['assess_ms_p90']:.2f} p90; "
+              f"load {t['load_average_1min']}, {t['cores_allowed']} core(s)")
     for shift, b in out.get("s1_detection_bound", {}).items():
         print(f"S1 {shift}: fixes > 5 cm off {b['fix_gt_5cm']:.3f}; accepted > 5 cm off: the monitor's test "
               f"{b['accepted_gt_5cm_glrt']:.3f}, any test at p_fa 1e-3 >= {b['accepted_gt_5cm_bound_0.001']:.3f}")

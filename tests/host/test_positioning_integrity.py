@@ -233,3 +233,14 @@ def test_an_unbounded_protection_level_is_not_reported_ok(tmp_path, capsys):
     assert main(["locate", str(o), "--map", str(m)]) == 0
     text = capsys.readouterr().out
     assert "integrity unavailable" in text and "H unbounded" in text and "integrity ok" not in text
+
+
+def test_outline_fits_are_cached_by_their_points_not_their_array():
+    # ml's covariance scale and the monitor share each outline's free fit; a contour changed in place is new
+    from arclight.positioning.integrity import _free_fit
+
+    contour = s1_sample(1, 0).obs.luminaires[0].contour_px.copy()
+    first = _free_fit(contour)
+    assert _free_fit(contour.copy()) == first
+    contour += np.random.default_rng(3).normal(0, 2.0, contour.shape)
+    assert _free_fit(contour)[0] > 4 * first[0]

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from functools import partial
+from functools import lru_cache, partial
 
 import numpy as np
 from scipy.special import chdtri, chndtrinc, fdtri, ndtri
@@ -233,15 +233,32 @@ def outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, para
     for lo in obs.luminaires:
         if lo.id not in ids or lum_map[lo.id].is_point or len(lo.contour_px) < params.min_outline_points:
             continue
-        try:
-            conic = fit_algebraic(lo.contour_px)
-        except ConicFitError:
-            continue
-        if not is_ellipse(conic):
-            continue
-        d = sampson_distance(conic, lo.contour_px)
-        out[lo.id] = (float(d @ d), len(d) - 5)
+        fit = _free_fit(lo.contour_px)
+        if fit is not None:
+            out[lo.id] = fit
     return out
+
+
+def _free_fit(contour: np.ndarray) -> tuple[float, int] | None:
+    """An outline's sum of squared Sampson distances to its own free conic and its dof (None: no ellipse).
+    `ml`'s covariance scale, the monitor and its exclusion refits ask for the same outlines (the map does
+    not enter), so each is fitted once: cached by the points' bytes."""
+    pts = np.ascontiguousarray(contour, dtype=float)
+    return _free_fit_of(pts.tobytes(), len(pts))
+
+
+@lru_cache(maxsize=256)
+def _free_fit_of(data: bytes, n: int) -> tuple[float, int] | None:
+    """`_free_fit` of the n points in data (float64 pairs)."""
+    pts = np.frombuffer(data, dtype=float).reshape(n, 2)
+    try:
+        conic = fit_algebraic(pts)
+    except ConicFitError:
+        return None
+    if not is_ellipse(conic):
+        return None
+    d = sampson_distance(conic, pts)
+    return float(d @ d), len(d) - 5
 
 
 def _monitored_ids(obs: Observations, lum_map: LuminaireMap) -> list[str]:

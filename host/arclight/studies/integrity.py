@@ -235,6 +235,8 @@ def summarise(rows: list[dict]) -> dict:
         "status": status,
         "flagged_or_refused": float(sum(1 for r in rows if r["status"] in ("refused", "excluded")) / n),
         "no_fix": float(sum(1 for r in rows if r["status"] == "no fix") / n),
+        # consistent but with an unbounded protection level: a pose, not accepted (integrity.ok false)
+        "unavailable": float(sum(1 for r in rows if r["status"] == "unavailable") / n),
         "excluded": float(len(excl) / n),
         "excluded_right": float(len(right) / n),
         "accepted": float(len(acc) / n),
@@ -450,6 +452,7 @@ def table(results: dict) -> str:
     cols = (
         "flagged_or_refused",
         "no_fix",
+        "unavailable",
         "excluded_right",
         "accepted",
         "accepted_gt_5cm",
@@ -458,7 +461,9 @@ def table(results: dict) -> str:
         "hpl_median_cm",
         "integrity_ms_median",
     )
-    heads = ("flagged", "no_fix", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
+    heads = ("flagged", "no_fix", "unavail", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
+    if not results:
+        return "(no study results)"
     w = max(len(k) for k in results)
     lines = [f"{'case':<{w}} {'n':>6} " + " ".join(f"{h:>8}" for h in heads)]
     for k, r in results.items():
