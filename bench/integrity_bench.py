@@ -106,8 +106,8 @@ def main() -> int:
     print(integrity.table(out["results"]))
     for arcs, t in out.get("timing_one_process", {}).items():
         print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix; "
-              f"assess {t['assess_ms_median']:.2f} median, {t['assess_ms_p90']:.2f} p90; "
-              f"load {t['load_average_1min']}, {t['cores_allowed']} core(s)")
+              f"assess {t['assess_ms_median']:.2f} median, {t.get('assess_ms_p90', float('nan')):.2f} p90; "
+              f"load {t.get('load_average_1min', '?')}, {t.get('cores_allowed', '?')} core(s)")
     for shift, b in out.get("s1_detection_bound", {}).items():
         print(f"S1 {shift}: fixes > 5 cm off {b['fix_gt_5cm']:.3f}; accepted > 5 cm off: the monitor's test "
               f"{b['accepted_gt_5cm_glrt']:.3f}, any test at p_fa 1e-3 >= {b['accepted_gt_5cm_bound_0.001']:.3f}")

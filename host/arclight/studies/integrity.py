@@ -127,9 +127,10 @@ def evaluate_image(index: int, seed: int, shifts_cm: tuple) -> list[dict]:
         return [{"index": index, "shift_cm": sh, "status": "not decoded", "ok": False, "excluded": [],
                  "faulty": "", "ms": 0.0, "integrity_ms": 0.0, "decode_ok": not faults} for sh in shifts_cm]
     raw = locate("ml", s.obs, s.lum_map)
+    seen = {lo.id: {"points": sorted(lo.points_px), "outline_points": len(lo.contour_px)} for lo in s.obs.luminaires}
     for sh in shifts_cm:
         row = _checked_row(s, s.obs.luminaires[0].id, sh, "ml", IMAGE_PARAMS)
-        row.update(index=index, shift_cm=sh, decode_ok=not faults,
+        row.update(index=index, shift_cm=sh, decode_ok=not faults, seen=seen,
                    raw_e_loc=float(np.linalg.norm(raw.t_c_w - s.t_c_w)) if raw.ok and not sh else None,
                    raw_nees=_nees(raw, s) if not sh else None)
         rows.append(row)
@@ -144,7 +145,9 @@ def _checked_row(s, faulty: str, shift_cm: float, algorithm: str, params=None) -
     ms = 1e3 * (time.perf_counter() - t0)
     integ = fix.integrity
     out = {"status": integ.status, "excluded": list(integ.excluded), "faulty": faulty, "ms": ms,
-           "integrity_ms": integ.elapsed_ms, "ok": integ.ok}
+           "integrity_ms": integ.elapsed_ms, "ok": integ.ok, "statistic": integ.statistic,
+           "threshold": integ.threshold, "fault_statistic": integ.fault_statistic, "suspect": integ.suspect,
+           "rms_px": fix.rms_px}
     if fix.ok:
         e = fix.t_c_w - s.t_c_w
         out.update(e_loc=float(np.linalg.norm(e)), e_h=float(np.linalg.norm(e[:2])), e_v=float(abs(e[2])),
@@ -266,6 +269,8 @@ def summarise(rows: list[dict]) -> dict:
             right_decodes=len(good),
             flagged_right_decode=float(np.mean(good)) if good else float("nan"),
         )
+        if rows[0]["shift_cm"]:  # a moved entry let through: which luminaire, how the tests saw it
+            out["accepted_cases"] = [_case(r) for r in rows if r["ok"] and "e_loc" in r]
         raw = [(f, r["raw_e_loc"]) for f, r in zip(flagged, rows, strict=True) if r.get("raw_e_loc") is not None]
         if raw:  # honest map: how far off the unchecked fixes were that the monitor flagged, and let through
             out["flagged_unchecked_within_2cm"] = float(sum(1 for f, e in raw if f and e <= 0.02) / n)
@@ -280,6 +285,15 @@ def summarise(rows: list[dict]) -> dict:
         out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
         out["median_without_faulty_cm"] = float(np.median([r["e_loc_without_faulty"] for r in after]) * 100)
     return out
+
+
+def _case(r: dict) -> dict:
+    """One accepted fix's diagnostics (S1-image, moved map): the moved luminaire, the tests, the errors."""
+    keys = ("index", "faulty", "excluded", "statistic", "threshold", "fault_statistic", "suspect", "rms_px",
+            "decode_ok", "seen")
+    out = {k: r.get(k) for k in keys}
+    out.update(e_cm=100 * r["e_loc"], hpl_cm=_finite(100 * r["hpl"]), vpl_cm=_finite(100 * r["vpl"]))
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
 def _finite(x: float) -> float | None:
