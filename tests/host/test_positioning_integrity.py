@@ -244,3 +244,16 @@ def test_outline_fits_are_cached_by_their_points_not_their_array():
     assert _free_fit(contour.copy()) == first
     contour += np.random.default_rng(3).normal(0, 2.0, contour.shape)
     assert _free_fit(contour)[0] > 4 * first[0]
+
+
+def test_study_counts_an_exclusion_left_unprotected_as_flagged_not_accepted():
+    base = {"faulty": "A", "ms": 1.0, "integrity_ms": 1.0}
+    rows = [
+        {**base, "status": "unavailable", "excluded": ["A"], "ok": False},  # A caught; the rest cannot be bounded
+        {**base, "status": "unavailable", "excluded": [], "ok": False},  # A's shift invisible: not caught, no bound
+        {**base, "status": "ok", "excluded": [], "ok": True, "e_loc": 0.3, "e_h": 0.3, "e_v": 0.0, "hpl": 1.0,
+         "vpl": 1.0},
+    ]
+    r = study.summarise(rows)
+    assert r["flagged_or_refused"] == r["unavailable_unflagged"] == r["ok_unflagged"] == pytest.approx(1 / 3)
+    assert r["excluded_right"] == pytest.approx(1 / 3) and r["accepted"] == pytest.approx(1 / 3)

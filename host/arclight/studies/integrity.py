@@ -147,7 +147,7 @@ def _checked_row(s, faulty: str, shift_cm: float, algorithm: str, params=None) -
     out = {"status": integ.status, "excluded": list(integ.excluded), "faulty": faulty, "ms": ms,
            "integrity_ms": integ.elapsed_ms, "ok": integ.ok, "statistic": integ.statistic,
            "threshold": integ.threshold, "fault_statistic": integ.fault_statistic, "suspect": integ.suspect,
-           "rms_px": fix.rms_px}
+           "rms_px": fix.rms_px, "reason": integ.reason}
     if fix.ok:
         e = fix.t_c_w - s.t_c_w
         out.update(e_loc=float(np.linalg.norm(e)), e_h=float(np.linalg.norm(e[:2])), e_v=float(abs(e[2])),
@@ -236,10 +236,12 @@ def summarise(rows: list[dict]) -> dict:
     out = {
         "samples": n,
         "status": status,
-        "flagged_or_refused": float(sum(1 for r in rows if r["status"] in ("refused", "excluded")) / n),
+        "flagged_or_refused": float(sum(1 for r in rows if _flagged(r)) / n),
+        "ok_unflagged": float(sum(1 for r in rows if r["status"] == "ok") / n),  # accepted, nothing excluded
         "no_fix": float(sum(1 for r in rows if r["status"] == "no fix") / n),
         # consistent but with an unbounded protection level: a pose, not accepted (integrity.ok false)
         "unavailable": float(sum(1 for r in rows if r["status"] == "unavailable") / n),
+        "unavailable_unflagged": float(sum(1 for r in rows if r["status"] == "unavailable" and not r["excluded"]) / n),
         "excluded": float(len(excl) / n),
         "excluded_right": float(len(right) / n),
         "accepted": float(len(acc) / n),
@@ -261,7 +263,7 @@ def summarise(rows: list[dict]) -> dict:
             hpl_p95_cm=_finite(100 * np.percentile([r["hpl"] for r in acc], 95, method="higher")),
         )
     if "decode_ok" in rows[0]:  # image scenes: were the receiver's rims and points right?
-        flagged = [r["status"] in ("refused", "excluded") for r in rows]
+        flagged = [_flagged(r) for r in rows]
         good = [f for f, r in zip(flagged, rows, strict=True) if r["decode_ok"]]
         out.update(
             not_decoded=float(sum(1 for r in rows if r["status"] == "not decoded") / n),
@@ -271,6 +273,7 @@ def summarise(rows: list[dict]) -> dict:
         )
         if rows[0]["shift_cm"]:  # a moved entry let through: which luminaire, how the tests saw it
             out["accepted_cases"] = [_case(r) for r in rows if r["ok"] and "e_loc" in r]
+            out["unavailable_cases"] = [_case(r) for r in rows if r["status"] == "unavailable"]
         raw = [(f, r["raw_e_loc"]) for f, r in zip(flagged, rows, strict=True) if r.get("raw_e_loc") is not None]
         if raw:  # honest map: how far off the unchecked fixes were that the monitor flagged, and let through
             out["flagged_unchecked_within_2cm"] = float(sum(1 for f, e in raw if f and e <= 0.02) / n)
@@ -287,10 +290,15 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
+def _flagged(r: dict) -> bool:
+    """Refused, or a luminaire excluded (also when what is left cannot be protected: 'unavailable')."""
+    return r["status"] in ("refused", "excluded") or bool(r["excluded"])
+
+
 def _case(r: dict) -> dict:
     """One accepted fix's diagnostics (S1-image, moved map): the moved luminaire, the tests, the errors."""
-    keys = ("index", "faulty", "excluded", "statistic", "threshold", "fault_statistic", "suspect", "rms_px",
-            "decode_ok", "seen")
+    keys = ("index", "status", "faulty", "excluded", "statistic", "threshold", "fault_statistic", "suspect",
+            "rms_px", "decode_ok", "seen", "reason")
     out = {k: r.get(k) for k in keys}
     out.update(e_cm=100 * r["e_loc"], hpl_cm=_finite(100 * r["hpl"]), vpl_cm=_finite(100 * r["vpl"]))
     return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
@@ -405,6 +413,9 @@ def image_targets(rows: list[dict]) -> dict:
         "right_decodes": honest["right_decodes"],
         "decode_fault_share": honest["decode_fault_share"],
         "detected_at_15cm_plus_min": min(v["flagged_or_refused"] for v in big),
+        # neither flagged nor accepted: consistent, the moved entry's shift invisible, no bound (unavailable)
+        "unavailable_unflagged_at_15cm_plus_max": max(v.get("unavailable_unflagged", 0.0) for v in big),
+        "ok_unflagged_at_15cm_plus_max": max(v.get("ok_unflagged", 0.0) for v in big),
         "pl_exceeded_max": max(v["pl_exceeded"] for v in rows),
         "accepted_gt_5cm_max": max(v["accepted_gt_5cm"] for v in rows),
     }
