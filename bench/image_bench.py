@@ -26,11 +26,17 @@ from tqdm import tqdm  # noqa: E402
 
 from arclight.camera import preset  # noqa: E402
 from arclight.capture.render import Exposure, Scene, SceneLuminaire, render  # noqa: E402
-from arclight.capture.session import CapturePlan, capture_session, encode_image, receive  # noqa: E402
+from arclight.capture.session import (  # noqa: E402
+    CapturePlan,
+    capture_session,
+    encode_image,
+    receive,
+    tiling_interval_for,
+)
 from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
-from arclight.receiver.image.load import load_image  # noqa: E402
+from arclight.receiver.image.load import LoadedImage, load_image  # noqa: E402
 from arclight.receiver.image.pipeline import (  # noqa: E402
     Capture,
     ImageReceiver,
@@ -111,7 +117,7 @@ def s1_image_sample(i: int) -> dict:
     fix = locate("ml", sample.obs, sample.lum_map)
     fix_obs = locate("ml", truth.obs, truth.lum_map)
     return {"ok": bool(fix.ok), "reason": fix.reason, "identified": len(sample.obs.luminaires),
-            "ids_from_fringes": from_fringes, "decode_faults": len(faults),
+            "ids_from_fringes": from_fringes, "decode_faults": len(faults), "fault_kinds": sorted(faults.values()),
             "error_cm": float(np.linalg.norm(fix.t_c_w - truth.t_c_w) * 100) if fix.ok else None,
             "obs_level_error_cm": float(np.linalg.norm(fix_obs.t_c_w - truth.t_c_w) * 100) if fix_obs.ok else None}
 
@@ -124,8 +130,12 @@ def bench_s1(samples: int, workers: int) -> dict:
     img["luminaires_identified"] = int(sum(r["identified"] for r in rows))
     img["ids_from_fringes"] = int(sum(r["ids_from_fringes"] for r in rows))
     img["poses_with_decode_faults"] = int(sum(r["decode_faults"] > 0 for r in rows))
-    img["note"] = ("S1's luminaires span 50-100 rows at 640 x 480 (a beacon needs 112): where the fringes carry no "
-                   "ID the track takes the true luminaire's (studies.integrity.s1_image_sample); geometry only")
+    img["decode_faults"] = [f"pose {i}: {k}" for i, r in enumerate(rows) for k in r["fault_kinds"]]
+    img["wrong_ids_from_fringes"] = sum("the fringes gave ID" in f for f in img["decode_faults"])
+    img["note"] = ("S1's luminaires on SPEC 3.4 long bursts span 25-100 rows at 640 x 480 (a beacon needs 120): IDs "
+                   "from the fringes folded across the 9 fringe captures (receiver.folding); where the fringes carry "
+                   "none the track takes the true luminaire's (studies.integrity.s1_image_sample); a wrong ID from "
+                   "the fringes counts as a decode fault")
     both = [r for r in rows if r["ok"] and r["obs_level_error_cm"] is not None]
     return {"samples": samples, "image": img,
             "observation_level_same_poses": _summary([r["obs_level_error_cm"] for r in rows
@@ -139,7 +149,9 @@ def bench_s1(samples: int, workers: int) -> dict:
 R15_MAX_CAPTURES = 16
 
 
-R15_SCHEDULES = {"demo": (1, 4), "long_burst": (255, 2)}  # (burst, chunk): the demo site's, SPEC §3.4's
+# (burst, chunk, captures at most): the demo site's; the shortest cycle of whole 8-byte chunks; SPEC §3.4's long
+# bursts, whose record comes from the site's map (a 4 s cycle), so only the first capture's ID is measured
+R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES), "chunk_8": (1, 8, R15_MAX_CAPTURES), "long_burst": (255, 2, 1)}
 
 
 def r15_trial(args: tuple[int, str]) -> dict:
@@ -153,7 +165,7 @@ def r15_trial(args: tuple[int, str]) -> dict:
     from arclight.loopback import site
 
     i, schedule = args
-    burst, chunk = R15_SCHEDULES[schedule]
+    burst, chunk, max_captures = R15_SCHEDULES[schedule]
     rng = np.random.default_rng([15, i])
     cam = preset("s2")
     s = replace(site()[0], burst=burst, chunk=chunk)
@@ -164,7 +176,7 @@ def r15_trial(args: tuple[int, str]) -> dict:
     # put the luminaire at a random spot within the central half of the image, `dist` along its ray
     ray = np.linalg.inv(cam.intrinsics.K) @ np.array([cam.width_px * rng.uniform(0.25, 0.75),
                                                       cam.height_px * rng.uniform(0.25, 0.75), 1.0])
-    ray_w = R.T @ (ray / np.linalg.norm(ray))
+    ray_w = R @ (ray / np.linalg.norm(ray))  # R_c_w: camera axes in the world (P_c = R^T (P_w - t))
     t = lum.centre_m - dist * ray_w
     scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=rng.uniform(0, 1)),))
     plan = CapturePlan(pairs=0, singles=1)
@@ -172,11 +184,12 @@ def r15_trial(args: tuple[int, str]) -> dict:
     weights: dict = {}
     t0 = rng.uniform(0, 1)
     first_id, record_at, rows, wrong = None, None, None, 0
-    for k in range(R15_MAX_CAPTURES):
-        cap = capture_session(cam, scene, R, t, plan, rng, t_start_s=t0 + k * cam.shutter.frame_interval_s,
-                              weights=weights)
+    for k in range(max_captures):
+        cap = capture_session(cam, scene, R, t, plan, rng, t_start_s=t0, weights=weights)
         rows = cap[0].truth[0]["rows"]
         receive(cam, cap, rx)
+        # the next frame when its window tiles the cycle after this one (the app sets the frame duration)
+        t0 += tiling_interval_for(rx, cam, rx.params.schedule) or cam.shutter.frame_interval_s
         tr = max(rx.tracks, key=lambda x: x.short_captures) if rx.tracks else None
         if k == 0:
             first_id = tr.beacon_id if tr is not None else None
@@ -189,9 +202,11 @@ def r15_trial(args: tuple[int, str]) -> dict:
             "wrong": int(wrong)}
 
 
-def bench_r15(trials: int, workers: int) -> dict:
-    """R = 15 cm at 2-3 m under each schedule of R15_SCHEDULES."""
-    return {name: _r15_schedule(name, trials, workers) for name in R15_SCHEDULES}
+def bench_r15(trials: int, workers: int, names: tuple[str, ...] = tuple(R15_SCHEDULES)) -> dict:
+    """R = 15 cm at 2-3 m under the named schedules of R15_SCHEDULES (the others kept from the last run)."""
+    old = json.loads(OUT.read_text()).get("results", {}).get("r15_single_luminaire", {}) if OUT.exists() else {}
+    kept = {k: v for k, v in old.items() if k in R15_SCHEDULES and isinstance(v, dict)}
+    return {**kept, **{name: _r15_schedule(name, trials, workers) for name in names}}
 
 
 def _r15_schedule(name: str, trials: int, workers: int) -> dict:
@@ -200,16 +215,84 @@ def _r15_schedule(name: str, trials: int, workers: int) -> dict:
                          desc=f"R=15 cm at 2-3 m, {name}"))
     rec = [r["record_captures"] for r in rows]
     done = np.array([r for r in rec if r is not None])
-    burst, chunk = R15_SCHEDULES[name]
+    burst, chunk, max_captures = R15_SCHEDULES[name]
     return {"trials": trials, "burst": burst, "chunk": chunk,
             "rows_spanned_min_max": [round(min(r["rows"] for r in rows)), round(max(r["rows"] for r in rows))],
             "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),
-            "records_whole": int(done.size), "records_not_whole_after": R15_MAX_CAPTURES,
+            "records_whole": int(done.size), "records_not_whole_after": max_captures,
             "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
             "record_captures_p95": float(np.percentile([99 if r is None else r for r in rec], 95)),
             "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
             "note": f"burst {burst} chunk {chunk}, the receiver told the schedule; S2 camera 10 us rows and "
-                    "exposure, dim 50; p95 counts a record not whole after 16 captures as 99"}
+                    f"exposure, dim 50; p95 counts a record not whole after {max_captures} captures as 99; captures "
+                    "a tiling frame interval apart (capture.session.tiling_interval_for)"}
+
+
+S4_ROWS = (60, 100, 140, 200, 300, 600)
+# (label, row time s, ambient e-/s, ISO gain, dim, tilt deg, occluder share of the lamp's width)
+S4_CONDITIONS = (("S2 10us rows, dim 50", 10e-6, 2e5, 1.0, 50, 0.0, 0.0),
+                 ("dim 10", 10e-6, 2e5, 1.0, 10, 0.0, 0.0),
+                 ("dim 90", 10e-6, 2e5, 1.0, 90, 0.0, 0.0),
+                 ("20us rows", 20e-6, 2e5, 1.0, 50, 0.0, 0.0),
+                 ("ambient half the lamp", 10e-6, 1.5e8, 1.0, 50, 0.0, 0.0),
+                 ("over-exposed, saturated", 10e-6, 2e5, 2.2, 50, 0.0, 0.0),
+                 ("tilt 20 deg", 10e-6, 2e5, 1.0, 50, 20.0, 0.0),
+                 ("occluder over a third", 10e-6, 2e5, 1.0, 50, 0.0, 0.33))
+S4_SCHEDULES = {"default": (2, 4), "long_burst": (255, 2)}
+
+
+def s4_image_cell(args: tuple[str, str, int, int]) -> dict:
+    """Single rendered fringe captures of one luminaire spanning `rows` rows (S2 camera, radius set so at 2.5 m,
+    10 us exposure) under one S4 condition and schedule, the receiver told the schedule: IDs decoded, wrong."""
+    from dataclasses import replace
+
+    from arclight.camera.model import Shutter
+    from arclight.geometry.rotations import rot_y
+    from arclight.positioning.map import Luminaire
+    from arclight.protocol.settings import Settings
+
+    label, schedule, rows, n = args
+    _, t_row, ambient, iso, dim, tilt, occ = next(c for c in S4_CONDITIONS if c[0] == label)
+    burst, chunk = S4_SCHEDULES[schedule]
+    cam = preset("s2")
+    cam = replace(cam, shutter=Shutter(row_time_s=t_row, exposure_s=10e-6))
+    radius = rows * 2.5 / (2 * cam.intrinsics.fy_px)
+    rmm = int(round(radius * 1e3))
+    s = Settings(id=4321, gx=1000, gy=1000, gz=3000, mx=1000, my=1000 + rmm, mz=3000, radius=rmm, dim=dim,
+                 burst=burst, chunk=chunk)
+    lum = Luminaire("4321", np.array([1.0, 1.0, 3.0]), radius, mark_m=np.array([1.0, 1.0 + radius, 3.0]))
+    R = rot_y(np.deg2rad(tilt))
+    t = np.array([1.0, 1.0, 3.0]) - 2.5 * (R @ np.array([0.0, 0.0, 1.0]))
+    occluder = None
+    if occ:  # a beam across the lamp's left third
+        u, v = cam.project(lum.centre_m[None], R, t)[0]
+        half = rows / 2
+        occluder = np.array([[u - 2 * half, v - 2 * half], [u - half + 2 * occ * half, v - 2 * half],
+                             [u - half + 2 * occ * half, v + 2 * half], [u - 2 * half, v + 2 * half]])
+    scene = Scene((SceneLuminaire(lum, transmission_waveform(s)),), ambient_e_per_s=ambient, occluder_px=occluder)
+    rng = np.random.default_rng([4, rows, len(label), burst])
+    got = wrong = 0
+    for _ in range(n):
+        r = render(cam, scene, R, t, Exposure(rng.uniform(0, 4.0), 10e-6, iso), rng)
+        rx = ImageReceiver(ReceiverParams(schedule=(burst, chunk, s.rate)))
+        rx.add(Capture(LoadedImage("s4", r.image, 8, 1), cam, r.exposure.t0_s, 10e-6))
+        ids = set().union(*(tr.fringe.ids for tr in rx.tracks)) if rx.tracks else set()
+        got += s.id in ids
+        wrong += len(ids - {s.id})
+    return {"condition": label, "schedule": schedule, "rows": rows, "captures": n, "id_share": round(got / n, 3),
+            "wrong_ids": wrong}
+
+
+def bench_s4_image(captures: int, workers: int) -> dict:
+    """S4 on rendered images: the share of single captures whose ID decodes against rows spanned, per condition
+    (dimming, row time, ambient light, saturation, tilt, an occluder) and schedule; wrong IDs."""
+    cells = [(c[0], sch, rows, captures) for sch in S4_SCHEDULES for c in S4_CONDITIONS for rows in S4_ROWS]
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap(s4_image_cell, cells), total=len(cells), desc="S4 images"))
+    return {"cells": rows, "wrong_ids": int(sum(r["wrong_ids"] for r in rows)),
+            "note": f"{captures} single captures a cell at random times, S2 camera (4160 x 3120, f 3091 px) 2.5 m from "
+                    "the luminaire, its radius set for the rows, 10 us exposure, 50 000 chips/s, the receiver told "
+                    "the schedule (SPEC 3.4: long bursts are completed from any cut beacon)"}
 
 
 def s5_photo(i: int) -> dict:
@@ -475,17 +558,23 @@ def main() -> None:
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
     p.add_argument("--r15-trials", type=int, default=200)
+    p.add_argument("--s4-captures", type=int, default=12, help="single captures per S4-image cell")
+    p.add_argument("--r15-schedules", default=",".join(R15_SCHEDULES), help="comma list of " + ",".join(R15_SCHEDULES))
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15")
+    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,r15,s4")
     a = p.parse_args()
-    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15"}
+    if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
+        p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
+    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "r15", "s4"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
              "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
              "false": ("false_frames", lambda: bench_false(a.false_captures, a.workers)),
-             "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers)),
-             "demo": ("demo", lambda: bench_demo(a.demo_seeds))}
+             "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers,
+                                                               tuple(a.r15_schedules.split(",")))),
+             "demo": ("demo", lambda: bench_demo(a.demo_seeds)),
+             "s4": ("s4_image", lambda: bench_s4_image(a.s4_captures, a.workers))}
     res: dict = {}
     walls: dict = {}
     for name, (key, run) in parts.items():

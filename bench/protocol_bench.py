@@ -28,8 +28,9 @@ from arclight.protocol.robustness import corrupted_frames, random_streams
 from arclight.protocol.schedule import LONG_BURST_MIN, cycle_chips
 from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
+from arclight.receiver.folding import BeaconFold
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
-from arclight.receiver.timeline import CycleStitcher
+from arclight.receiver.timeline import CycleStitcher, cycle_length
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -70,10 +71,10 @@ def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
 
 
 def _decode(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
-            clock_ppm: float = 0.0) -> tuple[CaptureDecode, CaptureDecode]:
-    """One capture at a random time: (threshold decoder alone, with the capture's timing). The luminaire's
-    clock runs `clock_ppm` fast against the capture clock, which dates the capture."""
-    t0 = rng.uniform(0, 1)
+            clock_ppm: float = 0.0, t0: float | None = None) -> tuple[CaptureDecode, CaptureDecode]:
+    """One capture at a random time (or at `t0`): (threshold decoder alone, with the capture's timing). The
+    luminaire's clock runs `clock_ppm` fast against the capture clock, which dates the capture."""
+    t0 = rng.uniform(0, 1) if t0 is None else t0
     y = rs.capture(w, t0 * (1 + clock_ppm * 1e-6), rows, PEAK_DN, rng)
     rpc = rs.rows_per_chip(s.rate)
     long_burst = s.burst >= LONG_BURST_MIN  # the receiver is told the site's schedule (SPEC §3.4)
@@ -182,9 +183,39 @@ def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.
                 row[f"{key}_p50"] = float(np.percentile(done, 50)) if done else None
                 row[f"{key}_p95"] = float(np.percentile(done, 95)) if done else None
                 row[f"{key}_not_in_{max_captures}"] = got.count(None)
+            tiled = [_tiled_record(rs, w, s, rows, rng, clock_ppm, max_captures) for _ in range(trials)]
+            done = [k for k in tiled if k is not None]
+            row["tiled_record_captures_p50"] = float(np.percentile(done, 50)) if done else None
+            row["tiled_record_captures_p95"] = float(np.percentile(done, 95)) if done else None
+            row[f"tiled_record_captures_not_in_{max_captures}"] = tiled.count(None)
+            row["tiling_interval_ms"] = round(1e3 * (_tiling_interval(s, rows) or 1 / 30), 2)
             row["wrong_records_or_ids"] = int(wrong)
             out.append(row)
     return out
+
+
+def _tiling_interval(s: Settings, rows: int) -> float | None:
+    from arclight.capture.session import tiling_frame_interval
+    from arclight.protocol import F_CPU
+    from arclight.protocol.schedule import chip_period
+
+    rate = F_CPU / chip_period(s.rate)
+    return tiling_frame_interval(cycle_length(s.burst, s.chunk), rate, rows * 10e-6 * rate, 1 / 30)
+
+
+def _tiled_record(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
+                  clock_ppm: float, max_captures: int) -> int | None:
+    """Captures to the whole record when each comes a tiling frame interval after the last (capture.session):
+    consecutive windows meet with a seam instead of revisiting the cycle as 30 fps does."""
+    tr = LuminaireTrack(cycle=CycleStitcher.for_schedule(s.burst, s.chunk, s.rate))
+    dt = _tiling_interval(s, rows) or 1 / 30
+    t = rng.uniform(0, 1)
+    for _ in range(max_captures):
+        tr.add(_decode(rs, w, s, rows, rng, clock_ppm, t)[1])
+        if tr.record is not None:
+            return tr.captures if tr.record == s.record() else None
+        t += dt
+    return None
 
 
 def timeline_false_accepts(luminaires: int, windows: int, seed: int) -> dict:
@@ -221,6 +252,35 @@ def timeline_false_accepts(luminaires: int, windows: int, seed: int) -> dict:
                     assembler = RecordAssembler()
     return {"luminaires": luminaires, "windows": luminaires * windows, "frames_given": given,
             "frames_given_wrong": given_wrong, "records_from_stitched_frames": records, "records_wrong": records_wrong}
+
+
+def fold_false_accepts(luminaires: int, sequences: int, seed: int) -> dict:
+    """Random long-burst luminaires' exact chips through sequences of 2-12 dated windows of 10-70 chips (a frame
+    or a random 10-100 ms apart, anywhere in the cycle, so across bursts, fragments and long BEACONs too; the
+    clock ±150 ppm off, the chip phase ±0.1 chip, chips flipped at 0, 1 or 5 %) into the beacon fold
+    (receiver.folding): IDs it gave, right and wrong; and as many sequences of random chips."""
+    rng = np.random.default_rng(seed)
+    right = wrong = noise = windows = 0
+    for k in tqdm(range(luminaires), desc="beacon folds"):
+        s = _random_site(rng).with_value("burst", int(rng.integers(LONG_BURST_MIN, 256)))
+        chips = np.array(cycle_chips(s), dtype=np.uint8)
+        period = 20e-6 * (1 + rng.uniform(-150, 150) * 1e-6)
+        flip = (0.0, 0.01, 0.05)[k % 3]
+        for _ in range(sequences):
+            fold, blind = BeaconFold(20e-6), BeaconFold(20e-6)
+            n = int(rng.integers(0, chips.size))
+            for _ in range(int(rng.integers(2, 13))):
+                length = int(rng.integers(10, 71))
+                window = chips[(n + np.arange(length)) % chips.size] ^ (rng.random(length) < flip)
+                t = (n + rng.uniform(-0.1, 0.1)) * period
+                for f in fold.add(t, tuple(window.tolist())):
+                    right += f.luminaire_id == s.id
+                    wrong += f.luminaire_id != s.id
+                noise += len(blind.add(t, tuple(rng.integers(0, 2, length).tolist())))
+                windows += 1
+                n += int(round((1 / 30 if rng.random() < 0.5 else rng.uniform(0.01, 0.1)) / period))
+    return {"luminaires": luminaires, "sequences": luminaires * sequences, "windows": windows,
+            "ids_right": right, "ids_wrong": wrong, "ids_from_random_chips": noise}
 
 
 def cyclic_false_accepts(luminaires: int, seed: int, long_burst: bool = False, flip: float = 0.0) -> dict:
@@ -381,6 +441,7 @@ def main() -> None:
                                        for flip in (0.0, 0.01)],
         "stitch_exact_chips": lambda: stitch_false_accepts(args.luminaires // 2, 500, args.seed),
         "timeline_exact_chips": lambda: timeline_false_accepts(args.luminaires // 8, 200, args.seed),
+        "fold_exact_chips": lambda: fold_false_accepts(args.luminaires // 4, 500, args.seed),
         "noise_captures": lambda: noise_captures(500, args.seed),
         "schedule_ceiling_exact_chips": schedule_ceiling,
     }

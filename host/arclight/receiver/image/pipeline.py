@@ -27,6 +27,7 @@ from arclight.geometry.conics import (
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
+from arclight.receiver.folding import BeaconFold
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency
 from arclight.receiver.image.fringe import (
@@ -152,6 +153,8 @@ class ImageReceiver:
         tr = Track(c, r)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
+        if self.params.long_burst:
+            tr.fringe.fold = BeaconFold(tr.fringe.cycle.chip_period_s)
         self.tracks.append(tr)
         return tr
 
@@ -415,6 +418,9 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
         entry["id"], entry["id_from"] = lid, "frequency"
         entry.pop("why", None)
         contour, _, _ = _contour(tr)
+        # how far inside the match tolerance, and enough rim to fit (as _confidence for beacons)
+        off = abs(tr.frequency() / lamp.freq_hz - 1) / FREQ_MATCH_TOL
+        entry["confidence"] = round(float(max(0.0, 1.0 - off) * (0.5 + 0.5 * min(len(contour) / 60.0, 1.0))), 3)
         centroid = tr.centroid_px if len(contour) < 5 else _centre_of(contour)
         lobs.append(LuminaireObservation(str(lid), contour, {}, complete=None, centroid_px=centroid))
     return Observations(obs.camera, tuple(lobs), pixel_sigma_px=obs.pixel_sigma_px)
