@@ -257,3 +257,15 @@ def test_study_counts_an_exclusion_left_unprotected_as_flagged_not_accepted():
     r = study.summarise(rows)
     assert r["flagged_or_refused"] == r["unavailable_unflagged"] == r["ok_unflagged"] == pytest.approx(1 / 3)
     assert r["excluded_right"] == pytest.approx(1 / 3) and r["accepted"] == pytest.approx(1 / 3)
+
+
+def test_a_protection_level_beyond_the_limit_is_unavailable_too():
+    # a level of kilometres bounds nothing: reported as an unbounded one, with the luminaire that causes it
+    s = s1_sample(1, 0)
+    ok = locate_checked("ml", s.obs, s.lum_map).integrity
+    assert ok.status == "ok" and 0.05 < ok.hpl_m < 1.0
+    fix = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(max_protection_level_m=0.05))
+    integ = fix.integrity
+    assert fix.ok and integ.status == "unavailable" and not integ.ok and integ.hpl_m == ok.hpl_m
+    assert integ.reason.startswith("protection level H") and "beyond 0.05 m" in integ.reason
+    assert any(f"luminaire {lo.id}" in integ.reason for lo in s.obs.luminaires)

@@ -47,6 +47,10 @@ class IntegrityParams:
     min_noise_dof: int = 20  # outline residual degrees of freedom needed to estimate the noise from the data
     min_outline_points: int = 30  # an outline needs this many points to enter the noise estimate
     max_exclusions_tried: int = 3  # candidates refitted without, most suspect first
+    # a protection level beyond this bounds nothing indoors: a shift direction the others see only through
+    # rounding (the rank test keeps an eigenvalue 1e-8 of the largest) gives kilometres, not infinity;
+    # such a fix is unavailable as an unbounded one is
+    max_protection_level_m: float = 100.0
     # model error (px) beside the noise: the whole outline's error, which does not average down with its
     # number of points (an outline of n points weighs as if its noise were sqrt(sigma^2 + n delta^2)), and
     # each named point's; 0 for observations that follow the model (simulated rims), see IMAGE_PARAMS
@@ -408,11 +412,13 @@ def assess(
     worst = (0.0, "", float("nan"), float("nan"))
     bias_h = bias_v = 0.0
     unseen = []  # units whose shift the others cannot see but which moves the fix: no bound
+    widest = (0.0, "")  # the unit whose undetected shift moves the fix most
     for k, name in enumerate(lin.names):
         uf = unit_fault(lin.J, lin.r, lin.unit == k, lin.W, s2, thr_args, params)
         if uf.rank and uf.statistic / uf.threshold > worst[0]:
             worst = (uf.statistic / uf.threshold, name, float(np.linalg.norm(uf.shift_m)), float(np.sqrt(uf.statistic)))
         bias_h, bias_v = max(bias_h, uf.bias_h_m), max(bias_v, uf.bias_v_m)
+        widest = max(widest, (max(uf.bias_h_m, uf.bias_v_m), name))
         if not (np.isfinite(uf.bias_h_m) and np.isfinite(uf.bias_v_m)):
             unseen.append(name)
     P = scale * lin.W[3:, 3:]
@@ -426,6 +432,13 @@ def assess(
     reason = ""
     if ok and not (np.isfinite(hpl) and np.isfinite(vpl)):
         status, reason = "unavailable", _unbounded(unseen, hpl, vpl)
+    elif ok and max(hpl, vpl) > params.max_protection_level_m:
+        status = "unavailable"
+        reason = (f"protection level H {hpl:.3g} m, V {vpl:.3g} m, beyond {params.max_protection_level_m:g} m: "
+                  "consistent but not protected")
+        if widest[0] > params.max_protection_level_m:
+            reason += (f" (a shift of the map entry of luminaire {widest[1]} moves the fix by up to "
+                       f"{widest[0]:.3g} m unseen by the others; G'/M' marks, or a third luminaire, in view bound it)")
     return Integrity(
         status,
         reason,
