@@ -124,12 +124,15 @@ def _image_rows() -> list[tuple[str, str, str]]:
     if "timing_one_core" in res:
         tm = res["timing_one_core"]
         stat = "min" if "decode_ms_min_known_luminaires" in tm["640x480"] else "median"
+        key, label = f"ms_{stat}", f"{stat} of 10"
+        if "decode_cpu_ms_median_known_luminaires" in tm["640x480"]:  # CPU time: the one core's cost under load
+            key, label = "cpu_ms_median", "the process's CPU time, median of 10"
         a, b = tm["640x480"], tm["4160x3120"]
         rows.append(("image decode time per capture, one core",
-                     f"640 × 480: {a[f'decode_ms_{stat}_known_luminaires']:.1f} ms "
-                     f"({a[f'decode_ms_{stat}_new_luminaires']:.1f} ms with the sequence detector); "
-                     f"4160 × 3120: {b[f'decode_ms_{stat}_known_luminaires']:.0f} ms "
-                     f"({b[f'decode_ms_{stat}_new_luminaires']:.0f}); {stat} of 10; 33 MP JPEG read + decode "
+                     f"640 × 480: {a[f'decode_{key}_known_luminaires']:.1f} ms "
+                     f"({a[f'decode_{key}_new_luminaires']:.1f} ms with the sequence detector); "
+                     f"4160 × 3120: {b[f'decode_{key}_known_luminaires']:.0f} ms "
+                     f"({b[f'decode_{key}_new_luminaires']:.0f}); {label}; 33 MP JPEG read + decode "
                      f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms (machine under load"
                      + (f" {a['load_average_1min']})" if "load_average_1min" in a else ")"),
                      "image.json `timing_one_core`"))
@@ -138,9 +141,10 @@ def _image_rows() -> list[tuple[str, str, str]]:
         img, obs = s1["image"], s1["observation_level_same_poses"]
         got = (f"ML p90 {img['p90_cm']:.2f} cm over {img['fixes']} fixes, {100 * img['failure_share']:.0f} % no fix "
                f"(IDs: {img.get('ids_from_fringes', 0)} of {img.get('luminaires_identified', 0)} from the fringes, "
-               "the rest given: S1's luminaires span 50–100 rows, a beacon needs 112)"
+               f"{img.get('wrong_ids_from_fringes', 0)} wrong, the rest given: S1's luminaires span 25–100 rows, a "
+               "beacon 120, so IDs come from long bursts folded across the 9 fringe captures)"
                if img["fixes"] else f"no fix in {s1['samples']} samples ({'; '.join(img.get('reasons', []))})")
-        rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light)",
+        rows.append(("S1 rendered at 640 × 480 (S1's room and poses, firmware light, long bursts)",
                      f"{got}; observation level on the same poses: p90 {obs['p90_cm']:.2f} cm",
                      f"image.json `s1_image` ({s1['samples']} samples)"))
     for name, r in res.get("r15_single_luminaire", {}).items():
@@ -171,11 +175,24 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      "luminaires at low SNR", f"{sum(f['wrong_frames_accepted'].values())} in "
                      f"{f['captures_total']:,} captures ({f['captures_with_sequence_detector']:,} through the "
                      "sequence detector)", "image.json `false_frames`"))
+    for key, f in res.items():  # reruns of some kinds of that run, after a receiver change
+        if key.startswith("false_frames_") and "captures_total" in f:
+            rows.append((f"wrong frames accepted, {', '.join(f['captures'])} kind of the 10^6 run again",
+                         f"{sum(f['wrong_frames_accepted'].values())} in {f['captures_total']:,} captures "
+                         f"({f['captures_with_sequence_detector']:,} through the sequence detector)",
+                         f"image.json `{key}`"))
+    if "false_frames_chip_slips" in res:
+        f = res["false_frames_chip_slips"]
+        rows.append(("wrong frames from single-chip slips (every chip of random luminaires' cycles)",
+                     f"{f['wrong_receiver']} in {f['slips']:,} slips ({f['wrong_frame_layer']} without SPEC §2.1's "
+                     "overlapping-delimiter rule)", "image.json `false_frames_chip_slips`"))
     if "demo" in res:
         d = res["demo"]
+        cpu = f", {d['max_cpu_s']:.0f} s of CPU" if "max_cpu_s" in d else ""
+        recs = f"; {d['records_whole']} records whole from the luminaires" if "records_whole" in d else ""
         rows.append(("`arclight demo --firmware native` over seeds", f"{d['fixes']} of {d['seeds']} seeds fix "
-                     f"(the others give their reason); at most {d['max_s']:.0f} s per seed (machine under load)",
-                     "image.json `demo`"))
+                     f"(the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
+                     "under load)", "image.json `demo`"))
     return rows
 
 
