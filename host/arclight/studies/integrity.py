@@ -282,7 +282,7 @@ def summarise(rows: list[dict]) -> dict:
             right_decodes=len(good),
             flagged_right_decode=float(np.mean(good)) if good else float("nan"),
         )
-        if rows[0]["shift_cm"]:  # a moved entry let through: which luminaire, how the tests saw it
+        if rows[0]["shift_cm"] >= 15:  # a moved entry let through (the >= 15 cm target): how the tests saw it
             out["accepted_cases"] = [_case(r) for r in rows if r["ok"] and "e_loc" in r]
             out["unavailable_cases"] = [_case(r) for r in rows if r["status"] == "unavailable"]
         raw = [(f, r["raw_e_loc"]) for f, r in zip(flagged, rows, strict=True) if r.get("raw_e_loc") is not None]
