@@ -216,3 +216,56 @@ def test_detection_bound_no_test_beats_neyman_pearson():
         for sh in (5, 10):  # the test told the fault is at least as powerful as the monitor's GLRT
             assert r[sh]["p_np_0.001"] >= r[sh]["p_glrt"] and r[sh]["p_np_0.002"] >= r[sh]["p_np_0.001"]
             assert r[sh]["e_loc"] > 0.2 * sh / 100  # the moved entry moves the ML fix
+
+
+def test_an_unbounded_protection_level_is_not_reported_ok(tmp_path, capsys):
+    # two luminaires seen as circles without G'/M': consistent, but a shift of either is invisible to the other
+    s = s1_sample(1, 0)
+    lums = tuple(replace(lo, points_px={}, centroid_px=None) for lo in s.obs.luminaires)
+    o, m = tmp_path / "obs.json", tmp_path / "map.json"
+    o.write_text(json.dumps(replace(s.obs, luminaires=lums).to_dict()))
+    m.write_text(json.dumps(s.lum_map.to_dict()))
+    assert main(["locate", str(o), "--map", str(m), "--json"]) == 0  # a pose, not a protected one
+    out = json.loads(capsys.readouterr().out)
+    d = out["integrity"]
+    assert out["ok"] and not d["ok"] and d["status"] == "unavailable" and d["hpl_m"] is None
+    assert d["reason"].startswith("protection level unbounded") and all(lo.id in d["reason"] for lo in lums)
+    assert main(["locate", str(o), "--map", str(m)]) == 0
+    text = capsys.readouterr().out
+    assert "integrity unavailable" in text and "H unbounded" in text and "integrity ok" not in text
+
+
+def test_outline_fits_are_cached_by_their_points_not_their_array():
+    # ml's covariance scale and the monitor share each outline's free fit; a contour changed in place is new
+    from arclight.positioning.integrity import _free_fit
+
+    contour = s1_sample(1, 0).obs.luminaires[0].contour_px.copy()
+    first = _free_fit(contour)
+    assert _free_fit(contour.copy()) == first
+    contour += np.random.default_rng(3).normal(0, 2.0, contour.shape)
+    assert _free_fit(contour)[0] > 4 * first[0]
+
+
+def test_study_counts_an_exclusion_left_unprotected_as_flagged_not_accepted():
+    base = {"faulty": "A", "ms": 1.0, "integrity_ms": 1.0}
+    rows = [
+        {**base, "status": "unavailable", "excluded": ["A"], "ok": False},  # A caught; the rest cannot be bounded
+        {**base, "status": "unavailable", "excluded": [], "ok": False},  # A's shift invisible: not caught, no bound
+        {**base, "status": "ok", "excluded": [], "ok": True, "e_loc": 0.3, "e_h": 0.3, "e_v": 0.0, "hpl": 1.0,
+         "vpl": 1.0},
+    ]
+    r = study.summarise(rows)
+    assert r["flagged_or_refused"] == r["unavailable_unflagged"] == r["ok_unflagged"] == pytest.approx(1 / 3)
+    assert r["excluded_right"] == pytest.approx(1 / 3) and r["accepted"] == pytest.approx(1 / 3)
+
+
+def test_a_protection_level_beyond_the_limit_is_unavailable_too():
+    # a level of kilometres bounds nothing: reported as an unbounded one, with the luminaire that causes it
+    s = s1_sample(1, 0)
+    ok = locate_checked("ml", s.obs, s.lum_map).integrity
+    assert ok.status == "ok" and 0.05 < ok.hpl_m < 1.0
+    fix = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(max_protection_level_m=0.05))
+    integ = fix.integrity
+    assert fix.ok and integ.status == "unavailable" and not integ.ok and integ.hpl_m == ok.hpl_m
+    assert integ.reason.startswith("protection level H") and "beyond 0.05 m" in integ.reason
+    assert any(f"luminaire {lo.id}" in integ.reason for lo in s.obs.luminaires)

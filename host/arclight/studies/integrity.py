@@ -138,9 +138,10 @@ def evaluate_image(index: int, seed: int, shifts_cm: tuple) -> list[dict]:
         return [{"index": index, "shift_cm": sh, "status": "not decoded", "ok": False, "excluded": [],
                  "faulty": "", "ms": 0.0, "integrity_ms": 0.0, "decode_ok": not faults} for sh in shifts_cm]
     raw = locate("ml", s.obs, s.lum_map)
+    seen = {lo.id: {"points": sorted(lo.points_px), "outline_points": len(lo.contour_px)} for lo in s.obs.luminaires}
     for sh in shifts_cm:
         row = _checked_row(s, s.obs.luminaires[0].id, sh, "ml", IMAGE_PARAMS)
-        row.update(index=index, shift_cm=sh, decode_ok=not faults,
+        row.update(index=index, shift_cm=sh, decode_ok=not faults, seen=seen,
                    raw_e_loc=float(np.linalg.norm(raw.t_c_w - s.t_c_w)) if raw.ok and not sh else None,
                    raw_nees=_nees(raw, s) if not sh else None)
         rows.append(row)
@@ -155,7 +156,9 @@ def _checked_row(s, faulty: str, shift_cm: float, algorithm: str, params=None) -
     ms = 1e3 * (time.perf_counter() - t0)
     integ = fix.integrity
     out = {"status": integ.status, "excluded": list(integ.excluded), "faulty": faulty, "ms": ms,
-           "integrity_ms": integ.elapsed_ms, "ok": integ.ok}
+           "integrity_ms": integ.elapsed_ms, "ok": integ.ok, "statistic": integ.statistic,
+           "threshold": integ.threshold, "fault_statistic": integ.fault_statistic, "suspect": integ.suspect,
+           "rms_px": fix.rms_px, "reason": integ.reason}
     if fix.ok:
         e = fix.t_c_w - s.t_c_w
         out.update(e_loc=float(np.linalg.norm(e)), e_h=float(np.linalg.norm(e[:2])), e_v=float(abs(e[2])),
@@ -244,8 +247,12 @@ def summarise(rows: list[dict]) -> dict:
     out = {
         "samples": n,
         "status": status,
-        "flagged_or_refused": float(sum(1 for r in rows if r["status"] in ("refused", "excluded")) / n),
+        "flagged_or_refused": float(sum(1 for r in rows if _flagged(r)) / n),
+        "ok_unflagged": float(sum(1 for r in rows if r["status"] == "ok") / n),  # accepted, nothing excluded
         "no_fix": float(sum(1 for r in rows if r["status"] == "no fix") / n),
+        # consistent but with an unbounded protection level: a pose, not accepted (integrity.ok false)
+        "unavailable": float(sum(1 for r in rows if r["status"] == "unavailable") / n),
+        "unavailable_unflagged": float(sum(1 for r in rows if r["status"] == "unavailable" and not r["excluded"]) / n),
         "excluded": float(len(excl) / n),
         "excluded_right": float(len(right) / n),
         "accepted": float(len(acc) / n),
@@ -267,7 +274,7 @@ def summarise(rows: list[dict]) -> dict:
             hpl_p95_cm=_finite(100 * np.percentile([r["hpl"] for r in acc], 95, method="higher")),
         )
     if "decode_ok" in rows[0]:  # image scenes: were the receiver's rims and points right?
-        flagged = [r["status"] in ("refused", "excluded") for r in rows]
+        flagged = [_flagged(r) for r in rows]
         good = [f for f, r in zip(flagged, rows, strict=True) if r["decode_ok"]]
         out.update(
             not_decoded=float(sum(1 for r in rows if r["status"] == "not decoded") / n),
@@ -275,6 +282,9 @@ def summarise(rows: list[dict]) -> dict:
             right_decodes=len(good),
             flagged_right_decode=float(np.mean(good)) if good else float("nan"),
         )
+        if rows[0]["shift_cm"] >= 15:  # a moved entry let through (the >= 15 cm target): how the tests saw it
+            out["accepted_cases"] = [_case(r) for r in rows if r["ok"] and "e_loc" in r]
+            out["unavailable_cases"] = [_case(r) for r in rows if r["status"] == "unavailable"]
         raw = [(f, r["raw_e_loc"]) for f, r in zip(flagged, rows, strict=True) if r.get("raw_e_loc") is not None]
         if raw:  # honest map: how far off the unchecked fixes were that the monitor flagged, and let through
             out["flagged_unchecked_within_2cm"] = float(sum(1 for f, e in raw if f and e <= 0.02) / n)
@@ -289,6 +299,20 @@ def summarise(rows: list[dict]) -> dict:
         out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
         out["median_without_faulty_cm"] = float(np.median([r["e_loc_without_faulty"] for r in after]) * 100)
     return out
+
+
+def _flagged(r: dict) -> bool:
+    """Refused, or a luminaire excluded (also when what is left cannot be protected: 'unavailable')."""
+    return r["status"] in ("refused", "excluded") or bool(r["excluded"])
+
+
+def _case(r: dict) -> dict:
+    """One accepted fix's diagnostics (S1-image, moved map): the moved luminaire, the tests, the errors."""
+    keys = ("index", "status", "faulty", "excluded", "statistic", "threshold", "fault_statistic", "suspect",
+            "rms_px", "decode_ok", "seen", "reason")
+    out = {k: r.get(k) for k in keys}
+    out.update(e_cm=100 * r["e_loc"], hpl_cm=_finite(100 * r["hpl"]), vpl_cm=_finite(100 * r["vpl"]))
+    return {k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in out.items()}
 
 
 def _finite(x: float) -> float | None:
@@ -400,6 +424,9 @@ def image_targets(rows: list[dict]) -> dict:
         "right_decodes": honest["right_decodes"],
         "decode_fault_share": honest["decode_fault_share"],
         "detected_at_15cm_plus_min": min(v["flagged_or_refused"] for v in big),
+        # neither flagged nor accepted: consistent, the moved entry's shift invisible, no bound (unavailable)
+        "unavailable_unflagged_at_15cm_plus_max": max(v.get("unavailable_unflagged", 0.0) for v in big),
+        "ok_unflagged_at_15cm_plus_max": max(v.get("ok_unflagged", 0.0) for v in big),
         "pl_exceeded_max": max(v["pl_exceeded"] for v in rows),
         "accepted_gt_5cm_max": max(v["accepted_gt_5cm"] for v in rows),
     }
@@ -461,6 +488,7 @@ def table(results: dict) -> str:
     cols = (
         "flagged_or_refused",
         "no_fix",
+        "unavailable",
         "excluded_right",
         "accepted",
         "accepted_gt_5cm",
@@ -469,7 +497,9 @@ def table(results: dict) -> str:
         "hpl_median_cm",
         "integrity_ms_median",
     )
-    heads = ("flagged", "no_fix", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
+    heads = ("flagged", "no_fix", "unavail", "excl_ok", "accepted", "acc>5cm", "e>PL", "med_cm", "HPL_cm", "int_ms")
+    if not results:
+        return "(no study results)"
     w = max(len(k) for k in results)
     lines = [f"{'case':<{w}} {'n':>6} " + " ".join(f"{h:>8}" for h in heads)]
     for k, r in results.items():
