@@ -23,7 +23,7 @@ def test_demo_prints_the_chain_on_the_simulated_board(built, capsys):
     assert "   ml   position" in out and "error 0." in out
 
 
-@pytest.mark.parametrize("firmware", ["native"])
+@pytest.mark.parametrize("firmware", ["sim", "native"])
 def test_demo_identifies_every_visible_luminaire_and_fixes(built, capsys, tmp_path, firmware):
     save = ["--save", str(tmp_path / "caps")] if firmware == "native" else []
     assert main(["demo", "--json", "--seed", "3", "--firmware", firmware, *save]) == 0
