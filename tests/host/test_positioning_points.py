@@ -203,3 +203,16 @@ def test_locate_reads_former_names_with_a_one_line_note(tmp_path, capsys):
     assert len(notes) == 3, captured.err  # one per former key (id, centre_m, radius_m), not one per luminaire
     assert "'centre_m' (metres)" in captured.err and "Traceback" not in captured.err
     assert json.loads(captured.out)["ok"]
+
+
+def test_aoa_drops_the_lamp_whose_map_entry_is_wrong_among_many():
+    """Eight lamps in view, one map entry 30 cm off: the lamp left out is that one, found in one pass per lamp
+    (every subset was tried before: 18 s here, and the one dropped was another)."""
+    from arclight.positioning import locate
+    from arclight.studies import integrity as study
+
+    for index in (3, 9):
+        s = study.sample("dense", 1, index)
+        faulty = s.obs.luminaires[0].id
+        fix = locate("aoa", s.obs, study.moved(s.lum_map, faulty, 0.30))
+        assert fix.ok and fix.details["dropped"] == faulty

@@ -70,17 +70,11 @@ def _pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray, pix: np.n
           ids: list[str]) -> tuple[np.ndarray, np.ndarray, dict, list[str]]:
     """Pose, details and the lamps used. Four or more lamps whose centres disagree (rms over CENTRE_RMS_PX:
     a lamp cut by the image edge has its centre off) lose one: of the poses without one lamp each, the one
-    whose lamps' outlines (and named points) it reproduces best."""
-    if np.linalg.matrix_rank(world[1:] - world[0], tol=1e-6) < 2:
-        raise NoFixError("lamps are collinear: angle of arrival is ambiguous")
+    whose lamps' outlines (and named points) it reproduces best; then the same again on the lamps left, if
+    they still disagree. One branch is followed (every subset was, before: 6,070 poses for eight lamps)."""
+    R, t, details = _direct_pose(obs, lum_map, world, pix, ids)
     if len(world) == 3:
-        return (*three_lamp_pose(obs, lum_map, world, pix, ids), ids)
-    lum = lum_map[ids[0]]
-    u, v, n = lum.axes
-    try:
-        R, t = pose_from_points(obs.camera.K, world, pix, np.stack([u, v, n], 1), lum.centre_m)
-    except NoFixError:  # IPPE fails on some layouts (three of four lamps in a row)
-        R, t = pose_from_widest_triple(obs, lum_map, world, pix, ids)
+        return R, t, details, ids
     rms = float(np.sqrt(np.mean(_centre_residuals(np.zeros(6), obs.camera.K, world, pix, R, t) ** 2)))
     limit = max(CENTRE_RMS_PX, 2 * obs.pixel_sigma_px)
     if rms <= limit:
@@ -88,20 +82,42 @@ def _pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray, pix: np.n
     best = None
     for k in range(len(ids)):
         keep = [i for i in range(len(ids)) if i != k]
+        used = [ids[i] for i in keep]
         try:
-            Rk, tk, dk, used = _pose(obs, lum_map, world[keep], pix[keep], [ids[i] for i in keep])
-        except NoFixError:
-            continue
-        try:  # the rest's outlines (and named points) judge: the pose from the agreeing lamps fits them best
-            rk = check_fix(obs, lum_map, Rk, tk, used, max_rms_px=1e9)
+            Rk, tk, _ = _direct_pose(obs, lum_map, world[keep], pix[keep], used)
+            # the lamps left must agree on their centres; among those that do, the rest's outlines (and named
+            # points) judge: the pose from the agreeing lamps fits them best
+            ck = float(np.sqrt(np.mean(_centre_residuals(np.zeros(6), obs.camera.K, world[keep], pix[keep], Rk,
+                                                         tk) ** 2)))
+            rk = (max(ck, limit), check_fix(obs, lum_map, Rk, tk, used, max_rms_px=1e9))
         except NoFixError:
             continue
         if best is None or rk < best[0]:
-            best = (rk, Rk, tk, {**dk, "dropped": ids[k], "centre_rms_px_all": round(rms, 2)}, used)
+            best = (rk, keep)
     if best is None:
         raise NoFixError(f"the {len(ids)} lamps' centres disagree (rms {rms:.1f} px over {limit:.1f}) and leaving out "
                          "any one lamp does not mend it")
-    return best[1], best[2], best[3], best[4]
+    keep = best[1]
+    Rk, tk, dk, used = _pose(obs, lum_map, world[keep], pix[keep], [ids[i] for i in keep])
+    dropped = next(ids[i] for i in range(len(ids)) if i not in keep)
+    return Rk, tk, {**dk, "dropped": dropped if "dropped" not in dk else f"{dropped}, {dk['dropped']}",
+                    "centre_rms_px_all": dk.get("centre_rms_px_all", round(rms, 2))}, used
+
+
+def _direct_pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray, pix: np.ndarray,
+                 ids: list[str]) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The pose on these lamps' centres with none left out: P3P for three (`three_lamp_pose`), else IPPE."""
+    if np.linalg.matrix_rank(world[1:] - world[0], tol=1e-6) < 2:
+        raise NoFixError("lamps are collinear: angle of arrival is ambiguous")
+    if len(world) == 3:
+        return three_lamp_pose(obs, lum_map, world, pix, ids)
+    lum = lum_map[ids[0]]
+    u, v, n = lum.axes
+    try:
+        R, t = pose_from_points(obs.camera.K, world, pix, np.stack([u, v, n], 1), lum.centre_m)
+    except NoFixError:  # IPPE fails on some layouts (three of four lamps in a row)
+        R, t = pose_from_widest_triple(obs, lum_map, world, pix, ids)
+    return R, t, {}
 
 
 def p3p_poses(K: np.ndarray, world: np.ndarray, pix: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
