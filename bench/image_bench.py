@@ -199,7 +199,7 @@ def r15_trial(args: tuple[int, str]) -> dict:
         rows = cap[0].truth[0]["rows"]
         receive(cam, cap, rx)
         # the next frame when its window tiles the cycle after this one (the app sets the frame duration)
-        t0 += tiling_interval_for(rx, cam, rx.params.schedule) or cam.shutter.frame_interval_s
+        t0 += tiling_interval_for(rx, cam) or cam.shutter.frame_interval_s
         tr = max(rx.tracks, key=lambda x: x.short_captures) if rx.tracks else None
         if k == 0:
             first_id = tr.beacon_id if tr is not None else None

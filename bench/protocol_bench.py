@@ -30,7 +30,7 @@ from arclight.protocol.settings import Settings
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.folding import BeaconFold
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
-from arclight.receiver.timeline import CycleStitcher, cycle_length
+from arclight.receiver.timeline import CycleStitcher
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -196,11 +196,9 @@ def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.
 
 def _tiling_interval(s: Settings, rows: int) -> float | None:
     from arclight.capture.session import tiling_frame_interval
-    from arclight.protocol import F_CPU
-    from arclight.protocol.schedule import chip_period
 
-    rate = F_CPU / chip_period(s.rate)
-    return tiling_frame_interval(cycle_length(s.burst, s.chunk), rate, rows * 10e-6 * rate, 1 / 30)
+    cycle = CycleStitcher.for_schedule(s.burst, s.chunk, s.rate)
+    return tiling_frame_interval(cycle.cycle, 1 / cycle.chip_period_s, rows * 10e-6 / cycle.chip_period_s, 1 / 30)
 
 
 def _tiled_record(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,

@@ -211,14 +211,13 @@ def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
     cam = preset("s2")
     R, t = pick_pose(rng, truth, cam.intrinsics)
     scene = _scene(sent, truth, waves, rng)
-    schedule = (sent[0].burst, sent[0].chunk, sent[0].rate)  # as provisioned
-    rx = ImageReceiver(ReceiverParams(schedule=schedule))
+    rx = ImageReceiver(ReceiverParams(schedule=(sent[0].burst, sent[0].chunk, sent[0].rate)))  # as provisioned
     weights: dict = {}
     caps = capture_session(cam, scene, R, t, CapturePlan(pairs=3), rng, weights=weights)
     receive(cam, caps, rx)
     while len(caps) < max_captures and not _all_records(rx):
         # fringe captures one at a time, each a frame duration after the last that tiles the schedule cycle
-        t_next = caps[-1].exposure.t0_s + (tiling_interval_for(rx, cam, schedule) or cam.shutter.frame_interval_s)
+        t_next = caps[-1].exposure.t0_s + (tiling_interval_for(rx, cam) or cam.shutter.frame_interval_s)
         more = capture_session(cam, scene, R, t, CapturePlan(pairs=0, singles=1), rng, t_start_s=t_next,
                                weights=weights)
         receive(cam, more, rx)

@@ -60,7 +60,7 @@ def _records_within(n: int, tiled: bool) -> int | None:
         if rx.tracks[0].record is not None:
             assert rx.tracks[0].record.luminaire_id == 777
             return k + 1
-        t0 += (tiling_interval_for(rx, cam, rx.params.schedule) if tiled else None) or cam.shutter.frame_interval_s
+        t0 += (tiling_interval_for(rx, cam) if tiled else None) or cam.shutter.frame_interval_s
     return None
 
 

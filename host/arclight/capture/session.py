@@ -35,7 +35,6 @@ class CapturePlan:
     long_exposure_s: float = LONG_EXPOSURE_S
     long_iso: float = 1.5e-3  # body at about a quarter of the full well at dim 50, strips below saturation
     raw: bool = False  # a Bayer sensor's raw mosaic (PNG) instead of the luminance image
-    frame_interval_s: float | None = None  # None: the camera's; else as `tiling_frame_interval` chooses it
 
 
 TILING_OVERLAP_CHIPS = 32  # chips consecutive windows share: the stitcher's 16-chip seam, the cut ends, chip errors
@@ -48,14 +47,14 @@ def tiling_overlap(window_chips: float) -> float:
     return min(TILING_OVERLAP_CHIPS, max(MIN_SEAM_CHIPS, window_chips / 2))
 
 
-def tiling_frame_interval(cycle_chips: int, chip_rate_hz: float, window_chips: float, shortest_s: float,
-                          overlap_chips: float | None = None) -> float | None:
+def tiling_frame_interval(cycle_chips: int, chip_rate_hz: float, window_chips: float, shortest_s: float
+                          ) -> float | None:
     """The shortest frame interval, at least `shortest_s`, after which a luminaire's next fringe window starts
     `window_chips − overlap` chips (`tiling_overlap`) after (or before) the last one on its schedule cycle, so that
     consecutive captures tile the cycle instead of revisiting it (at 30 fps and 50 000 chips/s a frame is 1667
     chips: with the 1240-chip cycle of `burst 1 chunk 4` every third window lands 40 chips from an earlier one).
     A phone app sets it as the sensor's frame duration. None when windows are too short to share a seam."""
-    step = window_chips - (tiling_overlap(window_chips) if overlap_chips is None else overlap_chips)
+    step = window_chips - tiling_overlap(window_chips)
     if step < 1 or cycle_chips < 1:
         return None
     step = min(step, cycle_chips / 2)
@@ -64,32 +63,30 @@ def tiling_frame_interval(cycle_chips: int, chip_rate_hz: float, window_chips: f
     return min(c for c in candidates if c >= shortest_s * chip_rate_hz) / chip_rate_hz
 
 
-def tiling_interval_for(rx: ImageReceiver, cam: CameraModel, schedule: tuple[int, int, int]) -> float | None:
-    """The frame interval that tiles the cycle (`tiling_frame_interval`) for the longest fringe window among the
-    luminaires still lacking their ID, else their record, as rows spanned so far tell it (it completes first;
-    then the next one's turn comes); None: keep the camera's."""
-    from arclight.protocol import F_CPU
-    from arclight.protocol.schedule import chip_period
-    from arclight.receiver.timeline import cycle_length
+def tiling_interval_for(rx: ImageReceiver, cam: CameraModel) -> float | None:
+    """The frame interval that tiles the receiver's schedule cycle (`tiling_frame_interval`) for the longest
+    fringe window among the luminaires still lacking their ID, else their record, as rows spanned so far tell
+    it (it completes first; then the next one's turn comes); None: keep the camera's (no schedule told)."""
+    from arclight.receiver.timeline import CycleStitcher
 
-    burst, chunk, rate = schedule
+    if rx.params.schedule is None:
+        return None
     lacking = [tr for tr in rx.tracks if tr.short_captures and tr.rows / tr.rows_per_chip > MIN_SEAM_CHIPS]
     no_id = [tr for tr in lacking if tr.beacon_id is None]  # IDs first: a fix needs them, a map can give records
     windows = [tr.rows / tr.rows_per_chip for tr in (no_id or [tr for tr in lacking if tr.record is None])]
     if not windows:
         return None
-    return tiling_frame_interval(cycle_length(burst, chunk), F_CPU / chip_period(rate), max(windows),
-                                 cam.shutter.frame_interval_s)
+    cycle = CycleStitcher.for_schedule(*rx.params.schedule)
+    return tiling_frame_interval(cycle.cycle, 1 / cycle.chip_period_s, max(windows), cam.shutter.frame_interval_s)
 
 
 def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, plan: CapturePlan,
                     rng: np.random.Generator, t_start_s: float | None = None,
                     weights: dict | None = None) -> list[Rendered]:
-    """Render the plan's captures at one pose: long, short, long, short, ... then singles; one frame apart
-    (the plan's frame interval, else the camera's). `weights`: keep the radiance weights across sessions of one
-    scene (see `render`)."""
+    """Render the plan's captures at one pose: long, short, long, short, ... then singles; one frame apart.
+    `weights`: keep the radiance weights across sessions of one scene (see `render`)."""
     t = rng.uniform(0.0, 1.0) if t_start_s is None else t_start_s
-    dt = plan.frame_interval_s or cam.shutter.frame_interval_s
+    dt = cam.shutter.frame_interval_s
     weights = {} if weights is None else weights
     out = []
 

@@ -24,10 +24,9 @@ import numpy as np
 
 from arclight.protocol.decoder import DecodedFrame, decode_chips
 from arclight.receiver.cyclic import UNIT
+from arclight.receiver.timeline import CLOCK_PPM, PHASE_TOLERANCE  # the same clocks, the same chip grids
 
-CLOCK_PPM = 200.0  # capture clock against the luminaire's crystal (as receiver.timeline)
 PPM_STEP = 5.0  # hypotheses: 0.1 chip of drift across KEEP captures at 30 fps
-PHASE_TOLERANCE = 0.3  # chips: a window whose chip grid misses the hypothesis's by more is not folded
 MIN_SHARED = 16  # chips seen by two captures, all agreeing
 EDGE = 1  # chips dropped at each end of a window (partly exposed rows)
 KEEP = 12  # newest captures folded
@@ -68,7 +67,7 @@ class BeaconFold:
         """Per clock hypothesis, each window's first chip in whole chips after the newest's, newest first, as far
         back as the windows stay on the hypothesis's chip grid; each distinct placement once."""
         t = np.array([w[0] for w in reversed(self.windows)]) - self.windows[-1][0]
-        x = t[None, :] / (self.chip_period_s * (1 + _hypotheses()[:, None]))
+        x = t[None, :] / (self.chip_period_s * (1 + _EPS[:, None]))
         k = np.round(x).astype(np.int64)
         off = np.abs(x - k) > PHASE_TOLERANCE
         n_on = np.where(off.any(1), off.argmax(1), t.size)  # windows on the grid before the first that is off
@@ -95,7 +94,4 @@ class BeaconFold:
         return (ones > 0).astype(np.int8)
 
 
-def _hypotheses() -> np.ndarray:
-    """Clock offsets tried, nearest the nominal first."""
-    eps = np.arange(-CLOCK_PPM, CLOCK_PPM + PPM_STEP / 2, PPM_STEP) * 1e-6
-    return eps[np.argsort(np.abs(eps), kind="stable")]
+_EPS = np.arange(-CLOCK_PPM, CLOCK_PPM + PPM_STEP / 2, PPM_STEP) * 1e-6  # clock offsets tried

@@ -45,10 +45,9 @@ ROW_QUANTILE = 0.3
 
 
 def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: int,
-               min_pixels: int = 3, row0: int = 0, quantile: float | None = None) -> RowSignal:
+               min_pixels: int = 3, row0: int = 0) -> RowSignal:
     """Per-row quantile (ROW_QUANTILE) over the region's pixels (trimmed by one pixel at each end of the row);
     `row0` is the image row of the array's row 0 (when `grey` is a crop)."""
-    q = ROW_QUANTILE if quantile is None else quantile
     x0, y0, x1, y1 = region.box
     roi = grey[y0:y1, x0:x1].astype(np.float32, copy=False)
     m = region.mask.copy()
@@ -59,10 +58,10 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
     right[:, -1] = False
     inner = m & left & right
     counts = inner.sum(axis=1)
-    # row medians without nan-aware sorting: pixels outside the mask sort first as -inf
+    # row quantiles without nan-aware sorting: pixels outside the mask sort first as -inf
     srt = np.sort(np.where(inner, roi, -np.inf), axis=1)
     w = roi.shape[1]
-    pos = q * np.maximum(counts - 1, 0)
+    pos = ROW_QUANTILE * np.maximum(counts - 1, 0)
     frac = (pos - np.floor(pos)).astype(np.float32)
     lo = np.clip(w - counts + np.floor(pos).astype(int), 0, w - 1)
     hi = np.clip(w - counts + np.ceil(pos).astype(int), 0, w - 1)
