@@ -75,7 +75,7 @@ def _pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray, pix: np.n
     R, t, details = _direct_pose(obs, lum_map, world, pix, ids)
     if len(world) == 3:
         return R, t, details, ids
-    rms = float(np.sqrt(np.mean(_centre_residuals(np.zeros(6), obs.camera.K, world, pix, R, t) ** 2)))
+    rms = _centre_rms(obs.camera.K, world, pix, R, t)
     limit = max(CENTRE_RMS_PX, 2 * obs.pixel_sigma_px)
     if rms <= limit:
         return R, t, {}, ids
@@ -87,8 +87,7 @@ def _pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray, pix: np.n
             Rk, tk, _ = _direct_pose(obs, lum_map, world[keep], pix[keep], used)
             # the lamps left must agree on their centres; among those that do, the rest's outlines (and named
             # points) judge: the pose from the agreeing lamps fits them best
-            ck = float(np.sqrt(np.mean(_centre_residuals(np.zeros(6), obs.camera.K, world[keep], pix[keep], Rk,
-                                                         tk) ** 2)))
+            ck = _centre_rms(obs.camera.K, world[keep], pix[keep], Rk, tk)
             rk = (max(ck, limit), check_fix(obs, lum_map, Rk, tk, used, max_rms_px=1e9))
         except NoFixError:
             continue
@@ -170,6 +169,11 @@ def _centre_residuals(x: np.ndarray, K: np.ndarray, world: np.ndarray, pix: np.n
     """Pixel misfits of the lamps' centres for the pose (R, t) moved by x = (rotation vector, shift in m)."""
     P = (world - t - x[3:]) @ (rotvec_to_matrix(x[:3]) @ R)
     return (P[:, :2] / P[:, 2:3] * [K[0, 0], K[1, 1]] + K[:2, 2] - pix).ravel()
+
+
+def _centre_rms(K: np.ndarray, world: np.ndarray, pix: np.ndarray, R: np.ndarray, t: np.ndarray) -> float:
+    """Rms pixel misfit of the lamps' centres at the pose (R, t)."""
+    return float(np.sqrt(np.mean(_centre_residuals(np.zeros(6), K, world, pix, R, t) ** 2)))
 
 
 def _refine_on_centres(K: np.ndarray, world: np.ndarray, pix: np.ndarray, R: np.ndarray,
@@ -264,7 +268,7 @@ def three_lamp_pose(obs: Observations, lum_map: LuminaireMap, world: np.ndarray,
     limit = max(OUTLINE_RMS_PX, OUTLINE_RMS_SIGMAS * obs.pixel_sigma_px)
     kept, dropped = [], []
     for R, t in found:
-        if np.sqrt(np.mean(_centre_residuals(np.zeros(6), K, world, pix, R, t) ** 2)) > limit:
+        if _centre_rms(K, world, pix, R, t) > limit:
             continue  # a near-root that refined away from the centres
         try:
             check_fix(obs, lum_map, R, t, ids, max_rms_px=1e9)
