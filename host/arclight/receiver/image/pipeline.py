@@ -369,8 +369,12 @@ def _confidence(tr: Track, n_rim: int) -> float:
     """0..1: agreement of the beacons seen, and enough rim to fit."""
     ids = tr.fringe.ids
     agree = max(ids.values()) / sum(ids.values()) if ids else (1.0 if tr.record else 0.5)
-    rim = min(n_rim / 60.0, 1.0)
-    return round(float(agree * (0.5 + 0.5 * rim)), 3)
+    return round(float(agree * _rim_share(n_rim)), 3)
+
+
+def _rim_share(n_rim: int) -> float:
+    """0.5..1: enough rim points to fit an outline (60 and more count fully)."""
+    return 0.5 + 0.5 * min(n_rim / 60.0, 1.0)
 
 
 def _track_report(tr: Track) -> dict:
@@ -422,7 +426,7 @@ def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Tra
         contour, _, _ = _contour(tr)
         # how far inside the match tolerance, and enough rim to fit (as _confidence for beacons)
         off = abs(tr.frequency() / lamp.freq_hz - 1) / FREQ_MATCH_TOL
-        entry["confidence"] = round(float(max(0.0, 1.0 - off) * (0.5 + 0.5 * min(len(contour) / 60.0, 1.0))), 3)
+        entry["confidence"] = round(float(max(0.0, 1.0 - off) * _rim_share(len(contour))), 3)
         centroid = tr.centroid_px if len(contour) < 5 else _centre_of(contour)
         lobs.append(LuminaireObservation(str(lid), contour, {}, complete=None, centroid_px=centroid))
     return Observations(obs.camera, tuple(lobs), pixel_sigma_px=obs.pixel_sigma_px)
