@@ -29,6 +29,7 @@ from arclight.provisioning import Controller, Provisioner, ProvisionError
 
 REPORT_FIELDS = ("id", "serial", "firmware", "board", "port", "result", "detail", "seconds", "retries",
                  "settings")
+DONE = ("verified", "unchanged")  # results after which a controller holds its luminaire, checked
 CONTROLLER_FIELDS = ("at", "serial", "firmware", "board", "port", "luminaire", "result", "detail", "seconds",
                      "retries")
 RESET_BANNER_S = 3.0  # a reset controller prints its banner within this (optiboot waits ~1 s first)
@@ -79,7 +80,7 @@ class Journal:
     def done(self) -> dict[int, dict]:
         """Luminaire ID -> its last record, for the luminaires whose last record is verified or unchanged."""
         last = {e["id"]: e for e in self.entries() if e.get("id") is not None}
-        return {i: e for i, e in last.items() if e.get("result") in ("verified", "unchanged")}
+        return {i: e for i, e in last.items() if e.get("result") in DONE}
 
     def append(self, outcome: Outcome) -> None:
         """Record one outcome durably."""
@@ -230,7 +231,7 @@ class Commissioner:
             controller = self._controller_url(url)
             repeat = controller != url  # a new simulated controller each time; a real port holds one
             outcome, planned, claimed = self._one(controller)
-            ok = outcome.result in ("verified", "unchanged")
+            ok = outcome.result in DONE
             with self._lock:
                 self.outcomes.append(outcome)
             self.journal.append(outcome)  # before the luminaire goes back: the journal keeps the order
@@ -338,7 +339,7 @@ def write_report(outdir: Path, journal: Journal, layout: Layout) -> tuple[Path, 
             w = csv.DictWriter(f, fieldnames=fields)
             w.writeheader()
             w.writerows(table)
-    ok = {r["id"] for r in rows if r["result"] in ("verified", "unchanged")}
+    ok = {r["id"] for r in rows if r["result"] in DONE}
     summary = {"layout": layout.source, "luminaires": len(layout.luminaires), "verified": len(ok),
                "missing": [p.id for p in layout.luminaires if p.id not in ok], "by_luminaire": rows,
                "controllers": controllers}

@@ -40,7 +40,7 @@ def _outdir(args: argparse.Namespace) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Check, plan, commission, report; exit 1 when a luminaire is left unverified."""
     from arclight.commands.provision import checked_layout
-    from arclight.commissioning import Commissioner, Journal, Outcome, write_report
+    from arclight.commissioning import DONE, Commissioner, Journal, Outcome, write_report
 
     layout = checked_layout(args.layout)
     if args.limit is not None and args.limit < 1:
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
         why = f": {o.detail}" if o.result in ("failed", "refused") else ""
         what = f"luminaire {o.id}" if o.id is not None else "no luminaire"
         bar.write(f"{o.result:<9} {what} on controller {o.serial or 'unknown'} ({o.seconds:.1f} s){why}")
-        if o.result in ("verified", "unchanged"):
+        if o.result in DONE:
             bar.update(1)
 
     runner = Commissioner(layout, args.port, journal, overwrite=args.overwrite, timeout=args.timeout,
