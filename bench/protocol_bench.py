@@ -63,7 +63,9 @@ CONDITIONS += tuple((label + ", " + name, t_row, t_exp, {**change, **sched}, noi
 # luminaire schedule (SPEC §3.4), with more captures per cell than the grid.
 TARGETS = (("S2 10us rows, t_exp 10us", 10e-6, 10e-6, 140, 0.95), ("S2 10us rows, t_exp 10us", 10e-6, 10e-6, 200, 0.99),
            ("20us rows, t_exp 10us", 20e-6, 10e-6, 140, 0.90), ("20us rows, t_exp 20us", 20e-6, 20e-6, 140, 0.90))
-SCHEDULES = (("default (burst 2 chunk 4)", {}), *SMALL_SCHEDULES)
+# ... and the shortest non-beacon stretch a long burst has (chunk 1: a 76-chip fragment), for the targets only
+SCHEDULES = (("default (burst 2 chunk 4)", {}), *SMALL_SCHEDULES,
+             ("long burst 255 chunk 1", {"burst": 255, "chunk": 1}))
 
 
 def _shutter(t_row: float, t_exp: float, noise: float) -> RollingShutter:
@@ -358,7 +360,7 @@ def schedule_ceiling(step: int = 5) -> list[dict]:
     receiver gets from one capture of W chips on this schedule (W = rows spanned / rows per chip)."""
     out = []
     rng = np.random.default_rng(1)
-    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1), (64, 8), (255, 2)):
+    for burst, chunk in ((2, 4), (8, 4), (8, 2), (8, 1), (64, 8), (255, 2), (255, 1)):
         s = SITE.with_value("burst", burst).with_value("chunk", chunk)
         chips = cycle_chips(s)
         stream = chips * 2

@@ -178,6 +178,16 @@ def test_long_burst_ids_from_windows_of_70_chips():
     assert long_burst / len(starts) > 0.7 > 0.4 > guarded / len(starts)  # exact chips: 0.73 and 0.37
 
 
+def test_a_window_that_cuts_the_long_beacons_delimiter_still_gives_the_id():
+    # windows starting inside the long BEACON's SFD_L/header: its body's last 48 chips are the short beacon's
+    # body, and the short beacon after it is cut by the window's end (SPEC §3.4)
+    stream = cycle_chips(LONG_BURST.with_value("burst", 255)) * 2
+    got = [{f.luminaire_id for f in decode_chips(stream[a : a + 100]) + cyclic_beacons(stream[a : a + 100],
+                                                                                       long_burst=True)}
+           for a in range(5, 28)]
+    assert all(ids == {17} for ids in got)
+
+
 def test_long_burst_single_captures_of_140_rows():
     rs = RollingShutter(t_row_s=10e-6, t_exp_s=10e-6)
     w = reference_waveform(SITE.with_value("burst", 64))

@@ -11,7 +11,9 @@ least `MIN_OVERLAP` chips seen in both units must agree, on top of the CRC8, ID 
 
 A luminaire on a v1.1 long burst (SPEC §3.4, `burst` ≥ 9) opens each burst with a long BEACON, so every short
 beacon follows a beacon body of its ID (the long BEACON's body ends with the same 48 chips): for it the unit
-before is a beacon whatever the window shows, and `long_burst=True` completes any cut body (`min_overlap` 0).
+before is a beacon whatever the window shows, and `long_burst=True` completes any cut body (`min_overlap` 0),
+checking only the body before (a window that cuts the long BEACON's SFD_L still gives the ID from its body and
+the short beacon after it).
 """
 
 from __future__ import annotations
@@ -44,7 +46,9 @@ def cyclic_beacons(chips: Sequence[int], min_overlap: int = MIN_OVERLAP, *, long
             continue
         missing = body_start + BODY - n  # body chips past the window: taken from [n - UNIT, s - PRE_LEN)
         fill_from = n - UNIT
-        check_from = max(0, s - PRE_LEN - UNIT)  # the unit before, where the window sees it twice
+        # the unit before, where the window sees it twice; on a long burst only its body is known to repeat
+        # (the unit before a burst's first short beacon is the long BEACON: SFD_L and a header, then the body)
+        check_from = max(0, s - PRE_LEN - (BODY if long_burst else UNIT))
         if fill_from < 0:
             continue
         if missing > CRC_CHIPS and fill_from - check_from < min_overlap:
