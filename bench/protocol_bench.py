@@ -196,11 +196,11 @@ def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.
     return out
 
 
-def _tiling_interval(s: Settings, rows: int) -> float | None:
+def _tiling_interval(s: Settings, rows: int, t_row_s: float = 10e-6) -> float | None:
     from arclight.capture.session import tiling_frame_interval
 
     cycle = CycleStitcher.for_schedule(s.burst, s.chunk, s.rate)
-    return tiling_frame_interval(cycle.cycle, 1 / cycle.chip_period_s, rows * 10e-6 / cycle.chip_period_s, 1 / 30)
+    return tiling_frame_interval(cycle.cycle, 1 / cycle.chip_period_s, rows * t_row_s / cycle.chip_period_s, 1 / 30)
 
 
 def _tiled_record(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: np.random.Generator,
@@ -208,7 +208,7 @@ def _tiled_record(rs: RollingShutter, w: Waveform, s: Settings, rows: int, rng: 
     """Captures to the whole record when each comes a tiling frame interval after the last (capture.session):
     consecutive windows meet with a seam instead of revisiting the cycle as 30 fps does."""
     tr = LuminaireTrack(cycle=CycleStitcher.for_schedule(s.burst, s.chunk, s.rate))
-    dt = _tiling_interval(s, rows) or 1 / 30
+    dt = _tiling_interval(s, rows, rs.t_row_s) or 1 / 30
     t = rng.uniform(0, 1)
     for _ in range(max_captures):
         tr.add(_decode(rs, w, s, rows, rng, clock_ppm, t)[1])
