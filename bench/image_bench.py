@@ -36,6 +36,7 @@ from arclight.capture.session import (  # noqa: E402
 from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
+from arclight.protocol.schedule import LONG_BURST_MIN  # noqa: E402
 from arclight.receiver.image.load import LoadedImage, load_image  # noqa: E402
 from arclight.receiver.image.pipeline import (  # noqa: E402
     Capture,
@@ -487,9 +488,10 @@ def _wrong_frames(frames: tuple, s: object) -> int:
 
 
 def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generator,
-                  lum: tuple | None = None) -> tuple[np.ndarray, tuple | None]:
+                  lum: tuple | None = None, bursts: tuple[int, int] = (1, 9)) -> tuple[np.ndarray, tuple | None]:
     """A region's row signal that carries no frame (noise, flicker and ambient, other lamps' square waves) or
-    another luminaire's frames at low SNR, dimmed and fast (its own frames are right, anything else wrong)."""
+    another luminaire's frames at low SNR, dimmed and fast (its own frames are right, anything else wrong);
+    its `burst` is drawn from `bursts` (low, high + 1)."""
     t = np.arange(rows) * shutter.row_time_s + rng.uniform(0, 1)
     if kind == "luminaire":
         from arclight.capture.rolling_shutter import RollingShutter
@@ -501,7 +503,8 @@ def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generato
 
         if lum is None or rng.random() < 0.1:  # a new luminaire every 10 captures of this kind on average
             s = Settings(id=int(rng.integers(1, 65535)), gx=coord(), gy=coord(), mx=coord(), my=coord(),
-                         dim=int(rng.integers(10, 91)), burst=int(rng.integers(1, 9)), chunk=int(rng.integers(1, 9)))
+                         dim=int(rng.integers(10, 91)), burst=int(rng.integers(*bursts)),
+                         chunk=int(rng.integers(1, 9)))
             lum = (s, reference_waveform(s))
         noise = rng.uniform(1, 6)
         rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
@@ -518,14 +521,16 @@ def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generato
 FALSE_KINDS = ("noise", "flicker", "square", "luminaire")
 
 
-def _false_chunk(args: tuple[int, int, int, tuple[str, ...]]) -> dict:
+def _false_chunk(args: tuple[int, int, int, tuple[str, ...], bool]) -> dict:
     """Row signals through the image receiver's fringe decoding (every chip clock and equaliser it tries; the
     sequence detector on every `seq_every`-th capture of each kind): frames accepted that are wrong. Only the
     `kinds` named are decoded (the others are drawn all the same, so that every capture is the one of a full
-    run)."""
+    run). `long_burst`: the receiver of a SPEC §3.4 site (cut beacons completed without periodicity evidence),
+    and the luminaires send long bursts (burst 9-255), as such a site's do."""
     from arclight.receiver.image.pipeline import decode_fringes
 
-    seed, n, seq_every, kinds = args
+    seed, n, seq_every, kinds, long_burst = args
+    bursts = (LONG_BURST_MIN, 256) if long_burst else (1, 9)
     rng = np.random.default_rng([77, seed])
     shutter = preset("s2").shutter
     counts = dict.fromkeys(kinds, 0)
@@ -535,12 +540,12 @@ def _false_chunk(args: tuple[int, int, int, tuple[str, ...]]) -> dict:
     cases: list[dict] = []
     for i in range(n):
         kind = FALSE_KINDS[i % len(FALSE_KINDS)]
-        x, lum = _false_signal(kind, int(rng.integers(100, 601)), shutter, rng, lum)
+        x, lum = _false_signal(kind, int(rng.integers(100, 601)), shutter, rng, lum, bursts)
         if kind not in kinds:
             continue
         seq = (i // len(FALSE_KINDS)) % seq_every == 0  # every kind gets it (i % seq_every once fell on one)
         sequence += seq
-        frames = decode_fringes(x, shutter, sequence=seq).frames
+        frames = decode_fringes(x, shutter, sequence=seq, long_burst=long_burst).frames
         counts[kind] += 1
         bad = len(frames) if kind != "luminaire" else _wrong_frames(frames, lum[0])
         wrong[kind] += bad
@@ -553,9 +558,11 @@ def _false_chunk(args: tuple[int, int, int, tuple[str, ...]]) -> dict:
             "with_sequence_detector": sequence, "wrong_cases": cases, "seed": seed}
 
 
-def bench_false(n: int, workers: int, seq_every: int = 2, kinds: tuple[str, ...] = FALSE_KINDS) -> dict:
-    """`n` captures of the false-frame kinds (100 chunks, seeds 0..99), those of `kinds` decoded."""
-    chunks = [(k, n // 100, seq_every, kinds) for k in range(100)]
+def bench_false(n: int, workers: int, seq_every: int = 2, kinds: tuple[str, ...] = FALSE_KINDS,
+                long_burst: bool = False) -> dict:
+    """`n` captures of the false-frame kinds (100 chunks, seeds 0..99), those of `kinds` decoded; by the
+    receiver of a long-burst site if `long_burst`."""
+    chunks = [(k, n // 100, seq_every, kinds, long_burst) for k in range(100)]
     with Pool(workers) as pool:
         rows = list(tqdm(pool.imap_unordered(_false_chunk, chunks), total=len(chunks), desc="false frames"))
     out: dict = {"captures": {}, "wrong_frames_accepted": {}}
@@ -570,7 +577,9 @@ def bench_false(n: int, workers: int, seq_every: int = 2, kinds: tuple[str, ...]
     out["note"] = ("region row signals (S2 shutter, 100-600 rows): noise; 100 Hz flicker with a tone; other lamps' "
                    "square waves; random luminaires' own frames at low SNR, dimmed 10-90 % (any frame not theirs "
                    "is wrong); through every chip clock and equaliser, the sequence detector on every "
-                   f"{seq_every}th capture of each kind; decoded: {', '.join(kinds)}")
+                   f"{seq_every}th capture of each kind; decoded: {', '.join(kinds)}"
+                   + ("; the receiver of a long-burst site (SPEC §3.4: cut beacons completed), the luminaires "
+                      "on long bursts (burst 9-255)" if long_burst else ""))
     return out
 
 
@@ -700,6 +709,8 @@ def main() -> None:
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
     p.add_argument("--false-kinds", default=",".join(FALSE_KINDS), help="the kinds decoded (all are drawn)")
+    p.add_argument("--false-long-burst", action="store_true",
+                   help="decode as a long-burst site's receiver (JSON key false_frames_long_burst...)")
     p.add_argument("--r15-trials", type=int, default=200)
     p.add_argument("--s4-captures", type=int, default=12, help="single captures per S4-image cell")
     p.add_argument("--r15-schedules", default=",".join(R15_SCHEDULES), help="comma list of " + ",".join(R15_SCHEDULES))
@@ -719,8 +730,9 @@ def main() -> None:
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
              "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
-             "false": ("false_frames" + ("" if set(kinds) == set(FALSE_KINDS) else "_" + "_".join(kinds)),
-                       lambda: bench_false(a.false_captures, a.workers, kinds=kinds)),
+             "false": ("false_frames" + ("_long_burst" if a.false_long_burst else "")
+                       + ("" if set(kinds) == set(FALSE_KINDS) else "_" + "_".join(kinds)),
+                       lambda: bench_false(a.false_captures, a.workers, kinds=kinds, long_burst=a.false_long_burst)),
              "hunt": ("false_frames_hunt", lambda: bench_false_hunt(a.hunt_captures, a.workers)),
              "slips": ("false_frames_chip_slips", lambda: bench_slips(a.slip_luminaires, a.workers)),
              "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers,
