@@ -176,10 +176,10 @@ def r15_trial(args: tuple[int, str]) -> dict:
     from arclight.loopback import site
 
     i, schedule = args
-    burst, chunk, max_captures = R15_SCHEDULES[schedule]
+    burst, chunk, max_captures, rate = _r15_schedule_of(schedule)
     rng = np.random.default_rng([15, i])
     cam = preset("s2")
-    s = replace(site()[0], burst=burst, chunk=chunk)
+    s = replace(site()[0], burst=burst, chunk=chunk, rate=rate)
     lum_map = map_from_settings([s])
     lum = lum_map[str(s.id)]
     dist = rng.uniform(2.0, 3.0)
@@ -213,6 +213,12 @@ def r15_trial(args: tuple[int, str]) -> dict:
             "wrong": int(wrong)}
 
 
+def _r15_schedule_of(name: str) -> tuple[int, int, int, int]:
+    """(burst, chunk, captures at most, chip rate) of a named R15 schedule (50 000 chips/s unless it names one)."""
+    burst, chunk, max_captures, *rate = R15_SCHEDULES[name]
+    return burst, chunk, max_captures, rate[0] if rate else 50_000
+
+
 def bench_r15(trials: int, workers: int, names: tuple[str, ...] = tuple(R15_SCHEDULES)) -> dict:
     """R = 15 cm at 2-3 m under the named schedules of R15_SCHEDULES (the others kept from the last run)."""
     old = json.loads(OUT.read_text()).get("results", {}).get("r15_single_luminaire", {}) if OUT.exists() else {}
@@ -226,17 +232,17 @@ def _r15_schedule(name: str, trials: int, workers: int) -> dict:
                          desc=f"R=15 cm at 2-3 m, {name}"))
     rec = [r["record_captures"] for r in rows]
     done = np.array([r for r in rec if r is not None])
-    burst, chunk, max_captures = R15_SCHEDULES[name]
-    return {"trials": trials, "burst": burst, "chunk": chunk,
+    burst, chunk, max_captures, rate = _r15_schedule_of(name)
+    return {"trials": trials, "burst": burst, "chunk": chunk, "rate": rate,
             "rows_spanned_min_max": [round(min(r["rows"] for r in rows)), round(max(r["rows"] for r in rows))],
             "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),
             "records_whole": int(done.size), "records_not_whole_after": max_captures,
             "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
             "record_captures_p95": float(np.percentile([99 if r is None else r for r in rec], 95)),
             "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
-            "note": f"burst {burst} chunk {chunk}, the receiver told the schedule; S2 camera 10 us rows and "
-                    f"exposure, dim 50; p95 counts a record not whole after {max_captures} captures as 99; captures "
-                    "a tiling frame interval apart (capture.session.tiling_interval_for)"}
+            "note": f"burst {burst} chunk {chunk}, {rate} chips/s, the receiver told the schedule; S2 camera 10 us "
+                    f"rows and exposure, dim 50; p95 counts a record not whole after {max_captures} captures as 99; "
+                    "captures a tiling frame interval apart (capture.session.tiling_interval_for)"}
 
 
 S4_ROWS = (60, 100, 140, 200, 300, 600)

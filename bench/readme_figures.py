@@ -170,7 +170,9 @@ def _image_rows() -> list[tuple[str, str, str]]:
         record = ("record from the site's map (a long-burst cycle is 4 s)" if most <= 1 else
                   f"whole record in {r['records_whole']} of {r['trials']} trials within {most} captures, p95 "
                   f"{'> ' + str(most) if p95 > most else format(p95, '.1f')} captures")
-        rows.append((f"R = 15 cm luminaire 2–3 m from the S2 camera, burst {r['burst']} chunk {r['chunk']}",
+        rate = r.get("rate", 50_000)
+        rows.append((f"R = 15 cm luminaire 2–3 m from the S2 camera, burst {r['burst']} chunk {r['chunk']}"
+                     + (f", {rate:,} chips/s" if rate != 50_000 else ""),
                      f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} % of {r['trials']}; {record}; "
                      f"wrong {r['wrong_ids_or_records']}", f"image.json `r15_single_luminaire.{name}`"))
     for name in ("default", "long_burst"):
