@@ -129,6 +129,11 @@ class ReceiverParams:
         """The site sends SPEC §3.4 long bursts."""
         return self.schedule is not None and self.schedule[0] >= 9
 
+    @property
+    def rates(self) -> tuple[float, ...]:
+        """Chip rates to try first: those given, else the site's provisioned rate, else none (SPEC's default)."""
+        return self.chip_rates or ((float(self.schedule[2]),) if self.schedule is not None else ())
+
 
 class ImageReceiver:
     """Feed captures of one pose with `add`; read `tracks` and `observations()`."""
@@ -190,7 +195,7 @@ class ImageReceiver:
         # site only while it lacks its ID (the record comes from the site's map: SPEC §3.4's cycle is seconds)
         wants_record = tr.record is None and not self.params.long_burst
         sequence = self.params.sequence_detector and (tr.beacon_id is None or wants_record)
-        tr.fringe.add(decode_fringes(level, cam.shutter, self.params.chip_rates, t_start, sequence,
+        tr.fringe.add(decode_fringes(level, cam.shutter, self.params.rates, t_start, sequence,
                                      self.params.long_burst))
         if len(tr.fringe_crops) < self.params.max_fringe_crops:  # for the frequency and the rim, if needed
             full = np.full(crop.pixels.shape[0], np.nan)
