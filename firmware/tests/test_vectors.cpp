@@ -254,7 +254,7 @@ void k_schedule(const json& c) {
 }
 
 void k_dimming(const json& c) {
-  al::ChipTiming t = al::dimming_timing((uint16_t)c["input"]["rate"], (uint8_t)c["input"]["dim"]);
+  al::ChipTiming t = al::dimming_timing((uint32_t)c["input"]["rate"], (uint8_t)c["input"]["dim"]);
   check_eq((unsigned)t.period, (unsigned)c["expect"]["chip_period"], "chip_period");
   check_eq((unsigned)t.w_on, (unsigned)c["expect"]["w_on"], "w_on");
   check_eq((unsigned)t.w_off, (unsigned)c["expect"]["w_off"], "w_off");

@@ -207,6 +207,26 @@ DIM_CASES = [(50000, d) for d in (1, 2, 10, 15, 16, 25, 48, 49, 50, 51, 52, 65, 
 DIM_CASES += [(20000, 5), (20000, 97), (10000, 33), (1000, 60)]
 
 
+FAST_TRAFFIC = [b"GET", b"STATUS", b"SET grid 6x3", b"GET rate", b"SET code RRRGBGBRBGBGBGRGBR", b"GET dim"]
+
+
+@pytest.mark.parametrize("dim", [30, 70])
+def test_fast_chips_exact_with_console_traffic(dim: int) -> None:
+    """SPEC v1.2's top rate, 72 727 chips/s (P = 220: the chip ISR's fast path), for 5 simulated seconds with the
+    console fed at the line rate: every edge as the reference (the §4 fast-chip cut included), within the
+    edge limit, no underrun (a fallback chip would differ), and the console still answering."""
+    s = Settings(rate=72727, dim=dim)
+    lines = b"".join(FAST_TRAFFIC[i % len(FAST_TRAFFIC)] + b"\n" for i in range(2500))
+    wave, out = record_light(s, 5000, lines)
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    replies = sum(1 for ln in out.split(b"\n") if ln.startswith((b"OK GET", b"OK STATUS", b"OK grid", b"OK code")))
+    print(f"\n72727 chips/s dim {dim}: {m.n} edges, max {int(err.max())} cycles, {replies} replies")
+    assert m.n > 300_000 and m.masks_equal, m.first_mismatch
+    assert int(err.max()) <= EDGE_LIMIT
+    assert replies >= 3
+
+
 @pytest.mark.parametrize(("rate", "dim"), DIM_CASES, ids=lambda v: str(v))
 def test_dimming_level_every_5ms_window(rate: int, dim: int) -> None:
     s = Settings(rate=rate, dim=dim)

@@ -136,11 +136,22 @@ def pulse(cycles: int) -> int:
     return max(cycles, W_MIN) if cycles else 0
 
 
+def fast(w: int, P: int, on: bool) -> int:
+    # §4 v1.2: "a chip shorter than 320 cycles ... is cut only between W_FAST = 80 cycles ... after its start
+    # and 20 cycles ... before its end. ... an ON chip's into [80, P − 20]; an OFF chip's to 0 when w < 40,
+    # else into [80, P − 20]. Whole chips (w = 0 or P) stay."
+    if P >= 320 or w in (0, P):
+        return w
+    if not on and w < 40:
+        return 0
+    return min(max(w, 80), P - 20)
+
+
 def widths(rate: int, dim: int) -> tuple[int, int, int]:
     P = chip_period(rate)
     if dim <= 50:
-        return P, pulse((2 * dim * P + 50) // 100), 0
-    return P, P, pulse(((2 * dim - 100) * P + 50) // 100)
+        return P, fast(pulse((2 * dim * P + 50) // 100), P, True), 0
+    return P, P, fast(pulse(((2 * dim - 100) * P + 50) // 100), P, False)
 
 
 def test_chip_periods_by_hand():
@@ -155,6 +166,8 @@ def test_pulse_widths_by_hand():
     assert widths(50000, 1) == (320, 11, 0)  # 6.9 -> 6 cycles, raised to W_MIN
     assert widths(50000, 51) == (320, 320, 11)
     assert widths(1000, 1) == (16000, 320, 0)  # no W_MIN at low rates
+    assert widths(72727, 10) == (220, 80, 0)  # v1.2 fast chips: 44 -> W_FAST
+    assert widths(72727, 55) == (220, 220, 0)  # an OFF chip's 22 cycles: dropped
     assert widths(50000, 100) == (320, 320, 320)
 
 

@@ -31,11 +31,26 @@ def _pulse(cycles: int) -> int:
     return max(cycles, PULSE_MIN_CYCLES) if cycles else 0
 
 
+FAST_PERIOD = 320  # SPEC §4 (v1.2): chips shorter than this (rates above 50 000 chips/s) have fast cuts
+FAST_CUT_MIN = 80  # ... a cut at least this many cycles after the chip start (5 us)
+FAST_CUT_END = 20  # ... and at least this many before its end (1.25 us)
+
+
+def _fast_cut(w: int, period: int, on: bool) -> int:
+    """A lit part moved where a fast chip can cut (SPEC §4, v1.2): an ON chip's into [80, P - 20], an OFF
+    chip's to 0 below 40 cycles, else into [80, P - 20]; whole chips (0 or P) stay."""
+    if w in (0, period) or period >= FAST_PERIOD:
+        return w
+    if not on and w < FAST_CUT_MIN // 2:
+        return 0
+    return min(max(w, FAST_CUT_MIN), period - FAST_CUT_END)
+
+
 def pulse_widths(dim: int, period: int) -> tuple[int, int]:
     """(w_on, w_off): cycles lit at the start of an ON and an OFF chip (SPEC §4)."""
     if dim <= 50:
-        return _pulse((2 * dim * period + 50) // 100), 0
-    return period, _pulse(((2 * dim - 100) * period + 50) // 100)
+        return _fast_cut(_pulse((2 * dim * period + 50) // 100), period, True), 0
+    return period, _fast_cut(_pulse(((2 * dim - 100) * period + 50) // 100), period, False)
 
 
 def freq_timing(freq: int, dim: int) -> tuple[int, int]:

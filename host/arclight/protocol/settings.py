@@ -20,7 +20,7 @@ INT_RANGES: dict[str, tuple[int, int]] = {
     "mz": (-8388608, 8388607),
     "radius": (1, 65535),
     "layout": (1, 255),
-    "rate": (1000, 50000),
+    "rate": (1000, 72727),  # 50001..72727: v1.2 fast chips (SPEC §1.2)
     "dim": (1, 100),
     "period": (10, 10000),
     "freq": (1250, 25000),
@@ -35,6 +35,7 @@ MAGIC = b"AL"
 LAYOUT_VERSION = 1
 EEPROM_SIZE = 1024
 SERIAL_ADDR = 0x3F0
+BLOB_RATE_BIT16 = 0x80  # v1.2: bit 16 of `rate` is bit 7 of the blob's pattern byte (SPEC §7)
 
 
 @dataclass(frozen=True)
@@ -110,8 +111,9 @@ def pack_blob(s: Settings) -> bytes:
     out = _u(s.id, 2)
     for v in (s.gx, s.gy, s.gz, s.mx, s.my, s.mz):
         out += _u(v & 0xFFFFFF, 3)
-    out += _u(s.radius, 2) + _u(s.layout, 1) + _u(s.rate, 2) + _u(s.dim, 1)
-    out += _u(PATTERNS.index(s.pattern), 1) + _u(s.period, 2) + _u(MODES.index(s.mode), 1)
+    out += _u(s.radius, 2) + _u(s.layout, 1) + _u(s.rate & 0xFFFF, 2) + _u(s.dim, 1)
+    out += _u(PATTERNS.index(s.pattern) | (BLOB_RATE_BIT16 if s.rate >> 16 else 0), 1)
+    out += _u(s.period, 2) + _u(MODES.index(s.mode), 1)
     out += _u(s.freq, 2) + _u(s.burst, 1) + _u(s.chunk, 1) + _u(m, 1) + _u(n, 1)
     out += gopa.pack_code(s.code)
     assert len(out) == BLOB_LEN
@@ -131,19 +133,20 @@ def unpack_blob(blob: bytes) -> Settings | None:
         return int.from_bytes(blob[off : off + size], "big")
 
     m, n = blob[34], blob[35]
-    if blob[26] >= len(PATTERNS) or blob[29] >= len(MODES) or gopa.grid_error(m, n):
+    pattern, rate_bit16 = blob[26] & ~BLOB_RATE_BIT16, blob[26] >> 7
+    if pattern >= len(PATTERNS) or blob[29] >= len(MODES) or gopa.grid_error(m, n):
         return None
     code = gopa.unpack_code(blob[36:52], m * n)
     if code is None or gopa.code_error(code, m, n):
         return None
     values = dict(id=u(0, 2), gx=i24(2), gy=i24(5), gz=i24(8), mx=i24(11), my=i24(14), mz=i24(17),
-                  radius=u(20, 2), layout=blob[22], rate=u(23, 2), dim=blob[25], period=u(27, 2),
+                  radius=u(20, 2), layout=blob[22], rate=u(23, 2) | rate_bit16 << 16, dim=blob[25], period=u(27, 2),
                   freq=u(30, 2), burst=blob[32], chunk=blob[33])
     for key, value in values.items():
         lo, hi = INT_RANGES[key]
         if not lo <= value <= hi:
             return None
-    return Settings(**values, pattern=PATTERNS[blob[26]], mode=MODES[blob[29]], grid=f"{m}x{n}", code=code)
+    return Settings(**values, pattern=PATTERNS[pattern], mode=MODES[blob[29]], grid=f"{m}x{n}", code=code)
 
 
 def pack_slot(s: Settings, seq: int) -> bytes:

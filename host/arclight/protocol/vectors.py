@@ -94,6 +94,7 @@ EXAMPLES = {
                          chunk=3, burst=1),
     "chunk8": Settings(id=65534, gx=8388607, gy=0, gz=-1, mx=8388607, my=0, mz=-1, radius=1, chunk=8),
     "long-burst": Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150, burst=9, chunk=8),
+    "fast": Settings(id=17, gx=2000, gy=4000, mx=2000, my=4150, rate=72727, dim=30, burst=1, chunk=8),  # v1.2
 }
 
 
@@ -115,7 +116,7 @@ def record_cases() -> list[Case]:
 def schedule_cases() -> list[Case]:
     """Chip period, the frame order and the exact chips of one schedule cycle."""
     out = []
-    for name in ("default", "site-a", "negative", "long-burst"):
+    for name in ("default", "site-a", "negative", "long-burst", "fast"):
         s = EXAMPLES[name]
         kinds = ["B" if isinstance(f, ShortBeacon) else "LF"[f.frame_type] for f in cycle_frames(s)]
         out.append(_case(f"schedule-{name}", "schedule", s.as_dict(),
@@ -137,6 +138,13 @@ def dimming_cases() -> list[Case]:
     out.append(_case("dimming-r27700-d50", "dimming", {"rate": 27700, "dim": 50},
                      {"chip_period": chip_period(27700), "w_on": pulse_widths(50, chip_period(27700))[0],
                       "w_off": 0}))
+    # v1.2 fast chips (SPEC §4): cuts moved into [80, P - 20], an OFF chip's lit part below 40 dropped
+    for rate in (50001, 62500, 72727):
+        for dim in (1, 10, 30, 49, 50, 51, 62, 63, 75, 97, 100):
+            P = chip_period(rate)
+            w_on, w_off = pulse_widths(dim, P)
+            out.append(_case(f"dimming-r{rate}-d{dim}", "dimming", {"rate": rate, "dim": dim},
+                             {"chip_period": P, "w_on": w_on, "w_off": w_off}))
     for dim in (25, 50, 80):
         s = Settings(id=17, dim=dim, pattern="all")
         out.append(_case(f"edges-d{dim}", "edges", {**s.as_dict(), "chips": 120},
@@ -278,6 +286,8 @@ def console_cases() -> list[Case]:
                                            "SET rate 50001", "SET dim 0", "SET dim 101", "STATUS"]),
         _session("console-warnings", ["SET rate 9999", "SET rate 10000", "SET dim 9", "SET dim 91",
                                       "SET dim 90"]),
+        _session("console-fast-rate", ["SET rate 72727", "SET rate 72728", "SET rate 65536", "SET dim 30",
+                                       "GET rate", "SAVE", "SET rate 50000", "LOAD", "GET rate"]),
         _session("console-long-burst", ["SET burst 8", "SET burst 9", "SET burst 255", "SET burst 256",
                                         "SET burst 0", "GET burst"]),
         _session("console-enums", ["SET pattern ALL", "SET pattern st", "SET pattern stripes", "SET mode freq",

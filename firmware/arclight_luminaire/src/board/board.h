@@ -121,10 +121,21 @@ static const uint16_t BOARD_CUT_SHORT_MAX = 100;
 static const uint16_t BOARD_CUT_LONG_MIN = 20;
 static const uint16_t BOARD_CUT_MIN_CYCLES = 11;  // shortest cut (shorter ones come at 11 cycles)
 static_assert(BOARD_CUT_SHORT_MAX + BOARD_CUT_LONG_MIN < BOARD_MIN_CYCLES_PER_CHIP, "cut modes overlap");
-// A cut must lie strictly inside the chip (1..P-1); 0 = none.
-static inline constexpr bool board_chip_cut_valid(uint16_t cycles_per_chip, uint16_t cut_cycles) {
-  return cut_cycles < cycles_per_chip;
-}
+// Chips shorter than BOARD_FAST_PERIOD (above 50 000 chips/s, SPEC v1.2 "fast chips") have no short or long cut
+// modes: a short one would hold the chip ISR too long, a long one needs a slower chip. A cut is COMPB's,
+// which can be taken only after the chip ISR's interrupts-off part (BOARD_REFILL_IRQ_OFF_CYCLES from the
+// match, + 4 from idle sleep), so it lies in [BOARD_FAST_CUT_MIN, P - BOARD_CUT_LONG_MIN] (SPEC §4 v1.2:
+// FAST_CUT_MIN, FAST_CUT_END).
+static const uint16_t BOARD_FAST_PERIOD = 320;
+static const uint16_t BOARD_REFILL_IRQ_OFF_CYCLES = 72;  // counted in board_avr.cpp (the chip ISR)
+static const uint16_t BOARD_FAST_CUT_MIN = 80;
+// COMPB's match comes 4 cycles before the cut's place (measured from COMPA's edge, 11 after its match):
+static_assert(BOARD_FAST_CUT_MIN - 4 + 11 >= BOARD_REFILL_IRQ_OFF_CYCLES + 4, "a fast cut must follow the refill");
+static_assert(BOARD_MIN_CYCLES_PER_CHIP - BOARD_CUT_LONG_MIN >= BOARD_FAST_CUT_MIN, "no fast cut fits the shortest chip");
+// A cut must lie strictly inside the chip (1..P-1); 0 = none. Fast chips: within the range above.
+bool board_chip_cut_valid(uint16_t cycles_per_chip, uint16_t cut_cycles);
+// A chip timing the timer can run: P in [BOARD_MIN_CYCLES_PER_CHIP, F_CPU / BOARD_CHIP_RATE_MIN], the cut valid.
+bool board_chip_timing_valid(uint16_t cycles_per_chip, uint16_t cut_cycles);
 static inline bool board_chip_push(uint8_t chip) {
   return g_board_chip_fifo.push((uint8_t)(chip & (uint8_t)~BOARD_CHIP_FLAG_PERIOD));
 }

@@ -7,17 +7,19 @@
 //   push r24 / in r24,GPIOR0 / out PORTB  2 + 1 + 1  -> the edge: a fixed 11 cycles after the match
 //                                                      (15 from idle sleep), plus the rest of the
 //                                                      interrupted instruction (0..3) when awake
-//   cut-mode check, GPIOR2 -> GPIOR1, drop a late COMPB   ~12 (+ the short-cut delay loop, cuts < 100)
-//   pop r25 / pop r24 / jmp refill        2 + 2 + 3
-//   refill (interrupts off until GPIOR0/GPIOR2 hold the next chip, ~85 cycles after the match):
-//           gcc signal prologue, period/cut change, chip_source_next body, then sei for the epilogue
+//   cut-mode check, GPIOR2 -> GPIOR1, drop a late COMPB   12 (+ the short-cut delay loop, cuts < 100)
+//   refill in assembly: pop the next chip byte, its two port values into GPIOR0/GPIOR2, sei: 72 cycles
+//           after the match (BOARD_REFILL_IRQ_OFF_CYCLES bounds the 71 counted); the pops and reti: 82 in all
 //
-// so about 150 cycles per chip with the refill (47 % of a 50 kchips/s chip of 320 cycles), plus COMPB's 21
-// (normal cut) when dimming; upper bounds per ISR from `avr-objdump` are in bench/results/firmware.json. The
-// edge is the ISR's first store: the value was computed during the previous chip and parked in GPIOR0 (an I/O
-// register `in` reaches).
+// so 82 cycles per chip (26 % of a 50 kchips/s chip of 320 cycles, 37 % at the v1.2 top of 220), + 45 at a
+// chip that starts a new timing, plus COMPB's 22 (normal cut) when dimming. Until v1.2 the refill was a C
+// signal function (~150 cycles per chip, interrupts off for 85: gcc saved 12 registers), which could not
+// keep up above ~62 500 chips/s with the console busy. The edge is the ISR's first store: the value was
+// computed during the previous chip and parked in GPIOR0 (an I/O register `in` reaches).
 // No digitalWrite, no division, no allocation, no calls that are not inlined.
 #if defined(__AVR__)
+
+#include <stddef.h>
 
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
@@ -66,8 +68,30 @@ volatile uint8_t g_board_cut_short = 0;  // short mode: n + 1 (0 = not short)
 volatile uint8_t g_board_cut_long = 0;   // long mode: 0x80 (0 = not long)
 volatile uint8_t g_board_cut_long_n = 1; // long mode: loop turns (>= 1) between the cut and the next start
 }
-extern "C" void __vector_arclight_chip_refill(void) __attribute__((signal, used, externally_visible));
 
+// The refill's port value: chip bits 0..4 are PB0..PB4 (EN active low: inverted first).
+static_assert(BOARD_CH0_BIT == 0, "the chip refill maps chip bits to PORTB bits one to one");
+#if BOARD_EN_ACTIVE_HIGH
+#define BOARD_REFILL_POLARITY_ASM
+#else
+#define BOARD_REFILL_POLARITY_ASM "com r30 \n\t"
+#endif
+static_assert(offsetof(BoardCutPlan, ocr1b) == 0 && offsetof(BoardCutPlan, compb) == 2 &&
+                  offsetof(BoardCutPlan, short_n) == 3 && offsetof(BoardCutPlan, long_flag) == 4 &&
+                  offsetof(BoardCutPlan, long_n) == 5,
+              "the refill reads g_board_next_plan by these offsets");
+#define BOARD_ADDR(x) "i"(&(x))
+
+// The chip ISR: the edge, the short cut, then the refill in assembly (board_chip_source_next_inline() in
+// board_internal.h is the same in C, for the native model), interrupts off until the next chip's two port
+// values are in GPIOR0/GPIOR2, then on for the epilogue. Counted from the match (awake; + 4 from idle sleep):
+// edge 11, the cut steps 23, push r30/r31 27, apply test 32, popped 48, period flag 50, last/other 57, port
+// value 63, cut value 68, sei + pop r31 71 (BOARD_REFILL_IRQ_OFF_CYCLES = 72 bounds it), reti done at 82; a
+// chip that starts a new timing adds 45 (the timer registers written, with interrupts off). Interrupts stay
+// off until the values are parked: with them on, RX + UDRE bodies nested in the refill pushed it past the
+// next edge (simavr, a chip repeated), and masking UART RX instead loses RX interrupts in simavr (an
+// interrupt raised while disabled is dropped there, not kept pending as on the chip). A COMPB can come only
+// after this part: cuts up to BOARD_CUT_SHORT_MAX are made by the stub (fast chips: cuts >= 80, SPEC §4).
 ISR(TIMER1_COMPA_vect, ISR_NAKED) {
   __asm__ __volatile__(
       "push r24                        \n\t"
@@ -75,7 +99,7 @@ ISR(TIMER1_COMPA_vect, ISR_NAKED) {
       "out  %[portb], r24              \n\t"  // the chip edge: 11 cycles after the match
       "push r25                        \n\t"
       "in   r25, __SREG__              \n\t"
-      "lds  r24, g_board_cut_short     \n\t"
+      "lds  r24, %[cshort]               \n\t"
       "subi r24, 1                     \n\t"
       "brcs 2f                         \n\t"  // not short
       "breq 1f                         \n\t"
@@ -87,14 +111,111 @@ ISR(TIMER1_COMPA_vect, ISR_NAKED) {
       "out  %[cur2], r24               \n\t"  // this chip's cut value, for COMPB
       "ldi  r24, %[ocf1b]              \n\t"
       "out  %[tifr1], r24              \n\t"  // drop a late cut of the previous chip
+      // ---- refill (SREG is in r25: flags are free from here on) ----
+      "push r30                        \n\t"
+      "push r31                        \n\t"
+      "lds  r24, %[apply]              \n\t"
+      "tst  r24                        \n\t"
+      "breq 3f                         \n\t"
+      // The chip that just started carries a new timing: OCR1A, OCR1B (high bytes first), COMPB on/off,
+      // the long mode, the cut in force; the change is done.
+      "lds  r30, %[nperiod]            \n\t"
+      "lds  r31, %[nperiod]+1          \n\t"
+      "sbiw r30, 1                     \n\t"
+      "sts  %[ocr1a]+1, r31             \n\t"
+      "sts  %[ocr1a], r30               \n\t"
+      "lds  r30, %[plan]               \n\t"
+      "lds  r31, %[plan]+1             \n\t"
+      "sts  %[ocr1b]+1, r31             \n\t"
+      "sts  %[ocr1b], r30               \n\t"
+      "lds  r30, %[timsk1]             \n\t"
+      "andi r30, lo8(~%[ocie1b])        \n\t"
+      "lds  r31, %[plan]+2             \n\t"
+      "tst  r31                        \n\t"
+      "breq 8f                         \n\t"
+      "ori  r30, %[ocie1b]             \n\t"
+      "8: sts %[timsk1], r30           \n\t"
+      "lds  r30, %[plan]+4             \n\t"
+      "sts  %[clong], r30                \n\t"
+      "lds  r30, %[plan]+5             \n\t"
+      "sts  %[longn], r30               \n\t"
+      "lds  r30, %[ncut]               \n\t"
+      "lds  r31, %[ncut]+1             \n\t"
+      "sts  %[cut]+1, r31              \n\t"
+      "sts  %[cut], r30                \n\t"
+      "ldi  r30, 0                     \n\t"
+      "sts  %[apply], r30              \n\t"
+      "sts  %[queued], r30             \n\t"
+      // The next chip byte from the FIFO.
+      "3: lds r30, %[tail]             \n\t"
+      "lds  r24, %[head]               \n\t"
+      "cp   r24, r30                   \n\t"
+      "breq 7f                         \n\t"  // empty
+      "mov  r24, r30                   \n\t"
+      "inc  r24                        \n\t"
+      "sts  %[tail], r24               \n\t"  // popped (the main loop cannot reuse the slot before the read)
+      "andi r30, %[imask]              \n\t"
+      "ldi  r31, 0                     \n\t"
+      "subi r30, lo8(-(%[buf]))        \n\t"
+      "sbci r31, hi8(-(%[buf]))        \n\t"
+      "ld   r24, Z                     \n\t"
+      "4: sbrs r24, 7                  \n\t"  // BOARD_CHIP_FLAG_PERIOD: its edge is the next one
+      "rjmp 5f                         \n\t"
+      "andi r24, 0x7F                  \n\t"
+      "ldi  r30, 1                     \n\t"
+      "sts  %[apply], r30              \n\t"  // the refill after its edge sets the timing
+      "lds  r30, %[plan]+3             \n\t"
+      "sts  %[cshort], r30               \n\t"  // its stub already runs the new short mode
+      "5: lds r31, %[last]             \n\t"
+      "cpse r24, r31                   \n\t"
+      "sts  %[other], r31              \n\t"  // the underrun fallback's pair: the last two different chips
+      "sts  %[last], r24               \n\t"
+      "lds  r31, %[stat]               \n\t"
+      "mov  r30, r24                   \n\t"
+      BOARD_REFILL_POLARITY_ASM
+      "andi r30, %[chmask]             \n\t"
+      "or   r30, r31                   \n\t"
+      "out  %[gpior0], r30             \n\t"  // the next chip's start
+      "sbrs r24, 6                     \n\t"  // BOARD_CHIP_FLAG_CUT
+      "rjmp 6f                         \n\t"
+      "ldi  r30, %[dark]               \n\t"
+      "or   r30, r31                   \n\t"
+      "6: out %[next2], r30            \n\t"  // its cut value (the start value again when not cut)
+      "sei                             \n\t"  // the epilogue is interruptible
+      "pop  r31                        \n\t"
+      "pop  r30                        \n\t"
       "out  __SREG__, r25              \n\t"
       "pop  r25                        \n\t"
       "pop  r24                        \n\t"
-      "jmp  __vector_arclight_chip_refill \n\t"  // its reti returns from this interrupt
+      "reti                            \n\t"
+      // Underrun (the feeder starving, e.g. a hung main loop until the watchdog fires): the other of the
+      // last two different chips, so the light alternates them (the idle pattern at the set level), counted
+      // (saturating at 0xFFFF).
+      "7: lds r24, %[other]            \n\t"
+      "lds  r30, %[under]              \n\t"
+      "lds  r31, %[under]+1            \n\t"
+      "adiw r30, 1                     \n\t"
+      "breq 4b                         \n\t"  // was 0xFFFF
+      "sts  %[under]+1, r31            \n\t"
+      "sts  %[under], r30              \n\t"
+      "rjmp 4b                         \n\t"
       :
       : [gpior0] "I"(_SFR_IO_ADDR(GPIOR0)), [portb] "I"(_SFR_IO_ADDR(PORTB)),
         [next2] "I"(_SFR_IO_ADDR(GPIOR2)), [cur2] "I"(_SFR_IO_ADDR(GPIOR1)),
-        [tifr1] "I"(_SFR_IO_ADDR(TIFR1)), [ocf1b] "M"(1 << OCF1B));
+        [tifr1] "I"(_SFR_IO_ADDR(TIFR1)), [ocf1b] "M"(1 << OCF1B),
+        [ocr1a] "i"(_SFR_MEM_ADDR(OCR1AL)), [ocr1b] "i"(_SFR_MEM_ADDR(OCR1BL)),  // high byte at +1, written first
+        [timsk1] "i"(_SFR_MEM_ADDR(TIMSK1)), [ocie1b] "M"(1 << OCIE1B),
+        [cshort] BOARD_ADDR(g_board_cut_short), [clong] BOARD_ADDR(g_board_cut_long),
+        [longn] BOARD_ADDR(g_board_cut_long_n),
+        [apply] BOARD_ADDR(g_board_period_apply), [queued] BOARD_ADDR(g_board_period_queued),
+        [nperiod] BOARD_ADDR(g_board_next_period), [plan] BOARD_ADDR(g_board_next_plan),
+        [ncut] BOARD_ADDR(g_board_next_cut), [cut] BOARD_ADDR(g_board_cut),
+        [tail] "i"((uint8_t*)&g_board_chip_fifo + BoardChipFifo::tail_offset()),
+        [head] "i"((uint8_t*)&g_board_chip_fifo + BoardChipFifo::head_offset()),
+        [buf] BOARD_ADDR(g_board_chip_fifo), [imask] "M"(BOARD_CHIP_FIFO_SIZE - 1),
+        [last] BOARD_ADDR(g_board_chip_last), [other] BOARD_ADDR(g_board_chip_other),
+        [stat] BOARD_ADDR(g_board_port_static), [under] BOARD_ADDR(g_board_chip_underruns),
+        [chmask] "M"(BOARD_CHANNEL_MASK), [dark] "M"(board_chip_to_port(0)));
 }
 
 ISR(TIMER1_COMPB_vect, ISR_NAKED) {
@@ -126,31 +247,6 @@ ISR(TIMER1_COMPB_vect, ISR_NAKED) {
       :
       : [cur2] "I"(_SFR_IO_ADDR(GPIOR1)), [portb] "I"(_SFR_IO_ADDR(PORTB)),
         [gpior0] "I"(_SFR_IO_ADDR(GPIOR0)), [pre] "M"(BOARD_CUT_LONG_PRE_LOOPS));
-}
-
-// Runs right after the COMPA stub with interrupts still off until the next chip's values are in GPIOR0/2
-// (~85 cycles after the match), then re-enables them for its epilogue. So nothing can delay that part
-// past the next chip: with interrupts on from the start, RX + UDRE bodies nested in it did (simavr, chip
-// repeated). Masking UART RX instead loses RX interrupts in simavr (an interrupt raised while disabled is
-// dropped there, not kept pending as on the chip). A COMPB can come only after this part: cuts up to
-// BOARD_CUT_SHORT_MAX are made by the stub.
-void __vector_arclight_chip_refill(void) {
-  if (g_board_period_apply) {  // the chip that just started carries a new period / cut
-    OCR1A = (uint16_t)(g_board_next_period - 1u);
-    OCR1B = g_board_next_plan.ocr1b;
-    TIMSK1 = (uint8_t)((TIMSK1 & (uint8_t)~(1 << OCIE1B)) | (g_board_next_plan.compb ? (1 << OCIE1B) : 0));
-    g_board_cut_long = g_board_next_plan.long_flag;
-    g_board_cut_long_n = g_board_next_plan.long_n;
-    g_board_cut = g_board_next_cut;
-    g_board_period_apply = 0;
-    g_board_period_queued = 0;
-  }
-  uint8_t second;
-  GPIOR0 = board_chip_source_next_inline(&second);
-  GPIOR2 = second;
-  // A timing change starts with the chip just popped: its stub must already run the new short mode.
-  if (g_board_period_apply) g_board_cut_short = g_board_next_plan.short_n;
-  sei();  // the epilogue (~30 cycles of pops) is interruptible
 }
 
 // ---- UART0 ISRs -----------------------------------------------------------------------------------
@@ -306,9 +402,8 @@ void board_init(void) {
 
 // ---- Chip clock ----------------------------------------------------------------------------------
 bool board_chip_timer_start(uint16_t cycles_per_chip, uint16_t cut_cycles) {
-  if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
-  if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
-  if (!board_chip_cut_valid(cycles_per_chip, cut_cycles)) return false;
+  if (!board_chip_timing_valid(cycles_per_chip, cut_cycles)) return false;
+  BoardChipFifo::check_layout();  // the fast path's offsets (compile time)
   const uint8_t sreg = SREG;
   cli();
   TCCR1B = 0;
@@ -324,9 +419,10 @@ bool board_chip_timer_start(uint16_t cycles_per_chip, uint16_t cut_cycles) {
   g_board_chip_underruns = 0;
   g_board_period_apply = 0;
   g_board_period_queued = 0;
-  // Chip 0 comes from the ISR too (so a short cut applies to it): the first match 8 cycles from now.
-  GPIOR0 = chip_source_next();
-  GPIOR2 = chip_source_second();
+  // Chip 0 comes from the ISR's refill too (on the grid, with its cut): the first match, 8 cycles from now,
+  // rewrites the pins as they are and computes chip 0, which starts at the second.
+  GPIOR0 = PORTB;
+  GPIOR2 = PORTB;
   TCNT1 = (uint16_t)(cycles_per_chip - 1u - 8u);
   TIFR1 = (uint8_t)((1 << OCF1A) | (1 << OCF1B));
   TIMSK1 = (uint8_t)((TIMSK1 & (uint8_t)~(1 << OCIE1B)) | (1 << OCIE1A) | (plan.compb ? (1 << OCIE1B) : 0));

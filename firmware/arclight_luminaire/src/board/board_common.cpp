@@ -25,6 +25,18 @@ static uint8_t cut_loop(uint16_t cycles) {
   return (uint8_t)((cycles - 9u + 1u) / 3u + 1u);
 }
 
+bool board_chip_cut_valid(uint16_t cycles_per_chip, uint16_t cut_cycles) {
+  if (cycles_per_chip >= BOARD_FAST_PERIOD) return cut_cycles < cycles_per_chip;
+  return cut_cycles == 0 ||
+         (uint16_t)(cut_cycles - BOARD_FAST_CUT_MIN) <= cycles_per_chip - BOARD_CUT_LONG_MIN - BOARD_FAST_CUT_MIN;
+}
+
+bool board_chip_timing_valid(uint16_t cycles_per_chip, uint16_t cut_cycles) {
+  const uint16_t max = (uint16_t)(BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN);
+  return (uint16_t)(cycles_per_chip - BOARD_MIN_CYCLES_PER_CHIP) <= max - BOARD_MIN_CYCLES_PER_CHIP &&
+         board_chip_cut_valid(cycles_per_chip, cut_cycles);
+}
+
 BoardCutPlan board_cut_plan(uint16_t cycles_per_chip, uint16_t cut_cycles) {
   BoardCutPlan p;
   p.ocr1b = (uint16_t)(cycles_per_chip / 2u - 1u);
@@ -33,6 +45,11 @@ BoardCutPlan board_cut_plan(uint16_t cycles_per_chip, uint16_t cut_cycles) {
   p.long_flag = 0;
   p.long_n = 1;
   if (cut_cycles == 0) return p;
+  if (cycles_per_chip < BOARD_FAST_PERIOD) {  // fast chips: COMPB's normal cut only (board_chip_cut_valid)
+    p.compb = 1;
+    p.ocr1b = (uint16_t)(cut_cycles - 1u - BOARD_CUT_NORMAL_LAG);
+    return p;
+  }
   if (cut_cycles < BOARD_CUT_SHORT_MAX) {
     p.short_n = cut_loop(cut_cycles);
     return p;
@@ -72,9 +89,7 @@ bool board_chip_push_period(uint8_t chip, uint16_t cycles_per_chip) {
 }
 
 bool board_chip_push_timing(uint8_t chip, uint16_t cycles_per_chip, uint16_t cut_cycles) {
-  if (!board_chip_cut_valid(cycles_per_chip, cut_cycles)) return false;
-  if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
-  if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
+  if (!board_chip_timing_valid(cycles_per_chip, cut_cycles)) return false;
   if (g_board_period_queued || g_board_chip_fifo.full()) return false;
   // The ISR reads g_board_next_period only after popping the marked chip, which is pushed last:
   // no race on the 16-bit value.

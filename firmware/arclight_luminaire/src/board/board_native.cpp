@@ -130,9 +130,7 @@ void board_init(void) {
 }
 
 bool board_chip_timer_start(uint16_t cycles_per_chip, uint16_t cut_cycles) {
-  if (cycles_per_chip < BOARD_MIN_CYCLES_PER_CHIP) return false;
-  if (cycles_per_chip > BOARD_F_CPU_HZ / BOARD_CHIP_RATE_MIN) return false;
-  if (!board_chip_cut_valid(cycles_per_chip, cut_cycles)) return false;
+  if (!board_chip_timing_valid(cycles_per_chip, cut_cycles)) return false;
   s_period = cycles_per_chip;
   g_board_cut = cut_cycles;
   g_board_chip_underruns = 0;

@@ -13,6 +13,7 @@
 // Portable: no Arduino or avr headers; natively tested by firmware/tests/test_chip_fifo.cpp.
 #pragma once
 
+#include <stddef.h>
 #include <stdint.h>
 
 #if defined(__AVR__)
@@ -87,6 +88,10 @@ class ChipFifo {
   uint8_t producer_index() const { return CHIP_FIFO_LOAD_ACQUIRE(head_); }
   uint8_t consumer_index() const { return CHIP_FIFO_LOAD_ACQUIRE(tail_); }
   bool full() const { return size() >= N; }
+  // Byte offsets of the indices in the object, for a consumer written in assembly (the AVR chip ISR's fast
+  // path): the slots are at offset 0, the indices follow them.
+  static constexpr uint8_t head_offset() { return N; }
+  static constexpr uint8_t tail_offset() { return N + 1; }
   // Only while the consumer is stopped (chip timer off).
   void clear() {
     head_ = 0;
@@ -97,4 +102,14 @@ class ChipFifo {
   uint8_t buf_[N] = {};  // (initialised: a constexpr constructor, so no start-up code zeroes .bss again)
   uint8_t head_ = 0;  // next slot to write; written by the producer only
   uint8_t tail_ = 0;  // next slot to read; written by the consumer only
+
+ public:
+  static void check_layout();  // compile-time only (static_assert of the offsets above); empty at run time
 };
+
+template <uint8_t N>
+inline void ChipFifo<N>::check_layout() {
+  static_assert(offsetof(ChipFifo, buf_) == 0 && offsetof(ChipFifo, head_) == head_offset() &&
+                    offsetof(ChipFifo, tail_) == tail_offset(),
+                "the assembly consumer's offsets");
+}

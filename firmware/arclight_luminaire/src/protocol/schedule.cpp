@@ -5,7 +5,7 @@
 
 namespace al {
 
-uint16_t __attribute__((noinline)) chip_period(uint16_t rate) {
+uint16_t __attribute__((noinline)) chip_period(uint32_t rate) {
   if (!rate) return 0;
   return (uint16_t)((AL_F_CPU + rate / 2) / rate);
 }
@@ -15,15 +15,24 @@ uint16_t __attribute__((noinline)) chip_period(uint16_t rate) {
 static uint16_t __attribute__((noinline)) percent_of(uint8_t pct, uint16_t period) { return (uint16_t)(((uint32_t)pct * period + 50) / 100); }
 static uint16_t pulse_min(uint16_t w) { return (w && w < PULSE_MIN_CYCLES) ? PULSE_MIN_CYCLES : w; }
 
-ChipTiming dimming_timing(uint16_t rate, uint8_t dim) {
+// SPEC §4 (v1.2): a chip shorter than FAST_PERIOD is cut at least FAST_CUT_MIN cycles after its start and
+// FAST_CUT_END before its end (an OFF chip's lit part below FAST_CUT_MIN / 2 is dropped); whole chips stay.
+static uint16_t __attribute__((noinline)) fast_cut(uint16_t w, uint16_t period, bool on) {
+  if (w == 0 || w == period || period >= FAST_PERIOD) return w;
+  if (!on && w < FAST_CUT_MIN / 2) return 0;
+  if (w < FAST_CUT_MIN) return FAST_CUT_MIN;
+  return w > period - FAST_CUT_END ? (uint16_t)(period - FAST_CUT_END) : w;
+}
+
+ChipTiming dimming_timing(uint32_t rate, uint8_t dim) {
   ChipTiming t;
   t.period = chip_period(rate);
   if (dim > 100) dim = 100;
   const uint16_t w = percent_of(dim <= 50 ? (uint8_t)(2 * dim) : (uint8_t)(2 * dim - 100), t.period);
   t.w_on = dim <= 50 ? w : t.period;
   t.w_off = dim <= 50 ? 0 : w;
-  t.w_on = pulse_min(t.w_on);
-  t.w_off = pulse_min(t.w_off);
+  t.w_on = fast_cut(pulse_min(t.w_on), t.period, true);
+  t.w_off = fast_cut(pulse_min(t.w_off), t.period, false);
   return t;
 }
 

@@ -38,13 +38,16 @@ struct FreqTiming {
   uint16_t lit;     // cycles lit at the start of each period
 };
 
-// P = floor((F_CPU + r/2) / r) for r in 1000..50000 (SPEC §1.2); 0 for r = 0.
-uint16_t chip_period(uint16_t rate);
+// P = floor((F_CPU + r/2) / r) for r in 1000..100000 (SPEC §1.2); 0 for r = 0.
+uint16_t chip_period(uint32_t rate);
 // SPEC §4.
 // SPEC §4 / §5.3: a lit part shorter than this (0.69 us) is made this long (the shortest pulse the chip ISR
 // makes: board.h BOARD_CUT_MIN_CYCLES).
 static const uint16_t PULSE_MIN_CYCLES = 11;
-ChipTiming dimming_timing(uint16_t rate, uint8_t dim);
+// SPEC §4 (v1.2): chips shorter than FAST_PERIOD (above 50 000 chips/s) are cut in [FAST_CUT_MIN, P - FAST_CUT_END]
+// (the board's fast chip path: board.h BOARD_FAST_CUT_MIN).
+static const uint16_t FAST_PERIOD = 320, FAST_CUT_MIN = 80, FAST_CUT_END = 20;
+ChipTiming dimming_timing(uint32_t rate, uint8_t dim);
 // SPEC §5.3.
 FreqTiming freq_timing(uint16_t freq, uint8_t dim);
 
@@ -98,7 +101,8 @@ class LightProgram {
     uint16_t id;
     uint8_t burst, chunk, fragments;
     uint8_t pattern, mode;
-    uint16_t rate, period_ms;
+    uint32_t rate;
+    uint16_t period_ms;
     ChipTiming timing;
     FreqTiming freq;
     uint32_t switch_chips;  // ceil(period * 16000 / P): chips from the last switch to the next

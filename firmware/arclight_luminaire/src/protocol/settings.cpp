@@ -40,6 +40,11 @@ int8_t enum_lookup(uint8_t key, const char* tok, size_t len) {
 
 // Per-key descriptor in flash: where the field is in Settings, its size and its range (SPEC §6.4). Tables
 // instead of switches: gcc turns value switches into lookup tables that AVR keeps in RAM.
+// SPEC §1.2 / §6.4's top rate. Only for measurements beyond it (bench/firmware_bench.py --only fast builds a
+// probe image with -DAL_RATE_MAX=100000L into firmware/build/probe): never for a luminaire.
+#ifndef AL_RATE_MAX
+#define AL_RATE_MAX 72727L
+#endif
 struct KeyDesc {
   uint8_t offset;  // offsetof(Settings, field)
   uint8_t size;    // 1, 2 or 4 bytes (4 = signed i24 held in an int32_t)
@@ -57,7 +62,7 @@ static const KeyDesc KEY_DESC[KEY_COUNT] AL_FLASH = {
     AL_KEY(m[2], 4, KIND_INT, -8388608L, 8388607L),
     AL_KEY(radius, 2, KIND_INT, 1, 65535L),
     AL_KEY(layout, 1, KIND_INT, 1, 255),
-    AL_KEY(rate, 2, KIND_INT, 1000, 50000L),
+    AL_KEY(rate, 4, KIND_INT, 1000, AL_RATE_MAX),  // 50001..72727: v1.2 fast chips (SPEC §1.2)
     AL_KEY(dim, 1, KIND_INT, 1, 100),
     AL_KEY(pattern, 1, KIND_ENUM, 0, PATTERN_COUNT - 1),
     AL_KEY(period, 2, KIND_INT, 10, 10000),
@@ -166,7 +171,7 @@ void settings_defaults(Settings& s) {
 // Every byte of Settings up to the end of the code is a key's field (no padding between fields, checked below),
 // each held one way only (i24 sign-extended, enums and grid as set): equal fields are equal bytes.
 static const size_t SETTINGS_FIELD_BYTES = offsetof(Settings, code) + GOPA_PACKED_LEN;
-static_assert(SETTINGS_FIELD_BYTES == 6 * 4 + 5 * 2 + 8 + GOPA_PACKED_LEN, "Settings has padding between fields");
+static_assert(SETTINGS_FIELD_BYTES == 7 * 4 + 4 * 2 + 8 + GOPA_PACKED_LEN, "Settings has padding between fields");
 bool settings_equal(const Settings& a, const Settings& b) { return memcmp(&a, &b, SETTINGS_FIELD_BYTES) == 0; }
 
 bool settings_in_range(const Settings& s) {
@@ -223,7 +228,11 @@ static const uint8_t BLOB_GRID = 34;
 static const uint8_t BLOB_CODE = 36;
 static_assert(BLOB_CODE + GOPA_PACKED_LEN == BLOB_LEN, "blob layout");
 
-static uint8_t blob_field_size(const KeyDesc& d) { return d.size == 4 ? 3 : d.size; }
+// Blob bytes of a key's field: i24 for the coordinates (4 in Settings), `rate` u16 (its bit 16, v1.2, is bit 7
+// of the pattern byte: BLOB_RATE_BIT16), else the field's size.
+static const uint8_t BLOB_PATTERN = 26;
+static const uint8_t BLOB_RATE_BIT16 = 0x80;
+static uint8_t blob_size(uint8_t key, uint8_t size) { return key == K_RATE ? 2 : (size == 4 ? 3 : size); }
 
 static void put16(uint8_t* p, uint16_t v) {
   p[0] = (uint8_t)(v >> 8);
@@ -240,7 +249,7 @@ static void pack_keys(const Settings& s, uint8_t* p, uint8_t end) {
     const uint8_t* f = (const uint8_t*)&KEY_DESC[k];
     const uint8_t* field = (const uint8_t*)&s + flash_byte(f + offsetof(KeyDesc, offset));
     const uint8_t size = flash_byte(f + offsetof(KeyDesc, size));
-    for (uint8_t i = size == 4 ? 3 : size; i > 0; --i) *p++ = field[i - 1];
+    for (uint8_t i = blob_size(k, size); i > 0; --i) *p++ = field[i - 1];
   }
 }
 
@@ -255,6 +264,7 @@ void settings_record_pack(const Settings& s, uint8_t out[RECORD_LEN]) {
 
 void blob_pack(const Settings& s, uint8_t out[BLOB_LEN]) {
   pack_keys(s, out, K_GRID);
+  if (s.rate >> 16) out[BLOB_PATTERN] |= BLOB_RATE_BIT16;
   out[BLOB_GRID] = s.grid_m;
   out[BLOB_GRID + 1] = s.grid_n;
   memcpy(out + BLOB_CODE, s.code, GOPA_PACKED_LEN);
@@ -266,10 +276,12 @@ static bool blob_fields(const uint8_t in[BLOB_LEN], Settings* out) {
   const uint8_t* p = in;
   for (uint8_t k = 0; k < K_GRID; ++k) {
     KeyDesc d = key_desc(k);
-    uint8_t n = blob_field_size(d);
+    uint8_t n = blob_size(k, d.size);
     uint32_t v = 0;
     for (uint8_t i = 0; i < n; ++i) v = (v << 8) | p[i];
     if (n == 3 && (v & 0x800000UL)) v |= 0xFF000000UL;  // sign of an i24
+    if (k == K_RATE && (in[BLOB_PATTERN] & BLOB_RATE_BIT16)) v |= 0x10000UL;
+    if (k == K_PATTERN) v &= (uint8_t)~BLOB_RATE_BIT16;
     if ((int32_t)v < d.lo || (int32_t)v > d.hi) return false;  // every field within its range
     if (out) set_field(*out, d, (int32_t)v);
     p += n;

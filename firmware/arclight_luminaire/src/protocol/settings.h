@@ -22,9 +22,9 @@ enum KeyKind : uint8_t { KIND_INT, KIND_ENUM, KIND_GRID, KIND_CODE };
 struct Settings {
   int32_t g[3];  // gx gy gz, mm
   int32_t m[3];  // mx my mz, mm
+  uint32_t rate;  // chips/s, 1000..72727 (v1.2: above 65535 its bit 16 is the blob's pattern bit 7)
   uint16_t id;
   uint16_t radius;
-  uint16_t rate;
   uint16_t period;
   uint16_t freq;
   uint8_t layout;
