@@ -178,7 +178,7 @@ def isr_bounds() -> dict[str, object]:
     funcs: dict[str, int] = {}
     name = None
     for line in dis.splitlines():
-        head = re.match(r"^[0-9a-f]+ <(\w+)>:", line)
+        head = re.match(r"^[0-9a-f]+ <([\w.]+)>:", line)  # LTO names have dots (.lto_priv.N)
         if head:
             name = head.group(1)
             funcs[name] = 0
@@ -191,7 +191,8 @@ def isr_bounds() -> dict[str, object]:
     return {"method": "upper bound: the sum of every instruction's cycles in the function (both sides of every "
                       "branch, branches taken), + 7 for response and vector jmp; not included: the cut delay "
                       "loops, up to 3 * 31 cycles in the COMPA stub (short cuts < 100) and 3 * (4 + 6) in COMPB "
-                      "(long cuts); __vector_11 = TIMER1_COMPA stub, 12 = COMPB, 18/19 = UART RX/UDRE stubs",
+                      "(long cuts); __vector_11 = TIMER1_COMPA (edge, cut modes, the assembly refill: 82 cycles on "
+                      "its common path, counted in board_avr.cpp), 12 = COMPB, 18/19 = UART RX/UDRE stubs",
             "functions": {k: v + 7 for k, v in sorted(keep.items())},
             "chip_start_worst": keep.get("__vector_11", 0) + keep.get("__vector_arclight_chip_refill", 0) + 7}
 
@@ -273,6 +274,82 @@ def mode_switch_runs(boards: int = 5, switches: int = 60) -> dict[str, object]:
             "pauses": sum(r["longest_dark_cycles"] > LONGEST_DARK + 16 for r in runs), "runs": runs}
 
 
+FAST_RATES = (50000, 62500, 66667, 72727, 80000, 90909, 100000)  # P = 320, 256, 240, 220, 200, 176, 160
+FAST_DIMS = (50, 30, 70)
+FAST_TRAFFIC = [b"GET", b"STATUS", b"SET grid 6x3", b"GET rate", b"SET code RRRGBGBRBGBGBGRGBR", b"STATUS", b"GET dim"]
+
+
+PROBE_BUILD = FIRMWARE / "build" / "probe"  # the firmware with the console's rate range raised (above SPEC's top)
+TOP_RATE = 72727  # SPEC §1.2 v1.2
+
+
+def probe_elf() -> Path:
+    """Build the probe image (-DAL_RATE_MAX=100000L, its own build dir) for rates above the protocol's top."""
+    flags = "-std=gnu++11 -fno-exceptions -fno-threadsafe-statics -DAL_RATE_MAX=100000L"
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE), "uno", f"BUILD={PROBE_BUILD}", f"AVR_CXXFLAGS={flags}"],
+                   check=True, capture_output=True)
+    return PROBE_BUILD / "uno" / "arclight_luminaire.elf"
+
+
+def fast_run(rate: int, dim: int, ms: float) -> dict[str, object]:
+    """One fast-chip run: the light at rate/dim for `ms` simulated ms with GET/STATUS/SET lines fed at 115200 baud
+    (settings set to the values they have: the light does not change), against the reference; replies counted."""
+    s = Settings(rate=rate, dim=dim)
+    n_lines = int(ms / 2)  # more than the line rate delivers in `ms`: RX stays saturated
+    lines = b"".join(FAST_TRAFFIC[i % len(FAST_TRAFFIC)] + b"\n" for i in range(n_lines))
+    elf = probe_elf() if rate > TOP_RATE else None
+    with SimBoard(elf, record=True, duration_ms=ms, eeprom=eeprom_image(s), uart_input=lines) as board:
+        rc = board.wait(timeout=900)
+        if rc != 0:  # the simulated CPU crashed (e.g. nested chip interrupts overflowing the stack)
+            return {"rate": rate, "P": chip_period(rate), "dim": dim, "simulated_s": ms / 1000, "exact": False,
+                    "crashed": board.stderr().strip().splitlines()[-2][:200]}
+        wave = board.waveform()
+        out = board.uart_output()
+    m = match_reference(wave, s)
+    replies = sum(1 for ln in out.split(b"\n") if ln.startswith((b"OK", b"ERR")))
+    errors = sum(1 for ln in out.split(b"\n") if ln.startswith(b"ERR"))
+    e = stats(m.errors)
+    chips = m.n  # edges compared (a chip edge where the level changes)
+    return {"rate": rate, "P": chip_period(rate), "dim": dim, "simulated_s": ms / 1000, "probe_build": elf is not None,
+            "booted_with_these_settings": b"settings=eeprom" in out,
+            "edges_equal_reference": bool(m.masks_equal), "first_mismatch_edge": m.first_mismatch,
+            "edges_compared": chips, "error_cycles": e,
+            "exact": bool(m.masks_equal) and e["max"] <= 16,
+            "lines_sent": n_lines, "replies": replies, "error_replies": errors}
+
+
+def fast_light() -> dict[str, object]:
+    """SPEC §1.4 at the v1.2 fast rates: 5-ms window means at dim 50 (50500..72727 chips/s, step 500) against
+    F2's ±40 000 / r points, and line spectra at the top rate (the fast-chip cut rule of §4 applied)."""
+    rates = [*range(50500, 72501, 500), 72727]
+    dev = [window_deviation(Settings(rate=r, dim=50)) for r in rates]
+    spectra = [spectrum(Settings(rate=72727, dim=d)) for d in (10, 30, 50, 70, 90)]
+    return {"rates": rates, "max_deviation_points": dev,
+            "max_deviation_x_rate_over_20000": max(d * r / 20000 for d, r in zip(dev, rates, strict=True)),
+            "within_f2": all(d <= 40000 / r for d, r in zip(dev, rates, strict=True)), "spectra_72727": spectra}
+
+
+def fast_runs(ms: float) -> dict[str, object]:
+    """Every FAST_RATES x FAST_DIMS run, and the highest rate exact at every dim."""
+    runs = []
+    for rate in FAST_RATES:
+        for dim in FAST_DIMS:
+            r = fast_run(rate, dim, ms)
+            runs.append(r)
+            if "crashed" in r:
+                print(f"fast {rate:6d}/s P={r['P']} dim {dim}: crashed: {r['crashed']}", flush=True)
+                continue
+            print(f"fast {rate:6d}/s P={r['P']} dim {dim}: exact={r['exact']} equal={r['edges_equal_reference']} "
+                  f"n={r['edges_compared']} max={r['error_cycles']['max']} replies {r['replies']}/{r['lines_sent']} "
+                  f"(ERR {r['error_replies']})", flush=True)
+    exact = [rt for rt in FAST_RATES if all(r["exact"] for r in runs if r["rate"] == rt)]
+    return {"note": f"{ms / 1000:g} simulated s per rate and dim, console lines (GET, STATUS, SET grid/code to "
+                    "their values) fed at the line rate, so RX saturates and most replies are ERR 13; exact = "
+                    "every edge has the reference's level and lies within 16 cycles of it; rates above the "
+                    f"protocol's top ({TOP_RATE}) run a probe build with the console's range raised",
+            "runs": runs, "highest_exact_rate": max(exact, default=0)}
+
+
 def machine() -> str:
     """The machine and simulator this ran on, as measured (not written by hand)."""
     sim = subprocess.run(["dpkg-query", "-W", "-f", "${Version}", "simavr"], capture_output=True, text=True)
@@ -287,7 +364,7 @@ def main() -> None:
     parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
     parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per edge-timing run")
-    parser.add_argument("--only", choices=["light", "mode_switch"],
+    parser.add_argument("--only", choices=["light", "mode_switch", "fast"],
                         help="recompute only this part into the existing JSON")
     args = parser.parse_args()
     if args.only == "light":
@@ -295,6 +372,16 @@ def main() -> None:
         result["light"] = light_measurement()
         OUT.write_text(json.dumps(result, indent=1) + "\n")
         print(f"light: {json.dumps(result['light']['spectra'][4])}; wrote {OUT.relative_to(ROOT)}")
+        return
+    if args.only == "fast":
+        subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all", "sim"], check=True, capture_output=True)
+        result = json.loads(OUT.read_text())
+        result["fast_chips"] = fast = fast_runs(min(args.seconds, 5.0) * 1000.0)
+        fast["light"] = fast_light()
+        result["isr_cycles"] = isr_bounds()  # the chip ISR and its flash change with the chip path
+        result["size"] = json.loads((FIRMWARE / "build" / "size.json").read_text())
+        OUT.write_text(json.dumps(result, indent=1) + "\n")
+        print(f"fast chips: highest exact rate {fast['highest_exact_rate']}; wrote {OUT.relative_to(ROOT)}")
         return
     if args.only == "mode_switch":
         result = json.loads(OUT.read_text())
