@@ -194,6 +194,42 @@ def s4_records(trials: int, seed: int, max_captures: int, clock_ppm: float = 60.
     return out
 
 
+FAST_RATE = 72727  # SPEC §1.2 v1.2: the top chip rate (P = 220, 1.375 rows per chip at 10 us rows)
+FAST_SCHEDULES = (("default (burst 2 chunk 4)", {}), ("burst 1 chunk 8", {"burst": 1, "chunk": 8}),
+                  SMALL_SCHEDULES[1])
+
+
+def s4_fast(captures: int, trials: int, seed: int, max_captures: int = 250) -> list[dict]:
+    """S2 camera (10 us rows, 10 us exposure) at the v1.2 top rate: the ID share of one capture at 140 and 200
+    rows, payload bits per capture against the row-rate limit, and the tiled captures to the whole record
+    (p50, p95) at 140 and 300 rows, for the default and a small-luminaire schedule; wrong IDs/records."""
+    out = []
+    rs = _shutter(10e-6, 10e-6, 1.0)
+    for name, sched in FAST_SCHEDULES:
+        s = _settings({**sched, "rate": FAST_RATE})
+        w = reference_waveform(s)
+        for rows in (140, 200):
+            rng = np.random.default_rng(seed)
+            got = [_decode(rs, w, s, rows, rng)[1] for _ in range(captures)]
+            bits = sum(map(_payload_bits, got)) / captures
+            out.append({"schedule": name, "part": "id", "rate": s.rate, "rows": rows,
+                        "rows_per_chip": round(rs.rows_per_chip(s.rate), 3), "captures": captures,
+                        "id_share": sum(s.id in d.beacon_ids for d in got) / captures,
+                        "wrong_frames": sum(_wrong(d, s) for d in got),
+                        "payload_bits_per_capture": round(bits, 1), "row_rate_limit_bits": rows // 2,
+                        "share_of_row_rate_limit": round(bits / (rows // 2), 3)})
+        for rows in (140, 300):
+            rng = np.random.default_rng(seed)
+            tiled = [_tiled_record(rs, w, s, rows, rng, 60.0, max_captures) for _ in range(trials)]
+            done = [k for k in tiled if k is not None]
+            out.append({"schedule": name, "part": "record", "rate": s.rate, "rows": rows, "trials": trials,
+                        "tiled_record_captures_p50": float(np.percentile(done, 50)) if done else None,
+                        "tiled_record_captures_p95": float(np.percentile(done, 95)) if done else None,
+                        f"not_in_{max_captures}_or_wrong": tiled.count(None),
+                        "tiling_interval_ms": round(1e3 * (_tiling_interval(s, rows) or 1 / 30), 2)})
+    return out
+
+
 def _tiling_interval(s: Settings, rows: int) -> float | None:
     from arclight.capture.session import tiling_frame_interval
 
@@ -434,6 +470,7 @@ def main() -> None:
         "s4_id": lambda: s4_id_grid(args.captures, args.seed),
         "s4_targets": lambda: s4_targets(args.target_captures, args.seed),
         "s4_records": lambda: s4_records(args.record_trials, args.seed, 250),
+        "s4_fast": lambda: s4_fast(args.target_captures, 4 * args.record_trials, args.seed),
         "cyclic_exact_chips": lambda: cyclic_false_accepts(args.luminaires, args.seed),
         "cyclic_long_bursts": lambda: [cyclic_false_accepts(args.luminaires // 4, args.seed, True, flip)
                                        for flip in (0.0, 0.01)],
