@@ -429,6 +429,7 @@ def main() -> None:
         "mode_switch": mode_switch_runs(),
         "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
+        "fast_chips": {**fast_runs(min(args.seconds, 5.0) * 1000.0), "light": fast_light()},
         "size": size,
         "fuzz": fuzz,
         "power_fail": power,
