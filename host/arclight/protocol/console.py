@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 from arclight.protocol import gopa
 from arclight.protocol.crc import crc8
+from arclight.protocol.schedule import dimming_moved
 from arclight.protocol.settings import (
     EEPROM_SIZE,
     ENUMS,
@@ -72,13 +73,17 @@ def parse_value(key: str, token: str, live: Settings) -> int | str:
     return code
 
 
-def warning(key: str, value: int | str) -> str:
-    """The ` warn=...` suffix SPEC §6.5 asks for, or ''."""
+def warning(key: str, value: int | str, live: Settings | None = None) -> str:
+    """The ` warn=...` suffix SPEC §6.5 asks for, or ''; with the live settings also v1.2's ` warn=dim` (a SET of
+    rate or dim whose level §4's fast-chip rule moves)."""
+    out = ""
     if key == "rate" and isinstance(value, int) and value < 10000:
-        return " warn=flicker"
+        out = " warn=flicker"
     if key == "dim" and isinstance(value, int) and not 10 <= value <= 90:
-        return " warn=contrast"
-    return ""
+        out = " warn=contrast"
+    if key in ("rate", "dim") and live is not None and dimming_moved(live.rate, live.dim):
+        out += " warn=dim"
+    return out
 
 
 @dataclass
@@ -190,7 +195,7 @@ class Console:
         key = self._key(args[0])
         value = parse_value(key, args[1], self.live)
         self.live = self.live.with_value(key, value)
-        return f"OK {key}={value}{warning(key, value)}"
+        return f"OK {key}={value}{warning(key, value, self.live)}"
 
     def _save(self, word: str) -> str:
         problem = consistency_error(self.live)

@@ -46,6 +46,14 @@ def _fast_cut(w: int, period: int, on: bool) -> int:
     return min(max(w, FAST_CUT_MIN), period - FAST_CUT_END)
 
 
+def dimming_moved(rate: int, dim: int) -> bool:
+    """Whether §4's fast-chip rule moves this level's cut (the console then warns: `warn=dim`, SPEC §6.5)."""
+    period = chip_period(rate)
+    on = dim <= 50
+    w = _pulse(((2 * dim if on else 2 * dim - 100) * period + 50) // 100)
+    return _fast_cut(w, period, on) != w
+
+
 def pulse_widths(dim: int, period: int) -> tuple[int, int]:
     """(w_on, w_off): cycles lit at the start of an ON and an OFF chip (SPEC §4)."""
     if dim <= 50:

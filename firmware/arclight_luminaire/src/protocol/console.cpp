@@ -4,6 +4,7 @@
 #include <string.h>
 
 #include "crc.h"
+#include "schedule.h"
 
 namespace al {
 
@@ -33,6 +34,7 @@ static const char S_LOST[] AL_FLASH = " lost=";
 static const char S_REFUSED[] AL_FLASH = " refused=";
 static const char S_WARN_FLICKER[] AL_FLASH = " warn=flicker";
 static const char S_WARN_CONTRAST[] AL_FLASH = " warn=contrast";
+static const char S_WARN_DIM[] AL_FLASH = " warn=dim";
 static const char S_ERR[] AL_FLASH = "ERR ";
 static const char S_E01A[] AL_FLASH = "unknown command '";
 static const char S_E01B[] AL_FLASH = "' (try HELP)";
@@ -417,6 +419,7 @@ void Console::cmd_set(Output& out) {
   print_key(out, key);
   if (key == K_RATE && live_.rate < 10000) out_flash(out, S_WARN_FLICKER);
   if (key == K_DIM && (live_.dim < 10 || live_.dim > 90)) out_flash(out, S_WARN_CONTRAST);
+  if ((key == K_RATE || key == K_DIM) && dimming_moved(live_.rate, live_.dim)) out_flash(out, S_WARN_DIM);
 }
 
 }  // namespace al

@@ -24,15 +24,25 @@ static uint16_t __attribute__((noinline)) fast_cut(uint16_t w, uint16_t period, 
   return w > period - FAST_CUT_END ? (uint16_t)(period - FAST_CUT_END) : w;
 }
 
+// The lit part of the cut chip (SPEC §4): the ON chip's for dim <= 50, the OFF chip's above; W_MIN applied.
+static uint16_t __attribute__((noinline)) lit_part(uint16_t period, uint8_t dim) {
+  return pulse_min(percent_of(dim <= 50 ? (uint8_t)(2 * dim) : (uint8_t)(2 * dim - 100), period));
+}
+
+bool dimming_moved(uint32_t rate, uint8_t dim) {
+  const uint16_t period = chip_period(rate);
+  const uint16_t w = lit_part(period, dim);
+  return fast_cut(w, period, dim <= 50) != w;
+}
+
 ChipTiming dimming_timing(uint32_t rate, uint8_t dim) {
   ChipTiming t;
   t.period = chip_period(rate);
   if (dim > 100) dim = 100;
-  const uint16_t w = percent_of(dim <= 50 ? (uint8_t)(2 * dim) : (uint8_t)(2 * dim - 100), t.period);
-  t.w_on = dim <= 50 ? w : t.period;
-  t.w_off = dim <= 50 ? 0 : w;
-  t.w_on = fast_cut(pulse_min(t.w_on), t.period, true);
-  t.w_off = fast_cut(pulse_min(t.w_off), t.period, false);
+  const bool on = dim <= 50;
+  const uint16_t w = fast_cut(lit_part(t.period, dim), t.period, on);
+  t.w_on = on ? w : t.period;
+  t.w_off = on ? 0 : w;
   return t;
 }
 

@@ -48,6 +48,8 @@ static const uint16_t PULSE_MIN_CYCLES = 11;
 // (the board's fast chip path: board.h BOARD_FAST_CUT_MIN).
 static const uint16_t FAST_PERIOD = 320, FAST_CUT_MIN = 80, FAST_CUT_END = 20;
 ChipTiming dimming_timing(uint32_t rate, uint8_t dim);
+// Whether §4's fast-chip rule moves this level's cut (the console warns: `warn=dim`, SPEC §6.5).
+bool dimming_moved(uint32_t rate, uint8_t dim);
 // SPEC §5.3.
 FreqTiming freq_timing(uint16_t freq, uint8_t dim);
 
