@@ -4,9 +4,10 @@ Chip-edge timing against the reference grid at every rate and dim 10/20/50/80/90
 each with the console saturated at 115200 baud (both UART directions); the highest chip rate sustained with
 traffic; the light's level in 5-ms windows while a hung firmware waits for the watchdog; a static worst-case
 cycle bound of each ISR from the disassembly; flash, static RAM and the painted stack peak per board; a
-10,000-line console fuzz run and 200 resets during SAVE; 300 beacon -> frames switches (no pause). Run by
-`make bench` (or directly: python bench/firmware_bench.py [--fuzz N] [--resets N] [--seconds S]
-[--only light|mode_switch]).
+10,000-line console fuzz run and 200 resets during SAVE; 300 beacon -> frames switches (no pause); fast chips
+(SPEC v1.2): 50000..100000 chips/s at dim 50/30/70 with console traffic, above the top rate on a probe build.
+Run by `make bench` (or directly: python bench/firmware_bench.py [--fuzz N] [--resets N] [--seconds S]
+[--only light|mode_switch|fast]).
 """
 
 from __future__ import annotations

@@ -170,9 +170,21 @@ def test_resets_during_save_leave_old_or_new_settings() -> None:
 
 
 # ---- light ---------------------------------------------------------------------------------------------
+PROVISIONED = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35,
+                       burst=3, chunk=6, period=10)
+
+
 def test_provisioned_light_equals_reference_and_decodes() -> None:
-    s = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35, burst=3,
-                 chunk=6, period=10)
+    check_light_decodes(PROVISIONED)
+
+
+def test_fast_chips_light_decodes() -> None:
+    """SPEC v1.2's top rate (the fast-chip cut rule at dim 35: w_on 154 of 220) through the host decoder."""
+    check_light_decodes(PROVISIONED.with_value("rate", 72727))
+
+
+def check_light_decodes(s: Settings) -> None:
+    """The board's light for `s` equals the reference edge for edge and decodes to the schedule's frames."""
     cycle_len = len(cycle_chips(s))
     P = chip_period(s.rate)
     wave, _ = record_light(s, 20 + 2.2 * cycle_len * P / MS)
