@@ -179,8 +179,8 @@ def test_provisioned_light_equals_reference_and_decodes() -> None:
 
 
 def test_fast_chips_light_decodes() -> None:
-    """SPEC v1.2's top rate (the fast-chip cut rule at dim 35: w_on 154 of 220) through the host decoder."""
-    check_light_decodes(PROVISIONED.with_value("rate", 72727))
+    """SPEC v1.2's top rate through the host decoder, at dim 10: the fast-chip rule moves w_on from 44 to 80."""
+    check_light_decodes(PROVISIONED.with_value("rate", 72727).with_value("dim", 10))
 
 
 def check_light_decodes(s: Settings) -> None:
