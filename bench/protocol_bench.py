@@ -202,7 +202,7 @@ FAST_SCHEDULES = (("default (burst 2 chunk 4)", {}), ("burst 1 chunk 8", {"burst
 def s4_fast(captures: int, trials: int, seed: int, max_captures: int = 250) -> list[dict]:
     """S2 camera (10 us rows, 10 us exposure) at the v1.2 top rate: the ID share of one capture at 140 and 200
     rows, payload bits per capture against the row-rate limit, and the tiled captures to the whole record
-    (p50, p95) at 140 and 300 rows, for the default and a small-luminaire schedule; wrong IDs/records."""
+    (p50, p95) at 140, 300 and 464 rows, for the default and two small-luminaire schedules; wrong IDs/records."""
     out = []
     rs = _shutter(10e-6, 10e-6, 1.0)
     for name, sched in FAST_SCHEDULES:
@@ -218,7 +218,7 @@ def s4_fast(captures: int, trials: int, seed: int, max_captures: int = 250) -> l
                         "wrong_frames": sum(_wrong(d, s) for d in got),
                         "payload_bits_per_capture": round(bits, 1), "row_rate_limit_bits": rows // 2,
                         "share_of_row_rate_limit": round(bits / (rows // 2), 3)})
-        for rows in (140, 300):
+        for rows in (140, 300, 464):  # 464 / 309 rows: an R = 15 cm luminaire at 2 / 3 m (issue 7's record target)
             rng = np.random.default_rng(seed)
             tiled = [_tiled_record(rs, w, s, rows, rng, 60.0, max_captures) for _ in range(trials)]
             done = [k for k in tiled if k is not None]
