@@ -170,6 +170,34 @@ def test_resets_during_save_leave_old_or_new_settings() -> None:
 
 
 # ---- light ---------------------------------------------------------------------------------------------
+def test_fast_chips_console_saves_loads_and_answers_as_the_reference() -> None:
+    """At 72 727 chips/s, dim 30 (COMPB cutting every ON chip): 300 paced lines of SAVE, LOAD, TEST, GET and
+    STATUS, the console's longest stretches, are each answered as the host reference console answers them, and
+    the light stays the reference's edge for edge (no chip missed while EEPROM slots are written)."""
+    s = Settings(rate=72727, dim=30)
+    lines = [[b"SAVE", b"GET", b"LOAD", b"TEST", b"STATUS"][i % 5] for i in range(300)]
+    image = eeprom_image(s)
+    ref = Console(eeprom=bytearray(image), board="native", serial=VECTOR_SERIAL)
+    ref.boot()
+    expected = [normalise_reply(ref.feed(line + b"\n")[0].encode()) for line in lines]
+    with SimBoard(eeprom=image, wait_client=True, record=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        assert client.readline().endswith(b"settings=eeprom")
+        replies = windowed_session(port, lines)
+        port.close()
+        board.stop()
+        wave = board.waveform()
+    got = [normalise_reply(r) for r in replies]
+    bad = [(lines[i], got[i], expected[i]) for i in range(len(lines)) if got[i] != expected[i]]
+    assert len(got) == len(lines) and not bad, bad[:3]
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    print(f"\n72727 chips/s dim 30: {len(lines)} lines answered as the reference; {m.n} edges, max {int(err.max())}")
+    assert m.masks_equal and m.n > 100_000, m.first_mismatch
+    assert int(err.max()) <= EDGE_LIMIT
+
+
 PROVISIONED = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35,
                        burst=3, chunk=6, period=10)
 
