@@ -341,9 +341,11 @@ GOPA_6X8 = "R" * 16 + "G" * 16 + "B" * 16
 
 
 # (rate, grid, code, longest low allowed inside a frame in us): WS2812B latches after >= 50 us low (the V5
-# parts after 280 us). A 48-LED frame at 50 kchips/s outlasts the chip FIFO: one gap computes chips.
+# parts after 280 us). A 48-LED frame at 50 kchips/s outlasts the chip FIFO: one gap computes chips; at the
+# v1.2 top rate (72727) already an 18-LED one does (~170 us measured).
 @pytest.mark.parametrize(("rate", "grid", "code", "max_low_us"), [
-    (50000, "6x3", "RRRGBGBRBGBGBGRGBR", 50), (20000, "6x8", GOPA_6X8, 50), (50000, "6x8", GOPA_6X8, 280)])
+    (50000, "6x3", "RRRGBGBRBGBGBGRGBR", 50), (20000, "6x8", GOPA_6X8, 50), (50000, "6x8", GOPA_6X8, 280),
+    (72727, "6x3", "RRRGBGBRBGBGBGRGBR", 280), (72727, "6x8", GOPA_6X8, 280)])
 def test_gopa_landmark_on_ws2812(rate: int, grid: str, code: str, max_low_us: int) -> None:
     s = Settings(mode="gopa", dim=40, grid=grid, code=code, rate=rate)
     wave, _ = record_light(s, 40)
