@@ -245,6 +245,7 @@ def check_light_decodes(s: Settings) -> None:
 
 DIM_CASES = [(50000, d) for d in (1, 2, 10, 15, 16, 25, 48, 49, 50, 51, 52, 65, 66, 75, 98, 99, 100)]
 DIM_CASES += [(20000, 5), (20000, 97), (10000, 33), (1000, 60)]
+DIM_CASES += [(72727, 30), (72727, 75), (62500, 40)]  # v1.2 fast chips, levels the fast-chip rule keeps
 
 
 FAST_TRAFFIC = [b"GET", b"STATUS", b"SET grid 6x3", b"GET rate", b"SET code RRRGBGBRBGBGBGRGBR", b"GET dim"]
@@ -252,7 +253,7 @@ FAST_TRAFFIC = [b"GET", b"STATUS", b"SET grid 6x3", b"GET rate", b"SET code RRRG
 
 @pytest.mark.parametrize("dim", [30, 70])
 def test_fast_chips_exact_with_console_traffic(dim: int) -> None:
-    """SPEC v1.2's top rate, 72 727 chips/s (P = 220: the chip ISR's fast path), for 5 simulated seconds with the
+    """SPEC v1.2's top rate, 72 727 chips/s (P = 220: the assembly refill), for 5 simulated seconds with the
     console fed at the line rate: every edge as the reference (the §4 fast-chip cut included), within the
     edge limit, no underrun (a fallback chip would differ), and the console still answering."""
     s = Settings(rate=72727, dim=dim)
