@@ -280,6 +280,9 @@ FAST_DIMS = (50, 30, 70)
 FAST_TRAFFIC = [b"GET", b"STATUS", b"SET grid 6x3", b"GET rate", b"SET code RRRGBGBRBGBGBGRGBR", b"STATUS", b"GET dim"]
 
 
+RATE_NOTE = ("72727 chips/s is the spec's (v1.2) and the console's maximum; sustained = every edge equals the "
+             "reference and lands within 16 cycles while RX and TX run at 115200 baud (edge_timing up to 50000, "
+             "fast_chips above)")
 PROBE_BUILD = FIRMWARE / "build" / "probe"  # the firmware with the console's rate range raised (above SPEC's top)
 TOP_RATE = 72727  # SPEC §1.2 v1.2
 
@@ -380,6 +383,8 @@ def main() -> None:
         result["fast_chips"] = fast = fast_runs(min(args.seconds, 5.0) * 1000.0)
         fast["light"] = fast_light()
         result["isr_cycles"] = isr_bounds()  # the chip ISR and its flash change with the chip path
+        result["highest_chip_rate_sustained_with_traffic"] = fast["highest_exact_rate"]
+        result["rate_note"] = RATE_NOTE
         result["size"] = json.loads((FIRMWARE / "build" / "size.json").read_text())
         OUT.write_text(json.dumps(result, indent=1) + "\n")
         print(f"fast chips: highest exact rate {fast['highest_exact_rate']}; wrote {OUT.relative_to(ROOT)}")
@@ -416,11 +421,12 @@ def main() -> None:
     print(f"fuzz: {fuzz}", flush=True)
     power = power_fail_run(args.resets)
     print(f"power-fail: {power}", flush=True)
+    fast = {**fast_runs(min(args.seconds, 5.0) * 1000.0), "light": fast_light()}
     result = {
         "machine": machine(),
-        "highest_chip_rate_sustained_with_traffic": max((int(r["rate"]) for r in sustained), default=0),
-        "rate_note": "50000 chips/s is the spec's and the console's maximum; sustained = every edge equals the "
-                     "reference and lands within 16 cycles while RX and TX run at 115200 baud",
+        "highest_chip_rate_sustained_with_traffic": max([*(int(r["rate"]) for r in sustained),
+                                                         fast["highest_exact_rate"]]),
+        "rate_note": RATE_NOTE,
         "edge_timing_note": f"{args.seconds:g} simulated s per rate and dim, console saturated at 115200 baud "
                             "(RX fed at the line rate, replies filling TX); error = recorded edge - reference "
                             "edge - the median offset, cycles",
@@ -430,7 +436,7 @@ def main() -> None:
         "mode_switch": mode_switch_runs(),
         "edge_timing_pty_flood": flood,
         "isr_cycles": isr_bounds(),
-        "fast_chips": {**fast_runs(min(args.seconds, 5.0) * 1000.0), "light": fast_light()},
+        "fast_chips": fast,
         "size": size,
         "fuzz": fuzz,
         "power_fail": power,
