@@ -170,9 +170,49 @@ def test_resets_during_save_leave_old_or_new_settings() -> None:
 
 
 # ---- light ---------------------------------------------------------------------------------------------
+def test_fast_chips_console_saves_loads_and_answers_as_the_reference() -> None:
+    """At 72 727 chips/s, dim 30 (COMPB cutting every ON chip): 300 paced lines of SAVE, LOAD, TEST, GET and
+    STATUS, the console's longest stretches, are each answered as the host reference console answers them, and
+    the light stays the reference's edge for edge (no chip missed while EEPROM slots are written)."""
+    s = Settings(rate=72727, dim=30)
+    lines = [[b"SAVE", b"GET", b"LOAD", b"TEST", b"STATUS"][i % 5] for i in range(300)]
+    image = eeprom_image(s)
+    ref = Console(eeprom=bytearray(image), board="native", serial=VECTOR_SERIAL)
+    ref.boot()
+    expected = [normalise_reply(ref.feed(line + b"\n")[0].encode()) for line in lines]
+    with SimBoard(eeprom=image, wait_client=True, record=True) as board:
+        port = board.open_serial(timeout=10)
+        client = ConsoleClient(port)
+        assert client.readline().endswith(b"settings=eeprom")
+        replies = windowed_session(port, lines)
+        port.close()
+        board.stop()
+        wave = board.waveform()
+    got = [normalise_reply(r) for r in replies]
+    bad = [(lines[i], got[i], expected[i]) for i in range(len(lines)) if got[i] != expected[i]]
+    assert len(got) == len(lines) and not bad, bad[:3]
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    print(f"\n72727 chips/s dim 30: {len(lines)} lines answered as the reference; {m.n} edges, max {int(err.max())}")
+    assert m.masks_equal and m.n > 100_000, m.first_mismatch
+    assert int(err.max()) <= EDGE_LIMIT
+
+
+PROVISIONED = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35,
+                       burst=3, chunk=6, period=10)
+
+
 def test_provisioned_light_equals_reference_and_decodes() -> None:
-    s = Settings(id=4321, gx=1200, gy=-3400, gz=2800, mx=1200, my=-3265, mz=2800, radius=135, dim=35, burst=3,
-                 chunk=6, period=10)
+    check_light_decodes(PROVISIONED)
+
+
+def test_fast_chips_light_decodes() -> None:
+    """SPEC v1.2's top rate through the host decoder, at dim 10: the fast-chip rule moves w_on from 44 to 80."""
+    check_light_decodes(PROVISIONED.with_value("rate", 72727).with_value("dim", 10))
+
+
+def check_light_decodes(s: Settings) -> None:
+    """The board's light for `s` equals the reference edge for edge and decodes to the schedule's frames."""
     cycle_len = len(cycle_chips(s))
     P = chip_period(s.rate)
     wave, _ = record_light(s, 20 + 2.2 * cycle_len * P / MS)
@@ -205,6 +245,27 @@ def test_provisioned_light_equals_reference_and_decodes() -> None:
 
 DIM_CASES = [(50000, d) for d in (1, 2, 10, 15, 16, 25, 48, 49, 50, 51, 52, 65, 66, 75, 98, 99, 100)]
 DIM_CASES += [(20000, 5), (20000, 97), (10000, 33), (1000, 60)]
+DIM_CASES += [(72727, 30), (72727, 75), (62500, 40)]  # v1.2 fast chips, levels the fast-chip rule keeps
+
+
+FAST_TRAFFIC = [b"GET", b"STATUS", b"SET grid 6x3", b"GET rate", b"SET code RRRGBGBRBGBGBGRGBR", b"GET dim"]
+
+
+@pytest.mark.parametrize("dim", [30, 70])
+def test_fast_chips_exact_with_console_traffic(dim: int) -> None:
+    """SPEC v1.2's top rate, 72 727 chips/s (P = 220: the assembly refill), for 5 simulated seconds with the
+    console fed at the line rate: every edge as the reference (the §4 fast-chip cut included), within the
+    edge limit, no underrun (a fallback chip would differ), and the console still answering."""
+    s = Settings(rate=72727, dim=dim)
+    lines = b"".join(FAST_TRAFFIC[i % len(FAST_TRAFFIC)] + b"\n" for i in range(2500))
+    wave, out = record_light(s, 5000, lines)
+    m = match_reference(wave, s)
+    err = np.abs(m.errors)
+    replies = sum(1 for ln in out.split(b"\n") if ln.startswith((b"OK GET", b"OK STATUS", b"OK grid", b"OK code")))
+    print(f"\n72727 chips/s dim {dim}: {m.n} edges, max {int(err.max())} cycles, {replies} replies")
+    assert m.n > 300_000 and m.masks_equal, m.first_mismatch
+    assert int(err.max()) <= EDGE_LIMIT
+    assert replies >= 3
 
 
 @pytest.mark.parametrize(("rate", "dim"), DIM_CASES, ids=lambda v: str(v))
@@ -281,9 +342,11 @@ GOPA_6X8 = "R" * 16 + "G" * 16 + "B" * 16
 
 
 # (rate, grid, code, longest low allowed inside a frame in us): WS2812B latches after >= 50 us low (the V5
-# parts after 280 us). A 48-LED frame at 50 kchips/s outlasts the chip FIFO: one gap computes chips.
+# parts after 280 us). A 48-LED frame at 50 kchips/s outlasts the chip FIFO: one gap computes chips; at the
+# v1.2 top rate (72727) already an 18-LED one does (~170 us measured).
 @pytest.mark.parametrize(("rate", "grid", "code", "max_low_us"), [
-    (50000, "6x3", "RRRGBGBRBGBGBGRGBR", 50), (20000, "6x8", GOPA_6X8, 50), (50000, "6x8", GOPA_6X8, 280)])
+    (50000, "6x3", "RRRGBGBRBGBGBGRGBR", 50), (20000, "6x8", GOPA_6X8, 50), (50000, "6x8", GOPA_6X8, 280),
+    (72727, "6x3", "RRRGBGBRBGBGBGRGBR", 280), (72727, "6x8", GOPA_6X8, 280)])
 def test_gopa_landmark_on_ws2812(rate: int, grid: str, code: str, max_low_us: int) -> None:
     s = Settings(mode="gopa", dim=40, grid=grid, code=code, rate=rate)
     wave, _ = record_light(s, 40)
