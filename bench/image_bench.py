@@ -162,7 +162,8 @@ R15_MAX_CAPTURES = 16
 
 # (burst, chunk, captures at most): the demo site's; the shortest cycle of whole 8-byte chunks; SPEC §3.4's long
 # bursts, whose record comes from the site's map (a 4 s cycle), so only the first capture's ID is measured
-R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES), "chunk_8": (1, 8, R15_MAX_CAPTURES), "long_burst": (255, 2, 1)}
+R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES), "chunk_8": (1, 8, R15_MAX_CAPTURES), "long_burst": (255, 2, 1),
+                 "fast_chunk_8": (1, 8, R15_MAX_CAPTURES, 72727)}
 
 
 def r15_trial(args: tuple[int, str]) -> dict:

@@ -44,10 +44,11 @@ def test_windows_too_short_for_a_seam_keep_the_cameras_interval():
     assert tiling_frame_interval(1240, 50_000.0, MIN_SEAM_CHIPS, 1 / 30) is None
 
 
-def _records_within(n: int, tiled: bool) -> int | None:
-    """Fringe captures of one R = 15 cm luminaire about 2.7 m from the S2 camera (about 390 rows, 195 chips)
-    until its record is whole: the capture count, or None within n."""
-    s = Settings(id=777, gx=1000, gy=1000, gz=3000, mx=1000, my=1150, mz=3000, radius=150, burst=1, chunk=4)
+def _records_within(n: int, tiled: bool, rate: int = 50_000, chunk: int = 4) -> int | None:
+    """Fringe captures of one R = 15 cm luminaire about 2.7 m from the S2 camera (about 390 rows, 195 chips at
+    50 000 chips/s) until its record is whole: the capture count, or None within n."""
+    s = Settings(id=777, gx=1000, gy=1000, gz=3000, mx=1000, my=1150, mz=3000, radius=150, burst=1, chunk=chunk,
+                 rate=rate)
     lum = Luminaire("777", np.array([1.0, 1.0, 3.0]), 0.15, mark_m=np.array([1.0, 1.15, 3.0]))
     scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=0.37),))
     cam = preset("s2")
@@ -70,3 +71,20 @@ def test_a_record_too_long_for_one_window_completes_when_the_frames_tile_its_cyc
     assert _records_within(need, tiled=False) is None  # at 30 fps the windows keep to three stretches
     got = _records_within(need, tiled=True)
     assert got is not None and got <= need
+
+
+def test_a_receiver_told_a_fast_schedule_reads_it_at_its_rate():
+    # SPEC §1.2 v1.2: 72 727 chips/s is 1.375 rows per chip on the S2 camera; the receiver must try the
+    # provisioned rate, not only SPEC's default 50 000 (then no ID came in 16 captures)
+    got = _records_within(7, tiled=True, rate=72_727, chunk=8)
+    assert got is not None and got <= 7
+
+
+def test_the_schedule_option_takes_the_consoles_rate_range():
+    import argparse
+
+    from arclight.commands.captures import _schedule
+
+    assert _schedule("1,8,72727") == (1, 8, 72727) and _schedule("255,2") == (255, 2, 50_000)
+    with pytest.raises(argparse.ArgumentTypeError, match="rate 1000..72727"):
+        _schedule("1,8,72728")

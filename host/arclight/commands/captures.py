@@ -18,16 +18,21 @@ def add_camera_argument(parser: argparse.ArgumentParser, default: str | None = "
 
 
 def _schedule(text: str) -> tuple[int, int, int]:
+    """`--schedule BURST,CHUNK[,RATE]`, each within the console's own range (SPEC §6.4)."""
+    from arclight.protocol.settings import INT_RANGES, Settings
+
     parts = text.split(",")
     try:
         vals = [int(v) for v in parts]
     except ValueError:
         vals = []
     if len(vals) == 2:
-        vals.append(50_000)
-    if len(vals) != 3 or not (1 <= vals[0] <= 255 and 1 <= vals[1] <= 8 and 1000 <= vals[2] <= 50_000):
+        vals.append(Settings().rate)
+    keys = ("burst", "chunk", "rate")
+    if len(vals) != 3 or not all(INT_RANGES[k][0] <= v <= INT_RANGES[k][1] for k, v in zip(keys, vals, strict=True)):
+        ranges = ", ".join(f"{k} {INT_RANGES[k][0]}..{INT_RANGES[k][1]}" for k in keys)
         raise argparse.ArgumentTypeError(f"--schedule {text!r}: expected BURST,CHUNK[,RATE] as the luminaires are "
-                                         "provisioned (burst 1..255, chunk 1..8, rate 1000..50000 chips/s; SPEC §6.4)")
+                                         f"provisioned ({ranges} chips/s; SPEC §6.4)")
     return vals[0], vals[1], vals[2]
 
 
