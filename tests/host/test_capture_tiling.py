@@ -75,9 +75,10 @@ def test_a_record_too_long_for_one_window_completes_when_the_frames_tile_its_cyc
 
 def test_a_receiver_told_a_fast_schedule_reads_it_at_its_rate():
     # SPEC §1.2 v1.2: 72 727 chips/s is 1.375 rows per chip on the S2 camera; the receiver must try the
-    # provisioned rate, not only SPEC's default 50 000 (then no ID came in 16 captures)
+    # provisioned rate, not only SPEC's default 50 000 (then no ID came in 16 captures), and tile with windows of
+    # the chips it spans at that rate (at 2 rows per chip, as for 50 000, the record took 6 captures, not 4)
     got = _records_within(7, tiled=True, rate=72_727, chunk=8)
-    assert got is not None and got <= 7
+    assert got is not None and got <= 5
 
 
 def test_the_schedule_option_takes_the_consoles_rate_range():

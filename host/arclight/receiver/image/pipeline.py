@@ -83,6 +83,7 @@ class Track:
     fringe_crops: list = field(default_factory=list)  # (crop, level per crop row, contiguous level, camera)
     finished: bool = False
     rows_per_chip: float = 2.0
+    chip_rate_hz: float = DEFAULT_CHIP_RATE  # the rate its fringes are read at first (the site's, if told)
     rows: int = 0
     short_captures: int = 0
     long_captures: int = 0
@@ -189,7 +190,8 @@ class ImageReceiver:
         rows, level = sig.contiguous()
         tr.short_captures += 1
         tr.rows = max(tr.rows, len(rows))
-        tr.rows_per_chip = 1.0 / (DEFAULT_CHIP_RATE * cam.shutter.row_time_s)
+        tr.chip_rate_hz = self.params.rates[0] if self.params.rates else DEFAULT_CHIP_RATE
+        tr.rows_per_chip = 1.0 / (tr.chip_rate_hz * cam.shutter.row_time_s)
         t_start = float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0]) if len(rows) else None
         # the sequence detector (costly) only while the luminaire still lacks its ID or record; on a long-burst
         # site only while it lacks its ID (the record comes from the site's map: SPEC §3.4's cycle is seconds)
@@ -398,11 +400,11 @@ def _why_no_id(tr: Track) -> str:
     if tr.short_captures == 0:
         return "no fringe (short-exposure) capture of it: IDs come from fringes"
     f = tr.frequency()
-    manchester = f is not None and abs(f / (DEFAULT_CHIP_RATE / 2) - 1) < 0.02  # the chips' own fundamental
+    manchester = f is not None and abs(f / (tr.chip_rate_hz / 2) - 1) < 0.02  # the chips' own fundamental
     if f is not None and not manchester:
         return f"frequency beacon at {f:.1f} Hz: needs a map with freq_hz to be identified"
     if tr.rows_per_chip < MIN_ROWS_PER_CHIP:
-        return (f"{tr.rows_per_chip:.1f} rows per chip: the chips ({1e6 / DEFAULT_CHIP_RATE:.0f} us) are too short "
+        return (f"{tr.rows_per_chip:.1f} rows per chip: the chips ({1e6 / tr.chip_rate_hz:.0f} us) are too short "
                 f"for this camera's rows; fringes need at least {MIN_ROWS_PER_CHIP} rows per chip (a lower `rate`, "
                 "or a camera with shorter rows)")
     beacon_rows = BEACON_CHIPS * tr.rows_per_chip
