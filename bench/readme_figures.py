@@ -204,13 +204,15 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append(("wrong frames from single-chip slips (every chip of random luminaires' cycles)",
                      f"{f['wrong_receiver']} in {f['slips']:,} slips ({f['wrong_frame_layer']} without SPEC §2.1's "
                      "overlapping-delimiter rule)", "image.json `false_frames_chip_slips`"))
-    if "demo" in res:
-        d = res["demo"]
+    for key, flag in (("demo", ""), ("demo_fast_chips", " --rate 72727")):
+        if key not in res:
+            continue
+        d = res[key]
         cpu = f", {d['max_cpu_s']:.0f} s of CPU" if "max_cpu_s" in d else ""
         recs = f"; {d['records_whole']} records whole from the luminaires" if "records_whole" in d else ""
-        rows.append(("`arclight demo --firmware native` over seeds", f"{d['fixes']} of {d['seeds']} seeds fix "
-                     f"(the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
-                     "under load)", "image.json `demo`"))
+        rows.append((f"`arclight demo --firmware native{flag}` over seeds", f"{d['fixes']} of {d['seeds']} seeds "
+                     f"fix (the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
+                     "under load)", f"image.json `{key}`"))
     return rows
 
 

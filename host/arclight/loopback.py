@@ -52,10 +52,10 @@ class LoopbackError(RuntimeError):
     """A stage of the loopback could not run; the message says which and how to fix it."""
 
 
-def site(radius_mm: int = 150, dim: int = 50) -> list[Settings]:
-    """The demo site: S1's four luminaires, IDs 101..104, marks towards world +y."""
+def site(radius_mm: int = 150, dim: int = 50, rate: int = 50_000) -> list[Settings]:
+    """The demo site: S1's four luminaires, IDs 101..104, marks towards world +y, at chip rate `rate`."""
     return [Settings(id=101 + k, gx=x, gy=y, gz=z, mx=x, my=y + radius_mm, mz=z, radius=radius_mm, dim=dim,
-                     chunk=4, burst=1)
+                     chunk=4, burst=1, rate=rate)
             for k, (x, y, z) in enumerate(SITE_CENTRES_MM)]
 
 
@@ -200,10 +200,11 @@ def _all_records(rx: ImageReceiver) -> bool:
 
 
 def run_loopback(seed: int = 1, max_captures: int = 48, firmware: str = "sim",
-                 save_dir: Path | None = None) -> LoopbackResult:
-    """Run the whole chain once; raises LoopbackError when a stage cannot run."""
+                 save_dir: Path | None = None, rate: int = 50_000) -> LoopbackResult:
+    """Run the whole chain once, the luminaires provisioned at chip rate `rate`; raises LoopbackError when a
+    stage cannot run."""
     rng = np.random.default_rng(seed)
-    sent = site()
+    sent = site(rate=rate)
     with tempfile.TemporaryDirectory(prefix="arclight-demo-") as tmp:
         transcripts, banners, waves = record_light(sent, firmware, Path(tmp))
     truth = LuminaireMap({str(s.id): Luminaire(str(s.id), np.array([s.gx, s.gy, s.gz]) / 1e3, s.radius / 1e3,

@@ -47,3 +47,18 @@ def test_demo_identifies_every_visible_luminaire_and_fixes(built, capsys, tmp_pa
 def test_demo_refuses_a_tiny_capture_budget(capsys):
     assert main(["demo", "--max-captures", "2"]) == 2
     assert "at least 6" in capsys.readouterr().err
+
+
+def test_demo_at_the_fast_chip_rate_reads_every_record(built, capsys):
+    """SPEC §1.2 v1.2: provisioned at 72 727 chips/s (1.375 rows per chip on the S2 camera) the luminaires in
+    view give their IDs and whole records from the fringes, and the fix uses them."""
+    assert main(["demo", "--json", "--seed", "1", "--firmware", "native", "--rate", "72727"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    seen = [r for r in out["luminaires"] if r["in_view"]]
+    assert len(seen) >= 2 and all(r["decoded_id"] == r["id"] and r["match"] for r in seen)
+    assert all(fix["ok"] and fix["position_error_cm"] < 1.0 for fix in out["fixes"].values())
+
+
+def test_demo_refuses_a_chip_rate_outside_the_protocol(capsys):
+    assert main(["demo", "--rate", "80000"]) == 2
+    assert "1000..72727" in capsys.readouterr().err

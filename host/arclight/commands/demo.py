@@ -18,6 +18,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="sim: the real ELF on the simulated board (default); native: its portable code built "
                         "for the host")
     parser.add_argument("--max-captures", type=int, default=48, help="captures before giving up (default 48)")
+    parser.add_argument("--rate", type=int, default=50_000,
+                        help="the luminaires' chip rate, chips/s (default 50000; up to 72727, SPEC §1.2 v1.2: 1.375 "
+                        "rows per chip on the S2 camera)")
     parser.add_argument("--save", type=Path, default=None, metavar="DIR",
                         help="write the captures, their sidecars and a PNG with the decoded overlay into DIR")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
@@ -27,12 +30,16 @@ def run(args: argparse.Namespace) -> int:
     """Run the loopback and print what was sent, what was decoded at each stage and the position error."""
     from arclight.geometry.rotations import rotation_angle
     from arclight.loopback import LoopbackError, run_loopback
+    from arclight.protocol.settings import INT_RANGES
 
     if args.max_captures < 6:
         raise CliError(f"--max-captures {args.max_captures}: at least 6 (three dual-exposure pairs come first)")
+    lo, hi = INT_RANGES["rate"]
+    if not lo <= args.rate <= hi:
+        raise CliError(f"--rate {args.rate}: a luminaire's chip rate is {lo}..{hi} chips/s (SPEC §1.2)")
     try:
         result = run_loopback(seed=args.seed, firmware=args.firmware, max_captures=args.max_captures,
-                              save_dir=args.save)
+                              save_dir=args.save, rate=args.rate)
     except LoopbackError as exc:
         raise CliError(str(exc)) from None
     rows = []
