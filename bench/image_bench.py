@@ -2,6 +2,7 @@
 frequency-beacon photos (JPEG), decode time per capture, and `arclight demo` over seeds.
 
     python bench/image_bench.py [--s2-fixes 1] [--s1-samples 200] [--s5-photos 30] [--demo-seeds 20]
+    python bench/image_bench.py --only strips   # G' and M' against lamp size and obliquity (S1-image)
 
 Writes bench/results/image.json. Nothing but the images, the camera and the map reach the receiver; IDs
 come from the fringes. Timings on one core (OpenCV and BLAS single-threaded).
@@ -154,6 +155,68 @@ def bench_s1(samples: int, workers: int) -> dict:
                 "image": round(float(np.percentile([r["error_cm"] for r in both], 90)), 3) if both else None,
                 "observation": round(float(np.percentile([r["obs_level_error_cm"] for r in both], 90)), 3)
                 if both else None}}
+
+
+STRIP_B_EDGES_PX = (0, 6, 8, 10, 12, 16, 24, 1000)  # minor semi-axis bins of the strips measurement
+STRIP_TILT_EDGES_DEG = (0, 15, 30, 45, 60, 90)  # viewing obliquity bins (line of sight against the normal)
+
+
+def strips_sample(i: int) -> list[dict]:
+    """One S1-image pose (`studies.integrity.s1_image_receive`, IDs as `s1_image_sample` gives them): per
+    luminaire wholly in view, its rim's semi-axes and obliquity (truth), whether G' and M' were reported, and
+    their error against the render's truth (px)."""
+    from arclight.geometry.conics import conic_to_ellipse, fit_conic
+    from arclight.studies.integrity import name_tracks, s1_image_receive
+
+    pose, lum_map, truth, rx = s1_image_receive(11, i)
+    name_tracks(rx, truth)
+    obs, _ = rx.observations()
+    seen = {lo.id: lo for lo in obs.luminaires}
+    rows = []
+    for lid, d in truth.items():
+        if not d["whole"]:
+            continue
+        el = conic_to_ellipse(fit_conic(np.array(d["rim_px"])))
+        lum = lum_map[lid]
+        sight = pose.t_c_w - lum.centre_m
+        tilt = float(np.degrees(np.arccos(abs(sight @ lum.normal) / np.linalg.norm(sight))))
+        lo = seen.get(lid)
+        pts = {} if lo is None else lo.points_px
+        err = {k: float(np.linalg.norm(np.asarray(pts[k]) - d[f"{k}_px"])) for k in ("G", "M") if k in pts}
+        rows.append({"pose": i, "id": lid, "b_px": el.b, "a_px": el.a, "tilt_deg": tilt, "observed": lo is not None,
+                     "G_err_px": err.get("G"), "M_err_px": err.get("M")})
+    return rows
+
+
+def _strip_cell(rows: list[dict]) -> dict:
+    out: dict = {"luminaires": len(rows)}
+    for k in ("G", "M"):
+        e = np.array([r[f"{k}_err_px"] for r in rows if r[f"{k}_err_px"] is not None])
+        out[f"{k}_found"] = int(len(e))
+        out[f"{k}_found_share"] = round(len(e) / len(rows), 3) if rows else None
+        if len(e):
+            out[f"{k}_err_px"] = {"p50": round(float(np.median(e)), 3), "p90": round(float(np.percentile(e, 90)), 3),
+                                  "max": round(float(e.max()), 3), "over_0.5px": int((e > 0.5).sum()),
+                                  "over_1px": int((e > 1.0).sum())}
+    return out
+
+
+def bench_strips(samples: int, workers: int) -> dict:
+    """G' and M' found, and their errors, per S1-image luminaire wholly in view, against its minor semi-axis
+    and its obliquity (issue 11's unavailable fixes are the luminaires without them)."""
+    with Pool(workers) as pool:
+        rows = [r for rs in tqdm(pool.imap(strips_sample, range(samples)), total=samples, desc="strips") for r in rs]
+    by_b = {f"{lo}-{hi}": _strip_cell([r for r in rows if lo <= r["b_px"] < hi])
+            for lo, hi in zip(STRIP_B_EDGES_PX[:-1], STRIP_B_EDGES_PX[1:], strict=True)}
+    by_tilt = {f"{lo}-{hi}": _strip_cell([r for r in rows if lo <= r["tilt_deg"] < hi])
+               for lo, hi in zip(STRIP_TILT_EDGES_DEG[:-1], STRIP_TILT_EDGES_DEG[1:], strict=True)}
+    worst = sorted((r for r in rows if max(r["G_err_px"] or 0, r["M_err_px"] or 0) > 0.5),
+                   key=lambda r: -max(r["G_err_px"] or 0, r["M_err_px"] or 0))
+    return {"samples": samples, "all": _strip_cell(rows), "by_minor_semi_axis_px": by_b, "by_obliquity_deg": by_tilt,
+            "over_0.5px": [{k: (round(v, 2) if isinstance(v, float) else v) for k, v in r.items()} for r in worst],
+            "note": "luminaires wholly in view of the S1-image poses (seed 11); semi-axes from the render's true "
+                    "rim, obliquity between the line of sight and the luminaire's normal; errors against the "
+                    "render's true G' and M' (ideal px)"}
 
 
 R15_MAX_CAPTURES = 16
@@ -696,6 +759,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--s2-fixes", type=int, default=1)
     p.add_argument("--s1-samples", type=int, default=200)
+    p.add_argument("--strips-key", default="strips_s1_image", help="the JSON key the strips part writes")
     p.add_argument("--s5-photos", type=int, default=30)
     p.add_argument("--demo-seeds", type=int, default=20)
     p.add_argument("--false-captures", type=int, default=1_000_000)
@@ -706,19 +770,21 @@ def main() -> None:
     p.add_argument("--hunt-captures", type=int, default=100_000)
     p.add_argument("--slip-luminaires", type=int, default=200)
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--only", default="", help="comma list of s2,s1,s5,timing,demo,false,hunt,slips,r15,s4")
+    p.add_argument("--only", default="", help="comma list of s2,s1,strips,s5,timing,demo,false,hunt,slips,r15,"
+                   "s4")
     a = p.parse_args()
     if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
         p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
     kinds = tuple(a.false_kinds.split(","))
     if not set(kinds) <= set(FALSE_KINDS):
         p.error(f"--false-kinds: choose from {','.join(FALSE_KINDS)}")
-    only = set(a.only.split(",")) if a.only else {"s2", "s1", "s5", "timing", "demo", "false", "hunt", "slips", "r15",
-                                                  "s4"}
+    only = set(a.only.split(",")) if a.only else {"s2", "s1", "strips", "s5", "timing", "demo", "false", "hunt",
+                                                  "slips", "r15", "s4"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
              "s1": ("s1_image", lambda: bench_s1(a.s1_samples, a.workers)),
+             "strips": (a.strips_key, lambda: bench_strips(a.s1_samples, a.workers)),
              "false": ("false_frames" + ("" if set(kinds) == set(FALSE_KINDS) else "_" + "_".join(kinds)),
                        lambda: bench_false(a.false_captures, a.workers, kinds=kinds)),
              "hunt": ("false_frames_hunt", lambda: bench_false_hunt(a.hunt_captures, a.workers)),

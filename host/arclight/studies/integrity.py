@@ -57,15 +57,11 @@ def sample(scene: str, seed: int, index: int):  # noqa: ANN201 - scenes.Sample
 S1_IMAGE_SCHEDULE = (255, 2)  # burst, chunk of the S1-image site (SPEC §3.4 long bursts)
 
 
-def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
+def s1_image_receive(seed: int, index: int) -> tuple:
     """An S1 pose rendered at 640 x 480 (the demo site's luminaires on SPEC §3.4 long bursts, as a site whose
-    luminaires every camera sees small is provisioned; 3 dual-exposure pairs and 9 fringe captures) and decoded
-    by the image receiver, told the schedule: rims, G' and M' from the images, IDs from the fringes folded
-    across captures (receiver.folding; S1's luminaires span 25-100 rows, one beacon needs 120). Where the
-    fringes still carry no ID the track takes the ID of the true luminaire under it (within max_id_px): this
-    study checks geometry against the map; `ids_from_fringes` counts the others.
-    Returns the sample, per luminaire whose decoded geometry is off (`decode_faults`) why, and how many
-    tracks had their ID from the fringes."""
+    luminaires every camera sees small is provisioned; 3 dual-exposure pairs and 9 fringe captures) and fed to
+    the image receiver, told the schedule. Returns the pose (`s1_sample`), the site's map, the renderer's
+    truth of the luminaires in view (by ID) and the receiver."""
     from arclight.camera import preset
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.session import CapturePlan, capture_session, receive
@@ -83,7 +79,12 @@ def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
                         for s in sent))
     caps = capture_session(cam, scene, pose.R_c_w, pose.t_c_w, CapturePlan(pairs=3, singles=9), rng)
     rx = receive(cam, caps, ImageReceiver(ReceiverParams(schedule=(*S1_IMAGE_SCHEDULE, sent[0].rate))))
-    truth = {str(d["id"]): d for d in caps[0].truth if d["in_view"]}
+    return pose, lum_map, {str(d["id"]): d for d in caps[0].truth if d["in_view"]}, rx
+
+
+def name_tracks(rx, truth: dict, max_id_px: float = 20.0) -> tuple[int, dict[str, str]]:  # noqa: ANN001
+    """The ID oracle of `s1_image_sample`: a track whose fringes carry no ID takes the true luminaire's under it
+    (within max_id_px). Returns how many tracks had their ID from the fringes, and the wrong IDs they gave."""
     from_fringes = sum(tr.beacon_id is not None for tr in rx.tracks)
     wrong_ids = {}
     for tr in rx.tracks:
@@ -92,9 +93,21 @@ def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
         d = min(truth.values(), key=lambda d: float(np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px)))
         near = np.linalg.norm(np.array(d["G_px"]) - tr.centroid_px) < max_id_px
         if tr.beacon_id is None and near:
-            tr.fringe.ids[int(d["id"])] = 1  # the ID oracle (see above)
+            tr.fringe.ids[int(d["id"])] = 1
         elif tr.beacon_id is not None and near and tr.beacon_id != int(d["id"]):
             wrong_ids[str(tr.beacon_id)] = f"the fringes gave ID {tr.beacon_id} to luminaire {d['id']}"
+    return from_fringes, wrong_ids
+
+
+def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
+    """An S1 pose rendered and decoded (`s1_image_receive`): rims, G' and M' from the images, IDs from the
+    fringes folded across captures (receiver.folding; S1's luminaires span 25-100 rows, one beacon needs 120).
+    Where the fringes still carry no ID the track takes the ID of the true luminaire under it (within
+    max_id_px): this study checks geometry against the map; `ids_from_fringes` counts the others.
+    Returns the sample, per luminaire whose decoded geometry is off (`decode_faults`) why, and how many
+    tracks had their ID from the fringes."""
+    pose, lum_map, truth, rx = s1_image_receive(seed, index)
+    from_fringes, wrong_ids = name_tracks(rx, truth, max_id_px)
     obs, _ = rx.observations()
     return replace(pose, obs=obs, lum_map=lum_map), {**decode_faults(obs, truth), **wrong_ids}, from_fringes
 
