@@ -5,6 +5,12 @@ B: N and W). Each strip is the image of a radius, a straight line through G': so
 intersection of its two lines, exactly (perspective keeps lines; the ellipse centre does not give G'). Over
 captures the strip lit in both patterns is N; its line meets the rim at M' on the strip's side (the V-PA
 paper: "M' is the endpoint of the overlapped line of two sequential codes").
+
+The lines come from a model fit of every pixel inside the rim (body level + two blurred bands through a
+common G'), not from thresholded pixels: a lamp 12 px across its minor axis has strips only 0.3-0.6 of the
+body above it, spread by the blur. A fit that is not confident (a faint strip, G' uncertain by more than
+0.15 px, strips not 90 deg apart on the luminaire through the rim conic) gives no lines: a wrong G' is worse
+than none.
 """
 
 from __future__ import annotations
@@ -12,11 +18,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.special import ndtr
 
-from arclight.geometry.conics import conic_matrix
+from arclight.capture.shape import load_shape
+from arclight.geometry.conics import ConicFitError, Ellipse, conic_matrix, conic_to_ellipse
 from arclight.receiver.image.regions import Region
+
+SQRT_2PI = float(np.sqrt(2 * np.pi))
 
 
 @dataclass(frozen=True)
@@ -33,57 +43,233 @@ class StripLine:
         return float(np.arctan2(self.direction[1], self.direction[0]))
 
 
-def lit_strips(grey: np.ndarray, region: Region, centre_px: np.ndarray, min_pixels: int = 6,
+FIT_MARGIN_PX = 1.8  # pixels this close to the rim are left out: the blurred rim edge is not part of the model
+MIN_STRIP_SNR = 8.0  # each strip's fitted amplitude over its standard error
+MAX_G_SIGMA_PX = 0.15  # G' from one capture is refused when its standard error exceeds this (wrong G' is worse
+# than none: the integrity monitor would flag an honest map)
+MAX_FRAME_ANGLE_ERR_DEG = 6.0  # the two strips are radii 90 deg apart on the luminaire (SPEC §5.1 layout 1)
+MAX_FIT_BOX_PX = 40_000  # larger lamps are sampled every few pixels (their strips are many pixels wide)
+ANGLE_BINS = 90  # the coarse search: body-normalised excess summed in 4-degree sectors around the rim's centre
+
+
+@dataclass(frozen=True)
+class StripFit:
+    """One capture's two-strip model fit: G' (ideal px), the two strip angles, and the fit's confidence."""
+
+    g: np.ndarray
+    angles: tuple[float, float]
+    g_sigma_px: float  # largest standard error of G' (covariance scaled by the residual)
+    snr: tuple[float, float]  # each strip's amplitude over its standard error
+    frame_angle_deg: float  # the strips' angle on the luminaire, from the rim conic (90 for layout 1)
+    pixels: int
+    blur_px: float
+
+    def refusal(self) -> str | None:
+        """Why this fit's G' is not to be used, or None when it is confident."""
+        if min(self.snr) < MIN_STRIP_SNR:
+            return f"a strip too faint (SNR {min(self.snr):.1f} < {MIN_STRIP_SNR:g})"
+        if self.g_sigma_px > MAX_G_SIGMA_PX:
+            return f"G' uncertain ({self.g_sigma_px:.2f} px > {MAX_G_SIGMA_PX:g} px)"
+        if abs(self.frame_angle_deg - 90.0) > MAX_FRAME_ANGLE_ERR_DEG:
+            return f"strips {self.frame_angle_deg:.0f} deg apart on the luminaire, not 90"
+        return None
+
+    def lines(self) -> list[StripLine]:
+        """The two strips as lines through G'."""
+        return [StripLine(self.g.copy(), np.array([np.cos(t), np.sin(t)]), self.pixels) for t in self.angles]
+
+
+def lit_strips(grey: np.ndarray, region: Region, conic: np.ndarray, blur_sigma_px: float = 0.6,
                to_ideal: Callable[[np.ndarray], np.ndarray] | None = None) -> list[StripLine]:
-    """The (at most two) strips brighter than the body in a long exposure, as lines in ideal pixels
-    (`to_ideal` undoes the lens distortion first: lines are straight only there; `centre_px` is ideal)."""
-    x0, y0, x1, y1 = region.box
-    roi = grey[y0:y1, x0:x1]
-    inner = cv2.erode(region.mask.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-    if inner.sum() < 20:
-        return []
-    body = float(np.median(roi[inner]))
+    """The two lit strips of a long exposure as lines through G' (ideal pixels; `to_ideal` undoes the lens
+    distortion first, `conic` is the rim in ideal pixels), or none when the fit is not confident."""
+    fit = fit_strips(grey, region, conic, blur_sigma_px, to_ideal)
+    return [] if fit is None or fit.refusal() else fit.lines()
+
+
+def fit_strips(grey: np.ndarray, region: Region, conic: np.ndarray, blur_sigma_px: float = 0.6,
+               to_ideal: Callable[[np.ndarray], np.ndarray] | None = None) -> StripFit | None:
+    """Least-squares fit of the intensity inside the rim: the body level plus two blurred radial strips
+    through a common G' (angles, amplitudes, blur), started from a sector search of the excess over the
+    body. No pixel is thresholded, so a 12 px lamp's faint strips still give G'. None: nothing to fit."""
+    try:
+        el = conic_to_ellipse(conic)
+    except ConicFitError:
+        return None
+    inner = _inner_pixels(grey, region, el, to_ideal)
+    if inner is None:
+        return None
+    P, I = inner
+    body = float(np.median(I))
     lift = body - region.background_dn
     if lift <= 6 * region.noise_dn:
-        return []
-    bright = inner & (roi > body + 0.5 * lift)
-    ys, xs = np.nonzero(bright)
-    if xs.size < 2 * min_pixels:
-        return []
-    w = (roi[ys, xs] - body).astype(float)
-    P = np.stack([xs + x0, ys + y0], 1).astype(float)
+        return None
+    c = np.array([el.x0, el.y0])
+    angles = _sector_peaks((I - body) / lift, P - c)
+    s0 = max(blur_sigma_px, 0.4)
+    widths = _strip_widths(el, angles, load_shape().strip_width)
+    P, I = _near_lines(P, I, c, angles, 3 * s0 + 1.0 + 0.5 * max(widths))
+    if len(I) < 30:
+        return None
+    p0 = np.array([body, c[0], c[1], angles[0], angles[1], 0.5 * lift, 0.5 * lift, s0])
+    return _solve(P, I, p0, conic_matrix(conic), widths, 0.3 * el.b)
+
+
+def _solve(P: np.ndarray, I: np.ndarray, p0: np.ndarray, C: np.ndarray, widths: tuple[float, float],
+           max_shift_px: float) -> StripFit | None:
+    """Levenberg-Marquardt from p0, and the fit's confidence from its covariance (scaled by the residual);
+    None when it ends in no strips (an amplitude <= 0, a blur out of 0.2-3 px) or with G' moved farther than
+    `max_shift_px` from the rim's centre (perspective moves G' little)."""
+    strip = load_shape().strips[0]
+    model = _Memo(lambda p: _strip_model(P, p, C, strip.r0, strip.r1, widths))
+    sol = least_squares(lambda p: model(p)[0] - I, p0, jac=lambda p: model(p)[1], method="lm", x_scale="jac")
+    p = sol.x
+    if not sol.success or min(p[5], p[6]) <= 0 or not 0.2 < p[7] < 3.0 or np.hypot(*(p[1:3] - p0[1:3])) > max_shift_px:
+        return None
+    try:
+        cov = np.linalg.inv(sol.jac.T @ sol.jac) * float(sol.fun @ sol.fun) / max(len(I) - len(p0), 1)
+    except np.linalg.LinAlgError:
+        return None
+    sd = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    g = p[1:3].copy()
+    g_sigma = float(np.sqrt(max(np.linalg.eigvalsh(cov[1:3, 1:3]).max(), 0.0)))
+    return StripFit(g, (float(p[3]), float(p[4])), g_sigma, (float(p[5] / sd[5]), float(p[6] / sd[6])),
+                    frame_angle_deg(C, g, p[3], p[4]), len(I), float(p[7]))
+
+
+class _Memo:
+    """The model and its Jacobian at the last parameters asked for (least_squares asks for each separately)."""
+
+    def __init__(self, f: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]) -> None:
+        self.f, self.key, self.value = f, b"", (np.empty(0), np.empty((0, 0)))
+
+    def __call__(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = np.asarray(p, dtype=float).tobytes()
+        if key != self.key:
+            self.key, self.value = key, self.f(p)
+        return self.value
+
+
+def _inner_pixels(grey: np.ndarray, region: Region, el: Ellipse,
+                  to_ideal: Callable[[np.ndarray], np.ndarray] | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Ideal coordinates and values of the box's pixels at least FIT_MARGIN_PX inside the rim ellipse."""
+    a_in, b_in = el.a - FIT_MARGIN_PX, el.b - FIT_MARGIN_PX
+    if b_in < 1.5:
+        return None
+    x0, y0, x1, y1 = region.box
+    step = max(int(np.ceil(np.sqrt((x1 - x0) * (y1 - y0) / MAX_FIT_BOX_PX))), 1)  # a large lamp: every step-th
+    ys, xs = np.mgrid[y0:y1:step, x0:x1:step]
+    P = np.stack([xs.ravel(), ys.ravel()], 1).astype(float)
     if to_ideal is not None:
         P = to_ideal(P)
-    d = P - centre_px
-    r = np.hypot(d[:, 0], d[:, 1])
-    keep = r > 2.0  # the crossing at G' belongs to no strip
-    P, d, w = P[keep], d[keep], w[keep]
-    ang = np.arctan2(d[:, 1], d[:, 0])
-    hist, edges = np.histogram(ang, bins=72, range=(-np.pi, np.pi), weights=w)
-    hist = hist + np.roll(hist, 1) + np.roll(hist, -1)
-    lines = []
+    ca, sa = np.cos(el.angle_rad), np.sin(el.angle_rad)
+    D = P - [el.x0, el.y0]
+    inside = ((D @ [ca, sa]) / a_in) ** 2 + ((D @ [-sa, ca]) / b_in) ** 2 < 1.0
+    if inside.sum() < 30:
+        return None
+    return P[inside], grey[y0:y1:step, x0:x1:step].ravel()[inside].astype(float)
+
+
+def _sector_peaks(excess: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """The two strongest directions of the body-normalised excess around the centre (rad), >= 28 deg apart."""
+    far = np.hypot(d[:, 0], d[:, 1]) > 1.0
+    k = ((np.arctan2(d[far, 1], d[far, 0]) + np.pi) / (2 * np.pi) * ANGLE_BINS).astype(int) % ANGLE_BINS
+    h = np.bincount(k, excess[far], ANGLE_BINS)
+    h = h + 0.5 * (np.roll(h, 1) + np.roll(h, -1))
+    peaks = []
     for _ in range(2):
-        k = int(np.argmax(hist))
-        if hist[k] <= 0:
-            break
-        a0 = 0.5 * (edges[k] + edges[k + 1])
-        sel = np.abs(np.angle(np.exp(1j * (ang - a0)))) < np.deg2rad(20)
-        if sel.sum() >= min_pixels:
-            lines.append(_fit_line(P[sel], w[sel], centre_px))
-        hist[np.abs(np.angle(np.exp(1j * (0.5 * (edges[:-1] + edges[1:]) - a0)))) < np.deg2rad(25)] = 0
-    return lines
+        i = int(np.argmax(h))
+        peaks.append((i + 0.5) / ANGLE_BINS * 2 * np.pi - np.pi)
+        h[np.abs((np.arange(ANGLE_BINS) - i + ANGLE_BINS // 2) % ANGLE_BINS - ANGLE_BINS // 2) <= 6] = -np.inf
+    return peaks[0], peaks[1]
 
 
-def _fit_line(P: np.ndarray, w: np.ndarray, centre: np.ndarray) -> StripLine:
-    """Weighted total least squares line through strip pixels, directed away from the centre."""
-    m = (P * w[:, None]).sum(0) / w.sum()
-    D = P - m
-    C = (D * w[:, None]).T @ D
-    _, vecs = np.linalg.eigh(C)
-    d = vecs[:, -1]
-    if np.dot(m - centre, d) < 0:
-        d = -d
-    return StripLine(m, d, len(P))
+def _near_lines(P: np.ndarray, I: np.ndarray, c: np.ndarray, angles: tuple[float, float],
+                half_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels the fit needs: a band of `half_px` around each coarse strip direction (wider with the radius,
+    for the sector's 4 degrees) plus every 7th pixel for the body level; a large lamp's fit stays small."""
+    d = P - c
+    r = np.hypot(d[:, 0], d[:, 1])
+    keep = np.arange(len(P)) % 7 == 0
+    for t in angles:
+        perp = np.abs(-d[:, 0] * np.sin(t) + d[:, 1] * np.cos(t))
+        along = d[:, 0] * np.cos(t) + d[:, 1] * np.sin(t)
+        keep |= (perp < half_px + 0.07 * r) & (along > -2.0)
+    return P[keep], I[keep]
+
+
+def _rim_distance(C: np.ndarray, g: tuple[float, float], t: float) -> float:
+    """Distance from g along direction t to the rim conic (px)."""
+    p, d = np.array([g[0], g[1], 1.0]), np.array([np.cos(t), np.sin(t), 0.0])
+    qa, qb, qc = d @ C @ d, 2 * p @ C @ d, p @ C @ p
+    root = np.sqrt(max(qb * qb - 4 * qa * qc, 0.0))
+    return float(max((-qb + root) / (2 * qa), (-qb - root) / (2 * qa)))
+
+
+def _strip_model(P: np.ndarray, p: np.ndarray, C: np.ndarray, r0: float, r1: float,
+                 widths: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Intensity at pixels P and its Jacobian for p = (body, G'x, G'y, angle1, angle2, amp1, amp2, blur): each
+    strip a band of its width across its line (blurred; peak 1 x amp), from r0 to r1 of the way from G' to
+    the rim (blurred ends)."""
+    L, gx, gy, s = p[0], p[1], p[2], p[7]
+    out = np.full(len(P), L)
+    J = np.zeros((len(P), 8))
+    J[:, 0] = 1.0
+    dx, dy = P[:, 0] - gx, P[:, 1] - gy
+    for k in range(2):
+        t, A, h = p[3 + k], p[5 + k], 0.5 * widths[k]
+        c, sn = np.cos(t), np.sin(t)
+        along, perp = dx * c + dy * sn, -dx * sn + dy * c
+        rho = _rim_distance(C, (gx, gy), t)
+        n, dn_ds = 2 * ndtr(h / s) - 1, -2 * _pdf(h / s) * h / s**2  # the band's blurred peak, for amp = peak
+        up, um = (perp + h) / s, (perp - h) / s
+        q = ndtr(up) - ndtr(um)
+        G = q / n
+        dG_dperp = (_pdf(up) - _pdf(um)) / (s * n)
+        dG_ds = (-up * _pdf(up) + um * _pdf(um)) / (s * n) - q * dn_ds / n**2
+        u1, u2 = (along - r0 * rho) / s, (r1 * rho - along) / s
+        F1, F2, f1, f2 = ndtr(u1), ndtr(u2), _pdf(u1), _pdf(u2)
+        S = F1 * F2
+        out += A * G * S
+        d_perp = dG_dperp * S
+        d_along = G * (f1 * F2 - F1 * f2) / s
+        d_rho = G * (F1 * f2 * r1 - f1 * F2 * r0) / s
+        drho = [(_rim_distance(C, q_, tq) - rho) / 1e-4 for q_, tq in (((gx + 1e-4, gy), t), ((gx, gy + 1e-4), t),
+                                                                         ((gx, gy), t + 1e-4))]
+        J[:, 1] += A * (d_perp * sn - d_along * c + d_rho * drho[0])
+        J[:, 2] += A * (-d_perp * c - d_along * sn + d_rho * drho[1])
+        J[:, 3 + k] = A * (-d_perp * along + d_along * perp + d_rho * drho[2])
+        J[:, 5 + k] = G * S
+        J[:, 7] += A * (dG_ds * S - G * (u1 * f1 * F2 + F1 * u2 * f2) / s)
+    return out, J
+
+
+def _pdf(u: np.ndarray | float) -> np.ndarray | float:
+    """The standard normal density."""
+    return np.exp(-0.5 * u * u) / SQRT_2PI
+
+
+def _strip_widths(el: Ellipse, angles: tuple[float, float], width_r: float) -> tuple[float, float]:
+    """Each strip's width across its image line (px): `width_r` radii on the luminaire, scaled as the rim
+    ellipse scales across a radius in that direction (affine: area a*b over the radius there)."""
+    out = []
+    for t in angles:
+        d = t - el.angle_rad
+        rho = 1.0 / np.sqrt((np.cos(d) / el.a) ** 2 + (np.sin(d) / el.b) ** 2)
+        out.append(max(width_r * el.a * el.b / rho, 0.1))
+    return out[0], out[1]
+
+
+def frame_angle_deg(C: np.ndarray, g: np.ndarray, t1: float, t2: float) -> float:
+    """The angle on the luminaire between two image lines through G' (deg, 0-90), exactly, from the rim conic:
+    G''s polar is the image of the line at infinity, on which the lines' vanishing points are conjugate."""
+    gh = np.array([g[0], g[1], 1.0])
+    l_inf = C @ gh
+    v = [np.cross(np.cross(gh, gh + [np.cos(t), np.sin(t), 0.0]), l_inf) for t in (t1, t2)]
+    den = np.sqrt(abs(v[0] @ C @ v[0]) * abs(v[1] @ C @ v[1]))
+    if den == 0:
+        return 0.0
+    return float(np.degrees(np.arccos(min(abs(v[0] @ C @ v[1]) / den, 1.0))))
 
 
 def intersect(a: StripLine, b: StripLine) -> np.ndarray | None:

@@ -205,10 +205,11 @@ class ImageReceiver:
             tr.rim_long.append(rim)
         if len(rim) >= 5:
             try:
-                centre = ellipse_centre(fit_conic(rim))
+                conic = fit_conic(rim)
             except (ConicFitError, np.linalg.LinAlgError):
                 return
-            tr.patterns.add(lit_strips(crop.pixels, crop.region, centre, to_ideal=crop.to_ideal))
+            tr.patterns.add(lit_strips(crop.pixels, crop.region, conic, crop.camera.sensor.blur_sigma_px,
+                                       to_ideal=crop.to_ideal))
 
     def _finish_fringes(self, tr: Track) -> None:
         """Lazily, for tracks that need them: the frequency of undecoded fringes, and rims from fringe rows."""
