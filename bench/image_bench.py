@@ -459,6 +459,19 @@ def bench_s5(photos: int, workers: int) -> dict:
     return out
 
 
+def _long_exposure_cpu_ms(cam: object, scene: Scene, R: np.ndarray, t: np.ndarray, rng: np.random.Generator) -> float:
+    """A long (6.67 ms, geometry) exposure's decode on one core: regions, rims and the strips' G' / M' fit
+    (this process's CPU time, median of 5)."""
+    caps = [render(cam, scene, R, t, Exposure(k / 30, 6.67e-3), rng) for k in range(6)]
+    receive(cam, caps[:1])
+    cpu = []
+    for r in caps[1:]:
+        c = time.process_time()
+        receive(cam, [r])
+        cpu.append(time.process_time() - c)
+    return round(1e3 * float(np.median(cpu)), 1)
+
+
 def bench_timing() -> dict:
     """Decode time per capture on one core (median of 10; wall and this process's CPU time), and a 33 MP JPEG
     read + decode."""
@@ -502,6 +515,7 @@ def bench_timing() -> dict:
                      "decode_cpu_ms_median_new_luminaires": round(1e3 * float(np.median(cr)), 2),
                      "decode_cpu_ms_median_known_luminaires": round(1e3 * float(np.median(ck)), 2),
                      "render_ms_median": round(1e3 * float(np.median(ts)), 2),
+                     "long_exposure_decode_cpu_ms_median": _long_exposure_cpu_ms(cam, scene, R, t, rng),
                      "load_average_1min": round(os.getloadavg()[0], 1)}
     # a 33 MP phone JPEG (7680 x 4320) with the S5 lamps
     cam = preset("s5").scaled(7680, 4320)

@@ -144,12 +144,15 @@ def _image_rows() -> list[tuple[str, str, str]]:
         if "decode_cpu_ms_median_known_luminaires" in tm["640x480"]:  # CPU time: the one core's cost under load
             key, label = "cpu_ms_median", "the process's CPU time, median of 10"
         a, b = tm["640x480"], tm["4160x3120"]
+        longs = (f"; long (geometry) exposures, with the strip fit: {a['long_exposure_decode_cpu_ms_median']:.0f} / "
+                 f"{b['long_exposure_decode_cpu_ms_median']:.0f} ms CPU" if "long_exposure_decode_cpu_ms_median" in a
+                 else "")
         rows.append(("image decode time per capture, one core",
-                     f"640 × 480: {a[f'decode_{key}_known_luminaires']:.1f} ms "
+                     f"fringe captures: 640 × 480: {a[f'decode_{key}_known_luminaires']:.1f} ms "
                      f"({a[f'decode_{key}_new_luminaires']:.1f} ms with the sequence detector); "
                      f"4160 × 3120: {b[f'decode_{key}_known_luminaires']:.0f} ms "
                      f"({b[f'decode_{key}_new_luminaires']:.0f}); {label}; 33 MP JPEG read + decode "
-                     f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms (machine under load"
+                     f"{tm['33MP_jpeg_read_and_decode_ms']:.0f} ms{longs} (machine under load"
                      + (f" {a['load_average_1min']})" if "load_average_1min" in a else ")"),
                      "image.json `timing_one_core`"))
     if "s1_image" in res:

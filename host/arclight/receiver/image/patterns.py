@@ -28,6 +28,8 @@ from arclight.receiver.image.regions import Region
 
 SQRT_2PI = float(np.sqrt(2 * np.pi))
 
+BLUR_RANGE_PX = (0.2, 3.0)  # the strips' blur the fit may take (sigma, px): beyond it the model is not a strip
+MAX_FIT_EVALUATIONS = 100  # a fit not converged by then is refused (a good one takes 10-40)
 
 @dataclass(frozen=True)
 class StripLine:
@@ -122,9 +124,13 @@ def _solve(P: np.ndarray, I: np.ndarray, p0: np.ndarray, C: np.ndarray, widths: 
     `max_shift_px` from the rim's centre (perspective moves G' little)."""
     strip = load_shape().strips[0]
     model = _Memo(lambda p: _strip_model(P, p, C, strip.r0, strip.r1, widths))
-    sol = least_squares(lambda p: model(p)[0] - I, p0, jac=lambda p: model(p)[1], method="lm", x_scale="jac")
+    lo = np.array([0.0, -np.inf, -np.inf, -np.inf, -np.inf, 0.0, 0.0, BLUR_RANGE_PX[0]])
+    hi = np.array([np.inf, np.inf, np.inf, np.inf, np.inf, np.inf, np.inf, BLUR_RANGE_PX[1]])
+    sol = least_squares(lambda p: model(p)[0] - I, np.clip(p0, lo + 1e-6, hi - 1e-6), jac=lambda p: model(p)[1],
+                        method="trf", bounds=(lo, hi), x_scale="jac", max_nfev=MAX_FIT_EVALUATIONS)
     p = sol.x
-    if not sol.success or min(p[5], p[6]) <= 0 or not 0.2 < p[7] < 3.0 or np.hypot(*(p[1:3] - p0[1:3])) > max_shift_px:
+    at_bound = min(p[5], p[6]) <= 1e-9 or not BLUR_RANGE_PX[0] + 1e-6 < p[7] < BLUR_RANGE_PX[1] - 1e-6
+    if not sol.success or at_bound or np.hypot(*(p[1:3] - p0[1:3])) > max_shift_px:
         return None
     try:
         cov = np.linalg.inv(sol.jac.T @ sol.jac) * float(sol.fun @ sol.fun) / max(len(I) - len(p0), 1)
