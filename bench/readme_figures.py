@@ -196,8 +196,14 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      "luminaires at low SNR", f"{sum(f['wrong_frames_accepted'].values())} in "
                      f"{f['captures_total']:,} captures ({f['captures_with_sequence_detector']:,} through the "
                      "sequence detector)", "image.json `false_frames`"))
-    for key, f in res.items():  # reruns of some kinds of that run, after a receiver change
-        if key.startswith("false_frames_") and "captures_total" in f:
+    for key, f in res.items():  # the same captures through a long-burst site's receiver, or reruns of some kinds
+        if key.startswith("false_frames_long_burst") and "captures_total" in f:
+            rows.append(("wrong frames accepted by a long-burst site's receiver (cut beacons completed, SPEC §3.4), "
+                         "the same kinds, luminaires on burst 9-255",
+                         f"{sum(f['wrong_frames_accepted'].values())} in {f['captures_total']:,} captures "
+                         f"({f['captures_with_sequence_detector']:,} through the sequence detector)",
+                         f"image.json `{key}`"))
+        elif key.startswith("false_frames_") and "captures_total" in f:
             rows.append((f"wrong frames accepted, {', '.join(f['captures'])} kind of the 10^6 run again",
                          f"{sum(f['wrong_frames_accepted'].values())} in {f['captures_total']:,} captures "
                          f"({f['captures_with_sequence_detector']:,} through the sequence detector)",
