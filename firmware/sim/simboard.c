@@ -56,6 +56,12 @@ enum { EXIT_OK = 0, EXIT_USAGE = 2, EXIT_CRASH = 3, EXIT_SETUP = 4 };
 
 static volatile sig_atomic_t g_stop = 0;
 static volatile sig_atomic_t g_go = 0; /* SIGUSR1: the client is ready, stop holding the CPU */
+static pid_t g_parent = 0;
+
+/* The board ends with the process that started it: a test run or a shell killed mid-way once left a board
+ * spinning for an hour under init. The parent process (not thread: boards are started from worker threads
+ * too, so no PR_SET_PDEATHSIG) is gone when we have been handed to another. */
+static int parent_gone(void) { return getppid() != g_parent; }
 static int g_verbose = 0;
 
 static struct {
@@ -411,6 +417,7 @@ static void wait_client(void) {
   int opened = 0, configured = 0;
   double t_open = 0, t_conf = 0;
   while (!g_stop && !g_go) {
+    if (parent_gone()) g_stop = 1;
     char evbuf[512];
     if (ino >= 0 && read(ino, evbuf, sizeof evbuf) > 0 && !opened) {
       opened = 1;
@@ -722,6 +729,7 @@ static void usage(FILE* f) {
 }
 
 int main(int argc, char** argv) {
+  const pid_t parent = getppid();
   const char* boot = NULL;
   const char* record = NULL;
   const char* eeprom_path = NULL;
@@ -862,6 +870,8 @@ int main(int argc, char** argv) {
   sigaction(SIGINT, &sa, NULL);
   sigaction(SIGUSR1, &sa, NULL);
   signal(SIGPIPE, SIG_IGN);
+  g_parent = parent;
+  if (parent_gone()) g_stop = 1;
 
   pty_open();
   printf("PTY %s\n", S.slave_path);
@@ -883,8 +893,12 @@ int main(int argc, char** argv) {
   size_t next_reset = 0, next_hang = 0;
   double t0 = wall_s(), cpu0 = cpu_s();
   uint64_t c0 = now_cycle();
-  while (!g_stop) {
+  for (uint32_t steps = 0; !g_stop; steps++) {
     const uint64_t cyc = now_cycle();
+    if ((steps & 0xFFFFu) == 0 && parent_gone()) {
+      reason = "parent gone";
+      break;
+    }
     if (budget && cyc >= budget) {
       reason = "budget";
       break;

@@ -9,6 +9,7 @@ import random
 import re
 import shutil
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -266,3 +267,25 @@ def test_sim_command_records(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert sim.run(args) == 0
     assert capsys.readouterr().out.startswith("PTY /dev/pts/")
     assert csv.read_text().startswith("cycle,portb,pd7\n0,0,0\n")
+
+
+def test_a_board_ends_with_the_process_that_started_it() -> None:
+    # a killed test run once left a board (`--wait-client`, no budget) spinning for an hour under init
+    elf = BUILD / "uno" / "arclight_luminaire.elf"
+    starter = ("import subprocess, sys, time\n"
+               f"p = subprocess.Popen([{str(find_harness())!r}, '--wait-client', {str(elf)!r}],"
+               " stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)\n"
+               "print(p.pid, flush=True)\n"
+               "p.stdout.readline()\n"  # its PTY line: the board is up
+               "import os; os._exit(0)\n")
+    proc = subprocess.run([sys.executable, "-c", starter], capture_output=True, text=True, timeout=30)
+    pid = int(proc.stdout.split()[0])
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    os.kill(pid, 9)
+    pytest.fail("the board outlived the process that started it")
