@@ -20,6 +20,7 @@ from pathlib import Path
 import tomllib
 
 from arclight.protocol.provision import checked, settings_from_pairs
+from arclight.protocol.schedule import dimming_moved
 from arclight.protocol.settings import Settings
 
 SCHEMA = "arclight.layout/1"
@@ -186,6 +187,10 @@ def _cross_checks(layout: Layout, where: _Where) -> None:
         if not DECODABLE_DIM[0] <= s.dim <= DECODABLE_DIM[1]:
             layout.warnings.append(f"luminaire {p.id}: dim {s.dim} % is outside {DECODABLE_DIM[0]}..{DECODABLE_DIM[1]}:"
                                    " receivers may not decode it (SPEC §4)")
+        if dimming_moved(s.rate, s.dim):  # what the console answers with ` warn=dim` (SPEC §6.5)
+            layout.warnings.append(f"luminaire {p.id}: at {s.rate} chips/s dim {s.dim} % needs a cut the fast-chip "
+                                   "rule moves, so the light's level differs from it (SPEC §4); a dim of 20..45, 50, "
+                                   "70..95 or 100 keeps it")
 
 
 def _csv_value(text: str) -> object:

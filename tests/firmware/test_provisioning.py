@@ -150,3 +150,12 @@ def test_warnings_for_flicker_and_contrast_and_map_out_into_a_missing_folder(tmp
     assert "luminaire 7: rate 5000 chips/s is below 10000" in out and "dim 95 %" in out
     assert main(["provision", str(path), "--check", "--map-out", str(tmp_path / "nope" / "map.json")]) == 2
     assert "folder" in capsys.readouterr().err and not (tmp_path / "nope").exists()
+
+
+def test_a_layout_at_a_fast_chip_rate_warns_where_the_fast_chip_rule_moves_the_dim(tmp_path, capsys):
+    # SPEC §4 v1.2: above 50 000 chips/s a cut is kept in [80, P - 20] cycles; the console answers `warn=dim`
+    path = tmp_path / "site.json"
+    for dim, warned in ((10, True), (30, False), (50, False), (60, True)):
+        path.write_text(json.dumps({**LAYOUT, "defaults": {"rate": 72727, "dim": dim}}))
+        assert main(["provision", str(path), "--check"]) == 0
+        assert ("the fast-chip rule moves" in capsys.readouterr().out) == warned
