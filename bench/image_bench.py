@@ -223,10 +223,11 @@ def bench_strips(samples: int, workers: int) -> dict:
 R15_MAX_CAPTURES = 16
 
 
-# (burst, chunk, captures at most): the demo site's; the shortest cycle of whole 8-byte chunks; SPEC §3.4's long
-# bursts, whose record comes from the site's map (a 4 s cycle), so only the first capture's ID is measured
-R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES), "chunk_8": (1, 8, R15_MAX_CAPTURES), "long_burst": (255, 2, 1),
-                 "fast_chunk_8": (1, 8, R15_MAX_CAPTURES, 72727)}
+# (burst, chunk, captures at most, chips/s): the demo site's; the shortest cycle of whole 8-byte chunks (also at
+# v1.2's top rate); SPEC §3.4's long bursts, whose record comes from the site's map (a 4 s cycle), so only the
+# first capture's ID is measured
+R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES, 50_000), "chunk_8": (1, 8, R15_MAX_CAPTURES, 50_000),
+                 "long_burst": (255, 2, 1, 50_000), "fast_chunk_8": (1, 8, R15_MAX_CAPTURES, 72_727)}
 
 
 def r15_trial(args: tuple[int, str]) -> dict:
@@ -240,7 +241,7 @@ def r15_trial(args: tuple[int, str]) -> dict:
     from arclight.loopback import site
 
     i, schedule = args
-    burst, chunk, max_captures, rate = _r15_schedule_of(schedule)
+    burst, chunk, max_captures, rate = R15_SCHEDULES[schedule]
     rng = np.random.default_rng([15, i])
     cam = preset("s2")
     s = replace(site()[0], burst=burst, chunk=chunk, rate=rate)
@@ -277,12 +278,6 @@ def r15_trial(args: tuple[int, str]) -> dict:
             "wrong": int(wrong)}
 
 
-def _r15_schedule_of(name: str) -> tuple[int, int, int, int]:
-    """(burst, chunk, captures at most, chip rate) of a named R15 schedule (50 000 chips/s unless it names one)."""
-    burst, chunk, max_captures, *rate = R15_SCHEDULES[name]
-    return burst, chunk, max_captures, rate[0] if rate else 50_000
-
-
 def bench_r15(trials: int, workers: int, names: tuple[str, ...] = tuple(R15_SCHEDULES)) -> dict:
     """R = 15 cm at 2-3 m under the named schedules of R15_SCHEDULES (the others kept from the last run)."""
     old = json.loads(OUT.read_text()).get("results", {}).get("r15_single_luminaire", {}) if OUT.exists() else {}
@@ -296,7 +291,7 @@ def _r15_schedule(name: str, trials: int, workers: int) -> dict:
                          desc=f"R=15 cm at 2-3 m, {name}"))
     rec = [r["record_captures"] for r in rows]
     done = np.array([r for r in rec if r is not None])
-    burst, chunk, max_captures, rate = _r15_schedule_of(name)
+    burst, chunk, max_captures, rate = R15_SCHEDULES[name]
     return {"trials": trials, "burst": burst, "chunk": chunk, "rate": rate,
             "rows_spanned_min_max": [round(min(r["rows"] for r in rows)), round(max(r["rows"] for r in rows))],
             "id_from_one_capture_share": round(float(np.mean([r["first_capture_id"] for r in rows])), 4),

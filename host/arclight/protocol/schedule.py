@@ -46,19 +46,25 @@ def _fast_cut(w: int, period: int, on: bool) -> int:
     return min(max(w, FAST_CUT_MIN), period - FAST_CUT_END)
 
 
+def _cut_part(dim: int, period: int) -> tuple[int, bool]:
+    """The lit part of the chip that dimming cuts (an ON chip's at dim <= 50, else an OFF chip's), in cycles, before
+    the fast-chip rule; and whether it is an ON chip's."""
+    on = dim <= 50
+    return _pulse(((2 * dim if on else 2 * dim - 100) * period + 50) // 100), on
+
+
 def dimming_moved(rate: int, dim: int) -> bool:
     """Whether §4's fast-chip rule moves this level's cut (the console then warns: `warn=dim`, SPEC §6.5)."""
     period = chip_period(rate)
-    on = dim <= 50
-    w = _pulse(((2 * dim if on else 2 * dim - 100) * period + 50) // 100)
+    w, on = _cut_part(dim, period)
     return _fast_cut(w, period, on) != w
 
 
 def pulse_widths(dim: int, period: int) -> tuple[int, int]:
     """(w_on, w_off): cycles lit at the start of an ON and an OFF chip (SPEC §4)."""
-    if dim <= 50:
-        return _fast_cut(_pulse((2 * dim * period + 50) // 100), period, True), 0
-    return period, _fast_cut(_pulse(((2 * dim - 100) * period + 50) // 100), period, False)
+    w, on = _cut_part(dim, period)
+    cut = _fast_cut(w, period, on)
+    return (cut, 0) if on else (period, cut)
 
 
 def freq_timing(freq: int, dim: int) -> tuple[int, int]:

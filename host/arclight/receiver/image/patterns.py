@@ -28,8 +28,6 @@ from arclight.receiver.image.regions import Region
 
 SQRT_2PI = float(np.sqrt(2 * np.pi))
 
-BLUR_RANGE_PX = (0.2, 3.0)  # the strips' blur the fit may take (sigma, px): beyond it the model is not a strip
-MAX_FIT_EVALUATIONS = 100  # a fit not converged by then is refused (a good one takes 10-40)
 
 @dataclass(frozen=True)
 class StripLine:
@@ -52,6 +50,8 @@ MAX_G_SIGMA_PX = 0.15  # G' from one capture is refused when its standard error 
 MAX_FRAME_ANGLE_ERR_DEG = 6.0  # the two strips are radii 90 deg apart on the luminaire (SPEC §5.1 layout 1)
 MAX_FIT_BOX_PX = 40_000  # larger lamps are sampled every few pixels (their strips are many pixels wide)
 ANGLE_BINS = 90  # the coarse search: body-normalised excess summed in 4-degree sectors around the rim's centre
+BLUR_RANGE_PX = (0.2, 3.0)  # the strips' blur the fit may take (sigma, px): beyond it the model is not a strip
+MAX_FIT_EVALUATIONS = 100  # a fit not converged by then is refused (a good one takes 10-40)
 
 
 @dataclass(frozen=True)

@@ -132,8 +132,8 @@ class ReceiverParams:
 
     @property
     def rates(self) -> tuple[float, ...]:
-        """Chip rates to try first: those given, else the site's provisioned rate, else none (SPEC's default)."""
-        return self.chip_rates or ((float(self.schedule[2]),) if self.schedule is not None else ())
+        """Chip rates to try first: those given, else the site's provisioned rate, else SPEC's default."""
+        return self.chip_rates or (float(self.schedule[2]) if self.schedule is not None else DEFAULT_CHIP_RATE,)
 
 
 class ImageReceiver:
@@ -190,7 +190,7 @@ class ImageReceiver:
         rows, level = sig.contiguous()
         tr.short_captures += 1
         tr.rows = max(tr.rows, len(rows))
-        tr.chip_rate_hz = self.params.rates[0] if self.params.rates else DEFAULT_CHIP_RATE
+        tr.chip_rate_hz = self.params.rates[0]
         tr.rows_per_chip = 1.0 / (tr.chip_rate_hz * cam.shutter.row_time_s)
         t_start = float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0]) if len(rows) else None
         # the sequence detector (costly) only while the luminaire still lacks its ID or record; on a long-burst
