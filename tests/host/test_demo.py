@@ -54,6 +54,7 @@ def test_demo_at_the_fast_chip_rate_reads_every_record(built, capsys):
     view give their IDs and whole records from the fringes, and the fix uses them."""
     assert main(["demo", "--json", "--seed", "1", "--firmware", "native", "--rate", "72727"]) == 0
     out = json.loads(capsys.readouterr().out)
+    assert out["rate"] == 72_727  # what the luminaires were provisioned with
     seen = [r for r in out["luminaires"] if r["in_view"]]
     assert len(seen) >= 2 and all(r["decoded_id"] == r["id"] and r["match"] for r in seen)
     assert all(fix["ok"] and fix["position_error_cm"] < 1.0 for fix in out["fixes"].values())

@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
             entry["rotation_error_deg"] = float(np.degrees(rotation_angle(result.R_true, fix.R_c_w)))
         fixes[name] = entry
     reason = None if fixes else _no_fix_reason(rows)
-    out = {"firmware": args.firmware, "luminaires": rows, "captures": result.captures,
+    out = {"firmware": args.firmware, "rate": result.sent[0].rate, "luminaires": rows, "captures": result.captures,
            "true_position_m": result.t_true.tolist(), "fixes": fixes, "banners": result.banners,
            "no_fix_reason": reason, "saved": result.saved}
     if args.json:
