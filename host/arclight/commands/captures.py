@@ -44,7 +44,8 @@ def add_receiver_arguments(parser: argparse.ArgumentParser) -> None:
     add_camera_argument(parser)
     parser.add_argument("--schedule", type=_schedule, default=None, metavar="BURST,CHUNK[,RATE[,RECORD]]",
                         help="the luminaires' schedule settings as provisioned: captures are placed on the schedule "
-                        "cycle by their times, and with burst >= 9 (SPEC §3.4 long bursts) cut beacons are completed")
+                        "cycle by their times, and with burst >= 9 (SPEC §3.4 long bursts) cut beacons are completed; "
+                        "with --map too, a luminaire is named from any stretch of its light (SPEC §3.5)")
 
 
 def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily for a fast --help)

@@ -20,7 +20,8 @@ def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
     cam = load_camera_arg(args.camera)
     caps = load_captures(paths, cam)
     lum_map = load_map_arg(getattr(args, "map", None))
-    rx = ImageReceiver(ReceiverParams(schedule=getattr(args, "schedule", None)))
+    schedule = getattr(args, "schedule", None)
+    rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=_codebook(lum_map, schedule)))
     for c in caps:
         rx.add(c)
     landmarks = lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
@@ -37,6 +38,18 @@ def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
             raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
                            "background (blank, saturated or pure-noise capture?)")
     return rx, obs, report, lum_map
+
+
+def _codebook(lum_map, schedule: tuple | None):  # noqa: ANN001, ANN202 - LuminaireMap, Codebook | None
+    """The map's luminaires as light (SPEC §3.5), when both the map and the site's schedule are given; None on a
+    long-burst site (its beacons name any luminaire) or where no map entry can be a provisioned luminaire."""
+    from arclight.protocol.schedule import LONG_BURST_MIN
+    from arclight.receiver.codebook import Codebook
+
+    if lum_map is None or schedule is None or schedule[0] >= LONG_BURST_MIN:
+        return None
+    book = Codebook.from_map(lum_map, schedule[0], schedule[1], *schedule[3:])
+    return book if len(book) else None
 
 
 def _add_landmarks(paths: list[Path], caps: list, obs, lum_map):  # noqa: ANN001, ANN202

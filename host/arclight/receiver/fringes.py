@@ -28,6 +28,7 @@ import numpy as np
 from arclight.protocol.decoder import SFD_LEN, DecodedFrame, chips_from_samples, decode_chips, find_delimiters
 from arclight.protocol.frames import FrameType
 from arclight.protocol.record import LocationRecord, RecordAssembler, fragment_id
+from arclight.receiver.codebook import Codebook
 from arclight.receiver.cyclic import cyclic_beacons
 from arclight.receiver.folding import BeaconFold
 from arclight.receiver.sequence import detect_chips
@@ -122,7 +123,9 @@ class LuminaireTrack:
     chips, so records complete with fewer rows than a whole fragment. With `cycle`
     (`CycleStitcher.for_schedule(burst, chunk, rate)`) the dated captures are also placed on the schedule
     cycle by their times and stitched there (`receiver.timeline`), delimiters or not; with `burst` 0 there (SPEC
-    §3.3's record-only schedule, v1.3) fragment 0 gives the ID, as no beacon is sent.
+    §3.3's record-only schedule, v1.3) fragment 0 gives the ID, as no beacon is sent. With `codebook` (the
+    site's map, `receiver.codebook`) a capture whose chips are a stretch of one map luminaire's cycle names it
+    while the track has no ID yet (SPEC §3.5).
     """
 
     ids: dict[int, int] = field(default_factory=dict)
@@ -133,6 +136,8 @@ class LuminaireTrack:
     cycle: CycleStitcher | None = None  # captures placed by their times (needs the site's burst, chunk, rate)
     fold: BeaconFold | None = None  # a long-burst site's windows folded onto the beacon unit (receiver.folding)
     foreign_records: int = 0  # whole records whose ID is not the track's (refused: the tracker mixed luminaires)
+    codebook: Codebook | None = None  # the site's map as light (SPEC §3.5): names a capture from any of its chips
+    map_ids: int = 0  # captures the codebook named
 
     def add(self, decoded: CaptureDecode) -> None:
         """Fold one capture's frames in."""
@@ -146,6 +151,11 @@ class LuminaireTrack:
         if self.fold is not None:
             stitched += self.fold.add(decoded.t_first_chip_s, decoded.chip_values)
         record_only = self.cycle is not None and self.cycle.burst == 0
+        if self.codebook is not None and self.luminaire_id is None and decoded.chip_values:
+            named = self.codebook.identify(decoded.chip_values)
+            if named is not None:
+                self.ids[named] = self.ids.get(named, 0) + 1
+                self.map_ids += 1
         for frame in decoded.frames + tuple(stitched):
             luminaire_id = frame.luminaire_id
             if record_only and frame.frame_type == FrameType.FRAGMENT and id(frame) not in weak:

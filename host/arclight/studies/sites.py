@@ -3,6 +3,8 @@ prototype ceiling and S5's frequency-beacon ceiling, defined once for the render
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from arclight.positioning.map import Luminaire, LuminaireMap
@@ -28,6 +30,19 @@ def s2_settings(dim: int = 50) -> list[Settings]:
         out.append(Settings(id=201 + k, gx=gx, gy=gy, gz=gz, mx=gx, my=gy + r_mm, mz=gz, radius=r_mm, dim=dim,
                             burst=S2_SCHEDULE[0], chunk=S2_SCHEDULE[1], rate=S2_SCHEDULE[2]))
     return out
+
+
+def grid_site(s: Settings, columns: int = 20, rows: int = 10, pitch_mm: int = 1200) -> list[Settings]:
+    """A ceiling of luminaires like `s` (height, radius, mark direction, schedule) on a square grid with `s` at
+    its second column and row, IDs from `s.id` up: the map a map-aided receiver holds (receiver.codebook), as
+    regular as real ceilings are (neighbours share their x or y, so their lights share those bytes)."""
+    out = []
+    for i in range(columns):
+        for j in range(rows):
+            dx, dy = (i - 1) * pitch_mm, (j - 1) * pitch_mm
+            out.append(replace(s, gx=s.gx + dx, gy=s.gy + dy, mx=s.mx + dx, my=s.my + dy))
+    out.sort(key=lambda o: (o.gx, o.gy) != (s.gx, s.gy))
+    return [replace(o, id=s.id + k) for k, o in enumerate(out)]
 
 
 def map_from_settings(settings: list[Settings]) -> LuminaireMap:

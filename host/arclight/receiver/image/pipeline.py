@@ -27,6 +27,7 @@ from arclight.geometry.conics import (
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 from arclight.protocol.record import LocationRecord
+from arclight.receiver.codebook import Codebook
 from arclight.receiver.folding import BeaconFold
 from arclight.receiver.fringes import CaptureDecode, LuminaireTrack, decode_rows
 from arclight.receiver.image.frequency import FrequencyEstimate, estimate_frequency
@@ -124,6 +125,9 @@ class ReceiverParams:
     # the site's schedule (burst, chunk, rate) as provisioned: with burst >= 9 cut beacons are completed (SPEC
     # §3.4 long bursts); and captures are placed on the cycle by their times (receiver.timeline)
     schedule: tuple[int, int, int] | tuple[int, int, int, str] | None = None  # (..., record) v1.4
+    # the site's map as light (SPEC §3.5, `Codebook.from_map` with the schedule): names a luminaire from any
+    # stretch of its cycle, not only from a whole beacon or fragment 0
+    codebook: Codebook | None = field(default=None, compare=False)
 
     @property
     def long_burst(self) -> bool:
@@ -159,6 +163,7 @@ class ImageReceiver:
         tr = Track(c, r)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
+        tr.fringe.codebook = self.params.codebook
         if self.params.long_burst:
             tr.fringe.fold = BeaconFold(tr.fringe.cycle.chip_period_s)
         self.tracks.append(tr)
@@ -394,6 +399,8 @@ def _track_report(tr: Track) -> dict:
                    "rows_per_chip": round(tr.rows_per_chip, 3),
                    "short_captures": tr.short_captures, "long_captures": tr.long_captures,
                    "beacon_id": tr.beacon_id, "record": tr.record is not None, "freq_hz": tr.frequency()}
+    if tr.fringe.map_ids:
+        entry["captures_named_by_map"] = tr.fringe.map_ids  # SPEC §3.5: chips matched to the map's light
     entry["id"] = tr.beacon_id if tr.beacon_id is not None else (tr.record.luminaire_id if tr.record else None)
     if entry["id"] is None:
         entry["why"] = _why_no_id(tr)
