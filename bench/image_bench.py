@@ -38,6 +38,7 @@ from arclight.commands.render import build_scene, pose_from_args  # noqa: E402
 from arclight.light.waveform import transmission_waveform  # noqa: E402
 from arclight.positioning import locate  # noqa: E402
 from arclight.protocol.schedule import LONG_BURST_MIN  # noqa: E402
+from arclight.receiver.codebook import Codebook  # noqa: E402
 from arclight.receiver.image.load import LoadedImage, load_image  # noqa: E402
 from arclight.receiver.image.pipeline import (  # noqa: E402
     Capture,
@@ -45,7 +46,7 @@ from arclight.receiver.image.pipeline import (  # noqa: E402
     ReceiverParams,
     identify_frequencies,
 )
-from arclight.studies.sites import S2_SCHEDULE, map_from_settings  # noqa: E402
+from arclight.studies.sites import S2_SCHEDULE, grid_site, map_from_settings  # noqa: E402
 
 cv2.setNumThreads(1)
 OUT = Path(__file__).resolve().parent / "results" / "image.json"
@@ -230,7 +231,16 @@ R15_SCHEDULES = {"demo": (1, 4, R15_MAX_CAPTURES, 50_000), "chunk_8": (1, 8, R15
                  "long_burst": (255, 2, 1, 50_000), "fast_chunk_8": (1, 8, R15_MAX_CAPTURES, 72_727),
                  "fast_burst0_chunk9": (0, 9, R15_MAX_CAPTURES, 72_727),  # v1.3's record-only schedule (SPEC §3.3)
                  "fast_burst0_chunk9_compact": (0, 9, R15_MAX_CAPTURES, 72_727)}
-R15_RECORD = {"fast_burst0_chunk9_compact": "compact"}  # v1.4's 18-byte record (SPEC §3.1); the others send 25
+R15_SCHEDULES.update({"fast_burst1_chunk9_compact": (1, 9, R15_MAX_CAPTURES, 72_727),
+                      "fast_burst0_chunk9_compact_map": R15_SCHEDULES["fast_burst0_chunk9_compact"],
+                      "fast_burst1_chunk9_compact_map": (1, 9, R15_MAX_CAPTURES, 72_727),
+                      "fast_burst1_chunk4_compact": (1, 4, R15_MAX_CAPTURES, 72_727),
+                      "fast_burst1_chunk6_compact": (1, 6, R15_MAX_CAPTURES, 72_727),
+                      "fast_burst1_chunk6_compact_map": (1, 6, R15_MAX_CAPTURES, 72_727)})
+# v1.4's 18-byte record (SPEC §3.1); the others send 25
+R15_RECORD = {name: "compact" for name in R15_SCHEDULES if "_compact" in name}
+# the receiver holds the site's map (SPEC §3.5): a 20 x 10 grid of such luminaires, 1.2 m apart, this one among them
+R15_MAP = {name for name in R15_SCHEDULES if name.endswith("_map")}
 
 
 def r15_trial(args: tuple[int, str]) -> dict:
@@ -260,7 +270,8 @@ def r15_trial(args: tuple[int, str]) -> dict:
     t = lum.centre_m - dist * ray_w
     scene = Scene((SceneLuminaire(lum, transmission_waveform(s), t_offset_s=rng.uniform(0, 1)),))
     plan = CapturePlan(pairs=0, singles=1)
-    rx = ImageReceiver(ReceiverParams(schedule=(burst, chunk, s.rate, record)))
+    codebook = Codebook(grid_site(s)) if schedule in R15_MAP else None
+    rx = ImageReceiver(ReceiverParams(schedule=(burst, chunk, s.rate, record), codebook=codebook))
     weights: dict = {}
     t0 = rng.uniform(0, 1)
     first_id, record_at, rows, wrong = None, None, None, 0
@@ -303,7 +314,10 @@ def _r15_schedule(name: str, trials: int, workers: int) -> dict:
             "record_captures_p50": float(np.percentile(done, 50)) if done.size else None,
             "record_captures_p95": float(np.percentile([99 if r is None else r for r in rec], 95)),
             "wrong_ids_or_records": int(sum(r["wrong"] for r in rows)),
-            "note": f"burst {burst} chunk {chunk}, {rate} chips/s, the receiver told the schedule; S2 camera 10 us "
+            "site_map": name in R15_MAP,
+            "note": f"burst {burst} chunk {chunk}, {rate} chips/s, the receiver told the schedule"
+                    + (" and holding a 200-luminaire grid site's map (SPEC §3.5)" if name in R15_MAP else "")
+                    + "; S2 camera 10 us "
                     f"rows and exposure, dim 50; p95 counts a record not whole after {max_captures} captures as 99; "
                     "captures a tiling frame interval apart (capture.session.tiling_interval_for)"}
 
@@ -676,6 +690,80 @@ def bench_false(n: int, workers: int, seq_every: int = 2, kinds: tuple[str, ...]
     return out
 
 
+CODEBOOK_FALSE_KINDS = ("noise", "flicker", "square", "map luminaire", "luminaire outside the map")
+
+
+def _codebook_signal(kind: str, site: list, rows: int, shutter: object, rng: np.random.Generator,
+                     lum: tuple | None) -> tuple[np.ndarray, tuple | None]:
+    """A region's row signal for the map-aided receiver: no frame (as `_false_signal`), a map luminaire's light,
+    or a neighbouring site's (offset 0.6 m, IDs + 20000), at low SNR and dimmed 10-90 %; a new luminaire every
+    10 captures of the kind on average."""
+    if kind in FALSE_KINDS:
+        return _false_signal(kind, rows, shutter, rng)
+    from dataclasses import replace
+
+    from arclight.capture.rolling_shutter import RollingShutter
+    from arclight.light.waveform import reference_waveform
+
+    if lum is None or rng.random() < 0.1:
+        s = replace(site[int(rng.integers(len(site)))], dim=int(rng.integers(10, 91)))
+        if kind != "map luminaire":
+            s = replace(s, id=s.id + 20_000, gx=s.gx + 600, gy=s.gy + 600, mx=s.mx + 600, my=s.my + 600)
+        lum = (s, reference_waveform(s))
+    noise = rng.uniform(1, 6)
+    t0 = rng.uniform(0, 1)
+    rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
+                        photons_per_dn=20 / noise**2)
+    return rs.capture(lum[1], t0, rows, rng.uniform(30, 200), rng), lum
+
+
+def _codebook_chunk(args: tuple[int, int]) -> dict:
+    """Row signals through the image receiver's fringe decoding with the sequence detector, then the map's
+    codebook (SPEC §3.5; a 200-luminaire grid site on `burst 1 chunk 6 record compact` at 72 727 chips/s):
+    captures named, and named wrong (anything but a map luminaire's own ID)."""
+    from dataclasses import replace
+
+    from arclight.loopback import site as demo_site
+    from arclight.receiver.image.pipeline import decode_fringes
+
+    seed, n = args
+    rng = np.random.default_rng([79, seed])
+    shutter = preset("s2").shutter
+    site = grid_site(replace(demo_site()[0], burst=1, chunk=6, record="compact", rate=72_727))
+    book = Codebook(site)
+    counts = dict.fromkeys(CODEBOOK_FALSE_KINDS, 0)
+    named = dict.fromkeys(CODEBOOK_FALSE_KINDS, 0)
+    wrong = dict.fromkeys(CODEBOOK_FALSE_KINDS, 0)
+    lums: dict = {}
+    for i in range(n):
+        kind = CODEBOOK_FALSE_KINDS[i % len(CODEBOOK_FALSE_KINDS)]
+        x, lums[kind] = _codebook_signal(kind, site, int(rng.integers(100, 601)), shutter, rng, lums.get(kind))
+        decoded = decode_fringes(x, shutter, (72_727.0,), sequence=True)
+        got = book.identify(decoded.chip_values) if decoded.chip_values else None
+        counts[kind] += 1
+        named[kind] += got is not None
+        wrong[kind] += got is not None and (kind != "map luminaire" or got != lums[kind][0].id)
+    return {"captures": counts, "named": named, "named_wrong": wrong}
+
+
+def bench_false_codebook(n: int, workers: int) -> dict:
+    """`n` captures (100 chunks) of noise, flicker, square waves, map luminaires' and a neighbouring site's
+    light through the sequence detector and the map-aided identification (SPEC §3.5)."""
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap_unordered(_codebook_chunk, [(k, n // 100) for k in range(100)]), total=100,
+                         desc="map-aided IDs, rendered rows"))
+    out: dict = {key: {k: sum(r[key][k] for r in rows) for k in CODEBOOK_FALSE_KINDS}
+                 for key in ("captures", "named", "named_wrong")}
+    out["captures_total"] = sum(out["captures"].values())
+    out["named_wrong_total"] = sum(out["named_wrong"].values())
+    out["note"] = ("region row signals (S2 shutter, 100-600 rows): noise, 100 Hz flicker with a tone, other lamps' "
+                   "square waves, and luminaires' light at low SNR dimmed 10-90 % (a 200-luminaire grid site's on "
+                   "burst 1 chunk 6 record compact at 72 727 chips/s, and a neighbouring site's offset 0.6 m with "
+                   "IDs + 20000); every capture through the sequence detector, its chips looked up in the site "
+                   "map's codebook; wrong: any name but a map luminaire's own ID")
+    return out
+
+
 def _slip_chunk(args: tuple[int, int]) -> dict:
     """Every single-chip slip (a chip lost, or one gained of either value) at every chip of random luminaires'
     schedule cycles, as a run-length receiver makes them: wrong frames that pass the frame checks alone
@@ -809,11 +897,13 @@ def main() -> None:
     p.add_argument("--s4-captures", type=int, default=12, help="single captures per S4-image cell")
     p.add_argument("--r15-schedules", default=",".join(R15_SCHEDULES), help="comma list of " + ",".join(R15_SCHEDULES))
     p.add_argument("--hunt-captures", type=int, default=100_000)
+    p.add_argument("--codebook-captures", type=int, default=100_000,
+                   help="captures through the sequence detector and the map's codebook (false_codebook)")
     p.add_argument("--slip-luminaires", type=int, default=200)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--only", default="", help="comma list of s2,s1,strips,s5,timing,demo,demo_fast,demo_compact,"
                    "false,hunt,"
-                   "slips,r15,s4")
+                   "slips,false_codebook,r15,s4")
     a = p.parse_args()
     if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
         p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
@@ -821,7 +911,8 @@ def main() -> None:
     if not set(kinds) <= set(FALSE_KINDS):
         p.error(f"--false-kinds: choose from {','.join(FALSE_KINDS)}")
     only = set(a.only.split(",")) if a.only else {"s2", "s1", "strips", "s5", "timing", "demo", "demo_fast",
-                                                  "demo_compact", "false", "hunt", "slips", "r15", "s4"}
+                                                  "demo_compact", "false", "hunt", "slips", "false_codebook",
+                                                  "r15", "s4"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
@@ -832,6 +923,8 @@ def main() -> None:
                        lambda: bench_false(a.false_captures, a.workers, kinds=kinds, long_burst=a.false_long_burst)),
              "hunt": ("false_frames_hunt", lambda: bench_false_hunt(a.hunt_captures, a.workers)),
              "slips": ("false_frames_chip_slips", lambda: bench_slips(a.slip_luminaires, a.workers)),
+             "false_codebook": ("false_frames_codebook", lambda: bench_false_codebook(a.codebook_captures,
+                                                                                      a.workers)),
              "r15": ("r15_single_luminaire", lambda: bench_r15(a.r15_trials, a.workers,
                                                                tuple(a.r15_schedules.split(",")))),
              "demo": ("demo", lambda: bench_demo(a.demo_seeds)),

@@ -415,6 +415,88 @@ def v13_false_accepts(luminaires: int, windows: int, seed: int, record: str = "f
             "records_wrong": records_wrong}
 
 
+CODEBOOK_SCHEDULES = ((0, 9, "compact"), (1, 9, "compact"), (0, 12, "compact"), (1, 4, "compact"), (1, 9, "full"),
+                      (2, 4, "full"))  # (burst, chunk, record) of the sites whose maps the receiver holds
+CODEBOOK_KINDS = ("own light, exact", "own light, chips wrong", "outside the map", "reprovisioned ID", "moved",
+                  "random chips", "manchester noise", "square wave")
+
+
+def _codebook_transmitter(kind: str, site: list[Settings], rng: np.random.Generator) -> Settings | None:
+    """Who sends the light of one window kind (None: no luminaire): a map luminaire, a neighbouring site's, a
+    map luminaire's place with an ID the map does not hold, a map luminaire moved 1-200 mm in x or y."""
+    s = site[int(rng.integers(len(site)))]
+    if kind == "outside the map":  # the next room's ceiling: the same luminaires, offset by half the pitch
+        return s.with_value("id", s.id + 20_000).with_value("gx", s.gx + 600).with_value("mx", s.mx + 600) \
+            .with_value("gy", s.gy + 600).with_value("my", s.my + 600)
+    if kind == "reprovisioned ID":
+        return s.with_value("id", s.id ^ (1 << int(rng.integers(9, 16))))  # one bit: 101 -> 613 .. 32869
+    if kind == "moved":
+        axis, d = ("gx", "mx") if rng.random() < 0.5 else ("gy", "my"), int(rng.integers(1, 201))
+        return s.with_value(axis[0], getattr(s, axis[0]) + d).with_value(axis[1], getattr(s, axis[1]) + d)
+    return s if kind.startswith("own") else None
+
+
+def _codebook_window(kind: str, chips: np.ndarray | None, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n chips of one window of that kind."""
+    if chips is not None:
+        w = np.tile(chips, 2 + n // chips.size)[(p := int(rng.integers(chips.size))) : p + n].copy()
+        if kind == "own light, chips wrong":
+            if rng.random() < 0.5:
+                w[rng.integers(0, n, int(rng.integers(1, 5)))] ^= 1
+            else:  # a chip lost or gained (a run-length slip)
+                k = int(rng.integers(8, n - 8))
+                w = np.concatenate([w[:k], w[k + 1 :]]) if rng.random() < 0.5 else np.insert(w, k, w[k])
+        return w
+    if kind == "random chips":
+        return rng.integers(0, 2, n).astype(np.uint8)
+    if kind == "manchester noise":
+        return (rng.integers(0, 2, n // 2 + 1)[:, None] == np.array([0, 1])).reshape(-1)[:n].astype(np.uint8)
+    half = int(rng.integers(1, 9))  # a square wave of 2-16 chips a period, any phase
+    return (((np.arange(n) + int(rng.integers(2 * half))) // half) % 2).astype(np.uint8)
+
+
+def codebook_false_accepts(windows: int, seed: int) -> dict:
+    """Map-aided identification (SPEC §3.5) on exact chips: windows of 92-400 chips of each CODEBOOK_KINDS kind,
+    the receiver holding a 200-luminaire grid site's map (`studies.sites.grid_site`, 1.2 m apart) for each of
+    CODEBOOK_SCHEDULES: windows named, and named wrong (any name but the transmitter's own ID)."""
+    from arclight.loopback import site as demo_site
+    from arclight.receiver.codebook import Codebook, luminaire_cycle
+    from arclight.studies.sites import grid_site
+
+    rng = np.random.default_rng(seed)
+    per = windows // (len(CODEBOOK_SCHEDULES) * len(CODEBOOK_KINDS))
+    out: dict = {"windows": 0, "named": {}, "named_wrong": {}, "by_schedule": {}}
+    with tqdm(total=per * len(CODEBOOK_SCHEDULES) * len(CODEBOOK_KINDS), desc="map-aided IDs, exact chips") as bar:
+        for burst, chunk, record in CODEBOOK_SCHEDULES:
+            site = grid_site(demo_site()[0].with_value("burst", burst).with_value("chunk", chunk)
+                             .with_value("record", record))
+            book = Codebook(site)
+            cell = {}
+            for kind in CODEBOOK_KINDS:
+                named = wrong = 0
+                sender, chips = None, None
+                for i in range(per):
+                    if i % 20 == 0:  # a new transmitter every 20 windows
+                        sender = _codebook_transmitter(kind, site, rng)
+                        chips = luminaire_cycle(sender)[0] if sender is not None else None
+                    got = book.identify(_codebook_window(kind, chips, int(rng.integers(92, 401)), rng))
+                    named += got is not None
+                    wrong += got is not None and (sender is None or got != sender.id)
+                    bar.update()
+                cell[kind] = {"windows": per, "named": named, "named_wrong": wrong}
+                out["named"][kind] = out["named"].get(kind, 0) + named
+                out["named_wrong"][kind] = out["named_wrong"].get(kind, 0) + wrong
+                out["windows"] += per
+            out["by_schedule"][f"burst {burst} chunk {chunk} record {record}"] = cell
+    out["named_wrong_total"] = sum(out["named_wrong"].values())
+    out["note"] = ("windows of 92-400 chips at random cycle starts; own light exact, or 1-4 chips flipped, or one "
+                   "chip lost or gained; outside the map: a neighbouring grid offset 0.6 m in x and y, IDs + 20000; "
+                   "reprovisioned: a map luminaire's place with one ID bit changed; moved: a map luminaire 1-200 "
+                   "mm off in x or y (its own ID is the right name); noise: random chips, random Manchester bits, "
+                   "square waves of 2-16 chips a period")
+    return out
+
+
 SESSION_KINDS = ("exact", "flips 1 %", "flips 3 %", "chip slips", "another luminaire's windows", "random windows",
                  "clock 0.03-0.5 % off")  # the last: a ceramic resonator, not a crystal (the Uno R3's): within the
 # stitcher's ±0.6 % search since session 7 (beyond its ±200 ppm before)
@@ -708,6 +790,8 @@ def main() -> None:
     parser.add_argument("--luminaires", type=int, default=400, help="random luminaires for cyclic beacons")
     parser.add_argument("--sessions", type=int, default=48_000,
                         help="phone sessions through the cycle stitcher (about 21 windows each)")
+    parser.add_argument("--codebook-windows", type=int, default=1_200_000,
+                        help="windows of exact chips for map-aided identification (SPEC §3.5)")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--only", nargs="+", metavar="PART", help="recompute these parts (keys of protocol.json)")
     args = parser.parse_args()
@@ -734,6 +818,7 @@ def main() -> None:
         "fold_exact_chips": lambda: fold_false_accepts(args.luminaires // 4, 500, args.seed),
         "fold_exact_chips_resonator": lambda: fold_false_accepts(args.luminaires // 4, 500, args.seed, 5000.0),
         "noise_captures": lambda: noise_captures(500, args.seed),
+        "codebook_exact_chips": lambda: codebook_false_accepts(args.codebook_windows, args.seed),
         "schedule_ceiling_exact_chips": schedule_ceiling,
     }
     unknown = set(args.only or ()) - set(parts)

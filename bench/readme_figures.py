@@ -221,7 +221,8 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rate = r.get("rate", 50_000)
         rows.append((f"R = 15 cm luminaire 2–3 m from the S2 camera, burst {r['burst']} chunk {r['chunk']}"
                      + (" record compact" if r.get("record") == "compact" else "")
-                     + (f", {rate:,} chips/s" if rate != 50_000 else ""),
+                     + (f", {rate:,} chips/s" if rate != 50_000 else "")
+                     + (", the receiver holding the site's map (SPEC §3.5)" if name.endswith("_map") else ""),
                      f"ID from one capture {100 * r['id_from_one_capture_share']:.1f} % of {r['trials']}; {record}; "
                      f"wrong {r['wrong_ids_or_records']}", f"image.json `r15_single_luminaire.{name}`"))
     for name in ("default", "long_burst"):

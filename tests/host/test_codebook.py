@@ -156,3 +156,8 @@ def test_decode_and_locate_build_the_codebook_from_map_and_schedule():
     assert len(book) == 200 and BOOK.identify(_windows(SITE[9], 254)[0]) == book.identify(_windows(SITE[9], 254)[0])
     assert _codebook(lum_map, None) is None and _codebook(None, (1, 6, 72_727, "compact")) is None
     assert _codebook(lum_map, (255, 2, 50_000, "full")) is None  # long bursts: their beacons name any luminaire
+
+
+def test_long_bursts_are_left_to_their_beacons():
+    book = Codebook([replace(SITE[0], burst=255, chunk=2), SITE[1]])
+    assert book.ids == [SITE[1].id] and book.skipped == [str(SITE[0].id)]

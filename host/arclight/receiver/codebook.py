@@ -31,14 +31,15 @@ from numba import njit
 
 from arclight.positioning.map import LuminaireMap
 from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
-from arclight.protocol.schedule import cycle_frames
+from arclight.protocol.schedule import LONG_BURST_MIN, cycle_frames
 from arclight.protocol.settings import Settings, consistency_error
 
 EDGES = (2, 8)  # chips dropped at each end of a window (partly exposed rows), then more where those disagree
 MAX_MISMATCH = 0  # chips the named luminaire's position may differ in: none
 MARGIN = 8  # chips every other luminaire must differ in beyond that (four Manchester bits)
 P_FALSE = 1e-9  # a random window matches some codebook position at most this likely
-MAX_CYCLE_CHIPS = 8192  # longer cycles (SPEC §3.4's long bursts: their beacons give the ID) are not kept
+MAX_CYCLE_CHIPS = 8192  # longer cycles are not kept (SPEC §3.4's long bursts, not even built: their beacons
+# give the ID from any 60 chips)
 _HEAD = 4 + 8  # PRE and delimiter chips before a frame's body
 _BYTE = 16  # chips a Manchester byte
 
@@ -105,7 +106,7 @@ class Codebook:
         words, need, starts, lengths = [], [], [], []
         at = 0
         for s in settings:
-            chips, fields = luminaire_cycle(s)
+            chips, fields = luminaire_cycle(s) if s.burst < LONG_BURST_MIN else ((0,) * (MAX_CYCLE_CHIPS + 1), [])
             if len(chips) > MAX_CYCLE_CHIPS:
                 self.skipped.append(str(s.id))
                 continue
