@@ -391,6 +391,22 @@ def v14_azimuth() -> dict[str, object]:
                       "FIFO pumped every 4 of its 20 steps"}
 
 
+SCHEDULE_LIGHT = ((1, 6, "compact"),)  # (burst, chunk, record): schedules SPEC names for a use, beside those above
+
+
+def schedule_light(burst: int, chunk: int, record: str) -> dict[str, object]:
+    """SPEC §1.4 for one schedule, as v14_light measures its own: line spectra at V14_RATES and dim 10/50/90, F2
+    at dim 50."""
+    spectra, f2 = [], []
+    for rate in V14_RATES:
+        s = Settings(record=record, burst=burst, chunk=chunk, rate=rate)
+        spectra += [spectrum(s.with_value("dim", d)) for d in (10, 50, 90)]
+        dev = window_deviation(s)
+        f2.append({"rate": rate, "dim": 50, "max_deviation_points": dev, "within_f2": dev <= 40000 / rate})
+    return {"schedule": f"record {record}, burst {burst}, chunk {chunk}", "spectra": spectra, "f2": f2,
+            "worst_ratio_to_ieee1789_low_risk": max(x["worst_ratio_to_ieee1789_low_risk"] for x in spectra)}
+
+
 def v14_compact() -> dict[str, object]:
     """Everything `--only v14` measures (the build's size included)."""
     return {**v14_light(), "azimuth": v14_azimuth(),
@@ -432,7 +448,7 @@ def main() -> None:
     parser.add_argument("--fuzz", type=int, default=10000, help="fuzz lines")
     parser.add_argument("--resets", type=int, default=200, help="resets during SAVE")
     parser.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per edge-timing run")
-    parser.add_argument("--only", choices=["light", "mode_switch", "fast", "v13", "v14"],
+    parser.add_argument("--only", choices=["light", "mode_switch", "fast", "v13", "v14", "schedules"],
                         help="recompute only this part into the existing JSON")
     args = parser.parse_args()
     if args.only == "light":
@@ -440,6 +456,13 @@ def main() -> None:
         result["light"] = light_measurement()
         OUT.write_text(json.dumps(result, indent=1) + "\n")
         print(f"light: {json.dumps(result['light']['spectra'][4])}; wrote {OUT.relative_to(ROOT)}")
+        return
+    if args.only == "schedules":
+        result = json.loads(OUT.read_text())
+        result["schedule_light"] = {f"burst{b}_chunk{c}_{r}": schedule_light(b, c, r) for b, c, r in SCHEDULE_LIGHT}
+        OUT.write_text(json.dumps(result, indent=1) + "\n")
+        for k, v in result["schedule_light"].items():
+            print(f"{k}: worst IEEE 1789 ratio {v['worst_ratio_to_ieee1789_low_risk']:.3f}")
         return
     if args.only == "v13":
         subprocess.run(["make", "-s", "-C", str(FIRMWARE), "all"], check=True, capture_output=True)
@@ -521,6 +544,7 @@ def main() -> None:
         "fast_chips": fast,
         "v13_schedules": {**v13_light(), "size": size},
         "v14_compact": v14_compact(),
+        "schedule_light": {f"burst{b}_chunk{c}_{r}": schedule_light(b, c, r) for b, c, r in SCHEDULE_LIGHT},
         "size": size,
         "fuzz": fuzz,
         "power_fail": power,
