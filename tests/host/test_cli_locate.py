@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from arclight.cli import main
 from arclight.studies.scenes import s1_sample
@@ -55,3 +56,36 @@ def test_locate_bad_file_names_field(tmp_path, capsys):
     assert "not valid JSON" in capsys.readouterr().err
     assert main(["locate", str(tmp_path / "missing.json"), "--map", str(m)]) == 2
     assert main(["locate", str(o), "--map", str(tmp_path / "nomap.json")]) == 2
+
+
+def test_locate_alert_limit_json_and_text(tmp_path, capsys):
+    _s, o, m = _files(tmp_path)  # HPL 19.4 cm, VPL 12.5 cm
+    assert main(["locate", str(o), "--map", str(m), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)["integrity"]
+    assert (d["alert_limit_h_m"], d["alert_limit_v_m"], d["available"], d["status"]) == (None, None, True, "ok")
+    assert main(["locate", str(o), "--map", str(m), "--json", "--alert-limit", "10"]) == 0  # a pose, not protected
+    out = json.loads(capsys.readouterr().out)
+    d = out["integrity"]
+    assert out["ok"] and not d["ok"] and not d["available"] and d["status"] == "unavailable"
+    assert (d["alert_limit_h_m"], d["alert_limit_v_m"]) == (0.1, 0.1) and "HPL 19.4 cm > 10 cm" in d["reason"]
+    for text, h, v in (("0.3m,none", 0.3, None), ("250mm, 30 cm", 0.25, 0.3), ("none,20", None, 0.2)):
+        assert main(["locate", str(o), "--map", str(m), "--json", "--alert-limit", text]) == 0
+        d = json.loads(capsys.readouterr().out)["integrity"]
+        assert d["alert_limit_h_m"] == pytest.approx(h) if h else d["alert_limit_h_m"] is None
+        assert d["alert_limit_v_m"] == pytest.approx(v) if v else d["alert_limit_v_m"] is None
+        assert d["available"] and d["ok"]
+    assert main(["locate", str(o), "--map", str(m), "--alert-limit", "25"]) == 0
+    assert "alert limit H 25 cm V 25 cm: available" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("text", ["abc", "0", "-5", "10,20,30", "none,none", "", "10cm,", "inf", "nan", "1e400",
+                                  "10 km", "5,0"])
+def test_locate_bad_alert_limit_is_one_line_exit_2(tmp_path, capsys, text):
+    _s, o, m = _files(tmp_path)
+    png = tmp_path / "cap.png"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))  # the images path checks it before any decoding
+    for f in (o, png):
+        assert main(["locate", str(f), "--map", str(m), "--alert-limit", text]) == 2
+        cap = capsys.readouterr()
+        assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
+        assert f"--alert-limit {text!r}" in cap.err and "Traceback" not in cap.err

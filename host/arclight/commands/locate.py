@@ -31,6 +31,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="the integrity monitor's model error beside the noise, px of a whole outline and of a "
                         "named point, or 'image' (the image receiver's; the default for images, 0,0 for "
                         "observations files: give 'image' for one that `arclight decode` wrote)")
+    parser.add_argument("--alert-limit", default=None, metavar="H[,V]",
+                        help="the largest horizontal and vertical error the use of the fix tolerates, cm (or with a "
+                        "unit: 0.1m, 100mm); V defaults to H, 'none' for no limit on one axis; a fix whose "
+                        "protection level exceeds one is unavailable (not ok) for it")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,7 +64,44 @@ def run(args: argparse.Namespace) -> int:
 
 
 def integrity_params(args: argparse.Namespace, images: bool):  # noqa: ANN201 - IntegrityParams
-    """The monitor's parameters: --model-error, else the image receiver's for images, none for files."""
+    """The monitor's parameters: the model error (`model_error_params`) and --alert-limit."""
+    from dataclasses import replace
+
+    hal, val = alert_limits(getattr(args, "alert_limit", None))
+    return replace(model_error_params(args, images), alert_limit_h_m=hal, alert_limit_v_m=val)
+
+
+LENGTH_UNITS_M = {"": 0.01, "cm": 0.01, "mm": 0.001, "m": 1.0}  # a bare number is in cm
+
+
+def alert_limits(text: str | None) -> tuple[float | None, float | None]:
+    """--alert-limit H[,V] in metres: (None, None) without it; V is H when not given (one number bounds the
+    error in every direction), 'none' lifts the limit on one axis."""
+    import re
+
+    from arclight.cli import CliError
+
+    if text is None:
+        return None, None
+    parts = [x.strip().lower() for x in text.split(",")]
+    out = []
+    for x in parts if len(parts) <= 2 else []:
+        m = re.fullmatch(r"([0-9.eE+-]+)\s*(mm|cm|m)?", x)
+        try:
+            v = None if x == "none" else float(m.group(1)) * LENGTH_UNITS_M[m.group(2) or ""]
+        except (AttributeError, ValueError):
+            v = float("nan")
+        out.append(v)
+    if len(out) == 1:
+        out.append(out[0])
+    if not out or any(v is not None and not (np.isfinite(v) and v > 0) for v in out) or out == [None, None]:
+        raise CliError(f"--alert-limit {text!r}: give H[,V] in cm (e.g. 10 or 10,25; or with a unit: 0.1m, 100mm), "
+                       "each > 0, 'none' for no limit on one axis (e.g. 10,none)")
+    return out[0], out[1]
+
+
+def model_error_params(args: argparse.Namespace, images: bool):  # noqa: ANN201 - IntegrityParams
+    """The monitor's model error: --model-error, else the image receiver's for images, none for files."""
     from dataclasses import replace
 
     from arclight.cli import CliError

@@ -56,6 +56,11 @@ class IntegrityParams:
     # each named point's; 0 for observations that follow the model (simulated rims), see IMAGE_PARAMS
     outline_model_error_px: float = 0.0
     point_model_error_px: float = 0.0
+    # alert limits (m) of the operation using the fix (RAIM's HAL / VAL): a fix whose protection level
+    # exceeds one is unavailable for it; None: no limit. A post-filter on the levels (`locate_checked`'s
+    # last step): nothing the tests decide depends on it
+    alert_limit_h_m: float | None = None
+    alert_limit_v_m: float | None = None
 
 
 IMAGE_PARAMS = IntegrityParams(outline_model_error_px=0.05, point_model_error_px=0.15)
@@ -76,8 +81,8 @@ class Flag:
 class Integrity:
     """The integrity of one fix. status: ok | excluded (a faulty luminaire was left out) | refused (no fix)
     | unavailable (consistent, but a protection level is unbounded: nothing bounds the error, the reason
-    says which luminaire's shift the others cannot see) | unchecked (no redundancy: nothing to test against)
-    | no fix (the algorithm gave none)."""
+    says which luminaire's shift the others cannot see; or beyond the alert limit) | unchecked (no
+    redundancy: nothing to test against) | no fix (the algorithm gave none)."""
 
     status: str
     reason: str = ""
@@ -95,6 +100,10 @@ class Integrity:
     covariance_scale: float = 1.0
     hpl_m: float = float("inf")
     vpl_m: float = float("inf")
+    hpl_set_by: str = ""  # the unit whose undetected map shift sets HPL ("": the noise alone does)
+    vpl_set_by: str = ""
+    alert_limit_h_m: float | None = None
+    alert_limit_v_m: float | None = None
     excluded: tuple[str, ...] = ()
     flags: tuple[Flag, ...] = ()
     p_fa: float = IntegrityParams.p_fa
@@ -106,6 +115,14 @@ class Integrity:
     def ok(self) -> bool:
         """True when the fix passed (possibly after excluding a luminaire) with bounded protection levels."""
         return self.status in ("ok", "excluded")
+
+    @property
+    def available(self) -> bool:
+        """True when both protection levels are bounded and within the alert limits (RAIM's availability:
+        integrity can be assured for this operation); an accepted fix (`ok`) is also consistent."""
+        return self.status != "unavailable" and within_alert_limits(
+            self.hpl_m, self.vpl_m, self.alert_limit_h_m, self.alert_limit_v_m
+        )
 
     @property
     def consistent(self) -> bool:
@@ -135,6 +152,11 @@ class Integrity:
             "covariance_scale": self.covariance_scale,
             "hpl_m": num(self.hpl_m),
             "vpl_m": num(self.vpl_m),
+            "hpl_set_by": self.hpl_set_by or None,
+            "vpl_set_by": self.vpl_set_by or None,
+            "alert_limit_h_m": self.alert_limit_h_m,
+            "alert_limit_v_m": self.alert_limit_v_m,
+            "available": self.available,
             "excluded_ids": list(self.excluded),
             "flags": [{"id": f.id, "reason": f.reason} for f in self.flags],
             "p_fa": self.p_fa,
@@ -161,6 +183,9 @@ class Integrity:
                 for n, v in (("H", self.hpl_m), ("V", self.vpl_m))
             ]
             parts.append(f"protection {' '.join(pl)} at {self.p_ir:g}")
+        if self.alert_limit_h_m is not None or self.alert_limit_v_m is not None:
+            parts.append(f"alert limit {_limits_text(self.alert_limit_h_m, self.alert_limit_v_m)}: "
+                         + ("available" if self.available else "unavailable"))
         line = ", ".join(parts)
         extra = [self.reason] if self.reason else []
         extra += [f"{f.id}: {f.reason}" for f in self.flags]
@@ -413,12 +438,14 @@ def assess(
     bias_h = bias_v = 0.0
     unseen = []  # units whose shift the others cannot see but which moves the fix: no bound
     widest = (0.0, "")  # the unit whose undetected shift moves the fix most
+    widest_h, widest_v = (0.0, ""), (0.0, "")
     for k, name in enumerate(lin.names):
         uf = unit_fault(lin.J, lin.r, lin.unit == k, lin.W, s2, thr_args, params)
         if uf.rank and uf.statistic / uf.threshold > worst[0]:
             worst = (uf.statistic / uf.threshold, name, float(np.linalg.norm(uf.shift_m)), float(np.sqrt(uf.statistic)))
         bias_h, bias_v = max(bias_h, uf.bias_h_m), max(bias_v, uf.bias_v_m)
         widest = max(widest, (max(uf.bias_h_m, uf.bias_v_m), name))
+        widest_h, widest_v = max(widest_h, (uf.bias_h_m, name)), max(widest_v, (uf.bias_v_m, name))
         if not (np.isfinite(uf.bias_h_m) and np.isfinite(uf.bias_v_m)):
             unseen.append(name)
     P = scale * lin.W[3:, 3:]
@@ -454,6 +481,8 @@ def assess(
         covariance_scale=float(scale),
         hpl_m=hpl,
         vpl_m=vpl,
+        hpl_set_by=widest_h[1] if bias_h + k_h1 * sh > k_h0 * sh else "",
+        vpl_set_by=widest_v[1] if bias_v + k_v1 * sv > k_v0 * sv else "",
         elapsed_ms=1e3 * (time.perf_counter() - t0),
         covariance=scale * lin.W,
         **base,
@@ -518,11 +547,11 @@ def locate_checked(
     fix = locate(clean, lum_map)
     integ = replace(assess(fix, clean, lum_map, params), flags=tuple(flags))
     if integ.status in ("ok", "unavailable", "unchecked"):
-        return _finish(fix, integ, t0)
+        return _finish(fix, integ, t0, params)
     ids = _monitored_ids(clean, lum_map)
     units = _groups_of(clean, lum_map, ids) if ids else []
     if integ.status == "no fix" and len(units) < 3:
-        return _finish(fix, integ, t0)  # nothing to exclude: the algorithm's own reason stands
+        return _finish(fix, integ, t0, params)  # nothing to exclude: the algorithm's own reason stands
     if name != "ml" and fix.ok:
         # is it the map or this algorithm's solution? ML over the same observations tells them apart
         ml_fix = _solver("ml")(clean, lum_map)
@@ -533,7 +562,8 @@ def locate_checked(
                 f"a wrong {name} solution, not a map fault"
             )
             refused = replace(integ, status="refused", reason=reason)
-            return _finish(Fix(name, luminaires_used=fix.luminaires_used, reason=f"integrity: {reason}"), refused, t0)
+            fix = Fix(name, luminaires_used=fix.luminaires_used, reason=f"integrity: {reason}")
+            return _finish(fix, refused, t0, params)
     tried, passing = [], []
     if len(units) >= 3:
         # refit without each unit, the suspect first; exclude only when exactly one exclusion leaves a
@@ -566,14 +596,14 @@ def locate_checked(
             status = "excluded" if integ_k.ok else integ_k.status  # unavailable: consistent, not protected
             reason += f"; {integ_k.reason}" if integ_k.reason else ""
             out = replace(integ_k, status=status, excluded=(unit,), reason=reason, flags=tuple(flags))
-            return _finish(fix_k, out, t0)
+            return _finish(fix_k, out, t0, params)
     if integ.status == "no fix":
         why = (
             "; no single luminaire's exclusion gives a consistent fix"
             if not passing
             else (f"; excluding {' or '.join(u for u, _, _ in passing)} each gives a consistent fix: which is wrong?")
         )
-        return _finish(replace(fix, reason=fix.reason + why), replace(integ, reason=fix.reason + why), t0)
+        return _finish(replace(fix, reason=fix.reason + why), replace(integ, reason=fix.reason + why), t0, params)
     reason = _disagreement(integ, units)
     if len(passing) > 1:
         reason += f" (excluding {' or '.join(u for u, _, _ in passing)} each leaves a consistent fix: which is wrong?)"
@@ -584,6 +614,7 @@ def locate_checked(
         Fix(name, luminaires_used=fix.luminaires_used, reason=f"integrity: {reason}", details=fix.details),
         refused,
         t0,
+        params,
     )
 
 
@@ -621,10 +652,61 @@ def _groups_of(obs: Observations, lum_map: LuminaireMap, ids: list[str]) -> list
     return _groups(Problem(obs, lum_map, ids, use_points=True), obs)[0]
 
 
-def _finish(fix: Fix, integ: Integrity, t0: float) -> Fix:
-    """The fix with its integrity, the honest covariance where the algorithm gives one, total time."""
+def _finish(fix: Fix, integ: Integrity, t0: float, params: IntegrityParams) -> Fix:
+    """The fix with its integrity (after the alert limits), the honest covariance where the algorithm gives
+    one, total time."""
+    integ = with_alert_limits(integ, params, fix.luminaires_used)
     integ = replace(integ, elapsed_ms=1e3 * (time.perf_counter() - t0) - (fix.elapsed_ms or 0.0))
     cov = fix.covariance
     if cov is not None and integ.covariance is not None and fix.ok:
         cov = integ.covariance
     return replace(fix, integrity=integ, covariance=cov)
+
+
+# --- alert limits -----------------------------------------------------------------------------------------
+
+
+def within_alert_limits(hpl_m: float, vpl_m: float, hal_m: float | None, val_m: float | None) -> bool:
+    """True when both protection levels are bounded and within the alert limits (None: no limit on that
+    axis). The one rule of `with_alert_limits` and of the integrity study's post-filter."""
+    return bool(
+        np.isfinite(hpl_m)
+        and np.isfinite(vpl_m)
+        and (hal_m is None or hpl_m <= hal_m)
+        and (val_m is None or vpl_m <= val_m)
+    )
+
+
+def with_alert_limits(integ: Integrity, params: IntegrityParams, luminaires: tuple[str, ...] = ()) -> Integrity:
+    """The integrity against the operation's alert limits: a fix that would be accepted (ok, excluded) or
+    has nothing to check (unchecked) but whose protection level exceeds a limit becomes unavailable, with
+    the levels, the limits, the unit that sets the level and what lowers it. Only the status and reason
+    change: the pose, the tests and the levels are those without a limit."""
+    hal, val = params.alert_limit_h_m, params.alert_limit_v_m
+    integ = replace(integ, alert_limit_h_m=hal, alert_limit_v_m=val)
+    if (hal is None and val is None) or integ.status not in ("ok", "excluded", "unchecked"):
+        return integ
+    if within_alert_limits(integ.hpl_m, integ.vpl_m, hal, val):
+        return integ
+    axes = (("HPL", integ.hpl_m, hal, integ.hpl_set_by), ("VPL", integ.vpl_m, val, integ.vpl_set_by))
+    over = [(name, pl, al, who) for name, pl, al, who in axes if al is not None and not pl <= al]
+    levels = " and ".join(f"{name} {_cm(pl)} > {_cm(al)}" for name, pl, al, _ in over)
+    causes = dict.fromkeys(f"an undetected shift of luminaire {who}'s map entry" if who else "the noise alone"
+                           for *_, who in over)
+    why = f"set by {' and '.join(causes)}" if integ.status != "unchecked" else f"no test bounds it ({integ.reason})"
+    seen = f" (luminaires used: {', '.join(luminaires)})" if luminaires else ""
+    reason = (f"beyond the alert limit: {levels}, {why}{seen}: another luminaire in view lowers the "
+              "levels, or relax the limit")
+    if integ.status == "excluded":
+        reason = f"{integ.reason}; {reason}"
+    return replace(integ, status="unavailable", reason=reason)
+
+
+def _cm(x_m: float) -> str:
+    """A length in cm for messages (unbounded when not finite)."""
+    return f"{100 * x_m:.3g} cm" if np.isfinite(x_m) else "unbounded"
+
+
+def _limits_text(hal_m: float | None, val_m: float | None) -> str:
+    """The alert limits for messages: 'H 10 cm V 10 cm', 'H 10 cm V none'."""
+    return " ".join(f"{n} {'none' if v is None else _cm(v)}" for n, v in (("H", hal_m), ("V", val_m)))
