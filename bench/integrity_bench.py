@@ -104,6 +104,7 @@ def main() -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
     print(integrity.table(out["results"]))
+    print(integrity.alert_table(out["results"]))
     for arcs, t in out.get("timing_one_process", {}).items():
         print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix; "
               f"assess {t['assess_ms_median']:.2f} median, {t.get('assess_ms_p90', float('nan')):.2f} p90; "

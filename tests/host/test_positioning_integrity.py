@@ -185,7 +185,8 @@ def test_study_integrity_writes_json_and_png(tmp_path, capsys):
     assert img["samples"] == 1 and img["right_decodes"] + img["decode_fault_share"] == 1
     assert set(d["targets"]["met"]) >= {"s1_image_honest_flagged_le_0.2pct", "s1_image_pl_exceeded_le_0.1pct"}
     assert set(d["targets"]["met"]) >= {"honest_flagged_le_0.2pct", "pl_exceeded_le_0.1pct"}
-    assert (out / "integrity.png").stat().st_size > 1000
+    assert (out / "integrity.png").stat().st_size > 1000 and (out / "stanford.png").stat().st_size > 1000
+    assert set(d["results"]["s1:shift=5cm:ml"]["alert_limits"]) == {"5cm", "10cm", "25cm", "50cm", "none"}
     assert "targets:" in capsys.readouterr().out
 
 
@@ -269,3 +270,75 @@ def test_a_protection_level_beyond_the_limit_is_unavailable_too():
     assert fix.ok and integ.status == "unavailable" and not integ.ok and integ.hpl_m == ok.hpl_m
     assert integ.reason.startswith("protection level H") and "beyond 0.05 m" in integ.reason
     assert any(f"luminaire {lo.id}" in integ.reason for lo in s.obs.luminaires)
+
+
+def test_an_alert_limit_makes_a_high_pl_fix_unavailable_and_leaves_a_low_pl_one_ok():
+    s = s1_sample(1, 0)  # HPL 19.4 cm, VPL 12.5 cm
+    free = locate_checked("ml", s.obs, s.lum_map).integrity
+    assert free.status == "ok" and free.available and free.alert_limit_h_m is None
+    tight = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(alert_limit_h_m=0.10, alert_limit_v_m=0.10))
+    integ = tight.integrity
+    assert tight.ok and integ.status == "unavailable" and not integ.ok and not integ.available
+    assert (integ.hpl_m, integ.vpl_m, integ.statistic) == (free.hpl_m, free.vpl_m, free.statistic)
+    assert integ.reason.startswith("beyond the alert limit: HPL 19.4 cm > 10 cm and VPL 12.5 cm > 10 cm")
+    assert f"luminaire {free.hpl_set_by}'s map entry" in integ.reason and free.hpl_set_by in tight.luminaires_used
+    assert "alert limit H 10 cm V 10 cm: unavailable" in integ.summary_line()
+    loose = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(alert_limit_h_m=0.25, alert_limit_v_m=None))
+    assert loose.integrity.status == "ok" and loose.integrity.available
+    assert "alert limit H 25 cm V none: available" in loose.integrity.summary_line()
+    d = loose.to_dict()["integrity"]
+    assert (d["alert_limit_h_m"], d["alert_limit_v_m"], d["available"]) == (0.25, None, True)
+    # V alone binds too: VPL 12.5 cm over a 10 cm vertical limit
+    v_only = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(alert_limit_v_m=0.10)).integrity
+    assert v_only.status == "unavailable" and "VPL 12.5 cm > 10 cm" in v_only.reason and "HPL" not in v_only.reason
+
+
+def test_an_exclusion_over_the_alert_limit_keeps_its_excluded_luminaire_and_reason():
+    s = study.sample("dense", 1, 0)
+    faulty = s.obs.luminaires[0].id
+    fix = locate_checked("ml", s.obs, study.moved(s.lum_map, faulty, 0.30), IntegrityParams(alert_limit_h_m=0.01,
+                                                                                            alert_limit_v_m=0.01))
+    integ = fix.integrity
+    assert integ.status == "unavailable" and integ.excluded == (faulty,) and not integ.ok
+    assert integ.reason.startswith(f"{faulty} excluded") and "beyond the alert limit" in integ.reason
+
+
+def test_the_alert_limit_is_a_post_filter_the_study_can_apply_to_its_rows():
+    # one unlimited run gives every limit: locate_checked with a limit changes the status only, and exactly as
+    # the study's post-filter (alert_limit_shares) does on the unlimited rows
+    limits = IntegrityParams(alert_limit_h_m=0.25, alert_limit_v_m=0.25)
+    rows, limited = [], []
+    for i in range(6):
+        s = s1_sample(1, i)
+        for shift_cm in (0, 5):
+            lum_map = study.moved(s.lum_map, s.obs.luminaires[0].id, shift_cm / 100) if shift_cm else s.lum_map
+            free, lim = (locate_checked("ml", s.obs, lum_map, p) for p in (IntegrityParams(), limits))
+            a, b = free.integrity, lim.integrity
+            assert (a.hpl_m, a.vpl_m, a.statistic, a.excluded) == (b.hpl_m, b.vpl_m, b.statistic, b.excluded)
+            assert free.ok == lim.ok and (not free.ok or np.array_equal(free.t_c_w, lim.t_c_w))
+            over = a.ok and not (a.hpl_m <= 0.25 and a.vpl_m <= 0.25)
+            assert b.status == ("unavailable" if over else a.status)
+            rows.append(study._checked_row(s, s.obs.luminaires[0].id, shift_cm, "ml"))
+            limited.append(b.ok)
+    shares = study.alert_limit_shares(rows)["25cm"]
+    assert 0 < sum(limited) < len(rows)  # the limit takes some fixes and leaves others
+    assert shares["available"] == pytest.approx(sum(limited) / len(rows))
+
+
+def test_stanford_regions_and_alert_limit_shares_count_each_fix_once():
+    r = study.stanford_regions([(0.03, 0.01), (0.03, 0.04), (0.04, 0.06), (0.2, 0.01), (0.2, 0.3)], 0.05)
+    assert r == {"normal": 1, "misleading": 2, "hazardously_misleading": 1, "unavailable": 1}
+    base = {"faulty": "A", "ms": 1.0, "integrity_ms": 1.0, "excluded": []}
+    rows = [
+        {**base, "status": "ok", "ok": True, "e_loc": 0.06, "e_h": 0.06, "e_v": 0.0, "hpl": 0.04, "vpl": 0.01},
+        {**base, "status": "ok", "ok": True, "e_loc": 0.02, "e_h": 0.02, "e_v": 0.0, "hpl": 0.2, "vpl": 0.01},
+        {**base, "status": "refused", "ok": False},
+        {**base, "status": "ok", "ok": True, "e_loc": 0.01, "e_h": 0.01, "e_v": 0.0, "hpl": 0.02, "vpl": 0.3},
+    ]
+    a = study.summarise(rows)["alert_limits"]
+    assert a["5cm"] == {"available": 0.25, "hazardously_misleading": 0.25, "accepted_gt_5cm": 0.25}
+    assert a["25cm"]["available"] == 0.5 and a["25cm"]["hazardously_misleading"] == 0  # the VPL binds the last
+    assert a["50cm"]["available"] == a["none"]["available"] == 0.75 and a["none"]["hazardously_misleading"] is None
+    st = study.stanford_counts(rows)
+    assert (st["fixes"], st["no_pose"], st["unbounded"]) == (4, 1, 0) and sum(c for *_, c in st["h"]) == 3
+    assert st["regions_h"]["5cm"] == {"normal": 1, "misleading": 0, "hazardously_misleading": 1, "unavailable": 1}

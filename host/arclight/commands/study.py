@@ -149,6 +149,8 @@ def run(args: argparse.Namespace) -> int:
         if args.out is not None:
             pngs.append(args.out / "integrity.png")
             integrity.plot(out["results"], pngs[-1])
+            pngs.append(args.out / "stanford.png")  # S1 honest and moved 5 cm, the 5 cm alert limit
+            integrity.stanford_plot(out["results"], ["s1:shift=0cm:ml", "s1:shift=5cm:ml"], pngs[-1])
     else:
         from arclight.studies import s3
 
@@ -171,7 +173,8 @@ def run(args: argparse.Namespace) -> int:
     out["wall_s"] = time.perf_counter() - t0
     printable = {k: {kk: vv for kk, vv in v.items() if kk not in ("cdf", "scene")} for k, v in out["results"].items()}
     if args.name == "integrity":
-        print(integrity.table(out["results"]) + f"\ntargets: {out['targets']['met']}")
+        print(integrity.table(out["results"]) + "\n" + integrity.alert_table(out["results"])
+              + f"\ntargets: {out['targets']['met']}")
     elif args.name == "crb":
         for k, r in printable.items():
             print(

@@ -12,6 +12,7 @@ from functools import partial
 import numpy as np
 
 from arclight.positioning import locate, locate_checked
+from arclight.positioning.integrity import within_alert_limits
 from arclight.positioning.map import Luminaire, LuminaireMap
 from arclight.studies.runner import run_parallel
 from arclight.studies.scenes import S1Params, s1_sample
@@ -24,6 +25,8 @@ NEES_99 = 11.345  # chi-square, 3 dof, 99 %: an honest covariance has 1 % of pos
 ALGORITHMS = ("vpa", "vpca", "oavpa", "pnp", "aoa", "ml")  # the cross-algorithm check (vimu: IMU pose)
 SCENES = ("s1", "dense")
 IMAGE_SHIFTS_CM = (0, 5, 15, 30, 100)  # s1-image: every shift on the same decoded poses
+ALERT_LIMITS_CM = (5, 10, 25, 50, None)  # horizontal = vertical, as `locate --alert-limit H` sets them; None: none
+STANFORD_EDGES_CM = np.geomspace(0.005, 5e3, 61)  # 10 bins a decade, 0.05 mm to 50 m (5 and 50 cm on edges)
 
 
 def dense_map(radius_m: float = 0.15) -> LuminaireMap:
@@ -307,10 +310,63 @@ def summarise(rows: list[dict]) -> dict:
         if len(v):
             out[f"nees_median_{name}"] = float(np.median(v))
             out[f"nees_gt_chi2_99pct_{name}"] = float(np.mean(v > NEES_99))
+    out["alert_limits"] = alert_limit_shares(rows)
     after = [r for r in right if "e_loc" in r and r.get("e_loc_without_faulty") is not None]
     if after:
         out["median_after_exclusion_cm"] = float(np.median([r["e_loc"] for r in after]) * 100)
         out["median_without_faulty_cm"] = float(np.median([r["e_loc_without_faulty"] for r in after]) * 100)
+    return out
+
+
+def alert_limit_shares(rows: list[dict]) -> dict:
+    """Per alert limit (`ALERT_LIMITS_CM`), of all samples: available (accepted with both protection levels
+    within the limit), hazardously misleading (available and an error beyond the limit) and available and
+    more than 5 cm off. A post-filter on the rows: a limit changes only which accepted fixes stay accepted
+    (`integrity.with_alert_limits` is `locate_checked`'s last step), so one run gives every limit."""
+    n, out = len(rows), {}
+    acc = [r for r in rows if r["ok"] and "e_loc" in r]
+    for al_cm in ALERT_LIMITS_CM:
+        al = None if al_cm is None else al_cm / 100
+        avail = [r for r in acc if within_alert_limits(r["hpl"], r["vpl"], al, al)]
+        hmi = None if al is None else sum(1 for r in avail if r["e_h"] > al or r["e_v"] > al) / n
+        out["none" if al_cm is None else f"{al_cm}cm"] = {
+            "available": len(avail) / n,
+            "hazardously_misleading": hmi,
+            "accepted_gt_5cm": sum(1 for r in avail if r["e_loc"] > BAD_FIX_M) / n,
+        }
+    return out
+
+
+def stanford_counts(rows: list[dict]) -> dict:
+    """The Stanford diagram's 2-D histograms (protection level against error, horizontal and vertical) of the
+    fixes with a pose and a bounded level, sparse: [PL bin, error bin, count] on STANFORD_EDGES_CM (values
+    outside go to the end bins); beside it the fixes without a pose (refused, no fix) and the unbounded."""
+    posed = [r for r in rows if "e_loc" in r]
+    bounded = [r for r in posed if np.isfinite(r["hpl"]) and np.isfinite(r["vpl"])]
+    out = {"edges_cm": [float(x) for x in STANFORD_EDGES_CM], "fixes": len(rows), "no_pose": len(rows) - len(posed),
+           "unbounded": len(posed) - len(bounded)}
+    top = len(STANFORD_EDGES_CM) - 2
+    for axis, pl, e in (("h", "hpl", "e_h"), ("v", "vpl", "e_v")):
+        out[f"regions_{axis}"] = {f"{al}cm": stanford_regions([(r[pl], r[e]) for r in bounded], al / 100)
+                                  for al in ALERT_LIMITS_CM if al is not None}
+        ij = [tuple(int(np.clip(np.searchsorted(STANFORD_EDGES_CM, 100 * r[k], "right") - 1, 0, top)) for k in (pl, e))
+              for r in bounded]
+        cells: dict = {}
+        for c in ij:
+            cells[c] = cells.get(c, 0) + 1
+        out[axis] = [[i, j, c] for (i, j), c in sorted(cells.items())]
+    return out
+
+
+def stanford_regions(pl_e: list[tuple[float, float]], al: float) -> dict:
+    """How many (protection level, error) pairs fall in each region of the Stanford diagram at alert limit al:
+    hazardously misleading (error > AL >= PL), misleading (error > PL, otherwise), unavailable (PL > AL,
+    error within it), normal (error <= PL <= AL)."""
+    out = dict.fromkeys(("normal", "misleading", "hazardously_misleading", "unavailable"), 0)
+    for pl, e in pl_e:
+        key = ("hazardously_misleading" if pl <= al < e else "misleading" if e > pl
+               else "unavailable" if pl > al else "normal")
+        out[key] += 1
     return out
 
 
@@ -364,6 +420,8 @@ def run_study(
         rows = run_parallel(fn, range(n), jobs, desc=f"{scene} {shift} cm {alg}", progress=progress)
         res = summarise(rows)
         res.update(scene=scene, shift_cm=shift, algorithm=alg, wall_s=time.perf_counter() - t0)
+        if alg == "ml":
+            res["stanford"] = stanford_counts(rows)
         results[f"{scene}:shift={shift}cm:{alg}"] = res
     return results
 
@@ -378,7 +436,8 @@ def run_image_study(samples: int, seed: int, jobs: int | None, progress: bool) -
     out = {}
     for k, shift in enumerate(IMAGE_SHIFTS_CM):
         res = summarise([rows[k] for rows in per_pose])
-        res.update(scene="s1-image", shift_cm=shift, algorithm="ml", wall_s=wall)
+        res.update(scene="s1-image", shift_cm=shift, algorithm="ml", wall_s=wall,
+                   stanford=stanford_counts([rows[k] for rows in per_pose]))
         out[f"s1-image:shift={shift}cm:ml"] = res
     return out
 
@@ -415,14 +474,33 @@ def observation_targets(ml: dict) -> dict:
         out["dense_30cm_excluded_right"] = d30[0]["excluded_right"]
         out["dense_30cm_median_after_exclusion_cm"] = d30[0].get("median_after_exclusion_cm")
         out["dense_30cm_median_without_faulty_cm"] = d30[0].get("median_without_faulty_cm")
+    out.update(alert_limit_targets(ml, "5cm"))
     out["met"] = {
         "honest_flagged_le_0.2pct": out["honest_flagged_max"] <= 0.002,
         "detected_ge_99pct_at_15cm_plus": out["detected_at_15cm_plus_min"] >= 0.99,
         "accepted_gt_5cm_le_1pct": out["accepted_gt_5cm_max"] <= 0.01,
+        "accepted_gt_5cm_le_1pct_with_5cm_alert_limit": out.get("accepted_gt_5cm_max_with_5cm_alert_limit", 1) <= 0.01,
         "pl_exceeded_le_0.1pct": out["pl_exceeded_max"] <= 0.001,
         "dense_30cm_right_exclusion_ge_95pct": out.get("dense_30cm_excluded_right", 0) >= 0.95,
         "integrity_le_2ms": out["integrity_ms_median_honest"] <= 2.0,
     }
+    return out
+
+
+def alert_limit_targets(ml: dict, limit: str) -> dict:
+    """The issue's "no accepted fix more than 5 cm off in more than 1 % of fixes at any shift" restated with an
+    alert limit (`limit`, a key of `alert_limit_shares`): the worst share over every scene and shift, and what
+    it costs, the availability on honest scenes (per scene). Empty for results without the alert limits."""
+    rows = [v for v in ml.values() if limit in v.get("alert_limits", {})]
+    if not rows:
+        return {}
+    shares = [v["alert_limits"][limit] for v in rows]
+    out = {f"accepted_gt_5cm_max_with_{limit}_alert_limit": max(a["accepted_gt_5cm"] for a in shares),
+           f"hazardously_misleading_max_with_{limit}_alert_limit": max(a["hazardously_misleading"] for a in shares)}
+    for v in rows:
+        if v["shift_cm"] == 0:
+            out[f"honest_available_{v['scene']}_with_{limit}_alert_limit"] = v["alert_limits"][limit]["available"]
+            out[f"honest_available_{v['scene']}_without_alert_limit"] = v["alert_limits"]["none"]["available"]
     return out
 
 
@@ -493,6 +571,62 @@ def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
     fig.suptitle("Integrity: S1 and dense room, one luminaire's map entry moved in x (ml)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def alert_table(results: dict) -> str:
+    """Per `ml` case with alert-limit shares: available / hazardously misleading / accepted > 5 cm, per limit."""
+    rows = {k: v for k, v in results.items() if v.get("algorithm") == "ml" and "alert_limits" in v}
+    if not rows:
+        return "(no alert-limit results)"
+    w = max(len(k) for k in rows)
+    limits = list(next(iter(rows.values()))["alert_limits"])
+    lines = ["alert limit H = V: available / hazardously misleading (error > AL) / accepted > 5 cm off, of all fixes",
+             f"{'case':<{w}} " + " ".join(f"{al:>20}" for al in limits)]
+    for k, v in rows.items():
+        cells = [" /".join(f"{x:6.4f}" if x is not None else f"{'-':>6}" for x in a.values())
+                 for a in v["alert_limits"].values()]
+        lines.append(f"{k:<{w}} " + " ".join(f"{c:>20}" for c in cells))
+    return "\n".join(lines)
+
+
+def stanford_plot(results: dict, keys: list[str], path, al_cm: int = 5) -> None:  # noqa: ANN001 - Path
+    """The Stanford diagram of each case in keys (horizontal and vertical: error against protection level,
+    log-log 2-D histogram) with the alert limit's lines and each region's count: normal operation,
+    misleading (error > PL), hazardously misleading (error > AL, PL <= AL), unavailable (PL > AL)."""
+    from matplotlib.colors import LogNorm
+
+    from arclight.studies.plots import _plt
+
+    plt = _plt()
+    keys = [k for k in keys if "stanford" in results.get(k, {})]
+    fig, axes = plt.subplots(len(keys), 2, figsize=(10, 4.3 * len(keys)), squeeze=False)
+    for row, key in zip(axes, keys, strict=True):
+        st = results[key]["stanford"]
+        edges = np.array(st["edges_cm"])
+        mid = np.sqrt(edges[:-1] * edges[1:])
+        for ax, axis, name in zip(row, ("h", "v"), ("horizontal", "vertical"), strict=True):
+            grid = np.zeros((len(mid), len(mid)))
+            for i, j, c in st[axis]:
+                grid[j, i] += c
+            if grid.any():
+                mesh = ax.pcolormesh(edges, edges, np.ma.masked_equal(grid, 0), norm=LogNorm(vmin=1), cmap="viridis")
+                fig.colorbar(mesh, ax=ax, label="fixes")
+            ax.plot(edges[[0, -1]], edges[[0, -1]], "k-", lw=0.8)
+            ax.axvline(al_cm, color="r", lw=0.8)
+            ax.axhline(al_cm, color="r", lw=0.8)
+            regions = st[f"regions_{axis}"][f"{al_cm:g}cm"]
+            text = "\n".join(f"{k.replace('_', ' ')}: {v}" for k, v in regions.items())
+            text += f"\nno pose: {st['no_pose']}, unbounded: {st['unbounded']} (of {st['fixes']})"
+            ax.text(0.02, 0.98, text, transform=ax.transAxes, va="top", fontsize=7,
+                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+            ax.set(xscale="log", yscale="log", xlim=(0.01, 1e3), ylim=(0.01, 1e3),
+                   xlabel=f"{name} protection level (cm)", ylabel=f"{name} error (cm)",
+                   title=f"{key}: {name}, alert limit {al_cm:g} cm")
+            ax.grid(alpha=0.3)
+    fig.suptitle("Stanford diagrams: S1 (observation level, ml), 10 bins a decade; region counts per fix", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
