@@ -342,3 +342,19 @@ def test_stanford_regions_and_alert_limit_shares_count_each_fix_once():
     st = study.stanford_counts(rows)
     assert (st["fixes"], st["no_pose"], st["unbounded"]) == (4, 1, 0) and sum(c for *_, c in st["h"]) == 3
     assert st["regions_h"]["5cm"] == {"normal": 1, "misleading": 0, "hazardously_misleading": 1, "unavailable": 1}
+
+
+def test_an_unchecked_fix_is_unavailable_for_any_alert_limit():
+    # three lamps seen as centroids (6 measurements, 6 unknowns): a pose, nothing to check it, no level
+    from arclight.studies.scenes import with_orientation_prior
+
+    s = with_orientation_prior(study.sample("dense", 1, 0), np.random.default_rng(0))
+    lums = tuple(replace(lo, contour_px=np.zeros((0, 2)), points_px={}, centroid_px=lo.points_px["G"])
+                 for lo in s.obs.luminaires[:3])
+    obs = replace(s.obs, luminaires=lums)
+    assert locate_checked("aoa", obs, s.lum_map).integrity.status == "unchecked"
+    fix = locate_checked("aoa", obs, s.lum_map, IntegrityParams(alert_limit_h_m=10.0, alert_limit_v_m=None))
+    integ = fix.integrity
+    assert fix.ok and integ.status == "unavailable" and not integ.available
+    assert integ.reason.startswith("beyond the alert limit: HPL unbounded, no redundancy to check")
+    assert integ.reason.endswith("another luminaire in view is needed to bound it")

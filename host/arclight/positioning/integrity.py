@@ -690,13 +690,15 @@ def with_alert_limits(integ: Integrity, params: IntegrityParams, luminaires: tup
         return integ
     axes = (("HPL", integ.hpl_m, hal, integ.hpl_set_by), ("VPL", integ.vpl_m, val, integ.vpl_set_by))
     over = [(name, pl, al, who) for name, pl, al, who in axes if al is not None and not pl <= al]
-    levels = " and ".join(f"{name} {_cm(pl)} > {_cm(al)}" for name, pl, al, _ in over)
+    levels = " and ".join(f"{name} {_cm(pl)} > {_cm(al)}" if np.isfinite(pl) else f"{name} unbounded"
+                          for name, pl, al, _ in over)
     causes = dict.fromkeys(f"an undetected shift of luminaire {who}'s map entry" if who else "the noise alone"
                            for *_, who in over)
-    why = f"set by {' and '.join(causes)}" if integ.status != "unchecked" else f"no test bounds it ({integ.reason})"
+    why = integ.reason if integ.status == "unchecked" else f"set by {' and '.join(causes)}"
     seen = f" (luminaires used: {', '.join(luminaires)})" if luminaires else ""
-    reason = (f"beyond the alert limit: {levels}, {why}{seen}: another luminaire in view lowers the "
-              "levels, or relax the limit")
+    help_ = ("another luminaire in view is needed to bound it" if not all(np.isfinite(pl) for _, pl, _, _ in over)
+             else "another luminaire in view lowers the levels, or relax the limit")
+    reason = f"beyond the alert limit: {levels}, {why}{seen}: {help_}"
     if integ.status == "excluded":
         reason = f"{integ.reason}; {reason}"
     return replace(integ, status="unavailable", reason=reason)
