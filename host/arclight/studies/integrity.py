@@ -345,16 +345,13 @@ def stanford_counts(rows: list[dict]) -> dict:
     bounded = [r for r in posed if np.isfinite(r["hpl"]) and np.isfinite(r["vpl"])]
     out = {"edges_cm": [float(x) for x in STANFORD_EDGES_CM], "fixes": len(rows), "no_pose": len(rows) - len(posed),
            "unbounded": len(posed) - len(bounded)}
-    top = len(STANFORD_EDGES_CM) - 2
+    edges = STANFORD_EDGES_CM
     for axis, pl, e in (("h", "hpl", "e_h"), ("v", "vpl", "e_v")):
         out[f"regions_{axis}"] = {f"{al}cm": stanford_regions([(r[pl], r[e]) for r in bounded], al / 100)
                                   for al in ALERT_LIMITS_CM if al is not None}
-        ij = [tuple(int(np.clip(np.searchsorted(STANFORD_EDGES_CM, 100 * r[k], "right") - 1, 0, top)) for k in (pl, e))
-              for r in bounded]
-        cells: dict = {}
-        for c in ij:
-            cells[c] = cells.get(c, 0) + 1
-        out[axis] = [[i, j, c] for (i, j), c in sorted(cells.items())]
+        x, y = (np.clip([100 * r[k] for r in bounded], edges[0], edges[-1]) for k in (pl, e))
+        counts = np.histogram2d(x, y, bins=[edges, edges])[0]
+        out[axis] = [[int(i), int(j), int(counts[i, j])] for i, j in zip(*np.nonzero(counts), strict=True)]
     return out
 
 
