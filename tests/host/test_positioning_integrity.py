@@ -187,6 +187,8 @@ def test_study_integrity_writes_json_and_png(tmp_path, capsys):
     assert set(d["targets"]["met"]) >= {"honest_flagged_le_0.2pct", "pl_exceeded_le_0.1pct"}
     assert (out / "integrity.png").stat().st_size > 1000 and (out / "stanford.png").stat().st_size > 1000
     assert set(d["results"]["s1:shift=5cm:ml"]["alert_limits"]) == {"5cm", "10cm", "25cm", "50cm", "none"}
+    restated = "accepted_gt_5cm_le_1pct_with_5cm_alert_limit"
+    assert {restated, f"s1_image_{restated}"} <= set(d["targets"]["met"])
     assert "targets:" in capsys.readouterr().out
 
 

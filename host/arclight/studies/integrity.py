@@ -517,6 +517,7 @@ def image_targets(rows: list[dict]) -> dict:
         "ok_unflagged_at_15cm_plus_max": max(v.get("ok_unflagged", 0.0) for v in big),
         "pl_exceeded_max": max(v["pl_exceeded"] for v in rows),
         "accepted_gt_5cm_max": max(v["accepted_gt_5cm"] for v in rows),
+        **alert_limit_targets(dict(enumerate(rows)), "5cm"),
     }
     out["met"] = {
         "honest_flagged_le_0.2pct": out["honest_flagged"] <= 0.002,
@@ -525,6 +526,9 @@ def image_targets(rows: list[dict]) -> dict:
         "pl_exceeded_le_0.1pct": out["pl_exceeded_max"] <= 0.001,
         "accepted_gt_5cm_le_1pct": out["accepted_gt_5cm_max"] <= 0.01,
     }
+    with_al = out.get("accepted_gt_5cm_max_with_5cm_alert_limit")
+    if with_al is not None:
+        out["met"]["accepted_gt_5cm_le_1pct_with_5cm_alert_limit"] = with_al <= 0.01
     return out
 
 
