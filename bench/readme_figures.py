@@ -250,6 +250,11 @@ def _image_rows() -> list[tuple[str, str, str]]:
                          f"{sum(f['wrong_frames_accepted'].values())} in {f['captures_total']:,} captures "
                          f"({f['captures_with_sequence_detector']:,} through the sequence detector)",
                          f"image.json `{key}`"))
+        elif key == "false_frames_codebook":
+            rows.append(("wrong IDs named from the site's map (SPEC §3.5): noise, flicker, square waves, a "
+                         "200-luminaire site's light and a neighbouring site's, through the sequence detector",
+                         f"{f['named_wrong_total']} of {sum(f['named'].values()):,} named in {f['captures_total']:,} "
+                         "captures", f"image.json `{key}`"))
         elif key.startswith("false_frames_") and "captures_total" in f:
             rows.append((f"wrong frames accepted, {', '.join(f['captures'])} kind of the 10^6 run again",
                          f"{sum(f['wrong_frames_accepted'].values())} in {f['captures_total']:,} captures "
