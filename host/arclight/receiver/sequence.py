@@ -22,10 +22,11 @@ compiled (numba, cached beside this file after the first call).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
-from scipy.signal import zoom_fft
+from scipy.signal import ZoomFFT
 
 MEMORY = 3  # chips of trellis state: a row may overlap MEMORY + 1 chips
 MAX_RUN = 3  # longest run of equal chips on the light (the delimiters' code violation)
@@ -187,10 +188,17 @@ def clock_candidates(y: np.ndarray, ok: np.ndarray, nominal: float, tolerance: f
     n_steps = max(17, int(np.ceil(16 * tolerance * d.size / nominal)) * 2 + 1)
     f = np.linspace(1 - tolerance, 1 + tolerance, n_steps) / nominal  # cycles per row, the nominal in the middle
     grid = 1 / f[::-1]  # rows per chip, ascending
-    power = np.abs(zoom_fft(d, [f[0], f[-1]], n_steps, fs=1.0, endpoint=True))[::-1]  # the DFT on that band
+    power = np.abs(_zoom(d.size, float(f[0]), float(f[-1]), n_steps)(d))[::-1]  # the DFT on that band
     peak = np.nonzero((power[1:-1] >= power[:-2]) & (power[1:-1] >= power[2:]))[0] + 1
     best = peak[np.argsort(power[peak])[::-1][:count]]
     return grid[best] if best.size else np.array([nominal])
+
+
+@lru_cache(maxsize=64)
+def _zoom(n: int, f0: float, f1: float, m: int) -> ZoomFFT:
+    """scipy's zoom_fft of n samples on m frequencies f0..f1 (cycles per row), its chirps made once per size (a
+    region spans the same rows capture after capture; building them cost as much as the transform)."""
+    return ZoomFFT(n, [f0, f1], m, fs=1.0, endpoint=True)
 
 
 def _chip_count(n: int, e: float, rho: np.ndarray, tau0: np.ndarray) -> int:
@@ -225,15 +233,31 @@ def _likeliest(y: np.ndarray, ok: np.ndarray, e: float, rhos: np.ndarray, shapes
     """The KEEP_HYPOTHESES likeliest (clock, phase, shape) on the first pass's rows, with their gains a, b: every
     other phase first, then the phases beside the KEEP_COARSE best."""
     lo, hi = _first_pass_rows(ok)
-    coarse = np.array([(r, p, s) for r in range(rhos.size) for p in range(0, PHASES, 2) for s in range(len(shapes))])
+    coarse = _coarse_grid(rhos.size, len(shapes))
     res, a, b = _pass(y[lo:hi], ok[lo:hi], e, rhos, shapes, coarse, -lo)
     near = coarse[np.argsort(res)[:KEEP_COARSE]]
-    fine = np.concatenate([near + [0, 1, 0], near - [0, 1, 0]])
-    fine = np.unique(fine % [rhos.size, PHASES, len(shapes)], axis=0)  # the phase wraps round the chip
+    fine = np.concatenate([near + [0, 1, 0], near - [0, 1, 0]]) % [rhos.size, PHASES, len(shapes)]
+    fine = _unique_rows(fine, len(shapes))  # the phase wraps round the chip
     res_f, a_f, b_f = _pass(y[lo:hi], ok[lo:hi], e, rhos, shapes, fine, -lo)
     grid, res, a, b = (np.concatenate([u, v]) for u, v in ((coarse, fine), (res, res_f), (a, a_f), (b, b_f)))
     keep = np.argsort(res)[:KEEP_HYPOTHESES]
     return grid[keep], a[keep], b[keep]
+
+
+@lru_cache(maxsize=16)
+def _coarse_grid(clocks: int, shapes: int) -> np.ndarray:
+    """Every (clock, phase, shape) index triple on every other phase, clock first (read-only: cached)."""
+    grid = np.array([(r, p, s) for r in range(clocks) for p in range(0, PHASES, 2) for s in range(shapes)])
+    grid.flags.writeable = False
+    return grid
+
+
+def _unique_rows(grid: np.ndarray, shapes: int) -> np.ndarray:
+    """np.unique(grid, axis=0) of (clock, phase, shape) index triples (phase < PHASES, shape < `shapes`), from
+    one integer key per row: the same sorted rows at a tenth of the cost."""
+    key = np.unique((grid[:, 0] * PHASES + grid[:, 1]) * shapes + grid[:, 2])
+    clock, rest = np.divmod(key, PHASES * shapes)
+    return np.stack([clock, *np.divmod(rest, shapes)], axis=1)
 
 
 def detect_chips(rows: np.ndarray, rows_per_chip: float, exposure_rows: float) -> ChipEstimate | None:
