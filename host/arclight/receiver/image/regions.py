@@ -6,6 +6,7 @@ along the readout axis (columns) by a few chips' worth of rows, so that one lumi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -50,8 +51,11 @@ def background_level(grey: np.ndarray) -> tuple[float, float]:
     """Median and robust sigma (MAD) of an image's background (lamps are a small part of it)."""
     sample = grey[:: max(grey.shape[0] // 128, 1), :: max(grey.shape[1] // 128, 1)]
     if sample.dtype in (np.uint8, np.uint16):  # exactly np.median's, from counts (a fifth of the cost)
-        med = _median_of_counts(np.bincount(sample.ravel()))
-        mad = 0.5 * _median_of_counts(np.bincount(np.abs(2 * sample.ravel().astype(np.int32) - int(2 * med))))
+        counts = np.bincount(sample.ravel())
+        med = _median_of_counts(counts)
+        # the deviations' counts from the values' (one pass over the pixels, not two)
+        deviation = np.abs(2 * np.arange(counts.size) - int(2 * med))
+        mad = 0.5 * _median_of_counts(np.bincount(deviation, weights=counts))
     else:
         sample = sample.astype(np.float32)
         med = float(np.median(sample))
@@ -79,11 +83,9 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
     thr = max(bg + params.k_sigma * sigma, bg + params.min_fraction * (peak - bg))
     if peak <= bg + params.k_sigma * sigma:
         return []
-    mask = _above(small, thr)
     k = max(int(round(params.close_rows * scale)), 1) | 1
-    mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
     regions = []
-    for x, y, w, h, area in _merge_stacked(_blobs(mask)):
+    for x, y, w, h, area in _merge_stacked(_closed_blobs(_above(small, thr), k)):
         if area * step**2 < params.min_area_px:
             continue
         x0 = max(x * step - step - params.margin_px, 0)
@@ -109,7 +111,11 @@ def _peak(small: np.ndarray, floor: float, share: float = 1e-4) -> float:
     """The image's 99.99th percentile (a few hot pixels do not set it), from the pixels above `floor` only:
     the same value as over the whole view, at a fraction of the cost (lamps are a small part of a frame)."""
     k = max(int(small.size * share), 1)
-    above = small[small > floor]
+    if small.dtype.kind == "u":  # x > floor is x > floor's integer part for integers: no float comparison
+        below = min(max(math.floor(floor), -1), np.iinfo(small.dtype).max)
+        above = small[small > below] if below >= 0 else small.ravel()
+    else:
+        above = small[small > floor]
     if above.size < k:
         return floor
     return float(np.partition(above, above.size - k)[above.size - k])
@@ -121,10 +127,24 @@ def _blob_area(contour: np.ndarray) -> float:
     return cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True)
 
 
-def _blobs(mask: np.ndarray) -> list[tuple[int, int, int, int, int]]:
-    """Outer blobs of a binary mask as (x, y, w, h, area): external contours (cheaper than labelling every
-    pixel on a mostly empty frame)."""
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+def _closed_blobs(mask: np.ndarray, k: int) -> list[tuple[int, int, int, int, int]]:
+    """Outer blobs of a 0 / 1 mask closed along columns by k rows (a (3, k) rectangle), as (x, y, w, h, area):
+    closed and traced on the lit pixels' box only, grown by twice the kernel's reach (beyond that the closing
+    is 0 whatever lies outside, so the result is the whole frame's; a lamp is a small part of a frame)."""
+    x, y, w, h = cv2.boundingRect(mask)  # of the nonzero pixels (an 8-bit array is a mask to OpenCV)
+    if w == 0:
+        return []
+    H, W = mask.shape
+    x0, y0 = max(x - 2, 0), max(y - 2 * (k // 2), 0)
+    roi = np.ascontiguousarray(mask[y0:min(y + h + 2 * (k // 2), H), x0:min(x + w + 2, W)])
+    closed = cv2.morphologyEx(roi, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
+    return _blobs(closed, (x0, y0))
+
+
+def _blobs(mask: np.ndarray, offset: tuple[int, int] = (0, 0)) -> list[tuple[int, int, int, int, int]]:
+    """Outer blobs of a binary mask as (x, y, w, h, area), `offset` added: external contours (cheaper than
+    labelling every pixel on a mostly empty frame)."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE, offset=offset)
     out = []
     for c in contours:
         x, y, w, h = cv2.boundingRect(c)
@@ -181,6 +201,6 @@ def _refine(grey: np.ndarray, box: tuple[int, int, int, int], thr: float, bg: fl
     filled = np.zeros_like(m)
     cv2.fillConvexPoly(filled, hull, 1)
     H, W = grey.shape
-    ys, xs = np.nonzero(filled)
-    touches = bool(xs.min() + x0 <= 0 or ys.min() + y0 <= 0 or xs.max() + x0 >= W - 1 or ys.max() + y0 >= H - 1)
+    bx, by, bw, bh = cv2.boundingRect(filled)  # the filled pixels' extent
+    touches = bool(bx + x0 <= 0 or by + y0 <= 0 or bx + bw - 1 + x0 >= W - 1 or by + bh - 1 + y0 >= H - 1)
     return Region(box, filled.astype(bool), bg, sigma, touches)
