@@ -7,9 +7,11 @@ few pixels is NaN. The chip clock is the nominal rate (SPEC §1.2 default) unles
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from arclight.camera.model import Shutter
 from arclight.protocol.decoder import percentile_sorted
@@ -49,32 +51,58 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
     """Per-row quantile (ROW_QUANTILE) over the region's pixels (trimmed by one pixel at each end of the row);
     `row0` is the image row of the array's row 0 (when `grey` is a crop)."""
     x0, y0, x1, y1 = region.box
-    roi = grey[y0:y1, x0:x1].astype(np.float32, copy=False)
-    m = region.mask.copy()
-    # trim the blurred rim: drop the first and last pixel of each row's run
-    left = np.roll(m, 1, axis=1)
-    left[:, 0] = False
-    right = np.roll(m, -1, axis=1)
-    right[:, -1] = False
-    inner = m & left & right
-    counts = inner.sum(axis=1)
-    # row quantiles without nan-aware sorting: pixels outside the mask sort first as -inf
-    srt = np.sort(np.where(inner, roi, -np.inf), axis=1)
-    w = roi.shape[1]
-    pos = ROW_QUANTILE * np.maximum(counts - 1, 0)
-    frac = (pos - np.floor(pos)).astype(np.float32)
-    lo = np.clip(w - counts + np.floor(pos).astype(int), 0, w - 1)
-    hi = np.clip(w - counts + np.ceil(pos).astype(int), 0, w - 1)
-    r = np.arange(len(counts))
-    a = np.where(counts > 0, srt[r, lo], 0.0)  # rows without pixels sort -inf only: NaN below
-    b = np.where(counts > 0, srt[r, hi], 0.0)
-    level = a + frac * (b - a) - region.background_dn
-    level[counts < min_pixels] = np.nan
+    roi = np.ascontiguousarray(grey[y0:y1, x0:x1], dtype=np.float32)
+    level = _row_quantiles(roi, np.ascontiguousarray(region.mask), ROW_QUANTILE, np.float32(region.background_dn),
+                           min_pixels)
     rows = np.arange(y0, y1) + row0
     if shutter.readout == "bottom-up":
         rows, level = rows[::-1], level[::-1]
     t_first = float(shutter.row_start_s(rows[:1], height_px)[0])
     return RowSignal(rows, level, t_first)
+
+
+@njit(cache=True)
+def _row_quantiles(roi: np.ndarray, mask: np.ndarray, q: float, background: np.float32, min_pixels: int) -> np.ndarray:
+    """Per row the q-quantile (numpy's linear one) of the masked pixels less the first and last of each run
+    (float32, as the pixels), less `background`; NaN where fewer than `min_pixels` remain. One compiled pass:
+    the rows' sorts and the trims cost more in numpy calls than in the work."""
+    h, w = roi.shape
+    out = np.empty(h, dtype=np.float32)
+    vals = np.empty(w, dtype=np.float32)
+    for i in range(h):
+        n = 0
+        for j in range(1, w - 1):
+            if mask[i, j] and mask[i, j - 1] and mask[i, j + 1]:
+                vals[n] = roi[i, j]
+                n += 1
+        if n < min_pixels:
+            out[i] = np.nan
+            continue
+        if n == 0:
+            out[i] = np.float32(0.0) - background
+            continue
+        srt = np.sort(vals[:n])
+        pos = q * (n - 1)
+        lo = math.floor(pos)
+        frac = np.float32(pos - lo)
+        a, b = srt[int(lo)], srt[int(math.ceil(pos))]
+        out[i] = a + frac * (b - a) - background
+    return out
+
+
+def percentiles_sorted(xs: np.ndarray, qs: tuple[float, ...]) -> list[float]:
+    """np.percentile(xs, qs) of sorted float64 samples (at least one) to the last bit: its linear method's
+    index and two-sided interpolation, without its per-call cost (the equaliser takes two per region)."""
+    out = []
+    for q in qs:
+        virtual = (xs.size - 1) * (q / 100)
+        if virtual >= xs.size - 1:
+            out.append(float(xs[-1]))
+            continue
+        i = math.floor(virtual)
+        a, b, t = float(xs[i]), float(xs[i + 1]), virtual - i
+        out.append(b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t)
+    return out
 
 
 def normalised(level: np.ndarray) -> np.ndarray:
@@ -135,7 +163,7 @@ def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     x = np.asarray(level, dtype=float)
     if x.size < 16 or not np.all(np.isfinite(x)):
         return None
-    lo, hi = np.percentile(x, [5, 95])
+    lo, hi = percentiles_sorted(np.sort(x), (5, 95))
     if hi - lo <= 0:
         return None
     y = x - 0.5 * (lo + hi)

@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+from numba import njit
 
 from arclight.receiver.image.regions import Region
 
@@ -40,21 +41,37 @@ def rim_from_rays(grey: np.ndarray, region: Region, n_rays: int = 180, saturatio
     dirs, ox, oy = _rays(n_rays, len(np.arange(0.0, r_max, step, dtype=np.float32)), step)
     mx, my = np.float32(c[0]) + ox, np.float32(c[1]) + oy
     prof = cv2.remap(grey, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
-    # each ray's last fall through the half level, all rays at once; a ray leaves the image once, into NaN,
-    # and a fall into NaN is not an edge (NaN < half is false)
-    falls = (prof[:, :-1] >= half) & (prof[:, 1:] < half)
-    last = falls.shape[1] - 1 - np.argmax(falls[:, ::-1], axis=1)
-    rays = np.flatnonzero(falls[np.arange(n_rays), last])
+    # each ray's last fall through the half level; a ray leaves the image once, into NaN, and a fall into NaN
+    # is not an edge (NaN < half is false); compared in the samples' precision, as numpy compares them
+    cast = prof.dtype.type if prof.dtype.kind == "f" else float
+    sat = np.inf if saturation_dn is None else saturation_dn
+    last, bloom = _last_falls(prof, cast(half), cast(sat), saturation_dn is not None)
+    rays = np.flatnonzero(last >= 0)
     i = last[rays]
     a, b = prof[rays, i].astype(float), prof[rays, i + 1].astype(float)
     r = (i + (a - half) / (a - b)) * step
     u, v = c[0] + dirs[rays, 0] * r, c[1] + dirs[rays, 1] * r
     H, W = grey.shape
     keep = (edge_margin_px <= u) & (u <= W - 1 - edge_margin_px) & (edge_margin_px <= v) & (v <= H - 1 - edge_margin_px)
-    if saturation_dn is not None:  # the edge lies in saturated bloom: its position is not the rim's
-        window = np.clip(i[:, None] + np.arange(-8, 1), 0, None)
-        keep &= prof[rays[:, None], window].max(axis=1) < saturation_dn
+    keep &= ~bloom[rays]  # the edge lies in saturated bloom: its position is not the rim's
     return np.stack([u[keep], v[keep]], 1).astype(float).reshape(-1, 2)
+
+
+@njit(cache=True)
+def _last_falls(prof: np.ndarray, half: float, saturation: float, check: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per ray (row of `prof`) the sample of its last fall through `half` (prof[j] >= half > prof[j + 1]), -1
+    where it has none; and, with `check`, whether any of the 9 samples up to it is not below `saturation`."""
+    n, m = prof.shape
+    last = np.full(n, -1, dtype=np.int64)
+    bloom = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        for j in range(m - 2, -1, -1):
+            if prof[k, j] >= half and prof[k, j + 1] < half:
+                last[k] = j
+                for w in range(max(j - 8, 0), j + 1):
+                    bloom[k] |= check and not prof[k, w] < saturation
+                break
+    return last, bloom
 
 
 @lru_cache(maxsize=16)
