@@ -97,3 +97,15 @@ def test_rim_from_rays_is_the_numpy_search_to_the_bit():
         region = Region((0, 0, int(w), int(h)), disc > 0, 10.0, 2.0, False)
         for sat in (None, 249.0, 255.0):  # 255: the clipped samples are at it, not below
             assert np.array_equal(rim_from_rays(grey, region, saturation_dn=sat), _rim_numpy(grey, region, sat))
+
+
+def test_median_is_np_median_to_the_bit():
+    from arclight.receiver.image.regions import median
+
+    rng = np.random.default_rng(11)
+    for n in [*range(1, 30), *rng.integers(30, 5000, 40)]:
+        for dtype in (np.float32, np.float64):
+            x = (rng.normal(size=n) * rng.uniform(0.1, 1e4)).astype(dtype)
+            assert median(x) == float(np.median(x))
+            x[rng.integers(0, n)] = np.nan
+            assert np.isnan(median(x))

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-from arclight.receiver.image.regions import Region
+from arclight.receiver.image.regions import Region, median
 
 
 def _half_crossing(profile: np.ndarray, half: float) -> float | None:
@@ -35,7 +35,7 @@ def rim_from_rays(grey: np.ndarray, region: Region, n_rays: int = 180, saturatio
     c = region.centroid_px
     r_max = 0.5 * np.hypot(x1 - x0, y1 - y0)
     inside = grey[y0:y1, x0:x1][region.mask]
-    body = float(np.median(inside))
+    body = median(inside)
     half = region.background_dn + 0.5 * (body - region.background_dn)
     step = 0.25
     dirs, ox, oy = _rays(n_rays, len(np.arange(0.0, r_max, step, dtype=np.float32)), step)

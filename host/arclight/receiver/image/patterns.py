@@ -24,7 +24,7 @@ from numba import njit
 
 from arclight.capture.shape import load_shape
 from arclight.geometry.conics import ConicFitError, Ellipse, conic_matrix, conic_to_ellipse
-from arclight.receiver.image.regions import Region
+from arclight.receiver.image.regions import Region, median
 from arclight.receiver.image.strip_model import StripSolution, residuals, solve_strips
 
 
@@ -133,7 +133,7 @@ def strip_problem(grey: np.ndarray, region: Region, conic: np.ndarray, blur_sigm
     if inner is None:
         return None
     P, I = inner
-    body = float(np.median(I))
+    body = median(I)
     lift = body - region.background_dn
     if lift <= 6 * region.noise_dn:
         return None
@@ -192,35 +192,44 @@ def _inner_pixels(grey: np.ndarray, region: Region, el: Ellipse,
         return None
     x0, y0, x1, y1 = region.box
     step = max(int(np.ceil(np.sqrt((x1 - x0) * (y1 - y0) / MAX_FIT_BOX_PX))), 1)  # a large lamp: every step-th
-    ys, xs = np.mgrid[y0:y1:step, x0:x1:step]
-    P = np.stack([xs.ravel(), ys.ravel()], 1).astype(float)
+    xs, ys = np.arange(x0, x1, step, dtype=float), np.arange(y0, y1, step, dtype=float)
+    P = np.empty((ys.size * xs.size, 2))  # the sampled pixels row by row, (x, y)
+    P[:, 0], P[:, 1] = np.tile(xs, ys.size), np.repeat(ys, xs.size)
     if to_ideal is not None:
         P = to_ideal(P)
-    inside = _inside_ellipse(P, el.x0, el.y0, np.cos(el.angle_rad), np.sin(el.angle_rad), a_in, b_in)
-    if inside.sum() < 30:
-        return None
-    return P[inside], grey[y0:y1:step, x0:x1:step].ravel()[inside].astype(float)
+    values = np.ascontiguousarray(grey[y0:y1:step, x0:x1:step], dtype=float).ravel()
+    P, I = _inside_ellipse(np.ascontiguousarray(P), values, el.x0, el.y0, np.cos(el.angle_rad), np.sin(el.angle_rad),
+                           a_in, b_in)
+    return None if len(I) < 30 else (P, I)
 
 
 @njit(cache=True)
-def _inside_ellipse(P: np.ndarray, x0: float, y0: float, ca: float, sa: float, a: float, b: float) -> np.ndarray:
-    """Which points lie inside the ellipse (centre, axis direction, semi-axes)."""
-    out = np.empty(P.shape[0], dtype=np.bool_)
+def _inside_ellipse(P: np.ndarray, values: np.ndarray, x0: float, y0: float, ca: float, sa: float, a: float,
+                    b: float) -> tuple[np.ndarray, np.ndarray]:
+    """The points inside the ellipse (centre, axis direction, semi-axes) and their values, in order."""
+    inside = np.empty(P.shape[0], dtype=np.bool_)
     for i in range(P.shape[0]):
         dx, dy = P[i, 0] - x0, P[i, 1] - y0
-        out[i] = ((dx * ca + dy * sa) / a) ** 2 + ((-dx * sa + dy * ca) / b) ** 2 < 1.0
-    return out
+        inside[i] = ((dx * ca + dy * sa) / a) ** 2 + ((-dx * sa + dy * ca) / b) ** 2 < 1.0
+    n = inside.sum()
+    P_in, I_in = np.empty((n, 2)), np.empty(n)
+    k = 0
+    for i in range(P.shape[0]):
+        if inside[i]:
+            P_in[k, 0], P_in[k, 1], I_in[k] = P[i, 0], P[i, 1], values[i]
+            k += 1
+    return P_in, I_in
 
 
 def _sector_peaks(excess: np.ndarray, d: np.ndarray) -> tuple[float, float]:
     """The two strongest directions of the body-normalised excess around the centre (rad), >= 28 deg apart."""
     h = _sector_sums(excess, d, ANGLE_BINS)
-    h = h + 0.5 * (np.roll(h, 1) + np.roll(h, -1))
+    h = h + 0.5 * (np.concatenate((h[-1:], h[:-1])) + np.concatenate((h[1:], h[:1])))  # each with its neighbours
     peaks = []
     for _ in range(2):
         i = int(np.argmax(h))
         peaks.append((i + 0.5) / ANGLE_BINS * 2 * np.pi - np.pi)
-        h[np.abs((np.arange(ANGLE_BINS) - i + ANGLE_BINS // 2) % ANGLE_BINS - ANGLE_BINS // 2) <= 6] = -np.inf
+        h[(i + np.arange(-6, 7)) % ANGLE_BINS] = -np.inf  # 24 deg either side
     return peaks[0], peaks[1]
 
 
@@ -285,7 +294,7 @@ def _line_start(P: np.ndarray, I: np.ndarray, c: np.ndarray, angles: tuple[float
     sectors' angles where the lines do not meet near it."""
     d = P - c
     excess = I - body
-    noise = 1.4826 * float(np.median(np.abs(excess)))
+    noise = 1.4826 * median(np.abs(excess))
     points, dirs = [], []
     for t in angles:
         weight, m, cov = _band_moments(d, excess - 3 * noise, t, half_px, 0.15 * max_shift_px)

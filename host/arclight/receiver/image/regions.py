@@ -63,6 +63,20 @@ def background_level(grey: np.ndarray) -> tuple[float, float]:
     return med, max(mad * 1.4826, 0.5)
 
 
+def median(x: np.ndarray) -> float:
+    """np.median of a 1-D array to the last bit (the middle value, or the middle two's mean in the array's
+    precision; NaN where any is NaN) from one partition, without np.median's per-call cost (a long exposure's
+    lamp takes three)."""
+    n = x.size
+    if n == 0:
+        return math.nan
+    k = n // 2
+    part = np.partition(x, (k - 1, k, n - 1) if n % 2 == 0 else (k, n - 1))
+    if np.isnan(part[-1]):
+        return math.nan
+    return float(part[k]) if n % 2 else float((part[k - 1] + part[k]) / 2)
+
+
 def _median_of_counts(counts: np.ndarray) -> float:
     """The median of integers given by their counts (value i counted counts[i] times); the middle two's mean
     for an even count, as np.median."""
