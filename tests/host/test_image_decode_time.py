@@ -36,9 +36,11 @@ def _row_signal_numpy(roi: np.ndarray, mask: np.ndarray, background: float, min_
 def test_row_signal_is_numpys_row_quantile_to_the_bit():
     rng = np.random.default_rng(7)
     shutter = preset("s1").shutter
-    for _ in range(40):
-        h, w = rng.integers(3, 60, size=2)
+    for _ in range(60):
+        h, w = rng.integers(3, 200, size=2)
         roi = rng.uniform(0, 255, (h, w)).astype(np.float32)
+        roi[rng.random((h, w)) < 0.05] = np.nan  # NaN sorts last in numpy
+        roi[rng.random((h, w)) < 0.2] = 100.0  # ties
         mask = rng.random((h, w)) < rng.uniform(0.3, 1.0)  # ragged runs: every trim case
         bg = float(rng.uniform(0, 30))
         got = row_signal(roi, Region((0, 0, int(w), int(h)), mask, bg, 1.0, False), shutter, 480).level

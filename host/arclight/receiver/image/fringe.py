@@ -52,7 +52,9 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
     `row0` is the image row of the array's row 0 (when `grey` is a crop)."""
     x0, y0, x1, y1 = region.box
     roi = np.ascontiguousarray(grey[y0:y1, x0:x1], dtype=np.float32)
-    level = _row_quantiles(roi, np.ascontiguousarray(region.mask), ROW_QUANTILE, np.float32(region.background_dn),
+    # the rows' trims compiled, their sort numpy's (vectorised: a compiled sort or selection per row costs 2-4 x)
+    trimmed, counts = _trimmed_rows(roi, np.ascontiguousarray(region.mask))
+    level = _row_quantiles(np.sort(trimmed, axis=1), counts, ROW_QUANTILE, np.float32(region.background_dn),
                            min_pixels)
     rows = np.arange(y0, y1) + row0
     if shutter.readout == "bottom-up":
@@ -62,30 +64,38 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
 
 
 @njit(cache=True)
-def _row_quantiles(roi: np.ndarray, mask: np.ndarray, q: float, background: np.float32, min_pixels: int) -> np.ndarray:
-    """Per row the q-quantile (numpy's linear one) of the masked pixels less the first and last of each run
-    (float32, as the pixels), less `background`; NaN where fewer than `min_pixels` remain. One compiled pass:
-    the rows' sorts and the trims cost more in numpy calls than in the work."""
+def _trimmed_rows(roi: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The masked pixels less the first and last of each run (the others -inf, which sorts first), and how
+    many each row keeps."""
     h, w = roi.shape
-    out = np.empty(h, dtype=np.float32)
-    vals = np.empty(w, dtype=np.float32)
+    out = np.full((h, w), -np.inf, dtype=np.float32)
+    counts = np.zeros(h, dtype=np.int64)
     for i in range(h):
-        n = 0
         for j in range(1, w - 1):
             if mask[i, j] and mask[i, j - 1] and mask[i, j + 1]:
-                vals[n] = roi[i, j]
-                n += 1
+                out[i, j] = roi[i, j]
+                counts[i] += 1
+    return out, counts
+
+
+@njit(cache=True)
+def _row_quantiles(srt: np.ndarray, counts: np.ndarray, q: float, background: np.float32,
+                   min_pixels: int) -> np.ndarray:
+    """Per sorted row the q-quantile (numpy's linear one) of its last `counts` values (float32, as the pixels),
+    less `background`; NaN where fewer than `min_pixels`."""
+    h, w = srt.shape
+    out = np.empty(h, dtype=np.float32)
+    for i in range(h):
+        n = counts[i]
         if n < min_pixels:
             out[i] = np.nan
             continue
         if n == 0:
             out[i] = np.float32(0.0) - background
             continue
-        srt = np.sort(vals[:n])
         pos = q * (n - 1)
-        lo = math.floor(pos)
-        frac = np.float32(pos - lo)
-        a, b = srt[int(lo)], srt[int(math.ceil(pos))]
+        frac = np.float32(pos - math.floor(pos))
+        a, b = srt[i, w - n + int(math.floor(pos))], srt[i, w - n + int(math.ceil(pos))]
         out[i] = a + frac * (b - a) - background
     return out
 
