@@ -185,20 +185,23 @@ def clock_candidates(y: np.ndarray, ok: np.ndarray, nominal: float, tolerance: f
     d = np.abs(np.diff(y))
     good = ok[1:] & ok[:-1]
     d = np.where(good, d - d[good].mean(), 0.0)
-    n_steps = max(17, int(np.ceil(16 * tolerance * d.size / nominal)) * 2 + 1)
-    f = np.linspace(1 - tolerance, 1 + tolerance, n_steps) / nominal  # cycles per row, the nominal in the middle
-    grid = 1 / f[::-1]  # rows per chip, ascending
-    power = np.abs(_zoom(d.size, float(f[0]), float(f[-1]), n_steps)(d))[::-1]  # the DFT on that band
+    grid, zoom = _band(d.size, nominal, tolerance)
+    power = np.abs(zoom(d))[::-1]  # the DFT on that band
     peak = np.nonzero((power[1:-1] >= power[:-2]) & (power[1:-1] >= power[2:]))[0] + 1
     best = peak[np.argsort(power[peak])[::-1][:count]]
     return grid[best] if best.size else np.array([nominal])
 
 
 @lru_cache(maxsize=64)
-def _zoom(n: int, f0: float, f1: float, m: int) -> ZoomFFT:
-    """scipy's zoom_fft of n samples on m frequencies f0..f1 (cycles per row), its chirps made once per size (a
-    region spans the same rows capture after capture; building them cost as much as the transform)."""
-    return ZoomFFT(n, [f0, f1], m, fs=1.0, endpoint=True)
+def _band(n: int, nominal: float, tolerance: float) -> tuple[np.ndarray, ZoomFFT]:
+    """The rows-per-chip grid (ascending) within `tolerance` of `nominal` for n edge samples, and scipy's zoom_fft
+    on its frequencies, its chirps made once per size (a region spans the same rows capture after capture;
+    building them cost as much as the transform). The grid is read-only."""
+    n_steps = max(17, int(np.ceil(16 * tolerance * n / nominal)) * 2 + 1)
+    f = np.linspace(1 - tolerance, 1 + tolerance, n_steps) / nominal  # cycles per row, the nominal in the middle
+    grid = 1 / f[::-1]  # rows per chip, ascending
+    grid.flags.writeable = False
+    return grid, ZoomFFT(n, [float(f[0]), float(f[-1])], n_steps, fs=1.0, endpoint=True)
 
 
 def _chip_count(n: int, e: float, rho: np.ndarray, tau0: np.ndarray) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -132,7 +133,7 @@ def estimate_rows_per_chip(level: np.ndarray) -> float | None:
     if x.size < 16:
         return None
     b = x > 0.5
-    edges = np.flatnonzero(np.diff(b.astype(int))) + 1
+    edges = np.flatnonzero(b[1:] != b[:-1]) + 1
     runs = np.diff(edges)
     if runs.size < 6:
         return None
@@ -162,6 +163,14 @@ def chip_matched(level: np.ndarray, rows_per_chip: float, shutter: Shutter) -> n
     return (c[k:] - c[:-k]) / k
 
 
+@lru_cache(maxsize=64)
+def _sample_times(rows: int, oversample: int) -> np.ndarray:
+    """The oversampled signal's sample times in rows (read-only: cached per size)."""
+    t = (np.arange(rows * oversample) + 0.5) / oversample - 0.5
+    t.flags.writeable = False
+    return t
+
+
 def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     """A saturation and pulse-shape equaliser: the row signal re-drawn as a clean two-level signal whose
     ON and OFF runs are corrected by the same offset, oversampled `oversample` times.
@@ -184,16 +193,16 @@ def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     cross = idx + y[idx] / (y[idx] - y[idx + 1])
     runs = np.diff(cross)
     on = state[idx[:-1] + 1]
-    if on.sum() < 3 or (~on).sum() < 3:
+    n_on = np.count_nonzero(on)
+    if n_on < 3 or on.size - n_on < 3:
         return None
     delta = 0.5 * (runs[on].mean() - runs[~on].mean())
     # move every rising edge later and every falling edge earlier by delta / 2
     rising = state[idx + 1]
     cross = cross + np.where(rising, delta / 2, -delta / 2)
-    if np.any(np.diff(cross) <= 0):
+    if (cross[1:] <= cross[:-1]).any():  # an edge moved past the next
         return None
-    t = (np.arange(x.size * oversample) + 0.5) / oversample - 0.5
-    k = np.searchsorted(cross, t)
+    k = np.searchsorted(cross, _sample_times(x.size, oversample))
     first = bool(state[0])
     out = np.where(k % 2 == 0, first, not first).astype(float)
     return out

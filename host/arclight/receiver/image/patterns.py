@@ -303,7 +303,7 @@ def _line_start(P: np.ndarray, I: np.ndarray, c: np.ndarray, angles: tuple[float
         v = np.linalg.eigh(cov)[1][:, 1]
         points.append(m)
         dirs.append(v if v[0] * np.cos(t) + v[1] * np.sin(t) > 0 else -v)
-    A = np.stack([dirs[0], -dirs[1]], 1)
+    A = np.array([[dirs[0][0], -dirs[1][0]], [dirs[0][1], -dirs[1][1]]])  # the directions as columns
     if abs(np.linalg.det(A)) < 0.2:
         return c, angles
     g = points[0] + np.linalg.solve(A, points[1] - points[0])[0] * dirs[0]

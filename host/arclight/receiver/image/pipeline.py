@@ -326,7 +326,7 @@ class RegionCrop:
 
     def to_ideal(self, uv_crop: np.ndarray) -> np.ndarray:
         """Crop pixels -> ideal (undistorted) image pixels."""
-        uv = np.asarray(uv_crop, dtype=float).reshape(-1, 2) + [self.x0, self.y0]
+        uv = np.asarray(uv_crop, dtype=float).reshape(-1, 2) + np.array([self.x0, self.y0], dtype=float)
         return self.camera.undistort(uv)
 
 
@@ -342,7 +342,7 @@ def _crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> Regi
         pix = srgb_to_linear(pix, cap.image.max_dn)
         lin = srgb_to_linear(np.array([bg, bg + noise, sat], dtype=np.float32), cap.image.max_dn)
         bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
-    local = replace(region, box=(0, 0, x1 - x0, y1 - y0), background_dn=bg, noise_dn=noise)
+    local = Region((0, 0, x1 - x0, y1 - y0), region.mask, bg, noise, region.touches_edge)
     return RegionCrop(pix, local, x0, y0, cap.camera, sat)
 
 
