@@ -495,15 +495,16 @@ def bench_timing() -> dict:
             scene = Scene(tuple(SceneLuminaire(g, transmission_waveform(s)) for g, s in
                                 zip(lm.luminaires.values(), s1_site(), strict=True)))
             R, t = sample.R_c_w, sample.t_c_w
-        ts, tr, tk, cr, ck = [], [], [], [], []
+        ts, tr, tk, cr, ck, stages = [], [], [], [], [], []
         tracked = ImageReceiver(ReceiverParams(sequence_detector=False))
         receive(cam, [render(cam, scene, R, t, Exposure(1.0, 10e-6), rng)])  # compiled code loaded once
         for k in range(10):
             t0 = time.perf_counter()
             r = render(cam, scene, R, t, Exposure(k / 30, 10e-6), rng)
             t1, c1 = time.perf_counter(), time.process_time()
-            receive(cam, [r])
+            rx = receive(cam, [r])
             t2, c2 = time.perf_counter(), time.process_time()
+            stages.append(rx.timing_ms)
             receive(cam, [r], tracked)
             tr.append(t2 - t1)
             tk.append(time.perf_counter() - t2)
@@ -523,6 +524,10 @@ def bench_timing() -> dict:
                      "long_exposure_decode_cpu_ms_median": long_cpu,
                      # regions on the whole frame; outline: rims and their conic; patterns: the strip fit
                      "long_exposure_stage_wall_ms_median": long_split,
+                     # a fringe capture with the sequence detector: regions on the whole frame; luminaires: the
+                     # row signals and their decoders
+                     "fringe_stage_wall_ms_median": {k: round(float(np.median([s[k] for s in stages])), 2)
+                                                     for k in ("regions", "luminaires")},
                      "load_average_1min": round(os.getloadavg()[0], 1)}
     # a 33 MP phone JPEG (7680 x 4320) with the S5 lamps
     cam = preset("s5").scaled(7680, 4320)

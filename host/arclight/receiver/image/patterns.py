@@ -211,14 +211,20 @@ def _inside_ellipse(P: np.ndarray, values: np.ndarray, x0: float, y0: float, ca:
     for i in range(P.shape[0]):
         dx, dy = P[i, 0] - x0, P[i, 1] - y0
         inside[i] = ((dx * ca + dy * sa) / a) ** 2 + ((-dx * sa + dy * ca) / b) ** 2 < 1.0
-    n = inside.sum()
-    P_in, I_in = np.empty((n, 2)), np.empty(n)
+    return _select(P, values, inside)
+
+
+@njit(cache=True)
+def _select(P: np.ndarray, values: np.ndarray, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """P[keep], values[keep] in one pass."""
+    n = keep.sum()
+    P_out, out = np.empty((n, 2)), np.empty(n)
     k = 0
     for i in range(P.shape[0]):
-        if inside[i]:
-            P_in[k, 0], P_in[k, 1], I_in[k] = P[i, 0], P[i, 1], values[i]
+        if keep[i]:
+            P_out[k, 0], P_out[k, 1], out[k] = P[i, 0], P[i, 1], values[i]
             k += 1
-    return P_in, I_in
+    return P_out, out
 
 
 def _sector_peaks(excess: np.ndarray, d: np.ndarray) -> tuple[float, float]:
@@ -265,13 +271,14 @@ def _near_lines(P: np.ndarray, I: np.ndarray, c: np.ndarray, angles: tuple[float
                 half_px: float) -> tuple[np.ndarray, np.ndarray]:
     """The pixels the fit needs: a band of `half_px` around each coarse strip direction (wider with the radius,
     for the sector's 4 degrees) plus every 7th pixel for the body level; a large lamp's fit stays small."""
-    keep = _in_bands(P, c[0], c[1], np.array(angles), half_px)
-    return P[keep], I[keep]
+    return _in_bands(P, I, c[0], c[1], np.array(angles), half_px)
 
 
 @njit(cache=True)
-def _in_bands(P: np.ndarray, cx: float, cy: float, angles: np.ndarray, half_px: float) -> np.ndarray:
-    """Every 7th point, and those within half_px + 7 % of their radius of a ray from the centre at an angle."""
+def _in_bands(P: np.ndarray, values: np.ndarray, cx: float, cy: float, angles: np.ndarray,
+              half_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every 7th point, and those within half_px + 7 % of their radius of a ray from the centre at an angle,
+    with their values."""
     keep = np.zeros(P.shape[0], dtype=np.bool_)
     cs, sn = np.cos(angles), np.sin(angles)
     for i in range(P.shape[0]):
@@ -284,7 +291,7 @@ def _in_bands(P: np.ndarray, cx: float, cy: float, angles: np.ndarray, half_px: 
             if abs(-dx * sn[k] + dy * cs[k]) < half_px + 0.07 * r and dx * cs[k] + dy * sn[k] > -2.0:
                 keep[i] = True
                 break
-    return keep
+    return _select(P, values, keep)
 
 
 def _line_start(P: np.ndarray, I: np.ndarray, c: np.ndarray, angles: tuple[float, float], body: float,
