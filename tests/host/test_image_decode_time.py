@@ -111,3 +111,23 @@ def test_median_is_np_median_to_the_bit():
             assert median(x) == float(np.median(x))
             x[rng.integers(0, n)] = np.nan
             assert np.isnan(median(x))
+
+
+def test_closing_on_the_lit_box_is_the_whole_frames():
+    """The frame's mask is closed only around its lit pixels' box (grown by twice the kernel's reach): the
+    blobs are those of closing the whole frame, with fringes split by dark rows, at the frame's edges too."""
+    from arclight.receiver.image.regions import _blobs, _closed_blobs
+
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        H, W = rng.integers(40, 200, size=2)
+        mask = np.zeros((H, W), np.uint8)
+        for _ in range(rng.integers(1, 4)):  # fringed lamps: bright rows with dark gaps up to the kernel's height
+            x, y = rng.integers(0, W - 5), rng.integers(0, H - 5)
+            for r in range(y, min(y + rng.integers(5, 60), H), int(rng.integers(2, 30))):
+                mask[r:r + 2, x:min(x + rng.integers(3, 30), W)] = 1
+        k = int(rng.integers(1, 13)) * 2 + 1
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (3, k))
+        whole = sorted(_blobs(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)))
+        x, y, w, h = cv2.boundingRect(mask)
+        assert sorted(_closed_blobs(mask[y:y + h, x:x + w], k, (x, y), (H, W))) == whole

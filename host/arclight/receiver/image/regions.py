@@ -90,16 +90,21 @@ def find_regions(grey: np.ndarray, params: RegionParams = RegionParams()) -> lis
     """Luminaire regions, largest first; merges a luminaire's fringes into one region."""
     H, W = grey.shape
     step = max(int(np.ceil(max(H, W) / params.max_side_px)), 1)
-    small = grey[::step, ::step]  # every step-th pixel: no copy, no averaging (the threshold is per pixel)
+    small = grey[::step, ::step]  # every step-th pixel: no averaging (the threshold is per pixel); copied
+    small = np.ascontiguousarray(small) if step > 1 else small  # once, for OpenCV (a third of numpy's strided cost)
     scale = 1.0 / step
     bg, sigma = background_level(grey)
-    peak = _peak(small, bg + params.k_sigma * sigma)
-    thr = max(bg + params.k_sigma * sigma, bg + params.min_fraction * (peak - bg))
-    if peak <= bg + params.k_sigma * sigma:
+    floor = bg + params.k_sigma * sigma
+    # every pixel above the floor, so above the threshold too, lies in this box: the rest is searched in it
+    lx, ly, lw, lh = cv2.boundingRect(_above(small, floor))
+    lit = small[ly:ly + lh, lx:lx + lw]
+    peak = _peak(lit, floor, small.size)
+    thr = max(floor, bg + params.min_fraction * (peak - bg))
+    if peak <= floor:
         return []
     k = max(int(round(params.close_rows * scale)), 1) | 1
     regions = []
-    for x, y, w, h, area in _merge_stacked(_closed_blobs(_above(small, thr), k)):
+    for x, y, w, h, area in _merge_stacked(_closed_blobs(_above(lit, thr), k, (lx, ly), small.shape)):
         if area * step**2 < params.min_area_px:
             continue
         x0 = max(x * step - step - params.margin_px, 0)
@@ -121,10 +126,11 @@ def _above(img: np.ndarray, thr: float) -> np.ndarray:
     return (img > thr).astype(np.uint8)
 
 
-def _peak(small: np.ndarray, floor: float, share: float = 1e-4) -> float:
-    """The image's 99.99th percentile (a few hot pixels do not set it), from the pixels above `floor` only:
-    the same value as over the whole view, at a fraction of the cost (lamps are a small part of a frame)."""
-    k = max(int(small.size * share), 1)
+def _peak(small: np.ndarray, floor: float, size: int, share: float = 1e-4) -> float:
+    """The 99.99th percentile of a view of `size` pixels (a few hot pixels do not set it), from its pixels above
+    `floor` only (all in `small`): the same value as over the whole view, at a fraction of the cost (lamps are
+    a small part of a frame)."""
+    k = max(int(size * share), 1)
     if small.dtype.kind == "u":  # x > floor is x > floor's integer part for integers: no float comparison
         below = min(max(math.floor(floor), -1), np.iinfo(small.dtype).max)
         above = small[small > below] if below >= 0 else small.ravel()
@@ -141,16 +147,23 @@ def _blob_area(contour: np.ndarray) -> float:
     return cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True)
 
 
-def _closed_blobs(mask: np.ndarray, k: int) -> list[tuple[int, int, int, int, int]]:
-    """Outer blobs of a 0 / 1 mask closed along columns by k rows (a (3, k) rectangle), as (x, y, w, h, area):
-    closed and traced on the lit pixels' box only, grown by twice the kernel's reach (beyond that the closing
-    is 0 whatever lies outside, so the result is the whole frame's; a lamp is a small part of a frame)."""
+def _closed_blobs(mask: np.ndarray, k: int, origin: tuple[int, int] = (0, 0),
+                  frame: tuple[int, int] | None = None) -> list[tuple[int, int, int, int, int]]:
+    """Outer blobs of a 0 / 1 mask closed along columns by k rows (a (3, k) rectangle), as (x, y, w, h, area) in
+    the frame's pixels (`mask` is the frame's (H, W) `frame` part at `origin`, zero all round it): closed and
+    traced on the lit pixels' box only, grown by twice the kernel's reach (beyond that the closing is 0
+    whatever lies outside, so the result is the whole frame's; a lamp is a small part of a frame)."""
     x, y, w, h = cv2.boundingRect(mask)  # of the nonzero pixels (an 8-bit array is a mask to OpenCV)
     if w == 0:
         return []
-    H, W = mask.shape
-    x0, y0 = max(x - 2, 0), max(y - 2 * (k // 2), 0)
-    roi = np.ascontiguousarray(mask[y0:min(y + h + 2 * (k // 2), H), x0:min(x + w + 2, W)])
+    H, W = frame or mask.shape
+    ox, oy = origin
+    x0, y0 = max(ox + x - 2, 0), max(oy + y - 2 * (k // 2), 0)
+    x1, y1 = min(ox + x + w + 2, W), min(oy + y + h + 2 * (k // 2), H)
+    roi = np.zeros((y1 - y0, x1 - x0), dtype=np.uint8)  # the frame's mask there
+    mx0, my0 = max(x0 - ox, 0), max(y0 - oy, 0)
+    mx1, my1 = min(x1 - ox, mask.shape[1]), min(y1 - oy, mask.shape[0])
+    roi[my0 + oy - y0:my1 + oy - y0, mx0 + ox - x0:mx1 + ox - x0] = mask[my0:my1, mx0:mx1]
     closed = cv2.morphologyEx(roi, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (3, k)))
     return _blobs(closed, (x0, y0))
 
