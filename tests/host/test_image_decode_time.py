@@ -131,3 +131,13 @@ def test_closing_on_the_lit_box_is_the_whole_frames():
         whole = sorted(_blobs(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)))
         x, y, w, h = cv2.boundingRect(mask)
         assert sorted(_closed_blobs(mask[y:y + h, x:x + w], k, (x, y), (H, W))) == whole
+
+
+def test_unique_hypothesis_rows_are_np_uniques():
+    from arclight.receiver.sequence import PHASES, _unique_rows
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        clocks, shapes = int(rng.integers(1, 5)), int(rng.integers(1, 6))
+        grid = np.stack([rng.integers(0, clocks, 16), rng.integers(0, PHASES, 16), rng.integers(0, shapes, 16)], 1)
+        assert np.array_equal(_unique_rows(grid, shapes), np.unique(grid, axis=0))
