@@ -257,7 +257,7 @@ def _coarse_grid(clocks: int, shapes: int) -> np.ndarray:
 
 def _unique_rows(grid: np.ndarray, shapes: int) -> np.ndarray:
     """np.unique(grid, axis=0) of (clock, phase, shape) index triples (phase < PHASES, shape < `shapes`), from
-    one integer key per row: the same sorted rows at a tenth of the cost."""
+    one integer key per row: the same sorted rows at a third of the cost."""
     key = np.unique((grid[:, 0] * PHASES + grid[:, 1]) * shapes + grid[:, 2])
     clock, rest = np.divmod(key, PHASES * shapes)
     return np.stack([clock, *np.divmod(rest, shapes)], axis=1)
