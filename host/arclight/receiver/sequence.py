@@ -154,7 +154,10 @@ def _detect(y: np.ndarray, ok: np.ndarray, e: float, rho: np.ndarray, tau0: np.n
                 if ok[i]:
                     m += 1.0
                     sm += base[i] + 0.5 * g[i].sum()
-                    sv += 0.25 * (g[i] * g[i]).sum()
+                    gg = 0.0  # (g[i] * g[i]).sum() without a temporary array per row (the same sum, in order)
+                    for j in range(MEMORY + 1):
+                        gg += g[i, j] * g[i, j]
+                    sv += 0.25 * gg
             b[h] = spread / np.sqrt(max(sv / m, 1e-12))
             a[h] = mean - b[h] * sm / m
         cost[:k_count] = 0.0
