@@ -7,9 +7,12 @@ few pixels is NaN. The chip clock is the nominal rate (SPEC §1.2 default) unles
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
+from numba import njit
 
 from arclight.camera.model import Shutter
 from arclight.protocol.decoder import percentile_sorted
@@ -49,32 +52,68 @@ def row_signal(grey: np.ndarray, region: Region, shutter: Shutter, height_px: in
     """Per-row quantile (ROW_QUANTILE) over the region's pixels (trimmed by one pixel at each end of the row);
     `row0` is the image row of the array's row 0 (when `grey` is a crop)."""
     x0, y0, x1, y1 = region.box
-    roi = grey[y0:y1, x0:x1].astype(np.float32, copy=False)
-    m = region.mask.copy()
-    # trim the blurred rim: drop the first and last pixel of each row's run
-    left = np.roll(m, 1, axis=1)
-    left[:, 0] = False
-    right = np.roll(m, -1, axis=1)
-    right[:, -1] = False
-    inner = m & left & right
-    counts = inner.sum(axis=1)
-    # row quantiles without nan-aware sorting: pixels outside the mask sort first as -inf
-    srt = np.sort(np.where(inner, roi, -np.inf), axis=1)
-    w = roi.shape[1]
-    pos = ROW_QUANTILE * np.maximum(counts - 1, 0)
-    frac = (pos - np.floor(pos)).astype(np.float32)
-    lo = np.clip(w - counts + np.floor(pos).astype(int), 0, w - 1)
-    hi = np.clip(w - counts + np.ceil(pos).astype(int), 0, w - 1)
-    r = np.arange(len(counts))
-    a = np.where(counts > 0, srt[r, lo], 0.0)  # rows without pixels sort -inf only: NaN below
-    b = np.where(counts > 0, srt[r, hi], 0.0)
-    level = a + frac * (b - a) - region.background_dn
-    level[counts < min_pixels] = np.nan
+    roi = np.ascontiguousarray(grey[y0:y1, x0:x1], dtype=np.float32)
+    # the rows' trims compiled, their sort numpy's (vectorised: a compiled sort or selection per row costs 2-4 x)
+    trimmed, counts = _trimmed_rows(roi, np.ascontiguousarray(region.mask))
+    level = _row_quantiles(np.sort(trimmed, axis=1), counts, ROW_QUANTILE, np.float32(region.background_dn),
+                           min_pixels)
     rows = np.arange(y0, y1) + row0
     if shutter.readout == "bottom-up":
         rows, level = rows[::-1], level[::-1]
     t_first = float(shutter.row_start_s(rows[:1], height_px)[0])
     return RowSignal(rows, level, t_first)
+
+
+@njit(cache=True)
+def _trimmed_rows(roi: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The masked pixels less the first and last of each run (the others -inf, which sorts first), and how
+    many each row keeps."""
+    h, w = roi.shape
+    out = np.full((h, w), -np.inf, dtype=np.float32)
+    counts = np.zeros(h, dtype=np.int64)
+    for i in range(h):
+        for j in range(1, w - 1):
+            if mask[i, j] and mask[i, j - 1] and mask[i, j + 1]:
+                out[i, j] = roi[i, j]
+                counts[i] += 1
+    return out, counts
+
+
+@njit(cache=True)
+def _row_quantiles(srt: np.ndarray, counts: np.ndarray, q: float, background: np.float32,
+                   min_pixels: int) -> np.ndarray:
+    """Per sorted row the q-quantile (numpy's linear one) of its last `counts` values (float32, as the pixels),
+    less `background`; NaN where fewer than `min_pixels`."""
+    h, w = srt.shape
+    out = np.empty(h, dtype=np.float32)
+    for i in range(h):
+        n = counts[i]
+        if n < min_pixels:
+            out[i] = np.nan
+            continue
+        if n == 0:
+            out[i] = np.float32(0.0) - background
+            continue
+        pos = q * (n - 1)
+        frac = np.float32(pos - math.floor(pos))
+        a, b = srt[i, w - n + int(math.floor(pos))], srt[i, w - n + int(math.ceil(pos))]
+        out[i] = a + frac * (b - a) - background
+    return out
+
+
+def percentiles_sorted(xs: np.ndarray, qs: tuple[float, ...]) -> list[float]:
+    """np.percentile(xs, qs) of sorted float64 samples (at least one) to the last bit: its linear method's
+    index and two-sided interpolation, without its per-call cost (the equaliser takes two per region)."""
+    out = []
+    for q in qs:
+        virtual = (xs.size - 1) * (q / 100)
+        if virtual >= xs.size - 1:
+            out.append(float(xs[-1]))
+            continue
+        i = math.floor(virtual)
+        a, b, t = float(xs[i]), float(xs[i + 1]), virtual - i
+        out.append(b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t)
+    return out
 
 
 def normalised(level: np.ndarray) -> np.ndarray:
@@ -94,7 +133,7 @@ def estimate_rows_per_chip(level: np.ndarray) -> float | None:
     if x.size < 16:
         return None
     b = x > 0.5
-    edges = np.flatnonzero(np.diff(b.astype(int))) + 1
+    edges = np.flatnonzero(b[1:] != b[:-1]) + 1
     runs = np.diff(edges)
     if runs.size < 6:
         return None
@@ -124,6 +163,14 @@ def chip_matched(level: np.ndarray, rows_per_chip: float, shutter: Shutter) -> n
     return (c[k:] - c[:-k]) / k
 
 
+@lru_cache(maxsize=64)
+def _sample_times(rows: int, oversample: int) -> np.ndarray:
+    """The oversampled signal's sample times in rows (read-only: cached per size)."""
+    t = (np.arange(rows * oversample) + 0.5) / oversample - 0.5
+    t.flags.writeable = False
+    return t
+
+
 def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     """A saturation and pulse-shape equaliser: the row signal re-drawn as a clean two-level signal whose
     ON and OFF runs are corrected by the same offset, oversampled `oversample` times.
@@ -135,7 +182,7 @@ def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     x = np.asarray(level, dtype=float)
     if x.size < 16 or not np.all(np.isfinite(x)):
         return None
-    lo, hi = np.percentile(x, [5, 95])
+    lo, hi = percentiles_sorted(np.sort(x), (5, 95))
     if hi - lo <= 0:
         return None
     y = x - 0.5 * (lo + hi)
@@ -146,16 +193,16 @@ def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     cross = idx + y[idx] / (y[idx] - y[idx + 1])
     runs = np.diff(cross)
     on = state[idx[:-1] + 1]
-    if on.sum() < 3 or (~on).sum() < 3:
+    n_on = np.count_nonzero(on)
+    if n_on < 3 or on.size - n_on < 3:
         return None
     delta = 0.5 * (runs[on].mean() - runs[~on].mean())
     # move every rising edge later and every falling edge earlier by delta / 2
     rising = state[idx + 1]
     cross = cross + np.where(rising, delta / 2, -delta / 2)
-    if np.any(np.diff(cross) <= 0):
+    if (cross[1:] <= cross[:-1]).any():  # an edge moved past the next
         return None
-    t = (np.arange(x.size * oversample) + 0.5) / oversample - 0.5
-    k = np.searchsorted(cross, t)
+    k = np.searchsorted(cross, _sample_times(x.size, oversample))
     first = bool(state[0])
     out = np.where(k % 2 == 0, first, not first).astype(float)
     return out
