@@ -91,7 +91,8 @@ SIM_LDLIBS  := -lsimavr -lutil
 
 Q ?= @
 
-.PHONY: all uno nano size native native-check sim pins pins-check clean help
+.PHONY: all uno nano size native native-check sim pins pins-check clean help FORCE
+FORCE:
 .DEFAULT_GOAL := all
 # Keep objects built through pattern chains (no rebuild when up to date).
 .SECONDARY:
@@ -130,36 +131,43 @@ SK_OBJ_$(1)   := $$(patsubst %,$(BUILD)/$(1)/sketch/%.o,$(SK_LINK_SRC))
 $(1): $(BUILD)/$(1)/$(SKETCH).hex
 	$(Q)$(MAKE) --no-print-directory -f $(firstword $(MAKEFILE_LIST)) size SIZE_BOARDS=$(1)
 
-$(BUILD)/$(1)/core/%.c.o: $(CORE_DIR)/%.c
+# The flags every object and the link of this board take, rewritten only when they change: a changed flag
+# (a size flag tried, an -O level) rebuilds the board, as a changed source does.
+ALL_FLAGS_$(1) := $$(FLAGS_$(1)) $(AVR_CFLAGS) $(AVR_CXXFLAGS) $(CORE_CXXX) $(CORE_WARN) $(SKETCH_WARN) $(AVR_LDFLAGS)
+$(BUILD)/$(1)/flags.txt: FORCE
+	$(Q)mkdir -p $$(@D)
+	$(Q)echo '$$(ALL_FLAGS_$(1))' | cmp -s - $$@ || echo '$$(ALL_FLAGS_$(1))' > $$@
+
+$(BUILD)/$(1)/core/%.c.o: $(CORE_DIR)/%.c $(BUILD)/$(1)/flags.txt
 	$(Q)mkdir -p $$(@D)
 	$(Q)$(AVR_CC) $$(FLAGS_$(1)) $(AVR_CFLAGS) $(CORE_WARN) -c $$< -o $$@
-$(BUILD)/$(1)/core/%.cpp.o: $(CORE_DIR)/%.cpp
+$(BUILD)/$(1)/core/%.cpp.o: $(CORE_DIR)/%.cpp $(BUILD)/$(1)/flags.txt
 	$(Q)mkdir -p $$(@D)
 	$(Q)$(AVR_CXX) $$(FLAGS_$(1)) $(AVR_CXXFLAGS) $(CORE_CXXX) $(CORE_WARN) -c $$< -o $$@
-$(BUILD)/$(1)/core/%.S.o: $(CORE_DIR)/%.S
+$(BUILD)/$(1)/core/%.S.o: $(CORE_DIR)/%.S $(BUILD)/$(1)/flags.txt
 	$(Q)mkdir -p $$(@D)
 	$(Q)$(AVR_CC) $$(FLAGS_$(1)) -x assembler-with-cpp -c $$< -o $$@
 $(BUILD)/$(1)/core.a: $$(CORE_OBJ_$(1))
 	$(Q)rm -f $$@
 	$(Q)$(AVR_AR) rcs $$@ $$^
 
-$(BUILD)/$(1)/sketch/%.cpp.o: $(SKETCH_DIR)/%.cpp | $(PINS_OK)
+$(BUILD)/$(1)/sketch/%.cpp.o: $(SKETCH_DIR)/%.cpp $(BUILD)/$(1)/flags.txt | $(PINS_OK)
 	$(Q)mkdir -p $$(@D)
 	$(Q)echo "  CXX [$(1)] $$*.cpp"
 	$(Q)$(AVR_CXX) $$(FLAGS_$(1)) $(AVR_CXXFLAGS) $(SKETCH_WARN) -I$(SRC_DIR) -c $$< -o $$@
-$(BUILD)/$(1)/sketch/%.c.o: $(SKETCH_DIR)/%.c | $(PINS_OK)
+$(BUILD)/$(1)/sketch/%.c.o: $(SKETCH_DIR)/%.c $(BUILD)/$(1)/flags.txt | $(PINS_OK)
 	$(Q)mkdir -p $$(@D)
 	$(Q)echo "  CC  [$(1)] $$*.c"
 	$(Q)$(AVR_CC) $$(FLAGS_$(1)) $(AVR_CFLAGS) $(SKETCH_WARN) -I$(SRC_DIR) -c $$< -o $$@
 # The .ino is C++ with Arduino.h included first (the IDE does the same; we add no prototypes, so the
 # sketch declares functions before use).
-$(BUILD)/$(1)/sketch/$(SKETCH).ino.o: $(INO) | $(PINS_OK)
+$(BUILD)/$(1)/sketch/$(SKETCH).ino.o: $(INO) $(BUILD)/$(1)/flags.txt | $(PINS_OK)
 	$(Q)mkdir -p $$(@D)
 	$(Q)echo "  CXX [$(1)] $(SKETCH).ino"
 	$(Q)$(AVR_CXX) $$(FLAGS_$(1)) $(AVR_CXXFLAGS) $(SKETCH_WARN) -I$(SKETCH_DIR) -include Arduino.h \
 	    -x c++ -c $$< -o $$@
 
-$(BUILD)/$(1)/$(SKETCH).elf: $$(SK_OBJ_$(1)) $(BUILD)/$(1)/core.a
+$(BUILD)/$(1)/$(SKETCH).elf: $$(SK_OBJ_$(1)) $(BUILD)/$(1)/core.a $(BUILD)/$(1)/flags.txt
 	$(Q)echo "  LD  [$(1)] $$(@F)"
 	$(Q)$(AVR_CC) $(AVR_LDFLAGS) -o $$@ $$(SK_OBJ_$(1)) $(BUILD)/$(1)/core.a -lm
 $(BUILD)/$(1)/$(SKETCH).hex: $(BUILD)/$(1)/$(SKETCH).elf
