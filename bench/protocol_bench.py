@@ -259,6 +259,37 @@ def s4_v14(captures: int, trials: int, seed: int, max_captures: int = 100) -> li
     return _s4_schedules(V14_SCHEDULES, captures, trials, seed, max_captures)
 
 
+S4_CODEBOOK_SCHEDULES = (("burst 0 chunk 9 compact", {"burst": 0, "chunk": 9, "record": "compact"}),
+                         ("burst 1 chunk 6 compact", {"burst": 1, "chunk": 6, "record": "compact"}),
+                         ("burst 1 chunk 9 compact", {"burst": 1, "chunk": 9, "record": "compact"}))
+
+
+def s4_codebook(captures: int, seed: int) -> list[dict]:
+    """Single captures at 72 727 chips/s (S2 camera, 10 us rows and exposure, dim 50): the ID from the frames
+    alone (beacons, fragment 0 on `burst` 0) and with the site's map (SPEC §3.5: a 200-luminaire grid site, this
+    luminaire among them, `receiver.codebook`), at 140 / 200 / 300 rows."""
+    from arclight.receiver.codebook import Codebook
+    from arclight.studies.sites import grid_site
+
+    rs = _shutter(10e-6, 10e-6, 1.0)
+    out = []
+    for name, sched in S4_CODEBOOK_SCHEDULES:
+        s = _settings({**sched, "rate": FAST_RATE})
+        book = Codebook(grid_site(s))
+        w = reference_waveform(s)
+        for rows in (140, 200, 300):
+            rng = np.random.default_rng(seed)
+            got = [_decode(rs, w, s, rows, rng)[1] for _ in range(captures)]
+            frames = [d.record_only_ids if s.burst == 0 else d.beacon_ids for d in got]
+            named = [book.identify(d.chip_values) if d.chip_values else None for d in got]
+            out.append({"schedule": name, "rate": FAST_RATE, "rows": rows, "captures": captures,
+                        "id_share_frames": sum(s.id in i for i in frames) / captures,
+                        "id_share_with_map": sum(s.id in i or n == s.id for i, n in zip(frames, named, strict=True))
+                        / captures,
+                        "wrong_ids": sum(len(i - {s.id}) for i in frames) + sum(n not in (None, s.id) for n in named)})
+    return out
+
+
 def _s4_schedules(schedules: tuple, captures: int, trials: int, seed: int, max_captures: int) -> list[dict]:
     """`s4_v13`'s cells for each (name, settings change) of `schedules`."""
     out = []
@@ -819,6 +850,7 @@ def main() -> None:
         "fold_exact_chips_resonator": lambda: fold_false_accepts(args.luminaires // 4, 500, args.seed, 5000.0),
         "noise_captures": lambda: noise_captures(500, args.seed),
         "codebook_exact_chips": lambda: codebook_false_accepts(args.codebook_windows, args.seed),
+        "s4_codebook": lambda: s4_codebook(args.target_captures, args.seed),
         "schedule_ceiling_exact_chips": schedule_ceiling,
     }
     unknown = set(args.only or ()) - set(parts)
