@@ -9,6 +9,7 @@ import os
 import random
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -278,7 +279,10 @@ def test_sim_command_records(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     sim.register(parser)
     csv = tmp_path / "pins.csv"
     args = parser.parse_args(["board", "--record", str(csv), "--duration-ms", "10", "--no-wait"])
+    before = signal.getsignal(signal.SIGTERM)
     assert sim.run(args) == 0
+    # its SIGTERM handler goes with it: left in this process, it hung a later multiprocessing pool's terminate()
+    assert signal.getsignal(signal.SIGTERM) is before
     assert capsys.readouterr().out.startswith("PTY /dev/pts/")
     assert csv.read_text().startswith("cycle,portb,pd7\n0,0,0\n")
 

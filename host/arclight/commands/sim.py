@@ -72,13 +72,16 @@ def run(args: argparse.Namespace) -> int:
     print(f"PTY {board.pty}", flush=True)
     print(f"arclight sim: firmware {board.elf or '(bootloader only)'}; open the pty at 115200 baud, Ctrl-C to stop",
           file=sys.stderr)
-    signal.signal(signal.SIGTERM, _interrupt)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         while board.running:
             time.sleep(0.1)
     except KeyboardInterrupt:
         pass
     finally:
+        # the handler goes with the command: a process that ran it in-process (a test, a script) and later forks
+        # workers must not hand them a SIGTERM that only raises (multiprocessing's terminate would then hang)
+        signal.signal(signal.SIGTERM, previous)
         board.stop()
         report = board.stderr().strip().splitlines()
         board.close()

@@ -38,6 +38,8 @@ def run_parallel(
                 for r in pool.imap(fn, idx, chunksize=chunk):
                     out.append(r)
                     bar.update()
+                pool.close()  # the workers end on their own; the with's terminate() then only reaps them
+                pool.join()
     finally:
         bar.close()
     return out
