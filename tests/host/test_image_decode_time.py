@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 
 from arclight.camera import preset
-from arclight.receiver.image.fringe import ROW_QUANTILE, percentiles_sorted, row_signal
+from arclight.protocol.decoder import percentile_sorted
+from arclight.receiver.image.fringe import ROW_QUANTILE, row_signal
 from arclight.receiver.image.regions import Region
 
 
@@ -49,13 +50,13 @@ def test_row_signal_is_numpys_row_quantile_to_the_bit():
         assert np.array_equal(got, want, equal_nan=True)
 
 
-def test_percentiles_sorted_is_np_percentile_to_the_bit():
+def test_percentile_sorted_is_np_percentile_to_the_bit():
     rng = np.random.default_rng(3)
     for n in [*range(1, 40), *rng.integers(40, 2000, 60)]:
         x = rng.normal(size=n) * rng.uniform(0.1, 1000)
         x = np.round(x) if n % 3 == 0 else x  # ties
         for qs in ((5, 95), (3, 97), (0, 100), (25, 50, 75)):
-            assert percentiles_sorted(np.sort(x), qs) == [float(v) for v in np.percentile(x, qs)]
+            assert [percentile_sorted(np.sort(x), q) for q in qs] == [float(v) for v in np.percentile(x, qs)]
 
 
 def _rim_numpy(grey: np.ndarray, region: Region, saturation_dn: float | None, n_rays: int = 180) -> np.ndarray:

@@ -6,6 +6,7 @@ frames (`decode_chips`) -> records (`RecordAssembler`). Each stage returns what 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -98,11 +99,15 @@ def decode_chips(chips: Sequence[int]) -> list[DecodedFrame]:
 
 
 def percentile_sorted(xs: np.ndarray, q: float) -> float:
-    """numpy's default (linear) q-th percentile of already sorted samples, without numpy's per-call cost
-    (the receivers take a few percentiles of short signals many times per capture)."""
-    pos = q / 100 * (xs.size - 1)
-    i = int(pos)
-    return float(xs[i] + (pos - i) * (xs[min(i + 1, xs.size - 1)] - xs[i]))
+    """np.percentile(xs, q) of already sorted samples (at least one) to the last bit: its linear method's index
+    and two-sided interpolation, without numpy's per-call cost (the receivers take a few percentiles of short
+    signals many times per capture)."""
+    virtual = (xs.size - 1) * (q / 100)
+    if virtual >= xs.size - 1:
+        return float(xs[-1])
+    i = math.floor(virtual)
+    a, b, t = float(xs[i]), float(xs[i + 1]), virtual - i
+    return b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t
 
 
 def _two_levels(x: np.ndarray) -> tuple[float, float]:

@@ -101,21 +101,6 @@ def _row_quantiles(srt: np.ndarray, counts: np.ndarray, q: float, background: np
     return out
 
 
-def percentiles_sorted(xs: np.ndarray, qs: tuple[float, ...]) -> list[float]:
-    """np.percentile(xs, qs) of sorted float64 samples (at least one) to the last bit: its linear method's
-    index and two-sided interpolation, without its per-call cost (the equaliser takes two per region)."""
-    out = []
-    for q in qs:
-        virtual = (xs.size - 1) * (q / 100)
-        if virtual >= xs.size - 1:
-            out.append(float(xs[-1]))
-            continue
-        i = math.floor(virtual)
-        a, b, t = float(xs[i]), float(xs[i + 1]), virtual - i
-        out.append(b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t)
-    return out
-
-
 def normalised(level: np.ndarray) -> np.ndarray:
     """Levels scaled so OFF ~ 0 and ON ~ 1 from the signal's own histogram (survives dimming and ambient)."""
     finite = level[np.isfinite(level)]
@@ -182,7 +167,8 @@ def duty_balanced(level: np.ndarray, oversample: int = 4) -> np.ndarray | None:
     x = np.asarray(level, dtype=float)
     if x.size < 16 or not np.all(np.isfinite(x)):
         return None
-    lo, hi = percentiles_sorted(np.sort(x), (5, 95))
+    xs = np.sort(x)
+    lo, hi = percentile_sorted(xs, 5), percentile_sorted(xs, 95)
     if hi - lo <= 0:
         return None
     y = x - 0.5 * (lo + hi)
