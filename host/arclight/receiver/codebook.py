@@ -30,7 +30,8 @@ import numpy as np
 from numba import njit
 
 from arclight.positioning.map import LuminaireMap
-from arclight.protocol.frames import FrameType, LongFrame, ShortBeacon
+from arclight.protocol.decoder import SFD_LEN
+from arclight.protocol.frames import PRE, FrameType, LongFrame, ShortBeacon
 from arclight.protocol.schedule import LONG_BURST_MIN, cycle_frames
 from arclight.protocol.settings import Settings, consistency_error
 
@@ -40,7 +41,7 @@ MARGIN = 8  # chips every other luminaire must differ in beyond that (four Manch
 P_FALSE = 1e-9  # a random window matches some codebook position at most this likely
 MAX_CYCLE_CHIPS = 8192  # longer cycles are not kept (SPEC §3.4's long bursts, not even built: their beacons
 # give the ID from any 60 chips)
-_HEAD = 4 + 8  # PRE and delimiter chips before a frame's body
+_HEAD = len(PRE) + SFD_LEN  # chips before a frame's body
 _BYTE = 16  # chips a Manchester byte
 
 
@@ -106,7 +107,10 @@ class Codebook:
         words, need, starts, lengths = [], [], [], []
         at = 0
         for s in settings:
-            chips, fields = luminaire_cycle(s) if s.burst < LONG_BURST_MIN else ((0,) * (MAX_CYCLE_CHIPS + 1), [])
+            if s.burst >= LONG_BURST_MIN:  # cycles of 16 000-385 000 chips: not even built
+                self.skipped.append(str(s.id))
+                continue
+            chips, fields = luminaire_cycle(s)
             if len(chips) > MAX_CYCLE_CHIPS:
                 self.skipped.append(str(s.id))
                 continue
@@ -174,18 +178,20 @@ def unique_best(mismatches: np.ndarray) -> int | None:
 
 def _cycle_words(chips: np.ndarray) -> np.ndarray:
     """word[p] = the 64 chips from cyclic position p, chip p + i at bit i."""
-    c = len(chips)
-    idx = (np.arange(c)[:, None] + np.arange(64)[None, :]) % c
-    bits = chips[idx].astype(np.uint64)
-    return (bits << np.arange(64, dtype=np.uint64)[None, :]).sum(axis=1, dtype=np.uint64)
+    idx = (np.arange(len(chips))[:, None] + np.arange(64)[None, :]) % len(chips)
+    return _pack(chips[idx])
 
 
 def _window_words(w: np.ndarray) -> np.ndarray:
     """The window packed as _cycle_words packs a cycle, zero-padded to whole words."""
-    q = -(-len(w) // 64)
-    padded = np.zeros(64 * q, np.uint64)
+    padded = np.zeros(64 * -(-len(w) // 64), np.uint8)
     padded[: len(w)] = w
-    return (padded.reshape(q, 64) << np.arange(64, dtype=np.uint64)[None, :]).sum(axis=1, dtype=np.uint64)
+    return _pack(padded.reshape(-1, 64))
+
+
+def _pack(bits: np.ndarray) -> np.ndarray:
+    """Rows of 64 chips (0/1) -> one uint64 each, the row's chip i at bit i."""
+    return (bits.astype(np.uint64) << np.arange(64, dtype=np.uint64)[None, :]).sum(axis=1, dtype=np.uint64)
 
 
 @njit(cache=True)
