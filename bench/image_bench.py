@@ -606,7 +606,6 @@ def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generato
     its `burst` is drawn from `bursts` (low, high + 1)."""
     t = np.arange(rows) * shutter.row_time_s + rng.uniform(0, 1)
     if kind == "luminaire":
-        from arclight.capture.rolling_shutter import RollingShutter
         from arclight.light.waveform import reference_waveform
         from arclight.protocol.settings import Settings
 
@@ -618,10 +617,7 @@ def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generato
                          dim=int(rng.integers(10, 91)), burst=int(rng.integers(*bursts)),
                          chunk=int(rng.integers(1, 9)))
             lum = (s, reference_waveform(s))
-        noise = rng.uniform(1, 6)
-        rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
-                            photons_per_dn=20 / noise**2)
-        return rs.capture(lum[1], float(t[0]), rows, rng.uniform(30, 200), rng), lum
+        return _low_snr_light(lum[1], float(t[0]), rows, shutter, rng), lum
     x = rng.normal(0, rng.uniform(0.5, 5), rows) + 50
     if kind == "flicker":
         x += 40 * (1 + np.sin(2 * np.pi * 100 * t)) + 20 * np.sin(2 * np.pi * rng.uniform(500, 20000) * t)
@@ -631,6 +627,17 @@ def _false_signal(kind: str, rows: int, shutter: object, rng: np.random.Generato
 
 
 FALSE_KINDS = ("noise", "flicker", "square", "luminaire")
+
+
+def _low_snr_light(w: object, t0_s: float, rows: int, shutter: object, rng: np.random.Generator) -> np.ndarray:
+    """A luminaire's rows from `t0_s` at low SNR: read noise 2-12 DN with the shot noise to match, 30-200 DN
+    bright (the false-frame runs' other luminaires)."""
+    from arclight.capture.rolling_shutter import RollingShutter
+
+    noise = rng.uniform(1, 6)
+    rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
+                        photons_per_dn=20 / noise**2)
+    return rs.capture(w, t0_s, rows, rng.uniform(30, 200), rng)
 
 
 def _false_chunk(args: tuple[int, int, int, tuple[str, ...], bool]) -> dict:
@@ -707,7 +714,6 @@ def _codebook_signal(kind: str, site: list, rows: int, shutter: object, rng: np.
         return _false_signal(kind, rows, shutter, rng)
     from dataclasses import replace
 
-    from arclight.capture.rolling_shutter import RollingShutter
     from arclight.light.waveform import reference_waveform
 
     if lum is None or rng.random() < 0.1:
@@ -715,11 +721,7 @@ def _codebook_signal(kind: str, site: list, rows: int, shutter: object, rng: np.
         if kind != "map luminaire":
             s = replace(s, id=s.id + 20_000, gx=s.gx + 600, gy=s.gy + 600, mx=s.mx + 600, my=s.my + 600)
         lum = (s, reference_waveform(s))
-    noise = rng.uniform(1, 6)
-    t0 = rng.uniform(0, 1)
-    rs = RollingShutter(t_row_s=shutter.row_time_s, t_exp_s=shutter.exposure_s, read_noise_dn=2 * noise,
-                        photons_per_dn=20 / noise**2)
-    return rs.capture(lum[1], t0, rows, rng.uniform(30, 200), rng), lum
+    return _low_snr_light(lum[1], rng.uniform(0, 1), rows, shutter, rng), lum
 
 
 def _codebook_chunk(args: tuple[int, int]) -> dict:
