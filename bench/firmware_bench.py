@@ -360,17 +360,8 @@ V14_RATES = (10000, 50000, 72727)
 
 def v14_light() -> dict[str, object]:
     """SPEC §1.4 for v1.4's compact record on the record-only schedule (`record compact burst 0 chunk 9`: two
-    9-byte fragments, 408 chips a cycle): line spectra at 10 000, 50 000 and 72 727 chips/s and dim 10/50/90,
-    and F2's 5-ms window means at dim 50 against ±40 000 / r points."""
-    spectra, f2 = [], []
-    for rate in V14_RATES:
-        s = Settings(record="compact", burst=0, chunk=9, rate=rate)
-        spectra += [spectrum(s.with_value("dim", d)) for d in (10, 50, 90)]
-        dev = window_deviation(s)
-        f2.append({"rate": rate, "dim": 50, "max_deviation_points": dev, "x_rate_over_20000": dev * rate / 20000,
-                   "within_f2": dev <= 40000 / rate})
-    return {"schedule": "record compact, burst 0, chunk 9", "spectra": spectra, "f2": f2,
-            "worst_ratio_to_ieee1789_low_risk": max(x["worst_ratio_to_ieee1789_low_risk"] for x in spectra),
+    9-byte fragments, 408 chips a cycle), as `schedule_light` measures a schedule."""
+    return {**schedule_light(0, 9, "compact"),
             "method": "reference light of channel 0 over one schedule cycle, as `light` (the firmware's edges "
                       "equal the reference's: test_luminaire_sim.py::"
                       "test_compact_record_provisioned_over_the_console_for_two_seconds)"}
@@ -402,7 +393,8 @@ def schedule_light(burst: int, chunk: int, record: str) -> dict[str, object]:
         s = Settings(record=record, burst=burst, chunk=chunk, rate=rate)
         spectra += [spectrum(s.with_value("dim", d)) for d in (10, 50, 90)]
         dev = window_deviation(s)
-        f2.append({"rate": rate, "dim": 50, "max_deviation_points": dev, "within_f2": dev <= 40000 / rate})
+        f2.append({"rate": rate, "dim": 50, "max_deviation_points": dev, "x_rate_over_20000": dev * rate / 20000,
+                   "within_f2": dev <= 40000 / rate})
     return {"schedule": f"record {record}, burst {burst}, chunk {chunk}", "spectra": spectra, "f2": f2,
             "worst_ratio_to_ieee1789_low_risk": max(x["worst_ratio_to_ieee1789_low_risk"] for x in spectra)}
 
