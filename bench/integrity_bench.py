@@ -75,14 +75,14 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--samples", type=int, default=500, help="samples per shift (honest scenes: 5x)")
     ap.add_argument("--image-samples", type=int, default=1000, help="rendered S1 poses (each checked at every shift)")
-    ap.add_argument("--bound-samples", type=int, default=500, help="S1 samples for the shift-detection bound")
+    ap.add_argument("--bound-samples", type=int, default=500, help="S1 samples for the detection and estimator bounds")
     ap.add_argument("--timing-samples", type=int, default=300)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=None)
-    ap.add_argument("--only", default="", help="comma list of timing,study,image,bound (default: all)")
+    ap.add_argument("--only", default="", help="comma list of timing,study,image,bound,estimators (default: all)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "integrity.json")
     args = ap.parse_args()
-    only = set(args.only.split(",")) if args.only else {"timing", "study", "image", "bound"}
+    only = set(args.only.split(",")) if args.only else {"timing", "study", "image", "bound", "estimators"}
     out = json.loads(args.out.read_text()) if args.out.exists() else {"benchmark": "integrity", "results": {}}
     t0 = time.perf_counter()
     if "timing" in only:
@@ -97,6 +97,8 @@ def main() -> int:
         out["image_samples"] = args.image_samples
     if "bound" in only:
         out["s1_detection_bound"] = integrity.run_detection_bound(args.bound_samples, args.seed, args.jobs, True)
+    if "estimators" in only:
+        out["s1_estimator_bound"] = integrity.run_estimator_bound(args.bound_samples, args.seed, args.jobs, True)
     out.update(seed=args.seed, machine={"cpus": os.cpu_count(), "python": platform.python_version(),
                                         "note": "a shared 2-core machine: times are upper bounds"})
     out[f"wall_s_{'_'.join(sorted(only))}"] = time.perf_counter() - t0
@@ -112,6 +114,14 @@ def main() -> int:
     for shift, b in out.get("s1_detection_bound", {}).items():
         print(f"S1 {shift}: fixes > 5 cm off {b['fix_gt_5cm']:.3f}; accepted > 5 cm off: the monitor's test "
               f"{b['accepted_gt_5cm_glrt']:.3f}, any test at p_fa 1e-3 >= {b['accepted_gt_5cm_bound_0.001']:.3f}")
+    est = out.get("s1_estimator_bound", {})
+    if est:
+        print(f"S1 estimators ({est['samples']} samples; honest sigma ML {est['sigma_ml_cm_median']:.2f} cm, "
+              f"slope-1/2 fix {est['sigma_half_cm_median']:.2f} cm; ML's largest slope, median "
+              f"{est.get('slope_ml_max_median', float('nan')):.2f}): accepted > 5 cm off, both hypotheses")
+    for shift, e in ((k, v) for k, v in est.items() if k.startswith("shift=")):
+        print(f"  {shift}: ML {e['misleading_ml']:.4f}, slope-1/2 {e['misleading_half']:.4f}, "
+              f"shrunk {e['misleading_shrunk']:.4f}, any fix and test >= {e['misleading_any_bound']:.4f}")
     print(f"targets: {out['targets']['met']}")
     print(f"wrote {args.out}")
     return 0

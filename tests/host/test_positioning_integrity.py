@@ -360,3 +360,48 @@ def test_an_unchecked_fix_is_unavailable_for_any_alert_limit():
     assert fix.ok and integ.status == "unavailable" and not integ.available
     assert integ.reason.startswith("beyond the alert limit: HPL unbounded, no redundancy to check")
     assert integ.reason.endswith("another luminaire in view is needed to bound it")
+
+
+def test_one_luminaire_moved_is_the_other_moved_back_with_the_world():
+    """The fact behind `study.estimator_bound`: with two luminaires, A's entry moved by +b and B's by -b give
+    fixes exactly b apart and the same integrity test (the same images, the world moved), so no fix or test
+    tells them apart."""
+    from arclight.positioning.integrity import _solver, assess
+
+    s = _two_luminaire_sample()
+    a, b_id = (lo.id for lo in s.obs.luminaires)
+    maps = study.moved(s.lum_map, a, 0.05), study.moved(s.lum_map, b_id, -0.05)
+    fa, fb = (_solver("ml")(s.obs, m) for m in maps)
+    assert np.allclose(fa.t_c_w - fb.t_c_w, [0.05, 0, 0], atol=1e-5)
+    ia, ib = (assess(f, s.obs, m) for f, m in zip((fa, fb), maps, strict=True))
+    assert ia.statistic == pytest.approx(ib.statistic, rel=1e-4)
+    assert ia.fault_statistic == pytest.approx(ib.fault_statistic, rel=1e-4)
+    assert ia.hpl_m == pytest.approx(ib.hpl_m, rel=1e-4)
+
+
+def _two_luminaire_sample():  # noqa: ANN202 - scenes.Sample
+    """The first S1 sample with exactly two luminaires in view (the case `study.estimator_bound` is about)."""
+    return next(s for s in (s1_sample(1, i) for i in range(20)) if len(s.obs.luminaires) == 2)
+
+
+def test_the_half_slope_fix_moves_by_half_either_luminaires_shift():
+    """K J = [0 I] (unbiased) and K F_A = K F_B = I/2, with more variance than ML's (Cramér-Rao)."""
+    s = _two_luminaire_sample()
+    from arclight.positioning.integrity import _solver, linearise
+
+    lin = linearise(_solver("ml")(s.obs, s.lum_map), s.obs, s.lum_map)
+    F = [np.where((lin.unit == k)[:, None], lin.J[:, 3:], 0.0) for k in (0, 1)]
+    K = study.half_slope_fix(lin.J, F[0])
+    assert np.allclose(K @ lin.J, np.hstack([np.zeros((3, 3)), np.eye(3)]), atol=1e-9)
+    for Fk in F:
+        assert np.allclose(K @ Fk, 0.5 * np.eye(3), atol=1e-9)
+    assert np.trace(K @ K.T) > np.trace(lin.W[3:, 3:])
+
+
+def test_least_pair_miss_finds_the_midpoint():
+    """Without noise one fix can be within 5 cm of two truths 8 cm apart (at the midpoint), never of two 12 cm
+    apart."""
+    z = np.zeros((10, 3))
+    assert study.least_pair_miss(z, np.array([0.08, 0.0, 0.0])) == 0.0
+    assert study.least_pair_miss(z, np.array([0.0, 0.12, 0.0])) == 1.0
+    assert study.least_pair_miss(z, np.zeros(3)) == 0.0

@@ -250,6 +250,102 @@ def run_detection_bound(samples: int, seed: int, jobs: int | None, progress: boo
     return out
 
 
+ESTIMATOR_SHIFTS_CM = (0, 2, 4, 5, 6, 7, 8, 10, 12, 15)
+
+
+def estimator_bound(index: int, seed: int, shifts_cm: tuple = ESTIMATOR_SHIFTS_CM, p_fa: float = 2e-3,
+                    draws: int = 2000) -> dict | None:
+    """Would another fix than ML meet "no accepted fix > 5 cm off in > 1 %" on one S1 sample (two luminaires)?
+    Luminaire A's entry moved by +b and B's by -b give the same images (the world moved by b): one fix, errors
+    e and e - b, so every translation-equivariant fix's two fault slopes sum to one. In the linearised model
+    (Monte Carlo, the monitor's shift test deciding): ML, the best linear fix whose slope is 1/2 for either
+    luminaire (least variance), and ML shrunk towards it as the shift test grows; and the bound on any fix and
+    any test at p_fa: (1 - Neyman-Pearson power) * min_c [G(c) + G(c - b)] / 2, G the chance that ML's noise
+    (the CRB) puts c more than 5 cm off. Shares averaged over the two hypotheses; None: not two luminaires."""
+    from scipy.stats import norm
+
+    from arclight.positioning.integrity import IntegrityParams, _solver, linearise, unit_fault
+
+    s = s1_sample(seed, index)
+    params = IntegrityParams()
+    lin = linearise(_solver("ml")(s.obs, s.lum_map), s.obs, s.lum_map, params)
+    if isinstance(lin, str) or len(lin.names) != 2:
+        return None
+    J, s2, W = lin.J, lin.s2, lin.W
+    rows = lin.unit == lin.names.index(s.obs.luminaires[0].id)
+    F = np.zeros((len(J), 3))
+    F[rows] = J[rows, 3:]  # position rows of A's map shift
+    K_half = half_slope_fix(J, F)
+    K_ml = (W @ J.T)[3:]
+    uf = unit_fault(J, lin.r, rows, W, s2, (lin.use_f, lin.d2, params.p_fa / 2 / 2), params)
+    w, V = np.linalg.eigh(uf.M)
+    keep = w > 1e-9 * w.max()
+    P_res = np.eye(len(J)) - J @ W @ J.T
+    T_map = (V[:, keep].T @ F.T @ P_res) / np.sqrt(w[keep])[:, None]  # the shift test's statistic = |T_map y|^2/s2
+    crb = np.linalg.cholesky(s2 * W[3:, 3:])
+    rng = np.random.default_rng([seed, index, 7])
+    z = rng.standard_normal((draws, 3)) @ crb.T
+    out = {"sigma_ml_cm": 100 * float(np.sqrt(s2 * np.trace(W[3:, 3:]))),
+           "sigma_half_cm": 100 * float(np.sqrt(s2 * np.trace(K_half @ K_half.T))),
+           "slope_ml_max": float(np.linalg.svd(K_ml @ F, compute_uv=False)[0])}  # ML's worst response to A's shift
+    for sh in shifts_cm:
+        b = np.array([sh / 100, 0.0, 0.0])
+        y = rng.standard_normal((draws, len(J))) * np.sqrt(s2) + F @ b  # residuals of the moved map
+        T = np.sum((y @ T_map.T) ** 2, axis=1) / s2
+        ok = T <= uf.threshold
+        e_ml, e_half = y @ K_ml.T, y @ K_half.T
+        shrink = np.clip((np.sqrt(T) - 2.0) / 1.5, 0, 1)[:, None]  # ML below 2, the slope-1/2 fix above 3.5
+        row = {}
+        for name, e in (("ml", e_ml), ("half", e_half), ("shrunk", e_ml + shrink * (e_half - e_ml))):
+            bad = (np.linalg.norm(e, axis=1) > BAD_FIX_M).astype(float) + (np.linalg.norm(e - b, axis=1) > BAD_FIX_M)
+            row[f"misleading_{name}"] = float(np.mean(ok * bad) / 2)
+            row[f"rms_{name}_cm"] = 100 * float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+        lam = float(b @ uf.M @ b) / s2
+        missed = float(norm.cdf(norm.isf(p_fa) - np.sqrt(lam)))
+        row["misleading_any_bound"] = 0.5 * missed * least_pair_miss(z, b)
+        out[sh] = row
+    return out
+
+
+def half_slope_fix(J: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """The least-variance linear fix (position error K y of whitened residuals y) that is unbiased (K J = [0 I])
+    and moves by half of luminaire A's map shift (K F = I/2, F: A's position columns), hence also by half of
+    B's: the smallest worst-case slope any translation-equivariant fix can have with two luminaires."""
+    A = np.hstack([J, F])
+    C = np.hstack([np.zeros((3, 3)), np.eye(3), 0.5 * np.eye(3)])
+    return C @ np.linalg.solve(A.T @ A, A.T)
+
+
+def least_pair_miss(z: np.ndarray, b: np.ndarray) -> float:
+    """min over fixes c of P(|c + n| > 5 cm) + P(|c - b + n| > 5 cm), n the noise draws z: the least chance that
+    one fix is more than 5 cm off for at least one of two truths b apart (0 shift: none off needed)."""
+    from scipy.optimize import minimize
+
+    if not np.any(b):
+        return 0.0
+
+    def pair(c: np.ndarray) -> float:
+        off = [np.mean(np.linalg.norm(z + c - truth, axis=1) > BAD_FIX_M) for truth in (0.0, b)]
+        return float(sum(off))
+
+    best = min(pair(t * b) for t in np.linspace(0, 1, 21))
+    simplex = 0.5 * b + 0.5 * np.linalg.norm(b) * np.vstack([np.zeros(3), np.eye(3)])
+    res = minimize(pair, 0.5 * b, method="Nelder-Mead", options={"initial_simplex": simplex, "xatol": 1e-4})
+    return min(best, float(res.fun))
+
+
+def run_estimator_bound(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """`estimator_bound` over S1 samples with two luminaires: per shift the mean shares and rms errors."""
+    rows = [r for r in run_parallel(partial(estimator_bound, seed=seed), range(samples), jobs,
+                                    desc="estimator bound", progress=progress) if r is not None]
+    out = {"samples": len(rows), "sigma_ml_cm_median": float(np.median([r["sigma_ml_cm"] for r in rows])),
+           "sigma_half_cm_median": float(np.median([r["sigma_half_cm"] for r in rows])),
+           "slope_ml_max_median": float(np.median([r["slope_ml_max"] for r in rows]))}
+    for sh in ESTIMATOR_SHIFTS_CM:
+        out[f"shift={sh}cm"] = {k: float(np.mean([r[sh][k] for r in rows])) for k in rows[0][sh]}
+    return out
+
+
 def summarise(rows: list[dict]) -> dict:
     """Shares (of all samples) and medians for one (scene, shift, algorithm)."""
     n = len(rows)
