@@ -109,3 +109,56 @@ def test_an_observations_file_from_images_takes_the_model_error(close_pair, caps
         assert main([*argv, f"--model-error={bad}"]) == 2
         err = capsys.readouterr().err
         assert "--model-error" in err and "OUTLINE,POINT" in err and "Traceback" not in err
+
+
+@pytest.fixture(scope="module")
+def misprovisioned(tmp_path_factory):
+    """Three R = 15 cm luminaires seen from 0.7 m by the S1 camera on issue 7's schedule (burst 1 chunk 6, compact
+    record, 72 727 chips/s), drawn where the map says; two ways their controllers were provisioned wrong: 201
+    broadcasts a centre 30 cm off the map's, or 202 was given 201's ID. Rendered, written as PNGs, the map."""
+    truth = [Settings(id=201 + k, gx=x, gy=y, gz=3000, mx=x, my=y + 150, mz=3000, radius=150, dim=50, chunk=6,
+                      burst=1, rate=72727, record="compact") for k, (x, y) in enumerate(((1700, 2000), (2300, 2000),
+                                                                                          (2000, 2500)))]
+    lum_map = map_from_settings(truth)
+    cases = {"record": [replace(truth[0], gx=2000, mx=2000), *truth[1:]],
+             "twice": [truth[0], replace(truth[1], id=201), truth[2]]}
+    cam = preset("s1")
+    R, t = pose_from_args(np.array([2.0, 2.2, 2.3]), 3.0, 20.0)
+    out = {"map": lum_map, "t": t}
+    for name, lights in cases.items():
+        rng = np.random.default_rng([7, 2])
+        scene = Scene(tuple(SceneLuminaire(lum_map[str(lum.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
+                            for lum, s in zip(truth, lights, strict=True)))
+        caps = capture_session(cam, scene, R, t, CapturePlan(pairs=2, singles=16), rng)
+        folder = tmp_path_factory.mktemp(name)
+        out[name] = [str(p) for p in write_session(folder, cam, caps, R, t)]
+    out["map_path"] = folder / "map.json"
+    out["map_path"].write_text(json.dumps(lum_map.to_dict()))
+    return out
+
+
+def _locate_images(paths: list[str], map_path, capsys) -> tuple[int, dict]:  # noqa: ANN001
+    code = main(["locate", *paths, "--map", str(map_path), "--camera", "s1", "--schedule", "1,6,72727,compact",
+                 "--json"])
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_a_record_that_disagrees_with_the_map_is_not_used_and_named(misprovisioned, capsys):
+    """Beacon-level check from images: 201's decoded record says 30 cm from its map entry; it is left out with
+    that reason and the fix comes from 202 and 203."""
+    code, d = _locate_images(misprovisioned["record"], misprovisioned["map_path"], capsys)
+    flags = {f["id"]: f["reason"] for f in d["integrity"]["flags"]}
+    assert code == 0 and d["integrity"]["ok"], d["integrity"]
+    assert "its record says centre [2.0, 2.0, 3.0] m" in flags["201"] and "30.0 cm apart" in flags["201"], flags
+    assert sorted(d["luminaires_used"]) == ["202", "203"]
+    assert np.linalg.norm(np.array(d["t_c_w_m"]) - misprovisioned["t"]) < 0.01
+
+
+def test_an_id_decoded_at_two_places_is_not_used(misprovisioned, capsys):
+    """Two controllers provisioned with ID 201: the image receiver decodes it at two places; neither is used, so
+    with one luminaire left there is no fix, and the reason says why."""
+    code, d = _locate_images(misprovisioned["twice"], misprovisioned["map_path"], capsys)
+    flags = {f["id"]: f["reason"] for f in d["integrity"]["flags"]}
+    assert code != 0 and not d["integrity"]["ok"]
+    assert "decoded at two places" in flags["201"], flags
+    assert "201" not in d.get("luminaires_used", [])
