@@ -68,6 +68,9 @@ def added_ms(samples: int, seed: int, repeats: int = 3) -> dict:
     return out
 
 
+PARTS = ("timing", "study", "image", "bound", "estimators", "radius")
+
+
 def main() -> int:
     """Run the parts asked for (all by default), merge them into the results file, print the summary."""
     from arclight.studies import integrity
@@ -76,13 +79,14 @@ def main() -> int:
     ap.add_argument("--samples", type=int, default=500, help="samples per shift (honest scenes: 5x)")
     ap.add_argument("--image-samples", type=int, default=1000, help="rendered S1 poses (each checked at every shift)")
     ap.add_argument("--bound-samples", type=int, default=500, help="S1 samples for the detection and estimator bounds")
+    ap.add_argument("--radius-samples", type=int, default=200, help="samples per radius or shift fault and scene")
     ap.add_argument("--timing-samples", type=int, default=300)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=None)
-    ap.add_argument("--only", default="", help="comma list of timing,study,image,bound,estimators (default: all)")
+    ap.add_argument("--only", default="", help=f"comma list of {','.join(PARTS)} (default: all)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "integrity.json")
     args = ap.parse_args()
-    only = set(args.only.split(",")) if args.only else {"timing", "study", "image", "bound", "estimators"}
+    only = set(args.only.split(",")) if args.only else set(PARTS)
     out = json.loads(args.out.read_text()) if args.out.exists() else {"benchmark": "integrity", "results": {}}
     t0 = time.perf_counter()
     if "timing" in only:
@@ -97,6 +101,8 @@ def main() -> int:
         out["image_samples"] = args.image_samples
     if "bound" in only:
         out["s1_detection_bound"] = integrity.run_detection_bound(args.bound_samples, args.seed, args.jobs, True)
+    if "radius" in only:
+        out["radius_faults"] = integrity.run_radius_study(args.radius_samples, args.seed, args.jobs, True)
     if "estimators" in only:
         out["s1_estimator_bound"] = integrity.run_estimator_bound(args.bound_samples, args.seed, args.jobs, True)
     out.update(seed=args.seed, machine={"cpus": os.cpu_count(), "python": platform.python_version(),
@@ -122,6 +128,11 @@ def main() -> int:
     for shift, e in ((k, v) for k, v in est.items() if k.startswith("shift=")):
         print(f"  {shift}: ML {e['misleading_ml']:.4f}, slope-1/2 {e['misleading_half']:.4f}, "
               f"shrunk {e['misleading_shrunk']:.4f}, any fix and test >= {e['misleading_any_bound']:.4f}")
+    for case, r in out.get("radius_faults", {}).items():
+        med = r["radius_error_cm_median"]
+        print(f"{case}: flagged {r['flagged']:.3f}, the faulty luminaire's radius named {r['radius_named_right']:.3f}"
+              f" (another's {r['radius_named_other']:.3f}), excluded right {r['excluded_right']:.3f}, accepted > 5 cm "
+              f"{r['accepted_gt_5cm']:.3f}, radius error median {'-' if med is None else f'{med:.2f} cm'}")
     print(f"targets: {out['targets']['met']}")
     print(f"wrote {args.out}")
     return 0

@@ -405,3 +405,36 @@ def test_least_pair_miss_finds_the_midpoint():
     assert study.least_pair_miss(z, np.array([0.08, 0.0, 0.0])) == 0.0
     assert study.least_pair_miss(z, np.array([0.0, 0.12, 0.0])) == 1.0
     assert study.least_pair_miss(z, np.zeros(3)) == 0.0
+
+
+def test_a_wrong_radius_with_two_luminaires_is_named_with_the_radius_the_outline_says():
+    """A map radius 20 % too large: the shift test cannot say which of two luminaires is wrong, the radius
+    test can, and the reason names the field to check with the radius the outline's apparent size gives."""
+    s = _two_luminaire_sample()
+    a = s.obs.luminaires[0].id
+    fix = locate_checked("ml", s.obs, study.scaled_radius(s.lum_map, a, 1.2))
+    integ = fix.integrity
+    assert not fix.ok and integ.radius_suspect == a
+    assert integ.reason.startswith(f"luminaire {a}: its outline's apparent size says a radius of 15.0 cm, the map "
+                                   "18.0 cm"), integ.reason
+    assert abs(integ.radius_est_m - 0.15) < 1e-3 and integ.as_dict()["radius_suspect"] == a
+
+
+def test_a_wrong_radius_among_three_is_excluded_by_its_radius():
+    s = study.sample("dense", 1, 0)
+    a = s.obs.luminaires[0].id
+    fix = locate_checked("ml", s.obs, study.scaled_radius(s.lum_map, a, 0.9))
+    integ = fix.integrity
+    assert integ.status == "excluded" and integ.excluded == (a,) and integ.radius_suspect == a
+    assert integ.reason.startswith(f"{a} excluded: its outline's apparent size says a radius of 15."), integ.reason
+    assert np.linalg.norm(fix.t_c_w - s.t_c_w) < 0.01
+
+
+@pytest.mark.parametrize("scene,index,shift_cm", [("s1", 3, 5), ("s1", 0, 10), ("dense", 1, 10)])
+def test_a_shifted_luminaire_is_not_called_a_wrong_radius(scene, index, shift_cm):
+    """Shift faults keep the shift's reason; S1 sample 3 (three luminaires, one moved 5 cm) is one that a
+    radius of another luminaire at 4 sigma would also make consistent: the shift test's is larger."""
+    s = study.sample(scene, 1, index)
+    fix = locate_checked("ml", s.obs, study.moved(s.lum_map, s.obs.luminaires[0].id, shift_cm / 100))
+    assert fix.integrity.status != "ok"
+    assert not fix.integrity.radius_suspect and "apparent size" not in fix.integrity.reason, fix.integrity.reason

@@ -94,6 +94,12 @@ class Integrity:
     suspect: str = ""  # the luminaire most likely faulty
     suspect_shift_m: float = float("nan")  # its estimated map shift
     suspect_sigmas: float = float("nan")  # that shift in standard deviations (root of its test statistic)
+    # an inconsistent fix that one luminaire's radius being off explains (its outline's apparent size): which,
+    # the radius the outline says, the map's, in standard deviations (`radius_fault`)
+    radius_suspect: str = ""
+    radius_est_m: float = float("nan")
+    radius_map_m: float = float("nan")
+    radius_sigmas: float = float("nan")
     sigma_declared_px: float = float("nan")
     sigma_est_px: float = float("nan")  # from the outlines alone (nan: too few points)
     model_error_px: tuple[float, float] = (0.0, 0.0)  # (whole outline, named point) beside the noise
@@ -146,6 +152,9 @@ class Integrity:
             "suspect": self.suspect or None,
             "suspect_shift_m": num(self.suspect_shift_m),
             "suspect_sigmas": num(self.suspect_sigmas),
+            "radius_suspect": self.radius_suspect or None,
+            "radius_est_m": num(self.radius_est_m),
+            "radius_map_m": num(self.radius_map_m),
             "sigma_declared_px": num(self.sigma_declared_px),
             "sigma_est_px": num(self.sigma_est_px),
             "model_error_px": {"outline": self.model_error_px[0], "point": self.model_error_px[1]},
@@ -352,6 +361,28 @@ def unit_fault(J, r, rows, W, s2, thr_args, params) -> UnitFault:  # noqa: ANN00
                      float(np.linalg.norm(G[2])), M, D)
 
 
+def radius_fault(lin: Linearised, obs: Observations, lum_map: LuminaireMap, unit: str,
+                 rel_step: float = 1e-3) -> tuple[float, float] | None:
+    """The generalised likelihood ratio (rank 1, in the estimated noise) of "this luminaire's radius in the map
+    is off" and the radius its outline says; None for a unit without an outline. A wrong radius moves the
+    range the outline gives, so the shift test sees it too: this one says which map field to check."""
+    from arclight.positioning.ml import Problem
+
+    if unit not in lin.problem.contour_ids or unit not in lum_map:
+        return None
+    lum = lum_map[unit]
+    d = rel_step * lum.radius_m
+    wider = LuminaireMap({**lum_map.luminaires, unit: replace(lum, radius_m=lum.radius_m + d)})
+    f = (Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin)
+         - lin.problem.residuals(lin.R_lin, lin.t_lin)) / d * lin.sqrt_w
+    f_perp = f - lin.J @ (lin.W @ (lin.J.T @ f))  # what the pose cannot absorb
+    ff = float(f_perp @ f_perp)
+    if ff <= 1e-12 * max(float(f @ f), 1e-300):
+        return None
+    g = float(f_perp @ lin.r)
+    return g * g / ff / lin.s2, lum.radius_m - g / ff
+
+
 @dataclass(frozen=True)
 class Linearised:
     """The measurement model at the fix, whitened by the noise and model error: what every test uses."""
@@ -370,6 +401,10 @@ class Linearised:
     d2: int
     use_f: bool
     s2: float
+    ids: list[str] = field(default_factory=list, repr=False)  # the luminaires the problem was built with
+    R_lin: np.ndarray | None = field(default=None, repr=False)  # the pose the residuals were linearised at
+    t_lin: np.ndarray | None = field(default=None, repr=False)
+    sqrt_w: np.ndarray | None = field(default=None, repr=False)  # each row's whitening by the model error
 
 
 def linearise(
@@ -408,13 +443,15 @@ def linearise(
     row = {lid: wts[int(np.argmax(problem.idx == g))] for g, lid in enumerate(problem.contour_ids)}
     S_alone = sum(row[lid] * a for lid, (a, _) in alone.items()) / sig**2  # each outline's rows share a weight
     return Linearised(problem, rw, Jw, W, t + dx[3:], names, unit, float(rw @ rw), float(S_alone), ss_px,
-                      int(d1), int(d2), use_f, float(s2))
+                      int(d1), int(d2), use_f, float(s2), ids, R, t, np.sqrt(wts))
 
 
 def assess(
-    fix: Fix, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams()
+    fix: Fix, obs: Observations, lum_map: LuminaireMap, params: IntegrityParams = IntegrityParams(),
+    explain: bool = True,
 ) -> Integrity:
-    """Consistency tests and protection levels of one fix (no exclusion); see the module docstring."""
+    """Consistency tests and protection levels of one fix (no exclusion); see the module docstring. An
+    inconsistent fix is also asked whether one luminaire's radius explains it (`explain`)."""
     from arclight.positioning.ml import covariance_scale
 
     t0 = time.perf_counter()
@@ -457,6 +494,7 @@ def assess(
     ok = stat <= thr and worst[0] <= 1
     status = "ok" if ok else "refused"
     reason = ""
+    size = {} if ok or not explain else _radius_explains(lin, obs, lum_map, thr_args, params, worst[3] ** 2)
     if ok and not (np.isfinite(hpl) and np.isfinite(vpl)):
         status, reason = "unavailable", _unbounded(unseen, hpl, vpl)
     elif ok and max(hpl, vpl) > params.max_protection_level_m:
@@ -477,6 +515,7 @@ def assess(
         suspect=worst[1],
         suspect_shift_m=worst[2],
         suspect_sigmas=worst[3],
+        **size,
         sigma_est_px=float(np.sqrt(lin.ss_px / d2)) if d2 > 0 else float("nan"),
         covariance_scale=float(scale),
         hpl_m=hpl,
@@ -487,6 +526,56 @@ def assess(
         covariance=scale * lin.W,
         **base,
     )
+
+
+# a radius (1 unknown) explains a fault when its statistic is within max(8, 5 %) of the best shift's (3 unknowns):
+# on S1 and the dense room a wrong radius gives T_r within 0-8 (up to 2 % when large: the linearisation is at the
+# wrong map's optimum) of T_shift, a shift T_r at least 11 below (or 20 % for large T)
+RADIUS_MARGIN = (8.0, 0.05)
+
+
+def _radius_explains(lin: Linearised, obs: Observations, lum_map: LuminaireMap, thr_args: tuple,
+                     params: IntegrityParams, T_shift: float) -> dict:
+    """The `Integrity` fields of the luminaire whose map radius being off explains an inconsistent fix, or {}:
+    the luminaire with the largest radius test beyond its threshold and nearly as large as the best shift's
+    (T_shift: RADIUS_MARGIN), its radius re-estimated with the pose refitted (a few Gauss-Newton steps: a 20 %
+    error is far from linear), and the fix on the map with that radius consistent."""
+    from arclight.positioning.ml import MLParams, Problem, refine
+
+    use_f, d2, a_unit = thr_args
+    tests = {n: rf for n in lin.names if (rf := radius_fault(lin, obs, lum_map, n)) is not None}
+    if not tests:
+        return {}
+    name = max(tests, key=lambda n: tests[n][0])
+    T_r, r_est = tests[name]
+    if T_r <= (float(fdtri(1, d2, 1 - a_unit)) if use_f else float(chdtri(1, a_unit))):
+        return {}
+    if np.isfinite(T_shift) and T_r < T_shift - max(RADIUS_MARGIN[0], RADIUS_MARGIN[1] * T_shift):  # a shift does
+        return {}
+    R, t = lin.R_lin, lin.t_lin
+    for _ in range(4):
+        if not 0 < r_est < 100 * lum_map[name].radius_m:
+            return {}
+        fixed = LuminaireMap({**lum_map.luminaires, name: replace(lum_map[name], radius_m=r_est)})
+        R, t, _, _ = refine(Problem(obs, fixed, lin.ids, use_points=True), R, t, MLParams(), max_iter=30)
+        lin_r = linearise(Fix("ml", R, t, None, tuple(lin.ids)), obs, fixed, params)
+        rf = None if isinstance(lin_r, str) else radius_fault(lin_r, obs, fixed, name)
+        if rf is None:
+            return {}
+        step, r_est = rf[1] - r_est, rf[1]
+        if abs(step) < 1e-4 * r_est:
+            break
+    fixed = LuminaireMap({**lum_map.luminaires, name: replace(lum_map[name], radius_m=r_est)})
+    if not assess(Fix("ml", R, t, None, tuple(lin.ids)), obs, fixed, params, explain=False).consistent:
+        return {}
+    return {"radius_suspect": name, "radius_est_m": float(r_est), "radius_map_m": float(lum_map[name].radius_m),
+            "radius_sigmas": float(np.sqrt(T_r))}
+
+
+def _radius_reason(integ: Integrity) -> str:
+    """What the outline's apparent size says of the suspect luminaire's radius, for reasons."""
+    return (f"its outline's apparent size says a radius of {100 * integ.radius_est_m:.1f} cm, the map "
+            f"{100 * integ.radius_map_m:.1f} cm ({integ.radius_sigmas:.0f} sigma): check its radius in the map")
 
 
 def _unbounded(unseen: list[str], hpl: float, vpl: float) -> str:
@@ -523,6 +612,8 @@ def _without(obs: Observations, unit: str) -> Observations:
 
 def _disagreement(integ: Integrity, units: list[str]) -> str:
     """The refusal reason: who disagrees, by how much, what to check."""
+    if integ.radius_suspect:
+        return f"luminaire {integ.radius_suspect}: {_radius_reason(integ)}"
     if len(units) == 2 and integ.fault_statistic > 1:
         return (
             f"luminaires {units[0]} and {units[1]} disagree by {100 * integ.suspect_shift_m:.0f} cm "
@@ -568,7 +659,8 @@ def locate_checked(
     if len(units) >= 3:
         # refit without each unit, the suspect first; exclude only when exactly one exclusion leaves a
         # consistent fix (two candidates that both do cannot be told apart: refuse)
-        order = sorted(units, key=lambda u: u != integ.suspect)
+        first = integ.radius_suspect or integ.suspect  # a radius that explains it names its luminaire best
+        order = sorted(units, key=lambda u: u != first)
         limit = params.max_exclusions_tried if integ.suspect else len(units)  # no fix: no suspect either
         start = None
         for unit in order[:limit]:
@@ -587,15 +679,18 @@ def locate_checked(
                 sub = _without(clean, unit)
                 fix_k = locate(sub, lum_map)
                 integ_k = assess(fix_k, sub, lum_map, params)
-            reason = (
-                f"{unit} excluded: it disagrees with the others by {100 * integ.suspect_shift_m:.0f} cm "
-                f"({integ.suspect_sigmas:.0f} sigma): check its map entry"
-                if unit == integ.suspect
-                else f"{unit} excluded: the others agree without it: check its map entry"
-            )
+            if unit == integ.radius_suspect:
+                reason = f"{unit} excluded: {_radius_reason(integ)}"
+            elif unit == integ.suspect:
+                reason = (f"{unit} excluded: it disagrees with the others by {100 * integ.suspect_shift_m:.0f} cm "
+                          f"({integ.suspect_sigmas:.0f} sigma): check its map entry")
+            else:
+                reason = f"{unit} excluded: the others agree without it: check its map entry"
             status = "excluded" if integ_k.ok else integ_k.status  # unavailable: consistent, not protected
             reason += f"; {integ_k.reason}" if integ_k.reason else ""
-            out = replace(integ_k, status=status, excluded=(unit,), reason=reason, flags=tuple(flags))
+            size = {k: getattr(integ, k) for k in ("radius_suspect", "radius_est_m", "radius_map_m", "radius_sigmas")}
+            out = replace(integ_k, status=status, excluded=(unit,), reason=reason, flags=tuple(flags),
+                          **(size if unit == integ.radius_suspect else {}))
             return _finish(fix_k, out, t0, params)
     if integ.status == "no fix":
         why = (

@@ -250,6 +250,62 @@ def run_detection_bound(samples: int, seed: int, jobs: int | None, progress: boo
     return out
 
 
+RADIUS_FACTORS = (0.8, 0.9, 0.95, 0.98, 1.02, 1.05, 1.1, 1.2)  # the map's radius of one luminaire over the truth
+RADIUS_SHIFTS_CM = (5, 15, 30)  # shift faults: is a radius ever named instead?
+
+
+def scaled_radius(lum_map: LuminaireMap, lid: str, factor: float) -> LuminaireMap:
+    """The map with luminaire `lid`'s radius times `factor` (its centre and given mark as they are)."""
+    lum = lum_map[lid]
+    return LuminaireMap({**lum_map.luminaires, lid: replace(lum, radius_m=lum.radius_m * factor)})
+
+
+def evaluate_radius(index: int, seed: int, scene: str, fault: str, size: float) -> dict:
+    """One sample with the first whole luminaire's map radius times `size` (fault "radius") or its entry moved
+    by `size` cm in x ("shift"): the checked ML fix, which luminaire's radius its reason names, and the radius
+    the outline said."""
+    s = sample(scene, seed, index)
+    faulty = s.obs.luminaires[0].id
+    lum_map = scaled_radius(s.lum_map, faulty, size) if fault == "radius" else moved(s.lum_map, faulty, size / 100)
+    fix = locate_checked("ml", s.obs, lum_map)
+    integ = fix.integrity
+    out = {"index": index, "status": integ.status, "excluded": list(integ.excluded), "faulty": faulty,
+           "radius_named": integ.radius_suspect or ("" if "apparent size" not in integ.reason else "?"),
+           "reason": integ.reason, "ok": integ.ok}
+    if integ.radius_suspect:
+        out["radius_error_cm"] = 100 * float(integ.radius_est_m - s.lum_map[integ.radius_suspect].radius_m)
+    if fix.ok:
+        out["e_loc"] = float(np.linalg.norm(fix.t_c_w - s.t_c_w))
+    return out
+
+
+def run_radius_study(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """`evaluate_radius` over S1 and the dense room: per fault, the shares flagged (refused or excluded), with
+    the faulty luminaire's radius named, with another's named, the right exclusion, accepted > 5 cm off, and
+    the radius error of the named radius."""
+    out = {}
+    cases = [("radius", f) for f in RADIUS_FACTORS] + [("shift", c) for c in RADIUS_SHIFTS_CM]
+    for scene in SCENES:
+        for fault, size in cases:
+            rows = run_parallel(partial(evaluate_radius, seed=seed, scene=scene, fault=fault, size=size),
+                                range(samples), jobs, desc=f"{scene} {fault} {size}", progress=progress)
+            n = len(rows)
+            err = [abs(r["radius_error_cm"]) for r in rows
+                   if "radius_error_cm" in r and r["radius_named"] == r["faulty"]]
+            out[f"{scene}:{fault}={size:g}"] = {
+                "samples": n,
+                "flagged": sum(r["status"] in ("refused", "excluded") or bool(r["excluded"]) for r in rows) / n,
+                "radius_named_right": sum(r["radius_named"] == r["faulty"] for r in rows) / n,
+                "radius_named_other": sum(r["radius_named"] not in ("", r["faulty"]) for r in rows) / n,
+                "excluded_right": sum(r["excluded"] == [r["faulty"]] for r in rows) / n,
+                "accepted_gt_5cm": sum(r["ok"] and r.get("e_loc", 0) > BAD_FIX_M for r in rows) / n,
+                "radius_error_cm_median": float(np.median(err)) if err else None,
+                "radius_error_cm_max": float(np.max(err)) if err else None,
+                "reasons": sorted({r["reason"][:160] for r in rows if r["reason"]})[:3],
+            }
+    return out
+
+
 ESTIMATOR_SHIFTS_CM = (0, 2, 4, 5, 6, 7, 8, 10, 12, 15)
 
 
