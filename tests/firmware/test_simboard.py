@@ -195,15 +195,27 @@ def test_two_harnesses_in_parallel_do_not_collide() -> None:
             pb.close()
         assert a.wait(timeout=30) == 0 and b.wait(timeout=30) == 0
         wa, wb = a.waveform(), b.waveform()
-    # Same firmware, same simulated time: the two recordings match change for change, up to one constant shift
-    # of a few cycles from the boot (8 cycles in one clean-clone run of several, every edge after it shifted
-    # alike: where the boots part is not found yet, see the session notes); a collision would change the content.
-    assert len(wa) > 1000 and len(wa) == len(wb)
-    ca, cb = wa.cycle.astype(np.int64), wb.cycle.astype(np.int64)
-    shift = ca[1] - cb[1]
-    assert abs(shift) <= 16
-    assert np.array_equal(ca[1:] - shift, cb[1:]) and ca[0] == cb[0] == 0
-    assert np.array_equal(wa.channels, wb.channels) and np.array_equal(wa.ws2812, wb.ws2812)
+    # Same firmware, same simulated time: the two recordings match change for change, to the cycle, though their
+    # power-up RAM and so their serial numbers differ (the next test); a collision would change the content.
+    assert len(wa) > 1000
+    assert np.array_equal(wa.as_array(), wb.as_array())
+
+
+def test_first_boot_takes_the_same_cycles_whatever_serial_it_draws() -> None:
+    # A fresh board's first boot writes the serial number it draws from power-up RAM (SPEC §7). An EEPROM write
+    # that skipped a byte already holding its value (0xFF, erased) by a shorter path made that boot 8 cycles
+    # shorter per 0xFF byte: two boards in parallel came 8 cycles apart in ~1 run of 25. SRAM seed 31 draws a
+    # serial with one 0xFF byte, seed 1 one without.
+    waves, serials = [], []
+    for seed in (31, 1):
+        with SimBoard(record=True, duration_ms=10, sram_seed=seed) as board:
+            assert board.wait(timeout=30) == 0
+            waves.append(board.waveform())
+            serials.append(board.eeprom()[0x3F0:0x3F5])  # SPEC §7: 4 bytes and their crc8
+    assert [s.count(0xFF) for s in serials] == [1, 0], [s.hex() for s in serials]  # what the test is about
+    assert serials[0] != serials[1] and len(waves[0]) > 100
+    first = [int(w.cycle[1]) for w in waves]
+    assert np.array_equal(waves[0].as_array(), waves[1].as_array()), f"first edges at cycles {first}"
 
 
 def test_reset_at_restarts_the_firmware() -> None:

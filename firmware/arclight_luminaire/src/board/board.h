@@ -223,7 +223,8 @@ void board_delay_ms(uint16_t ms);
 
 // ---- EEPROM ----------------------------------------------------------------------------------------
 // Byte access; addresses >= BOARD_EEPROM_SIZE read 0xFF and are not written. A write blocks until the
-// previous EEPROM write has finished (about 3.4 ms per byte) and skips bytes that already match.
+// previous EEPROM write has finished (about 3.4 ms per byte) and skips bytes that already match, in the
+// same CPU cycles as a write (the boot then takes the same cycles whatever serial number it writes).
 uint8_t board_eeprom_read(uint16_t addr);
 // True while the EEPROM is still writing the previous byte (reads and writes would wait for it).
 bool board_eeprom_busy(void);

@@ -513,9 +513,24 @@ uint8_t board_eeprom_read(uint16_t addr) {
   return eeprom_read_byte((const uint8_t*)(uintptr_t)addr);
 }
 
+// Skips a byte that already matches in the same cycles as a write: the same instructions, EEPE left clear.
+// avr-libc's eeprom_update_byte skips by a branch, 8 cycles shorter, so a fresh board's first boot (the
+// serial number drawn from power-up RAM, SPEC §7) took 8 cycles less per 0xFF (erased) byte, and two
+// simulated boards 8 cycles apart. (A real chip still saves the skipped byte's 3.4 ms of programming.)
 void board_eeprom_write(uint16_t addr, uint8_t value) {
   if (addr >= BOARD_EEPROM_SIZE) return;
-  eeprom_update_byte((uint8_t*)(uintptr_t)addr, value);
+  while (EECR & (1 << EEPE)) {
+  }
+  EEAR = addr;
+  EECR |= 1 << EERE;  // the byte held now, into EEDR
+  uint8_t differs = EEDR ^ value;
+  differs = (uint8_t)((int8_t)(differs | (uint8_t)-differs) >> 7) & (1 << EEPE);  // EEPE unless it matches
+  EEDR = value;
+  const uint8_t sreg = SREG;
+  cli();
+  EECR = 1 << EEMPE;  // erase and write (EEPM = 0); EEPE within 4 cycles starts it
+  EECR = (uint8_t)((1 << EEMPE) | differs);
+  SREG = sreg;
 }
 
 #endif  // __AVR__
