@@ -4,16 +4,19 @@ resets with EEPROM kept, and avrdude flashing through optiboot."""
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import random
 import re
+import select
 import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
+import tty
 from pathlib import Path
 
 import numpy as np
@@ -216,6 +219,43 @@ def test_first_boot_takes_the_same_cycles_whatever_serial_it_draws() -> None:
     assert serials[0] != serials[1] and len(waves[0]) > 100
     first = [int(w.cycle[1]) for w in waves]
     assert np.array_equal(waves[0].as_array(), waves[1].as_array()), f"first edges at cycles {first}"
+
+
+def read_until_hangup(fd: int, timeout: float = 10.0) -> bytes:
+    """Everything a pty client reads until the harness hangs the pty up (EOF or EIO)."""
+    got = bytearray()
+    while select.select([fd], [], [], timeout)[0]:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError as exc:
+            if exc.errno != errno.EIO:
+                raise
+            return bytes(got)
+        if not chunk:
+            return bytes(got)
+        got += chunk
+    pytest.fail(f"the pty was not hung up within {timeout} s")
+
+
+def test_a_client_reading_as_the_budget_ends_gets_every_byte() -> None:
+    # The echo firmware answers a stream until the cycle budget ends, so the last bytes reach the pty just before
+    # the harness exits; it must not hang the pty up (which discards unread bytes) before the client has them all.
+    # It took the slave's FIONREAD 0 for "all read" while the last bytes were still in the kernel's flip buffer:
+    # 32 of 50 runs lost 1-210 of ~210 bytes (and a boot banner was lost once in ~4 100 parallel-board pairs).
+    elf = BUILD / "sim" / "selftest_uart_echo.elf"
+    for _ in range(6):
+        with SimBoard(elf, wait_client=True, duration_ms=20, uart_input=bytes(range(256)) * 4) as board:
+            assert board.pty is not None
+            fd = os.open(board.pty, os.O_RDWR | os.O_NOCTTY)
+            try:
+                tty.setraw(fd)
+                board.release()
+                got = read_until_hangup(fd)
+            finally:
+                os.close(fd)
+            assert board.wait(timeout=10) == 0
+            sent = board.uart_output()
+        assert len(sent) > 100 and got == sent, f"the client got {len(got)} of the {len(sent)} bytes sent"
 
 
 def test_reset_at_restarts_the_firmware() -> None:
