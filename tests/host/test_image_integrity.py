@@ -162,3 +162,8 @@ def test_an_id_decoded_at_two_places_is_not_used(misprovisioned, capsys):
     assert code != 0 and not d["integrity"]["ok"]
     assert "decoded at two places" in flags["201"], flags
     assert "201" not in d.get("luminaires_used", [])
+    # the text output says why there were too few, too
+    assert main(["locate", *misprovisioned["twice"], "--map", str(misprovisioned["map_path"]), "--camera", "s1",
+                 "--schedule", "1,6,72727,compact"]) == 1
+    out = capsys.readouterr().out
+    assert "no fix" in out and "\n201: decoded at two places" in out and "two controllers given one ID" in out, out

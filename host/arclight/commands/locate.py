@@ -155,3 +155,5 @@ def print_fix(args: argparse.Namespace, fix, obs, lum_map) -> None:  # noqa: ANN
             print(f"not in the map (ignored): {', '.join(ignored)}")
     else:
         print(f"algorithm {fix.algorithm}: no fix: {fix.reason}")
+        for flag in fix.integrity.flags if fix.integrity is not None else ():
+            print(f"{flag.id}: {flag.reason}")  # why there were too few to fix

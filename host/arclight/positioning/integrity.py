@@ -213,7 +213,8 @@ def beacon_checks(obs: Observations, lum_map: LuminaireMap, params: IntegrityPar
         where = _where(lo)
         if ids.count(lo.id) > 1:
             others = [_where(o) for o in obs.luminaires if o.id == lo.id and o is not lo]
-            flags.append(Flag(lo.id, f"decoded at two places in one capture ({where} and {others[0]}): not used"))
+            flags.append(Flag(lo.id, f"decoded at two places ({where} and {others[0]}): not used (two controllers "
+                                     "given one ID, or captures taken from more than one camera pose)"))
             continue
         if lo.record_centre_m is not None and lo.id in lum_map:
             d = float(np.linalg.norm(lo.record_centre_m - lum_map[lo.id].centre_m))
@@ -575,7 +576,8 @@ def _radius_explains(lin: Linearised, obs: Observations, lum_map: LuminaireMap, 
 def _radius_reason(integ: Integrity) -> str:
     """What the outline's apparent size says of the suspect luminaire's radius, for reasons."""
     return (f"its outline's apparent size says a radius of {100 * integ.radius_est_m:.1f} cm, the map "
-            f"{100 * integ.radius_map_m:.1f} cm ({integ.radius_sigmas:.0f} sigma): check its radius in the map")
+            f"{100 * integ.radius_map_m:.1f} cm ({integ.radius_sigmas:.0f} sigma): check its radius in the map "
+            "(or its position along the line of sight, which looks alike)")
 
 
 def _unbounded(unseen: list[str], hpl: float, vpl: float) -> str:
