@@ -93,6 +93,7 @@ def figures_table() -> str:
     rows += _v13_rows(proto) + _v13_rows(proto, "s4_v14")
     rows += _timeline_rows(proto) + _timeline_rows(proto, "timeline_sessions_compact")
     rows += _image_rows()
+    rows += _integrity_rows()
     out = ["| figure | measured | from `bench/results/` |", "|---|---|---|"]
     out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     machine = fw.get("machine", "?")
@@ -275,6 +276,38 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append((f"`arclight demo --firmware native{flag}` over seeds", f"{d['fixes']} of {d['seeds']} seeds "
                      f"fix (the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
                      "under load)", f"image.json `{key}`"))
+    return rows
+
+
+def _integrity_rows() -> list[tuple[str, str, str]]:
+    """Issue 11's integrity targets and the wrong-radius naming (integrity.json), when that bench has run."""
+    if not (RESULTS / "integrity.json").exists():
+        return []
+    d = _load("integrity.json")
+    t, res = d["targets"], d["results"]
+    honest = {sc: res[f"{sc}:shift=0cm:ml"] for sc in ("s1", "dense")}
+    rows = [("integrity (RAIM) on every fix, `ml`: S1 (two or more luminaires) / the dense room (three or more), one "
+             "luminaire's map entry moved 0-100 cm",
+             f"honest flagged {100 * honest['s1']['flagged_or_refused']:.2f} / "
+             f"{100 * honest['dense']['flagged_or_refused']:.2f} % (target 0.2); moved >= 15 cm flagged or excluded "
+             f">= {100 * t['detected_at_15cm_plus_min']:.1f} % (target 99); accepted beyond the protection level "
+             f"{100 * t['pl_exceeded_max']:.1f} % at every shift (target 0.1); accepted > 5 cm off at worst "
+             f"{100 * t['accepted_gt_5cm_max_s1']:.1f} / {100 * t['accepted_gt_5cm_max_dense']:.1f} % (target 1: "
+             + ("met" if t["met"]["accepted_gt_5cm_le_1pct"] else "not met with two luminaires, docs/positioning.md")
+             + "); moved 30 cm with three or more: the right one "
+             f"excluded {100 * t['dense_30cm_excluded_right']:.0f} %; {t['integrity_ms_median_honest']:.2f} ms "
+             "median added per fix", f"integrity.json ({d.get('samples', '?')} samples a shift)")]
+    if "radius_faults" in d:
+        rf = d["radius_faults"]
+        wrong = [v for k, v in rf.items() if ":radius=" in k and abs(float(k.split("=")[1]) - 1) >= 0.05]
+        shifts = [v for k, v in rf.items() if ":shift=" in k]
+        right = min(v["radius_named_right"] for v in wrong)
+        other = max(v["radius_named_other"] for v in wrong)
+        called = max(v["radius_named_right"] + v["radius_named_other"] for v in shifts)
+        rows.append(("a wrong radius in the map (x 0.8-0.95, 1.05-1.2), S1 and the dense room",
+                     f"named as the radius of the right luminaire in >= {100 * right:.1f} % of fixes, another's in "
+                     f"{100 * other:.1f} %; a shift (5-30 cm) called a radius in at most {100 * called:.1f} %",
+                     f"integrity.json `radius_faults` ({wrong[0]['samples']} samples a case)"))
     return rows
 
 

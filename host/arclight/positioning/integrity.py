@@ -670,7 +670,7 @@ def locate_checked(
             # the suspect gets the algorithm's full search; once it passes, the others (is the exclusion
             # unique?) a local refit from its pose; if it did not, each the full search
             fix_k = locate(sub, lum_map) if start is None else _refit(name, locate, sub, lum_map, start)
-            integ_k = assess(fix_k, sub, lum_map, params)
+            integ_k = assess(fix_k, sub, lum_map, params, explain=False)
             tried.append(unit)
             if integ_k.consistent:
                 passing.append((unit, fix_k, integ_k))
@@ -680,7 +680,7 @@ def locate_checked(
             if unit != order[0] and start is not None and name == "ml":  # a local refit: the full search
                 sub = _without(clean, unit)
                 fix_k = locate(sub, lum_map)
-                integ_k = assess(fix_k, sub, lum_map, params)
+                integ_k = assess(fix_k, sub, lum_map, params, explain=False)
             if unit == integ.radius_suspect:
                 reason = f"{unit} excluded: {_radius_reason(integ)}"
             elif unit == integ.suspect:
