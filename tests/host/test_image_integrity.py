@@ -167,3 +167,17 @@ def test_an_id_decoded_at_two_places_is_not_used(misprovisioned, capsys):
                  "--schedule", "1,6,72727,compact"]) == 1
     out = capsys.readouterr().out
     assert "no fix" in out and "\n201: decoded at two places" in out and "two controllers given one ID" in out, out
+
+
+def test_a_wrong_radius_is_named_from_images_too(close_pair, capsys):
+    """The radius test on the image receiver's rims (with IMAGE_PARAMS' model error): the map says 18 cm for a
+    15 cm luminaire; the fix is refused naming that luminaire's radius, the one the outline says."""
+    bad = study.scaled_radius(close_pair["map"], "202", 1.2)
+    (close_pair["folder"] / "radius.json").write_text(json.dumps(bad.to_dict()))
+    argv = ["locate", *close_pair["paths"], "--map", str(close_pair["folder"] / "radius.json"), "--camera", "s1",
+            "--json"]
+    assert main(argv) == 1
+    integ = json.loads(capsys.readouterr().out)["integrity"]
+    assert integ["radius_suspect"] == "202" and abs(integ["radius_est_m"] - 0.15) < 0.002, integ
+    reason = integ["reason"]
+    assert reason.startswith("luminaire 202: its outline's apparent size says a radius of 15."), reason
