@@ -95,3 +95,27 @@ def test_robust_fit_rejects_outliers():
     assert np.hypot(e.x0 - el.x0, e.y0 - el.y0) < 0.5
     plain = conic_to_ellipse(fit_conic(allp))
     assert np.hypot(plain.x0 - el.x0, plain.y0 - el.y0) > 1.0  # outliers do hurt the plain fit
+
+
+def test_the_second_order_distance_is_exact_on_a_circle_and_close_where_an_ellipse_bends():
+    """`conic_distance` (what ml.Problem and the integrity tests use): exact for a circle at any offset, where
+    Sampson's first order is off by d^2 / (2 (rho + d)); at the tight end of a 40 x 8 px ellipse (radius of
+    curvature 1.6 px at its ends) within 0.004 px of the true distance for offsets of half a px along the
+    normal, where Sampson is up to 0.03 px off."""
+    from arclight.geometry.conics import conic_distance, sampson_distance
+
+    rho = 3.0
+    circle = np.array([1.0, 0.0, 1.0, 0.0, 0.0, -rho**2])
+    d = np.array([-0.5, -0.1, 0.1, 0.5])
+    pts = np.stack([rho + d, np.zeros(4)], 1)
+    assert np.allclose(conic_distance(circle, pts), d, atol=1e-12)
+    assert np.allclose(d - sampson_distance(circle, pts), d**2 / (2 * (rho + d)), atol=1e-12)
+    a, b = 40.0, 8.0
+    ellipse = np.array([1 / a**2, 0.0, 1 / b**2, 0.0, 0.0, -1.0])
+    ang = np.linspace(0, np.pi / 2, 50)
+    normal = np.stack([np.cos(ang) / a, np.sin(ang) / b], 1)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    for off in (-0.5, 0.5):  # points moved along the normal: the true distance is the offset
+        pts = np.stack([a * np.cos(ang), b * np.sin(ang)], 1) + off * normal
+        assert np.max(np.abs(conic_distance(ellipse, pts) - off)) < 0.004
+        assert np.max(np.abs(sampson_distance(ellipse, pts) - off)) > 0.025

@@ -275,14 +275,14 @@ def test_a_protection_level_beyond_the_limit_is_unavailable_too():
 
 
 def test_an_alert_limit_makes_a_high_pl_fix_unavailable_and_leaves_a_low_pl_one_ok():
-    s = s1_sample(1, 0)  # HPL 19.4 cm, VPL 12.5 cm
+    s = s1_sample(1, 0)  # HPL 19.3 cm, VPL 12.4 cm
     free = locate_checked("ml", s.obs, s.lum_map).integrity
     assert free.status == "ok" and free.available and free.alert_limit_h_m is None
     tight = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(alert_limit_h_m=0.10, alert_limit_v_m=0.10))
     integ = tight.integrity
     assert tight.ok and integ.status == "unavailable" and not integ.ok and not integ.available
     assert (integ.hpl_m, integ.vpl_m, integ.statistic) == (free.hpl_m, free.vpl_m, free.statistic)
-    assert integ.reason.startswith("beyond the alert limit: HPL 19.4 cm > 10 cm and VPL 12.5 cm > 10 cm")
+    assert integ.reason.startswith("beyond the alert limit: HPL 19.3 cm > 10 cm and VPL 12.4 cm > 10 cm")
     assert f"luminaire {free.hpl_set_by}'s map entry" in integ.reason and free.hpl_set_by in tight.luminaires_used
     assert "alert limit H 10 cm V 10 cm: unavailable" in integ.summary_line()
     loose = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(alert_limit_h_m=0.25, alert_limit_v_m=None))
@@ -290,9 +290,9 @@ def test_an_alert_limit_makes_a_high_pl_fix_unavailable_and_leaves_a_low_pl_one_
     assert "alert limit H 25 cm V none: available" in loose.integrity.summary_line()
     d = loose.to_dict()["integrity"]
     assert (d["alert_limit_h_m"], d["alert_limit_v_m"], d["available"]) == (0.25, None, True)
-    # V alone binds too: VPL 12.5 cm over a 10 cm vertical limit
+    # V alone binds too: VPL 12.4 cm over a 10 cm vertical limit
     v_only = locate_checked("ml", s.obs, s.lum_map, IntegrityParams(alert_limit_v_m=0.10)).integrity
-    assert v_only.status == "unavailable" and "VPL 12.5 cm > 10 cm" in v_only.reason and "HPL" not in v_only.reason
+    assert v_only.status == "unavailable" and "VPL 12.4 cm > 10 cm" in v_only.reason and "HPL" not in v_only.reason
 
 
 def test_an_exclusion_over_the_alert_limit_keeps_its_excluded_luminaire_and_reason():

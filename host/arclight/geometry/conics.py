@@ -209,6 +209,28 @@ def sampson_distance(coeffs: np.ndarray, points: np.ndarray) -> np.ndarray:
     return val / np.maximum(np.hypot(gx, gy), 1e-300)
 
 
+def distance_along_gradient(val: np.ndarray, gx: np.ndarray, gy: np.ndarray, a: np.ndarray, b: np.ndarray,
+                            c: np.ndarray) -> np.ndarray:
+    """Signed distance from a point to the conic f = a x^2 + b x y + c y^2 + ... = 0, given f (val) and its
+    gradient there: the small root of f's second-order expansion along the gradient. Sampson's distance
+    (val / |grad f|) is its first order, biased by about d^2 / (2 rho) where the conic bends tightly (rho:
+    the radius of curvature, a few px at a foreshortened outline's ends)."""
+    g2 = gx * gx + gy * gy
+    grad = np.sqrt(g2) + 1e-300
+    curv = (a * gx * gx + b * gx * gy + c * gy * gy) / (g2 + 1e-300)  # half the Hessian along the gradient
+    disc = np.maximum(grad * grad - 4 * curv * val, 0.0)  # < 0 only about a radius of curvature away
+    return 2 * val / (grad + np.sqrt(disc))
+
+
+def conic_distance(coeffs: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Second-order geometric distance of each point to the conic (`distance_along_gradient`), signed, in the
+    points' units: the outline residual the ML estimator and the integrity tests use."""
+    a, b, c, d, e, f = coeffs
+    x, y = np.asarray(points, dtype=float).T
+    val = a * x * x + b * x * y + c * y * y + d * x + e * y + f
+    return distance_along_gradient(val, 2 * a * x + b * y + d, b * x + 2 * c * y + e, a, b, c)
+
+
 def fit_conic(points: np.ndarray, method: str = "auto", origin: np.ndarray | None = None) -> np.ndarray:
     """Fit an ellipse to contour points; `method` is auto | algebraic | direct | paper | opencv.
 

@@ -32,7 +32,7 @@ from functools import lru_cache, partial
 import numpy as np
 from scipy.special import chdtri, chndtrinc, fdtri, ndtri
 
-from arclight.geometry.conics import ConicFitError, fit_algebraic, is_ellipse, sampson_distance
+from arclight.geometry.conics import ConicFitError, conic_distance, fit_algebraic, is_ellipse
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import Fix, LuminaireObservation, Observations
 
@@ -296,7 +296,7 @@ def _free_fit_of(data: bytes, n: int) -> tuple[float, int] | None:
         return None
     if not is_ellipse(conic):
         return None
-    d = sampson_distance(conic, pts)
+    d = conic_distance(conic, pts)  # the distance the joint fit uses (ml.Problem)
     return float(d @ d), len(d) - 5
 
 
@@ -621,9 +621,15 @@ def _disagreement(integ: Integrity, units: list[str]) -> str:
             f"luminaires {units[0]} and {units[1]} disagree by {100 * integ.suspect_shift_m:.0f} cm "
             f"({integ.suspect_sigmas:.0f} sigma): check their map entries"
         )
-    return (
-        f"observations inconsistent with the map (test {integ.statistic:.2f} > {integ.threshold:.2f}, "
-        f"{integ.test}): check the map entries of {', '.join(units)}"
+    if integ.statistic > integ.threshold or not integ.suspect:
+        return (
+            f"observations inconsistent with the map (test {integ.statistic:.2f} > {integ.threshold:.2f}, "
+            f"{integ.test}): check the map entries of {', '.join(units)}"
+        )
+    return (  # the joint test passed; one luminaire's shift test did not
+        f"luminaire {integ.suspect} disagrees with the others by {100 * integ.suspect_shift_m:.0f} cm "
+        f"({integ.suspect_sigmas:.0f} sigma, its shift test {integ.fault_statistic:.2f} times its threshold): check "
+        f"the map entries of {', '.join(units)}"
     )
 
 

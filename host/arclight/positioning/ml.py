@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from arclight.geometry.cone import ConeError
+from arclight.geometry.conics import distance_along_gradient
 from arclight.geometry.rotations import rotvec_to_matrix
 from arclight.positioning.common import (
     Fitted,
@@ -136,7 +137,9 @@ class Problem:
         return np.concatenate(out, axis=1)
 
     def _sampson(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Whitened Sampson distances (B, N) of the contour points to each luminaire's image conic."""
+        """Whitened distances (B, N) of the contour points to each luminaire's image conic, to second order
+        (`conics.distance_along_gradient`): first-order Sampson is biased where a foreshortened outline bends
+        tightly, which the integrity tests took for a fault (their false alarms 4x the chosen rate on S1)."""
         B, L = len(R), len(self.r2)
         if self._cols is None:
             self._cols = np.stack([self.U, self.V, self.G], -1)  # (L, 3, 3): columns u, v, centre
@@ -158,7 +161,7 @@ class Problem:
         gx = c00 * x + c01 * y + c02
         gy = c01 * x + c11 * y + c12
         val = gx * x + gy * y + c02 * x + c12 * y + c22
-        return val / (2 * np.hypot(gx, gy) + 1e-300) / self.sigma
+        return distance_along_gradient(val, 2 * gx, 2 * gy, c00, 2 * c01, c11) / self.sigma
 
     def _object_space(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Contour residuals measured on the luminaire plane: each ray meets the plane, its distance from
