@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import math
+import os
+import stat
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -36,9 +40,61 @@ class CliError(Exception):
     """A user-facing error: printed as `arclight: error: ...` with exit code 2."""
 
 
+INTERNAL_ERROR = 70  # sysexits' EX_SOFTWARE: a bug of arclight's, not the user's input (that is 2)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (argparse prints the whole usage first): the problem and where the
+    options are listed."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Print `PROG: error: MESSAGE (see `PROG --help`)` and exit 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+def _number(text: str, kind: type, low: float | None, low_ok: bool) -> float:
+    """`text` as a finite `kind` above `low` (or at it when `low_ok`); ArgumentTypeError naming the rule."""
+    try:
+        value = kind(text)
+    except ValueError:
+        value = math.nan
+    above = "" if low is None else f" {'>=' if low_ok else '>'} {low:g}"
+    if not math.isfinite(value) or (low is not None and (value < low if low_ok else value <= low)):
+        raise argparse.ArgumentTypeError(f"expected {'a whole' if kind is int else 'a finite'} number{above}, "
+                                         f"got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """argparse type: any finite number (nan passes no comparison, inf none of a calculation)."""
+    return _number(text, float, None, True)
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (seconds, milliseconds)."""
+    return _number(text, float, 0, False)
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: a whole number >= 0 (seeds, cycles)."""
+    return int(_number(text, int, 0, True))
+
+
+def refuse_special_file(path: str | os.PathLike, what: str) -> None:
+    """CliError when `path` is a pipe (FIFO), socket or device, not `what` ("a layout file"): reading one waits for
+    a writer, or never ends. A missing or unreadable path passes: its reader names that in its own words."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        kind = "a pipe (FIFO)" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
+        raise CliError(f"{path}: is {kind}, not {what} (reading it would wait for a writer); give the file itself")
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The top-level parser; only the module of `command` is imported (so `--help` stays fast)."""
-    parser = argparse.ArgumentParser(prog="arclight", description=__doc__)
+    parser = _Parser(prog="arclight", description=__doc__)
     parser.add_argument("--version", action="version", version=f"arclight {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
@@ -61,11 +117,15 @@ def _notes_on_one_line(show: Callable[..., None]) -> Callable[..., None]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the process exit code (tests call this directly)."""
+    """Run the command line; returns the process exit code (tests call this directly): 2 for bad input, 70 for an
+    error no check caught (one line; ARCLIGHT_TRACEBACK=1 raises it with its traceback)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version (0) and argparse's one-line errors (2): returned like the rest
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
@@ -73,10 +133,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _notes_on_one_line(warnings.showwarning)
-            return int(module.run(args) or 0)
+            code = int(module.run(args) or 0)
+        sys.stdout.flush()  # a closed pipe fails here, inside the handlers below, not at the interpreter's exit
+        return code
     except CliError as exc:
         print(f"arclight: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # `arclight ... | head` stopped reading: stop quietly, as other command-line tools do
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return 141  # 128 + SIGPIPE, what a shell reports for such a pipe
+    except Exception as exc:
+        if os.environ.get("ARCLIGHT_TRACEBACK"):
+            raise
+        what = str(exc).strip().splitlines()[:1]
+        print(f"arclight: internal error: {type(exc).__name__}{': ' + what[0] if what else ''} (a bug of arclight's, "
+              "not of the input: run again with ARCLIGHT_TRACEBACK=1 and report what it prints)", file=sys.stderr)
+        return INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -64,12 +64,20 @@ def port_problem(url: str) -> str | None:
     parse, a device path that does not exist or is not a serial device), or None."""
     if url.startswith("sim:"):
         try:
-            parse_sim_url(url)
+            kwargs = parse_sim_url(url)
         except ValueError as exc:
             return f"cannot open {url}: {exc}"
+        for key in ("elf", "bootloader"):
+            path = kwargs.get(key)
+            if path is not None and path != "optiboot" and not Path(path).is_file():
+                return f"cannot open {url}: {key} {path} is not a file (run `make firmware`, or fix the URL)"
         return None
-    if "://" in url:
-        return None  # pyserial's URL handlers (loop://, spy://, socket://) check their own
+    if "://" in url:  # pyserial's URL handlers (loop://, spy://, socket://): the scheme now, the rest on open
+        try:
+            serial.serial_for_url(url, do_not_open=True)
+        except (ValueError, serial.SerialException) as exc:
+            return f"cannot open {url}: {exc} (use a device such as /dev/ttyUSB0, loop://, spy://DEVICE or sim://)"
+        return None
     try:
         mode = Path(url).stat().st_mode
     except OSError:

@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, refuse_special_file
 from arclight.receiver.image.load import IMAGE_MAGIC
 
 
@@ -50,16 +50,26 @@ def add_receiver_arguments(parser: argparse.ArgumentParser) -> None:
 
 def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily for a fast --help)
     """The camera named on the command line, or a CliError saying what is wrong with it."""
+    import cv2
+
     from arclight.camera import CameraFileError, load_camera
 
+    refuse_special_file(spec, "a camera file")
     try:
         return load_camera(spec)
     except (CameraFileError, KeyError) as exc:
         raise CliError(str(exc).strip("'\"")) from None
+    except (cv2.error, SystemError) as exc:  # OpenCV's FileStorage on a malformed YAML/XML calibration
+        err = exc if isinstance(exc, cv2.error) else exc.__cause__ or exc.__context__
+        why = f"{err.err}: {err.func}" if isinstance(err, cv2.error) else str(exc)
+        raise CliError(f"{spec}: not a calibration OpenCV can read ({why}); save it again with cv2.FileStorage "
+                       "or give an arclight camera file") from None
 
 
 def is_image(path: Path) -> bool:
     """True when the file starts like an image (PNG, JPEG, TIFF, BMP)."""
+    if not path.is_file():  # a folder, or a pipe that would wait for a writer
+        return False
     try:
         with path.open("rb") as f:
             return f.read(4).startswith(IMAGE_MAGIC)  # the formats `receiver.image.load` reads
@@ -126,8 +136,10 @@ def load_map_arg(spec: str | None):  # noqa: ANN201
     if spec in builtin and not Path(spec).exists():
         return builtin[spec]()
     p = Path(spec)
+    refuse_special_file(p, "a map file")
     if not p.is_file():
-        raise CliError(f"map file {spec} not found; give a luminaire map JSON or one of s1, s2, s5")
+        what = "is a folder" if p.is_dir() else "not found"
+        raise CliError(f"map file {spec} {what}; give a luminaire map JSON or one of s1, s2, s5")
     try:
         return load_map(p)
     except (MapError, UnicodeDecodeError, OSError) as exc:

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, positive_float
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -23,7 +23,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="reuse controllers that already hold a luminaire this run does not give them")
     parser.add_argument("--dry-run", action="store_true", help="check the layout and show the plan; touch nothing")
     parser.add_argument("--limit", type=int, default=None, metavar="N", help="stop after N controllers")
-    parser.add_argument("--timeout", type=float, default=2.0, metavar="S",
+    parser.add_argument("--timeout", type=positive_float, default=2.0, metavar="S",
                         help="wait per reply, in seconds of polling: time a loaded machine kept this program "
                              "from running does not count (default 2 s)")
 
@@ -45,8 +45,6 @@ def run(args: argparse.Namespace) -> int:
     layout = checked_layout(args.layout)
     if args.limit is not None and args.limit < 1:
         raise CliError(f"--limit must be at least 1, got {args.limit}")
-    if args.timeout <= 0:
-        raise CliError(f"--timeout must be positive, got {args.timeout}")
     out = _outdir(args)
     journal = Journal(out / "journal.jsonl")
     done = journal.done()

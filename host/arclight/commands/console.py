@@ -8,7 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, positive_float
 
 HISTORY = Path.home() / ".arclight_history"
 MAX_LINE = 92  # 96 characters per line (SPEC §6.1) less the 3-character check and a margin of one
@@ -17,7 +17,7 @@ MAX_LINE = 92  # 96 characters per line (SPEC §6.1) less the 3-character check 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the console options."""
     parser.add_argument("port", help="serial port URL: /dev/ttyUSB0, /dev/pts/N, sim://")
-    parser.add_argument("--timeout", type=float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
+    parser.add_argument("--timeout", type=positive_float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
 
 
 def _line_problem(line: str) -> str | None:
@@ -50,8 +50,6 @@ def run(args: argparse.Namespace) -> int:
     from arclight.board.link import ConsoleLink, LinkError
     from arclight.board.ports import open_port
 
-    if args.timeout <= 0:
-        raise CliError(f"--timeout must be positive, got {args.timeout}")
     try:
         port = open_port(args.port, timeout=0.05)
     except Exception as exc:

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, refuse_special_file
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -41,12 +41,14 @@ def run(args: argparse.Namespace) -> int:
     from arclight.protocol.record import RecordAssembler
 
     if args.file is not None:
+        if str(args.file) != "-":
+            refuse_special_file(args.file, "a chips text file")  # a pipe goes in through `--file -`
         try:
             text = sys.stdin.read() if str(args.file) == "-" else args.file.read_text()
         except UnicodeDecodeError:
             raise CliError(f"{args.file}: not a text file of chips; images are given without --file") from None
         except OSError as exc:
-            raise CliError(f"cannot read {args.file}: {exc}") from None
+            raise CliError(f"cannot read {args.file}: {exc.strerror or exc}; give a text file of chips") from None
     else:
         text = args.chips
     if any(ch not in "01 \n\r\t" for ch in text):

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from arclight.cli import CliError
+from arclight.cli import CliError, non_negative_int
 
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the demo options."""
-    parser.add_argument("--seed", type=int, default=1, help="pose, capture times and noise (default 1)")
+    parser.add_argument("--seed", type=non_negative_int, default=1, help="pose, capture times and noise (default 1)")
     parser.add_argument("--firmware", choices=("sim", "native"), default="sim",
                         help="sim: the real ELF on the simulated board (default); native: its portable code built "
                         "for the host")

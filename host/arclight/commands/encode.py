@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, refuse_special_file
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -25,6 +25,7 @@ def load_settings(pairs: list[str], path: Path | None) -> object:
     try:
         base = None
         if path is not None:
+            refuse_special_file(path, "a settings file")
             try:
                 data = read_json(path, ValueError)
             except ValueError as exc:

@@ -107,12 +107,13 @@ def observations_dict(obs, report: list[dict]) -> dict:  # noqa: ANN001
 
 def decode_images(args: argparse.Namespace) -> int:
     """`arclight decode IMAGE...`: what each luminaire gave; exit 1 when no luminaire was identified."""
+    from arclight.commands.provision import check_output, write_json_atomic
+
+    if args.observations_out is not None:
+        check_output(args.observations_out)  # before the receiver's work, not after it
     rx, obs, report, _ = receive(args, args.images)
     if args.observations_out is not None:
-        try:
-            args.observations_out.write_text(json.dumps(observations_dict(obs, report), indent=1))
-        except OSError as exc:
-            raise CliError(f"cannot write {args.observations_out}: {exc.strerror or exc}") from None
+        write_json_atomic(args.observations_out, observations_dict(obs, report))
     if args.json:
         print(json.dumps({"luminaires": report, "observations": observations_dict(obs, report),
                           "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()}}, indent=1, default=str))

@@ -39,10 +39,12 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load, solve, print; see the module docstring for the exit status."""
-    from arclight.cli import CliError
+    from arclight.cli import CliError, refuse_special_file
     from arclight.commands.captures import is_image
-    from arclight.positioning.observations import ObservationsError, load_observations
+    from arclight.positioning.observations import load_observations
 
+    for path in args.files:
+        refuse_special_file(path, "an observations file or an image")
     if is_image(args.files[0]):
         from arclight.commands.imaging import locate_images
 
@@ -51,12 +53,13 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("give one observations file, or images only")
     args.file = args.files[0]
     if not args.file.is_file():
-        raise CliError(f"observations file {args.file} not found; give the path of an observations JSON file")
+        what = "is a folder" if args.file.is_dir() else "not found"
+        raise CliError(f"observations file {args.file} {what}; give the path of an observations JSON file")
     try:
         obs = load_observations(args.file)
     except UnicodeDecodeError:
         raise CliError(f"{args.file}: not a text file; give an observations JSON or images (PNG/JPEG)") from None
-    except ObservationsError as exc:
+    except ValueError as exc:  # ObservationsError, and a value the camera or a luminaire refuses (fx_px = nan)
         raise CliError(f"{args.file}: {exc} (see docs/positioning.md for the schema)") from exc
     from arclight.commands.captures import load_map_arg
 

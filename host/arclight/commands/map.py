@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     """Check the layout, write the JSON map and the PNG plan."""
     if getattr(args, "map_command", None) != "export":
         raise CliError("say what to do with the map: `arclight map export LAYOUT` (see `arclight map export --help`)")
-    from arclight.commands.provision import checked_layout, refuse_layout_as_output, write_json_atomic
+    from arclight.commands.provision import checked_layout, refuse_layout_as_output, write_atomic, write_json_atomic
     from arclight.layout import layout_map
 
     layout = checked_layout(args.layout)
@@ -86,9 +86,6 @@ def run(args: argparse.Namespace) -> int:
     for out in (json_path, png_path):
         refuse_layout_as_output(out, args.layout)
     write_json_atomic(json_path, layout_map([p.settings for p in layout.luminaires]))
-    try:
-        floor_plan(layout, png_path)
-    except OSError as exc:
-        raise CliError(f"cannot write {png_path}: {exc.strerror}") from None
+    write_atomic(png_path, lambda tmp: floor_plan(layout, tmp))
     print(f"wrote {json_path} ({len(layout.luminaires)} luminaires) and {png_path}")
     return 0

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from arclight.cli import CliError
+from arclight.cli import CliError, refuse_special_file
 
 if TYPE_CHECKING:
     from arclight.layout import Layout
@@ -24,16 +25,31 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="replace the settings of a controller that already holds another luminaire")
 
 
-def write_json_atomic(path: Path, data: object) -> None:
-    """Write JSON through a temporary file, so a reader never sees half a file; CliError when it cannot."""
+def check_output(path: Path) -> None:
+    """CliError when `path` cannot be an output file (its folder missing, or a folder itself): said before any work."""
     if not path.parent.is_dir():
         raise CliError(f"cannot write {path}: folder {path.parent} does not exist (create it or choose another)")
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    if path.is_dir():
+        raise CliError(f"cannot write {path}: it is a folder; give a file name")
+
+
+def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """`write(tmp)` into a temporary file beside `path`, then renamed over it: a reader never sees half a file and a
+    failed write leaves an existing `path` as it was; CliError when it cannot."""
+    check_output(path)
+    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        write(tmp)
         tmp.replace(path)
     except OSError as exc:
-        raise CliError(f"cannot write {path}: {exc.strerror}") from None
+        raise CliError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        tmp.unlink(missing_ok=True)  # what a failed write left (after the rename there is nothing)
+
+
+def write_json_atomic(path: Path, data: object) -> None:
+    """Write JSON through a temporary file (`write_atomic`)."""
+    write_atomic(path, lambda tmp: tmp.write_text(json.dumps(data, indent=1) + "\n"))
 
 
 def refuse_layout_as_output(out: Path, layout: Path) -> None:
@@ -46,6 +62,7 @@ def checked_layout(path: Path) -> Layout:
     """Load and check a layout for a command: CliError for a bad one, its warnings printed."""
     from arclight.layout import LayoutError, load_layout
 
+    refuse_special_file(path, "a layout file")
     try:
         layout = load_layout(path)
     except LayoutError as exc:

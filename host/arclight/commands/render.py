@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arclight.cli import CliError
+from arclight.cli import CliError, finite_float, non_negative_int
 from arclight.commands.captures import add_camera_argument, load_camera_arg
 
 
@@ -28,8 +28,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_camera_argument(parser, default=None)
     parser.add_argument("--pose", type=lambda s: _floats(s, 3, "--pose"), default=None,
                         help="camera centre x,y,z in m (default: S2's test point 0.90,0.90,1.27)")
-    parser.add_argument("--tilt", type=float, default=0.0, help="tilt about world y in degrees (S2: 0, 15, 30)")
-    parser.add_argument("--yaw", type=float, default=0.0, help="rotation about the optical axis in degrees")
+    parser.add_argument("--tilt", type=finite_float, default=0.0, help="tilt about world y in degrees (S2: 0, 15, 30)")
+    parser.add_argument("--yaw", type=finite_float, default=0.0, help="rotation about the optical axis in degrees")
     parser.add_argument("--pairs", type=int, default=4, help="dual-exposure pairs (long + short), default 4")
     parser.add_argument("--singles", type=int, default=0, help="extra fringe-only captures")
     parser.add_argument("--dim", type=int, default=50, help="dimming level of the site's luminaires (1..100)")
@@ -38,7 +38,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="write the raw Bayer mosaic (PNG; the camera's sensor must name its bayer pattern)")
     parser.add_argument("--occluder", type=lambda s: _floats(s, 4, "--occluder"), default=None,
                         metavar="X0,Y0,X1,Y1", help="a dark rectangle (px) in front of the luminaires")
-    parser.add_argument("--seed", type=int, default=1, help="noise and capture times")
+    parser.add_argument("--seed", type=non_negative_int, default=1, help="noise and capture times")
     parser.add_argument("--out", type=Path, required=True, help="folder for the images and sidecars (created)")
 
 

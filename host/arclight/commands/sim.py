@@ -8,7 +8,9 @@ import sys
 import time
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, positive_float, refuse_special_file
+
+EM_AVR = 83  # an ELF header's e_machine for Atmel AVR 8-bit
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +29,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                        help="reset whenever a program opens the pty (a real Uno's DTR; on with --bootloader)")
     board.add_argument("--record", type=Path, default=None, metavar="CSV",
                        help="record LED channel pin changes (cycle,portb,pd7; .vcd for VCD)")
-    board.add_argument("--duration-ms", type=float, default=None, metavar="N",
+    board.add_argument("--duration-ms", type=positive_float, default=None, metavar="N",
                        help="stop after N ms of simulated time (default: run until Ctrl-C)")
     board.add_argument("--eeprom", type=Path, default=None, metavar="FILE",
                        help="EEPROM image, loaded if it exists and saved at exit")
@@ -35,6 +37,41 @@ def register(parser: argparse.ArgumentParser) -> None:
                        help="reset the MCU at this cycle (repeatable)")
     board.add_argument("--no-wait", action="store_true",
                        help="start the CPU at once instead of when a client opens the pty")
+
+
+def _check_firmware(option: str, path: Path) -> None:
+    """CliError when `path` cannot be an AVR image (an ELF for the AVR, or Intel HEX), said before the harness
+    starts (it would only report that it gave no pty)."""
+    refuse_special_file(path, "a firmware file")
+    hint = "give optiboot or a bootloader's HEX" if option == "--bootloader" else \
+        "run `make firmware` or give firmware/build/<board>/arclight_luminaire.elf"
+    if not path.is_file():
+        raise CliError(f"{option} {path}: {'is a folder' if path.is_dir() else 'no such file'}; {hint}")
+    try:
+        with path.open("rb") as f:
+            head = f.read(20)
+    except OSError as exc:
+        raise CliError(f"{option} {path}: cannot read it ({exc.strerror})") from None
+    if head.startswith(b":") or (head.startswith(b"\x7fELF") and int.from_bytes(head[18:20], "little") == EM_AVR):
+        return
+    what = "an ELF for another processor" if head.startswith(b"\x7fELF") else "empty" if not head else \
+        "neither an ELF nor an Intel HEX file"
+    raise CliError(f"{option} {path}: {what}, not AVR firmware; {hint}")
+
+
+def _check_eeprom(path: Path) -> None:
+    """CliError when the EEPROM image cannot be saved at `path` at exit (said now: a session's EEPROM is not lost)."""
+    import tempfile
+
+    if path.is_dir() or not path.parent.is_dir():
+        raise CliError(f"--eeprom {path}: give a file in an existing folder (it is saved there at exit)")
+    refuse_special_file(path, "an EEPROM file")
+    try:
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".arclight-eeprom-"):
+            pass
+    except OSError as exc:
+        raise CliError(f"--eeprom {path}: cannot write in {path.parent} ({exc.strerror}), where it is saved at "
+                       "exit; choose another folder") from None
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -48,12 +85,14 @@ def run(args: argparse.Namespace) -> int:
 
     if getattr(args, "sim_command", None) != "board":
         raise CliError("say what to simulate: `arclight sim board` (see `arclight sim board --help`)")
-    if args.duration_ms is not None and args.duration_ms <= 0:
-        raise CliError(f"--duration-ms must be positive, got {args.duration_ms}")
     if args.blank and not args.bootloader:
         raise CliError("--blank needs --bootloader (a chip with neither runs nothing)")
-    if args.eeprom is not None and (args.eeprom.is_dir() or not args.eeprom.parent.is_dir()):
-        raise CliError(f"--eeprom {args.eeprom}: give a file in an existing folder (it is saved there at exit)")
+    if args.elf is not None:
+        _check_firmware("--elf", args.elf)
+    if args.bootloader not in (None, "optiboot"):
+        _check_firmware("--bootloader", Path(args.bootloader))
+    if args.eeprom is not None:
+        _check_eeprom(args.eeprom)
     if args.record is not None and not args.record.parent.is_dir():
         raise CliError(f"--record {args.record}: folder {args.record.parent} does not exist")
     if args.record is not None and args.duration_ms is None:

@@ -8,7 +8,7 @@ import contextlib
 import json
 import time
 
-from arclight.cli import CliError
+from arclight.cli import CliError, positive_float
 
 COLUMNS = ("port", "serial", "fw", "id", "mode", "pattern", "saved", "frames", "errors", "last", "lost", "refused")
 
@@ -16,7 +16,8 @@ COLUMNS = ("port", "serial", "fw", "id", "mode", "pattern", "saved", "frames", "
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the status options."""
     parser.add_argument("ports", nargs="+", metavar="PORT", help="serial port URLs (/dev/ttyUSB0, sim://, ...)")
-    parser.add_argument("--watch", type=float, default=None, metavar="S", help="repeat every S seconds until Ctrl-C")
+    parser.add_argument("--watch", type=positive_float, default=None, metavar="S",
+                        help="repeat every S seconds until Ctrl-C")
     parser.add_argument("--json", action="store_true", help="one JSON object per controller and round")
 
 
@@ -34,8 +35,6 @@ def run(args: argparse.Namespace) -> int:
     from arclight.board.link import ConsoleLink, LinkError, PortGoneError
     from arclight.board.ports import open_port
 
-    if args.watch is not None and args.watch <= 0:
-        raise CliError(f"--watch must be positive, got {args.watch}")
     links, gone, failed = [], [], 0
     for url in args.ports:
         try:

@@ -23,7 +23,12 @@ def run(args: argparse.Namespace) -> int:
 
     directory = args.dir or repo_root() / "protocol" / "vectors"
     if args.write:
-        for path in vectors.write(directory):
+        try:
+            paths = vectors.write(directory)
+        except OSError as exc:
+            raise CliError(f"cannot write the vectors into {directory}: {exc.strerror or exc}; give a writable "
+                           "--dir") from None
+        for path in paths:
             print(f"wrote {path}")
         return 0
     if not directory.is_dir():

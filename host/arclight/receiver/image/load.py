@@ -6,6 +6,11 @@ sRGB-encoded files (8-bit phone JPEGs) are linearised when the camera's sensor s
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +40,34 @@ class LoadedImage:
         return float((1 << self.bit_depth) - 1)
 
 
+@contextlib.contextmanager
+def c_stderr_lines() -> Iterator[list[str]]:
+    """Catch what C libraries write straight to the process's stderr (libpng's `libpng error: Read Error`,
+    libjpeg's `Premature end of JPEG file`, OpenCV's log) while the block runs; the list holds those lines after
+    it, for the caller's one-line message. Python's own sys.stderr is not touched."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 2)
+            try:
+                yield lines
+            finally:
+                os.dup2(saved, 2)
+                sink.seek(0)
+                lines += [ln.strip() for ln in sink.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+    finally:
+        os.close(saved)
+
+
+def _decoder_reason(lines: list[str]) -> str:
+    """The decoder's own words for a failed read (its last line, without OpenCV's log prefix), or ''."""
+    if not lines:
+        return ""
+    return f": {lines[-1].split(' global ', 1)[-1]}"
+
+
 def _check_header(path: Path) -> None:
     try:
         with path.open("rb") as f:
@@ -62,11 +95,18 @@ def load_image(path: str | Path) -> LoadedImage:
         raise ImageError(f"{p}: no such file")
     if p.is_dir():
         raise ImageError(f"{p}: is a folder; give image files")
+    if not p.is_file():
+        raise ImageError(f"{p}: not a regular file (a pipe or a device); give image files")
     _check_header(p)
-    # luminance straight from the decoder: for a colour JPEG libjpeg skips the chroma (several times faster)
-    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
+    # luminance straight from the decoder: for a colour JPEG libjpeg skips the chroma (several times faster);
+    # the decoder's complaints are caught, not printed: they go into the one line of the error
+    with c_stderr_lines() as said:
+        img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
     if img is None or img.size == 0:
-        raise ImageError(f"{p}: truncated or corrupt image (OpenCV could not decode it)")
+        raise ImageError(f"{p}: truncated or corrupt image (OpenCV could not decode it{_decoder_reason(said)})")
+    if any("premature end" in line.lower() for line in said):  # libjpeg filled the missing rows with grey
+        raise ImageError(f"{p}: truncated JPEG (libjpeg: {said[-1]}): its last rows are missing; copy the file "
+                         "again from the camera")
     if img.shape[0] * img.shape[1] > MAX_PIXELS:
         raise ImageError(f"{p}: {img.shape[1]} x {img.shape[0]} px is over the {MAX_PIXELS // 10**6} MP limit")
     if img.dtype == np.uint8:

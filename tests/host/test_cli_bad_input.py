@@ -1,0 +1,209 @@
+"""Every `arclight` command against bad input: one clear line on stderr, a non-zero exit, nothing lost.
+
+The developers' guide: "No traceback ever reaches a user ... each gets one clear line and a non-zero exit", and a
+failed write leaves what was there. Run through the real entry point `arclight.cli.main`, stderr caught at the
+file descriptor (capfd), so what C libraries print themselves (libpng, libjpeg, OpenCV's log) counts as well; the
+console script itself where the process matters (a file-size limit, the installed entry point).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from arclight.cli import main
+from arclight.studies.scenes import s1_sample
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder of bad inputs next to good ones: a pipe, a binary, images cut short, a layout and observations."""
+    d = tmp_path_factory.mktemp("bad")
+    os.mkfifo(d / "fifo")
+    (d / "folder").mkdir()
+    (d / "binary").write_bytes(bytes(range(256)) * 8)
+    shutil.copy(ROOT / "docs" / "site-layout.toml", d / "layout.toml")
+    (d / "bad-layout.toml").write_text((d / "layout.toml").read_text().replace("radius_mm = 35", 'radius_mm = "35"'))
+    noise = (np.random.default_rng(1).random((480, 640)) * 255).astype(np.uint8)
+    png, jpg = (cv2.imencode(ext, noise)[1].tobytes() for ext in (".png", ".jpg"))
+    (d / "capture.png").write_bytes(png)
+    (d / "cut.png").write_bytes(png[: len(png) // 2])  # libpng: "Read Error"
+    (d / "signature.png").write_bytes(png[:8])  # OpenCV's log: "readHeader IHDR chunk shall be first"
+    (d / "cut.jpg").write_bytes(jpg[: len(jpg) // 2])  # libjpeg: "Premature end of JPEG file", rows filled grey
+    (d / "calib.yaml").write_text("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
+                                  "   dt: d\n   data: [ 1, 0, abc\n")
+    obs = s1_sample(1, 0).obs.to_dict()
+    (d / "obs.json").write_text(json.dumps(obs))
+    obs["camera"]["fx_px"] = math.nan  # json writes NaN; the camera refuses it
+    (d / "nan-obs.json").write_text(json.dumps(obs))
+    return d
+
+
+# (argv with {d} for the folder above, a fragment the one line must hold); every case exits 2
+CASES = {
+    "unknown command": (["nosuch"], "invalid choice"),
+    "encode --settings pipe": (["encode", "--settings", "{d}/fifo"], "is a pipe (FIFO), not a settings file"),
+    "encode --settings binary": (["encode", "--settings", "{d}/binary"], "not a JSON text file"),
+    "decode image signature only": (["decode", "{d}/signature.png"], "readHeader IHDR chunk shall be first"),
+    "decode image cut PNG": (["decode", "{d}/cut.png"], "libpng error: Read Error"),
+    "decode image cut JPEG": (["decode", "{d}/cut.jpg"], "truncated JPEG (libjpeg: Premature end of JPEG file)"),
+    "decode image pipe": (["decode", "{d}/fifo"], "fifo: not a regular file"),
+    "decode --camera OpenCV YAML": (["decode", "{d}/capture.png", "--camera", "{d}/calib.yaml"],
+                                    "not a calibration OpenCV can read (parseValue"),
+    "decode --camera pipe": (["decode", "{d}/capture.png", "--camera", "{d}/fifo"], "not a camera file"),
+    "decode --map folder": (["decode", "{d}/capture.png", "--map", "{d}/folder"], "is a folder"),
+    "decode --file pipe": (["decode", "--file", "{d}/fifo"], "is a pipe (FIFO), not a chips text file"),
+    "decode --file folder": (["decode", "--file", "{d}/folder"], "Is a directory; give a text file of chips"),
+    "decode --observations-out missing folder": (
+        ["decode", "{d}/capture.png", "--observations-out", "{d}/nowhere/obs.json"], "folder {d}/nowhere does not"),
+    "decode --schedule nan": (["decode", "{d}/capture.png", "--schedule", "nan"], "see `arclight decode --help`"),
+    "locate pipe": (["locate", "{d}/fifo", "--map", "s1"], "not an observations file or an image"),
+    "locate nan fx_px": (["locate", "{d}/nan-obs.json", "--map", "s1"], "fx_px and fy_px must be positive"),
+    "locate --map pipe": (["locate", "{d}/obs.json", "--map", "{d}/fifo"], "not a map file"),
+    "render --tilt nan": (["render", "--out", "{d}/r", "--tilt", "nan"], "--tilt: expected a finite number"),
+    "render --seed -1": (["render", "--out", "{d}/r", "--seed", "-1"], "--seed: expected a whole number >= 0"),
+    "render --camera pipe": (["render", "--out", "{d}/r", "--camera", "{d}/fifo"], "not a camera file"),
+    "provision layout pipe": (["provision", "{d}/fifo", "--check"], "not a layout file"),
+    "provision --id text": (["provision", "{d}/layout.toml", "--id", "x"], "argument --id: invalid int value"),
+    "sim --elf host ELF": (["sim", "board", "--elf", sys.executable], "an ELF for another processor"),
+    "sim --duration-ms nan": (["sim", "board", "--duration-ms", "nan"], "--duration-ms: expected a finite"),
+    "sim --eeprom unwritable": (["sim", "board", "--eeprom", "/sys/kernel/arclight.eep"], "cannot write in /sys"),
+    "commission unknown URL": (["commission", "{d}/layout.toml", "--out", "{d}/c", "--port", "foo://x"],
+                               "protocol 'foo' not known"),
+    "commission sim:// ELF missing": (
+        ["commission", "{d}/layout.toml", "--out", "{d}/c", "--port", "sim://?elf={d}/none.elf"], "is not a file"),
+    "commission --timeout inf": (["commission", "{d}/layout.toml", "--dry-run", "--timeout", "inf"], "> 0, got 'inf'"),
+    "console --timeout nan": (["console", "loop://", "--timeout", "nan"], "--timeout: expected a finite number"),
+    "console missing port": (["console", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE"),
+    "status --watch inf": (["status", "loop://", "--watch", "inf"], "--watch: expected a finite number"),
+    "flash --attempts text": (["flash", "--board", "uno", "--attempts", "x"], "invalid int value: 'x'"),
+    "map export bad layout": (["map", "export", "{d}/bad-layout.toml"], "radius_mm: expected an integer"),
+    "map export --png folder": (["map", "export", "{d}/layout.toml", "--json", "{d}/m.json", "--png", "{d}/folder"],
+                                "give a file name ending in .png"),
+    "vectors --write under a file": (["vectors", "--write", "--dir", "{d}/binary/v"], "cannot write the vectors"),
+    "demo --seed -1": (["demo", "--seed", "-1"], "--seed: expected a whole number >= 0"),
+}
+
+
+def _one_line(code: int, err: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert "Traceback" not in err, err
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+class Hung(BaseException):
+    """A command still reading after its deadline (a pipe with no writer): past main's own handlers."""
+
+
+@contextlib.contextmanager
+def deadline(seconds: int) -> Iterator[None]:
+    """A hang (a reader blocked on the pipe) becomes a failure of the test, not of the whole run."""
+    def hung(signum: int, frame: object) -> None:
+        raise Hung(f"still running after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_gets_one_line_and_exit_2(case: str, d: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    argv, fragment = CASES[case]
+    with deadline(20):
+        code = main([a.format(d=d) for a in argv])
+    line = _one_line(code, capfd.readouterr().err)
+    assert code == 2, line
+    assert fragment.format(d=d) in line, line
+    assert not (d / "c").exists() and not (d / "r").exists()  # nothing made for a command refused
+
+
+def test_unreadable_files_are_named(d: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """/proc/1/mem cannot be read even by root: each reader says so in one line."""
+    if os.access("/proc/1/mem", os.R_OK) and Path("/proc/1/mem").exists():
+        try:
+            Path("/proc/1/mem").read_bytes()
+        except OSError:
+            pass
+        else:
+            pytest.skip("/proc/1/mem is readable here")
+    for argv in (["encode", "--settings", "/proc/1/mem"], ["decode", "/proc/1/mem"], ["provision", "/proc/1/mem"],
+                 ["locate", "/proc/1/mem", "--map", "s1"], ["decode", "{d}/capture.png", "--camera", "/proc/1/mem"]):
+        code = main([a.format(d=d) for a in argv])
+        line = _one_line(code, capfd.readouterr().err)
+        assert code == 2 and "/proc/1/mem" in line and ("denied" in line or "Permission" in line), line
+
+
+def test_a_failed_command_leaves_existing_outputs_as_they_were(d: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """A bad layout, a corrupt capture: the map and the observations written before are untouched."""
+    old = b'{"kept": true}\n'
+    for name in ("map.json", "obs-out.json"):
+        (d / name).write_bytes(old)
+    assert main(["provision", str(d / "bad-layout.toml"), "--check", "--map-out", str(d / "map.json")]) == 2
+    assert main(["decode", str(d / "cut.jpg"), "--observations-out", str(d / "obs-out.json")]) == 2
+    assert [(d / n).read_bytes() for n in ("map.json", "obs-out.json")] == [old, old]
+    capfd.readouterr()
+
+
+def _limit_file_size(limit: int) -> None:
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))  # writes beyond it fail (EFBIG): a disk full
+
+
+def test_a_write_cut_short_leaves_the_old_floor_plan(d: Path, tmp_path: Path) -> None:
+    """`map export` with the process's file size limit below the plan's size: the write fails half-way (as on a
+    full disk); the plan there before is kept whole, no temporary file is left, one line says why."""
+    old = d / "capture.png"  # any earlier file standing where the plan goes
+    plan, json_map = tmp_path / "plan.png", tmp_path / "map.json"
+    shutil.copy(old, plan)
+    proc = subprocess.run([sys.executable, "-m", "arclight.cli", "map", "export", str(d / "layout.toml"), "--json",
+                           str(json_map), "--png", str(plan)], capture_output=True, text=True, timeout=120,
+                          preexec_fn=lambda: _limit_file_size(20_000))
+    line = _one_line(proc.returncode, proc.stderr)
+    assert proc.returncode == 2 and f"cannot write {plan}: File too large" in line, line
+    assert plan.read_bytes() == old.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.json", "plan.png"]
+
+
+def test_the_installed_command_prints_one_line_for_a_corrupt_png(d: Path) -> None:
+    """The known defect: OpenCV's own `readHeader` log line came before arclight's; now it is inside it."""
+    arclight = Path(sys.executable).with_name("arclight")
+    proc = subprocess.run([str(arclight), "decode", str(d / "signature.png")], capture_output=True, text=True,
+                          timeout=120)
+    line = _one_line(proc.returncode, proc.stderr)
+    assert proc.returncode == 2 and line.startswith("arclight: error: ") and "readHeader" in line, line
+
+
+def test_an_unforeseen_error_is_one_line_with_exit_70(monkeypatch: pytest.MonkeyPatch,
+                                                       capfd: pytest.CaptureFixture[str]) -> None:
+    """The last net: an exception no check caught is one line naming it as arclight's bug, exit 70."""
+    import arclight.commands.ports as ports
+
+    def broken(args: object) -> int:
+        raise RuntimeError("list_ports failed\nsecond line")
+
+    monkeypatch.setattr(ports, "run", broken)
+    code = main(["ports"])
+    line = _one_line(code, capfd.readouterr().err)
+    assert code == 70 and "internal error: RuntimeError: list_ports failed (a bug" in line, line
+    monkeypatch.setenv("ARCLIGHT_TRACEBACK", "1")
+    with pytest.raises(RuntimeError):
+        main(["ports"])
