@@ -87,6 +87,8 @@ CASES = {
                                "protocol 'foo' not known"),
     "commission sim:// ELF missing": (
         ["commission", "{d}/layout.toml", "--out", "{d}/c", "--port", "sim://?elf={d}/none.elf"], "is not a file"),
+    "commission --out unwritable": (["commission", "{d}/layout.toml", "--out", "/sys/kernel/arclight-c", "--port",
+                                     "sim://"], "cannot create /sys/kernel/arclight-c"),
     "commission --timeout inf": (["commission", "{d}/layout.toml", "--dry-run", "--timeout", "inf"], "> 0, got 'inf'"),
     "console --timeout nan": (["console", "loop://", "--timeout", "nan"], "--timeout: expected a finite number"),
     "console missing port": (["console", "/dev/ttyNOPE"], "cannot open /dev/ttyNOPE"),

@@ -60,10 +60,13 @@ def run(args: argparse.Namespace) -> int:
 
     for problem in filter(None, map(port_problem, args.port)):
         raise CliError(problem)
-    out.mkdir(exist_ok=True)
     sim_dir = out / "sim-controllers"  # the EEPROM files of simulated controllers (sim:// ports)
-    if any(u.startswith("sim:") for u in args.port):
-        sim_dir.mkdir(exist_ok=True)
+    try:
+        out.mkdir(exist_ok=True)
+        if any(u.startswith("sim:") for u in args.port):
+            sim_dir.mkdir(exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"cannot create {exc.filename}: {exc.strerror}; give --out a folder you can write") from None
     from tqdm import tqdm
 
     bar = tqdm(total=len(todo), unit="luminaire", file=sys.stderr, disable=None)
