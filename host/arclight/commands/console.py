@@ -48,8 +48,11 @@ def run(args: argparse.Namespace) -> int:
     """Read lines, send each with its check, print its reply; Ctrl-D or `exit` ends. Lines piped in: exit 1 when
     any was not applied."""
     from arclight.board.link import ConsoleLink, LinkError
-    from arclight.board.ports import open_port
+    from arclight.board.ports import open_port, port_problem
 
+    problem = port_problem(args.port)
+    if problem:
+        raise CliError(problem)
     try:
         port = open_port(args.port, timeout=0.05)
     except Exception as exc:

@@ -91,8 +91,11 @@ def run(args: argparse.Namespace) -> int:
     planned = site.by_id(args.id)
     if planned is None:
         raise CliError(f"luminaire {args.id} is not in {args.layout} (ids: {', '.join(str(s.id) for s in settings)})")
-    from arclight.board.ports import open_port
+    from arclight.board.ports import open_port, port_problem
 
+    problem = port_problem(args.port)
+    if problem:
+        raise CliError(problem)
     try:
         port = open_port(args.port, timeout=5.0)
     except Exception as exc:  # pyserial and the simulated board raise several types

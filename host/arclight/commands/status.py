@@ -33,10 +33,15 @@ def read_status(link: object, name: str) -> dict[str, str]:
 def run(args: argparse.Namespace) -> int:
     """Print every controller's state (again every --watch seconds); exit 1 when one did not answer."""
     from arclight.board.link import ConsoleLink, LinkError, PortGoneError
-    from arclight.board.ports import open_port
+    from arclight.board.ports import open_port, port_problem
 
     links, gone, failed = [], [], 0
     for url in args.ports:
+        problem = port_problem(url)
+        if problem:
+            print(problem)
+            failed += 1
+            continue
         try:
             links.append((url, open_port(url, timeout=0.05)))
         except Exception as exc:
