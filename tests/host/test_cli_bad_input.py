@@ -211,3 +211,11 @@ def test_an_unforeseen_error_is_one_line_with_exit_70(monkeypatch: pytest.Monkey
     monkeypatch.setenv("ARCLIGHT_TRACEBACK", "1")
     with pytest.raises(RuntimeError):
         main(["ports"])
+
+
+def test_an_image_is_refused_in_its_own_words_with_no_stderr_at_all(d: Path) -> None:
+    """A process without fd 2 (a daemon's): catching the decoder's lines must not itself fail."""
+    code = ("import os; os.close(2)\nfrom arclight.receiver.image.load import ImageError, load_image\n"
+            f"try:\n    load_image({str(d / 'cut.png')!r})\nexcept ImageError as exc:\n    print(exc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "truncated or corrupt image" in proc.stdout, proc.stdout + proc.stderr

@@ -47,7 +47,11 @@ def c_stderr_lines() -> Iterator[list[str]]:
     it, for the caller's one-line message. Python's own sys.stderr is not touched."""
     lines: list[str] = []
     sys.stderr.flush()
-    saved = os.dup(2)
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr at all (a daemon's closed fd 2): nothing to keep clean
+        yield lines
+        return
     try:
         with tempfile.TemporaryFile() as sink:
             os.dup2(sink.fileno(), 2)
