@@ -261,6 +261,8 @@ def load_layout(path: Path | str) -> Layout:
     except json.JSONDecodeError as exc:
         raise LayoutError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg}); layouts are .toml, .json or .csv"
                           ) from None
+    except RecursionError:  # both parsers recurse per nesting level
+        raise LayoutError(f"{path}: nested too deeply to be a layout (see docs/site-layout.md)") from None
     return parse_layout(data, where)
 
 

@@ -47,6 +47,10 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "cut.jpg").write_bytes(jpg[: len(jpg) // 2])  # libjpeg: "Premature end of JPEG file", rows filled grey
     (d / "calib.yaml").write_text("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
                                   "   dt: d\n   data: [ 1, 0, abc\n")
+    for name in ("deep.json", "deep.toml", "deep.yaml", "side/capture.json"):  # parsers recurse per level
+        (d / name).parent.mkdir(exist_ok=True)
+        (d / name).write_text(("a = " if name.endswith("toml") else "") + "[" * 100_000)
+    (d / "side" / "capture.png").write_bytes(png)
     obs = s1_sample(1, 0).obs.to_dict()
     (d / "obs.json").write_text(json.dumps(obs))
     obs["camera"]["fx_px"] = math.nan  # json writes NaN; the camera refuses it
@@ -66,6 +70,8 @@ CASES = {
     "decode --camera OpenCV YAML": (["decode", "{d}/capture.png", "--camera", "{d}/calib.yaml"],
                                     "not a calibration OpenCV can read (parseValue"),
     "decode --camera pipe": (["decode", "{d}/capture.png", "--camera", "{d}/fifo"], "not a camera file"),
+    "decode --camera nested deep": (["decode", "{d}/capture.png", "--camera", "{d}/deep.yaml"], "nested too deeply"),
+    "decode sidecar nested deep": (["decode", "{d}/side/capture.png"], "the capture sidecar is not valid"),
     "decode --map folder": (["decode", "{d}/capture.png", "--map", "{d}/folder"], "is a folder"),
     "decode --file pipe": (["decode", "--file", "{d}/fifo"], "is a pipe (FIFO), not a chips text file"),
     "decode --file folder": (["decode", "--file", "{d}/folder"], "Is a directory; give a text file of chips"),
@@ -81,6 +87,8 @@ CASES = {
     "provision layout pipe": (["provision", "{d}/fifo", "--check"], "not a layout file"),
     "provision port a folder": (["provision", "{d}/layout.toml", "--id", "201", "--port", "{d}/folder"],
                                 "it is a folder, not a serial device"),
+    "provision layout JSON nested deep": (["provision", "{d}/deep.json", "--check"], "nested too deeply"),
+    "provision layout TOML nested deep": (["provision", "{d}/deep.toml", "--check"], "nested too deeply"),
     "provision --id text": (["provision", "{d}/layout.toml", "--id", "x"], "argument --id: invalid int value"),
     "sim --elf host ELF": (["sim", "board", "--elf", sys.executable], "an ELF for another processor"),
     "sim --duration-ms nan": (["sim", "board", "--duration-ms", "nan"], "--duration-ms: expected a finite"),

@@ -59,6 +59,9 @@ def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily f
         return load_camera(spec)
     except (CameraFileError, KeyError) as exc:
         raise CliError(str(exc).strip("'\"")) from None
+    except RecursionError:  # the YAML/JSON parsers recurse per nesting level
+        raise CliError(f"{spec}: nested too deeply to be a camera file (OpenCV/ROS YAML, XML or arclight JSON)"
+                       ) from None
     except (cv2.error, SystemError) as exc:  # OpenCV's FileStorage on a malformed YAML/XML calibration
         err = exc if isinstance(exc, cv2.error) else exc.__cause__ or exc.__context__
         why = f"{err.err}: {err.func}" if isinstance(err, cv2.error) else str(exc)
@@ -83,7 +86,7 @@ def _sidecar(path: Path) -> dict:
         return {}
     try:
         d = json.loads(side.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
         raise CliError(f"{side}: the capture sidecar is not valid JSON; fix it or remove it") from None
     if not isinstance(d, dict):
         raise CliError(f"{side}: the capture sidecar must be a JSON object")
