@@ -89,7 +89,8 @@ def refuse_special_file(path: str | os.PathLike, what: str) -> None:
         return
     if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
         kind = "a pipe (FIFO)" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
-        raise CliError(f"{path}: is {kind}, not {what} (reading it would wait for a writer); give the file itself")
+        why = "may never end" if kind == "a device" else "would wait for a writer"
+        raise CliError(f"{path}: is {kind}, not {what} (reading it {why}); give the file itself")
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:

@@ -62,6 +62,8 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
 CASES = {
     "unknown command": (["nosuch"], "invalid choice"),
     "encode --settings pipe": (["encode", "--settings", "{d}/fifo"], "is a pipe (FIFO), not a settings file"),
+    "encode --settings device": (["encode", "--settings", "/dev/zero"], "is a device, not a settings file (reading it"
+                                 " may never end)"),
     "encode --settings binary": (["encode", "--settings", "{d}/binary"], "not a JSON text file"),
     "decode image signature only": (["decode", "{d}/signature.png"], "readHeader IHDR chunk shall be first"),
     "decode image cut PNG": (["decode", "{d}/cut.png"], "libpng error: Read Error"),
