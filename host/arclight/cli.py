@@ -140,6 +140,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CliError as exc:
         print(f"arclight: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C where a command does not stop by itself: its own words, not Python's
+        print("arclight: interrupted", file=sys.stderr)
+        return 130  # 128 + SIGINT
     except BrokenPipeError:  # `arclight ... | head` stopped reading: stop quietly, as other command-line tools do
         with contextlib.suppress(OSError, ValueError):
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush

@@ -208,7 +208,8 @@ def test_the_installed_command_prints_one_line_for_a_corrupt_png(d: Path) -> Non
 
 def test_an_unforeseen_error_is_one_line_with_exit_70(monkeypatch: pytest.MonkeyPatch,
                                                        capfd: pytest.CaptureFixture[str]) -> None:
-    """The last net: an exception no check caught is one line naming it as arclight's bug, exit 70."""
+    """The last nets: an exception no check caught is one line naming it as arclight's bug, exit 70; Ctrl-C where
+    a command does not handle it is `arclight: interrupted`, exit 130."""
     import arclight.commands.ports as ports
 
     def broken(args: object) -> int:
@@ -221,6 +222,13 @@ def test_an_unforeseen_error_is_one_line_with_exit_70(monkeypatch: pytest.Monkey
     monkeypatch.setenv("ARCLIGHT_TRACEBACK", "1")
     with pytest.raises(RuntimeError):
         main(["ports"])
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ports, "run", interrupted)
+    code = main(["ports"])
+    assert code == 130 and _one_line(code, capfd.readouterr().err) == "arclight: interrupted"
 
 
 def test_an_image_is_refused_in_its_own_words_with_no_stderr_at_all(d: Path) -> None:
