@@ -1,4 +1,8 @@
-"""The `arclight` command: one entry point, one module per subcommand in `arclight.commands`."""
+"""The `arclight` command: one entry point, one module per subcommand in `arclight.commands`.
+
+Exit status: 0 done; 1 the command ran and found nothing (no fix, no luminaire, a check that differs); 2 bad
+input, said in one line with the way out, existing outputs left as they were; 70 an error of arclight's own
+(ARCLIGHT_TRACEBACK=1 shows where); 130 interrupted."""
 
 from __future__ import annotations
 
