@@ -9,14 +9,17 @@ console script itself where the process matters (a file-size limit, the installe
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import math
 import os
 import resource
 import shutil
 import signal
+import socket
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -237,3 +240,31 @@ def test_an_image_is_refused_in_its_own_words_with_no_stderr_at_all(d: Path) -> 
             f"try:\n    load_image({str(d / 'cut.png')!r})\nexcept ImageError as exc:\n    print(exc)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "truncated or corrupt image" in proc.stdout, proc.stdout + proc.stderr
+
+
+@pytest.fixture()
+def hangs_up() -> Iterator[str]:
+    """A socket:// port whose far end accepts and closes at once: a controller unplugged as the port opens."""
+    server = socket.create_server(("127.0.0.1", 0))
+
+    def serve() -> None:
+        with contextlib.suppress(OSError):
+            while True:
+                server.accept()[0].close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    yield f"socket://127.0.0.1:{server.getsockname()[1]}"
+    server.close()
+
+
+@pytest.mark.parametrize("argv", [["console"], ["status"], ["provision", "{d}/layout.toml", "--id", "201", "--port"]])
+def test_a_port_that_hangs_up_is_said_in_one_line(argv: list[str], d: Path, hangs_up: str,
+                                                 monkeypatch: pytest.MonkeyPatch,
+                                                 capfd: pytest.CaptureFixture[str]) -> None:
+    """The port opens, then fails on the first read: `the port failed ...`, never an internal error."""
+    monkeypatch.setattr(sys, "stdin", io.StringIO("GET id\n"))
+    code = main([a.format(d=d) for a in argv] + [hangs_up])
+    out, err = capfd.readouterr()
+    said = out if argv == ["status"] else _one_line(code, err)  # status reports each port on stdout, exit 1
+    assert "the port failed" in said and "Traceback" not in err, out + err
+    assert code == (1 if argv == ["status"] else 2), out + err

@@ -61,7 +61,10 @@ def run(args: argparse.Namespace) -> int:
     readline = _history(interactive)
     link = ConsoleLink(port, timeout=args.timeout, name=args.port)
     try:
-        link.wait_banner(1.5 if interactive else 0.5)
+        try:
+            link.wait_banner(1.5 if interactive else 0.5)
+        except LinkError as exc:  # the port hung up as it opened (a socket:// peer gone, a pty closed)
+            raise CliError(str(exc)) from None
         for banner in link.banners:
             print(banner)
         print(f"connected to {args.port}: HELP lists the commands, Ctrl-D ends", file=sys.stderr)

@@ -51,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("no port could be opened (see `arclight ports`)")
     try:
         for url, port in links:
-            ConsoleLink(port, name=url).wait_banner(0.3)
+            with contextlib.suppress(LinkError):  # a port failing here fails its first command too, and is said there
+                ConsoleLink(port, name=url).wait_banner(0.3)
         if not args.json:
             print("  ".join(f"{c:<8}" for c in COLUMNS))
         while True:
