@@ -8,7 +8,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from arclight.cli import CliError
+from arclight.cli import CliError, positive_float
 
 HISTORY = Path.home() / ".arclight_history"
 MAX_LINE = 92  # 96 characters per line (SPEC §6.1) less the 3-character check and a margin of one
@@ -17,7 +17,7 @@ MAX_LINE = 92  # 96 characters per line (SPEC §6.1) less the 3-character check 
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the console options."""
     parser.add_argument("port", help="serial port URL: /dev/ttyUSB0, /dev/pts/N, sim://")
-    parser.add_argument("--timeout", type=float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
+    parser.add_argument("--timeout", type=positive_float, default=2.0, metavar="S", help="wait per reply (default 2 s)")
 
 
 def _line_problem(line: str) -> str | None:
@@ -48,10 +48,11 @@ def run(args: argparse.Namespace) -> int:
     """Read lines, send each with its check, print its reply; Ctrl-D or `exit` ends. Lines piped in: exit 1 when
     any was not applied."""
     from arclight.board.link import ConsoleLink, LinkError
-    from arclight.board.ports import open_port
+    from arclight.board.ports import open_port, port_problem
 
-    if args.timeout <= 0:
-        raise CliError(f"--timeout must be positive, got {args.timeout}")
+    problem = port_problem(args.port)
+    if problem:
+        raise CliError(problem)
     try:
         port = open_port(args.port, timeout=0.05)
     except Exception as exc:
@@ -60,7 +61,10 @@ def run(args: argparse.Namespace) -> int:
     readline = _history(interactive)
     link = ConsoleLink(port, timeout=args.timeout, name=args.port)
     try:
-        link.wait_banner(1.5 if interactive else 0.5)
+        try:
+            link.wait_banner(1.5 if interactive else 0.5)
+        except LinkError as exc:  # the port hung up as it opened (a socket:// peer gone, a pty closed)
+            raise CliError(str(exc)) from None
         for banner in link.banners:
             print(banner)
         print(f"connected to {args.port}: HELP lists the commands, Ctrl-D ends", file=sys.stderr)

@@ -8,7 +8,7 @@ import contextlib
 import json
 import time
 
-from arclight.cli import CliError
+from arclight.cli import CliError, positive_float
 
 COLUMNS = ("port", "serial", "fw", "id", "mode", "pattern", "saved", "frames", "errors", "last", "lost", "refused")
 
@@ -16,7 +16,8 @@ COLUMNS = ("port", "serial", "fw", "id", "mode", "pattern", "saved", "frames", "
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the status options."""
     parser.add_argument("ports", nargs="+", metavar="PORT", help="serial port URLs (/dev/ttyUSB0, sim://, ...)")
-    parser.add_argument("--watch", type=float, default=None, metavar="S", help="repeat every S seconds until Ctrl-C")
+    parser.add_argument("--watch", type=positive_float, default=None, metavar="S",
+                        help="repeat every S seconds until Ctrl-C")
     parser.add_argument("--json", action="store_true", help="one JSON object per controller and round")
 
 
@@ -32,12 +33,15 @@ def read_status(link: object, name: str) -> dict[str, str]:
 def run(args: argparse.Namespace) -> int:
     """Print every controller's state (again every --watch seconds); exit 1 when one did not answer."""
     from arclight.board.link import ConsoleLink, LinkError, PortGoneError
-    from arclight.board.ports import open_port
+    from arclight.board.ports import open_port, port_problem
 
-    if args.watch is not None and args.watch <= 0:
-        raise CliError(f"--watch must be positive, got {args.watch}")
     links, gone, failed = [], [], 0
     for url in args.ports:
+        problem = port_problem(url)
+        if problem:
+            print(problem)
+            failed += 1
+            continue
         try:
             links.append((url, open_port(url, timeout=0.05)))
         except Exception as exc:
@@ -47,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("no port could be opened (see `arclight ports`)")
     try:
         for url, port in links:
-            ConsoleLink(port, name=url).wait_banner(0.3)
+            with contextlib.suppress(LinkError):  # a port failing here fails its first command too, and is said there
+                ConsoleLink(port, name=url).wait_banner(0.3)
         if not args.json:
             print("  ".join(f"{c:<8}" for c in COLUMNS))
         while True:
