@@ -438,3 +438,9 @@ def test_a_shifted_luminaire_is_not_called_a_wrong_radius(scene, index, shift_cm
     fix = locate_checked("ml", s.obs, study.moved(s.lum_map, s.obs.luminaires[0].id, shift_cm / 100))
     assert fix.integrity.status != "ok"
     assert not fix.integrity.radius_suspect and "apparent size" not in fix.integrity.reason, fix.integrity.reason
+
+
+def test_a_small_disagreement_is_given_in_mm_not_as_0_cm():
+    from arclight.positioning.integrity import _shift_text
+
+    assert [_shift_text(x) for x in (0.31, 0.01, 0.003, 0.0004)] == ["31 cm", "1 cm", "3 mm", "0.4 mm"]

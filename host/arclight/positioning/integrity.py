@@ -618,7 +618,7 @@ def _disagreement(integ: Integrity, units: list[str]) -> str:
         return f"luminaire {integ.radius_suspect}: {_radius_reason(integ)}"
     if len(units) == 2 and integ.fault_statistic > 1:
         return (
-            f"luminaires {units[0]} and {units[1]} disagree by {100 * integ.suspect_shift_m:.0f} cm "
+            f"luminaires {units[0]} and {units[1]} disagree by {_shift_text(integ.suspect_shift_m)} "
             f"({integ.suspect_sigmas:.0f} sigma): check their map entries"
         )
     if integ.statistic > integ.threshold or not integ.suspect:
@@ -627,7 +627,7 @@ def _disagreement(integ: Integrity, units: list[str]) -> str:
             f"{integ.test}): check the map entries of {', '.join(units)}"
         )
     return (  # the joint test passed; one luminaire's shift test did not
-        f"luminaire {integ.suspect} disagrees with the others by {100 * integ.suspect_shift_m:.0f} cm "
+        f"luminaire {integ.suspect} disagrees with the others by {_shift_text(integ.suspect_shift_m)} "
         f"({integ.suspect_sigmas:.0f} sigma, its shift test {integ.fault_statistic:.2f} times its threshold): check "
         f"the map entries of {', '.join(units)}"
     )
@@ -690,7 +690,7 @@ def locate_checked(
             if unit == integ.radius_suspect:
                 reason = f"{unit} excluded: {_radius_reason(integ)}"
             elif unit == integ.suspect:
-                reason = (f"{unit} excluded: it disagrees with the others by {100 * integ.suspect_shift_m:.0f} cm "
+                reason = (f"{unit} excluded: it disagrees with the others by {_shift_text(integ.suspect_shift_m)} "
                           f"({integ.suspect_sigmas:.0f} sigma): check its map entry")
             else:
                 reason = f"{unit} excluded: the others agree without it: check its map entry"
@@ -805,6 +805,11 @@ def with_alert_limits(integ: Integrity, params: IntegrityParams, luminaires: tup
     if integ.status == "excluded":
         reason = f"{integ.reason}; {reason}"
     return replace(integ, status="unavailable", reason=reason)
+
+
+def _shift_text(x_m: float) -> str:
+    """A map shift for reasons: whole cm, or mm below 1 cm (a 3 mm shift at 5 sigma is not '0 cm')."""
+    return f"{100 * x_m:.0f} cm" if x_m >= 0.01 else f"{1000 * x_m:.0f} mm" if x_m >= 0.001 else f"{1000 * x_m:.1f} mm"
 
 
 def _cm(x_m: float) -> str:
