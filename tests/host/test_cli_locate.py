@@ -59,7 +59,7 @@ def test_locate_bad_file_names_field(tmp_path, capsys):
 
 
 def test_locate_alert_limit_json_and_text(tmp_path, capsys):
-    _s, o, m = _files(tmp_path)  # HPL 19.4 cm, VPL 12.5 cm
+    _s, o, m = _files(tmp_path)  # HPL 19.3 cm, VPL 12.4 cm
     assert main(["locate", str(o), "--map", str(m), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)["integrity"]
     assert (d["alert_limit_h_m"], d["alert_limit_v_m"], d["available"], d["status"]) == (None, None, True, "ok")
@@ -67,7 +67,7 @@ def test_locate_alert_limit_json_and_text(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     d = out["integrity"]
     assert out["ok"] and not d["ok"] and not d["available"] and d["status"] == "unavailable"
-    assert (d["alert_limit_h_m"], d["alert_limit_v_m"]) == (0.1, 0.1) and "HPL 19.4 cm > 10 cm" in d["reason"]
+    assert (d["alert_limit_h_m"], d["alert_limit_v_m"]) == (0.1, 0.1) and "HPL 19.3 cm > 10 cm" in d["reason"]
     for text, h, v in (("0.3m,none", 0.3, None), ("250mm, 30 cm", 0.25, 0.3), ("none,20", None, 0.2)):
         assert main(["locate", str(o), "--map", str(m), "--json", "--alert-limit", text]) == 0
         d = json.loads(capsys.readouterr().out)["integrity"]
