@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     if problem:
         raise CliError(problem)
     try:
-        port = open_port(args.port, timeout=5.0)
+        port = open_port(args.port, timeout=0.05)  # polls: the link bounds each reply (as commission)
     except Exception as exc:  # pyserial and the simulated board raise several types
         raise CliError(f"cannot open {args.port}: {exc}") from None
     try:
