@@ -46,3 +46,16 @@ def test_ports_lists_usb_adapters_or_says_there_is_none(capsys) -> None:
     if not found:
         assert main(["flash", "--board", "uno", "--no-build"]) == 2
         assert "no USB serial adapter found" in capsys.readouterr().err
+
+
+def test_avrdude_failures_become_one_line_naming_the_way_out():
+    """avrdude's own words mapped to arclight's: a missing device, and a URL nothing listens on (not 'no such
+    port': the name is right, the bridge is not there)."""
+    from arclight.board.flash import _avrdude_problem
+
+    log = "avrdude: ser_open(): can't open device \"x\": No such file or directory"
+    assert _avrdude_problem(log, "/dev/ttyUSB0") == "cannot open /dev/ttyUSB0: no such port (see `arclight ports`)"
+    said = _avrdude_problem("avrdude: ser_open(): can't open device \"net:127.0.0.1:9\"", "socket://127.0.0.1:9")
+    assert said.startswith("cannot open socket://127.0.0.1:9: nothing answers there"), said
+    assert "does not answer its bootloader" in _avrdude_problem("avrdude: stk500_recv(): programmer is not responding",
+                                                                "/dev/x")

@@ -57,6 +57,8 @@ def firmware_hex(board: str, build: bool = True) -> Path:
 def _avrdude_problem(log: str, port: str) -> str:
     """One line for avrdude's failure, with the way out."""
     if re.search(r"can't open device|No such file|cannot open port", log, re.I):
+        if "://" in port:  # a network or pyserial URL: there is a name, nothing listens on it
+            return f"cannot open {port}: nothing answers there (is the serial bridge running, the address right?)"
         return f"cannot open {port}: no such port (see `arclight ports`)"
     if re.search(r"busy|Permission denied|in use", log, re.I):
         return (f"{port} is busy or not permitted: close the program using it (serial monitor, `arclight console`)"
