@@ -78,3 +78,16 @@ def test_distortion_round_trip_and_projection():
     raw = cam.distort(uv)
     assert np.abs(raw - uv).max() > 1.0  # the lens really moves the corners
     assert np.allclose(cam.undistort(raw), uv, atol=1e-6)
+
+
+@pytest.mark.parametrize("text", [
+    "%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 1, 0, abc\n",
+    '<?xml version="1.0"?>\n<opencv_storage>\n<camera_matrix type_id="opencv-matrix"><rows>3</rows><cols>3</cols>'
+    "<dt>d</dt><data>1 0 320</data></camera_matrix>\n</opencv_storage>\n",
+])
+def test_a_malformed_opencv_calibration_is_a_camera_file_error_for_library_callers(tmp_path, text):
+    """OpenCV's own cv2.error (or a SystemError around one) does not escape `load_camera`."""
+    path = tmp_path / ("calib.xml" if text.startswith("<?xml") else "calib.yaml")
+    path.write_text(text)
+    with pytest.raises(CameraFileError, match="not a calibration OpenCV can read"):
+        load_camera(path)

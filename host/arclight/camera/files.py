@@ -70,11 +70,20 @@ def _parse_mapping(path: Path, text: str) -> dict:
 
 
 def _from_opencv(path: Path) -> CameraModel:
-    """An OpenCV `cv2.FileStorage` calibration (as calibrateCamera users save it)."""
+    """An OpenCV `cv2.FileStorage` calibration (as calibrateCamera users save it); OpenCV's own errors on a
+    malformed file (cv2.error, or a SystemError around one from a node read) become a CameraFileError."""
     try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as e:
-        raise CameraFileError(f"{path}: OpenCV cannot parse it: {str(e).strip().splitlines()[-1]}") from None
+        return _read_opencv(path)
+    except (cv2.error, SystemError) as exc:
+        err = exc if isinstance(exc, cv2.error) else exc.__cause__ or exc.__context__
+        why = f"{err.err}: {err.func}" if isinstance(err, cv2.error) else str(exc)
+        raise CameraFileError(f"{path}: not a calibration OpenCV can read ({why}); save it again with "
+                              "cv2.FileStorage or give an arclight camera file") from None
+
+
+def _read_opencv(path: Path) -> CameraModel:
+    """`_from_opencv` without the error mapping."""
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     try:
         if not fs.isOpened():
             raise CameraFileError(f"{path}: OpenCV cannot open it as a FileStorage file")

@@ -50,8 +50,6 @@ def add_receiver_arguments(parser: argparse.ArgumentParser) -> None:
 
 def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily for a fast --help)
     """The camera named on the command line, or a CliError saying what is wrong with it."""
-    import cv2
-
     from arclight.camera import CameraFileError, load_camera
 
     refuse_special_file(spec, "a camera file")
@@ -62,11 +60,6 @@ def load_camera_arg(spec: str):  # noqa: ANN201  (CameraModel; imported lazily f
     except RecursionError:  # the YAML/JSON parsers recurse per nesting level
         raise CliError(f"{spec}: nested too deeply to be a camera file (OpenCV/ROS YAML, XML or arclight JSON)"
                        ) from None
-    except (cv2.error, SystemError) as exc:  # OpenCV's FileStorage on a malformed YAML/XML calibration
-        err = exc if isinstance(exc, cv2.error) else exc.__cause__ or exc.__context__
-        why = f"{err.err}: {err.func}" if isinstance(err, cv2.error) else str(exc)
-        raise CliError(f"{spec}: not a calibration OpenCV can read ({why}); save it again with cv2.FileStorage "
-                       "or give an arclight camera file") from None
 
 
 def is_image(path: Path) -> bool:
