@@ -11,7 +11,6 @@ import contextlib
 import importlib
 import math
 import os
-import stat
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -86,15 +85,12 @@ def non_negative_int(text: str) -> int:
 
 def refuse_special_file(path: str | os.PathLike, what: str) -> None:
     """CliError when `path` is a pipe (FIFO), socket or device, not `what` ("a layout file"): reading one waits for
-    a writer, or never ends. A missing or unreadable path passes: its reader names that in its own words."""
-    try:
-        mode = os.stat(path).st_mode
-    except (OSError, ValueError):
-        return
-    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
-        kind = "a pipe (FIFO)" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
-        why = "may never end" if kind == "a device" else "would wait for a writer"
-        raise CliError(f"{path}: is {kind}, not {what} (reading it {why}); give the file itself")
+    a writer, or never ends (`paths.special_file_problem`). A missing or unreadable path passes."""
+    from arclight.paths import special_file_problem
+
+    problem = special_file_problem(path, what)
+    if problem:
+        raise CliError(problem)
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:

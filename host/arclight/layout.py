@@ -19,6 +19,7 @@ from pathlib import Path
 
 import tomllib
 
+from arclight.paths import special_file_problem
 from arclight.protocol.provision import checked, settings_from_pairs
 from arclight.protocol.schedule import dimming_moved
 from arclight.protocol.settings import Settings
@@ -240,6 +241,9 @@ class _CsvWhere(_Where):
 def load_layout(path: Path | str) -> Layout:
     """Read and check a layout file (.toml, .json or .csv)."""
     path = Path(path)
+    problem = special_file_problem(path, "a layout file")
+    if problem:  # a pipe would block the read
+        raise LayoutError(problem)
     try:
         raw = path.read_bytes()
     except IsADirectoryError:

@@ -106,3 +106,31 @@ def test_encode_with_a_bad_settings_file_gives_one_line_and_exit_2(tmp_path, cap
     assert main(["encode", "--settings", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(bad) in err and "codec" not in err, err
+
+
+def test_load_layout_refuses_a_pipe_instead_of_waiting_for_a_writer(tmp_path):
+    """The library, not only the CLI: reading a FIFO would block until something writes to it."""
+    import os
+    import threading
+
+    from arclight.layout import LayoutError, load_layout
+
+    fifo = tmp_path / "site.toml"
+    os.mkfifo(fifo)
+    raised: list[Exception] = []
+
+    def read() -> None:
+        try:
+            load_layout(fifo)
+        except Exception as exc:  # noqa: BLE001 - the test looks at which
+            raised.append(exc)
+
+    t = threading.Thread(target=read, daemon=True)
+    t.start()
+    t.join(5)
+    if t.is_alive():  # blocked in open(): give it a writer so the thread ends, then fail
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        t.join(5)
+        pytest.fail("load_layout blocked on a FIFO")
+    assert len(raised) == 1 and isinstance(raised[0], LayoutError), raised
+    assert "is a pipe (FIFO), not a layout file" in str(raised[0])
