@@ -362,6 +362,11 @@ def unit_fault(J, r, rows, W, s2, thr_args, params) -> UnitFault:  # noqa: ANN00
                      float(np.linalg.norm(G[2])), M, D)
 
 
+def with_radius(lum_map: LuminaireMap, lid: str, radius_m: float) -> LuminaireMap:
+    """The map with luminaire `lid`'s radius set to `radius_m` (its centre and given mark as they are)."""
+    return LuminaireMap({**lum_map.luminaires, lid: replace(lum_map[lid], radius_m=radius_m)})
+
+
 def radius_fault(lin: Linearised, obs: Observations, lum_map: LuminaireMap, unit: str,
                  rel_step: float = 1e-3) -> tuple[float, float] | None:
     """The generalised likelihood ratio (rank 1, in the estimated noise) of "this luminaire's radius in the map
@@ -371,17 +376,16 @@ def radius_fault(lin: Linearised, obs: Observations, lum_map: LuminaireMap, unit
 
     if unit not in lin.problem.contour_ids or unit not in lum_map:
         return None
-    lum = lum_map[unit]
-    d = rel_step * lum.radius_m
-    wider = LuminaireMap({**lum_map.luminaires, unit: replace(lum, radius_m=lum.radius_m + d)})
-    f = (Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin)
-         - lin.problem.residuals(lin.R_lin, lin.t_lin)) / d * lin.sqrt_w
+    radius = lum_map[unit].radius_m
+    d = rel_step * radius
+    wider = with_radius(lum_map, unit, radius + d)
+    f = (Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin) - lin.r_lin) / d * lin.sqrt_w
     f_perp = f - lin.J @ (lin.W @ (lin.J.T @ f))  # what the pose cannot absorb
     ff = float(f_perp @ f_perp)
     if ff <= 1e-12 * max(float(f @ f), 1e-300):
         return None
     g = float(f_perp @ lin.r)
-    return g * g / ff / lin.s2, lum.radius_m - g / ff
+    return g * g / ff / lin.s2, radius - g / ff
 
 
 @dataclass(frozen=True)
@@ -405,6 +409,7 @@ class Linearised:
     ids: list[str] = field(default_factory=list, repr=False)  # the luminaires the problem was built with
     R_lin: np.ndarray | None = field(default=None, repr=False)  # the pose the residuals were linearised at
     t_lin: np.ndarray | None = field(default=None, repr=False)
+    r_lin: np.ndarray | None = field(default=None, repr=False)  # the residuals there, before the weights
     sqrt_w: np.ndarray | None = field(default=None, repr=False)  # each row's whitening by the model error
 
 
@@ -444,7 +449,7 @@ def linearise(
     row = {lid: wts[int(np.argmax(problem.idx == g))] for g, lid in enumerate(problem.contour_ids)}
     S_alone = sum(row[lid] * a for lid, (a, _) in alone.items()) / sig**2  # each outline's rows share a weight
     return Linearised(problem, rw, Jw, W, t + dx[3:], names, unit, float(rw @ rw), float(S_alone), ss_px,
-                      int(d1), int(d2), use_f, float(s2), ids, R, t, np.sqrt(wts))
+                      int(d1), int(d2), use_f, float(s2), ids, R, t, r, np.sqrt(wts))
 
 
 def assess(
@@ -533,6 +538,7 @@ def assess(
 # on S1 and the dense room a wrong radius gives T_r within 0-8 (up to 2 % when large: the linearisation is at the
 # wrong map's optimum) of T_shift, a shift T_r at least 11 below (or 20 % for large T)
 RADIUS_MARGIN = (8.0, 0.05)
+RADIUS_FIELDS = ("radius_suspect", "radius_est_m", "radius_map_m", "radius_sigmas")  # what `_radius_explains` sets
 
 
 def _radius_explains(lin: Linearised, obs: Observations, lum_map: LuminaireMap, thr_args: tuple,
@@ -557,7 +563,7 @@ def _radius_explains(lin: Linearised, obs: Observations, lum_map: LuminaireMap, 
     for _ in range(4):
         if not 0 < r_est < 100 * lum_map[name].radius_m:
             return {}
-        fixed = LuminaireMap({**lum_map.luminaires, name: replace(lum_map[name], radius_m=r_est)})
+        fixed = with_radius(lum_map, name, r_est)
         R, t, _, _ = refine(Problem(obs, fixed, lin.ids, use_points=True), R, t, MLParams(), max_iter=30)
         lin_r = linearise(Fix("ml", R, t, None, tuple(lin.ids)), obs, fixed, params)
         rf = None if isinstance(lin_r, str) else radius_fault(lin_r, obs, fixed, name)
@@ -566,11 +572,11 @@ def _radius_explains(lin: Linearised, obs: Observations, lum_map: LuminaireMap, 
         step, r_est = rf[1] - r_est, rf[1]
         if abs(step) < 1e-4 * r_est:
             break
-    fixed = LuminaireMap({**lum_map.luminaires, name: replace(lum_map[name], radius_m=r_est)})
+    fixed = with_radius(lum_map, name, r_est)
     if not assess(Fix("ml", R, t, None, tuple(lin.ids)), obs, fixed, params, explain=False).consistent:
         return {}
-    return {"radius_suspect": name, "radius_est_m": float(r_est), "radius_map_m": float(lum_map[name].radius_m),
-            "radius_sigmas": float(np.sqrt(T_r))}
+    return dict(zip(RADIUS_FIELDS, (name, float(r_est), float(lum_map[name].radius_m), float(np.sqrt(T_r))),
+                    strict=True))
 
 
 def _radius_reason(integ: Integrity) -> str:
@@ -696,9 +702,8 @@ def locate_checked(
                 reason = f"{unit} excluded: the others agree without it: check its map entry"
             status = "excluded" if integ_k.ok else integ_k.status  # unavailable: consistent, not protected
             reason += f"; {integ_k.reason}" if integ_k.reason else ""
-            size = {k: getattr(integ, k) for k in ("radius_suspect", "radius_est_m", "radius_map_m", "radius_sigmas")}
-            out = replace(integ_k, status=status, excluded=(unit,), reason=reason, flags=tuple(flags),
-                          **(size if unit == integ.radius_suspect else {}))
+            size = {k: getattr(integ, k) for k in RADIUS_FIELDS} if unit == integ.radius_suspect else {}
+            out = replace(integ_k, status=status, excluded=(unit,), reason=reason, flags=tuple(flags), **size)
             return _finish(fix_k, out, t0, params)
     if integ.status == "no fix":
         why = (

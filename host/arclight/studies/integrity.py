@@ -203,6 +203,16 @@ def evaluate(index: int, seed: int, scene: str, shift_cm: float, algorithm: str)
     return out
 
 
+def _s1_linearised(seed: int, index: int) -> tuple:
+    """An S1 sample, the monitor's linearised model at its ML fix (or the reason there is none) and the
+    default IntegrityParams it used: what the bound studies start from."""
+    from arclight.positioning.integrity import IntegrityParams, _solver, linearise
+
+    s = s1_sample(seed, index)
+    params = IntegrityParams()
+    return s, linearise(_solver("ml")(s.obs, s.lum_map), s.obs, s.lum_map, params), params
+
+
 def detection_bound(index: int, seed: int, shifts_cm: tuple = (2, 5, 10), p_fa: tuple = (1e-3, 2e-3)) -> dict:
     """What any test could do against one S1 sample's first luminaire moved by each shift along x: the
     non-centrality lam = b^T M b / s^2 of the shift (M: the information about it left after the pose
@@ -211,11 +221,9 @@ def detection_bound(index: int, seed: int, shifts_cm: tuple = (2, 5, 10), p_fa: 
     Phi(sqrt(lam) - z_pfa)), and the error of the ML fix on the moved map."""
     from scipy.stats import ncx2, norm
 
-    from arclight.positioning.integrity import IntegrityParams, _solver, linearise, unit_fault
+    from arclight.positioning.integrity import _solver, unit_fault
 
-    s = s1_sample(seed, index)
-    params = IntegrityParams()
-    lin = linearise(_solver("ml")(s.obs, s.lum_map), s.obs, s.lum_map, params)
+    s, lin, params = _s1_linearised(seed, index)
     faulty = s.obs.luminaires[0].id
     thr_args = (lin.use_f, lin.d2, params.p_fa / 2 / len(lin.names))
     uf = unit_fault(lin.J, lin.r, lin.unit == lin.names.index(faulty), lin.W, lin.s2, thr_args, params)
@@ -256,8 +264,9 @@ RADIUS_SHIFTS_CM = (5, 15, 30)  # shift faults: is a radius ever named instead?
 
 def scaled_radius(lum_map: LuminaireMap, lid: str, factor: float) -> LuminaireMap:
     """The map with luminaire `lid`'s radius times `factor` (its centre and given mark as they are)."""
-    lum = lum_map[lid]
-    return LuminaireMap({**lum_map.luminaires, lid: replace(lum, radius_m=lum.radius_m * factor)})
+    from arclight.positioning.integrity import with_radius
+
+    return with_radius(lum_map, lid, lum_map[lid].radius_m * factor)
 
 
 def evaluate_radius(index: int, seed: int, scene: str, fault: str, size: float) -> dict:
@@ -270,7 +279,7 @@ def evaluate_radius(index: int, seed: int, scene: str, fault: str, size: float) 
     fix = locate_checked("ml", s.obs, lum_map)
     integ = fix.integrity
     out = {"index": index, "status": integ.status, "excluded": list(integ.excluded), "faulty": faulty,
-           "radius_named": integ.radius_suspect or ("" if "apparent size" not in integ.reason else "?"),
+           "radius_named": integ.radius_suspect,
            "reason": integ.reason, "ok": integ.ok}
     if integ.radius_suspect:
         out["radius_error_cm"] = 100 * float(integ.radius_est_m - s.lum_map[integ.radius_suspect].radius_m)
@@ -320,11 +329,9 @@ def estimator_bound(index: int, seed: int, shifts_cm: tuple = ESTIMATOR_SHIFTS_C
     (the CRB) puts c more than 5 cm off. Shares averaged over the two hypotheses; None: not two luminaires."""
     from scipy.stats import norm
 
-    from arclight.positioning.integrity import IntegrityParams, _solver, linearise, unit_fault
+    from arclight.positioning.integrity import unit_fault
 
-    s = s1_sample(seed, index)
-    params = IntegrityParams()
-    lin = linearise(_solver("ml")(s.obs, s.lum_map), s.obs, s.lum_map, params)
+    s, lin, params = _s1_linearised(seed, index)
     if isinstance(lin, str) or len(lin.names) != 2:
         return None
     J, s2, W = lin.J, lin.s2, lin.W
