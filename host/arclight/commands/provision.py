@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from arclight.cli import CliError, refuse_special_file
+from arclight.cli import CliError
 
 if TYPE_CHECKING:
     from arclight.layout import Layout
@@ -62,8 +62,7 @@ def checked_layout(path: Path) -> Layout:
     """Load and check a layout for a command: CliError for a bad one, its warnings printed."""
     from arclight.layout import LayoutError, load_layout
 
-    refuse_special_file(path, "a layout file")
-    try:
+    try:  # load_layout refuses a pipe or device itself
         layout = load_layout(path)
     except LayoutError as exc:
         raise CliError(f"{exc} (nothing was sent)") from None
