@@ -128,7 +128,7 @@ class Problem:
         if len(self.x) and self.object_space:
             out.append(self._object_space(R, t))
         elif len(self.x):
-            out.append(self._sampson(R, t))
+            out.append(self._conic_distance(R, t))
         if len(self.pts_w):
             P = np.einsum("bnj,bjk->bnk", self.pts_w[None] - t[:, None], R)
             z = np.where(P[..., 2] > 1e-9, P[..., 2], 1e-9)
@@ -136,7 +136,7 @@ class Problem:
             out.append(((uv - self.pts_uv) / self.sigma).reshape(B, -1))
         return np.concatenate(out, axis=1)
 
-    def _sampson(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    def _conic_distance(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Whitened distances (B, N) of the contour points to each luminaire's image conic, to second order
         (`conics.distance_along_gradient`): first-order Sampson is biased where a foreshortened outline bends
         tightly, which the integrity tests took for a fault (their false alarms 4x the chosen rate on S1)."""
@@ -166,7 +166,7 @@ class Problem:
     def _object_space(self, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Contour residuals measured on the luminaire plane: each ray meets the plane, its distance from
         the centre minus the radius, scaled to px by f / depth. Smooth far from the optimum (no conic
-        degeneracy), so it widens the basin of convergence; the Sampson form then gives the ML optimum."""
+        degeneracy), so it widens the basin of convergence; the conic-distance form then gives the ML optimum."""
         if self._os is None:
             xn = (self.x - self.K[0, 2]) / self.K[0, 0]
             yn = (self.y - self.K[1, 2]) / self.K[1, 1]
