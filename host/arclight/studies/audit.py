@@ -1,0 +1,125 @@
+"""Map audit study: S1 surveys of K random poses (two or more whole luminaires each) against a map with one
+luminaire's entry moved by 0-100 cm in a random horizontal direction. Per case: how often the survey names
+the right entry (and how close its offset is), calls it ambiguous, misses it, or names a wrong one; false
+alarms on honest maps; and fresh S1 fixes on the corrected map (accepted more than 5 cm off), the figure
+a single two-luminaire fix cannot reach (`studies.integrity`, estimator bound)."""
+
+from __future__ import annotations
+
+import time
+from functools import partial
+
+import numpy as np
+
+from arclight.positioning import locate_checked
+from arclight.positioning.audit import audit_map
+from arclight.studies.runner import run_parallel
+from arclight.studies.scenes import s1_sample
+
+SURVEY_POSES = (5, 10, 20)
+AUDIT_SHIFTS_CM = (0, 2, 5, 10, 30, 100)
+HONEST_FACTOR = 4  # honest surveys get this many times the samples: false alarms are rare
+POSE_STRIDE = 100  # survey k's poses are S1 indices k*100 + j: a K = 5 survey is the first 5 of the K = 20 one
+FRESH_FIXES = 5  # S1 fixes per survey on its corrected map (indices k*100 + 50 + j, not in any survey)
+BAD_FIX_M = 0.05
+
+
+def survey(seed: int, k: int, poses: int) -> list:
+    """Survey k: `poses` S1 samples (scenes.Sample), nested across sizes."""
+    return [s1_sample(seed, k * POSE_STRIDE + j) for j in range(poses)]
+
+
+def fault(seed: int, k: int, ids: list[str], shift_m: float) -> tuple[str, np.ndarray]:
+    """Survey k's faulty entry (the map's IDs in turn) and its map offset: shift_m in a random horizontal
+    direction."""
+    a = np.random.default_rng([seed, k, 3]).uniform(0, 2 * np.pi)
+    return ids[k % len(ids)], shift_m * np.array([np.cos(a), np.sin(a), 0.0])
+
+
+def evaluate(k: int, seed: int, poses: int, shift_cm: float) -> dict:
+    """One survey against its map with the fault (none at 0 cm): the audit's verdicts against the truth,
+    then fresh fixes with the corrected map."""
+    from arclight.positioning.audit import _corrected
+
+    samples = survey(seed, k, poses)
+    truth = samples[0].lum_map
+    lid, d = fault(seed, k, sorted(truth.luminaires), shift_cm / 100)
+    wrong = _corrected(truth, {lid: d}) if shift_cm else truth
+    t0 = time.perf_counter()
+    a = audit_map([s.obs for s in samples], wrong)
+    row = {"index": k, "faulty": lid if shift_cm else "", "s": time.perf_counter() - t0,
+           "moved": a.moved, "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
+           "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used, "iterations": a.iterations}
+    row["placed"] = a.luminaires[lid].placed
+    if shift_cm and a.luminaires[lid].placed:
+        row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
+    row.update(_fresh(seed, k, a.corrected_map))
+    return row
+
+
+def _fresh(seed: int, k: int, lum_map) -> dict:  # noqa: ANN001 - LuminaireMap
+    """FRESH_FIXES new S1 fixes with integrity on this map: how many are accepted, and accepted > 5 cm off."""
+    acc = bad = 0
+    for j in range(FRESH_FIXES):
+        s = s1_sample(seed, k * POSE_STRIDE + POSE_STRIDE // 2 + j)
+        fix = locate_checked("ml", s.obs, lum_map)
+        if fix.ok:
+            acc += 1
+            bad += float(np.linalg.norm(fix.t_c_w - s.t_c_w)) > BAD_FIX_M
+    return {"fresh_accepted": acc, "fresh_accepted_gt_5cm": bad}
+
+
+def summarise(rows: list[dict], shift_cm: float) -> dict:
+    """Shares over the surveys of one case."""
+    n = len(rows)
+    fresh = sum(FRESH_FIXES for _ in rows)
+    out = {"surveys": n, "fresh_fixes": fresh,
+           "fresh_accepted": sum(r["fresh_accepted"] for r in rows) / fresh,
+           "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / fresh,
+           "s_median": float(np.median([r["s"] for r in rows])),
+           "iterations_median": float(np.median([r["iterations"] for r in rows]))}
+    if not shift_cm:
+        out["false_alarm"] = float(np.mean([bool(r["moved"] or r["ambiguous"]) for r in rows]))
+        out["named_moved"] = float(np.mean([bool(r["moved"]) for r in rows]))
+        return out
+    right = [r for r in rows if r["faulty"] in r["moved"]]
+    err = [r["offset_error_mm"] for r in right if r["placed"]]
+    out.update(
+        right_moved=len(right) / n,
+        right_placed=len(err) / n,
+        right_ambiguous=float(np.mean([r["verdict"] == "ambiguous" for r in rows])),
+        missed=float(np.mean([not r["moved"] and not r["ambiguous"] for r in rows])),
+        wrong_moved=float(np.mean([any(x != r["faulty"] for x in r["moved"]) for r in rows])),
+        offset_error_mm_median=float(np.median(err)) if err else None,
+        offset_error_mm_p95=float(np.percentile(err, 95)) if err else None,
+    )
+    return out
+
+
+def run_study(samples: int, seed: int, jobs: int | None, progress: bool, poses: tuple = SURVEY_POSES,
+              shifts_cm: tuple = AUDIT_SHIFTS_CM) -> dict:
+    """Every survey size and shift: results keyed 's1:poses=K:shift=Ncm'."""
+    results = {}
+    for K in poses:
+        for sh in shifts_cm:
+            n = samples * (HONEST_FACTOR if sh == 0 else 1)
+            t0 = time.perf_counter()
+            rows = run_parallel(partial(evaluate, seed=seed, poses=K, shift_cm=sh), range(n), jobs,
+                                desc=f"audit K={K} {sh} cm", progress=progress)
+            res = summarise(rows, sh)
+            res.update(poses=K, shift_cm=sh, wall_s=time.perf_counter() - t0)
+            results[f"s1:poses={K}:shift={sh}cm"] = res
+    return results
+
+
+def table(results: dict) -> str:
+    """The study's table as text."""
+    cols = ("right_moved", "right_placed", "right_ambiguous", "missed", "wrong_moved", "false_alarm",
+            "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
+    heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm", "s")
+    w = max(len(k) for k in results)
+    lines = [f"{'case':<{w}} " + " ".join(f"{h:>9}" for h in heads)]
+    for key, r in results.items():
+        vals = [r.get(c) for c in cols]
+        lines.append(f"{key:<{w}} " + " ".join(f"{v:9.4f}" if isinstance(v, float) else f"{'-':>9}" for v in vals))
+    return "\n".join(lines)

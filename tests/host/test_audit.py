@@ -1,0 +1,193 @@
+"""Map audit (`positioning.audit`, `arclight audit`): a survey of S1 poses names a wrong map entry that single
+two-luminaire fixes cannot see, places it, calls a pair only ever seen together ambiguous, and leaves an
+honest map alone; the command from observations files and from rendered image folders."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from arclight import cli
+from arclight.positioning import locate_checked
+from arclight.positioning.audit import PLACE_MAX_SIGMA_M, _corrected, audit_map
+from arclight.studies import audit as study
+
+SEED = 2
+
+
+@pytest.fixture(scope="module")
+def bridged():
+    """Survey 1 of seed 2: 10 S1 poses, three of them with three or more luminaires (pairs bridged)."""
+    return study.survey(SEED, 1, 10)
+
+
+def _obs(samples: list) -> list:
+    return [s.obs for s in samples]
+
+
+def test_honest_survey_is_consistent(bridged) -> None:
+    truth = bridged[0].lum_map
+    a = audit_map(_obs(bridged), truth)
+    assert a.consistent and a.poses_used == 10 and not a.skipped
+    assert {v.verdict for v in a.luminaires.values()} == {"consistent"}
+    for v in a.luminaires.values():  # each estimate within 4 sigma of zero on every axis
+        assert np.all(np.abs(v.offset_m) <= 4 * v.sigma_m + 1e-4), v
+    assert a.corrected_map.to_dict() == truth.to_dict()
+
+
+def test_a_5cm_error_single_fixes_accept_is_named_and_placed(bridged) -> None:
+    truth = bridged[0].lum_map
+    d = np.array([-0.029, -0.041, 0.0])  # luminaire 2's entry 5 cm off
+    wrong = _corrected(truth, {"2": d})
+    # the per-fix monitor accepts some of these fixes although they are more than 5 cm off (two in view)
+    fixes = [locate_checked("ml", s.obs, wrong) for s in bridged]
+    assert any(f.ok and np.linalg.norm(f.t_c_w - s.t_c_w) > 0.05 for f, s in zip(fixes, bridged, strict=True))
+    a = audit_map(_obs(bridged), wrong)
+    assert a.moved == ["2"] and not a.consistent
+    v = a.luminaires["2"]
+    assert v.placed and np.max(v.sigma_m) <= PLACE_MAX_SIGMA_M
+    assert np.linalg.norm(v.offset_m + d) < 0.015  # the truth within 1.5 cm
+    assert "check its map entry" in v.reason and "5.5 cm off" in v.reason
+    fixed = a.corrected_map
+    assert np.linalg.norm(fixed["2"].centre_m - truth["2"].centre_m) < 0.015
+    assert audit_map(_obs(bridged), fixed).consistent  # the corrected map passes the same survey
+
+
+def test_two_entries_off_a_metre_and_10cm_are_both_placed() -> None:
+    samples = study.survey(SEED, 1, 20)
+    truth = samples[0].lum_map
+    a = audit_map(_obs(samples), _corrected(truth, {"2": np.array([1.0, 0, 0]), "3": np.array([0, 0.1, 0])}))
+    assert sorted(a.moved) == ["2", "3"]
+    assert np.linalg.norm(a.luminaires["2"].offset_m + [1.0, 0, 0]) < 0.02
+    assert np.linalg.norm(a.luminaires["3"].offset_m + [0, 0.1, 0]) < 0.02
+    assert {a.luminaires[k].verdict for k in ("1", "4")} == {"consistent"}
+
+
+def test_a_pair_only_seen_together_is_ambiguous_and_not_corrected() -> None:
+    samples = study.survey(SEED, 2, 10)  # luminaires 1 and 3 are only ever seen together, as are 2 and 4
+    assert {tuple(sorted(lo.id for lo in s.obs.luminaires)) for s in samples} == {("1", "3"), ("2", "4")}
+    truth = samples[0].lum_map
+    wrong = _corrected(truth, {"3": np.array([0.049, -0.012, 0.0])})
+    a = audit_map(_obs(samples), wrong)
+    assert not a.moved and not a.consistent
+    assert a.luminaires["1"].verdict == a.luminaires["3"].verdict == "ambiguous"
+    assert "1" in a.luminaires["3"].alike and "3" in a.luminaires["1"].alike
+    assert "cannot tell which" in a.luminaires["3"].reason and "third luminaire" in a.luminaires["3"].reason
+    assert a.luminaires["2"].verdict == a.luminaires["4"].verdict == "consistent"
+    assert a.corrected_map.to_dict() == wrong.to_dict()  # nothing moved on a guess
+
+
+def test_an_entry_seen_as_a_sliver_is_named_but_not_placed() -> None:
+    samples = study.survey(SEED, 0, 5)  # luminaire 1: one pose, a 20-point arc at the image's edge
+    truth = samples[0].lum_map
+    wrong = _corrected(truth, {"1": np.array([0.089, 0.287, 0.0])})
+    a = audit_map(_obs(samples), wrong)
+    v = a.luminaires["1"]
+    assert a.moved == ["1"] and not v.placed and np.max(v.sigma_m) > PLACE_MAX_SIGMA_M
+    assert "does not place it" in v.reason
+    assert np.allclose(a.corrected_map["1"].centre_m, wrong["1"].centre_m)
+
+
+def test_a_pose_with_one_luminaire_is_skipped_with_its_reason(bridged) -> None:
+    from dataclasses import replace
+
+    lone = replace(bridged[1].obs, luminaires=bridged[1].obs.luminaires[:1])
+    a = audit_map([lone, *_obs(bridged[2:])], bridged[0].lum_map)
+    assert a.skipped and a.skipped[0][0] == 0 and "nothing to check against" in a.skipped[0][1]
+    assert a.poses_used == 8
+
+
+# --- the command ---------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def survey_files(tmp_path_factory, bridged):
+    """The bridged survey as observations files, the true map and one with luminaire 2 off by 5 cm."""
+    root = tmp_path_factory.mktemp("survey")
+    poses = []
+    for j, s in enumerate(bridged):
+        poses.append(root / f"pose{j:02d}.json")
+        poses[-1].write_text(json.dumps(s.obs.to_dict()))
+    truth = bridged[0].lum_map
+    (root / "map.json").write_text(json.dumps(truth.to_dict()))
+    (root / "wrong.json").write_text(json.dumps(_corrected(truth, {"2": np.array([-0.029, -0.041, 0])}).to_dict()))
+    return root, [str(p) for p in poses]
+
+
+def test_cli_names_the_entry_and_writes_the_corrected_map(survey_files, capsys) -> None:
+    root, poses = survey_files
+    out = root / "fixed.json"
+    assert cli.main(["audit", "--map", str(root / "wrong.json"), *poses, "--corrected-map", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "luminaire 2: moved: the survey puts it at" in text and "luminaire 2 corrected" in text
+    assert cli.main(["audit", "--map", str(out), *poses, "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["schema"] == "arclight.audit/1" and d["consistent"] and d["poses_used"] == 10
+    assert [x["verdict"] for x in d["luminaires"]] == ["consistent"] * 4
+
+
+def test_cli_bad_input_one_line_exit_2(survey_files, tmp_path, capfd) -> None:
+    root, poses = survey_files
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    cases = [
+        ([str(tmp_path / "missing.json")], "not found"),
+        ([str(empty)], "holds no PNG/JPEG captures"),
+        (["/bin/ls"], "not a JSON text file"),
+        ([*poses[:2], "--corrected-map", str(tmp_path / "no" / "m.json")], "does not exist"),
+        ([str(root / "map.json")], "observations"),  # a map where a pose belongs
+    ]
+    for args, words in cases:
+        assert cli.main(["audit", "--map", str(root / "map.json"), *args]) == 2, args
+        err = capfd.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0] and "Traceback" not in err[0], (args, err)
+
+
+def test_cli_from_rendered_image_folders(tmp_path, capsys) -> None:
+    """Two S2 poses rendered as the prototype's captures, audited against the S2 map with 205 off by 5 cm."""
+    from arclight.commands.captures import load_map_arg
+
+    folders = []
+    for i, x in enumerate(("0.90", "1.35")):
+        folders.append(tmp_path / f"pose{i}")
+        assert cli.main(["render", "--site", "s2", "--pose", f"{x},0.9,1.27", "--pairs", "2", "--seed", str(i),
+                         "--out", str(folders[-1])]) == 0
+    truth = load_map_arg("s2")
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(_corrected(truth, {"205": np.array([0.05, 0, 0])}).to_dict()))
+    capsys.readouterr()
+    assert cli.main(["audit", "--map", str(wrong), *map(str, folders), "--json"]) == 1
+    d = {x["id"]: x for x in json.loads(capsys.readouterr().out)["luminaires"]}
+    assert d["205"]["verdict"] == "moved" and d["205"]["placed"]
+    assert np.linalg.norm(np.array(d["205"]["offset_mm"]) + [50, 0, 0]) < 5
+    assert all(x["verdict"] in ("consistent", "not seen") for k, x in d.items() if k != "205")
+
+
+def test_a_metre_off_is_placed_after_refitting_every_pose() -> None:
+    """With the entry a metre off, poses start in other basins; found, every pose gets the full search again."""
+    samples = study.survey(SEED, 13, 10)
+    truth = samples[0].lum_map
+    d = np.array([0.295, 0.955, 0.0])
+    a = audit_map(_obs(samples), _corrected(truth, {"2": d}))
+    assert a.moved == ["2"] and a.luminaires["2"].placed
+    assert np.linalg.norm(a.luminaires["2"].offset_m + d) < 0.01
+
+
+def test_a_placement_the_poses_disagree_with_is_withdrawn(bridged) -> None:
+    """`_checked_placements`: an entry placed where the poses' own fixes do not agree is not corrected."""
+    from dataclasses import replace
+
+    from arclight.positioning.audit import AuditParams, _checked_placements, _linearise_all, _Pose
+
+    truth = bridged[0].lum_map
+    poses = [_Pose(i, s.obs, s.R_c_w, s.t_c_w, [lo.id for lo in s.obs.luminaires]) for i, s in enumerate(bridged)]
+    _linearise_all(poses, truth, AuditParams())
+    a = audit_map(_obs(bridged), truth)
+    claimed = {**a.luminaires, "2": replace(a.luminaires["2"], verdict="moved", placed=True, statistic=400.0)}
+    wrong_place = _corrected(truth, {"2": np.array([0.2, 0.0, 0.0])})
+    out = _checked_placements(claimed, poses, wrong_place, AuditParams())
+    assert not out["2"].placed and "do not agree on where it is" in out["2"].reason
+    right = _checked_placements(claimed, poses, truth, AuditParams())
+    assert right["2"].placed
