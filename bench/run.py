@@ -30,6 +30,7 @@ def main() -> None:
     run("protocol_bench.py")
     run("positioning_bench.py", "--samples", str(args.samples))
     run("integrity_bench.py")
+    run("audit_bench.py")
     run("firmware_bench.py")
     run("gopa_image_bench.py")
     run("commission_bench.py")

@@ -18,7 +18,7 @@ from arclight.studies.scenes import s1_sample
 
 SURVEY_POSES = (5, 10, 20)
 AUDIT_SHIFTS_CM = (0, 2, 5, 10, 30, 100)
-HONEST_FACTOR = 4  # honest surveys get this many times the samples: false alarms are rare
+HONEST_FACTOR = 10  # honest surveys get this many times the samples: false alarms are rare
 POSE_STRIDE = 100  # survey k's poses are S1 indices k*100 + j: a K = 5 survey is the first 5 of the K = 20 one
 FRESH_FIXES = 5  # S1 fixes per survey on its corrected map (indices k*100 + 50 + j, not in any survey)
 BAD_FIX_M = 0.05
@@ -123,3 +123,35 @@ def table(results: dict) -> str:
         vals = [r.get(c) for c in cols]
         lines.append(f"{key:<{w}} " + " ".join(f"{v:9.4f}" if isinstance(v, float) else f"{'-':>9}" for v in vals))
     return "\n".join(lines)
+
+
+def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
+    """Per survey size: the right entry named (and placed), ambiguous, missed, a wrong one named, against the
+    shift; fresh fixes on the corrected map accepted more than 5 cm off."""
+    from arclight.studies.plots import _plt
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    sizes = sorted({v["poses"] for v in results.values()})
+    for K, ls in zip(sizes, ("-", "--", ":", "-."), strict=False):
+        rows = sorted((v for v in results.values() if v["poses"] == K and v["shift_cm"]), key=lambda v: v["shift_cm"])
+        xs = [v["shift_cm"] for v in rows]
+        axes[0].plot(xs, [v["right_moved"] for v in rows], ls, marker="o", label=f"{K} poses: right entry named")
+        axes[0].plot(xs, [v["right_placed"] for v in rows], ls, marker="s", label=f"{K} poses: and placed")
+        axes[0].plot(xs, [v["right_ambiguous"] for v in rows], ls, marker="^", label=f"{K} poses: ambiguous")
+        axes[0].plot(xs, [v["wrong_moved"] for v in rows], ls, marker="x", label=f"{K} poses: a wrong entry named")
+        every = sorted((v for v in results.values() if v["poses"] == K), key=lambda v: v["shift_cm"])
+        axes[1].plot([max(v["shift_cm"], 0.5) for v in every], [max(v["fresh_accepted_gt_5cm"], 1e-4) for v in every],
+                     ls, marker="o", label=f"{K} poses")
+    axes[0].set_ylabel("share of surveys")
+    axes[1].set_ylabel("fresh fixes on the corrected map: accepted, > 5 cm off (floor 1e-4)")
+    axes[1].set_yscale("log")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("map entry moved by (cm; 0 drawn at 0.5)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Map audit: S1 surveys, one luminaire's map entry moved in a random horizontal direction", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
