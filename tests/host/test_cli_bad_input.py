@@ -71,7 +71,7 @@ CASES = {
     "decode image signature only": (["decode", "{d}/signature.png"], "readHeader IHDR chunk shall be first"),
     "decode image cut PNG": (["decode", "{d}/cut.png"], "libpng error: Read Error"),
     "decode image cut JPEG": (["decode", "{d}/cut.jpg"], "truncated JPEG (libjpeg: Premature end of JPEG file)"),
-    "decode image pipe": (["decode", "{d}/fifo"], "fifo: not a regular file"),
+    "decode image pipe": (["decode", "{d}/fifo"], "fifo: is a pipe (FIFO), not an image file"),
     "decode --camera OpenCV YAML": (["decode", "{d}/capture.png", "--camera", "{d}/calib.yaml"],
                                     "not a calibration OpenCV can read (parseValue"),
     "decode --camera pipe": (["decode", "{d}/capture.png", "--camera", "{d}/fifo"], "not a camera file"),

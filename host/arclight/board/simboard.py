@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from arclight.paths import firmware_build
+from arclight.paths import firmware_build, special_file_problem
 
 if TYPE_CHECKING:
     import serial
@@ -74,11 +74,23 @@ def transmission(wave: PinWaveform, after_cycle: int = 0) -> tuple[np.ndarray, n
 
 
 def read_waveform(path: Path) -> PinWaveform:
-    """Load a harness CSV record (`cycle,portb,pd7`) into arrays."""
+    """Load a harness CSV record (`cycle,portb,pd7`) into arrays; SimBoardError in one line for a file that is
+    not one (a pipe or device is refused before it is opened: the read would block or never end)."""
     path = Path(path)
     if path.suffix.lower() == ".vcd":
         raise SimBoardError(f"{path}: VCD records are for viewers (GTKWave); record CSV to load arrays")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, dtype=np.uint64, ndmin=2)
+    problem = special_file_problem(path, "a pin record")
+    if problem:
+        raise SimBoardError(problem)
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, dtype=np.uint64, ndmin=2)
+    except IsADirectoryError:
+        raise SimBoardError(f"{path}: is a folder, not a pin record; give the CSV file the harness recorded "
+                            "(--record)") from None
+    except OSError as exc:
+        raise SimBoardError(f"{path}: cannot read the pin record ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise SimBoardError(f"{path}: not a pin record (cycle,portb,pd7 CSV): {str(exc).splitlines()[0]}") from None
     if data.size == 0:
         data = np.zeros((0, 3), dtype=np.uint64)
     return PinWaveform(cycle=data[:, 0], channels=data[:, 1].astype(np.uint8), ws2812=data[:, 2].astype(np.uint8))

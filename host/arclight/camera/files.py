@@ -24,6 +24,7 @@ import yaml
 from arclight.camera.model import CameraModel, Sensor, Shutter
 from arclight.camera.pinhole import Camera
 from arclight.camera.presets import PRESETS, preset
+from arclight.paths import special_file_problem
 
 SCHEMA = "arclight.camera/1"
 
@@ -41,6 +42,9 @@ def load_camera(spec: str | Path) -> CameraModel:
         raise CameraFileError(f"{spec}: no such camera file or preset (presets: {', '.join(PRESETS)})")
     if path.is_dir():
         raise CameraFileError(f"{spec}: is a folder; give a camera file (YAML, XML or JSON) or a preset")
+    problem = special_file_problem(path, "a camera file")
+    if problem:  # a pipe would block the read, a device never end it
+        raise CameraFileError(problem)
     try:
         text = path.read_bytes().decode("utf-8")
     except UnicodeDecodeError:

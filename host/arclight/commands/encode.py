@@ -27,7 +27,7 @@ def load_settings(pairs: list[str], path: Path | None) -> object:
         if path is not None:
             refuse_special_file(path, "a settings file")
             try:
-                data = read_json(path, ValueError)
+                data = read_json(path, ValueError, "a settings file")
             except ValueError as exc:
                 raise ValueError(f"settings file {path}: {exc}; give a JSON object of SPEC §6.4 keys") from None
             if not isinstance(data, dict):

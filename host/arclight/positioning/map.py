@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from arclight.paths import special_file_problem
+
 
 class MapError(ValueError):
     """A map file is malformed; the message names the field."""
@@ -261,16 +263,22 @@ def map_from_dict(d: object) -> LuminaireMap:
 
 def load_map(path: str | Path) -> LuminaireMap:
     """Load a map JSON file; MapError names the bad field (or the JSON problem)."""
-    return map_from_dict(read_json(path, MapError))
+    return map_from_dict(read_json(path, MapError, "a map file"))
 
 
-def read_json(path: str | Path, error: type[ValueError]) -> object:
+def read_json(path: str | Path, error: type[ValueError], what: str = "a JSON file") -> object:
     """A JSON file's content; `error` with one line for an unreadable, binary or non-UTF-8 file or bad JSON
-    (the message leaves the path to the caller, which names the file)."""
+    (the message leaves the path to the caller, which names the file). A pipe, socket or device is refused before
+    it is opened (the read would block or never end), in `paths.special_file_problem`'s words, which name it."""
+    problem = special_file_problem(path, what)
+    if problem:
+        raise error(problem)
     try:
         text = Path(path).read_bytes().decode("utf-8")
     except UnicodeDecodeError as exc:
         raise error(f"not a JSON text file (binary or not UTF-8 at byte {exc.start})") from None
+    except IsADirectoryError:
+        raise error(f"is a folder, not {what}") from None
     except OSError as exc:
         raise error(f"cannot read it ({exc.strerror})") from None
     if "\x00" in text:

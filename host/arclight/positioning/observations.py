@@ -271,4 +271,4 @@ def observations_from_dict(d: object) -> Observations:
 
 def load_observations(path: str | Path) -> Observations:
     """Load an observations JSON file; ObservationsError names the bad field (or the JSON problem)."""
-    return observations_from_dict(read_json(path, ObservationsError))
+    return observations_from_dict(read_json(path, ObservationsError, "an observations file"))

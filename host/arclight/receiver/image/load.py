@@ -17,6 +17,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from arclight.paths import special_file_problem
+
 IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")  # PNG, JPEG, TIFF (LE, BE), BMP
 MAX_PIXELS = 250_000_000  # refuse decompression bombs: a 200 MP phone photo fits
 
@@ -95,12 +97,13 @@ def _check_header(path: Path) -> None:
 def load_image(path: str | Path) -> LoadedImage:
     """Read one capture; ImageError names what is wrong (missing, not an image, truncated, too big)."""
     p = Path(path)
+    problem = special_file_problem(p, "an image file")
+    if problem:  # a pipe would block the read, a device never end it
+        raise ImageError(problem)
     if not p.exists():
         raise ImageError(f"{p}: no such file")
     if p.is_dir():
         raise ImageError(f"{p}: is a folder; give image files")
-    if not p.is_file():
-        raise ImageError(f"{p}: not a regular file (a pipe or a device); give image files")
     _check_header(p)
     # luminance straight from the decoder: for a colour JPEG libjpeg skips the chroma (several times faster);
     # the decoder's complaints are caught, not printed: they go into the one line of the error
