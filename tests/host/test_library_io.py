@@ -4,12 +4,17 @@ Readers: a pipe (FIFO), a socket, a device (/dev/zero) or a folder is refused wi
 line before it is opened (`paths.special_file_problem`). A FIFO read runs in a thread: without the guard it blocks,
 and the test opens the FIFO's write end to let it end at EOF and fails. /dev/zero is read in a subprocess whose
 address space is capped: without the guard the read fails with MemoryError instead of running the machine out.
+Writers: made to fail half-way (RLIMIT_FSIZE as on a full disk, or a write that raises after the first file); the
+old outputs are left whole, and no partial or temporary file is left behind.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import resource
+import shutil
 import socket
 import subprocess
 import sys
@@ -17,10 +22,14 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
 from arclight.board.simboard import SimBoardError, read_waveform
 from arclight.camera import CameraFileError, load_camera, preset
+from arclight.cli import main
+from arclight.paths import staged_folder, write_atomic
 from arclight.positioning.map import MapError, load_map
 from arclight.positioning.observations import ObservationsError, load_observations
 from arclight.receiver.image.colours import load_colour
@@ -112,3 +121,140 @@ def test_a_reader_refuses_a_socket(tmp_path: Path) -> None:
         server.bind(str(path))
         with pytest.raises(MapError, match=r"map.sock: is a socket, not a map file"):
             load_map(path)
+
+
+# writers
+
+
+def test_write_atomic_keeps_the_suffix_opencv_picks_the_format_from(tmp_path: Path) -> None:
+    path = tmp_path / "plan.jpg"
+    img = np.full((8, 8), 128, np.uint8)
+    write_atomic(path, lambda tmp: cv2.imwrite(str(tmp), img) or pytest.fail(f"cv2.imwrite {tmp} failed"))
+    assert path.read_bytes().startswith(b"\xff\xd8\xff") and os.listdir(tmp_path) == ["plan.jpg"]
+
+
+@pytest.mark.parametrize("failure", [OSError(errno.ENOSPC, "No space left on device"), KeyboardInterrupt()])
+def test_write_atomic_cut_short_leaves_the_old_file(failure: BaseException, tmp_path: Path) -> None:
+    path = tmp_path / "map.json"
+    path.write_text("old\n")
+
+    def half_then_fail(tmp: Path) -> None:
+        tmp.write_text('{"half":')
+        raise failure
+
+    with pytest.raises(type(failure)):
+        write_atomic(path, half_then_fail)
+    assert path.read_text() == "old\n" and os.listdir(tmp_path) == ["map.json"]
+
+
+def test_staged_folder_cut_short_while_moving_leaves_each_file_old_or_new(tmp_path: Path,
+                                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    """A failure between two renames into an existing folder: one file is new, the other old, neither partial; the
+    staged rest is removed."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("a.txt", "b.txt"):
+        (out / name).write_text("old")
+    rename = Path.replace
+    moved: list[Path] = []
+
+    def replace_once(self: Path, target: Path) -> Path:
+        if moved:
+            raise KeyboardInterrupt
+        moved.append(target)
+        return rename(self, target)
+
+    monkeypatch.setattr(Path, "replace", replace_once)
+    with pytest.raises(KeyboardInterrupt), staged_folder(out) as stage:
+        for name in ("a.txt", "b.txt"):
+            (stage / name).write_text("new")
+    assert [(out / n).read_text() for n in ("a.txt", "b.txt")] == ["new", "old"]
+    assert sorted(os.listdir(out)) == ["a.txt", "b.txt"]
+
+
+def _limit_file_size(limit: int) -> None:
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))  # writes beyond it fail (EFBIG): a disk full
+
+
+def _vectors_write(directory: Path) -> subprocess.CompletedProcess[str]:
+    """`arclight vectors --write` with files over 50 kB refused (console.json, the 10th of 11, is 85 kB)."""
+    return subprocess.run([sys.executable, "-m", "arclight.cli", "vectors", "--write", "--dir", str(directory)],
+                          capture_output=True, text=True, timeout=120, preexec_fn=lambda: _limit_file_size(50_000))
+
+
+def test_vectors_write_cut_short_leaves_the_old_set(tmp_path: Path) -> None:
+    old = tmp_path / "vectors"
+    shutil.copytree(ROOT / "protocol" / "vectors", old)
+    for path in old.glob("*.json"):
+        path.write_text(f'{{"old": "{path.name}"}}\n')
+    before = {p.name: p.read_bytes() for p in old.iterdir()}
+    proc = _vectors_write(old)
+    assert proc.returncode == 2 and f"cannot write the vectors into {old}: File too large" in proc.stderr, proc.stderr
+    assert {p.name: p.read_bytes() for p in old.iterdir()} == before  # no vector half new, no temporary folder
+    new = tmp_path / "new"
+    assert _vectors_write(new).returncode == 2 and os.listdir(tmp_path) == ["vectors"]  # no half a set as `new`
+
+
+@pytest.fixture(scope="module")
+def small_camera(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """S2's camera cut to 320 x 240 px, so a render takes a fraction of a second."""
+    path = tmp_path_factory.mktemp("camera") / "small.json"
+    path.write_text(json.dumps({"schema": "arclight.camera/1", "base": "s2", "image_width": 320, "image_height": 240,
+                                "camera_matrix": [[250, 0, 160], [0, 250, 120], [0, 0, 1]]}))
+    return path
+
+
+def _render(out: Path, camera: Path) -> int:
+    """Three captures of S5 (its square-wave beacons are quick to make) on the small camera."""
+    return main(["render", "--site", "s5", "--out", str(out), "--camera", str(camera), "--pairs", "1", "--singles",
+                 "1"])
+
+
+def _fail_after_first_image(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The session's second image write fails as on a full disk (after the first image and sidecar were written)."""
+    from arclight.capture import session
+
+    encode, calls = session.encode_image, []
+
+    def encode_or_fail(*args: object) -> bytes:
+        calls.append(1)
+        if len(calls) > 1:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return encode(*args)
+
+    monkeypatch.setattr(session, "encode_image", encode_or_fail)
+
+
+def test_render_cut_short_leaves_no_half_folder_and_the_old_captures(tmp_path: Path, small_camera: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch,
+                                                                     capfd: pytest.CaptureFixture[str]) -> None:
+    old = tmp_path / "old"
+    assert _render(old, small_camera) == 0
+    printed = capfd.readouterr().out
+    before = {p.name: p.read_bytes() for p in old.iterdir()}
+    assert len(before) == 6 and printed.count(f"{old}/capture-") == 3  # 3 images and their sidecars, named in --out
+    _fail_after_first_image(monkeypatch)
+    new = tmp_path / "new"
+    assert _render(new, small_camera) == 2
+    assert f"cannot write into {new}: No space left on device" in capfd.readouterr().err
+    assert os.listdir(tmp_path) == ["old"]  # no `new` with one capture of three, no temporary folder
+    assert _render(old, small_camera) == 2
+    assert {p.name: p.read_bytes() for p in old.iterdir()} == before
+
+
+def test_demo_save_cut_short_leaves_no_half_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                   capfd: pytest.CaptureFixture[str]) -> None:
+    """The loopback's save fails after its first file (as `loopback._save` says it): no --save folder is left, and
+    the one line names --save, not the temporary folder."""
+    import arclight.loopback as loopback
+
+    def save_one_then_fail(save_dir: Path | None = None, **kwargs: object) -> None:
+        assert save_dir is not None
+        (save_dir / "capture-000-long.png").write_bytes(b"\x89PNG")
+        raise loopback.LoopbackError(f"cannot write into {save_dir}: No space left on device")
+
+    monkeypatch.setattr(loopback, "run_loopback", save_one_then_fail)
+    save = tmp_path / "caps"
+    assert main(["demo", "--firmware", "native", "--save", str(save)]) == 2
+    assert capfd.readouterr().err.strip() == f"arclight: error: cannot write into {save}: No space left on device"
+    assert os.listdir(tmp_path) == []

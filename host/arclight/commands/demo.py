@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from arclight.cli import CliError, non_negative_int
+
+if TYPE_CHECKING:
+    from arclight.loopback import LoopbackResult
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +45,7 @@ def _schedule_arg(text: str) -> tuple[int, int, int, str]:
 def run(args: argparse.Namespace) -> int:
     """Run the loopback and print what was sent, what was decoded at each stage and the position error."""
     from arclight.geometry.rotations import rotation_angle
-    from arclight.loopback import LoopbackError, run_loopback
+    from arclight.loopback import run_loopback
     from arclight.protocol.settings import INT_RANGES
 
     if args.max_captures < 6:
@@ -47,11 +53,11 @@ def run(args: argparse.Namespace) -> int:
     lo, hi = INT_RANGES["rate"]
     if not lo <= args.rate <= hi:
         raise CliError(f"--rate {args.rate}: a luminaire's chip rate is {lo}..{hi} chips/s (SPEC §1.2)")
-    try:
-        result = run_loopback(seed=args.seed, firmware=args.firmware, max_captures=args.max_captures,
-                              save_dir=args.save, rate=args.rate, schedule=args.schedule)
-    except LoopbackError as exc:
-        raise CliError(str(exc)) from None
+    if args.save is not None and args.save.exists() and not args.save.is_dir():
+        raise CliError(f"--save {args.save}: is a file, not a folder; give a folder for the captures (it is created)")
+    result = _saved_loopback(args.save, lambda save_dir: run_loopback(
+        seed=args.seed, firmware=args.firmware, max_captures=args.max_captures, save_dir=save_dir, rate=args.rate,
+        schedule=args.schedule))
     rows = []
     for s in result.sent:
         d = result.decoded.get(str(s.id))
@@ -85,6 +91,26 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print(result, rows, fixes, args.firmware, reason)
     return 0 if fixes and all(f["ok"] for f in fixes.values()) else 1
+
+
+def _saved_loopback(save: Path | None, loopback: Callable[[Path | None], LoopbackResult]) -> LoopbackResult:
+    """`loopback(save_dir)`, with --save's files written into a temporary folder and moved into place
+    (`paths.staged_folder`): a failure half-way (a full disk, Ctrl-C) leaves no --save folder when it was new (never
+    half the captures looking complete), and in an existing one every file either old or new, never partial."""
+    from arclight.loopback import LoopbackError
+    from arclight.paths import staged_folder
+
+    try:
+        with staged_folder(save) if save is not None else contextlib.nullcontext(None) as stage:
+            try:
+                result = loopback(stage)
+            except (LoopbackError, CliError) as exc:  # the overlay's write is a CliError; name --save, not the stage
+                raise CliError(str(exc).replace(str(stage), str(save)) if stage else str(exc)) from None
+    except OSError as exc:  # moving the files into place
+        raise CliError(f"cannot write into {save}: {exc.strerror or exc}") from None
+    if save is not None:
+        result.saved = [str(save / Path(p).name) for p in result.saved]
+    return result
 
 
 def _no_fix_reason(rows: list[dict]) -> str:

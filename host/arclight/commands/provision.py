@@ -34,17 +34,15 @@ def check_output(path: Path) -> None:
 
 
 def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """`write(tmp)` into a temporary file beside `path`, then renamed over it: a reader never sees half a file and a
-    failed write leaves an existing `path` as it was; CliError when it cannot."""
+    """`paths.write_atomic` for a command: a reader never sees half a file and a failed write leaves an existing
+    `path` as it was; CliError when it cannot."""
+    from arclight import paths
+
     check_output(path)
-    tmp = path.with_name(f".{path.name}.tmp")
     try:
-        write(tmp)
-        tmp.replace(path)
+        paths.write_atomic(path, write)
     except OSError as exc:
         raise CliError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        tmp.unlink(missing_ok=True)  # what a failed write left (after the rename there is nothing)
 
 
 def write_json_atomic(path: Path, data: object) -> None:

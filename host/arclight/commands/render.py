@@ -72,8 +72,12 @@ def pose_from_args(pose: np.ndarray | None, tilt_deg: float, yaw_deg: float) -> 
 
 
 def run(args: argparse.Namespace) -> int:
-    """Render the captures and write them; prints one line per capture."""
+    """Render the captures and write them; prints one line per capture. The captures and sidecars are written into
+    a temporary folder and moved into --out (`paths.staged_folder`): a failure half-way (a full disk, Ctrl-C) leaves
+    no --out at all when it was new (never a folder of half the captures), and in an existing one every file either
+    old or new, never partial."""
     from arclight.capture.session import CapturePlan, capture_session, write_session
+    from arclight.paths import staged_folder
 
     if not 1 <= args.dim <= 100:
         raise CliError(f"--dim {args.dim}: the dimming level is 1..100 %")
@@ -81,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         raise CliError("--pairs and --singles must be >= 0 and give at least one capture")
     if args.jpeg is not None and not 1 <= args.jpeg <= 100:
         raise CliError(f"--jpeg {args.jpeg}: JPEG quality is 1..100")
+    if args.out.exists() and not args.out.is_dir():
+        raise CliError(f"--out {args.out}: is a file, not a folder; give a folder for the captures (it is created)")
     cam = load_camera_arg(args.camera or args.site)
     if args.raw and args.jpeg is not None:
         raise CliError("--raw writes the Bayer mosaic as PNG: drop --jpeg")
@@ -95,9 +101,11 @@ def run(args: argparse.Namespace) -> int:
                        fringe_iso=1.0, raw=args.raw)
     caps = capture_session(cam, scene, R, t, plan, rng)
     try:
-        paths = write_session(args.out, cam, caps, R, t, args.jpeg)
+        with staged_folder(args.out) as stage:
+            names = [p.name for p in write_session(stage, cam, caps, R, t, args.jpeg)]
     except OSError as exc:
         raise CliError(f"cannot write into {args.out}: {exc.strerror or exc}") from None
+    paths = [args.out / name for name in names]
     for p, c in zip(paths, caps, strict=True):
         seen = [d["id"] for d in c.truth if d["in_view"]]
         print(f"{p}  exposure {c.exposure.exposure_s * 1e3:.3f} ms  luminaires in view: {', '.join(seen) or 'none'}")

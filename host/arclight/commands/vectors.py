@@ -18,7 +18,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Check or write the vectors; exit 1 when a check finds differences."""
+    """Check or write the vectors; exit 1 when a check finds differences. A write that fails half-way (a full disk,
+    Ctrl-C) leaves every vector file either old or new, never partial (`vectors.write`)."""
     from arclight.protocol import vectors
 
     directory = args.dir or repo_root() / "protocol" / "vectors"

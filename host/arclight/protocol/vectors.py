@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from arclight.paths import staged_folder
 from arclight.protocol import gopa
 from arclight.protocol.console import Console, with_check
 from arclight.protocol.crc import crc8, crc16
@@ -395,14 +396,15 @@ def generate() -> dict[str, dict]:
 
 
 def write(directory: Path) -> list[Path]:
-    """Write every vector file; returns the paths."""
-    directory.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, content in generate().items():
-        path = directory / f"{name}.json"
-        path.write_text(json.dumps(content, indent=1) + "\n")
-        paths.append(path)
-    return paths
+    """Write every vector file; returns the paths. The set is written into a temporary folder first and moved in
+    (`paths.staged_folder`): a failure half-way (a full disk, Ctrl-C) leaves every file either old or new, never
+    partial, and a new `directory` is made whole or not at all; OSError says why."""
+    with staged_folder(directory) as stage:
+        names = []
+        for name, content in generate().items():
+            (stage / f"{name}.json").write_text(json.dumps(content, indent=1) + "\n")
+            names.append(f"{name}.json")
+    return [directory / name for name in names]
 
 
 def check(directory: Path) -> list[str]:
