@@ -13,6 +13,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import resource
 import shutil
 import socket
@@ -48,25 +49,25 @@ READERS: dict[str, tuple[Callable[[Path], object], type[Exception], str]] = {
 }
 
 
-def _raised_on_fifo(read: Callable[[Path], object], fifo: Path) -> BaseException | None:
-    """`read(fifo)` in a thread, and what it raised; a read still blocked after 2 s (no guard) is let go at EOF by
-    opening and closing the write end, and the test fails."""
-    raised: list[BaseException] = []
+def _on_fifo(call: Callable[[Path], object], fifo: Path) -> object:
+    """`call(fifo)` in a thread: what it returned or raised; a call still blocked after 2 s (no guard) is let go at EOF
+    by opening and closing the write end, and the test fails."""
+    ended: list[object] = []
 
-    def call() -> None:
+    def run() -> None:
         try:
-            read(fifo)
+            ended.append(call(fifo))
         except BaseException as exc:  # noqa: BLE001 - handed to the test
-            raised.append(exc)
+            ended.append(exc)
 
-    reader = threading.Thread(target=call, daemon=True)
-    reader.start()
-    reader.join(2.0)
-    if reader.is_alive():
+    caller = threading.Thread(target=run, daemon=True)
+    caller.start()
+    caller.join(2.0)
+    if caller.is_alive():
         os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))  # the reader waits in open(): it now reads EOF
-        reader.join(10.0)
+        caller.join(10.0)
         pytest.fail(f"the reader blocked on the FIFO {fifo}")
-    return raised[0] if raised else None
+    return ended[0]
 
 
 @pytest.mark.parametrize("name", READERS)
@@ -74,7 +75,7 @@ def test_a_reader_refuses_a_fifo_without_blocking(name: str, tmp_path: Path) -> 
     read, error, what = READERS[name]
     fifo = tmp_path / "pipe.json"
     os.mkfifo(fifo)
-    exc = _raised_on_fifo(read, fifo)
+    exc = _on_fifo(read, fifo)
     assert isinstance(exc, error), repr(exc)
     line = str(exc)
     assert "\n" not in line and f"{fifo}: is a pipe (FIFO), {what}" in line and "give the file itself" in line, line
@@ -113,6 +114,29 @@ def test_a_reader_refuses_a_folder_in_one_line(name: str, tmp_path: Path) -> Non
     with pytest.raises(error) as caught:
         read(tmp_path)
     assert "is a folder" in str(caught.value) and "\n" not in str(caught.value), str(caught.value)
+
+
+@pytest.mark.parametrize(("content", "why"), [(b"cycle,portb,pd7\n1,x,0\n", "could not convert string 'x'"),
+                                           (bytes(range(256)), "'utf-8' codec can't decode"), (None, "no such file")])
+def test_read_waveform_refuses_a_bad_record_in_one_line(content: bytes | None, why: str, tmp_path: Path) -> None:
+    path = tmp_path / "pins.csv"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(SimBoardError, match=f"^{re.escape(str(path))}: (not a|cannot read the) pin record.*{why}"
+                       ) as caught:
+        read_waveform(path)
+    assert "\n" not in str(caught.value)
+
+
+def test_vectors_check_names_a_fifo_without_blocking(tmp_path: Path) -> None:
+    from arclight.protocol.vectors import check
+
+    shutil.copytree(ROOT / "protocol" / "vectors", tmp_path / "v")
+    fifo = tmp_path / "v" / "crc.json"
+    fifo.unlink()
+    os.mkfifo(fifo)
+    assert _on_fifo(lambda _: check(tmp_path / "v"), fifo) == [
+        f"{fifo}: is a pipe (FIFO), not a vector file (reading it would wait for a writer); give the file itself"]
 
 
 def test_a_reader_refuses_a_socket(tmp_path: Path) -> None:

@@ -88,7 +88,8 @@ def read_waveform(path: Path) -> PinWaveform:
         raise SimBoardError(f"{path}: is a folder, not a pin record; give the CSV file the harness recorded "
                             "(--record)") from None
     except OSError as exc:
-        raise SimBoardError(f"{path}: cannot read the pin record ({exc.strerror or exc})") from None
+        why = exc.strerror or "no such file"  # numpy's own FileNotFoundError has no strerror
+        raise SimBoardError(f"{path}: cannot read the pin record ({why})") from None
     except ValueError as exc:
         raise SimBoardError(f"{path}: not a pin record (cycle,portb,pd7 CSV): {str(exc).splitlines()[0]}") from None
     if data.size == 0:

@@ -12,7 +12,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-from arclight.paths import staged_folder
+from arclight.paths import special_file_problem, staged_folder
 from arclight.protocol import gopa
 from arclight.protocol.console import Console, with_check
 from arclight.protocol.crc import crc8, crc16
@@ -415,9 +415,15 @@ def check(directory: Path) -> list[str]:
         if not path.exists():
             problems.append(f"{path}: missing (run `arclight vectors --write`)")
             continue
+        if problem := special_file_problem(path, "a vector file"):  # a pipe would block the check
+            problems.append(problem)
+            continue
         try:
             stored = json.loads(path.read_bytes().decode("utf-8"))
             stored_cases = {c["name"]: c for c in stored.get("cases", [])}
+        except OSError as exc:  # a folder, no permission
+            problems.append(f"{path}: cannot read it ({exc.strerror}); regenerate it with `arclight vectors --write`")
+            continue
         except (UnicodeDecodeError, json.JSONDecodeError, AttributeError, TypeError, KeyError) as exc:
             problems.append(f"{path}: not a vector file ({type(exc).__name__}: {exc}); "
                             "regenerate it with `arclight vectors --write`")
