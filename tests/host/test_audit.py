@@ -191,3 +191,23 @@ def test_a_placement_the_poses_disagree_with_is_withdrawn(bridged) -> None:
     assert not out["2"].placed and "do not agree on where it is" in out["2"].reason
     right = _checked_placements(claimed, poses, truth, AuditParams())
     assert right["2"].placed
+
+
+def test_the_study_scores_a_survey_against_the_truth(tmp_path) -> None:
+    """`studies.audit`: a survey's row (the faulty entry and its verdict, the placed offset's error, fresh
+    fixes on the corrected map), the case's shares, its table and plot."""
+    row = study.evaluate(1, SEED, 10, 5)
+    assert row["faulty"] == "2" and row["moved"] == ["2"] and row["placed"]
+    assert row["offset_error_mm"] < 15 and row["fresh_accepted"] >= 4 and row["fresh_accepted_gt_5cm"] == 0
+    honest = study.evaluate(1, SEED, 10, 0)
+    assert honest["faulty"] == "" and not honest["moved"] and not honest["ambiguous"]
+    pair = study.evaluate(2, SEED, 10, 5)  # luminaires 1 and 3 only seen together: 3 off is ambiguous
+    assert pair["faulty"] == "3" and pair["verdict"] == "ambiguous" and not pair["moved"]
+    res = study.summarise([row, pair], 5)
+    assert res["right_moved"] == res["right_placed"] == res["right_ambiguous"] == 0.5 and res["wrong_moved"] == 0
+    assert study.summarise([honest], 0)["false_alarm"] == 0.0
+    results = {"s1:poses=10:shift=5cm": {**res, "poses": 10, "shift_cm": 5},
+               "s1:poses=10:shift=0cm": {**study.summarise([honest], 0), "poses": 10, "shift_cm": 0}}
+    assert "s1:poses=10:shift=5cm" in study.table(results)
+    study.plot(results, tmp_path / "audit.png")
+    assert (tmp_path / "audit.png").stat().st_size > 10_000

@@ -22,7 +22,6 @@ import numpy as np
 from scipy.stats import chi2
 
 from arclight.positioning.integrity import (
-    Flag,
     IntegrityParams,
     Linearised,
     _solver,
@@ -471,4 +470,4 @@ def _length(v: np.ndarray) -> str:
     return f"{np.round(1000 * v, 1).tolist()} mm"
 
 
-__all__ = ["VERDICTS", "Audit", "AuditParams", "Flag", "LuminaireAudit", "audit_map"]
+__all__ = ["VERDICTS", "Audit", "AuditParams", "LuminaireAudit", "audit_map"]
