@@ -1,5 +1,6 @@
 """`arclight audit --map MAP POSE...`: check a site's map against a survey, one POSE per camera pose (an
-observations JSON file, or a folder of that pose's captures); name the entries that are off and by how much,
+observations JSON file, or a folder of that pose's captures; a folder or a list of a walk's captures is grouped
+into its poses); name the entries that are off and by how much,
 and write the corrected map with --corrected-map.
 
 Exit status: 0 every entry the survey saw is consistent; 1 an entry is off or ambiguous (the reason says
@@ -20,9 +21,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight audit`."""
     from arclight.commands.captures import add_receiver_arguments
 
-    parser.add_argument("poses", nargs="+", type=Path, help="one per camera pose: an observations JSON file "
-                        "(arclight.observations/1, as `arclight decode --observations-out` writes) or a folder of "
-                        "that pose's captures (PNG/JPEG with their sidecars)")
+    parser.add_argument("poses", nargs="+", type=Path, help="an observations JSON file per camera pose "
+                        "(arclight.observations/1, as `arclight decode --observations-out` writes), or captures "
+                        "(PNG/JPEG with their sidecars): a folder, or images, of one pose or of a survey walk's "
+                        "several in time order (grouped by pose: docs/receiver.md, Survey walks)")
     parser.add_argument("--map", required=True, help="the luminaire map to check (arclight.map/1), or s1, s2, s5")
     add_receiver_arguments(parser)
     parser.add_argument("--corrected-map", type=Path, default=None, metavar="OUT",
@@ -35,24 +37,33 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load every pose, audit, print; see the module docstring for the exit status."""
-    from arclight.commands.captures import load_map_arg
+    from arclight.commands.captures import is_image, load_map_arg
     from arclight.commands.locate import model_error_params
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.audit import AuditParams, audit_map
 
     if args.corrected_map is not None:
         check_output(args.corrected_map)  # before the work, not after it
-    images = any(p.is_dir() for p in args.poses)
+    flat = [p for p in args.poses if is_image(p)]  # a flat list of a walk's captures: grouped into poses
+    images = bool(flat) or any(p.is_dir() for p in args.poses)
     integ = model_error_params(args, images)
     lum_map = load_map_arg(args.map)
-    surveys = [_load_pose(args, p) for p in args.poses]
-    audit = audit_map(surveys, lum_map, AuditParams(integrity=integ))
+    loaded = [x for p in args.poses if p not in flat for x in _load_pose(args, p)]
+    loaded += _image_poses(args, flat, None) if flat else []
+    labels = [label for label, obs, _ in loaded if obs is not None]
+    unused = [(label, why) for label, obs, why in loaded if obs is None]
+    audit = audit_map([obs for _, obs, _ in loaded if obs is not None], lum_map, AuditParams(integrity=integ))
     if args.corrected_map is not None:
         write_json_atomic(args.corrected_map, audit.corrected_map.to_dict())
     if args.json:
-        print(json.dumps(audit.to_dict(), indent=1))
+        d = audit.to_dict()
+        if unused:
+            d["poses_not_audited"] = [{"pose": label, "why": why} for label, why in unused]
+        print(json.dumps(d, indent=1))
     else:
-        _print(audit, args.poses)
+        _print(audit, labels)
+        for label, why in unused:
+            print(f"pose {label}: not audited: {why}")
         if args.corrected_map is not None:
             placed = [lid for lid, a in audit.luminaires.items() if a.placed]
             print(f"wrote {args.corrected_map}: " + (f"luminaire {', '.join(placed)} corrected" if placed
@@ -60,30 +71,48 @@ def run(args: argparse.Namespace) -> int:
     return 0 if audit.consistent else 1
 
 
-def _load_pose(args: argparse.Namespace, path: Path):  # noqa: ANN202 - Observations
-    """One pose: an observations file, or the receiver's observations from a folder of captures."""
+def _load_pose(args: argparse.Namespace, path: Path) -> list[tuple]:
+    """The poses of one argument as (label, observations or None, why not): an observations file is one pose; a
+    folder of captures is grouped into its poses (one, or a walk's several: `_image_poses`)."""
     from arclight.cli import CliError, refuse_special_file
     from arclight.positioning.observations import load_observations
 
     if path.is_dir():
-        from arclight.commands.imaging import receive
-
         images = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not images:
             raise CliError(f"pose folder {path} holds no PNG/JPEG captures; give one folder of captures per pose")
-        try:
-            return receive(args, images)[1]
-        except CliError as exc:
-            raise CliError(f"pose folder {path}: {exc}") from None
+        return _image_poses(args, images, path)
     refuse_special_file(path, "an observations file or a folder of captures")
     if not path.is_file():
         raise CliError(f"pose {path} not found; give an observations JSON file or a folder of captures per pose")
     try:
-        return load_observations(path)
+        return [(str(path), load_observations(path), None)]
     except UnicodeDecodeError:
         raise CliError(f"{path}: not a text file; give an observations JSON (or a folder of captures)") from None
     except ValueError as exc:
         raise CliError(f"{path}: {exc} (see docs/positioning.md for the schema)") from exc
+
+
+def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | None) -> list[tuple]:
+    """Captures grouped by camera pose (`receiver.image.poses`), each group's observations from the receiver. A
+    folder of one pose is that pose as before (its receiver error is the command's); of a walk's several, a
+    group without a long exposure or without a luminaire is left out with its reason (the others are audited)."""
+    from arclight.cli import CliError
+    from arclight.commands.imaging import NO_GEOMETRY, captures_by_pose, pose_label, receive
+
+    groups = captures_by_pose(args, images)
+    out = []
+    for paths, caps, geometry in groups:
+        label = str(folder) if folder is not None and len(groups) == 1 else pose_label(paths)
+        try:
+            if not geometry and len(groups) > 1:
+                raise CliError(NO_GEOMETRY)
+            out.append((label, receive(args, paths, caps)[1], None))
+        except CliError as exc:
+            if len(groups) == 1:
+                raise CliError(f"pose {'folder ' if folder is not None else ''}{label}: {exc}") from None
+            out.append((label, None, str(exc)))
+    return out
 
 
 def _print(audit, poses: list[Path]) -> None:  # noqa: ANN001 - Audit

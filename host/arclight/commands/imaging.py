@@ -13,12 +13,13 @@ from arclight.cli import CliError
 from arclight.commands.captures import load_camera_arg, load_captures, load_map_arg
 
 
-def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
-    """Run the image receiver over the captures: (receiver, observations, report, map)."""
+def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = None):  # noqa: ANN201
+    """Run the image receiver over the captures (`caps`: the paths' captures, when loaded already): (receiver,
+    observations, report, map)."""
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams, identify_frequencies
 
-    cam = load_camera_arg(args.camera)
-    caps = load_captures(paths, cam)
+    if caps is None:
+        caps = load_captures(paths, load_camera_arg(args.camera))
     lum_map = load_map_arg(getattr(args, "map", None))
     schedule = getattr(args, "schedule", None)
     rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=_codebook(lum_map, schedule)))
@@ -136,6 +137,70 @@ def locate_images(args: argparse.Namespace) -> int:
         print("no fix: no luminaire identified in the images (see above)")
         return 1
     return locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
+
+
+def captures_by_pose(args: argparse.Namespace, paths: list[Path]) -> list[tuple[list[Path], list, bool]]:
+    """The images grouped by camera pose (`receiver.image.poses`), in their order: each group's paths, its
+    captures, and whether it holds a long (geometry) exposure, without which it gives no fix."""
+    from arclight.receiver.image.poses import group_by_pose, has_geometry
+
+    caps = load_captures(paths, load_camera_arg(args.camera))
+    return [([paths[j] for j in g], [caps[j] for j in g], has_geometry(caps, g)) for g in group_by_pose(caps)]
+
+
+def pose_label(paths: list[Path]) -> str:
+    """A pose's captures in a line: the first and last file (the captures of a walk are in time order)."""
+    span = str(paths[0]) if len(paths) == 1 else f"{paths[0]} .. {paths[-1].name}"
+    return f"{span} ({len(paths)} capture{'s' if len(paths) > 1 else ''})"
+
+
+NO_GEOMETRY = "no long (geometry) exposure among its captures: a fix needs the rims of one (retake the pose)"
+
+
+def locate_per_pose(args: argparse.Namespace) -> int:
+    """`arclight locate IMAGE... --map MAP --per-pose`: the captures grouped by camera pose, one fix per pose;
+    exit 0 when every pose has a fix, 1 when one has not (the summary names them)."""
+    from arclight.commands.locate import fix_dict, integrity_params, print_fix
+    from arclight.positioning import locate_checked
+
+    params = integrity_params(args, images=True)  # a bad --model-error before the receiver's work
+    out, failed = [], []
+    groups = captures_by_pose(args, args.files)
+    for n, (paths, caps, geometry) in enumerate(groups, 1):
+        entry: dict = {"pose": n, "captures": [str(p) for p in paths]}
+        if not args.json:
+            print(f"pose {n}: {pose_label(paths)}")
+        fix = why = None
+        try:
+            if not geometry:
+                raise CliError(NO_GEOMETRY)
+            _, obs, report, lum_map = receive(args, paths, caps)
+        except CliError as exc:
+            why = str(exc)
+        else:
+            if not args.json:
+                for line in _report_lines(report):
+                    print(f"  {line}")
+            if obs.luminaires:
+                fix = locate_checked(args.algorithm, obs, lum_map, params)
+                entry["fix"] = fix_dict(fix, obs, lum_map)
+            else:
+                why = "no luminaire identified in the images"
+        if why is not None:
+            entry["no_fix"] = why
+        if fix is not None and not args.json:
+            print_fix(args, fix, obs, lum_map)
+        elif why is not None and not args.json:
+            print(f"no fix: {why}")
+        if fix is None or not fix.ok:
+            failed.append(n)
+        out.append(entry)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{len(groups) - len(failed)} of {len(groups)} poses fixed"
+              + (f"; no fix for pose {', '.join(map(str, failed))}" if failed else ""))
+    return 1 if failed else 0
 
 
 def overlay(image: np.ndarray, obs, report: list[dict], path: Path) -> None:  # noqa: ANN001

@@ -17,7 +17,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     from arclight.positioning import ALGORITHMS, DEFAULT_ALGORITHM
 
     parser.add_argument("files", nargs="+", type=Path, help="observations JSON (schema arclight.observations/1), "
-                        "or the images (captures) of one pose")
+                        "or the images (captures) of one pose (of several with --per-pose)")
     parser.add_argument("--map", required=True, help="luminaire map JSON (arclight.map/1), or s1, s2, s5")
     add_receiver_arguments(parser)
     parser.add_argument(
@@ -27,6 +27,9 @@ def register(parser: argparse.ArgumentParser) -> None:
         help="; ".join(f"{k}: {v[2]}" for k, v in ALGORITHMS.items()),
     )
     parser.add_argument("--json", action="store_true", help="print the fix as JSON")
+    parser.add_argument("--per-pose", action="store_true",
+                        help="images of a survey walk: group them by camera pose (where the lamps move in the "
+                        "image, or the capture times pause over 1 s) and fix each pose (--json: a list)")
     parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
                         help="the integrity monitor's model error beside the noise, px of a whole outline and of a "
                         "named point, or 'image' (the image receiver's; the default for images, 0,0 for "
@@ -46,9 +49,11 @@ def run(args: argparse.Namespace) -> int:
     for path in args.files:
         refuse_special_file(path, "an observations file or an image")
     if is_image(args.files[0]):
-        from arclight.commands.imaging import locate_images
+        from arclight.commands.imaging import locate_images, locate_per_pose
 
-        return locate_images(args)
+        return locate_per_pose(args) if args.per_pose else locate_images(args)
+    if args.per_pose:
+        raise CliError("--per-pose groups images by camera pose: give the images (PNG/JPEG), not an observations file")
     if len(args.files) > 1:
         raise CliError("give one observations file, or images only")
     args.file = args.files[0]
@@ -134,16 +139,22 @@ def locate_and_print(args: argparse.Namespace, obs, lum_map, images: bool = Fals
     return 0 if fix.ok else 1
 
 
+def fix_dict(fix, obs, lum_map) -> dict:  # noqa: ANN001
+    """The fix as `--json` prints it: with the IDs the map lacks and the algorithm's scalar details."""
+    d = fix.to_dict()
+    ignored = [lo.id for lo in obs.luminaires if lo.id not in lum_map]
+    if ignored:
+        d["ignored_ids"] = ignored
+    if fix.details:
+        d["details"] = {k: v for k, v in fix.details.items() if isinstance(v, (int, float, str))}
+    return d
+
+
 def print_fix(args: argparse.Namespace, fix, obs, lum_map) -> None:  # noqa: ANN001
     """The fix as text or JSON (shared by the observations and the image paths)."""
     ignored = [lo.id for lo in obs.luminaires if lo.id not in lum_map]
     if args.json:
-        d = fix.to_dict()
-        if ignored:
-            d["ignored_ids"] = ignored
-        if fix.details:
-            d["details"] = {k: v for k, v in fix.details.items() if isinstance(v, (int, float, str))}
-        print(json.dumps(d, indent=1))
+        print(json.dumps(fix_dict(fix, obs, lum_map), indent=1))
     elif fix.ok:
         sig = np.sqrt(np.clip(np.diag(fix.covariance)[3:], 0, None)) * 100 if fix.covariance is not None else None
         print(
