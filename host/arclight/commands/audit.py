@@ -98,16 +98,16 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
     folder of one pose is that pose as before (its receiver error is the command's); of a walk's several, a
     group without a long exposure or without a luminaire is left out with its reason (the others are audited)."""
     from arclight.cli import CliError
-    from arclight.commands.imaging import NO_GEOMETRY, captures_by_pose, pose_label, receive
+    from arclight.commands.imaging import NO_GEOMETRY, captures_by_pose, receive
 
     groups = captures_by_pose(args, images)
     out = []
-    for paths, caps, geometry in groups:
-        label = str(folder) if folder is not None and len(groups) == 1 else pose_label(paths)
+    for g in groups:
+        label = str(folder) if folder is not None and len(groups) == 1 else g.label
         try:
-            if not geometry and len(groups) > 1:
+            if not g.geometry and len(groups) > 1:
                 raise CliError(NO_GEOMETRY)
-            out.append((label, receive(args, paths, caps)[1], None))
+            out.append((label, receive(args, g.used, g.captures)[1], None))
         except CliError as exc:
             if len(groups) == 1:
                 raise CliError(f"pose {'folder ' if folder is not None else ''}{label}: {exc}") from None

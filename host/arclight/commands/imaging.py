@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -139,19 +140,37 @@ def locate_images(args: argparse.Namespace) -> int:
     return locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
 
 
-def captures_by_pose(args: argparse.Namespace, paths: list[Path]) -> list[tuple[list[Path], list, bool]]:
-    """The images grouped by camera pose (`receiver.image.poses`), in their order: each group's paths, its
-    captures, and whether it holds a long (geometry) exposure, without which it gives no fix."""
-    from arclight.receiver.image.poses import group_by_pose, has_geometry
+@dataclass(frozen=True)
+class PoseGroup:
+    """One camera pose's captures (`receiver.image.poses`): all its images, those the receiver takes (the long
+    exposures still with each other, every short one), and whether one is long (a fix needs its rims)."""
+
+    paths: list[Path]
+    used: list[Path]
+    captures: list
+    geometry: bool
+
+    @property
+    def label(self) -> str:
+        """The pose's captures in a line: first and last file (a walk's are in time order), the long ones left out."""
+        p = self.paths
+        span = str(p[0]) if len(p) == 1 else f"{p[0]} .. {p[-1].name}"
+        out = [q.name for q in p if q not in self.used]
+        return (f"{span} ({len(p)} capture{'s' if len(p) > 1 else ''}"
+                + (f"; not still with the other long exposures, left out: {', '.join(out)}" if out else "") + ")")
+
+
+def captures_by_pose(args: argparse.Namespace, paths: list[Path]) -> list[PoseGroup]:
+    """The images grouped by camera pose, in their order (`group_by_pose`, `still_captures`)."""
+    from arclight.receiver.image.poses import group_by_pose, has_geometry, still_captures
 
     caps = load_captures(paths, load_camera_arg(args.camera))
-    return [([paths[j] for j in g], [caps[j] for j in g], has_geometry(caps, g)) for g in group_by_pose(caps)]
-
-
-def pose_label(paths: list[Path]) -> str:
-    """A pose's captures in a line: the first and last file (the captures of a walk are in time order)."""
-    span = str(paths[0]) if len(paths) == 1 else f"{paths[0]} .. {paths[-1].name}"
-    return f"{span} ({len(paths)} capture{'s' if len(paths) > 1 else ''})"
+    out = []
+    for g in group_by_pose(caps):
+        used = still_captures(caps, g)[0]
+        out.append(PoseGroup([paths[j] for j in g], [paths[j] for j in used], [caps[j] for j in used],
+                             has_geometry(caps, g)))
+    return out
 
 
 NO_GEOMETRY = "no long (geometry) exposure among its captures: a fix needs the rims of one (retake the pose)"
@@ -166,15 +185,16 @@ def locate_per_pose(args: argparse.Namespace) -> int:
     params = integrity_params(args, images=True)  # a bad --model-error before the receiver's work
     out, failed = [], []
     groups = captures_by_pose(args, args.files)
-    for n, (paths, caps, geometry) in enumerate(groups, 1):
-        entry: dict = {"pose": n, "captures": [str(p) for p in paths]}
+    for n, group in enumerate(groups, 1):
+        entry: dict = {"pose": n, "captures": [str(p) for p in group.paths],
+                       "left_out": [str(p) for p in group.paths if p not in group.used]}
         if not args.json:
-            print(f"pose {n}: {pose_label(paths)}")
+            print(f"pose {n}: {group.label}")
         fix = why = None
         try:
-            if not geometry:
+            if not group.geometry:
                 raise CliError(NO_GEOMETRY)
-            _, obs, report, lum_map = receive(args, paths, caps)
+            _, obs, report, lum_map = receive(args, group.used, group.captures)
         except CliError as exc:
             why = str(exc)
         else:

@@ -16,6 +16,9 @@ moves the lamps 11 px (0.2 deg); a 10 cm step sideways moves them 197 px (3.6 de
 6.9 % in size. 0.5 deg (27 px at fx 3091) keeps jitter up to about 0.4 deg in one group and splits a 10 cm step
 sideways up to 11 m away (1.9 deg at 3 m); 2.5 % splits a 10 cm step up or down from lamps up to 4 m away.
 
+Within a pose, the receiver pools the rims of still long exposures only (`still_captures`): jitter that keeps
+the pose moves rims by pixels, and the rims' noise is 0.05 px.
+
 Limits: a step of exactly one lamp spacing on a regular grid looks the same (the time gap is then the only
 hint); a capture that shows no lamp joins the pose being captured (it adds nothing to it).
 """
@@ -39,6 +42,9 @@ class PoseParams:
     max_size_change: float = 0.025  # ... and median relative change of a lamp's size (sqrt of its area)
     min_size_change_px: float = 1.5  # a change this small is never a move (a small lamp's edge pixels)
     max_gap_s: float = 1.0  # a longer pause between two captures' first rows is a walk to the next point
+    # long exposures whose rims are pooled: lamps within this of each other's (one still pose: 0.06-0.11 px apart;
+    # the receiver pools rims at 0.05 px rms, so 11 px of jitter between two made the fix fail its integrity test)
+    still_px: float = 0.5
     regions: RegionParams = RegionParams()
 
 
@@ -110,6 +116,22 @@ def _continues(captures: Sequence[Capture], seen: list[Blobs], group: list[int],
     shift_px, size_change = pose_change(seen[ref], seen[i], params.min_size_change_px)
     shift_rad = shift_px / captures[i].camera.intrinsics.fx_px
     return shift_rad <= params.max_shift_rad and size_change <= params.max_size_change
+
+
+def still_captures(captures: Sequence[Capture], group: list[int], params: PoseParams = PoseParams()
+                   ) -> tuple[list[int], list[int]]:
+    """The group's captures for one receiver run, and the long ones left out: the receiver pools the rims of
+    its long exposures, which must be still to a fraction of a pixel, while jitter within the pose's
+    tolerance moves them by pixels. Kept: every short exposure (its fringes join the lamp's track at a few px)
+    and the largest set of long ones within `still_px` of one of them (the earliest such set on a tie)."""
+    longs = [j for j in group if captures[j].is_long]
+    if len(longs) < 2:
+        return list(group), []
+    blobs = {j: blobs_of(captures[j], params) for j in longs}
+    still = [[k for k in longs if pose_change(blobs[j], blobs[k], params.min_size_change_px)[0] <= params.still_px]
+             for j in longs]
+    best = set(max(still, key=len))  # max keeps the first of equals
+    return [j for j in group if j in best or not captures[j].is_long], [j for j in longs if j not in best]
 
 
 def has_geometry(captures: Sequence[Capture], group: list[int]) -> bool:
