@@ -106,6 +106,11 @@ def test_locate_per_pose_gives_one_fix_per_pose(walk, capsys) -> None:
     out = capsys.readouterr().out.splitlines()
     assert out[0] == f"pose 1: {images[1]} (1 capture)" and "no long (geometry) exposure" in out[1]
     assert out[-1] == "1 of 2 poses fixed; no fix for pose 1"
+    # without --per-pose the walk is one pose: no fix, and the last line names the poses and the flag
+    assert cli.main(["locate", *images, "--map", "s2"]) == 1
+    assert capsys.readouterr().out.splitlines()[-1] == ("the captures look like 3 camera poses, starting at "
+                                                        "walk-000-long.png, walk-006-long.png, walk-008-long.png: "
+                                                        "give --per-pose for a fix per pose")
     side = walk / "walk-000-long.json"
     assert cli.main(["locate", str(side), "--map", "s2", "--per-pose"]) == 2
     assert "--per-pose groups images" in capsys.readouterr().err

@@ -137,7 +137,13 @@ def locate_images(args: argparse.Namespace) -> int:
     if not obs.luminaires:
         print("no fix: no luminaire identified in the images (see above)")
         return 1
-    return locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
+    status = locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
+    if status and not args.json:
+        groups = captures_by_pose(args, args.files)
+        if len(groups) > 1:  # a survey walk's captures given as one pose
+            print(f"the captures look like {len(groups)} camera poses, starting at "
+                  f"{', '.join(g.paths[0].name for g in groups)}: give --per-pose for a fix per pose")
+    return status
 
 
 @dataclass(frozen=True)

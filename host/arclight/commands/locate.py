@@ -52,14 +52,14 @@ def run(args: argparse.Namespace) -> int:
         from arclight.commands.imaging import locate_images, locate_per_pose
 
         return locate_per_pose(args) if args.per_pose else locate_images(args)
-    if args.per_pose:
-        raise CliError("--per-pose groups images by camera pose: give the images (PNG/JPEG), not an observations file")
     if len(args.files) > 1:
         raise CliError("give one observations file, or images only")
     args.file = args.files[0]
     if not args.file.is_file():
         what = "is a folder" if args.file.is_dir() else "not found"
         raise CliError(f"observations file {args.file} {what}; give the path of an observations JSON file")
+    if args.per_pose:
+        raise CliError("--per-pose groups images by camera pose: give the images (PNG/JPEG), not an observations file")
     try:
         obs = load_observations(args.file)
     except UnicodeDecodeError:

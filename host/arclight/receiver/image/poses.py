@@ -11,10 +11,11 @@ up or down moves the lamps near the image centre little). The sidecar times are 
 `max_gap_s`, or a time running backwards, starts a new pose too.
 
 Measured on rendered S2 captures (camera fx 3091 px, lamps 1.57 m above it; `docs/receiver.md`, "Survey walks"):
-long and short exposures of one pose agree within 0.5 px and 0.7 % in size; hand jitter of 0.2 deg of tilt
-moves the lamps 11 px (0.2 deg); a 10 cm step sideways moves them 197 px (3.6 deg), a 10 cm step up 67 px and
-6.9 % in size. 0.5 deg (27 px at fx 3091) keeps jitter up to about 0.4 deg in one group and splits a 10 cm step
-sideways up to 11 m away (1.9 deg at 3 m); 2.5 % splits a 10 cm step up or down from lamps up to 4 m away.
+long and short exposures of one pose agree within 0.13 px and 0.4 % in size; hand jitter of 0.2 deg of tilt
+moves the lamps 12 px (0.23 deg), 0.4 deg 24 px; a 10 cm step sideways moves them 197 px (3.6 deg), a 10 cm step
+up 90 px and 6.8 % in size. 0.5 deg (27 px at fx 3091) keeps jitter up to about 0.44 deg of tilt in one group and
+splits a 10 cm step sideways from lamps up to 11 m away (1.9 deg at 3 m); 2.5 % splits a 10 cm step up or down
+from lamps up to 4 m away.
 
 Within a pose, the receiver pools the rims of still long exposures only (`still_captures`): jitter that keeps
 the pose moves rims by pixels, and the rims' noise is 0.05 px.
