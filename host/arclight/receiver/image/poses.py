@@ -43,8 +43,9 @@ class PoseParams:
     max_size_change: float = 0.025  # ... and median relative change of a lamp's size (sqrt of its area)
     min_size_change_px: float = 1.5  # a change this small is never a move (a small lamp's edge pixels)
     max_gap_s: float = 1.0  # a longer pause between two captures' first rows is a walk to the next point
-    # long exposures whose rims are pooled: lamps within this of each other's (one still pose: 0.06-0.11 px apart;
-    # the receiver pools rims at 0.05 px rms, so 11 px of jitter between two made the fix fail its integrity test)
+    # long exposures whose rims are pooled: lamps within this of each other's (two of one still pose: 0.01 px).
+    # Pooled, jitter reads as rim noise: 0.12 px at 0.3 px apart, 0.22 at 0.6, 0.43 at 1.2, 0.84 at 2.4 (the
+    # rims' own 0.05 px); at 12 px the fix failed its integrity test (34.6 > 1.9)
     still_px: float = 0.5
     regions: RegionParams = RegionParams()
 
