@@ -130,3 +130,9 @@ def test_audit_names_the_moved_entry_from_the_flat_folder(walk, tmp_path, capsys
     assert lum["205"]["verdict"] == "moved" and lum["205"]["placed"]
     assert np.linalg.norm(np.array(lum["205"]["offset_mm"]) + [50, 0, 0]) < 5
     assert all(x["verdict"] in ("consistent", "not seen") for k, x in lum.items() if k != "205")
+    # a walk's pose without a long exposure is named as not audited, the others are
+    images = sorted(map(str, walk.glob("*.png")))
+    assert cli.main(["audit", "--map", "s2", images[1], *images[8:], "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["poses_used"] == 1 and [x["pose"] for x in d["poses_not_audited"]] == [f"{images[1]} (1 capture)"]
+    assert "no long (geometry) exposure" in d["poses_not_audited"][0]["why"]
