@@ -56,7 +56,7 @@ def _captures(walk: Path) -> list:
     return load_captures(sorted(walk.glob("*.png")), load_camera_arg("s2"))
 
 
-def test_walk_is_grouped_into_its_three_poses(walk, capsys) -> None:
+def test_walk_is_grouped_into_its_three_poses(walk) -> None:
     """Jitter of 0.2 deg stays in its pose, a 10 cm step and a 35 cm one start new ones."""
     assert group_by_pose(_captures(walk)) == POSES
 
