@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -13,12 +14,13 @@ from arclight.cli import CliError
 from arclight.commands.captures import load_camera_arg, load_captures, load_map_arg
 
 
-def receive(args: argparse.Namespace, paths: list[Path]):  # noqa: ANN201
-    """Run the image receiver over the captures: (receiver, observations, report, map)."""
+def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = None):  # noqa: ANN201
+    """Run the image receiver over the captures (`caps`: the paths' captures, when loaded already): (receiver,
+    observations, report, map)."""
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams, identify_frequencies
 
-    cam = load_camera_arg(args.camera)
-    caps = load_captures(paths, cam)
+    if caps is None:
+        caps = load_captures(paths, load_camera_arg(args.camera))
     lum_map = load_map_arg(getattr(args, "map", None))
     schedule = getattr(args, "schedule", None)
     rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=_codebook(lum_map, schedule)))
@@ -135,7 +137,96 @@ def locate_images(args: argparse.Namespace) -> int:
     if not obs.luminaires:
         print("no fix: no luminaire identified in the images (see above)")
         return 1
-    return locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
+    status = locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
+    if status and not args.json:
+        groups = captures_by_pose(args, args.files)
+        if len(groups) > 1:  # a survey walk's captures given as one pose
+            print(f"the captures look like {len(groups)} camera poses, starting at "
+                  f"{', '.join(g.paths[0].name for g in groups)}: give --per-pose for a fix per pose")
+    return status
+
+
+@dataclass(frozen=True)
+class PoseGroup:
+    """One camera pose's captures (`receiver.image.poses`): all its images, those the receiver takes (the long
+    exposures still with each other, every short one), and whether one is long (a fix needs its rims)."""
+
+    paths: list[Path]
+    used: list[Path]
+    captures: list
+    geometry: bool
+
+    @property
+    def label(self) -> str:
+        """The pose's captures in a line: first and last file (a walk's are in time order), the long ones left out."""
+        p = self.paths
+        span = str(p[0]) if len(p) == 1 else f"{p[0]} .. {p[-1].name}"
+        out = [q.name for q in p if q not in self.used]
+        return (f"{span} ({len(p)} capture{'s' if len(p) > 1 else ''}"
+                + (f"; not still with the other long exposures, left out: {', '.join(out)}" if out else "") + ")")
+
+
+def captures_by_pose(args: argparse.Namespace, paths: list[Path]) -> list[PoseGroup]:
+    """The images grouped by camera pose, in their order (`group_by_pose`, `still_captures`)."""
+    from arclight.receiver.image.poses import group_by_pose, has_geometry, still_captures
+
+    caps = load_captures(paths, load_camera_arg(args.camera))
+    out = []
+    for g in group_by_pose(caps):
+        used = still_captures(caps, g)[0]
+        out.append(PoseGroup([paths[j] for j in g], [paths[j] for j in used], [caps[j] for j in used],
+                             has_geometry(caps, g)))
+    return out
+
+
+NO_GEOMETRY = "no long (geometry) exposure among its captures: a fix needs the rims of one (retake the pose)"
+
+
+def locate_per_pose(args: argparse.Namespace) -> int:
+    """`arclight locate IMAGE... --map MAP --per-pose`: the captures grouped by camera pose, one fix per pose;
+    exit 0 when every pose has a fix, 1 when one has not (the summary names them)."""
+    from arclight.commands.locate import fix_dict, integrity_params, print_fix
+    from arclight.positioning import locate_checked
+
+    params = integrity_params(args, images=True)  # a bad --model-error before the receiver's work
+    out, failed = [], []
+    groups = captures_by_pose(args, args.files)
+    for n, group in enumerate(groups, 1):
+        entry: dict = {"pose": n, "captures": [str(p) for p in group.paths],
+                       "left_out": [str(p) for p in group.paths if p not in group.used]}
+        if not args.json:
+            print(f"pose {n}: {group.label}")
+        fix = why = None
+        try:
+            if not group.geometry:
+                raise CliError(NO_GEOMETRY)
+            _, obs, report, lum_map = receive(args, group.used, group.captures)
+        except CliError as exc:
+            why = str(exc)
+        else:
+            if not args.json:
+                for line in _report_lines(report):
+                    print(f"  {line}")
+            if obs.luminaires:
+                fix = locate_checked(args.algorithm, obs, lum_map, params)
+                entry["fix"] = fix_dict(fix, obs, lum_map)
+            else:
+                why = "no luminaire identified in the images"
+        if why is not None:
+            entry["no_fix"] = why
+        if fix is not None and not args.json:
+            print_fix(args, fix, obs, lum_map)
+        elif why is not None and not args.json:
+            print(f"no fix: {why}")
+        if fix is None or not fix.ok:
+            failed.append(n)
+        out.append(entry)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"{len(groups) - len(failed)} of {len(groups)} poses fixed"
+              + (f"; no fix for pose {', '.join(map(str, failed))}" if failed else ""))
+    return 1 if failed else 0
 
 
 def overlay(image: np.ndarray, obs, report: list[dict], path: Path) -> None:  # noqa: ANN001
