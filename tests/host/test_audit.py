@@ -211,3 +211,16 @@ def test_the_study_scores_a_survey_against_the_truth(tmp_path) -> None:
     assert "s1:poses=10:shift=5cm" in study.table(results)
     study.plot(results, tmp_path / "audit.png")
     assert (tmp_path / "audit.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("k, why", [(85, "the pair's other entry ranks first and fits a mirror solution"),
+                                    (9, "the bridging poses hold the first fit in a compromise")])
+def test_a_metre_off_in_a_20_pose_survey_is_placed(k: int, why: str) -> None:
+    """S1 surveys of 20 poses whose first-order ranking or first fit goes wrong (`_add_best`, `_escape`)."""
+    samples = study.survey(SEED, k, 20)
+    truth = samples[0].lum_map
+    lid, d = study.fault(SEED, k, sorted(truth.luminaires), 1.0)
+    a = audit_map(_obs(samples), _corrected(truth, {lid: d}))
+    assert a.moved == [lid] and a.luminaires[lid].placed, why
+    assert np.linalg.norm(a.luminaires[lid].offset_m + d) < 0.01, why
+    assert all(v.verdict == "consistent" for x, v in a.luminaires.items() if x != lid), why

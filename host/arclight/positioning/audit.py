@@ -42,6 +42,7 @@ class AuditParams:
 
     p_fa: float = 1e-3  # chance that an honest survey names any luminaire (shared over the candidates)
     max_faults: int = 3  # entries estimated at most; more faults than this leave the survey inconsistent
+    hypotheses: int = 2  # the candidates fitted before one is chosen (`_add_best`)
     max_iter: int = 20  # Gauss-Newton rounds per fault set (map corrected, poses refitted)
     tol_m: float = 2e-4  # offsets are converged when no update exceeds this
     # the per-fix monitor's parameters: the model error beside the noise (IMAGE_PARAMS for the image
@@ -185,17 +186,18 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     offsets: dict[str, np.ndarray] = {}
     faulty: list[str] = []
     iterations = _converge(poses, lum_map, offsets, faulty, params)
-    while len(faulty) < params.max_faults:
-        system = _system(poses)
-        best = _best_candidate(system, faulty, _seen(poses, exclude=faulty), params)
-        if best is None:
+    pruned: set[str] = set()
+    for _ in range(2 * params.max_faults):
+        if len(faulty) >= params.max_faults:
             break
-        faulty.append(best)
-        offsets[best] = np.zeros(3)
-        iterations += _converge(poses, lum_map, offsets, faulty, params)
-        if np.linalg.norm(offsets[best]) > REFIT_ABOVE_M:  # a pose may lie in another basin on the corrected map
-            _refit_all(poses, _corrected(lum_map, offsets))
-            iterations += _converge(poses, lum_map, offsets, faulty, params)
+        ranked = _candidates(_system(poses), faulty, _seen(poses, exclude=[*faulty, *pruned]), params)
+        if not ranked:
+            break
+        iterations += _add_best(poses, lum_map, offsets, faulty, ranked[:params.hypotheses], params)
+        gone = _prune(poses, offsets, faulty, params)
+        if gone:
+            pruned |= gone
+            iterations += _fit(poses, lum_map, offsets, faulty, params)
     system = _system(poses)
     verdicts = _verdicts(poses, system, lum_map, offsets, faulty, flags, params)
     verdicts = _checked_placements(verdicts, poses, _corrected(lum_map, offsets), params)
@@ -250,6 +252,84 @@ def _linearise_all(poses: list[_Pose], lum_map: LuminaireMap, params: AuditParam
         p.lin = lin if isinstance(lin, Linearised) else None
         if p.lin is not None:
             p.R, p.t = p.lin.R_lin, p.lin.t_lin
+
+
+def _add_best(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[str], ranked: list[str],
+              params: AuditParams) -> int:
+    """Each of the top-ranked candidates added and fitted (`_fit`) in turn from the same state; the one whose
+    fitted survey costs least is kept. The first-order ranking is made on a map that may be a metre off, where
+    an entry and its neighbour in a pair rank alike, and the wrong one fits to a mirror solution. The rounds."""
+    start = ({k: v.copy() for k, v in offsets.items()}, [(p.R, p.t, p.lin) for p in poses])
+    best, rounds = None, 0
+    for lid in ranked:
+        offsets.clear()
+        offsets.update({k: v.copy() for k, v in start[0].items()}, **{lid: np.zeros(3)})
+        for p, (R, t, lin) in zip(poses, start[1], strict=True):
+            p.R, p.t, p.lin = R, t, lin
+        rounds += _fit(poses, lum_map, offsets, [*faulty, lid], params)
+        cost = _system(poses).cost
+        if best is None or cost < best[0]:
+            best = (cost, lid, {k: v.copy() for k, v in offsets.items()}, [(p.R, p.t, p.lin) for p in poses])
+    _, lid, kept, states = best
+    offsets.clear()
+    offsets.update(kept)
+    for p, (R, t, lin) in zip(poses, states, strict=True):
+        p.R, p.t, p.lin = R, t, lin
+    faulty.append(lid)
+    return rounds
+
+
+def _fit(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[str], params: AuditParams) -> int:
+    """The found entries' offsets: Gauss-Newton, every pose searched again once an offset exceeds REFIT_ABOVE_M (a
+    pose may lie in another basin on the corrected map) and Gauss-Newton again, then `_escape`. The rounds."""
+    rounds = _converge(poses, lum_map, offsets, faulty, params)
+    if max(np.linalg.norm(offsets[lid]) for lid in faulty) > REFIT_ABOVE_M:
+        _refit_all(poses, _corrected(lum_map, offsets))
+        rounds += _converge(poses, lum_map, offsets, faulty, params)
+    return rounds + _escape(poses, lum_map, offsets, faulty, params)
+
+
+def _prune(poses: list[_Pose], offsets: dict, faulty: list[str], params: AuditParams) -> set[str]:
+    """Found entries that the survey no longer needs (putting one back, the others free, costs less than its
+    threshold: found while another was still held in a local minimum) are dropped; which."""
+    system = _system(poses)
+    best = system.cost_with({}, faulty)
+    n = len(_seen(poses))
+    gone = {lid for lid in faulty if system.cost_with({lid: -offsets[lid]}, [f for f in faulty if f != lid]) - best
+            < _candidate_threshold(3, n, params)}
+    for lid in gone:
+        faulty.remove(lid)
+        offsets.pop(lid)
+    return gone
+
+
+def _inconsistent(poses: list[_Pose], faulty: list[str], lum_map: LuminaireMap, params: AuditParams) -> set[int]:
+    """The poses that see a found entry and fail the per-fix consistency test on this (corrected) map."""
+    from arclight.positioning.integrity import assess
+
+    return {p.index for p in poses if p.lin is not None and set(faulty) & set(_responses_ids(p.lin))
+            and not assess(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity, explain=False).consistent}
+
+
+def _escape(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[str], params: AuditParams) -> int:
+    """Out of a local minimum that poses stuck in a compromise fit hold the offsets in (a pose that sees three
+    or more luminaires, fitted with one entry a metre off, can keep a compromise basin as the entry comes
+    back): the offsets re-estimated without the poses that fail their per-fix test, then with every pose again
+    from their full search; kept when the survey's cost falls. The rounds taken."""
+    bad = _inconsistent(poses, faulty, _corrected(lum_map, offsets), params)
+    if not bad:
+        return 0
+    saved = ({k: v.copy() for k, v in offsets.items()}, [(p.R, p.t, p.lin) for p in poses], _system(poses).cost)
+    trial = {k: v.copy() for k, v in offsets.items()}
+    rounds = _converge([p for p in poses if p.index not in bad], lum_map, trial, faulty, params)
+    _refit_all(poses, _corrected(lum_map, trial))
+    rounds += _converge(poses, lum_map, trial, faulty, params)
+    if _system(poses).cost < saved[2]:
+        offsets.update(trial)
+    else:
+        for p, (R, t, lin) in zip(poses, saved[1], strict=True):
+            p.R, p.t, p.lin = R, t, lin
+    return rounds
 
 
 def _refit_all(poses: list[_Pose], lum_map: LuminaireMap) -> None:
@@ -330,20 +410,18 @@ def _candidate_threshold(rank: int, n_candidates: int, params: AuditParams) -> f
     return float(chi2.isf(params.p_fa / max(n_candidates, 1), max(rank, 1)))
 
 
-def _best_candidate(system: _System, faulty: list[str], cand: list[str], params: AuditParams) -> str | None:
-    """The entry whose offset (with the found ones free) removes the most cost, when that passes its
-    threshold; None when none does."""
+def _candidates(system: _System, faulty: list[str], cand: list[str], params: AuditParams) -> list[str]:
+    """The entries whose offset (with the found ones free) passes its threshold, the one that removes the most
+    cost first."""
     base = system.cost_with({}, faulty)
     rank0 = _pinv(system._normal(faulty))[1] if faulty else 0
-    best, best_margin = None, 1.0
+    margins = {}
     for lid in cand:
         extra_rank = _pinv(system._normal([*faulty, lid]))[1] - rank0
-        if extra_rank <= 0:
-            continue
-        margin = (base - system.cost_with({}, [*faulty, lid])) / _candidate_threshold(extra_rank, len(cand), params)
-        if margin > best_margin:
-            best, best_margin = lid, margin
-    return best
+        if extra_rank > 0:
+            gain = base - system.cost_with({}, [*faulty, lid])
+            margins[lid] = gain / _candidate_threshold(extra_rank, len(cand), params)
+    return sorted((lid for lid, m in margins.items() if m > 1.0), key=lambda lid: -margins[lid])
 
 
 def _verdicts(poses: list[_Pose], system: _System, lum_map: LuminaireMap, offsets: dict, faulty: list[str],
@@ -379,14 +457,11 @@ def _checked_placements(verdicts: dict[str, LuminaireAudit], poses: list[_Pose],
                         params: AuditParams) -> dict[str, LuminaireAudit]:
     """A placed entry stays placed only when every pose that sees it passes the per-fix consistency test on
     the corrected map (`integrity.assess`): the survey's optimum may also be a compromise between poses."""
-    from arclight.positioning.integrity import assess
-
     verdicts = dict(verdicts)
     for lid, a in list(verdicts.items()):
         if not a.placed:
             continue
-        bad = [p.index for p in poses if p.lin is not None and lid in _responses_ids(p.lin)
-               and not assess(Fix("survey", p.R, p.t), p.obs, corrected, params.integrity, explain=False).consistent]
+        bad = sorted(_inconsistent(poses, [lid], corrected, params))
         if bad:
             reason = (f"its map entry disagrees with the survey ({np.sqrt(max(a.statistic, 0)):.0f} sigma), but the "
                       f"poses do not agree on where it is (pose {', '.join(map(str, bad))} inconsistent with the "
