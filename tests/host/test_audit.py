@@ -224,3 +224,10 @@ def test_a_metre_off_in_a_20_pose_survey_is_placed(k: int, why: str) -> None:
     assert a.moved == [lid] and a.luminaires[lid].placed, why
     assert np.linalg.norm(a.luminaires[lid].offset_m + d) < 0.01, why
     assert all(v.verdict == "consistent" for x, v in a.luminaires.items() if x != lid), why
+
+
+def test_a_candidate_dropped_again_leaves_no_fault() -> None:
+    """Survey 57 of 5 poses, luminaire 2 off by 2 cm: its one candidate passes first order, is fitted, and is
+    no longer needed (`_prune`); the audit then holds no fault (it crashed there once)."""
+    row = study.evaluate(57, SEED, 5, 2)
+    assert row["faulty"] == "2" and not row["moved"] and not row["ambiguous"] and row["verdict"] == "consistent"
