@@ -625,7 +625,8 @@ def _disagreement(integ: Integrity, units: list[str]) -> str:
     if len(units) == 2 and integ.fault_statistic > 1:
         return (
             f"luminaires {units[0]} and {units[1]} disagree by {_shift_text(integ.suspect_shift_m)} "
-            f"({integ.suspect_sigmas:.0f} sigma): check their map entries"
+            f"({integ.suspect_sigmas:.0f} sigma): check their map entries (which one: `arclight audit` over a "
+            "survey tells)"
         )
     if integ.statistic > integ.threshold or not integ.suspect:
         return (
