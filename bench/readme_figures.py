@@ -322,9 +322,14 @@ def _audit_rows() -> list[tuple[str, str, str]]:
     sizes = sorted({v["poses"] for v in res.values()})
     five = [res[f"s1:poses={k}:shift=5cm"] for k in sizes]
     honest = [res[f"s1:poses={k}:shift=0cm"] for k in sizes]
-    fresh = max(v["fresh_accepted_gt_5cm"] for v in res.values())
+    fresh = [max(v["fresh_accepted_gt_5cm"] for v in res.values() if v["poses"] == k) for k in sizes]
+    single = ""
+    if (RESULTS / "integrity.json").exists():
+        per_fix = _load("integrity.json")["results"].get("s1:shift=5cm:ml", {}).get("accepted_gt_5cm")
+        single = "" if per_fix is None else (f" (single S1 fixes with it: {100 * per_fix:.0f} % "
+                                             "accepted > 5 cm off)")
     return [("map audit (`arclight audit`): S1 surveys of " + " / ".join(map(str, sizes)) + " poses, one entry "
-             "5 cm off (single two-luminaire fixes accept 43 % of such fixes > 5 cm off)",
+             f"5 cm off{single}",
              "right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in five) + " %, placed "
              + " / ".join(f"{100 * v['right_placed']:.0f}" for v in five) + " % (median error "
              + " / ".join(f"{v['offset_error_mm_median']:.1f}" if v["offset_error_mm_median"] is not None else "-"
@@ -332,7 +337,8 @@ def _audit_rows() -> list[tuple[str, str, str]]:
              + " / ".join(f"{100 * v['right_ambiguous']:.0f}" for v in five) + " %; a wrong entry named at most "
              f"{100 * max(v.get('wrong_moved', 0.0) for v in res.values()):.1f} % at any shift; honest maps flagged "
              + " / ".join(f"{100 * v['false_alarm']:.1f}" for v in honest) + " %; fresh fixes on the corrected map "
-             f"accepted > 5 cm off at most {100 * fresh:.1f} %",
+             "accepted > 5 cm off at most " + " / ".join(f"{100 * x:.1f}" for x in fresh)
+             + " % at any shift (0-100 cm)",
              f"audit.json ({d['samples']} surveys a case, honest {d['samples'] * d['honest_factor']})")]
 
 
