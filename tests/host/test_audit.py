@@ -132,7 +132,10 @@ def test_cli_bad_input_one_line_exit_2(survey_files, tmp_path, capfd) -> None:
     root, poses = survey_files
     empty = tmp_path / "empty"
     empty.mkdir()
+    fake = tmp_path / "capture.png"
+    fake.write_bytes(b"not an image" * 50)
     cases = [
+        ([str(fake)], "not a PNG/JPEG image"),
         ([str(tmp_path / "missing.json")], "not found"),
         ([str(empty)], "holds no PNG/JPEG captures"),
         (["/bin/ls"], "not a JSON text file"),

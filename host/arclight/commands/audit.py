@@ -85,6 +85,9 @@ def _load_pose(args: argparse.Namespace, path: Path) -> list[tuple]:
     refuse_special_file(path, "an observations file or a folder of captures")
     if not path.is_file():
         raise CliError(f"pose {path} not found; give an observations JSON file or a folder of captures per pose")
+    if path.suffix.lower() in IMAGE_SUFFIXES:  # named as an image, but it does not start like one (is_image)
+        raise CliError(f"{path}: not a PNG/JPEG image (its first bytes are no image's); give the captures as taken, "
+                       "or an observations JSON")
     try:
         return [(str(path), load_observations(path), None)]
     except UnicodeDecodeError:
