@@ -128,7 +128,7 @@ def table(results: dict) -> str:
 def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
     """Per survey size: the right entry named (and placed), ambiguous, missed, a wrong one named, against the
     shift; fresh fixes on the corrected map accepted more than 5 cm off."""
-    from arclight.studies.plots import _plt
+    from arclight.studies.plots import _plt, save_shift_figure
 
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -143,15 +143,6 @@ def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
         every = sorted((v for v in results.values() if v["poses"] == K), key=lambda v: v["shift_cm"])
         axes[1].plot([max(v["shift_cm"], 0.5) for v in every], [max(v["fresh_accepted_gt_5cm"], 1e-4) for v in every],
                      ls, marker="o", label=f"{K} poses")
-    axes[0].set_ylabel("share of surveys")
-    axes[1].set_ylabel("fresh fixes on the corrected map: accepted, > 5 cm off (floor 1e-4)")
-    axes[1].set_yscale("log")
-    for ax in axes:
-        ax.set_xscale("log")
-        ax.set_xlabel("map entry moved by (cm; 0 drawn at 0.5)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle("Map audit: S1 surveys, one luminaire's map entry moved in a random horizontal direction", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    title = ("Map audit: S1 surveys, one luminaire's map entry moved in a random horizontal direction; right: "
+             "fresh fixes on the corrected map")
+    save_shift_figure(fig, axes, ("share of surveys", "fresh fixes accepted > 5 cm off (floor 1e-4)"), title, path)

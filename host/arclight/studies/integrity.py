@@ -693,7 +693,7 @@ def image_targets(rows: list[dict]) -> dict:
 
 def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
     """Detection, exclusion and accepted-bad-fix shares against the shift; protection-level exceedance."""
-    from arclight.studies.plots import _plt
+    from arclight.studies.plots import _plt, save_shift_figure
 
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -720,18 +720,8 @@ def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
             marker="^",
             label=f"{scene}: median HPL (m)",
         )
-    axes[0].set_ylabel("share of fixes")
-    axes[1].set_ylabel("share of accepted fixes (floor 1e-5) / metres")
-    axes[1].set_yscale("log")
-    for ax in axes:
-        ax.set_xscale("log")
-        ax.set_xlabel("map entry moved by (cm; 0 drawn at 0.5)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle("Integrity: S1 and dense room, one luminaire's map entry moved in x (ml)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_shift_figure(fig, axes, ("share of fixes", "share of accepted fixes (floor 1e-5) / metres"),
+                      "Integrity: S1 and dense room, one luminaire's map entry moved in x (ml)", path)
 
 
 def alert_table(results: dict) -> str:

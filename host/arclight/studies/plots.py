@@ -31,9 +31,7 @@ def cdf_plot(results: dict, labels: list[str], grid_cm: np.ndarray, path: Path, 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path)
 
 
 def sweep_plot(
@@ -59,9 +57,7 @@ def sweep_plot(
         ax.set_yscale("log")
         ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path)
 
 
 def bars_plot(groups: list[str], series: dict[str, list[float]], ylabel: str, path: Path, title: str) -> None:
@@ -77,6 +73,26 @@ def bars_plot(groups: list[str], series: dict[str, list[float]], ylabel: str, pa
     ax.grid(alpha=0.3, axis="y")
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=10)
+    save(fig, path)
+
+
+def save(fig, path) -> None:  # noqa: ANN001 - matplotlib figure, Path
+    """Lay the figure out, write it (120 dpi) and close it."""
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _plt().close(fig)
+
+
+def save_shift_figure(fig, axes, ylabels: tuple[str, str], title: str, path) -> None:  # noqa: ANN001 - matplotlib, Path
+    """The integrity and audit studies' two panels against a map entry's shift: log x (0 drawn at 0.5 cm), the
+    right panel log y; labels, grid, legends and title; saved and closed."""
+    axes[0].set_ylabel(ylabels[0])
+    axes[1].set_ylabel(ylabels[1])
+    axes[1].set_yscale("log")
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xlabel("map entry moved by (cm; 0 drawn at 0.5)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    save(fig, path)
