@@ -1,6 +1,7 @@
 """Map audit benchmark (make bench): S1 surveys of 5, 10 and 20 poses against a map with one entry moved
 0-100 cm (`studies.audit`): the right entry named and placed, called ambiguous, missed, a wrong one named,
-false alarms on honest maps, and fresh fixes on the corrected map; JSON to bench/results/audit.json."""
+false alarms on honest maps, and fresh fixes on the corrected map; and S1-image surveys (rendered poses decoded
+by the image receiver). JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -11,30 +12,44 @@ import platform
 import time
 from pathlib import Path
 
+PARTS = ("study", "image")
+
 
 def main() -> int:
-    """Run the study, write the results file, print the table."""
+    """Run the parts asked for (all by default), merge them into the results file, print the table."""
     from arclight.studies import audit
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--samples", type=int, default=100,
                     help=f"surveys per size and shift (honest maps: {audit.HONEST_FACTOR}x)")
     ap.add_argument("--poses", default=",".join(map(str, audit.SURVEY_POSES)), help="survey sizes, comma list")
+    ap.add_argument("--image-surveys", type=int, default=20, help="S1-image surveys (disjoint rendered poses)")
+    ap.add_argument("--image-poses", type=int, default=20, help="rendered poses per S1-image survey")
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--only", default="", help=f"comma list of {','.join(PARTS)} (default: all)")
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "audit.json")
     args = ap.parse_args()
+    only = set(args.only.split(",")) if args.only else set(PARTS)
+    out = json.loads(args.out.read_text()) if args.out.exists() else {"benchmark": "audit", "results": {}}
     t0 = time.perf_counter()
-    poses = tuple(int(x) for x in args.poses.split(","))
-    results = audit.run_study(args.samples, args.seed, args.jobs, progress=True, poses=poses)
-    out = {"benchmark": "audit", "results": results, "samples": args.samples, "seed": args.seed,
-           "honest_factor": audit.HONEST_FACTOR, "fresh_fixes_per_survey": audit.FRESH_FIXES,
-           "wall_s": time.perf_counter() - t0,
-           "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                       "note": "a shared 2-core machine: times are upper bounds"}}
+    if "study" in only:
+        poses = tuple(int(x) for x in args.poses.split(","))
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1:")}
+        out["results"].update(audit.run_study(args.samples, args.seed, args.jobs, progress=True, poses=poses))
+        out.update(samples=args.samples, seed=args.seed, honest_factor=audit.HONEST_FACTOR,
+                   fresh_fixes_per_survey=audit.FRESH_FIXES, wall_s=time.perf_counter() - t0)
+    if "image" in only:
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-image:")}
+        out["results"].update(audit.run_image_study(args.image_surveys, args.image_poses, args.seed, args.jobs,
+                                                    progress=True))
+        out.update(image_surveys=args.image_surveys, image_seed=args.seed, wall_s_image=time.perf_counter() - t1)
+    out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
+                      "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
-    print(audit.table(results))
+    print(audit.table(out["results"]))
     print(f"wrote {args.out}")
     return 0
 

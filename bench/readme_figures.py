@@ -318,7 +318,7 @@ def _audit_rows() -> list[tuple[str, str, str]]:
     if not (RESULTS / "audit.json").exists():
         return []
     d = _load("audit.json")
-    res = d["results"]
+    res = {k: v for k, v in d["results"].items() if k.startswith("s1:")}
     sizes = sorted({v["poses"] for v in res.values()})
     five = [res[f"s1:poses={k}:shift=5cm"] for k in sizes]
     honest = [res[f"s1:poses={k}:shift=0cm"] for k in sizes]
@@ -339,7 +339,26 @@ def _audit_rows() -> list[tuple[str, str, str]]:
              + " / ".join(f"{100 * v['false_alarm']:.1f}" for v in honest) + " %; fresh fixes on the corrected map "
              "accepted > 5 cm off at most " + " / ".join(f"{100 * x:.1f}" for x in fresh)
              + " % at any shift (0-100 cm)",
-             f"audit.json ({d['samples']} surveys a case, honest {d['samples'] * d['honest_factor']})")]
+             f"audit.json ({d['samples']} surveys a case, honest {d['samples'] * d['honest_factor']})"),
+            *_audit_image_rows(d)]
+
+
+def _audit_image_rows(d: dict) -> list[tuple[str, str, str]]:
+    """The audit on S1 rendered and decoded (audit.json `s1-image:`), when that part has run."""
+    img = {v["shift_cm"]: v for k, v in d["results"].items() if k.startswith("s1-image:")}
+    faults = [v for sh, v in sorted(img.items()) if sh]
+    if not faults:
+        return []
+    err = [v["offset_error_mm_median"] for v in faults if v["offset_error_mm_median"] is not None]
+    text = "right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in faults) + " %"
+    text += ", placed " + " / ".join(f"{100 * v['right_placed']:.0f}" for v in faults) + " %"
+    text += f" (median error {min(err):.1f}-{max(err):.1f} mm)" if err else ""
+    text += ", ambiguous " + " / ".join(f"{100 * v['right_ambiguous']:.0f}" for v in faults) + " %"
+    text += f"; a wrong entry named at most {100 * max(v['wrong_moved'] for v in faults):.0f} %"
+    text += f"; honest maps flagged {100 * img[0]['false_alarm']:.0f} %" if 0 in img else ""
+    return [(f"map audit on S1 rendered and decoded (S1-image), surveys of {faults[0]['poses']} poses, one entry "
+             "off by " + " / ".join(str(v["shift_cm"]) for v in faults) + " cm", text,
+             f"audit.json `s1-image` ({d.get('image_surveys', '?')} surveys a case)")]
 
 
 def audit_block() -> str:

@@ -72,7 +72,7 @@ def _fresh(seed: int, k: int, lum_map) -> dict:  # noqa: ANN001 - LuminaireMap
 def summarise(rows: list[dict], shift_cm: float) -> dict:
     """Shares over the surveys of one case."""
     n = len(rows)
-    fresh = sum(FRESH_FIXES for _ in rows)
+    fresh = max(sum(FRESH_FIXES for _ in rows), 1)
     out = {"surveys": n, "fresh_fixes": fresh,
            "fresh_accepted": sum(r["fresh_accepted"] for r in rows) / fresh,
            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / fresh,
@@ -110,6 +110,53 @@ def run_study(samples: int, seed: int, jobs: int | None, progress: bool, poses: 
             res.update(poses=K, shift_cm=sh, wall_s=time.perf_counter() - t0)
             results[f"s1:poses={K}:shift={sh}cm"] = res
     return results
+
+
+IMAGE_SHIFTS_CM = (0, 5, 10, 30)
+
+
+def _image_pose(index: int, seed: int) -> tuple:
+    """One S1 pose rendered and decoded (`integrity.s1_image_sample`): its observations and the site's map."""
+    from arclight.studies.integrity import s1_image_sample
+
+    s, _, _ = s1_image_sample(seed, index)
+    return s.obs, s.lum_map
+
+
+def run_image_study(surveys: int, poses: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """S1-image: surveys x poses rendered S1 poses decoded by the image receiver (disjoint surveys), audited
+    with the image receiver's model error against the site's map with one entry moved (IMAGE_SHIFTS_CM);
+    results keyed 's1-image:poses=K:shift=Ncm' as `run_study`'s, without fresh fixes."""
+    from arclight.positioning.audit import AuditParams, _corrected
+    from arclight.positioning.integrity import IMAGE_PARAMS
+
+    t0 = time.perf_counter()
+    rendered = run_parallel(partial(_image_pose, seed=seed), range(surveys * poses), jobs, desc="s1-image poses",
+                            progress=progress)
+    render_s = time.perf_counter() - t0
+    site = rendered[0][1]
+    out = {}
+    for sh in IMAGE_SHIFTS_CM:
+        rows = []
+        for k in range(surveys):
+            obs = [o for o, _ in rendered[k * poses:(k + 1) * poses] if len(o.luminaires) >= 2]
+            lid, d = fault(seed, k, sorted(site.luminaires), sh / 100)
+            t1 = time.perf_counter()
+            a = audit_map(obs, _corrected(site, {lid: d}) if sh else site, AuditParams(integrity=IMAGE_PARAMS))
+            row = {"index": k, "faulty": lid if sh else "", "s": time.perf_counter() - t1, "moved": a.moved,
+                   "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
+                   "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used, "iterations": a.iterations,
+                   "placed": a.luminaires[lid].placed, "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0}
+            if sh and row["placed"]:
+                row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
+            rows.append(row)
+        res = summarise(rows, sh)
+        for key in ("fresh_fixes", "fresh_accepted", "fresh_accepted_gt_5cm"):
+            res.pop(key, None)
+        res.update(poses=poses, shift_cm=sh, render_s=render_s, poses_used_median=float(np.median(
+            [r["poses_used"] for r in rows])))
+        out[f"s1-image:poses={poses}:shift={sh}cm"] = res
+    return out
 
 
 def table(results: dict) -> str:
