@@ -352,10 +352,13 @@ def _audit_image_rows(d: dict) -> list[tuple[str, str, str]]:
     err = [v["offset_error_mm_median"] for v in faults if v["offset_error_mm_median"] is not None]
     text = "right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in faults) + " %"
     text += ", placed " + " / ".join(f"{100 * v['right_placed']:.0f}" for v in faults) + " %"
-    text += f" (median error {min(err):.1f}-{max(err):.1f} mm)" if err else ""
+    if err:
+        lo, hi = f"{min(err):.1f}", f"{max(err):.1f}"
+        text += f" (median error {lo if lo == hi else f'{lo}-{hi}'} mm)"
     text += ", ambiguous " + " / ".join(f"{100 * v['right_ambiguous']:.0f}" for v in faults) + " %"
     text += f"; a wrong entry named at most {100 * max(v['wrong_moved'] for v in faults):.0f} %"
-    text += f"; honest maps flagged {100 * img[0]['false_alarm']:.0f} %" if 0 in img else ""
+    if 0 in img:
+        text += f"; honest maps flagged {round(img[0]['surveys'] * img[0]['false_alarm'])} of {img[0]['surveys']}"
     return [(f"map audit on S1 rendered and decoded (S1-image), surveys of {faults[0]['poses']} poses, one entry "
              "off by " + " / ".join(str(v["shift_cm"]) for v in faults) + " cm", text,
              f"audit.json `s1-image` ({d.get('image_surveys', '?')} surveys a case)")]
