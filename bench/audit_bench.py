@@ -10,13 +10,14 @@ import json
 import os
 import platform
 import time
-from pathlib import Path
 
 PARTS = ("study", "image")
 
 
 def main() -> int:
     """Run the parts asked for (all by default), merge them into the results file, print the table."""
+    from parts import parse_parts
+
     from arclight.studies import audit
 
     ap = argparse.ArgumentParser(description=__doc__)
@@ -25,13 +26,7 @@ def main() -> int:
     ap.add_argument("--poses", default=",".join(map(str, audit.SURVEY_POSES)), help="survey sizes, comma list")
     ap.add_argument("--image-surveys", type=int, default=20, help="S1-image surveys (disjoint rendered poses)")
     ap.add_argument("--image-poses", type=int, default=20, help="rendered poses per S1-image survey")
-    ap.add_argument("--seed", type=int, default=2)
-    ap.add_argument("--jobs", type=int, default=None)
-    ap.add_argument("--only", default="", help=f"comma list of {','.join(PARTS)} (default: all)")
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "audit.json")
-    args = ap.parse_args()
-    only = set(args.only.split(",")) if args.only else set(PARTS)
-    out = json.loads(args.out.read_text()) if args.out.exists() else {"benchmark": "audit", "results": {}}
+    args, only, out = parse_parts(ap, PARTS, "audit", seed=2)
     t0 = time.perf_counter()
     if "study" in only:
         poses = tuple(int(x) for x in args.poses.split(","))

@@ -10,7 +10,6 @@ import json
 import os
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -73,6 +72,8 @@ PARTS = ("timing", "study", "image", "bound", "estimators", "radius")
 
 def main() -> int:
     """Run the parts asked for (all by default), merge them into the results file, print the summary."""
+    from parts import parse_parts
+
     from arclight.studies import integrity
 
     ap = argparse.ArgumentParser(description=__doc__)
@@ -81,13 +82,7 @@ def main() -> int:
     ap.add_argument("--bound-samples", type=int, default=500, help="S1 samples for the detection and estimator bounds")
     ap.add_argument("--radius-samples", type=int, default=200, help="samples per radius or shift fault and scene")
     ap.add_argument("--timing-samples", type=int, default=300)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--jobs", type=int, default=None)
-    ap.add_argument("--only", default="", help=f"comma list of {','.join(PARTS)} (default: all)")
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "integrity.json")
-    args = ap.parse_args()
-    only = set(args.only.split(",")) if args.only else set(PARTS)
-    out = json.loads(args.out.read_text()) if args.out.exists() else {"benchmark": "integrity", "results": {}}
+    args, only, out = parse_parts(ap, PARTS, "integrity", seed=1)
     t0 = time.perf_counter()
     if "timing" in only:
         out["timing_one_process"] = added_ms(args.timing_samples, args.seed)

@@ -164,7 +164,7 @@ def table(results: dict) -> str:
     cols = ("right_moved", "right_placed", "right_ambiguous", "missed", "wrong_moved", "false_alarm",
             "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
     heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm", "s")
-    w = max(len(k) for k in results)
+    w = max([len(k) for k in results] + [4])
     lines = [f"{'case':<{w}} " + " ".join(f"{h:>9}" for h in heads)]
     for key, r in results.items():
         vals = [r.get(c) for c in cols]
