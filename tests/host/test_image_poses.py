@@ -136,3 +136,28 @@ def test_audit_names_the_moved_entry_from_the_flat_folder(walk, tmp_path, capsys
     d = json.loads(capsys.readouterr().out)
     assert d["poses_used"] == 1 and [x["pose"] for x in d["poses_not_audited"]] == [f"{images[1]} (1 capture)"]
     assert "no long (geometry) exposure" in d["poses_not_audited"][0]["why"]
+
+
+def test_decode_per_pose_writes_the_survey_audit_takes(walk, tmp_path, capsys) -> None:
+    """`decode --per-pose --observations-out DIR`: a pose-NN.json per pose, which `audit` takes as the survey."""
+    from arclight.commands.captures import load_map_arg
+    from arclight.positioning.audit import _corrected
+
+    out = tmp_path / "survey"
+    images = sorted(map(str, walk.glob("*.png")))
+    assert cli.main(["decode", *images, "--per-pose", "--map", "s2", "--observations-out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "3 of 3 poses decoded; wrote 3 observations files" in text and "pose 2: " in text
+    files = sorted(out.glob("pose-*.json"))
+    assert [f.name for f in files] == ["pose-01.json", "pose-02.json", "pose-03.json"]
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(_corrected(load_map_arg("s2"), {"205": np.array([0.05, 0, 0])}).to_dict()))
+    assert "--model-error image" in text  # the files are the image receiver's: `audit` is told so
+    assert cli.main(["audit", "--map", str(wrong), *map(str, files), "--model-error", "image", "--json"]) == 1
+    lum = {x["id"]: x for x in json.loads(capsys.readouterr().out)["luminaires"]}
+    assert lum["205"]["verdict"] == "moved" and lum["205"]["placed"]
+    # a file where the folder belongs: one line, exit 2, the file kept
+    (tmp_path / "taken").write_text("keep")
+    assert cli.main(["decode", *images, "--per-pose", "--observations-out", str(tmp_path / "taken")]) == 2
+    assert (tmp_path / "taken").read_text() == "keep"
+    assert cli.main(["decode", "--chips", "0101", "--per-pose"]) == 2

@@ -19,7 +19,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_receiver_arguments(parser)
     parser.add_argument("--map", default=None, help="luminaire map (JSON, or s1/s2/s5) to name the luminaires "
                         "and identify frequency beacons by freq_hz")
-    parser.add_argument("--observations-out", type=Path, default=None, help="write the observations JSON here")
+    parser.add_argument("--observations-out", type=Path, default=None, help="write the observations JSON here (with "
+                        "--per-pose: a folder, one pose-NN.json per pose, what `arclight audit` takes)")
+    parser.add_argument("--per-pose", action="store_true", help="the images are a survey walk's: grouped by camera "
+                        "pose (docs/receiver.md, Survey walks), a report per pose")
     src = parser.add_mutually_exclusive_group(required=False)
     src.add_argument("--chips", help="chips as a string of 0 and 1 (other characters are ignored)")
     src.add_argument("--file", type=Path, help="text file of chips ('-' for standard input)")
@@ -36,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
         return decode_images(args)
     if args.chips is None and args.file is None:
         raise CliError("nothing to decode: give images, --chips BITS or --file FILE")
+    if args.per_pose:
+        raise CliError("--per-pose groups images by camera pose: give the images (PNG/JPEG), not chips")
     from arclight.protocol.decoder import decode_chips
     from arclight.protocol.manchester import str_to_chips
     from arclight.protocol.record import RecordAssembler

@@ -111,6 +111,8 @@ def decode_images(args: argparse.Namespace) -> int:
     """`arclight decode IMAGE...`: what each luminaire gave; exit 1 when no luminaire was identified."""
     from arclight.commands.provision import check_output, write_json_atomic
 
+    if getattr(args, "per_pose", False):
+        return decode_per_pose(args)
     if args.observations_out is not None:
         check_output(args.observations_out)  # before the receiver's work, not after it
     rx, obs, report, _ = receive(args, args.images)
@@ -123,6 +125,49 @@ def decode_images(args: argparse.Namespace) -> int:
         for line in _report_lines(report):
             print(line)
     return 0 if obs.luminaires else 1
+
+
+def decode_per_pose(args: argparse.Namespace) -> int:
+    """`arclight decode IMAGE... --per-pose`: the captures grouped by camera pose, what each pose's luminaires
+    gave; with --observations-out a folder of pose-NN.json, written whole or not at all (`paths.staged_folder`).
+    Exit 1 when a pose identified no luminaire (the summary names it)."""
+    from arclight.paths import staged_folder
+
+    out_dir = args.observations_out
+    if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
+        raise CliError(f"--observations-out {out_dir}: with --per-pose it names a folder (one pose-NN.json per pose), "
+                       "and this is a file; give a folder")
+    groups = captures_by_pose(args, args.images)
+    entries, files, failed = [], {}, []
+    for n, group in enumerate(groups, 1):
+        entry: dict = {"pose": n, "captures": [str(p) for p in group.paths]}
+        try:
+            _, obs, report, _ = receive(args, group.used, group.captures)
+        except CliError as exc:
+            entry["why"], obs, report = str(exc), None, []
+        if obs is not None and obs.luminaires:
+            files[f"pose-{n:02d}.json"] = observations_dict(obs, report)
+            entry.update(luminaires=report, observations=files[f"pose-{n:02d}.json"])
+        else:
+            failed.append(n)
+            entry.setdefault("why", "no luminaire identified in the images")
+        entries.append(entry)
+        if not args.json:
+            print(f"pose {n}: {group.label}")
+            for line in _report_lines(report) if "why" not in entry else [f"nothing decoded: {entry['why']}"]:
+                print(f"  {line}")
+    if out_dir is not None and files:
+        with staged_folder(out_dir) as stage:
+            for name, d in files.items():
+                (stage / name).write_text(json.dumps(d, indent=1) + "\n")
+    if args.json:
+        print(json.dumps(entries, indent=1, default=str))
+    else:
+        print(f"{len(groups) - len(failed)} of {len(groups)} poses decoded"
+              + (f"; nothing for pose {', '.join(map(str, failed))}" if failed else "")
+              + (f"; wrote {len(files)} observations file{'s' if len(files) != 1 else ''} into {out_dir} (audit them "
+                 "with --model-error image: the image receiver's)" if out_dir is not None and files else ""))
+    return 1 if failed else 0
 
 
 def locate_images(args: argparse.Namespace) -> int:
