@@ -161,3 +161,5 @@ def test_decode_per_pose_writes_the_survey_audit_takes(walk, tmp_path, capsys) -
     assert cli.main(["decode", *images, "--per-pose", "--observations-out", str(tmp_path / "taken")]) == 2
     assert (tmp_path / "taken").read_text() == "keep"
     assert cli.main(["decode", "--chips", "0101", "--per-pose"]) == 2
+    assert cli.main(["decode", *images, "--per-pose", "--observations-out", str(tmp_path / "no" / "dir")]) == 2
+    assert not (tmp_path / "no").exists()

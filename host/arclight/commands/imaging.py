@@ -137,6 +137,8 @@ def decode_per_pose(args: argparse.Namespace) -> int:
     if out_dir is not None and out_dir.exists() and not out_dir.is_dir():
         raise CliError(f"--observations-out {out_dir}: with --per-pose it names a folder (one pose-NN.json per pose), "
                        "and this is a file; give a folder")
+    if out_dir is not None and not out_dir.exists() and not out_dir.parent.is_dir():
+        raise CliError(f"cannot write {out_dir}: folder {out_dir.parent} does not exist (create it or choose another)")
     groups = captures_by_pose(args, args.images)
     entries, files, failed = [], {}, []
     for n, group in enumerate(groups, 1):
@@ -157,9 +159,12 @@ def decode_per_pose(args: argparse.Namespace) -> int:
             for line in _report_lines(report) if "why" not in entry else [f"nothing decoded: {entry['why']}"]:
                 print(f"  {line}")
     if out_dir is not None and files:
-        with staged_folder(out_dir) as stage:
-            for name, d in files.items():
-                (stage / name).write_text(json.dumps(d, indent=1) + "\n")
+        try:
+            with staged_folder(out_dir) as stage:
+                for name, d in files.items():
+                    (stage / name).write_text(json.dumps(d, indent=1) + "\n")
+        except OSError as exc:
+            raise CliError(f"cannot write the observations into {out_dir}: {exc.strerror or exc}") from None
     if args.json:
         print(json.dumps(entries, indent=1, default=str))
     else:
