@@ -185,7 +185,7 @@ def test_a_placement_the_poses_disagree_with_is_withdrawn(bridged) -> None:
     from arclight.positioning.audit import AuditParams, _checked_placements, _linearise_all, _Pose
 
     truth = bridged[0].lum_map
-    poses = [_Pose(i, s.obs, s.R_c_w, s.t_c_w, [lo.id for lo in s.obs.luminaires]) for i, s in enumerate(bridged)]
+    poses = [_Pose(i, s.obs, s.R_c_w, s.t_c_w) for i, s in enumerate(bridged)]
     _linearise_all(poses, truth, AuditParams())
     a = audit_map(_obs(bridged), truth)
     claimed = {**a.luminaires, "2": replace(a.luminaires["2"], verdict="moved", placed=True, statistic=400.0)}

@@ -24,7 +24,9 @@ from scipy.stats import chi2
 from arclight.positioning.integrity import (
     IntegrityParams,
     Linearised,
+    _monitored_ids,
     _solver,
+    assess,
     beacon_checks,
     linearise,
 )
@@ -126,7 +128,6 @@ class _Pose:
     obs: Observations
     R: np.ndarray
     t: np.ndarray
-    ids: list[str]
     lin: Linearised | None = None
 
 
@@ -209,8 +210,6 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
 def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: AuditParams) -> tuple:
     """Each pose's ML fix on the map as given (beacon checks first); poses without one, or with fewer than
     two luminaires (nothing to check them against), are skipped with the reason."""
-    from arclight.positioning.integrity import _monitored_ids
-
     poses, skipped, flags = [], [], {}
     for k, obs in enumerate(surveys):
         clean, fl = beacon_checks(obs, lum_map, params.integrity)
@@ -227,7 +226,7 @@ def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Audit
         if not fix.ok:
             skipped.append((k, f"no fix: {fix.reason}"))
             continue
-        poses.append(_Pose(k, clean, np.asarray(fix.R_c_w, float), np.asarray(fix.t_c_w, float), ids))
+        poses.append(_Pose(k, clean, np.asarray(fix.R_c_w, float), np.asarray(fix.t_c_w, float)))
     return poses, skipped, {k: tuple(v) for k, v in flags.items()}
 
 
@@ -254,27 +253,51 @@ def _linearise_all(poses: list[_Pose], lum_map: LuminaireMap, params: AuditParam
             p.R, p.t = p.lin.R_lin, p.lin.t_lin
 
 
+def _snapshot(poses: list[_Pose]) -> list[tuple]:
+    """Every pose's state (pose and linearisation), to go back to after a trial fit."""
+    return [(p.R, p.t, p.lin) for p in poses]
+
+
+def _restore(poses: list[_Pose], snapshot: list[tuple]) -> None:
+    """Every pose back to a `_snapshot`."""
+    for p, (R, t, lin) in zip(poses, snapshot, strict=True):
+        p.R, p.t, p.lin = R, t, lin
+
+
+def _cost(poses: list[_Pose]) -> float:
+    """The survey's cost, `_System.cost` without the normal blocks."""
+    cost = 0.0
+    for p in poses:
+        if p.lin is not None:
+            e = _whitened(p.lin)
+            cost += float(e @ e)
+    return cost
+
+
+def _whitened(lin: Linearised) -> np.ndarray:
+    """A pose's residuals over its own noise estimate."""
+    return lin.r * (1.0 / np.sqrt(lin.s2))
+
+
 def _add_best(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[str], ranked: list[str],
               params: AuditParams) -> int:
     """Each of the top-ranked candidates added and fitted (`_fit`) in turn from the same state; the one whose
     fitted survey costs least is kept. The first-order ranking is made on a map that may be a metre off, where
     an entry and its neighbour in a pair rank alike, and the wrong one fits to a mirror solution. The rounds."""
-    start = ({k: v.copy() for k, v in offsets.items()}, [(p.R, p.t, p.lin) for p in poses])
+    start_offsets, start = {k: v.copy() for k, v in offsets.items()}, _snapshot(poses)
     best, rounds = None, 0
     for lid in ranked:
         offsets.clear()
-        offsets.update({k: v.copy() for k, v in start[0].items()}, **{lid: np.zeros(3)})
-        for p, (R, t, lin) in zip(poses, start[1], strict=True):
-            p.R, p.t, p.lin = R, t, lin
+        offsets.update({k: v.copy() for k, v in start_offsets.items()}, **{lid: np.zeros(3)})
+        _restore(poses, start)
         rounds += _fit(poses, lum_map, offsets, [*faulty, lid], params)
-        cost = _system(poses).cost
+        cost = _cost(poses)
         if best is None or cost < best[0]:
-            best = (cost, lid, {k: v.copy() for k, v in offsets.items()}, [(p.R, p.t, p.lin) for p in poses])
+            best = (cost, lid, {k: v.copy() for k, v in offsets.items()}, _snapshot(poses))
     _, lid, kept, states = best
     offsets.clear()
     offsets.update(kept)
-    for p, (R, t, lin) in zip(poses, states, strict=True):
-        p.R, p.t, p.lin = R, t, lin
+    _restore(poses, states)
     faulty.append(lid)
     return rounds
 
@@ -305,8 +328,6 @@ def _prune(poses: list[_Pose], offsets: dict, faulty: list[str], params: AuditPa
 
 def _inconsistent(poses: list[_Pose], faulty: list[str], lum_map: LuminaireMap, params: AuditParams) -> set[int]:
     """The poses that see a found entry and fail the per-fix consistency test on this (corrected) map."""
-    from arclight.positioning.integrity import assess
-
     return {p.index for p in poses if p.lin is not None and set(faulty) & set(_responses_ids(p.lin))
             and not assess(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity, explain=False).consistent}
 
@@ -319,16 +340,15 @@ def _escape(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: li
     bad = _inconsistent(poses, faulty, _corrected(lum_map, offsets), params)
     if not bad:
         return 0
-    saved = ({k: v.copy() for k, v in offsets.items()}, [(p.R, p.t, p.lin) for p in poses], _system(poses).cost)
+    saved, saved_cost = _snapshot(poses), _cost(poses)
     trial = {k: v.copy() for k, v in offsets.items()}
     rounds = _converge([p for p in poses if p.index not in bad], lum_map, trial, faulty, params)
     _refit_all(poses, _corrected(lum_map, trial))
     rounds += _converge(poses, lum_map, trial, faulty, params)
-    if _system(poses).cost < saved[2]:
+    if _cost(poses) < saved_cost:
         offsets.update(trial)
     else:
-        for p, (R, t, lin) in zip(poses, saved[1], strict=True):
-            p.R, p.t, p.lin = R, t, lin
+        _restore(poses, saved)
     return rounds
 
 
@@ -366,7 +386,7 @@ def _system(poses: list[_Pose]) -> _System:
         if lin is None:
             continue
         scale = 1.0 / np.sqrt(lin.s2)
-        e = lin.r * scale
+        e = _whitened(lin)
         A = _responses(lin)
         cost += float(e @ e)
         dof += len(lin.r) - 6
