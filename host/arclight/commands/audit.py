@@ -75,7 +75,7 @@ def _load_pose(args: argparse.Namespace, path: Path) -> list[tuple]:
     """The poses of one argument as (label, observations or None, why not): an observations file is one pose; a
     folder of captures is grouped into its poses (one, or a walk's several: `_image_poses`)."""
     from arclight.cli import CliError, refuse_special_file
-    from arclight.positioning.observations import load_observations
+    from arclight.commands.captures import load_observations_arg
 
     if path.is_dir():
         images = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
@@ -88,12 +88,7 @@ def _load_pose(args: argparse.Namespace, path: Path) -> list[tuple]:
     if path.suffix.lower() in IMAGE_SUFFIXES:  # named as an image, but it does not start like one (is_image)
         raise CliError(f"{path}: not a PNG/JPEG image (its first bytes are no image's); give the captures as taken, "
                        "or an observations JSON")
-    try:
-        return [(str(path), load_observations(path), None)]
-    except UnicodeDecodeError:
-        raise CliError(f"{path}: not a text file; give an observations JSON (or a folder of captures)") from None
-    except ValueError as exc:
-        raise CliError(f"{path}: {exc} (see docs/positioning.md for the schema)") from exc
+    return [(str(path), load_observations_arg(path, "(or a folder of captures)"), None)]
 
 
 def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | None) -> list[tuple]:

@@ -121,6 +121,19 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
     return out
 
 
+def load_observations_arg(path: Path, instead: str):  # noqa: ANN201 - Observations
+    """An observations file for a command (`locate`, `audit`): CliError for text that is not JSON or not the
+    schema; `instead` names what else the command takes."""
+    from arclight.positioning.observations import load_observations
+
+    try:
+        return load_observations(path)
+    except UnicodeDecodeError:
+        raise CliError(f"{path}: not a text file; give an observations JSON {instead}") from None
+    except ValueError as exc:  # ObservationsError, and a value the camera or a luminaire refuses (fx_px = nan)
+        raise CliError(f"{path}: {exc} (see docs/positioning.md for the schema)") from exc
+
+
 def load_map_arg(spec: str | None):  # noqa: ANN201
     """A map file, or a built-in site (s1, s2, s5); None stays None."""
     if spec is None:

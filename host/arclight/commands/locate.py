@@ -44,7 +44,6 @@ def run(args: argparse.Namespace) -> int:
     """Load, solve, print; see the module docstring for the exit status."""
     from arclight.cli import CliError, refuse_special_file
     from arclight.commands.captures import is_image
-    from arclight.positioning.observations import load_observations
 
     for path in args.files:
         refuse_special_file(path, "an observations file or an image")
@@ -60,14 +59,9 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"observations file {args.file} {what}; give the path of an observations JSON file")
     if args.per_pose:
         raise CliError("--per-pose groups images by camera pose: give the images (PNG/JPEG), not an observations file")
-    try:
-        obs = load_observations(args.file)
-    except UnicodeDecodeError:
-        raise CliError(f"{args.file}: not a text file; give an observations JSON or images (PNG/JPEG)") from None
-    except ValueError as exc:  # ObservationsError, and a value the camera or a luminaire refuses (fx_px = nan)
-        raise CliError(f"{args.file}: {exc} (see docs/positioning.md for the schema)") from exc
-    from arclight.commands.captures import load_map_arg
+    from arclight.commands.captures import load_map_arg, load_observations_arg
 
+    obs = load_observations_arg(args.file, "or images (PNG/JPEG)")
     return locate_and_print(args, obs, load_map_arg(args.map))
 
 

@@ -47,13 +47,19 @@ def evaluate(k: int, seed: int, poses: int, shift_cm: float) -> dict:
     wrong = _corrected(truth, {lid: d}) if shift_cm else truth
     t0 = time.perf_counter()
     a = audit_map([s.obs for s in samples], wrong)
-    row = {"index": k, "faulty": lid if shift_cm else "", "s": time.perf_counter() - t0,
-           "moved": a.moved, "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
-           "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used, "iterations": a.iterations}
-    row["placed"] = a.luminaires[lid].placed
-    if shift_cm and a.luminaires[lid].placed:
-        row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
+    row = _row(k, lid, d, shift_cm, a, time.perf_counter() - t0)
     row.update(_fresh(seed, k, a.corrected_map))
+    return row
+
+
+def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) -> dict:  # noqa: ANN001 - Audit
+    """One survey's audit against the truth (entry `lid` moved by d in the map, none at 0 cm)."""
+    row = {"index": k, "faulty": lid if shift_cm else "", "s": seconds, "moved": a.moved,
+           "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
+           "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used, "iterations": a.iterations,
+           "placed": a.luminaires[lid].placed}
+    if shift_cm and row["placed"]:
+        row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
     return row
 
 
@@ -143,13 +149,8 @@ def run_image_study(surveys: int, poses: int, seed: int, jobs: int | None, progr
             lid, d = fault(seed, k, sorted(site.luminaires), sh / 100)
             t1 = time.perf_counter()
             a = audit_map(obs, _corrected(site, {lid: d}) if sh else site, AuditParams(integrity=IMAGE_PARAMS))
-            row = {"index": k, "faulty": lid if sh else "", "s": time.perf_counter() - t1, "moved": a.moved,
-                   "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
-                   "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used, "iterations": a.iterations,
-                   "placed": a.luminaires[lid].placed, "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0}
-            if sh and row["placed"]:
-                row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
-            rows.append(row)
+            rows.append({**_row(k, lid, d, sh, a, time.perf_counter() - t1), "fresh_accepted": 0,
+                         "fresh_accepted_gt_5cm": 0})
         res = summarise(rows, sh)
         for key in ("fresh_fixes", "fresh_accepted", "fresh_accepted_gt_5cm"):
             res.pop(key, None)
