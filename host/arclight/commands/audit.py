@@ -113,8 +113,9 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
     return out
 
 
-def _print(audit, poses: list[Path]) -> None:  # noqa: ANN001 - Audit
-    """The audit as text: one line per map entry, then the poses left out."""
+def _print(audit, poses: list[str]) -> None:  # noqa: ANN001 - Audit
+    """The audit as text (`poses`: the labels of the poses given): one line per map entry, then the poses left
+    out."""
     print(f"survey: {audit.poses_used} of {len(poses)} poses used; each entry tested at a false-alarm "
           f"probability of {audit.p_fa:g} for the whole map")
     for a in audit.luminaires.values():
