@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "decode": ("decode", "decode captures (images) or a chip stream into luminaires, IDs and records"),
     "locate": ("locate", "compute the camera pose and location from images or an observations file"),
     "audit": ("audit", "check a site's map against a survey of camera poses: which entry is off, by how much"),
+    "plan-survey": ("plan_survey", "plan the camera poses of a survey that `audit` can check every map entry from"),
     "render": ("render", "render rolling-shutter captures of a site from a camera pose"),
     "study": ("study", "run the papers' simulation studies"),
     "provision": ("provision", "write a luminaire of a site layout into a controller over a serial port"),

@@ -387,27 +387,37 @@ def _system(poses: list[_Pose]) -> _System:
             continue
         scale = 1.0 / np.sqrt(lin.s2)
         e = _whitened(lin)
-        A = _responses(lin)
+        A = {lid: Aa * scale for lid, Aa in _responses(lin).items()}
         cost += float(e @ e)
         dof += len(lin.r) - 6
         for a, Aa in A.items():
-            Aa = Aa * scale
             g[a] = g.get(a, np.zeros(3)) + Aa.T @ e
-            for b, Ab in A.items():
-                blocks[(a, b)] = blocks.get((a, b), np.zeros((3, 3))) + Aa.T @ (Ab * scale)
+        add_blocks(blocks, A)
     return _System(blocks, g, cost, dof)
 
 
+def add_blocks(blocks: dict[tuple[str, str], np.ndarray], A: dict[str, np.ndarray]) -> None:
+    """Add one pose's normal blocks A_a^T A_b (A: `responses`, over the noise) to the survey's, in place."""
+    for a, Aa in A.items():
+        for b, Ab in A.items():
+            blocks[(a, b)] = blocks.get((a, b), np.zeros((3, 3))) + Aa.T @ Ab
+
+
 def _responses(lin: Linearised) -> dict[str, np.ndarray]:
+    """Per luminaire of a linearised pose, its whitened residuals' response to the map offset (`responses`)."""
+    return responses(lin.J, lin.W, np.array([name.split(":")[0] for name in lin.names])[lin.unit])
+
+
+def responses(J: np.ndarray, W: np.ndarray, lum_of: np.ndarray) -> dict[str, np.ndarray]:
     """Per luminaire of a pose, the whitened residuals' response to its map offset with the pose re-fitted
-    (P F: F = -J's position columns on its rows, P the projection off the pose's columns)."""
-    lum_of = np.array([name.split(":")[0] for name in lin.names])[lin.unit]
+    (P F: F = -J's position columns on its rows, P the projection off the pose's columns; W = (J^T J)^-1,
+    lum_of: each row's luminaire)."""
     out = {}
     for lid in dict.fromkeys(lum_of):
-        F = np.zeros((len(lin.J), 3))
+        F = np.zeros((len(J), 3))
         rows = lum_of == lid
-        F[rows] = -lin.J[rows, 3:]
-        out[lid] = F - lin.J @ (lin.W @ (lin.J.T @ F))
+        F[rows] = -J[rows, 3:]
+        out[lid] = F - J @ (W @ (J.T @ F))
     return out
 
 

@@ -39,9 +39,13 @@ def fault(seed: int, k: int, ids: list[str], shift_m: float) -> tuple[str, np.nd
 def evaluate(k: int, seed: int, poses: int, shift_cm: float) -> dict:
     """One survey against its map with the fault (none at 0 cm): the audit's verdicts against the truth,
     then fresh fixes with the corrected map."""
+    return _audited(k, seed, survey(seed, k, poses), shift_cm)
+
+
+def _audited(k: int, seed: int, samples: list, shift_cm: float) -> dict:
+    """Survey k's samples audited against the map with survey k's fault, and the fresh fixes after it."""
     from arclight.positioning.audit import _corrected
 
-    samples = survey(seed, k, poses)
     truth = samples[0].lum_map
     lid, d = fault(seed, k, sorted(truth.luminaires), shift_cm / 100)
     wrong = _corrected(truth, {lid: d}) if shift_cm else truth
@@ -50,6 +54,63 @@ def evaluate(k: int, seed: int, poses: int, shift_cm: float) -> dict:
     row = _row(k, lid, d, shift_cm, a, time.perf_counter() - t0)
     row.update(_fresh(seed, k, a.corrected_map))
     return row
+
+
+S1_AREA_M = (0.0, 0.0, 8.0, 6.0)  # S1's floor: where its surveyor can stand
+PLAN_SHIFTS_CM = (0, 1, 2, 5, 10, 30, 100)
+AIM_ERROR = (0.05, 0.03, 2.0)  # the surveyor's pose error: 1-sigma horizontal and vertical (m), rotation (deg)
+
+
+def s1_plan() -> object:  # SurveyPlan
+    """The survey plan for S1's room (`survey_plan.plan_survey` with its defaults, S1's camera and floor)."""
+    from arclight.camera import S1_CAMERA
+    from arclight.positioning.map import s1_map
+    from arclight.positioning.survey_plan import PlanParams, plan_survey
+
+    return plan_survey(s1_map(0.15), S1_CAMERA, PlanParams(area_m=S1_AREA_M))
+
+
+def planned_survey(seed: int, k: int, plan) -> list:  # noqa: ANN001 - SurveyPlan
+    """Survey k of a plan as a surveyor takes it: each planned pose off by AIM_ERROR (drawn per survey), its
+    capture drawn as S1 draws its own (`scenes.s1_sample_at`, indices k*100 + j)."""
+    from scipy.spatial.transform import Rotation
+
+    from arclight.studies.scenes import s1_sample_at
+
+    rng = np.random.default_rng([seed, k, 5])
+    out = []
+    for j, q in enumerate(plan.poses):
+        dt = rng.normal(0, 1, 3) * np.array([AIM_ERROR[0], AIM_ERROR[0], AIM_ERROR[1]])
+        dR = Rotation.from_rotvec(rng.normal(0, np.radians(AIM_ERROR[2]), 3)).as_matrix()
+        out.append(s1_sample_at(seed, k * POSE_STRIDE + j, dR @ q.R_c_w, q.t_c_w + dt))
+    return out
+
+
+def evaluate_planned(k: int, seed: int, plan, shift_cm: float) -> dict:  # noqa: ANN001 - SurveyPlan
+    """`evaluate` for survey k of a plan (`planned_survey`)."""
+    return _audited(k, seed, planned_survey(seed, k, plan), shift_cm)
+
+
+def run_planned_study(samples: int, seed: int, jobs: int | None, progress: bool,
+                      shifts_cm: tuple = PLAN_SHIFTS_CM) -> dict:
+    """S1 surveys taken from S1's plan (`s1_plan`) with the surveyor's pose errors, at every shift: results
+    keyed 's1-planned:poses=K:shift=Ncm' as `run_study`'s."""
+    t0 = time.perf_counter()
+    plan = s1_plan()
+    plan_s = time.perf_counter() - t0
+    K = len(plan.poses)
+    results = {}
+    for sh in shifts_cm:
+        n = samples * (HONEST_FACTOR if sh == 0 else 1)
+        t1 = time.perf_counter()
+        rows = run_parallel(partial(evaluate_planned, seed=seed, plan=plan, shift_cm=sh), range(n), jobs,
+                            desc=f"planned audit {sh} cm", progress=progress)
+        res = summarise(rows, sh)
+        res.update(poses=K, shift_cm=sh, wall_s=time.perf_counter() - t1, plan_s=plan_s,
+                   poses_used_median=float(np.median([r["poses_used"] for r in rows])),
+                   plan_resolved=plan.resolved, plan=[q.to_dict() for q in plan.poses])
+        results[f"s1-planned:poses={K}:shift={sh}cm"] = res
+    return results
 
 
 def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) -> dict:  # noqa: ANN001 - Audit

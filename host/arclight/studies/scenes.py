@@ -91,25 +91,53 @@ def s1_sample(
     `lum_map`) lie wholly in the image."""
     rng = np.random.default_rng([seed, index])
     lum_map = s1_map(params.radius_m) if lum_map is None else lum_map
-    sig = params.sigma_eff_px
     for _ in range(max_tries):
         R, t = random_pose(rng, params.max_tilt_deg)
-        full, part = [], []
-        for lum in lum_map.luminaires.values():
-            phase = rng.uniform(0, 2 * np.pi)
-            ang = phase + 2 * np.pi * np.arange(params.n_rim) / params.n_rim
-            uv, front = _project(camera, lum.rim(ang), R, t)
-            if not front.all() and not front.any():
-                continue
-            inside = front & camera.inside(np.nan_to_num(uv, nan=-1e9), params.margin_px)
-            if inside.all():
-                full.append((lum, ang, uv))
-            elif params.partial and inside.sum() >= params.min_partial_points and front.all():
-                part.append((lum, ang[inside], uv[inside]))
+        full, part = _in_view(rng, camera, lum_map, R, t, params)
         if len(full) >= min_full:
             break
     else:
         raise RuntimeError(f"no S1 pose with {min_full} luminaires in view found")
+    return _captured(seed, index, rng, camera, lum_map, R, t, full, part, params)
+
+
+def s1_sample_at(
+    seed: int, index: int, R_c_w: np.ndarray, t_c_w: np.ndarray, params: S1Params = S1Params(),
+    camera: Camera = S1_CAMERA, lum_map: LuminaireMap | None = None,
+) -> Sample:
+    """One S1 capture from a given pose (a planned survey's), drawn as `s1_sample` draws its own: whatever
+    is in view, however little (the audit skips a pose with fewer than two luminaires)."""
+    rng = np.random.default_rng([seed, index])
+    lum_map = s1_map(params.radius_m) if lum_map is None else lum_map
+    R, t = np.asarray(R_c_w, dtype=float), np.asarray(t_c_w, dtype=float)
+    full, part = _in_view(rng, camera, lum_map, R, t, params)
+    return _captured(seed, index, rng, camera, lum_map, R, t, full, part, params)
+
+
+def _in_view(rng: np.random.Generator, camera: Camera, lum_map: LuminaireMap, R: np.ndarray, t: np.ndarray,
+             params: S1Params) -> tuple[list, list]:
+    """The luminaires wholly in the image (with the margin) and those partly in it, each with its rim angles
+    (a random phase each) and their image points."""
+    full, part = [], []
+    for lum in lum_map.luminaires.values():
+        phase = rng.uniform(0, 2 * np.pi)
+        ang = phase + 2 * np.pi * np.arange(params.n_rim) / params.n_rim
+        uv, front = _project(camera, lum.rim(ang), R, t)
+        if not front.all() and not front.any():
+            continue
+        inside = front & camera.inside(np.nan_to_num(uv, nan=-1e9), params.margin_px)
+        if inside.all():
+            full.append((lum, ang, uv))
+        elif params.partial and inside.sum() >= params.min_partial_points and front.all():
+            part.append((lum, ang[inside], uv[inside]))
+    return full, part
+
+
+def _captured(seed: int, index: int, rng: np.random.Generator, camera: Camera, lum_map: LuminaireMap,
+              R: np.ndarray, t: np.ndarray, full: list, part: list, params: S1Params) -> Sample:
+    """The capture's observations (arcs cut as params.arcs asks, named points of whole outlines) with its
+    noise."""
+    sig = params.sigma_eff_px
     lobs = []
     for k, (lum, ang, uv) in enumerate(full):
         mode = params.arcs

@@ -1,0 +1,136 @@
+"""`arclight plan-survey --map MAP`: the camera poses a commissioning survey should capture so that
+`arclight audit` names any one map entry off by --resolve-cm and tells it apart from every other entry
+(positioning.survey_plan); with --out, the plan as JSON (arclight.survey-plan/1).
+
+Exit status: 0 the plan reaches the target for every entry; 1 it does not for some (the lines say which and
+what would help); 2 bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from arclight.cli import CliError, positive_float
+
+IMAGE_PIXEL_SIGMA_PX = 0.06  # the image receiver's pooled rim noise (docs/positioning.md, Integrity)
+
+
+def _numbers(text: str, n: int | None, what: str) -> tuple[float, ...]:
+    """Comma-separated finite numbers (exactly n of them when n is given)."""
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        v = ()
+    if not v or (n is not None and len(v) != n) or not all(np.isfinite(v)):
+        count = f"{n} " if n is not None else ""
+        raise argparse.ArgumentTypeError(f"{what}: expected {count}comma-separated finite numbers, got {text!r}")
+    return v
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Arguments of `arclight plan-survey`."""
+    from arclight.commands.captures import add_camera_argument
+    from arclight.positioning.survey_plan import PlanParams
+
+    d = PlanParams()
+    parser.add_argument("--map", required=True, help="the site's luminaire map (arclight.map/1), or s1, s2, s5")
+    add_camera_argument(parser, default="s1")
+    parser.add_argument("--area", type=lambda s: _numbers(s, 4, "--area"), default=None, metavar="X0,Y0,X1,Y1",
+                        help="where the surveyor can stand, in map metres (default: the luminaires' extent grown "
+                        "by 1 m)")
+    parser.add_argument("--heights", type=lambda s: _numbers(s, None, "--heights"), default=d.heights_m,
+                        metavar="Z,...", help="camera heights offered, map z in m (0: the phone lies on the floor, "
+                        f"level; default {','.join(f'{h:g}' for h in d.heights_m)})")
+    parser.add_argument("--resolve-cm", type=positive_float, default=100 * d.resolve_m,
+                        help=f"the map error to find, cm (default {100 * d.resolve_m:g})")
+    parser.add_argument("--pixel-sigma", type=positive_float, default=None,
+                        help=f"the receiver's contour noise, px (default {d.pixel_sigma_px:g}: S1's; with "
+                        f"--model-error image the image receiver's {IMAGE_PIXEL_SIGMA_PX:g})")
+    parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
+                        help="as for `arclight audit`: px beside the noise, or 'image' (the image receiver's, with "
+                        "its noise of 0.06 px unless --pixel-sigma is given)")
+    parser.add_argument("--margin-px", type=positive_float, default=d.margin_px,
+                        help=f"luminaires count only when whole with this margin (default {d.margin_px:g})")
+    parser.add_argument("--max-poses", type=int, default=d.max_poses, help=f"at most this many (default {d.max_poses})")
+    parser.add_argument("--out", type=Path, default=None, help="write the plan as JSON (arclight.survey-plan/1)")
+    parser.add_argument("--json", action="store_true", help="print the plan as JSON")
+
+
+def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - LuminaireMap, PlanParams
+    """The plan's parameters from the command line, or a CliError naming the one that cannot be used."""
+    from arclight.commands.locate import model_error_params
+    from arclight.positioning.audit import AuditParams
+    from arclight.positioning.survey_plan import PlanParams
+
+    integ = model_error_params(args, images=False)
+    sigma = args.pixel_sigma
+    if sigma is None:
+        image = (args.model_error or "").strip().lower() == "image"
+        sigma = IMAGE_PIXEL_SIGMA_PX if image else PlanParams().pixel_sigma_px
+    if args.max_poses < 1:
+        raise CliError(f"--max-poses {args.max_poses}: give at least 1")
+    try:
+        return PlanParams(heights_m=tuple(args.heights), area_m=args.area, resolve_m=args.resolve_cm / 100,
+                          pixel_sigma_px=sigma, margin_px=args.margin_px, max_poses=args.max_poses,
+                          audit=AuditParams(integrity=integ))
+    except ValueError as exc:
+        raise CliError(f"{exc}: see arclight plan-survey --help") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, print, write; see the module docstring for the exit status."""
+    from arclight.commands.captures import load_camera_arg, load_map_arg
+    from arclight.commands.provision import check_output, write_json_atomic
+    from arclight.positioning.survey_plan import plan_survey
+
+    if args.out is not None:
+        check_output(args.out)
+    lum_map = load_map_arg(args.map)
+    camera = load_camera_arg(args.camera).intrinsics
+    params = _params(args, lum_map)
+    low = min(float(lum.centre_m[2]) for lum in lum_map.luminaires.values())
+    if max(params.heights_m) >= low - 0.1:
+        raise CliError(f"--heights {max(params.heights_m):g} m: a camera must be below the luminaires "
+                       f"(the lowest at {low:g} m)")
+    plan = plan_survey(lum_map, camera, params)
+    if args.out is not None:
+        write_json_atomic(args.out, plan.to_dict())
+    if args.json:
+        print(json.dumps(plan.to_dict(), indent=1))
+    else:
+        _print(plan, args)
+    return 0 if plan.resolved else 1
+
+
+def _print(plan, args: argparse.Namespace) -> None:  # noqa: ANN001 - SurveyPlan
+    """The plan as a surveyor and a commissioning engineer read it."""
+    p = plan.params
+    target = (f"any one entry {100 * p.resolve_m:g} cm off (in its worst direction, in {100 * p.power:g} % of "
+              "surveys) named and told apart from every other")
+    head = "reach" if plan.resolved else "do not reach"
+    print(f"survey plan for {args.map}: {len(plan.poses)} pose{'s' if len(plan.poses) != 1 else ''} "
+          f"({plan.candidates} candidates) {head} the target: {target}")
+    for k, q in enumerate(plan.poses):
+        print(f"pose {k}: {q.instruction()}")
+    for e in plan.entries.values():
+        print(f"luminaire {e.id}: {_entry_line(e, p)}")
+    if args.out is not None:
+        print(f"wrote {args.out}")
+
+
+def _entry_line(e, p) -> str:  # noqa: ANN001 - EntryCheck, PlanParams
+    """One entry's line: what the survey will show about it, or why it cannot."""
+    if not np.isfinite(e.detectable_m):
+        return ("no planned pose sees it whole with another luminaire: nothing to check it against (offer other "
+                "--heights, a larger --area or a smaller --margin-px)")
+    sig = ", ".join(f"{1000 * s:.1f}" for s in e.sigma_m) if np.all(np.isfinite(e.sigma_m)) else "unbounded"
+    if not np.isfinite(e.resolvable_m):
+        return (f"seen only with {e.alike}: an error of either cannot be told from the other's (offer poses that "
+                "see one of them with a third luminaire: other --heights or a larger --area)")
+    verdict = "ok" if e.ok else f"short of {100 * p.resolve_m:g} cm"
+    apart = f" (least told apart from {e.alike})" if e.alike else ""
+    return (f"{verdict}: resolves {100 * e.resolvable_m:.1f} cm{apart}, named from {100 * e.detectable_m:.1f} cm, "
+            f"placed to 1-sigma {sig} mm (x, y, z)")

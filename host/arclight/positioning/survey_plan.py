@@ -1,0 +1,455 @@
+"""Survey planning for the map audit: which camera poses to capture so that `audit.audit_map` names any one
+map entry that is off by a chosen size and tells it apart from every other entry.
+
+The audit's evidence is its normal system over the entries' offsets (each pose's residual response to an
+entry's offset, the pose eliminated: `audit.responses`). That system depends only on where the poses are, not
+on what they measure, so it can be designed before anyone stands under a luminaire: optimal experimental
+design on the audit's own model. For an entry i the survey's power against a fault d is the non-centrality
+d^T N_ii d of the audit's candidate test; against the alternative "entry j is off instead" it is
+d^T S_ij d with S_ij = N_ii - N_ij N_jj^+ N_ji (what remains when j's offset absorbs what it can: a pair only
+ever seen together has S = 0, the audit's ambiguity). The smallest error an entry is named and told apart at,
+in its worst direction, is then sqrt(lambda_req / min eigenvalue), lambda_req the non-centrality at which the
+audit's chi-square(3) threshold is passed with the chosen power. Poses are picked greedily (lazily, as CELF
+does) from candidates that point the camera at a luminaire, a pair's midpoint or a triple's centroid from a
+ring of tilts and azimuths at the offered heights, each keeping at least two luminaires whole in the image
+with a margin for the surveyor's aim; a pose's value is how much it brings the entries towards the target.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.stats import chi2, ncx2
+
+from arclight.camera import Camera
+from arclight.positioning.audit import PLACE_MAX_SIGMA_M, AuditParams, add_blocks, responses
+from arclight.positioning.integrity import _model_weights
+from arclight.positioning.map import LuminaireMap
+from arclight.positioning.observations import LuminaireObservation, Observations
+
+Blocks = dict[tuple[str, str], np.ndarray]
+FLOOR_M = 0.05  # a camera height at or below this is a phone lying on the floor: level poses only
+AREA_GROWTH_M = 1.0  # the default standing area: the luminaires' extent grown by this on every side
+DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
+
+
+@dataclass(frozen=True)
+class PlanParams:
+    """What the surveyor can do and what the survey must show (defaults in one place)."""
+
+    # camera heights offered (map z; the floor at 0, where the phone lies level on it)
+    heights_m: tuple[float, ...] = (0.0, 0.4, 0.8, 1.2)
+    # where the surveyor can stand: x0, y0, x1, y1 (m); None: the luminaires' extent grown by AREA_GROWTH_M
+    area_m: tuple[float, float, float, float] | None = None
+    tilts_deg: tuple[float, ...] = (0.0, 15.0, 30.0, 40.0)  # optical axis from straight up
+    azimuths: int = 6  # directions of the tilt per aim point
+    margin_px: float = 20.0  # luminaires counted only when whole with this margin (the surveyor's aim errs)
+    resolve_m: float = 0.05  # target: an entry this far off (worst direction) named and told apart
+    power: float = 0.99  # ... with this probability
+    max_poses: int = 500
+    n_rim: int = 100  # contour points per whole luminaire the receiver delivers
+    pixel_sigma_px: float = 0.45  # their noise (S1's 2 px over 20 images; the image receiver's is lower)
+    points: tuple[str, ...] = ("G", "M")  # named points the receiver delivers (the space-time coding's G', M')
+    audit: AuditParams = AuditParams()  # p_fa and the model error, as the audit will run
+
+    def __post_init__(self) -> None:
+        """Parameters that would plan nothing, or plan on a wrong model, are refused."""
+        if not self.heights_m or not self.tilts_deg:
+            raise ValueError("the plan needs at least one camera height and one tilt")
+        if not all(0 <= t < 90 for t in self.tilts_deg):
+            raise ValueError("tilts must be in [0, 90) degrees from straight up")
+        if not (self.resolve_m > 0 and 0 < self.power < 1 and self.pixel_sigma_px > 0):
+            raise ValueError("resolve_m and pixel_sigma_px must be > 0 and power in (0, 1)")
+        if self.max_poses < 1 or self.azimuths < 1 or self.n_rim < 8:
+            raise ValueError("max_poses and azimuths must be >= 1 and n_rim >= 8")
+        if self.area_m is not None and not (self.area_m[0] < self.area_m[2] and self.area_m[1] < self.area_m[3]):
+            raise ValueError("the standing area must be x0, y0, x1, y1 with x0 < x1 and y0 < y1")
+
+    def standing_area(self, lum_map: LuminaireMap) -> tuple[float, float, float, float]:
+        """Where the surveyor can stand: the given area, or the luminaires' extent grown by AREA_GROWTH_M."""
+        if self.area_m is not None:
+            return self.area_m
+        C = np.array([lum.centre_m for lum in lum_map.luminaires.values()])
+        lo, hi = C[:, :2].min(0) - AREA_GROWTH_M, C[:, :2].max(0) + AREA_GROWTH_M
+        return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+@dataclass(frozen=True)
+class PlannedPose:
+    """One pose of the plan: where the camera is, what it points at, and the luminaires it sees whole."""
+
+    t_c_w: np.ndarray
+    R_c_w: np.ndarray
+    aim_m: np.ndarray
+    ids: tuple[str, ...]
+
+    @property
+    def tilt_deg(self) -> float:
+        """Optical axis from straight up."""
+        return float(np.degrees(np.arccos(np.clip(self.R_c_w[2, 2], -1, 1))))
+
+    @property
+    def azimuth_deg(self) -> float:
+        """Direction the camera leans towards (map degrees, counterclockwise from +x); 0 when level."""
+        z = self.R_c_w[:, 2]
+        return float(np.degrees(np.arctan2(z[1], z[0])) % 360) if np.hypot(z[0], z[1]) > 1e-9 else 0.0
+
+    @property
+    def image_x_azimuth_deg(self) -> float:
+        """Map direction of the image's +x axis (its long side, left to right), as the surveyor turns it."""
+        x = self.R_c_w[:, 0]
+        return float(np.degrees(np.arctan2(x[1], x[0])) % 360)
+
+    def instruction(self) -> str:
+        """The pose as a surveyor reads it."""
+        x, y, z = self.t_c_w
+        ax, ay, _ = self.aim_m
+        tilt = (f"tilted {self.tilt_deg:.0f} deg towards {self.azimuth_deg:.0f} deg" if self.tilt_deg >= 0.5
+                else "level, facing straight up")
+        return (f"camera at ({x:.2f}, {y:.2f}) m, {z:.2f} m high, pointing at ({ax:.2f}, {ay:.2f}) on the ceiling "
+                f"({tilt}), image +x towards {self.image_x_azimuth_deg:.0f} deg: sees {', '.join(self.ids)}")
+
+    def to_dict(self) -> dict:
+        """JSON form (arclight.survey-plan/1's poses)."""
+        return {"t_c_w": np.round(self.t_c_w, 4).tolist(), "R_c_w": np.round(self.R_c_w, 6).tolist(),
+                "aim_m": np.round(self.aim_m, 4).tolist(), "tilt_deg": round(self.tilt_deg, 2),
+                "azimuth_deg": round(self.azimuth_deg, 2), "image_x_azimuth_deg": round(self.image_x_azimuth_deg, 2),
+                "ids": list(self.ids)}
+
+
+@dataclass(frozen=True)
+class EntryCheck:
+    """What a survey shows about one map entry: the smallest error it names and tells apart from every other
+    entry (worst direction, at the plan's power), the entry it is least told apart from, and the 1-sigma of
+    its offset estimate per axis (the audit places an entry only within PLACE_MAX_SIGMA_M)."""
+
+    id: str
+    resolvable_m: float
+    sigma_m: np.ndarray
+    alike: str | None = None
+    ok: bool = False
+    detectable_m: float = np.inf  # the smallest error named at all (another entry may explain it as well)
+
+    def to_dict(self) -> dict:
+        """JSON form."""
+        fin = np.isfinite(self.resolvable_m)
+        return {"id": self.id, "resolvable_m": round(float(self.resolvable_m), 5) if fin else None,
+                "detectable_m": round(float(self.detectable_m), 5) if np.isfinite(self.detectable_m) else None,
+                "sigma_m": [round(float(s), 5) if np.isfinite(s) else None for s in self.sigma_m],
+                "least_told_apart_from": self.alike, "ok": self.ok}
+
+
+@dataclass(frozen=True)
+class SurveyPlan:
+    """The planned poses in capture order and what the survey will show about each map entry."""
+
+    poses: tuple[PlannedPose, ...]
+    entries: dict[str, EntryCheck]
+    params: PlanParams = field(repr=False)
+    candidates: int = 0
+
+    @property
+    def resolved(self) -> bool:
+        """Every entry named and told apart at the target."""
+        return all(e.ok for e in self.entries.values())
+
+    def to_dict(self) -> dict:
+        """JSON form (schema arclight.survey-plan/1)."""
+        p = self.params
+        return {"schema": "arclight.survey-plan/1", "resolve_m": p.resolve_m, "power": p.power,
+                "p_fa": p.audit.p_fa, "pixel_sigma_px": p.pixel_sigma_px, "resolved": self.resolved,
+                "candidates": self.candidates, "poses": [q.to_dict() for q in self.poses],
+                "entries": [e.to_dict() for e in self.entries.values()]}
+
+
+# --- the design criterion --------------------------------------------------------------------------------
+
+
+def required_noncentrality(n_entries: int, params: PlanParams) -> float:
+    """The non-centrality at which the audit's chi-square(3) test (p_fa shared over the entries, as its
+    candidate and ambiguity tests share it) is passed with the plan's power."""
+    thr = float(chi2.isf(params.audit.p_fa / max(n_entries + 1, 1), 3))
+    return float(brentq(lambda lam: ncx2.sf(thr, 3, lam) - params.power, 1e-6, 1e5))
+
+
+def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum, lam_req: float,
+                 params: PlanParams) -> list[EntryCheck]:
+    """The `EntryCheck` of each entry in `rows` from the survey's normal blocks, every entry in `cols` tried
+    as the one that explains its offset instead (batched: a candidate pose's gain asks for many)."""
+    z3 = np.zeros((3, 3))
+    D = np.stack([_block(blocks, (i, i), z3) for i in rows])
+    cols = [j for j in cols]
+    w, V = np.linalg.eigh(D)
+    full = np.all(w > 1e-9 * np.maximum(w.max(axis=-1, keepdims=True), 1e-300), axis=-1)
+    inv = _pinv_stack(D)
+    lam = w[:, 0].copy()
+    alike: list[str | None] = [None] * len(rows)
+    if cols:
+        N_ij = np.stack([np.stack([_block(blocks, (i, j), z3) if i != j else z3 for j in cols]) for i in rows])
+        P = _pinv_stack(np.stack([_block(blocks, (j, j), z3) for j in cols]))
+        S = D[:, None] - N_ij @ P[None] @ N_ij.transpose(0, 1, 3, 2)  # what is left of i's information when
+        ls = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
+        k = np.argmin(ls, axis=1)
+        better = ls[np.arange(len(rows)), k] < lam
+        for r in np.flatnonzero(better):
+            lam[r], alike[r] = ls[r, k[r]], cols[k[r]]
+    out = []
+    for r, lid in enumerate(rows):
+        if not np.any(D[r]):
+            out.append(EntryCheck(lid, np.inf, np.full(3, np.inf)))
+            continue
+        sigma = np.sqrt(np.clip(np.diag(inv[r]), 0, None)) if full[r] else np.full(3, np.inf)
+        resolvable = float(np.sqrt(lam_req / lam[r])) if lam[r] > 0 else np.inf
+        detectable = float(np.sqrt(lam_req / w[r, 0])) if w[r, 0] > 0 else np.inf
+        ok = bool(resolvable <= params.resolve_m and np.max(sigma) <= PLACE_MAX_SIGMA_M)
+        out.append(EntryCheck(lid, resolvable, sigma, alike[r], ok, detectable))
+    return out
+
+
+def _block(blocks: Blocks | _Sum, key: tuple[str, str], zero: np.ndarray) -> np.ndarray:
+    """A normal block, zero where the survey has none."""
+    b = blocks.get(key)
+    return zero if b is None else b
+
+
+def _pinv_stack(N: np.ndarray) -> np.ndarray:
+    """`audit._pinv` of a stack of normal matrices (K, 3, 3), by the same rank rule."""
+    w, V = np.linalg.eigh(N)
+    keep = w > 1e-9 * np.maximum(w.max(axis=-1, keepdims=True), 1e-300)
+    return (V * np.where(keep, 1 / np.where(keep, w, 1.0), 0.0)[:, None, :]) @ V.transpose(0, 2, 1)
+
+
+def _progress(check: EntryCheck, params: PlanParams) -> float:
+    """How far an entry is towards the target, in [0, 1] (as information, so squared shares): half for being
+    named and placed (its own information), half for being told apart from every other entry."""
+    if not np.all(np.isfinite(check.sigma_m)):
+        return 0.0
+    place = (PLACE_MAX_SIGMA_M / float(np.max(check.sigma_m))) ** 2
+    named = min(1.0, place, (params.resolve_m / check.detectable_m) ** 2)
+    apart = min(1.0, (params.resolve_m / check.resolvable_m) ** 2) if np.isfinite(check.resolvable_m) else 0.0
+    return 0.5 * (named + apart)
+
+
+# --- candidate poses -------------------------------------------------------------------------------------
+
+
+def pose_blocks(camera: Camera, lum_map: LuminaireMap, R: np.ndarray, t: np.ndarray, ids: Sequence[str],
+                params: PlanParams) -> Blocks:
+    """The normal blocks one pose adds: its expected observations (whole outlines and named points, noise
+    free) at the declared noise and model error, the pose eliminated."""
+    from arclight.positioning.ml import Problem
+
+    obs = expected_observations(camera, lum_map, R, t, ids, params)
+    problem = Problem(obs, lum_map, list(ids), use_points=True)
+    _, J = problem.jacobian(R, t)
+    Jw = J * np.sqrt(_model_weights(problem, 1.0, params.audit.integrity))[:, None]
+    lum_of = np.concatenate([np.array(problem.contour_ids)[problem.idx],
+                             np.repeat([lid for lid, _ in problem.point_keys], 2)])
+    blocks: Blocks = {}
+    add_blocks(blocks, responses(Jw, np.linalg.inv(Jw.T @ Jw), lum_of))
+    return blocks
+
+
+def expected_observations(camera: Camera, lum_map: LuminaireMap, R: np.ndarray, t: np.ndarray,
+                          ids: Sequence[str], params: PlanParams) -> Observations:
+    """What the receiver would deliver of these luminaires at this pose, without noise."""
+    ang = 2 * np.pi * np.arange(params.n_rim) / params.n_rim
+    lobs = []
+    for lid in ids:
+        lum = lum_map[lid]
+        named = lum.points()
+        pts = {k: camera.project(named[k], R, t) for k in params.points if k in named}
+        lobs.append(LuminaireObservation(lid, camera.project(lum.rim(ang), R, t), pts, complete=True))
+    return Observations(camera, tuple(lobs), pixel_sigma_px=params.pixel_sigma_px)
+
+
+def rim_points(lum_map: LuminaireMap, n: int = 48) -> tuple[list[str], np.ndarray]:
+    """The luminaires with an outline and n points of each one's rim (L, n, 3): what `whole_in_view` checks."""
+    ids = [lid for lid, lum in lum_map.luminaires.items() if not lum.is_point]
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return ids, np.array([lum_map[lid].rim(ang) for lid in ids]).reshape(len(ids), n, 3)
+
+
+def whole_in_view(camera: Camera, ids: list[str], rims: np.ndarray, R: np.ndarray, t: np.ndarray,
+                  margin_px: float) -> list[str]:
+    """Those of the luminaires (`rim_points`) whose whole rim is in front of the camera and inside the image
+    with the margin."""
+    P_c = camera.world_to_camera(rims, R, t)
+    front = np.all(P_c[..., 2] > 1e-3, axis=1)
+    out = []
+    for k in np.flatnonzero(front):
+        if np.all(camera.inside(camera.project_camera(P_c[k]), margin_px)):
+            out.append(ids[k])
+    return out
+
+
+def aim_points(lum_map: LuminaireMap, reach_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Points to point the camera at, each with the direction its luminaires spread in: every luminaire's
+    centre, the midpoint of every pair of neighbours and the centroid of every triangle of them within reach
+    (neighbours: the edges of the centres' Delaunay triangulation; every pair when it has none)."""
+    lums = [lum for lum in lum_map.luminaires.values() if not lum.is_point]
+    C = np.array([np.asarray(lum.centre_m, float) for lum in lums]).reshape(-1, 3)
+    pairs, triangles = _neighbours(C[:, :2])
+    pairs = {(a, b) for a, b in pairs if np.linalg.norm(C[a] - C[b]) <= reach_m}
+    out = [(c, np.array([1.0, 0, 0])) for c in C]
+    out += [((C[a] + C[b]) / 2, C[b] - C[a]) for a, b in sorted(pairs)]
+    for tri in triangles:
+        if {(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])} <= pairs:
+            P = C[list(tri)]
+            out.append((P.mean(0), np.linalg.svd(P - P.mean(0))[2][0]))
+    return out
+
+
+def _neighbours(xy: np.ndarray) -> tuple[set[tuple[int, int]], list[tuple[int, int, int]]]:
+    """Delaunay edges (i < j) and triangles (sorted) of points in the plane; every pair and no triangle when
+    the points are fewer than four or all on a line."""
+    from scipy.spatial import Delaunay, QhullError
+
+    every = {(i, j) for i in range(len(xy)) for j in range(i + 1, len(xy))}
+    if len(xy) < 4:
+        return every, [tuple(range(3))] if len(xy) == 3 else []
+    try:
+        tri = Delaunay(xy)
+    except QhullError:
+        return every, []
+    simplices = [tuple(sorted(int(v) for v in s)) for s in tri.simplices]
+    edges = {(a, b) for t in simplices for a, b in ((t[0], t[1]), (t[0], t[2]), (t[1], t[2]))}
+    return edges, simplices
+
+
+def _rotation(axis: np.ndarray, x_hint: np.ndarray) -> np.ndarray | None:
+    """R_c_w with optical axis `axis` and image +x as near `x_hint` as the axis allows (None if parallel)."""
+    z = axis / np.linalg.norm(axis)
+    x = x_hint - (x_hint @ z) * z
+    if np.linalg.norm(x) < 1e-6:
+        return None
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], 1)
+
+
+def candidate_poses(camera: Camera, lum_map: LuminaireMap, params: PlanParams) -> list[PlannedPose]:
+    """Poses pointing at each aim point from rings of tilts and azimuths at each height, the image's long
+    side or a diagonal along the aim's spread; kept when two or more luminaires are whole in view."""
+    half_diag = np.arctan(np.hypot(camera.width_px, camera.height_px) / 2 / camera.K[0, 0])
+    top = max(float(lum.centre_m[2]) for lum in lum_map.luminaires.values())
+    reach = 2 * (top - min(params.heights_m)) * np.tan(half_diag) * 1.05
+    diag = np.arctan2(camera.height_px, camera.width_px)
+    x0, y0, x1, y1 = params.standing_area(lum_map)
+    ids, rims = rim_points(lum_map)
+    out, seen = [], set()
+    for aim, spread in aim_points(lum_map, reach):
+        for h, tilt in itertools.product(params.heights_m, params.tilts_deg):
+            if aim[2] - h <= 0.1 or (h <= FLOOR_M and tilt > 0):  # a phone on the floor lies level
+                continue
+            azs = [0.0] if tilt == 0 else 2 * np.pi * np.arange(params.azimuths) / params.azimuths
+            for az in azs:
+                lean = np.array([np.cos(az), np.sin(az), 0.0]) * np.tan(np.radians(tilt))
+                t = aim - (aim[2] - h) * (lean + np.array([0, 0, 1.0]))
+                if not (x0 <= t[0] <= x1 and y0 <= t[1] <= y1):
+                    continue
+                for roll in (0.0, diag, -diag):
+                    c, s = np.cos(roll), np.sin(roll)
+                    hint = c * spread + s * np.cross([0, 0, 1.0], spread)
+                    R = _rotation(aim - t, hint)
+                    if R is None:
+                        continue
+                    seen_ids = tuple(whole_in_view(camera, ids, rims, R, t, params.margin_px))
+                    roll_key = round(float(np.degrees(np.arctan2(R[1, 0], R[0, 0]))) / 15)
+                    key = (seen_ids, tuple(np.round(t / DEDUPE_M)), roll_key)
+                    if len(seen_ids) >= 2 and key not in seen:
+                        seen.add(key)
+                        out.append(PlannedPose(t, R, aim, seen_ids))
+    return out
+
+
+# --- the plan ---------------------------------------------------------------------------------------------
+
+
+class _Design:
+    """The survey's normal blocks so far, and each entry's check and progress, updated per added pose."""
+
+    def __init__(self, ids: Sequence[str], prior: Blocks, params: PlanParams):
+        self.ids, self.params = set(ids), params
+        self.lam_req = required_noncentrality(len(self.ids), params)
+        self.blocks: Blocks = dict(prior)
+        self.partners: dict[str, set[str]] = {}
+        for a, b in self.blocks:
+            self.partners.setdefault(a, set()).add(b)
+        self.progress = {c.id: _progress(c, params) for c in self.checks().values()}
+
+    def _checks(self, rows: Sequence[str], blocks: Blocks | _Sum, extra: Blocks | None = None) -> list[EntryCheck]:
+        """These entries' checks on these blocks, each tried against every entry it shares a pose with."""
+        own = {a for a, _ in extra} if extra else set()
+        cols = sorted({b for a in rows for b in self.partners.get(a, ())} | own, key=_id_order)
+        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params)
+
+    def _affected(self, extra: Blocks) -> list[str]:
+        """The entries whose check a pose's blocks change: its own and their partners'."""
+        own = {a for a, _ in extra}
+        return sorted((own | {b for a in own for b in self.partners.get(a, ())}) & self.ids, key=_id_order)
+
+    def gain(self, extra: Blocks) -> float:
+        """How much adding these blocks raises the summed progress."""
+        rows = self._affected(extra)
+        new = self._checks(rows, _Sum(self.blocks, extra), extra)
+        return sum(_progress(c, self.params) - self.progress[c.id] for c in new)
+
+    def add(self, extra: Blocks) -> None:
+        """Take a pose into the survey."""
+        for (a, b), v in extra.items():
+            self.blocks[(a, b)] = self.blocks[(a, b)] + v if (a, b) in self.blocks else v
+            self.partners.setdefault(a, set()).add(b)
+        rows = self._affected(extra)
+        for c in self._checks(rows, self.blocks):
+            self.progress[c.id] = _progress(c, self.params)
+
+    def checks(self) -> dict[str, EntryCheck]:
+        """Every entry's check, in map order."""
+        rows = sorted(self.ids, key=_id_order)
+        return {c.id: c for c in self._checks(rows, self.blocks)} if rows else {}
+
+
+class _Sum:
+    """Two block sets added, looked up without copying either (a candidate's gain is asked often)."""
+
+    def __init__(self, a: Blocks, b: Blocks):
+        self.a, self.b = a, b
+
+    def get(self, key: tuple[str, str]) -> np.ndarray | None:
+        """The summed block, None when neither has it."""
+        x, y = self.a.get(key), self.b.get(key)
+        return y if x is None else x if y is None else x + y
+
+
+def _id_order(lid: str) -> tuple:
+    """Numeric IDs in number order, others after them by name."""
+    return (0, int(lid), "") if lid.isdigit() else (1, 0, lid)
+
+
+def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),
+                prior: Blocks | None = None) -> SurveyPlan:
+    """Poses to capture (in order) until every entry is named and told apart at params.resolve_m with
+    params.power, or no candidate helps any more, or params.max_poses; `prior`: the normal blocks of a
+    survey already taken (the plan then adds to it)."""
+    cands = candidate_poses(camera, lum_map, params)
+    design = _Design([lid for lid, lum in lum_map.luminaires.items() if not lum.is_point], prior or {}, params)
+    extra = [pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params) for c in cands]
+    heap = [(-design.gain(b), k) for k, b in enumerate(extra)]
+    heapq.heapify(heap)
+    chosen: list[PlannedPose] = []
+    while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
+        _, k = heapq.heappop(heap)
+        g = design.gain(extra[k])  # lazy greedy: a stale gain is re-evaluated before the pose is taken
+        if heap and g < -heap[0][0] - 1e-12:
+            heapq.heappush(heap, (-g, k))
+            continue
+        if g <= 1e-9:
+            break
+        design.add(extra[k])
+        chosen.append(cands[k])
+    return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
