@@ -1,7 +1,8 @@
 """Map audit benchmark (make bench): S1 surveys of 5, 10 and 20 poses against a map with one entry moved
 0-100 cm (`studies.audit`): the right entry named and placed, called ambiguous, missed, a wrong one named,
-false alarms on honest maps, and fresh fixes on the corrected map; and S1-image surveys (rendered poses decoded
-by the image receiver). JSON to bench/results/audit.json."""
+false alarms on honest maps, and fresh fixes on the corrected map; S1-image surveys (rendered poses decoded
+by the image receiver); and the same for surveys taken from S1's survey plan (`arclight plan-survey`), with the
+surveyor's pose errors. JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import os
 import platform
 import time
 
-PARTS = ("study", "image")
+PARTS = ("study", "image", "planned", "planned-image")
 
 
 def main() -> int:
@@ -26,6 +27,8 @@ def main() -> int:
     ap.add_argument("--poses", default=",".join(map(str, audit.SURVEY_POSES)), help="survey sizes, comma list")
     ap.add_argument("--image-surveys", type=int, default=20, help="S1-image surveys (disjoint rendered poses)")
     ap.add_argument("--image-poses", type=int, default=20, help="rendered poses per S1-image survey")
+    ap.add_argument("--resolve-cm", default="5,3", help="the plans' targets (cm), comma list")
+    ap.add_argument("--planned-image-surveys", type=int, default=50, help="S1-image surveys from the 5 cm plan")
     args, only, out = parse_parts(ap, PARTS, "audit", seed=2)
     t0 = time.perf_counter()
     if "study" in only:
@@ -40,6 +43,17 @@ def main() -> int:
         out["results"].update(audit.run_image_study(args.image_surveys, args.image_poses, args.seed, args.jobs,
                                                     progress=True))
         out.update(image_surveys=args.image_surveys, image_seed=args.seed, wall_s_image=time.perf_counter() - t1)
+    if "planned" in only:
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-planned:")}
+        for r in (float(x) for x in args.resolve_cm.split(",")):
+            out["results"].update(audit.run_planned_study(args.samples, args.seed, args.jobs, True, resolve_cm=r))
+        out.update(planned_samples=args.samples, aim_error=audit.AIM_ERROR, wall_s_planned=time.perf_counter() - t1)
+    if "planned-image" in only:
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-image-planned:")}
+        out["results"].update(audit.run_planned_image_study(args.planned_image_surveys, args.seed, args.jobs, True))
+        out.update(planned_image_surveys=args.planned_image_surveys, wall_s_planned_image=time.perf_counter() - t1)
     out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                       "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -61,29 +61,35 @@ PLAN_SHIFTS_CM = (0, 1, 2, 5, 10, 30, 100)
 AIM_ERROR = (0.05, 0.03, 2.0)  # the surveyor's pose error: 1-sigma horizontal and vertical (m), rotation (deg)
 
 
-def s1_plan() -> object:  # SurveyPlan
+def s1_plan(resolve_cm: float = 5.0) -> object:  # SurveyPlan
     """The survey plan for S1's room (`survey_plan.plan_survey` with its defaults, S1's camera and floor)."""
     from arclight.camera import S1_CAMERA
     from arclight.positioning.map import s1_map
     from arclight.positioning.survey_plan import PlanParams, plan_survey
 
-    return plan_survey(s1_map(0.15), S1_CAMERA, PlanParams(area_m=S1_AREA_M))
+    return plan_survey(s1_map(0.15), S1_CAMERA, PlanParams(area_m=S1_AREA_M, resolve_m=resolve_cm / 100))
 
 
-def planned_survey(seed: int, k: int, plan) -> list:  # noqa: ANN001 - SurveyPlan
-    """Survey k of a plan as a surveyor takes it: each planned pose off by AIM_ERROR (drawn per survey), its
-    capture drawn as S1 draws its own (`scenes.s1_sample_at`, indices k*100 + j)."""
+def planned_poses(seed: int, k: int, plan) -> list[tuple[np.ndarray, np.ndarray]]:  # noqa: ANN001 - SurveyPlan
+    """Survey k of a plan as a surveyor takes it: each planned pose (R_c_w, t_c_w) off by AIM_ERROR, drawn
+    per survey."""
     from scipy.spatial.transform import Rotation
-
-    from arclight.studies.scenes import s1_sample_at
 
     rng = np.random.default_rng([seed, k, 5])
     out = []
-    for j, q in enumerate(plan.poses):
+    for q in plan.poses:
         dt = rng.normal(0, 1, 3) * np.array([AIM_ERROR[0], AIM_ERROR[0], AIM_ERROR[1]])
         dR = Rotation.from_rotvec(rng.normal(0, np.radians(AIM_ERROR[2]), 3)).as_matrix()
-        out.append(s1_sample_at(seed, k * POSE_STRIDE + j, dR @ q.R_c_w, q.t_c_w + dt))
+        out.append((dR @ q.R_c_w, q.t_c_w + dt))
     return out
+
+
+def planned_survey(seed: int, k: int, plan) -> list:  # noqa: ANN001 - SurveyPlan
+    """Survey k's captures (`planned_poses`), each drawn as S1 draws its own (`scenes.s1_sample_at`, indices
+    k*100 + j)."""
+    from arclight.studies.scenes import s1_sample_at
+
+    return [s1_sample_at(seed, k * POSE_STRIDE + j, R, t) for j, (R, t) in enumerate(planned_poses(seed, k, plan))]
 
 
 def evaluate_planned(k: int, seed: int, plan, shift_cm: float) -> dict:  # noqa: ANN001 - SurveyPlan
@@ -91,25 +97,35 @@ def evaluate_planned(k: int, seed: int, plan, shift_cm: float) -> dict:  # noqa:
     return _audited(k, seed, planned_survey(seed, k, plan), shift_cm)
 
 
-def run_planned_study(samples: int, seed: int, jobs: int | None, progress: bool,
+def _plan_key(plan, resolve_cm: float, part: str) -> str:  # noqa: ANN001 - SurveyPlan
+    """The results key's prefix of a plan's part."""
+    return f"{part}:resolve={resolve_cm:g}cm:poses={len(plan.poses)}"
+
+
+def _plan_fields(plan, plan_s: float) -> dict:  # noqa: ANN001 - SurveyPlan
+    """What a result row records of the plan it was taken from."""
+    return {"poses": len(plan.poses), "plan_s": plan_s, "plan_resolved": plan.resolved,
+            "plan_resolvable_cm_max": 100 * max(e.resolvable_m for e in plan.entries.values()),
+            "plan": [q.to_dict() for q in plan.poses]}
+
+
+def run_planned_study(samples: int, seed: int, jobs: int | None, progress: bool, resolve_cm: float = 5.0,
                       shifts_cm: tuple = PLAN_SHIFTS_CM) -> dict:
     """S1 surveys taken from S1's plan (`s1_plan`) with the surveyor's pose errors, at every shift: results
-    keyed 's1-planned:poses=K:shift=Ncm' as `run_study`'s."""
+    keyed 's1-planned:resolve=Rcm:poses=K:shift=Ncm' as `run_study`'s."""
     t0 = time.perf_counter()
-    plan = s1_plan()
+    plan = s1_plan(resolve_cm)
     plan_s = time.perf_counter() - t0
-    K = len(plan.poses)
     results = {}
     for sh in shifts_cm:
         n = samples * (HONEST_FACTOR if sh == 0 else 1)
         t1 = time.perf_counter()
         rows = run_parallel(partial(evaluate_planned, seed=seed, plan=plan, shift_cm=sh), range(n), jobs,
-                            desc=f"planned audit {sh} cm", progress=progress)
+                            desc=f"planned ({resolve_cm:g} cm) audit {sh} cm", progress=progress)
         res = summarise(rows, sh)
-        res.update(poses=K, shift_cm=sh, wall_s=time.perf_counter() - t1, plan_s=plan_s,
-                   poses_used_median=float(np.median([r["poses_used"] for r in rows])),
-                   plan_resolved=plan.resolved, plan=[q.to_dict() for q in plan.poses])
-        results[f"s1-planned:poses={K}:shift={sh}cm"] = res
+        res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, shift_cm=sh, wall_s=time.perf_counter() - t1,
+                   poses_used_median=float(np.median([r["poses_used"] for r in rows])))
+        results[f"{_plan_key(plan, resolve_cm, 's1-planned')}:shift={sh}cm"] = res
     return results
 
 
@@ -194,13 +210,22 @@ def run_image_study(surveys: int, poses: int, seed: int, jobs: int | None, progr
     """S1-image: surveys x poses rendered S1 poses decoded by the image receiver (disjoint surveys), audited
     with the image receiver's model error against the site's map with one entry moved (IMAGE_SHIFTS_CM);
     results keyed 's1-image:poses=K:shift=Ncm' as `run_study`'s, without fresh fixes."""
-    from arclight.positioning.audit import AuditParams, _corrected
-    from arclight.positioning.integrity import IMAGE_PARAMS
-
     t0 = time.perf_counter()
     rendered = run_parallel(partial(_image_pose, seed=seed), range(surveys * poses), jobs, desc="s1-image poses",
                             progress=progress)
     render_s = time.perf_counter() - t0
+    out = _audit_rendered(rendered, surveys, poses, seed)
+    for res in out.values():
+        res.update(render_s=render_s)
+    return {f"s1-image:poses={poses}:{key}": v for key, v in out.items()}
+
+
+def _audit_rendered(rendered: list, surveys: int, poses: int, seed: int) -> dict:
+    """Rendered poses (observations, site map) cut into disjoint surveys, each audited at every
+    IMAGE_SHIFTS_CM with the image receiver's model error; results keyed 'shift=Ncm'."""
+    from arclight.positioning.audit import AuditParams, _corrected
+    from arclight.positioning.integrity import IMAGE_PARAMS
+
     site = rendered[0][1]
     out = {}
     for sh in IMAGE_SHIFTS_CM:
@@ -215,10 +240,37 @@ def run_image_study(surveys: int, poses: int, seed: int, jobs: int | None, progr
         res = summarise(rows, sh)
         for key in ("fresh_fixes", "fresh_accepted", "fresh_accepted_gt_5cm"):
             res.pop(key, None)
-        res.update(poses=poses, shift_cm=sh, render_s=render_s, poses_used_median=float(np.median(
-            [r["poses_used"] for r in rows])))
-        out[f"s1-image:poses={poses}:shift={sh}cm"] = res
+        res.update(poses=poses, shift_cm=sh, poses_used_median=float(np.median([r["poses_used"] for r in rows])))
+        out[f"shift={sh}cm"] = res
     return out
+
+
+def _planned_image_pose(index: int, seed: int, plan) -> tuple:  # noqa: ANN001 - SurveyPlan
+    """Pose j of survey k (index = k * poses + j) of a plan, rendered and decoded as S1-image's are."""
+    from arclight.studies.integrity import s1_image_sample
+    from arclight.studies.scenes import s1_sample_at
+
+    k, j = divmod(index, len(plan.poses))
+    R, t = planned_poses(seed, k, plan)[j]
+    s, _, _ = s1_image_sample(seed, k * POSE_STRIDE + j, pose=s1_sample_at(seed, k * POSE_STRIDE + j, R, t))
+    return s.obs, s.lum_map
+
+
+def run_planned_image_study(surveys: int, seed: int, jobs: int | None, progress: bool,
+                            resolve_cm: float = 5.0) -> dict:
+    """S1-image surveys from S1's plan: each planned pose with the surveyor's error, rendered and decoded by the
+    image receiver, audited with its model error (IMAGE_SHIFTS_CM); keyed 's1-image-planned:...'."""
+    t0 = time.perf_counter()
+    plan = s1_plan(resolve_cm)
+    plan_s = time.perf_counter() - t0
+    K = len(plan.poses)
+    rendered = run_parallel(partial(_planned_image_pose, seed=seed, plan=plan), range(surveys * K), jobs,
+                            desc="planned s1-image poses", progress=progress)
+    render_s = time.perf_counter() - t0
+    out = _audit_rendered(rendered, surveys, K, seed)
+    for res in out.values():
+        res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, render_s=render_s)
+    return {f"{_plan_key(plan, resolve_cm, 's1-image-planned')}:{key}": v for key, v in out.items()}
 
 
 def table(results: dict) -> str:

@@ -60,11 +60,11 @@ def sample(scene: str, seed: int, index: int):  # noqa: ANN201 - scenes.Sample
 S1_IMAGE_SCHEDULE = (255, 2)  # burst, chunk of the S1-image site (SPEC §3.4 long bursts)
 
 
-def s1_image_receive(seed: int, index: int) -> tuple:
+def s1_image_receive(seed: int, index: int, pose=None) -> tuple:  # noqa: ANN001 - scenes.Sample
     """An S1 pose rendered at 640 x 480 (the demo site's luminaires on SPEC §3.4 long bursts, as a site whose
     luminaires every camera sees small is provisioned; 3 dual-exposure pairs and 9 fringe captures) and fed to
-    the image receiver, told the schedule. Returns the pose (`s1_sample`), the site's map, the renderer's
-    truth of the luminaires in view (by ID) and the receiver."""
+    the image receiver, told the schedule. Returns the pose (`s1_sample`, or the one given), the site's map, the
+    renderer's truth of the luminaires in view (by ID) and the receiver."""
     from arclight.camera import preset
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.session import CapturePlan, capture_session, receive
@@ -73,7 +73,7 @@ def s1_image_receive(seed: int, index: int) -> tuple:
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
     from arclight.studies.sites import map_from_settings
 
-    pose = s1_sample(seed, index)
+    pose = s1_sample(seed, index) if pose is None else pose
     cam = preset("s1")
     rng = np.random.default_rng([seed, index, 1])
     sent = [replace(s, burst=S1_IMAGE_SCHEDULE[0], chunk=S1_IMAGE_SCHEDULE[1]) for s in site()]
@@ -102,14 +102,14 @@ def name_tracks(rx, truth: dict, max_id_px: float = 20.0) -> tuple[int, dict[str
     return from_fringes, wrong_ids
 
 
-def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0) -> tuple:
+def s1_image_sample(seed: int, index: int, max_id_px: float = 20.0, pose=None) -> tuple:  # noqa: ANN001
     """An S1 pose rendered and decoded (`s1_image_receive`): rims, G' and M' from the images, IDs from the
     fringes folded across captures (receiver.folding; S1's luminaires span 25-100 rows, one beacon needs 120).
     Where the fringes still carry no ID the track takes the ID of the true luminaire under it (within
     max_id_px): this study checks geometry against the map; `ids_from_fringes` counts the others.
     Returns the sample, per luminaire whose decoded geometry is off (`decode_faults`) why, and how many
-    tracks had their ID from the fringes."""
-    pose, lum_map, truth, rx = s1_image_receive(seed, index)
+    tracks had their ID from the fringes. `pose`: a given one (`scenes.Sample`) instead of S1's random one."""
+    pose, lum_map, truth, rx = s1_image_receive(seed, index, pose)
     from_fringes, wrong_ids = name_tracks(rx, truth, max_id_px)
     obs, _ = rx.observations()
     return replace(pose, obs=obs, lum_map=lum_map), {**decode_faults(obs, truth), **wrong_ids}, from_fringes

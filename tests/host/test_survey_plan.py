@@ -1,0 +1,144 @@
+"""Survey planning (`positioning.survey_plan`, `arclight plan-survey`): S1's plan is short, keeps every pose
+feasible, and a survey taken from it (with the surveyor's pose errors) lets the audit name and place a 5 cm
+error of any entry, where poses that see only the pairs leave them ambiguous; the plan's sigma is the audit's;
+a corridor (no triangulation) plans too; the command's output and its bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from arclight import cli
+from arclight.camera import S1_CAMERA
+from arclight.positioning.audit import _corrected, audit_map
+from arclight.positioning.map import Luminaire, LuminaireMap, s1_map
+from arclight.positioning.survey_plan import (
+    PlanParams,
+    aim_points,
+    entry_checks,
+    plan_survey,
+    pose_blocks,
+    required_noncentrality,
+)
+from arclight.studies import audit as study
+from arclight.studies.scenes import s1_sample_at
+
+SEED = 2
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return study.s1_plan()
+
+
+def test_s1_plan_is_short_and_every_pose_feasible(plan) -> None:
+    p = plan.params
+    assert plan.resolved and 3 <= len(plan.poses) <= 8
+    for q in plan.poses:
+        assert len(q.ids) >= 3  # the pairs 1-3 and 2-4 are bridged, not only seen
+        x, y, z = q.t_c_w
+        assert 0 <= x <= 8 and 0 <= y <= 6 and min(abs(z - h) for h in p.heights_m) < 1e-9
+        assert q.tilt_deg <= max(p.tilts_deg) + 1e-6
+        R = q.R_c_w
+        assert np.allclose(R.T @ R, np.eye(3), atol=1e-9) and np.linalg.det(R) > 0
+        lm = s1_map(0.15)
+        for lid in q.ids:  # whole in the image with the margin, recomputed here
+            uv = S1_CAMERA.project(lm[lid].rim(np.linspace(0, 2 * np.pi, 180)), R, q.t_c_w)
+            assert np.all(S1_CAMERA.inside(uv, p.margin_px - 1e-6)), (q.instruction(), lid)
+    for e in plan.entries.values():
+        assert e.ok and e.resolvable_m <= 0.05 and np.max(e.sigma_m) <= 0.01
+
+
+@pytest.mark.parametrize("lid", ["1", "2", "3", "4"])
+def test_a_survey_from_the_plan_names_and_places_a_5cm_error(plan, lid) -> None:
+    samples = study.planned_survey(SEED, int(lid), plan)  # the surveyor's pose errors (AIM_ERROR) included
+    truth = samples[0].lum_map
+    d = 0.05 * np.array([np.cos(int(lid)), np.sin(int(lid)), 0.0])
+    a = audit_map([s.obs for s in samples], _corrected(truth, {lid: d}))
+    assert a.moved == [lid], {k: v.reason for k, v in a.luminaires.items()}
+    v = a.luminaires[lid]
+    assert v.placed and np.all(np.abs(v.offset_m + d) <= 4 * v.sigma_m + 1e-3), (v.offset_m + d, v.sigma_m)
+
+
+def test_pair_only_heights_cannot_resolve_and_the_audit_agrees() -> None:
+    """At 1.2 m S1's camera sees 1 with 3 and 2 with 4 only: the plan says so, and a survey from it is
+    ambiguous, as the plan predicts."""
+    pp = PlanParams(heights_m=(1.2,), area_m=study.S1_AREA_M)
+    plan = plan_survey(s1_map(0.15), S1_CAMERA, pp)
+    assert not plan.resolved and plan.poses
+    assert {q.ids for q in plan.poses} <= {("1", "3"), ("2", "4")}
+    for e in plan.entries.values():
+        assert not np.isfinite(e.resolvable_m) and np.isfinite(e.detectable_m)
+        assert e.alike == {"1": "3", "3": "1", "2": "4", "4": "2"}[e.id]
+    samples = [s1_sample_at(SEED, j, q.R_c_w, q.t_c_w) for j, q in enumerate(plan.poses)]
+    a = audit_map([s.obs for s in samples], _corrected(samples[0].lum_map, {"1": np.array([0.1, 0, 0])}))
+    assert a.luminaires["1"].verdict == "ambiguous" and a.luminaires["3"].verdict == "ambiguous"
+
+
+def test_the_plans_sigma_is_the_audits(plan) -> None:
+    """The plan's 1-sigma of each entry's offset is the one the audit reports for a survey at those poses,
+    when the plan is told the observations' named points."""
+    pts = PlanParams(area_m=study.S1_AREA_M, points=("G", "M", "N", "P", "Q"))
+    lm = s1_map(0.15)
+    blocks: dict = {}
+    for q in plan.poses:
+        for k, v in pose_blocks(S1_CAMERA, lm, q.R_c_w, q.t_c_w, q.ids, pts).items():
+            blocks[k] = blocks[k] + v if k in blocks else v
+    ids = list(lm.luminaires)
+    checks = {c.id: c for c in entry_checks(ids, ids, blocks, required_noncentrality(4, pts), pts)}
+    ratios = []
+    for rep in range(3):
+        samples = [s1_sample_at(SEED, 1000 * rep + j, q.R_c_w, q.t_c_w) for j, q in enumerate(plan.poses)]
+        a = audit_map([s.obs for s in samples], lm)
+        assert a.consistent
+        ratios += [a.luminaires[lid].sigma_m / checks[lid].sigma_m for lid in ids]
+    r = np.array(ratios)  # the audit scales by the noise it estimates: about 1, never far
+    assert np.all((r > 0.8) & (r < 1.25)), r
+    assert abs(np.median(r) - 1) < 0.1, np.median(r)
+
+
+def test_a_corridor_plans_without_a_triangulation() -> None:
+    """Five luminaires in a line (Delaunay has no triangle): pairs and their neighbours still resolve."""
+    lums = {str(k): Luminaire(str(k), np.array([1.5 * k, 0.0, 2.8]), 0.15) for k in range(1, 6)}
+    aims = aim_points(LuminaireMap(lums), reach_m=2.0)  # the 5 centres and the 4 neighbours' midpoints
+    assert sorted(round(float(a[0]), 2) for a, _ in aims) == [1.5, 2.25, 3.0, 3.75, 4.5, 5.25, 6.0, 6.75, 7.5]
+    plan = plan_survey(LuminaireMap(lums), S1_CAMERA, PlanParams(area_m=(0, -1.0, 9, 1.0)))
+    assert plan.resolved, {k: (e.resolvable_m, e.alike) for k, e in plan.entries.items()}
+    assert all(len(q.ids) >= 2 for q in plan.poses)
+
+
+def test_cli_prints_the_plan_and_writes_it(tmp_path, capsys) -> None:
+    out = tmp_path / "plan.json"
+    assert cli.main(["plan-survey", "--map", "s1", "--area", "0,0,8,6", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "reach the target" in text and "pose 0: camera at" in text and text.count("luminaire ") >= 4
+    d = json.loads(out.read_text())
+    assert d["schema"] == "arclight.survey-plan/1" and d["resolved"] and len(d["poses"]) >= 3
+    assert all(len(p["ids"]) >= 2 and len(p["R_c_w"]) == 3 for p in d["poses"])
+    assert cli.main(["plan-survey", "--map", "s1", "--heights", "1.2", "--area", "0,0,8,6", "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert not d["resolved"] and all(e["resolvable_m"] is None for e in d["entries"])
+
+
+def test_cli_bad_input_one_line_exit_2(tmp_path, capfd) -> None:
+    binary = tmp_path / "map.json"
+    binary.write_bytes(bytes(range(256)) * 4)
+    cases = [
+        (["--map", str(tmp_path / "missing.json")], "not found"),
+        (["--map", str(binary)], "map"),
+        (["--map", "s1", "--area", "1,2,3"], "--area"),
+        (["--map", "s1", "--area", "5,0,1,6"], "x0 < x1"),
+        (["--map", "s1", "--heights", "3.5"], "below the luminaires"),
+        (["--map", "s1", "--heights", "a,b"], "--heights"),
+        (["--map", "s1", "--max-poses", "0"], "--max-poses"),
+        (["--map", "s1", "--resolve-cm", "-1"], "--resolve-cm"),
+        (["--map", "s1", "--model-error", "x"], "--model-error"),
+        (["--map", "s1", "--camera", str(binary)], "not a text file"),
+        (["--map", "s1", "--out", str(tmp_path / "no" / "plan.json")], "does not exist"),
+    ]
+    for args, words in cases:
+        assert cli.main(["plan-survey", *args]) == 2, args
+        err = capfd.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0] and "Traceback" not in err[0], (args, err)
