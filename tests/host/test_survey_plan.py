@@ -18,6 +18,7 @@ from arclight.positioning.survey_plan import (
     PlanParams,
     aim_points,
     entry_checks,
+    next_poses,
     plan_survey,
     pose_blocks,
     required_noncentrality,
@@ -75,6 +76,35 @@ def test_pair_only_heights_cannot_resolve_and_the_audit_agrees() -> None:
     samples = [s1_sample_at(SEED, j, q.R_c_w, q.t_c_w) for j, q in enumerate(plan.poses)]
     a = audit_map([s.obs for s in samples], _corrected(samples[0].lum_map, {"1": np.array([0.1, 0, 0])}))
     assert a.luminaires["1"].verdict == "ambiguous" and a.luminaires["3"].verdict == "ambiguous"
+
+
+def test_next_poses_resolve_an_ambiguous_survey(tmp_path, capsys) -> None:
+    """A pair-only survey leaves 1 and 3 ambiguous; `audit --plan` gives the poses to add, and the survey with
+    them names 1 and places it."""
+    pp = PlanParams(heights_m=(1.2,), area_m=study.S1_AREA_M)
+    samples = [s1_sample_at(SEED, j, q.R_c_w, q.t_c_w)
+               for j, q in enumerate(plan_survey(s1_map(0.15), S1_CAMERA, pp).poses)]
+    d = np.array([0.05, 0.0, 0.0])
+    wrong = _corrected(samples[0].lum_map, {"1": d})
+    (tmp_path / "wrong.json").write_text(json.dumps(wrong.to_dict()))
+    files = []
+    for j, s in enumerate(samples):
+        files.append(str(tmp_path / f"pose{j:02d}.json"))
+        (tmp_path / f"pose{j:02d}.json").write_text(json.dumps(s.obs.to_dict()))
+    args = ["audit", "--map", str(tmp_path / "wrong.json"), *files, "--plan", "--area", "0,0,8,6"]
+    assert cli.main(args) == 1
+    text = capsys.readouterr().out
+    assert "luminaire 1: ambiguous" in text and "reach the target" in text and "next pose 0: camera at" in text
+    assert cli.main([*args, "--json"]) == 1
+    nxt = json.loads(capsys.readouterr().out)["next_poses"]
+    assert nxt["resolved"] and nxt["poses"]
+    more = [s1_sample_at(SEED, 100 + j, np.array(q["R_c_w"]), np.array(q["t_c_w"])) for j, q in enumerate(nxt["poses"])]
+    assert not any(set(q["ids"]) <= {"1", "3"} or set(q["ids"]) <= {"2", "4"} for q in nxt["poses"])  # bridges
+    a = audit_map([s.obs for s in samples + more], wrong)
+    assert a.moved == ["1"] and a.luminaires["1"].placed, {k: v.reason for k, v in a.luminaires.items()}
+    assert np.linalg.norm(a.luminaires["1"].offset_m + d) < 0.01
+    again = next_poses(a, wrong, S1_CAMERA, PlanParams(area_m=study.S1_AREA_M))  # the survey's own evidence counts
+    assert again.resolved and not again.poses
 
 
 def test_the_plans_sigma_is_the_audits(plan) -> None:

@@ -33,6 +33,18 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="as for `arclight locate`: px beside the noise, or 'image' (the default for image "
                         "folders, 0,0 for observations files)")
     parser.add_argument("--json", action="store_true", help="print the audit as JSON (schema arclight.audit/1)")
+    parser.add_argument("--plan", action="store_true",
+                        help="also plan the poses to add until every entry is named and told apart at 5 cm "
+                        "(as `arclight plan-survey` plans, on top of this survey; with --json under 'next_poses')")
+    parser.add_argument("--area", type=lambda s: _area(s), default=None, metavar="X0,Y0,X1,Y1",
+                        help="with --plan: where the surveyor can stand (default: the luminaires' extent grown by 1 m)")
+
+
+def _area(text: str) -> tuple[float, ...]:
+    """`--area`, as `arclight plan-survey` reads it."""
+    from arclight.commands.plan_survey import _numbers
+
+    return _numbers(text, 4, "--area")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,20 +67,58 @@ def run(args: argparse.Namespace) -> int:
     audit = audit_map([obs for _, obs, _ in loaded if obs is not None], lum_map, AuditParams(integrity=integ))
     if args.corrected_map is not None:
         write_json_atomic(args.corrected_map, audit.corrected_map.to_dict())
+    plan = _next_poses(args, audit, lum_map, loaded, integ) if args.plan else None
     if args.json:
         d = audit.to_dict()
         if unused:
             d["poses_not_audited"] = [{"pose": label, "why": why} for label, why in unused]
+        if plan is not None:
+            d["next_poses"] = plan.to_dict()
         print(json.dumps(d, indent=1))
     else:
         _print(audit, labels)
         for label, why in unused:
             print(f"pose {label}: not audited: {why}")
+        if plan is not None:
+            _print_next(plan)
         if args.corrected_map is not None:
             placed = [lid for lid, a in audit.luminaires.items() if a.placed]
             print(f"wrote {args.corrected_map}: " + (f"luminaire {', '.join(placed)} corrected" if placed
                                                      else "no entry corrected (the map as given)"))
     return 0 if audit.consistent else 1
+
+
+def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], integ):  # noqa: ANN001, ANN202
+    """The plan of poses to add to this survey (`survey_plan.next_poses`), with the survey's camera."""
+    from dataclasses import replace
+
+    from arclight.cli import CliError
+    from arclight.positioning.audit import AuditParams
+    from arclight.positioning.survey_plan import PlanParams, next_poses
+
+    camera = next(obs.camera for _, obs, _ in loaded if obs is not None)
+    try:
+        params = replace(PlanParams(), area_m=args.area, audit=AuditParams(integrity=integ))
+    except ValueError as exc:
+        raise CliError(f"--area: {exc}") from None
+    return next_poses(audit, lum_map, camera, params)
+
+
+def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan
+    """The poses to add, or why none would help."""
+    from arclight.commands.plan_survey import _entry_line
+
+    if not plan.poses:
+        print("next poses: none needed" if plan.resolved else "next poses: no candidate pose helps")
+        return
+    head = "reach" if plan.resolved else "do not reach"
+    print(f"next poses: {len(plan.poses)} more {head} the target (every entry named and told apart at "
+          f"{100 * plan.params.resolve_m:g} cm):")
+    for k, q in enumerate(plan.poses):
+        print(f"  next pose {k}: {q.instruction()}")
+    for e in plan.entries.values():
+        if not e.ok:
+            print(f"  luminaire {e.id} still: {_entry_line(e, plan.params)}")
 
 
 def _load_pose(args: argparse.Namespace, path: Path) -> list[tuple]:

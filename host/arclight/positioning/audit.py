@@ -101,6 +101,10 @@ class Audit:
     corrected_map: LuminaireMap = field(repr=False)
     iterations: int = 0
     p_fa: float = 1e-3  # each entry's test shares this over the candidates
+    # the survey's normal blocks over the entries' offsets (`_System.blocks`) and its median pixel noise (px):
+    # what a plan of further poses adds to (`survey_plan.plan_survey`'s prior)
+    blocks: dict = field(default_factory=dict, repr=False)
+    noise_px: float = 0.0
 
     @property
     def consistent(self) -> bool:
@@ -203,8 +207,10 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     verdicts = _verdicts(poses, system, lum_map, offsets, faulty, flags, params)
     verdicts = _checked_placements(verdicts, poses, _corrected(lum_map, offsets), params)
     moved = {lid: offsets[lid] for lid, a in verdicts.items() if a.placed}
+    noise = [p.obs.pixel_sigma_px * np.sqrt(p.lin.s2) for p in poses if p.lin is not None]
     return Audit(verdicts, len(poses), tuple(skipped), system.cost_with({}, faulty), system.dof - 3 * len(faulty),
-                 _corrected(lum_map, moved), iterations, params.p_fa)
+                 _corrected(lum_map, moved), iterations, params.p_fa, system.blocks,
+                 float(np.median(noise)) if noise else 0.0)
 
 
 def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: AuditParams) -> tuple:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import heapq
 import itertools
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
@@ -453,3 +453,11 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
         design.add(extra[k])
         chosen.append(cands[k])
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
+
+
+def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams()) -> SurveyPlan:  # noqa: ANN001
+    """The poses to add to an audited survey (`audit.Audit`) until every entry is named and told apart at the
+    target: its normal blocks are the plan's prior and its pixel noise the candidates' (an ambiguous pair gets
+    the poses that bridge it, an entry not seen those that see it)."""
+    sigma = audit.noise_px if audit.noise_px > 0 else params.pixel_sigma_px
+    return plan_survey(lum_map, camera, replace(params, pixel_sigma_px=sigma), prior=audit.blocks)
