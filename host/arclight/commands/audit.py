@@ -90,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], integ):  # noqa: ANN001, ANN202
     """The plan of poses to add to this survey (`survey_plan.next_poses`), with the survey's camera."""
+    import sys
     from dataclasses import replace
 
     from arclight.cli import CliError
@@ -101,7 +102,7 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
         params = replace(PlanParams(), area_m=args.area, audit=AuditParams(integrity=integ))
     except ValueError as exc:
         raise CliError(f"--area: {exc}") from None
-    return next_poses(audit, lum_map, camera, params)
+    return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty())
 
 
 def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan

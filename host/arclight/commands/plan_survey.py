@@ -82,6 +82,8 @@ def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - Lumina
 
 def run(args: argparse.Namespace) -> int:
     """Plan, print, write; see the module docstring for the exit status."""
+    import sys
+
     from arclight.commands.captures import load_camera_arg, load_map_arg
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.survey_plan import plan_survey
@@ -95,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     if max(params.heights_m) >= low - 0.1:
         raise CliError(f"--heights {max(params.heights_m):g} m: a camera must be below the luminaires "
                        f"(the lowest at {low:g} m)")
-    plan = plan_survey(lum_map, camera, params)
+    plan = plan_survey(lum_map, camera, params, progress=sys.stderr.isatty())
     if args.out is not None:
         write_json_atomic(args.out, plan.to_dict())
     if args.json:
@@ -117,6 +119,9 @@ def _print(plan, args: argparse.Namespace) -> None:  # noqa: ANN001 - SurveyPlan
         print(f"pose {k}: {q.instruction()}")
     for e in plan.entries.values():
         print(f"luminaire {e.id}: {_entry_line(e, p)}")
+    if not plan.resolved:
+        print(f"to reach {100 * p.resolve_m:g} cm: let the surveyor stand nearer the walls (--area), offer lower or "
+              "more camera heights (--heights) or a smaller --margin-px; or plan for a larger --resolve-cm")
     if args.out is not None:
         print(f"wrote {args.out}")
 

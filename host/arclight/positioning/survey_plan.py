@@ -35,6 +35,8 @@ from arclight.positioning.observations import LuminaireObservation, Observations
 Blocks = dict[tuple[str, str], np.ndarray]
 FLOOR_M = 0.05  # a camera height at or below this is a phone lying on the floor: level poses only
 AREA_GROWTH_M = 1.0  # the default standing area: the luminaires' extent grown by this on every side
+RANK_TOL = 1e-9  # information below this share of an entry's largest is none (as `audit._pinv`'s rank rule)
+MIN_GAIN = 0.01  # a pose that moves the summed progress less than this (1 % of one entry's target) is not worth it
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
 
@@ -194,6 +196,7 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
         P = _pinv_stack(np.stack([_block(blocks, (j, j), z3) for j in cols]))
         S = D[:, None] - N_ij @ P[None] @ N_ij.transpose(0, 1, 3, 2)  # what is left of i's information when
         ls = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
+        ls = np.where(ls > RANK_TOL * w[:, -1:], ls, 0.0)  # a pair only seen together: zero, not rounding
         k = np.argmin(ls, axis=1)
         better = ls[np.arange(len(rows)), k] < lam
         for r in np.flatnonzero(better):
@@ -432,13 +435,17 @@ def _id_order(lid: str) -> tuple:
 
 
 def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),
-                prior: Blocks | None = None) -> SurveyPlan:
+                prior: Blocks | None = None, progress: bool = False) -> SurveyPlan:
     """Poses to capture (in order) until every entry is named and told apart at params.resolve_m with
     params.power, or no candidate helps any more, or params.max_poses; `prior`: the normal blocks of a
-    survey already taken (the plan then adds to it)."""
+    survey already taken (the plan then adds to it); `progress`: a bar over the candidates (a large site has
+    thousands)."""
+    from tqdm import tqdm
+
     cands = candidate_poses(camera, lum_map, params)
     design = _Design([lid for lid, lum in lum_map.luminaires.items() if not lum.is_point], prior or {}, params)
-    extra = [pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params) for c in cands]
+    extra = [pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
+             for c in tqdm(cands, desc="candidate poses", unit="pose", disable=not progress, mininterval=0.5)]
     heap = [(-design.gain(b), k) for k, b in enumerate(extra)]
     heapq.heapify(heap)
     chosen: list[PlannedPose] = []
@@ -448,16 +455,18 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
         if heap and g < -heap[0][0] - 1e-12:
             heapq.heappush(heap, (-g, k))
             continue
-        if g <= 1e-9:
+        if g <= MIN_GAIN:
             break
         design.add(extra[k])
         chosen.append(cands[k])
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
 
 
-def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams()) -> SurveyPlan:  # noqa: ANN001
+def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),  # noqa: ANN001
+               progress: bool = False) -> SurveyPlan:
     """The poses to add to an audited survey (`audit.Audit`) until every entry is named and told apart at the
     target: its normal blocks are the plan's prior and its pixel noise the candidates' (an ambiguous pair gets
     the poses that bridge it, an entry not seen those that see it)."""
     sigma = audit.noise_px if audit.noise_px > 0 else params.pixel_sigma_px
-    return plan_survey(lum_map, camera, replace(params, pixel_sigma_px=sigma), prior=audit.blocks)
+    return plan_survey(lum_map, camera, replace(params, pixel_sigma_px=sigma), prior=audit.blocks,
+                       progress=progress)
