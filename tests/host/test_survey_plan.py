@@ -172,3 +172,14 @@ def test_cli_bad_input_one_line_exit_2(tmp_path, capfd) -> None:
         assert cli.main(["plan-survey", *args]) == 2, args
         err = capfd.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0] and "Traceback" not in err[0], (args, err)
+
+
+def test_study_audit_planned_writes_its_rows(tmp_path, capsys) -> None:
+    assert cli.main(["study", "audit-planned", "--samples", "1", "--jobs", "1", "--no-progress",
+                     "--out", str(tmp_path)]) == 0
+    d = json.loads((tmp_path / "audit-planned.json").read_text())["results"]
+    five = d["s1-planned:resolve=5cm:poses=5:shift=5cm"]
+    assert five["right_placed"] == 1.0 and five["wrong_moved"] == 0.0 and len(five["plan"]) == 5
+    assert d["s1-planned:resolve=5cm:poses=5:shift=0cm"]["false_alarm"] == 0.0
+    assert (tmp_path / "audit-planned.png").stat().st_size > 10_000
+    assert "s1-planned:resolve=5cm" in capsys.readouterr().out

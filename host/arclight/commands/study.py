@@ -20,6 +20,7 @@ STUDIES = {
     "s3": "S3: GOPA Table II cases, published and arclight (observation level)",
     "integrity": "S1 with one luminaire's map entry moved 0-100 cm: detection, exclusion, protection levels",
     "audit": "S1 surveys of 5-20 poses against a map with one entry moved 0-100 cm: the map audit",
+    "audit-planned": "the map audit from surveys taken from S1's survey plan, with the surveyor's pose errors",
 }
 
 
@@ -152,12 +153,13 @@ def run(args: argparse.Namespace) -> int:
             integrity.plot(out["results"], pngs[-1])
             pngs.append(args.out / "stanford.png")  # S1 honest and moved 5 cm, the 5 cm alert limit
             integrity.stanford_plot(out["results"], ["s1:shift=0cm:ml", "s1:shift=5cm:ml"], pngs[-1])
-    elif args.name == "audit":
+    elif args.name in ("audit", "audit-planned"):
         from arclight.studies import audit
 
-        out["results"] = audit.run_study(args.samples, args.seed, args.jobs, progress)
+        run_audit = audit.run_study if args.name == "audit" else audit.run_planned_study
+        out["results"] = run_audit(args.samples, args.seed, args.jobs, progress)
         if args.out is not None:
-            pngs.append(args.out / "audit.png")
+            pngs.append(args.out / f"{args.name}.png")
             audit.plot(out["results"], pngs[-1])
     else:
         from arclight.studies import s3
@@ -180,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
             pngs.append(p)
     out["wall_s"] = time.perf_counter() - t0
     printable = {k: {kk: vv for kk, vv in v.items() if kk not in ("cdf", "scene")} for k, v in out["results"].items()}
-    if args.name == "audit":
+    if args.name in ("audit", "audit-planned"):
         print(audit.table(out["results"]))
     elif args.name == "integrity":
         print(integrity.table(out["results"]) + "\n" + integrity.alert_table(out["results"])
