@@ -159,7 +159,7 @@ def test_cli_bad_input_one_line_exit_2(tmp_path, capfd) -> None:
         (["--map", str(tmp_path / "missing.json")], "not found"),
         (["--map", str(binary)], "map"),
         (["--map", "s1", "--area", "1,2,3"], "--area"),
-        (["--map", "s1", "--area", "5,0,1,6"], "x0 < x1"),
+        (["--map", "s1", "--area", "5,0,1,6"], "X0 < X1"),
         (["--map", "s1", "--heights", "3.5"], "below the luminaires"),
         (["--map", "s1", "--heights", "a,b"], "--heights"),
         (["--map", "s1", "--max-poses", "0"], "--max-poses"),
@@ -172,6 +172,10 @@ def test_cli_bad_input_one_line_exit_2(tmp_path, capfd) -> None:
         assert cli.main(["plan-survey", *args]) == 2, args
         err = capfd.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0] and "Traceback" not in err[0], (args, err)
+    # audit --plan refuses a bad area before the work
+    assert cli.main(["audit", "--map", "s1", str(binary), "--plan", "--area", "5,0,1,6"]) == 2
+    err = capfd.readouterr()
+    assert "X0 < X1" in err.err and not err.out
 
 
 def test_study_audit_planned_writes_its_rows(tmp_path, capsys) -> None:

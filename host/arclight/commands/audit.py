@@ -20,6 +20,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight audit`."""
     from arclight.commands.captures import add_receiver_arguments
+    from arclight.commands.plan_survey import area_arg
 
     parser.add_argument("poses", nargs="+", type=Path, help="an observations JSON file per camera pose "
                         "(arclight.observations/1, as `arclight decode --observations-out` writes), or captures "
@@ -36,15 +37,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plan", action="store_true",
                         help="also plan the poses to add until every entry is named and told apart at 5 cm "
                         "(as `arclight plan-survey` plans, on top of this survey; with --json under 'next_poses')")
-    parser.add_argument("--area", type=lambda s: _area(s), default=None, metavar="X0,Y0,X1,Y1",
+    parser.add_argument("--area", type=area_arg, default=None, metavar="X0,Y0,X1,Y1",
                         help="with --plan: where the surveyor can stand (default: the luminaires' extent grown by 1 m)")
-
-
-def _area(text: str) -> tuple[float, ...]:
-    """`--area`, as `arclight plan-survey` reads it."""
-    from arclight.commands.plan_survey import _numbers
-
-    return _numbers(text, 4, "--area")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,15 +87,11 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
     import sys
     from dataclasses import replace
 
-    from arclight.cli import CliError
     from arclight.positioning.audit import AuditParams
     from arclight.positioning.survey_plan import PlanParams, next_poses
 
     camera = next(obs.camera for _, obs, _ in loaded if obs is not None)
-    try:
-        params = replace(PlanParams(), area_m=args.area, audit=AuditParams(integrity=integ))
-    except ValueError as exc:
-        raise CliError(f"--area: {exc}") from None
+    params = replace(PlanParams(), area_m=args.area, audit=AuditParams(integrity=integ))
     return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty())
 
 

@@ -30,6 +30,14 @@ def _numbers(text: str, n: int | None, what: str) -> tuple[float, ...]:
     return v
 
 
+def area_arg(text: str) -> tuple[float, ...]:
+    """`--area X0,Y0,X1,Y1`: where the surveyor can stand (x0 < x1, y0 < y1)."""
+    v = _numbers(text, 4, "--area")
+    if not (v[0] < v[2] and v[1] < v[3]):
+        raise argparse.ArgumentTypeError(f"--area {text}: give X0,Y0,X1,Y1 with X0 < X1 and Y0 < Y1")
+    return v
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight plan-survey`."""
     from arclight.commands.captures import add_camera_argument
@@ -38,7 +46,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     d = PlanParams()
     parser.add_argument("--map", required=True, help="the site's luminaire map (arclight.map/1), or s1, s2, s5")
     add_camera_argument(parser, default="s1")
-    parser.add_argument("--area", type=lambda s: _numbers(s, 4, "--area"), default=None, metavar="X0,Y0,X1,Y1",
+    parser.add_argument("--area", type=area_arg, default=None, metavar="X0,Y0,X1,Y1",
                         help="where the surveyor can stand, in map metres (default: the luminaires' extent grown "
                         "by 1 m)")
     parser.add_argument("--heights", type=lambda s: _numbers(s, None, "--heights"), default=d.heights_m,
