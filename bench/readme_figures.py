@@ -340,7 +340,39 @@ def _audit_rows() -> list[tuple[str, str, str]]:
              "accepted > 5 cm off at most " + " / ".join(f"{100 * x:.1f}" for x in fresh)
              + " % at any shift (0-100 cm)",
              f"audit.json ({d['samples']} surveys a case, honest {d['samples'] * d['honest_factor']})"),
-            *_audit_image_rows(d)]
+            *_audit_image_rows(d), *_audit_planned_rows(d)]
+
+
+def _audit_planned_rows(d: dict) -> list[tuple[str, str, str]]:
+    """The audit from surveys taken from S1's survey plan (audit.json `s1-planned:`, `s1-image-planned:`), one
+    row per plan, when those parts have run."""
+    rows = []
+    for prefix, what in (("s1-planned:", "S1"), ("s1-image-planned:", "S1-image")):
+        plans: dict[float, list[dict]] = {}
+        for k, v in d["results"].items():
+            if k.startswith(prefix):
+                plans.setdefault(v["resolve_cm"], []).append(v)
+        for resolve, cases in sorted(plans.items(), reverse=True):
+            faults = sorted((v for v in cases if v["shift_cm"]), key=lambda v: v["shift_cm"])
+            honest = [v for v in cases if not v["shift_cm"]]
+            err = [v["offset_error_mm_median"] for v in faults if v["offset_error_mm_median"] is not None]
+            text = ("right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in faults) + " %, placed "
+                    + " / ".join(f"{100 * v['right_placed']:.0f}" for v in faults) + " % at "
+                    + " / ".join(f"{v['shift_cm']:g}" for v in faults) + " cm")
+            if err:
+                text += f" (median error {min(err):.1f}-{max(err):.1f} mm)"
+            text += f"; a wrong entry named at most {100 * max(v['wrong_moved'] for v in faults):.1f} %"
+            if honest:
+                text += f"; honest maps flagged {100 * honest[0]['false_alarm']:.1f} % of {honest[0]['surveys']}"
+            if "fresh_accepted_gt_5cm" in cases[0]:
+                text += ("; fresh fixes on the corrected map accepted > 5 cm off at most "
+                         f"{100 * max(v['fresh_accepted_gt_5cm'] for v in cases):.2f} % at any shift "
+                         f"({cases[0]['fresh_fixes']} a shift)")
+            n = faults[0]["surveys"] if faults else "?"
+            rows.append((f"map audit from S1's survey plan (`arclight plan-survey`, {resolve:g} cm target): "
+                         f"{cases[0]['poses']} planned poses taken with the surveyor's pose error, {what}", text,
+                         f"audit.json `{prefix.rstrip(':')}` ({n} surveys a case)"))
+    return rows
 
 
 def _audit_image_rows(d: dict) -> list[tuple[str, str, str]]:

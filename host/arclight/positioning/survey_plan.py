@@ -185,9 +185,9 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
     as the one that explains its offset instead (batched: a candidate pose's gain asks for many)."""
     z3 = np.zeros((3, 3))
     D = np.stack([_block(blocks, (i, i), z3) for i in rows])
-    cols = [j for j in cols]
-    w, V = np.linalg.eigh(D)
-    full = np.all(w > 1e-9 * np.maximum(w.max(axis=-1, keepdims=True), 1e-300), axis=-1)
+    cols = list(cols)
+    w = np.linalg.eigvalsh(D)
+    full = np.all(w > RANK_TOL * np.maximum(w[:, -1:], 1e-300), axis=-1)
     inv = _pinv_stack(D)
     lam = w[:, 0].copy()
     alike: list[str | None] = [None] * len(rows)
@@ -223,7 +223,7 @@ def _block(blocks: Blocks | _Sum, key: tuple[str, str], zero: np.ndarray) -> np.
 def _pinv_stack(N: np.ndarray) -> np.ndarray:
     """`audit._pinv` of a stack of normal matrices (K, 3, 3), by the same rank rule."""
     w, V = np.linalg.eigh(N)
-    keep = w > 1e-9 * np.maximum(w.max(axis=-1, keepdims=True), 1e-300)
+    keep = w > RANK_TOL * np.maximum(w.max(axis=-1, keepdims=True), 1e-300)
     return (V * np.where(keep, 1 / np.where(keep, w, 1.0), 0.0)[:, None, :]) @ V.transpose(0, 2, 1)
 
 
