@@ -444,20 +444,24 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
 
     cands = candidate_poses(camera, lum_map, params)
     design = _Design([lid for lid, lum in lum_map.luminaires.items() if not lum.is_point], prior or {}, params)
-    extra = [pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
-             for c in tqdm(cands, desc="candidate poses", unit="pose", disable=not progress, mininterval=0.5)]
-    heap = [(-design.gain(b), k) for k, b in enumerate(extra)]
+    def blocks(k: int) -> Blocks:  # computed again when needed: a large site's candidates' blocks fill GBs
+        c = cands[k]
+        return pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
+
+    bar = tqdm(range(len(cands)), desc="candidate poses", unit="pose", disable=not progress, mininterval=0.5)
+    heap = [(-design.gain(blocks(k)), k) for k in bar]
     heapq.heapify(heap)
     chosen: list[PlannedPose] = []
     while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
         _, k = heapq.heappop(heap)
-        g = design.gain(extra[k])  # lazy greedy: a stale gain is re-evaluated before the pose is taken
+        extra = blocks(k)
+        g = design.gain(extra)  # lazy greedy: a stale gain is re-evaluated before the pose is taken
         if heap and g < -heap[0][0] - 1e-12:
             heapq.heappush(heap, (-g, k))
             continue
         if g <= MIN_GAIN:
             break
-        design.add(extra[k])
+        design.add(extra)
         chosen.append(cands[k])
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
 
