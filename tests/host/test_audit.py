@@ -234,3 +234,87 @@ def test_a_candidate_dropped_again_leaves_no_fault() -> None:
     no longer needed (`_prune`); the audit then holds no fault (it crashed there once)."""
     row = study.evaluate(57, SEED, 5, 2)
     assert row["faulty"] == "2" and not row["moved"] and not row["ambiguous"] and row["verdict"] == "consistent"
+
+
+# --- a wrong radius in the map -------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def survey20():
+    """Survey 1 of seed 2 with 20 poses (the measurement of the radius hypothesis' issue)."""
+    return study.survey(SEED, 1, 20)
+
+
+@pytest.mark.parametrize("factor", [1.02, 1.05])
+def test_a_wrong_radius_is_named_and_set_not_a_move(survey20, factor: float) -> None:
+    """Luminaire 2's map radius 2 % and 5 % too large, every position right: without the radius hypothesis the
+    audit called 2 and 4 (at 5 %: all four) ambiguous with offsets of cm; now 2's radius, set within 0.5 mm."""
+    from arclight.positioning.audit import PLACE_MAX_SIGMA_RADIUS_M
+    from arclight.positioning.integrity import with_radius
+
+    truth = survey20[0].lum_map
+    a = audit_map(_obs(survey20), with_radius(truth, "2", 0.15 * factor))
+    assert a.radius_off == ["2"] and not a.moved and not a.consistent
+    assert all(v.verdict == "consistent" for k, v in a.luminaires.items() if k != "2")
+    v = a.luminaires["2"]
+    assert v.placed and v.radius_sigma_m <= PLACE_MAX_SIGMA_RADIUS_M and abs(v.radius_m - 0.15) < 5e-4
+    assert v.radius_map_m == pytest.approx(0.15 * factor) and v.offset_m is None
+    assert "check the luminaire model" in v.reason and f"{15 * factor:.2f} cm disagrees" in v.reason
+    fixed = a.corrected_map
+    assert abs(fixed["2"].radius_m - 0.15) < 5e-4 and np.allclose(fixed["2"].centre_m, truth["2"].centre_m)
+    assert np.allclose(fixed["2"].points()["N"], truth["2"].points()["N"], atol=5e-4)  # the rim points with it
+    assert audit_map(_obs(survey20), fixed).consistent  # the corrected map passes the same survey
+
+
+def test_a_5cm_move_is_still_moved_not_radius() -> None:
+    """Survey 11 of 20 poses, luminaire 4 moved 5 cm: of the S1 5 cm surveys measured, the one where its radius
+    explains the most (fitted margin 91 against the move's 120): called moved, placed, no radius."""
+    samples = study.survey(SEED, 11, 20)
+    truth = samples[0].lum_map
+    lid, d = study.fault(SEED, 11, sorted(truth.luminaires), 0.05)
+    a = audit_map(_obs(samples), _corrected(truth, {lid: d}))
+    assert a.moved == [lid] and a.luminaires[lid].placed and not a.radius_off
+    assert np.linalg.norm(a.luminaires[lid].offset_m + d) < 0.01
+
+
+def test_cli_a_wrong_radius_text_json_and_corrected_map(survey_files, capsys) -> None:
+    """The command on the 10-pose survey with luminaire 2's radius 2 % large and its mark given in the map: the
+    radius line, the corrected map's radius (its given mark stays; N, P, Q move), JSON fields; then exit 0."""
+    from arclight.positioning.integrity import with_radius
+    from arclight.positioning.map import load_map
+
+    root, poses = survey_files
+    truth = load_map(root / "map.json")
+    marked = with_radius(_corrected(truth, {}), "2", 0.153)
+    d = marked.to_dict()
+    d["luminaires"][1]["mark_mm"] = [6000, 2150, 3000]  # where M was: given explicitly
+    (root / "radius.json").write_text(json.dumps(d))
+    out = root / "radius-fixed.json"
+    assert cli.main(["audit", "--map", str(root / "radius.json"), *poses, "--corrected-map", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "luminaire 2: radius: its map radius 15.30 cm disagrees with the survey: 14.9" in text
+    assert "luminaire 2's radius set to 14.9" in text and "rim points N, P, Q move with it" in text
+    assert "(largest: luminaire 2)" in text
+    fixed = load_map(out)
+    assert abs(fixed["2"].radius_m - 0.15) < 1e-3 and np.allclose(fixed["2"].mark, [6, 2.15, 3])
+    assert cli.main(["audit", "--map", str(root / "radius.json"), *poses, "--json"]) == 1
+    j = {x["id"]: x for x in json.loads(capsys.readouterr().out)["luminaires"]}
+    assert j["2"]["verdict"] == "radius" and j["2"]["fault"] == "radius" and j["2"]["placed"]
+    assert j["2"]["radius_map_mm"] == 153.0 and abs(j["2"]["radius_mm"] - 150) < 1
+    assert j["2"]["rim_points_moved"] == ["N", "P", "Q"] and "offset_mm" not in j["2"]
+    assert all(j[k]["verdict"] == "consistent" for k in "134")
+    assert cli.main(["audit", "--map", str(out), *poses]) == 0
+
+
+def test_the_radius_study_scores_a_survey_against_the_truth() -> None:
+    """`studies.audit.evaluate_radius`: survey 1's entry 2 with its radius 2 % off (the sign drawn per survey):
+    the row names its radius, the set radius's error, fresh fixes; the case's shares and its table."""
+    row = study.evaluate_radius(1, SEED, 10, 2)
+    assert row["faulty"] == "2" and row["radius_off"] == ["2"] and not row["moved"] and row["placed"]
+    assert abs(row["factor"] - 1) == pytest.approx(0.02) and row["radius_error_mm"] < 1
+    assert row["fresh_accepted"] >= 4 and row["fresh_accepted_gt_5cm"] == 0
+    res = study.summarise_radius([row, {**row, "radius_off": [], "moved": ["4"], "placed": False}])
+    assert res["right_radius"] == res["right_placed"] == res["any_moved"] == res["wrong_named"] == 0.5
+    text = study.radius_table({"s1-radius:poses=10:radius=2%": res, "s1:poses=10:shift=5cm": {}})
+    assert "s1-radius:poses=10:radius=2%" in text and "s1:poses" not in text
+    assert "s1-radius" not in study.table({"s1-radius:poses=10:radius=2%": res, "s1:poses=10:shift=5cm": {}})

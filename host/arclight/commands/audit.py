@@ -76,9 +76,7 @@ def run(args: argparse.Namespace) -> int:
         if plan is not None:
             _print_next(plan)
         if args.corrected_map is not None:
-            placed = [lid for lid, a in audit.luminaires.items() if a.placed]
-            print(f"wrote {args.corrected_map}: " + (f"luminaire {', '.join(placed)} corrected" if placed
-                                                     else "no entry corrected (the map as given)"))
+            print(f"wrote {args.corrected_map}: {_corrections(audit)}")
     return 0 if audit.consistent else 1
 
 
@@ -154,6 +152,16 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
     return out
 
 
+def _corrections(audit) -> str:  # noqa: ANN001 - Audit
+    """What the corrected map changed: the entries moved, the radii set (and the rim points that move with them)."""
+    placed = [lid for lid, a in audit.luminaires.items() if a.placed and a.verdict == "moved"]
+    parts = [f"luminaire {', '.join(placed)} corrected"] if placed else []
+    parts += [f"luminaire {a.id}'s radius set to {100 * a.radius_m:.2f} cm (was {100 * a.radius_map_m:.2f}; its rim "
+              f"points {', '.join(a.rim_points)} move with it)" for a in audit.luminaires.values()
+              if a.placed and a.verdict == "radius"]
+    return "; ".join(parts) or "no entry corrected (the map as given)"
+
+
 def _print(audit, poses: list[str]) -> None:  # noqa: ANN001 - Audit
     """The audit as text (`poses`: the labels of the poses given): one line per map entry, then the poses left
     out."""
@@ -168,7 +176,7 @@ def _print(audit, poses: list[str]) -> None:  # noqa: ANN001 - Audit
     for i, why in audit.skipped:
         print(f"pose {poses[i]}: not used: {why}")
     if not audit.consistent:
-        moved = [a for a in audit.luminaires.values() if a.verdict in ("moved", "ambiguous")]
+        moved = [a for a in audit.luminaires.values() if a.verdict in ("moved", "radius", "ambiguous")]
         worst = max(moved, key=lambda a: float(np.linalg.norm(a.offset_m)) if a.offset_m is not None else 0.0)
         print(f"map not consistent with the survey: {len(moved)} entr{'y' if len(moved) == 1 else 'ies'} off "
               f"(largest: luminaire {worst.id})")

@@ -29,12 +29,18 @@ from arclight.positioning.integrity import (
     assess,
     beacon_checks,
     linearise,
+    radius_response,
+    with_radius,
 )
 from arclight.positioning.map import Luminaire, LuminaireMap
 from arclight.positioning.observations import Fix, Observations
 
-VERDICTS = ("moved", "ambiguous", "consistent", "unchecked", "not seen")
+VERDICTS = ("moved", "radius", "ambiguous", "consistent", "unchecked", "not seen")
 PLACE_MAX_SIGMA_M = 0.01  # a moved entry is corrected only when the survey places it this well (each axis)
+# a wrong radius is corrected only when the survey knows it this well: an error dr of radius R puts the range
+# D that an outline gives off by D dr / R, 1.3-2 cm at S1's 2-3 m for 1 mm of 15 cm, as a placed entry's 1 cm
+PLACE_MAX_SIGMA_RADIUS_M = 0.001
+RADIUS = "radius:"  # a radius unit's name is this and the luminaire's id: "its map radius is off by dr" (1 unknown)
 REFIT_ABOVE_M = 0.02  # a found offset larger than this: every pose gets the full ML search again
 
 
@@ -54,9 +60,10 @@ class AuditParams:
 
 @dataclass(frozen=True)
 class LuminaireAudit:
-    """What the survey says of one map entry. verdict: moved (its entry is off by offset_m), ambiguous (it
-    or one of `alike` is off: the survey cannot tell which), consistent (no offset found; sigma_m says how
-    well it was checked), unchecked (never seen with another luminaire), not seen."""
+    """What the survey says of one map entry. verdict: moved (its entry is off by offset_m), radius (its map
+    radius is off: the survey's is radius_m), ambiguous (it or one of `alike` is off: the survey cannot tell
+    which), consistent (no offset found; sigma_m says how well it was checked), unchecked (never seen with
+    another luminaire), not seen."""
 
     id: str
     verdict: str
@@ -70,6 +77,11 @@ class LuminaireAudit:
     placed: bool = False  # moved, and its offset is known to PLACE_MAX_SIGMA_M: the corrected map moves it
     reason: str = ""
     flags: tuple[str, ...] = ()  # the beacon checks' reasons (a record that is not the map's, ...)
+    # a radius found off (verdict radius, or ambiguous from it): the survey's radius, the map's, its 1-sigma
+    radius_m: float = float("nan")
+    radius_map_m: float = float("nan")
+    radius_sigma_m: float = float("nan")
+    rim_points: tuple[str, ...] = ()  # the named points that move with the radius (M too unless the map gives it)
 
     def to_dict(self) -> dict:
         """JSON-ready (mm)."""
@@ -81,11 +93,21 @@ class LuminaireAudit:
             d["statistic"], d["threshold"] = round(self.statistic, 3), round(self.threshold, 3)
         if self.alike:
             d["alike"] = list(self.alike)
-        if self.verdict == "moved":
+        if self.verdict in ("moved", "radius"):
             d["placed"] = self.placed
+        if np.isfinite(self.radius_m):
+            d.update(_radius_dict(self))
         if self.flags:
             d["flags"] = list(self.flags)
         return d
+
+
+def _radius_dict(a: LuminaireAudit) -> dict:
+    """The JSON fields of a radius found off (mm): `fault` says which kind an ambiguous entry's is."""
+    d = {"fault": "radius", "radius_mm": round(1000 * a.radius_m, 2), "radius_map_mm": round(1000 * a.radius_map_m, 2),
+         "radius_sigma_mm": round(1000 * a.radius_sigma_m, 3), "rim_points_moved": list(a.rim_points)}
+    d["statistic"], d["threshold"] = round(a.statistic, 3), round(a.threshold, 3)
+    return d
 
 
 @dataclass(frozen=True)
@@ -108,13 +130,18 @@ class Audit:
 
     @property
     def consistent(self) -> bool:
-        """No entry moved or ambiguous."""
-        return not any(a.verdict in ("moved", "ambiguous") for a in self.luminaires.values())
+        """No entry moved, with a wrong radius or ambiguous."""
+        return not any(a.verdict in ("moved", "radius", "ambiguous") for a in self.luminaires.values())
 
     @property
     def moved(self) -> list[str]:
         """The entries found off (the corrected map moves those it places: `LuminaireAudit.placed`)."""
         return [k for k, a in self.luminaires.items() if a.verdict == "moved"]
+
+    @property
+    def radius_off(self) -> list[str]:
+        """The entries whose map radius was found off (the corrected map sets those it places)."""
+        return [k for k, a in self.luminaires.items() if a.verdict == "radius"]
 
     def to_dict(self) -> dict:
         """JSON-ready: the output of `arclight audit --json`."""
@@ -133,6 +160,8 @@ class _Pose:
     R: np.ndarray
     t: np.ndarray
     lin: Linearised | None = None
+    # per radius unit, the whitened residuals' response to that luminaire's map radius (`_radius_responses`)
+    rad: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -147,7 +176,7 @@ class _System:
     dof: int
 
     def gain(self, units: Sequence[str]) -> tuple[float, np.ndarray, np.ndarray, int]:
-        """The cost the offsets of `units` remove (jointly estimated), the offsets (3 per unit), their
+        """The cost the offsets of `units` remove (jointly estimated), the offsets (`_dim` per unit), their
         covariance and the rank of their normal matrix."""
         N, g = self._normal(units), self._g(units)
         inv, rank = _pinv(N)
@@ -171,11 +200,27 @@ class _System:
 
     def _cross(self, rows: Sequence[str], cols: Sequence[str]) -> np.ndarray:
         """The normal blocks of rows' offsets against cols' offsets."""
-        return np.block([[self.blocks.get((a, b), np.zeros((3, 3))) for b in cols] for a in rows])
+        return np.block([[self.blocks.get((a, b), np.zeros((_dim(a), _dim(b)))) for b in cols] for a in rows])
 
     def _g(self, units: Sequence[str]) -> np.ndarray:
         """The cost's half gradient over these units' offsets."""
-        return np.concatenate([self.g.get(u, np.zeros(3)) for u in units])
+        return np.concatenate([self.g.get(u, np.zeros(_dim(u))) for u in units])
+
+
+def _dim(unit: str) -> int:
+    """A unit's unknowns: 3 for an entry's position, 1 for its radius (`RADIUS`)."""
+    return 1 if unit.startswith(RADIUS) else 3
+
+
+def _lum(unit: str) -> str:
+    """The luminaire of a unit (a position unit is its id)."""
+    return unit[len(RADIUS):] if unit.startswith(RADIUS) else unit
+
+
+def _at(units: Sequence[str], k: int) -> slice:
+    """Where unit k's unknowns lie in the stacked vector of `units`."""
+    start = sum(_dim(u) for u in units[:k])
+    return slice(start, start + _dim(units[k]))
 
 
 def _pinv(N: np.ndarray) -> tuple[np.ndarray, int]:
@@ -195,10 +240,15 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     for _ in range(2 * params.max_faults):
         if len(faulty) >= params.max_faults:
             break
-        ranked = _candidates(_system(poses), faulty, _seen(poses, exclude=[*faulty, *pruned]), params)
-        if not ranked:
+        held = {_lum(u) for u in faulty}  # an entry is found off one way only
+        cand = _seen(poses, exclude=[*held, *pruned])
+        rcand = [u for u in _radius_units(poses) if _lum(u) not in held and u not in pruned]
+        ranked = _candidates(_system(poses), faulty, cand, params, len(cand))
+        ranked_r = _candidates(_system(poses), faulty, rcand, params, len(cand))
+        if not ranked and not ranked_r:
             break
-        iterations += _add_best(poses, lum_map, offsets, faulty, ranked[:params.hypotheses], params)
+        iterations += _add_best(poses, lum_map, offsets, faulty, ranked[:params.hypotheses] + ranked_r[:1], params,
+                                len(cand))
         gone = _prune(poses, offsets, faulty, params)
         if gone:
             pruned |= gone
@@ -206,11 +256,12 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     system = _system(poses)
     verdicts = _verdicts(poses, system, lum_map, offsets, faulty, flags, params)
     verdicts = _checked_placements(verdicts, poses, _corrected(lum_map, offsets), params)
-    moved = {lid: offsets[lid] for lid, a in verdicts.items() if a.placed}
+    moved = {u: offsets[u] for u in faulty if verdicts[_lum(u)].placed}
     noise = [p.obs.pixel_sigma_px * np.sqrt(p.lin.s2) for p in poses if p.lin is not None]
-    return Audit(verdicts, len(poses), tuple(skipped), system.cost_with({}, faulty), system.dof - 3 * len(faulty),
-                 _corrected(lum_map, moved), iterations, params.p_fa, system.blocks,
-                 float(np.median(noise)) if noise else 0.0)
+    blocks = {k: v for k, v in system.blocks.items() if not (k[0].startswith(RADIUS) or k[1].startswith(RADIUS))}
+    return Audit(verdicts, len(poses), tuple(skipped), system.cost_with({}, faulty),
+                 system.dof - sum(_dim(u) for u in faulty), _corrected(lum_map, moved), iterations, params.p_fa,
+                 blocks, float(np.median(noise)) if noise else 0.0)
 
 
 def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: AuditParams) -> tuple:
@@ -237,10 +288,15 @@ def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Audit
 
 
 def _corrected(lum_map: LuminaireMap, offsets: dict[str, np.ndarray]) -> LuminaireMap:
-    """The map with each entry in `offsets` moved by its offset (centre, mark and named points)."""
+    """The map with each entry in `offsets` moved by its offset (centre, mark and named points), or its radius
+    changed by it (a `RADIUS` unit: `integrity.with_radius`, the rim points with it)."""
     if not offsets:
         return lum_map
-    return LuminaireMap({**lum_map.luminaires, **{lid: _shifted(lum_map[lid], d) for lid, d in offsets.items()}})
+    for unit, d in offsets.items():
+        if unit.startswith(RADIUS):
+            lum_map = with_radius(lum_map, _lum(unit), lum_map[_lum(unit)].radius_m + float(d[0]))
+    shifts = {lid: d for lid, d in offsets.items() if not lid.startswith(RADIUS)}
+    return LuminaireMap({**lum_map.luminaires, **{lid: _shifted(lum_map[lid], d) for lid, d in shifts.items()}})
 
 
 def _shifted(lum: Luminaire, d: np.ndarray) -> Luminaire:
@@ -255,19 +311,32 @@ def _linearise_all(poses: list[_Pose], lum_map: LuminaireMap, params: AuditParam
     for p in poses:
         lin = linearise(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity)
         p.lin = lin if isinstance(lin, Linearised) else None
+        p.rad = {} if p.lin is None else _radius_responses(p.lin, p.obs, lum_map)
         if p.lin is not None:
             p.R, p.t = p.lin.R_lin, p.lin.t_lin
 
 
+def _radius_responses(lin: Linearised, obs: Observations, lum_map: LuminaireMap) -> dict[str, np.ndarray]:
+    """Per luminaire with an outline in a linearised pose, its whitened residuals' response to its map radius
+    (`integrity.radius_response`, as `integrity.radius_fault` takes it) with the pose eliminated as `responses`
+    does, over the pose's noise: one column per radius unit."""
+    out = {}
+    for lid in lin.problem.contour_ids:
+        if lid in lum_map and not lum_map[lid].is_point:
+            f = radius_response(lin, obs, lum_map, lid)
+            out[RADIUS + lid] = ((f - lin.J @ (lin.W @ (lin.J.T @ f))) / np.sqrt(lin.s2))[:, None]
+    return out
+
+
 def _snapshot(poses: list[_Pose]) -> list[tuple]:
     """Every pose's state (pose and linearisation), to go back to after a trial fit."""
-    return [(p.R, p.t, p.lin) for p in poses]
+    return [(p.R, p.t, p.lin, p.rad) for p in poses]
 
 
 def _restore(poses: list[_Pose], snapshot: list[tuple]) -> None:
     """Every pose back to a `_snapshot`."""
-    for p, (R, t, lin) in zip(poses, snapshot, strict=True):
-        p.R, p.t, p.lin = R, t, lin
+    for p, (R, t, lin, rad) in zip(poses, snapshot, strict=True):
+        p.R, p.t, p.lin, p.rad = R, t, lin, rad
 
 
 def _cost(poses: list[_Pose]) -> float:
@@ -286,20 +355,22 @@ def _whitened(lin: Linearised) -> np.ndarray:
 
 
 def _add_best(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[str], ranked: list[str],
-              params: AuditParams) -> int:
+              params: AuditParams, n_candidates: int) -> int:
     """Each of the top-ranked candidates added and fitted (`_fit`) in turn from the same state; the one whose
-    fitted survey costs least is kept. The first-order ranking is made on a map that may be a metre off, where
+    fitted gain has the largest margin over its own threshold is kept (`_margin`: of two positions, the one
+    whose fitted survey costs least). The first-order ranking is made on a map that may be a metre off, where
     an entry and its neighbour in a pair rank alike, and the wrong one fits to a mirror solution. The rounds."""
     start_offsets, start = {k: v.copy() for k, v in offsets.items()}, _snapshot(poses)
+    start_cost = _cost(poses)
     best, rounds = None, 0
     for lid in ranked:
         offsets.clear()
-        offsets.update({k: v.copy() for k, v in start_offsets.items()}, **{lid: np.zeros(3)})
+        offsets.update({k: v.copy() for k, v in start_offsets.items()}, **{lid: np.zeros(_dim(lid))})
         _restore(poses, start)
         rounds += _fit(poses, lum_map, offsets, [*faulty, lid], params)
-        cost = _cost(poses)
-        if best is None or cost < best[0]:
-            best = (cost, lid, {k: v.copy() for k, v in offsets.items()}, _snapshot(poses))
+        margin = _margin(start_cost - _cost(poses), lid, n_candidates, params)
+        if best is None or margin > best[0]:
+            best = (margin, lid, {k: v.copy() for k, v in offsets.items()}, _snapshot(poses))
     _, lid, kept, states = best
     offsets.clear()
     offsets.update(kept)
@@ -325,7 +396,7 @@ def _prune(poses: list[_Pose], offsets: dict, faulty: list[str], params: AuditPa
     best = system.cost_with({}, faulty)
     n = len(_seen(poses))
     gone = {lid for lid in faulty if system.cost_with({lid: -offsets[lid]}, [f for f in faulty if f != lid]) - best
-            < _candidate_threshold(3, n, params)}
+            < _candidate_threshold(_dim(lid), n, params)}
     for lid in gone:
         faulty.remove(lid)
         offsets.pop(lid)
@@ -334,7 +405,7 @@ def _prune(poses: list[_Pose], offsets: dict, faulty: list[str], params: AuditPa
 
 def _inconsistent(poses: list[_Pose], faulty: list[str], lum_map: LuminaireMap, params: AuditParams) -> set[int]:
     """The poses that see a found entry and fail the per-fix consistency test on this (corrected) map."""
-    return {p.index for p in poses if p.lin is not None and set(faulty) & set(_responses_ids(p.lin))
+    return {p.index for p in poses if p.lin is not None and {_lum(u) for u in faulty} & set(_responses_ids(p.lin))
             and not assess(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity, explain=False).consistent}
 
 
@@ -375,7 +446,7 @@ def _converge(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: 
     for it in range(params.max_iter if faulty else 0):
         _, step, _, _ = _system(poses).gain(faulty)
         for k, lid in enumerate(faulty):
-            offsets[lid] = offsets[lid] + step[3 * k:3 * k + 3]
+            offsets[lid] = offsets[lid] + step[_at(faulty, k)]
         _linearise_all(poses, _corrected(lum_map, offsets), params)
         if np.max(np.abs(step)) < params.tol_m:
             return it + 2
@@ -393,11 +464,11 @@ def _system(poses: list[_Pose]) -> _System:
             continue
         scale = 1.0 / np.sqrt(lin.s2)
         e = _whitened(lin)
-        A = {lid: Aa * scale for lid, Aa in _responses(lin).items()}
+        A = {lid: Aa * scale for lid, Aa in _responses(lin).items()} | p.rad
         cost += float(e @ e)
         dof += len(lin.r) - 6
         for a, Aa in A.items():
-            g[a] = g.get(a, np.zeros(3)) + Aa.T @ e
+            g[a] = g.get(a, np.zeros(Aa.shape[1])) + Aa.T @ e
         add_blocks(blocks, A)
     return _System(blocks, g, cost, dof)
 
@@ -406,7 +477,7 @@ def add_blocks(blocks: dict[tuple[str, str], np.ndarray], A: dict[str, np.ndarra
     """Add one pose's normal blocks A_a^T A_b (A: `responses`, over the noise) to the survey's, in place."""
     for a, Aa in A.items():
         for b, Ab in A.items():
-            blocks[(a, b)] = blocks.get((a, b), np.zeros((3, 3))) + Aa.T @ Ab
+            blocks[(a, b)] = blocks.get((a, b), np.zeros((Aa.shape[1], Ab.shape[1]))) + Aa.T @ Ab
 
 
 def _responses(lin: Linearised) -> dict[str, np.ndarray]:
@@ -441,14 +512,29 @@ def _responses_ids(lin: Linearised) -> list[str]:
     return list(dict.fromkeys(name.split(":")[0] for name in lin.names))
 
 
+def _radius_units(poses: list[_Pose]) -> list[str]:
+    """The radius units the linearised poses hold (luminaires with an outline), in first-seen order."""
+    out: dict[str, None] = {}
+    for p in poses:
+        out.update(dict.fromkeys(p.rad))
+    return list(out)
+
+
+def _margin(gain: float, unit: str, n_candidates: int, params: AuditParams) -> float:
+    """A hypothesis' fitted gain over its own threshold (chi-square of its unknowns): how the two kinds of fault
+    compare, the one with fewer unknowns preferred when they explain the survey alike."""
+    return gain / _candidate_threshold(_dim(unit), n_candidates, params)
+
+
 def _candidate_threshold(rank: int, n_candidates: int, params: AuditParams) -> float:
     """A candidate offset's chi-square threshold: the false-alarm probability shared over the candidates."""
     return float(chi2.isf(params.p_fa / max(n_candidates, 1), max(rank, 1)))
 
 
-def _candidates(system: _System, faulty: list[str], cand: list[str], params: AuditParams) -> list[str]:
-    """The entries whose offset (with the found ones free) passes its threshold, the one that removes the most
-    cost first."""
+def _candidates(system: _System, faulty: list[str], cand: list[str], params: AuditParams,
+                n_candidates: int) -> list[str]:
+    """The units whose offset (with the found ones free) passes its threshold (p_fa shared over n_candidates
+    entries), the one with the largest margin over it first."""
     base = system.cost_with({}, faulty)
     rank0 = _pinv(system._normal(faulty))[1] if faulty else 0
     margins = {}
@@ -456,7 +542,7 @@ def _candidates(system: _System, faulty: list[str], cand: list[str], params: Aud
         extra_rank = _pinv(system._normal([*faulty, lid]))[1] - rank0
         if extra_rank > 0:
             gain = base - system.cost_with({}, [*faulty, lid])
-            margins[lid] = gain / _candidate_threshold(extra_rank, len(cand), params)
+            margins[lid] = gain / _candidate_threshold(extra_rank, n_candidates, params)
     return sorted((lid for lid, m in margins.items() if m > 1.0), key=lambda lid: -margins[lid])
 
 
@@ -484,6 +570,8 @@ def _verdicts(poses: list[_Pose], system: _System, lum_map: LuminaireMap, offset
         common = {"poses": seen_in[lid], "partners": tuple(sorted(partners[lid])), "flags": fl}
         if lid in faulty:
             out[lid] = _found(lid, system, offsets, faulty, cand, lum_map, common, params)
+        elif RADIUS + lid in faulty:
+            out[lid] = _found_radius(lid, system, offsets, faulty, cand, lum_map, common, params)
         else:
             out[lid] = _held(lid, system, faulty, cand, common, params)
     return _symmetric(out)
@@ -499,9 +587,10 @@ def _checked_placements(verdicts: dict[str, LuminaireAudit], poses: list[_Pose],
             continue
         bad = sorted(_inconsistent(poses, [lid], corrected, params))
         if bad:
+            what = "its radius" if a.verdict == "radius" else "where it is"
             reason = (f"its map entry disagrees with the survey ({np.sqrt(max(a.statistic, 0)):.0f} sigma), but the "
-                      f"poses do not agree on where it is (pose {', '.join(map(str, bad))} inconsistent with the "
-                      "survey's place): check its map entry, and the other entries of those poses")
+                      f"poses do not agree on {what} (pose {', '.join(map(str, bad))} inconsistent with the "
+                      "survey's correction): check its map entry, and the other entries of those poses")
             verdicts[lid] = replace(a, placed=False, reason=reason)
     return verdicts
 
@@ -530,9 +619,8 @@ def _found(lid: str, system: _System, offsets: dict, faulty: list[str], cand: li
     best = system.cost_with({}, faulty)
     back = {lid: -d}
     stat = system.cost_with(back, rest) - best
-    k = faulty.index(lid)
     _, _, cov, _ = system.gain(faulty)
-    sigma = np.sqrt(np.clip(np.diag(cov)[3 * k:3 * k + 3], 0, None))
+    sigma = np.sqrt(np.clip(np.diag(cov)[_at(faulty, faulty.index(lid))], 0, None))
     thr = _candidate_threshold(3, len(cand) + 1, params)
     alike = tuple(other for other in cand if system.cost_with(back, [*rest, other]) - best <= thr)
     where = np.round(lum_map[lid].centre_m + d, 3).tolist()
@@ -555,17 +643,54 @@ def _found(lid: str, system: _System, offsets: dict, faulty: list[str], cand: li
                           reason=reason, placed=placed, **common)
 
 
+def _found_radius(lid: str, system: _System, offsets: dict, faulty: list[str], cand: list[str],
+                  lum_map: LuminaireMap, common: dict, params: AuditParams) -> LuminaireAudit:
+    """An entry found with its map radius off: radius, or ambiguous when another entry's offset or radius
+    instead explains the survey as well (its own position is the other kind of the same fault: not another
+    entry). Tested as `_found` tests an offset, at chi-square(1)."""
+    unit = RADIUS + lid
+    rest = [f for f in faulty if f != unit]
+    dr = float(offsets[unit][0])
+    best = system.cost_with({}, faulty)
+    back = {unit: -offsets[unit]}
+    stat = system.cost_with(back, rest) - best
+    _, _, cov, _ = system.gain(faulty)
+    sigma = float(np.sqrt(max(float(np.diag(cov)[_at(faulty, faulty.index(unit))][0]), 0.0)))
+    thr = _candidate_threshold(1, len(cand) + 1, params)
+    others = [c for c in cand if c != lid] + [RADIUS + c for c in cand if c != lid and RADIUS + c in system.g]
+    alike = tuple(dict.fromkeys(_lum(o) for o in others if system.cost_with(back, [*rest, o]) - best <= thr))
+    r_map = lum_map[lid].radius_m
+    rim = ("N", "P", "Q") if lum_map[lid].mark_m is not None else ("M", "N", "P", "Q")
+    fields = {"radius_m": r_map + dr, "radius_map_m": r_map, "radius_sigma_m": sigma, "rim_points": rim,
+              "statistic": stat, "threshold": thr, **common}
+    sig = np.sqrt(max(stat, 0.0))
+    if alike:
+        reason = (f"its map radius {100 * r_map:.2f} cm, or the entry of {' or '.join(alike)}, is off ({sig:.0f} "
+                  f"sigma; the survey's radius {100 * (r_map + dr):.2f} cm): this survey cannot tell which; capture "
+                  f"poses that see {lid} or {alike[0]} with a third luminaire")
+        return LuminaireAudit(lid, "ambiguous", alike=alike, reason=reason, **fields)
+    placed = sigma <= PLACE_MAX_SIGMA_RADIUS_M
+    says = (f"its map radius {100 * r_map:.2f} cm disagrees with the survey: {100 * (r_map + dr):.2f} cm "
+            f"({sig:.0f} sigma, {_poses(common['poses'])})")
+    if placed:
+        reason = f"{says}: check the luminaire model in its map entry"
+    else:
+        reason = (f"{says}, which does not fix it (1-sigma {1000 * sigma:.1f} mm): check the luminaire model in its "
+                  "map entry, or survey poses that see it whole")
+    return LuminaireAudit(lid, "radius", placed=placed, reason=reason, **fields)
+
+
 def _held(lid: str, system: _System, faulty: list[str], cand: list[str], common: dict,
           params: AuditParams) -> LuminaireAudit:
     """An entry not found off: its offset estimated with the others held (how well the survey checked it)."""
     best = system.cost_with({}, faulty)
     _, step, cov, rank = system.gain([*faulty, lid])
-    k = len(faulty)
-    sigma = np.sqrt(np.clip(np.diag(cov)[3 * k:3 * k + 3], 0, None))
+    k = sum(_dim(u) for u in faulty)
+    sigma = np.sqrt(np.clip(np.diag(cov)[k:k + 3], 0, None))
     stat = best - system.cost_with({}, [*faulty, lid])
     thr = _candidate_threshold(max(rank - _pinv(system._normal(faulty))[1], 1) if faulty else rank, len(cand), params)
-    reason = f"no offset found: its estimate {_length(step[3 * k:])}, 1-sigma {_length(sigma)}"
-    return LuminaireAudit(lid, "consistent", offset_m=step[3 * k:], sigma_m=sigma, statistic=stat, threshold=thr,
+    reason = f"no offset found: its estimate {_length(step[k:])}, 1-sigma {_length(sigma)}"
+    return LuminaireAudit(lid, "consistent", offset_m=step[k:], sigma_m=sigma, statistic=stat, threshold=thr,
                           reason=reason, **common)
 
 

@@ -367,19 +367,27 @@ def with_radius(lum_map: LuminaireMap, lid: str, radius_m: float) -> LuminaireMa
     return LuminaireMap({**lum_map.luminaires, lid: replace(lum_map[lid], radius_m=radius_m)})
 
 
+def radius_response(lin: Linearised, obs: Observations, lum_map: LuminaireMap, unit: str,
+                    rel_step: float = 1e-3) -> np.ndarray:
+    """The weighted residuals' derivative with respect to one luminaire's map radius at the linearised pose (a
+    step of rel_step of the radius in the map): what a wrong radius does to the fix's residuals."""
+    from arclight.positioning.ml import Problem
+
+    radius = lum_map[unit].radius_m
+    d = rel_step * radius
+    wider = with_radius(lum_map, unit, radius + d)
+    return (Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin) - lin.r_lin) / d * lin.sqrt_w
+
+
 def radius_fault(lin: Linearised, obs: Observations, lum_map: LuminaireMap, unit: str,
                  rel_step: float = 1e-3) -> tuple[float, float] | None:
     """The generalised likelihood ratio (rank 1, in the estimated noise) of "this luminaire's radius in the map
     is off" and the radius its outline says; None for a unit without an outline. A wrong radius moves the
     range the outline gives, so the shift test sees it too: this one says which map field to check."""
-    from arclight.positioning.ml import Problem
-
     if unit not in lin.problem.contour_ids or unit not in lum_map:
         return None
     radius = lum_map[unit].radius_m
-    d = rel_step * radius
-    wider = with_radius(lum_map, unit, radius + d)
-    f = (Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin) - lin.r_lin) / d * lin.sqrt_w
+    f = radius_response(lin, obs, lum_map, unit, rel_step)
     f_perp = f - lin.J @ (lin.W @ (lin.J.T @ f))  # what the pose cannot absorb
     ff = float(f_perp @ f_perp)
     if ff <= 1e-12 * max(float(f @ f), 1e-300):

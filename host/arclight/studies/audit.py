@@ -195,6 +195,82 @@ def run_study(samples: int, seed: int, jobs: int | None, progress: bool, poses: 
     return results
 
 
+RADIUS_ERRORS_PCT = (1, 2, 5, 10)
+RADIUS_POSES = 20
+
+
+def radius_fault(seed: int, k: int, ids: list[str], pct: float) -> tuple[str, float]:
+    """Survey k's entry with the wrong radius (the map's IDs in turn, as `fault`) and the factor its map radius
+    is off by: pct larger or smaller (a random sign per survey: the wrong model either way)."""
+    sign = 1.0 if np.random.default_rng([seed, k, 4]).uniform() < 0.5 else -1.0
+    return ids[k % len(ids)], 1.0 + sign * pct / 100
+
+
+def evaluate_radius(k: int, seed: int, poses: int, pct: float) -> dict:
+    """Survey k against the true map with one entry's radius pct off (`radius_fault`): the audit's verdicts
+    against the truth (a radius found on the right entry, how close; an entry called moved instead), then fresh
+    fixes on the corrected map."""
+    from arclight.positioning.integrity import with_radius
+
+    samples = survey(seed, k, poses)
+    truth = samples[0].lum_map
+    lid, factor = radius_fault(seed, k, sorted(truth.luminaires), pct)
+    t0 = time.perf_counter()
+    a = audit_map([s.obs for s in samples], with_radius(truth, lid, truth[lid].radius_m * factor))
+    v = a.luminaires[lid]
+    row = {"index": k, "faulty": lid, "factor": factor, "s": time.perf_counter() - t0, "moved": a.moved,
+           "radius_off": a.radius_off, "ambiguous": [x for x, w in a.luminaires.items() if w.verdict == "ambiguous"],
+           "verdict": v.verdict, "placed": v.placed and v.verdict == "radius", "poses_used": a.poses_used,
+           "iterations": a.iterations}
+    if row["placed"]:
+        row["radius_error_mm"] = 1000 * abs(v.radius_m - truth[lid].radius_m)
+    row.update(_fresh(seed, k, a.corrected_map))
+    return row
+
+
+def summarise_radius(rows: list[dict]) -> dict:
+    """Shares over the surveys of one radius case: the right entry's radius named (and set), ambiguous, missed,
+    any entry called moved (the wrong kind), another entry named; the set radius's error; fresh fixes."""
+    n = len(rows)
+    fresh = max(FRESH_FIXES * n, 1)
+    err = [r["radius_error_mm"] for r in rows if r["placed"]]
+    return {"surveys": n, "fresh_fixes": fresh,
+            "right_radius": float(np.mean([r["faulty"] in r["radius_off"] for r in rows])),
+            "right_placed": len(err) / n,
+            "right_ambiguous": float(np.mean([r["verdict"] == "ambiguous" for r in rows])),
+            "missed": float(np.mean([not (r["moved"] or r["radius_off"] or r["ambiguous"]) for r in rows])),
+            "any_moved": float(np.mean([bool(r["moved"]) for r in rows])),
+            "wrong_named": float(np.mean([any(x != r["faulty"] for x in r["moved"] + r["radius_off"]) for r in rows])),
+            "radius_error_mm_median": float(np.median(err)) if err else None,
+            "radius_error_mm_p95": float(np.percentile(err, 95)) if err else None,
+            "fresh_accepted": sum(r["fresh_accepted"] for r in rows) / fresh,
+            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / fresh,
+            "s_median": float(np.median([r["s"] for r in rows]))}
+
+
+def run_radius_study(samples: int, seed: int, jobs: int | None, progress: bool, poses: int = RADIUS_POSES,
+                     errors_pct: tuple = RADIUS_ERRORS_PCT) -> dict:
+    """S1 surveys against a map with one entry's radius off by each of errors_pct: results keyed
+    's1-radius:poses=K:radius=N%'."""
+    results = {}
+    for pct in errors_pct:
+        t0 = time.perf_counter()
+        rows = run_parallel(partial(evaluate_radius, seed=seed, poses=poses, pct=pct), range(samples), jobs,
+                            desc=f"audit radius {pct} %", progress=progress)
+        res = summarise_radius(rows)
+        res.update(poses=poses, radius_pct=pct, wall_s=time.perf_counter() - t0)
+        results[f"s1-radius:poses={poses}:radius={pct}%"] = res
+    return results
+
+
+def radius_table(results: dict) -> str:
+    """The radius part's table as text (the 's1-radius:' keys of results)."""
+    cols = ("right_radius", "right_placed", "right_ambiguous", "missed", "any_moved", "wrong_named",
+            "radius_error_mm_median", "radius_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
+    heads = ("radius", "set", "ambig", "missed", "moved", "wrong", "err_mm", "err_p95", "fresh_ok", "fresh>5cm", "s")
+    return _table({k: v for k, v in results.items() if k.startswith("s1-radius:")}, cols, heads)
+
+
 IMAGE_SHIFTS_CM = (0, 5, 10, 30)
 
 
@@ -278,6 +354,11 @@ def table(results: dict) -> str:
     cols = ("right_moved", "right_placed", "right_ambiguous", "missed", "wrong_moved", "false_alarm",
             "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
     heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm", "s")
+    return _table({k: v for k, v in results.items() if not k.startswith("s1-radius:")}, cols, heads)
+
+
+def _table(results: dict, cols: tuple, heads: tuple) -> str:
+    """Rows of results as text: a column per field (`cols`, headed `heads`), '-' where a row has none."""
     w = max([len(k) for k in results] + [4])
     lines = [f"{'case':<{w}} " + " ".join(f"{h:>9}" for h in heads)]
     for key, r in results.items():
