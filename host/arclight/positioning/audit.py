@@ -40,6 +40,7 @@ PLACE_MAX_SIGMA_M = 0.01  # a moved entry is corrected only when the survey plac
 # a wrong radius is corrected only when the survey knows it this well: an error dr of radius R puts the range
 # D that an outline gives off by D dr / R, 1.3-2 cm at S1's 2-3 m for 1 mm of 15 cm, as a placed entry's 1 cm
 PLACE_MAX_SIGMA_RADIUS_M = 0.001
+RADIUS_TRIAL = 0.5  # a radius is fitted beside the offsets when its first-order margin is this share of theirs
 RADIUS = "radius:"  # a radius unit's name is this and the luminaire's id: "its map radius is off by dr" (1 unknown)
 REFIT_ABOVE_M = 0.02  # a found offset larger than this: every pose gets the full ML search again
 
@@ -160,8 +161,10 @@ class _Pose:
     R: np.ndarray
     t: np.ndarray
     lin: Linearised | None = None
-    # per radius unit, the whitened residuals' response to that luminaire's map radius (`_radius_responses`)
-    rad: dict[str, np.ndarray] = field(default_factory=dict)
+    # per radius unit, the whitened residuals' response to that luminaire's map radius (`_radius_of`: computed
+    # when a system asks for it, on the map the pose was linearised on)
+    rad: dict[str, np.ndarray] | None = None
+    lin_map: LuminaireMap | None = None
 
 
 @dataclass(frozen=True)
@@ -241,19 +244,20 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
         if len(faulty) >= params.max_faults:
             break
         held = {_lum(u) for u in faulty}  # an entry is found off one way only
+        system = _system(poses, radius=True)
         cand = _seen(poses, exclude=[*held, *pruned])
         rcand = [u for u in _radius_units(poses) if _lum(u) not in held and u not in pruned]
-        ranked = _candidates(_system(poses), faulty, cand, params, len(cand))
-        ranked_r = _candidates(_system(poses), faulty, rcand, params, len(cand))
+        ranked = _candidates(system, faulty, cand, params, len(cand))
+        ranked_r = _candidates(system, faulty, rcand, params, len(cand))
         if not ranked and not ranked_r:
             break
-        iterations += _add_best(poses, lum_map, offsets, faulty, ranked[:params.hypotheses] + ranked_r[:1], params,
+        iterations += _add_best(poses, lum_map, offsets, faulty, _hypotheses(ranked, ranked_r, params), params,
                                 len(cand))
         gone = _prune(poses, offsets, faulty, params)
         if gone:
             pruned |= gone
             iterations += _fit(poses, lum_map, offsets, faulty, params)
-    system = _system(poses)
+    system = _system(poses, radius=_any_radius(faulty))
     verdicts = _verdicts(poses, system, lum_map, offsets, faulty, flags, params)
     verdicts = _checked_placements(verdicts, poses, _corrected(lum_map, offsets), params)
     moved = {u: offsets[u] for u in faulty if verdicts[_lum(u)].placed}
@@ -311,9 +315,22 @@ def _linearise_all(poses: list[_Pose], lum_map: LuminaireMap, params: AuditParam
     for p in poses:
         lin = linearise(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity)
         p.lin = lin if isinstance(lin, Linearised) else None
-        p.rad = {} if p.lin is None else _radius_responses(p.lin, p.obs, lum_map)
+        p.rad, p.lin_map = None, lum_map
         if p.lin is not None:
             p.R, p.t = p.lin.R_lin, p.lin.t_lin
+
+
+def _radius_of(p: _Pose) -> dict[str, np.ndarray]:
+    """A pose's radius responses (`_radius_responses`), computed once per linearisation: only the candidates'
+    ranking and a survey with a radius found need them (a residual vector per outline)."""
+    if p.rad is None:
+        p.rad = {} if p.lin is None else _radius_responses(p.lin, p.obs, p.lin_map)
+    return p.rad
+
+
+def _any_radius(units: Sequence[str]) -> bool:
+    """Whether a radius unit is among these (its system needs the radius responses)."""
+    return any(u.startswith(RADIUS) for u in units)
 
 
 def _radius_responses(lin: Linearised, obs: Observations, lum_map: LuminaireMap) -> dict[str, np.ndarray]:
@@ -330,13 +347,13 @@ def _radius_responses(lin: Linearised, obs: Observations, lum_map: LuminaireMap)
 
 def _snapshot(poses: list[_Pose]) -> list[tuple]:
     """Every pose's state (pose and linearisation), to go back to after a trial fit."""
-    return [(p.R, p.t, p.lin, p.rad) for p in poses]
+    return [(p.R, p.t, p.lin, p.rad, p.lin_map) for p in poses]
 
 
 def _restore(poses: list[_Pose], snapshot: list[tuple]) -> None:
     """Every pose back to a `_snapshot`."""
-    for p, (R, t, lin, rad) in zip(poses, snapshot, strict=True):
-        p.R, p.t, p.lin, p.rad = R, t, lin, rad
+    for p, (R, t, lin, rad, lin_map) in zip(poses, snapshot, strict=True):
+        p.R, p.t, p.lin, p.rad, p.lin_map = R, t, lin, rad, lin_map
 
 
 def _cost(poses: list[_Pose]) -> float:
@@ -392,7 +409,7 @@ def _fit(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[
 def _prune(poses: list[_Pose], offsets: dict, faulty: list[str], params: AuditParams) -> set[str]:
     """Found entries that the survey no longer needs (putting one back, the others free, costs less than its
     threshold: found while another was still held in a local minimum) are dropped; which."""
-    system = _system(poses)
+    system = _system(poses, radius=_any_radius(faulty))
     best = system.cost_with({}, faulty)
     n = len(_seen(poses))
     gone = {lid for lid in faulty if system.cost_with({lid: -offsets[lid]}, [f for f in faulty if f != lid]) - best
@@ -444,7 +461,7 @@ def _converge(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: 
     linearised at the offsets."""
     _linearise_all(poses, _corrected(lum_map, offsets), params)
     for it in range(params.max_iter if faulty else 0):
-        _, step, _, _ = _system(poses).gain(faulty)
+        _, step, _, _ = _system(poses, radius=_any_radius(faulty)).gain(faulty)
         for k, lid in enumerate(faulty):
             offsets[lid] = offsets[lid] + step[_at(faulty, k)]
         _linearise_all(poses, _corrected(lum_map, offsets), params)
@@ -453,8 +470,9 @@ def _converge(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: 
     return params.max_iter + 1 if faulty else 1
 
 
-def _system(poses: list[_Pose]) -> _System:
-    """The survey's linear model (`_System`) from each pose's linearisation."""
+def _system(poses: list[_Pose], radius: bool = False) -> _System:
+    """The survey's linear model (`_System`) from each pose's linearisation, with the radius units (`RADIUS`)
+    when asked for."""
     blocks: dict[tuple[str, str], np.ndarray] = {}
     g: dict[str, np.ndarray] = {}
     cost, dof = 0.0, 0
@@ -464,7 +482,7 @@ def _system(poses: list[_Pose]) -> _System:
             continue
         scale = 1.0 / np.sqrt(lin.s2)
         e = _whitened(lin)
-        A = {lid: Aa * scale for lid, Aa in _responses(lin).items()} | p.rad
+        A = {lid: Aa * scale for lid, Aa in _responses(lin).items()} | (_radius_of(p) if radius else {})
         cost += float(e @ e)
         dof += len(lin.r) - 6
         for a, Aa in A.items():
@@ -516,8 +534,19 @@ def _radius_units(poses: list[_Pose]) -> list[str]:
     """The radius units the linearised poses hold (luminaires with an outline), in first-seen order."""
     out: dict[str, None] = {}
     for p in poses:
-        out.update(dict.fromkeys(p.rad))
+        out.update(dict.fromkeys(_radius_of(p)))
     return list(out)
+
+
+def _hypotheses(ranked: dict[str, float], ranked_r: dict[str, float], params: AuditParams) -> list[str]:
+    """The hypotheses `_add_best` fits: the best-ranked offsets (`params.hypotheses`) and the best-ranked radius
+    when its first-order margin is at least RADIUS_TRIAL of the best offset's (else it cannot win: measured, a
+    wrong radius ranks 1.9-3.5 times above the best offset, a 5 cm to 1 m move's radius at most 0.8 of it)."""
+    out = list(ranked)[:params.hypotheses]
+    best_r = next(iter(ranked_r), None)
+    if best_r is not None and (not ranked or ranked_r[best_r] >= RADIUS_TRIAL * next(iter(ranked.values()))):
+        out.append(best_r)
+    return out
 
 
 def _margin(gain: float, unit: str, n_candidates: int, params: AuditParams) -> float:
@@ -532,9 +561,9 @@ def _candidate_threshold(rank: int, n_candidates: int, params: AuditParams) -> f
 
 
 def _candidates(system: _System, faulty: list[str], cand: list[str], params: AuditParams,
-                n_candidates: int) -> list[str]:
+                n_candidates: int) -> dict[str, float]:
     """The units whose offset (with the found ones free) passes its threshold (p_fa shared over n_candidates
-    entries), the one with the largest margin over it first."""
+    entries) and their margins over it, the largest first."""
     base = system.cost_with({}, faulty)
     rank0 = _pinv(system._normal(faulty))[1] if faulty else 0
     margins = {}
@@ -543,7 +572,7 @@ def _candidates(system: _System, faulty: list[str], cand: list[str], params: Aud
         if extra_rank > 0:
             gain = base - system.cost_with({}, [*faulty, lid])
             margins[lid] = gain / _candidate_threshold(extra_rank, n_candidates, params)
-    return sorted((lid for lid, m in margins.items() if m > 1.0), key=lambda lid: -margins[lid])
+    return {lid: margins[lid] for lid in sorted((u for u, m in margins.items() if m > 1.0), key=lambda u: -margins[u])}
 
 
 def _verdicts(poses: list[_Pose], system: _System, lum_map: LuminaireMap, offsets: dict, faulty: list[str],
