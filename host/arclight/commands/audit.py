@@ -29,7 +29,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", required=True, help="the luminaire map to check (arclight.map/1), or s1, s2, s5")
     add_receiver_arguments(parser)
     parser.add_argument("--corrected-map", type=Path, default=None, metavar="OUT",
-                        help="write the map with the entries the survey places corrected (arclight.map/1)")
+                        help="write the map with the entries the survey places corrected, moved or their radius "
+                        "set (arclight.map/1)")
     parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
                         help="as for `arclight locate`: px beside the noise, or 'image' (the default for image "
                         "folders, 0,0 for observations files)")

@@ -10,7 +10,10 @@ explains most of the residual, estimated with the other entries held, tested at 
 shared over the candidates; the next fault the same way with the found ones free; and a found offset is
 only called when no other entry explains the survey as well (a pair only ever seen together cannot be told
 apart: it is reported as such). Offsets are refined by Gauss-Newton: the map corrected, every pose refitted,
-the model linearised again.
+the model linearised again. Beside "entry L moved by d" (3 unknowns) each entry with an outline has "its map
+radius is off by dr" (1 unknown: the wrong luminaire model), its response the residuals' derivative with
+respect to the map radius, found, refined and tested the same way; the two kinds compete by their fitted gain's
+margin over their own thresholds.
 """
 
 from __future__ import annotations
@@ -540,8 +543,8 @@ def _radius_units(poses: list[_Pose]) -> list[str]:
 
 def _hypotheses(ranked: dict[str, float], ranked_r: dict[str, float], params: AuditParams) -> list[str]:
     """The hypotheses `_add_best` fits: the best-ranked offsets (`params.hypotheses`) and the best-ranked radius
-    when its first-order margin is at least RADIUS_TRIAL of the best offset's (else it cannot win: measured, a
-    wrong radius ranks 1.9-3.5 times above the best offset, a 5 cm to 1 m move's radius at most 0.8 of it)."""
+    when its first-order margin is at least RADIUS_TRIAL of the best offset's (else it cannot win: measured on S1,
+    a radius 1 % off ranks 1.9-3.5 times above the best offset, a 5 cm to 1 m move's radius at most 0.8 of it)."""
     out = list(ranked)[:params.hypotheses]
     best_r = next(iter(ranked_r), None)
     if best_r is not None and (not ranked or ranked_r[best_r] >= RADIUS_TRIAL * next(iter(ranked.values()))):
