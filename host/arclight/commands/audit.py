@@ -97,7 +97,7 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
 
 def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan
     """The poses to add, or why none would help."""
-    from arclight.commands.plan_survey import _entry_line
+    from arclight.commands.plan_survey import print_plan
 
     if not plan.poses:
         print("next poses: none needed" if plan.resolved else "next poses: no candidate pose helps")
@@ -105,11 +105,7 @@ def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan
     head = "reach" if plan.resolved else "do not reach"
     print(f"next poses: {len(plan.poses)} more {head} the target (every entry named and told apart at "
           f"{100 * plan.params.resolve_m:g} cm):")
-    for k, q in enumerate(plan.poses):
-        print(f"  next pose {k}: {q.instruction()}")
-    for e in plan.entries.values():
-        if not e.ok:
-            print(f"  luminaire {e.id} still: {_entry_line(e, plan.params)}")
+    print_plan(plan, "next pose", unmet_only=True, indent="  ")
 
 
 def _load_pose(args: argparse.Namespace, path: Path) -> list[tuple]:

@@ -123,15 +123,22 @@ def _print(plan, args: argparse.Namespace) -> None:  # noqa: ANN001 - SurveyPlan
     head = "reach" if plan.resolved else "do not reach"
     print(f"survey plan for {args.map}: {len(plan.poses)} pose{'s' if len(plan.poses) != 1 else ''} "
           f"({plan.candidates} candidates) {head} the target: {target}")
-    for k, q in enumerate(plan.poses):
-        print(f"pose {k}: {q.instruction()}")
-    for e in plan.entries.values():
-        print(f"luminaire {e.id}: {_entry_line(e, p)}")
+    print_plan(plan, "pose", unmet_only=False)
     if not plan.resolved:
         print(f"to reach {100 * p.resolve_m:g} cm: let the surveyor stand nearer the walls (--area), offer lower or "
               "more camera heights (--heights) or a smaller --margin-px; or plan for a larger --resolve-cm")
     if args.out is not None:
         print(f"wrote {args.out}")
+
+
+def print_plan(plan, label: str, unmet_only: bool, indent: str = "") -> None:  # noqa: ANN001 - SurveyPlan
+    """A plan's poses, one line each ("LABEL k: ..."), then its entries' lines (only those short of the target
+    when unmet_only)."""
+    for k, q in enumerate(plan.poses):
+        print(f"{indent}{label} {k}: {q.instruction()}")
+    for e in plan.entries.values():
+        if not (unmet_only and e.ok):
+            print(f"{indent}luminaire {e.id}{' still' if unmet_only else ''}: {_entry_line(e, plan.params)}")
 
 
 def _entry_line(e, p) -> str:  # noqa: ANN001 - EntryCheck, PlanParams

@@ -118,15 +118,23 @@ def run_planned_study(samples: int, seed: int, jobs: int | None, progress: bool,
     plan_s = time.perf_counter() - t0
     results = {}
     for sh in shifts_cm:
-        n = samples * (HONEST_FACTOR if sh == 0 else 1)
-        t1 = time.perf_counter()
-        rows = run_parallel(partial(evaluate_planned, seed=seed, plan=plan, shift_cm=sh), range(n), jobs,
-                            desc=f"planned ({resolve_cm:g} cm) audit {sh} cm", progress=progress)
-        res = summarise(rows, sh)
-        res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, shift_cm=sh, wall_s=time.perf_counter() - t1,
+        res, rows = _case(partial(evaluate_planned, seed=seed, plan=plan), sh, samples, jobs, progress,
+                          f"planned ({resolve_cm:g} cm) audit {sh} cm")
+        res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, shift_cm=sh,
                    poses_used_median=float(np.median([r["poses_used"] for r in rows])))
         results[f"{_plan_key(plan, resolve_cm, 's1-planned')}:shift={sh}cm"] = res
     return results
+
+
+def _case(fn, shift_cm: float, samples: int, jobs: int | None, progress: bool, desc: str) -> tuple[dict, list]:  # noqa: ANN001
+    """One shift's surveys (`fn(k, shift_cm=...)`; honest maps HONEST_FACTOR times as many) run and summarised
+    with their wall time; the summary and the rows."""
+    n = samples * (HONEST_FACTOR if shift_cm == 0 else 1)
+    t0 = time.perf_counter()
+    rows = run_parallel(partial(fn, shift_cm=shift_cm), range(n), jobs, desc=desc, progress=progress)
+    res = summarise(rows, shift_cm)
+    res["wall_s"] = time.perf_counter() - t0
+    return res, rows
 
 
 def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) -> dict:  # noqa: ANN001 - Audit
@@ -185,12 +193,8 @@ def run_study(samples: int, seed: int, jobs: int | None, progress: bool, poses: 
     results = {}
     for K in poses:
         for sh in shifts_cm:
-            n = samples * (HONEST_FACTOR if sh == 0 else 1)
-            t0 = time.perf_counter()
-            rows = run_parallel(partial(evaluate, seed=seed, poses=K, shift_cm=sh), range(n), jobs,
-                                desc=f"audit K={K} {sh} cm", progress=progress)
-            res = summarise(rows, sh)
-            res.update(poses=K, shift_cm=sh, wall_s=time.perf_counter() - t0)
+            res, _ = _case(partial(evaluate, seed=seed, poses=K), sh, samples, jobs, progress, f"audit K={K} {sh} cm")
+            res.update(poses=K, shift_cm=sh)
             results[f"s1:poses={K}:shift={sh}cm"] = res
     return results
 
