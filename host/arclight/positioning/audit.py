@@ -313,7 +313,7 @@ def _fit(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[
     pose may lie in another basin on the corrected map) and Gauss-Newton again, then `_escape`. The rounds."""
     rounds = _converge(poses, lum_map, offsets, faulty, params)
     if faulty and max(np.linalg.norm(offsets[lid]) for lid in faulty) > REFIT_ABOVE_M:
-        _refit_all(poses, _corrected(lum_map, offsets))
+        _refit_all(poses, _corrected(lum_map, offsets), exclude=faulty)
         rounds += _converge(poses, lum_map, offsets, faulty, params)
     return rounds + _escape(poses, lum_map, offsets, faulty, params)
 
@@ -358,10 +358,16 @@ def _escape(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: li
     return rounds
 
 
-def _refit_all(poses: list[_Pose], lum_map: LuminaireMap) -> None:
-    """Every pose's full ML search on this map (a large offset found: a pose may lie in another basin)."""
+def _refit_all(poses: list[_Pose], lum_map: LuminaireMap, exclude: Sequence[str] = ()) -> None:
+    """Every pose's full ML search on this map (a large offset found: a pose may lie in another basin), without
+    the entries in `exclude` where two or more others remain: the found entries' offsets are still only
+    partly right, and a pose fitted to them can settle in a compromise basin that holds the offsets there."""
     for p in poses:
-        fix = _solver("ml")(p.obs, lum_map)
+        obs = p.obs
+        kept = tuple(lo for lo in obs.luminaires if lo.id not in exclude)
+        if exclude and len(_monitored_ids(replace(obs, luminaires=kept), lum_map)) >= 2:
+            obs = replace(obs, luminaires=kept)
+        fix = _solver("ml")(obs, lum_map)
         if fix.ok:
             p.R, p.t = np.asarray(fix.R_c_w, float), np.asarray(fix.t_c_w, float)
 
