@@ -187,3 +187,14 @@ def test_study_audit_planned_writes_its_rows(tmp_path, capsys) -> None:
     assert d["s1-planned:resolve=5cm:poses=5:shift=0cm"]["false_alarm"] == 0.0
     assert (tmp_path / "audit-planned.png").stat().st_size > 10_000
     assert "s1-planned:resolve=5cm" in capsys.readouterr().out
+
+
+def test_a_compromise_basin_does_not_hold_a_30cm_offset(plan) -> None:
+    """Planned survey 71, luminaire 4 off by 30 cm: fitted to the partly found offset, poses settled in a
+    compromise that held it 3 cm short and named 1 too; searched again without the found entry they do not."""
+    samples = study.planned_survey(SEED, 71, plan)
+    truth = samples[0].lum_map
+    lid, d = study.fault(SEED, 71, sorted(truth.luminaires), 0.30)
+    a = audit_map([s.obs for s in samples], _corrected(truth, {lid: d}))
+    assert lid == "4" and a.moved == ["4"] and a.luminaires["4"].placed, {k: v.reason for k, v in a.luminaires.items()}
+    assert np.linalg.norm(a.luminaires["4"].offset_m + d) < 0.005
