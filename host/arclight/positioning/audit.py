@@ -404,7 +404,7 @@ def _fit(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[
     pose may lie in another basin on the corrected map) and Gauss-Newton again, then `_escape`. The rounds."""
     rounds = _converge(poses, lum_map, offsets, faulty, params)
     if faulty and max(np.linalg.norm(offsets[lid]) for lid in faulty) > REFIT_ABOVE_M:
-        _refit_all(poses, _corrected(lum_map, offsets), exclude=faulty)
+        _refit_all(poses, _corrected(lum_map, offsets), exclude=[_lum(u) for u in faulty])
         rounds += _converge(poses, lum_map, offsets, faulty, params)
     return rounds + _escape(poses, lum_map, offsets, faulty, params)
 
