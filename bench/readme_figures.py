@@ -360,7 +360,8 @@ def _audit_planned_rows(d: dict) -> list[tuple[str, str, str]]:
                     + " / ".join(f"{100 * v['right_placed']:.0f}" for v in faults) + " % at "
                     + " / ".join(f"{v['shift_cm']:g}" for v in faults) + " cm")
             if err:
-                text += f" (median error {min(err):.1f}-{max(err):.1f} mm)"
+                lo, hi = f"{min(err):.1f}", f"{max(err):.1f}"
+                text += f" (median error {lo if lo == hi else f'{lo}-{hi}'} mm)"
             text += f"; a wrong entry named at most {100 * max(v['wrong_moved'] for v in faults):.1f} %"
             if honest:
                 text += f"; honest maps flagged {100 * honest[0]['false_alarm']:.1f} % of {honest[0]['surveys']}"
