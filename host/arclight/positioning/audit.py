@@ -344,7 +344,7 @@ def _radius_responses(lin: Linearised, obs: Observations, lum_map: LuminaireMap)
     for lid in lin.problem.contour_ids:
         if lid in lum_map and not lum_map[lid].is_point:
             f = radius_response(lin, obs, lum_map, lid)
-            out[RADIUS + lid] = ((f - lin.J @ (lin.W @ (lin.J.T @ f))) / np.sqrt(lin.s2))[:, None]
+            out[RADIUS + lid] = (_eliminated(lin.J, lin.W, f) / np.sqrt(lin.s2))[:, None]
     return out
 
 
@@ -509,7 +509,12 @@ def add_blocks(blocks: dict[tuple[str, str], np.ndarray], A: dict[str, np.ndarra
 
 def _responses(lin: Linearised) -> dict[str, np.ndarray]:
     """Per luminaire of a linearised pose, its whitened residuals' response to the map offset (`responses`)."""
-    return responses(lin.J, lin.W, np.array([name.split(":")[0] for name in lin.names])[lin.unit])
+    return responses(lin.J, lin.W, row_luminaires(lin.names, lin.unit))
+
+
+def row_luminaires(names: Sequence[str], unit: np.ndarray) -> np.ndarray:
+    """Each residual row's luminaire, from its fault unit (`integrity._groups`: a landmark LED's unit is "ID:LED")."""
+    return np.array([name.split(":")[0] for name in names])[unit]
 
 
 def responses(J: np.ndarray, W: np.ndarray, lum_of: np.ndarray) -> dict[str, np.ndarray]:
@@ -521,8 +526,14 @@ def responses(J: np.ndarray, W: np.ndarray, lum_of: np.ndarray) -> dict[str, np.
         F = np.zeros((len(J), 3))
         rows = lum_of == lid
         F[rows] = -J[rows, 3:]
-        out[lid] = F - J @ (W @ (J.T @ F))
+        out[lid] = _eliminated(J, W, F)
     return out
+
+
+def _eliminated(J: np.ndarray, W: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """F with the pose's columns projected off (I - J W J^T) F, W = (J^T J)^-1: the part of a map response the
+    pose cannot absorb."""
+    return F - J @ (W @ (J.T @ F))
 
 
 def _seen(poses: list[_Pose], exclude: Sequence[str] = ()) -> list[str]:
@@ -723,12 +734,12 @@ def _held(lid: str, system: _System, faulty: list[str], cand: list[str], common:
     """An entry not found off: its offset estimated with the others held (how well the survey checked it)."""
     best = system.cost_with({}, faulty)
     _, step, cov, rank = system.gain([*faulty, lid])
-    k = sum(_dim(u) for u in faulty)
-    sigma = np.sqrt(np.clip(np.diag(cov)[k:k + 3], 0, None))
+    own = _at([*faulty, lid], len(faulty))
+    sigma = np.sqrt(np.clip(np.diag(cov)[own], 0, None))
     stat = best - system.cost_with({}, [*faulty, lid])
     thr = _candidate_threshold(max(rank - _pinv(system._normal(faulty))[1], 1) if faulty else rank, len(cand), params)
-    reason = f"no offset found: its estimate {_length(step[k:])}, 1-sigma {_length(sigma)}"
-    return LuminaireAudit(lid, "consistent", offset_m=step[k:], sigma_m=sigma, statistic=stat, threshold=thr,
+    reason = f"no offset found: its estimate {_length(step[own])}, 1-sigma {_length(sigma)}"
+    return LuminaireAudit(lid, "consistent", offset_m=step[own], sigma_m=sigma, statistic=stat, threshold=thr,
                           reason=reason, **common)
 
 

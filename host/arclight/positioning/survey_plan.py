@@ -24,11 +24,18 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.stats import chi2, ncx2
+from scipy.stats import ncx2
 
 from arclight.camera import Camera
-from arclight.positioning.audit import PLACE_MAX_SIGMA_M, AuditParams, add_blocks, responses
-from arclight.positioning.integrity import _model_weights
+from arclight.positioning.audit import (
+    PLACE_MAX_SIGMA_M,
+    AuditParams,
+    _candidate_threshold,
+    add_blocks,
+    responses,
+    row_luminaires,
+)
+from arclight.positioning.integrity import _groups, _model_weights
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 
@@ -175,7 +182,7 @@ class SurveyPlan:
 def required_noncentrality(n_entries: int, params: PlanParams) -> float:
     """The non-centrality at which the audit's chi-square(3) test (p_fa shared over the entries, as its
     candidate and ambiguity tests share it) is passed with the plan's power."""
-    thr = float(chi2.isf(params.audit.p_fa / max(n_entries + 1, 1), 3))
+    thr = _candidate_threshold(3, n_entries + 1, params.audit)
     return float(brentq(lambda lam: ncx2.sf(thr, 3, lam) - params.power, 1e-6, 1e5))
 
 
@@ -251,10 +258,8 @@ def pose_blocks(camera: Camera, lum_map: LuminaireMap, R: np.ndarray, t: np.ndar
     problem = Problem(obs, lum_map, list(ids), use_points=True)
     _, J = problem.jacobian(R, t)
     Jw = J * np.sqrt(_model_weights(problem, 1.0, params.audit.integrity))[:, None]
-    lum_of = np.concatenate([np.array(problem.contour_ids)[problem.idx],
-                             np.repeat([lid for lid, _ in problem.point_keys], 2)])
     blocks: Blocks = {}
-    add_blocks(blocks, responses(Jw, np.linalg.inv(Jw.T @ Jw), lum_of))
+    add_blocks(blocks, responses(Jw, np.linalg.inv(Jw.T @ Jw), row_luminaires(*_groups(problem, obs))))
     return blocks
 
 
