@@ -1,9 +1,10 @@
 """Map audit benchmark (make bench): S1 surveys of 5, 10 and 20 poses against a map with one entry moved
 0-100 cm (`studies.audit`): the right entry named and placed, called ambiguous, missed, a wrong one named,
-false alarms on honest maps, and fresh fixes on the corrected map; S1-image surveys (rendered poses decoded
-by the image receiver); and the same for surveys taken from S1's survey plan (`arclight plan-survey`), with the
-surveyor's pose errors; and S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the
-radius part: the radius named and set, not a move). JSON to bench/results/audit.json."""
+false alarms on honest maps, and fresh fixes on the corrected map (accepted, more than 5 cm off, beyond their
+protection level); S1-image surveys (rendered poses decoded by the image receiver, and rendered fresh fixes);
+the same for surveys taken from S1's survey plan (`arclight plan-survey`), with the surveyor's pose errors;
+and S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the radius part: the radius
+named and set, not a move). JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -43,7 +44,8 @@ def main() -> int:
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-image:")}
         out["results"].update(audit.run_image_study(args.image_surveys, args.image_poses, args.seed, args.jobs,
                                                     progress=True))
-        out.update(image_surveys=args.image_surveys, image_seed=args.seed, wall_s_image=time.perf_counter() - t1)
+        out.update(image_surveys=args.image_surveys, image_seed=args.seed, wall_s_image=time.perf_counter() - t1,
+                   fresh_image_fixes_per_survey=audit.FRESH_IMAGE_FIXES)
     if "planned" in only:
         t1 = time.perf_counter()
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-planned:")}
@@ -54,7 +56,8 @@ def main() -> int:
         t1 = time.perf_counter()
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-image-planned:")}
         out["results"].update(audit.run_planned_image_study(args.planned_image_surveys, args.seed, args.jobs, True))
-        out.update(planned_image_surveys=args.planned_image_surveys, wall_s_planned_image=time.perf_counter() - t1)
+        out.update(planned_image_surveys=args.planned_image_surveys, wall_s_planned_image=time.perf_counter() - t1,
+                   fresh_image_fixes_per_survey=audit.FRESH_IMAGE_FIXES)
     if "radius" in only:
         t1 = time.perf_counter()
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-radius:")}

@@ -5,6 +5,7 @@ honest map alone; the command from observations files and from rendered image fo
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -91,7 +92,6 @@ def test_an_entry_seen_as_a_sliver_is_named_but_not_placed() -> None:
 
 
 def test_a_pose_with_one_luminaire_is_skipped_with_its_reason(bridged) -> None:
-    from dataclasses import replace
 
     lone = replace(bridged[1].obs, luminaires=bridged[1].obs.luminaires[:1])
     a = audit_map([lone, *_obs(bridged[2:])], bridged[0].lum_map)
@@ -180,7 +180,6 @@ def test_a_metre_off_is_placed_after_refitting_every_pose() -> None:
 
 def test_a_placement_the_poses_disagree_with_is_withdrawn(bridged) -> None:
     """`_checked_placements`: an entry placed where the poses' own fixes do not agree is not corrected."""
-    from dataclasses import replace
 
     from arclight.positioning.audit import AuditParams, _checked_placements, _linearise_all, _Pose
 
@@ -202,6 +201,7 @@ def test_the_study_scores_a_survey_against_the_truth(tmp_path) -> None:
     row = study.evaluate(1, SEED, 10, 5)
     assert row["faulty"] == "2" and row["moved"] == ["2"] and row["placed"]
     assert row["offset_error_mm"] < 15 and row["fresh_accepted"] >= 4 and row["fresh_accepted_gt_5cm"] == 0
+    assert row["fresh_fixes"] == study.FRESH_FIXES and row["fresh_pl_exceeded"] == 0
     honest = study.evaluate(1, SEED, 10, 0)
     assert honest["faulty"] == "" and not honest["moved"] and not honest["ambiguous"]
     pair = study.evaluate(2, SEED, 10, 5)  # luminaires 1 and 3 only seen together: 3 off is ambiguous
@@ -214,6 +214,36 @@ def test_the_study_scores_a_survey_against_the_truth(tmp_path) -> None:
     assert "s1:poses=10:shift=5cm" in study.table(results)
     study.plot(results, tmp_path / "audit.png")
     assert (tmp_path / "audit.png").stat().st_size > 10_000
+
+
+def test_fresh_fixes_count_the_accepted_the_bad_and_those_beyond_their_level() -> None:
+    """`studies.audit.fresh_fixes`: accepted means integrity.ok; a fix whose truth is 1 m away counts as more
+    than 5 cm off and beyond its protection level; the case's shares are of all fixes and of the accepted."""
+    samples = [study.s1_sample(SEED, 50 + j) for j in range(3)]
+    honest = study.fresh_fixes(samples, samples[0].lum_map)
+    assert honest == {"fresh_fixes": 3, "fresh_accepted": 3, "fresh_accepted_gt_5cm": 0, "fresh_pl_exceeded": 0}
+    far = [replace(samples[0], t_c_w=samples[0].t_c_w + np.array([1.0, 0.0, 0.0])), samples[1]]
+    assert study.fresh_fixes(far, samples[0].lum_map)["fresh_pl_exceeded"] == 1
+    rows = [honest, study.fresh_fixes(far, samples[0].lum_map)]
+    shares = study._fresh_shares(rows)
+    assert shares["fresh_fixes"] == 5 and shares["fresh_accepted_gt_5cm"] == 0.2 and shares["fresh_pl_exceeded"] == 0.2
+    moved = _corrected(samples[0].lum_map, {"1": np.array([0.3, 0.0, 0.0]), "2": np.array([0.0, -0.3, 0.0])})
+    assert study.fresh_fixes(samples, moved)["fresh_accepted"] < 3  # refused fixes are not accepted
+    s = samples[1]  # 2 and 4 without G'/M': a pose, consistent, but unavailable (its levels unbounded)
+    bare = replace(s, obs=replace(s.obs, luminaires=tuple(replace(lo, points_px={}) for lo in s.obs.luminaires)))
+    assert study.fresh_fixes([bare], s.lum_map)["fresh_accepted"] == 0
+
+
+def test_the_rendered_study_checks_fresh_fixes_on_the_corrected_map() -> None:
+    """`studies.audit._audit_rendered` (the S1-image parts) on observation-level poses: each survey audited at
+    every shift and its fresh fixes checked on its corrected map."""
+    samples = study.survey(SEED, 1, 10)
+    rendered = [(s.obs, s.lum_map) for s in samples]
+    fresh = [[study.s1_sample(SEED, 150 + j) for j in (1, 3)]]  # both see 1, the entry the first survey moves
+    out = study._audit_rendered(rendered, fresh, 10, SEED)
+    assert set(out) == {f"shift={sh}cm" for sh in study.IMAGE_SHIFTS_CM}
+    assert out["shift=30cm"]["right_placed"] == 1.0 and out["shift=30cm"]["fresh_fixes"] == 2
+    assert out["shift=30cm"]["fresh_accepted"] == 1.0 and out["shift=30cm"]["fresh_accepted_gt_5cm"] == 0
 
 
 @pytest.mark.parametrize("k, why", [(85, "the pair's other entry ranks first and fits a mirror solution"),

@@ -149,24 +149,41 @@ def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) ->
 
 
 def _fresh(seed: int, k: int, lum_map) -> dict:  # noqa: ANN001 - LuminaireMap
-    """FRESH_FIXES new S1 fixes with integrity on this map: how many are accepted, and accepted > 5 cm off."""
-    acc = bad = 0
-    for j in range(FRESH_FIXES):
-        s = s1_sample(seed, k * POSE_STRIDE + POSE_STRIDE // 2 + j)
-        fix = locate_checked("ml", s.obs, lum_map)
-        if fix.ok:
-            acc += 1
-            bad += float(np.linalg.norm(fix.t_c_w - s.t_c_w)) > BAD_FIX_M
-    return {"fresh_accepted": acc, "fresh_accepted_gt_5cm": bad}
+    """FRESH_FIXES new S1 fixes (indices k*100 + 50 + j, in no survey) checked on this map (`fresh_fixes`)."""
+    return fresh_fixes([s1_sample(seed, k * POSE_STRIDE + POSE_STRIDE // 2 + j) for j in range(FRESH_FIXES)], lum_map)
+
+
+def fresh_fixes(samples: list, lum_map, params=None) -> dict:  # noqa: ANN001 - LuminaireMap, IntegrityParams
+    """Samples (`scenes.Sample`) located with integrity on this map: how many are accepted (`integrity.ok`: a
+    consistent, bounded fix), accepted and more than 5 cm off, and accepted with the horizontal or vertical
+    error beyond its protection level."""
+    acc = bad = over = 0
+    for s in samples:
+        fix = locate_checked("ml", s.obs, lum_map, params)
+        if not (fix.ok and fix.integrity.ok):
+            continue
+        e = fix.t_c_w - s.t_c_w
+        acc += 1
+        bad += float(np.linalg.norm(e)) > BAD_FIX_M
+        over += float(np.linalg.norm(e[:2])) > fix.integrity.hpl_m or float(abs(e[2])) > fix.integrity.vpl_m
+    return {"fresh_fixes": len(samples), "fresh_accepted": acc, "fresh_accepted_gt_5cm": bad,
+            "fresh_pl_exceeded": over}
+
+
+def _fresh_shares(rows: list[dict]) -> dict:
+    """The fresh fixes of a case's surveys: their number, the shares accepted and accepted > 5 cm off (of all),
+    and beyond their protection level (of the accepted)."""
+    n = sum(r["fresh_fixes"] for r in rows)
+    acc = sum(r["fresh_accepted"] for r in rows)
+    return {"fresh_fixes": n, "fresh_accepted": acc / max(n, 1),
+            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / max(n, 1),
+            "fresh_pl_exceeded": sum(r["fresh_pl_exceeded"] for r in rows) / max(acc, 1)}
 
 
 def summarise(rows: list[dict], shift_cm: float) -> dict:
     """Shares over the surveys of one case."""
     n = len(rows)
-    fresh = max(sum(FRESH_FIXES for _ in rows), 1)
-    out = {"surveys": n, "fresh_fixes": fresh,
-           "fresh_accepted": sum(r["fresh_accepted"] for r in rows) / fresh,
-           "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / fresh,
+    out = {"surveys": n, **_fresh_shares(rows),
            "s_median": float(np.median([r["s"] for r in rows])),
            "iterations_median": float(np.median([r["iterations"] for r in rows]))}
     if not shift_cm:
@@ -236,9 +253,8 @@ def summarise_radius(rows: list[dict]) -> dict:
     """Shares over the surveys of one radius case: the right entry's radius named (and set), ambiguous, missed,
     any entry called moved (the wrong kind), another entry named; the set radius's error; fresh fixes."""
     n = len(rows)
-    fresh = max(FRESH_FIXES * n, 1)
     err = [r["radius_error_mm"] for r in rows if r["placed"]]
-    return {"surveys": n, "fresh_fixes": fresh,
+    return {"surveys": n, **_fresh_shares(rows),
             "right_radius": float(np.mean([r["faulty"] in r["radius_off"] for r in rows])),
             "right_placed": len(err) / n,
             "right_ambiguous": float(np.mean([r["verdict"] == "ambiguous" for r in rows])),
@@ -247,8 +263,6 @@ def summarise_radius(rows: list[dict]) -> dict:
             "wrong_named": float(np.mean([any(x != r["faulty"] for x in r["moved"] + r["radius_off"]) for r in rows])),
             "radius_error_mm_median": float(np.median(err)) if err else None,
             "radius_error_mm_p95": float(np.percentile(err, 95)) if err else None,
-            "fresh_accepted": sum(r["fresh_accepted"] for r in rows) / fresh,
-            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / fresh,
             "s_median": float(np.median([r["s"] for r in rows]))}
 
 
@@ -270,8 +284,10 @@ def run_radius_study(samples: int, seed: int, jobs: int | None, progress: bool, 
 def radius_table(results: dict) -> str:
     """The radius part's table as text (the 's1-radius:' keys of results)."""
     cols = ("right_radius", "right_placed", "right_ambiguous", "missed", "any_moved", "wrong_named",
-            "radius_error_mm_median", "radius_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
-    heads = ("radius", "set", "ambig", "missed", "moved", "wrong", "err_mm", "err_p95", "fresh_ok", "fresh>5cm", "s")
+            "radius_error_mm_median", "radius_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm",
+            "fresh_pl_exceeded", "s_median")
+    heads = ("radius", "set", "ambig", "missed", "moved", "wrong", "err_mm", "err_p95", "fresh_ok", "fresh>5cm",
+             "fresh>PL", "s")
     return _table({k: v for k, v in results.items() if k.startswith("s1-radius:")}, cols, heads)
 
 
@@ -288,21 +304,43 @@ def _image_pose(index: int, seed: int) -> tuple:
 
 def run_image_study(surveys: int, poses: int, seed: int, jobs: int | None, progress: bool) -> dict:
     """S1-image: surveys x poses rendered S1 poses decoded by the image receiver (disjoint surveys), audited
-    with the image receiver's model error against the site's map with one entry moved (IMAGE_SHIFTS_CM);
-    results keyed 's1-image:poses=K:shift=Ncm' as `run_study`'s, without fresh fixes."""
+    with the image receiver's model error against the site's map with one entry moved (IMAGE_SHIFTS_CM), and
+    FRESH_IMAGE_FIXES rendered fixes a survey on its corrected map; results keyed 's1-image:poses=K:shift=Ncm' as
+    `run_study`'s."""
     t0 = time.perf_counter()
     rendered = run_parallel(partial(_image_pose, seed=seed), range(surveys * poses), jobs, desc="s1-image poses",
                             progress=progress)
+    fresh = _fresh_images(surveys, seed, jobs, progress)
     render_s = time.perf_counter() - t0
-    out = _audit_rendered(rendered, surveys, poses, seed)
+    out = _audit_rendered(rendered, fresh, poses, seed)
     for res in out.values():
         res.update(render_s=render_s)
     return {f"s1-image:poses={poses}:{key}": v for key, v in out.items()}
 
 
-def _audit_rendered(rendered: list, surveys: int, poses: int, seed: int) -> dict:
-    """Rendered poses (observations, site map) cut into disjoint surveys, each audited at every
-    IMAGE_SHIFTS_CM with the image receiver's model error; results keyed 'shift=Ncm'."""
+FRESH_IMAGE_FIXES = 10  # rendered fixes a survey on its corrected map (the same ones at every shift)
+FRESH_IMAGE_BASE = 1_000_000  # they are S1 indices base + k * FRESH_IMAGE_FIXES + j: in no survey
+
+
+def _fresh_image(index: int, seed: int):  # noqa: ANN202 - scenes.Sample
+    """Fresh fix `index` (survey k's j-th: k * FRESH_IMAGE_FIXES + j) rendered and decoded as S1-image's poses are."""
+    from arclight.studies.integrity import s1_image_sample
+
+    return s1_image_sample(seed, FRESH_IMAGE_BASE + index)[0]
+
+
+def _fresh_images(surveys: int, seed: int, jobs: int | None, progress: bool) -> list[list]:
+    """Per survey its FRESH_IMAGE_FIXES rendered and decoded S1 fixes (`_fresh_image`)."""
+    n = FRESH_IMAGE_FIXES
+    out = run_parallel(partial(_fresh_image, seed=seed), range(surveys * n), jobs, desc="fresh s1-image fixes",
+                       progress=progress)
+    return [out[k * n:(k + 1) * n] for k in range(surveys)]
+
+
+def _audit_rendered(rendered: list, fresh: list[list], poses: int, seed: int) -> dict:
+    """Rendered poses (observations, site map) cut into disjoint surveys of `poses`, each audited at every
+    IMAGE_SHIFTS_CM with the image receiver's model error, then its fresh rendered fixes (`fresh[k]`) checked
+    on its corrected map with that model error; results keyed 'shift=Ncm'."""
     from arclight.positioning.audit import AuditParams, _corrected
     from arclight.positioning.integrity import IMAGE_PARAMS
 
@@ -310,16 +348,14 @@ def _audit_rendered(rendered: list, surveys: int, poses: int, seed: int) -> dict
     out = {}
     for sh in IMAGE_SHIFTS_CM:
         rows = []
-        for k in range(surveys):
+        for k in range(len(fresh)):
             obs = [o for o, _ in rendered[k * poses:(k + 1) * poses] if len(o.luminaires) >= 2]
             lid, d = fault(seed, k, sorted(site.luminaires), sh / 100)
             t1 = time.perf_counter()
             a = audit_map(obs, _corrected(site, {lid: d}) if sh else site, AuditParams(integrity=IMAGE_PARAMS))
-            rows.append({**_row(k, lid, d, sh, a, time.perf_counter() - t1), "fresh_accepted": 0,
-                         "fresh_accepted_gt_5cm": 0})
+            rows.append({**_row(k, lid, d, sh, a, time.perf_counter() - t1),
+                         **fresh_fixes(fresh[k], a.corrected_map, IMAGE_PARAMS)})
         res = summarise(rows, sh)
-        for key in ("fresh_fixes", "fresh_accepted", "fresh_accepted_gt_5cm"):
-            res.pop(key, None)
         res.update(poses=poses, shift_cm=sh, poses_used_median=float(np.median([r["poses_used"] for r in rows])))
         out[f"shift={sh}cm"] = res
     return out
@@ -339,15 +375,17 @@ def _planned_image_pose(index: int, seed: int, plan) -> tuple:  # noqa: ANN001 -
 def run_planned_image_study(surveys: int, seed: int, jobs: int | None, progress: bool,
                             resolve_cm: float = 5.0) -> dict:
     """S1-image surveys from S1's plan: each planned pose with the surveyor's error, rendered and decoded by the
-    image receiver, audited with its model error (IMAGE_SHIFTS_CM); keyed 's1-image-planned:...'."""
+    image receiver, audited with its model error (IMAGE_SHIFTS_CM), and fresh rendered fixes on the corrected
+    map; keyed 's1-image-planned:...'."""
     t0 = time.perf_counter()
     plan = s1_plan(resolve_cm)
     plan_s = time.perf_counter() - t0
     K = len(plan.poses)
     rendered = run_parallel(partial(_planned_image_pose, seed=seed, plan=plan), range(surveys * K), jobs,
                             desc="planned s1-image poses", progress=progress)
+    fresh = _fresh_images(surveys, seed, jobs, progress)
     render_s = time.perf_counter() - t0
-    out = _audit_rendered(rendered, surveys, K, seed)
+    out = _audit_rendered(rendered, fresh, K, seed)
     for res in out.values():
         res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, render_s=render_s)
     return {f"{_plan_key(plan, resolve_cm, 's1-image-planned')}:{key}": v for key, v in out.items()}
@@ -356,8 +394,10 @@ def run_planned_image_study(surveys: int, seed: int, jobs: int | None, progress:
 def table(results: dict) -> str:
     """The study's table as text."""
     cols = ("right_moved", "right_placed", "right_ambiguous", "missed", "wrong_moved", "false_alarm",
-            "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
-    heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm", "s")
+            "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm",
+            "fresh_pl_exceeded", "s_median")
+    heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm",
+             "fresh>PL", "s")
     return _table({k: v for k, v in results.items() if not k.startswith("s1-radius:")}, cols, heads)
 
 
