@@ -1,6 +1,7 @@
 """Integrity benchmark (make bench): the integrity study (S1 and the dense room at observation level, and S1
 rendered and decoded from images, one luminaire's map entry moved 0-100 cm), the bound on detecting small
-shifts in S1 (what any test could do), and the monitor's added time per fix in one process, JSON to
+shifts in S1 (what any test could do), the monitor's added time per fix in one process, and fixes on maps as
+measured (every entry a few mm off, the map error allowed for or not: part map-error), JSON to
 bench/results/integrity.json."""
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ def added_ms(samples: int, seed: int, repeats: int = 3) -> dict:
     return out
 
 
-PARTS = ("timing", "study", "image", "bound", "estimators", "radius")
+PARTS = ("timing", "study", "image", "bound", "estimators", "radius", "map-error")
 
 
 def main() -> int:
@@ -82,6 +83,8 @@ def main() -> int:
     ap.add_argument("--bound-samples", type=int, default=500, help="S1 samples for the detection and estimator bounds")
     ap.add_argument("--radius-samples", type=int, default=200, help="samples per radius or shift fault and scene")
     ap.add_argument("--timing-samples", type=int, default=300)
+    ap.add_argument("--map-error-samples", type=int, default=200,
+                    help="samples per map error and shift (honest scenes: 5x), each scene")
     args, only, out = parse_parts(ap, PARTS, "integrity", seed=1)
     t0 = time.perf_counter()
     if "timing" in only:
@@ -98,6 +101,9 @@ def main() -> int:
         out["s1_detection_bound"] = integrity.run_detection_bound(args.bound_samples, args.seed, args.jobs, True)
     if "radius" in only:
         out["radius_faults"] = integrity.run_radius_study(args.radius_samples, args.seed, args.jobs, True)
+    if "map-error" in only:
+        out["map_error"] = integrity.run_map_error_study(args.map_error_samples, args.seed, args.jobs, True)
+        out["map_error_samples"] = args.map_error_samples
     if "estimators" in only:
         out["s1_estimator_bound"] = integrity.run_estimator_bound(args.bound_samples, args.seed, args.jobs, True)
     out.update(seed=args.seed, machine={"cpus": os.cpu_count(), "python": platform.python_version(),
@@ -108,6 +114,8 @@ def main() -> int:
     args.out.write_text(json.dumps(out, indent=1))
     print(integrity.table(out["results"]))
     print(integrity.alert_table(out["results"]))
+    if "map_error" in out:
+        print(integrity.map_error_table(out["map_error"]))
     for arcs, t in out.get("timing_one_process", {}).items():
         print(f"{arcs}: integrity adds {t['added_ms_median']:.2f} ms median ({t['added_ms_mean']:.2f} mean) per fix; "
               f"assess {t['assess_ms_median']:.2f} median, {t.get('assess_ms_p90', float('nan')):.2f} p90; "

@@ -38,6 +38,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="the largest horizontal and vertical error the use of the fix tolerates, cm (or with a "
                         "unit: 0.1m, 100mm); V defaults to H, 'none' for no limit on one axis; a fix whose "
                         "protection level exceeds one is unavailable (not ok) for it")
+    parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
+                        help="how well the map's luminaire positions were measured: 1-sigma per axis, horizontal and "
+                        "vertical, cm (or with a unit: 5mm); V defaults to H. The integrity tests and protection "
+                        "levels then allow for it (default: the map is exact, and a few mm off flags honest fixes)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,11 +70,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def integrity_params(args: argparse.Namespace, images: bool):  # noqa: ANN201 - IntegrityParams
-    """The monitor's parameters: the model error (`model_error_params`) and --alert-limit."""
+    """The monitor's parameters: the model error (`model_error_params`), --alert-limit and --map-sigma."""
     from dataclasses import replace
 
     hal, val = alert_limits(getattr(args, "alert_limit", None))
-    return replace(model_error_params(args, images), alert_limit_h_m=hal, alert_limit_v_m=val)
+    return replace(model_error_params(args, images), alert_limit_h_m=hal, alert_limit_v_m=val,
+                   map_sigma_m=map_sigma(getattr(args, "map_sigma", None)))
 
 
 LENGTH_UNITS_M = {"": 0.01, "cm": 0.01, "mm": 0.001, "m": 1.0}  # a bare number is in cm
@@ -79,26 +84,44 @@ LENGTH_UNITS_M = {"": 0.01, "cm": 0.01, "mm": 0.001, "m": 1.0}  # a bare number 
 def alert_limits(text: str | None) -> tuple[float | None, float | None]:
     """--alert-limit H[,V] in metres: (None, None) without it; V is H when not given (one number bounds the
     error in every direction), 'none' lifts the limit on one axis."""
-    import re
-
     from arclight.cli import CliError
 
     if text is None:
         return None, None
     parts = [x.strip().lower() for x in text.split(",")]
-    out = []
-    for x in parts if len(parts) <= 2 else []:
-        m = re.fullmatch(r"([0-9.eE+-]+)\s*(mm|cm|m)?", x)
-        try:
-            v = None if x == "none" else float(m.group(1)) * LENGTH_UNITS_M[m.group(2) or ""]
-        except (AttributeError, ValueError):
-            v = float("nan")
-        out.append(v)
+    out = [None if x == "none" else _length(x) for x in (parts if len(parts) <= 2 else [])]
     if len(out) == 1:
         out.append(out[0])
     if not out or any(v is not None and not (np.isfinite(v) and v > 0) for v in out) or out == [None, None]:
         raise CliError(f"--alert-limit {text!r}: give H[,V] in cm (e.g. 10 or 10,25; or with a unit: 0.1m, 100mm), "
                        "each > 0, 'none' for no limit on one axis (e.g. 10,none)")
+    return out[0], out[1]
+
+
+def _length(text: str) -> float:
+    """A length in metres from '10', '10cm', '0.1 m' or '100mm' (a bare number is in cm); NaN when it is none."""
+    import re
+
+    m = re.fullmatch(r"([0-9.eE+-]+)\s*(mm|cm|m)?", text.strip().lower())
+    try:
+        return float(m.group(1)) * LENGTH_UNITS_M[m.group(2) or ""]
+    except (AttributeError, ValueError):
+        return float("nan")
+
+
+def map_sigma(text: str | None) -> tuple[float, float]:
+    """--map-sigma H[,V] in metres: the map entries' own 1-sigma per axis, horizontal and vertical (V is H when
+    not given); (0, 0), an exact map, without it."""
+    from arclight.cli import CliError
+
+    if text is None:
+        return 0.0, 0.0
+    out = [_length(x) for x in text.split(",")]
+    if len(out) == 1:
+        out.append(out[0])
+    if len(out) != 2 or not all(np.isfinite(v) and 0 <= v <= 1.0 for v in out):
+        raise CliError(f"--map-sigma {text!r}: give H[,V], how well the map's entries were measured (1-sigma per "
+                       "axis; cm, or with a unit: 5mm, 0.5cm), each from 0 to 1 m (e.g. 5mm or 5mm,10mm)")
     return out[0], out[1]
 
 

@@ -61,6 +61,11 @@ class IntegrityParams:
     # last step): nothing the tests decide depends on it
     alert_limit_h_m: float | None = None
     alert_limit_v_m: float | None = None
+    # the map's own accuracy (m, 1-sigma per axis: horizontal, vertical) of every entry: how well the
+    # luminaires were measured in (a tape or a laser meter: a few mm). Each luminaire's rows then carry its
+    # entry's error as correlated noise (`_map_whitening`), so the tests do not call a map as good as it was
+    # measured wrong and the levels include it; 0: the map is exact
+    map_sigma_m: tuple[float, float] = (0.0, 0.0)
 
 
 IMAGE_PARAMS = IntegrityParams(outline_model_error_px=0.05, point_model_error_px=0.15)
@@ -110,6 +115,7 @@ class Integrity:
     vpl_set_by: str = ""
     alert_limit_h_m: float | None = None
     alert_limit_v_m: float | None = None
+    map_sigma_m: tuple[float, float] = (0.0, 0.0)  # the map error allowed for (IntegrityParams.map_sigma_m)
     excluded: tuple[str, ...] = ()
     flags: tuple[Flag, ...] = ()
     p_fa: float = IntegrityParams.p_fa
@@ -158,6 +164,7 @@ class Integrity:
             "sigma_declared_px": num(self.sigma_declared_px),
             "sigma_est_px": num(self.sigma_est_px),
             "model_error_px": {"outline": self.model_error_px[0], "point": self.model_error_px[1]},
+            "map_sigma_m": {"horizontal": self.map_sigma_m[0], "vertical": self.map_sigma_m[1]},
             "covariance_scale": self.covariance_scale,
             "hpl_m": num(self.hpl_m),
             "vpl_m": num(self.vpl_m),
@@ -186,6 +193,8 @@ class Integrity:
         if any(self.model_error_px):
             outline, point = self.model_error_px
             parts.append(f"model error {outline:.2f} px an outline, {point:.2f} a point")
+        if any(self.map_sigma_m):
+            parts.append(f"map error {1000 * self.map_sigma_m[0]:.1f} mm H, {1000 * self.map_sigma_m[1]:.1f} mm V")
         if self.ok or self.status in ("unavailable", "unchecked"):
             pl = [
                 f"{n} {100 * v:.1f} cm" if np.isfinite(v) else f"{n} unbounded"
@@ -376,7 +385,7 @@ def radius_response(lin: Linearised, obs: Observations, lum_map: LuminaireMap, u
     radius = lum_map[unit].radius_m
     d = rel_step * radius
     wider = with_radius(lum_map, unit, radius + d)
-    return (Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin) - lin.r_lin) / d * lin.sqrt_w
+    return lin.whiten((Problem(obs, wider, lin.ids, use_points=True).residuals(lin.R_lin, lin.t_lin) - lin.r_lin) / d)
 
 
 def radius_fault(lin: Linearised, obs: Observations, lum_map: LuminaireMap, unit: str,
@@ -419,6 +428,11 @@ class Linearised:
     t_lin: np.ndarray | None = field(default=None, repr=False)
     r_lin: np.ndarray | None = field(default=None, repr=False)  # the residuals there, before the weights
     sqrt_w: np.ndarray | None = field(default=None, repr=False)  # each row's whitening by the model error
+    map_w: tuple = field(default=(), repr=False)  # and by the map's own error (`_map_whitening`)
+
+    def whiten(self, x: np.ndarray) -> np.ndarray:
+        """Residual rows (before the weights) in the tests' metric: the model error's weights, the map error's."""
+        return _whiten_map(x * self.sqrt_w, self.map_w)
 
 
 def linearise(
@@ -448,6 +462,8 @@ def linearise(
     s2 = ss_px / sig**2 / d2 if use_f else 1.0  # noise variance over the declared one
     wts = _model_weights(problem, s2, params)
     rw, Jw = r * np.sqrt(wts), J * np.sqrt(wts)[:, None]
+    map_w = _map_whitening(Jw, unit, names, lum_map, s2, params)
+    rw, Jw = _whiten_map(rw, map_w), _whiten_map(Jw, map_w)
     try:
         W = np.linalg.inv(Jw.T @ Jw)
     except np.linalg.LinAlgError:
@@ -457,7 +473,37 @@ def linearise(
     row = {lid: wts[int(np.argmax(problem.idx == g))] for g, lid in enumerate(problem.contour_ids)}
     S_alone = sum(row[lid] * a for lid, (a, _) in alone.items()) / sig**2  # each outline's rows share a weight
     return Linearised(problem, rw, Jw, W, t + dx[3:], names, unit, float(rw @ rw), float(S_alone), ss_px,
-                      int(d1), int(d2), use_f, float(s2), ids, R, t, r, np.sqrt(wts))
+                      int(d1), int(d2), use_f, float(s2), ids, R, t, r, np.sqrt(wts), map_w)
+
+
+def _map_whitening(J: np.ndarray, unit: np.ndarray, names: list[str], lum_map: LuminaireMap, s2: float,
+                   params: IntegrityParams) -> tuple:
+    """Per luminaire whose entry has a map error (`IntegrityParams.map_sigma_m`), its rows and the whitening of
+    the noise plus that error: an entry off by b ~ N(0, Sigma) moves its rows by F b (F: the camera position's
+    columns there), so their covariance is s2 I + F Sigma F^T; with F Sigma^1/2 / sqrt(s2) = U S V^T the
+    inverse square root is I + U diag(1 / sqrt(1 + S^2) - 1) U^T. Empty for an exact map."""
+    h, v = params.map_sigma_m
+    if not (h > 0 or v > 0):
+        return ()
+    sigma = np.array([h, h, v], dtype=float)
+    lum_of = [n if n in lum_map.luminaires else n.rsplit(":", 1)[0] for n in names]  # a landmark's LEDs: one entry
+    out = []
+    for lid in dict.fromkeys(lum_of):
+        rows = np.flatnonzero(np.isin(unit, [k for k, x in enumerate(lum_of) if x == lid]))
+        U, S, _ = np.linalg.svd(J[rows, 3:] * (sigma / np.sqrt(s2)), full_matrices=False)
+        out.append((rows, U, 1 / np.sqrt(1 + S**2) - 1))
+    return tuple(out)
+
+
+def _whiten_map(x: np.ndarray, map_w: tuple) -> np.ndarray:
+    """Residuals or Jacobian rows (x) whitened by the map error too (`_map_whitening`); x itself when none."""
+    if not map_w:
+        return x
+    x = np.array(x, dtype=float, copy=True)
+    for rows, U, c in map_w:
+        proj = U.T @ x[rows]
+        x[rows] += U @ (c[:, None] * proj if x.ndim == 2 else c * proj)
+    return x
 
 
 def assess(
@@ -470,7 +516,8 @@ def assess(
 
     t0 = time.perf_counter()
     base = dict(sigma_declared_px=obs.pixel_sigma_px, p_fa=params.p_fa, p_ir=params.p_ir,
-                model_error_px=(params.outline_model_error_px, params.point_model_error_px))
+                model_error_px=(params.outline_model_error_px, params.point_model_error_px),
+                map_sigma_m=tuple(params.map_sigma_m))
     if not fix.ok:
         return Integrity("no fix", fix.reason, **base)
     lin = linearise(fix, obs, lum_map, params)

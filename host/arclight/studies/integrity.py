@@ -315,6 +315,56 @@ def run_radius_study(samples: int, seed: int, jobs: int | None, progress: bool) 
     return out
 
 
+MAP_ERROR_SIGMAS_MM = (0, 2, 5, 10)  # every entry of the map off by N(0, sigma) per axis: how it was measured
+MAP_ERROR_SHIFTS_CM = (0, 15)  # and one entry moved on top of that
+
+
+def measured_map(lum_map: LuminaireMap, sigma_m: float, rng: np.random.Generator) -> LuminaireMap:
+    """The map as measured: every entry (centre, mark, named points) off by N(0, sigma_m) on each axis."""
+    from arclight.positioning.audit import _corrected
+
+    return _corrected(lum_map, {lid: rng.normal(0, sigma_m, 3) for lid in lum_map.luminaires}) if sigma_m else lum_map
+
+
+def evaluate_map_error(index: int, seed: int, scene: str, sigma_mm: float, shift_cm: float, declared: bool) -> dict:
+    """One sample on its map as measured (`measured_map`, sigma_mm), the first whole luminaire's entry moved by
+    shift_cm in x on top; the checked ML fix with the map error allowed for (`declared`) or not."""
+    from arclight.positioning.integrity import IntegrityParams
+
+    s = sample(scene, seed, index)
+    noisy = replace(s, lum_map=measured_map(s.lum_map, sigma_mm / 1000, np.random.default_rng([seed, index, 11])))
+    params = IntegrityParams(map_sigma_m=(sigma_mm / 1000, sigma_mm / 1000)) if declared else None
+    return {"index": index, **_checked_row(noisy, s.obs.luminaires[0].id, shift_cm, "ml", params)}
+
+
+def run_map_error_study(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """`evaluate_map_error` over S1 and the dense room, every map error with and without it declared, at each
+    shift (honest scenes HONEST_FACTOR times the samples): `summarise`'s shares, keyed
+    'SCENE:map=Nmm:declared|undeclared:shift=Ncm'."""
+    out = {}
+    for scene in SCENES:
+        for sig in MAP_ERROR_SIGMAS_MM:
+            for declared in (False, True) if sig else (False,):
+                for sh in MAP_ERROR_SHIFTS_CM:
+                    n = samples * (HONEST_FACTOR if sh == 0 else 1)
+                    key = f"{scene}:map={sig}mm:{'declared' if declared else 'undeclared'}:shift={sh}cm"
+                    rows = run_parallel(partial(evaluate_map_error, seed=seed, scene=scene, sigma_mm=sig, shift_cm=sh,
+                                                declared=declared), range(n), jobs, desc=key, progress=progress)
+                    out[key] = {**summarise(rows), "scene": scene, "map_sigma_mm": sig, "declared": declared,
+                                "shift_cm": sh}
+    return out
+
+
+def map_error_table(results: dict) -> str:
+    """The map-error study as text: flagged, accepted, accepted > 5 cm off, beyond the level, median HPL."""
+    lines = [f"{'case':<42} {'n':>5} {'flagged':>8} {'accepted':>8} {'acc>5cm':>8} {'e>PL':>8} {'HPL_cm':>8}"]
+    for key, r in results.items():
+        hpl = r.get("hpl_median_cm")
+        lines.append(f"{key:<42} {r['samples']:>5} {r['flagged_or_refused']:8.4f} {r['accepted']:8.4f} "
+                     f"{r['accepted_gt_5cm']:8.4f} {r['pl_exceeded']:8.4f} {'-' if hpl is None else f'{hpl:.2f}':>8}")
+    return "\n".join(lines)
+
+
 ESTIMATOR_SHIFTS_CM = (0, 2, 4, 5, 6, 7, 8, 10, 12, 15)
 
 
