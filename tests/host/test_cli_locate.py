@@ -78,14 +78,16 @@ def test_locate_alert_limit_json_and_text(tmp_path, capsys):
     assert "alert limit H 25 cm V 25 cm: available" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("text", ["abc", "0", "-5", "10,20,30", "none,none", "", "10cm,", "inf", "nan", "1e400",
-                                  "10 km", "5,0"])
-def test_locate_bad_alert_limit_is_one_line_exit_2(tmp_path, capsys, text):
+@pytest.mark.parametrize("option, text", [("--alert-limit", t) for t in ("abc", "0", "-5", "10,20,30", "none,none", "",
+                                                                        "10cm,", "inf", "nan", "1e400", "10 km", "5,0")]
+                         + [("--map-sigma", t) for t in ("abc", "-1", "2m", "1,2,3", "nan", "", "5mm,", "none")])
+def test_locate_bad_alert_limit_or_map_sigma_is_one_line_exit_2(tmp_path, capsys, option, text):
+    """A bad --alert-limit or --map-sigma: one line naming it, exit 2, on the observations and the images path."""
     _s, o, m = _files(tmp_path)
     png = tmp_path / "cap.png"
     png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))  # the images path checks it before any decoding
     for f in (o, png):
-        assert main(["locate", str(f), "--map", str(m), "--alert-limit", text]) == 2
+        assert main(["locate", str(f), "--map", str(m), option, text]) == 2
         cap = capsys.readouterr()
         assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
-        assert f"--alert-limit {text!r}" in cap.err and "Traceback" not in cap.err
+        assert f"{option} {text!r}" in cap.err and "Traceback" not in cap.err

@@ -103,19 +103,3 @@ def test_locate_map_sigma(tmp_path, capsys) -> None:
     assert d["ok"] and d["map_sigma_m"] == {"horizontal": pytest.approx(0.005), "vertical": pytest.approx(0.005)}
     assert main(["locate", str(o), "--map", str(m), "--map-sigma", "0.5,1cm"]) == 0
     assert "map error 5.0 mm H, 10.0 mm V" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("text", ["abc", "-1", "2m", "1,2,3", "nan", "", "5mm,"])
-def test_locate_bad_map_sigma_is_one_line_exit_2(tmp_path, capsys, text) -> None:
-    """A bad --map-sigma: one line naming it, exit 2, on the observations and the images path alike."""
-    s = s1_sample(1, 0)
-    o, m = tmp_path / "obs.json", tmp_path / "map.json"
-    o.write_text(json.dumps(s.obs.to_dict()))
-    m.write_text(json.dumps(s.lum_map.to_dict()))
-    png = tmp_path / "cap.png"
-    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))  # the images path checks it before any decoding
-    for f in (o, png):
-        assert main(["locate", str(f), "--map", str(m), "--map-sigma", text]) == 2
-        cap = capsys.readouterr()
-        assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
-        assert f"--map-sigma {text!r}" in cap.err and "Traceback" not in cap.err
