@@ -3,7 +3,8 @@
 false alarms on honest maps, and fresh fixes on the corrected map; S1-image surveys (rendered poses decoded
 by the image receiver); and the same for surveys taken from S1's survey plan (`arclight plan-survey`), with the
 surveyor's pose errors; and S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the
-radius part: the radius named and set, not a move). JSON to bench/results/audit.json."""
+radius part: the radius named and set, not a move); and with one entry both moved 5-30 cm and its radius 2-5 % off
+(the combined part: named both ways, both corrected). JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import os
 import platform
 import time
 
-PARTS = ("study", "image", "planned", "planned-image", "radius")
+PARTS = ("study", "image", "planned", "planned-image", "radius", "combined")
 
 
 def main() -> int:
@@ -60,13 +61,20 @@ def main() -> int:
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-radius:")}
         out["results"].update(audit.run_radius_study(args.samples, args.seed, args.jobs, True))
         out.update(radius_samples=args.samples, wall_s_radius=time.perf_counter() - t1)
+    if "combined" in only:
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-combined:")}
+        out["results"].update(audit.run_combined_study(args.samples, args.seed, args.jobs, True))
+        out.update(combined_samples=args.samples, wall_s_combined=time.perf_counter() - t1)
     out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                       "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
-    print(audit.table(out["results"]))
+    print(audit.table({k: v for k, v in out["results"].items() if not k.startswith("s1-combined:")}))
     if any(k.startswith("s1-radius:") for k in out["results"]):
         print(audit.radius_table(out["results"]))
+    if any(k.startswith("s1-combined:") for k in out["results"]):
+        print(audit.combined_table(out["results"]))
     print(f"wrote {args.out}")
     return 0
 

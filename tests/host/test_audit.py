@@ -318,3 +318,71 @@ def test_the_radius_study_scores_a_survey_against_the_truth() -> None:
     text = study.radius_table({"s1-radius:poses=10:radius=2%": res, "s1:poses=10:shift=5cm": {}})
     assert "s1-radius:poses=10:radius=2%" in text and "s1:poses" not in text
     assert "s1-radius" not in study.table({"s1-radius:poses=10:radius=2%": res, "s1:poses=10:shift=5cm": {}})
+
+
+# --- an entry both moved and with the wrong radius -------------------------------------------------------------
+
+
+def test_an_entry_moved_with_the_wrong_radius_is_named_both_ways(survey20) -> None:
+    """Luminaire 2 installed 10 cm away and its map radius 2 % large (another model): before, the audit found one
+    of the two (the other held, `_verdicts` reported the first); now both, each corrected and checked."""
+    from arclight.positioning.audit import PLACE_MAX_SIGMA_RADIUS_M
+    from arclight.positioning.integrity import with_radius
+
+    truth = survey20[0].lum_map
+    d = np.array([0.06, -0.08, 0.0])
+    a = audit_map(_obs(survey20), with_radius(_corrected(truth, {"2": d}), "2", 0.153))
+    assert a.moved == ["2"] and a.radius_off == ["2"] and not a.consistent
+    assert all(v.verdict == "consistent" for k, v in a.luminaires.items() if k != "2")
+    v = a.luminaires["2"]
+    assert v.verdict == "moved" and v.placed and np.max(v.sigma_m) <= PLACE_MAX_SIGMA_M
+    assert v.radius_sigma_m <= PLACE_MAX_SIGMA_RADIUS_M and v.radius_map_m == pytest.approx(0.153)
+    assert np.linalg.norm(v.offset_m + d) < 0.01 and abs(v.radius_m - 0.15) < 5e-4
+    assert v.radius_statistic > v.radius_threshold and v.statistic > v.threshold
+    assert "m: 9.9 cm off (" in v.reason and "and its map radius 15.30 cm disagrees with the survey: 14.9" in v.reason
+    assert "check its map entry and the luminaire model in it" in v.reason
+    fixed = a.corrected_map  # both applied: the centre within 1 cm, the radius within 0.5 mm, the rim with them
+    assert np.linalg.norm(fixed["2"].centre_m - truth["2"].centre_m) < 0.01 and abs(fixed["2"].radius_m - 0.15) < 5e-4
+    assert np.linalg.norm(fixed["2"].points()["N"] - truth["2"].points()["N"]) < 0.01
+    assert audit_map(_obs(survey20), fixed).consistent  # the corrected map passes the same survey
+
+
+def test_cli_moved_and_radius_text_json_and_corrected_map(survey_files, capsys) -> None:
+    """The command on the 10-pose survey with luminaire 2 both 5 cm off and its radius 2 % large: one line says
+    both, the corrected map both, `--json` the offset's fields as for a move and the radius's beside them."""
+    from arclight.positioning.integrity import with_radius
+    from arclight.positioning.map import load_map
+
+    root, poses = survey_files
+    truth = load_map(root / "map.json")
+    (root / "both.json").write_text(json.dumps(with_radius(load_map(root / "wrong.json"), "2", 0.153).to_dict()))
+    out = root / "both-fixed.json"
+    assert cli.main(["audit", "--map", str(root / "both.json"), *poses, "--corrected-map", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "luminaire 2: moved: the survey puts it at" in text
+    assert "and its map radius 15.30 cm disagrees with the survey: 14.9" in text
+    assert "luminaire 2 corrected; luminaire 2's radius set to 14.9" in text
+    fixed = load_map(out)
+    assert np.linalg.norm(fixed["2"].centre_m - truth["2"].centre_m) < 0.015 and abs(fixed["2"].radius_m - 0.15) < 1e-3
+    assert cli.main(["audit", "--map", str(root / "both.json"), *poses, "--json"]) == 1
+    j = {x["id"]: x for x in json.loads(capsys.readouterr().out)["luminaires"]}
+    assert j["2"]["verdict"] == "moved" and j["2"]["fault"] == "moved+radius" and j["2"]["placed"]
+    assert np.linalg.norm(np.array(j["2"]["offset_mm"]) - [29, 41, 0]) < 15 and len(j["2"]["sigma_mm"]) == 3
+    assert j["2"]["statistic"] > j["2"]["threshold"] and j["2"]["radius_statistic"] > j["2"]["radius_threshold"]
+    assert j["2"]["radius_map_mm"] == 153.0 and abs(j["2"]["radius_mm"] - 150) < 1 and j["2"]["radius_sigma_mm"] < 1
+    assert j["2"]["rim_points_moved"] == ["M", "N", "P", "Q"]
+    assert all(j[k]["verdict"] == "consistent" for k in "134")
+    assert cli.main(["audit", "--map", str(out), *poses]) == 0
+
+
+def test_the_combined_study_scores_a_survey_against_the_truth() -> None:
+    """`studies.audit.evaluate_combined`: survey 1's entry 2 moved 5 cm with its radius 2 % off: the row names it
+    both ways and scores the corrected entry; the case's shares and its table."""
+    row = study.evaluate_combined(1, SEED, 10, 5, 2)
+    assert row["faulty"] == "2" and row["moved"] == row["radius_off"] == ["2"] and row["placed"]
+    assert row["centre_error_mm"] < 15 and row["radius_error_mm"] < 1 and row["fresh_accepted_gt_5cm"] == 0
+    res = study.summarise_combined([row, {**row, "radius_off": [], "placed": False}])
+    assert res["right_both"] == res["right_placed"] == res["moved_only"] == 0.5 and res["radius_only"] == 0
+    assert res["wrong_named"] == res["missed"] == 0 and res["centre_error_mm_median"] == row["centre_error_mm"]
+    text = study.combined_table({"s1-combined:poses=10:shift=5cm:radius=2%": res, "s1-radius:poses=10:radius=2%": {}})
+    assert "s1-combined:poses=10:shift=5cm:radius=2%" in text and "s1-radius" not in text

@@ -150,12 +150,13 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
 
 
 def _corrections(audit) -> str:  # noqa: ANN001 - Audit
-    """What the corrected map changed: the entries moved, the radii set (and the rim points that move with them)."""
+    """What the corrected map changed: the entries moved, the radii set (and the rim points that move with them;
+    an entry found both is in each)."""
     placed = [lid for lid, a in audit.luminaires.items() if a.placed and a.verdict == "moved"]
     parts = [f"luminaire {', '.join(placed)} corrected"] if placed else []
     parts += [f"luminaire {a.id}'s radius set to {100 * a.radius_m:.2f} cm (was {100 * a.radius_map_m:.2f}; its rim "
               f"points {', '.join(a.rim_points)} move with it)" for a in audit.luminaires.values()
-              if a.placed and a.verdict == "radius"]
+              if a.placed and np.isfinite(a.radius_m)]  # a radius alone, or beside a move
     return "; ".join(parts) or "no entry corrected (the map as given)"
 
 

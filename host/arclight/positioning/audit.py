@@ -13,7 +13,9 @@ apart: it is reported as such). Offsets are refined by Gauss-Newton: the map cor
 the model linearised again. Beside "entry L moved by d" (3 unknowns) each entry with an outline has "its map
 radius is off by dr" (1 unknown: the wrong luminaire model), its response the residuals' derivative with
 respect to the map radius, found, refined and tested the same way; the two kinds compete by their fitted gain's
-margin over their own thresholds.
+margin over their own thresholds. An entry found one way is then also tested the other way with the first
+free (a luminaire of another model installed elsewhere, or an entry copied from the wrong row): both found,
+both are reported, corrected and checked.
 """
 
 from __future__ import annotations
@@ -86,6 +88,9 @@ class LuminaireAudit:
     radius_map_m: float = float("nan")
     radius_sigma_m: float = float("nan")
     rim_points: tuple[str, ...] = ()  # the named points that move with the radius (M too unless the map gives it)
+    # an entry found both moved and with its radius off: the radius's test (statistic and threshold are the offset's)
+    radius_statistic: float = float("nan")
+    radius_threshold: float = float("nan")
 
     def to_dict(self) -> dict:
         """JSON-ready (mm)."""
@@ -107,10 +112,16 @@ class LuminaireAudit:
 
 
 def _radius_dict(a: LuminaireAudit) -> dict:
-    """The JSON fields of a radius found off (mm): `fault` says which kind an ambiguous entry's is."""
-    d = {"fault": "radius", "radius_mm": round(1000 * a.radius_m, 2), "radius_map_mm": round(1000 * a.radius_map_m, 2),
-         "radius_sigma_mm": round(1000 * a.radius_sigma_m, 3), "rim_points_moved": list(a.rim_points)}
-    d["statistic"], d["threshold"] = round(a.statistic, 3), round(a.threshold, 3)
+    """The JSON fields of a radius found off (mm): `fault` says which kind an ambiguous entry's is ("moved+radius"
+    for both: the offset's fields stay as they are, the radius's test beside them)."""
+    both = a.offset_m is not None
+    d = {"fault": "moved+radius" if both else "radius", "radius_mm": round(1000 * a.radius_m, 2),
+         "radius_map_mm": round(1000 * a.radius_map_m, 2), "radius_sigma_mm": round(1000 * a.radius_sigma_m, 3),
+         "rim_points_moved": list(a.rim_points)}
+    if both:
+        d["radius_statistic"], d["radius_threshold"] = round(a.radius_statistic, 3), round(a.radius_threshold, 3)
+    else:
+        d["statistic"], d["threshold"] = round(a.statistic, 3), round(a.threshold, 3)
     return d
 
 
@@ -144,8 +155,10 @@ class Audit:
 
     @property
     def radius_off(self) -> list[str]:
-        """The entries whose map radius was found off (the corrected map sets those it places)."""
-        return [k for k, a in self.luminaires.items() if a.verdict == "radius"]
+        """The entries whose map radius was found off, alone or beside a move (the corrected map sets those it
+        places)."""
+        return [k for k, a in self.luminaires.items()
+                if a.verdict == "radius" or (a.verdict == "moved" and np.isfinite(a.radius_m))]
 
     def to_dict(self) -> dict:
         """JSON-ready: the output of `arclight audit --json`."""
@@ -246,16 +259,18 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     for _ in range(2 * params.max_faults):
         if len(faulty) >= params.max_faults:
             break
-        held = {_lum(u) for u in faulty}  # an entry is found off one way only
+        held = {_lum(u) for u in faulty}  # a found entry's other kind is tested with it free (`_complements`)
         system = _system(poses, radius=True)
         cand = _seen(poses, exclude=[*held, *pruned])
-        rcand = [u for u in _radius_units(poses) if _lum(u) not in held and u not in pruned]
+        units_r = _radius_units(poses)
+        rcand = [u for u in units_r if _lum(u) not in held and u not in pruned]
         ranked = _candidates(system, faulty, cand, params, len(cand))
         ranked_r = _candidates(system, faulty, rcand, params, len(cand))
-        if not ranked and not ranked_r:
+        ranked_c = _candidates(system, faulty, _complements(faulty, units_r, pruned), params, len(cand))
+        if not ranked and not ranked_r and not ranked_c:
             break
-        iterations += _add_best(poses, lum_map, offsets, faulty, _hypotheses(ranked, ranked_r, params), params,
-                                len(cand))
+        iterations += _add_best(poses, lum_map, offsets, faulty,
+                                _hypotheses(ranked, ranked_r, params) + list(ranked_c)[:1], params, len(cand))
         gone = _prune(poses, offsets, faulty, params)
         if gone:
             pruned |= gone
@@ -558,6 +573,18 @@ def _radius_units(poses: list[_Pose]) -> list[str]:
     return list(out)
 
 
+def _complements(faulty: list[str], radius_units: list[str], pruned: set[str]) -> list[str]:
+    """The other kind of each entry found one way only: its radius beside its offset (when it has an outline),
+    its offset beside its radius; none passes its threshold in a survey with one kind of fault, so such a
+    survey's audit is as before."""
+    out = []
+    for u in faulty:
+        other = _lum(u) if u.startswith(RADIUS) else RADIUS + u
+        if other not in faulty and other not in pruned and (other in radius_units or not other.startswith(RADIUS)):
+            out.append(other)
+    return out
+
+
 def _hypotheses(ranked: dict[str, float], ranked_r: dict[str, float], params: AuditParams) -> list[str]:
     """The hypotheses `_add_best` fits: the best-ranked offsets (`params.hypotheses`) and the best-ranked radius
     when its first-order margin is at least RADIUS_TRIAL of the best offset's (else it cannot win: measured on S1,
@@ -617,7 +644,11 @@ def _verdicts(poses: list[_Pose], system: _System, lum_map: LuminaireMap, offset
             out[lid] = LuminaireAudit(lid, verdict, reason=why, flags=fl)
             continue
         common = {"poses": seen_in[lid], "partners": tuple(sorted(partners[lid])), "flags": fl}
-        if lid in faulty:
+        if lid in faulty and RADIUS + lid in faulty:
+            out[lid] = _found_both(lid, _found(lid, system, offsets, faulty, cand, lum_map, common, params),
+                                   _found_radius(lid, system, offsets, faulty, cand, lum_map, common, params),
+                                   lum_map)
+        elif lid in faulty:
             out[lid] = _found(lid, system, offsets, faulty, cand, lum_map, common, params)
         elif RADIUS + lid in faulty:
             out[lid] = _found_radius(lid, system, offsets, faulty, cand, lum_map, common, params)
@@ -636,7 +667,8 @@ def _checked_placements(verdicts: dict[str, LuminaireAudit], poses: list[_Pose],
             continue
         bad = sorted(_inconsistent(poses, [lid], corrected, params))
         if bad:
-            what = "its radius" if a.verdict == "radius" else "where it is"
+            what = ("its radius" if a.verdict == "radius" else
+                    "where it is and its radius" if np.isfinite(a.radius_m) else "where it is")
             reason = (f"its map entry disagrees with the survey ({np.sqrt(max(a.statistic, 0)):.0f} sigma), but the "
                       f"poses do not agree on {what} (pose {', '.join(map(str, bad))} inconsistent with the "
                       "survey's correction): check its map entry, and the other entries of those poses")
@@ -672,8 +704,7 @@ def _found(lid: str, system: _System, offsets: dict, faulty: list[str], cand: li
     sigma = np.sqrt(np.clip(np.diag(cov)[_at(faulty, faulty.index(lid))], 0, None))
     thr = _candidate_threshold(3, len(cand) + 1, params)
     alike = tuple(other for other in cand if system.cost_with(back, [*rest, other]) - best <= thr)
-    where = np.round(lum_map[lid].centre_m + d, 3).tolist()
-    size = f"{100 * np.linalg.norm(d):.1f} cm" if np.linalg.norm(d) >= 0.01 else f"{1000 * np.linalg.norm(d):.1f} mm"
+    size = _size(d)
     sig = np.sqrt(max(stat, 0.0))
     if alike:
         reason = (f"it or {' or '.join(alike)} is off by about {size} ({sig:.0f} sigma): this survey cannot tell "
@@ -682,14 +713,48 @@ def _found(lid: str, system: _System, offsets: dict, faulty: list[str], cand: li
                               alike=alike, reason=reason, **common)
     placed = bool(np.max(sigma) <= PLACE_MAX_SIGMA_M)
     if placed:
-        reason = (f"the survey puts it at {where} m, the map at {np.round(lum_map[lid].centre_m, 3).tolist()} m: "
-                  f"{size} off ({sig:.0f} sigma, {_poses(common['poses'])}): check its map entry")
+        reason = f"{_puts_it(lum_map[lid], d)} ({sig:.0f} sigma, {_poses(common['poses'])}): check its map entry"
     else:
         reason = (f"its map entry disagrees with the survey ({sig:.0f} sigma, {_poses(common['poses'])}), which does "
                   f"not place it (1-sigma {_length(sigma)}): check its map entry, or survey "
                   "poses that see it whole")
     return LuminaireAudit(lid, "moved", offset_m=d, sigma_m=sigma, statistic=stat, threshold=thr,
                           reason=reason, placed=placed, **common)
+
+
+def _puts_it(lum: Luminaire, d: np.ndarray) -> str:
+    """Where the survey puts a placed entry against the map, and how far off."""
+    return (f"the survey puts it at {np.round(lum.centre_m + d, 3).tolist()} m, the map at "
+            f"{np.round(lum.centre_m, 3).tolist()} m: {_size(d)} off")
+
+
+def _size(d: np.ndarray) -> str:
+    """An offset's length in cm, or in mm under 1 cm."""
+    return f"{100 * np.linalg.norm(d):.1f} cm" if np.linalg.norm(d) >= 0.01 else f"{1000 * np.linalg.norm(d):.1f} mm"
+
+
+def _found_both(lid: str, pos: LuminaireAudit, rad: LuminaireAudit, lum_map: LuminaireMap) -> LuminaireAudit:
+    """An entry found both moved and with its map radius off (`_found`'s and `_found_radius`'s verdicts on it):
+    moved with the radius fields filled, placed only when both are known well enough to correct; ambiguous
+    when another entry explains either as well."""
+    fields = {"radius_m": rad.radius_m, "radius_map_m": rad.radius_map_m, "radius_sigma_m": rad.radius_sigma_m,
+              "rim_points": rad.rim_points, "radius_statistic": rad.statistic, "radius_threshold": rad.threshold}
+    radius = (f"its map radius {100 * rad.radius_map_m:.2f} cm disagrees with the survey: {100 * rad.radius_m:.2f} cm "
+              f"({np.sqrt(max(rad.statistic, 0.0)):.0f} sigma")
+    sig = np.sqrt(max(pos.statistic, 0.0))
+    alike = tuple(dict.fromkeys(pos.alike + rad.alike))
+    if alike:
+        reason = (f"it or {' or '.join(alike)} is off: about {_size(pos.offset_m)} ({sig:.0f} sigma), and {radius}): "
+                  f"this survey cannot tell which; capture poses that see {lid} or {alike[0]} with a third luminaire")
+        return replace(pos, verdict="ambiguous", alike=alike, placed=False, reason=reason, **fields)
+    where = (f"{_puts_it(lum_map[lid], pos.offset_m)} ({sig:.0f} sigma)" if pos.placed else
+             f"its position disagrees with the survey ({sig:.0f} sigma), which does not place it (1-sigma "
+             f"{_length(pos.sigma_m)})")
+    radius += ")" if rad.placed else f"), which does not fix it (1-sigma {1000 * rad.radius_sigma_m:.1f} mm)"
+    placed = pos.placed and rad.placed
+    reason = (f"{where}, and {radius} ({_poses(pos.poses)}): check its map entry and the luminaire model in it"
+              + ("" if placed else ", or survey poses that see it whole"))
+    return replace(pos, placed=placed, reason=reason, **fields)
 
 
 def _found_radius(lid: str, system: _System, offsets: dict, faulty: list[str], cand: list[str],

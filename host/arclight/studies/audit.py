@@ -275,6 +275,87 @@ def radius_table(results: dict) -> str:
     return _table({k: v for k, v in results.items() if k.startswith("s1-radius:")}, cols, heads)
 
 
+COMBINED_SHIFTS_CM = (5, 10, 30)
+COMBINED_RADIUS_PCT = (2, 5)
+
+
+def evaluate_combined(k: int, seed: int, poses: int, shift_cm: float, pct: float) -> dict:
+    """Survey k against the true map with one entry both moved (`fault`) and its radius pct off (`radius_fault`:
+    the same entry, a luminaire of another model installed elsewhere): the audit's verdicts against the truth
+    (named both ways, or one way only), the corrected entry's centre and radius errors, fresh fixes."""
+    from arclight.positioning.audit import _corrected
+    from arclight.positioning.integrity import with_radius
+
+    samples = survey(seed, k, poses)
+    truth = samples[0].lum_map
+    lid, d = fault(seed, k, sorted(truth.luminaires), shift_cm / 100)
+    _, factor = radius_fault(seed, k, sorted(truth.luminaires), pct)
+    t0 = time.perf_counter()
+    a = audit_map([s.obs for s in samples], with_radius(_corrected(truth, {lid: d}), lid, truth[lid].radius_m * factor))
+    v, fixed = a.luminaires[lid], a.corrected_map[lid]
+    row = {"index": k, "faulty": lid, "offset_m": d.tolist(), "factor": factor, "s": time.perf_counter() - t0,
+           "moved": a.moved, "radius_off": a.radius_off, "verdict": v.verdict, "placed": v.placed,
+           "ambiguous": [x for x, w in a.luminaires.items() if w.verdict == "ambiguous"],
+           "poses_used": a.poses_used, "iterations": a.iterations,
+           "centre_error_mm": 1000 * float(np.linalg.norm(fixed.centre_m - truth[lid].centre_m)),
+           "radius_error_mm": 1000 * abs(fixed.radius_m - truth[lid].radius_m)}
+    row.update(_fresh(seed, k, a.corrected_map))
+    return row
+
+
+def summarise_combined(rows: list[dict]) -> dict:
+    """Shares over the surveys of one moved-and-radius case: the right entry named both ways (and corrected), one
+    way only (moved, radius), ambiguous, missed, another entry named; the corrected entry's errors; fresh fixes."""
+    n = len(rows)
+    fresh = max(FRESH_FIXES * n, 1)
+    both = [r for r in rows if r["faulty"] in r["moved"] and r["faulty"] in r["radius_off"]]
+    placed = [r for r in both if r["placed"]]
+    centre, radius = [r["centre_error_mm"] for r in placed], [r["radius_error_mm"] for r in placed]
+    return {"surveys": n, "fresh_fixes": fresh, "right_both": len(both) / n, "right_placed": len(placed) / n,
+            "moved_only": float(np.mean([r["faulty"] in r["moved"] and r["faulty"] not in r["radius_off"]
+                                         for r in rows])),
+            "radius_only": float(np.mean([r["faulty"] in r["radius_off"] and r["faulty"] not in r["moved"]
+                                          for r in rows])),
+            "right_ambiguous": float(np.mean([r["verdict"] == "ambiguous" for r in rows])),
+            "missed": float(np.mean([not (r["moved"] or r["radius_off"] or r["ambiguous"]) for r in rows])),
+            "wrong_named": float(np.mean([any(x != r["faulty"] for x in r["moved"] + r["radius_off"]) for r in rows])),
+            **_median_p95("centre_error_mm", centre), **_median_p95("radius_error_mm", radius),
+            **{key: sum(r[key] for r in rows) / fresh for key in ("fresh_accepted", "fresh_accepted_gt_5cm")},
+            "s_median": float(np.median([r["s"] for r in rows]))}
+
+
+def _median_p95(name: str, values: list[float]) -> dict:
+    """A summary's median and 95th percentile of some errors (None without any)."""
+    return {f"{name}_median": float(np.median(values)) if values else None,
+            f"{name}_p95": float(np.percentile(values, 95)) if values else None}
+
+
+def run_combined_study(samples: int, seed: int, jobs: int | None, progress: bool, poses: int = RADIUS_POSES,
+                       shifts_cm: tuple = COMBINED_SHIFTS_CM, errors_pct: tuple = COMBINED_RADIUS_PCT) -> dict:
+    """S1 surveys against a map with one entry both moved by each of shifts_cm and its radius off by each of
+    errors_pct: results keyed 's1-combined:poses=K:shift=Ncm:radius=P%'."""
+    results = {}
+    for sh in shifts_cm:
+        for pct in errors_pct:
+            t0 = time.perf_counter()
+            rows = run_parallel(partial(evaluate_combined, seed=seed, poses=poses, shift_cm=sh, pct=pct),
+                                range(samples), jobs, desc=f"audit moved {sh} cm, radius {pct} %", progress=progress)
+            res = summarise_combined(rows)
+            res.update(poses=poses, shift_cm=sh, radius_pct=pct, wall_s=time.perf_counter() - t0)
+            results[f"s1-combined:poses={poses}:shift={sh}cm:radius={pct}%"] = res
+    return results
+
+
+def combined_table(results: dict) -> str:
+    """The moved-and-radius part's table as text (the 's1-combined:' keys of results)."""
+    cols = ("right_both", "right_placed", "moved_only", "radius_only", "right_ambiguous", "missed", "wrong_named",
+            "centre_error_mm_median", "centre_error_mm_p95", "radius_error_mm_median", "radius_error_mm_p95",
+            "fresh_accepted", "fresh_accepted_gt_5cm", "s_median")
+    heads = ("both", "set", "moved", "radius", "ambig", "missed", "wrong", "c_err_mm", "c_p95", "r_err_mm", "r_p95",
+             "fresh_ok", "fresh>5cm", "s")
+    return _table({k: v for k, v in results.items() if k.startswith("s1-combined:")}, cols, heads)
+
+
 IMAGE_SHIFTS_CM = (0, 5, 10, 30)
 
 
