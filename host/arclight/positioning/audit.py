@@ -266,11 +266,12 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
         rcand = [u for u in units_r if _lum(u) not in held and u not in pruned]
         ranked = _candidates(system, faulty, cand, params, len(cand))
         ranked_r = _candidates(system, faulty, rcand, params, len(cand))
-        ranked_c = _candidates(system, faulty, _complements(faulty, units_r, pruned), params, len(cand))
-        if not ranked and not ranked_r and not ranked_c:
+        other = _other_kind(system, faulty, held, _complements(faulty, units_r, pruned), {**ranked, **ranked_r},
+                            params, len(cand))
+        if not ranked and not ranked_r and not other:
             break
-        iterations += _add_best(poses, lum_map, offsets, faulty,
-                                _hypotheses(ranked, ranked_r, params) + list(ranked_c)[:1], params, len(cand))
+        iterations += _add_best(poses, lum_map, offsets, faulty, _hypotheses(ranked, ranked_r, params) + other,
+                                params, len(cand))
         gone = _prune(poses, offsets, faulty, params)
         if gone:
             pruned |= gone
@@ -575,14 +576,25 @@ def _radius_units(poses: list[_Pose]) -> list[str]:
 
 def _complements(faulty: list[str], radius_units: list[str], pruned: set[str]) -> list[str]:
     """The other kind of each entry found one way only: its radius beside its offset (when it has an outline),
-    its offset beside its radius; none passes its threshold in a survey with one kind of fault, so such a
-    survey's audit is as before."""
+    its offset beside its radius (`_other_kind` says when one is tried)."""
     out = []
     for u in faulty:
         other = _lum(u) if u.startswith(RADIUS) else RADIUS + u
         if other not in faulty and other not in pruned and (other in radius_units or not other.startswith(RADIUS)):
             out.append(other)
     return out
+
+
+def _other_kind(system: _System, faulty: list[str], held: set[str], complements: list[str],
+                ranked: dict[str, float], params: AuditParams, n_candidates: int) -> list[str]:
+    """The found entry's other kind as a hypothesis beside the round's (`_hypotheses`): only while one entry is
+    found, and when, with it free, the other kind passes its threshold with a first-order margin above every other
+    candidate's. Gated so that a survey with one kind of fault audits as before: measured on S1 (seed 2, 20
+    poses), a 30 cm move whose fit had gone wrong passed it too, but not ranked first with one entry found."""
+    if len(held) != 1:
+        return []
+    best = max(ranked.values(), default=0.0)
+    return [u for u, m in _candidates(system, faulty, complements, params, n_candidates).items() if m > best][:1]
 
 
 def _hypotheses(ranked: dict[str, float], ranked_r: dict[str, float], params: AuditParams) -> list[str]:
