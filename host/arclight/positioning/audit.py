@@ -587,11 +587,11 @@ def _complements(faulty: list[str], radius_units: list[str], pruned: set[str]) -
 
 def _other_kind(system: _System, faulty: list[str], held: set[str], complements: list[str],
                 ranked: dict[str, float], params: AuditParams, n_candidates: int) -> list[str]:
-    """The found entry's other kind as a hypothesis beside the round's (`_hypotheses`): only while one entry is
-    found, and when, with it free, the other kind passes its threshold with a first-order margin above every other
-    candidate's. Gated so that a survey with one kind of fault audits as before: measured on S1 (seed 2, 20
-    poses), a 30 cm move whose fit had gone wrong passed it too, but not ranked first with one entry found."""
-    if len(held) != 1:
+    """A found entry's other kind as a hypothesis beside the round's (`_hypotheses`), when, with the found ones
+    free, it passes its threshold and either no other candidate does or one entry is found and its first-order
+    margin is above every other candidate's. Gated so that a survey with one kind of fault audits as before:
+    measured on S1 (seed 2, 20 poses), a 30 cm move whose fit had gone wrong passed it too, but neither way."""
+    if ranked and len(held) != 1:
         return []
     best = max(ranked.values(), default=0.0)
     return [u for u, m in _candidates(system, faulty, complements, params, n_candidates).items() if m > best][:1]
