@@ -386,3 +386,22 @@ def test_the_combined_study_scores_a_survey_against_the_truth() -> None:
     assert res["wrong_named"] == res["missed"] == 0 and res["centre_error_mm_median"] == row["centre_error_mm"]
     text = study.combined_table({"s1-combined:poses=10:shift=5cm:radius=2%": res, "s1-radius:poses=10:radius=2%": {}})
     assert "s1-combined:poses=10:shift=5cm:radius=2%" in text and "s1-radius" not in text
+
+
+def test_a_moved_and_radius_placement_the_poses_disagree_with_is_withdrawn(bridged) -> None:
+    """`_checked_placements` on an entry found both ways: its centre right but its radius 10 % off in the
+    corrected map, the poses that see it fail their per-fix test and it is not corrected; the truth keeps it."""
+    from dataclasses import replace
+
+    from arclight.positioning.audit import AuditParams, _checked_placements, _linearise_all, _Pose
+    from arclight.positioning.integrity import with_radius
+
+    truth = bridged[0].lum_map
+    poses = [_Pose(i, s.obs, s.R_c_w, s.t_c_w) for i, s in enumerate(bridged)]
+    _linearise_all(poses, truth, AuditParams())
+    a = audit_map(_obs(bridged), truth)
+    claimed = {**a.luminaires, "2": replace(a.luminaires["2"], verdict="moved", placed=True, statistic=400.0,
+                                            radius_m=0.15, radius_map_m=0.153, radius_sigma_m=3e-4)}
+    out = _checked_placements(claimed, poses, with_radius(truth, "2", 0.165), AuditParams())
+    assert not out["2"].placed and "do not agree on where it is and its radius" in out["2"].reason
+    assert _checked_placements(claimed, poses, truth, AuditParams())["2"].placed
