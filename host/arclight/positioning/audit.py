@@ -759,12 +759,13 @@ def _found_both(lid: str, pos: LuminaireAudit, rad: LuminaireAudit, lum_map: Lum
         reason = (f"it or {' or '.join(alike)} is off: about {_size(pos.offset_m)} ({sig:.0f} sigma), and {radius}): "
                   f"this survey cannot tell which; capture poses that see {lid} or {alike[0]} with a third luminaire")
         return replace(pos, verdict="ambiguous", alike=alike, placed=False, reason=reason, **fields)
-    where = (f"{_puts_it(lum_map[lid], pos.offset_m)} ({sig:.0f} sigma)" if pos.placed else
-             f"its position disagrees with the survey ({sig:.0f} sigma), which does not place it (1-sigma "
+    seen = f"{sig:.0f} sigma, {_poses(pos.poses)}"
+    where = (f"{_puts_it(lum_map[lid], pos.offset_m)} ({seen})" if pos.placed else
+             f"its position disagrees with the survey ({seen}), which does not place it (1-sigma "
              f"{_length(pos.sigma_m)})")
     radius += ")" if rad.placed else f"), which does not fix it (1-sigma {1000 * rad.radius_sigma_m:.1f} mm)"
     placed = pos.placed and rad.placed
-    reason = (f"{where}, and {radius} ({_poses(pos.poses)}): check its map entry and the luminaire model in it"
+    reason = (f"{where}, and {radius}: check its map entry and the luminaire model in it"
               + ("" if placed else ", or survey poses that see it whole"))
     return replace(pos, placed=placed, reason=reason, **fields)
 
