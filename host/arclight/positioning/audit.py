@@ -66,10 +66,10 @@ class AuditParams:
 
 @dataclass(frozen=True)
 class LuminaireAudit:
-    """What the survey says of one map entry. verdict: moved (its entry is off by offset_m), radius (its map
-    radius is off: the survey's is radius_m), ambiguous (it or one of `alike` is off: the survey cannot tell
-    which), consistent (no offset found; sigma_m says how well it was checked), unchecked (never seen with
-    another luminaire), not seen."""
+    """What the survey says of one map entry. verdict: moved (its entry is off by offset_m; with radius_m set,
+    its map radius too: `_found_both`), radius (its map radius is off: the survey's is radius_m), ambiguous (it
+    or one of `alike` is off: the survey cannot tell which), consistent (no offset found; sigma_m says how well
+    it was checked), unchecked (never seen with another luminaire), not seen."""
 
     id: str
     verdict: str
