@@ -73,7 +73,7 @@ def main() -> int:
                       "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
-    print(audit.table({k: v for k, v in out["results"].items() if not k.startswith("s1-combined:")}))
+    print(audit.table(out["results"]))
     if any(k.startswith("s1-radius:") for k in out["results"]):
         print(audit.radius_table(out["results"]))
     if any(k.startswith("s1-combined:") for k in out["results"]):

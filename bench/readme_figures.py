@@ -24,6 +24,7 @@ BENCH_BEGIN, BENCH_END = "<!-- bench:begin -->", "<!-- bench:end -->"
 AUDIT_BEGIN, AUDIT_END = "<!-- audit:begin -->", "<!-- audit:end -->"
 RADIUS_BEGIN, RADIUS_END = "<!-- audit-radius:begin -->", "<!-- audit-radius:end -->"
 MAP_ERROR_BEGIN, MAP_ERROR_END = "<!-- map-error:begin -->", "<!-- map-error:end -->"
+COMBINED_BEGIN, COMBINED_END = "<!-- audit-combined:begin -->", "<!-- audit-combined:end -->"
 
 
 def _load(name: str) -> dict:
@@ -444,6 +445,15 @@ def audit_radius_block() -> str:
                         f"{d['fresh_fixes_per_survey']} fresh fixes a survey", d["wall_s_radius"])
 
 
+def audit_combined_block() -> str:
+    """docs/positioning.md's table of the audit's moved-and-radius part (audit.json `s1-combined:`)."""
+    from arclight.studies.audit import combined_table
+
+    d = _load("audit.json")
+    return _table_block(combined_table(d["results"]), d, f"{d['combined_samples']} surveys a case, seed {d['seed']}, "
+                        f"{d['fresh_fixes_per_survey']} fresh fixes a survey", d["wall_s_combined"])
+
+
 def _table_block(table: str, d: dict, what: str, wall_s: float) -> str:
     """A generated table in a code block, then what it holds and how long it took on how many shared cores."""
     return "\n".join(["```", table, "```", f"{what}; {wall_s:.0f} s on {d['machine'].get('cpus', '?')} shared "
@@ -485,6 +495,8 @@ def main() -> int:
         blocks.append((POSITIONING_DOC, AUDIT_BEGIN, AUDIT_END, audit_block()))
         if "radius_samples" in _load("audit.json"):
             blocks.append((POSITIONING_DOC, RADIUS_BEGIN, RADIUS_END, audit_radius_block()))
+        if "combined_samples" in _load("audit.json"):
+            blocks.append((POSITIONING_DOC, COMBINED_BEGIN, COMBINED_END, audit_combined_block()))
     stale = []
     for path, begin, end, body in blocks:
         text = path.read_text()

@@ -477,7 +477,7 @@ def table(results: dict) -> str:
             "fresh_pl_exceeded", "s_median")
     heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm",
              "fresh>PL", "s")
-    return _table({k: v for k, v in results.items() if not k.startswith("s1-radius:")}, cols, heads)
+    return _table({k: v for k, v in results.items() if not k.startswith(("s1-radius:", "s1-combined:"))}, cols, heads)
 
 
 def _table(results: dict, cols: tuple, heads: tuple) -> str:
