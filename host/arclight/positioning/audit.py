@@ -35,6 +35,7 @@ from arclight.positioning.integrity import (
     beacon_checks,
     linearise,
     radius_response,
+    row_luminaires,
     with_radius,
 )
 from arclight.positioning.map import Luminaire, LuminaireMap
@@ -526,11 +527,6 @@ def add_blocks(blocks: dict[tuple[str, str], np.ndarray], A: dict[str, np.ndarra
 def _responses(lin: Linearised) -> dict[str, np.ndarray]:
     """Per luminaire of a linearised pose, its whitened residuals' response to the map offset (`responses`)."""
     return responses(lin.J, lin.W, row_luminaires(lin.names, lin.unit))
-
-
-def row_luminaires(names: Sequence[str], unit: np.ndarray) -> np.ndarray:
-    """Each residual row's luminaire, from its fault unit (`integrity._groups`: a landmark LED's unit is "ID:LED")."""
-    return np.array([name.split(":")[0] for name in names])[unit]
 
 
 def responses(J: np.ndarray, W: np.ndarray, lum_of: np.ndarray) -> dict[str, np.ndarray]:

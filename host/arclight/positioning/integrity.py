@@ -273,6 +273,11 @@ def _groups(problem, obs: Observations) -> tuple[list[str], np.ndarray]:  # noqa
     return names, np.concatenate([contour_unit[problem.idx] if len(contour_unit) else problem.idx, point_unit])
 
 
+def row_luminaires(names: list[str], unit: np.ndarray) -> np.ndarray:
+    """Each residual row's luminaire, from its fault unit (`_groups`: a landmark LED's unit is "ID:LED")."""
+    return np.array([name.split(":")[0] for name in names])[unit]
+
+
 def outline_noise(obs: Observations, ids: list[str], lum_map: LuminaireMap, params: IntegrityParams) -> dict:
     """Per outline, the sum of squared Sampson distances (px^2) to its own free conic fit and its dof.
     Outlines whose free fit is not an ellipse, or with few points, are left out: on short arcs the
@@ -486,10 +491,10 @@ def _map_whitening(J: np.ndarray, unit: np.ndarray, names: list[str], lum_map: L
     if not (h > 0 or v > 0):
         return ()
     sigma = np.array([h, h, v], dtype=float)
-    lum_of = [n if n in lum_map.luminaires else n.rsplit(":", 1)[0] for n in names]  # a landmark's LEDs: one entry
+    lum_rows = row_luminaires(names, unit)  # a landmark's LEDs: one entry
     out = []
-    for lid in dict.fromkeys(lum_of):
-        rows = np.flatnonzero(np.isin(unit, [k for k, x in enumerate(lum_of) if x == lid]))
+    for lid in dict.fromkeys(lum_rows):
+        rows = np.flatnonzero(lum_rows == lid)
         U, S, _ = np.linalg.svd(J[rows, 3:] * (sigma / np.sqrt(s2)), full_matrices=False)
         out.append((rows, U, 1 / np.sqrt(1 + S**2) - 1))
     return tuple(out)

@@ -33,9 +33,8 @@ from arclight.positioning.audit import (
     _candidate_threshold,
     add_blocks,
     responses,
-    row_luminaires,
 )
-from arclight.positioning.integrity import _groups, _model_weights
+from arclight.positioning.integrity import _groups, _model_weights, row_luminaires
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 

@@ -198,8 +198,7 @@ def summarise(rows: list[dict], shift_cm: float) -> dict:
         right_ambiguous=float(np.mean([r["verdict"] == "ambiguous" for r in rows])),
         missed=float(np.mean([not r["moved"] and not r["ambiguous"] for r in rows])),
         wrong_moved=float(np.mean([any(x != r["faulty"] for x in r["moved"]) for r in rows])),
-        offset_error_mm_median=float(np.median(err)) if err else None,
-        offset_error_mm_p95=float(np.percentile(err, 95)) if err else None,
+        **_median_p95("offset_error_mm", err),
     )
     return out
 
@@ -261,8 +260,7 @@ def summarise_radius(rows: list[dict]) -> dict:
             "missed": float(np.mean([not (r["moved"] or r["radius_off"] or r["ambiguous"]) for r in rows])),
             "any_moved": float(np.mean([bool(r["moved"]) for r in rows])),
             "wrong_named": float(np.mean([any(x != r["faulty"] for x in r["moved"] + r["radius_off"]) for r in rows])),
-            "radius_error_mm_median": float(np.median(err)) if err else None,
-            "radius_error_mm_p95": float(np.percentile(err, 95)) if err else None,
+            **_median_p95("radius_error_mm", err),
             "s_median": float(np.median([r["s"] for r in rows]))}
 
 
