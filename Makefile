@@ -14,6 +14,8 @@ PY      := $(VENV)/bin/python
 STAMPS  := $(ROOT)/build/stamps
 PYTHON3 ?= python3
 BENCH_SAMPLES ?= 10000
+# pytest workers for `make test` (pytest-xdist, one test file a worker at a time); TEST_JOBS=1 runs them in one.
+TEST_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 
 # Debian packages the project needs (toolchain, simulator, flasher, native test deps).
 APT_PACKAGES := gcc-avr avr-libc binutils-avr arduino-core-avr simavr libsimavr-dev libsimavrparts1 \
@@ -57,7 +59,7 @@ lint: venv
 test: setup
 	@$(MAKE) --no-print-directory -C firmware all native sim
 	@$(VENV)/bin/ruff check host tests bench hardware
-	@$(VENV)/bin/pytest -q
+	@$(VENV)/bin/pytest -q -n $(TEST_JOBS) --dist loadfile
 
 demo: setup
 	@$(MAKE) --no-print-directory -C firmware all native sim >/dev/null

@@ -181,25 +181,27 @@ $(foreach b,$(BOARDS),$(eval $(call BOARD_RULES,$(b))))
 # flash = .text + .data (initialisers live in flash), RAM = .data + .bss + .noinit (static RAM), stack = the
 # peak measured on the simulated board by painting (sim/stack_workload.txt: boot, GOPA mode, SAVE, a live
 # change, TEST, a compact record's AZ, LOAD, GET, STATUS, a reset into the saved settings; simboard --stack-paint). The RAM budget
-# holds static + stack.
+# holds static + stack. size.txt and size.json are written under a per-process name and renamed: builds that
+# run at once (parallel test workers) never read a half-written report.
 SIZE_BOARDS ?= $(BOARDS)
 size: $(foreach b,$(BOARDS),$(BUILD)/$(b)/stack.txt)
-	$(Q)for b in $(BOARDS); do \
+	$(Q)tmp=$(BUILD)/size.$$$$; \
+	for b in $(BOARDS); do \
 	  elf=$(BUILD)/$$b/$(SKETCH).elf; [ -f $$elf ] || continue; \
 	  $(AVR_SIZE) -A $$elf | awk -v b=$$b -v st=$$(cat $(BUILD)/$$b/stack.txt) \
 	    '$$1==".text"||$$1==".data"{f+=$$2} \
 	    $$1==".data"||$$1==".bss"||$$1==".noinit"{r+=$$2} END{print b, f+0, r+0, st+0}'; \
-	done > $(BUILD)/size.txt
-	$(Q)awk -v fl=$(FLASH_LIMIT) -v rl=$(RAM_LIMIT) -v show="$(SIZE_BOARDS)" ' \
+	done > $$tmp.txt; \
+	awk -v fl=$(FLASH_LIMIT) -v rl=$(RAM_LIMIT) -v show="$(SIZE_BOARDS)" -v out=$$tmp.json ' \
 	  BEGIN{n=split(show,s," "); for(i=1;i<=n;i++) want[s[i]]=1} \
 	  {if($$1 in want) printf "  SIZE [%s] flash %5d / %d B (%4.1f%%)   RAM %4d static + %3d stack = %4d / %d B (%4.1f%%)\n", \
 	     $$1,$$2,fl,100*$$2/fl,$$3,$$4,$$3+$$4,rl,100*($$3+$$4)/rl; \
 	   j=j sep sprintf("\"%s\": {\"flash_bytes\": %d, \"ram_bytes\": %d, \"stack_peak_bytes\": %d, \"ram_with_stack_bytes\": %d}",$$1,$$2,$$3,$$4,$$3+$$4); sep=", "; \
 	   if($$2>fl||$$3+$$4>rl) over=over " " $$1} \
-	  END{printf "{\"flash_limit_bytes\": %d, \"ram_limit_bytes\": %d, \"boards\": {%s}}\n",fl,rl,j \
-	        > "$(BUILD)/size.json"; \
+	  END{printf "{\"flash_limit_bytes\": %d, \"ram_limit_bytes\": %d, \"boards\": {%s}}\n",fl,rl,j > out; \
 	      if(over!=""){print "  SIZE error: over the flash or RAM (static + stack) limit:" over > "/dev/stderr"; exit 1}}' \
-	  $(BUILD)/size.txt
+	  $$tmp.txt; rc=$$?; \
+	mv -f $$tmp.txt $(BUILD)/size.txt && mv -f $$tmp.json $(BUILD)/size.json; exit $$rc
 
 # ---- Native build ----------------------------------------------------------------------------------
 NATIVE_OBJ := $(patsubst $(SRC_DIR)/%.cpp,$(BUILD)/native/obj/src/%.o,$(NATIVE_SRC))

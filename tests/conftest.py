@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
+
+from arclight_testkit.build import firmware_make
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "firmware"
@@ -30,22 +31,17 @@ def sim_toolchain_problem() -> str | None:
     return None
 
 
-def _make(*targets: str) -> None:
-    proc = subprocess.run(["make", "-C", str(FIRMWARE), *targets], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, f"make {' '.join(targets)} failed:\n{proc.stdout}\n{proc.stderr}"
-
-
 @pytest.fixture(scope="session")
 def sim_built() -> None:
     """The Uno/Nano ELFs and the simavr harness (`make -C firmware all sim`); skips without the toolchain."""
     problem = sim_toolchain_problem()
     if problem:
         pytest.skip(problem)
-    _make("all", "sim")
+    firmware_make("all", "sim")
 
 
 @pytest.fixture(scope="session")
 def native_built() -> Path:
     """The firmware's portable code built for the host (`make -C firmware native`); its tools folder."""
-    _make("native")
+    firmware_make("native")
     return FIRMWARE / "build" / "native"

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from arclight_testkit.build import firmware_make
+
 ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE = ROOT / "firmware"
 BUILD = FIRMWARE / "build"
@@ -32,17 +34,10 @@ def _missing_toolchain() -> str | None:
 pytestmark = pytest.mark.skipif(_missing_toolchain() is not None, reason=str(_missing_toolchain()))
 
 
-def _make(*targets: str) -> subprocess.CompletedProcess[str]:
-    """Run the firmware Makefile; fail the test with its output when it fails."""
-    proc = subprocess.run(["make", "-C", str(FIRMWARE), *targets], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, f"make {' '.join(targets)} failed:\n{proc.stdout}\n{proc.stderr}"
-    return proc
-
-
 @pytest.fixture(scope="module")
 def built() -> str:
     """Build both boards once; returns make's output."""
-    return _make("all").stdout
+    return firmware_make("all").stdout
 
 
 def test_both_boards_build(built: str) -> None:
@@ -54,7 +49,7 @@ def test_both_boards_build(built: str) -> None:
 
 
 def test_size_report_printed_and_within_limits(built: str) -> None:
-    again = _make("all").stdout  # up to date: still reports sizes
+    again = firmware_make("all").stdout  # up to date: still reports sizes
     for out in (built, again):
         for board in ("uno", "nano"):
             assert re.search(rf"SIZE \[{board}\] flash +\d+ / 16384 B .* RAM +\d+ static \+ +\d+ stack = +\d+ / 1024 B",
@@ -127,7 +122,7 @@ def test_pins_json_validation_rejects_overlap(tmp_path: Path) -> None:
 
 
 def test_native_build_and_fifo_tests() -> None:
-    _make("native")
+    firmware_make("native")
     test = BUILD / "native" / "test_chip_fifo"
     assert test.is_file()
     proc = subprocess.run([str(test)], capture_output=True, text=True, timeout=60)
@@ -140,7 +135,7 @@ NATIVE_TESTS = sorted(p.stem for p in (FIRMWARE / "tests").glob("*.cpp"))
 @pytest.mark.parametrize("name", NATIVE_TESTS)
 def test_every_native_test_program_runs_and_passes(name: str) -> None:
     """Each firmware/tests/*.cpp is built by `make native` and run here (test_app_feeder was only built)."""
-    _make("native")
+    firmware_make("native")
     program = BUILD / "native" / name
     assert program.is_file(), f"{program} was not built"
     proc = subprocess.run([str(program)], capture_output=True, text=True, timeout=300, cwd=ROOT)

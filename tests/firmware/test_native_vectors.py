@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from arclight_testkit.build import firmware_make
+
 ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE = ROOT / "firmware"
 VECTORS = ROOT / "protocol" / "vectors"
@@ -28,8 +30,7 @@ pytestmark = pytest.mark.skipif(
 @pytest.fixture(scope="module")
 def built() -> Path:
     """`make -C firmware native` once for the module; returns the test program."""
-    proc = subprocess.run(["make", "-C", str(FIRMWARE), "native"], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, f"make native failed:\n{proc.stdout}\n{proc.stderr}"
+    firmware_make("native")
     assert TEST_VECTORS.is_file(), f"{TEST_VECTORS} was not built"
     return TEST_VECTORS
 
