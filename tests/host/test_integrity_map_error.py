@@ -2,6 +2,7 @@
 `IntegrityParams.map_sigma_m` (`arclight locate --map-sigma`)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -103,3 +104,72 @@ def test_locate_map_sigma(tmp_path, capsys) -> None:
     assert d["ok"] and d["map_sigma_m"] == {"horizontal": pytest.approx(0.005), "vertical": pytest.approx(0.005)}
     assert main(["locate", str(o), "--map", str(m), "--map-sigma", "0.5,1cm"]) == 0
     assert "map error 5.0 mm H, 10.0 mm V" in capsys.readouterr().out
+
+
+def _stated(m, sigma_mm):  # noqa: ANN001, ANN202 - LuminaireMap
+    """Map m as a file that states its accuracy (`sigma_mm`, map-wide), read back."""
+    from arclight.positioning.map import map_from_dict
+
+    return map_from_dict({**m.to_dict(), "sigma_mm": sigma_mm})
+
+
+def test_the_map_file_states_its_accuracy_per_entry_or_for_all() -> None:
+    """`sigma_mm`: one number or [horizontal, vertical] (mm), an entry's own over the map-wide one, written back
+    per entry; a bad value names its field."""
+    from arclight.positioning.map import MapError, map_from_dict
+
+    d = {"luminaires": [{"id": 1, "centre_mm": [0, 0, 3000], "radius_mm": 150, "sigma_mm": [3, 8]},
+                        {"id": 2, "centre_mm": [900, 0, 3000], "radius_mm": 150},
+                        {"id": 3, "centre_mm": [0, 900, 3000], "radius_mm": 150, "sigma_mm": 0}], "sigma_mm": 5}
+    m = map_from_dict(d)
+    assert m[1].sigma_m == (0.003, 0.008) and m[2].sigma_m == (0.005, 0.005) and m[3].sigma_m == (0.0, 0.0)
+    assert [e["sigma_mm"] for e in m.to_dict()["luminaires"]] == [[3, 8], [5, 5], [0, 0]]
+    assert [map_from_dict(m.to_dict())[i].sigma_m for i in (1, 2, 3)] == [m[i].sigma_m for i in (1, 2, 3)]
+    del d["sigma_mm"]
+    assert map_from_dict(d)[2].sigma_m is None
+    for bad, where in (([1, -1], "luminaires[0].sigma_mm"), ("5", "luminaires[0].sigma_mm"),
+                       ([1, 2, 3], "luminaires[0].sigma_mm")):
+        with pytest.raises(MapError, match=rf"^{re.escape(where)}: expected the entry's accuracy"):
+            map_from_dict({**d, "luminaires": [{**d["luminaires"][0], "sigma_mm": bad}]})
+    with pytest.raises(MapError, match=r"^sigma_mm: "):
+        map_from_dict({**d, "sigma_mm": True})
+
+
+def test_an_accuracy_the_map_states_is_allowed_for_as_the_option_is() -> None:
+    """A map that states 5 mm gives the fix the option's integrity (statistic, levels, status); the option
+    states every entry's over the file's, and (0, 0) takes the map as exact."""
+    for i in range(6):
+        s, measured = _measured(i)
+        m = _stated(measured, None)  # the same map through its file (mm), stating nothing
+        told = locate_checked("ml", s.obs, m, IntegrityParams(map_sigma_m=(SIGMA_M, SIGMA_M))).integrity
+        stated = locate_checked("ml", s.obs, _stated(m, 5)).integrity
+        assert (stated.status, stated.statistic, stated.hpl_m, stated.vpl_m, stated.map_sigma_m) == \
+            (told.status, told.statistic, told.hpl_m, told.vpl_m, told.map_sigma_m)
+        exact = locate_checked("ml", s.obs, _stated(m, 5), IntegrityParams(map_sigma_m=(0.0, 0.0))).integrity
+        plain = locate_checked("ml", s.obs, m).integrity
+        assert (exact.statistic, exact.hpl_m, exact.map_sigma_m) == (plain.statistic, plain.hpl_m, (0.0, 0.0))
+
+
+def test_locate_reads_the_accuracy_from_the_map_file(tmp_path, capsys) -> None:
+    """The refused fix of `test_locate_map_sigma` is accepted when the map file says it was measured to 5 mm."""
+    o, m = _refused_files(tmp_path)
+    d = json.loads(m.read_text())
+    m.write_text(json.dumps({**d, "sigma_mm": 5}))
+    assert main(["locate", str(o), "--map", str(m), "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)["integrity"]
+    assert got["ok"] and got["map_sigma_m"] == {"horizontal": pytest.approx(0.005), "vertical": pytest.approx(0.005)}
+    assert main(["locate", str(o), "--map", str(m), "--map-sigma", "0"]) == 1  # the option over the file's
+    assert "inconsistent with the map" in capsys.readouterr().out
+
+
+def test_the_audit_takes_the_map_as_exact_whatever_it_states() -> None:
+    """The survey measures the entries: a map that states 5 mm audits as the same map without (verdicts and
+    statistics)."""
+    from arclight.positioning.audit import audit_map
+    from arclight.studies.audit import survey
+
+    samples = survey(2, 0, 5)
+    m = samples[0].lum_map
+    a, b = audit_map([s.obs for s in samples], m), audit_map([s.obs for s in samples], _stated(m, 5))
+    assert [(x.verdict, x.statistic) for x in a.luminaires.values()] == \
+        [(x.verdict, x.statistic) for x in b.luminaires.values()]

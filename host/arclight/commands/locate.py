@@ -41,7 +41,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
                         help="how well the map's luminaire positions were measured: 1-sigma per axis, horizontal and "
                         "vertical, cm (or with a unit: 5mm); V defaults to H. The integrity tests and protection "
-                        "levels then allow for it (default: the map is exact, and a few mm off flags honest fixes)")
+                        "levels then allow for it. It states every entry's, over the map file's own sigma_mm "
+                        "(default: the file's; exact where it states none, and a few mm off flags honest fixes)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,13 +110,13 @@ def _length(text: str) -> float:
         return float("nan")
 
 
-def map_sigma(text: str | None) -> tuple[float, float]:
-    """--map-sigma H[,V] in metres: the map entries' own 1-sigma per axis, horizontal and vertical (V is H when
-    not given); (0, 0), an exact map, without it."""
+def map_sigma(text: str | None) -> tuple[float, float] | None:
+    """--map-sigma H[,V] in metres: the map entries' 1-sigma per axis, horizontal and vertical (V is H when
+    not given); None without it (each entry's own, from the map file)."""
     from arclight.cli import CliError
 
     if text is None:
-        return 0.0, 0.0
+        return None
     out = [_length(x) for x in text.split(",")]
     if len(out) == 1:
         out.append(out[0])

@@ -331,9 +331,11 @@ def _shifted(lum: Luminaire, d: np.ndarray) -> Luminaire:
 
 
 def _linearise_all(poses: list[_Pose], lum_map: LuminaireMap, params: AuditParams) -> None:
-    """Every pose's model at the ML optimum near its current pose on this map (the pose moves there)."""
+    """Every pose's model at the ML optimum near its current pose on this map (the pose moves there). The map
+    is taken as exact here, whatever accuracy its entries state: the survey measures them."""
+    exact = replace(params.integrity, map_sigma_m=(0.0, 0.0))
     for p in poses:
-        lin = linearise(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity)
+        lin = linearise(Fix("survey", p.R, p.t), p.obs, lum_map, exact)
         p.lin = lin if isinstance(lin, Linearised) else None
         p.rad, p.lin_map = None, lum_map
         if p.lin is not None:

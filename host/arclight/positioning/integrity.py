@@ -26,6 +26,7 @@ decoded twice in one capture, a record whose centre disagrees with the map) befo
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from functools import lru_cache, partial
 
@@ -64,8 +65,9 @@ class IntegrityParams:
     # the map's own accuracy (m, 1-sigma per axis: horizontal, vertical) of every entry: how well the
     # luminaires were measured in (a tape or a laser meter: a few mm). Each luminaire's rows then carry its
     # entry's error as correlated noise (`_map_whitening`), so the tests do not call a map as good as it was
-    # measured wrong and the levels include it; 0: the map is exact
-    map_sigma_m: tuple[float, float] = (0.0, 0.0)
+    # measured wrong and the levels include it; (0, 0): the map is exact; None: each entry's own
+    # (`Luminaire.sigma_m`, the map file's `sigma_mm`; exact where it states none)
+    map_sigma_m: tuple[float, float] | None = None
 
 
 IMAGE_PARAMS = IntegrityParams(outline_model_error_px=0.05, point_model_error_px=0.15)
@@ -115,7 +117,7 @@ class Integrity:
     vpl_set_by: str = ""
     alert_limit_h_m: float | None = None
     alert_limit_v_m: float | None = None
-    map_sigma_m: tuple[float, float] = (0.0, 0.0)  # the map error allowed for (IntegrityParams.map_sigma_m)
+    map_sigma_m: tuple[float, float] = (0.0, 0.0)  # the largest map error allowed for (`entry_sigmas`)
     excluded: tuple[str, ...] = ()
     flags: tuple[Flag, ...] = ()
     p_fa: float = IntegrityParams.p_fa
@@ -487,17 +489,30 @@ def _map_whitening(J: np.ndarray, unit: np.ndarray, names: list[str], lum_map: L
     the noise plus that error: an entry off by b ~ N(0, Sigma) moves its rows by F b (F: the camera position's
     columns there), so their covariance is s2 I + F Sigma F^T; with F Sigma^1/2 / sqrt(s2) = U S V^T the
     inverse square root is I + U diag(1 / sqrt(1 + S^2) - 1) U^T. Empty for an exact map."""
-    h, v = params.map_sigma_m
-    if not (h > 0 or v > 0):
-        return ()
-    sigma = np.array([h, h, v], dtype=float)
     lum_rows = row_luminaires(names, unit)  # a landmark's LEDs: one entry
+    sigmas = entry_sigmas(lum_map, dict.fromkeys(lum_rows), params)
     out = []
-    for lid in dict.fromkeys(lum_rows):
+    for lid, (h, v) in sigmas.items():
+        if not (h > 0 or v > 0):
+            continue
+        sigma = np.array([h, h, v], dtype=float)
         rows = np.flatnonzero(lum_rows == lid)
         U, S, _ = np.linalg.svd(J[rows, 3:] * (sigma / np.sqrt(s2)), full_matrices=False)
         out.append((rows, U, 1 / np.sqrt(1 + S**2) - 1))
     return tuple(out)
+
+
+def entry_sigmas(lum_map: LuminaireMap, ids: Iterable[str], params: IntegrityParams) -> dict[str, tuple[float, float]]:
+    """Each entry's accuracy (1-sigma m, horizontal and vertical) that the monitor allows for: the parameters'
+    for every entry when they state one, else the entry's own (`Luminaire.sigma_m`), else exact."""
+    if params.map_sigma_m is not None:
+        return {lid: tuple(params.map_sigma_m) for lid in ids}
+    return {lid: lum_map[lid].sigma_m or (0.0, 0.0) for lid in ids if lid in lum_map}
+
+
+def largest_sigma(sigmas: dict[str, tuple[float, float]]) -> tuple[float, float]:
+    """The largest horizontal and vertical accuracy among the entries (what a fix's report states)."""
+    return (max((h for h, _ in sigmas.values()), default=0.0), max((v for _, v in sigmas.values()), default=0.0))
 
 
 def _whiten_map(x: np.ndarray, map_w: tuple) -> np.ndarray:
@@ -522,7 +537,7 @@ def assess(
     t0 = time.perf_counter()
     base = dict(sigma_declared_px=obs.pixel_sigma_px, p_fa=params.p_fa, p_ir=params.p_ir,
                 model_error_px=(params.outline_model_error_px, params.point_model_error_px),
-                map_sigma_m=tuple(params.map_sigma_m))
+                map_sigma_m=largest_sigma(entry_sigmas(lum_map, [lo.id for lo in obs.luminaires], params)))
     if not fix.ok:
         return Integrity("no fix", fix.reason, **base)
     lin = linearise(fix, obs, lum_map, params)

@@ -8,8 +8,12 @@ JSON form (`arclight.map/1`), in the vocabulary of layouts and records (the tabl
                      "mark_mm": [x, y, z],             # optional, default centre + radius * (0, 1, 0)
                      "points_mm": {"name": [x, y, z]},  # optional named points, e.g. GOPA LEDs
                      "code": "RRRGBB...",              # optional GOPA colour code (row-major)
-                     "freq_hz": 2500                   # optional: frequency-beacon lamp (SPEC 5.3)
-                    }]}
+                     "freq_hz": 2500,                  # optional: frequency-beacon lamp (SPEC 5.3)
+                     "sigma_mm": [3, 5]                # optional: how well this entry was measured
+                    }],
+     "sigma_mm": 5}                                    # optional: the same for entries without their own
+`sigma_mm` is the entry's accuracy, 1-sigma per axis (horizontal, vertical; one number for both): the
+integrity monitor allows for it (`IntegrityParams.map_sigma_m`). Left out everywhere: the map is exact.
 Still read, with a note (VocabularyWarning): the former metre keys `centre_m`, `mark_m`, `radius_m`,
 `points_m` and string IDs ("101"; a name such as "L1" is kept as it is). Every circular luminaire also gets the
 named points G (centre), M (mark) and N, P, Q (rim at 90, 180, 270 degrees from M, counter-clockwise seen from
@@ -72,6 +76,9 @@ class Luminaire:
     extra_points_m: dict[str, np.ndarray] = field(default_factory=dict)
     code: str | None = None  # GOPA colour code, row-major, e.g. "RRRGBG..." (first row = red header)
     freq_hz: float | None = None  # frequency-beacon lamp: its square-wave frequency (SPEC 5.3)
+    # how well the entry was measured: 1-sigma (m) horizontal and vertical (a tape: a few mm; an entry the
+    # audit placed: its placement's); None: not stated, taken as exact
+    sigma_m: tuple[float, float] | None = None
 
     @property
     def is_point(self) -> bool:
@@ -167,6 +174,8 @@ class LuminaireMap:
                 d["code"] = lum.code
             if lum.extra_points_m:
                 d["points_mm"] = {k: _mm(v) for k, v in lum.extra_points_m.items()}
+            if lum.sigma_m is not None:
+                d["sigma_mm"] = _mm(np.asarray(lum.sigma_m))
             out.append(d)
         return {"schema": "arclight.map/1", "luminaires": out}
 
@@ -207,6 +216,17 @@ def _vec_m(item: dict, name: str, where: str) -> np.ndarray | None:
     return v / 1000.0 if got[1].endswith("_mm") else v
 
 
+def _sigma_m(value: object, where: str) -> tuple[float, float] | None:
+    """A `sigma_mm` field (one number, or [horizontal, vertical], mm, each >= 0) in metres; None when absent."""
+    if value is None:
+        return None
+    hv = [value, value] if finite_number(value) else value
+    if not (isinstance(hv, list) and len(hv) == 2 and all(finite_number(x) and 0 <= x <= 1000 for x in hv)):
+        raise MapError(f"{where}: expected the entry's accuracy in mm, one number or [horizontal, vertical], "
+                       "each from 0 to 1000 (1-sigma)")
+    return float(hv[0]) / 1000.0, float(hv[1]) / 1000.0
+
+
 def map_from_dict(d: object) -> LuminaireMap:
     """Parse and validate a map dict; MapError names the bad field."""
     if not isinstance(d, dict):
@@ -216,6 +236,7 @@ def map_from_dict(d: object) -> LuminaireMap:
     lums = d.get("luminaires")
     if not isinstance(lums, list) or not lums:
         raise MapError("luminaires: expected a non-empty list")
+    default_sigma = _sigma_m(d.get("sigma_mm"), "sigma_mm")
     out: dict[str, Luminaire] = {}
     for i, item in enumerate(lums):
         w = f"luminaires[{i}]"
@@ -257,7 +278,8 @@ def map_from_dict(d: object) -> LuminaireMap:
         if mark is not None and r > 0 and np.linalg.norm(np.cross(mark - centre, normal)) < 1e-9:
             raise MapError(f"{w}.mark_mm: must be off the centre and not along the normal")
         freq = float(freq) if freq is not None else None
-        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code, freq)
+        sigma = default_sigma if item.get("sigma_mm") is None else _sigma_m(item["sigma_mm"], f"{w}.sigma_mm")
+        out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code, freq, sigma)
     return LuminaireMap(out)
 
 
