@@ -99,6 +99,27 @@ def test_vectors_check_names_a_file_that_is_not_json(tmp_path, capsys) -> None:
     assert "crc.json: not a vector file" in out and "frames.json: not a vector file" in out
 
 
+def test_vectors_check_counts_the_cases_a_missing_or_bad_file_fails(tmp_path, capsys) -> None:
+    """The count is of the reference's cases: an empty folder fails them all, a file that is not JSON fails
+    all of its own, and a stored case the reference does not produce is counted apart."""
+    import json
+
+    from arclight.protocol import vectors
+
+    ref = vectors.generate()
+    total, crc = sum(len(c["cases"]) for c in ref.values()), len(ref["crc"]["cases"])
+    assert main(["vectors", "--dir", str(tmp_path)]) == 1
+    assert capsys.readouterr().out.splitlines()[-1] == f"0 passed, {total} failed"
+    vectors.write(tmp_path)
+    (tmp_path / "crc.json").write_text("not json")
+    frames = json.loads((tmp_path / "frames.json").read_text())
+    frames["cases"].append({**frames["cases"][0], "name": "bogus"})
+    (tmp_path / "frames.json").write_text(json.dumps(frames))
+    assert main(["vectors", "--dir", str(tmp_path)]) == 1
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last == f"{total - crc} passed, {crc} failed, 1 not in the reference"
+
+
 @pytest.mark.parametrize("content", [b"\x89PNG\r\n\x1a\n\x00\x00", "é".encode("latin-1") * 8, b"[1, 2]", b"{"])
 def test_encode_with_a_bad_settings_file_gives_one_line_and_exit_2(tmp_path, capsys, content) -> None:
     bad = tmp_path / "settings.json"

@@ -34,9 +34,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not directory.is_dir():
         raise CliError(f"no vector directory {directory} (pass --dir, or --write to create it)")
-    problems = vectors.check(directory)
+    problems, failed, extra = vectors.check_cases(directory)
     total = sum(len(content["cases"]) for content in vectors.generate().values())
     for problem in problems:
         print(problem)
-    print(f"{total - len(problems)} passed, {len(problems)} failed")
+    print(f"{total - failed} passed, {failed} failed" + (f", {extra} not in the reference" if extra else ""))
     return 1 if problems else 0

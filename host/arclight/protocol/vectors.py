@@ -409,31 +409,44 @@ def write(directory: Path) -> list[Path]:
 
 def check(directory: Path) -> list[str]:
     """Differences between the files in `directory` and the reference; empty when all agree."""
-    problems = []
+    return check_cases(directory)[0]
+
+
+def check_cases(directory: Path) -> tuple[list[str], int, int]:
+    """The differences (`check`), how many of the reference's cases they fail (a missing or unreadable file
+    fails every case it should hold) and how many stored cases the reference does not produce."""
+    problems, failed, extra = [], 0, 0
     for name, content in generate().items():
-        path = directory / f"{name}.json"
-        if not path.exists():
-            problems.append(f"{path}: missing (run `arclight vectors --write`)")
-            continue
-        if problem := special_file_problem(path, "a vector file"):  # a pipe would block the check
-            problems.append(problem)
-            continue
-        try:
-            stored = json.loads(path.read_bytes().decode("utf-8"))
-            stored_cases = {c["name"]: c for c in stored.get("cases", [])}
-        except OSError as exc:  # a folder, no permission
-            problems.append(f"{path}: cannot read it ({exc.strerror}); regenerate it with `arclight vectors --write`")
-            continue
-        except (UnicodeDecodeError, json.JSONDecodeError, AttributeError, TypeError, KeyError) as exc:
-            problems.append(f"{path}: not a vector file ({type(exc).__name__}: {exc}); "
-                            "regenerate it with `arclight vectors --write`")
-            continue
-        for case in content["cases"]:
-            got = stored_cases.get(case["name"])
-            if got is None:
-                problems.append(f"{path.name}: case {case['name']} missing")
-            elif got != json.loads(json.dumps(case)):
-                problems.append(f"{path.name}: case {case['name']} differs from the reference")
-        extra = set(stored_cases) - {c["name"] for c in content["cases"]}
-        problems.extend(f"{path.name}: case {n} not produced by the reference" for n in sorted(extra))
-    return problems
+        got, n, x = _check_file(directory / f"{name}.json", content["cases"])
+        problems += got
+        failed += n
+        extra += x
+    return problems, failed, extra
+
+
+def _check_file(path: Path, cases: list[dict]) -> tuple[list[str], int, int]:
+    """One vector file against the reference's cases: its problems, the cases it fails, its extra cases."""
+    if not path.exists():
+        return [f"{path}: missing (run `arclight vectors --write`)"], len(cases), 0
+    if problem := special_file_problem(path, "a vector file"):  # a pipe would block the check
+        return [problem], len(cases), 0
+    try:
+        stored = json.loads(path.read_bytes().decode("utf-8"))
+        stored_cases = {c["name"]: c for c in stored.get("cases", [])}
+    except OSError as exc:  # a folder, no permission
+        why = f"{path}: cannot read it ({exc.strerror}); regenerate it with `arclight vectors --write`"
+        return [why], len(cases), 0
+    except (UnicodeDecodeError, json.JSONDecodeError, AttributeError, TypeError, KeyError) as exc:
+        return [f"{path}: not a vector file ({type(exc).__name__}: {exc}); "
+                "regenerate it with `arclight vectors --write`"], len(cases), 0
+    problems = []
+    for case in cases:
+        got = stored_cases.get(case["name"])
+        if got is None:
+            problems.append(f"{path.name}: case {case['name']} missing")
+        elif got != json.loads(json.dumps(case)):
+            problems.append(f"{path.name}: case {case['name']} differs from the reference")
+    failed = len(problems)
+    extra = sorted(set(stored_cases) - {c["name"] for c in cases})
+    problems.extend(f"{path.name}: case {n} not produced by the reference" for n in extra)
+    return problems, failed, len(extra)
