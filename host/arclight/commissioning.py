@@ -344,6 +344,6 @@ def write_report(outdir: Path, journal: Journal, layout: Layout) -> tuple[Path, 
                "missing": [p.id for p in layout.luminaires if p.id not in ok], "by_luminaire": rows,
                "controllers": controllers}
     paths[2].write_text(json.dumps(summary, indent=1) + "\n")
-    paths[3].write_text(json.dumps(layout_map([p.settings for p in layout.luminaires if p.id in ok]), indent=1)
+    paths[3].write_text(json.dumps(layout_map([p for p in layout.luminaires if p.id in ok]), indent=1)
                         + "\n")
     return paths

@@ -3,7 +3,9 @@
 The vocabulary (docs/site-layout.md): `id` (1..65534, an integer everywhere), `centre_mm` and `mark_mm`
 (world x, y, z in mm, z up: the console's gx gy gz and mx my mz), `radius_mm` (the console's `radius`),
 `room` (free text, for the report and the floor plan), `settings` (console keys of SPEC §6.4 other than
-those five). A layout's `defaults` are settings for every luminaire. Anything else is refused with its line,
+those five), `sigma_mm` (optional: how well the position was measured, 1-sigma, one number or [horizontal,
+vertical]; at the top level for every luminaire without its own; it goes into the map for the integrity
+monitor). A layout's `defaults` are settings for every luminaire. Anything else is refused with its line,
 so a typo (`setings`, `defualts`) can never pass as "all valid".
 """
 
@@ -25,8 +27,8 @@ from arclight.protocol.schedule import dimming_moved
 from arclight.protocol.settings import Settings
 
 SCHEMA = "arclight.layout/1"
-TOP_KEYS = ("schema", "defaults", "luminaires")
-ENTRY_KEYS = ("id", "centre_mm", "mark_mm", "radius_mm", "room", "settings")
+TOP_KEYS = ("schema", "defaults", "sigma_mm", "luminaires")
+ENTRY_KEYS = ("id", "centre_mm", "mark_mm", "radius_mm", "room", "sigma_mm", "settings")
 REQUIRED = ("id", "centre_mm", "mark_mm", "radius_mm")
 GEOMETRY_SETTINGS = ("id", "gx", "gy", "gz", "mx", "my", "mz", "radius")  # given by the entry's own fields
 CSV_GEOMETRY = ("centre_x_mm", "centre_y_mm", "centre_z_mm", "mark_x_mm", "mark_y_mm", "mark_z_mm")
@@ -45,6 +47,7 @@ class Planned:
     settings: Settings
     room: str = ""
     line: int | None = None
+    sigma_m: tuple[float, float] | None = None  # how well its position was measured (m, horizontal, vertical)
 
     @property
     def id(self) -> int:
@@ -94,6 +97,16 @@ def _triple(obj: object, what: str, where: _Where, line: int) -> tuple[int, int,
     return obj[0], obj[1], obj[2]
 
 
+def _accuracy(obj: object, what: str, where: _Where, line: int) -> tuple[float, float] | None:
+    """A `sigma_mm` (the map's accuracy field, `map.accuracy_m`) in metres, or None; LayoutError with the line."""
+    from arclight.positioning.map import MapError, accuracy_m
+
+    try:
+        return accuracy_m(obj, what)
+    except MapError as exc:
+        raise where.error(f"{exc}; got {obj!r}", "sigma_mm", line) from None
+
+
 def _settings_table(obj: object, what: str, where: _Where, line: int) -> dict[str, object]:
     if not isinstance(obj, dict):
         raise where.error(f"{what}: expected a table of settings", what, line)
@@ -119,6 +132,7 @@ def parse_layout(data: object, where: _Where | None = None) -> Layout:
     if data.get("schema") != SCHEMA:
         raise where.error(f"schema: expected {SCHEMA!r}, got {data.get('schema')!r}", "schema")
     defaults = _settings_table(data.get("defaults", {}), "defaults", where, 0)
+    sigma = _accuracy(data.get("sigma_mm"), "sigma_mm", where, 0)
     entries = data.get("luminaires")
     if not isinstance(entries, list) or not entries:
         raise where.error("luminaires: expected a non-empty list", "luminaires")
@@ -129,13 +143,15 @@ def parse_layout(data: object, where: _Where | None = None) -> Layout:
         cursor = line or cursor
         if not isinstance(item, dict):
             raise where.error(f"{what}: expected a table", None)
-        planned.append(_entry(item, what, defaults, where, (line or 1) - 1))
+        planned.append(_entry(item, what, defaults, sigma, where, (line or 1) - 1))
     layout = Layout(planned, source=where.path)
     _cross_checks(layout, where)
     return layout
 
 
-def _entry(item: dict, what: str, defaults: dict, where: _Where, line: int) -> Planned:
+def _entry(item: dict, what: str, defaults: dict, sigma: tuple[float, float] | None, where: _Where,
+           line: int) -> Planned:
+    """One luminaire entry checked: its settings, room and accuracy (its own `sigma_mm`, else the layout's)."""
     for key in item:
         if key not in ENTRY_KEYS:
             raise where.error(f"{what}: unknown key '{key}' (known: {', '.join(ENTRY_KEYS)})", str(key), line)
@@ -160,7 +176,8 @@ def _entry(item: dict, what: str, defaults: dict, where: _Where, line: int) -> P
         s = checked(settings_from_pairs(pairs))
     except ValueError as exc:
         raise where.error(f"luminaire {lum_id} ({what}): {exc}", None) from None
-    return Planned(s, room, line + 1 if line >= 0 else None)
+    own = _accuracy(item.get("sigma_mm"), f"{what}.sigma_mm", where, line)
+    return Planned(s, room, line + 1 if line >= 0 else None, sigma if own is None else own)
 
 
 def _cross_checks(layout: Layout, where: _Where) -> None:
@@ -199,9 +216,18 @@ def _csv_value(text: str) -> object:
     return int(text) if re.fullmatch(r"-?\d+", text) else text
 
 
+def _csv_number(value: object) -> object:
+    """A cell that may hold a decimal (`sigma_mm`: 2.5) as a number; other text as it is (refused later)."""
+    try:
+        return float(value) if isinstance(value, str) else value
+    except ValueError:
+        return value
+
+
 def parse_csv(text: str, path: str = "layout.csv") -> Layout:
     """A spreadsheet layout: one row per luminaire; columns id, centre_x_mm ... mark_z_mm, radius_mm, optional
-    room and setting columns (dim, rate, ...); empty cells take the defaults."""
+    room, sigma_mm (one number: both axes) and setting columns (dim, rate, ...); empty cells take the
+    defaults."""
     reader = csv.DictReader(io.StringIO(text))
     header = reader.fieldnames or []
     need = ("id", *CSV_GEOMETRY, "radius_mm")
@@ -210,8 +236,8 @@ def parse_csv(text: str, path: str = "layout.csv") -> Layout:
         raise LayoutError(f"{path}:1: missing column(s) {', '.join(missing)} (the header must have {', '.join(need)})")
     known = set(Settings().keys()) - set(GEOMETRY_SETTINGS)
     for col in header:
-        if col not in need and col != "room" and col not in known:
-            raise LayoutError(f"{path}:1: unknown column '{col}' (known: {', '.join(need)}, room, "
+        if col not in need and col not in ("room", "sigma_mm") and col not in known:
+            raise LayoutError(f"{path}:1: unknown column '{col}' (known: {', '.join(need)}, room, sigma_mm, "
                               f"{', '.join(sorted(known))})")
     entries = []
     for row in reader:
@@ -224,6 +250,8 @@ def parse_csv(text: str, path: str = "layout.csv") -> Layout:
                  "settings": {k: v for k, v in values.items() if k in known and v != ""}}
         if values.get("room"):
             entry["room"] = str(values["room"])
+        if values.get("sigma_mm", "") != "":
+            entry["sigma_mm"] = _csv_number(values["sigma_mm"])
         entries.append(entry)
     return parse_layout({"schema": SCHEMA, "luminaires": entries}, _CsvWhere(path, text))
 
@@ -280,6 +308,11 @@ def file_settings(s: Settings) -> dict:
     return {**geometry(s), **{k: v for k, v in s.as_dict().items() if k not in GEOMETRY_SETTINGS}}
 
 
-def layout_map(luminaires: list[Settings]) -> dict:
-    """The positioning map (`arclight.map/1`) of a layout's luminaires, for `arclight locate --map`."""
-    return {"schema": "arclight.map/1", "luminaires": [geometry(s) for s in luminaires]}
+def layout_map(luminaires: list[Planned]) -> dict:
+    """The positioning map (`arclight.map/1`) of a layout's luminaires, for `arclight locate --map`, with the
+    accuracy each position was measured to where the layout states it."""
+    from arclight.positioning.map import _mm
+
+    return {"schema": "arclight.map/1",
+            "luminaires": [{**geometry(p.settings), **({} if p.sigma_m is None else {"sigma_mm": _mm(p.sigma_m)})}
+                           for p in luminaires]}

@@ -54,7 +54,7 @@ def test_a_refused_save_discards_the_changes_and_keeps_the_eeprom(sim_built, tmp
     ({"luminaires": [{"id": 7, "centre_mm": [0, 0], "mark_mm": [0, 1, 2], "radius_mm": 1}]},
      r"centre_mm: expected a list of 3 integers"),
     ({"luminaires": LAYOUT["luminaires"] + [LAYOUT["luminaires"][0]]}, r"duplicate luminaire id 7"),
-    ({"defualts": {"dim": 40}}, r"unknown key 'defualts' \(known: schema, defaults, luminaires\)"),
+    ({"defualts": {"dim": 40}}, r"unknown key 'defualts' \(known: schema, defaults, sigma_mm, luminaires\)"),
     ({"luminaires": [{**LAYOUT["luminaires"][1], "setings": {"dim": 40}}]}, r"unknown key 'setings'"),
     ({"luminaires": [{"centre_mm": [0, 0, 0], "mark_mm": [0, 100, 0], "radius_mm": 100}]}, r"missing id"),
     ({"luminaires": [{**LAYOUT["luminaires"][1], "id": "8"}]}, r"id: expected an integer 1..65534, got '8'"),

@@ -23,7 +23,7 @@ def vocabulary_table(text: str) -> list[list[str]]:
 
 
 def test_one_vocabulary_shared_by_spec_and_docs_and_spoken_by_the_files(tmp_path) -> None:
-    from arclight.layout import ENTRY_KEYS, geometry, layout_map
+    from arclight.layout import ENTRY_KEYS, Planned, geometry, layout_map
     from arclight.positioning.map import map_from_dict
     from arclight.protocol.settings import Settings
 
@@ -35,7 +35,7 @@ def test_one_vocabulary_shared_by_spec_and_docs_and_spoken_by_the_files(tmp_path
     s = Settings(id=7, gx=1, gy=2, gz=3, mx=1, my=152, mz=3)
     assert list(geometry(s)) == file_keys and set(file_keys) <= set(ENTRY_KEYS)  # layouts and reports
     assert all(k in s.as_dict() for keys in wire_keys for k in keys)  # the console's keys
-    written = layout_map([s])["luminaires"][0]
+    written = layout_map([Planned(s)])["luminaires"][0]
     assert written == {"id": 7, "centre_mm": [1, 2, 3], "mark_mm": [1, 152, 3], "radius_mm": 150}
     again = map_from_dict({"luminaires": [written]}).to_dict()["luminaires"][0]
     assert {k: again[k] for k in file_keys} == written  # maps read and write the same names
@@ -53,6 +53,30 @@ def test_map_export_writes_the_map_and_a_floor_plan(tmp_path, capsys) -> None:
     from arclight.positioning.map import load_map
 
     assert "212" in load_map(tmp_path / "site-map.json")
+
+
+def test_a_layout_states_how_well_its_positions_were_measured(tmp_path, capsys) -> None:
+    """`sigma_mm` at the top (every luminaire) or per luminaire ([horizontal, vertical]) goes into the exported
+    map, where the integrity monitor reads it; in a CSV it is a column (one number, empty: the layout's)."""
+    from arclight.layout import LayoutError, load_layout
+    from arclight.positioning.map import load_map
+
+    text = (DOCS / "site-layout.toml").read_text()
+    text = text.replace("[defaults]", "sigma_mm = 5\n\n[defaults]", 1).replace(
+        'room = "lab-west"', 'room = "lab-west"\nsigma_mm = [2, 8]', 1)
+    layout = tmp_path / "site.toml"
+    layout.write_text(text)
+    assert main(["map", "export", str(layout)]) == 0
+    m = load_map(tmp_path / "site-map.json")
+    assert m[201].sigma_m == (0.002, 0.008) and m[202].sigma_m == (0.005, 0.005)
+    rows = (DOCS / "site-layout.csv").read_text().splitlines()
+    csv = tmp_path / "site.csv"
+    csv.write_text("\n".join([rows[0] + ",sigma_mm", rows[1] + ",2.5", *(r + "," for r in rows[2:])]) + "\n")
+    got = load_layout(csv).luminaires
+    assert got[0].sigma_m == (0.0025, 0.0025) and got[1].sigma_m is None
+    layout.write_text(text.replace("sigma_mm = [2, 8]", "sigma_mm = [2, -8]"))
+    with pytest.raises(LayoutError, match=r"site\.toml:\d+: luminaires\[0\]\.sigma_mm: expected the entry's accuracy"):
+        load_layout(layout)
 
 
 def test_the_csv_layout_in_docs_is_the_toml_one(tmp_path) -> None:

@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--png {png_path}: the floor plan is a PNG file: give a file name ending in .png")
     for out in (json_path, png_path):
         refuse_layout_as_output(out, args.layout)
-    write_json_atomic(json_path, layout_map([p.settings for p in layout.luminaires]))
+    write_json_atomic(json_path, layout_map(layout.luminaires))
     write_atomic(png_path, lambda tmp: floor_plan(layout, tmp))
     print(f"wrote {json_path} ({len(layout.luminaires)} luminaires) and {png_path}")
     return 0

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     settings = [p.settings for p in site.luminaires]
     if args.map_out:
         refuse_layout_as_output(args.map_out, args.layout)
-        write_json_atomic(args.map_out, layout_map(settings))
+        write_json_atomic(args.map_out, layout_map(site.luminaires))
         print(f"wrote {args.map_out} ({len(settings)} luminaires)")
     if args.check:
         print(f"{args.layout}: {len(settings)} luminaires, all valid")

@@ -216,8 +216,9 @@ def _vec_m(item: dict, name: str, where: str) -> np.ndarray | None:
     return v / 1000.0 if got[1].endswith("_mm") else v
 
 
-def _sigma_m(value: object, where: str) -> tuple[float, float] | None:
-    """A `sigma_mm` field (one number, or [horizontal, vertical], mm, each >= 0) in metres; None when absent."""
+def accuracy_m(value: object, where: str) -> tuple[float, float] | None:
+    """A `sigma_mm` field (maps and layouts: one number, or [horizontal, vertical], mm, each >= 0) in metres;
+    None when absent. MapError names `where`."""
     if value is None:
         return None
     hv = [value, value] if finite_number(value) else value
@@ -236,7 +237,7 @@ def map_from_dict(d: object) -> LuminaireMap:
     lums = d.get("luminaires")
     if not isinstance(lums, list) or not lums:
         raise MapError("luminaires: expected a non-empty list")
-    default_sigma = _sigma_m(d.get("sigma_mm"), "sigma_mm")
+    default_sigma = accuracy_m(d.get("sigma_mm"), "sigma_mm")
     out: dict[str, Luminaire] = {}
     for i, item in enumerate(lums):
         w = f"luminaires[{i}]"
@@ -278,7 +279,7 @@ def map_from_dict(d: object) -> LuminaireMap:
         if mark is not None and r > 0 and np.linalg.norm(np.cross(mark - centre, normal)) < 1e-9:
             raise MapError(f"{w}.mark_mm: must be off the centre and not along the normal")
         freq = float(freq) if freq is not None else None
-        sigma = default_sigma if item.get("sigma_mm") is None else _sigma_m(item["sigma_mm"], f"{w}.sigma_mm")
+        sigma = default_sigma if item.get("sigma_mm") is None else accuracy_m(item["sigma_mm"], f"{w}.sigma_mm")
         out[lid] = Luminaire(lid, centre, float(r), normal / np.linalg.norm(normal), mark, extra, code, freq, sigma)
     return LuminaireMap(out)
 
