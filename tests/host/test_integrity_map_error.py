@@ -161,15 +161,3 @@ def test_locate_reads_the_accuracy_from_the_map_file(tmp_path, capsys) -> None:
     assert main(["locate", str(o), "--map", str(m), "--map-sigma", "0"]) == 1  # the option over the file's
     assert "inconsistent with the map" in capsys.readouterr().out
 
-
-def test_the_audit_takes_the_map_as_exact_whatever_it_states() -> None:
-    """The survey measures the entries: a map that states 5 mm audits as the same map without (verdicts and
-    statistics)."""
-    from arclight.positioning.audit import audit_map
-    from arclight.studies.audit import survey
-
-    samples = survey(2, 0, 5)
-    m = samples[0].lum_map
-    a, b = audit_map([s.obs for s in samples], m), audit_map([s.obs for s in samples], _stated(m, 5))
-    assert [(x.verdict, x.statistic) for x in a.luminaires.values()] == \
-        [(x.verdict, x.statistic) for x in b.luminaires.values()]

@@ -34,6 +34,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
                         help="as for `arclight locate`: px beside the noise, or 'image' (the default for image "
                         "folders, 0,0 for observations files)")
+    parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
+                        help="how well every entry was measured (1-sigma, cm or with a unit: 5mm; over the map "
+                        "file's sigma_mm): an entry is then called off only when the survey puts it further off "
+                        "than that allows (default: the file's; exact where it states none)")
     parser.add_argument("--json", action="store_true", help="print the audit as JSON (schema arclight.audit/1)")
     parser.add_argument("--plan", action="store_true",
                         help="also plan the poses to add until every entry is named and told apart at 5 cm "
@@ -42,10 +46,21 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="with --plan: where the surveyor can stand (default: the luminaires' extent grown by 1 m)")
 
 
+def stated_accuracy(lum_map, sigma_m: tuple[float, float] | None):  # noqa: ANN001, ANN201 - LuminaireMap
+    """The map with every entry's accuracy set to `sigma_m` (`--map-sigma`), or as it is (None)."""
+    from dataclasses import replace
+
+    from arclight.positioning.map import LuminaireMap
+
+    if sigma_m is None:
+        return lum_map
+    return LuminaireMap({lid: replace(lum, sigma_m=tuple(sigma_m)) for lid, lum in lum_map.luminaires.items()})
+
+
 def run(args: argparse.Namespace) -> int:
     """Load every pose, audit, print; see the module docstring for the exit status."""
     from arclight.commands.captures import is_image, load_map_arg
-    from arclight.commands.locate import model_error_params
+    from arclight.commands.locate import map_sigma, model_error_params
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.audit import AuditParams, audit_map
 
@@ -54,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     flat = [p for p in args.poses if is_image(p)]  # a flat list of a walk's captures: grouped into poses
     images = bool(flat) or any(p.is_dir() for p in args.poses)
     integ = model_error_params(args, images)
-    lum_map = load_map_arg(args.map)
+    lum_map = stated_accuracy(load_map_arg(args.map), map_sigma(args.map_sigma))
     loaded = [x for p in args.poses if p not in flat for x in _load_pose(args, p)]
     loaded += _image_poses(args, flat, None) if flat else []
     labels = [label for label, obs, _ in loaded if obs is not None]

@@ -194,25 +194,46 @@ class _System:
     g: dict[str, np.ndarray]
     cost: float
     dof: int
+    # per position unit whose entry states its accuracy (`Luminaire.sigma_m`): the precision Sigma^-1 (m^-2)
+    # of its offset, a random effect b ~ N(0, Sigma) that the survey's cost integrates out (`_solve`)
+    prior: dict[str, np.ndarray] = field(default_factory=dict)
 
     def gain(self, units: Sequence[str]) -> tuple[float, np.ndarray, np.ndarray, int]:
         """The cost the offsets of `units` remove (jointly estimated), the offsets (`_dim` per unit), their
         covariance and the rank of their normal matrix."""
-        N, g = self._normal(units), self._g(units)
-        inv, rank = _pinv(N)
-        return float(g @ inv @ g), -inv @ g, inv, rank
+        c1, x, inv = self._solve({}, units)
+        k = sum(_dim(u) for u in units)
+        return self._solve({}, [])[0] - c1, x[:k], inv[:k, :k], _pinv(self._normal(units))[1]
 
     def cost_with(self, fixed: dict[str, np.ndarray], free: Sequence[str]) -> float:
         """The least cost with the offsets in `fixed` set (from the current map) and those of `free` fitted:
-        |e + A_c v + A_u d|^2 minimised over d, from the normal blocks alone."""
-        c = list(fixed)
-        v = np.concatenate([fixed[k] for k in c]) if c else np.zeros(0)
-        cost = self.cost + (2 * self._g(c) @ v + v @ self._normal(c) @ v if c else 0.0)
-        if not free:
-            return float(cost)
-        b = self._g(free) + (self._cross(free, c) @ v if c else 0.0)
-        inv, _ = _pinv(self._normal(free))
-        return float(cost - b @ inv @ b)
+        |e + A_c v + A_u d|^2 minimised over d, from the normal blocks alone (with stated accuracies: `_solve`)."""
+        return self._solve(fixed, free)[0]
+
+    def _solve(self, fixed: dict[str, np.ndarray], free: Sequence[str]) -> tuple[float, np.ndarray, np.ndarray]:
+        """The least cost with `free` fitted and `fixed` set, and every other entry that states its accuracy
+        within it: a fixed one about its set value (m), the rest about the map, each adding (b - m)^T P (b - m)
+        (integrating a Gaussian random effect out leaves that minimum: the cost of a free offset b^ over its
+        prior is b^T (C + Sigma)^-1 b^, chi-square under "within its accuracy"). The cost, then the minimiser
+        and covariance of the variables (`free` first)."""
+        exact = [u for u in fixed if u not in self.prior]
+        v = np.concatenate([fixed[u] for u in exact]) if exact else np.zeros(0)
+        cost = self.cost + (2 * self._g(exact) @ v + v @ self._normal(exact) @ v if exact else 0.0)
+        within = [u for u in self.prior if u not in free]
+        var = [*free, *within]
+        if not var:
+            return float(cost), np.zeros(0), np.zeros((0, 0))
+        k = sum(_dim(u) for u in free)
+        m = np.concatenate([fixed.get(u, np.zeros(3)) for u in within]) if within else np.zeros(0)
+        P = np.zeros((len(m), len(m)))
+        for i, u in enumerate(within):
+            P[3 * i:3 * i + 3, 3 * i:3 * i + 3] = self.prior[u]
+        b = self._g(var) + (self._cross(var, exact) @ v if exact else 0.0)
+        b[k:] -= P @ m
+        M = self._normal(var)
+        M[k:, k:] += P
+        inv, _ = _pinv(M)
+        return float(cost + m @ P @ m - b @ inv @ b), -inv @ b, inv
 
     def _normal(self, units: Sequence[str]) -> np.ndarray:
         """The normal matrix of these units' offsets."""
@@ -284,8 +305,20 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     noise = [p.obs.pixel_sigma_px * np.sqrt(p.lin.s2) for p in poses if p.lin is not None]
     blocks = {k: v for k, v in system.blocks.items() if not (k[0].startswith(RADIUS) or k[1].startswith(RADIUS))}
     return Audit(verdicts, len(poses), tuple(skipped), system.cost_with({}, faulty),
-                 system.dof - sum(_dim(u) for u in faulty), _corrected(lum_map, moved), iterations, params.p_fa,
-                 blocks, float(np.median(noise)) if noise else 0.0)
+                 system.dof - sum(_dim(u) for u in faulty), _placed_accuracy(_corrected(lum_map, moved), verdicts),
+                 iterations, params.p_fa, blocks, float(np.median(noise)) if noise else 0.0)
+
+
+def _placed_accuracy(lum_map: LuminaireMap, verdicts: dict[str, LuminaireAudit]) -> LuminaireMap:
+    """The corrected map's placed entries state the accuracy the survey placed them to (`sigma_m`: the larger
+    horizontal 1-sigma, the vertical one), so that fixes on it allow for that and the next audit tests them
+    against it."""
+    placed = {lid: a.sigma_m for lid, a in verdicts.items() if a.placed and a.verdict == "moved"}
+    if not placed:
+        return lum_map
+    return LuminaireMap({**lum_map.luminaires, **{lid: replace(lum_map[lid], sigma_m=(float(max(sd[0], sd[1])),
+                                                                                     float(sd[2])))
+                                                   for lid, sd in placed.items()}})
 
 
 def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: AuditParams) -> tuple:
@@ -500,10 +533,11 @@ def _converge(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: 
 
 def _system(poses: list[_Pose], radius: bool = False) -> _System:
     """The survey's linear model (`_System`) from each pose's linearisation, with the radius units (`RADIUS`)
-    when asked for."""
+    when asked for, and the accuracy the seen entries state (`_priors`)."""
     blocks: dict[tuple[str, str], np.ndarray] = {}
     g: dict[str, np.ndarray] = {}
     cost, dof = 0.0, 0
+    prior: dict[str, np.ndarray] = {}
     for p in poses:
         lin = p.lin
         if lin is None:
@@ -516,7 +550,19 @@ def _system(poses: list[_Pose], radius: bool = False) -> _System:
         for a, Aa in A.items():
             g[a] = g.get(a, np.zeros(Aa.shape[1])) + Aa.T @ e
         add_blocks(blocks, A)
-    return _System(blocks, g, cost, dof)
+        prior.update(_priors(p.lin_map, [u for u in A if not u.startswith(RADIUS)]))
+    return _System(blocks, g, cost, dof, prior)
+
+
+def _priors(lum_map: LuminaireMap, ids: Sequence[str]) -> dict[str, np.ndarray]:
+    """The precision of each entry's offset whose map entry states its accuracy on both axes (`sigma_m`,
+    horizontal and vertical 1-sigma): diag(1/h^2, 1/h^2, 1/v^2). An entry that states none is exact."""
+    out = {}
+    for lid in ids:
+        h, v = lum_map[lid].sigma_m or (0.0, 0.0)
+        if h > 0 and v > 0:
+            out[lid] = np.diag([h**-2, h**-2, v**-2])
+    return out
 
 
 def add_blocks(blocks: dict[tuple[str, str], np.ndarray], A: dict[str, np.ndarray]) -> None:
@@ -723,13 +769,20 @@ def _found(lid: str, system: _System, offsets: dict, faulty: list[str], cand: li
                               alike=alike, reason=reason, **common)
     placed = bool(np.max(sigma) <= PLACE_MAX_SIGMA_M)
     if placed:
-        reason = f"{_puts_it(lum_map[lid], d)} ({sig:.0f} sigma, {_poses(common['poses'])}): check its map entry"
+        reason = (f"{_puts_it(lum_map[lid], d)} ({sig:.0f} sigma{_beyond(lum_map[lid])}, {_poses(common['poses'])}): "
+                  "check its map entry")
     else:
         reason = (f"its map entry disagrees with the survey ({sig:.0f} sigma, {_poses(common['poses'])}), which does "
                   f"not place it (1-sigma {_length(sigma)}): check its map entry, or survey "
                   "poses that see it whole")
     return LuminaireAudit(lid, "moved", offset_m=d, sigma_m=sigma, statistic=stat, threshold=thr,
                           reason=reason, placed=placed, **common)
+
+
+def _beyond(lum: Luminaire) -> str:
+    """What a moved entry's test allowed for: the accuracy its map entry states (`_priors`), if any."""
+    h, v = lum.sigma_m or (0.0, 0.0)
+    return f" beyond the {1000 * h:.1f} mm H, {1000 * v:.1f} mm V it states" if h > 0 and v > 0 else ""
 
 
 def _puts_it(lum: Luminaire, d: np.ndarray) -> str:
