@@ -5,7 +5,8 @@ protection level); S1-image surveys (rendered poses decoded by the image receive
 the same for surveys taken from S1's survey plan (`arclight plan-survey`), with the surveyor's pose errors;
 S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the radius part: the radius named and
 set, not a move); and with one entry both moved 5-30 cm and its radius 2-5 % off (the combined part: named both
-ways, both corrected). JSON to bench/results/audit.json."""
+ways, both corrected); and S1 surveys of 10 poses on a map measured to 5 mm, the map stating that accuracy or
+taken as exact (the measured part). JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import os
 import platform
 import time
 
-PARTS = ("study", "image", "planned", "planned-image", "radius", "combined")
+PARTS = ("study", "image", "planned", "planned-image", "radius", "combined", "measured")
 
 
 def main() -> int:
@@ -69,6 +70,11 @@ def main() -> int:
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-combined:")}
         out["results"].update(audit.run_combined_study(args.samples, args.seed, args.jobs, True))
         out.update(combined_samples=args.samples, wall_s_combined=time.perf_counter() - t1)
+    if "measured" in only:
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-measured:")}
+        out["results"].update(audit.run_measured_study(args.samples, args.seed, args.jobs, True))
+        out.update(measured_samples=args.samples, wall_s_measured=time.perf_counter() - t1)
     out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                       "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,6 @@ is a random effect the survey's tests integrate out, so an entry is called off o
 map states the accuracy the survey placed an entry to."""
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ SEED, POSES, SIGMA_M = 2, 10, 0.005
 
 def _stating(m: LuminaireMap, sigma_m: float) -> LuminaireMap:
     """Map m with every entry stating sigma_m on both axes."""
-    return LuminaireMap({lid: replace(lum, sigma_m=(sigma_m, sigma_m)) for lid, lum in m.luminaires.items()})
+    return m.with_accuracy((sigma_m, sigma_m))
 
 
 def _taped(k: int):  # noqa: ANN202 - (samples, LuminaireMap)

@@ -46,17 +46,6 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="with --plan: where the surveyor can stand (default: the luminaires' extent grown by 1 m)")
 
 
-def stated_accuracy(lum_map, sigma_m: tuple[float, float] | None):  # noqa: ANN001, ANN201 - LuminaireMap
-    """The map with every entry's accuracy set to `sigma_m` (`--map-sigma`), or as it is (None)."""
-    from dataclasses import replace
-
-    from arclight.positioning.map import LuminaireMap
-
-    if sigma_m is None:
-        return lum_map
-    return LuminaireMap({lid: replace(lum, sigma_m=tuple(sigma_m)) for lid, lum in lum_map.luminaires.items()})
-
-
 def run(args: argparse.Namespace) -> int:
     """Load every pose, audit, print; see the module docstring for the exit status."""
     from arclight.commands.captures import is_image, load_map_arg
@@ -69,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     flat = [p for p in args.poses if is_image(p)]  # a flat list of a walk's captures: grouped into poses
     images = bool(flat) or any(p.is_dir() for p in args.poses)
     integ = model_error_params(args, images)
-    lum_map = stated_accuracy(load_map_arg(args.map), map_sigma(args.map_sigma))
+    lum_map, sigma = load_map_arg(args.map), map_sigma(args.map_sigma)
+    lum_map = lum_map if sigma is None else lum_map.with_accuracy(sigma)
     loaded = [x for p in args.poses if p not in flat for x in _load_pose(args, p)]
     loaded += _image_poses(args, flat, None) if flat else []
     labels = [label for label, obs, _ in loaded if obs is not None]

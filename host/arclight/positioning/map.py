@@ -26,7 +26,7 @@ import json
 import math
 import re
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -154,6 +154,10 @@ class LuminaireMap:
         when the frequency lies between two lamps' that both match (the nearer one would be a guess)."""
         lamps = self.frequency_matches(freq_hz, rel_tol)
         return lamps[0] if len(lamps) == 1 else None
+
+    def with_accuracy(self, sigma_m: tuple[float, float]) -> LuminaireMap:
+        """The map with every entry stating this accuracy (1-sigma m, horizontal and vertical: `sigma_mm`)."""
+        return LuminaireMap({lid: replace(lum, sigma_m=tuple(sigma_m)) for lid, lum in self.luminaires.items()})
 
     def to_dict(self) -> dict:
         """JSON-ready dict (`arclight.map/1`)."""

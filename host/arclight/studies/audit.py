@@ -509,3 +509,43 @@ def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
     title = ("Map audit: S1 surveys, one luminaire's map entry moved in a random horizontal direction; right: "
              "fresh fixes on the corrected map")
     save_shift_figure(fig, axes, ("share of surveys", "fresh fixes accepted > 5 cm off (floor 1e-4)"), title, path)
+
+
+MEASURED_SIGMA_MM = 5  # the map as measured: every entry off by N(0, this) per axis (a tape)
+MEASURED_SHIFTS_CM = (0, 5, 10, 30)
+MEASURED_POSES = 10
+
+
+def evaluate_measured(k: int, seed: int, shift_cm: float, stated: bool) -> dict:
+    """Survey k (MEASURED_POSES random S1 poses) against its map as measured (`integrity.measured_map`, drawn
+    per survey) with survey k's fault on top, the map stating its accuracy or taken as exact; `evaluate`'s row,
+    the fresh fixes on the corrected map (which states what the survey placed)."""
+    from arclight.positioning.audit import _corrected
+    from arclight.studies.integrity import measured_map
+
+    samples = survey(seed, k, MEASURED_POSES)
+    sigma = MEASURED_SIGMA_MM / 1000
+    measured = measured_map(samples[0].lum_map, sigma, np.random.default_rng([seed, k, 13]))
+    lid, d = fault(seed, k, sorted(measured.luminaires), shift_cm / 100)
+    wrong = _corrected(measured, {lid: d}) if shift_cm else measured
+    t0 = time.perf_counter()
+    a = audit_map([s.obs for s in samples], wrong.with_accuracy((sigma, sigma)) if stated else wrong)
+    row = {**_row(k, lid, d, shift_cm, a, time.perf_counter() - t0), **_fresh(seed, k, a.corrected_map)}
+    if "offset_error_mm" in row:  # the placed entry against the truth (its own measurement error included)
+        truth = samples[0].lum_map[lid].centre_m
+        row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.corrected_map[lid].centre_m - truth))
+    return row
+
+
+def run_measured_study(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
+    """S1 surveys on a map measured to MEASURED_SIGMA_MM, stated or taken as exact, at every MEASURED_SHIFTS_CM:
+    results keyed 's1-measured:map=5mm:stated|exact:shift=Ncm' as `run_study`'s."""
+    out = {}
+    for stated in (False, True):
+        for sh in MEASURED_SHIFTS_CM:
+            name = "stated" if stated else "exact"
+            res, _ = _case(partial(evaluate_measured, seed=seed, stated=stated), sh, samples, jobs, progress,
+                           f"measured map ({name}) audit {sh} cm")
+            res.update(poses=MEASURED_POSES, shift_cm=sh, map_sigma_mm=MEASURED_SIGMA_MM, stated=stated)
+            out[f"s1-measured:map={MEASURED_SIGMA_MM}mm:{name}:shift={sh}cm"] = res
+    return out
