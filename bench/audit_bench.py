@@ -84,6 +84,8 @@ def main() -> int:
         print(audit.radius_table(out["results"]))
     if any(k.startswith("s1-combined:") for k in out["results"]):
         print(audit.combined_table(out["results"]))
+    if any(k.startswith("s1-measured:") for k in out["results"]):
+        print(audit.measured_table(out["results"]))
     print(f"wrote {args.out}")
     return 0
 

@@ -25,6 +25,7 @@ AUDIT_BEGIN, AUDIT_END = "<!-- audit:begin -->", "<!-- audit:end -->"
 RADIUS_BEGIN, RADIUS_END = "<!-- audit-radius:begin -->", "<!-- audit-radius:end -->"
 MAP_ERROR_BEGIN, MAP_ERROR_END = "<!-- map-error:begin -->", "<!-- map-error:end -->"
 COMBINED_BEGIN, COMBINED_END = "<!-- audit-combined:begin -->", "<!-- audit-combined:end -->"
+MEASURED_BEGIN, MEASURED_END = "<!-- audit-measured:begin -->", "<!-- audit-measured:end -->"
 
 
 def _load(name: str) -> dict:
@@ -454,6 +455,16 @@ def audit_combined_block() -> str:
                         f"{d['fresh_fixes_per_survey']} fresh fixes a survey", d["wall_s_combined"])
 
 
+def audit_measured_block() -> str:
+    """docs/positioning.md's table of the audit on a map as measured (audit.json `s1-measured:`)."""
+    from arclight.studies.audit import MEASURED_POSES, measured_table
+
+    d = _load("audit.json")
+    return _table_block(measured_table(d["results"]), d, f"{d['measured_samples']} surveys of {MEASURED_POSES} poses "
+                        f"a case ({d['measured_samples'] * d['honest_factor']} on honest maps), seed {d['seed']}, "
+                        f"{d['fresh_fixes_per_survey']} fresh fixes a survey", d["wall_s_measured"])
+
+
 def _table_block(table: str, d: dict, what: str, wall_s: float) -> str:
     """A generated table in a code block, then what it holds and how long it took on how many shared cores."""
     return "\n".join(["```", table, "```", f"{what}; {wall_s:.0f} s on {d['machine'].get('cpus', '?')} shared "
@@ -497,6 +508,8 @@ def main() -> int:
             blocks.append((POSITIONING_DOC, RADIUS_BEGIN, RADIUS_END, audit_radius_block()))
         if "combined_samples" in _load("audit.json"):
             blocks.append((POSITIONING_DOC, COMBINED_BEGIN, COMBINED_END, audit_combined_block()))
+        if "measured_samples" in _load("audit.json"):
+            blocks.append((POSITIONING_DOC, MEASURED_BEGIN, MEASURED_END, audit_measured_block()))
     stale = []
     for path, begin, end, body in blocks:
         text = path.read_text()

@@ -468,14 +468,22 @@ def run_planned_image_study(surveys: int, seed: int, jobs: int | None, progress:
     return {f"{_plan_key(plan, resolve_cm, 's1-image-planned')}:{key}": v for key, v in out.items()}
 
 
+_MAIN_COLUMNS = (("right_moved", "right_placed", "right_ambiguous", "missed", "wrong_moved", "false_alarm",
+                  "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm",
+                  "fresh_pl_exceeded", "s_median"),
+                 ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm",
+                  "fresh>PL", "s"))
+
+
 def table(results: dict) -> str:
     """The study's table as text."""
-    cols = ("right_moved", "right_placed", "right_ambiguous", "missed", "wrong_moved", "false_alarm",
-            "offset_error_mm_median", "offset_error_mm_p95", "fresh_accepted", "fresh_accepted_gt_5cm",
-            "fresh_pl_exceeded", "s_median")
-    heads = ("right", "placed", "ambig", "missed", "wrong", "false", "err_mm", "err_p95", "fresh_ok", "fresh>5cm",
-             "fresh>PL", "s")
-    return _table({k: v for k, v in results.items() if not k.startswith(("s1-radius:", "s1-combined:"))}, cols, heads)
+    own_tables = ("s1-radius:", "s1-combined:", "s1-measured:")
+    return _table({k: v for k, v in results.items() if not k.startswith(own_tables)}, *_MAIN_COLUMNS)
+
+
+def measured_table(results: dict) -> str:
+    """The measured part's table as text (the 's1-measured:' keys of results), with the main table's columns."""
+    return _table({k: v for k, v in results.items() if k.startswith("s1-measured:")}, *_MAIN_COLUMNS)
 
 
 def _table(results: dict, cols: tuple, heads: tuple) -> str:
