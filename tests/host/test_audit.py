@@ -5,6 +5,7 @@ honest map alone; the command from observations files and from rendered image fo
 from __future__ import annotations
 
 import json
+from copy import copy
 from dataclasses import replace
 
 import numpy as np
@@ -435,3 +436,34 @@ def test_a_moved_and_radius_placement_the_poses_disagree_with_is_withdrawn(bridg
     out = _checked_placements(claimed, poses, with_radius(truth, "2", 0.165), AuditParams())
     assert not out["2"].placed and "do not agree on where it is and its radius" in out["2"].reason
     assert _checked_placements(claimed, poses, truth, AuditParams())["2"].placed
+
+
+def test_the_outline_noise_mean_is_its_curvature_term() -> None:
+    """A noisy point lies outside a convex outline on average: `audit.noise_mean` (var / 2 times the Laplacian
+    of the distance to the conic) matches a Monte Carlo mean of the residuals at the true pose of a pose of the
+    3 cm plan (tilted 40 deg), outline by outline, and is outward; named points have none."""
+    from scipy.spatial.transform import Rotation
+
+    from arclight.positioning.audit import noise_mean
+    from arclight.positioning.integrity import _monitored_ids
+    from arclight.positioning.ml import Problem
+    from arclight.studies.scenes import S1Params, s1_sample_at
+
+    R = Rotation.from_matrix([[-0.381618, -0.664223, -0.642788], [0.867081, -0.498167, 0.0],
+                              [-0.320216, -0.557349, 0.766044]]).as_matrix()
+    clean = s1_sample_at(SEED, 0, R, np.array([7.846, 3.0, 0.8]), S1Params(sigma_px=0.0))
+    sig = S1Params().sigma_eff_px
+    obs = replace(clean.obs, pixel_sigma_px=sig)
+    prob = Problem(obs, clean.lum_map, _monitored_ids(obs, clean.lum_map))
+    r0, mean = prob.residuals(R, clean.t_c_w), noise_mean(prob, R, clean.t_c_w, sig**2)
+    rng, draws, acc = np.random.default_rng(0), 1500, np.zeros_like(r0)
+    noisy = copy(prob)
+    for _ in range(draws):
+        noisy.x, noisy.y = prob.x + rng.normal(0, sig, len(prob.x)), prob.y + rng.normal(0, sig, len(prob.x))
+        acc += noisy.residuals(R, clean.t_c_w)
+    mc, n = acc / draws - r0, len(prob.x)
+    assert len(prob.contour_ids) == 3 and np.all(mean[n:] == 0)
+    for g in range(len(prob.contour_ids)):
+        rows = np.flatnonzero(prob.idx == g)
+        se, want, got = 1 / np.sqrt(draws * len(rows)), mean[rows].mean(), mc[rows].mean()
+        assert want > 3 * se and abs(want - got) < 4 * se, (prob.contour_ids[g], want, got, se)  # outward, as MC

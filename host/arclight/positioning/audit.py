@@ -21,6 +21,7 @@ both are reported, corrected and checked.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from copy import copy
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -182,6 +183,9 @@ class _Pose:
     # when a system asks for it, on the map the pose was linearised on)
     rad: dict[str, np.ndarray] | None = None
     lin_map: LuminaireMap | None = None
+    # the residuals an honest pose leaves on average at this linearisation (`_expected_residual`), whitened as
+    # `_whitened`'s: subtracted before the survey's tests
+    bias: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -265,14 +269,15 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
         cand = _seen(poses, exclude=[*held, *pruned])
         units_r = _radius_units(poses)
         rcand = [u for u in units_r if _lum(u) not in held and u not in pruned]
-        ranked = _candidates(system, faulty, cand, params, len(cand))
-        ranked_r = _candidates(system, faulty, rcand, params, len(cand))
+        n_tests = len(cand) + len(rcand)  # p_fa is shared over every hypothesis tested: offsets and radii
+        ranked = _candidates(system, faulty, cand, params, n_tests)
+        ranked_r = _candidates(system, faulty, rcand, params, n_tests)
         other = _other_kind(system, faulty, held, _complements(faulty, units_r, pruned), {**ranked, **ranked_r},
-                            params, len(cand))
+                            params, n_tests)
         if not ranked and not ranked_r and not other:
             break
         iterations += _add_best(poses, lum_map, offsets, faulty, _hypotheses(ranked, ranked_r, params) + other,
-                                params, len(cand))
+                                params, n_tests)
         gone = _prune(poses, offsets, faulty, params)
         if gone:
             pruned |= gone
@@ -336,6 +341,7 @@ def _linearise_all(poses: list[_Pose], lum_map: LuminaireMap, params: AuditParam
         lin = linearise(Fix("survey", p.R, p.t), p.obs, lum_map, params.integrity)
         p.lin = lin if isinstance(lin, Linearised) else None
         p.rad, p.lin_map = None, lum_map
+        p.bias = None if p.lin is None else _expected_residual(p.lin)
         if p.lin is not None:
             p.R, p.t = p.lin.R_lin, p.lin.t_lin
 
@@ -367,13 +373,13 @@ def _radius_responses(lin: Linearised, obs: Observations, lum_map: LuminaireMap)
 
 def _snapshot(poses: list[_Pose]) -> list[tuple]:
     """Every pose's state (pose and linearisation), to go back to after a trial fit."""
-    return [(p.R, p.t, p.lin, p.rad, p.lin_map) for p in poses]
+    return [(p.R, p.t, p.lin, p.rad, p.lin_map, p.bias) for p in poses]
 
 
 def _restore(poses: list[_Pose], snapshot: list[tuple]) -> None:
     """Every pose back to a `_snapshot`."""
-    for p, (R, t, lin, rad, lin_map) in zip(poses, snapshot, strict=True):
-        p.R, p.t, p.lin, p.rad, p.lin_map = R, t, lin, rad, lin_map
+    for p, (R, t, lin, rad, lin_map, bias) in zip(poses, snapshot, strict=True):
+        p.R, p.t, p.lin, p.rad, p.lin_map, p.bias = R, t, lin, rad, lin_map, bias
 
 
 def _cost(poses: list[_Pose]) -> float:
@@ -381,7 +387,7 @@ def _cost(poses: list[_Pose]) -> float:
     cost = 0.0
     for p in poses:
         if p.lin is not None:
-            e = _whitened(p.lin)
+            e = _debiased(p)
             cost += float(e @ e)
     return cost
 
@@ -389,6 +395,40 @@ def _cost(poses: list[_Pose]) -> float:
 def _whitened(lin: Linearised) -> np.ndarray:
     """A pose's residuals over its own noise estimate."""
     return lin.r * (1.0 / np.sqrt(lin.s2))
+
+
+def _debiased(p: _Pose) -> np.ndarray:
+    """A linearised pose's residuals over its noise (`_whitened`) less what an honest pose leaves on average
+    (`_expected_residual`): what the survey's tests take as zero-mean noise."""
+    e = _whitened(p.lin)
+    return e if p.bias is None else e - p.bias
+
+
+CURVATURE_STEP_PX = 0.05  # the image step of `_expected_residual`'s second differences (px)
+
+
+def _expected_residual(lin: Linearised) -> np.ndarray:
+    """The residuals an honest pose leaves on average, whitened as `_whitened`'s: a point's distance to its
+    outline's conic d(x + n), noise n of variance v = s2 sigma^2, is on average v / 2 times the Laplacian of d (the
+    outline's curvature: a noisy point lies outside a convex outline on average, so the fitted outline is too
+    large), less what the pose absorbs. Summed over a survey's outlines it reads as a wrong radius
+    (measured on S1's 3 cm plan: `docs/positioning.md`, the audit's honest surveys). Named points: none."""
+    mean = noise_mean(lin.problem, lin.R_lin, lin.t_lin, lin.s2 * lin.problem.sigma**2)
+    return _eliminated(lin.J, lin.W, lin.whiten(mean)[:, None])[:, 0] / np.sqrt(lin.s2)
+
+
+def noise_mean(problem, R: np.ndarray, t: np.ndarray, var_px2: float) -> np.ndarray:  # noqa: ANN001 - ml.Problem
+    """The mean of each residual row (the problem's units: over sigma) at pose (R, t) when every contour point
+    has isotropic noise of variance var_px2: var / 2 times the Laplacian of its distance to the conic (second
+    differences, CURVATURE_STEP_PX); a named point's residual is linear in its noise: 0."""
+    h, n = CURVATURE_STEP_PX, len(problem.x)
+    r0 = problem.residuals(R, t)
+    lap = np.zeros_like(r0)
+    for dx, dy in ((h, 0.0), (-h, 0.0), (0.0, h), (0.0, -h)):
+        shifted = copy(problem)
+        shifted.x, shifted.y = problem.x + dx, problem.y + dy
+        lap[:n] += shifted.residuals(R, t)[:n] - r0[:n]
+    return 0.5 * var_px2 * lap / h**2
 
 
 def _add_best(poses: list[_Pose], lum_map: LuminaireMap, offsets: dict, faulty: list[str], ranked: list[str],
@@ -431,7 +471,7 @@ def _prune(poses: list[_Pose], offsets: dict, faulty: list[str], params: AuditPa
     threshold: found while another was still held in a local minimum) are dropped; which."""
     system = _system(poses, radius=_any_radius(faulty))
     best = system.cost_with({}, faulty)
-    n = len(_seen(poses))
+    n = len(_seen(poses)) + len(_radius_units(poses))  # the hypotheses the candidates were tested among
     gone = {lid for lid in faulty if system.cost_with({lid: -offsets[lid]}, [f for f in faulty if f != lid]) - best
             < _candidate_threshold(_dim(lid), n, params)}
     for lid in gone:
@@ -507,7 +547,7 @@ def _system(poses: list[_Pose], radius: bool = False) -> _System:
         if lin is None:
             continue
         scale = 1.0 / np.sqrt(lin.s2)
-        e = _whitened(lin)
+        e = _debiased(p)
         A = {lid: Aa * scale for lid, Aa in _responses(lin).items()} | (_radius_of(p) if radius else {})
         cost += float(e @ e)
         dof += len(lin.r) - 6

@@ -141,8 +141,8 @@ def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) ->
     """One survey's audit against the truth (entry `lid` moved by d in the map, none at 0 cm)."""
     row = {"index": k, "faulty": lid if shift_cm else "", "s": seconds, "moved": a.moved,
            "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
-           "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used, "iterations": a.iterations,
-           "placed": a.luminaires[lid].placed}
+           "radius_off": a.radius_off, "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used,
+           "iterations": a.iterations, "placed": a.luminaires[lid].placed}
     if shift_cm and row["placed"]:
         row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
     return row
@@ -187,7 +187,8 @@ def summarise(rows: list[dict], shift_cm: float) -> dict:
            "s_median": float(np.median([r["s"] for r in rows])),
            "iterations_median": float(np.median([r["iterations"] for r in rows]))}
     if not shift_cm:
-        out["false_alarm"] = float(np.mean([bool(r["moved"] or r["ambiguous"]) for r in rows]))
+        # any entry named: moved, a wrong radius (`Audit.consistent`'s rule) or ambiguous
+        out["false_alarm"] = float(np.mean([bool(r["moved"] or r["radius_off"] or r["ambiguous"]) for r in rows]))
         out["named_moved"] = float(np.mean([bool(r["moved"]) for r in rows]))
         return out
     right = [r for r in rows if r["faulty"] in r["moved"]]
