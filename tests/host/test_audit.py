@@ -467,3 +467,28 @@ def test_the_outline_noise_mean_is_its_curvature_term() -> None:
         rows = np.flatnonzero(prob.idx == g)
         se, want, got = 1 / np.sqrt(draws * len(rows)), mean[rows].mean(), mc[rows].mean()
         assert want > 3 * se and abs(want - got) < 4 * se, (prob.contour_ids[g], want, got, se)  # outward, as MC
+
+
+@pytest.fixture(scope="module")
+def plan3():
+    """S1's 3 cm survey plan (9 poses)."""
+    return study.s1_plan(3.0)
+
+
+@pytest.mark.parametrize("k", [210, 512, 783])
+def test_honest_surveys_of_the_3cm_plan_are_consistent(plan3, k: int) -> None:
+    """Honest surveys the audit flagged before (seed 2): 210 and 512 "ambiguous" from a radius found 0.5 mm
+    large (4 sigma: the outlines' noise mean, `audit._expected_residual`, not taken off), 783 from an offset
+    between the thresholds of p_fa shared over the entries and over every hypothesis (offsets and radii)."""
+    samples = study.planned_survey(SEED, k, plan3)
+    a = audit_map(_obs(samples), samples[0].lum_map)
+    assert a.consistent, {x: (v.verdict, v.statistic) for x, v in a.luminaires.items() if v.verdict != "consistent"}
+
+
+def test_the_studys_false_alarms_count_a_radius_named() -> None:
+    """An honest survey with an entry's radius named (and nothing moved or ambiguous) is a false alarm."""
+    rows = [{"moved": [], "radius_off": ["2"], "ambiguous": [], "s": 0.1, "iterations": 3, "fresh_fixes": 0,
+             "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0, "fresh_pl_exceeded": 0},
+            {"moved": [], "radius_off": [], "ambiguous": [], "s": 0.1, "iterations": 1, "fresh_fixes": 0,
+             "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0, "fresh_pl_exceeded": 0}]
+    assert study.summarise(rows, 0)["false_alarm"] == 0.5

@@ -1,21 +1,23 @@
 """Map audit: which luminaire's map entry is wrong, and by how much, from fixes at many camera poses (a survey).
 
-One fix with two luminaires in view cannot tell a wrong entry from the other one wrong the opposite way
-(the world moved; `integrity` refuses such fixes, and a shift of a few cm goes unseen). A survey can: every
-pose's residuals, with its pose eliminated, depend linearly on each map entry's offset (the luminaire moved
-by d looks as the camera moved by -d to that luminaire's rows only), and poses that see different sets
-of luminaires tell the offsets apart. This is bundle adjustment with the map as a prior, run as RAIM does
-fault detection and exclusion: the whole survey's consistency test, then the single map entry whose offset
-explains most of the residual, estimated with the other entries held, tested at a false-alarm probability
-shared over the candidates; the next fault the same way with the found ones free; and a found offset is
-only called when no other entry explains the survey as well (a pair only ever seen together cannot be told
-apart: it is reported as such). Offsets are refined by Gauss-Newton: the map corrected, every pose refitted,
-the model linearised again. Beside "entry L moved by d" (3 unknowns) each entry with an outline has "its map
-radius is off by dr" (1 unknown: the wrong luminaire model), its response the residuals' derivative with
-respect to the map radius, found, refined and tested the same way; the two kinds compete by their fitted gain's
-margin over their own thresholds. An entry found one way is then also tested the other way with the first
-free (a luminaire of another model installed elsewhere, or an entry copied from the wrong row): both found,
-both are reported, corrected and checked.
+One fix with two luminaires in view cannot tell a wrong entry from the other one wrong the opposite way (the
+world moved; `integrity` refuses such fixes, and a shift of a few cm goes unseen). A survey can: every pose's
+residuals, with its pose eliminated, depend linearly on each map entry's offset (the luminaire moved by d looks
+as the camera moved by -d to that luminaire's rows only), and poses that see different sets of luminaires tell
+the offsets apart. This is bundle adjustment with the map as a prior, run as RAIM does fault detection and
+exclusion: the whole survey's consistency test, then the single map entry whose offset explains most of the
+residual, estimated with the other entries held, tested at a false-alarm probability shared over the hypotheses
+(every entry's offset and radius); the next fault the same way with the found ones free; and a found offset is
+only called when no other entry explains the survey as well (a pair only ever seen together cannot be told apart:
+it is reported as such). Offsets are refined by Gauss-Newton: the map corrected, every pose refitted, the model
+linearised again. Beside "entry L moved by d" (3 unknowns) each entry with an outline has "its map radius is off
+by dr" (1 unknown: the wrong luminaire model), its response the residuals' derivative with respect to the map
+radius, found, refined and tested the same way; the two kinds compete by their fitted gain's margin over their
+own thresholds. An entry found one way is then also tested the other way with the first free (a luminaire of
+another model installed elsewhere, or an entry copied from the wrong row): both found, both are reported,
+corrected and checked. The tests take each pose's residuals less their mean on an honest map
+(`_expected_residual`: a noisy outline point lies outside its outline on average), which a survey of many
+foreshortened outlines would otherwise sum into a wrong radius.
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ REFIT_ABOVE_M = 0.02  # a found offset larger than this: every pose gets the ful
 class AuditParams:
     """Risks and iteration limits of the audit (defaults in one place)."""
 
-    p_fa: float = 1e-3  # chance that an honest survey names any luminaire (shared over the candidates)
+    p_fa: float = 1e-3  # chance that an honest survey names any luminaire (shared over the hypotheses tested)
     max_faults: int = 3  # entries estimated at most; more faults than this leave the survey inconsistent
     hypotheses: int = 2  # the candidates fitted before one is chosen (`_add_best`)
     max_iter: int = 20  # Gauss-Newton rounds per fault set (map corrected, poses refitted)
@@ -651,7 +653,8 @@ def _margin(gain: float, unit: str, n_candidates: int, params: AuditParams) -> f
 
 
 def _candidate_threshold(rank: int, n_candidates: int, params: AuditParams) -> float:
-    """A candidate offset's chi-square threshold: the false-alarm probability shared over the candidates."""
+    """A candidate's chi-square threshold: the false-alarm probability shared over the n_candidates hypotheses
+    (each entry's offset and, with an outline, its radius: `audit_map`)."""
     return float(chi2.isf(params.p_fa / max(n_candidates, 1), max(rank, 1)))
 
 
