@@ -5,6 +5,7 @@ honest map alone; the command from observations files and from rendered image fo
 from __future__ import annotations
 
 import json
+from copy import copy
 from dataclasses import replace
 
 import numpy as np
@@ -435,3 +436,59 @@ def test_a_moved_and_radius_placement_the_poses_disagree_with_is_withdrawn(bridg
     out = _checked_placements(claimed, poses, with_radius(truth, "2", 0.165), AuditParams())
     assert not out["2"].placed and "do not agree on where it is and its radius" in out["2"].reason
     assert _checked_placements(claimed, poses, truth, AuditParams())["2"].placed
+
+
+def test_the_outline_noise_mean_is_its_curvature_term() -> None:
+    """A noisy point lies outside a convex outline on average: `audit.noise_mean` (var / 2 times the Laplacian
+    of the distance to the conic) matches a Monte Carlo mean of the residuals at the true pose of a pose of the
+    3 cm plan (tilted 40 deg), outline by outline, and is outward; named points have none."""
+    from scipy.spatial.transform import Rotation
+
+    from arclight.positioning.audit import noise_mean
+    from arclight.positioning.integrity import _monitored_ids
+    from arclight.positioning.ml import Problem
+    from arclight.studies.scenes import S1Params, s1_sample_at
+
+    R = Rotation.from_matrix([[-0.381618, -0.664223, -0.642788], [0.867081, -0.498167, 0.0],
+                              [-0.320216, -0.557349, 0.766044]]).as_matrix()
+    clean = s1_sample_at(SEED, 0, R, np.array([7.846, 3.0, 0.8]), S1Params(sigma_px=0.0))
+    sig = S1Params().sigma_eff_px
+    obs = replace(clean.obs, pixel_sigma_px=sig)
+    prob = Problem(obs, clean.lum_map, _monitored_ids(obs, clean.lum_map))
+    r0, mean = prob.residuals(R, clean.t_c_w), noise_mean(prob, R, clean.t_c_w, sig**2)
+    rng, draws, acc = np.random.default_rng(0), 1500, np.zeros_like(r0)
+    noisy = copy(prob)
+    for _ in range(draws):
+        noisy.x, noisy.y = prob.x + rng.normal(0, sig, len(prob.x)), prob.y + rng.normal(0, sig, len(prob.x))
+        acc += noisy.residuals(R, clean.t_c_w)
+    mc, n = acc / draws - r0, len(prob.x)
+    assert len(prob.contour_ids) == 3 and np.all(mean[n:] == 0)
+    for g in range(len(prob.contour_ids)):
+        rows = np.flatnonzero(prob.idx == g)
+        se, want, got = 1 / np.sqrt(draws * len(rows)), mean[rows].mean(), mc[rows].mean()
+        assert want > 3 * se and abs(want - got) < 4 * se, (prob.contour_ids[g], want, got, se)  # outward, as MC
+
+
+@pytest.fixture(scope="module")
+def plan3():
+    """S1's 3 cm survey plan (9 poses)."""
+    return study.s1_plan(3.0)
+
+
+@pytest.mark.parametrize("k", [210, 512, 783])
+def test_honest_surveys_of_the_3cm_plan_are_consistent(plan3, k: int) -> None:
+    """Honest surveys the audit flagged before (seed 2): 210 and 512 "ambiguous" from a radius found 0.5 mm
+    large (4 sigma: the outlines' noise mean, `audit._expected_residual`, not taken off), 783 from an offset
+    between the thresholds of p_fa shared over the entries and over every hypothesis (offsets and radii)."""
+    samples = study.planned_survey(SEED, k, plan3)
+    a = audit_map(_obs(samples), samples[0].lum_map)
+    assert a.consistent, {x: (v.verdict, v.statistic) for x, v in a.luminaires.items() if v.verdict != "consistent"}
+
+
+def test_the_studys_false_alarms_count_a_radius_named() -> None:
+    """An honest survey with an entry's radius named (and nothing moved or ambiguous) is a false alarm."""
+    rows = [{"moved": [], "radius_off": ["2"], "ambiguous": [], "s": 0.1, "iterations": 3, "fresh_fixes": 0,
+             "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0, "fresh_pl_exceeded": 0},
+            {"moved": [], "radius_off": [], "ambiguous": [], "s": 0.1, "iterations": 1, "fresh_fixes": 0,
+             "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0, "fresh_pl_exceeded": 0}]
+    assert study.summarise(rows, 0)["false_alarm"] == 0.5
