@@ -42,17 +42,22 @@ def evaluate(k: int, seed: int, poses: int, shift_cm: float) -> dict:
     return _audited(k, seed, survey(seed, k, poses), shift_cm)
 
 
-def _audited(k: int, seed: int, samples: list, shift_cm: float) -> dict:
-    """Survey k's samples audited against the map with survey k's fault, and the fresh fixes after it."""
+def _audited(k: int, seed: int, samples: list, shift_cm: float, lum_map=None) -> dict:  # noqa: ANN001 - LuminaireMap
+    """Survey k's samples audited against the map with survey k's fault, and the fresh fixes after it. The map
+    is the samples' own unless `lum_map` is given (a map as measured); then a placed entry's error is its
+    corrected centre against the truth, its own measurement error included."""
     from arclight.positioning.audit import _corrected
 
     truth = samples[0].lum_map
-    lid, d = fault(seed, k, sorted(truth.luminaires), shift_cm / 100)
-    wrong = _corrected(truth, {lid: d}) if shift_cm else truth
+    base = truth if lum_map is None else lum_map
+    lid, d = fault(seed, k, sorted(base.luminaires), shift_cm / 100)
+    wrong = _corrected(base, {lid: d}) if shift_cm else base
     t0 = time.perf_counter()
     a = audit_map([s.obs for s in samples], wrong)
     row = _row(k, lid, d, shift_cm, a, time.perf_counter() - t0)
     row.update(_fresh(seed, k, a.corrected_map))
+    if lum_map is not None and "offset_error_mm" in row:
+        row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.corrected_map[lid].centre_m - truth[lid].centre_m))
     return row
 
 
@@ -529,21 +534,12 @@ def evaluate_measured(k: int, seed: int, shift_cm: float, stated: bool) -> dict:
     """Survey k (MEASURED_POSES random S1 poses) against its map as measured (`integrity.measured_map`, drawn
     per survey) with survey k's fault on top, the map stating its accuracy or taken as exact; `evaluate`'s row,
     the fresh fixes on the corrected map (which states what the survey placed)."""
-    from arclight.positioning.audit import _corrected
     from arclight.studies.integrity import measured_map
 
     samples = survey(seed, k, MEASURED_POSES)
     sigma = MEASURED_SIGMA_MM / 1000
     measured = measured_map(samples[0].lum_map, sigma, np.random.default_rng([seed, k, 13]))
-    lid, d = fault(seed, k, sorted(measured.luminaires), shift_cm / 100)
-    wrong = _corrected(measured, {lid: d}) if shift_cm else measured
-    t0 = time.perf_counter()
-    a = audit_map([s.obs for s in samples], wrong.with_accuracy((sigma, sigma)) if stated else wrong)
-    row = {**_row(k, lid, d, shift_cm, a, time.perf_counter() - t0), **_fresh(seed, k, a.corrected_map)}
-    if "offset_error_mm" in row:  # the placed entry against the truth (its own measurement error included)
-        truth = samples[0].lum_map[lid].centre_m
-        row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.corrected_map[lid].centre_m - truth))
-    return row
+    return _audited(k, seed, samples, shift_cm, measured.with_accuracy((sigma, sigma)) if stated else measured)
 
 
 def run_measured_study(samples: int, seed: int, jobs: int | None, progress: bool) -> dict:
