@@ -330,6 +330,34 @@ def test_harness_stops_cleanly_on_sigterm() -> None:
     assert not os.path.exists(board.workdir)
 
 
+def test_stop_from_two_threads_at_once_records_one_result() -> None:
+    """A timer's stop() (a board unplugged mid-test) racing close() on leaving the with-block: no error, one result."""
+    import threading
+
+    for _ in range(5):
+        board = SimBoard().start()
+        gate = threading.Barrier(3)
+        errors: list[BaseException] = []
+
+        def stop_at_gate(
+            board: SimBoard = board, gate: threading.Barrier = gate, errors: list[BaseException] = errors
+        ) -> None:
+            gate.wait()
+            try:
+                board.stop()
+            except BaseException as exc:  # noqa: BLE001 (the race's failure is what is recorded)
+                errors.append(exc)
+
+        threads = [threading.Thread(target=stop_at_gate) for _ in range(2)]
+        for thread in threads:
+            thread.start()
+        gate.wait()
+        board.close()
+        for thread in threads:
+            thread.join(timeout=20)
+        assert errors == [] and board.proc is None and board.done_line is not None
+
+
 def test_sim_command_records(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from arclight.commands import sim
 

@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -196,6 +197,7 @@ class SimBoard:
         self.uart_log_path = self.workdir / "uart.log"
         self.stderr_path = self.workdir / "harness.stderr"
         self.proc: subprocess.Popen[str] | None = None
+        self._stopping = threading.RLock()  # stop() may come from a timer thread and from close() at once
         self.pty: str | None = None
         self.returncode: int | None = None
         self.done_line: str | None = None
@@ -268,11 +270,18 @@ class SimBoard:
         except subprocess.TimeoutExpired as exc:
             self.stop()
             raise SimBoardError(f"harness still running after {timeout} s") from exc
-        self._finish(out)
+        with self._stopping:
+            if self.proc is not None:  # a stop() from another thread may have recorded it already
+                self._finish(out)
         return int(self.returncode or 0)
 
     def stop(self, timeout: float = 10.0) -> int:
-        """Stop the harness (SIGTERM, then SIGKILL) and collect its results; idempotent."""
+        """Stop the harness (SIGTERM, then SIGKILL) and collect its results; idempotent and thread-safe."""
+        with self._stopping:
+            return self._stop(timeout)
+
+    def _stop(self, timeout: float) -> int:
+        """Stop and collect, holding the lock: a second caller finds the results already recorded."""
         if self.proc is None:
             return int(self.returncode or 0)
         if self.proc.poll() is None:
