@@ -198,3 +198,24 @@ def test_a_compromise_basin_does_not_hold_a_30cm_offset(plan) -> None:
     a = audit_map([s.obs for s in samples], _corrected(truth, {lid: d}))
     assert lid == "4" and a.moved == ["4"] and a.luminaires["4"].placed, {k: v.reason for k, v in a.luminaires.items()}
     assert np.linalg.norm(a.luminaires["4"].offset_m + d) < 0.005
+
+
+def test_the_plan_shares_p_fa_as_the_audit_does() -> None:
+    """The plan's power is for the audit's threshold: p_fa shared over every offset and every outline's radius."""
+    from arclight.positioning.survey_plan import audit_tests
+
+    lm = s1_map(0.15)
+    assert audit_tests(lm) == 8  # 4 offsets, 4 radii
+    point = Luminaire("9", np.array([1.0, 1.0, 2.8]), 0.0)
+    assert point.is_point and audit_tests(LuminaireMap({**lm.luminaires, "9": point})) == 9
+
+
+def test_gains_equal_but_for_rounding_tie_to_the_first_candidate() -> None:
+    """Mirror poses' gains differ in their last bits: the heap ranks them equal (the lower index first), so a
+    change of summation order does not reorder the plan."""
+    from arclight.positioning.survey_plan import _rank
+
+    g = 0.7310585786300049
+    assert _rank(g) == _rank(g * (1 + 4e-16)) == _rank(g * (1 - 4e-16))
+    assert sorted([(_rank(g * (1 + 4e-16)), 5), (_rank(g), 2)])[0][1] == 2
+    assert _rank(g + 1e-6) < _rank(g)  # a real difference still ranks

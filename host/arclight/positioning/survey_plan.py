@@ -43,6 +43,8 @@ FLOOR_M = 0.05  # a camera height at or below this is a phone lying on the floor
 AREA_GROWTH_M = 1.0  # the default standing area: the luminaires' extent grown by this on every side
 RANK_TOL = 1e-9  # information below this share of an entry's largest is none (as `audit._pinv`'s rank rule)
 MIN_GAIN = 0.01  # a pose that moves the summed progress less than this (1 % of one entry's target) is not worth it
+CLOSE_SHARE = 0.25  # near the target a pose is still worth it when it closes this share of what is left
+GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
 
@@ -178,11 +180,17 @@ class SurveyPlan:
 # --- the design criterion --------------------------------------------------------------------------------
 
 
-def required_noncentrality(n_entries: int, params: PlanParams) -> float:
-    """The non-centrality at which the audit's chi-square(3) test (p_fa shared over the entries, as its
-    candidate and ambiguity tests share it) is passed with the plan's power."""
-    thr = _candidate_threshold(3, n_entries + 1, params.audit)
+def required_noncentrality(n_tests: int, params: PlanParams) -> float:
+    """The non-centrality at which the audit's chi-square(3) test is passed with the plan's power, p_fa shared
+    over n_tests hypotheses as the audit shares it (`audit_tests`)."""
+    thr = _candidate_threshold(3, n_tests, params.audit)
     return float(brentq(lambda lam: ncx2.sf(thr, 3, lam) - params.power, 1e-6, 1e5))
+
+
+def audit_tests(lum_map: LuminaireMap) -> int:
+    """The hypotheses an audit of a survey that sees the whole map shares p_fa over: every entry's offset and
+    every outline's radius (`audit.audit_map`'s n_tests)."""
+    return sum(1 if lum.is_point else 2 for lum in lum_map.luminaires.values())
 
 
 def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum, lam_req: float,
@@ -380,9 +388,9 @@ def candidate_poses(camera: Camera, lum_map: LuminaireMap, params: PlanParams) -
 class _Design:
     """The survey's normal blocks so far, and each entry's check and progress, updated per added pose."""
 
-    def __init__(self, ids: Sequence[str], prior: Blocks, params: PlanParams):
+    def __init__(self, ids: Sequence[str], prior: Blocks, params: PlanParams, n_tests: int):
         self.ids, self.params = set(ids), params
-        self.lam_req = required_noncentrality(len(self.ids), params)
+        self.lam_req = required_noncentrality(n_tests, params)
         self.blocks: Blocks = dict(prior)
         self.partners: dict[str, set[str]] = {}
         for a, b in self.blocks:
@@ -447,27 +455,39 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
     from tqdm import tqdm
 
     cands = candidate_poses(camera, lum_map, params)
-    design = _Design([lid for lid, lum in lum_map.luminaires.items() if not lum.is_point], prior or {}, params)
+    design = _Design([lid for lid, lum in lum_map.luminaires.items() if not lum.is_point], prior or {}, params,
+                     audit_tests(lum_map))
     def blocks(k: int) -> Blocks:  # computed again when needed: a large site's candidates' blocks fill GBs
         c = cands[k]
         return pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
 
     bar = tqdm(range(len(cands)), desc="candidate poses", unit="pose", disable=not progress, mininterval=0.5)
-    heap = [(-design.gain(blocks(k)), k) for k in bar]
+    heap = [(_rank(design.gain(blocks(k))), k) for k in bar]
     heapq.heapify(heap)
     chosen: list[PlannedPose] = []
     while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
         _, k = heapq.heappop(heap)
         extra = blocks(k)
         g = design.gain(extra)  # lazy greedy: a stale gain is re-evaluated before the pose is taken
-        if heap and g < -heap[0][0] - 1e-12:
-            heapq.heappush(heap, (-g, k))
+        if heap and (_rank(g), k) > heap[0]:
+            heapq.heappush(heap, (_rank(g), k))
             continue
-        if g <= MIN_GAIN:
+        if g <= _worth(design):
             break
         design.add(extra)
         chosen.append(cands[k])
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
+
+
+def _worth(design: _Design) -> float:
+    """The gain a pose must beat to be taken: MIN_GAIN, or near the target CLOSE_SHARE of the progress still
+    missing (progress is capped at the target, so no pose can gain more than what is missing)."""
+    return min(MIN_GAIN, CLOSE_SHARE * sum(1.0 - v for v in design.progress.values()))
+
+
+def _rank(gain: float) -> float:
+    """A candidate's place in the greedy heap: the gain, less first, ties (GAIN_TIE) to the lower index."""
+    return -round(gain / GAIN_TIE) * GAIN_TIE
 
 
 def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),  # noqa: ANN001
