@@ -6,7 +6,8 @@ the same for surveys taken from S1's survey plan (`arclight plan-survey`), with 
 S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the radius part: the radius named and
 set, not a move); and with one entry both moved 5-30 cm and its radius 2-5 % off (the combined part: named both
 ways, both corrected); and S1 surveys of 10 poses on a map measured to 5 mm, the map stating that accuracy or
-taken as exact (the measured part). JSON to bench/results/audit.json."""
+taken as exact (the measured part), and surveys from S1's 5 and 3 cm plans on that map, stating it (the
+measured-planned part). JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import os
 import platform
 import time
 
-PARTS = ("study", "image", "planned", "planned-image", "radius", "combined", "measured")
+PARTS = ("study", "image", "planned", "planned-image", "radius", "combined", "measured", "measured-planned")
 
 
 def main() -> int:
@@ -72,9 +73,16 @@ def main() -> int:
         out.update(combined_samples=args.samples, wall_s_combined=time.perf_counter() - t1)
     if "measured" in only:
         t1 = time.perf_counter()
-        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("s1-measured:")}
+        out["results"] = {k: v for k, v in out["results"].items()
+                          if not k.startswith("s1-measured:") or k.startswith(audit.MEASURED_PLANNED_KEY)}
         out["results"].update(audit.run_measured_study(args.samples, args.seed, args.jobs, True))
         out.update(measured_samples=args.samples, wall_s_measured=time.perf_counter() - t1)
+    if "measured-planned" in only:
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith(audit.MEASURED_PLANNED_KEY)}
+        resolve = tuple(float(x) for x in args.resolve_cm.split(","))
+        out["results"].update(audit.run_measured_planned_study(args.samples, args.seed, args.jobs, True, resolve))
+        out.update(measured_planned_samples=args.samples, wall_s_measured_planned=time.perf_counter() - t1)
     out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                       "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)

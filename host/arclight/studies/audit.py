@@ -530,13 +530,14 @@ MEASURED_SHIFTS_CM = (0, 5, 10, 30)
 MEASURED_POSES = 10
 
 
-def evaluate_measured(k: int, seed: int, shift_cm: float, stated: bool) -> dict:
-    """Survey k (MEASURED_POSES random S1 poses) against its map as measured (`integrity.measured_map`, drawn
-    per survey) with survey k's fault on top, the map stating its accuracy or taken as exact; `evaluate`'s row,
-    the fresh fixes on the corrected map (which states what the survey placed)."""
+def evaluate_measured(k: int, seed: int, shift_cm: float, stated: bool, plan=None) -> dict:  # noqa: ANN001 - SurveyPlan
+    """Survey k (MEASURED_POSES random S1 poses, or the plan's as `planned_survey` takes them) against its map as
+    measured (`integrity.measured_map`, drawn per survey) with survey k's fault on top, the map stating its
+    accuracy or taken as exact; `evaluate`'s row, the fresh fixes on the corrected map (which states what the
+    survey placed)."""
     from arclight.studies.integrity import measured_map
 
-    samples = survey(seed, k, MEASURED_POSES)
+    samples = survey(seed, k, MEASURED_POSES) if plan is None else planned_survey(seed, k, plan)
     sigma = MEASURED_SIGMA_MM / 1000
     measured = measured_map(samples[0].lum_map, sigma, np.random.default_rng([seed, k, 13]))
     return _audited(k, seed, samples, shift_cm, measured.with_accuracy((sigma, sigma)) if stated else measured)
@@ -552,5 +553,28 @@ def run_measured_study(samples: int, seed: int, jobs: int | None, progress: bool
             res, _ = _case(partial(evaluate_measured, seed=seed, stated=stated), sh, samples, jobs, progress,
                            f"measured map ({name}) audit {sh} cm")
             res.update(poses=MEASURED_POSES, shift_cm=sh, map_sigma_mm=MEASURED_SIGMA_MM, stated=stated)
-            out[f"s1-measured:map={MEASURED_SIGMA_MM}mm:{name}:shift={sh}cm"] = res
+            out[f"{MEASURED_KEY}:{name}:shift={sh}cm"] = res
+    return out
+
+
+MEASURED_KEY = f"s1-measured:map={MEASURED_SIGMA_MM}mm"
+MEASURED_PLANNED_KEY = f"{MEASURED_KEY}:stated:plan="
+
+
+def run_measured_planned_study(samples: int, seed: int, jobs: int | None, progress: bool,
+                               resolve_cm: tuple = (5.0, 3.0)) -> dict:
+    """`run_measured_study` for surveys taken from S1's plans (`s1_plan`, the surveyor's pose errors), the map
+    stating its accuracy: the issue-11 path on a real map (measure, state it, survey as planned, audit, fix on the
+    corrected map). Results keyed 's1-measured:map=5mm:stated:plan=Rcm:poses=K:shift=Ncm'."""
+    out = {}
+    for r in resolve_cm:
+        t0 = time.perf_counter()
+        plan = s1_plan(r)
+        plan_s = time.perf_counter() - t0
+        for sh in MEASURED_SHIFTS_CM:
+            res, rows = _case(partial(evaluate_measured, seed=seed, stated=True, plan=plan), sh, samples, jobs,
+                              progress, f"measured map, {r:g} cm plan, audit {sh} cm")
+            res.update(_plan_fields(plan, plan_s), resolve_cm=r, shift_cm=sh, map_sigma_mm=MEASURED_SIGMA_MM,
+                       stated=True, poses_used_median=float(np.median([x["poses_used"] for x in rows])))
+            out[f"{MEASURED_PLANNED_KEY}{r:g}cm:poses={len(plan.poses)}:shift={sh}cm"] = res
     return out
