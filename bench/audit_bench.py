@@ -6,7 +6,7 @@ the same for surveys taken from S1's survey plan (`arclight plan-survey`), with 
 S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the radius part: the radius named and
 set, not a move); and with one entry both moved 5-30 cm and its radius 2-5 % off (the combined part: named both
 ways, both corrected); and S1 surveys of 10 poses on a map measured to 5 mm, the map stating that accuracy or
-taken as exact (the measured part), and surveys from S1's 5 and 3 cm plans on that map, stating it (the
+taken as exact (the measured part), and surveys from S1's 5 and 8 cm plans for that map as it states itself (the
 measured-planned part). JSON to bench/results/audit.json."""
 
 from __future__ import annotations
@@ -33,6 +33,8 @@ def main() -> int:
     ap.add_argument("--image-surveys", type=int, default=20, help="S1-image surveys (disjoint rendered poses)")
     ap.add_argument("--image-poses", type=int, default=20, help="rendered poses per S1-image survey")
     ap.add_argument("--resolve-cm", default="5,3", help="the plans' targets (cm), comma list")
+    ap.add_argument("--measured-resolve-cm", default="5,8",
+                    help="the measured-planned part's plans' targets (cm), for the map as stated")
     ap.add_argument("--planned-image-surveys", type=int, default=50, help="S1-image surveys from the 5 cm plan")
     args, only, out = parse_parts(ap, PARTS, "audit", seed=2)
     t0 = time.perf_counter()
@@ -80,7 +82,7 @@ def main() -> int:
     if "measured-planned" in only:
         t1 = time.perf_counter()
         out["results"] = {k: v for k, v in out["results"].items() if not k.startswith(audit.MEASURED_PLANNED_KEY)}
-        resolve = tuple(float(x) for x in args.resolve_cm.split(","))
+        resolve = tuple(float(x) for x in args.measured_resolve_cm.split(","))
         out["results"].update(audit.run_measured_planned_study(args.samples, args.seed, args.jobs, True, resolve))
         out.update(measured_planned_samples=args.samples, wall_s_measured_planned=time.perf_counter() - t1)
     out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),

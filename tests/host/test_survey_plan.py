@@ -29,6 +29,15 @@ from arclight.studies.scenes import s1_sample_at
 SEED = 2
 
 
+def _survey_blocks(poses, lum_map: LuminaireMap, params: PlanParams) -> dict:  # noqa: ANN001 - PlannedPose list
+    """The normal blocks of a survey at these planned poses, summed."""
+    blocks: dict = {}
+    for q in poses:
+        for k, v in pose_blocks(S1_CAMERA, lum_map, q.R_c_w, q.t_c_w, q.ids, params).items():
+            blocks[k] = blocks[k] + v if k in blocks else v
+    return blocks
+
+
 @pytest.fixture(scope="module")
 def plan():
     return study.s1_plan()
@@ -110,21 +119,23 @@ def test_next_poses_resolve_an_ambiguous_survey(tmp_path, capsys) -> None:
 def test_the_plans_sigma_is_the_audits(plan) -> None:
     """The plan's 1-sigma of each entry's offset is the one the audit reports for a survey at those poses,
     when the plan is told the observations' named points."""
+    _assert_sigma_is_the_audits(plan.poses, s1_map(0.15), {})
+
+
+def _assert_sigma_is_the_audits(poses, lm: LuminaireMap, accuracy: dict) -> None:  # noqa: ANN001 - PlannedPose list
+    """The plan's 1-sigma per entry and axis against the audit's on 3 honest surveys at these poses (the plan
+    told the observations' named points): about 1, never far (the audit scales by the noise it estimates)."""
     pts = PlanParams(area_m=study.S1_AREA_M, points=("G", "M", "N", "P", "Q"))
-    lm = s1_map(0.15)
-    blocks: dict = {}
-    for q in plan.poses:
-        for k, v in pose_blocks(S1_CAMERA, lm, q.R_c_w, q.t_c_w, q.ids, pts).items():
-            blocks[k] = blocks[k] + v if k in blocks else v
     ids = list(lm.luminaires)
-    checks = {c.id: c for c in entry_checks(ids, ids, blocks, required_noncentrality(4, pts), pts)}
+    lam_req = required_noncentrality(8, pts)
+    checks = {c.id: c for c in entry_checks(ids, ids, _survey_blocks(poses, lm, pts), lam_req, pts, accuracy)}
     ratios = []
     for rep in range(3):
-        samples = [s1_sample_at(SEED, 1000 * rep + j, q.R_c_w, q.t_c_w) for j, q in enumerate(plan.poses)]
+        samples = [s1_sample_at(SEED, 1000 * rep + j, q.R_c_w, q.t_c_w) for j, q in enumerate(poses)]
         a = audit_map([s.obs for s in samples], lm)
         assert a.consistent
         ratios += [a.luminaires[lid].sigma_m / checks[lid].sigma_m for lid in ids]
-    r = np.array(ratios)  # the audit scales by the noise it estimates: about 1, never far
+    r = np.array(ratios)
     assert np.all((r > 0.8) & (r < 1.25)), r
     assert abs(np.median(r) - 1) < 0.1, np.median(r)
 
@@ -219,3 +230,71 @@ def test_gains_equal_but_for_rounding_tie_to_the_first_candidate() -> None:
     assert _rank(g) == _rank(g * (1 + 4e-16)) == _rank(g * (1 - 4e-16))
     assert sorted([(_rank(g * (1 + 4e-16)), 5), (_rank(g), 2)])[0][1] == 2
     assert _rank(g + 1e-6) < _rank(g)  # a real difference still ranks
+
+
+def test_with_accuracy_is_the_inverse_sum_and_keeps_a_null_space() -> None:
+    """(M^-1 + Sigma)^-1 for full information; a direction no pose informs stays uninformed."""
+    from arclight.positioning.survey_plan import _with_accuracy
+
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(3, 3))
+    M, Sig = A @ A.T + np.eye(3), np.diag([4e-2, 1e-2, 9e-2])
+    assert np.allclose(_with_accuracy(M[None], Sig[None])[0], np.linalg.inv(np.linalg.inv(M) + Sig))
+    v = np.array([1.0, 2.0, 0.0]) / np.sqrt(5)
+    singular = M - (v @ M @ v) * np.outer(v, v)  # no information along v
+    singular = singular - np.outer(singular @ v, v) - np.outer(v, v @ singular) + (v @ singular @ v) * np.outer(v, v)
+    out = _with_accuracy(singular[None], Sig[None])[0]
+    assert abs(v @ out @ v) < 1e-12 and np.allclose(out, out.T)
+
+
+def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> None:
+    """On S1 every entry is every other's partner, so the local system is the whole one: entry i's information
+    with the others random effects (candidate) and with j free too (ambiguity), against the full normal matrix."""
+    from arclight.positioning.survey_plan import _stated_partners, map_accuracy
+
+    sig = 0.005
+    lm = s1_map(0.15).with_accuracy((sig, sig))
+    pp = PlanParams(area_m=study.S1_AREA_M)
+    blocks = _survey_blocks(plan.poses, lm, pp)
+    ids = list(lm.luminaires)
+    N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
+    z = np.zeros((4, 4, 3, 3))
+    D, S = _stated_partners(ids, ids, blocks, map_accuracy(lm), np.zeros((4, 3, 3)), z.copy())
+    for r in range(4):
+        for free in [None, *[c for c in range(4) if c != r]]:
+            o = [3 * c + k for c in range(4) if c != r for k in range(3)]
+            prior = np.diag([0.0 if c // 3 == free else sig**-2 for c in (x for x in range(12) if x // 3 != r)])
+            Ni = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
+            want = Ni - N[3 * r:3 * r + 3, o] @ np.linalg.solve(N[np.ix_(o, o)] + prior, N[o, 3 * r:3 * r + 3])
+            got = D[r] if free is None else S[r, free]
+            assert np.allclose(got, want, rtol=1e-9, atol=1e-6 * np.abs(want).max()), (r, free)
+
+
+def test_the_plans_sigma_is_the_audits_on_a_stated_map() -> None:
+    """On a map stating 5 mm, the plan's 1-sigma of each entry's offset (the others random effects) is the one
+    the audit reports for a survey at those poses."""
+    from arclight.positioning.survey_plan import map_accuracy
+
+    lm = s1_map(0.15).with_accuracy((0.005, 0.005))
+    stated = plan_survey(lm, S1_CAMERA, PlanParams(area_m=study.S1_AREA_M, resolve_m=0.08))
+    _assert_sigma_is_the_audits(stated.poses, lm, map_accuracy(lm))
+
+
+def test_a_stated_map_needs_more_poses_and_says_its_limit(tmp_path, capsys) -> None:
+    """5 mm stated: 10 cm takes more poses than on the exact map; 3 cm is below what any survey resolves (the
+    stated entries hold the frame), so the plan says the limit and what to do, exit 1."""
+    exact = plan_survey(s1_map(0.15), S1_CAMERA, PlanParams(area_m=study.S1_AREA_M, resolve_m=0.04))
+    stated = plan_survey(s1_map(0.15).with_accuracy((0.005, 0.005)), S1_CAMERA,
+                         PlanParams(area_m=study.S1_AREA_M, resolve_m=0.08))
+    assert exact.resolved and stated.resolved and len(stated.poses) > len(exact.poses)
+    assert all(e.limit_m == 0 for e in exact.entries.values())
+    assert all(0.03 < e.limit_m < 0.08 for e in stated.entries.values())
+    args = ["plan-survey", "--map", "s1", "--area", "0,0,8,6", "--map-sigma", "5mm", "--resolve-cm", "3"]
+    assert cli.main(args) == 1
+    out = capsys.readouterr().out
+    assert "let no survey resolve less than" in out and "measure luminaires 1, 2, 3, 4 better" in out
+    assert cli.main([*args, "--json"]) == 1
+    entries = json.loads(capsys.readouterr().out)["entries"]
+    assert all(e["limit_m"] > 0.03 and not e["ok"] for e in entries)
+    assert cli.main([*args[:-4], "--map-sigma", "five"]) == 2
+    assert "--map-sigma 'five'" in capsys.readouterr().err

@@ -62,6 +62,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "its noise of 0.06 px unless --pixel-sigma is given)")
     parser.add_argument("--margin-px", type=positive_float, default=d.margin_px,
                         help=f"luminaires count only when whole with this margin (default {d.margin_px:g})")
+    parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
+                        help="how well every entry was measured (1-sigma, cm or with a unit: 5mm; over the map "
+                        "file's sigma_mm): the audit allows for it, so the survey must show more (default: the "
+                        "file's; exact where it states none)")
     parser.add_argument("--max-poses", type=int, default=d.max_poses, help=f"at most this many (default {d.max_poses})")
     parser.add_argument("--out", type=Path, default=None, help="write the plan as JSON (arclight.survey-plan/1)")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON")
@@ -98,7 +102,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out is not None:
         check_output(args.out)
-    lum_map = load_map_arg(args.map)
+    from arclight.commands.locate import map_sigma
+
+    lum_map, sigma = load_map_arg(args.map), map_sigma(args.map_sigma)
+    lum_map = lum_map if sigma is None else lum_map.with_accuracy(sigma)
     camera = load_camera_arg(args.camera).intrinsics
     params = _params(args, lum_map)
     low = min(float(lum.centre_m[2]) for lum in lum_map.luminaires.values())
@@ -124,7 +131,12 @@ def _print(plan, args: argparse.Namespace) -> None:  # noqa: ANN001 - SurveyPlan
     print(f"survey plan for {args.map}: {len(plan.poses)} pose{'s' if len(plan.poses) != 1 else ''} "
           f"({plan.candidates} candidates) {head} the target: {target}")
     print_plan(plan, "pose", unmet_only=False)
-    if not plan.resolved:
+    limited = [e for e in plan.entries.values() if e.target_m(p.resolve_m) > p.resolve_m]
+    if limited:
+        print(f"to reach {100 * p.resolve_m:g} cm: measure luminaire{'s' if len(limited) > 1 else ''} "
+              f"{', '.join(e.id for e in limited)} better (sigma_mm in the map) or plan for --resolve-cm "
+              f"{100 * max(e.target_m(p.resolve_m) for e in limited):.1f}")
+    elif not plan.resolved:
         print(f"to reach {100 * p.resolve_m:g} cm: let the surveyor stand nearer the walls (--area), offer lower or "
               "more camera heights (--heights) or a smaller --margin-px; or plan for a larger --resolve-cm")
     if args.out is not None:
@@ -152,5 +164,8 @@ def _entry_line(e, p) -> str:  # noqa: ANN001 - EntryCheck, PlanParams
                 "see one of them with a third luminaire: other --heights or a larger --area)")
     verdict = "ok" if e.ok else f"short of {100 * p.resolve_m:g} cm"
     apart = f" (least told apart from {e.alike})" if e.alike else ""
+    target = e.target_m(p.resolve_m)
+    limit = (f"; the accuracies the map states let no survey resolve less than {100 * e.limit_m:.1f} cm (planned "
+             f"for {100 * target:.1f} cm)" if target > p.resolve_m else "")
     return (f"{verdict}: resolves {100 * e.resolvable_m:.1f} cm{apart}, named from {100 * e.detectable_m:.1f} cm, "
-            f"placed to 1-sigma {sig} mm (x, y, z)")
+            f"placed to 1-sigma {sig} mm (x, y, z){limit}")

@@ -13,13 +13,18 @@ audit's chi-square(3) threshold is passed with the chosen power. Poses are picke
 does) from candidates that point the camera at a luminaire, a pair's midpoint or a triple's centroid from a
 ring of tilts and azimuths at the offered heights, each keeping at least two luminaires whole in the image
 with a margin for the surveyor's aim; a pose's value is how much it brings the entries towards the target.
+
+A map entry that states its accuracy (`sigma_mm`: a random effect Sigma the audit integrates out) is tested
+against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with the stated partners eliminated as random
+effects too (they, not the exact map, hold the frame): there is then a smallest error that no survey resolves
+however long, its limit (taken from every candidate repeated LIMIT_SCALE times), and the plan aims near it.
 """
 
 from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -44,6 +49,8 @@ AREA_GROWTH_M = 1.0  # the default standing area: the luminaires' extent grown b
 RANK_TOL = 1e-9  # information below this share of an entry's largest is none (as `audit._pinv`'s rank rule)
 MIN_GAIN = 0.01  # a pose that moves the summed progress less than this (1 % of one entry's target) is not worth it
 CLOSE_SHARE = 0.25  # near the target a pose is still worth it when it closes this share of what is left
+LIMIT_MARGIN = 1.5  # an entry whose limit is above the target is planned for this many times its limit
+LIMIT_SCALE = 1e4  # a stated map's limits: what every candidate, each taken this many times, shows
 GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
@@ -144,6 +151,11 @@ class EntryCheck:
     alike: str | None = None
     ok: bool = False
     detectable_m: float = np.inf  # the smallest error named at all (another entry may explain it as well)
+    limit_m: float = 0.0  # the smallest error any survey resolves, given the accuracy the map states (0: exact)
+
+    def target_m(self, resolve_m: float) -> float:
+        """What the plan aims at for this entry: the target, or near its limit when the limit is above it."""
+        return max(resolve_m, LIMIT_MARGIN * self.limit_m) if np.isfinite(self.limit_m) else resolve_m
 
     def to_dict(self) -> dict:
         """JSON form."""
@@ -151,7 +163,8 @@ class EntryCheck:
         return {"id": self.id, "resolvable_m": round(float(self.resolvable_m), 5) if fin else None,
                 "detectable_m": round(float(self.detectable_m), 5) if np.isfinite(self.detectable_m) else None,
                 "sigma_m": [round(float(s), 5) if np.isfinite(s) else None for s in self.sigma_m],
-                "least_told_apart_from": self.alike, "ok": self.ok}
+                "least_told_apart_from": self.alike, "ok": self.ok,
+                "limit_m": round(float(self.limit_m), 5) if np.isfinite(self.limit_m) else None}
 
 
 @dataclass(frozen=True)
@@ -194,37 +207,100 @@ def audit_tests(lum_map: LuminaireMap) -> int:
 
 
 def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum, lam_req: float,
-                 params: PlanParams) -> list[EntryCheck]:
+                 params: PlanParams, accuracy: dict[str, np.ndarray] | None = None,
+                 limits: dict[str, float] | None = None) -> list[EntryCheck]:
     """The `EntryCheck` of each entry in `rows` from the survey's normal blocks, every entry in `cols` tried
-    as the one that explains its offset instead (batched: a candidate pose's gain asks for many)."""
+    as the one that explains its offset instead (batched: a candidate pose's gain asks for many); `accuracy`:
+    the covariance (m^2) of the entries whose map entry states one (`map_accuracy`), `limits` their limits."""
     z3 = np.zeros((3, 3))
+    acc = accuracy or {}
     D = np.stack([_block(blocks, (i, i), z3) for i in rows])
+    Sig = np.stack([acc.get(i, z3) for i in rows])
     cols = list(cols)
-    w = np.linalg.eigvalsh(D)
-    full = np.all(w > RANK_TOL * np.maximum(w[:, -1:], 1e-300), axis=-1)
-    inv = _pinv_stack(D)
-    lam = w[:, 0].copy()
-    alike: list[str | None] = [None] * len(rows)
+    w_raw = np.linalg.eigvalsh(D)
+    full = np.all(w_raw > RANK_TOL * np.maximum(w_raw[:, -1:], 1e-300), axis=-1)
+    S = None
     if cols:
         N_ij = np.stack([np.stack([_block(blocks, (i, j), z3) if i != j else z3 for j in cols]) for i in rows])
         P = _pinv_stack(np.stack([_block(blocks, (j, j), z3) for j in cols]))
         S = D[:, None] - N_ij @ P[None] @ N_ij.transpose(0, 1, 3, 2)  # what is left of i's information when
-        ls = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
-        ls = np.where(ls > RANK_TOL * w[:, -1:], ls, 0.0)  # a pair only seen together: zero, not rounding
+        ls_raw = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
+    if acc:  # the stated partners are random effects: they take a share of i's information
+        D, S = _stated_partners(rows, cols, blocks, acc, D, S)
+    inv = _pinv_stack(D)
+    w = np.linalg.eigvalsh(_with_accuracy(D, Sig))
+    lam = w[:, 0].copy()
+    alike: list[str | None] = [None] * len(rows)
+    if cols:
+        ls = np.linalg.eigvalsh(_with_accuracy(S, Sig[:, None]))[..., 0]
+        ls = np.where(ls_raw > RANK_TOL * w_raw[:, -1:], ls, 0.0)  # a pair only seen together: zero, not rounding
         k = np.argmin(ls, axis=1)
         better = ls[np.arange(len(rows)), k] < lam
         for r in np.flatnonzero(better):
             lam[r], alike[r] = ls[r, k[r]], cols[k[r]]
+    limit = [(limits or {}).get(i, 0.0) for i in rows]
     out = []
     for r, lid in enumerate(rows):
         if not np.any(D[r]):
-            out.append(EntryCheck(lid, np.inf, np.full(3, np.inf)))
+            out.append(EntryCheck(lid, np.inf, np.full(3, np.inf), limit_m=limit[r]))
             continue
         sigma = np.sqrt(np.clip(np.diag(inv[r]), 0, None)) if full[r] else np.full(3, np.inf)
         resolvable = float(np.sqrt(lam_req / lam[r])) if lam[r] > 0 else np.inf
         detectable = float(np.sqrt(lam_req / w[r, 0])) if w[r, 0] > 0 else np.inf
         ok = bool(resolvable <= params.resolve_m and np.max(sigma) <= PLACE_MAX_SIGMA_M)
-        out.append(EntryCheck(lid, resolvable, sigma, alike[r], ok, detectable))
+        out.append(EntryCheck(lid, resolvable, sigma, alike[r], ok, detectable, limit[r]))
+    return out
+
+
+def _stated_partners(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray],
+                     D: np.ndarray, S: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """D and S when the partners of each row entry that state their accuracy are random effects (prior
+    precision Sigma^-1), as in the audit's system, and entry j, tried instead, is free: i's information left
+    after the partners (and j) are eliminated. Partners' own partners are taken as exact (a local system)."""
+    D, S = D.copy(), None if S is None else S.copy()
+    for r, i in enumerate(rows):
+        near = [j for j in cols if j != i and blocks.get((i, j)) is not None]
+        random = [j for j in near if j in acc]
+        if not random:
+            continue
+        D[r] = _eliminated_info(i, random, {}, blocks, acc)
+        for c, j in enumerate(cols):
+            if S is not None and j != i:
+                S[r, c] = _eliminated_info(i, random if j in random else [*random, j], {j}, blocks, acc)
+    return D, S
+
+
+def _eliminated_info(i: str, others: list[str], free: set[str], blocks: Blocks | _Sum,
+                     acc: dict[str, np.ndarray]) -> np.ndarray:
+    """N_ii - N_io (N_oo + P_o)^+ N_oi: entry i's information with the `others` eliminated, each with its prior
+    precision P (none for those in `free`)."""
+    z3 = np.zeros((3, 3))
+    B = np.hstack([_block(blocks, (i, j), z3) for j in others])
+    A = np.block([[_block(blocks, (a, b), z3) for b in others] for a in others])
+    for k, j in enumerate(others):
+        if j not in free:
+            A[3 * k:3 * k + 3, 3 * k:3 * k + 3] += np.linalg.inv(acc[j])
+    return _block(blocks, (i, i), z3) - B @ _pinv_stack(A[None])[0] @ B.T
+
+
+def _with_accuracy(M: np.ndarray, Sig: np.ndarray) -> np.ndarray:
+    """Information M (a stack of 3x3) about an offset that also carries a random error of covariance Sig:
+    (M^-1 + Sig)^-1 = M (I + Sig M)^-1, which keeps M's null space (a pair only seen together stays so)."""
+    if not np.any(Sig):
+        return M
+    Sig = np.broadcast_to(Sig, M.shape)
+    X = np.linalg.solve(np.eye(3) + M @ Sig, M)  # (I + M Sig)^-1 M, the same matrix transposed
+    return 0.5 * (X + X.swapaxes(-1, -2))
+
+
+def map_accuracy(lum_map: LuminaireMap) -> dict[str, np.ndarray]:
+    """The covariance of each entry that states its accuracy (`Luminaire.sigma_m`): diag(h^2, h^2, v^2), as the
+    audit's prior (`audit._priors`); an entry that states none is exact and left out."""
+    out = {}
+    for lid, lum in lum_map.luminaires.items():
+        h, v = lum.sigma_m or (0.0, 0.0)
+        if h > 0 and v > 0:
+            out[lid] = np.diag([h * h, h * h, v * v])
     return out
 
 
@@ -247,8 +323,9 @@ def _progress(check: EntryCheck, params: PlanParams) -> float:
     if not np.all(np.isfinite(check.sigma_m)):
         return 0.0
     place = (PLACE_MAX_SIGMA_M / float(np.max(check.sigma_m))) ** 2
-    named = min(1.0, place, (params.resolve_m / check.detectable_m) ** 2)
-    apart = min(1.0, (params.resolve_m / check.resolvable_m) ** 2) if np.isfinite(check.resolvable_m) else 0.0
+    target = check.target_m(params.resolve_m)
+    named = min(1.0, place, (target / check.detectable_m) ** 2)
+    apart = min(1.0, (target / check.resolvable_m) ** 2) if np.isfinite(check.resolvable_m) else 0.0
     return 0.5 * (named + apart)
 
 
@@ -388,8 +465,9 @@ def candidate_poses(camera: Camera, lum_map: LuminaireMap, params: PlanParams) -
 class _Design:
     """The survey's normal blocks so far, and each entry's check and progress, updated per added pose."""
 
-    def __init__(self, ids: Sequence[str], prior: Blocks, params: PlanParams, n_tests: int):
-        self.ids, self.params = set(ids), params
+    def __init__(self, ids: Sequence[str], prior: Blocks, params: PlanParams, n_tests: int,
+                 accuracy: dict[str, np.ndarray], limits: dict[str, float] | None = None):
+        self.ids, self.params, self.accuracy, self.limits = set(ids), params, accuracy, limits or {}
         self.lam_req = required_noncentrality(n_tests, params)
         self.blocks: Blocks = dict(prior)
         self.partners: dict[str, set[str]] = {}
@@ -401,7 +479,7 @@ class _Design:
         """These entries' checks on these blocks, each tried against every entry it shares a pose with."""
         own = {a for a, _ in extra} if extra else set()
         cols = sorted({b for a in rows for b in self.partners.get(a, ())} | own, key=_id_order)
-        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params)
+        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits)
 
     def _affected(self, extra: Blocks) -> list[str]:
         """The entries whose check a pose's blocks change: its own and their partners'."""
@@ -455,11 +533,16 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
     from tqdm import tqdm
 
     cands = candidate_poses(camera, lum_map, params)
-    design = _Design([lid for lid, lum in lum_map.luminaires.items() if not lum.is_point], prior or {}, params,
-                     audit_tests(lum_map))
+    ids = [lid for lid, lum in lum_map.luminaires.items() if not lum.is_point]
+    accuracy = map_accuracy(lum_map)
+
     def blocks(k: int) -> Blocks:  # computed again when needed: a large site's candidates' blocks fill GBs
         c = cands[k]
         return pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
+
+    limits = _limits(ids, prior or {}, map(blocks, range(len(cands))), params, audit_tests(lum_map), accuracy) \
+        if accuracy else {}
+    design = _Design(ids, prior or {}, params, audit_tests(lum_map), accuracy, limits)
 
     bar = tqdm(range(len(cands)), desc="candidate poses", unit="pose", disable=not progress, mininterval=0.5)
     heap = [(_rank(design.gain(blocks(k))), k) for k in bar]
@@ -477,6 +560,18 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
         design.add(extra)
         chosen.append(cands[k])
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
+
+
+def _limits(ids: Sequence[str], prior: Blocks, candidates: Iterable[Blocks], params: PlanParams, n_tests: int,
+            accuracy: dict[str, np.ndarray]) -> dict[str, float]:
+    """Each entry's limit on a map that states its accuracy: what it resolves when every candidate (and the
+    survey already taken) is taken LIMIT_SCALE times, so that the stated accuracies alone remain."""
+    total: Blocks = dict(prior)
+    for extra in candidates:
+        for key, v in extra.items():
+            total[key] = total[key] + v if key in total else v
+    design = _Design(ids, {k: LIMIT_SCALE * v for k, v in total.items()}, params, n_tests, accuracy)
+    return {lid: c.resolvable_m for lid, c in design.checks().items()}
 
 
 def _worth(design: _Design) -> float:

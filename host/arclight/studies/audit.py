@@ -66,13 +66,15 @@ PLAN_SHIFTS_CM = (0, 1, 2, 5, 10, 30, 100)
 AIM_ERROR = (0.05, 0.03, 2.0)  # the surveyor's pose error: 1-sigma horizontal and vertical (m), rotation (deg)
 
 
-def s1_plan(resolve_cm: float = 5.0) -> object:  # SurveyPlan
-    """The survey plan for S1's room (`survey_plan.plan_survey` with its defaults, S1's camera and floor)."""
+def s1_plan(resolve_cm: float = 5.0, sigma_mm: float = 0.0) -> object:  # SurveyPlan
+    """The survey plan for S1's room (`survey_plan.plan_survey` with its defaults, S1's camera and floor), for
+    its map stating sigma_mm on every axis (0: exact)."""
     from arclight.camera import S1_CAMERA
     from arclight.positioning.map import s1_map
     from arclight.positioning.survey_plan import PlanParams, plan_survey
 
-    return plan_survey(s1_map(0.15), S1_CAMERA, PlanParams(area_m=S1_AREA_M, resolve_m=resolve_cm / 100))
+    lum_map = s1_map(0.15).with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else s1_map(0.15)
+    return plan_survey(lum_map, S1_CAMERA, PlanParams(area_m=S1_AREA_M, resolve_m=resolve_cm / 100))
 
 
 def planned_poses(seed: int, k: int, plan) -> list[tuple[np.ndarray, np.ndarray]]:  # noqa: ANN001 - SurveyPlan
@@ -562,14 +564,14 @@ MEASURED_PLANNED_KEY = f"{MEASURED_KEY}:stated:plan="
 
 
 def run_measured_planned_study(samples: int, seed: int, jobs: int | None, progress: bool,
-                               resolve_cm: tuple = (5.0, 3.0)) -> dict:
-    """`run_measured_study` for surveys taken from S1's plans (`s1_plan`, the surveyor's pose errors), the map
-    stating its accuracy: the issue-11 path on a real map (measure, state it, survey as planned, audit, fix on the
-    corrected map). Results keyed 's1-measured:map=5mm:stated:plan=Rcm:poses=K:shift=Ncm'."""
+                               resolve_cm: tuple = (5.0, 8.0)) -> dict:
+    """`run_measured_study` for surveys taken from S1's plans for the map as stated (`s1_plan`, the surveyor's
+    pose errors), the map stating its accuracy: the issue-11 path on a real map (measure, state it, plan, survey,
+    audit, fix on the corrected map). Results keyed 's1-measured:map=5mm:stated:plan=Rcm:poses=K:shift=Ncm'."""
     out = {}
     for r in resolve_cm:
         t0 = time.perf_counter()
-        plan = s1_plan(r)
+        plan = s1_plan(r, MEASURED_SIGMA_MM)
         plan_s = time.perf_counter() - t0
         for sh in MEASURED_SHIFTS_CM:
             res, rows = _case(partial(evaluate_measured, seed=seed, stated=True, plan=plan), sh, samples, jobs,
