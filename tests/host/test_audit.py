@@ -209,6 +209,10 @@ def test_the_study_scores_a_survey_against_the_truth(tmp_path) -> None:
     assert pair["faulty"] == "3" and pair["verdict"] == "ambiguous" and not pair["moved"]
     res = study.summarise([row, pair], 5)
     assert res["right_moved"] == res["right_placed"] == res["right_ambiguous"] == 0.5 and res["wrong_moved"] == 0
+    assert row["settled"] and not pair["settled"] and honest["settled"]  # an ambiguous pair leaves the survey open
+    assert res["settled"] == 0.5 and res["settled_fresh_gt_5cm"] == row["fresh_accepted_gt_5cm"] / row["fresh_fixes"]
+    bad = {**row, "fresh_accepted_gt_5cm": 2}  # the settled maps' fresh fixes, not the open ones'
+    assert study.summarise([bad, pair], 5)["settled_fresh_gt_5cm"] == 2 / row["fresh_fixes"]
     assert study.summarise([honest], 0)["false_alarm"] == 0.0
     results = {"s1:poses=10:shift=5cm": {**res, "poses": 10, "shift_cm": 5},
                "s1:poses=10:shift=0cm": {**study.summarise([honest], 0), "poses": 10, "shift_cm": 0}}

@@ -149,10 +149,16 @@ def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) ->
     row = {"index": k, "faulty": lid if shift_cm else "", "s": seconds, "moved": a.moved,
            "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
            "radius_off": a.radius_off, "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used,
-           "iterations": a.iterations, "placed": a.luminaires[lid].placed}
+           "iterations": a.iterations, "placed": a.luminaires[lid].placed, "settled": settled(a)}
     if shift_cm and row["placed"]:
         row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
     return row
+
+
+def settled(a) -> bool:  # noqa: ANN001 - Audit
+    """Whether the audit leaves no known error unresolved: no entry ambiguous, every one found off placed (its
+    corrected map is then what a commissioning engineer deploys; otherwise the survey goes on: `--plan`)."""
+    return all(v.verdict == "consistent" or (v.verdict != "ambiguous" and v.placed) for v in a.luminaires.values())
 
 
 def _fresh(seed: int, k: int, lum_map) -> dict:  # noqa: ANN001 - LuminaireMap
@@ -179,12 +185,18 @@ def fresh_fixes(samples: list, lum_map, params=None) -> dict:  # noqa: ANN001 - 
 
 def _fresh_shares(rows: list[dict]) -> dict:
     """The fresh fixes of a case's surveys: their number, the shares accepted and accepted > 5 cm off (of all),
-    and beyond their protection level (of the accepted)."""
+    and beyond their protection level (of the accepted); where the rows say (`settled`), the share of surveys
+    the audit settled and the share of their fresh fixes accepted > 5 cm off."""
     n = sum(r["fresh_fixes"] for r in rows)
     acc = sum(r["fresh_accepted"] for r in rows)
-    return {"fresh_fixes": n, "fresh_accepted": acc / max(n, 1),
-            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / max(n, 1),
-            "fresh_pl_exceeded": sum(r["fresh_pl_exceeded"] for r in rows) / max(acc, 1)}
+    out = {"fresh_fixes": n, "fresh_accepted": acc / max(n, 1),
+           "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / max(n, 1),
+           "fresh_pl_exceeded": sum(r["fresh_pl_exceeded"] for r in rows) / max(acc, 1)}
+    if rows and all("settled" in r for r in rows):  # the maps a commissioning engineer would deploy
+        done = [r for r in rows if r["settled"]]
+        out.update(settled=len(done) / len(rows), settled_fresh_gt_5cm=(
+            sum(r["fresh_accepted_gt_5cm"] for r in done) / max(sum(r["fresh_fixes"] for r in done), 1)))
+    return out
 
 
 def summarise(rows: list[dict], shift_cm: float) -> dict:
@@ -489,9 +501,14 @@ def table(results: dict) -> str:
     return _table({k: v for k, v in results.items() if not k.startswith(own_tables)}, *_MAIN_COLUMNS)
 
 
+_MEASURED_COLUMNS = (_MAIN_COLUMNS[0][:-1] + ("settled", "settled_fresh_gt_5cm", "s_median"),
+                     _MAIN_COLUMNS[1][:-1] + ("settled", "set>5cm", "s"))
+
+
 def measured_table(results: dict) -> str:
-    """The measured part's table as text (the 's1-measured:' keys of results), with the main table's columns."""
-    return _table({k: v for k, v in results.items() if k.startswith("s1-measured:")}, *_MAIN_COLUMNS)
+    """The measured part's table as text (the 's1-measured:' keys of results), with the main table's columns,
+    and the surveys the audit settled and their fresh fixes > 5 cm off."""
+    return _table({k: v for k, v in results.items() if k.startswith("s1-measured:")}, *_MEASURED_COLUMNS)
 
 
 def _table(results: dict, cols: tuple, heads: tuple) -> str:
