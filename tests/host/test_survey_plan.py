@@ -298,3 +298,14 @@ def test_a_stated_map_needs_more_poses_and_says_its_limit(tmp_path, capsys) -> N
     assert all(e["limit_m"] > 0.03 and not e["ok"] for e in entries)
     assert cli.main([*args[:-4], "--map-sigma", "five"]) == 2
     assert "--map-sigma 'five'" in capsys.readouterr().err
+
+
+def test_a_stated_maps_limit_scales_with_its_accuracy() -> None:
+    """The limit is what the stated accuracies alone leave, so it scales with them: the same multiple of sigma
+    from 0.1 mm to 1 m (a fixed repetition of the candidates fell short of "however long" at 0.1 mm)."""
+    ratios = []
+    for sig in (1e-4, 5e-3, 1.0):
+        p = plan_survey(s1_map(0.15).with_accuracy((sig, sig)), S1_CAMERA,
+                        PlanParams(area_m=study.S1_AREA_M, resolve_m=10 * sig, max_poses=1))
+        ratios += [e.limit_m / sig for e in p.entries.values()]
+    assert np.ptp(ratios) < 0.005 * np.mean(ratios) and 6.7 < np.mean(ratios) < 12, ratios  # >= sqrt(lam_req)

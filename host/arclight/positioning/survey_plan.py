@@ -17,7 +17,7 @@ with a margin for the surveyor's aim; a pose's value is how much it brings the e
 A map entry that states its accuracy (`sigma_mm`: a random effect Sigma the audit integrates out) is tested
 against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with the stated partners eliminated as random
 effects too (they, not the exact map, hold the frame): there is then a smallest error that no survey resolves
-however long, its limit (taken from every candidate repeated LIMIT_SCALE times), and the plan aims near it.
+however long, its limit (every candidate taken often enough: LIMIT_RATIO), and the plan aims near it.
 """
 
 from __future__ import annotations
@@ -50,7 +50,8 @@ RANK_TOL = 1e-9  # information below this share of an entry's largest is none (a
 MIN_GAIN = 0.01  # a pose that moves the summed progress less than this (1 % of one entry's target) is not worth it
 CLOSE_SHARE = 0.25  # near the target a pose is still worth it when it closes this share of what is left
 LIMIT_MARGIN = 1.5  # an entry whose limit is above the target is planned for this many times its limit
-LIMIT_SCALE = 1e4  # a stated map's limits: what every candidate, each taken this many times, shows
+LIMIT_RATIO = 1e4  # a stated map's limits: every candidate taken so often that its weakest information is this
+# many times the largest stated precision (so that the stated accuracies alone remain)
 GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
@@ -565,12 +566,16 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
 def _limits(ids: Sequence[str], prior: Blocks, candidates: Iterable[Blocks], params: PlanParams, n_tests: int,
             accuracy: dict[str, np.ndarray]) -> dict[str, float]:
     """Each entry's limit on a map that states its accuracy: what it resolves when every candidate (and the
-    survey already taken) is taken LIMIT_SCALE times, so that the stated accuracies alone remain."""
+    survey already taken) is taken so often (LIMIT_RATIO) that the stated accuracies alone remain."""
     total: Blocks = dict(prior)
     for extra in candidates:
         for key, v in extra.items():
             total[key] = total[key] + v if key in total else v
-    design = _Design(ids, {k: LIMIT_SCALE * v for k, v in total.items()}, params, n_tests, accuracy)
+    w = np.concatenate([np.linalg.eigvalsh(v) for (a, b), v in total.items() if a == b] or [np.ones(1)])
+    weakest = float(np.min(w[w > RANK_TOL * w.max()])) if w.max() > 0 else 1.0
+    precision = max(float(np.linalg.eigvalsh(np.linalg.inv(S))[-1]) for S in accuracy.values())
+    scale = LIMIT_RATIO * precision / weakest
+    design = _Design(ids, {k: scale * v for k, v in total.items()}, params, n_tests, accuracy)
     return {lid: c.resolvable_m for lid, c in design.checks().items()}
 
 
