@@ -211,8 +211,10 @@ def test_the_study_scores_a_survey_against_the_truth(tmp_path) -> None:
     assert res["right_moved"] == res["right_placed"] == res["right_ambiguous"] == 0.5 and res["wrong_moved"] == 0
     assert row["settled"] and not pair["settled"] and honest["settled"]  # an ambiguous pair leaves the survey open
     assert res["settled"] == 0.5 and res["settled_fresh_gt_5cm"] == row["fresh_accepted_gt_5cm"] / row["fresh_fixes"]
-    bad = {**row, "fresh_accepted_gt_5cm": 2}  # the settled maps' fresh fixes, not the open ones'
+    assert row["deployed"]["fresh_fixes"] == row["fresh_fixes"] and "deployed" not in pair  # exact: the corrected map
+    bad = {**row, "deployed": {**row["deployed"], "fresh_accepted_gt_5cm": 2}}  # the deployed maps' fixes only
     assert study.summarise([bad, pair], 5)["settled_fresh_gt_5cm"] == 2 / row["fresh_fixes"]
+    assert res["deployed_map_err_mm_median"] == row["deployed_map_err_mm"] < 15
     assert study.summarise([honest], 0)["false_alarm"] == 0.0
     results = {"s1:poses=10:shift=5cm": {**res, "poses": 10, "shift_cm": 5},
                "s1:poses=10:shift=0cm": {**study.summarise([honest], 0), "poses": 10, "shift_cm": 0}}

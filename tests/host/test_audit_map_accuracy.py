@@ -9,7 +9,7 @@ import pytest
 
 from arclight import cli
 from arclight.positioning.audit import _corrected, _System, audit_map
-from arclight.positioning.map import LuminaireMap
+from arclight.positioning.map import LuminaireMap, load_map
 from arclight.studies.audit import fault, survey
 from arclight.studies.integrity import measured_map
 
@@ -96,3 +96,44 @@ def test_cli_map_sigma_and_the_files_sigma_mm(tmp_path, capsys) -> None:
     assert cli.main([*args, "--map-sigma", "five"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--map-sigma 'five'" in err[0]
+
+
+def test_a_survey_refines_a_taped_map() -> None:
+    """On a map stating 5 mm, a settled audit's refined map has every entry at the survey's estimate: nearer
+    the truth relative to the others than the tape put it, stating less than 5 mm; none on an exact map, none
+    when the survey leaves an entry unsettled."""
+    rel_tape, rel_refined = [], []
+    for k in range(3):
+        samples, m = _taped(k)
+        truth = samples[0].lum_map
+        a = audit_map([s.obs for s in samples], _stating(m, SIGMA_M))
+        assert a.settled and a.refined_map is not None
+        for got, out in ((m, rel_tape), (a.refined_map, rel_refined)):
+            e = np.array([got[lid].centre_m - truth[lid].centre_m for lid in truth.luminaires])
+            out += list(np.linalg.norm(e - e.mean(axis=0), axis=1))  # relative: what a fix sees of the map
+        assert all(max(a.refined_map[lid].sigma_m) < SIGMA_M for lid in truth.luminaires)
+    assert np.median(rel_refined) < 0.7 * np.median(rel_tape), (np.median(rel_refined), np.median(rel_tape))
+    assert audit_map([s.obs for s in samples], truth).refined_map is None  # nothing stated: nothing to refine
+    pair = survey(SEED, 2, 10)  # 1 and 3 only seen together: 3 off by 5 cm is ambiguous
+    wrong = _stating(_corrected(pair[0].lum_map, {"3": np.array([0.05, 0.0, 0.0])}), SIGMA_M)
+    unsettled = audit_map([s.obs for s in pair], wrong)
+    assert not unsettled.settled and unsettled.refined_map is None
+
+
+def test_cli_refined_map(tmp_path, capsys) -> None:
+    """`arclight audit --refined-map`: written on a stated map, with what it did; a map that states nothing is
+    one line and exit 2 before any work, nothing written."""
+    samples, m = _taped(0)
+    poses = []
+    for j, s in enumerate(samples):
+        poses.append(tmp_path / f"pose{j}.json")
+        poses[-1].write_text(json.dumps(s.obs.to_dict()))
+    mp, out = tmp_path / "map.json", tmp_path / "refined.json"
+    mp.write_text(json.dumps(m.to_dict()))
+    args = ["audit", "--map", str(mp), *map(str, poses), "--refined-map", str(out)]
+    assert cli.main(args) == 2 and not out.exists()
+    assert "states no accuracy" in capsys.readouterr().err
+    assert cli.main([*args, "--map-sigma", "5mm"]) == 0
+    assert f"wrote {out}: 4 entries at the survey's estimate" in capsys.readouterr().out
+    refined = load_map(out)
+    assert all(max(lum.sigma_m) < SIGMA_M for lum in refined.luminaires.values())

@@ -1,7 +1,8 @@
 """`arclight audit --map MAP POSE...`: check a site's map against a survey, one POSE per camera pose (an
 observations JSON file, or a folder of that pose's captures; a folder or a list of a walk's captures is grouped
 into its poses); name the entries that are off and by how much,
-and write the corrected map with --corrected-map.
+and write the corrected map with --corrected-map; on a map that states its accuracy, --refined-map writes it with
+every entry at the survey's estimate as well.
 
 Exit status: 0 every entry the survey saw is consistent; 1 an entry is off or ambiguous (the reason says
 which and what to do); 2 bad input."""
@@ -31,6 +32,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--corrected-map", type=Path, default=None, metavar="OUT",
                         help="write the map with the entries the survey places corrected, moved or their radius "
                         "set (arclight.map/1)")
+    parser.add_argument("--refined-map", type=Path, default=None, metavar="OUT",
+                        help="on a map that states its accuracy (sigma_mm, or --map-sigma): write the corrected map "
+                        "with every stated entry also at its estimate from the survey and that accuracy together, "
+                        "stating the accuracy they give (only when the survey settles every entry)")
     parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
                         help="as for `arclight locate`: px beside the noise, or 'image' (the default for image "
                         "folders, 0,0 for observations files)")
@@ -48,18 +53,24 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load every pose, audit, print; see the module docstring for the exit status."""
+    from arclight.cli import CliError
     from arclight.commands.captures import is_image, load_map_arg
     from arclight.commands.locate import map_sigma, model_error_params
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.audit import AuditParams, audit_map
 
-    if args.corrected_map is not None:
-        check_output(args.corrected_map)  # before the work, not after it
+    for out in (args.corrected_map, args.refined_map):
+        if out is not None:
+            check_output(out)  # before the work, not after it
     flat = [p for p in args.poses if is_image(p)]  # a flat list of a walk's captures: grouped into poses
     images = bool(flat) or any(p.is_dir() for p in args.poses)
     integ = model_error_params(args, images)
     lum_map, sigma = load_map_arg(args.map), map_sigma(args.map_sigma)
     lum_map = lum_map if sigma is None else lum_map.with_accuracy(sigma)
+    if args.refined_map is not None and not any(lum.sigma_m for lum in lum_map.luminaires.values()):
+        raise CliError(f"--refined-map {args.refined_map}: {args.map} states no accuracy (sigma_mm) and no "
+                       "--map-sigma is given, so there is nothing to refine; give how well it was measured, or "
+                       "use --corrected-map")
     loaded = [x for p in args.poses if p not in flat for x in _load_pose(args, p)]
     loaded += _image_poses(args, flat, None) if flat else []
     labels = [label for label, obs, _ in loaded if obs is not None]
@@ -67,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     audit = audit_map([obs for _, obs, _ in loaded if obs is not None], lum_map, AuditParams(integrity=integ))
     if args.corrected_map is not None:
         write_json_atomic(args.corrected_map, audit.corrected_map.to_dict())
+    if args.refined_map is not None and audit.refined_map is not None:
+        write_json_atomic(args.refined_map, audit.refined_map.to_dict())
     plan = _next_poses(args, audit, lum_map, loaded, integ) if args.plan else None
     if args.json:
         d = audit.to_dict()
@@ -83,7 +96,25 @@ def run(args: argparse.Namespace) -> int:
             _print_next(plan)
         if args.corrected_map is not None:
             print(f"wrote {args.corrected_map}: {_corrections(audit)}")
+        if args.refined_map is not None:
+            print(_refinement(audit, args.refined_map))
     return 0 if audit.consistent else 1
+
+
+def _refinement(audit, out: Path) -> str:  # noqa: ANN001 - Audit
+    """What --refined-map wrote (how far the survey moved the stated entries, the accuracy they state now), or
+    why it wrote nothing."""
+    if audit.refined_map is None:
+        return (f"{out} not written: the survey leaves an entry ambiguous or not placed; capture the poses "
+                "--plan gives and audit again")
+    m = audit.refined_map
+    moved = [lid for lid in m.luminaires if m[lid] is not audit.corrected_map[lid]]  # `_refined` replaced these
+    shift = [1000 * float(np.linalg.norm(m[lid].centre_m - audit.corrected_map[lid].centre_m)) for lid in moved]
+    h = max((m[lid].sigma_m[0] for lid in moved), default=0.0)
+    v = max((m[lid].sigma_m[1] for lid in moved), default=0.0)
+    return (f"wrote {out}: {len(moved)} entries at the survey's estimate (moved {np.median(shift):.1f} mm median, "
+            f"{max(shift):.1f} mm at most), now stating at most {1000 * h:.1f} mm horizontal, {1000 * v:.1f} mm "
+            "vertical" if moved else f"wrote {out}: no entry to refine")
 
 
 def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], integ):  # noqa: ANN001, ANN202

@@ -146,11 +146,20 @@ class Audit:
     # what a plan of further poses adds to (`survey_plan.plan_survey`'s prior)
     blocks: dict = field(default_factory=dict, repr=False)
     noise_px: float = 0.0
+    # the corrected map with every entry that states its accuracy, and is not found off, at the survey's
+    # estimate given that accuracy (`_refined`); None when the survey leaves an entry unsettled or none states one
+    refined_map: LuminaireMap | None = field(default=None, repr=False)
 
     @property
     def consistent(self) -> bool:
         """No entry moved, with a wrong radius or ambiguous."""
         return not any(a.verdict in ("moved", "radius", "ambiguous") for a in self.luminaires.values())
+
+    @property
+    def settled(self) -> bool:
+        """No entry ambiguous and every one found off placed: the corrected map holds every error the survey
+        found (the map to deploy; otherwise the survey goes on: `arclight audit --plan`)."""
+        return _settled(self.luminaires)
 
     @property
     def moved(self) -> list[str]:
@@ -311,9 +320,11 @@ def audit_map(surveys: Sequence[Observations], lum_map: LuminaireMap, params: Au
     moved = {u: offsets[u] for u in faulty if verdicts[_lum(u)].placed}
     noise = [p.obs.pixel_sigma_px * np.sqrt(p.lin.s2) for p in poses if p.lin is not None]
     blocks = {k: v for k, v in system.blocks.items() if not (k[0].startswith(RADIUS) or k[1].startswith(RADIUS))}
+    corrected = _placed_accuracy(_corrected(lum_map, moved), verdicts)
+    refined = _refined(system, corrected, faulty) if _settled(verdicts) and system.prior else None
     return Audit(verdicts, len(poses), tuple(skipped), system.cost_with({}, faulty),
-                 system.dof - sum(_dim(u) for u in faulty), _placed_accuracy(_corrected(lum_map, moved), verdicts),
-                 iterations, params.p_fa, blocks, float(np.median(noise)) if noise else 0.0)
+                 system.dof - sum(_dim(u) for u in faulty), corrected,
+                 iterations, params.p_fa, blocks, float(np.median(noise)) if noise else 0.0, refined)
 
 
 def _placed_accuracy(lum_map: LuminaireMap, verdicts: dict[str, LuminaireAudit]) -> LuminaireMap:
@@ -326,6 +337,28 @@ def _placed_accuracy(lum_map: LuminaireMap, verdicts: dict[str, LuminaireAudit])
     return LuminaireMap({**lum_map.luminaires, **{lid: replace(lum_map[lid], sigma_m=(float(max(sd[0], sd[1])),
                                                                                      float(sd[2])))
                                                    for lid, sd in placed.items()}})
+
+
+def _settled(verdicts: dict[str, LuminaireAudit]) -> bool:
+    """No entry ambiguous and every one found off placed: the corrected map holds every error the survey found."""
+    return all(v.verdict not in ("moved", "radius", "ambiguous") or (v.verdict != "ambiguous" and v.placed)
+               for v in verdicts.values())
+
+
+def _refined(system: _System, corrected: LuminaireMap, faulty: list[str]) -> LuminaireMap:
+    """The corrected map with every entry that states its accuracy and is not among the found ones at its
+    estimate from the survey and that accuracy together (the random effects' posterior, the found offsets free:
+    `_System._solve`), stating the posterior 1-sigma (the larger horizontal one, the vertical). The survey sees the
+    entries' relative positions well; their common part stays as the map stated it."""
+    within = [u for u in system.prior if u not in faulty]
+    _, x, cov = system._solve({}, faulty)
+    k = sum(_dim(u) for u in faulty)
+    out = {}
+    for n, lid in enumerate(within):
+        at = slice(k + 3 * n, k + 3 * n + 3)
+        sd = np.sqrt(np.clip(np.diag(cov[at, at]), 0, None))
+        out[lid] = replace(_shifted(corrected[lid], x[at]), sigma_m=(float(max(sd[0], sd[1])), float(sd[2])))
+    return LuminaireMap({**corrected.luminaires, **out})
 
 
 def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: AuditParams) -> tuple:

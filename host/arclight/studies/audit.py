@@ -58,7 +58,22 @@ def _audited(k: int, seed: int, samples: list, shift_cm: float, lum_map=None) ->
     row.update(_fresh(seed, k, a.corrected_map))
     if lum_map is not None and "offset_error_mm" in row:
         row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.corrected_map[lid].centre_m - truth[lid].centre_m))
+    if a.settled:  # the map deployed: refined where the map states its accuracy (`Audit.refined_map`)
+        deployed = a.corrected_map if a.refined_map is None else a.refined_map
+        row["deployed"] = _fresh(seed, k, deployed) if a.refined_map is not None else _fresh_of(row)
+        row["deployed_map_err_mm"] = _map_error_mm(deployed, truth)
     return row
+
+
+def _fresh_of(row: dict) -> dict:
+    """A row's fresh-fix fields."""
+    return {k: row[k] for k in ("fresh_fixes", "fresh_accepted", "fresh_accepted_gt_5cm", "fresh_pl_exceeded")}
+
+
+def _map_error_mm(lum_map, truth) -> float:  # noqa: ANN001 - LuminaireMap
+    """The median distance of the map's entries from the truth (mm)."""
+    return 1000 * float(np.median([np.linalg.norm(lum_map[lid].centre_m - truth[lid].centre_m)
+                                   for lid in truth.luminaires]))
 
 
 S1_AREA_M = (0.0, 0.0, 8.0, 6.0)  # S1's floor: where its surveyor can stand
@@ -149,16 +164,10 @@ def _row(k: int, lid: str, d: np.ndarray, shift_cm: float, a, seconds: float) ->
     row = {"index": k, "faulty": lid if shift_cm else "", "s": seconds, "moved": a.moved,
            "ambiguous": [x for x, v in a.luminaires.items() if v.verdict == "ambiguous"],
            "radius_off": a.radius_off, "verdict": a.luminaires[lid].verdict, "poses_used": a.poses_used,
-           "iterations": a.iterations, "placed": a.luminaires[lid].placed, "settled": settled(a)}
+           "iterations": a.iterations, "placed": a.luminaires[lid].placed, "settled": a.settled}
     if shift_cm and row["placed"]:
         row["offset_error_mm"] = 1000 * float(np.linalg.norm(a.luminaires[lid].offset_m + d))
     return row
-
-
-def settled(a) -> bool:  # noqa: ANN001 - Audit
-    """Whether the audit leaves no known error unresolved: no entry ambiguous, every one found off placed (its
-    corrected map is then what a commissioning engineer deploys; otherwise the survey goes on: `--plan`)."""
-    return all(v.verdict == "consistent" or (v.verdict != "ambiguous" and v.placed) for v in a.luminaires.values())
 
 
 def _fresh(seed: int, k: int, lum_map) -> dict:  # noqa: ANN001 - LuminaireMap
@@ -186,16 +195,20 @@ def fresh_fixes(samples: list, lum_map, params=None) -> dict:  # noqa: ANN001 - 
 def _fresh_shares(rows: list[dict]) -> dict:
     """The fresh fixes of a case's surveys: their number, the shares accepted and accepted > 5 cm off (of all),
     and beyond their protection level (of the accepted); where the rows say (`settled`), the share of surveys
-    the audit settled and the share of their fresh fixes accepted > 5 cm off."""
+    the audit settled and the share of the fresh fixes on their deployed maps accepted > 5 cm off (the refined
+    map where the map states its accuracy), and those maps' median entry error."""
     n = sum(r["fresh_fixes"] for r in rows)
     acc = sum(r["fresh_accepted"] for r in rows)
     out = {"fresh_fixes": n, "fresh_accepted": acc / max(n, 1),
            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / max(n, 1),
            "fresh_pl_exceeded": sum(r["fresh_pl_exceeded"] for r in rows) / max(acc, 1)}
     if rows and all("settled" in r for r in rows):  # the maps a commissioning engineer would deploy
-        done = [r for r in rows if r["settled"]]
+        done = [r["deployed"] for r in rows if r["settled"]]
         out.update(settled=len(done) / len(rows), settled_fresh_gt_5cm=(
             sum(r["fresh_accepted_gt_5cm"] for r in done) / max(sum(r["fresh_fixes"] for r in done), 1)))
+        if done:
+            out["deployed_map_err_mm_median"] = float(np.median([r["deployed_map_err_mm"] for r in rows
+                                                                 if r["settled"]]))
     return out
 
 
@@ -501,13 +514,14 @@ def table(results: dict) -> str:
     return _table({k: v for k, v in results.items() if not k.startswith(own_tables)}, *_MAIN_COLUMNS)
 
 
-_MEASURED_COLUMNS = (_MAIN_COLUMNS[0][:-1] + ("settled", "settled_fresh_gt_5cm", "s_median"),
-                     _MAIN_COLUMNS[1][:-1] + ("settled", "set>5cm", "s"))
+_MEASURED_COLUMNS = (_MAIN_COLUMNS[0][:-1] + ("settled", "settled_fresh_gt_5cm", "deployed_map_err_mm_median",
+                                              "s_median"),
+                     _MAIN_COLUMNS[1][:-1] + ("settled", "dep>5cm", "dep_mm", "s"))
 
 
 def measured_table(results: dict) -> str:
     """The measured part's table as text (the 's1-measured:' keys of results), with the main table's columns,
-    and the surveys the audit settled and their fresh fixes > 5 cm off."""
+    and the surveys the audit settled, the fresh fixes > 5 cm off on their deployed maps and those maps' error."""
     return _table({k: v for k, v in results.items() if k.startswith("s1-measured:")}, *_MEASURED_COLUMNS)
 
 
