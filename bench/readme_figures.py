@@ -370,7 +370,37 @@ def _audit_rows() -> list[tuple[str, str, str]]:
              "accepted > 5 cm off at most " + " / ".join(f"{100 * x:.1f}" for x in fresh)
              + " % at any shift (0-100 cm)",
              f"audit.json ({d['samples']} surveys a case, honest {d['samples'] * d['honest_factor']})"),
-            *_audit_image_rows(d), *_audit_planned_rows(d)]
+            *_audit_image_rows(d), *_audit_planned_rows(d), *_audit_measured_rows(d)]
+
+
+def _audit_measured_rows(d: dict) -> list[tuple[str, str, str]]:
+    """The audit on a map measured to 5 mm and stating it, from S1's plans for that map (audit.json
+    `s1-measured:...:plan=`): one row per plan, with the fresh fixes on the deployed (refined) map."""
+    from arclight.studies.audit import MEASURED_PLANNED_KEY, MEASURED_SIGMA_MM
+
+    plans: dict[float, list[dict]] = {}
+    for k, v in d["results"].items():
+        if k.startswith(MEASURED_PLANNED_KEY) and "settled" in v:
+            plans.setdefault(v["resolve_cm"], []).append(v)
+    rows = []
+    for resolve, cases in sorted(plans.items()):
+        faults = sorted((v for v in cases if v["shift_cm"]), key=lambda v: v["shift_cm"])
+        honest = [v for v in cases if not v["shift_cm"]]
+        text = ("right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in faults) + " % at "
+                + " / ".join(f"{v['shift_cm']:g}" for v in faults) + " cm (ambiguous "
+                + " / ".join(f"{100 * v['right_ambiguous']:.0f}" for v in faults) + " %)")
+        if honest:
+            text += f"; honest maps flagged {100 * honest[0]['false_alarm']:.1f} % of {honest[0]['surveys']}"
+        text += ("; fresh fixes accepted > 5 cm off at most "
+                 f"{100 * max(v['fresh_accepted_gt_5cm'] for v in cases):.1f} % on the corrected map, "
+                 f"{100 * max(v['settled_fresh_gt_5cm'] for v in cases):.1f} % on the refined map of the settled "
+                 f"surveys ({100 * min(v['settled'] for v in cases):.0f}-{100 * max(v['settled'] for v in cases):.0f}"
+                 " % of them; its entries "
+                 f"{max(v.get('deployed_map_err_mm_median', 0.0) for v in cases):.1f} mm off at most, median)")
+        rows.append((f"map audit on a map taped to {MEASURED_SIGMA_MM} mm that states it, from S1's plan for it "
+                     f"({resolve:g} cm target, {cases[0]['poses']} poses, the surveyor's pose error)", text,
+                     f"audit.json `s1-measured:...:plan=` ({d.get('measured_planned_samples', '?')} surveys a case)"))
+    return rows
 
 
 def _audit_planned_rows(d: dict) -> list[tuple[str, str, str]]:
@@ -460,9 +490,15 @@ def audit_measured_block() -> str:
     from arclight.studies.audit import MEASURED_POSES, measured_table
 
     d = _load("audit.json")
-    return _table_block(measured_table(d["results"]), d, f"{d['measured_samples']} surveys of {MEASURED_POSES} poses "
-                        f"a case ({d['measured_samples'] * d['honest_factor']} on honest maps), seed {d['seed']}, "
-                        f"{d['fresh_fixes_per_survey']} fresh fixes a survey", d["wall_s_measured"])
+    n = d["measured_samples"]
+    what = f"{n} surveys of {MEASURED_POSES} poses a case ({n * d['honest_factor']} on honest maps)"
+    wall = d["wall_s_measured"]
+    if "measured_planned_samples" in d:
+        what += (f"; the plan= rows {d['measured_planned_samples']} surveys a case from S1's plans for the map as it "
+                 "states itself")
+        wall += d["wall_s_measured_planned"]
+    return _table_block(measured_table(d["results"]), d, f"{what}, seed {d['seed']}, {d['fresh_fixes_per_survey']} "
+                        "fresh fixes a survey", wall)
 
 
 def _table_block(table: str, d: dict, what: str, wall_s: float) -> str:
