@@ -202,7 +202,7 @@ def _fresh_shares(rows: list[dict]) -> dict:
     out = {"fresh_fixes": n, "fresh_accepted": acc / max(n, 1),
            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / max(n, 1),
            "fresh_pl_exceeded": sum(r["fresh_pl_exceeded"] for r in rows) / max(acc, 1)}
-    if rows and all("settled" in r for r in rows):  # the maps a commissioning engineer would deploy
+    if rows and all("settled" in r and (not r["settled"] or "deployed" in r) for r in rows):  # the maps deployed
         done = [r["deployed"] for r in rows if r["settled"]]
         out.update(settled=len(done) / len(rows), settled_fresh_gt_5cm=(
             sum(r["fresh_accepted_gt_5cm"] for r in done) / max(sum(r["fresh_fixes"] for r in done), 1)))
