@@ -378,14 +378,8 @@ def _audit_measured_rows(d: dict) -> list[tuple[str, str, str]]:
     `s1-measured:...:plan=`): one row per plan, with the fresh fixes on the deployed (refined) map."""
     from arclight.studies.audit import MEASURED_PLANNED_KEY, MEASURED_SIGMA_MM
 
-    plans: dict[float, list[dict]] = {}
-    for k, v in d["results"].items():
-        if k.startswith(MEASURED_PLANNED_KEY) and "settled" in v:
-            plans.setdefault(v["resolve_cm"], []).append(v)
     rows = []
-    for resolve, cases in sorted(plans.items()):
-        faults = sorted((v for v in cases if v["shift_cm"]), key=lambda v: v["shift_cm"])
-        honest = [v for v in cases if not v["shift_cm"]]
+    for resolve, cases, faults, honest in _by_plan(d, MEASURED_PLANNED_KEY, needs="settled"):
         text = ("right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in faults) + " % at "
                 + " / ".join(f"{v['shift_cm']:g}" for v in faults) + " cm (ambiguous "
                 + " / ".join(f"{100 * v['right_ambiguous']:.0f}" for v in faults) + " %)")
@@ -403,18 +397,23 @@ def _audit_measured_rows(d: dict) -> list[tuple[str, str, str]]:
     return rows
 
 
+def _by_plan(d: dict, prefix: str, needs: str | None = None) -> list[tuple[float, list, list, list]]:
+    """audit.json's cases under `prefix` (with field `needs`, when given) grouped by their plan's target, the
+    smallest first: (target cm, every case, the faulty ones by shift, the honest ones)."""
+    plans: dict[float, list[dict]] = {}
+    for k, v in d["results"].items():
+        if k.startswith(prefix) and (needs is None or needs in v):
+            plans.setdefault(v["resolve_cm"], []).append(v)
+    return [(resolve, cases, sorted((v for v in cases if v["shift_cm"]), key=lambda v: v["shift_cm"]),
+             [v for v in cases if not v["shift_cm"]]) for resolve, cases in sorted(plans.items())]
+
+
 def _audit_planned_rows(d: dict) -> list[tuple[str, str, str]]:
     """The audit from surveys taken from S1's survey plan (audit.json `s1-planned:`, `s1-image-planned:`), one
     row per plan, when those parts have run."""
     rows = []
     for prefix, what in (("s1-planned:", "S1"), ("s1-image-planned:", "S1-image")):
-        plans: dict[float, list[dict]] = {}
-        for k, v in d["results"].items():
-            if k.startswith(prefix):
-                plans.setdefault(v["resolve_cm"], []).append(v)
-        for resolve, cases in sorted(plans.items(), reverse=True):
-            faults = sorted((v for v in cases if v["shift_cm"]), key=lambda v: v["shift_cm"])
-            honest = [v for v in cases if not v["shift_cm"]]
+        for resolve, cases, faults, honest in reversed(_by_plan(d, prefix)):
             err = [v["offset_error_mm_median"] for v in faults if v["offset_error_mm_median"] is not None]
             text = ("right entry named " + " / ".join(f"{100 * v['right_moved']:.0f}" for v in faults) + " %, placed "
                     + " / ".join(f"{100 * v['right_placed']:.0f}" for v in faults) + " % at "

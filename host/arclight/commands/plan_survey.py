@@ -97,13 +97,12 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from arclight.commands.captures import load_camera_arg, load_map_arg
+    from arclight.commands.locate import map_sigma
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.survey_plan import plan_survey
 
     if args.out is not None:
         check_output(args.out)
-    from arclight.commands.locate import map_sigma
-
     lum_map, sigma = load_map_arg(args.map), map_sigma(args.map_sigma)
     lum_map = lum_map if sigma is None else lum_map.with_accuracy(sigma)
     camera = load_camera_arg(args.camera).intrinsics

@@ -341,7 +341,7 @@ def _placed_accuracy(lum_map: LuminaireMap, verdicts: dict[str, LuminaireAudit])
 
 def _settled(verdicts: dict[str, LuminaireAudit]) -> bool:
     """No entry ambiguous and every one found off placed: the corrected map holds every error the survey found."""
-    return all(v.verdict not in ("moved", "radius", "ambiguous") or (v.verdict != "ambiguous" and v.placed)
+    return all(v.verdict != "ambiguous" and (v.placed or v.verdict not in ("moved", "radius"))
                for v in verdicts.values())
 
 

@@ -36,6 +36,7 @@ from arclight.positioning.audit import (
     PLACE_MAX_SIGMA_M,
     AuditParams,
     _candidate_threshold,
+    _priors,
     add_blocks,
     responses,
 )
@@ -295,14 +296,10 @@ def _with_accuracy(M: np.ndarray, Sig: np.ndarray) -> np.ndarray:
 
 
 def map_accuracy(lum_map: LuminaireMap) -> dict[str, np.ndarray]:
-    """The covariance of each entry that states its accuracy (`Luminaire.sigma_m`): diag(h^2, h^2, v^2), as the
-    audit's prior (`audit._priors`); an entry that states none is exact and left out."""
-    out = {}
-    for lid, lum in lum_map.luminaires.items():
-        h, v = lum.sigma_m or (0.0, 0.0)
-        if h > 0 and v > 0:
-            out[lid] = np.diag([h * h, h * h, v * v])
-    return out
+    """The covariance of each entry that states its accuracy (`Luminaire.sigma_m`): diag(h^2, h^2, v^2), the
+    inverse of the audit's prior precision (`audit._priors`, whose rule it keeps: an entry that states none is
+    exact and left out)."""
+    return {lid: np.linalg.inv(P) for lid, P in _priors(lum_map, list(lum_map.luminaires)).items()}
 
 
 def _block(blocks: Blocks | _Sum, key: tuple[str, str], zero: np.ndarray) -> np.ndarray:

@@ -88,7 +88,8 @@ def s1_plan(resolve_cm: float = 5.0, sigma_mm: float = 0.0) -> object:  # Survey
     from arclight.positioning.map import s1_map
     from arclight.positioning.survey_plan import PlanParams, plan_survey
 
-    lum_map = s1_map(0.15).with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else s1_map(0.15)
+    lum_map = s1_map(0.15)
+    lum_map = lum_map.with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else lum_map
     return plan_survey(lum_map, S1_CAMERA, PlanParams(area_m=S1_AREA_M, resolve_m=resolve_cm / 100))
 
 
@@ -138,14 +139,22 @@ def run_planned_study(samples: int, seed: int, jobs: int | None, progress: bool,
     t0 = time.perf_counter()
     plan = s1_plan(resolve_cm)
     plan_s = time.perf_counter() - t0
-    results = {}
+    return _plan_cases(partial(evaluate_planned, seed=seed, plan=plan), plan, plan_s, resolve_cm, shifts_cm,
+                       samples, jobs, progress, f"{_plan_key(plan, resolve_cm, 's1-planned')}:",
+                       f"planned ({resolve_cm:g} cm) audit")
+
+
+def _plan_cases(fn, plan, plan_s: float, resolve_cm: float, shifts_cm: tuple, samples: int, jobs: int | None,  # noqa: ANN001
+                progress: bool, key: str, desc: str, **fields) -> dict:
+    """Every shift's surveys from one plan (`fn(k, shift_cm=...)`, `_case`), each summary with the plan's fields
+    (`_plan_fields`), `fields` and the median of poses used; keyed `key` + 'shift=Ncm'."""
+    out = {}
     for sh in shifts_cm:
-        res, rows = _case(partial(evaluate_planned, seed=seed, plan=plan), sh, samples, jobs, progress,
-                          f"planned ({resolve_cm:g} cm) audit {sh} cm")
-        res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, shift_cm=sh,
+        res, rows = _case(fn, sh, samples, jobs, progress, f"{desc} {sh} cm")
+        res.update(_plan_fields(plan, plan_s), resolve_cm=resolve_cm, shift_cm=sh, **fields,
                    poses_used_median=float(np.median([r["poses_used"] for r in rows])))
-        results[f"{_plan_key(plan, resolve_cm, 's1-planned')}:shift={sh}cm"] = res
-    return results
+        out[f"{key}shift={sh}cm"] = res
+    return out
 
 
 def _case(fn, shift_cm: float, samples: int, jobs: int | None, progress: bool, desc: str) -> tuple[dict, list]:  # noqa: ANN001
@@ -203,12 +212,12 @@ def _fresh_shares(rows: list[dict]) -> dict:
            "fresh_accepted_gt_5cm": sum(r["fresh_accepted_gt_5cm"] for r in rows) / max(n, 1),
            "fresh_pl_exceeded": sum(r["fresh_pl_exceeded"] for r in rows) / max(acc, 1)}
     if rows and all("settled" in r and (not r["settled"] or "deployed" in r) for r in rows):  # the maps deployed
-        done = [r["deployed"] for r in rows if r["settled"]]
+        done = [r for r in rows if r["settled"]]
+        fixes = [r["deployed"] for r in done]
         out.update(settled=len(done) / len(rows), settled_fresh_gt_5cm=(
-            sum(r["fresh_accepted_gt_5cm"] for r in done) / max(sum(r["fresh_fixes"] for r in done), 1)))
+            sum(f["fresh_accepted_gt_5cm"] for f in fixes) / max(sum(f["fresh_fixes"] for f in fixes), 1)))
         if done:
-            out["deployed_map_err_mm_median"] = float(np.median([r["deployed_map_err_mm"] for r in rows
-                                                                 if r["settled"]]))
+            out["deployed_map_err_mm_median"] = float(np.median([r["deployed_map_err_mm"] for r in done]))
     return out
 
 
@@ -604,10 +613,8 @@ def run_measured_planned_study(samples: int, seed: int, jobs: int | None, progre
         t0 = time.perf_counter()
         plan = s1_plan(r, MEASURED_SIGMA_MM)
         plan_s = time.perf_counter() - t0
-        for sh in MEASURED_SHIFTS_CM:
-            res, rows = _case(partial(evaluate_measured, seed=seed, stated=True, plan=plan), sh, samples, jobs,
-                              progress, f"measured map, {r:g} cm plan, audit {sh} cm")
-            res.update(_plan_fields(plan, plan_s), resolve_cm=r, shift_cm=sh, map_sigma_mm=MEASURED_SIGMA_MM,
-                       stated=True, poses_used_median=float(np.median([x["poses_used"] for x in rows])))
-            out[f"{MEASURED_PLANNED_KEY}{r:g}cm:poses={len(plan.poses)}:shift={sh}cm"] = res
+        out.update(_plan_cases(partial(evaluate_measured, seed=seed, stated=True, plan=plan), plan, plan_s, r,
+                               MEASURED_SHIFTS_CM, samples, jobs, progress,
+                               f"{MEASURED_PLANNED_KEY}{r:g}cm:poses={len(plan.poses)}:",
+                               f"measured map, {r:g} cm plan, audit", map_sigma_mm=MEASURED_SIGMA_MM, stated=True))
     return out
