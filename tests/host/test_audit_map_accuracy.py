@@ -137,3 +137,18 @@ def test_cli_refined_map(tmp_path, capsys) -> None:
     assert f"wrote {out}: 4 entries at the survey's estimate" in capsys.readouterr().out
     refined = load_map(out)
     assert all(max(lum.sigma_m) < SIGMA_M for lum in refined.luminaires.values())
+
+
+def test_the_study_checks_fresh_fixes_on_the_refined_map(monkeypatch) -> None:
+    """`studies.audit`: a settled survey on a stated map counts its deployed fixes on the refined map (entries
+    stating the survey's posterior, below 5 mm), its other fresh fixes on the corrected map (the tape's 5 mm)."""
+    from arclight.studies import audit as study
+
+    maps = []
+    fresh = study._fresh
+    monkeypatch.setattr(study, "_fresh", lambda seed, k, lum_map: maps.append(lum_map) or fresh(seed, k, lum_map))
+    row = study.evaluate_measured(0, SEED, 0, True)
+    assert row["settled"] and len(maps) == 2
+    assert all(lum.sigma_m == (SIGMA_M, SIGMA_M) for lum in maps[0].luminaires.values())
+    assert all(max(lum.sigma_m) < SIGMA_M for lum in maps[1].luminaires.values())
+    assert row["deployed"] == fresh(SEED, 0, maps[1]) and row["deployed_map_err_mm"] > 0
