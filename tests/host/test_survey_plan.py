@@ -250,7 +250,7 @@ def test_with_accuracy_is_the_inverse_sum_and_keeps_a_null_space() -> None:
 def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> None:
     """On S1 every entry is every other's partner, so the local system is the whole one: entry i's information
     with the others random effects (candidate) and with j free too (ambiguity), against the full normal matrix."""
-    from arclight.positioning.survey_plan import _stated_partners, map_accuracy
+    from arclight.positioning.survey_plan import _stated_system, map_accuracy
 
     sig = 0.005
     lm = s1_map(0.15).with_accuracy((sig, sig))
@@ -259,7 +259,7 @@ def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> 
     ids = list(lm.luminaires)
     N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
     z = np.zeros((4, 4, 3, 3))
-    D, S = _stated_partners(ids, ids, blocks, map_accuracy(lm), np.zeros((4, 3, 3)), z.copy())
+    D, S = _stated_system(ids, ids, blocks, map_accuracy(lm), np.zeros((4, 3, 3)), z.copy())
     for r in range(4):
         for free in [None, *[c for c in range(4) if c != r]]:
             o = [3 * c + k for c in range(4) if c != r for k in range(3)]
@@ -309,3 +309,58 @@ def test_a_stated_maps_limit_scales_with_its_accuracy() -> None:
                         PlanParams(area_m=study.S1_AREA_M, resolve_m=10 * sig, max_poses=1))
         ratios += [e.limit_m / sig for e in p.entries.values()]
     assert np.ptp(ratios) < 0.005 * np.mean(ratios) and 6.7 < np.mean(ratios) < 12, ratios  # >= sqrt(lam_req)
+
+
+def _dense_survey(lm: LuminaireMap, pp: PlanParams) -> dict:
+    """The normal blocks of four poses under the dense room's grid, each seeing a few of its twelve entries, so
+    that entries have partners' partners (a chain of poses), and its partners' partners' partners."""
+    from arclight.positioning.survey_plan import _rotation, rim_points, whole_in_view
+
+    ids, rims = rim_points(lm)
+    blocks: dict = {}
+    for t, aim in [((0.5, 1.0, 0.8), (2.25, 2.25)), ((6.5, 2.0, 0.8), (4.5, 2.25)),
+                   ((3.75, 5.5, 0.4), (3.75, 3.75)), ((1.0, 4.0, 0.8), (2.25, 3.75))]:
+        t, aim = np.array(t), np.array([*aim, 3.0])
+        R = _rotation(aim - t, np.array([1.0, 0.0, 0.0]))
+        seen = whole_in_view(S1_CAMERA, ids, rims, R, t, pp.margin_px)
+        assert len(seen) >= 2, seen
+        for k, v in pose_blocks(S1_CAMERA, lm, R, t, seen, pp).items():
+            blocks[k] = blocks[k] + v if k in blocks else v
+    return blocks
+
+
+@pytest.mark.parametrize("exact", [(), ("D11", "D22")])
+def test_a_stated_map_is_one_system_beyond_the_partners(exact) -> None:
+    """On a grid, where partners have partners of their own, entry i's information with every stated entry a
+    random effect (candidate) and with j free too (ambiguity) is the whole normal matrix's, not a local
+    system's; entries that state no accuracy are exact (not eliminated) unless tested or tried."""
+    from arclight.positioning.survey_plan import _stated_system, map_accuracy
+    from arclight.studies.integrity import dense_map
+
+    sig = 0.005
+    lm = dense_map(0.15).with_accuracy((sig, sig))
+    lm = LuminaireMap({k: (Luminaire(k, v.centre_m, v.radius_m) if k in exact else v)
+                       for k, v in lm.luminaires.items()})
+    pp = PlanParams(area_m=(0, 0, 7.5, 6))
+    blocks = _dense_survey(lm, pp)
+    ids = [i for i in lm.luminaires if (i, i) in blocks]
+    n = len(ids)
+    assert n >= 8
+    N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
+    acc = map_accuracy(lm)
+    D, S = _stated_system(ids, ids, blocks, acc, np.zeros((n, 3, 3)), np.zeros((n, n, 3, 3)))
+    tried = 0
+    for r, i in enumerate(ids):
+        for c in [None, *range(n)]:
+            j = None if c is None else ids[c]
+            if j == i or (j is not None and (i, j) not in blocks):
+                continue
+            keep = [k for k, e in enumerate(ids) if e != i and (e in acc or e == j)]
+            o = [3 * k + x for k in keep for x in range(3)]
+            prior = np.diag([0.0 if ids[k] == j else sig**-2 for k in keep for _ in range(3)])
+            Ni = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
+            want = Ni - N[3 * r:3 * r + 3, o] @ np.linalg.pinv(N[np.ix_(o, o)] + prior) @ N[o, 3 * r:3 * r + 3]
+            got = D[r] if c is None else S[r, c]
+            assert np.allclose(got, want, rtol=1e-7, atol=1e-7 * np.abs(want).max()), (i, j)
+            tried += 1
+    assert tried > 3 * n

@@ -15,8 +15,9 @@ ring of tilts and azimuths at the offered heights, each keeping at least two lum
 with a margin for the surveyor's aim; a pose's value is how much it brings the entries towards the target.
 
 A map entry that states its accuracy (`sigma_mm`: a random effect Sigma the audit integrates out) is tested
-against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with the stated partners eliminated as random
-effects too (they, not the exact map, hold the frame): there is then a smallest error that no survey resolves
+against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with every other stated entry eliminated as a
+random effect, over the whole survey (they, not the exact map, hold the frame): there is then a smallest error
+that no survey resolves
 however long, its limit (every candidate taken often enough: LIMIT_RATIO), and the plan aims near it.
 """
 
@@ -54,6 +55,7 @@ LIMIT_MARGIN = 1.5  # an entry whose limit is above the target is planned for th
 LIMIT_RATIO = 1e4  # a stated map's limits: every candidate taken so often that its weakest information is this
 # many times the largest stated precision (so that the stated accuracies alone remain)
 GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
+CACHE_BLOCKS = 500_000  # candidates' normal blocks kept (3x3 each, about 100 MB) rather than computed again
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
 
@@ -227,8 +229,8 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
         P = _pinv_stack(np.stack([_block(blocks, (j, j), z3) for j in cols]))
         S = D[:, None] - N_ij @ P[None] @ N_ij.transpose(0, 1, 3, 2)  # what is left of i's information when
         ls_raw = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
-    if acc:  # the stated partners are random effects: they take a share of i's information
-        D, S = _stated_partners(rows, cols, blocks, acc, D, S)
+    if acc:  # the stated entries are random effects: they take a share of i's information
+        D, S = _stated_system(rows, cols, blocks, acc, D, S)
     inv = _pinv_stack(D)
     w = np.linalg.eigvalsh(_with_accuracy(D, Sig))
     lam = w[:, 0].copy()
@@ -254,33 +256,71 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
     return out
 
 
-def _stated_partners(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray],
-                     D: np.ndarray, S: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
-    """D and S when the partners of each row entry that state their accuracy are random effects (prior
-    precision Sigma^-1), as in the audit's system, and entry j, tried instead, is free: i's information left
-    after the partners (and j) are eliminated. Partners' own partners are taken as exact (a local system)."""
+def _stated_system(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray],
+                   D: np.ndarray, S: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """D and S when every entry that states its accuracy is a random effect (prior precision P = Sigma^-1), as
+    in the audit's whole system, and entry j, tried instead, is free: i's information left after all the others
+    are eliminated. One inverse C = (N + P)^-1 over the stated entries serves every row: D_i = C_ii^-1 - P_i, and
+    freeing j takes C_ii^-1 C_ij (Sigma_j - C_jj + C_ji C_ii^-1 C_ij)^+ C_ji C_ii^-1 more (Woodbury). Pairs with
+    an entry taken as exact are eliminated directly; j is tried where it shares a pose with i (elsewhere it
+    takes nothing of i's information but through the chain of poses: D_i)."""
+    U = [u for u in acc if blocks.get((u, u)) is not None]
     D, S = D.copy(), None if S is None else S.copy()
+    if not U:
+        return D, S
+    at = {u: k for k, u in enumerate(U)}
+    C = _stated_covariance(U, blocks, acc)
+    H = np.zeros_like(D)
     for r, i in enumerate(rows):
-        near = [j for j in cols if j != i and blocks.get((i, j)) is not None]
-        random = [j for j in near if j in acc]
-        if not random:
-            continue
-        D[r] = _eliminated_info(i, random, {}, blocks, acc)
-        for c, j in enumerate(cols):
-            if S is not None and j != i:
-                S[r, c] = _eliminated_info(i, random if j in random else [*random, j], {j}, blocks, acc)
+        if i in at:
+            H[r] = np.linalg.inv(C[at[i], at[i]])
+            D[r] = H[r] - np.linalg.inv(acc[i])
+        elif blocks.get((i, i)) is not None:
+            D[r] = _eliminated_info(i, U, set(), blocks, acc)
+    if S is None:
+        return D, S
+    S[:] = D[:, None]
+    pairs = [(r, c) for r, i in enumerate(rows) for c, j in enumerate(cols)
+             if j != i and blocks.get((i, j)) is not None]
+    fast = [(r, c) for r, c in pairs if rows[r] in at and cols[c] in at]
+    if fast:
+        r_, c_ = np.array(fast).T
+        iu, ju = np.array([at[rows[r]] for r in r_]), np.array([at[cols[c]] for c in c_])
+        Hi, Cij, Cjj = H[r_], C[iu, ju], C[ju, ju]
+        Sig = np.stack([acc[cols[c]] for c in c_])
+        G = Hi @ Cij
+        M = Sig - Cjj + Cij.swapaxes(-1, -2) @ G
+        S[r_, c_] = D[r_] - G @ _pinv_stack(0.5 * (M + M.swapaxes(-1, -2))) @ G.swapaxes(-1, -2)
+    for r, c in set(pairs) - set(fast):
+        i, j = rows[r], cols[c]
+        others = [u for u in U if u != i] + ([] if j in at else [j])
+        S[r, c] = _eliminated_info(i, others, {j}, blocks, acc)
     return D, S
+
+
+def _stated_covariance(U: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray]) -> np.ndarray:
+    """(N + P)^-1 over the stated entries U, each with its prior precision, as blocks [a, b] (3x3 each)."""
+    n = len(U)
+    at = {u: k for k, u in enumerate(U)}
+    A = np.zeros((3 * n, 3 * n))
+    for (a, b), v in blocks.items():
+        if a in at and b in at:
+            A[3 * at[a]:3 * at[a] + 3, 3 * at[b]:3 * at[b] + 3] += v
+    for u, k in at.items():
+        A[3 * k:3 * k + 3, 3 * k:3 * k + 3] += np.linalg.inv(acc[u])
+    C = np.linalg.inv(0.5 * (A + A.T))
+    return C.reshape(n, 3, n, 3).transpose(0, 2, 1, 3)
 
 
 def _eliminated_info(i: str, others: list[str], free: set[str], blocks: Blocks | _Sum,
                      acc: dict[str, np.ndarray]) -> np.ndarray:
     """N_ii - N_io (N_oo + P_o)^+ N_oi: entry i's information with the `others` eliminated, each with its prior
-    precision P (none for those in `free`)."""
+    precision P (none for those in `free`, nor for those that state no accuracy)."""
     z3 = np.zeros((3, 3))
     B = np.hstack([_block(blocks, (i, j), z3) for j in others])
     A = np.block([[_block(blocks, (a, b), z3) for b in others] for a in others])
     for k, j in enumerate(others):
-        if j not in free:
+        if j not in free and j in acc:
             A[3 * k:3 * k + 3, 3 * k:3 * k + 3] += np.linalg.inv(acc[j])
     return _block(blocks, (i, i), z3) - B @ _pinv_stack(A[None])[0] @ B.T
 
@@ -480,9 +520,12 @@ class _Design:
         return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits)
 
     def _affected(self, extra: Blocks) -> list[str]:
-        """The entries whose check a pose's blocks change: its own and their partners'."""
-        own = {a for a, _ in extra}
-        return sorted((own | {b for a in own for b in self.partners.get(a, ())}) & self.ids, key=_id_order)
+        """The entries whose check a pose's blocks change: its own and their partners'; on a stated map every
+        entry's, through the chain of poses, so a gain counts those within two partners (beyond, they are small)."""
+        near = {a for a, _ in extra}
+        for _ in range(2 if self.accuracy else 1):
+            near |= {b for a in near for b in self.partners.get(a, ())}
+        return sorted(near & self.ids, key=_id_order)
 
     def gain(self, extra: Blocks) -> float:
         """How much adding these blocks raises the summed progress."""
@@ -495,7 +538,7 @@ class _Design:
         for (a, b), v in extra.items():
             self.blocks[(a, b)] = self.blocks[(a, b)] + v if (a, b) in self.blocks else v
             self.partners.setdefault(a, set()).add(b)
-        rows = self._affected(extra)
+        rows = sorted(self.ids, key=_id_order) if self.accuracy else self._affected(extra)
         for c in self._checks(rows, self.blocks):
             self.progress[c.id] = _progress(c, self.params)
 
@@ -516,6 +559,11 @@ class _Sum:
         x, y = self.a.get(key), self.b.get(key)
         return y if x is None else x if y is None else x + y
 
+    def items(self) -> Iterable[tuple[tuple[str, str], np.ndarray]]:
+        """Both sets' blocks, a key twice where both have it (to be summed, as a dense system does)."""
+        yield from self.a.items()
+        yield from self.b.items()
+
 
 def _id_order(lid: str) -> tuple:
     """Numeric IDs in number order, others after them by name."""
@@ -534,9 +582,17 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
     ids = [lid for lid, lum in lum_map.luminaires.items() if not lum.is_point]
     accuracy = map_accuracy(lum_map)
 
-    def blocks(k: int) -> Blocks:  # computed again when needed: a large site's candidates' blocks fill GBs
+    kept: dict[int, Blocks] = {}
+    room = [CACHE_BLOCKS]
+
+    def blocks(k: int) -> Blocks:  # kept up to CACHE_BLOCKS, else computed again: a large site's fill GBs
+        if k in kept:
+            return kept[k]
         c = cands[k]
-        return pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
+        out = pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
+        if len(out) <= room[0]:
+            kept[k], room[0] = out, room[0] - len(out)
+        return out
 
     limits = _limits(ids, prior or {}, map(blocks, range(len(cands))), params, audit_tests(lum_map), accuracy) \
         if accuracy else {}
