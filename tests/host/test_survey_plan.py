@@ -124,20 +124,26 @@ def test_the_plans_sigma_is_the_audits(plan) -> None:
 
 def _assert_sigma_is_the_audits(poses, lm: LuminaireMap, accuracy: dict) -> None:  # noqa: ANN001 - PlannedPose list
     """The plan's 1-sigma per entry and axis against the audit's on 3 honest surveys at these poses (the plan
-    told the observations' named points): about 1, never far (the audit scales by the noise it estimates)."""
+    told the observations' named points): about 1, never far (the audit scales by the noise it estimates); on
+    a stated map so is the 1-sigma the refined map states (horizontal, vertical) against the plan's."""
     pts = PlanParams(area_m=study.S1_AREA_M, points=("G", "M", "N", "P", "Q"))
     ids = list(lm.luminaires)
     lam_req = required_noncentrality(8, pts)
     checks = {c.id: c for c in entry_checks(ids, ids, _survey_blocks(poses, lm, pts), lam_req, pts, accuracy)}
-    ratios = []
+    ratios, refined = [], []
     for rep in range(3):
         samples = [s1_sample_at(SEED, 1000 * rep + j, q.R_c_w, q.t_c_w) for j, q in enumerate(poses)]
         a = audit_map([s.obs for s in samples], lm)
         assert a.consistent
         ratios += [a.luminaires[lid].sigma_m / checks[lid].sigma_m for lid in ids]
-    r = np.array(ratios)
-    assert np.all((r > 0.8) & (r < 1.25)), r
-    assert abs(np.median(r) - 1) < 0.1, np.median(r)
+        if accuracy:  # what the refined map states, against what the plan says it will
+            refined += [np.array(a.refined_map[lid].sigma_m) / checks[lid].refined_m for lid in ids]
+        else:
+            assert a.refined_map is None and all(c.refined_m is None for c in checks.values())
+    for r in (np.array(ratios), np.array(refined)):
+        if r.size:
+            assert np.all((r > 0.8) & (r < 1.25)), r
+            assert abs(np.median(r) - 1) < 0.1, np.median(r)
 
 
 def test_a_corridor_plans_without_a_triangulation() -> None:
@@ -259,7 +265,7 @@ def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> 
     ids = list(lm.luminaires)
     N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
     z = np.zeros((4, 4, 3, 3))
-    D, S = _stated_system(ids, ids, blocks, map_accuracy(lm), np.zeros((4, 3, 3)), z.copy())
+    D, S, _ = _stated_system(ids, ids, blocks, map_accuracy(lm), np.zeros((4, 3, 3)), z.copy())
     for r in range(4):
         for free in [None, *[c for c in range(4) if c != r]]:
             o = [3 * c + k for c in range(4) if c != r for k in range(3)]
@@ -293,9 +299,13 @@ def test_a_stated_map_needs_more_poses_and_says_its_limit(tmp_path, capsys) -> N
     assert cli.main(args) == 1
     out = capsys.readouterr().out
     assert "let no survey resolve less than" in out and "measure luminaires 1, 2, 3, 4 better" in out
+    assert out.count("the refined map (audit --refined-map) states 1-sigma") == 4
     assert cli.main([*args, "--json"]) == 1
     entries = json.loads(capsys.readouterr().out)["entries"]
     assert all(e["limit_m"] > 0.03 and not e["ok"] for e in entries)
+    assert all(0.001 < v < 0.005 for e in entries for v in e["refined_sigma_m"])  # the survey measures the map
+    assert cli.main([*args[:-4], "--json"]) == 0
+    assert all(e["refined_sigma_m"] is None for e in json.loads(capsys.readouterr().out)["entries"])
     assert cli.main([*args[:-4], "--map-sigma", "five"]) == 2
     assert "--map-sigma 'five'" in capsys.readouterr().err
 
@@ -348,7 +358,7 @@ def test_a_stated_map_is_one_system_beyond_the_partners(exact) -> None:
     assert n >= 8
     N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
     acc = map_accuracy(lm)
-    D, S = _stated_system(ids, ids, blocks, acc, np.zeros((n, 3, 3)), np.zeros((n, n, 3, 3)))
+    D, S, _ = _stated_system(ids, ids, blocks, acc, np.zeros((n, 3, 3)), np.zeros((n, n, 3, 3)))
     tried = 0
     for r, i in enumerate(ids):
         for c in [None, *range(n)]:

@@ -1,6 +1,7 @@
 """`arclight plan-survey --map MAP`: the camera poses a commissioning survey should capture so that
 `arclight audit` names any one map entry off by --resolve-cm and tells it apart from every other entry
-(positioning.survey_plan); with --out, the plan as JSON (arclight.survey-plan/1).
+(positioning.survey_plan), and on a map that states its accuracy what its refined map will state; with --out,
+the plan as JSON (arclight.survey-plan/1).
 
 Exit status: 0 the plan reaches the target for every entry; 1 it does not for some (the lines say which and
 what would help); 2 bad input."""
@@ -166,5 +167,7 @@ def _entry_line(e, p) -> str:  # noqa: ANN001 - EntryCheck, PlanParams
     target = e.target_m(p.resolve_m)
     limit = (f"; the accuracies the map states let no survey resolve less than {100 * e.limit_m:.1f} cm (planned "
              f"for {100 * target:.1f} cm)" if target > p.resolve_m else "")
+    refined = ("" if e.refined_m is None else f"; the refined map (audit --refined-map) states 1-sigma "
+               f"{1000 * e.refined_m[0]:.1f} mm horizontal, {1000 * e.refined_m[1]:.1f} mm vertical")
     return (f"{verdict}: resolves {100 * e.resolvable_m:.1f} cm{apart}, named from {100 * e.detectable_m:.1f} cm, "
-            f"placed to 1-sigma {sig} mm (x, y, z){limit}")
+            f"placed to 1-sigma {sig} mm (x, y, z){limit}{refined}")

@@ -156,6 +156,8 @@ class EntryCheck:
     ok: bool = False
     detectable_m: float = np.inf  # the smallest error named at all (another entry may explain it as well)
     limit_m: float = 0.0  # the smallest error any survey resolves, given the accuracy the map states (0: exact)
+    # the 1-sigma (horizontal, vertical; m) the refined map states after an honest survey (None: stated exact)
+    refined_m: tuple[float, float] | None = None
 
     def target_m(self, resolve_m: float) -> float:
         """What the plan aims at for this entry: the target, or near its limit when the limit is above it."""
@@ -168,7 +170,8 @@ class EntryCheck:
                 "detectable_m": round(float(self.detectable_m), 5) if np.isfinite(self.detectable_m) else None,
                 "sigma_m": [round(float(s), 5) if np.isfinite(s) else None for s in self.sigma_m],
                 "least_told_apart_from": self.alike, "ok": self.ok,
-                "limit_m": round(float(self.limit_m), 5) if np.isfinite(self.limit_m) else None}
+                "limit_m": round(float(self.limit_m), 5) if np.isfinite(self.limit_m) else None,
+                "refined_sigma_m": None if self.refined_m is None else [round(v, 5) for v in self.refined_m]}
 
 
 @dataclass(frozen=True)
@@ -229,8 +232,11 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
         P = _pinv_stack(np.stack([_block(blocks, (j, j), z3) for j in cols]))
         S = D[:, None] - N_ij @ P[None] @ N_ij.transpose(0, 1, 3, 2)  # what is left of i's information when
         ls_raw = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
+    refined: list[tuple[float, float] | None] = [None] * len(rows)
     if acc:  # the stated entries are random effects: they take a share of i's information
-        D, S = _stated_system(rows, cols, blocks, acc, D, S)
+        D, S, post = _stated_system(rows, cols, blocks, acc, D, S)
+        sd = np.sqrt(np.clip(np.diagonal(post, axis1=-2, axis2=-1), 0, None))
+        refined = [None if np.isnan(v[0]) else (float(max(v[0], v[1])), float(v[2])) for v in sd]
     inv = _pinv_stack(D)
     w = np.linalg.eigvalsh(_with_accuracy(D, Sig))
     lam = w[:, 0].copy()
@@ -246,39 +252,43 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
     out = []
     for r, lid in enumerate(rows):
         if not np.any(D[r]):
-            out.append(EntryCheck(lid, np.inf, np.full(3, np.inf), limit_m=limit[r]))
+            out.append(EntryCheck(lid, np.inf, np.full(3, np.inf), limit_m=limit[r], refined_m=refined[r]))
             continue
         sigma = np.sqrt(np.clip(np.diag(inv[r]), 0, None)) if full[r] else np.full(3, np.inf)
         resolvable = float(np.sqrt(lam_req / lam[r])) if lam[r] > 0 else np.inf
         detectable = float(np.sqrt(lam_req / w[r, 0])) if w[r, 0] > 0 else np.inf
         ok = bool(resolvable <= params.resolve_m and np.max(sigma) <= PLACE_MAX_SIGMA_M)
-        out.append(EntryCheck(lid, resolvable, sigma, alike[r], ok, detectable, limit[r]))
+        out.append(EntryCheck(lid, resolvable, sigma, alike[r], ok, detectable, limit[r], refined[r]))
     return out
 
 
 def _stated_system(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray],
-                   D: np.ndarray, S: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+                   D: np.ndarray, S: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """D and S when every entry that states its accuracy is a random effect (prior precision P = Sigma^-1), as
     in the audit's whole system, and entry j, tried instead, is free: i's information left after all the others
     are eliminated. One inverse C = (N + P)^-1 over the stated entries serves every row: D_i = C_ii^-1 - P_i, and
     freeing j takes C_ii^-1 C_ij (Sigma_j - C_jj + C_ji C_ii^-1 C_ij)^+ C_ji C_ii^-1 more (Woodbury). Pairs with
     an entry taken as exact are eliminated directly; j is tried where it shares a pose with i (elsewhere it
-    takes nothing of i's information but through the chain of poses: D_i)."""
+    takes nothing of i's information but through the chain of poses: D_i). Third: each row's posterior
+    covariance, what the refined map states (`audit.Audit.refined_map`; the stated one where unseen, NaN where
+    the entry states none)."""
     U = [u for u in acc if blocks.get((u, u)) is not None]
     D, S = D.copy(), None if S is None else S.copy()
+    post = np.stack([acc.get(i, np.full((3, 3), np.nan)) for i in rows]) if rows else np.zeros((0, 3, 3))
     if not U:
-        return D, S
+        return D, S, post
     at = {u: k for k, u in enumerate(U)}
     C = _stated_covariance(U, blocks, acc)
     H = np.zeros_like(D)
     for r, i in enumerate(rows):
         if i in at:
-            H[r] = np.linalg.inv(C[at[i], at[i]])
+            post[r] = C[at[i], at[i]]
+            H[r] = np.linalg.inv(post[r])
             D[r] = H[r] - np.linalg.inv(acc[i])
         elif blocks.get((i, i)) is not None:
             D[r] = _eliminated_info(i, U, set(), blocks, acc)
     if S is None:
-        return D, S
+        return D, S, post
     S[:] = D[:, None]
     pairs = [(r, c) for r, i in enumerate(rows) for c, j in enumerate(cols)
              if j != i and blocks.get((i, j)) is not None]
@@ -295,7 +305,7 @@ def _stated_system(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, 
         i, j = rows[r], cols[c]
         others = [u for u in U if u != i] + ([] if j in at else [j])
         S[r, c] = _eliminated_info(i, others, {j}, blocks, acc)
-    return D, S
+    return D, S, post
 
 
 def _stated_covariance(U: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray]) -> np.ndarray:
