@@ -17,8 +17,8 @@ with a margin for the surveyor's aim; a pose's value is how much it brings the e
 A map entry that states its accuracy (`sigma_mm`: a random effect Sigma the audit integrates out) is tested
 against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with every other stated entry eliminated as a
 random effect, over the whole survey (they, not the exact map, hold the frame): there is then a smallest error
-that no survey resolves
-however long, its limit (every candidate taken often enough: LIMIT_RATIO), and the plan aims near it.
+that no survey resolves however long, its limit (every candidate taken often enough: LIMIT_RATIO), and the plan
+aims near it. The survey also measures those entries: the plan says what the refined map will state of each.
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ class EntryCheck:
     ok: bool = False
     detectable_m: float = np.inf  # the smallest error named at all (another entry may explain it as well)
     limit_m: float = 0.0  # the smallest error any survey resolves, given the accuracy the map states (0: exact)
-    # the 1-sigma (horizontal, vertical; m) the refined map states after an honest survey (None: stated exact)
+    # the 1-sigma (horizontal, vertical; m) the refined map states after an honest survey (None: states none)
     refined_m: tuple[float, float] | None = None
 
     def target_m(self, resolve_m: float) -> float:
