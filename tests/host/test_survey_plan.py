@@ -374,3 +374,29 @@ def test_a_stated_map_is_one_system_beyond_the_partners(exact) -> None:
             assert np.allclose(got, want, rtol=1e-7, atol=1e-7 * np.abs(want).max()), (i, j)
             tried += 1
     assert tried > 3 * n
+
+
+def test_a_stated_designs_candidate_update_is_the_new_systems() -> None:
+    """A candidate's checks on a stated map come from the design's C updated by Woodbury; they are those of
+    the system with the candidate's blocks added and inverted anew (a pose that sees a new entry too)."""
+    from arclight.positioning.survey_plan import _Design, _rotation, _Sum, map_accuracy, rim_points, whole_in_view
+    from arclight.studies.integrity import dense_map
+
+    lm = dense_map(0.15).with_accuracy((0.005, 0.005))
+    pp = PlanParams(area_m=(0, 0, 7.5, 6))
+    prior = _dense_survey(lm, pp)
+    design = _Design(list(lm.luminaires), prior, pp, 24, map_accuracy(lm))
+    ids, rims = rim_points(lm)
+    t, aim = np.array([7.2, 0.3, 0.4]), np.array([5.25, 2.25, 3.0])
+    R = _rotation(aim - t, np.array([1.0, 0.0, 0.0]))
+    seen = whole_in_view(S1_CAMERA, ids, rims, R, t, pp.margin_px)
+    extra = pose_blocks(S1_CAMERA, lm, R, t, seen, pp)
+    assert len(seen) >= 2 and any((i, i) not in prior for i in seen), seen  # it brings an entry not seen yet
+    rows = design._affected(extra)
+    got = design._checks(rows, _Sum(design.blocks, extra), extra)
+    cols = sorted({b for a in rows for b in design.partners.get(a, ())} | set(seen))
+    want = entry_checks(rows, cols, _Sum(design.blocks, extra), design.lam_req, pp, design.accuracy, {})
+    for g, w in zip(got, want, strict=True):
+        assert g.id == w.id and g.alike == w.alike
+        assert np.isclose(g.resolvable_m, w.resolvable_m, rtol=1e-8) or g.resolvable_m == w.resolvable_m
+        assert np.allclose(g.sigma_m, w.sigma_m, rtol=1e-8) and np.allclose(g.refined_m, w.refined_m, rtol=1e-8)

@@ -215,10 +215,11 @@ def audit_tests(lum_map: LuminaireMap) -> int:
 
 def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum, lam_req: float,
                  params: PlanParams, accuracy: dict[str, np.ndarray] | None = None,
-                 limits: dict[str, float] | None = None) -> list[EntryCheck]:
+                 limits: dict[str, float] | None = None, stated_cov: np.ndarray | None = None) -> list[EntryCheck]:
     """The `EntryCheck` of each entry in `rows` from the survey's normal blocks, every entry in `cols` tried
     as the one that explains its offset instead (batched: a candidate pose's gain asks for many); `accuracy`:
-    the covariance (m^2) of the entries whose map entry states one (`map_accuracy`), `limits` their limits."""
+    the covariance (m^2) of the entries whose map entry states one (`map_accuracy`), `limits` their limits;
+    `stated_cov`: (N + P)^-1 over every entry in `accuracy`, in its order, when known (`_Design`), as blocks."""
     z3 = np.zeros((3, 3))
     acc = accuracy or {}
     D = np.stack([_block(blocks, (i, i), z3) for i in rows])
@@ -234,7 +235,7 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
         ls_raw = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
     refined: list[tuple[float, float] | None] = [None] * len(rows)
     if acc:  # the stated entries are random effects: they take a share of i's information
-        D, S, post = _stated_system(rows, cols, blocks, acc, D, S)
+        D, S, post = _stated_system(rows, cols, blocks, acc, D, S, stated_cov)
         sd = np.sqrt(np.clip(np.diagonal(post, axis1=-2, axis2=-1), 0, None))
         refined = [None if np.isnan(v[0]) else (float(max(v[0], v[1])), float(v[2])) for v in sd]
     inv = _pinv_stack(D)
@@ -263,7 +264,8 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
 
 
 def _stated_system(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray],
-                   D: np.ndarray, S: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+                   D: np.ndarray, S: np.ndarray | None, stated_cov: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """D and S when every entry that states its accuracy is a random effect (prior precision P = Sigma^-1), as
     in the audit's whole system, and entry j, tried instead, is free: i's information left after all the others
     are eliminated. One inverse C = (N + P)^-1 over the stated entries serves every row: D_i = C_ii^-1 - P_i, and
@@ -271,14 +273,19 @@ def _stated_system(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, 
     an entry taken as exact are eliminated directly; j is tried where it shares a pose with i (elsewhere it
     takes nothing of i's information but through the chain of poses: D_i). Third: each row's posterior
     covariance, what the refined map states (`audit.Audit.refined_map`; the stated one where unseen, NaN where
-    the entry states none)."""
+    the entry states none). `stated_cov`: C over every entry in `acc`, when known (an entry not yet seen has
+    only its prior there, uncoupled, so C over those seen is its part)."""
     U = [u for u in acc if blocks.get((u, u)) is not None]
     D, S = D.copy(), None if S is None else S.copy()
     post = np.stack([acc.get(i, np.full((3, 3), np.nan)) for i in rows]) if rows else np.zeros((0, 3, 3))
     if not U:
         return D, S, post
     at = {u: k for k, u in enumerate(U)}
-    C = _stated_covariance(U, blocks, acc)
+    if stated_cov is None:
+        C = _stated_covariance(U, blocks, acc)
+    else:
+        k = [n for n, u in enumerate(acc) if u in at]
+        C = stated_cov[np.ix_(k, k)]
     H = np.zeros_like(D)
     for r, i in enumerate(rows):
         if i in at:
@@ -521,13 +528,39 @@ class _Design:
         self.partners: dict[str, set[str]] = {}
         for a, b in self.blocks:
             self.partners.setdefault(a, set()).add(b)
+        self.stated_ids = list(accuracy)
+        self.stated = {u: k for k, u in enumerate(self.stated_ids)}
+        self.C = self._covariance()
         self.progress = {c.id: _progress(c, params) for c in self.checks().values()}
+
+    def _covariance(self) -> np.ndarray | None:
+        """(N + P)^-1 over the stated entries (all of them, in the accuracy's order) as blocks; None if none."""
+        return _stated_covariance(list(self.accuracy), self.blocks, self.accuracy) if self.accuracy else None
+
+    def _updated(self, extra: Blocks) -> np.ndarray | None:
+        """C with a candidate's blocks added, by Woodbury: C - C_E (I + X C_EE)^-1 X C_E^T over the stated
+        entries E the pose sees (X its blocks there), instead of a new inverse per candidate."""
+        E = sorted({self.stated[a] for a, _ in extra if a in self.stated})
+        if self.C is None or not E:
+            return self.C
+        at = {self.stated_ids[k]: n for n, k in enumerate(E)}
+        X = np.zeros((len(E), len(E), 3, 3))
+        for (a, b), v in extra.items():
+            if a in at and b in at:
+                X[at[a], at[b]] += v
+        n, m = len(self.stated), len(E)
+        X = X.transpose(0, 2, 1, 3).reshape(3 * m, 3 * m)
+        CE = self.C[:, E].transpose(0, 2, 1, 3).reshape(3 * n, 3 * m)
+        K = np.linalg.solve(np.eye(3 * m) + X @ CE[[3 * k + x for k in E for x in range(3)]], X)
+        C = self.C.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) - CE @ K @ CE.T
+        return C.reshape(n, 3, n, 3).transpose(0, 2, 1, 3)
 
     def _checks(self, rows: Sequence[str], blocks: Blocks | _Sum, extra: Blocks | None = None) -> list[EntryCheck]:
         """These entries' checks on these blocks, each tried against every entry it shares a pose with."""
         own = {a for a, _ in extra} if extra else set()
         cols = sorted({b for a in rows for b in self.partners.get(a, ())} | own, key=_id_order)
-        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits)
+        C = self.C if extra is None else self._updated(extra)
+        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits, C)
 
     def _affected(self, extra: Blocks) -> list[str]:
         """The entries whose check a pose's blocks change: its own and their partners'; on a stated map every
@@ -548,6 +581,7 @@ class _Design:
         for (a, b), v in extra.items():
             self.blocks[(a, b)] = self.blocks[(a, b)] + v if (a, b) in self.blocks else v
             self.partners.setdefault(a, set()).add(b)
+        self.C = self._covariance()
         rows = sorted(self.ids, key=_id_order) if self.accuracy else self._affected(extra)
         for c in self._checks(rows, self.blocks):
             self.progress[c.id] = _progress(c, self.params)
