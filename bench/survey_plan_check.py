@@ -47,8 +47,8 @@ def main() -> int:
         audit_tests,
         map_accuracy,
         plan_survey,
-        pose_blocks,
         required_noncentrality,
+        survey_blocks,
     )
     from arclight.studies.integrity import dense_map
 
@@ -63,10 +63,7 @@ def main() -> int:
     t0 = time.perf_counter()
     plan = plan_survey(lm, S1_CAMERA, pp)
     took = time.perf_counter() - t0
-    blocks: dict = {}
-    for q in plan.poses:
-        for k, v in pose_blocks(S1_CAMERA, lm, q.R_c_w, q.t_c_w, q.ids, pp).items():
-            blocks[k] = blocks[k] + v if k in blocks else v
+    blocks = survey_blocks(S1_CAMERA, lm, plan.poses, pp)
     ids = [lid for lid in lm.luminaires if (lid, lid) in blocks]
     whole = whole_system_resolvable(blocks, ids, map_accuracy(lm), required_noncentrality(audit_tests(lm), pp))
     print(f"dense room, {args.sigma_mm:g} mm stated, {args.resolve_cm:g} cm target: {len(plan.poses)} poses of "

@@ -22,20 +22,13 @@ from arclight.positioning.survey_plan import (
     plan_survey,
     pose_blocks,
     required_noncentrality,
+    sum_blocks,
+    survey_blocks,
 )
 from arclight.studies import audit as study
 from arclight.studies.scenes import s1_sample_at
 
 SEED = 2
-
-
-def _survey_blocks(poses, lum_map: LuminaireMap, params: PlanParams) -> dict:  # noqa: ANN001 - PlannedPose list
-    """The normal blocks of a survey at these planned poses, summed."""
-    blocks: dict = {}
-    for q in poses:
-        for k, v in pose_blocks(S1_CAMERA, lum_map, q.R_c_w, q.t_c_w, q.ids, params).items():
-            blocks[k] = blocks[k] + v if k in blocks else v
-    return blocks
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +122,7 @@ def _assert_sigma_is_the_audits(poses, lm: LuminaireMap, accuracy: dict) -> None
     pts = PlanParams(area_m=study.S1_AREA_M, points=("G", "M", "N", "P", "Q"))
     ids = list(lm.luminaires)
     lam_req = required_noncentrality(8, pts)
-    checks = {c.id: c for c in entry_checks(ids, ids, _survey_blocks(poses, lm, pts), lam_req, pts, accuracy)}
+    checks = {c.id: c for c in entry_checks(ids, ids, survey_blocks(S1_CAMERA, lm, poses, pts), lam_req, pts, accuracy)}
     ratios, refined = [], []
     for rep in range(3):
         samples = [s1_sample_at(SEED, 1000 * rep + j, q.R_c_w, q.t_c_w) for j, q in enumerate(poses)]
@@ -261,7 +254,7 @@ def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> 
     sig = 0.005
     lm = s1_map(0.15).with_accuracy((sig, sig))
     pp = PlanParams(area_m=study.S1_AREA_M)
-    blocks = _survey_blocks(plan.poses, lm, pp)
+    blocks = survey_blocks(S1_CAMERA, lm, plan.poses, pp)
     ids = list(lm.luminaires)
     N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
     z = np.zeros((4, 4, 3, 3))
@@ -334,8 +327,7 @@ def _dense_survey(lm: LuminaireMap, pp: PlanParams) -> dict:
         R = _rotation(aim - t, np.array([1.0, 0.0, 0.0]))
         seen = whole_in_view(S1_CAMERA, ids, rims, R, t, pp.margin_px)
         assert len(seen) >= 2, seen
-        for k, v in pose_blocks(S1_CAMERA, lm, R, t, seen, pp).items():
-            blocks[k] = blocks[k] + v if k in blocks else v
+        sum_blocks(blocks, pose_blocks(S1_CAMERA, lm, R, t, seen, pp))
     return blocks
 
 

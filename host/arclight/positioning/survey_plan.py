@@ -402,6 +402,20 @@ def pose_blocks(camera: Camera, lum_map: LuminaireMap, R: np.ndarray, t: np.ndar
     return blocks
 
 
+def sum_blocks(total: Blocks, extra: Blocks) -> None:
+    """Add one pose's normal blocks into a survey's, in place."""
+    for key, v in extra.items():
+        total[key] = total[key] + v if key in total else v
+
+
+def survey_blocks(camera: Camera, lum_map: LuminaireMap, poses: Iterable[PlannedPose], params: PlanParams) -> Blocks:
+    """The summed normal blocks of a survey taken at these planned poses."""
+    total: Blocks = {}
+    for q in poses:
+        sum_blocks(total, pose_blocks(camera, lum_map, q.R_c_w, q.t_c_w, q.ids, params))
+    return total
+
+
 def expected_observations(camera: Camera, lum_map: LuminaireMap, R: np.ndarray, t: np.ndarray,
                           ids: Sequence[str], params: PlanParams) -> Observations:
     """What the receiver would deliver of these luminaires at this pose, without noise."""
@@ -528,8 +542,7 @@ class _Design:
         self.partners: dict[str, set[str]] = {}
         for a, b in self.blocks:
             self.partners.setdefault(a, set()).add(b)
-        self.stated_ids = list(accuracy)
-        self.stated = {u: k for k, u in enumerate(self.stated_ids)}
+        self.stated = {u: k for k, u in enumerate(accuracy)}  # C's order
         self.C = self._covariance()
         self.progress = {c.id: _progress(c, params) for c in self.checks().values()}
 
@@ -540,10 +553,11 @@ class _Design:
     def _updated(self, extra: Blocks) -> np.ndarray | None:
         """C with a candidate's blocks added, by Woodbury: C - C_E (I + X C_EE)^-1 X C_E^T over the stated
         entries E the pose sees (X its blocks there), instead of a new inverse per candidate."""
-        E = sorted({self.stated[a] for a, _ in extra if a in self.stated})
-        if self.C is None or not E:
+        seen = sorted({a for a, _ in extra if a in self.stated}, key=self.stated.get)
+        if self.C is None or not seen:
             return self.C
-        at = {self.stated_ids[k]: n for n, k in enumerate(E)}
+        at = {a: n for n, a in enumerate(seen)}
+        E = [self.stated[a] for a in seen]
         X = np.zeros((len(E), len(E), 3, 3))
         for (a, b), v in extra.items():
             if a in at and b in at:
@@ -551,7 +565,8 @@ class _Design:
         n, m = len(self.stated), len(E)
         X = X.transpose(0, 2, 1, 3).reshape(3 * m, 3 * m)
         CE = self.C[:, E].transpose(0, 2, 1, 3).reshape(3 * n, 3 * m)
-        K = np.linalg.solve(np.eye(3 * m) + X @ CE[[3 * k + x for k in E for x in range(3)]], X)
+        C_EE = self.C[np.ix_(E, E)].transpose(0, 2, 1, 3).reshape(3 * m, 3 * m)
+        K = np.linalg.solve(np.eye(3 * m) + X @ C_EE, X)
         C = self.C.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) - CE @ K @ CE.T
         return C.reshape(n, 3, n, 3).transpose(0, 2, 1, 3)
 
@@ -578,8 +593,8 @@ class _Design:
 
     def add(self, extra: Blocks) -> None:
         """Take a pose into the survey."""
-        for (a, b), v in extra.items():
-            self.blocks[(a, b)] = self.blocks[(a, b)] + v if (a, b) in self.blocks else v
+        sum_blocks(self.blocks, extra)
+        for a, b in extra:
             self.partners.setdefault(a, set()).add(b)
         self.C = self._covariance()
         rows = sorted(self.ids, key=_id_order) if self.accuracy else self._affected(extra)
@@ -627,15 +642,16 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
     accuracy = map_accuracy(lum_map)
 
     kept: dict[int, Blocks] = {}
-    room = [CACHE_BLOCKS]
+    room = CACHE_BLOCKS
 
     def blocks(k: int) -> Blocks:  # kept up to CACHE_BLOCKS, else computed again: a large site's fill GBs
+        nonlocal room
         if k in kept:
             return kept[k]
         c = cands[k]
         out = pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
-        if len(out) <= room[0]:
-            kept[k], room[0] = out, room[0] - len(out)
+        if len(out) <= room:
+            kept[k], room = out, room - len(out)
         return out
 
     limits = _limits(ids, prior or {}, map(blocks, range(len(cands))), params, audit_tests(lum_map), accuracy) \
@@ -666,8 +682,7 @@ def _limits(ids: Sequence[str], prior: Blocks, candidates: Iterable[Blocks], par
     survey already taken) is taken so often (LIMIT_RATIO) that the stated accuracies alone remain."""
     total: Blocks = dict(prior)
     for extra in candidates:
-        for key, v in extra.items():
-            total[key] = total[key] + v if key in total else v
+        sum_blocks(total, extra)
     w = np.concatenate([np.linalg.eigvalsh(v) for (a, b), v in total.items() if a == b] or [np.ones(1)])
     weakest = float(np.min(w[w > RANK_TOL * w.max()])) if w.max() > 0 else 1.0
     precision = max(float(np.linalg.eigvalsh(np.linalg.inv(S))[-1]) for S in accuracy.values())
