@@ -246,10 +246,20 @@ def test_with_accuracy_is_the_inverse_sum_and_keeps_a_null_space() -> None:
     assert abs(v @ out @ v) < 1e-12 and np.allclose(out, out.T)
 
 
+def _stated_grid(ids: list[str], blocks: dict, acc: dict) -> tuple[np.ndarray, dict]:
+    """`_stated_system`'s D per entry and S per pair (row, column) that shares a pose, every entry tried."""
+    from arclight.positioning.survey_plan import _stated_system
+
+    pairs = [(r, j) for r, i in enumerate(ids) for j in ids if j != i and (i, j) in blocks]
+    z = np.zeros((len(pairs), 3, 3))
+    D, S, _ = _stated_system(ids, pairs, blocks, acc, np.zeros((len(ids), 3, 3)), z)
+    return D, {(r, ids.index(j)): S[k] for k, (r, j) in enumerate(pairs)}
+
+
 def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> None:
     """On S1 every entry is every other's partner, so the local system is the whole one: entry i's information
     with the others random effects (candidate) and with j free too (ambiguity), against the full normal matrix."""
-    from arclight.positioning.survey_plan import _stated_system, map_accuracy
+    from arclight.positioning.survey_plan import map_accuracy
 
     sig = 0.005
     lm = s1_map(0.15).with_accuracy((sig, sig))
@@ -257,8 +267,7 @@ def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> 
     blocks = survey_blocks(S1_CAMERA, lm, plan.poses, pp)
     ids = list(lm.luminaires)
     N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
-    z = np.zeros((4, 4, 3, 3))
-    D, S, _ = _stated_system(ids, ids, blocks, map_accuracy(lm), np.zeros((4, 3, 3)), z.copy())
+    D, S = _stated_grid(ids, blocks, map_accuracy(lm))
     for r in range(4):
         for free in [None, *[c for c in range(4) if c != r]]:
             o = [3 * c + k for c in range(4) if c != r for k in range(3)]
@@ -336,7 +345,7 @@ def test_a_stated_map_is_one_system_beyond_the_partners(exact) -> None:
     """On a grid, where partners have partners of their own, entry i's information with every stated entry a
     random effect (candidate) and with j free too (ambiguity) is the whole normal matrix's, not a local
     system's; entries that state no accuracy are exact (not eliminated) unless tested or tried."""
-    from arclight.positioning.survey_plan import _stated_system, map_accuracy
+    from arclight.positioning.survey_plan import map_accuracy
     from arclight.studies.integrity import dense_map
 
     sig = 0.005
@@ -350,7 +359,7 @@ def test_a_stated_map_is_one_system_beyond_the_partners(exact) -> None:
     assert n >= 8
     N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
     acc = map_accuracy(lm)
-    D, S, _ = _stated_system(ids, ids, blocks, acc, np.zeros((n, 3, 3)), np.zeros((n, n, 3, 3)))
+    D, S = _stated_grid(ids, blocks, acc)
     tried = 0
     for r, i in enumerate(ids):
         for c in [None, *range(n)]:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -213,42 +213,41 @@ def audit_tests(lum_map: LuminaireMap) -> int:
     return sum(1 if lum.is_point else 2 for lum in lum_map.luminaires.values())
 
 
-def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum, lam_req: float,
-                 params: PlanParams, accuracy: dict[str, np.ndarray] | None = None,
-                 limits: dict[str, float] | None = None, stated_cov: np.ndarray | None = None) -> list[EntryCheck]:
-    """The `EntryCheck` of each entry in `rows` from the survey's normal blocks, every entry in `cols` tried
-    as the one that explains its offset instead (batched: a candidate pose's gain asks for many); `accuracy`:
-    the covariance (m^2) of the entries whose map entry states one (`map_accuracy`), `limits` their limits;
-    `stated_cov`: (N + P)^-1 over every entry in `accuracy`, in its order, when known (`_Design`), as blocks."""
+def entry_checks(rows: Sequence[str], cols: Sequence[str] | Mapping[str, Sequence[str]], blocks: Blocks | _Sum,
+                 lam_req: float, params: PlanParams, accuracy: dict[str, np.ndarray] | None = None,
+                 limits: dict[str, float] | None = None,
+                 stated_cov: tuple[list[str], np.ndarray] | None = None) -> list[EntryCheck]:
+    """The `EntryCheck` of each entry in `rows` from the survey's normal blocks, each entry in `cols` (or in
+    cols[row]) that shares a pose with it tried as the one that explains its offset instead (batched: a
+    candidate pose's gain asks for many); `accuracy`: the covariance (m^2) of the entries whose map entry
+    states one (`map_accuracy`), `limits` their limits; `stated_cov`: (ids, (N + P)^-1 over them as blocks)
+    when known (`_Design`), every stated entry seen among the rows and columns in ids."""
     z3 = np.zeros((3, 3))
     acc = accuracy or {}
-    D = np.stack([_block(blocks, (i, i), z3) for i in rows])
-    Sig = np.stack([acc.get(i, z3) for i in rows])
-    cols = list(cols)
+    D = np.array([_block(blocks, (i, i), z3) for i in rows]).reshape(-1, 3, 3)
+    Sig = np.array([acc.get(i, z3) for i in rows]).reshape(-1, 3, 3)
     w_raw = np.linalg.eigvalsh(D)
     full = np.all(w_raw > RANK_TOL * np.maximum(w_raw[:, -1:], 1e-300), axis=-1)
-    S = None
-    if cols:
-        N_ij = np.stack([np.stack([_block(blocks, (i, j), z3) if i != j else z3 for j in cols]) for i in rows])
-        P = _pinv_stack(np.stack([_block(blocks, (j, j), z3) for j in cols]))
-        S = D[:, None] - N_ij @ P[None] @ N_ij.transpose(0, 1, 3, 2)  # what is left of i's information when
-        ls_raw = np.linalg.eigvalsh(S)[..., 0]  # j's offset absorbs what it can (N_ij = 0: all of it)
+    pairs, N_ij = _pairs(rows, cols, blocks)
+    S, ls_raw = _tried_instead(rows, pairs, N_ij, blocks, D)
     refined: list[tuple[float, float] | None] = [None] * len(rows)
     if acc:  # the stated entries are random effects: they take a share of i's information
-        D, S, post = _stated_system(rows, cols, blocks, acc, D, S, stated_cov)
+        D, S, post = _stated_system(rows, pairs, blocks, acc, D, S, stated_cov)
         sd = np.sqrt(np.clip(np.diagonal(post, axis1=-2, axis2=-1), 0, None))
         refined = [None if np.isnan(v[0]) else (float(max(v[0], v[1])), float(v[2])) for v in sd]
     inv = _pinv_stack(D)
     w = np.linalg.eigvalsh(_with_accuracy(D, Sig))
     lam = w[:, 0].copy()
     alike: list[str | None] = [None] * len(rows)
-    if cols:
-        ls = np.linalg.eigvalsh(_with_accuracy(S, Sig[:, None]))[..., 0]
-        ls = np.where(ls_raw > RANK_TOL * w_raw[:, -1:], ls, 0.0)  # a pair only seen together: zero, not rounding
-        k = np.argmin(ls, axis=1)
-        better = ls[np.arange(len(rows)), k] < lam
-        for r in np.flatnonzero(better):
-            lam[r], alike[r] = ls[r, k[r]], cols[k[r]]
+    if pairs:
+        r_ = np.array([r for r, _ in pairs])
+        ls = np.linalg.eigvalsh(_with_accuracy(S, Sig[r_]))[:, 0]
+        ls = np.where(ls_raw > RANK_TOL * w_raw[r_, -1], ls, 0.0)  # a pair only seen together: zero, not rounding
+        ends = np.flatnonzero(np.diff(r_, append=-1))  # pairs come row by row, each row's in its order
+        for start, end in zip(np.r_[0, ends[:-1] + 1], ends + 1, strict=True):
+            k = start + int(np.argmin(ls[start:end]))  # the first least
+            if ls[k] < lam[r_[k]]:
+                lam[r_[k]], alike[r_[k]] = ls[k], pairs[k][1]
     limit = [(limits or {}).get(i, 0.0) for i in rows]
     out = []
     for r, lid in enumerate(rows):
@@ -263,55 +262,79 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str], blocks: Blocks | _Sum
     return out
 
 
-def _stated_system(rows: Sequence[str], cols: list[str], blocks: Blocks | _Sum, acc: dict[str, np.ndarray],
-                   D: np.ndarray, S: np.ndarray | None, stated_cov: np.ndarray | None = None
-                   ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """D and S when every entry that states its accuracy is a random effect (prior precision P = Sigma^-1), as
-    in the audit's whole system, and entry j, tried instead, is free: i's information left after all the others
-    are eliminated. One inverse C = (N + P)^-1 over the stated entries serves every row: D_i = C_ii^-1 - P_i, and
-    freeing j takes C_ii^-1 C_ij (Sigma_j - C_jj + C_ji C_ii^-1 C_ij)^+ C_ji C_ii^-1 more (Woodbury). Pairs with
-    an entry taken as exact are eliminated directly; j is tried where it shares a pose with i (elsewhere it
-    takes nothing of i's information but through the chain of poses: D_i). Third: each row's posterior
-    covariance, what the refined map states (`audit.Audit.refined_map`; the stated one where unseen, NaN where
-    the entry states none). `stated_cov`: C over every entry in `acc`, when known (an entry not yet seen has
-    only its prior there, uncoupled, so C over those seen is its part)."""
-    U = [u for u in acc if blocks.get((u, u)) is not None]
-    D, S = D.copy(), None if S is None else S.copy()
-    post = np.stack([acc.get(i, np.full((3, 3), np.nan)) for i in rows]) if rows else np.zeros((0, 3, 3))
-    if not U:
-        return D, S, post
-    at = {u: k for k, u in enumerate(U)}
-    if stated_cov is None:
-        C = _stated_covariance(U, blocks, acc)
-    else:
-        k = [n for n, u in enumerate(acc) if u in at]
-        C = stated_cov[np.ix_(k, k)]
-    H = np.zeros_like(D)
+def _pairs(rows: Sequence[str], cols: Sequence[str] | Mapping[str, Sequence[str]], blocks: Blocks | _Sum
+           ) -> tuple[list[tuple[int, str]], np.ndarray]:
+    """(row index, j) for each entry j tried against a row that shares a pose with it (N_ij not zero: any
+    other j takes none of i's information), row by row in the columns' order; and their N_ij."""
+    pairs, N_ij = [], []
     for r, i in enumerate(rows):
-        if i in at:
-            post[r] = C[at[i], at[i]]
-            H[r] = np.linalg.inv(post[r])
-            D[r] = H[r] - np.linalg.inv(acc[i])
-        elif blocks.get((i, i)) is not None:
-            D[r] = _eliminated_info(i, U, set(), blocks, acc)
-    if S is None:
+        for j in (cols.get(i, ()) if isinstance(cols, Mapping) else cols):
+            b = blocks.get((i, j)) if j != i else None
+            if b is not None:
+                pairs.append((r, j))
+                N_ij.append(b)
+    return pairs, np.array(N_ij).reshape(-1, 3, 3)
+
+
+def _tried_instead(rows: Sequence[str], pairs: list[tuple[int, str]], N_ij: np.ndarray, blocks: Blocks | _Sum,
+                   D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair's S = D_i - N_ij N_jj^+ N_ji, what is left of i's information when j's offset absorbs what it
+    can (the map taken as exact), and its least eigenvalue (rank: a pair only seen together)."""
+    if not pairs:
+        return np.zeros((0, 3, 3)), np.zeros(0)
+    js = list(dict.fromkeys(j for _, j in pairs))
+    P = _pinv_stack(np.array([blocks.get((j, j)) for j in js]))
+    at = {j: k for k, j in enumerate(js)}
+    r_, k_ = np.array([r for r, _ in pairs]), np.array([at[j] for _, j in pairs])
+    S = D[r_] - N_ij @ P[k_] @ N_ij.swapaxes(-1, -2)
+    return S, np.linalg.eigvalsh(S)[:, 0]
+
+
+def _stated_system(rows: Sequence[str], pairs: list[tuple[int, str]], blocks: Blocks | _Sum,
+                   acc: dict[str, np.ndarray], D: np.ndarray, S: np.ndarray,
+                   stated_cov: tuple[list[str], np.ndarray] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """D and S (one per pair, (row index, j)) when every entry that states its accuracy is a random effect
+    (prior precision P = Sigma^-1), as in the audit's whole system, and entry j, tried instead, is free: i's
+    information left after all the others are eliminated. One inverse C = (N + P)^-1 over the stated entries
+    serves every row: D_i = C_ii^-1 - P_i, and freeing j takes C_ii^-1 C_ij (Sigma_j - C_jj + C_ji C_ii^-1
+    C_ij)^+ C_ji C_ii^-1 more (Woodbury). Pairs with an entry taken as exact are eliminated directly. Third:
+    each row's posterior covariance, what the refined map states (`audit.Audit.refined_map`; the stated one
+    where unseen, NaN where the entry states none). `stated_cov`: (ids, C over them) when known (`_Design`):
+    every stated entry seen among the rows and pairs, and only those need be there."""
+    everyone = [u for u in acc if blocks.get((u, u)) is not None]  # the stated entries seen
+    D = D.copy()
+    post = np.stack([acc.get(i, np.full((3, 3), np.nan)) for i in rows]) if rows else np.zeros((0, 3, 3))
+    if not everyone:
         return D, S, post
-    S[:] = D[:, None]
-    pairs = [(r, c) for r, i in enumerate(rows) for c, j in enumerate(cols)
-             if j != i and blocks.get((i, j)) is not None]
-    fast = [(r, c) for r, c in pairs if rows[r] in at and cols[c] in at]
+    U, C = stated_cov if stated_cov is not None else (everyone, _stated_covariance(everyone, blocks, acc))
+    at = {u: k for k, u in enumerate(U)}
+    H = np.zeros_like(D)
+    mine = [r for r, i in enumerate(rows) if i in at]
+    if mine:
+        k = [at[rows[r]] for r in mine]
+        post[mine] = C[k, k]
+        H[mine] = np.linalg.inv(post[mine])
+        D[mine] = H[mine] - np.linalg.inv(np.stack([acc[rows[r]] for r in mine]))
+    for r, i in enumerate(rows):
+        if i not in at and blocks.get((i, i)) is not None:
+            D[r] = _eliminated_info(i, everyone, set(), blocks, acc)
+    if not pairs:
+        return D, S, post
+    S = np.zeros((len(pairs), 3, 3))
+    fast = [k for k, (r, j) in enumerate(pairs) if rows[r] in at and j in at]
     if fast:
-        r_, c_ = np.array(fast).T
-        iu, ju = np.array([at[rows[r]] for r in r_]), np.array([at[cols[c]] for c in c_])
+        r_ = np.array([pairs[k][0] for k in fast])
+        iu, ju = np.array([at[rows[r]] for r in r_]), np.array([at[pairs[k][1]] for k in fast])
         Hi, Cij, Cjj = H[r_], C[iu, ju], C[ju, ju]
-        Sig = np.stack([acc[cols[c]] for c in c_])
+        Sig = np.stack([acc[pairs[k][1]] for k in fast])
         G = Hi @ Cij
         M = Sig - Cjj + Cij.swapaxes(-1, -2) @ G
-        S[r_, c_] = D[r_] - G @ _pinv_stack(0.5 * (M + M.swapaxes(-1, -2))) @ G.swapaxes(-1, -2)
-    for r, c in set(pairs) - set(fast):
-        i, j = rows[r], cols[c]
-        others = [u for u in U if u != i] + ([] if j in at else [j])
-        S[r, c] = _eliminated_info(i, others, {j}, blocks, acc)
+        S[fast] = D[r_] - G @ _pinv_stack(0.5 * (M + M.swapaxes(-1, -2))) @ G.swapaxes(-1, -2)
+    for k in sorted(set(range(len(pairs))) - set(fast)):
+        (r, j), i = pairs[k], rows[pairs[k][0]]
+        others = [u for u in everyone if u != i] + ([] if j in at else [j])
+        S[k] = _eliminated_info(i, others, {j}, blocks, acc)
     return D, S, post
 
 
@@ -550,32 +573,42 @@ class _Design:
         """(N + P)^-1 over the stated entries (all of them, in the accuracy's order) as blocks; None if none."""
         return _stated_covariance(list(self.accuracy), self.blocks, self.accuracy) if self.accuracy else None
 
-    def _updated(self, extra: Blocks) -> np.ndarray | None:
-        """C with a candidate's blocks added, by Woodbury: C - C_E (I + X C_EE)^-1 X C_E^T over the stated
-        entries E the pose sees (X its blocks there), instead of a new inverse per candidate."""
+    def _updated(self, extra: Blocks, need: list[str]) -> np.ndarray:
+        """C over the stated entries `need` (in that order) with a candidate's blocks added, by Woodbury:
+        C_nn - C_nE (I + X C_EE)^-1 X C_En over the stated entries E the pose sees (X its blocks there), so a
+        candidate costs what it touches, not a new inverse nor a whole C (a large site's is thousands wide)."""
+        assert self.C is not None
+        at_n = [self.stated[a] for a in need]
+        C_nn = self.C[np.ix_(at_n, at_n)]
         seen = sorted({a for a, _ in extra if a in self.stated}, key=self.stated.get)
-        if self.C is None or not seen:
-            return self.C
-        at = {a: n for n, a in enumerate(seen)}
+        if not seen:
+            return C_nn
+        at = {a: k for k, a in enumerate(seen)}
         E = [self.stated[a] for a in seen]
         X = np.zeros((len(E), len(E), 3, 3))
         for (a, b), v in extra.items():
             if a in at and b in at:
                 X[at[a], at[b]] += v
-        n, m = len(self.stated), len(E)
+        n, m = len(need), len(E)
         X = X.transpose(0, 2, 1, 3).reshape(3 * m, 3 * m)
-        CE = self.C[:, E].transpose(0, 2, 1, 3).reshape(3 * n, 3 * m)
+        C_nE = self.C[np.ix_(at_n, E)].transpose(0, 2, 1, 3).reshape(3 * n, 3 * m)
         C_EE = self.C[np.ix_(E, E)].transpose(0, 2, 1, 3).reshape(3 * m, 3 * m)
         K = np.linalg.solve(np.eye(3 * m) + X @ C_EE, X)
-        C = self.C.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) - CE @ K @ CE.T
+        C = C_nn.transpose(0, 2, 1, 3).reshape(3 * n, 3 * n) - C_nE @ K @ C_nE.T
         return C.reshape(n, 3, n, 3).transpose(0, 2, 1, 3)
 
     def _checks(self, rows: Sequence[str], blocks: Blocks | _Sum, extra: Blocks | None = None) -> list[EntryCheck]:
         """These entries' checks on these blocks, each tried against every entry it shares a pose with."""
         own = {a for a, _ in extra} if extra else set()
-        cols = sorted({b for a in rows for b in self.partners.get(a, ())} | own, key=_id_order)
-        C = self.C if extra is None else self._updated(extra)
-        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits, C)
+        cols = {a: sorted(self.partners.get(a, set()) | (own if a in own else set()), key=_id_order) for a in rows}
+        cov = None
+        if self.C is not None:  # C over the stated entries seen among these rows and columns
+            near = set(rows).union(*cols.values())
+            need = sorted((u for u in near if u in self.stated and blocks.get((u, u)) is not None),
+                          key=self.stated.get)
+            at = [self.stated[u] for u in need]
+            cov = (need, self.C[np.ix_(at, at)] if extra is None else self._updated(extra, need))
+        return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits, cov)
 
     def _affected(self, extra: Blocks) -> list[str]:
         """The entries whose check a pose's blocks change: its own and their partners'; on a stated map every
