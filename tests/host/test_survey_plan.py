@@ -401,3 +401,43 @@ def test_a_stated_designs_candidate_update_is_the_new_systems() -> None:
         assert g.id == w.id and g.alike == w.alike
         assert np.isclose(g.resolvable_m, w.resolvable_m, rtol=1e-8) or g.resolvable_m == w.resolvable_m
         assert np.allclose(g.sigma_m, w.sigma_m, rtol=1e-8) and np.allclose(g.refined_m, w.refined_m, rtol=1e-8)
+
+
+@pytest.mark.parametrize("stated", [False, True])
+def test_an_entrys_check_is_the_least_told_apart_of_its_partners(stated) -> None:
+    """On a grid, what an entry resolves and the entry it is least told apart from are the least over every
+    other entry freed in turn in the whole normal matrix (exact: none other eliminated; stated: every stated one
+    a random effect), and an entry that shares no pose takes nothing."""
+    from arclight.positioning.survey_plan import _with_accuracy, map_accuracy
+    from arclight.studies.integrity import dense_map
+
+    sig = 0.005
+    lm = dense_map(0.15).with_accuracy((sig, sig)) if stated else dense_map(0.15)
+    pp = PlanParams(area_m=(0, 0, 7.5, 6))
+    blocks = _dense_survey(lm, pp)
+    ids = [i for i in lm.luminaires if (i, i) in blocks]
+    n, acc, lam_req = len(ids), map_accuracy(lm), 30.0
+    N = np.block([[blocks.get((a, b), np.zeros((3, 3))) for b in ids] for a in ids])
+    got = {c.id: c for c in entry_checks(ids, ids, blocks, lam_req, pp, acc)}
+    alone = 0
+    for r, i in enumerate(ids):
+        least, alike = np.inf, None
+        for c in [None, *range(n)]:
+            if c == r:
+                continue
+            keep = [k for k in range(n) if k != r and (stated or k == c)]
+            o = [3 * k + x for k in keep for x in range(3)]
+            prior = np.diag([0.0 if k == c else sig**-2 for k in keep for _ in range(3)])
+            M = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
+            if o:
+                M = M - N[3 * r:3 * r + 3, o] @ np.linalg.pinv(N[np.ix_(o, o)] + prior) @ N[o, 3 * r:3 * r + 3]
+            lam = np.linalg.eigvalsh(_with_accuracy(M[None], acc[i][None])[0] if stated else M)[0]
+            if lam < 1e-6 * np.abs(M).max():  # only seen together with j: nothing tells them apart
+                lam = 0.0
+            if lam < least * (1 - 1e-9):
+                least, alike = lam, (None if c is None else ids[c])
+        alone += alike is None
+        assert got[i].alike == alike, (i, got[i].alike, alike)
+        want = np.sqrt(lam_req / least) if least > 0 else np.inf
+        assert np.isclose(got[i].resolvable_m, want, rtol=1e-6) or got[i].resolvable_m == want, (i, want)
+    assert alone < n  # most entries are least told apart from a partner
