@@ -55,7 +55,7 @@ LIMIT_MARGIN = 1.5  # an entry whose limit is above the target is planned for th
 LIMIT_RATIO = 1e4  # a stated map's limits: every candidate taken so often that its weakest information is this
 # many times the largest stated precision (so that the stated accuracies alone remain)
 GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
-CACHE_BLOCKS = 500_000  # candidates' normal blocks kept (3x3 each, about 100 MB) rather than computed again
+CACHE_BYTES = 400e6  # candidates' normal blocks kept (packed) rather than computed again, up to this size
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
 
@@ -674,17 +674,19 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
     ids = [lid for lid, lum in lum_map.luminaires.items() if not lum.is_point]
     accuracy = map_accuracy(lum_map)
 
-    kept: dict[int, Blocks] = {}
-    room = CACHE_BLOCKS
+    kept: dict[int, tuple[list[str], np.ndarray] | Blocks] = {}
+    room = CACHE_BYTES
 
-    def blocks(k: int) -> Blocks:  # kept up to CACHE_BLOCKS, else computed again: a large site's fill GBs
+    def blocks(k: int) -> Blocks:  # kept up to CACHE_BYTES, else computed again: a large site's fill GBs
         nonlocal room
         if k in kept:
-            return kept[k]
+            return _unpacked(kept[k])
         c = cands[k]
         out = pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
-        if len(out) <= room:
-            kept[k], room = out, room - len(out)
+        packed = _packed(out)
+        size = packed[1].nbytes if isinstance(packed, tuple) else 200 * len(out)
+        if size <= room:
+            kept[k], room = packed, room - size
         return out
 
     limits = _limits(ids, prior or {}, map(blocks, range(len(cands))), params, audit_tests(lum_map), accuracy) \
@@ -707,6 +709,23 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
         design.add(extra)
         chosen.append(cands[k])
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
+
+
+def _packed(blocks: Blocks) -> tuple[list[str], np.ndarray] | Blocks:
+    """A pose's blocks as (ids, one (m, m, 3, 3) array) when they are every pair of its m entries, 3x3 each (a
+    pose's always are): a fifth of the dict's memory, so a large site's candidates stay kept."""
+    ids = list(dict.fromkeys(a for a, _ in blocks))
+    if len(blocks) != len(ids) ** 2 or any(v.shape != (3, 3) for v in blocks.values()):
+        return blocks
+    return ids, np.array([[blocks[(a, b)] for b in ids] for a in ids])
+
+
+def _unpacked(kept: tuple[list[str], np.ndarray] | Blocks) -> Blocks:
+    """The blocks `_packed` kept, as a dict again (views into its array)."""
+    if not isinstance(kept, tuple):
+        return kept
+    ids, A = kept
+    return {(a, b): A[m, n] for m, a in enumerate(ids) for n, b in enumerate(ids)}
 
 
 def _limits(ids: Sequence[str], prior: Blocks, candidates: Iterable[Blocks], params: PlanParams, n_tests: int,
