@@ -229,7 +229,7 @@ def entry_checks(rows: Sequence[str], cols: Sequence[str] | Mapping[str, Sequenc
     w_raw = np.linalg.eigvalsh(D)
     full = np.all(w_raw > RANK_TOL * np.maximum(w_raw[:, -1:], 1e-300), axis=-1)
     pairs, N_ij = _pairs(rows, cols, blocks)
-    S, ls_raw = _tried_instead(rows, pairs, N_ij, blocks, D)
+    S, ls_raw = _tried_instead(pairs, N_ij, blocks, D)
     refined: list[tuple[float, float] | None] = [None] * len(rows)
     if acc:  # the stated entries are random effects: they take a share of i's information
         D, S, post = _stated_system(rows, pairs, blocks, acc, D, S, stated_cov)
@@ -276,8 +276,8 @@ def _pairs(rows: Sequence[str], cols: Sequence[str] | Mapping[str, Sequence[str]
     return pairs, np.array(N_ij).reshape(-1, 3, 3)
 
 
-def _tried_instead(rows: Sequence[str], pairs: list[tuple[int, str]], N_ij: np.ndarray, blocks: Blocks | _Sum,
-                   D: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _tried_instead(pairs: list[tuple[int, str]], N_ij: np.ndarray, blocks: Blocks | _Sum, D: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Each pair's S = D_i - N_ij N_jj^+ N_ji, what is left of i's information when j's offset absorbs what it
     can (the map taken as exact), and its least eigenvalue (rank: a pair only seen together)."""
     if not pairs:
