@@ -256,6 +256,17 @@ def _stated_grid(ids: list[str], blocks: dict, acc: dict) -> tuple[np.ndarray, d
     return D, {(r, ids.index(j)): S[k] for k, (r, j) in enumerate(pairs)}
 
 
+def _whole_information(N: np.ndarray, r: int, keep: list[int], free: int | None, sig: float) -> np.ndarray:
+    """Entry r's information in the full normal matrix N (3x3 blocks) with the entries `keep` eliminated, each a
+    random effect of 1-sigma sig but `free` (no prior): the brute force the plan's elimination is checked by."""
+    M = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
+    o = [3 * k + x for k in keep for x in range(3)]
+    if not o:
+        return M
+    prior = np.diag([0.0 if k == free else sig**-2 for k in keep for _ in range(3)])
+    return M - N[3 * r:3 * r + 3, o] @ np.linalg.pinv(N[np.ix_(o, o)] + prior) @ N[o, 3 * r:3 * r + 3]
+
+
 def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> None:
     """On S1 every entry is every other's partner, so the local system is the whole one: entry i's information
     with the others random effects (candidate) and with j free too (ambiguity), against the full normal matrix."""
@@ -270,10 +281,7 @@ def test_a_stated_map_eliminates_its_partners_as_the_whole_system_does(plan) -> 
     D, S = _stated_grid(ids, blocks, map_accuracy(lm))
     for r in range(4):
         for free in [None, *[c for c in range(4) if c != r]]:
-            o = [3 * c + k for c in range(4) if c != r for k in range(3)]
-            prior = np.diag([0.0 if c // 3 == free else sig**-2 for c in (x for x in range(12) if x // 3 != r)])
-            Ni = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
-            want = Ni - N[3 * r:3 * r + 3, o] @ np.linalg.solve(N[np.ix_(o, o)] + prior, N[o, 3 * r:3 * r + 3])
+            want = _whole_information(N, r, [c for c in range(4) if c != r], free, sig)
             got = D[r] if free is None else S[r, free]
             assert np.allclose(got, want, rtol=1e-9, atol=1e-6 * np.abs(want).max()), (r, free)
 
@@ -367,10 +375,7 @@ def test_a_stated_map_is_one_system_beyond_the_partners(exact) -> None:
             if j == i or (j is not None and (i, j) not in blocks):
                 continue
             keep = [k for k, e in enumerate(ids) if e != i and (e in acc or e == j)]
-            o = [3 * k + x for k in keep for x in range(3)]
-            prior = np.diag([0.0 if ids[k] == j else sig**-2 for k in keep for _ in range(3)])
-            Ni = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
-            want = Ni - N[3 * r:3 * r + 3, o] @ np.linalg.pinv(N[np.ix_(o, o)] + prior) @ N[o, 3 * r:3 * r + 3]
+            want = _whole_information(N, r, keep, c, sig)
             got = D[r] if c is None else S[r, c]
             assert np.allclose(got, want, rtol=1e-7, atol=1e-7 * np.abs(want).max()), (i, j)
             tried += 1
@@ -425,12 +430,7 @@ def test_an_entrys_check_is_the_least_told_apart_of_its_partners(stated) -> None
         for c in [None, *range(n)]:
             if c == r:
                 continue
-            keep = [k for k in range(n) if k != r and (stated or k == c)]
-            o = [3 * k + x for k in keep for x in range(3)]
-            prior = np.diag([0.0 if k == c else sig**-2 for k in keep for _ in range(3)])
-            M = N[3 * r:3 * r + 3, 3 * r:3 * r + 3]
-            if o:
-                M = M - N[3 * r:3 * r + 3, o] @ np.linalg.pinv(N[np.ix_(o, o)] + prior) @ N[o, 3 * r:3 * r + 3]
+            M = _whole_information(N, r, [k for k in range(n) if k != r and (stated or k == c)], c, sig)
             lam = np.linalg.eigvalsh(_with_accuracy(M[None], acc[i][None])[0] if stated else M)[0]
             if lam < 1e-6 * np.abs(M).max():  # only seen together with j: nothing tells them apart
                 lam = 0.0

@@ -573,14 +573,15 @@ class _Design:
         """(N + P)^-1 over the stated entries (all of them, in the accuracy's order) as blocks; None if none."""
         return _stated_covariance(list(self.accuracy), self.blocks, self.accuracy) if self.accuracy else None
 
-    def _updated(self, extra: Blocks, need: list[str]) -> np.ndarray:
-        """C over the stated entries `need` (in that order) with a candidate's blocks added, by Woodbury:
-        C_nn - C_nE (I + X C_EE)^-1 X C_En over the stated entries E the pose sees (X its blocks there), so a
-        candidate costs what it touches, not a new inverse nor a whole C (a large site's is thousands wide)."""
+    def _updated(self, extra: Blocks | None, need: list[str]) -> np.ndarray:
+        """C over the stated entries `need` (in that order) with a candidate's blocks added (none: C there), by
+        Woodbury: C_nn - C_nE (I + X C_EE)^-1 X C_En over the stated entries E the pose sees (X its blocks
+        there), so a candidate costs what it touches, not a new inverse nor a whole C (a large site's is
+        thousands wide)."""
         assert self.C is not None
         at_n = [self.stated[a] for a in need]
         C_nn = self.C[np.ix_(at_n, at_n)]
-        seen = sorted({a for a, _ in extra if a in self.stated}, key=self.stated.get)
+        seen = sorted({a for a, _ in extra or {} if a in self.stated}, key=self.stated.get)
         if not seen:
             return C_nn
         at = {a: k for k, a in enumerate(seen)}
@@ -606,8 +607,7 @@ class _Design:
             near = set(rows).union(*cols.values())
             need = sorted((u for u in near if u in self.stated and blocks.get((u, u)) is not None),
                           key=self.stated.get)
-            at = [self.stated[u] for u in need]
-            cov = (need, self.C[np.ix_(at, at)] if extra is None else self._updated(extra, need))
+            cov = (need, self._updated(extra, need))
         return entry_checks(list(rows), cols, blocks, self.lam_req, self.params, self.accuracy, self.limits, cov)
 
     def _affected(self, extra: Blocks) -> list[str]:
