@@ -1,9 +1,12 @@
 """Survey plan on a map that states its accuracy, against the whole survey's system by brute force: plan (the
-dense room of `studies.integrity.dense_map` by default), then on the plan's own poses eliminate the full
+dense room of `studies.integrity.dense_map` by default, or with --grid N an N x N grid of S1's luminaires
+1.5 m apart at 3 m, the surveyor anywhere within 1.5 m of it), then on the plan's own poses eliminate the full
 normal matrix for every entry (every other stated entry a random effect; j free for the ambiguity test) and
-print what the plan says each entry resolves beside what the whole system does, and the time the plan took.
+print what the plan says each entry resolves beside what the whole system does, and the time the plan took
+(on the clock and of CPU: the machine may be shared).
 
   python bench/survey_plan_check.py --sigma-mm 5 --resolve-cm 10
+  python bench/survey_plan_check.py --grid 8 --sigma-mm 5 --resolve-cm 10
 """
 
 from __future__ import annotations
@@ -39,6 +42,22 @@ def whole_system_resolvable(blocks: dict, ids: list[str], acc: dict, lam_req: fl
     return out
 
 
+GRID_PITCH_M = 1.5  # --grid: luminaires this far apart, at GRID_HEIGHT_M, radius GRID_RADIUS_M (S1's)
+GRID_HEIGHT_M = 3.0
+GRID_RADIUS_M = 0.15
+
+
+def grid_map(n: int):  # noqa: ANN201 (arclight is imported late, as the script's --help needs none of it)
+    """An n x n grid of luminaires GRID_PITCH_M apart, IDs Gjjii, and the standing area around it."""
+    from arclight.positioning.map import Luminaire, LuminaireMap
+
+    lums = {f"G{j:02d}{i:02d}": Luminaire(f"G{j:02d}{i:02d}", np.array([GRID_PITCH_M * (i + 1),
+                                          GRID_PITCH_M * (j + 1), GRID_HEIGHT_M]), GRID_RADIUS_M)
+            for j in range(n) for i in range(n)}
+    side = GRID_PITCH_M * (n + 1)
+    return LuminaireMap(lums), (0.0, 0.0, side, side)
+
+
 def main() -> int:
     """Plan, compare, print."""
     from arclight.camera import S1_CAMERA
@@ -55,19 +74,27 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sigma-mm", type=float, default=5.0, help="every entry's stated 1-sigma (mm)")
     ap.add_argument("--resolve-cm", type=float, default=10.0, help="the plan's target (cm)")
+    ap.add_argument("--grid", type=int, default=0, metavar="N", help="an N x N grid instead of the dense room")
     args = ap.parse_args()
     if not (args.sigma_mm > 0 and args.resolve_cm > 0):
         ap.error("--sigma-mm and --resolve-cm must be > 0")
-    lm = dense_map(0.15).with_accuracy((args.sigma_mm / 1000,) * 2)
-    pp = PlanParams(area_m=(0.0, 0.0, 7.5, 6.0), resolve_m=args.resolve_cm / 100)
-    t0 = time.perf_counter()
-    plan = plan_survey(lm, S1_CAMERA, pp)
-    took = time.perf_counter() - t0
+    if args.grid < 0 or args.grid == 1:
+        ap.error("--grid must be 2 or more (0: the dense room)")
+    if args.grid:
+        lm, area = grid_map(args.grid)
+        name = f"{args.grid} x {args.grid} grid"
+    else:
+        lm, area, name = dense_map(0.15), (0.0, 0.0, 7.5, 6.0), "dense room"
+    lm = lm.with_accuracy((args.sigma_mm / 1000,) * 2)
+    pp = PlanParams(area_m=area, resolve_m=args.resolve_cm / 100)
+    t0, c0 = time.perf_counter(), time.process_time()
+    plan = plan_survey(lm, S1_CAMERA, pp, progress=True)
+    took, cpu = time.perf_counter() - t0, time.process_time() - c0
     blocks = survey_blocks(S1_CAMERA, lm, plan.poses, pp)
     ids = [lid for lid in lm.luminaires if (lid, lid) in blocks]
     whole = whole_system_resolvable(blocks, ids, map_accuracy(lm), required_noncentrality(audit_tests(lm), pp))
-    print(f"dense room, {args.sigma_mm:g} mm stated, {args.resolve_cm:g} cm target: {len(plan.poses)} poses of "
-          f"{plan.candidates} candidates in {took:.0f} s")
+    print(f"{name}, {args.sigma_mm:g} mm stated, {args.resolve_cm:g} cm target: {len(plan.poses)} poses of "
+          f"{plan.candidates} candidates, resolved {plan.resolved}, in {took:.0f} s ({cpu:.0f} s of CPU)")
     print(f"{'entry':8}{'plan (cm)':>12}{'whole (cm)':>12}")
     for lid in ids:
         print(f"{lid:8}{100 * plan.entries[lid].resolvable_m:12.2f}{100 * whole[lid]:12.2f}")

@@ -689,26 +689,67 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
             kept[k], room = packed, room - size
         return out
 
-    limits = _limits(ids, prior or {}, map(blocks, range(len(cands))), params, audit_tests(lum_map), accuracy) \
-        if accuracy else {}
-    design = _Design(ids, prior or {}, params, audit_tests(lum_map), accuracy, limits)
+    def each(desc: str) -> Iterable[int]:
+        return tqdm(range(len(cands)), desc=desc, unit="pose", disable=not progress, mininterval=0.5)
 
-    bar = tqdm(range(len(cands)), desc="candidate poses", unit="pose", disable=not progress, mininterval=0.5)
-    heap = [(_rank(design.gain(blocks(k))), k) for k in bar]
+    limits = _limits(ids, prior or {}, map(blocks, each("candidate poses, the limits")), params,
+                     audit_tests(lum_map), accuracy) if accuracy else {}
+    design = _Design(ids, prior or {}, params, audit_tests(lum_map), accuracy, limits)
+    heap = [(_rank(design.gain(blocks(k))), k) for k in each("candidate poses, their gains")]
     heapq.heapify(heap)
     chosen: list[PlannedPose] = []
-    while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
-        _, k = heapq.heappop(heap)
-        extra = blocks(k)
-        g = design.gain(extra)  # lazy greedy: a stale gain is re-evaluated before the pose is taken
-        if heap and (_rank(g), k) > heap[0]:
-            heapq.heappush(heap, (_rank(g), k))
-            continue
-        if g <= _worth(design):
-            break
-        design.add(extra)
-        chosen.append(cands[k])
+    with _PlanBar(design, progress) as bar:
+        while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
+            _, k = heapq.heappop(heap)
+            extra = blocks(k)
+            g = design.gain(extra)  # lazy greedy: a stale gain is re-evaluated before the pose is taken
+            bar.evaluated()
+            if heap and (_rank(g), k) > heap[0]:
+                heapq.heappush(heap, (_rank(g), k))
+                continue
+            if g <= _worth(design):
+                break
+            design.add(extra)
+            chosen.append(cands[k])
+            bar.taken(len(chosen))
     return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
+
+
+class _PlanBar:
+    """The greedy loop's progress bar: the entries' summed progress towards the target (each entry counts 1),
+    the poses taken and the stale gains re-evaluated (a large site's loop runs for minutes with no other sign)."""
+
+    def __init__(self, design: _Design, enabled: bool):
+        from tqdm import tqdm
+
+        self.design, self.poses, self.gains = design, 0, 0
+        self.bar = tqdm(total=float(len(design.progress)), desc="the plan, entries towards the target",
+                        unit="entry", disable=not enabled, mininterval=0.5,
+                        bar_format="{desc}: {n:.1f}/{total:.0f} |{bar}| {elapsed}{postfix}")
+        self._show()
+
+    def __enter__(self) -> _PlanBar:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._show()
+        self.bar.close()
+
+    def _show(self) -> None:
+        self.bar.n = float(sum(self.design.progress.values()))
+        self.bar.set_postfix_str(f"poses taken: {self.poses}, gains re-evaluated: {self.gains}", refresh=False)
+        self.bar.refresh()
+
+    def evaluated(self) -> None:
+        """A stale gain re-evaluated (shown every 100, the bar's own rate limit aside)."""
+        self.gains += 1
+        if self.gains % 100 == 0:
+            self._show()
+
+    def taken(self, poses: int) -> None:
+        """A pose taken."""
+        self.poses = poses
+        self._show()
 
 
 def _packed(blocks: Blocks) -> tuple[list[str], np.ndarray] | Blocks:
