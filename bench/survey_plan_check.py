@@ -3,7 +3,7 @@ dense room of `studies.integrity.dense_map` by default, or with --grid N an N x 
 1.5 m apart at 3 m, the surveyor anywhere within 1.5 m of it), then on the plan's own poses eliminate the full
 normal matrix for every entry (every other stated entry a random effect; j free for the ambiguity test) and
 print what the plan says each entry resolves beside what the whole system does, and the time the plan took
-(on the clock and of CPU: the machine may be shared).
+(on the clock and of CPU, this process's: with --jobs the workers' is not counted).
 
   python bench/survey_plan_check.py --sigma-mm 5 --resolve-cm 10
   python bench/survey_plan_check.py --grid 8 --sigma-mm 5 --resolve-cm 10
@@ -75,9 +75,12 @@ def main() -> int:
     ap.add_argument("--sigma-mm", type=float, default=5.0, help="every entry's stated 1-sigma (mm)")
     ap.add_argument("--resolve-cm", type=float, default=10.0, help="the plan's target (cm)")
     ap.add_argument("--grid", type=int, default=0, metavar="N", help="an N x N grid instead of the dense room")
+    ap.add_argument("--jobs", type=int, default=1, help="processes evaluating the candidates (default 1)")
     args = ap.parse_args()
     if not (args.sigma_mm > 0 and args.resolve_cm > 0):
         ap.error("--sigma-mm and --resolve-cm must be > 0")
+    if args.jobs < 1:
+        ap.error("--jobs must be at least 1")
     if args.grid < 0 or args.grid == 1:
         ap.error("--grid must be 2 or more (0: the dense room)")
     if args.grid:
@@ -88,13 +91,14 @@ def main() -> int:
     lm = lm.with_accuracy((args.sigma_mm / 1000,) * 2)
     pp = PlanParams(area_m=area, resolve_m=args.resolve_cm / 100)
     t0, c0 = time.perf_counter(), time.process_time()
-    plan = plan_survey(lm, S1_CAMERA, pp, progress=True)
+    plan = plan_survey(lm, S1_CAMERA, pp, progress=True, jobs=args.jobs)
     took, cpu = time.perf_counter() - t0, time.process_time() - c0
     blocks = survey_blocks(S1_CAMERA, lm, plan.poses, pp)
     ids = [lid for lid in lm.luminaires if (lid, lid) in blocks]
     whole = whole_system_resolvable(blocks, ids, map_accuracy(lm), required_noncentrality(audit_tests(lm), pp))
     print(f"{name}, {args.sigma_mm:g} mm stated, {args.resolve_cm:g} cm target: {len(plan.poses)} poses of "
-          f"{plan.candidates} candidates, resolved {plan.resolved}, in {took:.0f} s ({cpu:.0f} s of CPU)")
+          f"{plan.candidates} candidates, resolved {plan.resolved}, in {took:.0f} s ({cpu:.0f} s of CPU; "
+          f"{args.jobs} job{'s' if args.jobs > 1 else ''})")
     print(f"{'entry':8}{'plan (cm)':>12}{'whole (cm)':>12}")
     for lid in ids:
         print(f"{lid:8}{100 * plan.entries[lid].resolvable_m:12.2f}{100 * whole[lid]:12.2f}")

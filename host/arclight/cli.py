@@ -85,6 +85,11 @@ def non_negative_int(text: str) -> int:
     return int(_number(text, int, 0, True))
 
 
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1 (worker processes, counts)."""
+    return int(_number(text, int, 1, True))
+
+
 def refuse_special_file(path: str | os.PathLike, what: str) -> None:
     """CliError when `path` is a pipe (FIFO), socket or device, not `what` ("a layout file"): reading one waits for
     a writer, or never ends (`paths.special_file_problem`). A missing or unreadable path passes."""

@@ -441,3 +441,31 @@ def test_an_entrys_check_is_the_least_told_apart_of_its_partners(stated) -> None
         want = np.sqrt(lam_req / least) if least > 0 else np.inf
         assert np.isclose(got[i].resolvable_m, want, rtol=1e-6) or got[i].resolvable_m == want, (i, want)
     assert alone < n  # most entries are least told apart from a partner
+
+
+@pytest.mark.parametrize("stated", [False, True])
+def test_a_plan_is_the_same_on_several_cores(stated) -> None:
+    """Worker processes (each owning a share of the candidates, its design replaying every pose taken) give
+    the plan that one process gives: the same poses, the same checks."""
+    lm = s1_map(0.15).with_accuracy((0.005, 0.005)) if stated else s1_map(0.15)
+    pp = PlanParams(area_m=study.S1_AREA_M, resolve_m=0.08 if stated else 0.03)
+    one = plan_survey(lm, S1_CAMERA, pp, jobs=1)
+    two = plan_survey(lm, S1_CAMERA, pp, jobs=2)
+    assert len(one.poses) >= 5 and one.to_dict() == two.to_dict()
+
+
+def test_a_failing_worker_is_one_error_and_no_process_is_left() -> None:
+    """A worker's exception reaches the plan as a WorkerError naming it; the workers are gone after."""
+    import multiprocessing as mp
+
+    from arclight.positioning.survey_pool import Pool, WorkerError
+
+    def blocks_of(k: int) -> dict:
+        if k == 300:
+            raise ValueError("candidate 300 has no blocks")
+        return {}
+
+    with pytest.raises(WorkerError, match="ValueError: candidate 300 has no blocks"):
+        with Pool(2, 600, blocks_of, lambda limits: None) as pool:
+            list(pool.all_blocks(lambda n: None))
+    assert not mp.active_children()

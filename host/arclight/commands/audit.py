@@ -21,7 +21,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight audit`."""
     from arclight.commands.captures import add_receiver_arguments
-    from arclight.commands.plan_survey import area_arg
+    from arclight.commands.plan_survey import add_jobs_argument, area_arg
 
     parser.add_argument("poses", nargs="+", type=Path, help="an observations JSON file per camera pose "
                         "(arclight.observations/1, as `arclight decode --observations-out` writes), or captures "
@@ -49,6 +49,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "(as `arclight plan-survey` plans, on top of this survey; with --json under 'next_poses')")
     parser.add_argument("--area", type=area_arg, default=None, metavar="X0,Y0,X1,Y1",
                         help="with --plan: where the surveyor can stand (default: the luminaires' extent grown by 1 m)")
+    add_jobs_argument(parser, "with --plan: ")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,10 +125,11 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
 
     from arclight.positioning.audit import AuditParams
     from arclight.positioning.survey_plan import PlanParams, next_poses
+    from arclight.studies.runner import default_jobs
 
     camera = next(obs.camera for _, obs, _ in loaded if obs is not None)
     params = replace(PlanParams(), area_m=args.area, audit=AuditParams(integrity=integ))
-    return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty())
+    return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
 
 
 def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan

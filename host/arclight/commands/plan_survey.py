@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arclight.cli import CliError, positive_float
+from arclight.cli import CliError, positive_float, positive_int
 
 IMAGE_PIXEL_SIGMA_PX = 0.06  # the image receiver's pooled rim noise (docs/positioning.md, Integrity)
 
@@ -37,6 +37,13 @@ def area_arg(text: str) -> tuple[float, ...]:
     if not (v[0] < v[2] and v[1] < v[3]):
         raise argparse.ArgumentTypeError(f"--area {text}: give X0,Y0,X1,Y1 with X0 < X1 and Y0 < Y1")
     return v
+
+
+def add_jobs_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """`--jobs N`: processes evaluating the candidate poses (the plan is the same for any)."""
+    parser.add_argument("--jobs", type=positive_int, default=None, metavar="N",
+                        help=f"{what}processes evaluating the candidate poses, the same plan for any (default: "
+                        "every core)")
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -68,6 +75,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "file's sigma_mm): the audit allows for it, so the survey must show more (default: the "
                         "file's; exact where it states none)")
     parser.add_argument("--max-poses", type=int, default=d.max_poses, help=f"at most this many (default {d.max_poses})")
+    add_jobs_argument(parser, "")
     parser.add_argument("--out", type=Path, default=None, help="write the plan as JSON (arclight.survey-plan/1)")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON")
 
@@ -101,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     from arclight.commands.locate import map_sigma
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.survey_plan import plan_survey
+    from arclight.studies.runner import default_jobs
 
     if args.out is not None:
         check_output(args.out)
@@ -112,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     if max(params.heights_m) >= low - 0.1:
         raise CliError(f"--heights {max(params.heights_m):g} m: a camera must be below the luminaires "
                        f"(the lowest at {low:g} m)")
-    plan = plan_survey(lum_map, camera, params, progress=sys.stderr.isatty())
+    plan = plan_survey(lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
     if args.out is not None:
         write_json_atomic(args.out, plan.to_dict())
     if args.json:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -663,56 +663,137 @@ def _id_order(lid: str) -> tuple:
 
 
 def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),
-                prior: Blocks | None = None, progress: bool = False) -> SurveyPlan:
+                prior: Blocks | None = None, progress: bool = False, jobs: int = 1) -> SurveyPlan:
     """Poses to capture (in order) until every entry is named and told apart at params.resolve_m with
     params.power, or no candidate helps any more, or params.max_poses; `prior`: the normal blocks of a
-    survey already taken (the plan then adds to it); `progress`: a bar over the candidates (a large site has
-    thousands)."""
-    from tqdm import tqdm
+    survey already taken (the plan then adds to it); `progress`: bars over the candidates and the plan (a large
+    site has tens of thousands); `jobs`: processes evaluating the candidates (the plan is the same for any)."""
+    from arclight.positioning.survey_pool import Pool, usable_jobs
 
     cands = candidate_poses(camera, lum_map, params)
     ids = [lid for lid, lum in lum_map.luminaires.items() if not lum.is_point]
-    accuracy = map_accuracy(lum_map)
+    accuracy, n_tests = map_accuracy(lum_map), audit_tests(lum_map)
 
-    kept: dict[int, tuple[list[str], np.ndarray] | Blocks] = {}
-    room = CACHE_BYTES
-
-    def blocks(k: int) -> Blocks:  # kept up to CACHE_BYTES, else computed again: a large site's fill GBs
-        nonlocal room
-        if k in kept:
-            return _unpacked(kept[k])
+    def blocks_of(k: int) -> Blocks:
         c = cands[k]
-        out = pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
-        packed = _packed(out)
-        size = packed[1].nbytes if isinstance(packed, tuple) else 200 * len(out)
-        if size <= room:
-            kept[k], room = packed, room - size
-        return out
+        return pose_blocks(camera, lum_map, c.R_c_w, c.t_c_w, c.ids, params)
 
-    def each(desc: str) -> Iterable[int]:
-        return tqdm(range(len(cands)), desc=desc, unit="pose", disable=not progress, mininterval=0.5)
+    def design_of(limits: dict[str, float]) -> _Design:
+        return _Design(ids, prior or {}, params, n_tests, accuracy, limits)
 
-    limits = _limits(ids, prior or {}, map(blocks, each("candidate poses, the limits")), params,
-                     audit_tests(lum_map), accuracy) if accuracy else {}
-    design = _Design(ids, prior or {}, params, audit_tests(lum_map), accuracy, limits)
-    heap = [(_rank(design.gain(blocks(k))), k) for k in each("candidate poses, their gains")]
-    heapq.heapify(heap)
-    chosen: list[PlannedPose] = []
+    jobs = usable_jobs(jobs, len(cands))
+    with Pool(jobs, len(cands), blocks_of, design_of) if jobs > 1 else _Local(len(cands), blocks_of) as ev:
+        limits: dict[str, float] = {}
+        if accuracy:
+            with _bar("candidate poses, the limits", len(cands), progress) as bar:
+                limits = _limits(ids, prior or {}, ev.all_blocks(bar.update), params, n_tests, accuracy)
+        design = design_of(limits)
+        ev.start(limits, design)
+        with _bar("candidate poses, their gains", len(cands), progress) as bar:
+            heap = [(_rank(g), k) for k, g in enumerate(ev.all_gains(bar.update))]
+        heapq.heapify(heap)
+        chosen = _greedy(heap, design, ev, params, progress)
+    return SurveyPlan(tuple(cands[k] for k in chosen), design.checks(), params, len(cands))
+
+
+def _greedy(heap: list[tuple[float, int]], design: _Design, ev: _Local, params: PlanParams,
+            progress: bool) -> list[int]:
+    """The candidates taken, in order: lazily greedy (a stale gain is re-evaluated before its pose is taken; a
+    gain evaluated since the last pose taken is not again), the evaluator's batch at a time (those next in the
+    heap: what the one-at-a-time loop would evaluate next, so the poses are the same)."""
+    chosen: list[int] = []
+    fresh: dict[int, float] = {}
     with _PlanBar(design, progress) as bar:
         while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
             _, k = heapq.heappop(heap)
-            extra = blocks(k)
-            g = design.gain(extra)  # lazy greedy: a stale gain is re-evaluated before the pose is taken
-            bar.evaluated()
+            if k not in fresh:
+                ahead = [heapq.heappop(heap) for _ in range(min(ev.batch - 1, len(heap)))]
+                for item in ahead:
+                    heapq.heappush(heap, item)
+                todo = [k] + [j for _, j in ahead if j not in fresh]
+                fresh.update(zip(todo, ev.gains(todo), strict=True))
+                bar.evaluated(len(todo))
+            g = fresh[k]
             if heap and (_rank(g), k) > heap[0]:
                 heapq.heappush(heap, (_rank(g), k))
                 continue
             if g <= _worth(design):
                 break
-            design.add(extra)
-            chosen.append(cands[k])
+            design.add(ev.blocks(k))
+            ev.add(k)
+            fresh.clear()
+            chosen.append(k)
             bar.taken(len(chosen))
-    return SurveyPlan(tuple(chosen), design.checks(), params, len(cands))
+    return chosen
+
+
+def _bar(desc: str, total: int, enabled: bool):  # noqa: ANN202 - a tqdm bar
+    """A progress bar over the candidates."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="pose", disable=not enabled, mininterval=0.5)
+
+
+class KeptBlocks:
+    """Candidates' normal blocks by index, kept packed up to `room` bytes, else computed again (a large site's
+    fill GBs)."""
+
+    def __init__(self, blocks_of: Callable[[int], Blocks], room: float):
+        self.blocks_of, self.room = blocks_of, room
+        self.kept: dict[int, tuple[list[str], np.ndarray] | Blocks] = {}
+
+    def __call__(self, k: int) -> Blocks:
+        """Candidate k's normal blocks."""
+        if k in self.kept:
+            return _unpacked(self.kept[k])
+        out = self.blocks_of(k)
+        packed = _packed(out)
+        size = packed[1].nbytes if isinstance(packed, tuple) else 200 * len(out)
+        if size <= self.room:
+            self.kept[k], self.room = packed, self.room - size
+        return out
+
+
+class _Local:
+    """The candidates' evaluations in the plan's own process (`survey_pool.Pool`: the same on several), their
+    normal blocks kept up to CACHE_BYTES."""
+
+    batch = 1  # gains asked for at a time
+
+    def __init__(self, n_candidates: int, blocks_of: Callable[[int], Blocks]):
+        self.n, self.blocks = n_candidates, KeptBlocks(blocks_of, CACHE_BYTES)
+        self.design: _Design | None = None
+
+    def __enter__(self) -> _Local:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def all_blocks(self, done: Callable[[int], None]) -> Iterator[Blocks]:
+        """Every candidate's blocks, in order."""
+        for k in range(self.n):
+            yield self.blocks(k)
+            done(1)
+
+    def start(self, limits: dict[str, float], design: _Design) -> None:
+        """The design the gains are of (the plan's own)."""
+        self.design = design
+
+    def all_gains(self, done: Callable[[int], None]) -> list[float]:
+        """Every candidate's gain, in order."""
+        out = []
+        for k in range(self.n):
+            out.append(self.design.gain(self.blocks(k)))
+            done(1)
+        return out
+
+    def gains(self, ks: Sequence[int]) -> list[float]:
+        """These candidates' gains on the design as it is."""
+        return [self.design.gain(self.blocks(k)) for k in ks]
+
+    def add(self, k: int) -> None:
+        """Nothing: the design is the plan's, which took the pose."""
 
 
 class _PlanBar:
@@ -722,7 +803,7 @@ class _PlanBar:
     def __init__(self, design: _Design, enabled: bool):
         from tqdm import tqdm
 
-        self.design, self.poses, self.gains = design, 0, 0
+        self.design, self.poses, self.gains, self.shown = design, 0, 0, 0
         self.bar = tqdm(total=float(len(design.progress)), desc="the plan, entries towards the target",
                         unit="entry", disable=not enabled, mininterval=0.5,
                         bar_format="{desc}: {n:.1f}/{total:.0f} |{bar}| {elapsed}{postfix}")
@@ -739,11 +820,12 @@ class _PlanBar:
         self.bar.n = float(sum(self.design.progress.values()))
         self.bar.set_postfix_str(f"poses taken: {self.poses}, gains re-evaluated: {self.gains}", refresh=False)
         self.bar.refresh()
+        self.shown = self.gains
 
-    def evaluated(self) -> None:
-        """A stale gain re-evaluated (shown every 100, the bar's own rate limit aside)."""
-        self.gains += 1
-        if self.gains % 100 == 0:
+    def evaluated(self, n: int) -> None:
+        """Stale gains re-evaluated (shown every 100 or so)."""
+        self.gains += n
+        if self.gains >= self.shown + 100:
             self._show()
 
     def taken(self, poses: int) -> None:
@@ -796,10 +878,10 @@ def _rank(gain: float) -> float:
 
 
 def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),  # noqa: ANN001
-               progress: bool = False) -> SurveyPlan:
+               progress: bool = False, jobs: int = 1) -> SurveyPlan:
     """The poses to add to an audited survey (`audit.Audit`) until every entry is named and told apart at the
     target: its normal blocks are the plan's prior and its pixel noise the candidates' (an ambiguous pair gets
     the poses that bridge it, an entry not seen those that see it)."""
     sigma = audit.noise_px if audit.noise_px > 0 else params.pixel_sigma_px
     return plan_survey(lum_map, camera, replace(params, pixel_sigma_px=sigma), prior=audit.blocks,
-                       progress=progress)
+                       progress=progress, jobs=jobs)
