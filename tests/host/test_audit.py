@@ -477,8 +477,17 @@ def test_the_outline_noise_mean_is_its_curvature_term() -> None:
 
 @pytest.fixture(scope="module")
 def plan3():
-    """S1's 3 cm survey plan (9 poses)."""
-    return study.s1_plan(3.0)
+    """S1's 3 cm survey plan as it was when these surveys were flagged (9 poses, `data/`; the plan is 8 now)."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from arclight.positioning.survey_plan import PlannedPose
+
+    poses = []
+    for q in json.loads((Path(__file__).parent / "data" / "s1_plan_3cm_9poses.json").read_text())["poses"]:
+        U, _, Vt = np.linalg.svd(np.array(q["R_c_w"]))  # the file's 6 decimals, made a rotation again
+        poses.append(PlannedPose(np.array(q["t_c_w"]), U @ Vt, np.array(q["aim_m"]), tuple(q["ids"])))
+    return SimpleNamespace(poses=tuple(poses))
 
 
 @pytest.mark.parametrize("k", [210, 512, 783])

@@ -192,9 +192,10 @@ def test_study_audit_planned_writes_its_rows(tmp_path, capsys) -> None:
     assert cli.main(["study", "audit-planned", "--samples", "1", "--jobs", "1", "--no-progress",
                      "--out", str(tmp_path)]) == 0
     d = json.loads((tmp_path / "audit-planned.json").read_text())["results"]
-    five = d["s1-planned:resolve=5cm:poses=5:shift=5cm"]
-    assert five["right_placed"] == 1.0 and five["wrong_moved"] == 0.0 and len(five["plan"]) == 5
-    assert d["s1-planned:resolve=5cm:poses=5:shift=0cm"]["false_alarm"] == 0.0
+    n = len(study.s1_plan(5.0).poses)
+    five = d[f"s1-planned:resolve=5cm:poses={n}:shift=5cm"]
+    assert five["right_placed"] == 1.0 and five["wrong_moved"] == 0.0 and len(five["plan"]) == n
+    assert d[f"s1-planned:resolve=5cm:poses={n}:shift=0cm"]["false_alarm"] == 0.0
     assert (tmp_path / "audit-planned.png").stat().st_size > 10_000
     assert "s1-planned:resolve=5cm" in capsys.readouterr().out
 
@@ -469,3 +470,28 @@ def test_a_failing_worker_is_one_error_and_no_process_is_left() -> None:
         with Pool(2, 600, blocks_of, lambda limits: None) as pool:
             list(pool.all_blocks(lambda n: None))
     assert not mp.active_children()
+
+
+@pytest.mark.parametrize("sigma_mm", [0.0, 2.0])
+def test_the_plan_is_the_greedy_one(sigma_mm) -> None:
+    """Each pose taken is the candidate of the largest gain over every candidate evaluated anew (a lazy greedy
+    is not: a pose's gain grows once another has named the entries it tells apart, so a stale gain is no bound).
+    Exact map and stated; on the exact map the plan re-evaluates only the poses near the one taken."""
+    from arclight.positioning import survey_plan as sp
+
+    lm = s1_map(0.15).with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else s1_map(0.15)
+    pp = PlanParams(area_m=study.S1_AREA_M, resolve_m=0.05)
+    cands = sp.candidate_poses(S1_CAMERA, lm, pp)
+    B = [sp.pose_blocks(S1_CAMERA, lm, c.R_c_w, c.t_c_w, c.ids, pp) for c in cands]
+    ids, acc, n_tests = list(lm.luminaires), sp.map_accuracy(lm), sp.audit_tests(lm)
+    d = sp._Design(ids, {}, pp, n_tests, acc, sp._limits(ids, {}, B, pp, n_tests, acc) if acc else {})
+    want = []
+    while min(d.progress.values()) < 1.0:
+        gains = [d.gain(b) for b in B]
+        k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
+        if gains[k] <= sp._worth(d):
+            break
+        d.add(B[k])
+        want.append(k)
+    got = plan_survey(lm, S1_CAMERA, pp).poses
+    assert [cands[k].to_dict() for k in want] == [q.to_dict() for q in got] and len(got) >= 4

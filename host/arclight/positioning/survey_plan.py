@@ -9,10 +9,11 @@ d^T N_ii d of the audit's candidate test; against the alternative "entry j is of
 d^T S_ij d with S_ij = N_ii - N_ij N_jj^+ N_ji (what remains when j's offset absorbs what it can: a pair only
 ever seen together has S = 0, the audit's ambiguity). The smallest error an entry is named and told apart at,
 in its worst direction, is then sqrt(lambda_req / min eigenvalue), lambda_req the non-centrality at which the
-audit's chi-square(3) threshold is passed with the chosen power. Poses are picked greedily (lazily, as CELF
-does) from candidates that point the camera at a luminaire, a pair's midpoint or a triple's centroid from a
-ring of tilts and azimuths at the offered heights, each keeping at least two luminaires whole in the image
-with a margin for the surveyor's aim; a pose's value is how much it brings the entries towards the target.
+audit's chi-square(3) threshold is passed with the chosen power. Poses are picked greedily (every gain a pose
+taken changes evaluated again: not lazily, the value is not submodular) from candidates that point the camera
+at a luminaire, a pair's midpoint or a triple's centroid from a ring of tilts and azimuths at the offered
+heights, each keeping at least two luminaires whole in the image with a margin for the surveyor's aim; a pose's
+value is how much it brings the entries towards the target.
 
 A map entry that states its accuracy (`sigma_mm`: a random effect Sigma the audit integrates out) is tested
 against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with every other stated entry eliminated as a
@@ -23,7 +24,6 @@ aims near it. The survey also measures those entries: the plan says what the ref
 
 from __future__ import annotations
 
-import heapq
 import itertools
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -613,8 +613,12 @@ class _Design:
     def _affected(self, extra: Blocks) -> list[str]:
         """The entries whose check a pose's blocks change: its own and their partners'; on a stated map every
         entry's, through the chain of poses, so a gain counts those within two partners (beyond, they are small)."""
+        return self.near(extra, 2 if self.accuracy else 1)
+
+    def near(self, extra: Blocks, hops: int) -> list[str]:
+        """The entries within `hops` partners of a pose's entries."""
         near = {a for a, _ in extra}
-        for _ in range(2 if self.accuracy else 1):
+        for _ in range(hops):
             near |= {b for a in near for b in self.partners.get(a, ())}
         return sorted(near & self.ids, key=_id_order)
 
@@ -690,39 +694,34 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
         design = design_of(limits)
         ev.start(limits, design)
         with _bar("candidate poses, their gains", len(cands), progress) as bar:
-            heap = [(_rank(g), k) for k, g in enumerate(ev.all_gains(bar.update))]
-        heapq.heapify(heap)
-        chosen = _greedy(heap, design, ev, params, progress)
+            gains = ev.all_gains(bar.update)
+        chosen = _greedy(gains, design, ev, cands, params, progress)
     return SurveyPlan(tuple(cands[k] for k in chosen), design.checks(), params, len(cands))
 
 
-def _greedy(heap: list[tuple[float, int]], design: _Design, ev: _Local, params: PlanParams,
+def _greedy(gains: list[float], design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: PlanParams,
             progress: bool) -> list[int]:
-    """The candidates taken, in order: lazily greedy (a stale gain is re-evaluated before its pose is taken; a
-    gain evaluated since the last pose taken is not again), the evaluator's batch at a time (those next in the
-    heap: what the one-at-a-time loop would evaluate next, so the poses are the same)."""
+    """The candidates taken, in order: greedily, each time the one of the largest gain (ties to the first), and
+    after it the gains of the poses that see an entry near the one taken evaluated again (within two partners
+    on an exact map: no other's inputs change; four on a stated one, where a gain's rows reach two partners and
+    the pose changes those within two most: beyond, only through the stated entries' C, a little). Not lazily
+    (a stale gain as a bound): a pose's gain grows once another has named the entries it tells apart."""
+    g = np.array(gains, dtype=float)
+    sees = [set(c.ids) for c in cands]
     chosen: list[int] = []
-    fresh: dict[int, float] = {}
     with _PlanBar(design, progress) as bar:
-        while heap and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
-            _, k = heapq.heappop(heap)
-            if k not in fresh:
-                ahead = [heapq.heappop(heap) for _ in range(min(ev.batch - 1, len(heap)))]
-                for item in ahead:
-                    heapq.heappush(heap, item)
-                todo = [k] + [j for _, j in ahead if j not in fresh]
-                fresh.update(zip(todo, ev.gains(todo), strict=True))
-                bar.evaluated(len(todo))
-            g = fresh[k]
-            if heap and (_rank(g), k) > heap[0]:
-                heapq.heappush(heap, (_rank(g), k))
-                continue
-            if g <= _worth(design):
+        while g.size and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
+            k = int(np.argmin([_rank(v) for v in g]))
+            if g[k] <= _worth(design):
                 break
-            design.add(ev.blocks(k))
+            extra = ev.blocks(k)
+            design.add(extra)
             ev.add(k)
-            fresh.clear()
             chosen.append(k)
+            near = set(design.near(extra, 4 if design.accuracy else 2))
+            todo = [q for q in range(len(g)) if sees[q] & near]
+            g[todo] = ev.gains(todo)
+            bar.evaluated(len(todo))
             bar.taken(len(chosen))
     return chosen
 
@@ -757,8 +756,6 @@ class KeptBlocks:
 class _Local:
     """The candidates' evaluations in the plan's own process (`survey_pool.Pool`: the same on several), their
     normal blocks kept up to CACHE_BYTES."""
-
-    batch = 1  # gains asked for at a time
 
     def __init__(self, n_candidates: int, blocks_of: Callable[[int], Blocks]):
         self.n, self.blocks = n_candidates, KeptBlocks(blocks_of, CACHE_BYTES)

@@ -32,7 +32,6 @@ class Pool:
     def __init__(self, jobs: int, n_candidates: int, blocks_of: Callable[[int], sp.Blocks],
                  design_of: Callable[[dict[str, float]], sp._Design]):
         self.jobs, self.n, self.blocks_of = jobs, n_candidates, blocks_of
-        self.batch = 4 * jobs  # gains asked for at a time (the plan's heap's next ones: few are wasted)
         ctx = mp.get_context("fork")
         self.conns: list[multiprocessing.connection.Connection] = []
         self.procs = []
