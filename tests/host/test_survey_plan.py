@@ -455,6 +455,22 @@ def test_a_plan_is_the_same_on_several_cores(stated) -> None:
     assert len(one.poses) >= 5 and one.to_dict() == two.to_dict()
 
 
+def test_the_workers_stream_every_candidates_blocks_in_order() -> None:
+    """The limits' pass gets candidate k's own blocks at place k from the worker owning it (chunks dealt in turn),
+    as computed and as kept."""
+    from arclight.positioning.survey_pool import CHUNK, Pool
+
+    def blocks_of(k: int) -> dict:
+        return {(a, b): np.full((3, 3), 10.0 * k + 2 * m + n) for m, a in enumerate("xy") for n, b in enumerate("xy")}
+
+    n = 2 * CHUNK + 57
+    with Pool(2, n, blocks_of, lambda limits: None) as pool:
+        for _ in range(2):  # computed, then kept
+            got = list(pool.all_blocks(lambda m: None))
+            assert len(got) == n and all(got[k].keys() == blocks_of(k).keys() for k in range(n))
+            assert all(np.array_equal(got[k][key], v) for k in range(n) for key, v in blocks_of(k).items())
+
+
 def test_a_failing_worker_is_one_error_and_no_process_is_left() -> None:
     """A worker's exception reaches the plan as a WorkerError naming it; the workers are gone after."""
     import multiprocessing as mp

@@ -746,11 +746,20 @@ class KeptBlocks:
         if k in self.kept:
             return _unpacked(self.kept[k])
         out = self.blocks_of(k)
+        self._keep(k, out)
+        return out
+
+    def packed(self, k: int) -> tuple[list[str], np.ndarray] | Blocks:
+        """Candidate k's normal blocks packed (`_packed`), as kept or computed now (for a worker to send)."""
+        return self.kept[k] if k in self.kept else self._keep(k, self.blocks_of(k))
+
+    def _keep(self, k: int, out: Blocks) -> tuple[list[str], np.ndarray] | Blocks:
+        """`out` packed, kept when there is room for it."""
         packed = _packed(out)
         size = packed[1].nbytes if isinstance(packed, tuple) else 200 * len(out)
         if size <= self.room:
             self.kept[k], self.room = packed, self.room - size
-        return out
+        return packed
 
 
 class _Local:

@@ -146,7 +146,7 @@ def _serve(conn: multiprocessing.connection.Connection, blocks_of: Callable[[int
                 return
             if msg[0] == "blocks":
                 for r in msg[1]:
-                    conn.send(("ok", [sp._packed(blocks(k)) for k in r]))
+                    conn.send(("ok", [blocks.packed(k) for k in r]))
             elif msg[0] == "design":
                 design = design_of(msg[1])
                 conn.send(("ok", None))
