@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from arclight.cli import main
 
 
@@ -43,9 +45,13 @@ def test_study_reproducible(tmp_path):
     assert ra["semicircle:ml"]["p50_cm"] == rb["semicircle:ml"]["p50_cm"]
 
 
-def test_study_bad_arguments(capsys):
-    assert main(["study", "fig8", "--samples", "0"]) == 2
-    assert "--samples" in capsys.readouterr().err
+@pytest.mark.parametrize("args", [["fig8", "--samples", "0"], ["fig8", "--jobs", "0"], ["crb", "--realisations", "0"],
+                                  ["fig8", "--samples", "2.5"]])
+def test_study_bad_arguments(capsys, args: list[str]) -> None:
+    """A count below one is refused in one line naming its option (crb with no realisations printed nan, exit 0)."""
+    assert main(["study", *args]) == 2
+    err = capsys.readouterr().err
+    assert args[1] in err and len(err.strip().splitlines()) == 1
 
 
 def test_study_crb_s3_and_sweeps_run(tmp_path, capsys):

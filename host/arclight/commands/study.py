@@ -26,12 +26,14 @@ STUDIES = {
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight study`."""
+    from arclight.cli import positive_int
+
     parser.add_argument("name", choices=sorted(STUDIES), help="; ".join(f"{k}: {v}" for k, v in STUDIES.items()))
-    parser.add_argument("--samples", type=int, default=1000, help="samples per scene (the papers: 10000)")
+    parser.add_argument("--samples", type=positive_int, default=1000, help="samples per scene (the papers: 10000)")
     parser.add_argument("--seed", type=int, default=1, help="seed; samples are drawn from (seed, index)")
     parser.add_argument("--out", type=Path, default=None, help="folder for NAME.json and PNG plots")
-    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: every core)")
-    parser.add_argument("--realisations", type=int, default=200, help="crb: noise draws per configuration")
+    parser.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every core)")
+    parser.add_argument("--realisations", type=positive_int, default=200, help="crb: noise draws per configuration")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -62,10 +64,6 @@ def run(args: argparse.Namespace) -> int:
     """Run the study; exit 0."""
     from arclight.cli import CliError
 
-    if args.samples < 1:
-        raise CliError("--samples must be at least 1")
-    if args.jobs is not None and args.jobs < 1:
-        raise CliError("--jobs must be at least 1")
     if args.out is not None:
         try:
             args.out.mkdir(parents=True, exist_ok=True)
