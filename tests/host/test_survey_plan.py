@@ -488,11 +488,8 @@ def test_a_failing_worker_is_one_error_and_no_process_is_left() -> None:
     assert not mp.active_children()
 
 
-@pytest.mark.parametrize("sigma_mm", [0.0, 2.0])
-def test_the_plan_is_the_greedy_one(sigma_mm) -> None:
-    """Each pose taken is the candidate of the largest gain over every candidate evaluated anew (a lazy greedy
-    is not: a pose's gain grows once another has named the entries it tells apart, so a stale gain is no bound).
-    Exact map and stated; on the exact map the plan re-evaluates only the poses near the one taken."""
+def _s1_design(sigma_mm: float):  # noqa: ANN202 - (candidates, their blocks, survey_plan._Design)
+    """S1's candidates, their normal blocks and an empty design, the map exact (0) or stating sigma_mm."""
     from arclight.positioning import survey_plan as sp
 
     lm = s1_map(0.15).with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else s1_map(0.15)
@@ -500,10 +497,30 @@ def test_the_plan_is_the_greedy_one(sigma_mm) -> None:
     cands = sp.candidate_poses(S1_CAMERA, lm, pp)
     B = [sp.pose_blocks(S1_CAMERA, lm, c.R_c_w, c.t_c_w, c.ids, pp) for c in cands]
     ids, acc, n_tests = list(lm.luminaires), sp.map_accuracy(lm), sp.audit_tests(lm)
-    d = sp._Design(ids, {}, pp, n_tests, acc, sp._limits(ids, {}, B, pp, n_tests, acc) if acc else {})
+    return lm, pp, cands, B, sp._Design(ids, {}, pp, n_tests, acc, sp._limits(ids, {}, B, pp, n_tests, acc) if acc
+                                        else {})
+
+
+def _full_gain(d, b) -> float:  # noqa: ANN001 - survey_plan._Design, Blocks
+    """A pose's gain by its definition: every entry's progress with the pose's blocks added, less its progress
+    now (no entry left out as far or as at the target)."""
+    from arclight.positioning import survey_plan as sp
+
+    rows = sorted(d.ids, key=sp._id_order)
+    return sum(sp._progress(c, d.params) - d.progress[c.id] for c in d._checks(rows, sp._Sum(d.blocks, b), b))
+
+
+@pytest.mark.parametrize("sigma_mm", [0.0, 2.0])
+def test_the_plan_is_the_greedy_one(sigma_mm) -> None:
+    """Each pose taken is the candidate of the largest gain over every candidate evaluated anew (a lazy greedy
+    is not: a pose's gain grows once another has named the entries it tells apart, so a stale gain is no bound).
+    Exact map and stated; on the exact map the plan re-evaluates only the poses near the one taken."""
+    from arclight.positioning import survey_plan as sp
+
+    lm, pp, cands, B, d = _s1_design(sigma_mm)
     want = []
     while min(d.progress.values()) < 1.0:
-        gains = [d.gain(b) for b in B]
+        gains = [_full_gain(d, b) for b in B]
         k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
         if gains[k] <= sp._worth(d):
             break
@@ -511,3 +528,51 @@ def test_the_plan_is_the_greedy_one(sigma_mm) -> None:
         want.append(k)
     got = plan_survey(lm, S1_CAMERA, pp).poses
     assert [cands[k].to_dict() for k in want] == [q.to_dict() for q in got] and len(got) >= 4
+
+
+@pytest.mark.parametrize("sigma_mm", [0.0, 5.0])
+def test_a_gain_leaves_out_only_the_entries_it_cannot_move(sigma_mm) -> None:
+    """A gain evaluates only the entries short of the target, and those at it that the pose gives a new partner
+    (more data adds to an entry's information with the same entries tried): the same gain as every entry's,
+    for every candidate, part way through the plan, with entries left out."""
+    _, _, _, B, d = _s1_design(sigma_mm)
+    taken = 0
+    while sum(p >= 1.0 for p in d.progress.values()) < 2:  # greedily, until two entries are at the target
+        k = int(np.argmax([d.gain(b) for b in B]))
+        d.add(B[k])
+        taken += 1
+    left_out = 0
+    for b in B:
+        assert abs(d.gain(b) - _full_gain(d, b)) < 1e-12
+        left_out += len(d._open(d._affected(b), b)) < len(d._affected(b))
+    assert taken >= 1 and left_out > len(B) // 4, (taken, left_out, len(B))
+
+
+def test_the_plan_evaluates_only_the_gains_that_can_win(monkeypatch) -> None:
+    """A corridor (a pose reaches few entries): the plan is the greedy one (every candidate's gain by its
+    definition, every round), yet it evaluates fewer gains: a candidate whose bound (what the rows it reaches still
+    miss) is below the best gain found is left, and no bound is ever below its gain."""
+    from arclight.positioning import survey_plan as sp
+
+    lums = {str(k): Luminaire(str(k), np.array([1.5 * k, 0.0, 2.8]), 0.15) for k in range(1, 6)}
+    lm, pp = LuminaireMap(lums), PlanParams(area_m=(0, -1.0, 9, 1.0))
+    cands = sp.candidate_poses(S1_CAMERA, lm, pp)
+    B = [sp.pose_blocks(S1_CAMERA, lm, c.R_c_w, c.t_c_w, c.ids, pp) for c in cands]
+    d = sp._Design(list(lm.luminaires), {}, pp, sp.audit_tests(lm), {}, {})
+    want, below = [], 0
+    while min(d.progress.values()) < 1.0:
+        gains = [_full_gain(d, b) for b in B]
+        bounds = [d.bound(c.ids) for c in cands]
+        assert all(u >= v - 1e-12 for u, v in zip(bounds, gains, strict=True))
+        k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
+        below += sum(u < gains[k] for u in bounds)
+        if gains[k] <= sp._worth(d):
+            break
+        d.add(B[k])
+        want.append(k)
+    evaluated = []
+    local_gains = sp._Local.gains
+    monkeypatch.setattr(sp._Local, "gains", lambda self, ks: evaluated.extend(ks) or local_gains(self, ks))
+    got = plan_survey(lm, S1_CAMERA, pp).poses
+    assert [cands[k].to_dict() for k in want] == [q.to_dict() for q in got] and len(got) >= 3
+    assert below > len(B) // 2 and len(evaluated) < len(B) * len(got), (below, len(evaluated), len(B), len(got))

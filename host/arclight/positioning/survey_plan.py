@@ -55,6 +55,7 @@ LIMIT_MARGIN = 1.5  # an entry whose limit is above the target is planned for th
 LIMIT_RATIO = 1e4  # a stated map's limits: every candidate taken so often that its weakest information is this
 # many times the largest stated precision (so that the stated accuracies alone remain)
 GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
+EVAL_BATCH = 128  # stale gains evaluated at once while looking for the largest (`_best`)
 CACHE_BYTES = 400e6  # candidates' normal blocks kept (packed) rather than computed again, up to this size
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
@@ -613,20 +614,43 @@ class _Design:
     def _affected(self, extra: Blocks) -> list[str]:
         """The entries whose check a pose's blocks change: its own and their partners'; on a stated map every
         entry's, through the chain of poses, so a gain counts those within two partners (beyond, they are small)."""
-        return self.near(extra, 2 if self.accuracy else 1)
+        return self.near(extra, self._hops)
+
+    @property
+    def _hops(self) -> int:
+        """How far from a pose's entries a gain counts (`_affected`)."""
+        return 2 if self.accuracy else 1
 
     def near(self, extra: Blocks, hops: int) -> list[str]:
         """The entries within `hops` partners of a pose's entries."""
-        near = {a for a, _ in extra}
+        return sorted(self._near({a for a, _ in extra}, hops), key=_id_order)
+
+    def _near(self, entries: set[str], hops: int) -> set[str]:
+        """The entries within `hops` partners of these, unordered."""
         for _ in range(hops):
-            near |= {b for a in near for b in self.partners.get(a, ())}
-        return sorted(near & self.ids, key=_id_order)
+            entries = entries | {b for a in entries for b in self.partners.get(a, ())}
+        return entries & self.ids
+
+    def bound(self, ids: Iterable[str]) -> float:
+        """The most a pose that sees these entries can gain: what its rows short of the target still miss (a row
+        at the target can only stay or lose, `_open`). A stale gain is no bound (the value is not submodular);
+        this is, and it needs no blocks."""
+        return sum(1.0 - p for r in self._near(set(ids), self._hops) if (p := self.progress[r]) < 1.0)
 
     def gain(self, extra: Blocks) -> float:
         """How much adding these blocks raises the summed progress."""
-        rows = self._affected(extra)
+        rows = self._open(self._affected(extra), extra)
+        if not rows:
+            return 0.0
         new = self._checks(rows, _Sum(self.blocks, extra), extra)
         return sum(_progress(c, self.params) - self.progress[c.id] for c in new)
+
+    def _open(self, rows: list[str], extra: Blocks) -> list[str]:
+        """The rows whose progress a pose can change: those short of the target, and those at it that the pose
+        gives a partner they had none with (a new entry tried instead). More data only adds to an entry's
+        information with the same entries tried, so one at the target otherwise stays there (its gain is 0)."""
+        own = {a for a, _ in extra}
+        return [r for r in rows if self.progress[r] < 1.0 or (r in own and not own <= self.partners.get(r, set()))]
 
     def add(self, extra: Blocks) -> None:
         """Take a pose into the survey."""
@@ -693,25 +717,24 @@ def plan_survey(lum_map: LuminaireMap, camera: Camera, params: PlanParams = Plan
                 limits = _limits(ids, prior or {}, ev.all_blocks(bar.update), params, n_tests, accuracy)
         design = design_of(limits)
         ev.start(limits, design)
-        with _bar("candidate poses, their gains", len(cands), progress) as bar:
-            gains = ev.all_gains(bar.update)
-        chosen = _greedy(gains, design, ev, cands, params, progress)
+        chosen = _greedy(design, ev, cands, params, progress)
     return SurveyPlan(tuple(cands[k] for k in chosen), design.checks(), params, len(cands))
 
 
-def _greedy(gains: list[float], design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: PlanParams,
+def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: PlanParams,
             progress: bool) -> list[int]:
-    """The candidates taken, in order: greedily, each time the one of the largest gain (ties to the first), and
-    after it the gains of the poses that see an entry near the one taken evaluated again (within two partners
-    on an exact map: no other's inputs change; four on a stated one, where a gain's rows reach two partners and
-    the pose changes those within two most: beyond, only through the stated entries' C, a little). Not lazily
-    (a stale gain as a bound): a pose's gain grows once another has named the entries it tells apart."""
-    g = np.array(gains, dtype=float)
+    """The candidates taken, in order: greedily, each time the one of the largest gain (ties to the first,
+    `_best`), and after it the gains of the poses that see an entry near the one taken are stale (within two
+    partners on an exact map: no other's inputs change; four on a stated one, where a gain's rows reach two
+    partners and the pose changes those within two most: beyond, only through the stated entries' C, a little).
+    Not lazily (a stale gain as a bound): a pose's gain grows once another has named the entries it tells apart."""
+    n = len(cands)
+    g, fresh = np.zeros(n), np.zeros(n, dtype=bool)
     sees = [set(c.ids) for c in cands]
     chosen: list[int] = []
     with _PlanBar(design, progress) as bar:
-        while g.size and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
-            k = int(np.argmin([_rank(v) for v in g]))
+        while n and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
+            k = _best(g, fresh, design, ev, cands, bar)
             if g[k] <= _worth(design):
                 break
             extra = ev.blocks(k)
@@ -719,11 +742,32 @@ def _greedy(gains: list[float], design: _Design, ev: _Local, cands: Sequence[Pla
             ev.add(k)
             chosen.append(k)
             near = set(design.near(extra, 4 if design.accuracy else 2))
-            todo = [q for q in range(len(g)) if sees[q] & near]
-            g[todo] = ev.gains(todo)
-            bar.evaluated(len(todo))
+            fresh[[q for q in range(n) if sees[q] & near]] = False
             bar.taken(len(chosen))
     return chosen
+
+
+def _best(g: np.ndarray, fresh: np.ndarray, design: _Design, ev: _Local, cands: Sequence[PlannedPose],
+          bar: _PlanBar) -> int:
+    """The candidate of the largest gain, ties (GAIN_TIE) to the first: the stale gains (`fresh` False) are
+    evaluated anew in the order of their bound (`_Design.bound`) until no bound left reaches the best gain
+    (most candidates of a large site are then never evaluated, in any round). `g`, `fresh` are updated."""
+    stale = np.flatnonzero(~fresh)
+    by_ids: dict[tuple[str, ...], float] = {}
+    ub = np.array([by_ids[c] if (c := cands[q].ids) in by_ids else by_ids.setdefault(c, design.bound(c))
+                   for q in stale])
+    order = np.argsort(-ub, kind="stable")
+    stale, tiers = stale[order], np.round(ub[order] / GAIN_TIE)
+    best = float(np.max(np.round(g[fresh] / GAIN_TIE))) if fresh.any() else -np.inf
+    i = 0
+    while i < len(stale) and tiers[i] >= best:
+        batch = stale[i:i + EVAL_BATCH][tiers[i:i + EVAL_BATCH] >= best]
+        g[batch] = ev.gains(batch.tolist())
+        fresh[batch] = True
+        best = max(best, float(np.max(np.round(g[batch] / GAIN_TIE))))
+        bar.evaluated(len(batch))
+        i += len(batch)
+    return int(np.argmin(np.where(fresh, -np.round(g / GAIN_TIE), np.inf)))
 
 
 def _bar(desc: str, total: int, enabled: bool):  # noqa: ANN202 - a tqdm bar
@@ -786,14 +830,6 @@ class _Local:
         """The design the gains are of (the plan's own)."""
         self.design = design
 
-    def all_gains(self, done: Callable[[int], None]) -> list[float]:
-        """Every candidate's gain, in order."""
-        out = []
-        for k in range(self.n):
-            out.append(self.design.gain(self.blocks(k)))
-            done(1)
-        return out
-
     def gains(self, ks: Sequence[int]) -> list[float]:
         """These candidates' gains on the design as it is."""
         return [self.design.gain(self.blocks(k)) for k in ks]
@@ -804,7 +840,7 @@ class _Local:
 
 class _PlanBar:
     """The greedy loop's progress bar: the entries' summed progress towards the target (each entry counts 1),
-    the poses taken and the stale gains re-evaluated (a large site's loop runs for minutes with no other sign)."""
+    the poses taken and the gains evaluated (a large site's loop runs for minutes with no other sign)."""
 
     def __init__(self, design: _Design, enabled: bool):
         from tqdm import tqdm
@@ -824,12 +860,12 @@ class _PlanBar:
 
     def _show(self) -> None:
         self.bar.n = float(sum(self.design.progress.values()))
-        self.bar.set_postfix_str(f"poses taken: {self.poses}, gains re-evaluated: {self.gains}", refresh=False)
+        self.bar.set_postfix_str(f"poses taken: {self.poses}, gains evaluated: {self.gains}", refresh=False)
         self.bar.refresh()
         self.shown = self.gains
 
     def evaluated(self, n: int) -> None:
-        """Stale gains re-evaluated (shown every 100 or so)."""
+        """Gains evaluated (shown every 100 or so)."""
         self.gains += n
         if self.gains >= self.shown + 100:
             self._show()
@@ -879,8 +915,9 @@ def _worth(design: _Design) -> float:
 
 
 def _rank(gain: float) -> float:
-    """A candidate's place in the greedy heap: the gain, less first, ties (GAIN_TIE) to the lower index."""
-    return -round(gain / GAIN_TIE) * GAIN_TIE
+    """A candidate's place in the greedy choice: the gain, less first, ties (GAIN_TIE) to the lower index (as
+    `_best` ranks them)."""
+    return -float(np.round(gain / GAIN_TIE)) * GAIN_TIE
 
 
 def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),  # noqa: ANN001

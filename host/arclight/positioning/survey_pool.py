@@ -99,10 +99,6 @@ class Pool:
         for c in self.conns:
             _received(c)
 
-    def all_gains(self, done: Callable[[int], None]) -> list[float]:
-        """Every candidate's gain on the design as it starts, in candidate order."""
-        return list(self._streamed("all_gains", done))
-
     def gains(self, ks: Sequence[int]) -> list[float]:
         """These candidates' gains on the design as it is, each computed by its owner, all at once."""
         by: dict[int, list[int]] = {}
@@ -150,9 +146,6 @@ def _serve(conn: multiprocessing.connection.Connection, blocks_of: Callable[[int
             elif msg[0] == "design":
                 design = design_of(msg[1])
                 conn.send(("ok", None))
-            elif msg[0] == "all_gains":
-                for r in msg[1]:
-                    conn.send(("ok", [design.gain(blocks(k)) for k in r]))
             elif msg[0] == "gains":
                 conn.send(("ok", [design.gain(blocks(k)) for k in msg[1]]))
             elif msg[0] == "add":
