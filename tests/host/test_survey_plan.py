@@ -576,3 +576,14 @@ def test_the_plan_evaluates_only_the_gains_that_can_win(monkeypatch) -> None:
     got = plan_survey(lm, S1_CAMERA, pp).poses
     assert [cands[k].to_dict() for k in want] == [q.to_dict() for q in got] and len(got) >= 3
     assert below > len(B) // 2 and len(evaluated) < len(B) * len(got), (below, len(evaluated), len(B), len(got))
+
+
+def test_an_entry_no_pose_sees_leaves_the_plan_as_it_was(plan) -> None:
+    """A luminaire 30 m away that no candidate sees: the plan is S1's own and stops there (no candidate's bound
+    reaches a gain worth a pose: none is evaluated, none taken, rather than max_poses of them); the entry says
+    it is not resolved."""
+    lums = dict(s1_map(0.15).luminaires)
+    lums["9"] = Luminaire("9", np.array([30.0, 3.0, 3.0]), 0.15)
+    far = plan_survey(LuminaireMap(lums), S1_CAMERA, plan.params)  # `plan`: S1's own, the same parameters
+    assert [q.to_dict() for q in far.poses] == [q.to_dict() for q in plan.poses] and plan.resolved
+    assert not far.resolved and not far.entries["9"].ok and far.entries["9"].resolvable_m == np.inf

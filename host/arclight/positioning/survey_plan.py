@@ -735,7 +735,7 @@ def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: P
     with _PlanBar(design, progress) as bar:
         while n and len(chosen) < params.max_poses and min(design.progress.values(), default=1.0) < 1.0:
             k = _best(g, fresh, design, ev, cands, bar)
-            if g[k] <= _worth(design):
+            if k < 0 or g[k] <= _worth(design):
                 break
             extra = ev.blocks(k)
             design.add(extra)
@@ -749,9 +749,11 @@ def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: P
 
 def _best(g: np.ndarray, fresh: np.ndarray, design: _Design, ev: _Local, cands: Sequence[PlannedPose],
           bar: _PlanBar) -> int:
-    """The candidate of the largest gain, ties (GAIN_TIE) to the first: the stale gains (`fresh` False) are
-    evaluated anew in the order of their bound (`_Design.bound`) until no bound left reaches the best gain
-    (most candidates of a large site are then never evaluated, in any round). `g`, `fresh` are updated."""
+    """The candidate of the largest gain, ties (GAIN_TIE) to the first, or -1 when none can be worth taking:
+    the stale gains (`fresh` False) are evaluated anew in the order of their bound (`_Design.bound`) until no
+    bound left reaches the best gain, or `_worth` (most candidates of a large site are then never evaluated, in
+    any round; one whose bound ranks below `_worth` can neither be taken nor tie with one that can). `g`,
+    `fresh` are updated."""
     stale = np.flatnonzero(~fresh)
     by_ids: dict[tuple[str, ...], float] = {}
     ub = np.array([by_ids[c] if (c := cands[q].ids) in by_ids else by_ids.setdefault(c, design.bound(c))
@@ -759,15 +761,16 @@ def _best(g: np.ndarray, fresh: np.ndarray, design: _Design, ev: _Local, cands: 
     order = np.argsort(-ub, kind="stable")
     stale, tiers = stale[order], np.round(ub[order] / GAIN_TIE)
     best = float(np.max(np.round(g[fresh] / GAIN_TIE))) if fresh.any() else -np.inf
+    need = max(best, float(np.round(_worth(design) / GAIN_TIE)))
     i = 0
-    while i < len(stale) and tiers[i] >= best:
-        batch = stale[i:i + EVAL_BATCH][tiers[i:i + EVAL_BATCH] >= best]
+    while i < len(stale) and tiers[i] >= need:
+        batch = stale[i:i + EVAL_BATCH][tiers[i:i + EVAL_BATCH] >= need]
         g[batch] = ev.gains(batch.tolist())
         fresh[batch] = True
-        best = max(best, float(np.max(np.round(g[batch] / GAIN_TIE))))
+        need = max(need, float(np.max(np.round(g[batch] / GAIN_TIE))))
         bar.evaluated(len(batch))
         i += len(batch)
-    return int(np.argmin(np.where(fresh, -np.round(g / GAIN_TIE), np.inf)))
+    return int(np.argmin(np.where(fresh, -np.round(g / GAIN_TIE), np.inf))) if fresh.any() else -1
 
 
 def _bar(desc: str, total: int, enabled: bool):  # noqa: ANN202 - a tqdm bar
