@@ -10,10 +10,11 @@ d^T S_ij d with S_ij = N_ii - N_ij N_jj^+ N_ji (what remains when j's offset abs
 ever seen together has S = 0, the audit's ambiguity). The smallest error an entry is named and told apart at,
 in its worst direction, is then sqrt(lambda_req / min eigenvalue), lambda_req the non-centrality at which the
 audit's chi-square(3) threshold is passed with the chosen power. Poses are picked greedily (every gain a pose
-taken changes evaluated again: not lazily, the value is not submodular) from candidates that point the camera
-at a luminaire, a pair's midpoint or a triple's centroid from a ring of tilts and azimuths at the offered
-heights, each keeping at least two luminaires whole in the image with a margin for the surveyor's aim; a pose's
-value is how much it brings the entries towards the target.
+taken changes is stale: not lazily, the value is not submodular; the stale ones are evaluated anew in the order
+of a true bound, what the entries a pose reaches still miss, until none left can win) from candidates that
+point the camera at a luminaire, a pair's midpoint or a triple's centroid from a ring of tilts and azimuths at
+the offered heights, each keeping at least two luminaires whole in the image with a margin for the surveyor's
+aim; a pose's value is how much it brings the entries towards the target.
 
 A map entry that states its accuracy (`sigma_mm`: a random effect Sigma the audit integrates out) is tested
 against d^T (M^-1 + Sigma)^-1 d instead, M being N_ii or S_ij with every other stated entry eliminated as a
