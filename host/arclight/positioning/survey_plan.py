@@ -466,12 +466,12 @@ def whole_in_view(camera: Camera, ids: list[str], rims: np.ndarray, R: np.ndarra
     """Those of the luminaires (`rim_points`) whose whole rim is in front of the camera and inside the image
     with the margin."""
     P_c = camera.world_to_camera(rims, R, t)
-    front = np.all(P_c[..., 2] > 1e-3, axis=1)
-    out = []
-    for k in np.flatnonzero(front):
-        if np.all(camera.inside(camera.project_camera(P_c[k]), margin_px)):
-            out.append(ids[k])
-    return out
+    front = np.flatnonzero(np.all(P_c[..., 2] > 1e-3, axis=1))
+    if not front.size:
+        return []
+    uv = camera.project_camera(P_c[front].reshape(-1, 3))  # every rim in front at once (a large site has hundreds)
+    whole = np.all(camera.inside(uv, margin_px).reshape(len(front), -1), axis=1)
+    return [ids[k] for k in front[whole]]
 
 
 def aim_points(lum_map: LuminaireMap, reach_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
