@@ -488,17 +488,21 @@ def test_a_failing_worker_is_one_error_and_no_process_is_left() -> None:
     assert not mp.active_children()
 
 
-def _s1_design(sigma_mm: float):  # noqa: ANN202 - (candidates, their blocks, survey_plan._Design)
-    """S1's candidates, their normal blocks and an empty design, the map exact (0) or stating sigma_mm."""
+def _design(lm: LuminaireMap, pp: PlanParams):  # noqa: ANN202 - (candidates, their blocks, survey_plan._Design)
+    """A map's candidates, their normal blocks and an empty design, as `plan_survey` starts them."""
     from arclight.positioning import survey_plan as sp
 
-    lm = s1_map(0.15).with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else s1_map(0.15)
-    pp = PlanParams(area_m=study.S1_AREA_M, resolve_m=0.05)
     cands = sp.candidate_poses(S1_CAMERA, lm, pp)
     B = [sp.pose_blocks(S1_CAMERA, lm, c.R_c_w, c.t_c_w, c.ids, pp) for c in cands]
     ids, acc, n_tests = list(lm.luminaires), sp.map_accuracy(lm), sp.audit_tests(lm)
-    return lm, pp, cands, B, sp._Design(ids, {}, pp, n_tests, acc, sp._limits(ids, {}, B, pp, n_tests, acc) if acc
-                                        else {})
+    return cands, B, sp._Design(ids, {}, pp, n_tests, acc, sp._limits(ids, {}, B, pp, n_tests, acc) if acc else {})
+
+
+def _s1_design(sigma_mm: float):  # noqa: ANN202 - (map, params, candidates, their blocks, survey_plan._Design)
+    """S1's map exact (0) or stating sigma_mm, the plan's parameters for 5 cm, and `_design` of them."""
+    lm = s1_map(0.15).with_accuracy((sigma_mm / 1000,) * 2) if sigma_mm else s1_map(0.15)
+    pp = PlanParams(area_m=study.S1_AREA_M, resolve_m=0.05)
+    return lm, pp, *_design(lm, pp)
 
 
 def _full_gain(d, b) -> float:  # noqa: ANN001 - survey_plan._Design, Blocks
@@ -510,22 +514,30 @@ def _full_gain(d, b) -> float:  # noqa: ANN001 - survey_plan._Design, Blocks
     return sum(sp._progress(c, d.params) - d.progress[c.id] for c in d._checks(rows, sp._Sum(d.blocks, b), b))
 
 
+def _brute_force_greedy(d, B, each_round=lambda gains, k: None) -> list[int]:  # noqa: ANN001 - _Design, blocks
+    """The greedy plan by brute force: every candidate's gain by its definition (`_full_gain`) every round, the
+    largest taken (ties to the first) while it beats `_worth`; each_round(gains, k) sees each round's."""
+    from arclight.positioning import survey_plan as sp
+
+    want = []
+    while min(d.progress.values()) < 1.0:
+        gains = [_full_gain(d, b) for b in B]
+        k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
+        each_round(gains, k)
+        if gains[k] <= sp._worth(d):
+            break
+        d.add(B[k])
+        want.append(k)
+    return want
+
+
 @pytest.mark.parametrize("sigma_mm", [0.0, 2.0])
 def test_the_plan_is_the_greedy_one(sigma_mm) -> None:
     """Each pose taken is the candidate of the largest gain over every candidate evaluated anew (a lazy greedy
     is not: a pose's gain grows once another has named the entries it tells apart, so a stale gain is no bound).
     Exact map and stated; on the exact map the plan re-evaluates only the poses near the one taken."""
-    from arclight.positioning import survey_plan as sp
-
     lm, pp, cands, B, d = _s1_design(sigma_mm)
-    want = []
-    while min(d.progress.values()) < 1.0:
-        gains = [_full_gain(d, b) for b in B]
-        k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
-        if gains[k] <= sp._worth(d):
-            break
-        d.add(B[k])
-        want.append(k)
+    want = _brute_force_greedy(d, B)
     got = plan_survey(lm, S1_CAMERA, pp).poses
     assert [cands[k].to_dict() for k in want] == [q.to_dict() for q in got] and len(got) >= 4
 
@@ -556,26 +568,21 @@ def test_the_plan_evaluates_only_the_gains_that_can_win(monkeypatch) -> None:
 
     lums = {str(k): Luminaire(str(k), np.array([1.5 * k, 0.0, 2.8]), 0.15) for k in range(1, 6)}
     lm, pp = LuminaireMap(lums), PlanParams(area_m=(0, -1.0, 9, 1.0))
-    cands = sp.candidate_poses(S1_CAMERA, lm, pp)
-    B = [sp.pose_blocks(S1_CAMERA, lm, c.R_c_w, c.t_c_w, c.ids, pp) for c in cands]
-    d = sp._Design(list(lm.luminaires), {}, pp, sp.audit_tests(lm), {}, {})
-    want, below = [], 0
-    while min(d.progress.values()) < 1.0:
-        gains = [_full_gain(d, b) for b in B]
+    cands, B, d = _design(lm, pp)
+    below = []
+
+    def bounds_hold(gains: list[float], k: int) -> None:
         bounds = [d.bound(c.ids) for c in cands]
         assert all(u >= v - 1e-12 for u, v in zip(bounds, gains, strict=True))
-        k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
-        below += sum(u < gains[k] for u in bounds)
-        if gains[k] <= sp._worth(d):
-            break
-        d.add(B[k])
-        want.append(k)
+        below.extend(u < gains[k] for u in bounds)
+
+    want = _brute_force_greedy(d, B, bounds_hold)
     evaluated = []
     local_gains = sp._Local.gains
     monkeypatch.setattr(sp._Local, "gains", lambda self, ks: evaluated.extend(ks) or local_gains(self, ks))
     got = plan_survey(lm, S1_CAMERA, pp).poses
     assert [cands[k].to_dict() for k in want] == [q.to_dict() for q in got] and len(got) >= 3
-    assert below > len(B) // 2 and len(evaluated) < len(B) * len(got), (below, len(evaluated), len(B), len(got))
+    assert sum(below) > len(B) // 2 and len(evaluated) < len(B) * len(got), (sum(below), len(evaluated), len(got))
 
 
 def test_an_entry_no_pose_sees_leaves_the_plan_as_it_was(plan) -> None:

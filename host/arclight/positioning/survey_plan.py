@@ -615,10 +615,10 @@ class _Design:
     def _affected(self, extra: Blocks) -> list[str]:
         """The entries whose check a pose's blocks change: its own and their partners'; on a stated map every
         entry's, through the chain of poses, so a gain counts those within two partners (beyond, they are small)."""
-        return self.near(extra, self._hops)
+        return self.near(extra, self.hops)
 
     @property
-    def _hops(self) -> int:
+    def hops(self) -> int:
         """How far from a pose's entries a gain counts (`_affected`)."""
         return 2 if self.accuracy else 1
 
@@ -636,7 +636,7 @@ class _Design:
         """The most a pose that sees these entries can gain: what its rows short of the target still miss (a row
         at the target can only stay or lose, `_open`). A stale gain is no bound (the value is not submodular);
         this is, and it needs no blocks."""
-        return sum(1.0 - p for r in self._near(set(ids), self._hops) if (p := self.progress[r]) < 1.0)
+        return sum(1.0 - p for r in self._near(set(ids), self.hops) if (p := self.progress[r]) < 1.0)
 
     def gain(self, extra: Blocks) -> float:
         """How much adding these blocks raises the summed progress."""
@@ -742,7 +742,7 @@ def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: P
             design.add(extra)
             ev.add(k)
             chosen.append(k)
-            near = set(design.near(extra, 4 if design.accuracy else 2))
+            near = set(design.near(extra, 2 * design.hops))  # a gain's rows reach `hops`, the pose's changes too
             fresh[[q for q in range(n) if sees[q] & near]] = False
             bar.taken(len(chosen))
     return chosen
@@ -760,18 +760,18 @@ def _best(g: np.ndarray, fresh: np.ndarray, design: _Design, ev: _Local, cands: 
     ub = np.array([by_ids[c] if (c := cands[q].ids) in by_ids else by_ids.setdefault(c, design.bound(c))
                    for q in stale])
     order = np.argsort(-ub, kind="stable")
-    stale, tiers = stale[order], np.round(ub[order] / GAIN_TIE)
-    best = float(np.max(np.round(g[fresh] / GAIN_TIE))) if fresh.any() else -np.inf
-    need = max(best, float(np.round(_worth(design) / GAIN_TIE)))
+    stale, tiers = stale[order], _tier(ub[order])
+    best = float(np.max(_tier(g[fresh]))) if fresh.any() else -np.inf
+    need = max(best, float(_tier(_worth(design))))
     i = 0
     while i < len(stale) and tiers[i] >= need:
         batch = stale[i:i + EVAL_BATCH][tiers[i:i + EVAL_BATCH] >= need]
         g[batch] = ev.gains(batch.tolist())
         fresh[batch] = True
-        need = max(need, float(np.max(np.round(g[batch] / GAIN_TIE))))
+        need = max(need, float(np.max(_tier(g[batch]))))
         bar.evaluated(len(batch))
         i += len(batch)
-    return int(np.argmin(np.where(fresh, -np.round(g / GAIN_TIE), np.inf))) if fresh.any() else -1
+    return int(np.argmin(np.where(fresh, -_tier(g), np.inf))) if fresh.any() else -1
 
 
 def _bar(desc: str, total: int, enabled: bool):  # noqa: ANN202 - a tqdm bar
@@ -918,10 +918,14 @@ def _worth(design: _Design) -> float:
     return min(MIN_GAIN, CLOSE_SHARE * sum(1.0 - v for v in design.progress.values()))
 
 
+def _tier(gain: float | np.ndarray) -> float | np.ndarray:
+    """Gains in whole GAIN_TIEs: equal tiers are a tie, taken by the lower index (`_best`)."""
+    return np.round(np.asarray(gain) / GAIN_TIE)
+
+
 def _rank(gain: float) -> float:
-    """A candidate's place in the greedy choice: the gain, less first, ties (GAIN_TIE) to the lower index (as
-    `_best` ranks them)."""
-    return -float(np.round(gain / GAIN_TIE)) * GAIN_TIE
+    """A candidate's place in the greedy choice: the gain, less first, ties (GAIN_TIE) to the lower index."""
+    return -float(_tier(gain)) * GAIN_TIE
 
 
 def next_poses(audit, lum_map: LuminaireMap, camera: Camera, params: PlanParams = PlanParams(),  # noqa: ANN001
