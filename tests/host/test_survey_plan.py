@@ -594,3 +594,29 @@ def test_an_entry_no_pose_sees_leaves_the_plan_as_it_was(plan) -> None:
     far = plan_survey(LuminaireMap(lums), S1_CAMERA, plan.params)  # `plan`: S1's own, the same parameters
     assert [q.to_dict() for q in far.poses] == [q.to_dict() for q in plan.poses] and plan.resolved
     assert not far.resolved and not far.entries["9"].ok and far.entries["9"].resolvable_m == np.inf
+
+
+def test_a_pose_taken_makes_stale_the_gains_two_partners_away() -> None:
+    """Entries 0-1-2 in a chain of poses (0 with 1, 1 with 2), a candidate that sees 2 and 3, a pose taken that
+    sees 0 alone: entry 1 is tried against 0 and 2, so taking the pose (0 told apart from 1 better) makes the
+    pair 1-2 the one that binds, and the candidate (which tells 2 from 1 better) now gains through entry 1
+    though it sees nothing the pose does nor its partners: its gain is stale. A far candidate's is not."""
+    from arclight.positioning import survey_plan as sp
+
+    eye = np.eye(3)
+
+    def seen_together(a: str, b: str, s: float, c: float) -> dict:
+        return {(a, a): s * eye, (b, b): s * eye, (a, b): -c * eye, (b, a): -c * eye}
+
+    prior = seen_together("0", "1", 3000.0, 2500.0)
+    sp.sum_blocks(prior, seen_together("1", "2", 3000.0, 1500.0))
+    pp = PlanParams(resolve_m=0.05)
+    d = sp._Design(["0", "1", "2", "3", "8", "9"], prior, pp, 4, {})
+    cand, far = seen_together("2", "3", 3000.0, 1000.0), seen_together("8", "9", 3000.0, 1000.0)
+    taken = {("0", "0"): 30000.0 * eye}
+    before = d.gain(cand), d.gain(far)
+    assert d.progress["1"] < 1.0
+    d.add(taken)
+    after = d.gain(cand), d.gain(far)  # the set-up does what it says
+    assert abs(after[0] - before[0]) > 1e-3 and after[1] == before[1] > 0, (before, after)
+    assert sp._stale(d, taken, [{"2", "3"}, {"8", "9"}]) == [0]

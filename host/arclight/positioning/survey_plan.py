@@ -742,10 +742,17 @@ def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: P
             design.add(extra)
             ev.add(k)
             chosen.append(k)
-            near = set(design.near(extra, 2 * design.hops))  # a gain's rows reach `hops`, the pose's changes too
-            fresh[[q for q in range(n) if sees[q] & near]] = False
+            fresh[_stale(design, extra, sees)] = False
             bar.taken(len(chosen))
     return chosen
+
+
+def _stale(design: _Design, extra: Blocks, sees: Sequence[set[str]]) -> list[int]:
+    """The candidates whose gain a pose just taken (`extra`, added to `design`) can change: those that see an
+    entry within twice a gain's reach of the pose's entries (a gain's rows reach `hops`, the pose's changes too:
+    a row between them is tried against both)."""
+    near = set(design.near(extra, 2 * design.hops))
+    return [q for q, ids in enumerate(sees) if ids & near]
 
 
 def _best(g: np.ndarray, fresh: np.ndarray, design: _Design, ev: _Local, cands: Sequence[PlannedPose],
