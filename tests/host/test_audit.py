@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from copy import copy
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -507,3 +508,42 @@ def test_the_studys_false_alarms_count_a_radius_named() -> None:
             {"moved": [], "radius_off": [], "ambiguous": [], "s": 0.1, "iterations": 1, "fresh_fixes": 0,
              "fresh_accepted": 0, "fresh_accepted_gt_5cm": 0, "fresh_pl_exceeded": 0}]
     assert study.summarise(rows, 0)["false_alarm"] == 0.5
+
+
+def test_a_planned_survey_is_rendered_and_audited(tmp_path, capsys) -> None:
+    """`render --plan`: a plan's poses rendered as a surveyor's captures, one folder a pose, which the audit reads.
+    S2 from the floor, its 3.5 cm luminaires spanning 77 rows (a beacon 112): without the site's schedule the pose
+    is not audited, saying why and what to give; given it (long bursts, folded across captures) 205's 5 cm is
+    named and placed."""
+    from arclight.commands.captures import load_map_arg
+
+    ids = [str(k) for k in range(201, 213)]
+    pose = {"t_c_w": [0.25, 1.2, 0.0], "R_c_w": np.eye(3).tolist(), "aim_m": [0.25, 1.2, 2.84], "ids": ids}
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"schema": "arclight.survey-plan/1", "poses": [pose]}))
+    caps = tmp_path / "caps"
+    assert cli.main(["render", "--site", "s2", "--plan", str(plan), "--pairs", "3", "--singles", "6",
+                     "--out", str(caps)]) == 0
+    assert capsys.readouterr().out.strip() == f"{caps / 'pose-0'}: 12 captures, luminaires in view: {', '.join(ids)}"
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(_corrected(load_map_arg("s2"), {"205": np.array([0.05, 0, 0])}).to_dict()))
+    assert cli.main(["audit", "--map", str(wrong), str(caps / "pose-0")]) == 1
+    out = capsys.readouterr().out
+    assert "survey: 0 of 1 poses used" in out and "not audited: 12 luminaires found, 0 identified" in out
+    assert "spans 7" in out and "(--schedule)" in out
+    assert cli.main(["audit", "--map", str(wrong), str(caps / "pose-0"), "--schedule", "255,2,50000", "--json"]) == 1
+    d = {x["id"]: x for x in json.loads(capsys.readouterr().out)["luminaires"]}
+    assert d["205"]["verdict"] == "moved" and d["205"]["placed"]
+    assert np.linalg.norm(np.array(d["205"]["offset_mm"]) + [50, 0, 0]) < 5
+    assert all(x["verdict"] == "consistent" for k, x in d.items() if k != "205")
+
+
+def test_render_takes_a_site_layout(tmp_path, capsys) -> None:
+    """`render --site LAYOUT`: the layout's own luminaires (docs/site-layout.toml numbers S2's grid otherwise than
+    the s2 preset: 206 at (0.85, 1.2) where s2 has 205), each with its settings' light."""
+    out, layout = tmp_path / "caps", Path(__file__).resolve().parents[2] / "docs" / "site-layout.toml"
+    assert cli.main(["render", "--site", str(layout), "--pose", "0.85,1.2,1.3", "--pairs", "1", "--out", str(out)]) == 0
+    side = json.loads(sorted(out.glob("*.json"))[0].read_text())
+    seen = [x for x in side["truth"]["luminaires"] if x["in_view"]]
+    centre = min(seen, key=lambda x: np.hypot(x["G_px"][0] - 2080, x["G_px"][1] - 1560))
+    assert centre["id"] == "206" and len(seen) >= 4

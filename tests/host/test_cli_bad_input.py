@@ -54,6 +54,9 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
         (d / name).parent.mkdir(exist_ok=True)
         (d / name).write_text(("a = " if name.endswith("toml") else "") + "[" * 100_000)
     (d / "side" / "capture.png").write_bytes(png)
+    pose = {"t_c_w": [0.9, 0.9, 1.27], "R_c_w": np.eye(3).tolist(), "aim_m": [0.9, 0.9, 2.84], "ids": ["1", "2"]}
+    for name, change in (("plan-s1.json", {}), ("plan-bad-R.json", {"R_c_w": (2 * np.eye(3)).tolist()})):
+        (d / name).write_text(json.dumps({"schema": "arclight.survey-plan/1", "poses": [{**pose, **change}]}))
     obs = s1_sample(1, 0).obs.to_dict()
     (d / "obs.json").write_text(json.dumps(obs))
     obs["camera"]["fx_px"] = math.nan  # json writes NaN; the camera refuses it
@@ -89,6 +92,22 @@ CASES = {
     "render --tilt nan": (["render", "--out", "{d}/r", "--tilt", "nan"], "--tilt: expected a finite number"),
     "render --seed -1": (["render", "--out", "{d}/r", "--seed", "-1"], "--seed: expected a whole number >= 0"),
     "render --camera pipe": (["render", "--out", "{d}/r", "--camera", "{d}/fifo"], "not a camera file"),
+    "render --plan missing": (["render", "--out", "{d}/r", "--plan", "{d}/none.json"], "cannot read it (No such"),
+    "render --plan binary": (["render", "--out", "{d}/r", "--plan", "{d}/binary"], "not a JSON text file"),
+    "render --plan pipe": (["render", "--out", "{d}/r", "--plan", "{d}/fifo"], "not a survey plan file"),
+    "render --plan a map": (["render", "--out", "{d}/r", "--plan", "{d}/obs.json"],
+                            "schema: expected 'arclight.survey-plan/1'"),
+    "render --plan not a rotation": (["render", "--out", "{d}/r", "--plan", "{d}/plan-bad-R.json"],
+                                     "poses[0].R_c_w: not a rotation"),
+    "render --plan and --pose": (["render", "--out", "{d}/r", "--plan", "{d}/plan-s1.json", "--pose", "1,1,1"],
+                                 "drop --pose, --tilt and --yaw"),
+    "render --plan of another site": (["render", "--out", "{d}/r", "--plan", "{d}/plan-s1.json"],
+                                      "luminaires 1, 2 are not in site s2"),
+    "render --site missing": (["render", "--out", "{d}/r", "--site", "{d}/none.toml"], "none.toml: not found"),
+    "render --site bad layout": (["render", "--out", "{d}/r", "--site", "{d}/bad-layout.toml"],
+                                 "radius_mm: expected an integer"),
+    "plan-survey --min-rows -1": (["plan-survey", "--map", "s1", "--min-rows", "-1"],
+                                  "--min-rows: expected a whole number >= 0"),
     "provision layout pipe": (["provision", "{d}/fifo", "--check"], "not a layout file"),
     "provision port a folder": (["provision", "{d}/layout.toml", "--id", "201", "--port", "{d}/folder"],
                                 "it is a folder, not a serial device"),

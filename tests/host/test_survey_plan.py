@@ -620,3 +620,24 @@ def test_a_pose_taken_makes_stale_the_gains_two_partners_away() -> None:
     after = d.gain(cand), d.gain(far)  # the set-up does what it says
     assert abs(after[0] - before[0]) > 1e-3 and after[1] == before[1] > 0, (before, after)
     assert sp._stale(d, taken, [{"2", "3"}, {"8", "9"}]) == [0]
+
+
+def test_a_plan_for_min_rows_sees_only_luminaires_that_span_them() -> None:
+    """--min-rows: S2's 3.5 cm luminaires span 77 rows from the floor, under the 112 of a whole beacon; planned
+    with 140, every luminaire of every pose spans 140 rows or more (the plan still resolves), and the command's
+    note, given for a pose that does not, is gone."""
+    from arclight.camera import preset
+    from arclight.commands.captures import load_map_arg
+    from arclight.commands.plan_survey import _rows_note
+    from arclight.positioning.survey_plan import PlannedPose, SurveyPlan, rows_spanned
+
+    model, lm = preset("s2"), load_map_arg("s2")
+    cam = model.intrinsics
+    floor = PlannedPose(np.array([0.25, 1.2, 0.0]), np.eye(3), np.array([0.25, 1.2, 2.84]), tuple(lm.luminaires))
+    assert 70 < min(rows_spanned(cam, lm, floor).values()) < 112
+    note = _rows_note(SurveyPlan((floor,), {}, PlanParams()), lm, model)
+    assert note is not None and "pose 0: luminaires span 7" in note and "--min-rows 140" in note
+    plan = plan_survey(lm, cam, PlanParams(min_rows=140))
+    assert plan.resolved and plan.poses
+    assert all(min(rows_spanned(cam, lm, q).values()) >= 140 for q in plan.poses)
+    assert _rows_note(plan, lm, model) is None

@@ -5,7 +5,7 @@ and write the corrected map with --corrected-map; on a map that states its accur
 every entry at the survey's estimate as well.
 
 Exit status: 0 every entry the survey saw is consistent; 1 an entry is off or ambiguous (the reason says
-which and what to do); 2 bad input."""
+which and what to do), or no pose could be used (each one's reason is printed); 2 bad input."""
 
 from __future__ import annotations
 
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
             d["next_poses"] = plan.to_dict()
         print(json.dumps(d, indent=1))
     else:
-        _print(audit, labels)
+        _print(audit, labels, len(loaded))
         for label, why in unused:
             print(f"pose {label}: not audited: {why}")
         if plan is not None:
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"wrote {args.corrected_map}: {_corrections(audit)}")
         if args.refined_map is not None:
             print(_refinement(audit, args.refined_map))
-    return 0 if audit.consistent else 1
+    return 0 if audit.consistent and audit.poses_used else 1
 
 
 def _refinement(audit, out: Path) -> str:  # noqa: ANN001 - Audit
@@ -179,7 +179,14 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
         try:
             if not g.geometry and len(groups) > 1:
                 raise CliError(NO_GEOMETRY)
-            out.append((label, receive(args, g.used, g.captures)[1], None))
+            _, obs, report, _ = receive(args, g.used, g.captures)
+            unnamed = [e for e in report if e.get("id") is None and "why" in e]
+            if len(obs.luminaires) < 2 <= len(obs.luminaires) + len(unnamed):  # found, but not named: say why
+                out.append((label, None, f"{len(obs.luminaires) + len(unnamed)} luminaires found, "
+                            f"{len(obs.luminaires)} identified; luminaire at {unnamed[0]['centroid_px']} px: "
+                            f"{unnamed[0]['why']}"))
+                continue
+            out.append((label, obs, None))
         except CliError as exc:
             if len(groups) == 1:
                 raise CliError(f"pose {'folder ' if folder is not None else ''}{label}: {exc}") from None
@@ -198,10 +205,10 @@ def _corrections(audit) -> str:  # noqa: ANN001 - Audit
     return "; ".join(parts) or "no entry corrected (the map as given)"
 
 
-def _print(audit, poses: list[str]) -> None:  # noqa: ANN001 - Audit
-    """The audit as text (`poses`: the labels of the poses given): one line per map entry, then the poses left
-    out."""
-    print(f"survey: {audit.poses_used} of {len(poses)} poses used; each entry tested at a false-alarm "
+def _print(audit, poses: list[str], given: int) -> None:  # noqa: ANN001 - Audit
+    """The audit as text (`poses`: the labels of the poses audited, of `given` poses): one line per map entry,
+    then the poses left out."""
+    print(f"survey: {audit.poses_used} of {given} poses used; each entry tested at a false-alarm "
           f"probability of {audit.p_fa:g} for the whole map")
     for a in audit.luminaires.values():
         seen = f" ({a.poses} pose{'s' if a.poses > 1 else ''}, with {', '.join(a.partners)})"

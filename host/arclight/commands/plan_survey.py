@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arclight.cli import CliError, positive_float, positive_int
+from arclight.cli import CliError, non_negative_int, positive_float, positive_int
 
 IMAGE_PIXEL_SIGMA_PX = 0.06  # the image receiver's pooled rim noise (docs/positioning.md, Integrity)
 
@@ -70,6 +70,10 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "its noise of 0.06 px unless --pixel-sigma is given)")
     parser.add_argument("--margin-px", type=positive_float, default=d.margin_px,
                         help=f"luminaires count only when whole with this margin (default {d.margin_px:g})")
+    parser.add_argument("--min-rows", type=non_negative_int, default=0, metavar="N",
+                        help="luminaires count only when their image spans N rows or more: the rows the receiver "
+                        "reads their IDs from (a whole beacon is 56 chips; default 0: any whole luminaire counts, "
+                        "and the plan says which span fewer rows than a beacon)")
     parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
                         help="how well every entry was measured (1-sigma, cm or with a unit: 5mm; over the map "
                         "file's sigma_mm): the audit allows for it, so the survey must show more (default: the "
@@ -95,7 +99,8 @@ def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - Lumina
         raise CliError(f"--max-poses {args.max_poses}: give at least 1")
     try:
         return PlanParams(heights_m=tuple(args.heights), area_m=args.area, resolve_m=args.resolve_cm / 100,
-                          pixel_sigma_px=sigma, margin_px=args.margin_px, max_poses=args.max_poses,
+                          pixel_sigma_px=sigma, margin_px=args.margin_px, min_rows=args.min_rows,
+                          max_poses=args.max_poses,
                           audit=AuditParams(integrity=integ))
     except ValueError as exc:
         raise CliError(f"{exc}: see arclight plan-survey --help") from None
@@ -115,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
         check_output(args.out)
     lum_map, sigma = load_map_arg(args.map), map_sigma(args.map_sigma)
     lum_map = lum_map if sigma is None else lum_map.with_accuracy(sigma)
-    camera = load_camera_arg(args.camera).intrinsics
+    model = load_camera_arg(args.camera)
+    camera = model.intrinsics
     params = _params(args, lum_map)
     low = min(float(lum.centre_m[2]) for lum in lum_map.luminaires.values())
     if max(params.heights_m) >= low - 0.1:
@@ -128,7 +134,32 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(plan.to_dict(), indent=1))
     else:
         _print(plan, args)
+        note = _rows_note(plan, lum_map, model)
+        if note:
+            print(note)
     return 0 if plan.resolved else 1
+
+
+def _rows_note(plan, lum_map, model) -> str | None:  # noqa: ANN001 - SurveyPlan, LuminaireMap, CameraModel
+    """A note when planned luminaires span fewer image rows than a whole beacon at SPEC's default rate: the
+    receiver then reads their IDs only from a long-burst site's folded captures (given --schedule), or not at all
+    (the survey would name no entry); --min-rows plans around it."""
+    from arclight.positioning.survey_plan import rows_spanned
+    from arclight.protocol.settings import Settings
+    from arclight.receiver.image.pipeline import BEACON_CHIPS
+
+    rate = Settings().rate
+    beacon = BEACON_CHIPS / (rate * model.shutter.row_time_s)
+    short = {k: min(r.values()) for k, q in enumerate(plan.poses) if (r := rows_spanned(model.intrinsics, lum_map, q))
+             and min(r.values()) < beacon}
+    if not short:
+        return None
+    poses = ", ".join(str(k) for k in short)
+    return (f"note: pose{'s' if len(short) > 1 else ''} {poses}: luminaires span {min(short.values()):.0f} rows and "
+            f"more, a whole beacon {beacon:.0f} ({BEACON_CHIPS} chips at {rate} chips/s, {model.name}'s "
+            f"{1e6 * model.shutter.row_time_s:g} us rows): the receiver reads such IDs only on a long-burst site "
+            "given its schedule (`arclight audit --schedule`, SPEC §3.4); plan with --min-rows "
+            f"{int(np.ceil(1.25 * beacon))} for poses where every luminaire holds a beacon")
 
 
 def _print(plan, args: argparse.Namespace) -> None:  # noqa: ANN001 - SurveyPlan

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from arclight.cli import CliError, finite_float, non_negative_int
+from arclight.cli import CliError, finite_float, non_negative_int, refuse_special_file
 from arclight.commands.captures import add_camera_argument, load_camera_arg
 
 
@@ -23,16 +23,22 @@ def _floats(text: str, n: int, what: str) -> np.ndarray:
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Options of `arclight render`."""
-    parser.add_argument("--site", choices=("s2", "s5"), default="s2",
-                        help="s2: the V-PA prototype's 12 luminaires (firmware light); s5: six frequency beacons")
+    parser.add_argument("--site", default="s2",
+                        help="s2: the V-PA prototype's 12 luminaires (firmware light); s5: six frequency beacons; "
+                        "or a site layout (.toml, .json, .csv: docs/site-layout.md), each luminaire's light as its "
+                        "settings give it (default s2)")
     add_camera_argument(parser, default=None)
+    parser.add_argument("--plan", type=Path, default=None, metavar="PLAN.json",
+                        help="render every pose of a survey plan (`arclight plan-survey --out`) instead of --pose, "
+                        "each into OUT/pose-K (K as the plan numbers them), for `arclight audit --map MAP OUT/pose-*`")
     parser.add_argument("--pose", type=lambda s: _floats(s, 3, "--pose"), default=None,
                         help="camera centre x,y,z in m (default: S2's test point 0.90,0.90,1.27)")
     parser.add_argument("--tilt", type=finite_float, default=0.0, help="tilt about world y in degrees (S2: 0, 15, 30)")
     parser.add_argument("--yaw", type=finite_float, default=0.0, help="rotation about the optical axis in degrees")
     parser.add_argument("--pairs", type=int, default=4, help="dual-exposure pairs (long + short), default 4")
     parser.add_argument("--singles", type=int, default=0, help="extra fringe-only captures")
-    parser.add_argument("--dim", type=int, default=50, help="dimming level of the site's luminaires (1..100)")
+    parser.add_argument("--dim", type=int, default=None,
+                        help="dimming level of the site's luminaires (1..100; default 50, a layout's own)")
     parser.add_argument("--jpeg", type=int, default=None, metavar="QUALITY", help="write JPEG at this quality")
     parser.add_argument("--raw", action="store_true",
                         help="write the raw Bayer mosaic (PNG; the camera's sensor must name its bayer pattern)")
@@ -42,8 +48,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="folder for the images and sidecars (created)")
 
 
-def build_scene(site: str, dim: int, occluder: np.ndarray | None, rng: np.random.Generator):  # noqa: ANN201
-    """The site's Scene (luminaires with their light) and its map: firmware light (reference) or frequency beacons."""
+def build_scene(site: str, dim: int | None, occluder: np.ndarray | None, rng: np.random.Generator):  # noqa: ANN201
+    """The site's Scene (luminaires with their light) and its map: firmware light (reference) or frequency beacons;
+    a layout file's luminaires with their own settings (`dim` None: each its own dimming)."""
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.shape import plain_disc
     from arclight.light.waveform import square_wave, transmission_waveform
@@ -56,11 +63,27 @@ def build_scene(site: str, dim: int, occluder: np.ndarray | None, rng: np.random
         lums = tuple(SceneLuminaire(g, square_wave(g.freq_hz), plain_disc(), 1.2e8, rng.uniform(0, 1))
                      for g in lum_map.luminaires.values())
         return Scene(lums, ambient_e_per_s=2.0e6, occluder_px=occ), lum_map
-    settings = s2_settings(dim)
+    settings = s2_settings(50 if dim is None else dim) if site == "s2" else _layout_settings(site, dim)
     lum_map = map_from_settings(settings)
     lums = tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
                  for s in settings)
     return Scene(lums, occluder_px=occ), lum_map
+
+
+def _layout_settings(path: str, dim: int | None) -> list:
+    """A layout file's luminaires as their controllers hold them (`dim` over each one's when given)."""
+    from dataclasses import replace
+
+    from arclight.layout import LayoutError, load_layout
+
+    try:
+        layout = load_layout(Path(path))
+    except LayoutError as exc:
+        raise CliError(f"--site {exc}") from None
+    for warning in layout.warnings:
+        print(f"warning: {warning}")
+    settings = [p.settings for p in layout.luminaires]
+    return settings if dim is None else [replace(s, dim=dim) for s in settings]
 
 
 def pose_from_args(pose: np.ndarray | None, tilt_deg: float, yaw_deg: float) -> tuple[np.ndarray, np.ndarray]:
@@ -71,15 +94,43 @@ def pose_from_args(pose: np.ndarray | None, tilt_deg: float, yaw_deg: float) -> 
     return R, (np.array([0.90, 0.90, 1.27]) if pose is None else pose)
 
 
+def _site(spec: str) -> str:
+    """--site: s2, s5, or a layout file that exists (a CliError otherwise)."""
+    if spec in ("s2", "s5") and not Path(spec).exists():
+        return spec
+    refuse_special_file(Path(spec), "a layout file")
+    if not Path(spec).is_file():
+        what = "is a folder" if Path(spec).is_dir() else "not found"
+        raise CliError(f"--site {spec}: {what}; give s2, s5 or a site layout file (docs/site-layout.md)")
+    return spec
+
+
+def _poses(args: argparse.Namespace) -> list[tuple[str | None, np.ndarray, np.ndarray, tuple[str, ...]]]:
+    """(subfolder, R_c_w, t_c_w, the luminaires planned in view) per pose: --pose's one (into --out itself), or
+    every pose of --plan (pose-K, as plan-survey numbers them)."""
+    from arclight.positioning.survey_plan import PlanFileError, load_plan_poses
+
+    if args.plan is None:
+        return [(None, *pose_from_args(args.pose, args.tilt, args.yaw), ())]
+    if args.pose is not None or args.tilt or args.yaw:
+        raise CliError("--plan gives every pose: drop --pose, --tilt and --yaw")
+    try:
+        poses = load_plan_poses(args.plan)
+    except PlanFileError as exc:
+        raise CliError(f"--plan {args.plan}: {exc} (`arclight plan-survey --out` writes plans)") from None
+    width = len(str(len(poses) - 1))
+    return [(f"pose-{k:0{width}d}", q.R_c_w, q.t_c_w, q.ids) for k, q in enumerate(poses)]
+
+
 def run(args: argparse.Namespace) -> int:
-    """Render the captures and write them; prints one line per capture. The captures and sidecars are written into
-    a temporary folder and moved into --out (`paths.staged_folder`): a failure half-way (a full disk, Ctrl-C) leaves
-    no --out at all when it was new (never a folder of half the captures), and in an existing one every file either
-    old or new, never partial."""
+    """Render the captures and write them; prints one line per capture (per pose with --plan). The captures and
+    sidecars are written into a temporary folder and moved into --out (`paths.staged_folder`): a failure half-way
+    (a full disk, Ctrl-C) leaves no --out at all when it was new (never a folder of half the captures), and in an
+    existing one every file either old or new, never partial."""
     from arclight.capture.session import CapturePlan, capture_session, write_session
     from arclight.paths import staged_folder
 
-    if not 1 <= args.dim <= 100:
+    if args.dim is not None and not 1 <= args.dim <= 100:
         raise CliError(f"--dim {args.dim}: the dimming level is 1..100 %")
     if args.pairs < 0 or args.singles < 0 or args.pairs + args.singles == 0:
         raise CliError("--pairs and --singles must be >= 0 and give at least one capture")
@@ -87,26 +138,43 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--jpeg {args.jpeg}: JPEG quality is 1..100")
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out}: is a file, not a folder; give a folder for the captures (it is created)")
-    cam = load_camera_arg(args.camera or args.site)
+    site = _site(args.site)
+    poses = _poses(args)
+    cam = load_camera_arg(args.camera or (site if site in ("s2", "s5") else "s2"))
     if args.raw and args.jpeg is not None:
         raise CliError("--raw writes the Bayer mosaic as PNG: drop --jpeg")
     if args.raw and cam.sensor.bayer == "none":
         raise CliError(f"--raw: camera {cam.name} has no Bayer pattern; give one whose sensor names it "
                        "(e.g. --camera s5, or `bayer: RGGB` in a camera file)")
     rng = np.random.default_rng(args.seed)
-    scene, _ = build_scene(args.site, args.dim, args.occluder, rng)
-    R, t = pose_from_args(args.pose, args.tilt, args.yaw)
+    scene, lum_map = build_scene(site, args.dim, args.occluder, rng)
+    unknown = sorted({i for *_, ids in poses for i in ids} - set(lum_map.luminaires))
+    if unknown:
+        raise CliError(f"--plan {args.plan}: luminaires {', '.join(unknown)} are not in site {args.site}; "
+                       "render the site the plan was made for (its layout as --site)")
     plan = CapturePlan(pairs=args.pairs, singles=args.singles,
-                       fringe_exposure_s=cam.shutter.exposure_s if args.site == "s5" else 10e-6,
+                       fringe_exposure_s=cam.shutter.exposure_s if site == "s5" else 10e-6,
                        fringe_iso=1.0, raw=args.raw)
-    caps = capture_session(cam, scene, R, t, plan, rng)
+    lines = []
     try:
         with staged_folder(args.out) as stage:
-            names = [p.name for p in write_session(stage, cam, caps, R, t, args.jpeg)]
+            for sub, R, t, planned in poses:
+                caps = capture_session(cam, scene, R, t, plan, rng)
+                names = [p.name for p in write_session(stage / sub if sub else stage, cam, caps, R, t, args.jpeg)]
+                lines += _lines(args.out, sub, names, caps, planned)
     except OSError as exc:
         raise CliError(f"cannot write into {args.out}: {exc.strerror or exc}") from None
-    paths = [args.out / name for name in names]
-    for p, c in zip(paths, caps, strict=True):
-        seen = [d["id"] for d in c.truth if d["in_view"]]
-        print(f"{p}  exposure {c.exposure.exposure_s * 1e3:.3f} ms  luminaires in view: {', '.join(seen) or 'none'}")
+    print("\n".join(lines))
     return 0
+
+
+def _lines(out: Path, sub: str | None, names: list[str], caps: list, planned: tuple[str, ...]) -> list[str]:
+    """What was written: a line per capture, or with a plan a line per pose (and the planned luminaires the
+    renderer did not see whole)."""
+    seen = [[d["id"] for d in c.truth if d["in_view"]] for c in caps]
+    if sub is None:
+        return [f"{out / n}  exposure {c.exposure.exposure_s * 1e3:.3f} ms  luminaires in view: "
+                f"{', '.join(s) or 'none'}" for n, c, s in zip(names, caps, seen, strict=True)]
+    missing = [i for i in planned if i not in seen[0]]
+    return [f"{out / sub}: {len(names)} captures, luminaires in view: {', '.join(seen[0]) or 'none'}"
+            + (f" (planned but not in view: {', '.join(missing)})" if missing else "")]

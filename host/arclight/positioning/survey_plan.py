@@ -43,7 +43,7 @@ from arclight.positioning.audit import (
     responses,
 )
 from arclight.positioning.integrity import _groups, _model_weights, row_luminaires
-from arclight.positioning.map import LuminaireMap
+from arclight.positioning.map import LuminaireMap, read_json
 from arclight.positioning.observations import LuminaireObservation, Observations
 
 Blocks = dict[tuple[str, str], np.ndarray]
@@ -58,6 +58,7 @@ LIMIT_RATIO = 1e4  # a stated map's limits: every candidate taken so often that 
 GAIN_TIE = 1e-9  # gains this close are a tie, taken by the first candidate: mirror poses' gains differ in rounding
 EVAL_BATCH = 128  # stale gains evaluated at once while looking for the largest (`_best`)
 CACHE_BYTES = 400e6  # candidates' normal blocks kept (packed) rather than computed again, up to this size
+PLAN_SCHEMA = "arclight.survey-plan/1"  # the plan file (`SurveyPlan.to_dict`, `load_plan_poses`)
 DEDUPE_M = 0.2  # candidates seeing the same luminaires from within this (and 15 degrees of roll) are one
 
 
@@ -72,6 +73,7 @@ class PlanParams:
     tilts_deg: tuple[float, ...] = (0.0, 15.0, 30.0, 40.0)  # optical axis from straight up
     azimuths: int = 6  # directions of the tilt per aim point
     margin_px: float = 20.0  # luminaires counted only when whole with this margin (the surveyor's aim errs)
+    min_rows: float = 0.0  # ... and spanning this many image rows (the receiver reads IDs from them; 0: any)
     resolve_m: float = 0.05  # target: an entry this far off (worst direction) named and told apart
     power: float = 0.99  # ... with this probability
     max_poses: int = 500
@@ -88,6 +90,8 @@ class PlanParams:
             raise ValueError("tilts must be in [0, 90) degrees from straight up")
         if not (self.resolve_m > 0 and 0 < self.power < 1 and self.pixel_sigma_px > 0):
             raise ValueError("resolve_m and pixel_sigma_px must be > 0 and power in (0, 1)")
+        if self.min_rows < 0:
+            raise ValueError("min_rows must be >= 0")
         if self.max_poses < 1 or self.azimuths < 1 or self.n_rim < 8:
             raise ValueError("max_poses and azimuths must be >= 1 and n_rim >= 8")
         if self.area_m is not None and not (self.area_m[0] < self.area_m[2] and self.area_m[1] < self.area_m[3]):
@@ -193,10 +197,54 @@ class SurveyPlan:
     def to_dict(self) -> dict:
         """JSON form (schema arclight.survey-plan/1)."""
         p = self.params
-        return {"schema": "arclight.survey-plan/1", "resolve_m": p.resolve_m, "power": p.power,
-                "p_fa": p.audit.p_fa, "pixel_sigma_px": p.pixel_sigma_px, "resolved": self.resolved,
+        return {"schema": PLAN_SCHEMA, "resolve_m": p.resolve_m, "power": p.power,
+                "p_fa": p.audit.p_fa, "pixel_sigma_px": p.pixel_sigma_px, "min_rows": p.min_rows,
+                "resolved": self.resolved,
                 "candidates": self.candidates, "poses": [q.to_dict() for q in self.poses],
                 "entries": [e.to_dict() for e in self.entries.values()]}
+
+
+class PlanFileError(ValueError):
+    """A plan file that cannot be read back; the message names the field."""
+
+
+def load_plan_poses(path: str) -> list[PlannedPose]:
+    """The poses of a plan file (`SurveyPlan.to_dict`), in capture order: each camera pose and the luminaires it
+    was planned to see; R_c_w, rounded in the file, is made a rotation again (the nearest one)."""
+    d = read_json(path, PlanFileError, "a survey plan file")
+    if not isinstance(d, dict) or d.get("schema") != PLAN_SCHEMA:
+        got = d.get("schema") if isinstance(d, dict) else type(d).__name__
+        raise PlanFileError(f"schema: expected {PLAN_SCHEMA!r}, got {got!r}")
+    poses = d.get("poses")
+    if not isinstance(poses, list) or not poses:
+        raise PlanFileError("poses: expected a non-empty list")
+    return [_pose_from_dict(q, f"poses[{k}]") for k, q in enumerate(poses)]
+
+
+def _pose_from_dict(q: object, where: str) -> PlannedPose:
+    """One planned pose back from its JSON form."""
+    if not isinstance(q, dict):
+        raise PlanFileError(f"{where}: expected an object")
+    R, t, aim = (_numbers(q.get(k), shape, f"{where}.{k}") for k, shape in
+                 (("R_c_w", (3, 3)), ("t_c_w", (3,)), ("aim_m", (3,))))
+    U, _, Vt = np.linalg.svd(R)
+    if np.max(np.abs(R.T @ R - np.eye(3))) > 1e-4 or np.linalg.det(R) <= 0:
+        raise PlanFileError(f"{where}.R_c_w: not a rotation (R^T R = I, det R = 1)")
+    ids = q.get("ids")
+    if not isinstance(ids, list) or not all(isinstance(i, str) for i in ids):
+        raise PlanFileError(f"{where}.ids: expected a list of luminaire IDs (strings)")
+    return PlannedPose(t, U @ Vt, aim, tuple(ids))
+
+
+def _numbers(v: object, shape: tuple[int, ...], where: str) -> np.ndarray:
+    """A nested list of finite numbers of this shape."""
+    try:
+        a = np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != shape or not np.all(np.isfinite(a)) or isinstance(v, str):
+        raise PlanFileError(f"{where}: expected {' x '.join(map(str, shape))} finite numbers")
+    return a
 
 
 # --- the design criterion --------------------------------------------------------------------------------
@@ -462,16 +510,30 @@ def rim_points(lum_map: LuminaireMap, n: int = 48) -> tuple[list[str], np.ndarra
 
 
 def whole_in_view(camera: Camera, ids: list[str], rims: np.ndarray, R: np.ndarray, t: np.ndarray,
-                  margin_px: float) -> list[str]:
+                  margin_px: float, min_rows: float = 0.0) -> list[str]:
     """Those of the luminaires (`rim_points`) whose whole rim is in front of the camera and inside the image
-    with the margin."""
+    with the margin, and spans at least `min_rows` image rows (what the receiver needs for an ID)."""
     P_c = camera.world_to_camera(rims, R, t)
     front = np.flatnonzero(np.all(P_c[..., 2] > 1e-3, axis=1))
     if not front.size:
         return []
     uv = camera.project_camera(P_c[front].reshape(-1, 3))  # every rim in front at once (a large site has hundreds)
     whole = np.all(camera.inside(uv, margin_px).reshape(len(front), -1), axis=1)
+    if min_rows > 0:
+        v = uv[:, 1].reshape(len(front), -1)
+        whole &= v.max(axis=1) - v.min(axis=1) >= min_rows
     return [ids[k] for k in front[whole]]
+
+
+def rows_spanned(camera: Camera, lum_map: LuminaireMap, pose: PlannedPose) -> dict[str, float]:
+    """The image rows each luminaire a pose sees spans (a rolling shutter's rows: what its ID is read from)."""
+    ids, rims = rim_points(lum_map)
+    at = {lid: k for k, lid in enumerate(ids)}
+    out = {}
+    for lid in pose.ids:
+        v = camera.project(rims[at[lid]], pose.R_c_w, pose.t_c_w)[:, 1]
+        out[lid] = float(v.max() - v.min())
+    return out
 
 
 def aim_points(lum_map: LuminaireMap, reach_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -544,7 +606,7 @@ def candidate_poses(camera: Camera, lum_map: LuminaireMap, params: PlanParams) -
                     R = _rotation(aim - t, hint)
                     if R is None:
                         continue
-                    seen_ids = tuple(whole_in_view(camera, ids, rims, R, t, params.margin_px))
+                    seen_ids = tuple(whole_in_view(camera, ids, rims, R, t, params.margin_px, params.min_rows))
                     roll_key = round(float(np.degrees(np.arctan2(R[1, 0], R[0, 0]))) / 15)
                     key = (seen_ids, tuple(np.round(t / DEDUPE_M)), roll_key)
                     if len(seen_ids) >= 2 and key not in seen:

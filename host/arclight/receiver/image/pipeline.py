@@ -419,9 +419,11 @@ def _why_no_id(tr: Track) -> str:
                 f"for this camera's rows; fringes need at least {MIN_ROWS_PER_CHIP} rows per chip (a lower `rate`, "
                 "or a camera with shorter rows)")
     beacon_rows = BEACON_CHIPS * tr.rows_per_chip
+    hint = ("" if tr.fringe.cycle is not None else "; a site on long bursts (SPEC §3.4) completes cut beacons "
+            "across captures when the receiver is given its schedule as provisioned (--schedule)")
     return (f"spans {tr.rows} rows: none of {tr.short_captures} fringe captures held a whole beacon "
             f"({BEACON_CHIPS} chips = {beacon_rows:.0f} rows at {tr.rows_per_chip:.1f} rows per chip, which must "
-            "fall between the other frames)")
+            f"fall between the other frames){hint}")
 
 
 def identify_frequencies(report: list[dict], obs: Observations, tracks: list[Track],
