@@ -7,7 +7,9 @@ S1 surveys of 20 poses against a map with one entry's radius 1-10 % off (the rad
 set, not a move); and with one entry both moved 5-30 cm and its radius 2-5 % off (the combined part: named both
 ways, both corrected); and S1 surveys of 10 poses on a map measured to 5 mm, the map stating that accuracy or
 taken as exact (the measured part), and surveys from S1's 5 and 8 cm plans for that map as it states itself (the
-measured-planned part). JSON to bench/results/audit.json."""
+measured-planned part); and the rehearsal part: S2's and the docs layout's plans rendered pose by pose at the S2
+camera, decoded as `arclight audit` decodes them and audited with each entry in turn 5 cm off (`studies.rehearsal`).
+JSON to bench/results/audit.json."""
 
 from __future__ import annotations
 
@@ -17,7 +19,8 @@ import os
 import platform
 import time
 
-PARTS = ("study", "image", "planned", "planned-image", "radius", "combined", "measured", "measured-planned")
+PARTS = ("study", "image", "planned", "planned-image", "radius", "combined", "measured", "measured-planned",
+         "rehearsal")
 
 
 def main() -> int:
@@ -85,6 +88,13 @@ def main() -> int:
         resolve = tuple(float(x) for x in args.measured_resolve_cm.split(","))
         out["results"].update(audit.run_measured_planned_study(args.samples, args.seed, args.jobs, True, resolve))
         out.update(measured_planned_samples=args.samples, wall_s_measured_planned=time.perf_counter() - t1)
+    if "rehearsal" in only:
+        from arclight.studies import rehearsal
+
+        t1 = time.perf_counter()
+        out["results"] = {k: v for k, v in out["results"].items() if not k.startswith("rehearsal:")}
+        out["results"].update(rehearsal.run(args.seed))
+        out.update(wall_s_rehearsal=time.perf_counter() - t1)
     out["machine"] = {"cpus": os.cpu_count(), "python": platform.python_version(),
                       "note": "a shared 2-core machine: times are upper bounds"}
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -96,6 +106,10 @@ def main() -> int:
         print(audit.combined_table(out["results"]))
     if any(k.startswith("s1-measured:") for k in out["results"]):
         print(audit.measured_table(out["results"]))
+    if any(k.startswith("rehearsal:") for k in out["results"]):
+        from arclight.studies import rehearsal
+
+        print(rehearsal.table(out["results"]))
     print(f"wrote {args.out}")
     return 0
 

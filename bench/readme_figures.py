@@ -370,7 +370,31 @@ def _audit_rows() -> list[tuple[str, str, str]]:
              "accepted > 5 cm off at most " + " / ".join(f"{100 * x:.1f}" for x in fresh)
              + " % at any shift (0-100 cm)",
              f"audit.json ({d['samples']} surveys a case, honest {d['samples'] * d['honest_factor']})"),
-            *_audit_image_rows(d), *_audit_planned_rows(d), *_audit_measured_rows(d)]
+            *_audit_image_rows(d), *_audit_planned_rows(d), *_audit_measured_rows(d), *_rehearsal_rows(d)]
+
+
+def _rehearsal_rows(d: dict) -> list[tuple[str, str, str]]:
+    """The commissioning survey rehearsed through images (audit.json `rehearsal:`), a row a case."""
+    rows = []
+    for key, v in d["results"].items():
+        if not key.startswith("rehearsal:"):
+            continue
+        burst, chunk, rate = v["burst_chunk_rate"]
+        site = f"{'S2' if v['site'] == 's2' else '`' + v['site'] + '`'} (burst {burst} chunk {chunk}, {rate} chips/s)"
+        told = "given" if v["schedule_given"] else "not given"
+        honest = ("consistent" if v["honest_consistent"] else "not audited" if not v["poses_audited"]
+                  else "flagged")
+        rows.append((f"survey rehearsed (`plan-survey --min-rows {v['min_rows']}` → `render --plan` → `audit`), "
+                     f"{site}, the schedule {told} to the receiver, {v['pairs']} pairs + {v['singles']} fringe "
+                     "captures a pose",
+                     f"{v['poses']} pose{'s' if v['poses'] != 1 else ''}; {v['named_luminaires']} of "
+                     f"{v['planned_luminaires']} planned luminaires "
+                     f"named, {v['poses_audited']} pose{'s' if v['poses_audited'] != 1 else ''} audited; "
+                     "each entry in turn 5 cm off: named "
+                     f"{v['right_named']} of {v['faults']}, placed {v['right_placed']}, a wrong one named "
+                     f"{v['wrong_named']}; the honest map {honest}",
+                     f"audit.json `{key}`"))
+    return rows
 
 
 def _audit_measured_rows(d: dict) -> list[tuple[str, str, str]]:

@@ -149,13 +149,11 @@ def test_rendered_captures_of_a_far_luminaire_are_named_with_the_map():
 
 
 def test_decode_and_locate_build_the_codebook_from_map_and_schedule():
-    from arclight.commands.imaging import _codebook
-
     lum_map = map_from_settings(SITE)
-    book = _codebook(lum_map, (1, 6, 72_727, "compact"))
+    book = Codebook.for_site(lum_map, (1, 6, 72_727, "compact"))
     assert len(book) == 200 and BOOK.identify(_windows(SITE[9], 254)[0]) == book.identify(_windows(SITE[9], 254)[0])
-    assert _codebook(lum_map, None) is None and _codebook(None, (1, 6, 72_727, "compact")) is None
-    assert _codebook(lum_map, (255, 2, 50_000, "full")) is None  # long bursts: their beacons name any luminaire
+    assert Codebook.for_site(lum_map, None) is None and Codebook.for_site(None, (1, 6, 72_727, "compact")) is None
+    assert Codebook.for_site(lum_map, (255, 2, 50_000, "full")) is None  # long bursts: their beacons name any one
 
 
 def test_long_bursts_are_left_to_their_beacons():

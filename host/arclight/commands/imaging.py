@@ -17,13 +17,14 @@ from arclight.commands.captures import load_camera_arg, load_captures, load_map_
 def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = None):  # noqa: ANN201
     """Run the image receiver over the captures (`caps`: the paths' captures, when loaded already): (receiver,
     observations, report, map)."""
+    from arclight.receiver.codebook import Codebook
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams, identify_frequencies
 
     if caps is None:
         caps = load_captures(paths, load_camera_arg(args.camera))
     lum_map = load_map_arg(getattr(args, "map", None))
     schedule = getattr(args, "schedule", None)
-    rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=_codebook(lum_map, schedule)))
+    rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=Codebook.for_site(lum_map, schedule)))
     for c in caps:
         rx.add(c)
     landmarks = lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
@@ -40,18 +41,6 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
             raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
                            "background (blank, saturated or pure-noise capture?)")
     return rx, obs, report, lum_map
-
-
-def _codebook(lum_map, schedule: tuple | None):  # noqa: ANN001, ANN202 - LuminaireMap, Codebook | None
-    """The map's luminaires as light (SPEC §3.5), when both the map and the site's schedule are given; None on a
-    long-burst site (its beacons name any luminaire) or where no map entry can be a provisioned luminaire."""
-    from arclight.protocol.schedule import LONG_BURST_MIN
-    from arclight.receiver.codebook import Codebook
-
-    if lum_map is None or schedule is None or schedule[0] >= LONG_BURST_MIN:
-        return None
-    book = Codebook.from_map(lum_map, schedule[0], schedule[1], *schedule[3:])
-    return book if len(book) else None
 
 
 def _add_landmarks(paths: list[Path], caps: list, obs, lum_map):  # noqa: ANN001, ANN202

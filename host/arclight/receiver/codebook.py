@@ -132,6 +132,16 @@ class Codebook:
         """The codebook of a site's map, all of its luminaires provisioned with one schedule."""
         return cls(*settings_from_map(lum_map, burst, chunk, record, layout))
 
+    @classmethod
+    def for_site(cls, lum_map: LuminaireMap | None, schedule: tuple | None) -> Codebook | None:
+        """The codebook a receiver given the site's map and schedule (burst, chunk, rate[, record]) uses; None on a
+        long-burst site (its beacons name any luminaire), without both, or where no map entry can be a
+        provisioned luminaire."""
+        if lum_map is None or schedule is None or schedule[0] >= LONG_BURST_MIN:
+            return None
+        book = cls.from_map(lum_map, schedule[0], schedule[1], *schedule[3:])
+        return book if len(book) else None
+
     def __len__(self) -> int:
         return len(self.ids)
 

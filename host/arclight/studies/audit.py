@@ -519,7 +519,7 @@ _MAIN_COLUMNS = (("right_moved", "right_placed", "right_ambiguous", "missed", "w
 
 def table(results: dict) -> str:
     """The study's table as text."""
-    own_tables = ("s1-radius:", "s1-combined:", "s1-measured:")
+    own_tables = ("s1-radius:", "s1-combined:", "s1-measured:", "rehearsal:")  # their own tables
     return _table({k: v for k, v in results.items() if not k.startswith(own_tables)}, *_MAIN_COLUMNS)
 
 
