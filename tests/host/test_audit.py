@@ -531,6 +531,8 @@ def test_a_planned_survey_is_rendered_and_audited(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert "survey: 0 of 1 poses used" in out and "not audited: 12 luminaires found, 0 identified" in out
     assert "spans 7" in out and "(--schedule)" in out
+    assert cli.main(["audit", "--map", str(wrong), str(caps / "pose-0"), "--plan", "--min-rows", "140"]) == 1
+    assert "next pose 0: camera at" in capsys.readouterr().out  # no pose used: planned from scratch, --camera's
     assert cli.main(["audit", "--map", str(wrong), str(caps / "pose-0"), "--schedule", "255,2,50000", "--json"]) == 1
     d = {x["id"]: x for x in json.loads(capsys.readouterr().out)["luminaires"]}
     assert d["205"]["verdict"] == "moved" and d["205"]["placed"]

@@ -22,6 +22,7 @@ from arclight.positioning.survey_plan import (
     plan_survey,
     pose_blocks,
     required_noncentrality,
+    rows_spanned,
     sum_blocks,
     survey_blocks,
 )
@@ -107,6 +108,19 @@ def test_next_poses_resolve_an_ambiguous_survey(tmp_path, capsys) -> None:
     assert np.linalg.norm(a.luminaires["1"].offset_m + d) < 0.01
     again = next_poses(a, wrong, S1_CAMERA, PlanParams(area_m=study.S1_AREA_M))  # the survey's own evidence counts
     assert again.resolved and not again.poses
+    rows = [min(rows_spanned(S1_CAMERA, wrong, _pose(q)).values()) for q in nxt["poses"]]
+    n = int(min(rows)) + 1  # --min-rows as plan-survey's: above the fewest rows a next pose's luminaire spans
+    assert cli.main([*args, "--json", "--min-rows", str(n)]) == 1
+    nxt = json.loads(capsys.readouterr().out)["next_poses"]
+    assert nxt["min_rows"] == n and nxt["poses"]
+    assert min(min(rows_spanned(S1_CAMERA, wrong, _pose(q)).values()) for q in nxt["poses"]) >= n
+
+
+def _pose(q: dict):  # noqa: ANN202 - PlannedPose
+    """A planned pose from its JSON form."""
+    from arclight.positioning.survey_plan import PlannedPose
+
+    return PlannedPose(np.array(q["t_c_w"]), np.array(q["R_c_w"]), np.array(q["aim_m"]), tuple(q["ids"]))
 
 
 def test_the_plans_sigma_is_the_audits(plan) -> None:

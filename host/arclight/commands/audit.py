@@ -21,7 +21,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight audit`."""
     from arclight.commands.captures import add_receiver_arguments
-    from arclight.commands.plan_survey import add_jobs_argument, area_arg
+    from arclight.commands.plan_survey import add_jobs_argument, add_min_rows_argument, area_arg
 
     parser.add_argument("poses", nargs="+", type=Path, help="an observations JSON file per camera pose "
                         "(arclight.observations/1, as `arclight decode --observations-out` writes), or captures "
@@ -49,6 +49,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "(as `arclight plan-survey` plans, on top of this survey; with --json under 'next_poses')")
     parser.add_argument("--area", type=area_arg, default=None, metavar="X0,Y0,X1,Y1",
                         help="with --plan: where the surveyor can stand (default: the luminaires' extent grown by 1 m)")
+    add_min_rows_argument(parser, "with --plan: ")
     add_jobs_argument(parser, "with --plan: ")
 
 
@@ -119,16 +120,19 @@ def _refinement(audit, out: Path) -> str:  # noqa: ANN001 - Audit
 
 
 def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], integ):  # noqa: ANN001, ANN202
-    """The plan of poses to add to this survey (`survey_plan.next_poses`), with the survey's camera."""
+    """The plan of poses to add to this survey (`survey_plan.next_poses`), with the survey's camera (--camera's
+    when no pose could be used: the plan is then made from scratch)."""
     import sys
     from dataclasses import replace
 
+    from arclight.commands.captures import load_camera_arg
     from arclight.positioning.audit import AuditParams
     from arclight.positioning.survey_plan import PlanParams, next_poses
     from arclight.studies.runner import default_jobs
 
-    camera = next(obs.camera for _, obs, _ in loaded if obs is not None)
-    params = replace(PlanParams(), area_m=args.area, audit=AuditParams(integrity=integ))
+    used = [obs.camera for _, obs, _ in loaded if obs is not None]
+    camera = used[0] if used else load_camera_arg(args.camera).intrinsics
+    params = replace(PlanParams(), area_m=args.area, min_rows=args.min_rows, audit=AuditParams(integrity=integ))
     return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
 
 

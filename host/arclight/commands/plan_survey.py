@@ -46,6 +46,13 @@ def add_jobs_argument(parser: argparse.ArgumentParser, what: str) -> None:
                         "every core)")
 
 
+def add_min_rows_argument(parser: argparse.ArgumentParser, what: str, more: str = "") -> None:
+    """`--min-rows N`: luminaires count only when their image spans N rows (what their IDs are read from)."""
+    parser.add_argument("--min-rows", type=non_negative_int, default=0, metavar="N",
+                        help=f"{what}luminaires count only when their image spans N rows or more: the rows the "
+                        f"receiver reads their IDs from (a whole beacon is 56 chips; default 0: any whole one{more})")
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight plan-survey`."""
     from arclight.commands.captures import add_camera_argument
@@ -70,10 +77,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "its noise of 0.06 px unless --pixel-sigma is given)")
     parser.add_argument("--margin-px", type=positive_float, default=d.margin_px,
                         help=f"luminaires count only when whole with this margin (default {d.margin_px:g})")
-    parser.add_argument("--min-rows", type=non_negative_int, default=0, metavar="N",
-                        help="luminaires count only when their image spans N rows or more: the rows the receiver "
-                        "reads their IDs from (a whole beacon is 56 chips; default 0: any whole luminaire counts, "
-                        "and the plan says which span fewer rows than a beacon)")
+    add_min_rows_argument(parser, "", "; the plan says which span fewer rows than a beacon")
     parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
                         help="how well every entry was measured (1-sigma, cm or with a unit: 5mm; over the map "
                         "file's sigma_mm): the audit allows for it, so the survey must show more (default: the "
