@@ -181,8 +181,9 @@ def _print(plan, args: argparse.Namespace) -> None:  # noqa: ANN001 - SurveyPlan
               f"{', '.join(e.id for e in limited)} better (sigma_mm in the map) or plan for --resolve-cm "
               f"{100 * max(e.target_m(p.resolve_m) for e in limited):.1f}")
     elif not plan.resolved:
+        rows = f", a smaller --min-rows (now {p.min_rows:g})" if p.min_rows else ""
         print(f"to reach {100 * p.resolve_m:g} cm: let the surveyor stand nearer the walls (--area), offer lower or "
-              "more camera heights (--heights) or a smaller --margin-px; or plan for a larger --resolve-cm")
+              f"more camera heights (--heights) or a smaller --margin-px{rows}; or plan for a larger --resolve-cm")
     if args.out is not None:
         print(f"wrote {args.out}")
 
@@ -200,8 +201,9 @@ def print_plan(plan, label: str, unmet_only: bool, indent: str = "") -> None:  #
 def _entry_line(e, p) -> str:  # noqa: ANN001 - EntryCheck, PlanParams
     """One entry's line: what the survey will show about it, or why it cannot."""
     if not np.isfinite(e.detectable_m):
+        rows = f" or --min-rows (now {p.min_rows:g}: the rows it must span)" if p.min_rows else ""
         return ("no planned pose sees it whole with another luminaire: nothing to check it against (offer other "
-                "--heights, a larger --area or a smaller --margin-px)")
+                f"--heights, a larger --area or a smaller --margin-px{rows})")
     sig = ", ".join(f"{1000 * s:.1f}" for s in e.sigma_m) if np.all(np.isfinite(e.sigma_m)) else "unbounded"
     if not np.isfinite(e.resolvable_m):
         return (f"seen only with {e.alike}: an error of either cannot be told from the other's (offer poses that "
