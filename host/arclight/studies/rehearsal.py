@@ -1,9 +1,10 @@
 """A commissioning survey rehearsed end to end: a site's survey plan (`arclight plan-survey`), every planned pose
-rendered as the surveyor's captures (`arclight render --plan`), decoded by the image receiver as `arclight audit`
-decodes a pose folder, and audited against the site's map with each entry in turn moved by 5 cm. Per case: how
-many of the luminaires the plan counts on the receiver names, how many poses the audit can use, and how often it
-names and places the moved entry. What it shows: whether a plan's poses deliver IDs on that site's schedule
-(a plan counts whole luminaires; IDs are read from the rows they span, `PlanParams.min_rows`)."""
+rendered as the surveyor's captures (as `arclight render --plan` renders them, kept in memory), decoded by the
+image receiver with what `arclight audit` gives it (the schedule when told, and then the map's codebook), and
+audited against the site's map with each entry in turn moved by 5 cm. Per case: how many of the luminaires the
+plan counts on the receiver names, how many poses the audit can use, and how often it names and places the moved
+entry. What it shows: whether a plan's poses deliver IDs on that site's schedule (a plan counts whole luminaires;
+IDs are read from the rows they span, `PlanParams.min_rows`)."""
 
 from __future__ import annotations
 
