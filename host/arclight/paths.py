@@ -62,8 +62,9 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
 def staged_folder(folder: Path) -> Iterator[Path]:
     """A temporary folder to write a set of files into, moved into `folder` when the block ends without an error.
     A new `folder` is the temporary one renamed (it appears complete or not at all); into an existing one each file
-    is renamed over its old self (os.replace: every file old or new, never partial; files the set does not name are
-    left). A failure in the block (or Ctrl-C) removes the temporary folder and leaves `folder` as it was."""
+    is renamed over its old self, in subfolders too (os.replace: every file old or new, never partial; files the set
+    does not name are left). A failure in the block (or Ctrl-C) removes the temporary folder and leaves `folder` as
+    it was."""
     folder = Path(folder)
     existing = folder.is_dir()
     where = folder if existing else folder.parent
@@ -73,9 +74,19 @@ def staged_folder(folder: Path) -> Iterator[Path]:
     try:
         yield stage
         if existing:
-            for item in sorted(stage.iterdir()):
-                item.replace(folder / item.name)
+            _merge(stage, folder)
         else:
             stage.rename(folder)
     finally:
         shutil.rmtree(stage, ignore_errors=True)  # what a failure left (after the moves there is nothing)
+
+
+def _merge(stage: Path, folder: Path) -> None:
+    """Each file under `stage` renamed over its counterpart under `folder`, subfolders merged the same way (a
+    folder cannot be renamed over a non-empty one); a subfolder `folder` lacks is renamed in whole."""
+    for item in sorted(stage.iterdir()):
+        target = folder / item.name
+        if item.is_dir() and target.is_dir():
+            _merge(item, target)
+        else:
+            item.replace(target)

@@ -196,6 +196,22 @@ def test_staged_folder_cut_short_while_moving_leaves_each_file_old_or_new(tmp_pa
     assert sorted(os.listdir(out)) == ["a.txt", "b.txt"]
 
 
+def test_staged_folder_merges_subfolders_into_an_existing_one(tmp_path: Path) -> None:
+    """`render --plan` again into its --out: the staged pose-K folders are merged file by file into the ones there
+    (a folder cannot be renamed over a non-empty one), a new one is moved in whole, other files are left."""
+    out = tmp_path / "out"
+    (out / "pose-0").mkdir(parents=True)
+    (out / "pose-0" / "a.png").write_text("old")
+    (out / "pose-0" / "keep.txt").write_text("mine")
+    with staged_folder(out) as stage:
+        for sub in ("pose-0", "pose-1"):
+            (stage / sub).mkdir()
+            (stage / sub / "a.png").write_text("new")
+    got = [(out / p).read_text() for p in ("pose-0/a.png", "pose-0/keep.txt", "pose-1/a.png")]
+    assert got == ["new", "mine", "new"]
+    assert sorted(os.listdir(out)) == ["pose-0", "pose-1"]
+
+
 def _limit_file_size(limit: int) -> None:
     resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))  # writes beyond it fail (EFBIG): a disk full
 
