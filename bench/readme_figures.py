@@ -373,6 +373,14 @@ def _audit_rows() -> list[tuple[str, str, str]]:
             *_audit_image_rows(d), *_audit_planned_rows(d), *_audit_measured_rows(d), *_rehearsal_rows(d)]
 
 
+def _singles(v: dict) -> str:
+    """A rehearsal case's fringe captures beside the pairs: a number, or those the plan gave each pose."""
+    if v["singles"] is not None:
+        return str(v["singles"])
+    lo, hi = min(v["singles_per_pose"]), max(v["singles_per_pose"])
+    return f"the {lo if lo == hi else f'{lo}-{hi}'} the plan gives (`plan-survey --schedule`)"
+
+
 def _rehearsal_rows(d: dict) -> list[tuple[str, str, str]]:
     """The commissioning survey rehearsed through images (audit.json `rehearsal:`), a row a case."""
     rows = []
@@ -385,7 +393,7 @@ def _rehearsal_rows(d: dict) -> list[tuple[str, str, str]]:
         honest = ("consistent" if v["honest_consistent"] else "not audited" if not v["poses_audited"]
                   else "flagged")
         rows.append((f"survey rehearsed (`plan-survey --min-rows {v['min_rows']}` → `render --plan` → `audit`), "
-                     f"{site}, the schedule {told} to the receiver, {v['pairs']} pairs + {v['singles']} fringe "
+                     f"{site}, the schedule {told} to the receiver, {v['pairs']} pairs + {_singles(v)} fringe "
                      "captures a pose",
                      f"{v['poses']} pose{'s' if v['poses'] != 1 else ''}; {v['named_luminaires']} of "
                      f"{v['planned_luminaires']} planned luminaires "

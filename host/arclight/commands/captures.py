@@ -17,7 +17,7 @@ def add_camera_argument(parser: argparse.ArgumentParser, default: str | None = "
                         f"camera_info YAML, or an arclight.camera/1 file (default {default})")
 
 
-def _schedule(text: str) -> tuple[int, int, int, str]:
+def schedule_arg(text: str) -> tuple[int, int, int, str]:
     """`--schedule BURST,CHUNK[,RATE[,RECORD]]`, each within the console's own range (SPEC §6.4)."""
     from arclight.protocol.settings import INT_RANGES, RECORDS, Settings
 
@@ -42,7 +42,7 @@ def _schedule(text: str) -> tuple[int, int, int, str]:
 def add_receiver_arguments(parser: argparse.ArgumentParser) -> None:
     """`--camera` and `--schedule`: what the image receiver needs besides the images."""
     add_camera_argument(parser)
-    parser.add_argument("--schedule", type=_schedule, default=None, metavar="BURST,CHUNK[,RATE[,RECORD]]",
+    parser.add_argument("--schedule", type=schedule_arg, default=None, metavar="BURST,CHUNK[,RATE[,RECORD]]",
                         help="the luminaires' schedule settings as provisioned: captures are placed on the schedule "
                         "cycle by their times, and with burst >= 9 (SPEC §3.4 long bursts) cut beacons are completed; "
                         "with --map too, a luminaire is named from any stretch of its light (SPEC §3.5)")

@@ -37,9 +37,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def _schedule_arg(text: str) -> tuple[int, int, int, str]:
     """`--schedule` parsed as `decode` and `locate` parse it (imported here: captures.py loads the image reader)."""
-    from arclight.commands.captures import _schedule
+    from arclight.commands.captures import schedule_arg
 
-    return _schedule(text)
+    return schedule_arg(text)
 
 
 def run(args: argparse.Namespace) -> int:

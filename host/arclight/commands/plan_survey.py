@@ -78,6 +78,12 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--margin-px", type=positive_float, default=d.margin_px,
                         help=f"luminaires count only when whole with this margin (default {d.margin_px:g})")
     add_min_rows_argument(parser, "", "; the plan says which span fewer rows than a beacon")
+    parser.add_argument("--schedule", type=_schedule_arg, default=None, metavar="BURST,CHUNK[,RATE[,RECORD]]",
+                        help="the luminaires' schedule as provisioned, which the audit is given too: each pose then "
+                        "says how many fringe captures name its luminaires (the fringe receiver on simulated "
+                        "captures at the rows they span, receiver.naming)")
+    parser.add_argument("--pairs", type=positive_int, default=3,
+                        help="with --schedule: dual-exposure pairs a pose (default 3), its first fringe captures")
     parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
                         help="how well every entry was measured (1-sigma, cm or with a unit: 5mm; over the map "
                         "file's sigma_mm): the audit allows for it, so the survey must show more (default: the "
@@ -86,6 +92,13 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_jobs_argument(parser, "")
     parser.add_argument("--out", type=Path, default=None, help="write the plan as JSON (arclight.survey-plan/1)")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON")
+
+
+def _schedule_arg(text: str) -> tuple[int, int, int, str]:
+    """`--schedule` as the receiver's commands take it (imported when used: --help stays fast)."""
+    from arclight.commands.captures import schedule_arg
+
+    return schedule_arg(text)
 
 
 def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - LuminaireMap, PlanParams
@@ -117,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     from arclight.commands.captures import load_camera_arg, load_map_arg
     from arclight.commands.locate import map_sigma
     from arclight.commands.provision import check_output, write_json_atomic
-    from arclight.positioning.survey_plan import plan_survey
+    from arclight.positioning.survey_plan import fringe_captures, plan_survey
     from arclight.studies.runner import default_jobs
 
     if args.out is not None:
@@ -131,17 +144,45 @@ def run(args: argparse.Namespace) -> int:
     if max(params.heights_m) >= low - 0.1:
         raise CliError(f"--heights {max(params.heights_m):g} m: a camera must be below the luminaires "
                        f"(the lowest at {low:g} m)")
+    if args.schedule is not None:
+        from arclight.receiver.codebook import settings_from_map
+
+        if not settings_from_map(lum_map, *args.schedule[:2])[0]:
+            raise CliError(f"--schedule: no luminaire of {args.map} can be a provisioned one (IDs 1..65534, whole-mm "
+                           "positions, marks on the rim), so no schedule sends its light; drop --schedule")
     plan = plan_survey(lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
+    captures = (None if args.schedule is None
+                else fringe_captures(plan, lum_map, model, args.schedule, args.pairs))
+    d = plan.to_dict()
+    if captures is not None:
+        d.update(schedule=list(args.schedule), pairs=args.pairs)
+        for q, n in zip(d["poses"], captures, strict=True):
+            q["fringe_captures"] = n
     if args.out is not None:
-        write_json_atomic(args.out, plan.to_dict())
+        write_json_atomic(args.out, d)
     if args.json:
-        print(json.dumps(plan.to_dict(), indent=1))
+        print(json.dumps(d, indent=1))
     else:
         _print(plan, args)
-        note = _rows_note(plan, lum_map, model)
-        if note:
-            print(note)
+        for line in _captures_lines(captures, args) if captures is not None else [_rows_note(plan, lum_map, model)]:
+            if line:
+                print(line)
     return 0 if plan.resolved else 1
+
+
+def _captures_lines(captures: list[int | None], args: argparse.Namespace) -> list[str]:
+    """A line per pose: the captures to take there, or why none name its luminaires."""
+    lines = []
+    for k, n in enumerate(captures):
+        if n is None:
+            lines.append(f"pose {k}: captures: its luminaires are not named within 48 fringe captures on schedule "
+                         f"{','.join(map(str, args.schedule))} at the rows they span; plan with a larger --min-rows, "
+                         "or provision long bursts (SPEC §3.4)")
+        else:
+            lines.append(f"pose {k}: captures: {args.pairs} dual-exposure pairs and {max(0, n - args.pairs)} fringe "
+                         f"captures more ({max(n, args.pairs)} fringe captures name each of its luminaires in 99 % "
+                         "of trials)")
+    return lines
 
 
 def _rows_note(plan, lum_map, model) -> str | None:  # noqa: ANN001 - SurveyPlan, LuminaireMap, CameraModel

@@ -457,6 +457,36 @@ def _progress(check: EntryCheck, params: PlanParams) -> float:
     return 0.5 * (named + apart)
 
 
+ROWS_STEP = 10  # a pose's luminaires are simulated at their rows rounded down to this (one trial set a step,
+# with the settings of the first luminaire there: IDs change the chips, not how many windows hold them)
+
+
+def fringe_captures(plan: SurveyPlan, lum_map: LuminaireMap, model, schedule: tuple,  # noqa: ANN001 - CameraModel
+                    pairs: int) -> list[int | None]:
+    """Per pose of `plan` (on `lum_map`, camera `model`), the fringe captures (its pairs' included) that name every
+    luminaire it counts on in 99 % of trials on this schedule (`receiver.naming`); None where 48 do not, or a
+    luminaire cannot be a provisioned one."""
+    from arclight.receiver.codebook import Codebook, settings_from_map
+    from arclight.receiver.naming import captures_needed
+
+    burst, chunk, rate, record = schedule
+    sent = {str(s.id): replace(s, rate=rate) for s in settings_from_map(lum_map, burst, chunk, record)[0]}
+    book, known = Codebook.for_site(lum_map, schedule), {}  # known: rows step -> captures
+    out: list[int | None] = []
+    for q in plan.poses:
+        need = []
+        for lid, rows in rows_spanned(model.intrinsics, lum_map, q).items():
+            key = int(rows // ROWS_STEP) * ROWS_STEP
+            if lid not in sent:
+                need.append(None)
+                continue
+            if key not in known:
+                known[key] = captures_needed(sent[lid], key, model.shutter, True, book, pairs=pairs)
+            need.append(known[key])
+        out.append(None if any(n is None for n in need) else max(need))
+    return out
+
+
 # --- candidate poses -------------------------------------------------------------------------------------
 
 

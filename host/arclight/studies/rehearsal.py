@@ -19,6 +19,7 @@ from arclight.positioning.audit import AuditParams, _corrected, audit_map
 from arclight.positioning.integrity import IMAGE_PARAMS
 from arclight.positioning.map import LuminaireMap
 from arclight.protocol.settings import Settings
+from arclight.receiver.naming import MAX_CAPTURES
 
 FAULT_M = 0.05  # each entry in turn moved by this, in a random horizontal direction
 PAIRS = 3  # dual-exposure pairs a pose (`arclight render --pairs`)
@@ -33,17 +34,19 @@ class Case:
     site: str
     min_rows: int
     schedule_given: bool
-    singles: int
+    singles: int | None  # None: as many as the plan says the pose needs (`survey_plan.fringe_captures`)
 
     @property
     def key(self) -> str:
         """The results key."""
         return (f"rehearsal:site={Path(self.site).name}:min_rows={self.min_rows}:"
-                f"schedule={'given' if self.schedule_given else 'none'}:singles={self.singles}")
+                f"schedule={'given' if self.schedule_given else 'none'}:"
+                f"singles={'planned' if self.singles is None else self.singles}")
 
 
 LAYOUT = "docs/site-layout.toml"  # S2's grid, on burst 1 chunk 2 at 50 000 chips/s
-CASES = (Case("s2", 0, False, 6), Case("s2", 0, True, 6), Case(LAYOUT, 140, True, 6), Case(LAYOUT, 140, True, 24))
+CASES = (Case("s2", 0, False, 6), Case("s2", 0, True, 6), Case(LAYOUT, 140, True, 6), Case(LAYOUT, 140, True, 24),
+         Case(LAYOUT, 140, True, None))
 
 
 def site_settings(site: str) -> list[Settings]:
@@ -62,7 +65,7 @@ def run_case(case: Case, seed: int) -> dict:
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.session import CapturePlan, capture_session, receive
     from arclight.light.waveform import transmission_waveform
-    from arclight.positioning.survey_plan import PlanParams, plan_survey
+    from arclight.positioning.survey_plan import PlanParams, fringe_captures, plan_survey
     from arclight.receiver.codebook import Codebook
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
     from arclight.studies.sites import map_from_settings
@@ -77,9 +80,13 @@ def run_case(case: Case, seed: int) -> dict:
     s = settings[0]
     schedule = (s.burst, s.chunk, s.rate, s.record) if case.schedule_given else None
     params = ReceiverParams(schedule=schedule, codebook=Codebook.for_site(lum_map, schedule))
+    singles = [case.singles] * len(plan.poses)
+    if case.singles is None:
+        told = (s.burst, s.chunk, s.rate, s.record)
+        singles = [max(0, (n or MAX_CAPTURES) - PAIRS) for n in fringe_captures(plan, lum_map, cam, told, PAIRS)]
     surveys, planned, named = [], 0, 0
-    for q in plan.poses:
-        caps = capture_session(cam, scene, q.R_c_w, q.t_c_w, CapturePlan(pairs=PAIRS, singles=case.singles), rng)
+    for q, k in zip(plan.poses, singles, strict=True):
+        caps = capture_session(cam, scene, q.R_c_w, q.t_c_w, CapturePlan(pairs=PAIRS, singles=k), rng)
         obs, _ = receive(cam, caps, ImageReceiver(params)).observations()
         ids = {lo.id for lo in obs.luminaires}
         planned, named = planned + len(q.ids), named + len(ids & set(q.ids))
@@ -90,7 +97,7 @@ def run_case(case: Case, seed: int) -> dict:
             "named_luminaires": named, "named_share": named / planned if planned else 0.0,
             "poses_audited": len(surveys), **_faults(surveys, lum_map, plan, seed), "plan_s": plan_s,
             "render_decode_s": render_s, "seed": seed, "pairs": PAIRS, "burst_chunk_rate": [s.burst, s.chunk, s.rate],
-            **vars(case)}
+            "singles_per_pose": singles, **vars(case)}
 
 
 def _faults(surveys: list, lum_map: LuminaireMap, plan, seed: int) -> dict:  # noqa: ANN001 - SurveyPlan
@@ -118,7 +125,7 @@ def run(seed: int = 1, cases: tuple[Case, ...] = CASES) -> dict:
 
 def table(results: dict) -> str:
     """The rows as a table."""
-    head = (f"{'case':58} {'poses':>5} {'named':>11} {'audited':>7} {'5 cm named':>10} {'placed':>6} "
+    head = (f"{'case':66} {'poses':>5} {'named':>11} {'audited':>7} {'5 cm named':>10} {'placed':>6} "
             f"{'wrong':>5} {'honest ok':>9} {'s':>5}")
     lines = [head]
     for key, r in results.items():
@@ -131,5 +138,5 @@ def _row(case: str, r: dict) -> str:
     """One case's line of `table`."""
     named = f"{r['named_luminaires']:4d} / {r['planned_luminaires']:4d}"
     faults = f"{r['right_named']:4d} / {r['faults']:3d}"
-    return (f"{case:58} {r['poses']:5d} {named} {r['poses_audited']:7d} {faults} {r['right_placed']:6d} "
+    return (f"{case:66} {r['poses']:5d} {named} {r['poses_audited']:7d} {faults} {r['right_placed']:6d} "
             f"{r['wrong_named']:5d} {str(r['honest_consistent']):>9} {r['plan_s'] + r['render_decode_s']:5.0f}")
