@@ -549,3 +549,16 @@ def test_render_takes_a_site_layout(tmp_path, capsys) -> None:
     seen = [x for x in side["truth"]["luminaires"] if x["in_view"]]
     centre = min(seen, key=lambda x: np.hypot(x["G_px"][0] - 2080, x["G_px"][1] - 1560))
     assert centre["id"] == "206" and len(seen) >= 4
+
+
+def test_render_takes_each_poses_captures_from_the_plan(tmp_path, capsys) -> None:
+    """A plan made with the site's schedule gives each pose its fringe captures: `render --plan` takes them (the
+    plan's pairs, the rest as fringe captures; a pose no count names gets 48), unless --pairs or --singles say."""
+    pose = {"t_c_w": [0.9, 0.9, 1.27], "R_c_w": np.eye(3).tolist(), "aim_m": [0.9, 0.9, 2.84], "ids": ["205"]}
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"schema": "arclight.survey-plan/1", "pairs": 2,
+                                "poses": [{**pose, "fringe_captures": 5}, {**pose, "fringe_captures": 1}]}))
+    for extra, counts in (([], (7, 4)), (["--singles", "1"], (9, 9))):
+        assert cli.main(["render", "--plan", str(plan), "--camera", "s1", "--out", str(tmp_path / "caps"), *extra]) == 0
+        lines = capsys.readouterr().out.splitlines()
+        assert [int(ln.split(": ")[1].split()[0]) for ln in lines] == list(counts), lines

@@ -57,6 +57,8 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pose = {"t_c_w": [0.9, 0.9, 1.27], "R_c_w": np.eye(3).tolist(), "aim_m": [0.9, 0.9, 2.84], "ids": ["1", "2"]}
     for name, change in (("plan-s1.json", {}), ("plan-bad-R.json", {"R_c_w": (2 * np.eye(3)).tolist()})):
         (d / name).write_text(json.dumps({"schema": "arclight.survey-plan/1", "poses": [{**pose, **change}]}))
+    (d / "plan-bad-pairs.json").write_text(json.dumps({"schema": "arclight.survey-plan/1", "pairs": 0,
+                                                       "poses": [{**pose, "fringe_captures": 3}]}))
     obs = s1_sample(1, 0).obs.to_dict()
     (d / "obs.json").write_text(json.dumps(obs))
     obs["camera"]["fx_px"] = math.nan  # json writes NaN; the camera refuses it
@@ -99,6 +101,8 @@ CASES = {
                             "schema: expected 'arclight.survey-plan/1'"),
     "render --plan not a rotation": (["render", "--out", "{d}/r", "--plan", "{d}/plan-bad-R.json"],
                                      "poses[0].R_c_w: not a rotation"),
+    "render --plan with 0 pairs": (["render", "--out", "{d}/r", "--plan", "{d}/plan-bad-pairs.json"],
+                                   "pairs and poses[].fringe_captures: expected whole numbers >= 1"),
     "render --plan and --pose": (["render", "--out", "{d}/r", "--plan", "{d}/plan-s1.json", "--pose", "1,1,1"],
                                  "drop --pose, --tilt and --yaw"),
     "render --plan of another site": (["render", "--out", "{d}/r", "--plan", "{d}/plan-s1.json"],

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from arclight.cli import CliError, finite_float, non_negative_int, refuse_special_file
 from arclight.commands.captures import add_camera_argument, load_camera_arg
+
+if TYPE_CHECKING:
+    from arclight.capture.session import CapturePlan
 
 
 def _floats(text: str, n: int, what: str) -> np.ndarray:
@@ -19,6 +23,9 @@ def _floats(text: str, n: int, what: str) -> np.ndarray:
     if v.size != n or not np.all(np.isfinite(v)):
         raise argparse.ArgumentTypeError(f"{what}: expected {n} comma-separated finite numbers, got {text!r}")
     return v
+
+
+PAIRS = 4  # dual-exposure pairs a pose by default
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -35,8 +42,12 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="camera centre x,y,z in m (default: S2's test point 0.90,0.90,1.27)")
     parser.add_argument("--tilt", type=finite_float, default=0.0, help="tilt about world y in degrees (S2: 0, 15, 30)")
     parser.add_argument("--yaw", type=finite_float, default=0.0, help="rotation about the optical axis in degrees")
-    parser.add_argument("--pairs", type=int, default=4, help="dual-exposure pairs (long + short), default 4")
-    parser.add_argument("--singles", type=int, default=0, help="extra fringe-only captures")
+    parser.add_argument("--pairs", type=int, default=None,
+                        help=f"dual-exposure pairs (long + short), default {PAIRS} (with --plan: the plan's, when it "
+                        "gives the captures a pose)")
+    parser.add_argument("--singles", type=int, default=None,
+                        help="extra fringe-only captures, default 0 (with --plan: each pose's from the plan, when it "
+                        "gives them: `plan-survey --schedule`)")
     parser.add_argument("--dim", type=int, default=None,
                         help="dimming level of the site's luminaires (1..100; default 50, a layout's own)")
     parser.add_argument("--jpeg", type=int, default=None, metavar="QUALITY", help="write JPEG at this quality")
@@ -105,21 +116,40 @@ def _site(spec: str) -> str:
     return spec
 
 
-def _poses(args: argparse.Namespace) -> list[tuple[str | None, np.ndarray, np.ndarray, tuple[str, ...]]]:
-    """(subfolder, R_c_w, t_c_w, the luminaires planned in view) per pose: --pose's one (into --out itself), or
-    every pose of --plan (pose-K, as plan-survey numbers them)."""
+def _poses(args: argparse.Namespace) -> list[tuple[str | None, np.ndarray, np.ndarray, tuple[str, ...],
+                                                    CapturePlan]]:
+    """(subfolder, R_c_w, t_c_w, the luminaires planned in view, its captures) per pose: --pose's one (into --out
+    itself), or every pose of --plan (pose-K, as plan-survey numbers them), each with the captures the plan gives
+    it (`plan-survey --schedule`) unless --pairs or --singles say otherwise."""
     from arclight.positioning.survey_plan import PlanFileError, load_plan_poses
+    from arclight.receiver.naming import MAX_CAPTURES
 
+    pairs = PAIRS if args.pairs is None else args.pairs
     if args.plan is None:
-        return [(None, *pose_from_args(args.pose, args.tilt, args.yaw), ())]
+        return [(None, *pose_from_args(args.pose, args.tilt, args.yaw), (), _captures(args, pairs, args.singles))]
     if args.pose is not None or args.tilt or args.yaw:
         raise CliError("--plan gives every pose: drop --pose, --tilt and --yaw")
     try:
-        poses = load_plan_poses(args.plan)
+        plan = load_plan_poses(args.plan)
     except PlanFileError as exc:
         raise CliError(f"--plan {args.plan}: {exc} (`arclight plan-survey --out` writes plans)") from None
-    width = len(str(len(poses) - 1))
-    return [(f"pose-{k:0{width}d}", q.R_c_w, q.t_c_w, q.ids) for k, q in enumerate(poses)]
+    planned = plan.pairs is not None and args.pairs is None and args.singles is None
+    counts = plan.fringe_captures if planned else [None] * len(plan.poses)
+    pairs = plan.pairs if planned else pairs
+    width = len(str(len(plan.poses) - 1))
+    return [(f"pose-{k:0{width}d}", q.R_c_w, q.t_c_w, q.ids,
+             _captures(args, pairs, max(0, (n or MAX_CAPTURES) - pairs) if planned else args.singles))
+            for k, (q, n) in enumerate(zip(plan.poses, counts, strict=True))]
+
+
+def _captures(args: argparse.Namespace, pairs: int, singles: int | None) -> CapturePlan:
+    """A pose's captures: `pairs` dual-exposure pairs and `singles` fringe captures more (None: 0)."""
+    from arclight.capture.session import CapturePlan
+
+    singles = 0 if singles is None else singles
+    if pairs < 0 or singles < 0 or pairs + singles == 0:
+        raise CliError("--pairs and --singles must be >= 0 and give at least one capture")
+    return CapturePlan(pairs=pairs, singles=singles, fringe_exposure_s=10e-6, fringe_iso=1.0, raw=args.raw)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -127,13 +157,13 @@ def run(args: argparse.Namespace) -> int:
     sidecars are written into a temporary folder and moved into --out (`paths.staged_folder`): a failure half-way
     (a full disk, Ctrl-C) leaves no --out at all when it was new (never a folder of half the captures), and in an
     existing one every file either old or new, never partial."""
-    from arclight.capture.session import CapturePlan, capture_session, write_session
+    from dataclasses import replace
+
+    from arclight.capture.session import capture_session, write_session
     from arclight.paths import staged_folder
 
     if args.dim is not None and not 1 <= args.dim <= 100:
         raise CliError(f"--dim {args.dim}: the dimming level is 1..100 %")
-    if args.pairs < 0 or args.singles < 0 or args.pairs + args.singles == 0:
-        raise CliError("--pairs and --singles must be >= 0 and give at least one capture")
     if args.jpeg is not None and not 1 <= args.jpeg <= 100:
         raise CliError(f"--jpeg {args.jpeg}: JPEG quality is 1..100")
     if args.out.exists() and not args.out.is_dir():
@@ -148,17 +178,16 @@ def run(args: argparse.Namespace) -> int:
                        "(e.g. --camera s5, or `bayer: RGGB` in a camera file)")
     rng = np.random.default_rng(args.seed)
     scene, lum_map = build_scene(site, args.dim, args.occluder, rng)
-    unknown = sorted({i for *_, ids in poses for i in ids} - set(lum_map.luminaires))
+    unknown = sorted({i for *_, ids, _ in poses for i in ids} - set(lum_map.luminaires))
     if unknown:
         raise CliError(f"--plan {args.plan}: luminaires {', '.join(unknown)} are not in site {args.site}; "
                        "render the site the plan was made for (its layout as --site)")
-    plan = CapturePlan(pairs=args.pairs, singles=args.singles,
-                       fringe_exposure_s=cam.shutter.exposure_s if site == "s5" else 10e-6,
-                       fringe_iso=1.0, raw=args.raw)
     lines = []
     try:
         with staged_folder(args.out) as stage:
-            for sub, R, t, planned in poses:
+            for sub, R, t, planned, plan in poses:
+                if site == "s5":  # frequency beacons: fringes at the camera's own exposure
+                    plan = replace(plan, fringe_exposure_s=cam.shutter.exposure_s)
                 caps = capture_session(cam, scene, R, t, plan, rng)
                 names = [p.name for p in write_session(stage / sub if sub else stage, cam, caps, R, t, args.jpeg)]
                 lines += _lines(args.out, sub, names, caps, planned)

@@ -208,9 +208,21 @@ class PlanFileError(ValueError):
     """A plan file that cannot be read back; the message names the field."""
 
 
-def load_plan_poses(path: str) -> list[PlannedPose]:
+@dataclass(frozen=True)
+class PlanFile:
+    """A plan file read back: its poses in capture order and, when planned with the site's schedule
+    (`plan-survey --schedule`), the dual-exposure pairs a pose and each pose's fringe captures (None: none name
+    its luminaires)."""
+
+    poses: list[PlannedPose]
+    pairs: int | None = None
+    fringe_captures: list[int | None] | None = None
+
+
+def load_plan_poses(path: str) -> PlanFile:
     """The poses of a plan file (`SurveyPlan.to_dict`), in capture order: each camera pose and the luminaires it
-    was planned to see; R_c_w, rounded in the file, is made a rotation again (the nearest one)."""
+    was planned to see (R_c_w, rounded in the file, made a rotation again: the nearest one); and the captures a
+    pose when the plan gives them."""
     d = read_json(path, PlanFileError, "a survey plan file")
     if not isinstance(d, dict) or d.get("schema") != PLAN_SCHEMA:
         got = d.get("schema") if isinstance(d, dict) else type(d).__name__
@@ -218,7 +230,19 @@ def load_plan_poses(path: str) -> list[PlannedPose]:
     poses = d.get("poses")
     if not isinstance(poses, list) or not poses:
         raise PlanFileError("poses: expected a non-empty list")
-    return [_pose_from_dict(q, f"poses[{k}]") for k, q in enumerate(poses)]
+    out = [_pose_from_dict(q, f"poses[{k}]") for k, q in enumerate(poses)]
+    if "pairs" not in d:
+        return PlanFile(out)
+    pairs, counts = d["pairs"], [q.get("fringe_captures") for q in poses]
+    if not _count(pairs) or not all(n is None or _count(n) for n in counts):
+        raise PlanFileError("pairs and poses[].fringe_captures: expected whole numbers >= 1 (or null: none names "
+                            "the pose's luminaires)")
+    return PlanFile(out, pairs, counts)
+
+
+def _count(n: object) -> bool:
+    """A whole number >= 1 (not a bool)."""
+    return isinstance(n, int) and not isinstance(n, bool) and n >= 1
 
 
 def _pose_from_dict(q: object, where: str) -> PlannedPose:
