@@ -43,3 +43,22 @@ def test_plan_survey_says_the_captures_a_pose_needs(tmp_path, capsys) -> None:
     n = [q["fringe_captures"] for q in d["poses"]]
     assert n and all(isinstance(k, int) and 1 <= k <= 9 for k in n), n
     assert "pose 0: captures: 3 dual-exposure pairs and" in text and "note:" not in text
+
+
+def test_audit_gives_the_next_poses_their_captures() -> None:
+    """`audit --plan --schedule` on an image survey: each next pose's fringe captures, as plan-survey's; none
+    without the schedule, or on a map with no controller's luminaire."""
+    import argparse
+
+    from arclight.commands.audit import _next_captures
+    from arclight.commands.captures import load_map_arg
+    from arclight.positioning.survey_plan import PlannedPose, PlanParams, SurveyPlan
+
+    lm = load_map_arg("s2")
+    floor = PlannedPose(np.array([0.25, 1.2, 0.0]), np.eye(3), np.array([0.25, 1.2, 2.84]), tuple(lm.luminaires))
+    plan = SurveyPlan((floor,), {}, PlanParams())
+    told = argparse.Namespace(schedule=(255, 2, 50000, "full"), camera="s2")
+    n = _next_captures(told, plan, lm)
+    assert n is not None and len(n) == 1 and 1 <= n[0] <= 9
+    assert _next_captures(argparse.Namespace(schedule=None, camera="s2"), plan, lm) is None
+    assert _next_captures(told, plan, load_map_arg("s5")) is None

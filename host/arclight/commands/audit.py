@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     from arclight.cli import CliError
     from arclight.commands.captures import is_image, load_map_arg
     from arclight.commands.locate import map_sigma, model_error_params
+    from arclight.commands.plan_survey import captures_lines, plan_dict
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.audit import AuditParams, audit_map
 
@@ -83,12 +84,13 @@ def run(args: argparse.Namespace) -> int:
     if args.refined_map is not None and audit.refined_map is not None:
         write_json_atomic(args.refined_map, audit.refined_map.to_dict())
     plan = _next_poses(args, audit, lum_map, loaded, integ) if args.plan else None
+    captures = _next_captures(args, plan, lum_map) if plan is not None and images else None
     if args.json:
         d = audit.to_dict()
         if unused:
             d["poses_not_audited"] = [{"pose": label, "why": why} for label, why in unused]
         if plan is not None:
-            d["next_poses"] = plan.to_dict()
+            d["next_poses"] = plan_dict(plan, captures, args.schedule, NEXT_PAIRS)
         print(json.dumps(d, indent=1))
     else:
         _print(audit, labels, len(loaded))
@@ -96,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"pose {label}: not audited: {why}")
         if plan is not None:
             _print_next(plan)
+            for line in captures_lines(captures, args.schedule, NEXT_PAIRS, "next pose", "  ") if captures else []:
+                print(line)
         if args.corrected_map is not None:
             print(f"wrote {args.corrected_map}: {_corrections(audit)}")
         if args.refined_map is not None:
@@ -134,6 +138,22 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
     camera = used[0] if used else load_camera_arg(args.camera).intrinsics
     params = replace(PlanParams(), area_m=args.area, min_rows=args.min_rows, audit=AuditParams(integrity=integ))
     return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
+
+
+NEXT_PAIRS = 3  # dual-exposure pairs a next pose, as plan-survey's default
+
+
+def _next_captures(args: argparse.Namespace, plan, lum_map) -> list[int | None] | None:  # noqa: ANN001
+    """With the site's schedule (--schedule) on an image survey: each next pose's fringe captures
+    (`survey_plan.fringe_captures`, at --camera's rows), None without it or where no luminaire of the map is a
+    controller's."""
+    from arclight.commands.captures import load_camera_arg
+    from arclight.positioning.survey_plan import fringe_captures
+    from arclight.receiver.codebook import settings_from_map
+
+    if args.schedule is None or not plan.poses or not settings_from_map(lum_map, *args.schedule[:2])[0]:
+        return None
+    return fringe_captures(plan, lum_map, load_camera_arg(args.camera), args.schedule, NEXT_PAIRS)
 
 
 def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan

@@ -153,35 +153,45 @@ def run(args: argparse.Namespace) -> int:
     plan = plan_survey(lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
     captures = (None if args.schedule is None
                 else fringe_captures(plan, lum_map, model, args.schedule, args.pairs))
-    d = plan.to_dict()
-    if captures is not None:
-        d.update(schedule=list(args.schedule), pairs=args.pairs)
-        for q, n in zip(d["poses"], captures, strict=True):
-            q["fringe_captures"] = n
+    d = plan_dict(plan, captures, args.schedule, args.pairs)
     if args.out is not None:
         write_json_atomic(args.out, d)
     if args.json:
         print(json.dumps(d, indent=1))
     else:
         _print(plan, args)
-        for line in _captures_lines(captures, args) if captures is not None else [_rows_note(plan, lum_map, model)]:
+        lines = [_rows_note(plan, lum_map, model)] if captures is None else captures_lines(captures, args.schedule,
+                                                                                             args.pairs)
+        for line in lines:
             if line:
                 print(line)
     return 0 if plan.resolved else 1
 
 
-def _captures_lines(captures: list[int | None], args: argparse.Namespace) -> list[str]:
+def plan_dict(plan, captures: list[int | None] | None, schedule: tuple | None, pairs: int) -> dict:  # noqa: ANN001
+    """The plan's JSON (`SurveyPlan.to_dict`), with the schedule, the pairs and each pose's fringe captures when
+    they were asked for (`survey_plan.fringe_captures`)."""
+    d = plan.to_dict()
+    if captures is not None:
+        d.update(schedule=list(schedule), pairs=pairs)
+        for q, n in zip(d["poses"], captures, strict=True):
+            q["fringe_captures"] = n
+    return d
+
+
+def captures_lines(captures: list[int | None], schedule: tuple, pairs: int, label: str = "pose",
+                   indent: str = "") -> list[str]:
     """A line per pose: the captures to take there, or why none name its luminaires."""
     lines = []
     for k, n in enumerate(captures):
         if n is None:
-            lines.append(f"pose {k}: captures: its luminaires are not named within 48 fringe captures on schedule "
-                         f"{','.join(map(str, args.schedule))} at the rows they span; plan with a larger --min-rows, "
-                         "or provision long bursts (SPEC §3.4)")
+            lines.append(f"{indent}{label} {k}: captures: its luminaires are not named within 48 fringe captures on "
+                         f"schedule {','.join(map(str, schedule))} at the rows they span; plan with a larger "
+                         "--min-rows, or provision long bursts (SPEC §3.4)")
         else:
-            lines.append(f"pose {k}: captures: {args.pairs} dual-exposure pairs and {max(0, n - args.pairs)} fringe "
-                         f"captures more ({max(n, args.pairs)} fringe captures name each of its luminaires in 99 % "
-                         "of trials)")
+            lines.append(f"{indent}{label} {k}: captures: {pairs} dual-exposure pairs and {max(0, n - pairs)} fringe "
+                         f"captures more ({max(n, pairs)} fringe captures name each of its luminaires in 99 % of "
+                         "trials)")
     return lines
 
 
