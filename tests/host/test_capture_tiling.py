@@ -84,11 +84,11 @@ def test_a_receiver_told_a_fast_schedule_reads_it_at_its_rate():
 def test_the_schedule_option_takes_the_consoles_rate_range():
     import argparse
 
-    from arclight.commands.captures import _schedule
+    from arclight.commands.captures import schedule_arg
 
-    assert _schedule("1,8,72727") == (1, 8, 72727, "full") and _schedule("255,2") == (255, 2, 50_000, "full")
-    assert _schedule("0,9,72727,Compact") == (0, 9, 72727, "compact")
+    assert schedule_arg("1,8,72727") == (1, 8, 72727, "full") and schedule_arg("255,2") == (255, 2, 50_000, "full")
+    assert schedule_arg("0,9,72727,Compact") == (0, 9, 72727, "compact")
     with pytest.raises(argparse.ArgumentTypeError, match="rate 1000..72727"):
-        _schedule("1,8,72728")
+        schedule_arg("1,8,72728")
     with pytest.raises(argparse.ArgumentTypeError, match="record full or compact"):
-        _schedule("0,9,72727,short")
+        schedule_arg("0,9,72727,short")

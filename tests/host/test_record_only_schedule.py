@@ -10,7 +10,7 @@ import argparse
 
 import pytest
 
-from arclight.commands.captures import _schedule
+from arclight.commands.captures import schedule_arg
 from arclight.protocol.decoder import decode_chips
 from arclight.protocol.frames import PRE, FrameType, LongFrame, ShortBeacon
 from arclight.protocol.record import RecordAssembler, fragment_frames, fragment_id, fragment_payloads
@@ -102,6 +102,6 @@ def test_a_chunk_12_fragment_is_joined_from_a_head_and_a_tail():
 
 
 def test_the_schedule_option_takes_burst_0_and_chunk_12():
-    assert _schedule("0,12,72727") == (0, 12, 72727, "full") and _schedule("0,9") == (0, 9, 50_000, "full")
+    assert schedule_arg("0,12,72727") == (0, 12, 72727, "full") and schedule_arg("0,9") == (0, 9, 50_000, "full")
     with pytest.raises(argparse.ArgumentTypeError, match="burst 0..255, chunk 1..12"):
-        _schedule("0,13")
+        schedule_arg("0,13")
