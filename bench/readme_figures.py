@@ -388,7 +388,9 @@ def _rehearsal_rows(d: dict) -> list[tuple[str, str, str]]:
         if not key.startswith("rehearsal:"):
             continue
         burst, chunk, rate = v["burst_chunk_rate"]
-        site = f"{'S2' if v['site'] == 's2' else '`' + v['site'] + '`'} (burst {burst} chunk {chunk}, {rate} chips/s)"
+        record = ", compact record" if v.get("record") == "compact" else ""
+        site = (f"{'S2' if v['site'] == 's2' else '`' + v['site'] + '`'} (burst {burst} chunk {chunk}, {rate} chips/s"
+                f"{record})")
         told = "given" if v["schedule_given"] else "not given"
         honest = ("consistent" if v["honest_consistent"] else "not audited" if not v["poses_audited"]
                   else "flagged")

@@ -562,3 +562,22 @@ def test_render_takes_each_poses_captures_from_the_plan(tmp_path, capsys) -> Non
         assert cli.main(["render", "--plan", str(plan), "--camera", "s1", "--out", str(tmp_path / "caps"), *extra]) == 0
         lines = capsys.readouterr().out.splitlines()
         assert [int(ln.split(": ")[1].split()[0]) for ln in lines] == list(counts), lines
+
+
+def test_an_entry_whose_record_disagrees_is_placed_by_the_survey(bridged) -> None:
+    """The luminaire's decoded record (the controller's provisioning) says where it is and the map says 5 cm
+    elsewhere, in every pose that sees it: the audit keeps it (a single fix leaves it out), so the geometry says
+    which is right. The map off: named and placed, flagged. The controller off (its record 5 cm away, the map
+    right): consistent, flagged."""
+    truth, d = bridged[0].lum_map, np.array([0.05, 0.0, 0.0])
+
+    def with_record(centre: np.ndarray) -> list:
+        return [replace(s.obs, luminaires=tuple(replace(lo, record_centre_m=centre) if lo.id == "1" else lo
+                                                for lo in s.obs.luminaires)) for s in bridged]
+
+    a = audit_map(with_record(truth["1"].centre_m), _corrected(truth, {"1": d}))
+    assert a.moved == ["1"] and a.luminaires["1"].placed and np.linalg.norm(a.luminaires["1"].offset_m + d) < 0.01
+    assert any("its record says centre" in f for f in a.luminaires["1"].flags)
+    b = audit_map(with_record(truth["1"].centre_m + d), truth)
+    assert b.consistent and b.luminaires["1"].verdict == "consistent"
+    assert any("5.0 cm apart" in f for f in b.luminaires["1"].flags)

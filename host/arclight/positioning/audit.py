@@ -362,11 +362,12 @@ def _refined(system: _System, corrected: LuminaireMap, faulty: list[str]) -> Lum
 
 
 def _start(surveys: Sequence[Observations], lum_map: LuminaireMap, params: AuditParams) -> tuple:
-    """Each pose's ML fix on the map as given (beacon checks first); poses without one, or with fewer than
-    two luminaires (nothing to check them against), are skipped with the reason."""
+    """Each pose's ML fix on the map as given (beacon checks first: a luminaire whose record is not its map
+    entry stays, flagged, for the survey to place); poses without one, or with fewer than two luminaires
+    (nothing to check them against), are skipped with the reason."""
     poses, skipped, flags = [], [], {}
     for k, obs in enumerate(surveys):
-        clean, fl = beacon_checks(obs, lum_map, params.integrity)
+        clean, fl = beacon_checks(obs, lum_map, params.integrity, keep_records=True)
         for f in fl:
             flags.setdefault(f.id, []).append(f"pose {k}: {f.reason}")
         ids = _monitored_ids(clean, lum_map)

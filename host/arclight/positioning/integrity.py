@@ -215,9 +215,12 @@ class Integrity:
 # --- beacon-level checks ---------------------------------------------------------------------------------
 
 
-def beacon_checks(obs: Observations, lum_map: LuminaireMap, params: IntegrityParams) -> tuple[Observations, list]:
+def beacon_checks(obs: Observations, lum_map: LuminaireMap, params: IntegrityParams,
+                  keep_records: bool = False) -> tuple[Observations, list]:
     """Observations without the luminaires that cannot be trusted before any fit, and a Flag for each: an
-    ID decoded at two places in one capture (which one is it?), a record whose centre is not the map's."""
+    ID decoded at two places in one capture (which one is it?), a record whose centre is not the map's.
+    `keep_records` (the map audit): a luminaire whose record is not its map entry stays, flagged, so that the
+    survey's geometry says which of the two is right (the map entry, or the controller's provisioning)."""
     flags, keep = [], []
     ids = [lo.id for lo in obs.luminaires]
     for lo in obs.luminaires:
@@ -230,15 +233,17 @@ def beacon_checks(obs: Observations, lum_map: LuminaireMap, params: IntegrityPar
         if lo.record_centre_m is not None and lo.id in lum_map:
             d = float(np.linalg.norm(lo.record_centre_m - lum_map[lo.id].centre_m))
             if d > params.record_tol_m:
+                what = ("the survey says which is right" if keep_records
+                        else "not used; check the map or re-provision the luminaire")
                 flags.append(
                     Flag(
                         lo.id,
                         f"its record says centre {np.round(lo.record_centre_m, 3).tolist()} m, the map "
-                        f"{np.round(lum_map[lo.id].centre_m, 3).tolist()} m ({100 * d:.1f} cm apart): not used; "
-                        "check the map or re-provision the luminaire",
+                        f"{np.round(lum_map[lo.id].centre_m, 3).tolist()} m ({100 * d:.1f} cm apart): {what}",
                     )
                 )
-                continue
+                if not keep_records:
+                    continue
         keep.append(lo)
     # one flag per duplicated ID is enough
     seen, unique = set(), []

@@ -35,28 +35,39 @@ class Case:
     min_rows: int
     schedule_given: bool
     singles: int | None  # None: as many as the plan says the pose needs (`survey_plan.fringe_captures`)
+    schedule: tuple[int, int, int, str] | None = None  # burst, chunk, rate, record over the site's own
 
     @property
     def key(self) -> str:
         """The results key."""
-        return (f"rehearsal:site={Path(self.site).name}:min_rows={self.min_rows}:"
+        sent = "" if self.schedule is None else f":sent={','.join(map(str, self.schedule))}"
+        return (f"rehearsal:site={Path(self.site).name}{sent}:min_rows={self.min_rows}:"
                 f"schedule={'given' if self.schedule_given else 'none'}:"
                 f"singles={'planned' if self.singles is None else self.singles}")
 
 
 LAYOUT = "docs/site-layout.toml"  # S2's grid, on burst 1 chunk 2 at 50 000 chips/s
+RECORD_TILES = (0, 9, 72727, "compact")  # SPEC §3.4's schedules for reading records quickly ...
+MAPPED_FAST = (1, 6, 72727, "compact")  # ... and for phones that carry the map
 CASES = (Case("s2", 0, False, 6), Case("s2", 0, True, 6), Case(LAYOUT, 140, True, 6), Case(LAYOUT, 140, True, 24),
-         Case(LAYOUT, 140, True, None))
+         Case(LAYOUT, 140, True, None), Case(LAYOUT, 140, True, None, RECORD_TILES),
+         Case(LAYOUT, 140, True, 3, RECORD_TILES), Case(LAYOUT, 140, True, None, MAPPED_FAST),
+         Case(LAYOUT, 140, True, 0, MAPPED_FAST))
 
 
-def site_settings(site: str) -> list[Settings]:
-    """The luminaires as their controllers hold them: S2's (its long bursts), or a layout file's."""
+def site_settings(site: str, schedule: tuple[int, int, int, str] | None = None) -> list[Settings]:
+    """The luminaires as their controllers hold them: S2's (its long bursts), or a layout file's; on `schedule`
+    (burst, chunk, rate, record) instead of their own when given."""
+    from dataclasses import replace
+
     from arclight.layout import load_layout
     from arclight.studies.sites import s2_settings
 
-    if site == "s2":
-        return s2_settings()
-    return [p.settings for p in load_layout(repo_root() / site).luminaires]
+    out = s2_settings() if site == "s2" else [p.settings for p in load_layout(repo_root() / site).luminaires]
+    if schedule is None:
+        return out
+    burst, chunk, rate, record = schedule
+    return [replace(s, burst=burst, chunk=chunk, rate=rate, record=record) for s in out]
 
 
 def run_case(case: Case, seed: int) -> dict:
@@ -70,7 +81,7 @@ def run_case(case: Case, seed: int) -> dict:
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
     from arclight.studies.sites import map_from_settings
 
-    cam, settings = preset("s2"), site_settings(case.site)
+    cam, settings = preset("s2"), site_settings(case.site, case.schedule)
     lum_map, rng = map_from_settings(settings), np.random.default_rng(seed)
     t0 = time.perf_counter()
     plan = plan_survey(lum_map, cam.intrinsics, PlanParams(min_rows=case.min_rows))
@@ -97,6 +108,7 @@ def run_case(case: Case, seed: int) -> dict:
             "named_luminaires": named, "named_share": named / planned if planned else 0.0,
             "poses_audited": len(surveys), **_faults(surveys, lum_map, plan, seed), "plan_s": plan_s,
             "render_decode_s": render_s, "seed": seed, "pairs": PAIRS, "burst_chunk_rate": [s.burst, s.chunk, s.rate],
+            "record": s.record,
             "singles_per_pose": singles, **vars(case)}
 
 
@@ -125,7 +137,7 @@ def run(seed: int = 1, cases: tuple[Case, ...] = CASES) -> dict:
 
 def table(results: dict) -> str:
     """The rows as a table."""
-    head = (f"{'case':66} {'poses':>5} {'named':>11} {'audited':>7} {'5 cm named':>10} {'placed':>6} "
+    head = (f"{'case':90} {'poses':>5} {'named':>11} {'audited':>7} {'5 cm named':>10} {'placed':>6} "
             f"{'wrong':>5} {'honest ok':>9} {'s':>5}")
     lines = [head]
     for key, r in results.items():
@@ -138,5 +150,5 @@ def _row(case: str, r: dict) -> str:
     """One case's line of `table`."""
     named = f"{r['named_luminaires']:4d} / {r['planned_luminaires']:4d}"
     faults = f"{r['right_named']:4d} / {r['faults']:3d}"
-    return (f"{case:66} {r['poses']:5d} {named} {r['poses_audited']:7d} {faults} {r['right_placed']:6d} "
+    return (f"{case:90} {r['poses']:5d} {named} {r['poses_audited']:7d} {faults} {r['right_placed']:6d} "
             f"{r['wrong_named']:5d} {str(r['honest_consistent']):>9} {r['plan_s'] + r['render_decode_s']:5.0f}")
