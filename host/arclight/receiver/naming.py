@@ -7,6 +7,8 @@ share. What it is for: telling a surveyor how many fringe captures a pose needs 
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from arclight.camera.model import Shutter
@@ -26,8 +28,8 @@ MAX_CAPTURES = 48
 
 def captures_to_name(s: Settings, rows: int, shutter: Shutter, schedule_given: bool, codebook: Codebook | None,
                      rng: np.random.Generator, max_captures: int = MAX_CAPTURES, pairs: int = 3) -> int | None:
-    """One trial: the fringe captures (one frame apart, from a random time) after which the receiver names `s`'s
-    luminaire spanning `rows` rows; None if `max_captures` do not."""
+    """One trial: the fringe captures (taken as a pose is, `fringe_frame`, from a random time) after which the
+    receiver names `s`'s luminaire spanning `rows` rows; None if `max_captures` do not."""
     from arclight.receiver.image.pipeline import decode_fringes
 
     long_burst = schedule_given and s.burst >= LONG_BURST_MIN
@@ -54,14 +56,10 @@ def fringe_frame(k: int, pairs: int) -> int:
     return 2 * k - 1 if k <= pairs else pairs + k - 1
 
 
-_WAVEFORMS: dict[Settings, object] = {}
-
-
+@lru_cache(maxsize=8)
 def _waveform(s: Settings):  # noqa: ANN202 - light.waveform.Waveform
     """The luminaire's light (reference), kept: a plan asks for the same settings at many row counts."""
-    if s not in _WAVEFORMS:
-        _WAVEFORMS[s] = transmission_waveform(s)
-    return _WAVEFORMS[s]
+    return transmission_waveform(s)
 
 
 PROBE = 10  # trials: none of them named within the captures asked, the rest are not run (all would fail alike)
