@@ -23,7 +23,7 @@ import numpy as np
 from arclight.camera.model import CameraModel, Sensor, cfa_response, site_tile
 from arclight.capture.shape import LuminaireShape, load_shape
 from arclight.light.waveform import Waveform
-from arclight.positioning.map import Luminaire
+from arclight.positioning.map import Luminaire, LuminaireMap
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,16 @@ class Scene:
     luminaires: tuple[SceneLuminaire, ...]
     ambient_e_per_s: float = 2.0e5  # ceiling lit by the room: 10 us -> 2 e-, 6.67 ms -> 1300 e-
     occluder_px: np.ndarray | None = None  # (N,2) polygon in raw image pixels that blocks the luminaires
+
+    @classmethod
+    def of_settings(cls, settings: list, lum_map: LuminaireMap, rng: np.random.Generator,
+                    occluder_px: np.ndarray | None = None) -> Scene:
+        """A site's luminaires as provisioned (`settings`, each the entry of its ID in `lum_map`), each sending
+        the reference's light (`transmission_waveform`) from a random point of its schedule (rng, in order)."""
+        from arclight.light.waveform import transmission_waveform
+
+        return cls(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
+                         for s in settings), occluder_px=occluder_px)
 
 
 @dataclass(frozen=True)

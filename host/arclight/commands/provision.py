@@ -56,14 +56,15 @@ def refuse_layout_as_output(out: Path, layout: Path) -> None:
         raise CliError(f"{out} is the layout itself: give another file name (the layout is not overwritten)")
 
 
-def checked_layout(path: Path) -> Layout:
-    """Load and check a layout for a command: CliError for a bad one, its warnings printed."""
+def checked_layout(path: Path, option: str = "", lost: str = " (nothing was sent)") -> Layout:
+    """Load and check a layout for a command: CliError for a bad one (after `option`, the command's name for the
+    file, and before `lost`, what the refusal spared), its warnings printed."""
     from arclight.layout import LayoutError, load_layout
 
     try:  # load_layout refuses a pipe or device itself
         layout = load_layout(path)
     except LayoutError as exc:
-        raise CliError(f"{exc} (nothing was sent)") from None
+        raise CliError(f"{option}{exc}{lost}") from None
     for warning in layout.warnings:
         print(f"warning: {warning}")
     return layout

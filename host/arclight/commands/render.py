@@ -64,7 +64,7 @@ def build_scene(site: str, dim: int | None, occluder: np.ndarray | None, rng: np
     a layout file's luminaires with their own settings (`dim` None: each its own dimming)."""
     from arclight.capture.render import Scene, SceneLuminaire
     from arclight.capture.shape import plain_disc
-    from arclight.light.waveform import square_wave, transmission_waveform
+    from arclight.light.waveform import square_wave
     from arclight.studies.sites import map_from_settings, s2_settings, s5_map
 
     occ = None if occluder is None else np.array([[occluder[0], occluder[1]], [occluder[2], occluder[1]],
@@ -76,24 +76,16 @@ def build_scene(site: str, dim: int | None, occluder: np.ndarray | None, rng: np
         return Scene(lums, ambient_e_per_s=2.0e6, occluder_px=occ), lum_map
     settings = s2_settings(50 if dim is None else dim) if site == "s2" else _layout_settings(site, dim)
     lum_map = map_from_settings(settings)
-    lums = tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
-                 for s in settings)
-    return Scene(lums, occluder_px=occ), lum_map
+    return Scene.of_settings(settings, lum_map, rng, occ), lum_map
 
 
 def _layout_settings(path: str, dim: int | None) -> list:
     """A layout file's luminaires as their controllers hold them (`dim` over each one's when given)."""
     from dataclasses import replace
 
-    from arclight.layout import LayoutError, load_layout
+    from arclight.commands.provision import checked_layout
 
-    try:
-        layout = load_layout(Path(path))
-    except LayoutError as exc:
-        raise CliError(f"--site {exc}") from None
-    for warning in layout.warnings:
-        print(f"warning: {warning}")
-    settings = [p.settings for p in layout.luminaires]
+    settings = [p.settings for p in checked_layout(Path(path), "--site ", "").luminaires]
     return settings if dim is None else [replace(s, dim=dim) for s in settings]
 
 

@@ -66,9 +66,8 @@ def s1_image_receive(seed: int, index: int, pose=None) -> tuple:  # noqa: ANN001
     the image receiver, told the schedule. Returns the pose (`s1_sample`, or the one given), the site's map, the
     renderer's truth of the luminaires in view (by ID) and the receiver."""
     from arclight.camera import preset
-    from arclight.capture.render import Scene, SceneLuminaire
+    from arclight.capture.render import Scene
     from arclight.capture.session import CapturePlan, capture_session, receive
-    from arclight.light.waveform import transmission_waveform
     from arclight.loopback import site
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
     from arclight.studies.sites import map_from_settings
@@ -78,8 +77,7 @@ def s1_image_receive(seed: int, index: int, pose=None) -> tuple:  # noqa: ANN001
     rng = np.random.default_rng([seed, index, 1])
     sent = [replace(s, burst=S1_IMAGE_SCHEDULE[0], chunk=S1_IMAGE_SCHEDULE[1]) for s in site()]
     lum_map = map_from_settings(sent)
-    scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
-                        for s in sent))
+    scene = Scene.of_settings(sent, lum_map, rng)
     caps = capture_session(cam, scene, pose.R_c_w, pose.t_c_w, CapturePlan(pairs=3, singles=9), rng)
     rx = receive(cam, caps, ImageReceiver(ReceiverParams(schedule=(*S1_IMAGE_SCHEDULE, sent[0].rate))))
     return pose, lum_map, {str(d["id"]): d for d in caps[0].truth if d["in_view"]}, rx

@@ -73,9 +73,8 @@ def site_settings(site: str, schedule: tuple[int, int, int, str] | None = None) 
 def run_case(case: Case, seed: int) -> dict:
     """Plan, render, decode and audit one case (`CASES`); its row of results."""
     from arclight.camera import preset
-    from arclight.capture.render import Scene, SceneLuminaire
+    from arclight.capture.render import Scene
     from arclight.capture.session import CapturePlan, capture_session, receive
-    from arclight.light.waveform import transmission_waveform
     from arclight.positioning.survey_plan import PlanParams, fringe_captures, plan_survey
     from arclight.receiver.codebook import Codebook
     from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
@@ -86,8 +85,7 @@ def run_case(case: Case, seed: int) -> dict:
     t0 = time.perf_counter()
     plan = plan_survey(lum_map, cam.intrinsics, PlanParams(min_rows=case.min_rows))
     plan_s = time.perf_counter() - t0
-    scene = Scene(tuple(SceneLuminaire(lum_map[str(s.id)], transmission_waveform(s), t_offset_s=rng.uniform(0, 1))
-                        for s in settings))
+    scene = Scene.of_settings(settings, lum_map, rng)
     s = settings[0]
     schedule = (s.burst, s.chunk, s.rate, s.record) if case.schedule_given else None
     params = ReceiverParams(schedule=schedule, codebook=Codebook.for_site(lum_map, schedule))
