@@ -61,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from arclight.commands.plan_survey import captures_lines, plan_dict
     from arclight.commands.provision import check_output, write_json_atomic
     from arclight.positioning.audit import AuditParams, audit_map
+    from arclight.receiver.naming import PAIRS
 
     for out in (args.corrected_map, args.refined_map):
         if out is not None:
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         if unused:
             d["poses_not_audited"] = [{"pose": label, "why": why} for label, why in unused]
         if plan is not None:
-            d["next_poses"] = plan_dict(plan, captures, args.schedule, NEXT_PAIRS)
+            d["next_poses"] = plan_dict(plan, captures, args.schedule, PAIRS)
         print(json.dumps(d, indent=1))
     else:
         _print(audit, labels, len(loaded))
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"pose {label}: not audited: {why}")
         if plan is not None:
             _print_next(plan)
-            for line in captures_lines(captures, args.schedule, NEXT_PAIRS, "next pose", "  ") if captures else []:
+            for line in captures_lines(captures, args.schedule, PAIRS, "next pose", "  ") if captures else []:
                 print(line)
         if args.corrected_map is not None:
             print(f"wrote {args.corrected_map}: {_corrections(audit)}")
@@ -140,9 +141,6 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
     return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
 
 
-NEXT_PAIRS = 3  # dual-exposure pairs a next pose, as plan-survey's default
-
-
 def _next_captures(args: argparse.Namespace, plan, lum_map) -> list[int | None] | None:  # noqa: ANN001
     """With the site's schedule (--schedule) on an image survey: each next pose's fringe captures
     (`survey_plan.fringe_captures`, at --camera's rows), None without it or where no luminaire of the map is a
@@ -150,10 +148,11 @@ def _next_captures(args: argparse.Namespace, plan, lum_map) -> list[int | None] 
     from arclight.commands.captures import load_camera_arg
     from arclight.positioning.survey_plan import fringe_captures
     from arclight.receiver.codebook import settings_from_map
+    from arclight.receiver.naming import PAIRS
 
     if args.schedule is None or not plan.poses or not settings_from_map(lum_map, *args.schedule[:2])[0]:
         return None
-    return fringe_captures(plan, lum_map, load_camera_arg(args.camera), args.schedule, NEXT_PAIRS)
+    return fringe_captures(plan, lum_map, load_camera_arg(args.camera), args.schedule, PAIRS)
 
 
 def _print_next(plan) -> None:  # noqa: ANN001 - SurveyPlan

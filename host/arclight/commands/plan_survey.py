@@ -55,8 +55,9 @@ def add_min_rows_argument(parser: argparse.ArgumentParser, what: str, more: str 
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight plan-survey`."""
-    from arclight.commands.captures import add_camera_argument
+    from arclight.commands.captures import add_camera_argument, schedule_arg
     from arclight.positioning.survey_plan import PlanParams
+    from arclight.receiver.naming import PAIRS
 
     d = PlanParams()
     parser.add_argument("--map", required=True, help="the site's luminaire map (arclight.map/1), or s1, s2, s5")
@@ -78,12 +79,13 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--margin-px", type=positive_float, default=d.margin_px,
                         help=f"luminaires count only when whole with this margin (default {d.margin_px:g})")
     add_min_rows_argument(parser, "", "; the plan says which span fewer rows than a beacon")
-    parser.add_argument("--schedule", type=_schedule_arg, default=None, metavar="BURST,CHUNK[,RATE[,RECORD]]",
+    parser.add_argument("--schedule", type=schedule_arg, default=None, metavar="BURST,CHUNK[,RATE[,RECORD]]",
                         help="the luminaires' schedule as provisioned, which the audit is given too: each pose then "
                         "says how many fringe captures name its luminaires (the fringe receiver on simulated "
                         "captures at the rows they span, receiver.naming)")
-    parser.add_argument("--pairs", type=positive_int, default=3,
-                        help="with --schedule: dual-exposure pairs a pose (default 3), its first fringe captures")
+    parser.add_argument("--pairs", type=positive_int, default=PAIRS,
+                        help=f"with --schedule: dual-exposure pairs a pose (default {PAIRS}), its first fringe "
+                        "captures")
     parser.add_argument("--map-sigma", default=None, metavar="H[,V]",
                         help="how well every entry was measured (1-sigma, cm or with a unit: 5mm; over the map "
                         "file's sigma_mm): the audit allows for it, so the survey must show more (default: the "
@@ -92,13 +94,6 @@ def register(parser: argparse.ArgumentParser) -> None:
     add_jobs_argument(parser, "")
     parser.add_argument("--out", type=Path, default=None, help="write the plan as JSON (arclight.survey-plan/1)")
     parser.add_argument("--json", action="store_true", help="print the plan as JSON")
-
-
-def _schedule_arg(text: str) -> tuple[int, int, int, str]:
-    """`--schedule` as the receiver's commands take it (imported when used: --help stays fast)."""
-    from arclight.commands.captures import schedule_arg
-
-    return schedule_arg(text)
 
 
 def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - LuminaireMap, PlanParams
@@ -182,12 +177,14 @@ def plan_dict(plan, captures: list[int | None] | None, schedule: tuple | None, p
 def captures_lines(captures: list[int | None], schedule: tuple, pairs: int, label: str = "pose",
                    indent: str = "") -> list[str]:
     """A line per pose: the captures to take there, or why none name its luminaires."""
+    from arclight.receiver.naming import MAX_CAPTURES
+
     lines = []
     for k, n in enumerate(captures):
         if n is None:
-            lines.append(f"{indent}{label} {k}: captures: its luminaires are not named within 48 fringe captures on "
-                         f"schedule {','.join(map(str, schedule))} at the rows they span; plan with a larger "
-                         "--min-rows, or provision long bursts (SPEC §3.4)")
+            lines.append(f"{indent}{label} {k}: captures: its luminaires are not named within {MAX_CAPTURES} fringe "
+                         f"captures on schedule {','.join(map(str, schedule))} at the rows they span; plan with a "
+                         "larger --min-rows, or provision long bursts (SPEC §3.4)")
         else:
             lines.append(f"{indent}{label} {k}: captures: {pairs} dual-exposure pairs and {max(0, n - pairs)} fringe "
                          f"captures more ({max(n, pairs)} fringe captures name each of its luminaires in 99 % of "

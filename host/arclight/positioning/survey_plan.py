@@ -488,7 +488,7 @@ ROWS_STEP = 10  # a pose's luminaires are simulated at their rows rounded down t
 def fringe_captures(plan: SurveyPlan, lum_map: LuminaireMap, model, schedule: tuple,  # noqa: ANN001 - CameraModel
                     pairs: int) -> list[int | None]:
     """Per pose of `plan` (on `lum_map`, camera `model`), the fringe captures (its pairs' included) that name every
-    luminaire it counts on in 99 % of trials on this schedule (`receiver.naming`); None where 48 do not, or a
+    luminaire it counts on in 99 % of trials on this schedule (`receiver.naming`); None where MAX_CAPTURES do not, or a
     luminaire cannot be a provisioned one."""
     from arclight.receiver.codebook import Codebook, settings_from_map
     from arclight.receiver.naming import captures_needed

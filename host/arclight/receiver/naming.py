@@ -24,10 +24,11 @@ from arclight.receiver.timeline import CycleStitcher
 PEAK_DN = 180.0  # a fringe capture's lit level (10 us at full ISO: about 70 % of an 8-bit range)
 TRIALS = 100
 MAX_CAPTURES = 48
+PAIRS = 3  # dual-exposure pairs a pose is planned with (`plan-survey --pairs`), its first fringe captures
 
 
 def captures_to_name(s: Settings, rows: int, shutter: Shutter, schedule_given: bool, codebook: Codebook | None,
-                     rng: np.random.Generator, max_captures: int = MAX_CAPTURES, pairs: int = 3) -> int | None:
+                     rng: np.random.Generator, max_captures: int = MAX_CAPTURES, pairs: int = PAIRS) -> int | None:
     """One trial: the fringe captures (taken as a pose is, `fringe_frame`, from a random time) after which the
     receiver names `s`'s luminaire spanning `rows` rows; None if `max_captures` do not."""
     from arclight.receiver.image.pipeline import decode_fringes
@@ -66,7 +67,7 @@ PROBE = 10  # trials: none of them named within the captures asked, the rest are
 
 
 def named_share(s: Settings, rows: int, shutter: Shutter, schedule_given: bool, codebook: Codebook | None = None,
-                captures: int = MAX_CAPTURES, trials: int = TRIALS, seed: int = 0, pairs: int = 3) -> np.ndarray:
+                captures: int = MAX_CAPTURES, trials: int = TRIALS, seed: int = 0, pairs: int = PAIRS) -> np.ndarray:
     """Share of trials named within k fringe captures, k = 1..captures (the first `pairs` in dual-exposure pairs);
     zeros when none of the first PROBE trials is named at all."""
     rng = np.random.default_rng([seed, rows])
@@ -83,7 +84,7 @@ def named_share(s: Settings, rows: int, shutter: Shutter, schedule_given: bool, 
 
 def captures_needed(s: Settings, rows: int, shutter: Shutter, schedule_given: bool, codebook: Codebook | None = None,
                     share: float = 0.99, captures: int = MAX_CAPTURES, trials: int = TRIALS, seed: int = 0,
-                    pairs: int = 3) -> int | None:
+                    pairs: int = PAIRS) -> int | None:
     """The fewest fringe captures (the pairs' included) that name the luminaire in `share` of trials; None if
     `captures` do not."""
     got = named_share(s, rows, shutter, schedule_given, codebook, captures, trials, seed, pairs)

@@ -19,10 +19,9 @@ from arclight.positioning.audit import AuditParams, _corrected, audit_map
 from arclight.positioning.integrity import IMAGE_PARAMS
 from arclight.positioning.map import LuminaireMap
 from arclight.protocol.settings import Settings
-from arclight.receiver.naming import MAX_CAPTURES
+from arclight.receiver.naming import MAX_CAPTURES, PAIRS
 
 FAULT_M = 0.05  # each entry in turn moved by this, in a random horizontal direction
-PAIRS = 3  # dual-exposure pairs a pose (`arclight render --pairs`)
 
 
 @dataclass(frozen=True)
