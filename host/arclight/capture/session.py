@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from datetime import datetime, timezone
+from fractions import Fraction
 from pathlib import Path
 
 import cv2
@@ -121,7 +123,28 @@ def encode_image(cam: CameraModel, r: Rendered, jpeg_quality: int | None) -> byt
         ok, buf = cv2.imencode(".png", img)
     if not ok:
         raise OSError("OpenCV could not encode the image")
-    return buf.tobytes()
+    return _with_exif(buf.tobytes(), cam, r) if jpeg_quality is not None else buf.tobytes()
+
+
+EXIF_EPOCH_S = datetime(2026, 1, 1, tzinfo=timezone.utc).timestamp()  # a render's t0_s 0 as a photo's clock
+
+
+def _with_exif(jpeg: bytes, cam: CameraModel, r: Rendered) -> bytes:
+    """The JPEG with what a phone writes of a photo (EXIF: model, exposure time, capture time to the ms) after
+    its JFIF header: read back without the sidecar, as a phone's photo is (`receiver.image.load`)."""
+    from PIL import Image, TiffImagePlugin
+
+    exif = Image.Exif()
+    exif[0x0110] = cam.name  # Model
+    sub = exif.get_ifd(0x8769)
+    q = Fraction(r.exposure.exposure_s).limit_denominator(1_000_000)
+    sub[0x829A] = TiffImagePlugin.IFDRational(q.numerator, q.denominator)  # ExposureTime
+    t = datetime.fromtimestamp(EXIF_EPOCH_S + r.exposure.t0_s, timezone.utc)
+    sub[0x9003] = t.strftime("%Y:%m:%d %H:%M:%S")  # DateTimeOriginal
+    sub[0x9291] = f"{t.microsecond // 1000:03d}"  # SubSecTimeOriginal: ms, as phones write it
+    app1 = exif.tobytes()  # b"Exif\0\0" + the TIFF structure
+    at = 2 + 2 + int.from_bytes(jpeg[4:6], "big") if jpeg[2:4] == b"\xff\xe0" else 2  # after SOI and APP0
+    return jpeg[:at] + b"\xff\xe1" + (len(app1) + 2).to_bytes(2, "big") + app1 + jpeg[at:]
 
 
 def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_w: np.ndarray, t_c_w: np.ndarray,

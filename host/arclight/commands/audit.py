@@ -25,7 +25,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("poses", nargs="+", type=Path, help="an observations JSON file per camera pose "
                         "(arclight.observations/1, as `arclight decode --observations-out` writes), or captures "
-                        "(PNG/JPEG with their sidecars): a folder, or images, of one pose or of a survey walk's "
+                        "(PNG/JPEG, their sidecars or EXIF): a folder, or images, of one pose or of a survey walk's "
                         "several in time order (grouped by pose: docs/receiver.md, Survey walks)")
     parser.add_argument("--map", required=True, help="the luminaire map to check (arclight.map/1), or s1, s2, s5")
     add_receiver_arguments(parser)

@@ -90,13 +90,13 @@ def _sidecar(path: Path) -> dict:
 
 
 def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> list:  # noqa: ANN001
-    """Images -> receiver Captures: exposure and first-row time from each sidecar, else the camera's and the
-    frame interval; a wrong size is refused with the camera's size named."""
+    """Images -> receiver Captures: exposure from each sidecar, else the photo's EXIF, else `exposure_s` or the
+    camera's; first-row times as `_capture_times`; a wrong size is refused with the camera's size named."""
     from arclight.receiver.image.load import ImageError, load_image
     from arclight.receiver.image.pipeline import Capture
 
-    out = []
-    for i, p in enumerate(paths):
+    loaded = []
+    for p in paths:
         try:
             img = load_image(p)
         except ImageError as exc:
@@ -114,11 +114,24 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
         else:
             cam_i = cam
         side = _sidecar(p)
-        exp = side.get("exposure_s", exposure_s)
+        exp = side.get("exposure_s", img.exposure_s if img.exposure_s is not None else exposure_s)
         if exp is not None:
             cam_i = cam_i.with_exposure(float(exp))
-        out.append(Capture(img, cam_i, float(side.get("t0_s", i * cam.shutter.frame_interval_s)), exp))
-    return out
+        loaded.append((img, cam_i, side, exp))
+    times = _capture_times([side for _, _, side, _ in loaded], [img.taken_s for img, *_ in loaded],
+                           cam.shutter.frame_interval_s)
+    return [Capture(img, cam_i, t, exp, timed) for (img, cam_i, _, exp), (t, timed) in zip(loaded, times, strict=True)]
+
+
+def _capture_times(sides: list[dict], taken: list[float | None], frame_s: float) -> list[tuple[float, bool]]:
+    """Each capture's first-row time and whether it is good to a row: a sidecar's t0_s; else, when every image
+    without one has an EXIF time, that (from the earliest: a walk's pauses, never a chip's place); else the
+    frame clock (the i-th image i frame intervals on)."""
+    rest = [t for side, t in zip(sides, taken, strict=True) if "t0_s" not in side]
+    exif = bool(rest) and all(t is not None for t in rest)
+    first = min(rest) if exif else 0.0
+    return [(float(side["t0_s"]), True) if "t0_s" in side else (t - first, False) if exif else (i * frame_s, True)
+            for i, (side, t) in enumerate(zip(sides, taken, strict=True))]
 
 
 def load_observations_arg(path: Path, instead: str):  # noqa: ANN201 - Observations

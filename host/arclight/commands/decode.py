@@ -15,7 +15,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     from arclight.commands.captures import add_receiver_arguments
 
     parser.add_argument("images", nargs="*", type=Path, help="captures (PNG/JPEG, 8/16-bit); sidecars NAME.json "
-                        "give exposure and time")
+                        "give exposure and time, else the photo's EXIF (ExposureTime, DateTimeOriginal)")
     add_receiver_arguments(parser)
     parser.add_argument("--map", default=None, help="luminaire map (JSON, or s1/s2/s5) to name the luminaires "
                         "and identify frequency beacons by freq_hz")

@@ -2,16 +2,21 @@
 
 PNG or JPEG (also TIFF, BMP), 8- or 16-bit, grey or colour (colour -> luminance), EXIF orientation applied.
 sRGB-encoded files (8-bit phone JPEGs) are linearised when the camera's sensor says `transfer: srgb`.
+A phone photo's EXIF exposure time and capture time are read too (`exif_exposure_and_time`): without a sidecar
+they tell a geometry capture from a fringe capture and the poses of a walk apart.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 import tempfile
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 
 import cv2
@@ -35,6 +40,8 @@ class LoadedImage:
     grey: np.ndarray  # (H, W) uint8/uint16 as read (or float32), DN at the file's bit depth; colour -> luminance
     bit_depth: int
     channels: int
+    exposure_s: float | None = None  # EXIF ExposureTime, when the file has a usable one
+    taken_s: float | None = None  # EXIF DateTimeOriginal with its sub-seconds (POSIX s, the camera's clock)
 
     @property
     def max_dn(self) -> float:
@@ -94,6 +101,47 @@ def _check_header(path: Path) -> None:
                 raise ImageError(f"{path}: {w} x {h} px is over the {MAX_PIXELS // 10**6} MP limit")
 
 
+EXIF_IFD, EXPOSURE_TIME, DATE_TIME_ORIGINAL, SUBSEC_TIME_ORIGINAL = 0x8769, 0x829A, 0x9003, 0x9291
+DATE_TIME, SUBSEC_TIME = 0x0132, 0x9290  # IFD0's time (when the photo was last written) and its sub-seconds
+MAX_EXPOSURE_S = 60.0  # longer is no capture of this receiver's (and a sign of a misread tag)
+
+
+def exif_exposure_and_time(path: Path) -> tuple[float | None, float | None]:
+    """The exposure (s) and capture time (POSIX s with sub-seconds, the camera's clock taken as UTC: only
+    differences count) that a camera wrote into the file's EXIF, each None when absent or unusable. A hint
+    beside the pixels (OpenCV's): a file whose EXIF Pillow cannot parse has none."""
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():  # Pillow warns of large images (a 200 MP photo), on stderr
+            warnings.simplefilter("ignore")
+            with Image.open(path) as im:
+                exif = im.getexif()
+                sub = exif.get_ifd(EXIF_IFD)
+    except Exception:  # noqa: BLE001 - Pillow raises many kinds for a tag it cannot parse; the pixels are OpenCV's
+        return None, None
+    return _exposure(sub.get(EXPOSURE_TIME)), _taken(sub.get(DATE_TIME_ORIGINAL, exif.get(DATE_TIME)),
+                                                     sub.get(SUBSEC_TIME_ORIGINAL, sub.get(SUBSEC_TIME)))
+
+
+def _exposure(value: object) -> float | None:
+    try:
+        t = float(value)  # an IFDRational, or a number
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return t if math.isfinite(t) and 0 < t <= MAX_EXPOSURE_S else None
+
+
+def _taken(stamp: object, subsec: object) -> float | None:
+    """EXIF's 'YYYY:MM:DD HH:MM:SS' and its sub-second digits ('123': 0.123 s) -> POSIX s."""
+    try:
+        t = datetime.strptime(str(stamp).strip("\x00 "), "%Y:%m:%d %H:%M:%S").replace(tzinfo=timezone.utc)
+    except ValueError:
+        return None
+    digits = str(subsec or "").strip("\x00 ")
+    return t.timestamp() + (float(f"0.{digits}") if digits.isdigit() else 0.0)
+
+
 def load_image(path: str | Path) -> LoadedImage:
     """Read one capture; ImageError names what is wrong (missing, not an image, truncated, too big)."""
     p = Path(path)
@@ -122,7 +170,7 @@ def load_image(path: str | Path) -> LoadedImage:
         depth = 16
     else:
         raise ImageError(f"{p}: {img.dtype} samples are not supported; save 8- or 16-bit PNG/JPEG")
-    return LoadedImage(str(p), img, depth, 1)
+    return LoadedImage(str(p), img, depth, 1, *exif_exposure_and_time(p))
 
 
 def srgb_to_linear(grey: np.ndarray, max_dn: float) -> np.ndarray:

@@ -62,6 +62,7 @@ class Capture:
     camera: CameraModel
     t0_s: float = 0.0
     exposure_s: float | None = None  # None: the camera's; decides long (geometry) or short (fringes)
+    timed: bool = True  # t0_s to a row time (a sidecar's, the frame clock's); False: a photo's EXIF, ms at best
 
     @property
     def is_long(self) -> bool:
@@ -197,7 +198,9 @@ class ImageReceiver:
         tr.rows = max(tr.rows, len(rows))
         tr.chip_rate_hz = self.params.rates[0]
         tr.rows_per_chip = 1.0 / (tr.chip_rate_hz * cam.shutter.row_time_s)
-        t_start = float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0]) if len(rows) else None
+        # chips are placed on a schedule's cycle by their time (SPEC §3.4): only a time good to a chip places them
+        t_start = (float(cam.shutter.row_start_s(rows[:1], cam.height_px, cap.t0_s)[0])
+                   if len(rows) and cap.timed else None)
         # the sequence detector (costly) only while the luminaire still lacks its ID or record; on a long-burst
         # site only while it lacks its ID (the record comes from the site's map: SPEC §3.4's cycle is seconds)
         wants_record = tr.record is None and not self.params.long_burst
