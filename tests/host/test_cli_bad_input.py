@@ -142,6 +142,7 @@ CASES = {
                                 "give a file name ending in .png"),
     "vectors --write under a file": (["vectors", "--write", "--dir", "{d}/binary/v"], "cannot write the vectors"),
     "demo --seed -1": (["demo", "--seed", "-1"], "--seed: expected a whole number >= 0"),
+    "study --seed -1": (["study", "fig8", "--seed", "-1"], "--seed: expected a whole number >= 0"),
 }
 
 

@@ -26,11 +26,11 @@ STUDIES = {
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight study`."""
-    from arclight.cli import positive_int
+    from arclight.cli import non_negative_int, positive_int
 
     parser.add_argument("name", choices=sorted(STUDIES), help="; ".join(f"{k}: {v}" for k, v in STUDIES.items()))
     parser.add_argument("--samples", type=positive_int, default=1000, help="samples per scene (the papers: 10000)")
-    parser.add_argument("--seed", type=int, default=1, help="seed; samples are drawn from (seed, index)")
+    parser.add_argument("--seed", type=non_negative_int, default=1, help="seed; samples are drawn from (seed, index)")
     parser.add_argument("--out", type=Path, default=None, help="folder for NAME.json and PNG plots")
     parser.add_argument("--jobs", type=positive_int, default=None, help="worker processes (default: every core)")
     parser.add_argument("--realisations", type=positive_int, default=200, help="crb: noise draws per configuration")
