@@ -81,6 +81,16 @@ def test_pair_only_heights_cannot_resolve_and_the_audit_agrees() -> None:
     assert a.luminaires["1"].verdict == "ambiguous" and a.luminaires["3"].verdict == "ambiguous"
 
 
+def test_a_plan_takes_each_candidate_once() -> None:
+    """From S1's corner (1-2 m by 1-2 m) every pose sees 1 with 3 or 2 with 4: the target is out of reach, and
+    the plan ends on the candidates it has instead of repeating one pose (it took pose 8 99 times: the same
+    geometry again is the receiver's same errors, not the noise of new captures)."""
+    plan = plan_survey(s1_map(0.15), S1_CAMERA, PlanParams(area_m=(1.0, 1.0, 2.0, 2.0)))
+    poses = [json.dumps(q.to_dict()) for q in plan.poses]
+    assert not plan.resolved and 1 < len(poses) <= plan.candidates
+    assert len(set(poses)) == len(poses)
+
+
 def test_next_poses_resolve_an_ambiguous_survey(tmp_path, capsys) -> None:
     """A pair-only survey leaves 1 and 3 ambiguous; `audit --plan` gives the poses to add, and the survey with
     them names 1 and places it."""
@@ -530,13 +540,13 @@ def _full_gain(d, b) -> float:  # noqa: ANN001 - survey_plan._Design, Blocks
 
 def _brute_force_greedy(d, B, each_round=lambda gains, k: None) -> list[int]:  # noqa: ANN001 - _Design, blocks
     """The greedy plan by brute force: every candidate's gain by its definition (`_full_gain`) every round, the
-    largest taken (ties to the first) while it beats `_worth`; each_round(gains, k) sees each round's."""
+    largest not taken yet (ties to the first) while it beats `_worth`; each_round(gains, k) sees each round's."""
     from arclight.positioning import survey_plan as sp
 
-    want = []
-    while min(d.progress.values()) < 1.0:
+    want: list[int] = []
+    while min(d.progress.values()) < 1.0 and len(want) < len(B):
         gains = [_full_gain(d, b) for b in B]
-        k = min(range(len(B)), key=lambda q: (sp._rank(gains[q]), q))
+        k = min((q for q in range(len(B)) if q not in want), key=lambda q: (sp._rank(gains[q]), q))
         each_round(gains, k)
         if gains[k] <= sp._worth(d):
             break

@@ -192,6 +192,17 @@ def captures_lines(captures: list[int | None], schedule: tuple, pairs: int, labe
     return lines
 
 
+def _runs(ks: list[int]) -> str:
+    """Rising pose numbers as runs: '0-3, 5, 7-9' (a 68-pose plan's note stays one short line)."""
+    runs: list[list[int]] = []
+    for k in ks:
+        if runs and k == runs[-1][-1] + 1:
+            runs[-1].append(k)
+        else:
+            runs.append([k])
+    return ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 2 else ", ".join(map(str, r)) for r in runs)
+
+
 def _rows_note(plan, lum_map, model) -> str | None:  # noqa: ANN001 - SurveyPlan, LuminaireMap, CameraModel
     """A note when planned luminaires span fewer image rows than a whole beacon at SPEC's default rate: the
     receiver then reads their IDs only from a long-burst site's folded captures (given --schedule), or not at all
@@ -206,7 +217,7 @@ def _rows_note(plan, lum_map, model) -> str | None:  # noqa: ANN001 - SurveyPlan
              and min(r.values()) < beacon}
     if not short:
         return None
-    poses = ", ".join(str(k) for k in short)
+    poses = _runs(list(short))
     return (f"note: pose{'s' if len(short) > 1 else ''} {poses}: luminaires span {min(short.values()):.0f} rows and "
             f"more, a whole beacon {beacon:.0f} ({BEACON_CHIPS} chips at {rate} chips/s, {model.name}'s "
             f"{1e6 * model.shutter.row_time_s:g} us rows): the receiver reads such IDs only on a long-burst site "

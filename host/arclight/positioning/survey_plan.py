@@ -844,9 +844,11 @@ def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: P
     `_best`), and after it the gains of the poses that see an entry near the one taken are stale (within two
     partners on an exact map: no other's inputs change; four on a stated one, where a gain's rows reach two
     partners and the pose changes those within two most: beyond, only through the stated entries' C, a little).
-    Not lazily (a stale gain as a bound): a pose's gain grows once another has named the entries it tells apart."""
+    Not lazily (a stale gain as a bound): a pose's gain grows once another has named the entries it tells apart.
+    Each candidate is taken once: the same pose again would promise independent noise where the receiver's own
+    errors at that geometry repeat (more captures at a pose are its captures' business, `fringe_captures`)."""
     n = len(cands)
-    g, fresh = np.zeros(n), np.zeros(n, dtype=bool)
+    g, fresh, taken = np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     sees = [set(c.ids) for c in cands]
     chosen: list[int] = []
     with _PlanBar(design, progress) as bar:
@@ -858,7 +860,9 @@ def _greedy(design: _Design, ev: _Local, cands: Sequence[PlannedPose], params: P
             design.add(extra)
             ev.add(k)
             chosen.append(k)
+            taken[k] = True
             fresh[_stale(design, extra, sees)] = False
+            fresh[taken], g[taken] = True, -np.inf
             bar.taken(len(chosen))
     return chosen
 
@@ -894,7 +898,8 @@ def _best(g: np.ndarray, fresh: np.ndarray, design: _Design, ev: _Local, cands: 
         need = max(need, float(np.max(_tier(g[batch]))))
         bar.evaluated(len(batch))
         i += len(batch)
-    return int(np.argmin(np.where(fresh, -_tier(g), np.inf))) if fresh.any() else -1
+    rank = np.where(fresh, -_tier(g), np.inf)  # a pose taken has gain -inf: rank inf, as one not evaluated
+    return int(np.argmin(rank)) if np.isfinite(rank).any() else -1
 
 
 def _bar(desc: str, total: int, enabled: bool):  # noqa: ANN202 - a tqdm bar
