@@ -125,6 +125,8 @@ CASES = {
     "provision --id text": (["provision", "{d}/layout.toml", "--id", "x"], "argument --id: invalid int value"),
     "sim --elf host ELF": (["sim", "board", "--elf", sys.executable], "an ELF for another processor"),
     "sim --duration-ms nan": (["sim", "board", "--duration-ms", "nan"], "--duration-ms: expected a finite"),
+    "sim --eeprom a text file": (["sim", "board", "--no-wait", "--duration-ms", "1", "--eeprom", "{d}/obs.json"],
+                                 "not an ATmega328P EEPROM image (1024 bytes)"),
     "sim --eeprom unwritable": (["sim", "board", "--eeprom", "/sys/kernel/arclight.eep"], "cannot write in /sys"),
     "commission unknown URL": (["commission", "{d}/layout.toml", "--out", "{d}/c", "--port", "foo://x"],
                                "protocol 'foo' not known"),

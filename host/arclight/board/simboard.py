@@ -184,6 +184,11 @@ class SimBoard:
                                     "exist (create it, or give a file in an existing folder)")
             if self.eeprom_path.is_dir():
                 raise SimBoardError(f"EEPROM file {self.eeprom_path} is a folder: give a file name")
+            size = self.eeprom_path.stat().st_size if self.eeprom_path.is_file() else 0
+            if size not in (0, EEPROM_SIZE):  # saved over at exit: another file would be lost
+                raise SimBoardError(f"EEPROM file {self.eeprom_path}: {size} bytes, not an ATmega328P EEPROM image "
+                                    f"({EEPROM_SIZE} bytes), and it would be written over at exit; give a new file "
+                                    "name, or an image a simulated board saved")
         self.uart_input_path: Path | None = None
         if uart_input is not None:  # fed to UART0 from cycle 0 at the line rate: deterministic runs
             self.uart_input_path = self.workdir / "uart.in"
