@@ -11,6 +11,7 @@ import numpy as np
 
 from arclight import cli
 from arclight.camera import preset
+from arclight.commands.captures import load_map_arg
 from arclight.receiver.naming import captures_needed, fringe_frame, named_share
 from arclight.studies.sites import s2_settings
 
@@ -33,7 +34,12 @@ def test_the_fringe_captures_of_a_pose_are_its_pairs_then_the_rest() -> None:
 
 def test_plan_survey_says_the_captures_a_pose_needs(tmp_path, capsys) -> None:
     """--schedule: each pose gets the fringe captures that name its luminaires (S2's one pose: 77 rows, folded
-    long bursts, a few captures), in the text and in the plan file; without it, none is claimed."""
+    long bursts, a few captures), in the text and in the plan file; without it, none is claimed. Without
+    --min-rows the plan keeps to the rows the schedule names a luminaire at within MAX_CAPTURES: named there,
+    not ROWS_STEP fewer."""
+    from arclight.positioning.survey_plan import ROWS_STEP
+    from arclight.receiver.codebook import Codebook
+
     out = tmp_path / "plan.json"
     assert cli.main(["plan-survey", "--map", "s2", "--camera", "s2", "--schedule", "255,2,50000", "--out", str(out),
                      "--jobs", "1"]) == 0
@@ -43,6 +49,12 @@ def test_plan_survey_says_the_captures_a_pose_needs(tmp_path, capsys) -> None:
     n = [q["fringe_captures"] for q in d["poses"]]
     assert n and all(isinstance(k, int) and 1 <= k <= 9 for k in n), n
     assert "pose 0: captures: 3 dual-exposure pairs and" in text and "note:" not in text
+    rows = d["min_rows"]
+    assert f"--min-rows {rows}: on schedule 255,2,50000,full" in text and 77 >= rows >= ROWS_STEP
+    book = Codebook.for_site(load_map_arg("s2"), (255, 2, 50000, "full"))
+    s = s2_settings()[0]
+    assert captures_needed(s, rows, SHUTTER, True, book) is not None
+    assert captures_needed(s, rows - ROWS_STEP, SHUTTER, True, book) is None
 
 
 def test_audit_gives_the_next_poses_their_captures() -> None:

@@ -27,7 +27,8 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "(arclight.observations/1, as `arclight decode --observations-out` writes), or captures "
                         "(PNG/JPEG, their sidecars or EXIF): a folder, or images, of one pose or of a survey walk's "
                         "several in time order (grouped by pose: docs/receiver.md, Survey walks)")
-    parser.add_argument("--map", required=True, help="the luminaire map to check (arclight.map/1), or s1, s2, s5")
+    parser.add_argument("--map", required=True,
+                        help="the luminaire map to check (arclight.map/1, or a site layout), or s1, s2, s5")
     add_receiver_arguments(parser)
     parser.add_argument("--corrected-map", type=Path, default=None, metavar="OUT",
                         help="write the map with the entries the survey places corrected, moved or their radius "
@@ -131,13 +132,15 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
     from dataclasses import replace
 
     from arclight.commands.captures import load_camera_arg
+    from arclight.commands.plan_survey import min_rows_for
     from arclight.positioning.audit import AuditParams
     from arclight.positioning.survey_plan import PlanParams, next_poses
     from arclight.studies.runner import default_jobs
 
     used = [obs.camera for _, obs, _ in loaded if obs is not None]
     camera = used[0] if used else load_camera_arg(args.camera).intrinsics
-    params = replace(PlanParams(), area_m=args.area, min_rows=args.min_rows, audit=AuditParams(integrity=integ))
+    rows, _ = min_rows_for(args, lum_map, load_camera_arg(args.camera))
+    params = replace(PlanParams(), area_m=args.area, min_rows=rows, audit=AuditParams(integrity=integ))
     return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
 
 

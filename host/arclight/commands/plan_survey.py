@@ -48,9 +48,30 @@ def add_jobs_argument(parser: argparse.ArgumentParser, what: str) -> None:
 
 def add_min_rows_argument(parser: argparse.ArgumentParser, what: str, more: str = "") -> None:
     """`--min-rows N`: luminaires count only when their image spans N rows (what their IDs are read from)."""
-    parser.add_argument("--min-rows", type=non_negative_int, default=0, metavar="N",
+    parser.add_argument("--min-rows", type=non_negative_int, default=None, metavar="N",
                         help=f"{what}luminaires count only when their image spans N rows or more: the rows the "
-                        f"receiver reads their IDs from (a whole beacon is 56 chips; default 0: any whole one{more})")
+                        "receiver reads their IDs from (a whole beacon is 56 chips; default with --schedule: "
+                        f"the fewest at which it names them within the captures' ceiling, else 0: any whole one{more})")
+
+
+def min_rows_for(args: argparse.Namespace, lum_map, model) -> tuple[int, str | None]:  # noqa: ANN001
+    """The plan's --min-rows: as given; else with --schedule the fewest rows at which the site's luminaires are
+    named within MAX_CAPTURES (`survey_plan.schedule_min_rows`), with a line saying so; else 0. A schedule that
+    names none at any rows is a CliError."""
+    from arclight.positioning.survey_plan import MAX_ROWS, schedule_min_rows
+    from arclight.receiver.codebook import settings_from_map
+    from arclight.receiver.naming import MAX_CAPTURES, PAIRS
+
+    if args.min_rows is not None or args.schedule is None or not settings_from_map(lum_map, *args.schedule[:2])[0]:
+        return args.min_rows or 0, None  # (a map of no controller's luminaire: no schedule sends its light)
+    pairs = getattr(args, "pairs", None) or PAIRS
+    rows = schedule_min_rows(lum_map, model, args.schedule, pairs)
+    sched = ",".join(map(str, args.schedule))
+    if rows is None:
+        raise CliError(f"--schedule {sched}: the receiver names no luminaire of the map within {MAX_CAPTURES} "
+                       f"fringe captures even at {MAX_ROWS} rows; check the schedule as provisioned (SPEC §3.4)")
+    return rows, (f"--min-rows {rows}: on schedule {sched} a luminaire spanning fewer rows is not named within "
+                  f"{MAX_CAPTURES} fringe captures (give --min-rows to choose)")
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -60,7 +81,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     from arclight.receiver.naming import PAIRS
 
     d = PlanParams()
-    parser.add_argument("--map", required=True, help="the site's luminaire map (arclight.map/1), or s1, s2, s5")
+    parser.add_argument("--map", required=True,
+                        help="the site's luminaire map (arclight.map/1, or its layout), or s1, s2, s5")
     add_camera_argument(parser, default="s1")
     parser.add_argument("--area", type=area_arg, default=None, metavar="X0,Y0,X1,Y1",
                         help="where the surveyor can stand, in map metres (default: the luminaires' extent grown "
@@ -96,7 +118,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the plan as JSON")
 
 
-def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - LuminaireMap, PlanParams
+def _params(args: argparse.Namespace, lum_map, min_rows: int):  # noqa: ANN001, ANN202 - LuminaireMap, PlanParams
     """The plan's parameters from the command line, or a CliError naming the one that cannot be used."""
     from arclight.commands.locate import model_error_params
     from arclight.positioning.audit import AuditParams
@@ -111,7 +133,7 @@ def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - Lumina
         raise CliError(f"--max-poses {args.max_poses}: give at least 1")
     try:
         return PlanParams(heights_m=tuple(args.heights), area_m=args.area, resolve_m=args.resolve_cm / 100,
-                          pixel_sigma_px=sigma, margin_px=args.margin_px, min_rows=args.min_rows,
+                          pixel_sigma_px=sigma, margin_px=args.margin_px, min_rows=min_rows,
                           max_poses=args.max_poses,
                           audit=AuditParams(integrity=integ))
     except ValueError as exc:
@@ -121,6 +143,7 @@ def _params(args: argparse.Namespace, lum_map):  # noqa: ANN001, ANN202 - Lumina
 def run(args: argparse.Namespace) -> int:
     """Plan, print, write; see the module docstring for the exit status."""
     import sys
+    from dataclasses import replace
 
     from arclight.commands.captures import load_camera_arg, load_map_arg
     from arclight.commands.locate import map_sigma
@@ -134,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
     lum_map = lum_map if sigma is None else lum_map.with_accuracy(sigma)
     model = load_camera_arg(args.camera)
     camera = model.intrinsics
-    params = _params(args, lum_map)
+    params = _params(args, lum_map, args.min_rows or 0)
     low = min(float(lum.centre_m[2]) for lum in lum_map.luminaires.values())
     if max(params.heights_m) >= low - 0.1:
         raise CliError(f"--heights {max(params.heights_m):g} m: a camera must be below the luminaires "
@@ -145,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
         if not settings_from_map(lum_map, *args.schedule[:2])[0]:
             raise CliError(f"--schedule: no luminaire of {args.map} can be a provisioned one (IDs 1..65534, whole-mm "
                            "positions, marks on the rim), so no schedule sends its light; drop --schedule")
+    rows, rows_line = min_rows_for(args, lum_map, model)
+    params = replace(params, min_rows=rows)
     plan = plan_survey(lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
     captures = (None if args.schedule is None
                 else fringe_captures(plan, lum_map, model, args.schedule, args.pairs))
@@ -155,8 +180,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(d, indent=1))
     else:
         _print(plan, args)
-        lines = [_rows_note(plan, lum_map, model)] if captures is None else captures_lines(captures, args.schedule,
-                                                                                             args.pairs)
+        lines = [_rows_note(plan, lum_map, model)] if captures is None else [rows_line, *captures_lines(
+            captures, args.schedule, args.pairs)]
         for line in lines:
             if line:
                 print(line)

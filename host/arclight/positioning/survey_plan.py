@@ -511,6 +511,35 @@ def fringe_captures(plan: SurveyPlan, lum_map: LuminaireMap, model, schedule: tu
     return out
 
 
+MAX_ROWS = 1280  # a luminaire spanning more is nearer than a survey stands (on S2, a 15 cm lamp 0.7 m off)
+
+
+def schedule_min_rows(lum_map: LuminaireMap, model, schedule: tuple, pairs: int) -> int | None:  # noqa: ANN001
+    """The fewest image rows (a multiple of ROWS_STEP) at which the map's first controller luminaire is named
+    within MAX_CAPTURES fringe captures on `schedule` in 99 % of trials, as `fringe_captures` asks of a pose
+    (camera `model`'s shutter); by bisection, more rows never needing more captures. None when MAX_ROWS do not,
+    or no luminaire of the map can be a provisioned one."""
+    from arclight.receiver.codebook import Codebook, settings_from_map
+    from arclight.receiver.naming import captures_needed
+
+    burst, chunk, rate, record = schedule
+    sent = settings_from_map(lum_map, burst, chunk, record)[0]
+    if not sent:
+        return None
+    s, book = replace(sent[0], rate=rate), Codebook.for_site(lum_map, schedule)
+
+    def named(k: int) -> bool:
+        return captures_needed(s, k * ROWS_STEP, model.shutter, True, book, pairs=pairs) is not None
+
+    lo, hi = 0, MAX_ROWS // ROWS_STEP  # not named at lo (no rows), named at hi
+    if not named(hi):
+        return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if named(mid) else (mid, hi)
+    return hi * ROWS_STEP
+
+
 # --- candidate poses -------------------------------------------------------------------------------------
 
 
