@@ -91,6 +91,8 @@ CASES = {
     "locate pipe": (["locate", "{d}/fifo", "--map", "s1"], "not an observations file or an image"),
     "locate nan fx_px": (["locate", "{d}/nan-obs.json", "--map", "s1"], "fx_px and fy_px must be positive"),
     "locate --map pipe": (["locate", "{d}/obs.json", "--map", "{d}/fifo"], "not a map file"),
+    "locate --map bad layout": (["locate", "{d}/obs.json", "--map", "{d}/bad-layout.toml"],
+                                "--map: {d}/bad-layout.toml:"),
     "render --tilt nan": (["render", "--out", "{d}/r", "--tilt", "nan"], "--tilt: expected a finite number"),
     "render --seed -1": (["render", "--out", "{d}/r", "--seed", "-1"], "--seed: expected a whole number >= 0"),
     "render --camera pipe": (["render", "--out", "{d}/r", "--camera", "{d}/fifo"], "not a camera file"),

@@ -55,6 +55,26 @@ def test_map_export_writes_the_map_and_a_floor_plan(tmp_path, capsys) -> None:
     assert "212" in load_map(tmp_path / "site-map.json")
 
 
+def test_a_layout_is_a_map_for_every_command_that_takes_one(tmp_path, capsys) -> None:
+    """`--map LAYOUT` (TOML, CSV, or JSON of the layout schema) is the map `map export` writes, sigma_mm and all:
+    a site needs no exported map to plan, locate or audit."""
+    from arclight.commands.captures import load_map_arg
+    from arclight.positioning.map import load_map
+
+    layout = tmp_path / "site.toml"
+    layout.write_text((DOCS / "site-layout.toml").read_text().replace("[defaults]", "sigma_mm = 5\n\n[defaults]", 1))
+    assert main(["map", "export", str(layout)]) == 0
+    exported = load_map(tmp_path / "site-map.json").to_dict()
+    assert load_map_arg(str(layout)).to_dict() == exported
+    from arclight.layout import geometry, load_layout
+
+    as_json = tmp_path / "site.json"
+    site = load_layout(layout)
+    as_json.write_text(json.dumps({"schema": "arclight.layout/1", "sigma_mm": 5,
+                                   "luminaires": [geometry(p.settings) for p in site.luminaires]}))
+    assert load_map_arg(str(as_json)).to_dict() == exported
+
+
 def test_a_layout_states_how_well_its_positions_were_measured(tmp_path, capsys) -> None:
     """`sigma_mm` at the top (every luminaire) or per luminaire ([horizontal, vertical]) goes into the exported
     map, where the integrity monitor reads it; in a CSV it is a column (one number, empty: the layout's)."""

@@ -148,7 +148,7 @@ def load_observations_arg(path: Path, instead: str):  # noqa: ANN201 - Observati
 
 
 def load_map_arg(spec: str | None):  # noqa: ANN201
-    """A map file, or a built-in site (s1, s2, s5); None stays None."""
+    """A map file, a site layout (its map), or a built-in site (s1, s2, s5); None stays None."""
     if spec is None:
         return None
     from arclight.positioning.map import MapError, load_map, s1_map
@@ -161,8 +161,33 @@ def load_map_arg(spec: str | None):  # noqa: ANN201
     refuse_special_file(p, "a map file")
     if not p.is_file():
         what = "is a folder" if p.is_dir() else "not found"
-        raise CliError(f"map file {spec} {what}; give a luminaire map JSON or one of s1, s2, s5")
+        raise CliError(f"map file {spec} {what}; give a luminaire map JSON, a site layout or one of s1, s2, s5")
+    if _is_layout(p):
+        return _layout_map(p)
     try:
         return load_map(p)
     except (MapError, UnicodeDecodeError, OSError) as exc:
         raise CliError(f"{spec}: {exc} (see docs/positioning.md for the map format)") from None
+
+
+def _is_layout(p: Path) -> bool:
+    """A site layout rather than a map: TOML or CSV, or JSON that says `arclight.layout/1` (docs/site-layout.md)."""
+    if p.suffix.lower() in (".toml", ".csv"):
+        return True
+    try:
+        with p.open("rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return b'"arclight.layout/1"' in head
+
+
+def _layout_map(p: Path):  # noqa: ANN202 - LuminaireMap
+    """A layout's positioning map, as `arclight map export` writes it (its warnings are the provisioning's)."""
+    from arclight.layout import LayoutError, layout_map, load_layout
+    from arclight.positioning.map import MapError, map_from_dict
+
+    try:
+        return map_from_dict(layout_map(load_layout(p).luminaires))
+    except (LayoutError, MapError) as exc:
+        raise CliError(f"--map: {exc}") from None

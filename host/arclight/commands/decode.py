@@ -17,7 +17,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("images", nargs="*", type=Path, help="captures (PNG/JPEG, 8/16-bit); sidecars NAME.json "
                         "give exposure and time, else the photo's EXIF (ExposureTime, DateTimeOriginal)")
     add_receiver_arguments(parser)
-    parser.add_argument("--map", default=None, help="luminaire map (JSON, or s1/s2/s5) to name the luminaires "
+    parser.add_argument("--map", default=None, help="luminaire map (JSON, a site layout, or s1/s2/s5) to name the "
+                        "luminaires "
                         "and identify frequency beacons by freq_hz")
     parser.add_argument("--observations-out", type=Path, default=None, help="write the observations JSON here (with "
                         "--per-pose: a folder, one pose-NN.json per pose, what `arclight audit` takes)")

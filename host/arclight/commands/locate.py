@@ -18,7 +18,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("files", nargs="+", type=Path, help="observations JSON (schema arclight.observations/1), "
                         "or the images (captures) of one pose (of several with --per-pose)")
-    parser.add_argument("--map", required=True, help="luminaire map JSON (arclight.map/1), or s1, s2, s5")
+    parser.add_argument("--map", required=True,
+                        help="luminaire map JSON (arclight.map/1), a site layout, or s1, s2, s5")
     add_receiver_arguments(parser)
     parser.add_argument(
         "--algorithm",
