@@ -104,3 +104,28 @@ def test_an_exif_time_places_no_chip_on_the_schedule(shots, monkeypatch) -> None
         for c in load_captures(sorted(folder.glob("*.jpg")), cam):
             rx.add(c)
         assert seen and all((t is not None) == timed for t in seen), (folder.name, seen)
+
+
+def test_a_portrait_photo_is_read_in_the_sensors_rows(shots, tmp_path) -> None:
+    """A phone held upright stores its landscape rows with EXIF orientation 6 (show turned 90 degrees): the
+    receiver reads the rows as the sensor read them out (the rolling shutter's and the calibration's), so the
+    photo is taken as it is, not refused as turned; pixels turned for real are refused."""
+    from PIL import Image
+
+    caps, _ = shots
+    rows = cv2.imread(str(sorted(caps.glob("*.jpg"))[0]), cv2.IMREAD_GRAYSCALE)
+    jpeg = cv2.imencode(".jpg", rows, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()  # no EXIF of its own
+    exif = Image.Exif()
+    exif[0x0112] = 6  # Orientation: rotate 90 CW to show
+    app1 = exif.tobytes()
+    at = 4 + int.from_bytes(jpeg[4:6], "big")  # after SOI and the JFIF APP0 OpenCV writes
+    tagged = tmp_path / "portrait.jpg"
+    tagged.write_bytes(jpeg[:at] + b"\xff\xe1" + (len(app1) + 2).to_bytes(2, "big") + app1 + jpeg[at:])
+    cam = load_camera_arg("s2")
+    got = load_captures([tagged], cam)[0].image.grey
+    assert got.shape == (cam.height_px, cam.width_px)
+    assert np.array_equal(got, cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE))
+    turned = tmp_path / "turned.png"
+    turned.write_bytes(cv2.imencode(".png", cv2.rotate(got, cv2.ROTATE_90_CLOCKWISE))[1].tobytes())
+    with pytest.raises(cli.CliError, match="turned by 90 degrees: its pixels were turned"):
+        load_captures([turned], cam)

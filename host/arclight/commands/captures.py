@@ -105,7 +105,9 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
         if (w, h) != (cam.width_px, cam.height_px):
             if (h, w) == (cam.width_px, cam.height_px):
                 raise CliError(f"{p}: {w} x {h} px is the camera's {cam.width_px} x {cam.height_px} turned by 90 "
-                               "degrees (a portrait photo): rotate it back or give a camera file for this orientation")
+                               "degrees: its pixels were turned (by an editor, or an app that stores portrait photos "
+                               "turned; an EXIF orientation tag alone is not applied): turn them back to the sensor's "
+                               "rows, or give a camera file for this orientation")
             if abs(w / h - cam.width_px / cam.height_px) < 1e-3:
                 cam_i = cam.scaled(w, h)
             else:

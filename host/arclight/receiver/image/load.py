@@ -1,6 +1,8 @@
 """Stage 1, load: an image file -> a linear grey image in DN, with what the file says about itself.
 
-PNG or JPEG (also TIFF, BMP), 8- or 16-bit, grey or colour (colour -> luminance), EXIF orientation applied.
+PNG or JPEG (also TIFF, BMP), 8- or 16-bit, grey or colour (colour -> luminance), in the order the sensor read it
+out: a photo's EXIF orientation is not applied (a phone held upright tags its landscape rows to be shown turned;
+the rolling shutter and the calibration are the sensor's rows).
 sRGB-encoded files (8-bit phone JPEGs) are linearised when the camera's sensor says `transfer: srgb`.
 A phone photo's EXIF exposure time and capture time are read too (`exif_exposure_and_time`): without a sidecar
 they tell a geometry capture from a fringe capture and the poses of a walk apart.
@@ -156,7 +158,7 @@ def load_image(path: str | Path) -> LoadedImage:
     # luminance straight from the decoder: for a colour JPEG libjpeg skips the chroma (several times faster);
     # the decoder's complaints are caught, not printed: they go into the one line of the error
     with c_stderr_lines() as said:
-        img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH)
+        img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE | cv2.IMREAD_ANYDEPTH | cv2.IMREAD_IGNORE_ORIENTATION)
     if img is None or img.size == 0:
         raise ImageError(f"{p}: truncated or corrupt image (OpenCV could not decode it{_decoder_reason(said)})")
     if any("premature end" in line.lower() for line in said):  # libjpeg filled the missing rows with grey
