@@ -37,6 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "console": ("console", "interactive console of a controller (every line sent with its check)"),
     "status": ("status", "read-only live state of one or more controllers"),
     "map": ("map", "export the positioning map of a layout as JSON and a PNG floor plan"),
+    "row-time": ("row_time", "measure a camera's rolling-shutter row time from its fringe captures"),
     "demo": ("demo", "end-to-end loopback: settings -> firmware -> light -> decoder -> record"),
 }
 
