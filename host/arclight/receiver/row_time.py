@@ -16,7 +16,7 @@ import numpy as np
 
 from arclight.receiver.fringes import chip_frames
 from arclight.receiver.image.fringe import row_signal
-from arclight.receiver.image.pipeline import Capture, _crop
+from arclight.receiver.image.pipeline import Capture, region_crop
 from arclight.receiver.image.regions import RegionParams, find_regions
 from arclight.receiver.sequence import clock_candidates, detect_chips
 
@@ -61,7 +61,7 @@ def measure_row_time(captures: list[Capture], rate_hz: float) -> RowTimeEstimate
             continue
         cam = cap.camera
         for region in find_regions(cap.image.grey, RegionParams()):
-            crop = _crop(cap, region)
+            crop = region_crop(cap, region)
             _, level = row_signal(crop.pixels, crop.region, cam.shutter, cam.height_px, row0=crop.y0).contiguous()
             tried += 1
             t = row_time_of(level, rate_hz, cam.shutter.row_time_s, cam.shutter.exposure_s)

@@ -35,14 +35,16 @@ class Case:
     schedule_given: bool
     singles: int | None  # None: as many as the plan says the pose needs (`survey_plan.fringe_captures`)
     schedule: tuple[int, int, int, str] | None = None  # burst, chunk, rate, record over the site's own
+    jpeg: int | None = None  # the captures as a phone leaves them: JPEG of this quality, EXIF, no sidecar
 
     @property
     def key(self) -> str:
         """The results key."""
         sent = "" if self.schedule is None else f":sent={','.join(map(str, self.schedule))}"
+        photos = "" if self.jpeg is None else f":photos=jpeg{self.jpeg}-exif"
         return (f"rehearsal:site={Path(self.site).name}{sent}:min_rows={self.min_rows}:"
                 f"schedule={'given' if self.schedule_given else 'none'}:"
-                f"singles={'planned' if self.singles is None else self.singles}")
+                f"singles={'planned' if self.singles is None else self.singles}{photos}")
 
 
 LAYOUT = "docs/site-layout.toml"  # S2's grid, on burst 1 chunk 2 at 50 000 chips/s
@@ -51,7 +53,7 @@ MAPPED_FAST = (1, 6, 72727, "compact")  # ... and for phones that carry the map
 CASES = (Case("s2", 0, False, 6), Case("s2", 0, True, 6), Case(LAYOUT, 140, True, 6), Case(LAYOUT, 140, True, 24),
          Case(LAYOUT, 140, True, None), Case(LAYOUT, 140, True, None, RECORD_TILES),
          Case(LAYOUT, 140, True, 3, RECORD_TILES), Case(LAYOUT, 140, True, None, MAPPED_FAST),
-         Case(LAYOUT, 140, True, 0, MAPPED_FAST))
+         Case(LAYOUT, 140, True, 0, MAPPED_FAST), Case(LAYOUT, 140, True, None, jpeg=90))
 
 
 def site_settings(site: str, schedule: tuple[int, int, int, str] | None = None) -> list[Settings]:
@@ -95,7 +97,8 @@ def run_case(case: Case, seed: int) -> dict:
     surveys, planned, named = [], 0, 0
     for q, k in zip(plan.poses, singles, strict=True):
         caps = capture_session(cam, scene, q.R_c_w, q.t_c_w, CapturePlan(pairs=PAIRS, singles=k), rng)
-        obs, _ = receive(cam, caps, ImageReceiver(params)).observations()
+        rx = ImageReceiver(params) if case.jpeg is None else _from_photos(cam, caps, case.jpeg, ImageReceiver(params))
+        obs, _ = (receive(cam, caps, rx) if case.jpeg is None else rx).observations()
         ids = {lo.id for lo in obs.luminaires}
         planned, named = planned + len(q.ids), named + len(ids & set(q.ids))
         if len(ids) >= 2:
@@ -107,6 +110,23 @@ def run_case(case: Case, seed: int) -> dict:
             "render_decode_s": render_s, "seed": seed, "pairs": PAIRS, "burst_chunk_rate": [s.burst, s.chunk, s.rate],
             "record": s.record,
             "singles_per_pose": singles, **vars(case)}
+
+
+def _from_photos(cam, caps: list, quality: int, rx):  # noqa: ANN001, ANN202 - CameraModel, ImageReceiver
+    """The captures written as a phone leaves them (JPEG with EXIF, no sidecar: `capture.session.encode_image`)
+    and read back as `arclight audit` reads a folder (`commands.captures.load_captures`) into `rx`."""
+    import tempfile
+
+    from arclight.capture.session import encode_image
+    from arclight.commands.captures import load_captures
+
+    with tempfile.TemporaryDirectory(prefix="arclight-rehearsal-") as tmp:
+        paths = [Path(tmp) / f"photo-{i:03d}.jpg" for i in range(len(caps))]
+        for p, r in zip(paths, caps, strict=True):
+            p.write_bytes(encode_image(cam, r, quality))
+        for c in load_captures(paths, cam):
+            rx.add(c)
+    return rx
 
 
 def _faults(surveys: list, lum_map: LuminaireMap, plan, seed: int) -> dict:  # noqa: ANN001 - SurveyPlan

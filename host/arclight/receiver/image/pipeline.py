@@ -183,7 +183,7 @@ class ImageReceiver:
         for region in regions:
             tr = self._track_for(region)
             tr.touches_edge |= region.touches_edge
-            crop = _crop(cap, region, gains)
+            crop = region_crop(cap, region, gains)
             if cap.is_long:
                 self._add_long(tr, crop, cap)
             else:
@@ -338,7 +338,7 @@ class RegionCrop:
         return self.camera.undistort(uv)
 
 
-def _crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> RegionCrop:
+def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> RegionCrop:
     """The region's pixels, linearised (sRGB undone where the sensor says so; a raw mosaic, linear already,
     balanced by its site `gains`), in crop coordinates."""
     x0, y0, x1, y1 = region.box
