@@ -54,3 +54,5 @@ def test_nothing_decoded_and_bad_input_are_said(shots, tmp_path, capfd) -> None:
         err = [ln for ln in capfd.readouterr().err.splitlines() if ln.strip()]
         assert len(err) == 1 and words in err[0], err
     assert json.loads(cam.read_text()) == {"schema": "arclight.camera/1", "base": "s2"}
+    assert cli.main(["row-time", *map(str, sorted(shots.glob("*long.png"))), "--rate", "50000"]) == 2
+    assert "is a fringe capture" in capfd.readouterr().err

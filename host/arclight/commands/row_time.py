@@ -37,7 +37,11 @@ def run(args: argparse.Namespace) -> int:
         if Path(args.camera).exists() and args.out.resolve() == Path(args.camera).resolve():
             raise CliError(f"--out {args.out} is --camera itself: write another file (it takes --camera as its base)")
     model = load_camera_arg(args.camera)
-    est = measure_row_time(load_captures(args.images, model), args.rate)
+    caps = load_captures(args.images, model)
+    if all(c.is_long for c in caps):
+        raise CliError(f"none of the {len(caps)} image(s) is a fringe capture (a short exposure, as its sidecar, its "
+                       "EXIF or the camera file says): give the fringe captures")
+    est = measure_row_time(caps, args.rate)
     nominal = model.shutter.row_time_s
     if est is None:
         print(f"no luminaire decoded in the fringe captures of {len(args.images)} image(s) at {args.rate:g} chips/s "
