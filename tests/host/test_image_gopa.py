@@ -229,3 +229,49 @@ def test_arclight_decode_reads_landmarks_from_a_colour_capture(tmp_path, capsys)
     assert ids & set(_whole(r))  # a landmark wholly in view is identified by its code
     for lo in out["observations"]["luminaires"]:
         assert any(k.startswith("r0c") for k in lo.get("points_px", {}))
+
+
+def test_locate_takes_the_phones_accelerometer_from_a_sidecar_or_the_command_line(tmp_path, capsys):
+    """S3 tilted up to 35 deg, from the image files: published GOPA needs the accelerometer for its tilt (eq. 12-14);
+    a capture's sidecar `accelerometer_mps2` (or --accelerometer) gives it, and without it the tilted fixes are
+    decimetres off."""
+    import json
+
+    from arclight.capture.session import write_session
+    from arclight.cli import main
+
+    errors: dict[str, list[float]] = {"none": [], "sidecar": [], "option": []}
+    for i in range(10, 16):
+        r, obs, R, t, lum_map, _ = _capture("3d-azimuth-tilt35", i)
+        (tmp_path / "map.json").write_text(json.dumps(lum_map.to_dict()))
+        image = write_session(tmp_path / f"pose{i}", CAM, [r], R, t)[0]
+        side = json.loads(image.with_suffix(".json").read_text())
+        acc = obs.accelerometer_mps2  # the sample's reading: 0.5 deg of noise per axis
+        for mode in errors:
+            side.pop("accelerometer_mps2", None)
+            if mode == "sidecar":
+                side["accelerometer_mps2"] = acc.tolist()
+            image.with_suffix(".json").write_text(json.dumps(side))
+            more = [f"--accelerometer={','.join(map(str, acc))}"] if mode == "option" else []  # "=": AX < 0
+            assert main(["locate", str(image), "--map", str(tmp_path / "map.json"), "--camera", "s3",
+                         "--algorithm", "gopa", "--json", *more]) == 0
+            errors[mode].append(float(np.linalg.norm(np.array(json.loads(capsys.readouterr().out)["t_c_w_m"]) - t)))
+    assert errors["sidecar"] == pytest.approx(errors["option"], abs=1e-6)
+    assert np.median(errors["sidecar"]) < 0.08 and np.median(errors["none"]) > 0.2, errors
+
+
+def test_a_sidecar_accelerometer_that_is_not_one_is_refused(tmp_path, capsys):
+    import json
+
+    from arclight.capture.session import write_session
+    from arclight.cli import main
+
+    r, _, R, t, _, _ = _capture("3d-level", 1)
+    image = write_session(tmp_path, CAM, [r], R, t)[0]
+    side = json.loads(image.with_suffix(".json").read_text())
+    for bad in ([0, 0], [0, 0, 0], ["a", 1, 2], [0, 0, float("inf")]):
+        image.with_suffix(".json").write_text(json.dumps({**side, "accelerometer_mps2": bad}))
+        assert main(["locate", str(image), "--map", "s1", "--camera", "s3"]) == 2
+        assert "accelerometer_mps2: expected [ax, ay, az]" in capsys.readouterr().err
+    assert main(["locate", str(image), "--map", "s1", "--accelerometer", "0,0"]) == 2
+    assert "--accelerometer" in capsys.readouterr().err

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from arclight.cli import CliError, refuse_special_file
 from arclight.receiver.image.load import IMAGE_MAGIC
 
@@ -86,7 +88,28 @@ def _sidecar(path: Path) -> dict:
     for k in ("exposure_s", "t0_s"):
         if k in d and (not isinstance(d[k], (int, float)) or isinstance(d[k], bool)):
             raise CliError(f"{side}: {k} must be a number (s)")
+    if "accelerometer_mps2" in d:
+        d["accelerometer_mps2"] = _accelerometer(d["accelerometer_mps2"], f"{side}: accelerometer_mps2")
     return d
+
+
+def _accelerometer(value: object, where: str) -> np.ndarray:
+    """A phone's specific force in the camera frame, [ax, ay, az] m/s^2 (about 9.8 long at rest)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (3,) or not np.all(np.isfinite(a)) or not 1.0 < np.linalg.norm(a) < 30.0:
+        raise CliError(f"{where}: expected [ax, ay, az] in m/s^2 in the camera frame (about 9.8 long at rest)")
+    return a
+
+
+def accelerometer_arg(text: str) -> np.ndarray:
+    """`--accelerometer AX,AY,AZ`."""
+    try:
+        return _accelerometer([float(x) for x in text.split(",")], "--accelerometer")
+    except (ValueError, CliError) as exc:
+        raise argparse.ArgumentTypeError(str(exc).replace("--accelerometer: ", "")) from None
 
 
 def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> list:  # noqa: ANN001
@@ -122,7 +145,8 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
         loaded.append((img, cam_i, side, exp))
     times = _capture_times([side for _, _, side, _ in loaded], [img.taken_s for img, *_ in loaded],
                            cam.shutter.frame_interval_s)
-    return [Capture(img, cam_i, t, exp, timed) for (img, cam_i, _, exp), (t, timed) in zip(loaded, times, strict=True)]
+    return [Capture(img, cam_i, t, exp, timed, side.get("accelerometer_mps2"))
+            for (img, cam_i, side, exp), (t, timed) in zip(loaded, times, strict=True)]
 
 
 def _capture_times(sides: list[dict], taken: list[float | None], frame_s: float) -> list[tuple[float, bool]]:

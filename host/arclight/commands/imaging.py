@@ -32,6 +32,11 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
         raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
                        "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
     obs, report = rx.observations()
+    acc = accelerometer_of(args, caps)
+    if acc is not None:
+        from dataclasses import replace
+
+        obs = replace(obs, accelerometer_mps2=acc)
     if lum_map is not None and any(lum.freq_hz for lum in lum_map.luminaires.values()):
         obs = identify_frequencies(report, obs, rx.tracks, lum_map)
     if landmarks:
@@ -41,6 +46,16 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
             raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
                            "background (blank, saturated or pure-noise capture?)")
     return rx, obs, report, lum_map
+
+
+def accelerometer_of(args: argparse.Namespace, caps: list) -> np.ndarray | None:
+    """The pose's accelerometer reading: --accelerometer, else the mean of the captures' (their sidecars'
+    `accelerometer_mps2`), else None."""
+    given = getattr(args, "accelerometer", None)
+    if given is not None:
+        return given
+    readings = [c.accelerometer_mps2 for c in caps if c.accelerometer_mps2 is not None]
+    return np.mean(readings, axis=0) if readings else None
 
 
 def _add_landmarks(paths: list[Path], caps: list, obs, lum_map):  # noqa: ANN001, ANN202

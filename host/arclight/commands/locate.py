@@ -13,7 +13,7 @@ import numpy as np
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Arguments of `arclight locate`."""
-    from arclight.commands.captures import add_receiver_arguments
+    from arclight.commands.captures import accelerometer_arg, add_receiver_arguments
     from arclight.positioning import ALGORITHMS, DEFAULT_ALGORITHM
 
     parser.add_argument("files", nargs="+", type=Path, help="observations JSON (schema arclight.observations/1), "
@@ -28,6 +28,10 @@ def register(parser: argparse.ArgumentParser) -> None:
         help="; ".join(f"{k}: {v[2]}" for k, v in ALGORITHMS.items()),
     )
     parser.add_argument("--json", action="store_true", help="print the fix as JSON")
+    parser.add_argument("--accelerometer", type=accelerometer_arg, default=None, metavar="AX,AY,AZ",
+                        help="the phone's accelerometer at the pose, m/s^2 in the camera frame (GOPA's tilt, the "
+                        "AoA tilt prior; --accelerometer=AX,... when AX is negative); over the captures' sidecars' "
+                        "accelerometer_mps2 and the observations file's")
     parser.add_argument("--per-pose", action="store_true",
                         help="images of a survey walk: group them by camera pose (where the lamps move in the "
                         "image, or the capture times pause over 1 s) and fix each pose (--json: a list)")
@@ -68,6 +72,10 @@ def run(args: argparse.Namespace) -> int:
     from arclight.commands.captures import load_map_arg, load_observations_arg
 
     obs = load_observations_arg(args.file, "or images (PNG/JPEG)")
+    if args.accelerometer is not None:
+        from dataclasses import replace
+
+        obs = replace(obs, accelerometer_mps2=args.accelerometer)
     return locate_and_print(args, obs, load_map_arg(args.map))
 
 

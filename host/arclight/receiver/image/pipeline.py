@@ -63,6 +63,7 @@ class Capture:
     t0_s: float = 0.0
     exposure_s: float | None = None  # None: the camera's; decides long (geometry) or short (fringes)
     timed: bool = True  # t0_s to a row time (a sidecar's, the frame clock's); False: a photo's EXIF, ms at best
+    accelerometer_mps2: np.ndarray | None = None  # the phone's reading at the capture, camera frame (GOPA tilt)
 
     @property
     def is_long(self) -> bool:
