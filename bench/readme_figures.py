@@ -392,11 +392,12 @@ def _rehearsal_rows(d: dict) -> list[tuple[str, str, str]]:
         site = (f"{'S2' if v['site'] == 's2' else '`' + v['site'] + '`'} (burst {burst} chunk {chunk}, {rate} chips/s"
                 f"{record})")
         told = "given" if v["schedule_given"] else "not given"
+        photos = (f", as a phone leaves them (JPEG {v['jpeg']} with EXIF, no sidecar)" if v.get("jpeg") else "")
         honest = ("consistent" if v["honest_consistent"] else "not audited" if not v["poses_audited"]
                   else "flagged")
         rows.append((f"survey rehearsed (`plan-survey --min-rows {v['min_rows']}` → `render --plan` → `audit`), "
                      f"{site}, the schedule {told} to the receiver, {v['pairs']} pairs + {_singles(v)} fringe "
-                     "captures a pose",
+                     f"captures a pose{photos}",
                      f"{v['poses']} pose{'s' if v['poses'] != 1 else ''}; {v['named_luminaires']} of "
                      f"{v['planned_luminaires']} planned luminaires "
                      f"named, {v['poses_audited']} pose{'s' if v['poses_audited'] != 1 else ''} audited; "
