@@ -129,3 +129,29 @@ def test_a_portrait_photo_is_read_in_the_sensors_rows(shots, tmp_path) -> None:
     turned.write_bytes(cv2.imencode(".png", cv2.rotate(got, cv2.ROTATE_90_CLOCKWISE))[1].tobytes())
     with pytest.raises(cli.CliError, match="turned by 90 degrees: its pixels were turned"):
         load_captures([turned], cam)
+
+
+def test_a_survey_of_bare_phone_photos_names_a_wrong_entry(tmp_path, capsys) -> None:
+    """The commissioning chain of README on photos as a phone leaves them: the docs layout planned (`plan-survey
+    --min-rows 140 --schedule`), every pose rendered as JPEG with EXIF and its sidecars deleted, and audited
+    against a map with 206's entry 5 cm off: 206 named and placed, every other entry consistent."""
+    layout = Path(__file__).resolve().parents[2] / "docs" / "site-layout.toml"
+    plan, caps = tmp_path / "plan.json", tmp_path / "caps"
+    assert cli.main(["plan-survey", "--map", str(layout), "--camera", "s2", "--min-rows", "140", "--schedule",
+                     "1,2,50000", "--out", str(plan), "--jobs", "1"]) == 0
+    assert cli.main(["render", "--site", str(layout), "--plan", str(plan), "--jpeg", "90", "--out", str(caps)]) == 0
+    for side in caps.glob("pose-*/*.json"):
+        side.unlink()
+    capsys.readouterr()
+    from arclight.commands.captures import load_map_arg
+    from arclight.positioning.audit import _corrected
+
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(_corrected(load_map_arg(str(layout)), {"206": np.array([0.05, 0, 0])}).to_dict()))
+    poses = sorted(map(str, caps.glob("pose-*")))
+    assert cli.main(["audit", "--map", str(wrong), *poses, "--schedule", "1,2,50000", "--json"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    verdicts = {x["id"]: x for x in d["luminaires"]}
+    assert verdicts["206"]["verdict"] == "moved" and verdicts["206"]["placed"]
+    assert np.linalg.norm(np.array(verdicts["206"]["offset_mm"]) + [50, 0, 0]) < 5
+    assert all(x["verdict"] == "consistent" for k, x in verdicts.items() if k != "206"), verdicts
