@@ -155,3 +155,9 @@ def test_a_survey_of_bare_phone_photos_names_a_wrong_entry(tmp_path, capsys) -> 
     assert verdicts["206"]["verdict"] == "moved" and verdicts["206"]["placed"]
     assert np.linalg.norm(np.array(verdicts["206"]["offset_mm"]) + [50, 0, 0]) < 5
     assert all(x["verdict"] == "consistent" for k, x in verdicts.items() if k != "206"), verdicts
+    # the geometry captures told apart by their EXIF exposure: G' and M' from their strips (fringe rows alone
+    # give a rim, and an audit nearly as good here, but no G'/M')
+    assert cli.main(["decode", *map(str, sorted((caps / "pose-0").glob("*.jpg"))), "--map", str(layout),
+                     "--schedule", "1,2,50000", "--json"]) == 0
+    named = [e for e in json.loads(capsys.readouterr().out)["luminaires"] if e.get("id") is not None]
+    assert len(named) >= 3 and all(e["points"] == ["G", "M"] for e in named), named
