@@ -47,6 +47,7 @@ def d(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "capture.png").write_bytes(png)
     (d / "cut.png").write_bytes(png[: len(png) // 2])  # libpng: "Read Error"
     (d / "signature.png").write_bytes(png[:8])  # OpenCV's log: "readHeader IHDR chunk shall be first"
+    (d / "photo.heic").write_bytes(b"\x00\x00\x00\x18ftypheic\x00\x00\x00\x00mif1heic" + bytes(200))  # an iPhone's
     (d / "cut.jpg").write_bytes(jpg[: len(jpg) // 2])  # libjpeg: "Premature end of JPEG file", rows filled grey
     (d / "calib.yaml").write_text("%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
                                   "   dt: d\n   data: [ 1, 0, abc\n")
@@ -77,6 +78,7 @@ CASES = {
     "decode image cut PNG": (["decode", "{d}/cut.png"], "libpng error: Read Error"),
     "decode image cut JPEG": (["decode", "{d}/cut.jpg"], "truncated JPEG (libjpeg: Premature end of JPEG file)"),
     "decode image pipe": (["decode", "{d}/fifo"], "fifo: is a pipe (FIFO), not an image file"),
+    "locate HEIC photo": (["locate", "{d}/photo.heic", "--map", "s2"], "a HEIF/HEIC photo, which OpenCV does not"),
     "decode --camera OpenCV YAML": (["decode", "{d}/capture.png", "--camera", "{d}/calib.yaml"],
                                     "not a calibration OpenCV can read (parseValue"),
     "decode --camera pipe": (["decode", "{d}/capture.png", "--camera", "{d}/fifo"], "not a camera file"),

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from arclight.cli import CliError, refuse_special_file
-from arclight.receiver.image.load import IMAGE_MAGIC
+from arclight.receiver.image.load import IMAGE_MAGIC, is_heif
 
 
 def add_camera_argument(parser: argparse.ArgumentParser, default: str | None = "s2") -> None:
@@ -70,7 +70,8 @@ def is_image(path: Path) -> bool:
         return False
     try:
         with path.open("rb") as f:
-            return f.read(4).startswith(IMAGE_MAGIC)  # the formats `receiver.image.load` reads
+            head = f.read(12)
+        return head.startswith(IMAGE_MAGIC) or is_heif(head)  # what `receiver.image.load` reads, or names
     except OSError:
         return False
 

@@ -27,6 +27,7 @@ import numpy as np
 from arclight.paths import special_file_problem
 
 IMAGE_MAGIC = (b"\x89PNG", b"\xff\xd8\xff", b"II*\x00", b"MM\x00*", b"BM")  # PNG, JPEG, TIFF (LE, BE), BMP
+HEIF_BRANDS = (b"heic", b"heix", b"hevc", b"hevx", b"heim", b"heis", b"mif1", b"msf1", b"avif")  # ISO BMFF brands
 MAX_PIXELS = 250_000_000  # refuse decompression bombs: a 200 MP phone photo fits
 
 
@@ -83,6 +84,11 @@ def _decoder_reason(lines: list[str]) -> str:
     return f": {lines[-1].split(' global ', 1)[-1]}"
 
 
+def is_heif(head: bytes) -> bool:
+    """A file's first bytes are a HEIF/HEIC (or AVIF) photo's: an ISO BMFF `ftyp` box of an image brand."""
+    return head[4:8] == b"ftyp" and head[8:12] in HEIF_BRANDS
+
+
 def _check_header(path: Path) -> None:
     try:
         with path.open("rb") as f:
@@ -91,6 +97,10 @@ def _check_header(path: Path) -> None:
         raise ImageError(f"{path}: cannot read: {e.strerror}") from None
     if not head:
         raise ImageError(f"{path}: empty file; give a PNG or JPEG capture")
+    if is_heif(head):
+        raise ImageError(f"{path}: a HEIF/HEIC photo, which OpenCV does not read (and whose decoders turn the "
+                         "sensor's rows to the display's); set the phone to JPEG ('Most Compatible' on an iPhone) "
+                         "for the captures")
     if not head.startswith(IMAGE_MAGIC):
         raise ImageError(f"{path}: not a PNG, JPEG, TIFF or BMP image (first bytes {head[:4].hex()}); "
                          "observations JSON goes to `arclight locate OBS.json`")
