@@ -98,9 +98,9 @@ def _check_header(path: Path) -> None:
     if not head:
         raise ImageError(f"{path}: empty file; give a PNG or JPEG capture")
     if is_heif(head):
-        raise ImageError(f"{path}: a HEIF/HEIC photo, which OpenCV does not read (and whose decoders turn the "
-                         "sensor's rows to the display's); set the phone to JPEG ('Most Compatible' on an iPhone) "
-                         "for the captures")
+        raise ImageError(f"{path}: a HEIF/HEIC photo, which OpenCV does not read (and whose decoders turn by "
+                         "default the sensor's rows to the display's); set the phone to JPEG ('Most Compatible' on "
+                         "an iPhone) for the captures")
     if not head.startswith(IMAGE_MAGIC):
         raise ImageError(f"{path}: not a PNG, JPEG, TIFF or BMP image (first bytes {head[:4].hex()}); "
                          "observations JSON goes to `arclight locate OBS.json`")
