@@ -29,7 +29,7 @@ def shots(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_the_row_time_is_measured_and_the_camera_file_then_names_the_luminaires(shots, tmp_path, capsys) -> None:
     images = [str(p) for p in sorted(shots.glob("*.png"))]
     assert cli.main(["locate", *images, "--map", "s2", "--camera", "s2"]) == 1  # 10 us: no chip read
-    capsys.readouterr()
+    assert "`arclight row-time` measures the row time" in capsys.readouterr().out  # the reason points here
     out = tmp_path / "phone.json"
     assert cli.main(["row-time", *images, "--rate", "50000", "--camera", "s2", "--out", str(out), "--json"]) == 0
     d = json.loads(capsys.readouterr().out)

@@ -425,6 +425,9 @@ def _why_no_id(tr: Track) -> str:
     beacon_rows = BEACON_CHIPS * tr.rows_per_chip
     hint = ("" if tr.fringe.cycle is not None else "; a site on long bursts (SPEC §3.4) completes cut beacons "
             "across captures when the receiver is given its schedule as provisioned (--schedule)")
+    if tr.rows >= 1.2 * beacon_rows:  # a beacon fits with room to spare: the clock, not the size, is off
+        hint += ("; it spans more than a beacon, so the camera's row time or the chip rate may be off: `arclight "
+                 "row-time` measures the row time from these captures")
     return (f"spans {tr.rows} rows: none of {tr.short_captures} fringe captures held a whole beacon "
             f"({BEACON_CHIPS} chips = {beacon_rows:.0f} rows at {tr.rows_per_chip:.1f} rows per chip, which must "
             f"fall between the other frames){hint}")
