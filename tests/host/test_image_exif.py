@@ -81,7 +81,7 @@ def test_a_photo_without_usable_exif_has_none(tmp_path, capfd) -> None:
 
 def test_capture_times_take_one_clock() -> None:
     """A sidecar's t0_s is to the row; the images without one take EXIF times (from the earliest) only when all
-    of them have one, else the frame clock: two clocks are never mixed in one walk."""
+    of them have one, else the frame clock (EXIF times and the frame clock are not mixed among them)."""
     frame = 1 / 30
     assert _capture_times([{}, {}, {}], [100.5, 100.25, 101.0], frame) == [(0.25, False), (0.0, False), (0.75, False)]
     assert _capture_times([{}, {}], [100.5, None], frame) == [(0.0, True), (frame, True)]
