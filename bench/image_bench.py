@@ -119,6 +119,63 @@ def bench_s2(fixes_per_point: int, workers: int) -> dict:
     return out
 
 
+ROW_TIME_RATIOS = (0.7, 0.85, 1.0, 1.2, 1.35, 1.5)  # a phone's true row time over the calibration's 10 us
+ROW_TIME_HEIGHTS = (0.9, 1.3)  # camera heights under S2's 2.84 m ceiling: its luminaires span ~100 and ~140 rows
+
+
+def row_time_case(job: tuple[float, float, int]) -> dict:
+    """S2 rendered by a camera whose rows take `ratio` x the s2 calibration's, from (0.9, 0.9, height) level,
+    2 dual-exposure pairs and 4 fringe captures; `receiver.row_time` measures it with the calibration's camera,
+    and the image receiver names luminaires with that camera and with the measured one."""
+    from dataclasses import replace
+
+    from arclight.receiver.row_time import measure_row_time
+
+    ratio, height, seed = job
+    nominal = preset("s2")
+    shutter = replace(nominal.shutter, row_time_s=ratio * nominal.shutter.row_time_s)
+    true_cam = replace(nominal, shutter=shutter, intrinsics=replace(nominal.intrinsics, row_time_s=shutter.row_time_s))
+    rng = np.random.default_rng([seed, int(100 * ratio), int(100 * height)])
+    scene, _ = build_scene("s2", None, None, rng)
+    R, t = pose_from_args(np.array([0.9, 0.9, height]), 0.0, 0.0)
+    shots = capture_session(true_cam, scene, R, t, CapturePlan(pairs=2, singles=4), rng)
+
+    def captures(cam):  # noqa: ANN001, ANN202 - the renders as files of this camera would be read
+        return [Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1),
+                        cam.with_exposure(r.exposure.exposure_s), r.exposure.t0_s, r.exposure.exposure_s)
+                for r in shots]
+
+    def named(cam) -> int:  # noqa: ANN001
+        rx = ImageReceiver()
+        for c in captures(cam):
+            rx.add(c)
+        return len(rx.observations()[0].luminaires)
+
+    t0 = time.perf_counter()
+    est = measure_row_time(captures(nominal), 50_000.0)
+    measure_s = time.perf_counter() - t0
+    out = {"ratio": ratio, "height_m": height, "true_row_time_s": shutter.row_time_s, "named_nominal": named(nominal),
+           "measure_s": measure_s, "measured_row_time_s": None, "rel_error": None, "decoded": 0, "tried": 0,
+           "named_measured": None}
+    if est is not None:
+        measured = replace(nominal.shutter, row_time_s=est.row_time_s)
+        cam = replace(nominal, shutter=measured, intrinsics=replace(nominal.intrinsics, row_time_s=est.row_time_s))
+        out.update(measured_row_time_s=est.row_time_s, rel_error=est.row_time_s / shutter.row_time_s - 1,
+                   spread_s=est.spread_s, decoded=est.decoded, tried=est.tried, named_measured=named(cam))
+    return out
+
+
+def bench_row_time(seeds: int, workers: int) -> dict:
+    """`arclight row-time`'s measurement over true row times 0.7-1.5 x the calibration's and two heights."""
+    jobs = [(r, h, k) for r in ROW_TIME_RATIOS for h in ROW_TIME_HEIGHTS for k in range(seeds)]
+    with Pool(workers) as pool:
+        rows = list(tqdm(pool.imap(row_time_case, jobs), total=len(jobs), desc="row time"))
+    err = [abs(r["rel_error"]) for r in rows if r["rel_error"] is not None]
+    return {"seeds": seeds, "ratios": list(ROW_TIME_RATIOS), "heights_m": list(ROW_TIME_HEIGHTS), "cases": rows,
+            "measured": len(err), "of": len(rows), "abs_rel_error_max": max(err) if err else None,
+            "abs_rel_error_median": float(np.median(err)) if err else None}
+
+
 def s1_image_sample(i: int) -> dict:
     """One S1 pose rendered at 640 x 480 and decoded (`studies.integrity.s1_image_sample`: firmware light, 10 us
     rows, 3 pairs + 9 fringe captures); IDs from the fringes where they carry one, else the true luminaire's."""
@@ -908,9 +965,10 @@ def main() -> None:
                    help="captures through the sequence detector and the map's codebook (false_codebook)")
     p.add_argument("--slip-luminaires", type=int, default=200)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--row-time-seeds", type=int, default=2, help="renders per row-time case (ratio x height)")
     p.add_argument("--only", default="", help="comma list of s2,s1,strips,s5,timing,demo,demo_fast,demo_compact,"
                    "false,hunt,"
-                   "slips,false_codebook,r15,s4")
+                   "slips,false_codebook,r15,s4,row_time")
     a = p.parse_args()
     if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
         p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
@@ -919,7 +977,7 @@ def main() -> None:
         p.error(f"--false-kinds: choose from {','.join(FALSE_KINDS)}")
     only = set(a.only.split(",")) if a.only else {"s2", "s1", "strips", "s5", "timing", "demo", "demo_fast",
                                                   "demo_compact", "false", "hunt", "slips", "false_codebook",
-                                                  "r15", "s4"}
+                                                  "r15", "s4", "row_time"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
@@ -937,7 +995,8 @@ def main() -> None:
              "demo": ("demo", lambda: bench_demo(a.demo_seeds)),
              "demo_fast": ("demo_fast_chips", lambda: bench_demo(a.demo_seeds, 72_727)),
              "demo_compact": ("demo_compact", lambda: bench_demo(a.demo_seeds, 72_727, (0, 9, 72_727, "compact"))),
-             "s4": ("s4_image", lambda: bench_s4_image(a.s4_captures, a.workers))}
+             "s4": ("s4_image", lambda: bench_s4_image(a.s4_captures, a.workers)),
+             "row_time": ("row_time", lambda: bench_row_time(a.row_time_seeds, a.workers))}
     res: dict = {}
     walls: dict = {}
     for name, (key, run) in parts.items():

@@ -272,6 +272,8 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append(("wrong frames from single-chip slips (every chip of random luminaires' cycles)",
                      f"{f['wrong_receiver']} in {f['slips']:,} slips ({f['wrong_frame_layer']} without SPEC §2.1's "
                      "overlapping-delimiter rule)", "image.json `false_frames_chip_slips`"))
+    if "row_time" in res:
+        rows.append(_row_time_row(res["row_time"]))
     for key, flag in (("demo", ""), ("demo_fast_chips", " --rate 72727"),
                       ("demo_compact", " --schedule 0,9,72727,compact")):
         if key not in res:
@@ -283,6 +285,22 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      f"fix (the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
                      "under load)", f"image.json `{key}`"))
     return rows
+
+
+def _row_time_row(r: dict) -> tuple[str, str, str]:
+    """`arclight row-time` over true row times and heights (image.json `row_time`)."""
+    cases = r["cases"]
+    lo, hi = min(r["ratios"]), max(r["ratios"])
+    beyond = [c for c in cases if c["ratio"] >= 1.35 and c["measured_row_time_s"] is not None]
+    none = sorted({c["ratio"] for c in cases if c["measured_row_time_s"] is None})
+    return (f"a phone's row time measured from its fringe captures (`arclight row-time`): S2 by cameras whose rows "
+            f"take {lo:g}-{hi:g} x the calibration's 10 us, from {' and '.join(f'{h:g}' for h in r['heights_m'])} m",
+            f"measured in {r['measured']} of {r['of']} renders, within {100 * r['abs_rel_error_max']:.3f} % "
+            f"(median {100 * r['abs_rel_error_median']:.3f} %); at 1.35-1.5 x the calibration's camera names "
+            f"{sum(c['named_nominal'] for c in beyond)} luminaires and the measured one "
+            f"{sum(c['named_measured'] for c in beyond)}; none measured where no luminaire spans a whole beacon "
+            f"(ratios {', '.join(f'{x:g}' for x in none)} at one height or both)",
+            f"image.json `row_time` ({r['seeds']} renders a case)")
 
 
 def _integrity_rows() -> list[tuple[str, str, str]]:
