@@ -155,6 +155,14 @@ def test_a_survey_of_bare_phone_photos_names_a_wrong_entry(tmp_path, capsys) -> 
     assert verdicts["206"]["verdict"] == "moved" and verdicts["206"]["placed"]
     assert np.linalg.norm(np.array(verdicts["206"]["offset_mm"]) + [50, 0, 0]) < 5
     assert all(x["verdict"] == "consistent" for k, x in verdicts.items() if k != "206"), verdicts
+    roll = tmp_path / "roll"  # the same photos in one folder, as a phone's camera roll holds them
+    roll.mkdir()
+    for n, photo in enumerate(sorted(caps.glob("pose-*/*.jpg"))):  # pose by pose, in capture order
+        shutil.copy(photo, roll / f"IMG_{n:04d}.jpg")
+    assert cli.main(["audit", "--map", str(wrong), str(roll), "--schedule", "1,2,50000", "--json"]) == 1
+    walk = json.loads(capsys.readouterr().out)
+    assert walk["poses_used"] == len(poses) and {x["id"]: x["verdict"] for x in walk["luminaires"]} == {
+        k: x["verdict"] for k, x in verdicts.items()}
     # the geometry captures told apart by their EXIF exposure: G' and M' from their strips (fringe rows alone
     # give a rim, and an audit nearly as good here, but no G'/M')
     assert cli.main(["decode", *map(str, sorted((caps / "pose-0").glob("*.jpg"))), "--map", str(layout),
