@@ -273,5 +273,7 @@ def test_a_sidecar_accelerometer_that_is_not_one_is_refused(tmp_path, capsys):
         image.with_suffix(".json").write_text(json.dumps({**side, "accelerometer_mps2": bad}))
         assert main(["locate", str(image), "--map", "s1", "--camera", "s3"]) == 2
         assert "accelerometer_mps2: expected [ax, ay, az]" in capsys.readouterr().err
-    assert main(["locate", str(image), "--map", "s1", "--accelerometer", "0,0"]) == 2
-    assert "--accelerometer" in capsys.readouterr().err
+    for bad in ("0,0", "x", ""):
+        assert main(["locate", str(image), "--map", "s1", f"--accelerometer={bad}"]) == 2
+        assert f"--accelerometer: expected [ax, ay, az] in m/s^2 in the camera frame (about 9.8 long at rest), " \
+               f"got {bad!r}" in capsys.readouterr().err

@@ -108,9 +108,13 @@ def _accelerometer(value: object, where: str) -> np.ndarray:
 def accelerometer_arg(text: str) -> np.ndarray:
     """`--accelerometer AX,AY,AZ`."""
     try:
-        return _accelerometer([float(x) for x in text.split(",")], "--accelerometer")
-    except (ValueError, CliError) as exc:
-        raise argparse.ArgumentTypeError(str(exc).replace("--accelerometer: ", "")) from None
+        values: object = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = None  # refused below in the same words
+    try:
+        return _accelerometer(values, "--accelerometer")
+    except CliError as exc:
+        raise argparse.ArgumentTypeError(f"{str(exc).replace('--accelerometer: ', '')}, got {text!r}") from None
 
 
 def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> list:  # noqa: ANN001
