@@ -29,6 +29,7 @@ from arclight.camera import preset  # noqa: E402
 from arclight.capture.render import Exposure, Scene, SceneLuminaire, render  # noqa: E402
 from arclight.capture.session import (  # noqa: E402
     CapturePlan,
+    as_captures,
     capture_session,
     encode_image,
     receive,
@@ -127,41 +128,29 @@ def row_time_case(job: tuple[float, float, int]) -> dict:
     """S2 rendered by a camera whose rows take `ratio` x the s2 calibration's, from (0.9, 0.9, height) level,
     2 dual-exposure pairs and 4 fringe captures; `receiver.row_time` measures it with the calibration's camera,
     and the image receiver names luminaires with that camera and with the measured one."""
-    from dataclasses import replace
-
     from arclight.receiver.row_time import measure_row_time
 
     ratio, height, seed = job
     nominal = preset("s2")
-    shutter = replace(nominal.shutter, row_time_s=ratio * nominal.shutter.row_time_s)
-    true_cam = replace(nominal, shutter=shutter, intrinsics=replace(nominal.intrinsics, row_time_s=shutter.row_time_s))
+    true_row_s = ratio * nominal.shutter.row_time_s
     rng = np.random.default_rng([seed, int(100 * ratio), int(100 * height)])
     scene, _ = build_scene("s2", None, None, rng)
     R, t = pose_from_args(np.array([0.9, 0.9, height]), 0.0, 0.0)
-    shots = capture_session(true_cam, scene, R, t, CapturePlan(pairs=2, singles=4), rng)
+    shots = capture_session(nominal.with_row_time(true_row_s), scene, R, t, CapturePlan(pairs=2, singles=4), rng)
 
-    def captures(cam):  # noqa: ANN001, ANN202 - the renders as files of this camera would be read
-        return [Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1),
-                        cam.with_exposure(r.exposure.exposure_s), r.exposure.t0_s, r.exposure.exposure_s)
-                for r in shots]
-
-    def named(cam) -> int:  # noqa: ANN001
-        rx = ImageReceiver()
-        for c in captures(cam):
-            rx.add(c)
-        return len(rx.observations()[0].luminaires)
+    def named(cam) -> int:  # noqa: ANN001 - CameraModel
+        return len(receive(cam, shots).observations()[0].luminaires)
 
     t0 = time.perf_counter()
-    est = measure_row_time(captures(nominal), 50_000.0)
+    est = measure_row_time(as_captures(nominal, shots), 50_000.0)
     measure_s = time.perf_counter() - t0
-    out = {"ratio": ratio, "height_m": height, "true_row_time_s": shutter.row_time_s, "named_nominal": named(nominal),
+    out = {"ratio": ratio, "height_m": height, "true_row_time_s": true_row_s, "named_nominal": named(nominal),
            "measure_s": measure_s, "measured_row_time_s": None, "rel_error": None, "decoded": 0, "tried": 0,
            "named_measured": None}
     if est is not None:
-        measured = replace(nominal.shutter, row_time_s=est.row_time_s)
-        cam = replace(nominal, shutter=measured, intrinsics=replace(nominal.intrinsics, row_time_s=est.row_time_s))
-        out.update(measured_row_time_s=est.row_time_s, rel_error=est.row_time_s / shutter.row_time_s - 1,
-                   spread_s=est.spread_s, decoded=est.decoded, tried=est.tried, named_measured=named(cam))
+        out.update(measured_row_time_s=est.row_time_s, rel_error=est.row_time_s / true_row_s - 1,
+                   spread_s=est.spread_s, decoded=est.decoded, tried=est.tried,
+                   named_measured=named(nominal.with_row_time(est.row_time_s)))
     return out
 
 

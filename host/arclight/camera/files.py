@@ -178,5 +178,5 @@ def _from_arclight(path: Path, d: dict) -> CameraModel:
         shutter_d = {**shutter_d, "row_time_s": skew / max(model.height_px - 1, 1)}
     shutter = _section(path, Shutter, model.shutter, shutter_d, "shutter")
     sensor = _section(path, Sensor, model.sensor, d.get("sensor"), "sensor")
-    intr = replace(model.intrinsics, row_time_s=shutter.row_time_s)
-    return replace(model, intrinsics=intr, shutter=shutter, sensor=sensor, name=str(d.get("name", path.stem)))
+    model = replace(model, shutter=shutter, sensor=sensor, name=str(d.get("name", path.stem)))
+    return model.with_row_time(shutter.row_time_s)

@@ -147,6 +147,12 @@ class CameraModel:
         """The same camera with another exposure time (the V-PA prototype's long and short captures)."""
         return replace(self, shutter=replace(self.shutter, exposure_s=exposure_s))
 
+    def with_row_time(self, row_time_s: float) -> CameraModel:
+        """The same camera with another rolling-shutter row time (shutter and intrinsics alike: a phone's row time
+        measured, `arclight row-time`, or a camera file's)."""
+        return replace(self, shutter=replace(self.shutter, row_time_s=row_time_s),
+                       intrinsics=replace(self.intrinsics, row_time_s=row_time_s))
+
     def scaled(self, width_px: int, height_px: int) -> CameraModel:
         """The same optics at another resolution (a downscaled photo): intrinsics and row time scale."""
         sx, sy = width_px / self.width_px, height_px / self.height_px

@@ -166,10 +166,16 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
     return paths
 
 
+def as_captures(cam: CameraModel, captures: list[Rendered]) -> list[Capture]:
+    """Rendered captures as the receiver takes them, in memory, as their files with sidecars would be read by
+    camera `cam` (its own exposure per capture)."""
+    return [Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1), cam.with_exposure(r.exposure.exposure_s),
+                    r.exposure.t0_s, r.exposure.exposure_s) for r in captures]
+
+
 def receive(cam: CameraModel, captures: list[Rendered], rx: ImageReceiver | None = None) -> ImageReceiver:
     """Feed rendered captures (in memory, as they would be read from their files) to an image receiver."""
     rx = rx or ImageReceiver()
-    for r in captures:
-        rx.add(Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1),
-                       cam.with_exposure(r.exposure.exposure_s), r.exposure.t0_s, r.exposure.exposure_s))
+    for c in as_captures(cam, captures):
+        rx.add(c)
     return rx

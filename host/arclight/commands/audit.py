@@ -137,9 +137,10 @@ def _next_poses(args: argparse.Namespace, audit, lum_map, loaded: list[tuple], i
     from arclight.positioning.survey_plan import PlanParams, next_poses
     from arclight.studies.runner import default_jobs
 
+    model = load_camera_arg(args.camera)
     used = [obs.camera for _, obs, _ in loaded if obs is not None]
-    camera = used[0] if used else load_camera_arg(args.camera).intrinsics
-    rows, _ = min_rows_for(args, lum_map, load_camera_arg(args.camera))
+    camera = used[0] if used else model.intrinsics
+    rows, _ = min_rows_for(args, lum_map, model)
     params = replace(PlanParams(), area_m=args.area, min_rows=rows, audit=AuditParams(integrity=integ))
     return next_poses(audit, lum_map, camera, params, progress=sys.stderr.isatty(), jobs=args.jobs or default_jobs())
 
