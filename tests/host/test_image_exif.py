@@ -68,14 +68,21 @@ def test_exif_fields_are_parsed_or_left_out() -> None:
 
 
 def test_a_photo_without_usable_exif_has_none(tmp_path, capfd) -> None:
-    """A PNG without EXIF, a JPEG whose EXIF segment is garbage: no exposure, no time, nothing on stderr."""
+    """A PNG without EXIF, a JPEG whose EXIF segment is garbage (Pillow warns "Corrupt EXIF data"), one Pillow
+    cannot identify (a stray marker; it raises): no exposure, no time, no warning, nothing on stderr."""
+    import warnings
+
     img = (np.random.default_rng(1).random((48, 64)) * 255).astype(np.uint8)
     (tmp_path / "plain.png").write_bytes(cv2.imencode(".png", img)[1].tobytes())
     jpeg = cv2.imencode(".jpg", img)[1].tobytes()
     junk = b"Exif\x00\x00MM\x00*\x00\x00\x00\x08\xff\xff" + bytes(range(40))
     (tmp_path / "junk.jpg").write_bytes(jpeg[:2] + b"\xff\xe1" + (len(junk) + 2).to_bytes(2, "big") + junk + jpeg[2:])
-    assert exif_exposure_and_time(tmp_path / "plain.png") == (None, None)
-    assert exif_exposure_and_time(tmp_path / "junk.jpg") == (None, None)
+    (tmp_path / "marker.jpg").write_bytes(jpeg[:2] + b"\xff\x01\x00\x04ab" + jpeg[2:])
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always")
+        for name in ("plain.png", "junk.jpg", "marker.jpg"):
+            assert exif_exposure_and_time(tmp_path / name) == (None, None), name
+    assert not said, [str(w.message) for w in said]
     assert capfd.readouterr().err == ""
 
 
