@@ -222,17 +222,22 @@ def _limit_file_size(limit: int) -> None:
 
 def test_a_write_cut_short_leaves_the_old_floor_plan(d: Path, tmp_path: Path) -> None:
     """`map export` with the process's file size limit below the plan's size: the write fails half-way (as on a
-    full disk); the plan there before is kept whole, no temporary file is left, one line says why."""
+    full disk); the plan there before is kept whole, no temporary file is left, one line says why. On a machine
+    where matplotlib has no font cache yet (a fresh one: CI's first run), as its building fails too: fontconfig's
+    and matplotlib's complaints about their caches once came before that line."""
     old = d / "capture.png"  # any earlier file standing where the plan goes
-    plan, json_map = tmp_path / "plan.png", tmp_path / "map.json"
+    out = tmp_path / "out"
+    out.mkdir()
+    plan, json_map = out / "plan.png", out / "map.json"
     shutil.copy(old, plan)
+    fresh = {**os.environ, "MPLCONFIGDIR": str(tmp_path / "mpl"), "XDG_CACHE_HOME": str(tmp_path / "cache")}
     proc = subprocess.run([sys.executable, "-m", "arclight.cli", "map", "export", str(d / "layout.toml"), "--json",
                            str(json_map), "--png", str(plan)], capture_output=True, text=True, timeout=120,
-                          preexec_fn=lambda: _limit_file_size(20_000))
+                          preexec_fn=lambda: _limit_file_size(20_000), env=fresh)
     line = _one_line(proc.returncode, proc.stderr)
     assert proc.returncode == 2 and f"cannot write {plan}: File too large" in line, line
     assert plan.read_bytes() == old.read_bytes()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["map.json", "plan.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["map.json", "plan.png"]
 
 
 def test_the_installed_command_prints_one_line_for_a_corrupt_png(d: Path) -> None:

@@ -22,10 +22,9 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def floor_plan(layout: object, path: Path) -> None:
     """Draw the plan: discs to scale (enlarged when too small to see), IDs, marks, rooms as shaded boxes."""
-    import matplotlib
+    from arclight.studies.plots import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.patches import Circle, Rectangle
 
     lums = layout.luminaires  # type: ignore[attr-defined]

@@ -547,9 +547,9 @@ def _table(results: dict, cols: tuple, heads: tuple) -> str:
 def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
     """Per survey size: the right entry named (and placed), ambiguous, missed, a wrong one named, against the
     shift; fresh fixes on the corrected map accepted more than 5 cm off."""
-    from arclight.studies.plots import _plt, save_shift_figure
+    from arclight.studies.plots import pyplot, save_shift_figure
 
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     sizes = sorted({v["poses"] for v in results.values()})
     for K, ls in zip(sizes, ("-", "--", ":", "-."), strict=False):

@@ -741,9 +741,9 @@ def image_targets(rows: list[dict]) -> dict:
 
 def plot(results: dict, path) -> None:  # noqa: ANN001 - Path
     """Detection, exclusion and accepted-bad-fix shares against the shift; protection-level exceedance."""
-    from arclight.studies.plots import _plt, save_shift_figure
+    from arclight.studies.plots import pyplot, save_shift_figure
 
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for scene, ls in (("s1", "-"), ("dense", "--"), ("s1-image", ":")):
         rows = sorted(
@@ -792,11 +792,10 @@ def stanford_plot(results: dict, keys: list[str], path, al_cm: int = 5) -> None:
     """The Stanford diagram of each case in keys (horizontal and vertical: error against protection level,
     log-log 2-D histogram) with the alert limit's lines and each region's count: normal operation,
     misleading (error > PL), hazardously misleading (error > AL, PL <= AL), unavailable (PL > AL)."""
+    from arclight.studies.plots import pyplot
+
+    plt = pyplot()
     from matplotlib.colors import LogNorm
-
-    from arclight.studies.plots import _plt
-
-    plt = _plt()
     keys = [k for k in keys if "stanford" in results.get(k, {})]
     fig, axes = plt.subplots(len(keys), 2, figsize=(10, 4.3 * len(keys)), squeeze=False)
     for row, key in zip(axes, keys, strict=True):

@@ -2,23 +2,40 @@
 
 from __future__ import annotations
 
+import logging
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
 
 
-def _plt():  # noqa: ANN202 - matplotlib module
+def pyplot():  # noqa: ANN201 - matplotlib.pyplot
+    """matplotlib.pyplot on the Agg backend, imported quietly: its first import builds a font cache (through
+    fontconfig's `fc-list`, which writes to the process's stderr) and logs when it cannot save it (a full disk):
+    neither is the user's business, and a command's error must stay its one line."""
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    logging.getLogger("matplotlib").setLevel(logging.ERROR)
+    if "matplotlib.pyplot" in sys.modules:
+        return sys.modules["matplotlib.pyplot"]
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import matplotlib.pyplot as plt
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
     return plt
+
 
 
 def cdf_plot(results: dict, labels: list[str], grid_cm: np.ndarray, path: Path, title: str) -> None:
     """CDF of E_loc, one curve per label (the style of the V-PA paper's Figs. 8 and 11)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     for lab in labels:
         if lab in results and "cdf" in results[lab]:
@@ -38,7 +55,7 @@ def sweep_plot(
     results: dict, xs: list, prefix_fmt: str, series: list[str], xlabel: str, path: Path, title: str
 ) -> None:
     """Mean E_loc (cm) and mean E_pos (%) against a swept parameter (the style of Figs. 9, 10, 12, 13)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for s in series:
         loc, pos = [], []
@@ -62,7 +79,7 @@ def sweep_plot(
 
 def bars_plot(groups: list[str], series: dict[str, list[float]], ylabel: str, path: Path, title: str) -> None:
     """Grouped bars (the GOPA Table II cases: published, arclight, the paper's hardware)."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     w = 0.8 / max(len(series), 1)
     x = np.arange(len(groups))
@@ -80,7 +97,7 @@ def save(fig, path) -> None:  # noqa: ANN001 - matplotlib figure, Path
     """Lay the figure out, write it (120 dpi) and close it."""
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    _plt().close(fig)
+    pyplot().close(fig)
 
 
 def save_shift_figure(fig, axes, ylabels: tuple[str, str], title: str, path) -> None:  # noqa: ANN001 - matplotlib, Path
