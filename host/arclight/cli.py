@@ -81,6 +81,11 @@ def positive_float(text: str) -> float:
     return _number(text, float, 0, False)
 
 
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite number >= 0 (rates, speeds)."""
+    return _number(text, float, 0, True)
+
+
 def non_negative_int(text: str) -> int:
     """argparse type: a whole number >= 0 (seeds, cycles)."""
     return int(_number(text, int, 0, True))

@@ -148,6 +148,10 @@ CASES = {
                                 "give a file name ending in .png"),
     "vectors --write under a file": (["vectors", "--write", "--dir", "{d}/binary/v"], "cannot write the vectors"),
     "demo --seed -1": (["demo", "--seed", "-1"], "--seed: expected a whole number >= 0"),
+    "render --turn -1": (["render", "--turn=-1", "--out", "{d}/r"], "--turn: expected a finite number >= 0"),
+    "render --turn 1000": (["render", "--turn", "1000", "--out", "{d}/r"], "at most 360 deg/s"),
+    "render --walk nan": (["render", "--walk", "nan", "--out", "{d}/r"], "--walk: expected a finite number"),
+    "render --no-gyro alone": (["render", "--no-gyro", "--out", "{d}/r"], "--no-gyro: give --turn too"),
     "study --seed -1": (["study", "fig8", "--seed", "-1"], "--seed: expected a whole number >= 0"),
 }
 

@@ -53,6 +53,11 @@ class Shutter:
         order = r if self.readout == "top-down" else (height_px - 1 - r)
         return t0_s + order * self.row_time_s
 
+    def from_middle_s(self, rows: np.ndarray, height_px: int) -> np.ndarray:
+        """When image rows `rows` are exposed relative to the middle read row: a capture's reference time, at
+        which the pose of a camera moving during the readout is the capture's pose (`capture.render.Motion`)."""
+        return self.row_start_s(rows, height_px) - self.row_start_s(np.array([(height_px - 1) / 2]), height_px)[0]
+
 
 @dataclass(frozen=True)
 class Sensor:

@@ -66,6 +66,40 @@ class Exposure:
 
 
 @dataclass(frozen=True)
+class Motion:
+    """The camera's motion during one capture, constant over it: angular rate in the camera frame (rad/s, as a
+    phone's gyroscope reads it) and velocity in the world frame (m/s). Each row sees the scene from the pose at
+    its own exposure, so a turning phone skews and blurs the lamps; the capture's pose (`R_c_w`, `t_c_w`) is
+    the pose at its reference time, the middle read row's mid-exposure (`Shutter.from_middle_s`)."""
+
+    omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("omega_radps", "velocity_mps"):  # plain floats: a Motion keys the radiance weights' cache
+            value = tuple(float(x) for x in np.asarray(getattr(self, name), dtype=float).reshape(-1))
+            if len(value) != 3 or not np.all(np.isfinite(value)):
+                raise ValueError(f"motion {name} must be three finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
+
+    @property
+    def still(self) -> bool:
+        """No motion at all: every row sees the capture's pose."""
+        return not (np.any(self.omega_radps) or np.any(self.velocity_mps))
+
+    def poses(self, R_c_w: np.ndarray, t_c_w: np.ndarray, dt_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3, 3) orientations and (n, 3) positions `dt_s` (n,) after the reference time."""
+        from scipy.spatial.transform import Rotation
+
+        dt = np.asarray(dt_s, dtype=float).reshape(-1)
+        turn = Rotation.from_rotvec(np.outer(dt, self.omega_radps)).as_matrix()
+        return np.asarray(R_c_w, dtype=float) @ turn, np.asarray(t_c_w, dtype=float) + np.outer(dt, self.velocity_mps)
+
+
+STILL = Motion()
+
+
+@dataclass(frozen=True)
 class Rendered:
     """A rendered capture: the image (uint8/uint16, grey or Bayer raw) and its ground truth."""
 
@@ -73,20 +107,31 @@ class Rendered:
     exposure: Exposure
     truth: list[dict]
     mosaic: str = "none"  # the Bayer pattern when `image` is a raw mosaic of white light
+    motion: Motion = STILL  # the truth of the camera's motion during the capture
+    gyro_radps: tuple[float, float, float] | None = None  # what the phone's gyroscope read of it, if logged
 
 
-def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
-         margin_px: int) -> tuple[int, int, int, int] | None:
-    """Pixel box (x0, y0, x1, y1) holding the luminaire's emitting extent, or None when out of view."""
+def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray, margin_px: int,
+         motion: Motion = STILL, exposure_s: float = 0.0) -> tuple[int, int, int, int] | None:
+    """Pixel box (x0, y0, x1, y1) holding the luminaire's emitting extent, or None when out of view; with
+    `motion`, wherever it is from the first row's exposure to the last one's."""
     g = lum.geometry
     ext = lum.shape.extent
     ang = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     u, v, _ = g.axes
     P = g.centre_m + ext * g.radius_m * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
-    P_c = cam.intrinsics.world_to_camera(P, R_c_w, t_c_w)
-    if np.any(P_c[:, 2] <= 1e-3):
-        return None
-    uv = cam.distort(cam.intrinsics.project_camera(P_c))
+    if motion.still:
+        Rs, ts = np.asarray(R_c_w, dtype=float)[None], np.asarray(t_c_w, dtype=float)[None]
+    else:
+        half = (cam.height_px - 1) / 2 * cam.shutter.row_time_s + exposure_s / 2
+        Rs, ts = motion.poses(R_c_w, t_c_w, np.array([-half, 0.0, half]))
+    uv = []
+    for R, t in zip(Rs, ts, strict=True):
+        P_c = cam.intrinsics.world_to_camera(P, R, t)
+        if np.any(P_c[:, 2] <= 1e-3):
+            return None
+        uv.append(cam.distort(cam.intrinsics.project_camera(P_c)))
+    uv = np.concatenate(uv)
     x0, y0 = np.floor(uv.min(axis=0)).astype(int) - margin_px
     x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + margin_px + 1
     x0, y0 = max(x0, 0), max(y0, 0)
@@ -97,27 +142,33 @@ def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.nda
 
 
 def plane_homography(cam: CameraModel, lum: Luminaire, R_c_w: np.ndarray, t_c_w: np.ndarray) -> np.ndarray:
-    """H with (u, v, 1) ~ H (a, b, 1): luminaire-frame points (units of R) -> ideal pinhole pixels."""
+    """H with (u, v, 1) ~ H (a, b, 1): luminaire-frame points (units of R) -> ideal pinhole pixels; for
+    (n, 3, 3) orientations and (n, 3) positions, (n, 3, 3) homographies."""
     u, v, _ = lum.axes
-    R_w_c = np.asarray(R_c_w).T
-    cols = np.stack([R_w_c @ (lum.radius_m * u), R_w_c @ (lum.radius_m * v), R_w_c @ (lum.centre_m - t_c_w)], 1)
+    R_w_c = np.swapaxes(np.asarray(R_c_w, dtype=float), -1, -2)
+    arm = lum.centre_m - np.asarray(t_c_w, dtype=float)
+    cols = np.stack([R_w_c @ (lum.radius_m * u), R_w_c @ (lum.radius_m * v), (R_w_c @ arm[..., None])[..., 0]], -1)
     return cam.intrinsics.K @ cols
 
 
 def _plane_coords(cam: CameraModel, lum: Luminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
                   uv_raw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Raw pixels -> luminaire-frame (a, b) in units of R where each pixel's ray meets the luminaire plane."""
-    uv = cam.undistort(uv_raw.reshape(-1, 2)) if cam.has_distortion else uv_raw.reshape(-1, 2)
-    Hi = np.linalg.inv(plane_homography(cam, lum, R_c_w, t_c_w))
-    x = uv[:, 0].astype(np.float32)
-    y = uv[:, 1].astype(np.float32)
-    h = Hi.astype(np.float32)
-    w = h[2, 0] * x + h[2, 1] * y + h[2, 2]
-    a = (h[0, 0] * x + h[0, 1] * y + h[0, 2]) / w
-    b = (h[1, 0] * x + h[1, 1] * y + h[1, 2]) / w
+    """Raw pixels -> luminaire-frame (a, b) in units of R where each pixel's ray meets the luminaire plane.
+    One pose, or (n, 3, 3) and (n, 3): one per image row, `uv_raw` then (n, k, 2), the k samples of each row."""
+    n = 1 if np.ndim(R_c_w) == 2 else len(R_c_w)
+    flat = uv_raw.reshape(-1, 2)
+    uv = (cam.undistort(flat) if cam.has_distortion else flat).reshape(n, -1, 2)
+    H = plane_homography(cam, lum, R_c_w, t_c_w).reshape(n, 3, 3)
+    Hi = np.linalg.inv(H)
+    x = uv[..., 0].astype(np.float32)
+    y = uv[..., 1].astype(np.float32)
+    h = Hi.astype(np.float32)[..., None]  # (n, 3, 3, 1): broadcast over each row's samples
+    w = h[:, 2, 0] * x + h[:, 2, 1] * y + h[:, 2, 2]
+    a = (h[:, 0, 0] * x + h[:, 0, 1] * y + h[:, 0, 2]) / w
+    b = (h[:, 1, 0] * x + h[:, 1, 1] * y + h[:, 1, 2]) / w
     # the ray meets the plane in front of the camera where w has the sign it has at the centre's image
-    w_centre = (Hi @ (cam.intrinsics.K @ (np.asarray(R_c_w).T @ (lum.centre_m - t_c_w))))[2]
-    return a, b, (w * np.sign(w_centre)) > 0
+    w_centre = (Hi @ H[:, :, 2:3])[:, 2]  # H's last column is the centre's image
+    return a.ravel(), b.ravel(), ((w * np.sign(w_centre)) > 0).ravel()
 
 
 def _supersample(h: int, w: int, x0: int, y0: int, ss: int) -> np.ndarray:
@@ -129,18 +180,51 @@ def _supersample(h: int, w: int, x0: int, y0: int, ss: int) -> np.ndarray:
     return np.stack([X.ravel(), Y.ravel()], axis=1)
 
 
-def luminaire_radiance(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
-                       box: tuple[int, int, int, int], ss: int = 3) -> np.ndarray:
-    """(n_channels, h, w) per-channel radiance weights of the box's pixels (area-averaged over ss x ss)."""
+def _blur_steps(cam: CameraModel, lum: SceneLuminaire, t_c_w: np.ndarray, motion: Motion, exposure_s: float) -> int:
+    """Instants an exposure is sampled at: enough that the image moves at most half a pixel between them."""
+    if motion.still:
+        return 1
+    dist = max(float(np.linalg.norm(lum.geometry.centre_m - t_c_w)), 0.1)
+    rad_per_s = np.linalg.norm(motion.omega_radps) + np.linalg.norm(motion.velocity_mps) / dist
+    speed_px_s = cam.intrinsics.fx_px * rad_per_s
+    return int(np.clip(np.ceil(speed_px_s * exposure_s / 0.5), 1, MAX_BLUR_STEPS))
+
+
+MAX_BLUR_STEPS = 32  # instants per exposure: 16 px of motion blur sampled every half pixel
+
+
+def _box_coords(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
+                box: tuple[int, int, int, int], ss: int, motion: Motion, dt_s: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plane coordinates of a box's ss x ss samples, each row from its pose `dt_s` after its mid-exposure."""
     x0, y0, x1, y1 = box
     h, w = y1 - y0, x1 - x0
-    a, b, front = _plane_coords(cam, lum.geometry, R_c_w, t_c_w, _supersample(h, w, x0, y0, ss))
-    W = lum.shape.radiance(a, b, glow=False) * front.astype(np.float32)
-    W = W.reshape(lum.shape.n_channels, h, ss, w, ss).mean(axis=(2, 4))
-    if lum.shape.glow > 0:  # smooth: one sample per pixel is enough
-        a1, b1, front1 = _plane_coords(cam, lum.geometry, R_c_w, t_c_w, _supersample(h, w, x0, y0, 1))
-        W[0] += (lum.shape.glow_radiance(np.sqrt(a1 * a1 + b1 * b1)) * front1).reshape(h, w)
-    return W
+    uv = _supersample(h, w, x0, y0, ss)
+    if motion.still:
+        return _plane_coords(cam, lum.geometry, R_c_w, t_c_w, uv)
+    rows = np.arange(y0, y1)
+    Rs, ts = motion.poses(R_c_w, t_c_w, cam.shutter.from_middle_s(rows, cam.height_px) + dt_s)
+    return _plane_coords(cam, lum.geometry, Rs, ts, uv.reshape(h, ss * w * ss, 2))
+
+
+def luminaire_radiance(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray,
+                       box: tuple[int, int, int, int], ss: int = 3, motion: Motion = STILL,
+                       exposure_s: float = 0.0) -> np.ndarray:
+    """(n_channels, h, w) per-channel radiance weights of the box's pixels (area-averaged over ss x ss); with
+    `motion`, each row from its own pose, averaged over its exposure (motion blur)."""
+    x0, y0, x1, y1 = box
+    h, w = y1 - y0, x1 - x0
+    steps = _blur_steps(cam, lum, t_c_w, motion, exposure_s)
+    W = np.zeros((lum.shape.n_channels, h, w), dtype=np.float32)
+    for k in range(steps):
+        dt = ((k + 0.5) / steps - 0.5) * exposure_s
+        a, b, front = _box_coords(cam, lum, R_c_w, t_c_w, box, ss, motion, dt)
+        Wk = lum.shape.radiance(a, b, glow=False) * front.astype(np.float32)
+        W += Wk.reshape(lum.shape.n_channels, h, ss, w, ss).mean(axis=(2, 4))
+        if lum.shape.glow > 0:  # smooth: one sample per pixel is enough
+            a1, b1, front1 = _box_coords(cam, lum, R_c_w, t_c_w, box, 1, motion, dt)
+            W[0] += (lum.shape.glow_radiance(np.sqrt(a1 * a1 + b1 * b1)) * front1).reshape(h, w)
+    return W / steps
 
 
 def row_levels(cam: CameraModel, lum: SceneLuminaire, exposure: Exposure, rows: np.ndarray) -> np.ndarray:
@@ -195,12 +279,16 @@ def _bloom(e: np.ndarray, full_well: float) -> np.ndarray:
 
 
 def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, exposure: Exposure,
-           rng: np.random.Generator, weights: dict | None = None, raw: bool = False) -> Rendered:
+           rng: np.random.Generator, weights: dict | None = None, raw: bool = False,
+           motion: Motion = STILL) -> Rendered:
     """One capture: a grey DN image (white lamps: what a demosaiced sensor gives as luminance) + truth; with
     `raw` and a Bayer sensor, the raw mosaic instead (each site's response to white light, `cfa_response`).
+    `motion`: the camera turning or moving during the capture; (R_c_w, t_c_w) is then its pose at the middle
+    read row's mid-exposure.
 
     `weights`: a dict the caller keeps across captures of one scene and camera (a capture session): each
-    luminaire's radiance weights depend on the pose only, so they are computed once per pose, not per capture.
+    luminaire's radiance weights depend on the pose (and motion and exposure) only, so they are computed once
+    per pose, not per capture.
     """
     sen = cam.sensor
     H, W = cam.height_px, cam.width_px
@@ -218,19 +306,20 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
     blur_margin = int(np.ceil(4 * sen.blur_sigma_px)) + 2
     truth = []
     pose = np.asarray(R_c_w, dtype=float).tobytes() + np.asarray(t_c_w, dtype=float).tobytes()
+    moving = (motion, exposure.exposure_s) if not motion.still else None  # the weights then depend on both
     for i, lum in enumerate(scene.luminaires):
-        box = _roi(cam, lum, R_c_w, t_c_w, blur_margin)
+        box = _roi(cam, lum, R_c_w, t_c_w, blur_margin, motion, exposure.exposure_s)
         truth.append(_truth(cam, lum, R_c_w, t_c_w, exposure, box))
         if box is None:
             continue
-        key = (i, box, pose)
+        key = (i, box, pose, moving)
         Wt = None if weights is None else weights.get(key)
         if Wt is None:
-            Wt = luminaire_radiance(cam, lum, R_c_w, t_c_w, box)
+            Wt = luminaire_radiance(cam, lum, R_c_w, t_c_w, box, motion=motion, exposure_s=exposure.exposure_s)
             if weights is not None:
                 weights[key] = Wt
         _render_box(cam, scene, lum, exposure, box, Wt, dn, rng, cell)
-    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth, mosaic)
+    return Rendered(dn if dn.dtype != np.float32 else _quantise(dn, sen), exposure, truth, mosaic, motion)
 
 
 def _quantise(dn: np.ndarray, sen: Sensor) -> np.ndarray:

@@ -9,7 +9,7 @@ its exposure and first-row time and the ground truth; the receiver reads the exp
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from fractions import Fraction
 from pathlib import Path
@@ -19,7 +19,7 @@ import numpy as np
 
 from arclight.camera.model import CameraModel
 from arclight.camera.presets import LONG_EXPOSURE_S
-from arclight.capture.render import Exposure, Rendered, Scene, render
+from arclight.capture.render import STILL, Exposure, Motion, Rendered, Scene, render
 from arclight.receiver.image.load import LoadedImage, linear_to_srgb
 from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
@@ -37,6 +37,26 @@ class CapturePlan:
     long_exposure_s: float = LONG_EXPOSURE_S
     long_iso: float = 1.5e-3  # body at about a quarter of the full well at dim 50, strips below saturation
     raw: bool = False  # a Bayer sensor's raw mosaic (PNG) instead of the luminance image
+
+
+@dataclass(frozen=True)
+class Hand:
+    """A phone held in a hand: during each capture it turns at `rate_dps` (deg/s) about a fresh random axis,
+    and with `speed_mps` it moves along a fresh random horizontal direction (walking); its gyroscope reads
+    the turn with `gyro_error_dps` per axis (bias and noise over a capture, Gaussian). Tremor turns a phone at
+    a few deg/s; a hand framing a shot, 10 to 30."""
+
+    rate_dps: float = 0.0
+    speed_mps: float = 0.0
+    gyro_error_dps: float = 0.05
+
+    def draw(self, rng: np.random.Generator) -> tuple[Motion, np.ndarray]:
+        """One capture's motion and what the gyroscope reads of it (rad/s, camera frame)."""
+        axis = rng.standard_normal(3)
+        omega = np.radians(self.rate_dps) * axis / np.linalg.norm(axis)
+        heading = rng.uniform(0, 2 * np.pi)
+        velocity = self.speed_mps * np.array([np.cos(heading), np.sin(heading), 0.0])
+        return Motion(omega, velocity), omega + np.radians(self.gyro_error_dps) * rng.standard_normal(3)
 
 
 TILING_OVERLAP_CHIPS = 24  # chips consecutive windows share: the stitcher's 16-chip seam, 2 cut chips at each end
@@ -85,9 +105,11 @@ def tiling_interval_for(rx: ImageReceiver, cam: CameraModel) -> float | None:
 
 def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray, plan: CapturePlan,
                     rng: np.random.Generator, t_start_s: float | None = None,
-                    weights: dict | None = None) -> list[Rendered]:
+                    weights: dict | None = None, hand: Hand | None = None) -> list[Rendered]:
     """Render the plan's captures at one pose: long, short, long, short, ... then singles; one frame apart.
-    `weights`: keep the radiance weights across sessions of one scene (see `render`)."""
+    `weights`: keep the radiance weights across sessions of one scene (see `render`). `hand`: each capture
+    turns (and moves) as a hand-held phone does, about the pose at its middle row; its gyroscope's reading
+    goes with it (`Rendered.gyro_radps`)."""
     t = rng.uniform(0.0, 1.0) if t_start_s is None else t_start_s
     dt = cam.shutter.frame_interval_s
     weights = {} if weights is None else weights
@@ -95,7 +117,9 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
 
     def shoot(exposure_s: float, iso: float) -> None:
         nonlocal t
-        out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw))
+        motion, gyro = hand.draw(rng) if hand is not None else (STILL, None)
+        r = render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
+        out.append(r if gyro is None else replace(r, gyro_radps=tuple(map(float, gyro))))
         t += dt
 
     for _ in range(plan.pairs):
@@ -159,7 +183,10 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
         p.write_bytes(encode_image(cam, r, jpeg_quality))
         side = {"schema": SIDECAR_SCHEMA, "camera": cam.name, "mosaic": r.mosaic, "exposure_s": r.exposure.exposure_s,
                 "t0_s": r.exposure.t0_s, "iso_gain": r.exposure.iso_gain,
+                **({"gyro_radps": list(r.gyro_radps)} if r.gyro_radps is not None else {}),
                 "truth": {"R_c_w": np.asarray(R_c_w).tolist(), "t_c_w_m": np.asarray(t_c_w).tolist(),
+                          **({"motion": {"omega_radps": list(r.motion.omega_radps),
+                                         "velocity_mps": list(r.motion.velocity_mps)}} if not r.motion.still else {}),
                           "luminaires": r.truth}}
         p.with_suffix(".json").write_text(json.dumps(side, indent=1))
         paths.append(p)
@@ -170,7 +197,8 @@ def as_captures(cam: CameraModel, captures: list[Rendered]) -> list[Capture]:
     """Rendered captures as the receiver takes them, in memory, as their files with sidecars would be read by
     camera `cam` (its own exposure per capture)."""
     return [Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1), cam.with_exposure(r.exposure.exposure_s),
-                    r.exposure.t0_s, r.exposure.exposure_s) for r in captures]
+                    r.exposure.t0_s, r.exposure.exposure_s,
+                    gyro_radps=None if r.gyro_radps is None else np.array(r.gyro_radps)) for r in captures]
 
 
 def receive(cam: CameraModel, captures: list[Rendered], rx: ImageReceiver | None = None) -> ImageReceiver:

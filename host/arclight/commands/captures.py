@@ -91,7 +91,23 @@ def _sidecar(path: Path) -> dict:
             raise CliError(f"{side}: {k} must be a number (s)")
     if "accelerometer_mps2" in d:
         d["accelerometer_mps2"] = _accelerometer(d["accelerometer_mps2"], f"{side}: accelerometer_mps2")
+    if "gyro_radps" in d:
+        d["gyro_radps"] = _gyro(d["gyro_radps"], f"{side}: gyro_radps")
     return d
+
+
+def _gyro(value: object, where: str) -> np.ndarray:
+    """A phone's turn rate during the capture in the camera frame, [wx, wy, wz] rad/s."""
+    from arclight.receiver.image.motion import MAX_GYRO_RADPS
+
+    try:
+        w = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        w = np.zeros(0)
+    if w.shape != (3,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) > MAX_GYRO_RADPS:
+        raise CliError(f"{where}: expected [wx, wy, wz] in rad/s in the camera frame (a gyroscope's reading during "
+                       f"the capture, at most {MAX_GYRO_RADPS:g} rad/s)")
+    return w
 
 
 def _accelerometer(value: object, where: str) -> np.ndarray:
@@ -150,7 +166,7 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
         loaded.append((img, cam_i, side, exp))
     times = _capture_times([side for _, _, side, _ in loaded], [img.taken_s for img, *_ in loaded],
                            cam.shutter.frame_interval_s)
-    return [Capture(img, cam_i, t, exp, timed, side.get("accelerometer_mps2"))
+    return [Capture(img, cam_i, t, exp, timed, side.get("accelerometer_mps2"), side.get("gyro_radps"))
             for (img, cam_i, side, exp), (t, timed) in zip(loaded, times, strict=True)]
 
 

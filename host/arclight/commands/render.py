@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from arclight.cli import CliError, finite_float, non_negative_int, refuse_special_file
+from arclight.cli import CliError, finite_float, non_negative_float, non_negative_int, refuse_special_file
 from arclight.commands.captures import add_camera_argument, load_camera_arg
 
 if TYPE_CHECKING:
@@ -55,6 +55,14 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="write the raw Bayer mosaic (PNG; the camera's sensor must name its bayer pattern)")
     parser.add_argument("--occluder", type=lambda s: _floats(s, 4, "--occluder"), default=None,
                         metavar="X0,Y0,X1,Y1", help="a dark rectangle (px) in front of the luminaires")
+    parser.add_argument("--turn", type=non_negative_float, default=0.0, metavar="DEG_PER_S",
+                        help="a hand-held phone: each capture turns at this rate about a random axis during its "
+                        "readout (tremor: a few deg/s; framing a shot: 10-30); the sidecar gets its gyroscope's "
+                        "reading (gyro_radps) for the receiver's rolling-shutter correction")
+    parser.add_argument("--walk", type=non_negative_float, default=0.0, metavar="M_PER_S",
+                        help="each capture moves at this speed in a random horizontal direction (walking: 1-1.5)")
+    parser.add_argument("--no-gyro", action="store_true",
+                        help="with --turn, write no gyroscope reading (as an app that logs none)")
     parser.add_argument("--seed", type=non_negative_int, default=1, help="noise and capture times")
     parser.add_argument("--out", type=Path, required=True, help="folder for the images and sidecars (created)")
 
@@ -144,6 +152,23 @@ def _captures(args: argparse.Namespace, pairs: int, singles: int | None) -> Capt
     return CapturePlan(pairs=pairs, singles=singles, fringe_exposure_s=10e-6, fringe_iso=1.0, raw=args.raw)
 
 
+MAX_TURN_DPS = 360.0  # a phone swung round once a second: beyond it the rows see a blur, not lamps
+MAX_WALK_MPS = 5.0  # running
+
+
+def _hand(args: argparse.Namespace):  # noqa: ANN202 - capture.session.Hand | None (imported lazily)
+    """The hand's motion the options ask for; None for a phone on a tripod."""
+    from arclight.capture.session import Hand
+
+    if args.turn > MAX_TURN_DPS:
+        raise CliError(f"--turn {args.turn:g}: at most {MAX_TURN_DPS:g} deg/s (a phone swung round once a second)")
+    if args.walk > MAX_WALK_MPS:
+        raise CliError(f"--walk {args.walk:g}: at most {MAX_WALK_MPS:g} m/s")
+    if args.no_gyro and not args.turn:
+        raise CliError("--no-gyro: give --turn too (a phone that does not turn has no gyroscope reading to leave out)")
+    return Hand(args.turn, args.walk) if args.turn or args.walk else None
+
+
 def run(args: argparse.Namespace) -> int:
     """Render the captures and write them; prints one line per capture (per pose with --plan). The captures and
     sidecars are written into a temporary folder and moved into --out (`paths.staged_folder`): a failure half-way
@@ -168,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
     if args.raw and cam.sensor.bayer == "none":
         raise CliError(f"--raw: camera {cam.name} has no Bayer pattern; give one whose sensor names it "
                        "(e.g. --camera s5, or `bayer: RGGB` in a camera file)")
+    hand = _hand(args)
     rng = np.random.default_rng(args.seed)
     scene, lum_map = build_scene(site, args.dim, args.occluder, rng)
     unknown = sorted({i for *_, ids, _ in poses for i in ids} - set(lum_map.luminaires))
@@ -180,7 +206,9 @@ def run(args: argparse.Namespace) -> int:
             for sub, R, t, planned, plan in poses:
                 if site == "s5":  # frequency beacons: fringes at the camera's own exposure
                     plan = replace(plan, fringe_exposure_s=cam.shutter.exposure_s)
-                caps = capture_session(cam, scene, R, t, plan, rng)
+                caps = capture_session(cam, scene, R, t, plan, rng, hand=hand)
+                if args.no_gyro:
+                    caps = [replace(c, gyro_radps=None) for c in caps]
                 names = [p.name for p in write_session(stage / sub if sub else stage, cam, caps, R, t, args.jpeg)]
                 lines += _lines(args.out, sub, names, caps, planned)
     except OSError as exc:

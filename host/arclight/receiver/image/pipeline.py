@@ -40,6 +40,7 @@ from arclight.receiver.image.fringe import (
 )
 from arclight.receiver.image.load import LoadedImage, srgb_to_linear
 from arclight.receiver.image.mosaic import balance, site_gains
+from arclight.receiver.image.motion import derotate
 from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
@@ -64,6 +65,7 @@ class Capture:
     exposure_s: float | None = None  # None: the camera's; decides long (geometry) or short (fringes)
     timed: bool = True  # t0_s to a row time (a sidecar's, the frame clock's); False: a photo's EXIF, ms at best
     accelerometer_mps2: np.ndarray | None = None  # the phone's reading at the capture, camera frame (GOPA tilt)
+    gyro_radps: np.ndarray | None = None  # the phone's turn rate during the capture, camera frame (`motion`)
 
     @property
     def is_long(self) -> bool:
@@ -332,11 +334,14 @@ class RegionCrop:
     y0: int
     camera: CameraModel
     saturation_dn: float
+    gyro_radps: np.ndarray | None = None
 
     def to_ideal(self, uv_crop: np.ndarray) -> np.ndarray:
-        """Crop pixels -> ideal (undistorted) image pixels."""
+        """Crop pixels -> ideal (undistorted) image pixels; with a gyroscope reading, as the capture's middle
+        read row's orientation would have seen them (the rolling-shutter correction, `motion.derotate`)."""
         uv = np.asarray(uv_crop, dtype=float).reshape(-1, 2) + np.array([self.x0, self.y0], dtype=float)
-        return self.camera.undistort(uv)
+        ideal = self.camera.undistort(uv)
+        return ideal if self.gyro_radps is None else derotate(self.camera, ideal, uv[:, 1], self.gyro_radps)
 
 
 def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> RegionCrop:
@@ -352,7 +357,7 @@ def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -
         lin = srgb_to_linear(np.array([bg, bg + noise, sat], dtype=np.float32), cap.image.max_dn)
         bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
     local = Region((0, 0, x1 - x0, y1 - y0), region.mask, bg, noise, region.touches_edge)
-    return RegionCrop(pix, local, x0, y0, cap.camera, sat)
+    return RegionCrop(pix, local, x0, y0, cap.camera, sat, cap.gyro_radps)
 
 
 def _rim_ellipse(conic: np.ndarray) -> Ellipse | None:

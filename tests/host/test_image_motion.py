@@ -1,0 +1,125 @@
+"""A phone that turns during its readout: the renderer's per-row pose, the receiver's gyroscope correction
+(`receiver.image.motion`), and what `locate` makes of hand-held captures."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arclight import cli
+from arclight.camera import preset
+from arclight.capture.render import Exposure, Motion, Scene, SceneLuminaire, render
+from arclight.capture.session import CapturePlan, Hand, capture_session, receive
+from arclight.commands.render import build_scene, pose_from_args
+from arclight.positioning import locate_checked
+from arclight.positioning.integrity import IMAGE_PARAMS
+from arclight.positioning.map import Luminaire
+from arclight.receiver.image.motion import derotate
+from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
+from arclight.studies.sites import S2_SCHEDULE
+
+CAM = preset("s2")
+POSE = (np.array([0.9, 0.9, 1.3]), 15.0)
+
+
+def _lamp_centroid(img: np.ndarray) -> np.ndarray:
+    """Intensity-weighted centre (x, y) of the bright pixels."""
+    w = np.where(img > 60, img.astype(float), 0.0)
+    ys, xs = np.indices(img.shape)
+    return np.array([(w * xs).sum(), (w * ys).sum()]) / w.sum()
+
+
+def test_a_panning_camera_sees_a_lamp_where_its_rows_pose_puts_it() -> None:
+    """A lamp near the top of the frame is read 12 ms before the middle row: panning at 20 deg/s moves it by
+    what the pose 12 ms earlier projects, while the capture's pose (the truth) stays the middle row's."""
+    lamp = Luminaire("1", np.array([0.0, -0.9, 2.5]), 0.05, np.array([0.0, 0.0, -1.0]), np.array([0.0, -0.85, 2.5]))
+    scene = Scene((SceneLuminaire(lamp),), ambient_e_per_s=0.0)
+    R, t = np.eye(3), np.zeros(3)
+    exp = Exposure(0.0, 10e-6, 1.0)
+    motion = Motion((0.0, np.radians(20.0), 0.0))
+    still = render(CAM, scene, R, t, exp, np.random.default_rng(1))
+    moving = render(CAM, scene, R, t, exp, np.random.default_rng(1), motion=motion)
+    c0, c1 = _lamp_centroid(still.image), _lamp_centroid(moving.image)
+    dt = CAM.shutter.from_middle_s(np.array([c0[1]]), CAM.height_px)[0]
+    Rs, ts = motion.poses(R, t, np.array([dt]))
+    expected = CAM.project(lamp.centre_m[None], Rs[0], ts[0])[0] - CAM.project(lamp.centre_m[None], R, t)[0]
+    assert dt < -10e-3 and abs(expected[0]) > 10  # the premise: read well before the middle row, >10 px away
+    assert np.allclose(c1 - c0, expected, atol=0.3), (c1 - c0, expected)
+    assert moving.truth[0]["G_px"] == still.truth[0]["G_px"]
+
+
+def test_derotate_puts_points_where_the_middle_rows_orientation_sees_them() -> None:
+    """Points each seen from their own row's orientation (a turning camera) -> the reference orientation's."""
+    rng = np.random.default_rng(4)
+    P = np.column_stack([rng.uniform(-1, 1, 50), rng.uniform(-0.8, 0.8, 50), np.full(50, 2.0)])
+    omega = np.radians([8.0, -5.0, 12.0])
+    motion = Motion(tuple(omega))
+    R, t = np.eye(3), np.zeros(3)
+    ref = CAM.project(P, R, t)
+    seen = np.empty_like(ref)
+    for _ in range(3):  # a point's row depends on where it is seen: fixed-point iteration
+        dt = CAM.shutter.from_middle_s(ref[:, 1] if _ == 0 else seen[:, 1], CAM.height_px)
+        Rs, ts = motion.poses(R, t, dt)
+        seen = np.array([CAM.project(p[None], Ri, ti)[0] for p, Ri, ti in zip(P, Rs, ts, strict=True)])
+    assert np.abs(seen - ref).max() > 5  # the premise: the turn moves points by pixels
+    assert np.abs(derotate(CAM, seen, seen[:, 1], omega) - ref).max() < 0.02
+    assert np.abs(derotate(CAM, seen, seen[:, 1], -omega) - ref).max() > 5  # the sign matters
+
+
+def _s2_fix(hand: Hand, gyro: bool, seed: int) -> tuple[object, np.ndarray]:
+    rng = np.random.default_rng([seed, 7])
+    scene, lum_map = build_scene("s2", 50, None, rng)
+    R, t = pose_from_args(*POSE, 0.0)
+    caps = capture_session(CAM, scene, R, t, CapturePlan(pairs=2, singles=6), rng, hand=hand)
+    if not gyro:
+        caps = [replace(c, gyro_radps=None) for c in caps]
+    rx = receive(CAM, caps, ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE)))
+    obs, _ = rx.observations()
+    return locate_checked("ml", obs, lum_map, IMAGE_PARAMS), t
+
+
+def test_the_gyroscope_correction_keeps_a_turning_phones_fix() -> None:
+    """S2 at 10 deg/s during each capture (a hand framing the shot), its gyroscope read within 0.05 deg/s: the
+    fix is consistent and within 0.05 cm; without the correction the skew (4 px top to bottom) shows."""
+    fix, t = _s2_fix(Hand(10.0), True, 1)
+    assert fix.integrity.status == "ok", fix.integrity.reason
+    assert np.linalg.norm(fix.t_c_w - t) < 5e-4
+    bare, _ = _s2_fix(Hand(10.0), False, 1)
+    assert bare.integrity.status != "ok" or np.linalg.norm(bare.t_c_w - t) > 2e-3
+
+
+@pytest.fixture(scope="module")
+def turning(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("turning")
+    assert cli.main(["render", "--turn", "10", "--pairs", "2", "--singles", "6", "--seed", "2", "--out", str(out)]) == 0
+    return out
+
+
+def test_render_turn_writes_the_gyroscope_and_locate_uses_it(turning: Path, capsys) -> None:
+    """`render --turn` writes each capture's gyroscope reading beside its truth; `locate` reads it."""
+    side = json.loads(next(turning.glob("*-long.json")).read_text())
+    true_w = np.array(side["truth"]["motion"]["omega_radps"])
+    assert abs(np.degrees(np.linalg.norm(true_w)) - 10.0) < 1e-9
+    assert np.degrees(np.abs(np.array(side["gyro_radps"]) - true_w)).max() < 0.3
+    capsys.readouterr()
+    assert cli.main(["locate", *map(str, sorted(turning.glob("*.png"))), "--map", "s2", "--json"]) == 0
+    fix = json.loads(capsys.readouterr().out)
+    assert fix["integrity"]["status"] == "ok"
+    assert np.linalg.norm(np.array(fix["t_c_w_m"]) - [0.9, 0.9, 1.27]) < 5e-4
+
+
+def test_a_sidecar_gyroscope_that_is_not_one_is_refused(turning: Path, tmp_path: Path, capsys) -> None:
+    """A gyro_radps that is not three finite rates within a gyroscope's range: one line naming the field."""
+    image = next(turning.glob("*-long.png"))
+    copy = tmp_path / image.name
+    copy.write_bytes(image.read_bytes())
+    side = json.loads(image.with_suffix(".json").read_text())
+    for bad in ([0, 0], "fast", [0, 0, float("nan")], [40.0, 0, 0], {"x": 1}):
+        copy.with_suffix(".json").write_text(json.dumps({**side, "gyro_radps": bad}))
+        assert cli.main(["locate", str(copy), "--map", "s2"]) == 2
+        err = capsys.readouterr().err
+        assert "gyro_radps: expected [wx, wy, wz] in rad/s in the camera frame" in err and len(err.splitlines()) == 1
