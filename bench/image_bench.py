@@ -3,6 +3,7 @@ frequency-beacon photos (JPEG), decode time per capture, and `arclight demo` ove
 
     python bench/image_bench.py [--s2-fixes 1] [--s1-samples 200] [--s5-photos 30] [--demo-seeds 20]
     python bench/image_bench.py --only strips   # G' and M' against lamp size and obliquity (S1-image)
+    python bench/image_bench.py --only hand     # S2 held by a trembling hand: gyroscope, estimated turns
 
 Writes bench/results/image.json. Nothing but the images, the camera and the map reach the receiver; IDs
 come from the fringes. Timings on one core (OpenCV and BLAS single-threaded).
@@ -29,6 +30,7 @@ from arclight.camera import preset  # noqa: E402
 from arclight.capture.render import Exposure, Scene, SceneLuminaire, render  # noqa: E402
 from arclight.capture.session import (  # noqa: E402
     CapturePlan,
+    Hand,
     as_captures,
     capture_session,
     encode_image,
@@ -117,6 +119,84 @@ def bench_s2(fixes_per_point: int, workers: int) -> dict:
         out["cases"][str(tilt)] = s
     out["render_s_per_capture"] = round(float(np.mean([x["render_s"] / x["captures"] for x in rows])), 4)
     out["receive_locate_s_per_fix"] = round(float(np.mean([x["receive_locate_s"] for x in rows])), 4)
+    return out
+
+
+HAND_RATES_DPS = (0.0, 1.0, 3.0, 10.0)  # a hand's rms turn rate: still, steady, tremor, a hand framing the shot
+HAND_MODES = ("as received", "gyroscope", "estimated")  # the turns ignored; read (sidecar); from rims and map
+
+
+def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
+    """One hand-held S2 fix at a test point (level), 4 pairs + 8 fringe captures, three ways: as received (no
+    correction, gyroscope ignored), with the gyroscope's readings, and with the turns estimated (none read)."""
+    from dataclasses import replace
+
+    from arclight.commands.imaging import correct_turns
+    from arclight.positioning import locate_checked
+    from arclight.positioning.integrity import IMAGE_PARAMS
+
+    rate, k, rep, speed = job
+    cam = preset("s2")
+    rng = np.random.default_rng([11, int(rate * 10), k, rep, int(speed * 10)])
+    scene, lum_map = build_scene("s2", 50, None, rng)
+    x, y = S2_POINTS[k]
+    R, t = pose_from_args(np.array([x, y, S2_CASES[0]]), 0, 0.0)
+    hand = Hand(rate, speed) if rate or speed else None
+    t0 = time.perf_counter()
+    rendered = capture_session(cam, scene, R, t, CapturePlan(pairs=4, singles=8), rng, hand=hand)
+    render_s = time.perf_counter() - t0
+    truth = {k: float(np.degrees(np.linalg.norm(r.motion.omega_radps))) for k, r in enumerate(rendered)}
+    rows = []
+    for mode in HAND_MODES:
+        caps = as_captures(cam, rendered)
+        if mode != "gyroscope":
+            caps = [replace(c, gyro_radps=None) for c in caps]
+        t1 = time.perf_counter()
+        rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
+        for c in caps:
+            rx.add(c)
+        obs, report = rx.observations()
+        if mode != "as received":
+            rx, obs, report = correct_turns(rx, caps, obs, report, lum_map, IMAGE_PARAMS)
+        fix = locate_checked("ml", obs, lum_map, IMAGE_PARAMS)
+        err = float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None
+        integ = fix.integrity
+        rate_err = ([abs(v - truth[int(q)]) for q, v in rx.turns["rates_dps"].items()]
+                    if rx.turns is not None else [])
+        rows.append({"rate_dps": rate, "speed_mps": speed, "mode": mode, "point": k, "ok": bool(fix.ok),
+                     "status": integ.status if integ else "no fix", "error_cm": err,
+                     "hpl_cm": float(integ.hpl_m * 100) if integ and fix.ok else None,
+                     "corrected": rx.turns is not None, "rate_errors_dps": rate_err,
+                     "render_s": render_s, "receive_s": time.perf_counter() - t1})
+    return rows
+
+
+def bench_hand(fixes_per_point: int, workers: int) -> dict:
+    """S2's 16 level test points held by a trembling hand (`capture.session.Hand`) at each rate, and walking at
+    1 m/s: fixes available, errors, protection levels, the estimated turn rates' errors."""
+    jobs = [(rate, k, rep, 0.0) for rate in HAND_RATES_DPS for k in range(len(S2_POINTS))
+            for rep in range(fixes_per_point)]
+    jobs += [(3.0, k, rep, 1.0) for k in range(len(S2_POINTS)) for rep in range(fixes_per_point)]
+    with Pool(workers) as pool:
+        rows = [r for rs in tqdm(pool.imap(hand_fix, jobs), total=len(jobs), desc="hand-held S2") for r in rs]
+    out: dict = {"fixes_per_point": fixes_per_point, "captures_per_fix": 16, "cases": {}}
+    for rate, speed in sorted({(r["rate_dps"], r["speed_mps"]) for r in rows}):
+        case = {}
+        for mode in HAND_MODES:
+            r = [x for x in rows if x["rate_dps"] == rate and x["speed_mps"] == speed and x["mode"] == mode]
+            errs = [x["error_cm"] for x in r if x["ok"]]
+            s = _summary(errs, sum(not x["ok"] for x in r))
+            s["statuses"] = {st: sum(x["status"] == st for x in r) for st in sorted({x["status"] for x in r})}
+            s["pl_exceeded"] = sum(1 for x in r if x["ok"] and x["hpl_cm"] is not None and x["error_cm"] > x["hpl_cm"])
+            s["corrected"] = sum(x["corrected"] for x in r)
+            re = [e for x in r for e in x["rate_errors_dps"]]
+            if re:
+                s["rate_error_dps_p50"] = round(float(np.median(re)), 3)
+                s["rate_error_dps_p95"] = round(float(np.percentile(re, 95)), 3)
+            s["receive_s_mean"] = round(float(np.mean([x["receive_s"] for x in r])), 2)
+            case[mode] = s
+        out["cases"][f"{rate:g} deg/s" + (f", walking {speed:g} m/s" if speed else "")] = case
+    out["render_s_per_fix_mean"] = round(float(np.mean([x["render_s"] for x in rows[::3]])), 1)
     return out
 
 
@@ -955,9 +1035,10 @@ def main() -> None:
     p.add_argument("--slip-luminaires", type=int, default=200)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--row-time-seeds", type=int, default=2, help="renders per row-time case (ratio x height)")
+    p.add_argument("--hand-fixes", type=int, default=1, help="hand-held fixes per S2 point and rate (hand)")
     p.add_argument("--only", default="", help="comma list of s2,s1,strips,s5,timing,demo,demo_fast,demo_compact,"
                    "false,hunt,"
-                   "slips,false_codebook,r15,s4,row_time")
+                   "slips,false_codebook,r15,s4,row_time,hand")
     a = p.parse_args()
     if set(a.r15_schedules.split(",")) - set(R15_SCHEDULES):
         p.error(f"--r15-schedules: choose from {', '.join(R15_SCHEDULES)}")
@@ -966,7 +1047,7 @@ def main() -> None:
         p.error(f"--false-kinds: choose from {','.join(FALSE_KINDS)}")
     only = set(a.only.split(",")) if a.only else {"s2", "s1", "strips", "s5", "timing", "demo", "demo_fast",
                                                   "demo_compact", "false", "hunt", "slips", "false_codebook",
-                                                  "r15", "s4", "row_time"}
+                                                  "r15", "s4", "row_time", "hand"}
     parts = {"timing": ("timing_one_core", bench_timing),
              "s5": ("s5", lambda: bench_s5(a.s5_photos, a.workers)),
              "s2": ("s2", lambda: bench_s2(a.s2_fixes, a.workers)),
@@ -985,7 +1066,8 @@ def main() -> None:
              "demo_fast": ("demo_fast_chips", lambda: bench_demo(a.demo_seeds, 72_727)),
              "demo_compact": ("demo_compact", lambda: bench_demo(a.demo_seeds, 72_727, (0, 9, 72_727, "compact"))),
              "s4": ("s4_image", lambda: bench_s4_image(a.s4_captures, a.workers)),
-             "row_time": ("row_time", lambda: bench_row_time(a.row_time_seeds, a.workers))}
+             "row_time": ("row_time", lambda: bench_row_time(a.row_time_seeds, a.workers)),
+             "hand": ("hand_held", lambda: bench_hand(a.hand_fixes, a.workers))}
     res: dict = {}
     walls: dict = {}
     for name, (key, run) in parts.items():

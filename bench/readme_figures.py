@@ -274,6 +274,8 @@ def _image_rows() -> list[tuple[str, str, str]]:
                      "overlapping-delimiter rule)", "image.json `false_frames_chip_slips`"))
     if "row_time" in res:
         rows.append(_row_time_row(res["row_time"]))
+    if "hand_held" in res:
+        rows.extend(_hand_rows(res["hand_held"]))
     for key, flag in (("demo", ""), ("demo_fast_chips", " --rate 72727"),
                       ("demo_compact", " --schedule 0,9,72727,compact")):
         if key not in res:
@@ -284,6 +286,26 @@ def _image_rows() -> list[tuple[str, str, str]]:
         rows.append((f"`arclight demo --firmware native{flag}` over seeds", f"{d['fixes']} of {d['seeds']} seeds "
                      f"fix (the others give their reason){recs}; at most {d['max_s']:.0f} s per seed{cpu} (machine "
                      "under load)", f"image.json `{key}`"))
+    return rows
+
+
+def _hand_rows(r: dict) -> list[tuple[str, str, str]]:
+    """S2 held by a trembling hand, each way the turns are handled (image.json `hand_held`)."""
+    rows = []
+    for case, modes in r["cases"].items():
+        cells = []
+        for mode, s in modes.items():
+            n = s["fixes"] + s["failures"]
+            good = s["statuses"].get("ok", 0) + s["statuses"].get("excluded", 0)
+            cell = f"{mode}: {good} of {n} fixes consistent"
+            if s["fixes"]:
+                cell += f", mean {s['mean_cm']:.2f} cm, max {s['max_cm']:.2f} cm"
+            if "rate_error_dps_p50" in s:
+                cell += (f" (turn rates within {s['rate_error_dps_p50']:.2f} deg/s median, "
+                         f"{s['rate_error_dps_p95']:.2f} p95)")
+            cells.append(cell)
+        rows.append((f"S2 held by a hand, {case} (16 level test points; 4 pairs + 8 fringe captures)", "; ".join(cells),
+                     f"image.json `hand_held` ({r['fixes_per_point']} fix a point)"))
     return rows
 
 

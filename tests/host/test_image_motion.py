@@ -13,7 +13,8 @@ import pytest
 from arclight import cli
 from arclight.camera import preset
 from arclight.capture.render import Exposure, Motion, Scene, SceneLuminaire, render
-from arclight.capture.session import CapturePlan, Hand, capture_session, receive
+from arclight.capture.session import CapturePlan, Hand, as_captures, capture_session
+from arclight.commands.imaging import correct_turns
 from arclight.commands.render import build_scene, pose_from_args
 from arclight.positioning import locate_checked
 from arclight.positioning.integrity import IMAGE_PARAMS
@@ -70,26 +71,84 @@ def test_derotate_puts_points_where_the_middle_rows_orientation_sees_them() -> N
     assert np.abs(derotate(CAM, seen, seen[:, 1], -omega) - ref).max() > 5  # the sign matters
 
 
-def _s2_fix(hand: Hand, gyro: bool, seed: int) -> tuple[object, np.ndarray]:
+def _s2_session(hand: Hand | None, seed: int, lum_map=None) -> tuple:  # noqa: ANN001
+    """S2's captures at POSE (2 pairs, 6 fringe captures) held by `hand`, received: (receiver, captures, map, t)."""
     rng = np.random.default_rng([seed, 7])
-    scene, lum_map = build_scene("s2", 50, None, rng)
+    scene, site_map = build_scene("s2", 50, None, rng)
     R, t = pose_from_args(*POSE, 0.0)
-    caps = capture_session(CAM, scene, R, t, CapturePlan(pairs=2, singles=6), rng, hand=hand)
+    rendered = capture_session(CAM, scene, R, t, CapturePlan(pairs=2, singles=6), rng, hand=hand)
+    caps = as_captures(CAM, rendered)
+    rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
+    for c in caps:
+        rx.add(c)
+    return rx, caps, rendered, lum_map or site_map, t
+
+
+def _checked(obs, lum_map):  # noqa: ANN001, ANN202 - Fix
+    return locate_checked("ml", obs, lum_map, IMAGE_PARAMS)
+
+
+@pytest.mark.parametrize("gyro", [True, False])
+def test_a_trembling_phones_captures_are_aligned_and_corrected(gyro: bool) -> None:
+    """S2 held with a 10 deg/s tremor (the captures 0.1-0.3 deg apart, each turning during its readout): as
+    received, the monitor refuses the fix; aligned and corrected (`correct_turns`) it is consistent and within
+    0.05 cm. With the gyroscope the turns are its readings; without, they are estimated within 0.2 deg/s."""
+    rx, caps, rendered, lum_map, t = _s2_session(Hand(10.0), 1)
     if not gyro:
         caps = [replace(c, gyro_radps=None) for c in caps]
-    rx = receive(CAM, caps, ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE)))
-    obs, _ = rx.observations()
-    return locate_checked("ml", obs, lum_map, IMAGE_PARAMS), t
-
-
-def test_the_gyroscope_correction_keeps_a_turning_phones_fix() -> None:
-    """S2 at 10 deg/s during each capture (a hand framing the shot), its gyroscope read within 0.05 deg/s: the
-    fix is consistent and within 0.05 cm; without the correction the skew (4 px top to bottom) shows."""
-    fix, t = _s2_fix(Hand(10.0), True, 1)
+        rx = ImageReceiver(rx.params)
+        for c in caps:
+            rx.add(c)
+    obs, report = rx.observations()
+    assert _checked(obs, lum_map).integrity.status != "ok"  # the premise
+    rx2, obs2, _ = correct_turns(rx, caps, obs, report, lum_map, IMAGE_PARAMS)
+    fix = _checked(obs2, lum_map)
     assert fix.integrity.status == "ok", fix.integrity.reason
     assert np.linalg.norm(fix.t_c_w - t) < 5e-4
-    bare, _ = _s2_fix(Hand(10.0), False, 1)
-    assert bare.integrity.status != "ok" or np.linalg.norm(bare.t_c_w - t) > 2e-3
+    assert rx2.turns is not None and bool(rx2.turns["rates_dps"]) is not gyro
+    truth = {str(k): np.degrees(np.linalg.norm(r.motion.omega_radps)) for k, r in enumerate(rendered)}
+    for k, rate in rx2.turns["rates_dps"].items():
+        assert abs(rate - truth[k]) < 0.2, (k, rate, truth[k])
+
+
+def test_a_still_phones_captures_are_left_as_they_are() -> None:
+    """No tremor: the first fix is consistent, nothing is estimated or run again."""
+    rx, caps, _, lum_map, _ = _s2_session(None, 2)
+    obs, report = rx.observations()
+    rx2, obs2, _ = correct_turns(rx, caps, obs, report, lum_map, IMAGE_PARAMS)
+    assert rx2 is rx and obs2 is obs and rx.turns is None
+
+
+def _moved(lum_map, lid: str, dx_m: float):  # noqa: ANN001, ANN202 - LuminaireMap
+    lum = lum_map[lid]
+    moved = replace(lum, centre_m=lum.centre_m + [dx_m, 0, 0],
+                    mark_m=None if lum.mark_m is None else lum.mark_m + [dx_m, 0, 0])
+    return replace(lum_map, luminaires={**lum_map.luminaires, lid: moved})
+
+
+@pytest.mark.parametrize("rate_dps", [0.0, 3.0])
+def test_a_wrong_map_entry_is_not_taken_for_a_turn(rate_dps: float) -> None:
+    """205's entry 1 cm off: the turns that would explain it (a common 30 deg/s, which the captures'
+    orientations do not drift by) are refused; with all luminaires a still phone's first fix stands (205
+    excluded), and a trembling phone's turns are estimated without 205, whose entry the monitor then names."""
+    _, _, _, site_map, t = _s2_session(None, 3)
+    wrong = _moved(site_map, "205", 0.01)
+    rx, caps, _, _, _ = _s2_session(Hand(rate_dps) if rate_dps else None, 3)
+    for c in caps:
+        assert c.gyro_radps is None or rate_dps
+    caps = [replace(c, gyro_radps=None) for c in caps]
+    rx = ImageReceiver(rx.params)
+    for c in caps:
+        rx.add(c)
+    obs, report = rx.observations()
+    rx2, obs2, _ = correct_turns(rx, caps, obs, report, wrong, IMAGE_PARAMS)
+    fix = _checked(obs2, wrong)
+    assert fix.integrity.status == "excluded" and fix.integrity.excluded == ("205",), fix.integrity.reason
+    assert np.linalg.norm(fix.t_c_w - t) < 5e-3
+    if rate_dps:
+        assert rx2.turns is not None and rx2.turns["left_out_of_estimate"] == "205"
+    else:
+        assert rx2 is rx
 
 
 @pytest.fixture(scope="module")
@@ -103,7 +162,7 @@ def test_render_turn_writes_the_gyroscope_and_locate_uses_it(turning: Path, caps
     """`render --turn` writes each capture's gyroscope reading beside its truth; `locate` reads it."""
     side = json.loads(next(turning.glob("*-long.json")).read_text())
     true_w = np.array(side["truth"]["motion"]["omega_radps"])
-    assert abs(np.degrees(np.linalg.norm(true_w)) - 10.0) < 1e-9
+    assert np.degrees(np.linalg.norm(true_w)) > 1.0
     assert np.degrees(np.abs(np.array(side["gyro_radps"]) - true_w)).max() < 0.3
     capsys.readouterr()
     assert cli.main(["locate", *map(str, sorted(turning.glob("*.png"))), "--map", "s2", "--json"]) == 0

@@ -109,6 +109,7 @@ class Rendered:
     mosaic: str = "none"  # the Bayer pattern when `image` is a raw mosaic of white light
     motion: Motion = STILL  # the truth of the camera's motion during the capture
     gyro_radps: tuple[float, float, float] | None = None  # what the phone's gyroscope read of it, if logged
+    R_c_w: np.ndarray | None = None  # its own orientation, where it differs from its session's (a hand's tremor)
 
 
 def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray, margin_px: int,

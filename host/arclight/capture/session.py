@@ -16,10 +16,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from arclight.camera.model import CameraModel
 from arclight.camera.presets import LONG_EXPOSURE_S
-from arclight.capture.render import STILL, Exposure, Motion, Rendered, Scene, render
+from arclight.capture.render import Exposure, Motion, Rendered, Scene, render
 from arclight.receiver.image.load import LoadedImage, linear_to_srgb
 from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
@@ -41,22 +42,49 @@ class CapturePlan:
 
 @dataclass(frozen=True)
 class Hand:
-    """A phone held in a hand: during each capture it turns at `rate_dps` (deg/s) about a fresh random axis,
-    and with `speed_mps` it moves along a fresh random horizontal direction (walking); its gyroscope reads
-    the turn with `gyro_error_dps` per axis (bias and noise over a capture, Gaussian). Tremor turns a phone at
-    a few deg/s; a hand framing a shot, 10 to 30."""
+    """A phone held in a hand: its orientation trembles (physiological tremor, TREMOR_HZ: two sinusoids an axis
+    of random frequency and phase) with an rms turn rate of `rate_dps` (deg/s) about the pose it is aimed at;
+    each capture sees the orientation and rate at its middle read row, the rate held over its readout. With
+    `speed_mps` each capture moves along a fresh random horizontal direction during its readout (walking;
+    about the same position). The gyroscope reads each rate with `gyro_error_dps` per axis (Gaussian)."""
 
     rate_dps: float = 0.0
     speed_mps: float = 0.0
     gyro_error_dps: float = 0.05
 
-    def draw(self, rng: np.random.Generator) -> tuple[Motion, np.ndarray]:
-        """One capture's motion and what the gyroscope reads of it (rad/s, camera frame)."""
-        axis = rng.standard_normal(3)
-        omega = np.radians(self.rate_dps) * axis / np.linalg.norm(axis)
+    def tremor(self, rng: np.random.Generator) -> Tremor:
+        """One session's tremor: its frequencies, phases and amplitudes."""
+        f = rng.uniform(*TREMOR_HZ, (3, 2))
+        amp = np.radians(self.rate_dps) / (np.sqrt(3.0) * 2 * np.pi * f)  # each sinusoid 1/6 of the rate's power
+        return Tremor(f, rng.uniform(0, 2 * np.pi, (3, 2)), amp)
+
+    def draw(self, tremor: Tremor, t_s: float, rng: np.random.Generator) -> tuple[np.ndarray, Motion, np.ndarray]:
+        """At time `t_s`: the orientation offset (rotation vector, camera frame), the capture's motion and what
+        the gyroscope reads of it (rad/s, camera frame)."""
+        theta, omega = tremor.at(t_s)
         heading = rng.uniform(0, 2 * np.pi)
         velocity = self.speed_mps * np.array([np.cos(heading), np.sin(heading), 0.0])
-        return Motion(omega, velocity), omega + np.radians(self.gyro_error_dps) * rng.standard_normal(3)
+        gyro = omega + np.radians(self.gyro_error_dps) * rng.standard_normal(3)
+        return theta, Motion(omega, velocity), gyro
+
+
+TREMOR_HZ = (4.0, 12.0)  # physiological hand tremor's band
+
+
+@dataclass(frozen=True)
+class Tremor:
+    """theta(t) = sum_j a_j sin(2 pi f_j t + phi_j) per axis (rad, camera frame), and its rate."""
+
+    freq_hz: np.ndarray
+    phase: np.ndarray
+    amplitude_rad: np.ndarray
+
+    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Orientation offset (rotation vector) and turn rate (rad/s) at time `t_s`."""
+        arg = 2 * np.pi * self.freq_hz * t_s + self.phase
+        theta = (self.amplitude_rad * np.sin(arg)).sum(1)
+        omega = (self.amplitude_rad * 2 * np.pi * self.freq_hz * np.cos(arg)).sum(1)
+        return theta, omega
 
 
 TILING_OVERLAP_CHIPS = 24  # chips consecutive windows share: the stitcher's 16-chip seam, 2 cut chips at each end
@@ -114,12 +142,18 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
     dt = cam.shutter.frame_interval_s
     weights = {} if weights is None else weights
     out = []
+    tremor = hand.tremor(rng) if hand is not None else None
+    mid = cam.shutter.row_start_s(np.array([(cam.height_px - 1) / 2]), cam.height_px)[0]  # the middle row's start
 
     def shoot(exposure_s: float, iso: float) -> None:
         nonlocal t
-        motion, gyro = hand.draw(rng) if hand is not None else (STILL, None)
-        r = render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
-        out.append(r if gyro is None else replace(r, gyro_radps=tuple(map(float, gyro))))
+        if hand is None or tremor is None:
+            out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw))
+        else:
+            theta, motion, gyro = hand.draw(tremor, t + mid + exposure_s / 2, rng)
+            R = np.asarray(R_c_w) @ Rotation.from_rotvec(theta).as_matrix()
+            r = render(cam, scene, R, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
+            out.append(replace(r, gyro_radps=tuple(map(float, gyro)), R_c_w=R))
         t += dt
 
     for _ in range(plan.pairs):
@@ -184,7 +218,8 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
         side = {"schema": SIDECAR_SCHEMA, "camera": cam.name, "mosaic": r.mosaic, "exposure_s": r.exposure.exposure_s,
                 "t0_s": r.exposure.t0_s, "iso_gain": r.exposure.iso_gain,
                 **({"gyro_radps": list(r.gyro_radps)} if r.gyro_radps is not None else {}),
-                "truth": {"R_c_w": np.asarray(R_c_w).tolist(), "t_c_w_m": np.asarray(t_c_w).tolist(),
+                "truth": {"R_c_w": np.asarray(R_c_w if r.R_c_w is None else r.R_c_w).tolist(),
+                          "t_c_w_m": np.asarray(t_c_w).tolist(),
                           **({"motion": {"omega_radps": list(r.motion.omega_radps),
                                          "velocity_mps": list(r.motion.velocity_mps)}} if not r.motion.still else {}),
                           "luminaires": r.truth}}

@@ -32,6 +32,10 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
         raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
                        "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
     obs, report = rx.observations()
+    if lum_map is not None:
+        from arclight.commands.locate import integrity_params
+
+        rx, obs, report = correct_turns(rx, caps, obs, report, lum_map, integrity_params(args, images=True))
     acc = accelerometer_of(args, caps)
     if acc is not None:
         from dataclasses import replace
@@ -46,6 +50,55 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
             raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
                            "background (blank, saturated or pure-noise capture?)")
     return rx, obs, report, lum_map
+
+
+def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> tuple:  # noqa: ANN001
+    """(receiver, observations, report), run again with each long capture's orientation and turn where the
+    captures' rims say the phone turned (`positioning.turns`) and the fix is the better for it; else as given.
+
+    Only when the first fix is not consistent as it is: a still phone's captures are left alone. The turns are
+    taken when the refit's monitor then passes (or excludes one luminaire where the first refused), so a map
+    entry that is wrong stays the monitor's to name; the report gets a `turns` entry saying what was done."""
+    from arclight.positioning import locate_checked, ml
+    from arclight.positioning.turns import plausible_turns
+    from arclight.receiver.image.motion import capture_rims, with_turns
+    from arclight.receiver.image.pipeline import ImageReceiver
+
+    first = locate_checked("ml", obs, lum_map, params)
+    if first.integrity is None or first.integrity.status in ("ok", "unchecked"):
+        return rx, obs, report
+    start = first if first.ok else ml.solve(obs, lum_map, ml.MLParams(max_rms_px=float("inf")))
+    rims = capture_rims(rx)
+    if not start.ok or not rims:
+        return rx, obs, report
+    est, left_out = plausible_turns(rims, obs.camera, lum_map, start.R_c_w, start.t_c_w)
+    if est is None:
+        return rx, obs, report
+    again = ImageReceiver(rx.params)
+    for c in with_turns(caps, est):
+        again.add(c)
+    obs2, report2 = again.observations()
+    second = locate_checked("ml", obs2, lum_map, params)
+    if not (second.integrity is not None and (second.integrity.status == "ok" or (second.ok and not first.ok))):
+        return rx, obs, report
+    again.turns = {"captures": len(est.offset_rad), "left_out_of_estimate": left_out,
+                   "rates_dps": {str(k): round(v, 2) for k, v in est.rates_dps().items()},
+                   "offsets_deg": {str(k): round(float(np.degrees(np.linalg.norm(o))), 3)
+                                   for k, o in est.offset_rad.items()}}
+    return again, obs2, report2
+
+
+def turns_line(turns: dict) -> str:
+    """What the turn correction did, in a line."""
+    rates = turns["rates_dps"]
+    out = (f"captures turning: {len(turns['offsets_deg'])} long exposures aligned (up to "
+           f"{max(turns['offsets_deg'].values()):.2f} deg apart)")
+    if rates:
+        out += f", {len(rates)} turning at {min(rates.values()):.1f}-{max(rates.values()):.1f} deg/s corrected"
+    out += " (estimated from the rims and the map"
+    if turns["left_out_of_estimate"] is not None:
+        out += f", without luminaire {turns['left_out_of_estimate']}"
+    return out + ("; a gyroscope reading, gyro_radps in each capture's sidecar, would be better)" if rates else ")")
 
 
 def accelerometer_of(args: argparse.Namespace, caps: list) -> np.ndarray | None:
@@ -191,7 +244,11 @@ def locate_images(args: argparse.Namespace) -> int:
     if not obs.luminaires:
         print("no fix: no luminaire identified in the images (see above)")
         return 1
-    status = locate_and_print(args, obs, lum_map, images=True)  # with the image receiver's model error
+    turns = rx.turns
+    if turns is not None and not args.json:
+        print(turns_line(turns))
+    status = locate_and_print(args, obs, lum_map, images=True,  # with the image receiver's model error
+                              extra=None if turns is None else {"turns": turns})
     if status and not args.json:
         groups = captures_by_pose(args, args.files)
         if len(groups) > 1:  # a survey walk's captures given as one pose

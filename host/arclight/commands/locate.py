@@ -156,13 +156,14 @@ def model_error_params(args: argparse.Namespace, images: bool):  # noqa: ANN201 
     return replace(IntegrityParams(), outline_model_error_px=outline, point_model_error_px=point)
 
 
-def locate_and_print(args: argparse.Namespace, obs, lum_map, images: bool = False) -> int:  # noqa: ANN001
+def locate_and_print(args: argparse.Namespace, obs, lum_map, images: bool = False,  # noqa: ANN001
+                     extra: dict | None = None) -> int:
     """The one path of both inputs (observations, images): the fix with its integrity (the monitor's
-    model error: `integrity_params`), printed; the exit status."""
+    model error: `integrity_params`), printed (`extra`: more keys of its JSON); the exit status."""
     from arclight.positioning import locate_checked
 
     fix = locate_checked(args.algorithm, obs, lum_map, integrity_params(args, images))
-    print_fix(args, fix, obs, lum_map)
+    print_fix(args, fix, obs, lum_map, extra)
     return 0 if fix.ok else 1
 
 
@@ -177,11 +178,11 @@ def fix_dict(fix, obs, lum_map) -> dict:  # noqa: ANN001
     return d
 
 
-def print_fix(args: argparse.Namespace, fix, obs, lum_map) -> None:  # noqa: ANN001
-    """The fix as text or JSON (shared by the observations and the image paths)."""
+def print_fix(args: argparse.Namespace, fix, obs, lum_map, extra: dict | None = None) -> None:  # noqa: ANN001
+    """The fix as text or JSON (shared by the observations and the image paths; `extra`: more JSON keys)."""
     ignored = [lo.id for lo in obs.luminaires if lo.id not in lum_map]
     if args.json:
-        print(json.dumps(fix_dict(fix, obs, lum_map), indent=1))
+        print(json.dumps({**fix_dict(fix, obs, lum_map), **(extra or {})}, indent=1))
     elif fix.ok:
         sig = np.sqrt(np.clip(np.diag(fix.covariance)[3:], 0, None)) * 100 if fix.covariance is not None else None
         print(

@@ -229,13 +229,18 @@ def _small_rotations(h: float) -> np.ndarray:
     return _SMALL[h]
 
 
-def _wahba(pairs: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray:
-    """R minimising sum w |b_w - R b_c|^2 over (b_c, b_w, w) pairs (SVD solution)."""
+def _wahba(pairs: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray | None:
+    """R minimising sum w |b_w - R b_c|^2 over (b_c, b_w, w) pairs (SVD solution); pairs with a vector of no
+    length (two image centres at one point: rims from captures that disagree) are left out; None when fewer
+    than two remain (no rotation follows)."""
     bc = np.array([p[0] for p in pairs], dtype=float)
     bw = np.array([p[1] for p in pairs], dtype=float)
     w = np.array([p[2] for p in pairs], dtype=float)
-    bc /= np.sqrt(np.einsum("ij,ij->i", bc, bc))[:, None]
-    bw *= (w / np.sqrt(np.einsum("ij,ij->i", bw, bw)))[:, None]
+    nc, nw = np.sqrt(np.einsum("ij,ij->i", bc, bc)), np.sqrt(np.einsum("ij,ij->i", bw, bw))
+    ok = np.isfinite(nc) & np.isfinite(nw) & (nc > 0) & (nw > 0) & np.isfinite(bc).all(1) & np.isfinite(bw).all(1)
+    if ok.sum() < 2:
+        return None
+    bc, bw, w = bc[ok] / nc[ok, None], bw[ok] * (w[ok] / nw[ok])[:, None], w[ok]
     U, _, Vt = np.linalg.svd(bw.T @ bc)
     if np.linalg.det(U @ Vt) < 0:
         U[:, 2] = -U[:, 2]
@@ -281,9 +286,9 @@ def initial_poses(
                             pairs.append((pm - pg, fo.lum.mark - fo.lum.centre_m, 2.0))
                         except ConeError:
                             pass
-                if not all(np.all(np.isfinite(a)) and np.all(np.isfinite(b)) for a, b, _ in pairs):
-                    continue  # a degenerate circle solution (e.g. a near-line arc): no start from it
-                R = _wahba(pairs)
+                R = _wahba(pairs)  # None: a degenerate circle solution (e.g. a near-line arc): no start from it
+                if R is None:
+                    continue
                 t = np.mean([fo.lum.centre_m - R @ s.centre_c for fo, s in chosen], axis=0)
                 if np.all(np.isfinite(t)):
                     starts.append((R, t))
@@ -392,6 +397,8 @@ def grid_starts(
         for i in range(1, len(groups)):
             pairs.append((centres[i][g] - centres[0][g], groups[i][1].centre_m - groups[0][1].centre_m, 1.0))
         R = _wahba(pairs)
+        if R is None:
+            continue
         t = np.mean([lum.centre_m - R @ centres[i][g] for i, (_lo, lum, _r, _e) in enumerate(groups)], axis=0)
         starts.append((R, t))
     return starts

@@ -5,27 +5,83 @@ A phone that turns during the readout sees each row from another orientation: a 
 frame is seen up to half a readout (15 ms for 3120 rows at 10 us) before the middle row, and at 10 deg/s that
 is 0.08 deg, 4 px at the S2 camera's 3091 px focal length. Rows differ in time only, so a point's ray at its
 row's time turns back to the reference time (the middle read row's mid-exposure, `Shutter.from_middle_s`) by
-the rotation the gyroscope measured: d_ref = exp([w]x dt) d. The phone's motion along its path (m/s) is not
-corrected: no phone sensor measures it well enough (`capture.render.Motion` renders both).
+the rotation the gyroscope measured: d_ref = exp([w]x dt) d. Without a gyroscope, `positioning.turns`
+estimates each long capture's turn (and its orientation about the captures' mean) from the rims and the map,
+and the receiver runs again with them (`capture_rims`, `with_turns`). The phone's motion along its path (m/s)
+is not corrected: no phone sensor measures it well enough (`capture.render.Motion` renders both).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from arclight.camera.model import CameraModel
+from arclight.geometry.conics import ConicFitError, fit_conic_robust, sampson_distance
+
+if TYPE_CHECKING:
+    from arclight.positioning.turns import CaptureRim, TurnEstimate
+    from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
 MAX_GYRO_RADPS = 35.0  # a phone gyroscope's range is about 2000 deg/s
 
 
-def derotate(cam: CameraModel, uv_ideal: np.ndarray, row_raw: np.ndarray, gyro_radps: np.ndarray) -> np.ndarray:
+def derotate(cam: CameraModel, uv_ideal: np.ndarray, row_raw: np.ndarray, gyro_radps: np.ndarray | None,
+             offset_rad: np.ndarray | None = None) -> np.ndarray:
     """Ideal (undistorted) pixels seen on raw image rows `row_raw` -> where the reference row's orientation
-    would have seen them, for a camera turning at `gyro_radps` (camera frame, rad/s) during the readout."""
+    would have seen them, for a camera turning at `gyro_radps` (camera frame, rad/s) during the readout; with
+    `offset_rad` (rotation vector), then as an orientation turned by it sees them (a capture aligned to its
+    session's mean orientation, `positioning.turns`)."""
     uv = np.asarray(uv_ideal, dtype=float).reshape(-1, 2)
     if not len(uv):
         return uv
-    dt = cam.shutter.from_middle_s(np.asarray(row_raw, dtype=float).reshape(-1), cam.height_px)
     rays = np.column_stack([cam.intrinsics.pixel_to_normalised(uv), np.ones(len(uv))])
-    turned = Rotation.from_rotvec(np.outer(dt, np.asarray(gyro_radps, dtype=float))).apply(rays)
-    return cam.intrinsics.project_camera(turned)
+    if gyro_radps is not None:
+        dt = cam.shutter.from_middle_s(np.asarray(row_raw, dtype=float).reshape(-1), cam.height_px)
+        rays = Rotation.from_rotvec(np.outer(dt, np.asarray(gyro_radps, dtype=float))).apply(rays)
+    if offset_rad is not None:
+        rays = Rotation.from_rotvec(np.asarray(offset_rad, dtype=float)).apply(rays)
+    return cam.intrinsics.project_camera(rays)
+
+
+def capture_rims(rx: ImageReceiver) -> list[CaptureRim]:
+    """Each identified luminaire's rim in each long capture no gyroscope reading corrected, outliers dropped
+    (an occluder's edge, a neighbour's glow), with each point's time from its capture's middle read row: what
+    `positioning.turns` estimates the captures' turns from."""
+    from arclight.positioning.turns import CaptureRim
+
+    cam = rx.camera
+    out = []
+    for tr in rx.tracks:
+        lid = tr.beacon_id if tr.beacon_id is not None else (tr.record.luminaire_id if tr.record else None)
+        if lid is None or cam is None:
+            continue
+        for rim, k in zip(tr.rim_long, tr.rim_long_capture, strict=True):
+            if len(rim) < 8:
+                continue
+            try:
+                conic, inliers = fit_conic_robust(rim, threshold=2.0, iterations=100)
+            except ConicFitError:
+                continue
+            kept = rim[inliers]
+            rms = float(np.sqrt(np.mean(sampson_distance(conic, kept) ** 2)))
+            rows = cam.distort(kept)[:, 1]  # the raw rows the points were read on
+            out.append(CaptureRim(str(lid), k, kept, cam.shutter.from_middle_s(rows, cam.height_px), rms,
+                                  k in rx.gyro_corrected, rx.times[k]))
+    return out
+
+
+def with_turns(captures: list[Capture], estimate: TurnEstimate) -> list[Capture]:
+    """The captures, each whose orientation or turn was estimated carrying them (the turn as a gyroscope's
+    reading would be), for the receiver to run again."""
+    out = []
+    for k, c in enumerate(captures):
+        if k in estimate.omega_radps:
+            c = replace(c, gyro_radps=np.asarray(estimate.omega_radps[k]))
+        if k in estimate.offset_rad:
+            c = replace(c, offset_rad=np.asarray(estimate.offset_rad[k]))
+        out.append(c)
+    return out

@@ -66,6 +66,7 @@ class Capture:
     timed: bool = True  # t0_s to a row time (a sidecar's, the frame clock's); False: a photo's EXIF, ms at best
     accelerometer_mps2: np.ndarray | None = None  # the phone's reading at the capture, camera frame (GOPA tilt)
     gyro_radps: np.ndarray | None = None  # the phone's turn rate during the capture, camera frame (`motion`)
+    offset_rad: np.ndarray | None = None  # its orientation about its session's mean, estimated (`motion`)
 
     @property
     def is_long(self) -> bool:
@@ -83,6 +84,7 @@ class Track:
     fringe: LuminaireTrack = field(default_factory=LuminaireTrack)
     patterns: PatternTrack = field(default_factory=PatternTrack)
     rim_long: list[np.ndarray] = field(default_factory=list)
+    rim_long_capture: list[int] = field(default_factory=list)  # each rim's capture (the receiver's count)
     rim_short: list[np.ndarray] = field(default_factory=list)
     freqs: list[FrequencyEstimate] = field(default_factory=list)
     fringe_crops: list = field(default_factory=list)  # (crop, level per crop row, contiguous level, camera)
@@ -152,6 +154,10 @@ class ImageReceiver:
         self.tracks: list[Track] = []
         self.timing_ms: dict[str, float] = {}
         self.camera: CameraModel | None = None
+        self.added = 0  # captures added: a rim's capture is its index in that order
+        self.times: list[float] = []  # each capture's first-row time (s), in that order
+        self.turns: dict | None = None  # what a turn correction did (`commands.imaging.correct_turns`), if any
+        self.gyro_corrected: set[int] = set()  # the captures whose points a gyroscope reading corrected
 
     def _time(self, stage: str, t0: float) -> float:
         t1 = time.perf_counter()
@@ -176,6 +182,10 @@ class ImageReceiver:
     def add(self, cap: Capture) -> None:
         """Decode one capture into the tracks (regions on the stored pixels, everything else per region crop)."""
         self.camera = self.camera or cap.camera
+        self.added += 1
+        self.times.append(cap.t0_s)
+        if cap.gyro_radps is not None:
+            self.gyro_corrected.add(self.added - 1)
         t = time.perf_counter()
         regions = find_regions(cap.image.grey, self.params.regions)
         gains = None
@@ -222,6 +232,7 @@ class ImageReceiver:
         rim = crop.to_ideal(rim_from_rays(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat))
         if len(tr.rim_long) < self.params.max_long_captures:
             tr.rim_long.append(rim)
+            tr.rim_long_capture.append(self.added - 1)
         if len(rim) >= 5:
             try:
                 conic = fit_conic(rim)
@@ -335,13 +346,16 @@ class RegionCrop:
     camera: CameraModel
     saturation_dn: float
     gyro_radps: np.ndarray | None = None
+    offset_rad: np.ndarray | None = None
 
     def to_ideal(self, uv_crop: np.ndarray) -> np.ndarray:
         """Crop pixels -> ideal (undistorted) image pixels; with a gyroscope reading, as the capture's middle
         read row's orientation would have seen them (the rolling-shutter correction, `motion.derotate`)."""
         uv = np.asarray(uv_crop, dtype=float).reshape(-1, 2) + np.array([self.x0, self.y0], dtype=float)
         ideal = self.camera.undistort(uv)
-        return ideal if self.gyro_radps is None else derotate(self.camera, ideal, uv[:, 1], self.gyro_radps)
+        if self.gyro_radps is None and self.offset_rad is None:
+            return ideal
+        return derotate(self.camera, ideal, uv[:, 1], self.gyro_radps, self.offset_rad)
 
 
 def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> RegionCrop:
@@ -357,7 +371,7 @@ def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -
         lin = srgb_to_linear(np.array([bg, bg + noise, sat], dtype=np.float32), cap.image.max_dn)
         bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
     local = Region((0, 0, x1 - x0, y1 - y0), region.mask, bg, noise, region.touches_edge)
-    return RegionCrop(pix, local, x0, y0, cap.camera, sat, cap.gyro_radps)
+    return RegionCrop(pix, local, x0, y0, cap.camera, sat, cap.gyro_radps, cap.offset_rad)
 
 
 def _rim_ellipse(conic: np.ndarray) -> Ellipse | None:
