@@ -301,7 +301,7 @@ def _hand_rows(r: dict) -> list[tuple[str, str, str]]:
             if s["fixes"]:
                 cell += f", mean {s['mean_cm']:.2f} cm, max {s['max_cm']:.2f} cm"
             if "rate_error_dps_p50" in s:
-                cell += (f" (turn rates within {s['rate_error_dps_p50']:.2f} deg/s median, "
+                cell += (f" (estimated turn rates off by {s['rate_error_dps_p50']:.2f} deg/s median, "
                          f"{s['rate_error_dps_p95']:.2f} p95)")
             cells.append(cell)
         rows.append((f"S2 held by a hand, {case} (16 level test points; 4 pairs + 8 fringe captures)", "; ".join(cells),

@@ -168,6 +168,7 @@ def test_render_turn_writes_the_gyroscope_and_locate_uses_it(turning: Path, caps
     assert cli.main(["locate", *map(str, sorted(turning.glob("*.png"))), "--map", "s2", "--json"]) == 0
     fix = json.loads(capsys.readouterr().out)
     assert fix["integrity"]["status"] == "ok"
+    assert fix["turns"]["rates_dps"] == {} and len(fix["turns"]["offsets_deg"]) == 2  # aligned; rates read
     assert np.linalg.norm(np.array(fix["t_c_w_m"]) - [0.9, 0.9, 1.27]) < 5e-4
 
 

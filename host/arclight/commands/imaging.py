@@ -90,12 +90,15 @@ def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> t
 
 def turns_line(turns: dict) -> str:
     """What the turn correction did, in a line."""
-    rates = turns["rates_dps"]
-    out = (f"captures turning: {len(turns['offsets_deg'])} long exposures aligned (up to "
-           f"{max(turns['offsets_deg'].values()):.2f} deg apart)")
+    rates, offsets = turns["rates_dps"], turns["offsets_deg"]
+    parts = []
+    if len(offsets) > 1:
+        parts.append(f"{len(offsets)} long exposures aligned (up to {max(offsets.values()):.2f} deg apart)")
     if rates:
-        out += f", {len(rates)} turning at {min(rates.values()):.1f}-{max(rates.values()):.1f} deg/s corrected"
-    out += " (estimated from the rims and the map"
+        lo, hi = min(rates.values()), max(rates.values())
+        span = f"{lo:.1f}" if len(rates) == 1 else f"{lo:.1f}-{hi:.1f}"
+        parts.append(f"{len(rates)} long exposure{'s' if len(rates) > 1 else ''} turning at {span} deg/s corrected")
+    out = "captures turning: " + ", ".join(parts) + " (estimated from the rims and the map"
     if turns["left_out_of_estimate"] is not None:
         out += f", without luminaire {turns['left_out_of_estimate']}"
     return out + ("; a gyroscope reading, gyro_radps in each capture's sidecar, would be better)" if rates else ")")
@@ -177,10 +180,13 @@ def decode_images(args: argparse.Namespace) -> int:
         write_json_atomic(args.observations_out, observations_dict(obs, report))
     if args.json:
         print(json.dumps({"luminaires": report, "observations": observations_dict(obs, report),
-                          "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()}}, indent=1, default=str))
+                          "timing_ms": {k: round(v, 2) for k, v in rx.timing_ms.items()},
+                          **({"turns": rx.turns} if rx.turns is not None else {})}, indent=1, default=str))
     else:
         for line in _report_lines(report):
             print(line)
+        if rx.turns is not None:
+            print(turns_line(rx.turns))
     return 0 if obs.luminaires else 1
 
 
@@ -311,12 +317,14 @@ def locate_per_pose(args: argparse.Namespace) -> int:
         try:
             if not group.geometry:
                 raise CliError(NO_GEOMETRY)
-            _, obs, report, lum_map = receive(args, group.used, group.captures)
+            rx, obs, report, lum_map = receive(args, group.used, group.captures)
         except CliError as exc:
             why = str(exc)
         else:
+            if rx.turns is not None:
+                entry["turns"] = rx.turns
             if not args.json:
-                for line in _report_lines(report):
+                for line in _report_lines(report) + ([turns_line(rx.turns)] if rx.turns is not None else []):
                     print(f"  {line}")
             if obs.luminaires:
                 fix = locate_checked(args.algorithm, obs, lum_map, params)
