@@ -71,7 +71,8 @@ def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> t
     rims = capture_rims(rx)
     if not start.ok or not rims:
         return rx, obs, report
-    est, left_out = plausible_turns(rims, obs.camera, lum_map, start.R_c_w, start.t_c_w)
+    est, left_out = plausible_turns(rims, obs.camera, lum_map, start.R_c_w, start.t_c_w,
+                                    tuple(first.integrity.excluded))
     if est is None:
         return rx, obs, report
     again = ImageReceiver(rx.params)

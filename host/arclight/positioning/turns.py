@@ -3,15 +3,17 @@ for captures no gyroscope reading came with.
 
 A camera that turns at w (rad/s, camera frame) during its readout sees a rim point of row time dt (from the
 capture's middle read row, `Shutter.from_middle_s`) turned by w dt: a hand's tremor of 3 deg/s moves the
-lamps at the top of an S2 frame 1.3 px against those at the bottom, which is 25 times the rims' noise, so a
-still model refuses the fix (integrity: "check the map entries"). Rims alone cannot tell a turn (an ellipse
-sheared is an ellipse): the map's lamps can, since their images must agree with one pose.
+lamps at the top of an S2 frame (read 16 ms before those at the bottom) 2.5 px against them, 50 times the
+rims' noise, so a still model refuses the fix (integrity: "check the map entries"). Rims alone cannot tell a
+turn (an ellipse sheared is an ellipse): the map's lamps can, since their images must agree with one pose.
 
-The estimate is the joint maximum-likelihood fit of the pose and one turn rate per long capture over every
-rim point of every luminaire of each capture (the ML estimator's second-order conic distance,
-`ml.Problem`), with a Gaussian prior on the rates (TURN_PRIOR_DPS: a hand's). The turns are taken only when
-they explain the rims significantly better than a still camera does (a likelihood-ratio test at
-TURN_TEST_P with 3 degrees of freedom a capture), so a still phone's captures are left as they were.
+The estimate is the joint maximum-likelihood fit of the pose, each long capture's orientation about the
+captures' mean (a hand's jitter between captures) and each one's turn rate, over every rim point of every
+luminaire of each capture (the ML estimator's second-order conic distance, `ml.Problem`), with Gaussian
+priors on offsets and rates. The turns are taken only when they explain the rims significantly better than a
+still camera does (a likelihood-ratio test at TURN_TEST_P, 3 degrees of freedom an offset and a rate), and
+when their mean is what the captures' orientations drift by (`TurnEstimate.plausible`): a wrong map entry is
+not taken for a turn.
 """
 
 from __future__ import annotations
@@ -244,11 +246,12 @@ MAX_LEFT_OUT = 8  # luminaires tried one at a time as the wrong entry when the t
 
 
 def plausible_turns(rims: list[CaptureRim], camera: object, lum_map: LuminaireMap, R0: np.ndarray,
-                    t0: np.ndarray) -> tuple[TurnEstimate | None, str | None]:
+                    t0: np.ndarray, suspects: tuple[str, ...] = ()) -> tuple[TurnEstimate | None, str | None]:
     """The captures' turns when they are significant and a hand's (`TurnEstimate.plausible`), and the luminaire
     left out for them (None: all used). A wrong map entry under a turning phone makes the turns of all
     luminaires implausible; with it left out they are a hand's again, and the monitor then sees it alone
-    disagree. (None, None) when no estimate is both."""
+    disagree. `suspects`: the only ones left out in turn (the monitor's exclusion), else each luminaire seen.
+    (None, None) when no estimate is both."""
     est = estimate_turns(rims, camera, lum_map, R0, t0)
     if est is None or not est.significant:
         return None, None
@@ -258,7 +261,7 @@ def plausible_turns(rims: list[CaptureRim], camera: object, lum_map: LuminaireMa
     if len(ids) < 3:
         return None, None  # with one of two left out, nothing is left to tell a turn from a wrong entry
     best: tuple[TurnEstimate, str] | None = None
-    for lid in ids[:MAX_LEFT_OUT]:
+    for lid in [i for i in suspects if i in ids] if suspects else ids[:MAX_LEFT_OUT]:
         e = estimate_turns(rims, camera, lum_map, R0, t0, leave_out=lid)
         if e is not None and e.significant and e.plausible and (best is None or e.chi2_turning < best[0].chi2_turning):
             best = (e, lid)

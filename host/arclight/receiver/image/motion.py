@@ -3,7 +3,7 @@ row would have seen them.
 
 A phone that turns during the readout sees each row from another orientation: a lamp near the top of the
 frame is seen up to half a readout (15 ms for 3120 rows at 10 us) before the middle row, and at 10 deg/s that
-is 0.08 deg, 4 px at the S2 camera's 3091 px focal length. Rows differ in time only, so a point's ray at its
+is 0.15 deg, 8 px at the S2 camera's 3091 px focal length. Rows differ in time only, so a point's ray at its
 row's time turns back to the reference time (the middle read row's mid-exposure, `Shutter.from_middle_s`) by
 the rotation the gyroscope measured: d_ref = exp([w]x dt) d. Without a gyroscope, `positioning.turns`
 estimates each long capture's turn (and its orientation about the captures' mean) from the rims and the map,
