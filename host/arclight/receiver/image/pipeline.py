@@ -106,16 +106,40 @@ class Track:
         """The ID the fringes carry (beacons or the record)."""
         return self.fringe.luminaire_id
 
+    def static_fringes(self) -> bool:
+        """Its rows the same in every fringe capture (median correlation over STATIC_CORRELATION): a pattern on
+        the lamp (strips, a diffuser's texture), not light that changes in time, which differs from capture to
+        capture (chips) or moves along the rows (a tone asynchronous to the frames)."""
+        signals = [(crop.y0 + np.arange(len(full)), full) for crop, full, _l, _c in self.fringe_crops]
+        corr = []
+        for i in range(len(signals)):
+            for j in range(i + 1, len(signals)):
+                (ra, a), (rb, b) = signals[i], signals[j]
+                common, ia, ib = np.intersect1d(ra, rb, return_indices=True)
+                x, y = a[ia], b[ib]
+                ok = np.isfinite(x) & np.isfinite(y)
+                if ok.sum() < MIN_STATIC_ROWS:
+                    continue
+                x, y = x[ok] - x[ok].mean(), y[ok] - y[ok].mean()
+                den = float(np.sqrt((x @ x) * (y @ y)))
+                corr.append(float(x @ y) / den if den > 0 else 1.0)
+        return bool(corr) and float(np.median(corr)) > STATIC_CORRELATION
+
     def frequency(self) -> float | None:
         """Median frequency over the captures (Hz) when it is a steady tone (a frequency beacon), else None:
-        one capture needs a clean peak (> 25 dB), several must agree within 1 %."""
-        if not self.freqs:
+        one capture needs a clean peak (> 25 dB), several must agree within 1 % and differ as a tone's rows do
+        (`static_fringes`: a lamp's pattern gives the same peak in every capture)."""
+        if not self.freqs or self.static_fringes():
             return None
         f = np.array([e.freq_hz for e in self.freqs])
         med = float(np.median(f))
         if len(f) == 1:
             return med if self.freqs[0].snr_db > 25 else None
         return med if np.ptp(f) / med < 0.01 else None
+
+
+STATIC_CORRELATION = 0.9  # fringe captures' rows more alike than this are a pattern on the lamp, not its light
+MIN_STATIC_ROWS = 20  # rows two fringe captures must share to be compared
 
 
 @dataclass(frozen=True)
@@ -155,6 +179,7 @@ class ImageReceiver:
         self.timing_ms: dict[str, float] = {}
         self.camera: CameraModel | None = None
         self.added = 0  # captures added: a rim's capture is its index in that order
+        self.fringe_added = 0  # ... of them fringe (short-exposure) captures
         self.times: list[float] = []  # each capture's first-row time (s), in that order
         self.turns: dict | None = None  # what a turn correction did (`commands.imaging.correct_turns`), if any
         self.gyro_corrected: set[int] = set()  # the captures whose points a gyroscope reading corrected
@@ -183,6 +208,7 @@ class ImageReceiver:
         """Decode one capture into the tracks (regions on the stored pixels, everything else per region crop)."""
         self.camera = self.camera or cap.camera
         self.added += 1
+        self.fringe_added += not cap.is_long
         self.times.append(cap.t0_s)
         if cap.gyro_radps is not None:
             self.gyro_corrected.add(self.added - 1)
@@ -266,7 +292,7 @@ class ImageReceiver:
         lobs, report = [], []
         for tr in self.tracks:
             self._finish_fringes(tr)
-            entry = _track_report(tr)
+            entry = _track_report(tr, self.fringe_added)
             report.append(entry)
             lid = entry["id"]
             if lid is None:
@@ -416,7 +442,7 @@ def _rim_share(n_rim: int) -> float:
     return 0.5 + 0.5 * min(n_rim / 60.0, 1.0)
 
 
-def _track_report(tr: Track) -> dict:
+def _track_report(tr: Track, fringe_captures: int = 0) -> dict:
     """What one track gave and, if no ID, why (in words a user understands)."""
     entry: dict = {"centroid_px": np.round(tr.centroid_px, 1).tolist(), "rows": tr.rows,
                    "rows_per_chip": round(tr.rows_per_chip, 3),
@@ -426,13 +452,23 @@ def _track_report(tr: Track) -> dict:
         entry["captures_named_by_map"] = tr.fringe.map_ids  # SPEC §3.5: chips matched to the map's light
     entry["id"] = tr.beacon_id if tr.beacon_id is not None else (tr.record.luminaire_id if tr.record else None)
     if entry["id"] is None:
-        entry["why"] = _why_no_id(tr)
+        entry["why"] = _why_no_id(tr, fringe_captures)
     return entry
 
 
-def _why_no_id(tr: Track) -> str:
+NOT_OURS = "not an arclight luminaire's (Manchester chips keep one lit half the time in every capture)"
+
+
+def _why_no_id(tr: Track, fringe_captures: int = 0) -> str:
+    """Why a track has no ID, in words a user understands (`fringe_captures`: how many the receiver took)."""
     if tr.short_captures == 0:
         return "no fringe (short-exposure) capture of it: IDs come from fringes"
+    if tr.short_captures < fringe_captures and tr.long_captures and not tr.touches_edge:
+        return (f"lit in only {tr.short_captures} of {fringe_captures} fringe captures, though in view: a lamp "
+                f"whose light pulses (PWM dimming, mains flicker), {NOT_OURS}")
+    if tr.short_captures >= 2 and tr.static_fringes():
+        return (f"its rows show the same pattern in all {tr.short_captures} fringe captures: no chips (a lamp lit "
+                "steadily or pulsing slowly, not an arclight luminaire; or one whose controller does not send)")
     f = tr.frequency()
     manchester = f is not None and abs(f / (tr.chip_rate_hz / 2) - 1) < 0.02  # the chips' own fundamental
     if f is not None and not manchester:
