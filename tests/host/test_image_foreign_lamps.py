@@ -72,3 +72,18 @@ def test_the_fix_uses_the_maps_luminaires_alone(received) -> None:
     report, fix, t = received
     assert fix.integrity.status == "ok" and "999" not in fix.luminaires_used
     assert len(fix.luminaires_used) == 6 and np.linalg.norm(fix.t_c_w - t) < 5e-4
+
+
+def test_a_fringe_exposure_too_long_for_the_chips_is_named() -> None:
+    """An auto-exposed "fringe" capture of 100 us (5 chips at 50 kchips/s) averages the chips out: no ID, and
+    the reason names the exposure and the setting that works, not the lamp's size or the camera's clock."""
+    rng = np.random.default_rng(4)
+    scene, _ = build_scene("s2", 50, None, rng)
+    R, t = pose_from_args(POSE, 0, 0.0)
+    caps = capture_session(CAM, scene, R, t, CapturePlan(pairs=1, singles=3, fringe_exposure_s=100e-6,
+                                                         fringe_iso=0.1), rng)
+    rx = receive(CAM, caps, ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE)))
+    _, report = rx.observations()
+    assert report and all(e["id"] is None for e in report)
+    assert all("exposure (100 us) spans 5.0 chips of 20 us" in e["why"] and "set it to 10 us" in e["why"]
+               for e in report), report[0]["why"]

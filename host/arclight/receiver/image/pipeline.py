@@ -456,6 +456,8 @@ def _track_report(tr: Track, fringe_captures: int = 0) -> dict:
     return entry
 
 
+WASHED_OUT_CHIPS = 3.0  # a fringe exposure this many chips long averages Manchester's chips out (S2 at 50 kchips/s:
+# all six luminaires named up to 50 us, 2.5 chips; five of six at 60 us)
 NOT_OURS = "not an arclight luminaire's (Manchester chips keep one lit half the time in every capture)"
 
 
@@ -473,6 +475,12 @@ def _why_no_id(tr: Track, fringe_captures: int = 0) -> str:
     manchester = f is not None and abs(f / (tr.chip_rate_hz / 2) - 1) < 0.02  # the chips' own fundamental
     if f is not None and not manchester:
         return f"frequency beacon at {f:.1f} Hz: needs a map with freq_hz to be identified"
+    chip_s = 1.0 / tr.chip_rate_hz
+    exposures = [cam.shutter.exposure_s for _crop, _full, _level, cam in tr.fringe_crops]
+    if exposures and min(exposures) >= WASHED_OUT_CHIPS * chip_s:
+        return (f"the fringe captures' exposure ({1e6 * min(exposures):.0f} us) spans {min(exposures) / chip_s:.1f} "
+                f"chips of {1e6 * chip_s:.0f} us: it averages them out; set it to {0.5e6 * chip_s:.0f} us, half a chip "
+                "(a camera app's manual or pro mode: auto-exposure picks milliseconds under a bright lamp)")
     if tr.rows_per_chip < MIN_ROWS_PER_CHIP:
         return (f"{tr.rows_per_chip:.1f} rows per chip: the chips ({1e6 / tr.chip_rate_hz:.0f} us) are too short "
                 f"for this camera's rows; fringes need at least {MIN_ROWS_PER_CHIP} rows per chip (a lower `rate`, "
