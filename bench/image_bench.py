@@ -123,12 +123,14 @@ def bench_s2(fixes_per_point: int, workers: int) -> dict:
 
 
 HAND_RATES_DPS = (0.0, 1.0, 3.0, 10.0)  # a hand's rms turn rate: still, steady, tremor, a hand framing the shot
-HAND_MODES = ("as received", "gyroscope", "estimated")  # the turns ignored; read (sidecar); from rims and map
+# the turns ignored; the gyroscope's samples over the readout; its one reading held; estimated from rims and map
+HAND_MODES = ("as received", "gyroscope samples", "gyroscope, one reading", "estimated")
 
 
 def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
-    """One hand-held S2 fix at a test point (level), 4 pairs + 8 fringe captures, three ways: as received (no
-    correction, gyroscope ignored), with the gyroscope's readings, and with the turns estimated (none read)."""
+    """One hand-held S2 fix at a test point (level), 4 pairs + 8 fringe captures, each way of HAND_MODES: as
+    received (no correction, gyroscope ignored), with the gyroscope's samples, with its one reading a capture,
+    and with the turns estimated (none read)."""
     from dataclasses import replace
 
     from arclight.commands.imaging import correct_turns
@@ -149,8 +151,10 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
     rows = []
     for mode in HAND_MODES:
         caps = as_captures(cam, rendered)
-        if mode != "gyroscope":
-            caps = [replace(c, gyro_radps=None) for c in caps]
+        if mode == "gyroscope, one reading":
+            caps = [replace(c, gyro_samples=None) for c in caps]
+        elif mode != "gyroscope samples":
+            caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
         t1 = time.perf_counter()
         rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
         for c in caps:
@@ -196,7 +200,7 @@ def bench_hand(fixes_per_point: int, workers: int) -> dict:
             s["receive_s_mean"] = round(float(np.mean([x["receive_s"] for x in r])), 2)
             case[mode] = s
         out["cases"][f"{rate:g} deg/s" + (f", walking {speed:g} m/s" if speed else "")] = case
-    out["render_s_per_fix_mean"] = round(float(np.mean([x["render_s"] for x in rows[::3]])), 1)
+    out["render_s_per_fix_mean"] = round(float(np.mean([x["render_s"] for x in rows[::len(HAND_MODES)]])), 1)
     return out
 
 

@@ -19,7 +19,7 @@ from arclight.commands.render import build_scene, pose_from_args
 from arclight.positioning import locate_checked
 from arclight.positioning.integrity import IMAGE_PARAMS
 from arclight.positioning.map import Luminaire
-from arclight.receiver.image.motion import derotate
+from arclight.receiver.image.motion import HeldTurn, derotate
 from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
 from arclight.studies.sites import S2_SCHEDULE
 
@@ -67,8 +67,26 @@ def test_derotate_puts_points_where_the_middle_rows_orientation_sees_them() -> N
         Rs, ts = motion.poses(R, t, dt)
         seen = np.array([CAM.project(p[None], Ri, ti)[0] for p, Ri, ti in zip(P, Rs, ts, strict=True)])
     assert np.abs(seen - ref).max() > 5  # the premise: the turn moves points by pixels
-    assert np.abs(derotate(CAM, seen, seen[:, 1], omega) - ref).max() < 0.02
-    assert np.abs(derotate(CAM, seen, seen[:, 1], -omega) - ref).max() > 5  # the sign matters
+    assert np.abs(derotate(CAM, seen, seen[:, 1], HeldTurn(omega)) - ref).max() < 0.02
+    assert np.abs(derotate(CAM, seen, seen[:, 1], HeldTurn(-omega)) - ref).max() > 5  # the sign matters
+
+
+def test_a_gyroscopes_samples_give_the_turn_a_tremor_makes_within_the_readout() -> None:
+    """SampledTurn integrates 400 Hz samples of a 10 Hz tremor to within 0.5 % of its own turn over +-15 ms
+    (the middle row's rate held is 48 % off there), and a constant rate's samples to the held turn."""
+    from arclight.capture.render import Tremor
+    from arclight.receiver.image.motion import SampledTurn
+
+    tremor = Tremor(np.full((3, 1), 10.0), np.array([[0.3], [1.1], [2.0]]), np.full((3, 1), np.radians(0.1)))
+    times = np.arange(-0.03, 0.03, 1 / 400)
+    dt = np.linspace(-0.015, 0.015, 7)
+    true = tremor.orientation(dt) - tremor.orientation(np.zeros(1))
+    sampled = SampledTurn(times, tremor.rate(times), 0.0)(dt)
+    held = HeldTurn(tremor.rate(np.zeros(1))[0])(dt)
+    scale = np.abs(true).max()
+    assert np.abs(sampled - true).max() < 0.005 * scale and np.abs(held - true).max() > 0.3 * scale
+    w = np.array([0.1, -0.2, 0.05])
+    assert np.allclose(SampledTurn(times, np.tile(w, (len(times), 1)), 0.0)(dt), HeldTurn(w)(dt), atol=1e-12)
 
 
 def _s2_session(hand: Hand | None, seed: int, lum_map=None) -> tuple:  # noqa: ANN001
@@ -92,10 +110,10 @@ def _checked(obs, lum_map):  # noqa: ANN001, ANN202 - Fix
 def test_a_trembling_phones_captures_are_aligned_and_corrected(gyro: bool) -> None:
     """S2 held with a 10 deg/s tremor (the captures 0.1-0.3 deg apart, each turning during its readout): as
     received, the monitor refuses the fix; aligned and corrected (`correct_turns`) it is consistent and within
-    0.05 cm. With the gyroscope the turns are its readings; without, they are estimated within 0.2 deg/s."""
+    0.05 cm. With the gyroscope the turns are its readings; without, they are estimated within 5 % (and 0.2 deg/s)."""
     rx, caps, rendered, lum_map, t = _s2_session(Hand(10.0), 1)
     if not gyro:
-        caps = [replace(c, gyro_radps=None) for c in caps]
+        caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
         rx = ImageReceiver(rx.params)
         for c in caps:
             rx.add(c)
@@ -106,9 +124,10 @@ def test_a_trembling_phones_captures_are_aligned_and_corrected(gyro: bool) -> No
     assert fix.integrity.status == "ok", fix.integrity.reason
     assert np.linalg.norm(fix.t_c_w - t) < 5e-4
     assert rx2.turns is not None and bool(rx2.turns["rates_dps"]) is not gyro
+    assert obs2.pixel_sigma_px < 0.08  # the rims as still as a still camera's (the one reading held: 0.15-0.4)
     truth = {str(k): np.degrees(np.linalg.norm(r.motion.omega_radps)) for k, r in enumerate(rendered)}
     for k, rate in rx2.turns["rates_dps"].items():
-        assert abs(rate - truth[k]) < 0.2, (k, rate, truth[k])
+        assert abs(rate - truth[k]) < 0.2 + 0.05 * truth[k], (k, rate, truth[k])
 
 
 def test_a_still_phones_captures_are_left_as_they_are() -> None:
@@ -136,7 +155,7 @@ def test_a_wrong_map_entry_is_not_taken_for_a_turn(rate_dps: float) -> None:
     rx, caps, _, _, _ = _s2_session(Hand(rate_dps) if rate_dps else None, 3)
     for c in caps:
         assert c.gyro_radps is None or rate_dps
-    caps = [replace(c, gyro_radps=None) for c in caps]
+    caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
     rx = ImageReceiver(rx.params)
     for c in caps:
         rx.add(c)
@@ -183,3 +202,9 @@ def test_a_sidecar_gyroscope_that_is_not_one_is_refused(turning: Path, tmp_path:
         assert cli.main(["locate", str(copy), "--map", "s2"]) == 2
         err = capsys.readouterr().err
         assert "gyro_radps: expected [wx, wy, wz] in rad/s in the camera frame" in err and len(err.splitlines()) == 1
+    for bad in ([[0, 0, 0, 0]], [[0, 1, 2], [1, 1, 2]], [[1, 0, 0, 0], [0, 0, 0, 0]], "x",
+                [[0, 0, 0, 0], [1, 99, 0, 0]]):
+        copy.with_suffix(".json").write_text(json.dumps({**side, "gyro_samples": bad}))
+        assert cli.main(["locate", str(copy), "--map", "s2"]) == 2
+        err = capsys.readouterr().err
+        assert "gyro_samples: expected [[t_s, wx, wy, wz], ...]" in err and len(err.splitlines()) == 1

@@ -74,6 +74,10 @@ class Motion:
 
     omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # the orientation as a function of time instead of a held rate (a hand's tremor), and the reference time
+    # (on the tremor's clock) it is taken about
+    tremor: Tremor | None = None
+    t_ref_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("omega_radps", "velocity_mps"):  # plain floats: a Motion keys the radiance weights' cache
@@ -85,15 +89,55 @@ class Motion:
     @property
     def still(self) -> bool:
         """No motion at all: every row sees the capture's pose."""
-        return not (np.any(self.omega_radps) or np.any(self.velocity_mps))
+        return not (np.any(self.omega_radps) or np.any(self.velocity_mps) or self.tremor is not None)
+
+    @property
+    def key(self) -> tuple:
+        """What the radiance weights depend on (the cache's key)."""
+        return (self.omega_radps, self.velocity_mps, None if self.tremor is None else self.tremor.key, self.t_ref_s)
+
+    def turns(self, dt_s: np.ndarray) -> np.ndarray:
+        """(n, 3) rotation vectors of the orientation `dt_s` (n,) after the reference time, about it."""
+        dt = np.asarray(dt_s, dtype=float).reshape(-1)
+        if self.tremor is None:
+            return np.outer(dt, self.omega_radps)
+        from scipy.spatial.transform import Rotation
+
+        at = Rotation.from_rotvec(self.tremor.orientation(self.t_ref_s + dt))
+        return (Rotation.from_rotvec(self.tremor.orientation(np.array([self.t_ref_s]))[0]).inv() * at).as_rotvec()
 
     def poses(self, R_c_w: np.ndarray, t_c_w: np.ndarray, dt_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3, 3) orientations and (n, 3) positions `dt_s` (n,) after the reference time."""
         from scipy.spatial.transform import Rotation
 
         dt = np.asarray(dt_s, dtype=float).reshape(-1)
-        turn = Rotation.from_rotvec(np.outer(dt, self.omega_radps)).as_matrix()
+        turn = Rotation.from_rotvec(self.turns(dt)).as_matrix()
         return np.asarray(R_c_w, dtype=float) @ turn, np.asarray(t_c_w, dtype=float) + np.outer(dt, self.velocity_mps)
+
+
+@dataclass(frozen=True)
+class Tremor:
+    """A hand's tremor: theta(t) = sum_j a_j sin(2 pi f_j t + phi_j) per axis (rad, camera frame); arrays
+    (3, n) of frequencies, phases and amplitudes."""
+
+    freq_hz: np.ndarray
+    phase: np.ndarray
+    amplitude_rad: np.ndarray
+
+    @property
+    def key(self) -> tuple:
+        """Its parameters as a hashable tuple."""
+        return tuple(np.concatenate([self.freq_hz, self.phase, self.amplitude_rad]).ravel().tolist())
+
+    def orientation(self, t_s: np.ndarray) -> np.ndarray:
+        """(n, 3) orientation offsets (rotation vectors) at times `t_s` (n,)."""
+        arg = 2 * np.pi * self.freq_hz[None] * np.asarray(t_s, dtype=float).reshape(-1, 1, 1) + self.phase[None]
+        return (self.amplitude_rad[None] * np.sin(arg)).sum(2)
+
+    def rate(self, t_s: np.ndarray) -> np.ndarray:
+        """(n, 3) turn rates (rad/s) at times `t_s` (n,)."""
+        arg = 2 * np.pi * self.freq_hz[None] * np.asarray(t_s, dtype=float).reshape(-1, 1, 1) + self.phase[None]
+        return (self.amplitude_rad[None] * 2 * np.pi * self.freq_hz[None] * np.cos(arg)).sum(2)
 
 
 STILL = Motion()
@@ -109,6 +153,7 @@ class Rendered:
     mosaic: str = "none"  # the Bayer pattern when `image` is a raw mosaic of white light
     motion: Motion = STILL  # the truth of the camera's motion during the capture
     gyro_radps: tuple[float, float, float] | None = None  # what the phone's gyroscope read of it, if logged
+    gyro_samples: np.ndarray | None = None  # (n, 4) its samples over the readout: time (the t0_s clock), rates
     R_c_w: np.ndarray | None = None  # its own orientation, where it differs from its session's (a hand's tremor)
 
 
@@ -307,7 +352,7 @@ def render(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np.ndarray,
     blur_margin = int(np.ceil(4 * sen.blur_sigma_px)) + 2
     truth = []
     pose = np.asarray(R_c_w, dtype=float).tobytes() + np.asarray(t_c_w, dtype=float).tobytes()
-    moving = (motion, exposure.exposure_s) if not motion.still else None  # the weights then depend on both
+    moving = (motion.key, exposure.exposure_s) if not motion.still else None  # the weights then depend on both
     for i, lum in enumerate(scene.luminaires):
         box = _roi(cam, lum, R_c_w, t_c_w, blur_margin, motion, exposure.exposure_s)
         truth.append(_truth(cam, lum, R_c_w, t_c_w, exposure, box))

@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from arclight.camera.model import CameraModel
 from arclight.camera.presets import LONG_EXPOSURE_S
-from arclight.capture.render import Exposure, Motion, Rendered, Scene, render
+from arclight.capture.render import Exposure, Motion, Rendered, Scene, Tremor, render
 from arclight.receiver.image.load import LoadedImage, linear_to_srgb
 from arclight.receiver.image.pipeline import Capture, ImageReceiver
 
@@ -44,13 +44,15 @@ class CapturePlan:
 class Hand:
     """A phone held in a hand: its orientation trembles (physiological tremor, TREMOR_HZ: two sinusoids an axis
     of random frequency and phase) with an rms turn rate of `rate_dps` (deg/s) about the pose it is aimed at;
-    each capture sees the orientation and rate at its middle read row, the rate held over its readout. With
+    each capture's rows see it as it goes (`held_rate`: the middle read row's rate held over the readout), the
+    capture's pose being its middle read row's. With
     `speed_mps` each capture moves along a fresh random horizontal direction during its readout (walking;
     about the same position). The gyroscope reads each rate with `gyro_error_dps` per axis (Gaussian)."""
 
     rate_dps: float = 0.0
     speed_mps: float = 0.0
     gyro_error_dps: float = 0.05
+    held_rate: bool = False  # each capture's rate held over its readout (the model the corrections assume)
 
     def tremor(self, rng: np.random.Generator) -> Tremor:
         """One session's tremor: its frequencies, phases and amplitudes."""
@@ -59,32 +61,20 @@ class Hand:
         return Tremor(f, rng.uniform(0, 2 * np.pi, (3, 2)), amp)
 
     def draw(self, tremor: Tremor, t_s: float, rng: np.random.Generator) -> tuple[np.ndarray, Motion, np.ndarray]:
-        """At time `t_s`: the orientation offset (rotation vector, camera frame), the capture's motion and what
-        the gyroscope reads of it (rad/s, camera frame)."""
-        theta, omega = tremor.at(t_s)
+        """A capture whose middle read row is at `t_s`: its orientation offset there (rotation vector, camera
+        frame), its motion (the tremor's orientation row by row; with `held_rate`, the middle row's rate held)
+        and what the gyroscope reads of the rate there (rad/s, camera frame)."""
+        theta, omega = tremor.orientation(np.array([t_s]))[0], tremor.rate(np.array([t_s]))[0]
         heading = rng.uniform(0, 2 * np.pi)
         velocity = self.speed_mps * np.array([np.cos(heading), np.sin(heading), 0.0])
         gyro = omega + np.radians(self.gyro_error_dps) * rng.standard_normal(3)
-        return theta, Motion(omega, velocity), gyro
+        motion = Motion(omega, velocity) if self.held_rate else Motion(omega, velocity, tremor, t_s)
+        return theta, motion, gyro
 
 
 TREMOR_HZ = (4.0, 12.0)  # physiological hand tremor's band
-
-
-@dataclass(frozen=True)
-class Tremor:
-    """theta(t) = sum_j a_j sin(2 pi f_j t + phi_j) per axis (rad, camera frame), and its rate."""
-
-    freq_hz: np.ndarray
-    phase: np.ndarray
-    amplitude_rad: np.ndarray
-
-    def at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Orientation offset (rotation vector) and turn rate (rad/s) at time `t_s`."""
-        arg = 2 * np.pi * self.freq_hz * t_s + self.phase
-        theta = (self.amplitude_rad * np.sin(arg)).sum(1)
-        omega = (self.amplitude_rad * 2 * np.pi * self.freq_hz * np.cos(arg)).sum(1)
-        return theta, omega
+GYRO_RATE_HZ = 400.0  # a phone gyroscope's sample rate (Android's SENSOR_DELAY_FASTEST: 200-500 Hz)
+GYRO_MARGIN_S = 0.01  # samples from before the first row to after the last
 
 
 TILING_OVERLAP_CHIPS = 24  # chips consecutive windows share: the stitcher's 16-chip seam, 2 cut chips at each end
@@ -153,7 +143,11 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
             theta, motion, gyro = hand.draw(tremor, t + mid + exposure_s / 2, rng)
             R = np.asarray(R_c_w) @ Rotation.from_rotvec(theta).as_matrix()
             r = render(cam, scene, R, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
-            out.append(replace(r, gyro_radps=tuple(map(float, gyro)), R_c_w=R))
+            span = cam.height_px * cam.shutter.row_time_s + exposure_s
+            times = t + np.arange(-GYRO_MARGIN_S, span + GYRO_MARGIN_S + 1e-12, 1 / GYRO_RATE_HZ)
+            rates = tremor.rate(times) + np.radians(hand.gyro_error_dps) * rng.standard_normal((len(times), 3))
+            out.append(replace(r, gyro_radps=tuple(map(float, gyro)), R_c_w=R,
+                               gyro_samples=np.column_stack([times, rates])))
         t += dt
 
     for _ in range(plan.pairs):
@@ -218,6 +212,7 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
         side = {"schema": SIDECAR_SCHEMA, "camera": cam.name, "mosaic": r.mosaic, "exposure_s": r.exposure.exposure_s,
                 "t0_s": r.exposure.t0_s, "iso_gain": r.exposure.iso_gain,
                 **({"gyro_radps": list(r.gyro_radps)} if r.gyro_radps is not None else {}),
+                **({"gyro_samples": np.round(r.gyro_samples, 9).tolist()} if r.gyro_samples is not None else {}),
                 "truth": {"R_c_w": np.asarray(R_c_w if r.R_c_w is None else r.R_c_w).tolist(),
                           "t_c_w_m": np.asarray(t_c_w).tolist(),
                           **({"motion": {"omega_radps": list(r.motion.omega_radps),
@@ -233,7 +228,8 @@ def as_captures(cam: CameraModel, captures: list[Rendered]) -> list[Capture]:
     camera `cam` (its own exposure per capture)."""
     return [Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1), cam.with_exposure(r.exposure.exposure_s),
                     r.exposure.t0_s, r.exposure.exposure_s,
-                    gyro_radps=None if r.gyro_radps is None else np.array(r.gyro_radps)) for r in captures]
+                    gyro_radps=None if r.gyro_radps is None else np.array(r.gyro_radps),
+                    gyro_samples=r.gyro_samples) for r in captures]
 
 
 def receive(cam: CameraModel, captures: list[Rendered], rx: ImageReceiver | None = None) -> ImageReceiver:

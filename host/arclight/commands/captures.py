@@ -93,7 +93,25 @@ def _sidecar(path: Path) -> dict:
         d["accelerometer_mps2"] = _accelerometer(d["accelerometer_mps2"], f"{side}: accelerometer_mps2")
     if "gyro_radps" in d:
         d["gyro_radps"] = _gyro(d["gyro_radps"], f"{side}: gyro_radps")
+    if "gyro_samples" in d:
+        d["gyro_samples"] = _gyro_samples(d["gyro_samples"], f"{side}: gyro_samples")
     return d
+
+
+def _gyro_samples(value: object, where: str) -> np.ndarray:
+    """A gyroscope's samples over the capture: [[t_s, wx, wy, wz], ...], times on the t0_s clock, increasing."""
+    from arclight.receiver.image.motion import MAX_GYRO_RADPS
+
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros((0, 0))
+    ok = (a.ndim == 2 and a.shape[1] == 4 and len(a) >= 2 and np.all(np.isfinite(a)) and np.all(np.diff(a[:, 0]) > 0)
+          and np.all(np.linalg.norm(a[:, 1:], axis=1) <= MAX_GYRO_RADPS))
+    if not ok:
+        raise CliError(f"{where}: expected [[t_s, wx, wy, wz], ...]: two or more samples, times increasing on the "
+                       f"t0_s clock, rates in rad/s in the camera frame (at most {MAX_GYRO_RADPS:g})")
+    return a
 
 
 def _gyro(value: object, where: str) -> np.ndarray:
@@ -166,7 +184,8 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
         loaded.append((img, cam_i, side, exp))
     times = _capture_times([side for _, _, side, _ in loaded], [img.taken_s for img, *_ in loaded],
                            cam.shutter.frame_interval_s)
-    return [Capture(img, cam_i, t, exp, timed, side.get("accelerometer_mps2"), side.get("gyro_radps"))
+    return [Capture(img, cam_i, t, exp, timed, side.get("accelerometer_mps2"), side.get("gyro_radps"),
+                    gyro_samples=side.get("gyro_samples"))
             for (img, cam_i, side, exp), (t, timed) in zip(loaded, times, strict=True)]
 
 

@@ -58,7 +58,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--turn", type=non_negative_float, default=0.0, metavar="DEG_PER_S",
                         help="a hand-held phone: each capture turns at this rate about a random axis during its "
                         "readout (tremor: a few deg/s; framing a shot: 10-30); the sidecar gets its gyroscope's "
-                        "reading (gyro_radps) for the receiver's rolling-shutter correction")
+                        "reading and samples (gyro_radps, gyro_samples) for the receiver's rolling-shutter correction")
     parser.add_argument("--walk", type=non_negative_float, default=0.0, metavar="M_PER_S",
                         help="each capture moves at this speed in a random horizontal direction (walking: 1-1.5)")
     parser.add_argument("--no-gyro", action="store_true",
@@ -208,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
                     plan = replace(plan, fringe_exposure_s=cam.shutter.exposure_s)
                 caps = capture_session(cam, scene, R, t, plan, rng, hand=hand)
                 if args.no_gyro:
-                    caps = [replace(c, gyro_radps=None) for c in caps]
+                    caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
                 names = [p.name for p in write_session(stage / sub if sub else stage, cam, caps, R, t, args.jpeg)]
                 lines += _lines(args.out, sub, names, caps, planned)
     except OSError as exc:

@@ -30,6 +30,7 @@ from arclight.positioning.observations import LuminaireObservation, Observations
 
 TURN_PRIOR_DPS = 20.0  # 1-sigma per axis of a capture's turn rate about the captures' mean (tremor, framing)
 MEAN_TURN_PRIOR_DPS = 2.0  # ... of the captures' mean rate: a pose held for its captures turns little on average
+TURN_ACCEL_PRIOR_DPS2 = 1000.0  # 1-sigma per axis of a rate's change (a 10 Hz tremor's at 10 deg/s: 630)
 OFFSET_PRIOR_DEG = 0.5  # 1-sigma per axis of a capture's orientation about the captures' mean (a hand's jitter)
 MAX_UNEXPLAINED_TURN_DPS = 8.0  # a mean turn the drift of the orientations does not show: a 10 deg/s tremor's
 TURN_TEST_P = 1e-3  # false-alarm probability of the test that takes the turns (a still phone's captures)
@@ -57,6 +58,7 @@ class TurnEstimate:
 
     offset_rad: dict[int, np.ndarray]
     omega_radps: dict[int, np.ndarray]
+    accel_radps2: dict[int, np.ndarray]  # each turning capture's change of rate over its readout
     chi2_still: float  # the rims' whitened cost with a still camera (pose refitted)
     chi2_turning: float  # ... with each capture's own orientation and turn
     threshold: float  # the cost drop that a still camera exceeds with probability TURN_TEST_P
@@ -106,7 +108,7 @@ class _TurnProblem:
 
     @property
     def n_params(self) -> int:
-        return 6 + self.n_off + self.n_turn
+        return 6 + self.n_off + 2 * self.n_turn
 
     def _prior_matrix(self) -> np.ndarray:
         """Rows of the priors, whitened: the offsets (their sum pinned: the pose is their mean), each rate about
@@ -117,21 +119,26 @@ class _TurnProblem:
         pin = np.kron(np.ones((1, K)), eye) / 1e-6
         mean = np.kron(np.ones((1, J)), eye) / max(J, 1)
         dev = (np.kron(np.eye(J), eye) - np.kron(np.ones((J, 1)), mean)) / np.radians(TURN_PRIOR_DPS)
-        P = np.zeros((3 * K + 3 + 3 * J + 3, self.n_params))
+        P = np.zeros((3 * K + 3 + 3 * J + 3 + 3 * J, self.n_params))
         P[:3 * K, 6:6 + 3 * K] = off
         P[3 * K:3 * K + 3, 6:6 + 3 * K] = pin
         if J:
-            P[3 * K + 3:3 * K + 3 + 3 * J, 6 + 3 * K:] = dev
-            P[3 * K + 3 + 3 * J:, 6 + 3 * K:] = mean / np.radians(MEAN_TURN_PRIOR_DPS)
+            rates = slice(6 + 3 * K, 6 + 3 * K + 3 * J)
+            P[3 * K + 3:3 * K + 3 + 3 * J, rates] = dev
+            P[3 * K + 3 + 3 * J:3 * K + 6 + 3 * J, rates] = mean / np.radians(MEAN_TURN_PRIOR_DPS)
+            P[3 * K + 6 + 3 * J:, 6 + 3 * K + 3 * J:] = np.eye(3 * J) / np.radians(TURN_ACCEL_PRIOR_DPS2)
         return P
 
     def turned_rays(self, x: np.ndarray) -> np.ndarray:
-        """The rays as the captures' mean orientation sees them: offset o(k) exp(w(k) dt) d."""
+        """The rays as the captures' mean orientation sees them: offset o(k) exp(w(k) dt + a(k) dt^2 / 2) d."""
         off = x[6:6 + self.n_off].reshape(-1, 3)[self.slot]
         rot = Rotation.from_rotvec(off)
         if self.n_turn:
-            w = np.vstack([x[6 + self.n_off:].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]  # -1: no rate
-            rot = rot * Rotation.from_rotvec(w * self.dt[:, None])
+            base = 6 + self.n_off
+            w = np.vstack([x[base:base + self.n_turn].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]  # -1: none
+            a = np.vstack([x[base + self.n_turn:].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]
+            dt = self.dt[:, None]
+            rot = rot * Rotation.from_rotvec(w * dt + 0.5 * a * dt * dt)
         return rot.apply(self.rays)
 
     def rim_residuals(self, x: np.ndarray) -> np.ndarray:
@@ -152,11 +159,13 @@ class _TurnProblem:
         r0 = self.rim_residuals(x)
         J = np.zeros((len(r0), self.n_params))
         steps = [[i] for i in range(6)]
-        for base, n in ((6, len(self.captures)), (6 + self.n_off, len(self.turning))):
+        blocks = ((6, len(self.captures)), (6 + self.n_off, len(self.turning)),
+                  (6 + self.n_off + self.n_turn, len(self.turning)))
+        for base, n in blocks:
             steps += [[base + 3 * i + a for i in range(n)] for a in range(3)]
-        owner = np.concatenate([np.zeros(6, int) - 1, np.repeat(np.arange(len(self.captures)), 3),
-                                np.repeat(np.arange(len(self.turning)), 3)])
-        point_owner = np.concatenate([np.zeros(6, int), np.zeros(self.n_off, int), np.ones(self.n_turn, int)])
+        turning = np.repeat(np.arange(len(self.turning)), 3)
+        owner = np.concatenate([np.zeros(6, int) - 1, np.repeat(np.arange(len(self.captures)), 3), turning, turning])
+        point_owner = np.concatenate([np.zeros(6 + self.n_off, int), np.ones(2 * self.n_turn, int)])
         for cols in steps:
             cols = [c for c in cols if free[c]]
             if not cols:
@@ -200,13 +209,15 @@ def estimate_turns(rims: list[CaptureRim], camera: object, lum_map: LuminaireMap
     a = _fit(tp, x0, pose_only)
     b = _fit(tp, a, np.ones(tp.n_params, bool))
     off = b[6:6 + tp.n_off].reshape(-1, 3)
-    w = b[6 + tp.n_off:].reshape(-1, 3)
+    w = b[6 + tp.n_off:6 + tp.n_off + tp.n_turn].reshape(-1, 3)
+    acc = b[6 + tp.n_off + tp.n_turn:].reshape(-1, 3)
     cost = [float(np.sum(tp.residuals(v) ** 2)) for v in (a, b)]
-    dof = tp.n_off - 3 + tp.n_turn
+    dof = tp.n_off - 3 + 2 * tp.n_turn
     times = {r.capture: r.t_s for r in rims}
     unexplained = _unexplained_turn(off, [times[k] for k in tp.captures], w)
     return TurnEstimate({k: off[i] for i, k in enumerate(tp.captures)},
-                        {k: w[i] for i, k in enumerate(tp.turning)}, cost[0], cost[1],
+                        {k: w[i] for i, k in enumerate(tp.turning)}, {k: acc[i] for i, k in enumerate(tp.turning)},
+                        cost[0], cost[1],
                         float(chi2.ppf(1 - TURN_TEST_P, max(dof, 1))), unexplained)
 
 

@@ -13,7 +13,8 @@ is not corrected: no phone sensor measures it well enough (`capture.render.Motio
 
 from __future__ import annotations
 
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -29,22 +30,68 @@ if TYPE_CHECKING:
 MAX_GYRO_RADPS = 35.0  # a phone gyroscope's range is about 2000 deg/s
 
 
-def derotate(cam: CameraModel, uv_ideal: np.ndarray, row_raw: np.ndarray, gyro_radps: np.ndarray | None,
-             offset_rad: np.ndarray | None = None) -> np.ndarray:
-    """Ideal (undistorted) pixels seen on raw image rows `row_raw` -> where the reference row's orientation
-    would have seen them, for a camera turning at `gyro_radps` (camera frame, rad/s) during the readout; with
-    `offset_rad` (rotation vector), then as an orientation turned by it sees them (a capture aligned to its
-    session's mean orientation, `positioning.turns`)."""
+@dataclass(frozen=True)
+class HeldTurn:
+    """A turn over a readout as a rate (rad/s, camera frame) and its change (rad/s^2): a gyroscope's one reading
+    (no `accel`), or the estimate of `positioning.turns`."""
+
+    rate_radps: np.ndarray
+    accel_radps2: np.ndarray | None = None
+
+    def __call__(self, dt_s: np.ndarray) -> np.ndarray:
+        """(n, 3) rotation vectors `dt_s` (n,) after the middle read row."""
+        dt = np.asarray(dt_s, dtype=float).reshape(-1)
+        out = np.outer(dt, self.rate_radps)
+        return out if self.accel_radps2 is None else out + 0.5 * np.outer(dt * dt, self.accel_radps2)
+
+
+@dataclass(frozen=True)
+class SampledTurn:
+    """A turn from a gyroscope's samples over the readout (times on the capture's clock, rates in the camera
+    frame), integrated (trapezoid; small angles add) about the middle read row's time."""
+
+    times_s: np.ndarray
+    rates_radps: np.ndarray
+    t_mid_s: float
+
+    def __call__(self, dt_s: np.ndarray) -> np.ndarray:
+        """(n, 3) rotation vectors `dt_s` (n,) after the middle read row."""
+        t, w = self.times_s, self.rates_radps
+        theta = np.vstack([np.zeros(3), np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t)[:, None], axis=0)])
+        at = np.column_stack([np.interp(self.t_mid_s + np.asarray(dt_s, dtype=float).reshape(-1), t, theta[:, a])
+                              for a in range(3)])
+        return at - np.array([np.interp(self.t_mid_s, t, theta[:, a]) for a in range(3)])
+
+
+def derotate(cam: CameraModel, uv_ideal: np.ndarray, row_raw: np.ndarray,
+             turn: Callable[[np.ndarray], np.ndarray] | None, offset_rad: np.ndarray | None = None) -> np.ndarray:
+    """Ideal (undistorted) pixels seen on raw image rows `row_raw` -> where the middle read row's orientation
+    would have seen them, for a camera turning during the readout by `turn` (dt from the middle row -> rotation
+    vector: `HeldTurn`, `SampledTurn`); with `offset_rad` (rotation vector), then as an orientation turned by it
+    sees them (a capture aligned to its session's mean orientation, `positioning.turns`)."""
     uv = np.asarray(uv_ideal, dtype=float).reshape(-1, 2)
     if not len(uv):
         return uv
     rays = np.column_stack([cam.intrinsics.pixel_to_normalised(uv), np.ones(len(uv))])
-    if gyro_radps is not None:
+    if turn is not None:
         dt = cam.shutter.from_middle_s(np.asarray(row_raw, dtype=float).reshape(-1), cam.height_px)
-        rays = Rotation.from_rotvec(np.outer(dt, np.asarray(gyro_radps, dtype=float))).apply(rays)
+        rays = Rotation.from_rotvec(turn(dt)).apply(rays)
     if offset_rad is not None:
         rays = Rotation.from_rotvec(np.asarray(offset_rad, dtype=float)).apply(rays)
     return cam.intrinsics.project_camera(rays)
+
+
+def turn_of(cap: Capture) -> Callable[[np.ndarray], np.ndarray] | None:
+    """A capture's turn during its readout: its gyroscope's samples, else its one reading (with an estimated
+    change of rate), else None."""
+    if cap.gyro_samples is not None:
+        cam = cap.camera
+        exposure = cap.exposure_s if cap.exposure_s is not None else cam.shutter.exposure_s
+        mid = cam.shutter.row_start_s(np.array([(cam.height_px - 1) / 2]), cam.height_px, cap.t0_s)[0]
+        return SampledTurn(cap.gyro_samples[:, 0], cap.gyro_samples[:, 1:], float(mid + exposure / 2))
+    if cap.gyro_radps is not None:
+        return HeldTurn(np.asarray(cap.gyro_radps, dtype=float), cap.turn_accel_radps2)
+    return None
 
 
 def capture_rims(rx: ImageReceiver) -> list[CaptureRim]:
@@ -80,7 +127,8 @@ def with_turns(captures: list[Capture], estimate: TurnEstimate) -> list[Capture]
     out = []
     for k, c in enumerate(captures):
         if k in estimate.omega_radps:
-            c = replace(c, gyro_radps=np.asarray(estimate.omega_radps[k]))
+            c = replace(c, gyro_radps=np.asarray(estimate.omega_radps[k]), gyro_samples=None,
+                        turn_accel_radps2=np.asarray(estimate.accel_radps2[k]))
         if k in estimate.offset_rad:
             c = replace(c, offset_rad=np.asarray(estimate.offset_rad[k]))
         out.append(c)

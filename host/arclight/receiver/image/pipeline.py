@@ -10,6 +10,7 @@ positioning input, with a confidence and the reasons for what is missing, per lu
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -40,7 +41,7 @@ from arclight.receiver.image.fringe import (
 )
 from arclight.receiver.image.load import LoadedImage, srgb_to_linear
 from arclight.receiver.image.mosaic import balance, site_gains
-from arclight.receiver.image.motion import derotate
+from arclight.receiver.image.motion import derotate, turn_of
 from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
@@ -67,6 +68,8 @@ class Capture:
     accelerometer_mps2: np.ndarray | None = None  # the phone's reading at the capture, camera frame (GOPA tilt)
     gyro_radps: np.ndarray | None = None  # the phone's turn rate during the capture, camera frame (`motion`)
     offset_rad: np.ndarray | None = None  # its orientation about its session's mean, estimated (`motion`)
+    gyro_samples: np.ndarray | None = None  # (n, 4): time (s, the t0_s clock), rates; over the readout
+    turn_accel_radps2: np.ndarray | None = None  # the rate's change over the readout, estimated
 
     @property
     def is_long(self) -> bool:
@@ -138,6 +141,7 @@ class Track:
         return med if np.ptp(f) / med < 0.01 else None
 
 
+TRACK_MATCH_RADII = 1.0  # a region joins the nearest track this many radii from it (0.5 before tremor was rendered)
 STATIC_CORRELATION = 0.9  # fringe captures' rows more alike than this are a pattern on the lamp, not its light
 MIN_STATIC_ROWS = 20  # rows two fringe captures must share to be compared
 
@@ -190,11 +194,15 @@ class ImageReceiver:
         return t1
 
     def _track_for(self, region: Region) -> Track:
+        """The track of the luminaire a region shows: the nearest whose first region is within a radius of it
+        (lamps' images do not overlap, so their centres are two radii apart; a hand's tremor moves a lamp by
+        tens of pixels between captures, TRACK_MATCH_RADII), else a new one."""
         c = region.centroid_px
         r = float(np.sqrt(region.area_px / np.pi))
-        for tr in self.tracks:
-            if np.linalg.norm(tr.centroid_px - c) < 0.5 * max(tr.radius_px, r):
-                return tr
+        near = [(float(np.linalg.norm(tr.centroid_px - c)), i) for i, tr in enumerate(self.tracks)
+                if np.linalg.norm(tr.centroid_px - c) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
+        if near:
+            return self.tracks[min(near)[1]]
         tr = Track(c, r)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
@@ -210,7 +218,7 @@ class ImageReceiver:
         self.added += 1
         self.fringe_added += not cap.is_long
         self.times.append(cap.t0_s)
-        if cap.gyro_radps is not None:
+        if cap.gyro_radps is not None or cap.gyro_samples is not None:
             self.gyro_corrected.add(self.added - 1)
         t = time.perf_counter()
         regions = find_regions(cap.image.grey, self.params.regions)
@@ -371,7 +379,7 @@ class RegionCrop:
     y0: int
     camera: CameraModel
     saturation_dn: float
-    gyro_radps: np.ndarray | None = None
+    turn: Callable[[np.ndarray], np.ndarray] | None = None
     offset_rad: np.ndarray | None = None
 
     def to_ideal(self, uv_crop: np.ndarray) -> np.ndarray:
@@ -379,9 +387,9 @@ class RegionCrop:
         read row's orientation would have seen them (the rolling-shutter correction, `motion.derotate`)."""
         uv = np.asarray(uv_crop, dtype=float).reshape(-1, 2) + np.array([self.x0, self.y0], dtype=float)
         ideal = self.camera.undistort(uv)
-        if self.gyro_radps is None and self.offset_rad is None:
+        if self.turn is None and self.offset_rad is None:
             return ideal
-        return derotate(self.camera, ideal, uv[:, 1], self.gyro_radps, self.offset_rad)
+        return derotate(self.camera, ideal, uv[:, 1], self.turn, self.offset_rad)
 
 
 def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -> RegionCrop:
@@ -397,7 +405,7 @@ def region_crop(cap: Capture, region: Region, gains: np.ndarray | None = None) -
         lin = srgb_to_linear(np.array([bg, bg + noise, sat], dtype=np.float32), cap.image.max_dn)
         bg, noise, sat = float(lin[0]), max(float(lin[1] - lin[0]), 1e-3), float(lin[2])
     local = Region((0, 0, x1 - x0, y1 - y0), region.mask, bg, noise, region.touches_edge)
-    return RegionCrop(pix, local, x0, y0, cap.camera, sat, cap.gyro_radps, cap.offset_rad)
+    return RegionCrop(pix, local, x0, y0, cap.camera, sat, turn_of(cap), cap.offset_rad)
 
 
 def _rim_ellipse(conic: np.ndarray) -> Ellipse | None:
