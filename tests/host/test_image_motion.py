@@ -131,7 +131,7 @@ def test_a_trembling_phones_captures_are_aligned_and_corrected(gyro: bool) -> No
 
 
 def test_a_still_phones_captures_are_left_as_they_are() -> None:
-    """No tremor: the first fix is consistent, nothing is estimated or run again."""
+    """No tremor: the turns estimated are not significant, nothing is run again."""
     rx, caps, _, lum_map, _ = _s2_session(None, 2)
     obs, report = rx.observations()
     rx2, obs2, _ = correct_turns(rx, caps, obs, report, lum_map, IMAGE_PARAMS)

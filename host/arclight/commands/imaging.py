@@ -56,16 +56,17 @@ def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> t
     """(receiver, observations, report), run again with each long capture's orientation and turn where the
     captures' rims say the phone turned (`positioning.turns`) and the fix is the better for it; else as given.
 
-    Only when the first fix is not consistent as it is: a still phone's captures are left alone. The turns are
-    taken when the refit's monitor then passes (or excludes one luminaire where the first refused), so a map
-    entry that is wrong stays the monitor's to name; the report gets a `turns` entry saying what was done."""
+    The turns are estimated wherever two long exposures or a turning one could differ, and taken only when
+    significant and a hand's (`positioning.turns`): a still phone's captures are left alone. The refit replaces
+    the first fix when its monitor passes (or excludes one luminaire where the first refused), so a map entry
+    that is wrong stays the monitor's to name; `again.turns` says what was done."""
     from arclight.positioning import locate_checked, ml
     from arclight.positioning.turns import plausible_turns
     from arclight.receiver.image.motion import capture_rims, with_turns
     from arclight.receiver.image.pipeline import ImageReceiver
 
     first = locate_checked("ml", obs, lum_map, params)
-    if first.integrity is None or first.integrity.status in ("ok", "unchecked"):
+    if first.integrity is None or first.integrity.status == "unchecked":
         return rx, obs, report
     start = first if first.ok else ml.solve(obs, lum_map, ml.MLParams(max_rms_px=float("inf")))
     rims = capture_rims(rx)
