@@ -98,14 +98,19 @@ def _sidecar(path: Path) -> dict:
     return d
 
 
+def _floats_of(value: object) -> np.ndarray:
+    """A sidecar field's numbers as an array; an empty one when they are not numbers (refused by the caller)."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        return np.zeros(0)
+
+
 def _gyro_samples(value: object, where: str) -> np.ndarray:
     """A gyroscope's samples over the capture: [[t_s, wx, wy, wz], ...], times on the t0_s clock, increasing."""
     from arclight.receiver.image.motion import MAX_GYRO_RADPS
 
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        a = np.zeros((0, 0))
+    a = _floats_of(value)
     ok = (a.ndim == 2 and a.shape[1] == 4 and len(a) >= 2 and np.all(np.isfinite(a)) and np.all(np.diff(a[:, 0]) > 0)
           and np.all(np.linalg.norm(a[:, 1:], axis=1) <= MAX_GYRO_RADPS))
     if not ok:
@@ -118,10 +123,7 @@ def _gyro(value: object, where: str) -> np.ndarray:
     """A phone's turn rate during the capture in the camera frame, [wx, wy, wz] rad/s."""
     from arclight.receiver.image.motion import MAX_GYRO_RADPS
 
-    try:
-        w = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        w = np.zeros(0)
+    w = _floats_of(value)
     if w.shape != (3,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) > MAX_GYRO_RADPS:
         raise CliError(f"{where}: expected [wx, wy, wz] in rad/s in the camera frame (a gyroscope's reading during "
                        f"the capture, at most {MAX_GYRO_RADPS:g} rad/s)")
@@ -130,10 +132,7 @@ def _gyro(value: object, where: str) -> np.ndarray:
 
 def _accelerometer(value: object, where: str) -> np.ndarray:
     """A phone's specific force in the camera frame, [ax, ay, az] m/s^2 (about 9.8 long at rest)."""
-    try:
-        a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        a = np.zeros(0)
+    a = _floats_of(value)
     if a.shape != (3,) or not np.all(np.isfinite(a)) or not 1.0 < np.linalg.norm(a) < 30.0:
         raise CliError(f"{where}: expected [ax, ay, az] in m/s^2 in the camera frame (about 9.8 long at rest)")
     return a
