@@ -45,14 +45,14 @@ class Hand:
     """A phone held in a hand: its orientation trembles (physiological tremor, TREMOR_HZ: two sinusoids an axis
     of random frequency and phase) with an rms turn rate of `rate_dps` (deg/s) about the pose it is aimed at;
     each capture's rows see it as it goes (`held_rate`: the middle read row's rate held over the readout), the
-    capture's pose being its middle read row's. With
-    `speed_mps` each capture moves along a fresh random horizontal direction during its readout (walking;
-    about the same position). The gyroscope reads each rate with `gyro_error_dps` per axis (Gaussian)."""
+    capture's pose being its middle read row's. With `speed_mps` each capture moves along a fresh random
+    horizontal direction during its readout (walking; about the same position). The gyroscope reads each rate
+    with `gyro_error_dps` per axis (Gaussian)."""
 
     rate_dps: float = 0.0
     speed_mps: float = 0.0
     gyro_error_dps: float = 0.05
-    held_rate: bool = False  # each capture's rate held over its readout (the model the corrections assume)
+    held_rate: bool = False  # each capture's rate held over its readout (what a gyroscope's one reading assumes)
 
     def tremor(self, rng: np.random.Generator) -> Tremor:
         """One session's tremor: its frequencies, phases and amplitudes."""
