@@ -53,10 +53,14 @@ class Shutter:
         order = r if self.readout == "top-down" else (height_px - 1 - r)
         return t0_s + order * self.row_time_s
 
+    def middle_start_s(self, height_px: int, t0_s: float = 0.0) -> float:
+        """Exposure start of the middle read row: a capture's reference time (with half its exposure), at which
+        the pose of a camera moving during the readout is the capture's pose (`capture.render.Motion`)."""
+        return float(self.row_start_s(np.array([(height_px - 1) / 2]), height_px, t0_s)[0])
+
     def from_middle_s(self, rows: np.ndarray, height_px: int) -> np.ndarray:
-        """When image rows `rows` are exposed relative to the middle read row: a capture's reference time, at
-        which the pose of a camera moving during the readout is the capture's pose (`capture.render.Motion`)."""
-        return self.row_start_s(rows, height_px) - self.row_start_s(np.array([(height_px - 1) / 2]), height_px)[0]
+        """When image rows `rows` are exposed relative to the middle read row (`middle_start_s`)."""
+        return self.row_start_s(rows, height_px) - self.middle_start_s(height_px)
 
 
 @dataclass(frozen=True)

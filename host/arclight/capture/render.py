@@ -67,10 +67,11 @@ class Exposure:
 
 @dataclass(frozen=True)
 class Motion:
-    """The camera's motion during one capture, constant over it: angular rate in the camera frame (rad/s, as a
-    phone's gyroscope reads it) and velocity in the world frame (m/s). Each row sees the scene from the pose at
-    its own exposure, so a turning phone skews and blurs the lamps; the capture's pose (`R_c_w`, `t_c_w`) is
-    the pose at its reference time, the middle read row's mid-exposure (`Shutter.from_middle_s`)."""
+    """The camera's motion during one capture: a turn in the camera frame, either a rate held over the capture
+    (rad/s, as a phone's gyroscope reads it) or a hand's tremor as it goes, and a velocity in the world frame
+    (m/s). Each row sees the scene from the pose at its own exposure, so a turning phone skews and blurs the
+    lamps; the capture's pose (`R_c_w`, `t_c_w`) is the pose at its reference time, the middle read row's
+    mid-exposure (`Shutter.from_middle_s`). `omega_radps` is the rate there either way (it sizes the blur)."""
 
     omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)

@@ -133,7 +133,7 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
     weights = {} if weights is None else weights
     out = []
     tremor = hand.tremor(rng) if hand is not None else None
-    mid = cam.shutter.row_start_s(np.array([(cam.height_px - 1) / 2]), cam.height_px)[0]  # the middle row's start
+    mid = cam.shutter.middle_start_s(cam.height_px)
 
     def shoot(exposure_s: float, iso: float) -> None:
         nonlocal t

@@ -87,8 +87,8 @@ def turn_of(cap: Capture) -> Callable[[np.ndarray], np.ndarray] | None:
     if cap.gyro_samples is not None:
         cam = cap.camera
         exposure = cap.exposure_s if cap.exposure_s is not None else cam.shutter.exposure_s
-        mid = cam.shutter.row_start_s(np.array([(cam.height_px - 1) / 2]), cam.height_px, cap.t0_s)[0]
-        return SampledTurn(cap.gyro_samples[:, 0], cap.gyro_samples[:, 1:], float(mid + exposure / 2))
+        mid = cam.shutter.middle_start_s(cam.height_px, cap.t0_s) + exposure / 2
+        return SampledTurn(cap.gyro_samples[:, 0], cap.gyro_samples[:, 1:], mid)
     if cap.gyro_radps is not None:
         return HeldTurn(np.asarray(cap.gyro_radps, dtype=float), cap.turn_accel_radps2)
     return None

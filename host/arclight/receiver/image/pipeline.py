@@ -182,9 +182,8 @@ class ImageReceiver:
         self.tracks: list[Track] = []
         self.timing_ms: dict[str, float] = {}
         self.camera: CameraModel | None = None
-        self.added = 0  # captures added: a rim's capture is its index in that order
+        self.times: list[float] = []  # each capture's first-row time (s) as added: a rim's capture is its index
         self.fringe_added = 0  # ... of them fringe (short-exposure) captures
-        self.times: list[float] = []  # each capture's first-row time (s), in that order
         self.turns: dict | None = None  # what a turn correction did (`commands.imaging.correct_turns`), if any
         self.gyro_corrected: set[int] = set()  # the captures whose points a gyroscope reading corrected
 
@@ -199,8 +198,8 @@ class ImageReceiver:
         tens of pixels between captures, TRACK_MATCH_RADII), else a new one."""
         c = region.centroid_px
         r = float(np.sqrt(region.area_px / np.pi))
-        near = [(float(np.linalg.norm(tr.centroid_px - c)), i) for i, tr in enumerate(self.tracks)
-                if np.linalg.norm(tr.centroid_px - c) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
+        near = [(d, i) for i, tr in enumerate(self.tracks)
+                if (d := float(np.linalg.norm(tr.centroid_px - c))) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
         if near:
             return self.tracks[min(near)[1]]
         tr = Track(c, r)
@@ -215,11 +214,10 @@ class ImageReceiver:
     def add(self, cap: Capture) -> None:
         """Decode one capture into the tracks (regions on the stored pixels, everything else per region crop)."""
         self.camera = self.camera or cap.camera
-        self.added += 1
         self.fringe_added += not cap.is_long
         self.times.append(cap.t0_s)
-        if cap.gyro_radps is not None or cap.gyro_samples is not None:
-            self.gyro_corrected.add(self.added - 1)
+        if turn_of(cap) is not None:
+            self.gyro_corrected.add(len(self.times) - 1)
         t = time.perf_counter()
         regions = find_regions(cap.image.grey, self.params.regions)
         gains = None
@@ -266,7 +264,7 @@ class ImageReceiver:
         rim = crop.to_ideal(rim_from_rays(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat))
         if len(tr.rim_long) < self.params.max_long_captures:
             tr.rim_long.append(rim)
-            tr.rim_long_capture.append(self.added - 1)
+            tr.rim_long_capture.append(len(self.times) - 1)
         if len(rim) >= 5:
             try:
                 conic = fit_conic(rim)
