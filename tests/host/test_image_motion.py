@@ -19,7 +19,7 @@ from arclight.commands.render import build_scene, pose_from_args
 from arclight.positioning import locate_checked
 from arclight.positioning.integrity import IMAGE_PARAMS
 from arclight.positioning.map import Luminaire
-from arclight.receiver.image.motion import HeldTurn, derotate
+from arclight.receiver.image.motion import HeldTurn, capture_rims, derotate
 from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
 from arclight.studies.sites import S2_SCHEDULE
 
@@ -130,12 +130,43 @@ def test_a_trembling_phones_captures_are_aligned_and_corrected(gyro: bool) -> No
         assert abs(rate - truth[k]) < 0.2 + 0.05 * truth[k], (k, rate, truth[k])
 
 
-def test_a_still_phones_captures_are_left_as_they_are() -> None:
-    """No tremor: the turns estimated are not significant, nothing is run again."""
+def test_a_still_phones_captures_are_left_as_they_are(monkeypatch) -> None:  # noqa: ANN001
+    """No tremor: the turns estimated are not significant, nothing is run again; and with the long exposures'
+    rims still with each other (`rim_spread_px`) nothing is estimated at all."""
+    import arclight.positioning.turns as turns
+
     rx, caps, _, lum_map, _ = _s2_session(None, 2)
     obs, report = rx.observations()
+    assert turns.rim_spread_px(capture_rims(rx)) < turns.STILL_RIM_PX / 5
+    estimated = []
+    real = turns.plausible_turns
+    monkeypatch.setattr(turns, "plausible_turns", lambda *a, **k: estimated.append(1) or real(*a, **k))
     rx2, obs2, _ = correct_turns(rx, caps, obs, report, lum_map, IMAGE_PARAMS)
-    assert rx2 is rx and obs2 is obs and rx.turns is None
+    assert rx2 is rx and obs2 is obs and rx.turns is None and not estimated
+    est, _ = real(capture_rims(rx), obs.camera, lum_map, *_start(obs, lum_map))
+    assert est is None  # estimated anyway, the turns are not significant
+
+
+def _start(obs, lum_map) -> tuple:  # noqa: ANN001
+    fix = _checked(obs, lum_map)
+    return fix.R_c_w, fix.t_c_w
+
+
+def test_a_slight_tremor_is_estimated_though_the_first_fix_is_consistent() -> None:
+    """A 1 deg/s tremor: the first fix passes the monitor, but the two pairs' rims moved 1.1 px between them,
+    so the turns are estimated, taken, and the fix stays within 0.05 mm of the truth."""
+    from arclight.positioning.turns import STILL_RIM_PX, rim_spread_px
+
+    rx, caps, _, lum_map, t = _s2_session(Hand(1.0), 1)
+    caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
+    rx = ImageReceiver(rx.params)
+    for c in caps:
+        rx.add(c)
+    obs, report = rx.observations()
+    assert _checked(obs, lum_map).integrity.status == "ok" and rim_spread_px(capture_rims(rx)) > 10 * STILL_RIM_PX
+    rx2, obs2, _ = correct_turns(rx, caps, obs, report, lum_map, IMAGE_PARAMS)
+    assert rx2.turns is not None and rx2.turns["rates_dps"]
+    assert np.linalg.norm(_checked(obs2, lum_map).t_c_w - t) < 5e-5
 
 
 def _moved(lum_map, lid: str, dx_m: float):  # noqa: ANN001, ANN202 - LuminaireMap

@@ -89,9 +89,12 @@ def test_a_step_straight_up_under_a_lamp_starts_a_new_pose() -> None:
     assert group_by_pose(caps, PoseParams(max_size_change=0.05)) == [[0, 1, 2]]
 
 
-def test_locate_per_pose_gives_one_fix_per_pose(walk, capsys) -> None:
+def test_locate_per_pose_gives_one_fix_per_pose(walk, capsys, monkeypatch) -> None:  # noqa: ANN001
     """Three fixes, each within 2 cm of its pose (the rims from still long exposures only); the text names each
-    pose's captures."""
+    pose's captures. Given as one pose, the walk's captures are not taken for a hand's turns (the lamps moved
+    hundreds of px between them): no turn is estimated."""
+    import arclight.positioning.turns as turns
+
     images = sorted(map(str, walk.glob("*.png")))
     assert cli.main(["locate", *images, "--map", "s2", "--per-pose", "--json"]) == 0
     fixes = json.loads(capsys.readouterr().out)
@@ -107,7 +110,10 @@ def test_locate_per_pose_gives_one_fix_per_pose(walk, capsys) -> None:
     assert out[0] == f"pose 1: {images[1]} (1 capture)" and "no long (geometry) exposure" in out[1]
     assert out[-1] == "1 of 2 poses fixed; no fix for pose 1"
     # without --per-pose the walk is one pose: no fix, and the last line names the poses and the flag
-    assert cli.main(["locate", *images, "--map", "s2"]) == 1
+    estimated = []
+    monkeypatch.setattr(turns, "plausible_turns", lambda *a, **k: estimated.append(1) or (None, None))
+    assert cli.main(["locate", *images, "--map", "s2"]) == 1 and not estimated
+    monkeypatch.undo()
     assert capsys.readouterr().out.splitlines()[-1] == ("the captures look like 3 camera poses, starting at "
                                                         "walk-000-long.png, walk-006-long.png, walk-008-long.png: "
                                                         "give --per-pose for a fix per pose")

@@ -56,21 +56,28 @@ def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> t
     """(receiver, observations, report), run again with each long capture's orientation and turn where the
     captures' rims say the phone turned (`positioning.turns`) and the fix is the better for it; else as given.
 
-    The turns are estimated wherever two long exposures or a turning one could differ, and taken only when
-    significant and a hand's (`positioning.turns`): a still phone's captures are left alone. The refit replaces
+    The turns are estimated unless the long exposures' rims stayed still between captures (`rim_spread_px` within
+    STILL_RIM_PX: a phone that turned during a readout moves its lamps between frames too, and a wrong map entry
+    stays the monitor's) or moved further than a hand's jitter (MAX_ALIGNED_DEG: two poses), and taken only
+    when significant and a hand's (`positioning.turns`). The refit replaces
     the first fix when its monitor passes (or excludes one luminaire where the first refused), so a map entry
     that is wrong stays the monitor's to name; `again.turns` says what was done."""
     from arclight.positioning import locate_checked, ml
-    from arclight.positioning.turns import plausible_turns
+    from arclight.positioning.turns import MAX_ALIGNED_DEG, STILL_RIM_PX, plausible_turns, rim_spread_px
     from arclight.receiver.image.motion import capture_rims, with_turns
     from arclight.receiver.image.pipeline import ImageReceiver
 
+    rims = capture_rims(rx)
+    spread = rim_spread_px(rims)
+    if not rims or (spread is not None and spread <= STILL_RIM_PX):
+        return rx, obs, report  # no rims, or still captures: no turn to estimate
+    if spread is not None and spread > np.radians(MAX_ALIGNED_DEG) * obs.camera.K[0, 0]:
+        return rx, obs, report  # captures of two poses (a walk's given as one): no hand's turn aligns them
     first = locate_checked("ml", obs, lum_map, params)
     if first.integrity is None or first.integrity.status == "unchecked":
         return rx, obs, report
     start = first if first.ok else ml.solve(obs, lum_map, ml.MLParams(max_rms_px=float("inf")))
-    rims = capture_rims(rx)
-    if not start.ok or not rims:
+    if not start.ok:
         return rx, obs, report
     est, left_out = plausible_turns(rims, obs.camera, lum_map, start.R_c_w, start.t_c_w,
                                     tuple(first.integrity.excluded))

@@ -35,6 +35,9 @@ OFFSET_PRIOR_DEG = 0.5  # 1-sigma per axis of a capture's orientation about the 
 MAX_UNEXPLAINED_TURN_DPS = 8.0  # a mean turn the drift of the orientations does not show: a 10 deg/s tremor's
 TURN_TEST_P = 1e-3  # false-alarm probability of the test that takes the turns (a still phone's captures)
 MIN_RIM_POINTS = 30  # a capture's rim of a luminaire enters the estimate with at least this many points
+MAX_ALIGNED_DEG = 4 * OFFSET_PRIOR_DEG  # captures whose views of a luminaire are further apart are of two poses
+STILL_RIM_PX = 0.05  # long captures whose rims' centres agree within this are still with each other: S2's
+# still phone's agree within 0.004 px; a 1 deg/s tremor moves them 0.1-1.3 px from one pair to the next
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class CaptureRim:
     rms_px: float  # the points' scatter about their own ellipse: the rim's noise
     gyro: bool = False
     t_s: float = 0.0  # the capture's time (its first row's), to tell a steady turn from a wrong map entry
+    centre_px: np.ndarray | None = None  # the centre of the rim's own ellipse, to tell still captures cheaply
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,14 @@ class TurnEstimate:
     def rates_dps(self) -> dict[int, float]:
         """Each capture's estimated turn rate (deg/s), for the report."""
         return {k: float(np.degrees(np.linalg.norm(w))) for k, w in self.omega_radps.items()}
+
+
+def _rotate(rotvec: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Each row of v (n, 3) turned by its rotation vector (Rodrigues' formula, vectorised: a rotation a point)."""
+    theta = np.linalg.norm(rotvec, axis=1, keepdims=True)
+    k = rotvec / np.where(theta > 0, theta, 1.0)
+    c, s = np.cos(theta), np.sin(theta)
+    return v * c + np.cross(k, v) * s + k * np.sum(k * v, axis=1, keepdims=True) * (1 - c)
 
 
 class _TurnProblem:
@@ -131,15 +143,15 @@ class _TurnProblem:
 
     def turned_rays(self, x: np.ndarray) -> np.ndarray:
         """The rays as the captures' mean orientation sees them: offset o(k) exp(w(k) dt + a(k) dt^2 / 2) d."""
-        off = x[6:6 + self.n_off].reshape(-1, 3)[self.slot]
-        rot = Rotation.from_rotvec(off)
+        d = self.rays
         if self.n_turn:
             base = 6 + self.n_off
             w = np.vstack([x[base:base + self.n_turn].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]  # -1: none
             a = np.vstack([x[base + self.n_turn:].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]
             dt = self.dt[:, None]
-            rot = rot * Rotation.from_rotvec(w * dt + 0.5 * a * dt * dt)
-        return rot.apply(self.rays)
+            d = _rotate(w * dt + 0.5 * a * dt * dt, d)
+        off = Rotation.from_rotvec(x[6:6 + self.n_off].reshape(-1, 3)).as_matrix()  # one a capture
+        return np.einsum("nij,nj->ni", off[self.slot], d)
 
     def rim_residuals(self, x: np.ndarray) -> np.ndarray:
         """Whitened rim residuals at x."""
@@ -183,6 +195,19 @@ class _TurnProblem:
 
 
 MIN_SIGMA_PX = 0.02  # the rims' noise is taken as at least this (a render's rims can be cleaner than any model)
+
+
+def rim_spread_px(rims: list[CaptureRim]) -> float | None:
+    """How far apart the long captures' views of one luminaire are: the largest distance of a rim's centre in
+    a capture from that luminaire's mean centre (px); None when no luminaire is seen in two long captures (the
+    captures cannot be compared). A phone that turned moves its lamps between captures as within them."""
+    centres: dict[str, list[np.ndarray]] = {}
+    for r in rims:
+        if r.centre_px is not None and len(r.points_px) >= MIN_RIM_POINTS:
+            centres.setdefault(r.luminaire_id, []).append(np.asarray(r.centre_px, dtype=float))
+    spreads = [float(np.max(np.linalg.norm(np.array(c) - np.mean(c, axis=0), axis=1)))
+               for c in centres.values() if len(c) >= 2]
+    return max(spreads) if spreads else None
 
 
 def estimate_turns(rims: list[CaptureRim], camera: object, lum_map: LuminaireMap, R0: np.ndarray,
@@ -247,7 +272,8 @@ def _fit(tp: _TurnProblem, x0: np.ndarray, free: np.ndarray) -> np.ndarray:
         x[free] = z
         return tp.jacobian(x, free)
 
-    res = least_squares(fun, x0[free], jac=jac, method="lm", max_nfev=50)
+    # tolerances 1e-6: the rates agree with 1e-8's to 0.001 deg/s and the costs to 1e-6, in 60 % of the time
+    res = least_squares(fun, x0[free], jac=jac, method="lm", max_nfev=50, ftol=1e-6, xtol=1e-6)
     out = x0.copy()
     out[free] = res.x
     return out

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -39,9 +40,11 @@ SLIP_CHIPS = (2, 4, 6, 8)  # misplacements by 1-4 Manchester bits that a seam mu
 MISMATCH_COST = 4  # a shared chip that disagrees outweighs this many that agree
 
 
+@lru_cache(maxsize=64)
 def cycle_length(burst: int, chunk: int, record: str = "full") -> int:
     """Chips of one schedule cycle; frame lengths depend on `burst`, `chunk` and the record's length (25 bytes,
-    or 18 compact: SPEC §3.1), not on its values."""
+    or 18 compact: SPEC §3.1), not on its values. Remembered: a planner asks it of one schedule hundreds of
+    times, and a long burst's cycle is thousands of frames to encode."""
     return len(cycle_chips(Settings(burst=burst, chunk=chunk, record=record)))
 
 

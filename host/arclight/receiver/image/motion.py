@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from arclight.camera.model import CameraModel
-from arclight.geometry.conics import ConicFitError, fit_conic_robust, sampson_distance
+from arclight.geometry.conics import ConicFitError, ellipse_centre, fit_conic_robust, sampson_distance
 
 if TYPE_CHECKING:
     from arclight.positioning.turns import CaptureRim, TurnEstimate
@@ -111,13 +111,14 @@ def capture_rims(rx: ImageReceiver) -> list[CaptureRim]:
                 continue
             try:
                 conic, inliers = fit_conic_robust(rim, threshold=2.0, iterations=100)
+                centre = ellipse_centre(conic)
             except ConicFitError:
                 continue
             kept = rim[inliers]
             rms = float(np.sqrt(np.mean(sampson_distance(conic, kept) ** 2)))
             rows = cam.distort(kept)[:, 1]  # the raw rows the points were read on
             out.append(CaptureRim(str(lid), k, kept, cam.shutter.from_middle_s(rows, cam.height_px), rms,
-                                  k in rx.gyro_corrected, rx.times[k]))
+                                  k in rx.gyro_corrected, rx.times[k], centre))
     return out
 
 
