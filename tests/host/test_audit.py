@@ -553,7 +553,10 @@ def test_render_takes_a_site_layout(tmp_path, capsys) -> None:
 
 def test_render_takes_each_poses_captures_from_the_plan(tmp_path, capsys) -> None:
     """A plan made with the site's schedule gives each pose its fringe captures: `render --plan` takes them (the
-    plan's pairs, the rest as fringe captures; a pose no count names gets 48), unless --pairs or --singles say."""
+    plan's pairs, the rest as fringe captures; a pose no count names gets 48), unless --pairs or --singles say.
+    The poses keep one clock: each starts a walk (WALK_BETWEEN_POSES_S) after the last capture before it."""
+    from arclight.commands.render import WALK_BETWEEN_POSES_S
+
     pose = {"t_c_w": [0.9, 0.9, 1.27], "R_c_w": np.eye(3).tolist(), "aim_m": [0.9, 0.9, 2.84], "ids": ["205"]}
     plan = tmp_path / "plan.json"
     plan.write_text(json.dumps({"schema": "arclight.survey-plan/1", "pairs": 2,
@@ -562,6 +565,10 @@ def test_render_takes_each_poses_captures_from_the_plan(tmp_path, capsys) -> Non
         assert cli.main(["render", "--plan", str(plan), "--camera", "s1", "--out", str(tmp_path / "caps"), *extra]) == 0
         lines = capsys.readouterr().out.splitlines()
         assert [int(ln.split(": ")[1].split()[0]) for ln in lines] == list(counts), lines
+        times = [[json.loads(p.read_text())["t0_s"] for p in sorted((tmp_path / "caps" / f"pose-{k}").glob("*.json"),
+                                                                     key=lambda p: json.loads(p.read_text())["t0_s"])]
+                 for k in range(2)]
+        assert times[1][0] - times[0][-1] == pytest.approx(WALK_BETWEEN_POSES_S)
 
 
 def test_an_entry_whose_record_disagrees_is_placed_by_the_survey(bridged) -> None:

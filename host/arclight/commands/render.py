@@ -152,6 +152,7 @@ def _captures(args: argparse.Namespace, pairs: int, singles: int | None) -> Capt
     return CapturePlan(pairs=pairs, singles=singles, fringe_exposure_s=10e-6, fringe_iso=1.0, raw=args.raw)
 
 
+WALK_BETWEEN_POSES_S = 3.0  # --plan: a surveyor's walk from one pose to the next (the captures keep one clock)
 MAX_TURN_DPS = 360.0  # a phone swung round once a second: beyond it the rows see a blur, not lamps
 MAX_WALK_MPS = 5.0  # running
 
@@ -203,10 +204,12 @@ def run(args: argparse.Namespace) -> int:
     lines = []
     try:
         with staged_folder(args.out) as stage:
+            clock = None  # the first pose starts at a random time; each later one a walk after the last capture
             for sub, R, t, planned, plan in poses:
                 if site == "s5":  # frequency beacons: fringes at the camera's own exposure
                     plan = replace(plan, fringe_exposure_s=cam.shutter.exposure_s)
-                caps = capture_session(cam, scene, R, t, plan, rng, hand=hand)
+                caps = capture_session(cam, scene, R, t, plan, rng, t_start_s=clock, hand=hand)
+                clock = caps[-1].exposure.t0_s + WALK_BETWEEN_POSES_S
                 if args.no_gyro:
                     caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
                 names = [p.name for p in write_session(stage / sub if sub else stage, cam, caps, R, t, args.jpeg)]
