@@ -123,19 +123,23 @@ def bench_s2(fixes_per_point: int, workers: int) -> dict:
 
 
 HAND_RATES_DPS = (0.0, 1.0, 3.0, 10.0)  # a hand's rms turn rate: still, steady, tremor, a hand framing the shot
-# the turns ignored; the gyroscope's samples over the readout; its one reading held; estimated from rims and map
-HAND_MODES = ("as received", "gyroscope samples", "gyroscope, one reading", "estimated")
+# the turns ignored; the gyroscope's samples over the readout; its one reading held; estimated from rims and map;
+# estimated from the long exposures still with each other only (`still_captures`: what a pose took before
+# `commands.imaging.receive_pose` aligned them all)
+HAND_MODES = ("as received", "gyroscope samples", "gyroscope, one reading", "estimated",
+              "estimated, still long exposures only")
 
 
 def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
     """One hand-held S2 fix at a test point (level), 4 pairs + 8 fringe captures, each way of HAND_MODES: as
     received (no correction, gyroscope ignored), with the gyroscope's samples, with its one reading a capture,
-    and with the turns estimated (none read)."""
+    and with the turns estimated (none read) from all the captures or from the still long exposures only."""
     from dataclasses import replace
 
     from arclight.commands.imaging import correct_turns
     from arclight.positioning import locate_checked
     from arclight.positioning.integrity import IMAGE_PARAMS
+    from arclight.receiver.image.poses import still_captures
 
     rate, k, rep, speed = job
     cam = preset("s2")
@@ -155,6 +159,10 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
             caps = [replace(c, gyro_samples=None) for c in caps]
         elif mode != "gyroscope samples":
             caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
+        index = list(range(len(caps)))  # each capture's in the session (the truth's)
+        if mode == "estimated, still long exposures only":
+            index = still_captures(caps, index)[0]
+            caps = [caps[j] for j in index]
         t1 = time.perf_counter()
         rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
         for c in caps:
@@ -165,7 +173,7 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
         fix = locate_checked("ml", obs, lum_map, IMAGE_PARAMS)
         err = float(np.linalg.norm(fix.t_c_w - t) * 100) if fix.ok else None
         integ = fix.integrity
-        rate_err = ([abs(v - truth[int(q)]) for q, v in rx.turns["rates_dps"].items()]
+        rate_err = ([abs(v - truth[index[int(q)]]) for q, v in rx.turns["rates_dps"].items()]
                     if rx.turns is not None else [])
         rows.append({"rate_dps": rate, "speed_mps": speed, "mode": mode, "point": k, "ok": bool(fix.ok),
                      "status": integ.status if integ else "no fix", "error_cm": err,

@@ -90,20 +90,25 @@ def test_a_step_straight_up_under_a_lamp_starts_a_new_pose() -> None:
 
 
 def test_locate_per_pose_gives_one_fix_per_pose(walk, capsys, monkeypatch) -> None:  # noqa: ANN001
-    """Three fixes, each within 2 cm of its pose (the rims from still long exposures only); the text names each
-    pose's captures. Given as one pose, the walk's captures are not taken for a hand's turns (the lamps moved
-    hundreds of px between them): no turn is estimated."""
+    """Three fixes, each within 2 cm of its pose; the text names each pose's captures. The first pose's jittered
+    long exposure (11 px off the others) is aligned by its estimated orientation and used; where no turn is
+    estimated it is left out (pooled unaligned, its rim failed the integrity test). Given as one pose, the walk's
+    captures are not taken for a hand's turns (the lamps moved hundreds of px between them)."""
     import arclight.positioning.turns as turns
 
     images = sorted(map(str, walk.glob("*.png")))
-    assert cli.main(["locate", *images, "--map", "s2", "--per-pose", "--json"]) == 0
-    fixes = json.loads(capsys.readouterr().out)
-    assert [len(f["captures"]) for f in fixes] == [len(g) for g in POSES]
-    # the jittered long exposure is 11 px off: its rim pooled with the others' failed the integrity test
-    assert [f["left_out"] for f in fixes] == [[images[4]], [], []]
     truth = [WALK[0][0], WALK[2][0], WALK[3][0]]
-    for f, t in zip(fixes, truth, strict=True):
-        assert f["fix"]["ok"] and np.linalg.norm(np.array(f["fix"]["t_c_w_m"]) - t) < 0.02, (f, t)
+    for aligned in (True, False):
+        if not aligned:
+            monkeypatch.setattr(turns, "plausible_turns", lambda *a, **k: (None, None))
+        assert cli.main(["locate", *images, "--map", "s2", "--per-pose", "--json"]) == 0
+        fixes = json.loads(capsys.readouterr().out)
+        monkeypatch.undo()
+        assert [len(f["captures"]) for f in fixes] == [len(g) for g in POSES]
+        assert [f["left_out"] for f in fixes] == [[] if aligned else [images[4]], [], []]
+        assert ("turns" in fixes[0]) is aligned
+        for f, t in zip(fixes, truth, strict=True):
+            assert f["fix"]["ok"] and np.linalg.norm(np.array(f["fix"]["t_c_w_m"]) - t) < 0.02, (f, t)
     # without a long exposure a pose has no fix: exit 1, the pose named; an observations file is refused
     assert cli.main(["locate", images[1], *images[8:], "--map", "s2", "--per-pose"]) == 1
     out = capsys.readouterr().out.splitlines()

@@ -197,7 +197,7 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
     folder of one pose is that pose as before (its receiver error is the command's); of a walk's several, a
     group without a long exposure or without a luminaire is left out with its reason (the others are audited)."""
     from arclight.cli import CliError
-    from arclight.commands.imaging import NO_GEOMETRY, captures_by_pose, receive
+    from arclight.commands.imaging import NO_GEOMETRY, captures_by_pose, receive_pose
 
     groups = captures_by_pose(args, images)
     out = []
@@ -206,7 +206,8 @@ def _image_poses(args: argparse.Namespace, images: list[Path], folder: Path | No
         try:
             if not g.geometry and len(groups) > 1:
                 raise CliError(NO_GEOMETRY)
-            _, obs, report, _ = receive(args, g.used, g.captures)
+            _, obs, report, _, g = receive_pose(args, g)
+            label = str(folder) if folder is not None and len(groups) == 1 else g.label
             unnamed = [e for e in report if e.get("id") is None and "why" in e]
             if len(obs.luminaires) < 2 <= len(obs.luminaires) + len(unnamed):  # found, but not named: say why
                 out.append((label, None, f"{len(obs.luminaires) + len(unnamed)} luminaires found, "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -38,8 +38,6 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
         rx, obs, report = correct_turns(rx, caps, obs, report, lum_map, integrity_params(args, images=True))
     acc = accelerometer_of(args, caps)
     if acc is not None:
-        from dataclasses import replace
-
         obs = replace(obs, accelerometer_mps2=acc)
     if lum_map is not None and any(lum.freq_hz for lum in lum_map.luminaires.values()):
         obs = identify_frequencies(report, obs, rx.tracks, lum_map)
@@ -216,7 +214,7 @@ def decode_per_pose(args: argparse.Namespace) -> int:
     for n, group in enumerate(groups, 1):
         entry: dict = {"pose": n, "captures": [str(p) for p in group.paths]}
         try:
-            _, obs, report, _ = receive(args, group.used, group.captures)
+            _, obs, report, _, group = receive_pose(args, group)
         except CliError as exc:
             entry["why"], obs, report = str(exc), None, []
         if obs is not None and obs.luminaires:
@@ -275,12 +273,14 @@ def locate_images(args: argparse.Namespace) -> int:
 @dataclass(frozen=True)
 class PoseGroup:
     """One camera pose's captures (`receiver.image.poses`): all its images, those the receiver takes (the long
-    exposures still with each other, every short one), and whether one is long (a fix needs its rims)."""
+    exposures still with each other, every short one; all where their turns align them: `receive_pose`), and
+    whether one is long (a fix needs its rims)."""
 
     paths: list[Path]
     used: list[Path]
     captures: list
     geometry: bool
+    every: list  # the captures of all its paths (`receive_pose` tries them first)
 
     @property
     def label(self) -> str:
@@ -301,8 +301,19 @@ def captures_by_pose(args: argparse.Namespace, paths: list[Path]) -> list[PoseGr
     for g in group_by_pose(caps):
         used = still_captures(caps, g)[0]
         out.append(PoseGroup([paths[j] for j in g], [paths[j] for j in used], [caps[j] for j in used],
-                             has_geometry(caps, g)))
+                             has_geometry(caps, g), [caps[j] for j in g]))
     return out
+
+
+def receive_pose(args: argparse.Namespace, group: PoseGroup) -> tuple:
+    """`receive` of one pose: (receiver, observations, report, map, the group as used). Long exposures not still
+    with each other are all taken where a map lets their turns be estimated and those align them (`correct_turns`:
+    a hand's tremor moves the lamps by pixels between frames); else only the still ones (`still_captures`)."""
+    if group.used != group.paths and getattr(args, "map", None) is not None:
+        got = receive(args, group.paths, group.every)
+        if got[0].turns is not None:
+            return (*got, replace(group, used=group.paths, captures=group.every))
+    return (*receive(args, group.used, group.captures), group)
 
 
 NO_GEOMETRY = "no long (geometry) exposure among its captures: a fix needs the rims of one (retake the pose)"
@@ -318,18 +329,18 @@ def locate_per_pose(args: argparse.Namespace) -> int:
     out, failed = [], []
     groups = captures_by_pose(args, args.files)
     for n, group in enumerate(groups, 1):
-        entry: dict = {"pose": n, "captures": [str(p) for p in group.paths],
-                       "left_out": [str(p) for p in group.paths if p not in group.used]}
-        if not args.json:
-            print(f"pose {n}: {group.label}")
+        entry: dict = {"pose": n, "captures": [str(p) for p in group.paths]}
         fix = why = None
         try:
             if not group.geometry:
                 raise CliError(NO_GEOMETRY)
-            rx, obs, report, lum_map = receive(args, group.used, group.captures)
+            rx, obs, report, lum_map, group = receive_pose(args, group)
         except CliError as exc:
             why = str(exc)
-        else:
+        entry["left_out"] = [str(p) for p in group.paths if p not in group.used]
+        if not args.json:
+            print(f"pose {n}: {group.label}")
+        if why is None:
             if rx.turns is not None:
                 entry["turns"] = rx.turns
             if not args.json:
