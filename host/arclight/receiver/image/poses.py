@@ -18,7 +18,8 @@ splits a 10 cm step sideways from lamps up to 11 m away (1.9 deg at 3 m); 2.5 % 
 from lamps up to 4 m away.
 
 Within a pose, the receiver pools the rims of still long exposures only (`still_captures`): jitter that keeps
-the pose moves rims by pixels, and the rims' noise is 0.05 px.
+the pose moves rims by pixels, and the rims' noise is 0.05 px (`commands.imaging.receive_pose` takes them all
+where the turns estimated from them and a map align them).
 
 Limits: a step of exactly one lamp spacing on a regular grid looks the same (the time gap is then the only
 hint); a capture that shows no lamp joins the pose being captured (it adds nothing to it).
