@@ -89,6 +89,20 @@ def test_a_step_straight_up_under_a_lamp_starts_a_new_pose() -> None:
     assert group_by_pose(caps, PoseParams(max_size_change=0.05)) == [[0, 1, 2]]
 
 
+def test_a_hands_turn_between_captures_stays_one_pose() -> None:
+    """A lamp 0.8 deg further two frames later (a 12 deg/s turn: a hand framing the shot) is the same pose; one
+    frame later (24 deg/s), or with no turn allowed for, a new one; 1.2 deg half a second later (beyond a
+    tremor's swing, at 2.4 deg/s) a new one too."""
+    first = _disc(50, (416, 312), 0.0)
+    px = float(np.radians(0.8) * first.camera.intrinsics.fx_px)
+    later = _disc(50, (416 + px, 312), 2 * FRAME_S)
+    assert group_by_pose([first, later]) == [[0, 1]]
+    assert group_by_pose([first, replace(later, t0_s=FRAME_S)]) == [[0], [1]]
+    assert group_by_pose([first, later], PoseParams(max_turn_radps=0.0)) == [[0], [1]]
+    stepped = _disc(50, (416 + 1.5 * px, 312), 0.5)  # 1.2 deg half a second later: a slow step, not a turn
+    assert group_by_pose([first, stepped]) == [[0], [1]]
+
+
 def test_locate_per_pose_gives_one_fix_per_pose(walk, capsys, monkeypatch) -> None:  # noqa: ANN001
     """Three fixes, each within 2 cm of its pose; the text names each pose's captures. The first pose's jittered
     long exposure (11 px off the others) is aligned by its estimated orientation and used; where no turn is

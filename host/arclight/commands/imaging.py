@@ -57,9 +57,9 @@ def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> t
     The turns are estimated unless the long exposures' rims stayed still between captures (`rim_spread_px` within
     STILL_RIM_PX: a phone that turned during a readout moves its lamps between frames too, and a wrong map entry
     stays the monitor's) or moved further than a hand's jitter (MAX_ALIGNED_DEG: two poses), and taken only
-    when significant and a hand's (`positioning.turns`). The refit replaces
-    the first fix when its monitor passes (or excludes one luminaire where the first refused), so a map entry
-    that is wrong stays the monitor's to name; `again.turns` says what was done."""
+    when significant and a hand's (`positioning.turns`). The refit replaces the first fix when its monitor
+    passes (or excludes one luminaire where the first refused), so a map entry that is wrong stays the
+    monitor's to name; `again.turns` says what was done."""
     from arclight.positioning import locate_checked, ml
     from arclight.positioning.turns import MAX_ALIGNED_DEG, STILL_RIM_PX, plausible_turns, rim_spread_px
     from arclight.receiver.image.motion import capture_rims, with_turns

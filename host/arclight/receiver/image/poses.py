@@ -6,16 +6,19 @@ captures end up in one folder in time order. A new pose starts where the lamps m
 bright regions (`regions.find_regions`: long exposures and short, fringed ones both show the lamps, at the same
 centroid within 1 px) are matched to the previous capture's of the group, nearest neighbour to nearest neighbour,
 and the camera moved when their median shift exceeds `max_shift_rad` (an angle, so that the tolerance does not
-depend on the image's resolution) or their median size changes by more than `max_size_change` (a step straight
-up or down moves the lamps near the image centre little). The sidecar times are a hint: a gap longer than
-`max_gap_s`, or a time running backwards, starts a new pose too.
+depend on the image's resolution) or what a hand's turn at `max_turn_radps` moves them in the time between the
+two, up to `max_turn_shift_rad` (the larger), or their median size changes by more than `max_size_change` (a
+step straight up or down moves the lamps near the image centre little). The sidecar times are a hint: a gap
+longer than `max_gap_s`, or a time running backwards, starts a new pose too.
 
 Measured on rendered S2 captures (camera fx 3091 px, lamps 1.57 m above it; `docs/receiver.md`, "Survey walks"):
 long and short exposures of one pose agree within 0.13 px and 0.4 % in size; hand jitter of 0.2 deg of tilt
 moves the lamps 12 px (0.23 deg), 0.4 deg 24 px; a 10 cm step sideways moves them 197 px (3.6 deg), a 10 cm step
 up 90 px and 6.8 % in size. 0.5 deg (27 px at fx 3091) keeps jitter up to about 0.44 deg of tilt in one group and
 splits a 10 cm step sideways from lamps up to 11 m away (1.9 deg at 3 m); 2.5 % splits a 10 cm step up or down
-from lamps up to 4 m away.
+from lamps up to 4 m away. A 10 deg/s tremor (`capture.session.Hand`) moved them over 0.5 deg between pairs two
+frames apart, and 0.5 deg alone split 12 of 16 S2 bursts (4 pairs, 8 fringe captures) into 2-4 poses; with the
+turn allowed for at 15 deg/s, 1 of 16 (3 deg/s: none either way).
 
 Within a pose, the receiver pools the rims of still long exposures only (`still_captures`): jitter that keeps
 the pose moves rims by pixels, and the rims' noise is 0.05 px (`commands.imaging.receive_pose` takes them all
@@ -44,6 +47,13 @@ class PoseParams:
     max_size_change: float = 0.025  # ... and median relative change of a lamp's size (sqrt of its area)
     min_size_change_px: float = 1.5  # a change this small is never a move (a small lamp's edge pixels)
     max_gap_s: float = 1.0  # a longer pause between two captures' first rows is a walk to the next point
+    # a hand's turn that stays one pose: the shift allowed grows to this rate times the time between the
+    # captures compared (a 10 deg/s tremor moves lamps over 0.5 deg between pairs two frames apart, which the
+    # receiver aligns; a 10 cm step sideways is 3.6 deg, a walk at 1 m/s 1.2 deg a frame: 36 deg/s)
+    max_turn_radps: float = float(np.deg2rad(15.0))
+    # ... up to this (a tremor's orientation swings about 1 deg peak to peak; a step 10 cm sideways under lamps
+    # 5.7 m away turns their view by 1 deg: a slow step is never a turn)
+    max_turn_shift_rad: float = float(np.deg2rad(1.0))
     # long exposures whose rims are pooled: lamps within this of each other's (two of one still pose: 0.01 px).
     # Pooled, jitter reads as rim noise: 0.12 px at 0.3 px apart, 0.22 at 0.6, 0.43 at 1.2, 0.84 at 2.4 (the
     # rims' own 0.05 px); at 12 px the fix failed its integrity test (34.6 > 1.9)
@@ -118,7 +128,9 @@ def _continues(captures: Sequence[Capture], seen: list[Blobs], group: list[int],
         return True
     shift_px, size_change = pose_change(seen[ref], seen[i], params.min_size_change_px)
     shift_rad = shift_px / captures[i].camera.intrinsics.fx_px
-    return shift_rad <= params.max_shift_rad and size_change <= params.max_size_change
+    turn = min(params.max_turn_radps * (captures[i].t0_s - captures[ref].t0_s), params.max_turn_shift_rad)
+    allowed = max(params.max_shift_rad, turn)
+    return shift_rad <= allowed and size_change <= params.max_size_change
 
 
 def still_captures(captures: Sequence[Capture], group: list[int], params: PoseParams = PoseParams()
