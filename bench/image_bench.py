@@ -139,7 +139,7 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
     from arclight.commands.imaging import correct_turns
     from arclight.positioning import locate_checked
     from arclight.positioning.integrity import IMAGE_PARAMS
-    from arclight.receiver.image.poses import still_captures
+    from arclight.receiver.image.poses import PoseParams, group_by_pose, still_captures
 
     rate, k, rep, speed = job
     cam = preset("s2")
@@ -152,6 +152,8 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
     rendered = capture_session(cam, scene, R, t, CapturePlan(pairs=4, singles=8), rng, hand=hand)
     render_s = time.perf_counter() - t0
     truth = {k: float(np.degrees(np.linalg.norm(r.motion.omega_radps))) for k, r in enumerate(rendered)}
+    burst = as_captures(cam, rendered)  # how `group_by_pose` splits the burst, allowing for a hand's turn or not
+    poses = (len(group_by_pose(burst)), len(group_by_pose(burst, PoseParams(max_turn_radps=0.0))))
     rows = []
     for mode in HAND_MODES:
         caps = as_captures(cam, rendered)
@@ -179,7 +181,7 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
                      "status": integ.status if integ else "no fix", "error_cm": err,
                      "hpl_cm": float(integ.hpl_m * 100) if integ and fix.ok else None,
                      "corrected": rx.turns is not None, "rate_errors_dps": rate_err,
-                     "render_s": render_s, "receive_s": time.perf_counter() - t1})
+                     "render_s": render_s, "receive_s": time.perf_counter() - t1, "poses": poses})
     return rows
 
 
@@ -191,7 +193,7 @@ def bench_hand(fixes_per_point: int, workers: int) -> dict:
     jobs += [(3.0, k, rep, 1.0) for k in range(len(S2_POINTS)) for rep in range(fixes_per_point)]
     with Pool(workers) as pool:
         rows = [r for rs in tqdm(pool.imap(hand_fix, jobs), total=len(jobs), desc="hand-held S2") for r in rs]
-    out: dict = {"fixes_per_point": fixes_per_point, "captures_per_fix": 16, "cases": {}}
+    out: dict = {"fixes_per_point": fixes_per_point, "captures_per_fix": 16, "cases": {}, "grouping": {}}
     for rate, speed in sorted({(r["rate_dps"], r["speed_mps"]) for r in rows}):
         case = {}
         for mode in HAND_MODES:
@@ -207,7 +209,14 @@ def bench_hand(fixes_per_point: int, workers: int) -> dict:
                 s["rate_error_dps_p95"] = round(float(np.percentile(re, 95)), 3)
             s["receive_s_mean"] = round(float(np.mean([x["receive_s"] for x in r])), 2)
             case[mode] = s
-        out["cases"][f"{rate:g} deg/s" + (f", walking {speed:g} m/s" if speed else "")] = case
+        name = f"{rate:g} deg/s" + (f", walking {speed:g} m/s" if speed else "")
+        out["cases"][name] = case
+        bursts = [x["poses"] for x in rows if x["rate_dps"] == rate and x["speed_mps"] == speed
+                  and x["mode"] == HAND_MODES[0]]
+        out["grouping"][name] = {"bursts": len(bursts), "split": sum(p[0] > 1 for p in bursts),
+                                 "split_without_turn_allowance": sum(p[1] > 1 for p in bursts),
+                                 "poses_max": max(p[0] for p in bursts),
+                                 "poses_max_without_turn_allowance": max(p[1] for p in bursts)}
     out["render_s_per_fix_mean"] = round(float(np.mean([x["render_s"] for x in rows[::len(HAND_MODES)]])), 1)
     return out
 

@@ -306,6 +306,12 @@ def _hand_rows(r: dict) -> list[tuple[str, str, str]]:
             cells.append(cell)
         rows.append((f"S2 held by a hand, {case} (16 level test points; 4 pairs + 8 fringe captures)", "; ".join(cells),
                      f"image.json `hand_held` ({r['fixes_per_point']} fix a point)"))
+    if "grouping" in r:
+        cells = [f"{case}: {g['split']} of {g['bursts']} split (without the turn allowance "
+                 f"{g['split_without_turn_allowance']}, into up to {g['poses_max_without_turn_allowance']})"
+                 for case, g in r["grouping"].items()]
+        rows.append(("those bursts grouped by pose (`group_by_pose`: 0.5 deg, or a 15 deg/s turn in the time "
+                     "between captures up to 1 deg)", "; ".join(cells), "image.json `hand_held` `grouping`"))
     return rows
 
 
