@@ -52,7 +52,8 @@ class PoseParams:
     # receiver aligns; a 10 cm step sideways is 3.6 deg, a walk at 1 m/s 1.2 deg a frame: 36 deg/s)
     max_turn_radps: float = float(np.deg2rad(15.0))
     # ... up to this (a tremor's orientation swings about 1 deg peak to peak; a step 10 cm sideways under lamps
-    # 5.7 m away turns their view by 1 deg: a slow step is never a turn)
+    # up to 5.7 m away turns their view by more, so a slow step stays a new pose); captures with no times
+    # (all at 0 s) get no allowance
     max_turn_shift_rad: float = float(np.deg2rad(1.0))
     # long exposures whose rims are pooled: lamps within this of each other's (two of one still pose: 0.01 px).
     # Pooled, jitter reads as rim noise: 0.12 px at 0.3 px apart, 0.22 at 0.6, 0.43 at 1.2, 0.84 at 2.4 (the
