@@ -156,7 +156,7 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
     poses = (len(group_by_pose(burst)), len(group_by_pose(burst, PoseParams(max_turn_radps=0.0))))
     rows = []
     for mode in HAND_MODES:
-        caps = as_captures(cam, rendered)
+        caps = burst  # each mode replaces captures (frozen), never changes them
         if mode == "gyroscope, one reading":
             caps = [replace(c, gyro_samples=None) for c in caps]
         elif mode != "gyroscope samples":

@@ -47,3 +47,18 @@ def test_pose_error_and_rotvec():
         assert pose_error(R, R.copy()) < 1e-12
         small = rotvec_to_matrix(np.array([0, 0, 0.01])) @ R
         assert 0.004 < pose_error(R, small) < 0.006  # |dq| ~ angle / 2
+
+
+def test_vectorised_rodrigues_agrees_with_scipy_and_with_itself() -> None:
+    """rotvecs_to_matrices and rotate_by_rotvecs (a rotation a point, the turn estimate's) against scipy's
+    Rotation, a zero rotation vector included (the identity, not a division by zero)."""
+    from scipy.spatial.transform import Rotation
+
+    from arclight.geometry.rotations import rotate_by_rotvecs, rotvecs_to_matrices
+
+    rng = np.random.default_rng(5)
+    w = np.vstack([np.zeros(3), rng.normal(0, 0.01, (20, 3)), rng.normal(0, 1.0, (20, 3))])
+    v = rng.normal(size=(len(w), 3))
+    want = Rotation.from_rotvec(w).apply(v)
+    assert np.abs(rotate_by_rotvecs(w, v) - want).max() < 1e-12
+    assert np.abs(np.einsum("nij,nj->ni", rotvecs_to_matrices(w), v) - want).max() < 1e-12

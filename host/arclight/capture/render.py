@@ -130,15 +130,17 @@ class Tremor:
         """Its parameters as a hashable tuple."""
         return tuple(np.concatenate([self.freq_hz, self.phase, self.amplitude_rad]).ravel().tolist())
 
+    def _phase(self, t_s: np.ndarray) -> np.ndarray:
+        """(n, 3, k) the sinusoids' phases at times `t_s` (n,)."""
+        return 2 * np.pi * self.freq_hz[None] * np.asarray(t_s, dtype=float).reshape(-1, 1, 1) + self.phase[None]
+
     def orientation(self, t_s: np.ndarray) -> np.ndarray:
         """(n, 3) orientation offsets (rotation vectors) at times `t_s` (n,)."""
-        arg = 2 * np.pi * self.freq_hz[None] * np.asarray(t_s, dtype=float).reshape(-1, 1, 1) + self.phase[None]
-        return (self.amplitude_rad[None] * np.sin(arg)).sum(2)
+        return (self.amplitude_rad[None] * np.sin(self._phase(t_s))).sum(2)
 
     def rate(self, t_s: np.ndarray) -> np.ndarray:
         """(n, 3) turn rates (rad/s) at times `t_s` (n,)."""
-        arg = 2 * np.pi * self.freq_hz[None] * np.asarray(t_s, dtype=float).reshape(-1, 1, 1) + self.phase[None]
-        return (self.amplitude_rad[None] * 2 * np.pi * self.freq_hz[None] * np.cos(arg)).sum(2)
+        return (self.amplitude_rad[None] * 2 * np.pi * self.freq_hz[None] * np.cos(self._phase(t_s))).sum(2)
 
 
 STILL = Motion()

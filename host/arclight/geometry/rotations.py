@@ -98,6 +98,29 @@ def rotvec_to_matrix(w: np.ndarray) -> np.ndarray:
     )
 
 
+def rotvecs_to_matrices(w: np.ndarray) -> np.ndarray:
+    """Vectorised Rodrigues: (S, 3) rotation vectors -> (S, 3, 3)."""
+    th = np.linalg.norm(w, axis=1)
+    small = th < 1e-12
+    ths = np.where(small, 1.0, th)
+    k = w / ths[:, None]
+    K = np.zeros((len(w), 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    s = np.where(small, th, np.sin(th))[:, None, None]
+    c = np.where(small, 0.0, 1 - np.cos(th))[:, None, None]
+    return np.eye(3) + s * K + c * (K @ K)
+
+
+def rotate_by_rotvecs(rotvec: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Each row of v (n, 3) turned by its own rotation vector (n, 3): Rodrigues' formula on the vectors, without
+    forming the matrices (`rotvecs_to_matrices`), for a rotation a point (a rolling shutter's rows)."""
+    theta = np.linalg.norm(rotvec, axis=1, keepdims=True)
+    k = rotvec / np.where(theta > 0, theta, 1.0)
+    c, s = np.cos(theta), np.sin(theta)
+    return v * c + np.cross(k, v) * s + k * np.sum(k * v, axis=1, keepdims=True) * (1 - c)
+
+
 def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
     """Rotation matrix -> rotation vector (rad)."""
     from scipy.spatial.transform import Rotation

@@ -20,7 +20,7 @@ import numpy as np
 
 from arclight.geometry.cone import ConeError
 from arclight.geometry.conics import distance_along_gradient
-from arclight.geometry.rotations import rotvec_to_matrix
+from arclight.geometry.rotations import rotvec_to_matrix, rotvecs_to_matrices
 from arclight.positioning.common import (
     Fitted,
     NoFixError,
@@ -460,20 +460,6 @@ def refine(
     return R, t, float(np.sum(r**2)), J
 
 
-def _rotvecs_to_matrices(w: np.ndarray) -> np.ndarray:
-    """Vectorised Rodrigues: (S, 3) rotation vectors -> (S, 3, 3)."""
-    th = np.linalg.norm(w, axis=1)
-    small = th < 1e-12
-    ths = np.where(small, 1.0, th)
-    k = w / ths[:, None]
-    K = np.zeros((len(w), 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-    s = np.where(small, th, np.sin(th))[:, None, None]
-    c = np.where(small, 0.0, 1 - np.cos(th))[:, None, None]
-    return np.eye(3) + s * K + c * (K @ K)
-
-
 def refine_many(
     problem: Problem, starts: list[tuple[np.ndarray, np.ndarray]], max_iter: int = 20, rel_tol: float = 1e-4
 ) -> list[tuple[np.ndarray, np.ndarray, float]]:
@@ -513,7 +499,7 @@ def refine_many(
         dA = np.diagonal(A, axis1=1, axis2=2) + 1e-12  # (n, 6)
         M = A[:, None] + (lam_t[..., None] * dA[:, None])[..., None] * np.eye(6)  # (n, 4, 6, 6)
         dx = -np.linalg.solve(M, np.broadcast_to(g[:, None, :, None], (n, 4, 6, 1)))[..., 0]
-        R1 = _rotvecs_to_matrices(dx[..., :3].reshape(-1, 3)) @ np.repeat(Ra, 4, 0)
+        R1 = rotvecs_to_matrices(dx[..., :3].reshape(-1, 3)) @ np.repeat(Ra, 4, 0)
         t1 = ta[:, None] + dx[..., 3:]
         c1 = np.sum(problem.residuals_batch(R1, t1.reshape(-1, 3)) ** 2, axis=1).reshape(n, 4)
         ok = np.isfinite(c1) & (c1 < c0[:, None])

@@ -25,6 +25,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
+from arclight.geometry.rotations import rotate_by_rotvecs
 from arclight.positioning.map import LuminaireMap
 from arclight.positioning.observations import LuminaireObservation, Observations
 
@@ -85,14 +86,6 @@ class TurnEstimate:
         return {k: float(np.degrees(np.linalg.norm(w))) for k, w in self.omega_radps.items()}
 
 
-def _rotate(rotvec: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Each row of v (n, 3) turned by its rotation vector (Rodrigues' formula, vectorised: a rotation a point)."""
-    theta = np.linalg.norm(rotvec, axis=1, keepdims=True)
-    k = rotvec / np.where(theta > 0, theta, 1.0)
-    c, s = np.cos(theta), np.sin(theta)
-    return v * c + np.cross(k, v) * s + k * np.sum(k * v, axis=1, keepdims=True) * (1 - c)
-
-
 class _TurnProblem:
     """Whitened rim residuals of x = (world rotation increment, position, an orientation offset a capture, a
     turn rate a capture without gyroscope) and the priors on offsets and rates (linear in x)."""
@@ -149,7 +142,7 @@ class _TurnProblem:
             w = np.vstack([x[base:base + self.n_turn].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]  # -1: none
             a = np.vstack([x[base + self.n_turn:].reshape(-1, 3), np.zeros((1, 3))])[self.tslot]
             dt = self.dt[:, None]
-            d = _rotate(w * dt + 0.5 * a * dt * dt, d)
+            d = rotate_by_rotvecs(w * dt + 0.5 * a * dt * dt, d)
         off = Rotation.from_rotvec(x[6:6 + self.n_off].reshape(-1, 3)).as_matrix()  # one a capture
         return np.einsum("nij,nj->ni", off[self.slot], d)
 
