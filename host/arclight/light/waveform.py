@@ -8,7 +8,7 @@ repeat with a period (one schedule cycle), so captures can start at any time.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,6 +25,7 @@ class Waveform:
     masks: np.ndarray  # uint8 port value from that edge on
     period_cycles: int = 0
     f_cpu: int = F_CPU
+    _sums: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # mask -> (lit, cumulative)
 
     @classmethod
     def from_edges(cls, edges: Sequence[tuple[int, int]], period_cycles: int = 0, f_cpu: int = F_CPU,
@@ -45,10 +46,7 @@ class Waveform:
     def lit_integral(self, t_cycles: np.ndarray, channel_mask: int) -> np.ndarray:
         """Cycles during which any channel of `channel_mask` was lit, from 0 to each time (periodic aware)."""
         t = np.asarray(t_cycles, dtype=np.float64)
-        lit = ((self.masks & channel_mask) != 0).astype(np.float64)
-        ends = np.concatenate([self.cycles[1:], [self.duration_cycles()]]).astype(np.float64)
-        seg = lit * (ends - self.cycles)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        lit, cum = self._lit_sums(channel_mask)
         if self.period_cycles:
             whole, t = np.divmod(t, self.period_cycles)
             base = whole * cum[-1]
@@ -58,6 +56,15 @@ class Waveform:
         before = t < self.cycles[0]
         partial = np.where(before, 0.0, lit[i] * (t - self.cycles[i]))
         return base + np.where(before, 0.0, cum[i]) + partial
+
+    def _lit_sums(self, channel_mask: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each segment's lit flag and the lit cycles before each edge, for `channel_mask`: computed once per
+        mask (a schedule cycle holds ~10^5 edges, and a capture asks for them per luminaire and row block)."""
+        if channel_mask not in self._sums:
+            lit = ((self.masks & channel_mask) != 0).astype(np.float64)
+            ends = np.concatenate([self.cycles[1:], [self.duration_cycles()]]).astype(np.float64)
+            self._sums[channel_mask] = lit, np.concatenate([[0.0], np.cumsum(lit * (ends - self.cycles))])
+        return self._sums[channel_mask]
 
     def mean_level(self, t0_s: np.ndarray, t1_s: np.ndarray, channel_mask: int) -> np.ndarray:
         """Mean lit fraction of the channels over [t0, t1] in seconds (a camera row's exposure)."""

@@ -137,15 +137,22 @@ class CycleStitcher:
 
     def _frames(self, starts: dict[int, int]) -> list[DecodedFrame]:
         """Frames decoded from the voted cycle, where two captures or more made them with confirmed seams."""
-        n = 2 * self.cycle + max(c.chips.size for c in self.captures)
+        windows = sorted((a, self.captures[k].chips) for k, s in starts.items()
+                         for a in (s, s + self.cycle))  # twice, so frames across the cycle's end are whole once
+        out = []
+        for lo, group in _overlapping(windows):
+            out += self._segment_frames(lo, group)
+        return out
+
+    def _segment_frames(self, origin: int, windows: list[tuple[int, np.ndarray]]) -> list[DecodedFrame]:
+        """Frames voted from overlapping windows (cycle positions from `origin`), in their own small arrays: the
+        doubled cycle is ~10^5 chips and a few captures cover a few hundred of them."""
+        n = max(a + c.size for a, c in windows) - origin
         ones, zeros = np.zeros(n, dtype=np.int32), np.zeros(n, dtype=np.int32)
-        windows = []
-        for k, s in starts.items():
-            chips = self.captures[k].chips
-            for a in (s, s + self.cycle):  # twice, so frames across the cycle's end are whole once
-                ones[a : a + chips.size] += chips
-                zeros[a : a + chips.size] += 1 - chips
-                windows.append((a, chips))
+        local = [(a - origin, chips) for a, chips in windows]
+        for a, chips in local:
+            ones[a : a + chips.size] += chips
+            zeros[a : a + chips.size] += 1 - chips
         decided = ones != zeros
         value = (ones > zeros).astype(np.int8)
         out = []
@@ -153,16 +160,28 @@ class CycleStitcher:
         for lo, hi in zip(edges[0::2], edges[1::2], strict=True):
             for f in decode_chips(value[lo:hi].tolist()):
                 a, b = lo + f.start, lo + f.end
-                if a >= self.cycle or (f.frame_type, f.payload, f.short) in self.given:
+                if origin + a >= self.cycle or (f.frame_type, f.payload, f.short) in self.given:
                     continue
-                stitched, decisive = _stitched(a, b, [w for w in windows if w[0] < b and w[0] + w[1].size > a],
+                stitched, decisive = _stitched(a, b, [w for w in local if w[0] < b and w[0] + w[1].size > a],
                                                value, decided)
                 if not stitched or (not decisive and f.luminaire_id is not None):
                     continue  # a beacon is only its ID: it must not rest on a seam a slip agrees with
                 if not decisive:
                     self.weak.add((f.frame_type, f.payload, f.short))
-                out.append(DecodedFrame(f.frame_type, f.payload, a, b, f.short))
+                out.append(DecodedFrame(f.frame_type, f.payload, origin + a, origin + b, f.short))
         return out
+
+
+def _overlapping(windows: list[tuple[int, np.ndarray]]) -> list[tuple[int, list[tuple[int, np.ndarray]]]]:
+    """Windows sorted by start, gathered into runs that overlap or touch: (the run's start, its windows)."""
+    runs: list[tuple[int, list[tuple[int, np.ndarray]]]] = []
+    end = None
+    for a, chips in windows:
+        if end is None or a > end:
+            runs.append((a, []))
+        runs[-1][1].append((a, chips))
+        end = a + chips.size if end is None or a > end else max(end, a + chips.size)
+    return runs
 
 
 @njit(cache=True)
