@@ -4,6 +4,7 @@ as a phone's do (`capture.session._with_exif`)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 from pathlib import Path
@@ -166,10 +167,15 @@ def test_a_survey_of_bare_phone_photos_names_a_wrong_entry(tmp_path, capsys) -> 
     roll.mkdir()
     for n, photo in enumerate(sorted(caps.glob("pose-*/*.jpg"))):  # pose by pose, in capture order
         shutil.copy(photo, roll / f"IMG_{n:04d}.jpg")
-    assert cli.main(["audit", "--map", str(wrong), str(roll), "--schedule", "1,2,50000", "--json"]) == 1
-    walk = json.loads(capsys.readouterr().out)
-    assert walk["poses_used"] == len(poses) and {x["id"]: x["verdict"] for x in walk["luminaires"]} == {
-        k: x["verdict"] for k, x in verdicts.items()}
+    # grouped by their EXIF times, as audit groups them: into the planned poses (the flat folder's audit:
+    # test_image_poses)
+    from arclight.commands.imaging import captures_by_pose
+
+    sizes = [len(list(Path(q).glob("*.jpg"))) for q in poses]
+    names = [f"IMG_{n:04d}.jpg" for n in range(sum(sizes))]
+    groups = captures_by_pose(argparse.Namespace(camera="s2"), sorted(roll.glob("*.jpg")))
+    assert [[p.name for p in g.paths] for g in groups] == [
+        names[a:a + k] for a, k in zip(np.cumsum([0, *sizes[:-1]]), sizes, strict=True)]
     # the geometry captures told apart by their EXIF exposure: G' and M' from their strips (fringe rows alone
     # give a rim, and an audit nearly as good here, but no G'/M')
     assert cli.main(["decode", *map(str, sorted((caps / "pose-0").glob("*.jpg"))), "--map", str(layout),
