@@ -331,12 +331,11 @@ def test_a_stated_map_needs_more_poses_and_says_its_limit(tmp_path, capsys) -> N
     assert all(e.limit_m == 0 for e in exact.entries.values())
     assert all(0.03 < e.limit_m < 0.08 for e in stated.entries.values())
     args = ["plan-survey", "--map", "s1", "--area", "0,0,8,6", "--map-sigma", "5mm", "--resolve-cm", "3"]
-    assert cli.main(args) == 1
+    assert cli.main([*args, "--out", str(tmp_path / "plan.json")]) == 1  # the text, and the JSON --json prints
     out = capsys.readouterr().out
     assert "let no survey resolve less than" in out and "measure luminaires 1, 2, 3, 4 better" in out
     assert out.count("the refined map (audit --refined-map) states 1-sigma") == 4
-    assert cli.main([*args, "--json"]) == 1
-    entries = json.loads(capsys.readouterr().out)["entries"]
+    entries = json.loads((tmp_path / "plan.json").read_text())["entries"]
     assert all(e["limit_m"] > 0.03 and not e["ok"] for e in entries)
     assert all(0.001 < v < 0.005 for e in entries for v in e["refined_sigma_m"])  # the survey measures the map
     assert cli.main([*args[:-4], "--json"]) == 0
