@@ -151,10 +151,10 @@ def _next_captures(args: argparse.Namespace, plan, lum_map) -> list[int | None] 
     controller's."""
     from arclight.commands.captures import load_camera_arg
     from arclight.positioning.survey_plan import fringe_captures
-    from arclight.receiver.codebook import settings_from_map
+    from arclight.receiver.codebook import has_controllers
     from arclight.receiver.naming import PAIRS
 
-    if args.schedule is None or not plan.poses or not settings_from_map(lum_map, *args.schedule[:2])[0]:
+    if args.schedule is None or not plan.poses or not has_controllers(lum_map, args.schedule):
         return None
     return fringe_captures(plan, lum_map, load_camera_arg(args.camera), args.schedule, PAIRS)
 

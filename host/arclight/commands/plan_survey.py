@@ -59,10 +59,10 @@ def min_rows_for(args: argparse.Namespace, lum_map, model) -> tuple[int, str | N
     named within MAX_CAPTURES (`survey_plan.schedule_min_rows`), with a line saying so; else 0. A schedule that
     names none at any rows is a CliError."""
     from arclight.positioning.survey_plan import MAX_ROWS, schedule_min_rows
-    from arclight.receiver.codebook import settings_from_map
+    from arclight.receiver.codebook import has_controllers
     from arclight.receiver.naming import MAX_CAPTURES, PAIRS
 
-    if args.min_rows is not None or args.schedule is None or not settings_from_map(lum_map, *args.schedule[:2])[0]:
+    if args.min_rows is not None or args.schedule is None or not has_controllers(lum_map, args.schedule):
         return args.min_rows or 0, None  # (a map of no controller's luminaire: no schedule sends its light)
     pairs = getattr(args, "pairs", None) or PAIRS
     rows = schedule_min_rows(lum_map, model, args.schedule, pairs)
@@ -163,9 +163,9 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"--heights {max(params.heights_m):g} m: a camera must be below the luminaires "
                        f"(the lowest at {low:g} m)")
     if args.schedule is not None:
-        from arclight.receiver.codebook import settings_from_map
+        from arclight.receiver.codebook import has_controllers
 
-        if not settings_from_map(lum_map, *args.schedule[:2])[0]:
+        if not has_controllers(lum_map, args.schedule):
             raise CliError(f"--schedule: no luminaire of {args.map} can be a provisioned one (IDs 1..65534, whole-mm "
                            "positions, marks on the rim), so no schedule sends its light; drop --schedule")
     rows, rows_line = min_rows_for(args, lum_map, model)

@@ -98,6 +98,12 @@ def settings_from_map(lum_map: LuminaireMap, burst: int, chunk: int, record: str
     return out, skipped
 
 
+def has_controllers(lum_map: LuminaireMap, schedule: tuple) -> bool:
+    """Whether a luminaire of the map can be a controller's provisioned with `schedule` (BURST, CHUNK, ...):
+    on a map of none, no schedule sends its light (`settings_from_map`)."""
+    return bool(settings_from_map(lum_map, *schedule[:2])[0])
+
+
 class Codebook:
     """Every map luminaire's schedule cycle, packed for bit-parallel comparison; `identify(chips)` names one."""
 
