@@ -106,6 +106,34 @@ def _checked(obs, lum_map):  # noqa: ANN001, ANN202 - Fix
     return locate_checked("ml", obs, lum_map, IMAGE_PARAMS)
 
 
+def test_a_walking_phone_moves_between_captures_through_the_sessions_pose() -> None:
+    """`Hand(speed_mps)`: one heading a session, each capture at its own position (its middle row's mid-exposure:
+    a frame's 1.7 cm apart at 0.5 m/s), the session's pose passed at its middle, and each long exposure's lamps
+    where its own position projects them: they moved between the captures, not only during a readout."""
+    rx, _, rendered, lum_map, t = _s2_session(Hand(0.0, 0.5), 2)
+    C = np.array([r.t_c_w for r in rendered])
+    steps = np.diff(C, axis=0)
+    t_ref = np.array([r.exposure.t0_s + r.exposure.exposure_s / 2 for r in rendered])
+    assert np.allclose(np.linalg.norm(steps, axis=1), 0.5 * np.diff(t_ref), rtol=1e-9)
+    heading = steps / np.linalg.norm(steps, axis=1)[:, None]
+    assert np.allclose(heading, heading[0]) and np.all(steps[:, 2] == 0)
+    assert np.linalg.norm(C[len(C) // 2 - 1] + C[len(C) // 2] - 2 * t) < 0.005  # the middle captures about t
+    R, v = rendered[0].R_c_w, steps[0] / np.diff(t_ref)[0]
+    rims = {(r.luminaire_id, r.capture): r.centre_px for r in capture_rims(rx)}
+    assert sorted({k for _, k in rims}) == [0, 2]
+
+    def projected(g: np.ndarray, k: int) -> np.ndarray:  # seen from where the phone was when its row was read
+        dt = CAM.shutter.from_middle_s(rims[(lid, k)][1:], CAM.height_px)[0]
+        return CAM.project(g[None], R, C[k] + v * dt)[0]
+
+    both = {i for i, k in rims if k == 0} & {i for i, k in rims if k == 2}
+    assert len(both) >= 3, rims.keys()
+    for lid in both:
+        g = lum_map.luminaires[lid].centre_m
+        seen, moved = rims[(lid, 2)] - rims[(lid, 0)], projected(g, 2) - projected(g, 0)
+        assert np.linalg.norm(moved) > 50 and np.linalg.norm(seen - moved) < 0.2, (lid, seen, moved)
+
+
 @pytest.mark.parametrize("gyro", [True, False])
 def test_a_trembling_phones_captures_are_aligned_and_corrected(gyro: bool) -> None:
     """S2 held with a 10 deg/s tremor (the captures 0.1-0.3 deg apart, each turning during its readout): as
@@ -220,6 +248,16 @@ def test_render_turn_writes_the_gyroscope_and_locate_uses_it(turning: Path, caps
     assert fix["integrity"]["status"] == "ok"
     assert fix["turns"]["rates_dps"] == {} and len(fix["turns"]["offsets_deg"]) == 2  # aligned; rates read
     assert np.linalg.norm(np.array(fix["t_c_w_m"]) - [0.9, 0.9, 1.27]) < 5e-4
+
+
+def test_render_walk_writes_each_captures_own_position(tmp_path: Path) -> None:
+    """`render --walk`: each sidecar's truth is its capture's own position, a frame's walk from the last."""
+    assert cli.main(["render", "--walk", "1.5", "--pairs", "0", "--singles", "2", "--out", str(tmp_path)]) == 0
+    sides = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*.json"))]
+    C = np.array([s["truth"]["t_c_w_m"] for s in sides])
+    v = np.array(sides[0]["truth"]["motion"]["velocity_mps"])
+    dt = sides[1]["t0_s"] + sides[1]["exposure_s"] / 2 - sides[0]["t0_s"] - sides[0]["exposure_s"] / 2
+    assert len(C) == 2 and np.isclose(np.linalg.norm(v), 1.5) and np.allclose(C[1] - C[0], v * dt, atol=1e-9)
 
 
 def test_a_sidecar_gyroscope_that_is_not_one_is_refused(turning: Path, tmp_path: Path, capsys) -> None:

@@ -158,6 +158,7 @@ class Rendered:
     gyro_radps: tuple[float, float, float] | None = None  # what the phone's gyroscope read of it, if logged
     gyro_samples: np.ndarray | None = None  # (n, 4) its samples over the readout: time (the t0_s clock), rates
     R_c_w: np.ndarray | None = None  # its own orientation, where it differs from its session's (a hand's tremor)
+    t_c_w: np.ndarray | None = None  # its own position, where it differs from its session's (a walk)
 
 
 def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray, margin_px: int,

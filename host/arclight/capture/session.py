@@ -45,9 +45,10 @@ class Hand:
     """A phone held in a hand: its orientation trembles (physiological tremor, TREMOR_HZ: two sinusoids an axis
     of random frequency and phase) with an rms turn rate of `rate_dps` (deg/s) about the pose it is aimed at;
     each capture's rows see it as it goes (`held_rate`: the middle read row's rate held over the readout), the
-    capture's pose being its middle read row's. With `speed_mps` each capture moves along a fresh random
-    horizontal direction during its readout (walking; about the same position). The gyroscope reads each rate
-    with `gyro_error_dps` per axis (Gaussian)."""
+    capture's pose being its middle read row's. With `speed_mps` the phone walks: along one random horizontal
+    heading per session, through the session's position at its middle capture's middle row, moving during each
+    readout and between captures (3 cm a frame at 1 m/s and 30 fps). The gyroscope reads each rate with
+    `gyro_error_dps` per axis (Gaussian)."""
 
     rate_dps: float = 0.0
     speed_mps: float = 0.0
@@ -60,13 +61,17 @@ class Hand:
         amp = np.radians(self.rate_dps) / (np.sqrt(3.0) * 2 * np.pi * f)  # each sinusoid 1/6 of the rate's power
         return Tremor(f, rng.uniform(0, 2 * np.pi, (3, 2)), amp)
 
-    def draw(self, tremor: Tremor, t_s: float, rng: np.random.Generator) -> tuple[np.ndarray, Motion, np.ndarray]:
-        """A capture whose middle read row is at `t_s`: its orientation offset there (rotation vector, camera
-        frame), its motion (the tremor's orientation row by row; with `held_rate`, the middle row's rate held)
-        and what the gyroscope reads of the rate there (rad/s, camera frame)."""
-        theta, omega = tremor.orientation(np.array([t_s]))[0], tremor.rate(np.array([t_s]))[0]
+    def walk(self, rng: np.random.Generator) -> np.ndarray:
+        """One session's walking velocity (m/s, world frame): `speed_mps` along a random horizontal heading."""
         heading = rng.uniform(0, 2 * np.pi)
-        velocity = self.speed_mps * np.array([np.cos(heading), np.sin(heading), 0.0])
+        return self.speed_mps * np.array([np.cos(heading), np.sin(heading), 0.0])
+
+    def draw(self, tremor: Tremor, velocity: np.ndarray, t_s: float, rng: np.random.Generator
+             ) -> tuple[np.ndarray, Motion, np.ndarray]:
+        """A capture whose middle read row is at `t_s`: its orientation offset there (rotation vector, camera
+        frame), its motion (the tremor's orientation row by row, with `held_rate` the middle row's rate held;
+        the walk's `velocity`) and what the gyroscope reads of the rate there (rad/s, camera frame)."""
+        theta, omega = tremor.orientation(np.array([t_s]))[0], tremor.rate(np.array([t_s]))[0]
         gyro = omega + np.radians(self.gyro_error_dps) * rng.standard_normal(3)
         motion = Motion(omega, velocity) if self.held_rate else Motion(omega, velocity, tremor, t_s)
         return theta, motion, gyro
@@ -133,20 +138,24 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
     weights = {} if weights is None else weights
     out = []
     tremor = hand.tremor(rng) if hand is not None else None
+    velocity = hand.walk(rng) if hand is not None else np.zeros(3)
     mid = cam.shutter.middle_start_s(cam.height_px)
+    t_mid = t + mid + dt * (2 * plan.pairs + plan.singles - 1) / 2  # the walk passes t_c_w then
 
     def shoot(exposure_s: float, iso: float) -> None:
         nonlocal t
         if hand is None or tremor is None:
             out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw))
         else:
-            theta, motion, gyro = hand.draw(tremor, t + mid + exposure_s / 2, rng)
+            t_ref = t + mid + exposure_s / 2
+            theta, motion, gyro = hand.draw(tremor, velocity, t_ref, rng)
             R = np.asarray(R_c_w) @ Rotation.from_rotvec(theta).as_matrix()
-            r = render(cam, scene, R, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
+            C = np.asarray(t_c_w, dtype=float) + velocity * (t_ref - t_mid)
+            r = render(cam, scene, R, C, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
             span = cam.height_px * cam.shutter.row_time_s + exposure_s
             times = t + np.arange(-GYRO_MARGIN_S, span + GYRO_MARGIN_S + 1e-12, 1 / GYRO_RATE_HZ)
             rates = tremor.rate(times) + np.radians(hand.gyro_error_dps) * rng.standard_normal((len(times), 3))
-            out.append(replace(r, gyro_radps=tuple(map(float, gyro)), R_c_w=R,
+            out.append(replace(r, gyro_radps=tuple(map(float, gyro)), R_c_w=R, t_c_w=C if velocity.any() else None,
                                gyro_samples=np.column_stack([times, rates])))
         t += dt
 
@@ -214,7 +223,7 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
                 **({"gyro_radps": list(r.gyro_radps)} if r.gyro_radps is not None else {}),
                 **({"gyro_samples": np.round(r.gyro_samples, 9).tolist()} if r.gyro_samples is not None else {}),
                 "truth": {"R_c_w": np.asarray(R_c_w if r.R_c_w is None else r.R_c_w).tolist(),
-                          "t_c_w_m": np.asarray(t_c_w).tolist(),
+                          "t_c_w_m": np.asarray(t_c_w if r.t_c_w is None else r.t_c_w).tolist(),
                           **({"motion": {"omega_radps": list(r.motion.omega_radps),
                                          "velocity_mps": list(r.motion.velocity_mps)}} if not r.motion.still else {}),
                           "luminaires": r.truth}}

@@ -60,7 +60,8 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "readout (tremor: a few deg/s; framing a shot: 10-30); the sidecar gets its gyroscope's "
                         "reading and samples (gyro_radps, gyro_samples) for the receiver's rolling-shutter correction")
     parser.add_argument("--walk", type=non_negative_float, default=0.0, metavar="M_PER_S",
-                        help="each capture moves at this speed in a random horizontal direction (walking: 1-1.5)")
+                        help="the phone walks at this speed along a random horizontal heading, during each "
+                        "readout and between captures, passing the pose at the middle capture (walking: 1-1.5)")
     parser.add_argument("--no-gyro", action="store_true",
                         help="with --turn, write no gyroscope reading (as an app that logs none)")
     parser.add_argument("--seed", type=non_negative_int, default=1, help="noise and capture times")
