@@ -128,6 +128,8 @@ HAND_RATES_DPS = (0.0, 1.0, 3.0, 10.0)  # a hand's rms turn rate: still, steady,
 # `commands.imaging.receive_pose` aligned them all)
 HAND_MODES = ("as received", "gyroscope samples", "gyroscope, one reading", "estimated",
               "estimated, still long exposures only")
+# a walk's burst: a fix per long exposure (`locate --walking`, `positioning.walk`), each against its own position
+WALK_MODES = ("a fix per long exposure, gyroscope samples", "a fix per long exposure, no gyroscope")
 
 
 def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
@@ -182,6 +184,40 @@ def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
                      "hpl_cm": float(integ.hpl_m * 100) if integ and fix.ok else None,
                      "corrected": rx.turns is not None, "rate_errors_dps": rate_err,
                      "render_s": render_s, "receive_s": time.perf_counter() - t1, "poses": poses})
+    if speed:
+        rows += _walk_rows(cam, burst, rendered, lum_map, (rate, speed, k, render_s, poses))
+    return rows
+
+
+def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[dict]:  # noqa: ANN001
+    """A walk's burst fixed per long exposure (WALK_MODES), each fix's error against its capture's position."""
+    from dataclasses import replace
+
+    from arclight.positioning.integrity import IMAGE_PARAMS
+    from arclight.positioning.walk import walk_fixes
+
+    rate, speed, k, render_s, poses = job
+    rows = []
+    for mode in WALK_MODES:
+        caps = burst if "gyroscope samples" in mode else [replace(c, gyro_radps=None, gyro_samples=None)
+                                                         for c in burst]
+        t1 = time.perf_counter()
+        rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
+        for c in caps:
+            rx.add(c)
+        views = [(j, cam.shutter.middle_start_s(cam.height_px, caps[j].t0_s) + caps[j].exposure_s / 2,
+                  rx.capture_view(j).observations()[0]) for j in rx.long_captures()]
+        fixes = walk_fixes(cam, [v for v in views if v[2].luminaires], lum_map, IMAGE_PARAMS)
+        receive_s = (time.perf_counter() - t1) / max(len(fixes), 1)
+        for w in fixes:
+            fix, integ = w.fix, w.fix.integrity
+            rows.append({"rate_dps": rate, "speed_mps": speed, "mode": mode, "point": k, "ok": bool(fix.ok),
+                         "status": integ.status if integ else "no fix",
+                         "error_cm": float(np.linalg.norm(fix.t_c_w - rendered[w.capture].t_c_w) * 100)
+                         if fix.ok else None,
+                         "hpl_cm": float(integ.hpl_m * 100) if integ and fix.ok else None,
+                         "corrected": w.velocity_mps is not None, "rate_errors_dps": [],
+                         "render_s": render_s, "receive_s": receive_s, "poses": poses})
     return rows
 
 
@@ -196,7 +232,7 @@ def bench_hand(fixes_per_point: int, workers: int) -> dict:
     out: dict = {"fixes_per_point": fixes_per_point, "captures_per_fix": 16, "cases": {}, "grouping": {}}
     for rate, speed in sorted({(r["rate_dps"], r["speed_mps"]) for r in rows}):
         case = {}
-        for mode in HAND_MODES:
+        for mode in HAND_MODES + (WALK_MODES if speed else ()):
             r = [x for x in rows if x["rate_dps"] == rate and x["speed_mps"] == speed and x["mode"] == mode]
             errs = [x["error_cm"] for x in r if x["ok"]]
             s = _summary(errs, sum(not x["ok"] for x in r))
@@ -217,7 +253,8 @@ def bench_hand(fixes_per_point: int, workers: int) -> dict:
                                  "split_without_turn_allowance": sum(p[1] > 1 for p in bursts),
                                  "poses_max": max(p[0] for p in bursts),
                                  "poses_max_without_turn_allowance": max(p[1] for p in bursts)}
-    out["render_s_per_fix_mean"] = round(float(np.mean([x["render_s"] for x in rows[::len(HAND_MODES)]])), 1)
+    out["render_s_per_fix_mean"] = round(float(np.mean([x["render_s"] for x in rows if x["mode"] == HAND_MODES[0]])),
+                                         1)
     return out
 
 

@@ -264,10 +264,22 @@ def locate_images(args: argparse.Namespace) -> int:
                               extra=None if turns is None else {"turns": turns})
     if status and not args.json:
         groups = captures_by_pose(args, args.files)
-        if len(groups) > 1:  # a survey walk's captures given as one pose
+        if len(groups) > 1 and _on_the_move(groups):  # a burst taken walking: each capture a pose of its own
+            print(f"the captures look like {len(groups)} camera poses with no pause between them, a phone on the "
+                  "move: give --walking for a fix per long exposure")
+        elif len(groups) > 1:  # a survey walk's captures given as one pose
             print(f"the captures look like {len(groups)} camera poses, starting at "
                   f"{', '.join(g.paths[0].name for g in groups)}: give --per-pose for a fix per pose")
     return status
+
+
+def _on_the_move(groups: list[PoseGroup]) -> bool:
+    """Poses that follow each other with no pause (`PoseParams.max_gap_s`) and mostly of one or two captures:
+    a burst taken walking, not a survey's poses (each held for its captures, a walk between)."""
+    from arclight.receiver.image.poses import PoseParams
+
+    gaps = [b.every[0].t0_s - a.every[-1].t0_s for a, b in zip(groups, groups[1:], strict=False)]
+    return all(0 <= g <= PoseParams().max_gap_s for g in gaps) and np.median([len(g.paths) for g in groups]) <= 2
 
 
 @dataclass(frozen=True)
@@ -314,6 +326,47 @@ def receive_pose(args: argparse.Namespace, group: PoseGroup) -> tuple:
         if got[0].turns is not None:
             return (*got, replace(group, used=group.paths, captures=group.every))
     return (*receive(args, group.used, group.captures), group)
+
+
+def locate_walking(args: argparse.Namespace) -> int:
+    """`arclight locate IMAGE... --map MAP --walking`: a burst taken on the move, a fix per long exposure
+    (`positioning.walk`); exit 0 when every long exposure has a consistent fix, 1 when one has not."""
+    from arclight.commands.locate import fix_dict, integrity_params, print_fix
+    from arclight.positioning.walk import walk_fixes
+
+    params = integrity_params(args, images=True)
+    caps = load_captures(args.files, load_camera_arg(args.camera))
+    rx, _, _, lum_map = receive(args, args.files, caps)
+    cam = rx.camera
+    views = []
+    for k in rx.long_captures():
+        obs = rx.capture_view(k).observations()[0]
+        exposure = caps[k].exposure_s if caps[k].exposure_s is not None else cam.shutter.exposure_s
+        t_ref = cam.shutter.middle_start_s(cam.height_px, caps[k].t0_s) + exposure / 2
+        if obs.luminaires:
+            views.append((k, t_ref, obs))
+    if not views:
+        raise CliError(f"no luminaire identified in a long exposure of the {len(caps)} images: a fix on the move "
+                       "needs long (geometry) exposures among them, with the fringe captures that name their lamps")
+    fixes = walk_fixes(cam, views, lum_map, params, args.algorithm)
+    v = next((w.velocity_mps for w in fixes if w.velocity_mps is not None), None)
+    velocity = None if v is None else [round(float(x), 4) for x in v]
+    obs_of = {k: obs for k, _, obs in views}
+    if args.json:
+        print(json.dumps({"velocity_mps": velocity, "fixes": [
+            {"capture": str(args.files[w.capture]), "t_s": round(w.t_s, 6),
+             "fix": fix_dict(w.fix, obs_of[w.capture], lum_map)} for w in fixes]}, indent=1))
+    else:
+        print("walking: " + ("no velocity from the fixes (fewer than two, or not a walk's): rims not corrected"
+                             if v is None else f"{np.linalg.norm(v[:2]):.2f} m/s, heading "
+                             f"{np.degrees(np.arctan2(v[1], v[0])) % 360:.0f} deg (from +x towards +y)"))
+        for w in fixes:
+            print(f"{args.files[w.capture]} (t = {w.t_s:.4f} s):")
+            print_fix(args, w.fix, obs_of[w.capture], lum_map)
+    failed = sum(not w.fix.ok for w in fixes)
+    if not args.json:
+        print(f"{len(fixes) - failed} of {len(fixes)} long exposures fixed")
+    return 1 if failed else 0
 
 
 NO_GEOMETRY = "no long (geometry) exposure among its captures: a fix needs the rims of one (retake the pose)"

@@ -35,6 +35,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--per-pose", action="store_true",
                         help="images of a survey walk: group them by camera pose (where the lamps move in the "
                         "image, or the capture times pause over 1 s) and fix each pose (--json: a list)")
+    parser.add_argument("--walking", action="store_true",
+                        help="images of a phone walking (a burst taken on the move): a fix per long exposure, its "
+                        "rims corrected for the walk during its readout, the velocity from the fixes (--json: an "
+                        "object with a list)")
     parser.add_argument("--model-error", default=None, metavar="OUTLINE,POINT",
                         help="the integrity monitor's model error beside the noise, px of a whole outline and of a "
                         "named point, or 'image' (the image receiver's; the default for images, 0,0 for "
@@ -58,17 +62,21 @@ def run(args: argparse.Namespace) -> int:
     for path in args.files:
         refuse_special_file(path, "an observations file or an image")
     if is_image(args.files[0]):
-        from arclight.commands.imaging import locate_images, locate_per_pose
+        from arclight.commands.imaging import locate_images, locate_per_pose, locate_walking
 
-        return locate_per_pose(args) if args.per_pose else locate_images(args)
+        if args.per_pose and args.walking:
+            raise CliError("--per-pose and --walking: give one (--per-pose for a survey's poses, --walking for a "
+                           "burst taken on the move)")
+        return locate_walking(args) if args.walking else locate_per_pose(args) if args.per_pose else locate_images(args)
     if len(args.files) > 1:
         raise CliError("give one observations file, or images only")
     args.file = args.files[0]
     if not args.file.is_file():
         what = "is a folder" if args.file.is_dir() else "not found"
         raise CliError(f"observations file {args.file} {what}; give the path of an observations JSON file")
-    if args.per_pose:
-        raise CliError("--per-pose groups images by camera pose: give the images (PNG/JPEG), not an observations file")
+    if args.per_pose or args.walking:
+        flag = "--per-pose groups images by camera pose" if args.per_pose else "--walking fixes each long exposure"
+        raise CliError(f"{flag}: give the images (PNG/JPEG), not an observations file")
     from arclight.commands.captures import load_map_arg, load_observations_arg
 
     obs = load_observations_arg(args.file, "or images (PNG/JPEG)")

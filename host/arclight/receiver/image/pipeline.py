@@ -82,12 +82,15 @@ class Capture:
 class Track:
     """One luminaire followed over the captures of a fix."""
 
-    centroid_px: np.ndarray
+    centroid_px: np.ndarray  # where it was first seen (its report's)
     radius_px: float
+    last_px: np.ndarray | None = None  # where it was seen last: a walk moves a lamp by most of a radius a frame
     fringe: LuminaireTrack = field(default_factory=LuminaireTrack)
     patterns: PatternTrack = field(default_factory=PatternTrack)
     rim_long: list[np.ndarray] = field(default_factory=list)
     rim_long_capture: list[int] = field(default_factory=list)  # each rim's capture (the receiver's count)
+    # every long capture's rim and strips, for a fix per capture (`capture_view`: a walk's)
+    seen_long: dict[int, tuple[np.ndarray, list]] = field(default_factory=dict)
     rim_short: list[np.ndarray] = field(default_factory=list)
     freqs: list[FrequencyEstimate] = field(default_factory=list)
     fringe_crops: list = field(default_factory=list)  # (crop, level per crop row, contiguous level, camera)
@@ -141,7 +144,9 @@ class Track:
         return med if np.ptp(f) / med < 0.01 else None
 
 
-TRACK_MATCH_RADII = 1.0  # a region joins the nearest track this many radii from it (0.5 before tremor was rendered)
+TRACK_MATCH_RADII = 1.5  # a region joins the nearest track within this many radii of the track's last region (a
+# walk at 1 m/s moves S2's lamps 0.9 radii a frame, and a fringe capture's region sits apart from a long one's;
+# lamps do not overlap, so another's centre is two radii away. 0.5 before tremor was rendered, 1.0 before walks)
 STATIC_CORRELATION = 0.9  # fringe captures' rows more alike than this are a pattern on the lamp, not its light
 MIN_STATIC_ROWS = 20  # rows two fringe captures must share to be compared
 
@@ -193,16 +198,19 @@ class ImageReceiver:
         return t1
 
     def _track_for(self, region: Region) -> Track:
-        """The track of the luminaire a region shows: the nearest whose first region is within a radius of it
+        """The track of the luminaire a region shows: the nearest whose last region is within a radius of it
         (lamps' images do not overlap, so their centres are two radii apart; a hand's tremor moves a lamp by
-        tens of pixels between captures, TRACK_MATCH_RADII), else a new one."""
+        tens of pixels between captures, a walk at 1 m/s by most of a radius: TRACK_MATCH_RADII), else a new
+        one. The track then follows the region."""
         c = region.centroid_px
         r = float(np.sqrt(region.area_px / np.pi))
         near = [(d, i) for i, tr in enumerate(self.tracks)
-                if (d := float(np.linalg.norm(tr.centroid_px - c))) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
+                if (d := float(np.linalg.norm(tr.last_px - c))) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
         if near:
-            return self.tracks[min(near)[1]]
-        tr = Track(c, r)
+            tr = self.tracks[min(near)[1]]
+            tr.last_px = c
+            return tr
+        tr = Track(c, r, c)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
         tr.fringe.codebook = self.params.codebook
@@ -262,17 +270,21 @@ class ImageReceiver:
         sat = crop.saturation_dn
         t = time.perf_counter()
         rim = crop.to_ideal(rim_from_rays(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat))
+        k = len(self.times) - 1
         if len(tr.rim_long) < self.params.max_long_captures:
             tr.rim_long.append(rim)
-            tr.rim_long_capture.append(len(self.times) - 1)
+            tr.rim_long_capture.append(k)
+        tr.seen_long[k] = (rim, [])
         if len(rim) >= 5:
             try:
                 conic = fit_conic(rim)
             except (ConicFitError, np.linalg.LinAlgError):
                 return
             t = self._time("outline", t)
-            tr.patterns.add(lit_strips(crop.pixels, crop.region, conic, crop.camera.sensor.blur_sigma_px,
-                                       to_ideal=crop.to_ideal))
+            strips = lit_strips(crop.pixels, crop.region, conic, crop.camera.sensor.blur_sigma_px,
+                                to_ideal=crop.to_ideal)
+            tr.patterns.add(strips)
+            tr.seen_long[k] = (rim, strips)
             self._time("patterns", t)
 
     def _finish_fringes(self, tr: Track) -> None:
@@ -290,6 +302,30 @@ class ImageReceiver:
                     tr.freqs.append(f)
             if not tr.rim_long:
                 tr.rim_short.append(crop.to_ideal(rim_from_rows(crop.pixels, crop.region, full)))
+
+    def long_captures(self) -> list[int]:
+        """The long (geometry) captures any luminaire was seen in, in order (the receiver's count)."""
+        return sorted({k for tr in self.tracks for k in tr.seen_long})
+
+    def capture_view(self, k: int) -> ImageReceiver:
+        """This receiver as if long capture k were its only geometry capture: the luminaires it shows, each with
+        its rim and strips from k alone (G' from its two strips; M' needs both patterns), its ID and record as
+        every capture decoded them. A walking phone's fix per long exposure: its long exposures are a frame's
+        walk apart, so their rims do not pool."""
+        for tr in self.tracks:
+            self._finish_fringes(tr)  # on the tracks themselves: the view's copies share their lists
+        view = ImageReceiver(self.params)
+        view.camera, view.times, view.fringe_added = self.camera, self.times, self.fringe_added
+        view.gyro_corrected = self.gyro_corrected
+        for tr in self.tracks:
+            if k in tr.seen_long:
+                rim, strips = tr.seen_long[k]
+                patterns = PatternTrack()
+                if strips:
+                    patterns.add(strips)
+                view.tracks.append(replace(tr, rim_long=[rim], rim_long_capture=[k], rim_short=[],
+                                           patterns=patterns, seen_long={k: tr.seen_long[k]}))
+        return view
 
     def observations(self, pixel_sigma_px: float | None = None) -> tuple[Observations, list[dict]]:
         """Observations of every identified luminaire, and a report line per track (id, confidence, why)."""

@@ -1,0 +1,106 @@
+"""A phone walking while it captures (`render --walk`): `locate --walking` fixes each long exposure, its rims
+corrected for the walk during the readout (`positioning.walk`), the velocity from the fixes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from arclight import cli
+from arclight.camera import preset
+from arclight.commands.captures import load_map_arg
+from arclight.positioning.observations import LuminaireObservation, Observations
+from arclight.positioning.walk import walk_corrected, walk_velocity
+
+
+@pytest.fixture(scope="module")
+def walked(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("walk")
+    args = ["render", "--walk", "0.7", "--pairs", "2", "--singles", "4", "--seed", "5", "--out", str(out)]
+    assert cli.main(args) == 0
+    return out
+
+
+def _truth(path: Path) -> dict:
+    return json.loads(path.with_suffix(".json").read_text())["truth"]
+
+
+def test_a_walking_burst_gets_a_fix_per_long_exposure(walked: Path, capsys) -> None:
+    """Each long exposure a consistent fix within a millimetre of where the phone was at its middle row, the
+    walk's velocity from them; as one pose the burst is refused, and `locate` says to give --walking."""
+    images = sorted(map(str, walked.glob("*.png")))
+    capsys.readouterr()
+    assert cli.main(["locate", *images, "--map", "s2", "--walking", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [Path(f["capture"]).name for f in d["fixes"]] == ["capture-000-long.png", "capture-002-long.png"]
+    for f in d["fixes"]:
+        assert f["fix"]["ok"] and f["fix"]["integrity"]["status"] == "ok", f["fix"]["integrity"]
+        assert np.linalg.norm(np.array(f["fix"]["t_c_w_m"]) - _truth(Path(f["capture"]))["t_c_w_m"]) < 1e-3
+    v_true = np.array(_truth(Path(images[0]))["motion"]["velocity_mps"])
+    assert np.linalg.norm(np.array(d["velocity_mps"]) - v_true) < 0.03, (d["velocity_mps"], v_true)
+    assert cli.main(["locate", *images, "--map", "s2", "--walking"]) == 0
+    text = capsys.readouterr().out
+    assert "walking: 0.70 m/s, heading" in text and text.rstrip().endswith("2 of 2 long exposures fixed")
+    assert cli.main(["locate", *images, "--map", "s2"]) == 1  # as one pose: refused, and told what to give
+    assert "a phone on the move: give --walking for a fix per long exposure" in capsys.readouterr().out
+
+
+def test_walking_needs_images_with_long_exposures(walked: Path, tmp_path: Path, capsys) -> None:
+    """--walking of an observations file, with --per-pose, or of fringe captures alone: one line, exit 2."""
+    obs = tmp_path / "obs.json"
+    obs.write_text("{}")
+    shorts = sorted(map(str, walked.glob("*-short.png")))
+    for args, said in (([str(obs)], "--walking fixes each long exposure: give the images"),
+                       ([*shorts, "--per-pose"], "--per-pose and --walking: give one"),
+                       (shorts, "a fix on the move needs long (geometry) exposures")):
+        assert cli.main(["locate", *args, "--map", "s2", "--walking"]) == 2
+        err = capsys.readouterr().err
+        assert said in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_walk_velocity_is_the_slope_and_only_a_walks() -> None:
+    """The least-squares slope of the positions; None from one fix, a hand's drift, or a jump no walk makes."""
+    t = np.array([0.0, 0.1, 0.2, 0.3])
+    v = np.array([0.8, -0.6, 0.0])
+    noise = np.array([[1, -1, 0], [-1, 1, 0], [-1, 1, 0], [1, -1, 0]]) * 1e-4
+    assert np.allclose(walk_velocity(t, np.outer(t, v) + [1, 2, 1.3] + noise), v, atol=2e-3)
+    assert walk_velocity(t[:1], np.zeros((1, 3))) is None
+    assert walk_velocity(t, np.outer(t, [0.01, 0, 0])) is None and walk_velocity(t, np.outer(t, [9, 0, 0])) is None
+
+
+def test_walk_corrected_moves_each_point_by_its_rows_walk() -> None:
+    """Standing still nothing moves; walking along +x a point read before the middle row (seen from behind)
+    moves towards where the middle row's position sees it, by the walk in that time over the depth."""
+    cam = preset("s2")
+    lum_map = load_map_arg("s2")
+    lid, lum = next(iter(lum_map.luminaires.items()))
+    C, R = np.array([0.9, 0.9, 1.3]), np.eye(3)
+    top = np.array([[2080.0, 10.0]])  # read 15.5 ms before the middle row
+    obs = Observations(cam.intrinsics, (LuminaireObservation(lid, top, {"G": top[0]}),))
+    still = walk_corrected(obs, cam, lum_map, R, C, np.zeros(3)).luminaires[0]
+    assert np.allclose(still.contour_px, top) and np.allclose(still.points_px["G"], top[0])
+    moved = walk_corrected(obs, cam, lum_map, R, C, np.array([1.0, 0, 0])).luminaires[0]
+    dt = cam.shutter.from_middle_s(top[:, 1], cam.height_px)[0]
+    depth = lum.centre_m[2] - C[2]
+    assert dt < -0.015
+    assert np.allclose(moved.contour_px - top, [[cam.intrinsics.fx_px * dt / depth, 0]], atol=0.05)
+
+
+def test_a_lamp_that_moves_most_of_a_radius_a_frame_stays_one_track() -> None:
+    """Two lamps four radii apart, each moving 0.9 radii a capture (a 1 m/s walk on S2) for ten captures:
+    two tracks that follow them, not a new one each time their first region is left behind."""
+    from arclight.receiver.image.pipeline import ImageReceiver
+    from arclight.receiver.image.regions import Region
+
+    yy, xx = np.mgrid[:61, :61]
+    disc = (xx - 30) ** 2 + (yy - 30) ** 2 <= 30**2  # radius 30 px
+
+    def region(x: float, y: float) -> Region:
+        return Region((int(x) - 30, int(y) - 30, int(x) + 31, int(y) + 31), disc, 0.0, 1.0, False)
+
+    rx = ImageReceiver()
+    got = [[rx._track_for(region(500 + 27 * k, 500 + 120 * j)) for j in range(2)] for k in range(10)]
+    assert len(rx.tracks) == 2 and all(a is b for row in got for a, b in zip(row, rx.tracks, strict=True))
