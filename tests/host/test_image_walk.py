@@ -30,7 +30,8 @@ def _truth(path: Path) -> dict:
 
 def test_a_walking_burst_gets_a_fix_per_long_exposure(walked: Path, capsys) -> None:
     """Each long exposure a consistent fix within a millimetre of where the phone was at its middle row, the
-    walk's velocity from them; as one pose the burst is refused, and `locate` says to give --walking."""
+    walk's velocity from them (the images in any order: they are taken in time); as one pose the burst is
+    refused, and `locate` says to give --walking."""
     images = sorted(map(str, walked.glob("*.png")))
     capsys.readouterr()
     assert cli.main(["locate", *images, "--map", "s2", "--walking", "--json"]) == 0
@@ -41,7 +42,8 @@ def test_a_walking_burst_gets_a_fix_per_long_exposure(walked: Path, capsys) -> N
         assert np.linalg.norm(np.array(f["fix"]["t_c_w_m"]) - _truth(Path(f["capture"]))["t_c_w_m"]) < 1e-3
     v_true = np.array(_truth(Path(images[0]))["motion"]["velocity_mps"])
     assert np.linalg.norm(np.array(d["velocity_mps"]) - v_true) < 0.03, (d["velocity_mps"], v_true)
-    assert cli.main(["locate", *images, "--map", "s2", "--walking"]) == 0
+    by_kind = sorted(images, key=lambda p: "short" in p)  # long, long, short, ...: taken in time order
+    assert cli.main(["locate", *by_kind, "--map", "s2", "--walking"]) == 0
     text = capsys.readouterr().out
     assert "walking: 0.70 m/s, heading" in text and text.rstrip().endswith("2 of 2 long exposures fixed")
     assert cli.main(["locate", *images, "--map", "s2"]) == 1  # as one pose: refused, and told what to give
@@ -53,7 +55,10 @@ def test_walking_needs_images_with_long_exposures(walked: Path, tmp_path: Path, 
     obs = tmp_path / "obs.json"
     obs.write_text("{}")
     shorts = sorted(map(str, walked.glob("*-short.png")))
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(bytes(range(256)) * 4)
     for args, said in (([str(obs)], "--walking fixes each long exposure: give the images"),
+                       ([str(junk)], "junk.png: not a PNG/JPEG image (its first bytes are no image's)"),
                        ([*shorts, "--per-pose"], "--per-pose and --walking: give one"),
                        (shorts, "a fix on the move needs long (geometry) exposures")):
         assert cli.main(["locate", *args, "--map", "s2", "--walking"]) == 2

@@ -336,7 +336,9 @@ def locate_walking(args: argparse.Namespace) -> int:
 
     params = integrity_params(args, images=True)
     caps = load_captures(args.files, load_camera_arg(args.camera))
-    rx, _, _, lum_map = receive(args, args.files, caps)
+    order = sorted(range(len(caps)), key=lambda i: caps[i].t0_s)  # in time: the tracks follow the lamps
+    paths, caps = [args.files[i] for i in order], [caps[i] for i in order]
+    rx, _, _, lum_map = receive(args, paths, caps)
     cam = rx.camera
     views = []
     for k in rx.long_captures():
@@ -346,22 +348,23 @@ def locate_walking(args: argparse.Namespace) -> int:
         if obs.luminaires:
             views.append((k, t_ref, obs))
     if not views:
-        raise CliError(f"no luminaire identified in a long exposure of the {len(caps)} images: a fix on the move "
-                       "needs long (geometry) exposures among them, with the fringe captures that name their lamps")
+        raise CliError(f"no luminaire identified in a long exposure of {len(caps)} image{'s' * (len(caps) > 1)}: a "
+                       "fix on the move needs long (geometry) exposures among them, with the fringe captures that "
+                       "name their lamps")
     fixes = walk_fixes(cam, views, lum_map, params, args.algorithm)
     v = next((w.velocity_mps for w in fixes if w.velocity_mps is not None), None)
     velocity = None if v is None else [round(float(x), 4) for x in v]
     obs_of = {k: obs for k, _, obs in views}
     if args.json:
         print(json.dumps({"velocity_mps": velocity, "fixes": [
-            {"capture": str(args.files[w.capture]), "t_s": round(w.t_s, 6),
+            {"capture": str(paths[w.capture]), "t_s": round(w.t_s, 6),
              "fix": fix_dict(w.fix, obs_of[w.capture], lum_map)} for w in fixes]}, indent=1))
     else:
         print("walking: " + ("no velocity from the fixes (fewer than two, or not a walk's): rims not corrected"
                              if v is None else f"{np.linalg.norm(v[:2]):.2f} m/s, heading "
                              f"{np.degrees(np.arctan2(v[1], v[0])) % 360:.0f} deg (from +x towards +y)"))
         for w in fixes:
-            print(f"{args.files[w.capture]} (t = {w.t_s:.4f} s):")
+            print(f"{paths[w.capture]} (t = {w.t_s:.4f} s):")
             print_fix(args, w.fix, obs_of[w.capture], lum_map)
     failed = sum(not w.fix.ok for w in fixes)
     if not args.json:

@@ -75,6 +75,11 @@ def run(args: argparse.Namespace) -> int:
         what = "is a folder" if args.file.is_dir() else "not found"
         raise CliError(f"observations file {args.file} {what}; give the path of an observations JSON file")
     if args.per_pose or args.walking:
+        from arclight.commands.audit import IMAGE_SUFFIXES
+
+        if args.file.suffix.lower() in IMAGE_SUFFIXES:  # named as an image, but it does not start like one
+            raise CliError(f"{args.file}: not a PNG/JPEG image (its first bytes are no image's); give the captures "
+                           "as taken")
         flag = "--per-pose groups images by camera pose" if args.per_pose else "--walking fixes each long exposure"
         raise CliError(f"{flag}: give the images (PNG/JPEG), not an observations file")
     from arclight.commands.captures import load_map_arg, load_observations_arg
