@@ -102,6 +102,10 @@ class Track:
     long_captures: int = 0
     touches_edge: bool = False
 
+    def __post_init__(self) -> None:
+        if self.last_px is None:
+            self.last_px = self.centroid_px
+
     @property
     def record(self) -> LocationRecord | None:
         """The whole location record, once assembled."""
@@ -198,10 +202,10 @@ class ImageReceiver:
         return t1
 
     def _track_for(self, region: Region) -> Track:
-        """The track of the luminaire a region shows: the nearest whose last region is within a radius of it
-        (lamps' images do not overlap, so their centres are two radii apart; a hand's tremor moves a lamp by
-        tens of pixels between captures, a walk at 1 m/s by most of a radius: TRACK_MATCH_RADII), else a new
-        one. The track then follows the region."""
+        """The track of the luminaire a region shows: the nearest whose last region is within TRACK_MATCH_RADII
+        radii of it (lamps' images do not overlap, so their centres are two radii apart; a hand's tremor moves a
+        lamp by tens of pixels between captures, a walk at 1 m/s by most of a radius), else a new one. The
+        track then follows the region."""
         c = region.centroid_px
         r = float(np.sqrt(region.area_px / np.pi))
         near = [(d, i) for i, tr in enumerate(self.tracks)
@@ -210,7 +214,7 @@ class ImageReceiver:
             tr = self.tracks[min(near)[1]]
             tr.last_px = c
             return tr
-        tr = Track(c, r, c)
+        tr = Track(c, r, last_px=c)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
         tr.fringe.codebook = self.params.codebook
