@@ -25,6 +25,7 @@ from arclight.positioning.observations import Observations
 
 MIN_WALK_MPS = 0.05  # a slower drift is a hand's, not a walk: nothing is corrected
 MAX_WALK_MPS = 3.0  # faster is no walk (or the first fixes disagree): nothing is corrected
+WALK_ITERATIONS = 4  # rounds of the velocity and the poses refined in turn
 
 
 @dataclass(frozen=True)
@@ -93,9 +94,10 @@ def walk_fixes(cam: CameraModel, views: list[tuple[int, float, Observations]], l
     v = None
     for _ in range(WALK_ITERATIONS):
         placed = [(t, poses[k].t_c_w) for k, t, _ in views if poses[k].ok]
-        v = walk_velocity(np.array([t for t, _ in placed]), np.array([c for _, c in placed])) if placed else None
-        if v is None:
-            break
+        found = walk_velocity(np.array([t for t, _ in placed]), np.array([c for _, c in placed])) if placed else None
+        if found is None:
+            break  # no walk, or the last velocity stands
+        v = found
         poses = {k: _refit(obs, cam, lum_map, poses[k], v, loose) for k, _, obs in views}
     out = []
     for k, t, obs in views:
@@ -104,8 +106,6 @@ def walk_fixes(cam: CameraModel, views: list[tuple[int, float, Observations]], l
         out.append(WalkFix(k, t, locate_checked(algorithm, used, lum_map, params), None if used is obs else v))
     return out
 
-
-WALK_ITERATIONS = 4  # velocity and poses refined in turn: 1 m/s on S2 settles in 3
 
 
 def _refit(obs: Observations, cam: CameraModel, lum_map: LuminaireMap, pose, v: np.ndarray, loose):  # noqa: ANN001
