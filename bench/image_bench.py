@@ -207,7 +207,8 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
             rx.add(c)
         views = [(j, cam.shutter.middle_start_s(cam.height_px, caps[j].t0_s) + caps[j].exposure_s / 2,
                   rx.capture_view(j).observations()[0]) for j in rx.long_captures()]
-        fixes = walk_fixes(cam, [v for v in views if v[2].luminaires], lum_map, IMAGE_PARAMS)
+        fixes = walk_fixes(cam, [v for v in views if v[2].luminaires], lum_map, IMAGE_PARAMS,
+                           gyro=frozenset(rx.gyro_corrected))
         receive_s = (time.perf_counter() - t1) / max(len(fixes), 1)
         for w in fixes:
             fix, integ = w.fix, w.fix.integrity

@@ -50,6 +50,24 @@ def test_a_walking_burst_gets_a_fix_per_long_exposure(walked: Path, capsys) -> N
     assert "a phone on the move: give --walking for a fix per long exposure" in capsys.readouterr().out
 
 
+def test_a_walk_without_a_gyroscope_has_the_hands_turns_estimated(tmp_path: Path, capsys) -> None:
+    """A 3 deg/s tremor on a 1 m/s walk and no gyroscope: the hand's turn during each readout is estimated
+    across the walk (every exposure's rims moved to one position along it), and each exposure is fixed within
+    5 mm of its own position (two long exposures; refused with the turns left in)."""
+    args = ["render", "--walk", "1", "--turn", "3", "--no-gyro", "--pairs", "2", "--singles", "4", "--seed", "3",
+            "--out", str(tmp_path)]
+    assert cli.main(args) == 0
+    capsys.readouterr()
+    assert cli.main(["locate", *sorted(map(str, tmp_path.glob("*.png"))), "--map", "s2", "--walking", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for f in d["fixes"]:
+        truth = _truth(Path(f["capture"]))
+        assert f["fix"]["integrity"]["status"] in ("ok", "excluded"), f["fix"]["integrity"]
+        assert np.linalg.norm(np.array(f["fix"]["t_c_w_m"]) - truth["t_c_w_m"]) < 5e-3  # the bench's worst: 3.9 mm
+        rate = np.degrees(np.linalg.norm(truth["motion"]["omega_radps"]))  # the middle row's (the tremor's varies)
+        assert f["turn_dps"] is not None and abs(f["turn_dps"] - rate) < 2.5, (f["turn_dps"], rate)
+
+
 def test_walking_needs_images_with_long_exposures(walked: Path, tmp_path: Path, capsys) -> None:
     """--walking of an observations file, with --per-pose, or of fringe captures alone: one line, exit 2."""
     obs = tmp_path / "obs.json"

@@ -351,13 +351,14 @@ def locate_walking(args: argparse.Namespace) -> int:
         raise CliError(f"no luminaire identified in a long exposure of {len(caps)} image{'s' * (len(caps) > 1)}: a "
                        "fix on the move needs long (geometry) exposures among them, with the fringe captures that "
                        "name their lamps")
-    fixes = walk_fixes(cam, views, lum_map, params, args.algorithm)
+    fixes = walk_fixes(cam, views, lum_map, params, args.algorithm, gyro=frozenset(rx.gyro_corrected))
     v = next((w.velocity_mps for w in fixes if w.velocity_mps is not None), None)
     velocity = None if v is None else [round(float(x), 4) for x in v]
     obs_of = {k: obs for k, _, obs in views}
     if args.json:
         print(json.dumps({"velocity_mps": velocity, "fixes": [
             {"capture": str(paths[w.capture]), "t_s": round(w.t_s, 6),
+             "turn_dps": None if w.turn_dps is None else round(w.turn_dps, 2),
              "fix": fix_dict(w.fix, obs_of[w.capture], lum_map)} for w in fixes]}, indent=1))
     else:
         print("walking: " + ("no velocity from the fixes (fewer than two, or not a walk's): rims not corrected"
@@ -365,6 +366,9 @@ def locate_walking(args: argparse.Namespace) -> int:
                              f"{np.degrees(np.arctan2(v[1], v[0])) % 360:.0f} deg (from +x towards +y)"))
         for w in fixes:
             print(f"{paths[w.capture]} (t = {w.t_s:.4f} s):")
+            if w.turn_dps is not None:
+                print(f"the hand's turn during its readout: {w.turn_dps:.1f} deg/s, estimated from the rims and the "
+                      "map (a gyroscope's samples, gyro_samples in each capture's sidecar, would be better)")
             print_fix(args, w.fix, obs_of[w.capture], lum_map)
     failed = sum(not w.fix.ok for w in fixes)
     if not args.json:

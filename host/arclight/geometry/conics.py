@@ -298,3 +298,15 @@ def transform_conic(coeffs: np.ndarray, H: np.ndarray) -> np.ndarray:
     Hi = np.linalg.inv(H)
     c = conic_coeffs(Hi.T @ conic_matrix(coeffs) @ Hi)
     return c / np.linalg.norm(c)
+
+
+def robust_rim(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """A rim's points its robust ellipse keeps (2 px threshold), their indices' mask, their rms Sampson distance
+    from it (the rim's noise) and its centre; None where no ellipse fits."""
+    try:
+        conic, inliers = fit_conic_robust(points, threshold=2.0, iterations=100)
+        centre = ellipse_centre(conic)
+    except ConicFitError:
+        return None
+    kept = points[inliers]
+    return kept, inliers, float(np.sqrt(np.mean(sampson_distance(conic, kept) ** 2))), centre

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from arclight.camera.model import CameraModel
-from arclight.geometry.conics import ConicFitError, ellipse_centre, fit_conic_robust, sampson_distance
+from arclight.geometry.conics import robust_rim
 
 if TYPE_CHECKING:
     from arclight.positioning.turns import CaptureRim, TurnEstimate
@@ -107,15 +107,10 @@ def capture_rims(rx: ImageReceiver) -> list[CaptureRim]:
         if lid is None or cam is None:
             continue
         for rim, k in zip(tr.rim_long, tr.rim_long_capture, strict=True):
-            if len(rim) < 8:
+            fitted = robust_rim(rim) if len(rim) >= 8 else None
+            if fitted is None:
                 continue
-            try:
-                conic, inliers = fit_conic_robust(rim, threshold=2.0, iterations=100)
-                centre = ellipse_centre(conic)
-            except ConicFitError:
-                continue
-            kept = rim[inliers]
-            rms = float(np.sqrt(np.mean(sampson_distance(conic, kept) ** 2)))
+            kept, _, rms, centre = fitted
             rows = cam.distort(kept)[:, 1]  # the raw rows the points were read on
             out.append(CaptureRim(str(lid), k, kept, cam.shutter.from_middle_s(rows, cam.height_px), rms,
                                   k in rx.gyro_corrected, rx.times[k], centre))
