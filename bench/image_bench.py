@@ -193,6 +193,7 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
     """A walk's burst fixed per long exposure (WALK_MODES), each fix's error against its capture's position."""
     from dataclasses import replace
 
+    from arclight.commands.imaging import long_exposure_views
     from arclight.positioning.integrity import IMAGE_PARAMS
     from arclight.positioning.walk import walk_fixes
 
@@ -205,9 +206,7 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
         rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
         for c in caps:
             rx.add(c)
-        views = [(j, cam.shutter.middle_start_s(cam.height_px, caps[j].t0_s) + caps[j].exposure_s / 2,
-                  rx.capture_view(j).observations()[0]) for j in rx.long_captures()]
-        fixes = walk_fixes(cam, [v for v in views if v[2].luminaires], lum_map, IMAGE_PARAMS,
+        fixes = walk_fixes(cam, long_exposure_views(rx, caps), lum_map, IMAGE_PARAMS,
                            gyro=frozenset(rx.gyro_corrected))
         receive_s = (time.perf_counter() - t1) / max(len(fixes), 1)
         for w in fixes:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 from dataclasses import dataclass, replace
+from itertools import pairwise
 from pathlib import Path
 
 import cv2
@@ -17,20 +18,12 @@ from arclight.commands.captures import load_camera_arg, load_captures, load_map_
 def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = None):  # noqa: ANN201
     """Run the image receiver over the captures (`caps`: the paths' captures, when loaded already): (receiver,
     observations, report, map)."""
-    from arclight.receiver.codebook import Codebook
-    from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams, identify_frequencies
+    from arclight.receiver.image.pipeline import identify_frequencies
 
     if caps is None:
         caps = load_captures(paths, load_camera_arg(args.camera))
-    lum_map = load_map_arg(getattr(args, "map", None))
-    schedule = getattr(args, "schedule", None)
-    rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=Codebook.for_site(lum_map, schedule)))
-    for c in caps:
-        rx.add(c)
-    landmarks = lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
-    if not rx.tracks and not landmarks:
-        raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
-                       "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
+    rx, lum_map = _received(args, paths, caps)
+    landmarks = _has_landmarks(lum_map)
     obs, report = rx.observations()
     if lum_map is not None:
         from arclight.commands.locate import integrity_params
@@ -48,6 +41,35 @@ def receive(args: argparse.Namespace, paths: list[Path], caps: list | None = Non
             raise CliError(f"no luminaire or landmark found in {len(paths)} image(s): nothing stands out from the "
                            "background (blank, saturated or pure-noise capture?)")
     return rx, obs, report, lum_map
+
+
+def _received(args: argparse.Namespace, paths: list[Path], caps: list):  # noqa: ANN202 - (ImageReceiver, map)
+    """The image receiver fed the captures, and the map; a CliError where no luminaire (nor a map's landmark, which
+    `receive` looks for in colour) stands out in them."""
+    from arclight.receiver.codebook import Codebook
+    from arclight.receiver.image.pipeline import ImageReceiver, ReceiverParams
+
+    lum_map = load_map_arg(getattr(args, "map", None))
+    schedule = getattr(args, "schedule", None)
+    rx = ImageReceiver(ReceiverParams(schedule=schedule, codebook=Codebook.for_site(lum_map, schedule)))
+    for c in caps:
+        rx.add(c)
+    if not rx.tracks and not _has_landmarks(lum_map):
+        raise CliError(f"no luminaire found in {len(paths)} image(s): nothing stands out from the background "
+                       "(blank, saturated or pure-noise capture?); point the camera at the luminaires")
+    return rx, lum_map
+
+
+def _has_landmarks(lum_map) -> bool:  # noqa: ANN001 - LuminaireMap | None
+    """Whether the map holds GOPA's colour-coded landmarks (found in colour, not as lamps)."""
+    return lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
+
+
+def long_exposure_views(rx, caps: list) -> list[tuple]:  # noqa: ANN001 - ImageReceiver
+    """Each long exposure the receiver identified a luminaire in: (its index, its reference time, its
+    observations alone: `ImageReceiver.capture_view`), for a fix per exposure (`positioning.walk`)."""
+    views = [(k, caps[k].reference_s, rx.capture_view(k).observations()[0]) for k in rx.long_captures()]
+    return [v for v in views if v[2].luminaires]
 
 
 def correct_turns(rx, caps: list, obs, report: list[dict], lum_map, params) -> tuple:  # noqa: ANN001
@@ -278,7 +300,7 @@ def _on_the_move(groups: list[PoseGroup]) -> bool:
     a burst taken walking, not a survey's poses (each held for its captures, a walk between)."""
     from arclight.receiver.image.poses import PoseParams
 
-    gaps = [b.every[0].t0_s - a.every[-1].t0_s for a, b in zip(groups, groups[1:], strict=False)]
+    gaps = [b.every[0].t0_s - a.every[-1].t0_s for a, b in pairwise(groups)]
     return all(0 <= g <= PoseParams().max_gap_s for g in gaps) and np.median([len(g.paths) for g in groups]) <= 2
 
 
@@ -338,15 +360,9 @@ def locate_walking(args: argparse.Namespace) -> int:
     caps = load_captures(args.files, load_camera_arg(args.camera))
     order = sorted(range(len(caps)), key=lambda i: caps[i].t0_s)  # in time: the tracks follow the lamps
     paths, caps = [args.files[i] for i in order], [caps[i] for i in order]
-    rx, _, _, lum_map = receive(args, paths, caps)
+    rx, lum_map = _received(args, paths, caps)
     cam = rx.camera
-    views = []
-    for k in rx.long_captures():
-        obs = rx.capture_view(k).observations()[0]
-        exposure = caps[k].exposure_s if caps[k].exposure_s is not None else cam.shutter.exposure_s
-        t_ref = cam.shutter.middle_start_s(cam.height_px, caps[k].t0_s) + exposure / 2
-        if obs.luminaires:
-            views.append((k, t_ref, obs))
+    views = long_exposure_views(rx, caps)
     if not views:
         raise CliError(f"no luminaire identified in a long exposure of {len(caps)} image{'s' * (len(caps) > 1)}: a "
                        "fix on the move needs long (geometry) exposures among them, with the fringe captures that "

@@ -85,10 +85,7 @@ def turn_of(cap: Capture) -> Callable[[np.ndarray], np.ndarray] | None:
     """A capture's turn during its readout: its gyroscope's samples, else its one reading (with an estimated
     change of rate), else None."""
     if cap.gyro_samples is not None:
-        cam = cap.camera
-        exposure = cap.exposure_s if cap.exposure_s is not None else cam.shutter.exposure_s
-        mid = cam.shutter.middle_start_s(cam.height_px, cap.t0_s) + exposure / 2
-        return SampledTurn(cap.gyro_samples[:, 0], cap.gyro_samples[:, 1:], mid)
+        return SampledTurn(cap.gyro_samples[:, 0], cap.gyro_samples[:, 1:], cap.reference_s)
     if cap.gyro_radps is not None:
         return HeldTurn(np.asarray(cap.gyro_radps, dtype=float), cap.turn_accel_radps2)
     return None

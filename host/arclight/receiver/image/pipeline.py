@@ -72,10 +72,21 @@ class Capture:
     turn_accel_radps2: np.ndarray | None = None  # the rate's change over the readout, estimated
 
     @property
+    def exposure(self) -> float:
+        """Its exposure (s): the one it was taken with, else the camera's."""
+        return self.exposure_s if self.exposure_s is not None else self.camera.shutter.exposure_s
+
+    @property
     def is_long(self) -> bool:
         """A geometry capture (long exposure) rather than a fringe capture."""
-        exp = self.exposure_s if self.exposure_s is not None else self.camera.shutter.exposure_s
-        return exp >= LONG_EXPOSURE_MIN_S
+        return self.exposure >= LONG_EXPOSURE_MIN_S
+
+    @property
+    def reference_s(self) -> float:
+        """Its reference time: the middle read row's mid-exposure, where a moving camera's pose is the capture's
+        (`Shutter.middle_start_s`)."""
+        cam = self.camera
+        return cam.shutter.middle_start_s(cam.height_px, self.t0_s) + self.exposure / 2
 
 
 @dataclass
