@@ -565,8 +565,7 @@ def test_render_takes_each_poses_captures_from_the_plan(tmp_path, capsys) -> Non
         assert cli.main(["render", "--plan", str(plan), "--camera", "s1", "--out", str(tmp_path / "caps"), *extra]) == 0
         lines = capsys.readouterr().out.splitlines()
         assert [int(ln.split(": ")[1].split()[0]) for ln in lines] == list(counts), lines
-        times = [[json.loads(p.read_text())["t0_s"] for p in sorted((tmp_path / "caps" / f"pose-{k}").glob("*.json"),
-                                                                     key=lambda p: json.loads(p.read_text())["t0_s"])]
+        times = [sorted(json.loads(p.read_text())["t0_s"] for p in (tmp_path / "caps" / f"pose-{k}").glob("*.json"))
                  for k in range(2)]
         assert times[1][0] - times[0][-1] == pytest.approx(WALK_BETWEEN_POSES_S)
 
