@@ -128,8 +128,11 @@ HAND_RATES_DPS = (0.0, 1.0, 3.0, 10.0)  # a hand's rms turn rate: still, steady,
 # `commands.imaging.receive_pose` aligned them all)
 HAND_MODES = ("as received", "gyroscope samples", "gyroscope, one reading", "estimated",
               "estimated, still long exposures only")
-# a walk's burst: a fix per long exposure (`locate --walking`, `positioning.walk`), each against its own position
-WALK_MODES = ("a fix per long exposure, gyroscope samples", "a fix per long exposure, no gyroscope")
+# a walk's burst (a walker's gait, `capture.session.Gait`): a fix per long exposure (`locate --walking`,
+# `positioning.walk`), each against its own position, with or without the gyroscope's and the accelerometer's samples
+WALK_MODES = ("a fix per long exposure, gyroscope and accelerometer", "a fix per long exposure, gyroscope only",
+              "a fix per long exposure, accelerometer only", "a fix per long exposure, neither")
+WALK_SPEEDS_MPS = (0.5, 1.0, 1.5)  # a stroll, a walk, a brisk walk
 
 
 def hand_fix(job: tuple[float, int, int, float]) -> list[dict]:
@@ -200,14 +203,16 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
     rate, speed, k, render_s, poses = job
     rows = []
     for mode in WALK_MODES:
-        caps = burst if "gyroscope samples" in mode else [replace(c, gyro_radps=None, gyro_samples=None)
-                                                         for c in burst]
+        gyro = "gyroscope and" in mode or "gyroscope only" in mode
+        caps = burst if gyro else [replace(c, gyro_radps=None, gyro_samples=None) for c in burst]
+        samples = (tuple(c.linear_accel_samples for c in caps if c.linear_accel_samples is not None)
+                   if "accelerometer" in mode else ())
         t1 = time.perf_counter()
         rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
         for c in caps:
             rx.add(c)
         fixes = walk_fixes(cam, long_exposure_views(rx, caps), lum_map, IMAGE_PARAMS,
-                           gyro=frozenset(rx.gyro_corrected))
+                           gyro=frozenset(rx.gyro_corrected), accel_samples=samples)
         receive_s = (time.perf_counter() - t1) / max(len(fixes), 1)
         for w in fixes:
             fix, integ = w.fix, w.fix.integrity
@@ -217,16 +222,20 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
                          if fix.ok else None,
                          "hpl_cm": float(integ.hpl_m * 100) if integ and fix.ok else None,
                          "corrected": w.velocity_mps is not None, "rate_errors_dps": [],
+                         "velocity_error_mps": None if w.velocity_mps is None else float(np.linalg.norm(
+                             w.velocity_mps - np.array(rendered[w.capture].motion.velocity_mps))),
                          "render_s": render_s, "receive_s": receive_s, "poses": poses})
     return rows
 
 
 def bench_hand(fixes_per_point: int, workers: int) -> dict:
     """S2's 16 level test points held by a trembling hand (`capture.session.Hand`) at each rate, and walking at
-    1 m/s: fixes available, errors, protection levels, the estimated turn rates' errors."""
+    each of WALK_SPEEDS_MPS with a 3 deg/s tremor and a walker's gait: fixes available, errors, protection
+    levels, the estimated turn rates' errors, each walking exposure's velocity error."""
     jobs = [(rate, k, rep, 0.0) for rate in HAND_RATES_DPS for k in range(len(S2_POINTS))
             for rep in range(fixes_per_point)]
-    jobs += [(3.0, k, rep, 1.0) for k in range(len(S2_POINTS)) for rep in range(fixes_per_point)]
+    jobs += [(3.0, k, rep, speed) for speed in WALK_SPEEDS_MPS for k in range(len(S2_POINTS))
+             for rep in range(fixes_per_point)]
     with Pool(workers) as pool:
         rows = [r for rs in tqdm(pool.imap(hand_fix, jobs), total=len(jobs), desc="hand-held S2") for r in rs]
     out: dict = {"fixes_per_point": fixes_per_point, "captures_per_fix": 16, "cases": {}, "grouping": {}}
@@ -243,6 +252,10 @@ def bench_hand(fixes_per_point: int, workers: int) -> dict:
             if re:
                 s["rate_error_dps_p50"] = round(float(np.median(re)), 3)
                 s["rate_error_dps_p95"] = round(float(np.percentile(re, 95)), 3)
+            ve = [x["velocity_error_mps"] for x in r if x.get("velocity_error_mps") is not None]
+            if ve:
+                s["velocity_error_mps_p50"] = round(float(np.median(ve)), 4)
+                s["velocity_error_mps_p95"] = round(float(np.percentile(ve, 95)), 4)
             s["receive_s_mean"] = round(float(np.mean([x["receive_s"] for x in r])), 2)
             case[mode] = s
         name = f"{rate:g} deg/s" + (f", walking {speed:g} m/s" if speed else "")

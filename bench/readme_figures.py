@@ -294,6 +294,13 @@ def _hand_rows(r: dict) -> list[tuple[str, str, str]]:
     rows = []
     for case, modes in r["cases"].items():
         cells = []
+        walking = any(m.startswith("a fix per long exposure") for m in modes)
+        if walking:  # the still pose's ways, taken as one pose: one cell for all
+            whole = {m: s for m, s in modes.items() if not m.startswith("a fix per long exposure")}
+            best = max(s["statuses"].get("ok", 0) + s["statuses"].get("excluded", 0) for s in whole.values())
+            n = max(s["fixes"] + s["failures"] for s in whole.values())
+            cells.append(f"as one pose, every way of handling the turns: at most {best} of {n} fixes consistent")
+            modes = {m: s for m, s in modes.items() if m not in whole}
         for mode, s in modes.items():
             n = s["fixes"] + s["failures"]
             good = s["statuses"].get("ok", 0) + s["statuses"].get("excluded", 0)
@@ -303,6 +310,9 @@ def _hand_rows(r: dict) -> list[tuple[str, str, str]]:
             if "rate_error_dps_p50" in s:
                 cell += (f" (estimated turn rates off by {s['rate_error_dps_p50']:.2f} deg/s median, "
                          f"{s['rate_error_dps_p95']:.2f} p95)")
+            if "velocity_error_mps_p50" in s:
+                cell += (f" (its velocity off by {100 * s['velocity_error_mps_p50']:.1f} cm/s median, "
+                         f"{100 * s['velocity_error_mps_p95']:.1f} p95)")
             cells.append(cell)
         rows.append((f"S2 held by a hand, {case} (16 level test points; 4 pairs + 8 fringe captures)", "; ".join(cells),
                      f"image.json `hand_held` ({r['fixes_per_point']} fix a point)"))

@@ -152,6 +152,7 @@ CASES = {
     "render --turn 1000": (["render", "--turn", "1000", "--out", "{d}/r"], "at most 360 deg/s"),
     "render --walk nan": (["render", "--walk", "nan", "--out", "{d}/r"], "--walk: expected a finite number"),
     "render --no-gyro alone": (["render", "--no-gyro", "--out", "{d}/r"], "--no-gyro: give --turn too"),
+    "render --no-accel alone": (["render", "--no-accel", "--out", "{d}/r"], "--no-accel: give --walk too"),
     "study --seed -1": (["study", "fig8", "--seed", "-1"], "--seed: expected a whole number >= 0"),
 }
 

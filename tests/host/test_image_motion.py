@@ -107,10 +107,11 @@ def _checked(obs, lum_map):  # noqa: ANN001, ANN202 - Fix
 
 
 def test_a_walking_phone_moves_between_captures_through_the_sessions_pose() -> None:
-    """`Hand(speed_mps)`: one heading a session, each capture at its own position (its middle row's mid-exposure:
-    a frame's 1.7 cm apart at 0.5 m/s), the session's pose passed at its middle, and each long exposure's lamps
-    where its own position projects them: they moved between the captures, not only during a readout."""
-    rx, _, rendered, lum_map, t = _s2_session(Hand(0.0, 0.5), 2)
+    """`Hand(speed_mps)` gliding (no gait): one heading a session, each capture at its own position (its middle
+    row's mid-exposure: a frame's 1.7 cm apart at 0.5 m/s), the session's pose passed at its middle, and each long
+    exposure's lamps where its own position projects them: they moved between the captures, not only during a
+    readout."""
+    rx, _, rendered, lum_map, t = _s2_session(Hand(0.0, 0.5, bob_m=0.0, surge=0.0, sway_m=0.0), 2)
     C = np.array([r.t_c_w for r in rendered])
     steps = np.diff(C, axis=0)
     t_ref = np.array([r.exposure.t0_s + r.exposure.exposure_s / 2 for r in rendered])
@@ -132,6 +133,46 @@ def test_a_walking_phone_moves_between_captures_through_the_sessions_pose() -> N
         g = lum_map.luminaires[lid].centre_m
         seen, moved = rims[(lid, 2)] - rims[(lid, 0)], projected(g, 2) - projected(g, 0)
         assert np.linalg.norm(moved) > 50 and np.linalg.norm(seen - moved) < 0.2, (lid, seen, moved)
+
+
+def test_a_walkers_gait_moves_the_phone_and_its_accelerometer_follows() -> None:
+    """A walk with a gait (`Gait`): each capture's position is the steady walk's plus the gait's offset, its
+    velocity and acceleration the derivatives of that way (finite differences), and the accelerometer's samples
+    (camera frame, gravity removed) cover the burst end to end and integrate (`Inertial`) to the velocity's
+    and position's changes but for their noise and bias (a glide's samples: noise and bias alone)."""
+    from arclight.positioning.walk import Inertial, Walk
+
+    cam, scene = preset("s3"), Scene(())  # no luminaire: only the motion's truth and the samples matter
+    R, t = pose_from_args(np.array([1.0, 1.0, 1.2]), 0, 0.0)
+    hand = Hand(0.0, 1.2)
+    rendered = capture_session(cam, scene, R, t, CapturePlan(pairs=4, singles=8), np.random.default_rng(7),
+                               hand=hand)
+    C = np.array([r.t_c_w for r in rendered])
+    times = np.array([r.exposure.t0_s + cam.shutter.middle_start_s(cam.height_px) + r.exposure.exposure_s / 2
+                      for r in rendered])
+    v = np.array([r.motion.velocity_mps for r in rendered])
+    a = np.array([r.motion.accel_mps2 for r in rendered])
+    steady = np.diff(C, axis=0) / np.diff(times)[:, None]
+    assert np.ptp(v[:, 2]) > 0.1 and np.ptp(np.linalg.norm(v[:, :2], axis=1)) > 0.05  # it bobs and surges
+    mid = 0.5 * (v[1:] + v[:-1]) - np.diff(a, axis=0) / 12 * np.diff(times)[:, None]  # the mean over each step
+    assert np.allclose(steady, mid, atol=2e-4), (steady - mid)
+    assert np.allclose(np.diff(v, axis=0) / np.diff(times)[:, None], 0.5 * (a[1:] + a[:-1]), atol=0.2)
+    samples = [r.linear_accel_samples for r in rendered]
+    assert all(s is not None and s.shape[1] == 4 for s in samples)
+    inertial = Inertial.of_samples(samples, rendered[0].R_c_w)
+    assert inertial is not None and inertial.times_s[0] <= times[0] and inertial.times_s[-1] >= times[-1]
+    walk = Walk(v[0], float(times[0]), inertial)
+    tau = times - times[0]
+    drift = np.array([walk.velocity(x) for x in times]) - v  # the bias integrated: a line through 0
+    bias = (tau @ drift) / (tau @ tau)
+    assert np.linalg.norm(bias) < 0.3 and np.max(np.abs(drift - np.outer(tau, bias))) < 0.005, drift
+    gone = np.array([walk.displacement(x, times[0]) for x in times]) - (C - C[0])
+    assert np.max(np.abs(gone - 0.5 * np.outer(tau**2, bias))) < 1e-3, gone
+    assert Inertial.of_samples(samples[:3] + samples[4:], R) is None  # a frame missing: a gap, not integrated
+    glide = capture_session(cam, scene, R, t, CapturePlan(pairs=1), np.random.default_rng(7),
+                            hand=Hand(0.0, 1.2, bob_m=0.0, surge=0.0, sway_m=0.0))
+    assert all(r.motion.accel_mps2 == (0.0, 0.0, 0.0) for r in glide)
+    assert np.abs(np.concatenate([r.linear_accel_samples[:, 1:] for r in glide])).max() < 0.4
 
 
 @pytest.mark.parametrize("gyro", [True, False])
@@ -251,17 +292,26 @@ def test_render_turn_writes_the_gyroscope_and_locate_uses_it(turning: Path, caps
 
 
 def test_render_walk_writes_each_captures_own_position(tmp_path: Path) -> None:
-    """`render --walk`: each sidecar's truth is its capture's own position, a frame's walk from the last."""
+    """`render --walk`: each sidecar's truth is its capture's own position, a frame's walk from the last (its
+    velocity and acceleration there, a gait's), and the accelerometer's samples over each frame."""
     assert cli.main(["render", "--walk", "1.5", "--pairs", "0", "--singles", "2", "--out", str(tmp_path)]) == 0
     sides = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*.json"))]
     C = np.array([s["truth"]["t_c_w_m"] for s in sides])
-    v = np.array(sides[0]["truth"]["motion"]["velocity_mps"])
+    v = np.array([s["truth"]["motion"]["velocity_mps"] for s in sides])
+    a = np.array([s["truth"]["motion"]["accel_mps2"] for s in sides])
     dt = sides[1]["t0_s"] + sides[1]["exposure_s"] / 2 - sides[0]["t0_s"] - sides[0]["exposure_s"] / 2
-    assert len(C) == 2 and np.isclose(np.linalg.norm(v), 1.5) and np.allclose(C[1] - C[0], v * dt, atol=1e-9)
+    mean_v = 0.5 * (v[0] + v[1]) - (a[1] - a[0]) * dt / 12  # the trapezoid's error term
+    assert len(C) == 2 and abs(np.linalg.norm(v[0, :2]) - 1.5) < 0.3 and np.allclose(C[1] - C[0], mean_v * dt,
+                                                                                     atol=1e-6)
+    samples = [np.array(s["linear_accel_samples"]) for s in sides]
+    assert abs(samples[0][0, 0] - sides[0]["t0_s"]) < 1e-8  # each frame's from its first row on, to the next's
+    assert samples[0][-1, 0] < samples[1][0, 0] < sides[1]["t0_s"] + 1e-8
 
 
 def test_a_sidecar_gyroscope_that_is_not_one_is_refused(turning: Path, tmp_path: Path, capsys) -> None:
-    """A gyro_radps that is not three finite rates within a gyroscope's range: one line naming the field."""
+    """A gyro_radps that is not three finite rates within a gyroscope's range, gyro_samples or
+    linear_accel_samples that are not increasing times with finite readings in range: one line naming the
+    field."""
     image = next(turning.glob("*-long.png"))
     copy = tmp_path / image.name
     copy.write_bytes(image.read_bytes())
@@ -277,3 +327,9 @@ def test_a_sidecar_gyroscope_that_is_not_one_is_refused(turning: Path, tmp_path:
         assert cli.main(["locate", str(copy), "--map", "s2"]) == 2
         err = capsys.readouterr().err
         assert "gyro_samples: expected [[t_s, wx, wy, wz], ...]" in err and len(err.splitlines()) == 1
+    for bad in ([[0, 0, 0, 0]], [[0, 1, 2], [1, 1, 2]], [[1, 0, 0, 0], [0, 0, 0, 0]], "x",
+                [[0, 0, 0, 0], [1, 0, 0, 200]], [[0, 0, 0, float("nan")], [1, 0, 0, 0]]):
+        copy.with_suffix(".json").write_text(json.dumps({**side, "linear_accel_samples": bad}))
+        assert cli.main(["locate", str(copy), "--map", "s2"]) == 2
+        err = capsys.readouterr().err
+        assert "linear_accel_samples: expected [[t_s, ax, ay, az], ...]" in err and len(err.splitlines()) == 1

@@ -40,14 +40,48 @@ def test_a_walking_burst_gets_a_fix_per_long_exposure(walked: Path, capsys) -> N
     for f in d["fixes"]:
         assert f["fix"]["ok"] and f["fix"]["integrity"]["status"] == "ok", f["fix"]["integrity"]
         assert np.linalg.norm(np.array(f["fix"]["t_c_w_m"]) - _truth(Path(f["capture"]))["t_c_w_m"]) < 1e-3
-    v_true = np.array(_truth(Path(images[0]))["motion"]["velocity_mps"])
-    assert np.linalg.norm(np.array(d["velocity_mps"]) - v_true) < 0.03, (d["velocity_mps"], v_true)
+        v_true = np.array(_truth(Path(f["capture"]))["motion"]["velocity_mps"])  # its own: the gait changes it
+        assert f["inertial"] and np.linalg.norm(np.array(f["velocity_mps"]) - v_true) < 0.03, (f, v_true)
     by_kind = sorted(images, key=lambda p: "short" in p)  # long, long, short, ...: taken in time order
     assert cli.main(["locate", *by_kind, "--map", "s2", "--walking"]) == 0
     text = capsys.readouterr().out
-    assert "walking: 0.70 m/s, heading" in text and text.rstrip().endswith("2 of 2 long exposures fixed")
+    speed = float(text.split("walking: ")[1].split(" m/s")[0])
+    assert abs(speed - 0.7) < 0.1 and "taken as steady" not in text, text
+    assert text.count("its velocity (from the accelerometer's samples") == 2
+    assert text.rstrip().endswith("2 of 2 long exposures fixed")
     assert cli.main(["locate", *images, "--map", "s2"]) == 1  # as one pose: refused, and told what to give
     assert "a phone on the move: give --walking for a fix per long exposure" in capsys.readouterr().out
+
+
+def test_a_gait_without_the_accelerometer_is_refused_and_said(tmp_path: Path, capsys) -> None:
+    """The same walk with no accelerometer samples (`render --no-accel`): taken as steady, the gait's change of
+    velocity is left in the rims, each exposure is refused, and `locate` says the refusals may be the gait's."""
+    args = ["render", "--walk", "0.7", "--pairs", "2", "--singles", "4", "--seed", "5", "--no-accel",
+            "--out", str(tmp_path)]
+    assert cli.main(args) == 0
+    assert not any("linear_accel_samples" in json.loads(p.read_text()) for p in tmp_path.glob("*.json"))
+    capsys.readouterr()
+    assert cli.main(["locate", *sorted(map(str, tmp_path.glob("*.png"))), "--map", "s2", "--walking"]) == 1
+    text = capsys.readouterr().out
+    assert "taken as steady" in text and "0 of 2 long exposures fixed" in text
+    assert "the refusals may be the gait's, not the map's" in text
+
+
+def test_accelerometer_samples_with_a_gap_are_not_integrated(walked: Path, tmp_path: Path, capsys) -> None:
+    """One capture's accelerometer samples missing from the burst (a gap of a frame): the walk is taken as
+    steady and `locate` says why, rather than integrating across what is not there."""
+    import shutil
+
+    for f in walked.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    side = tmp_path / "capture-001-short.json"
+    d = json.loads(side.read_text())
+    del d["linear_accel_samples"]
+    side.write_text(json.dumps(d))
+    cli.main(["locate", *sorted(map(str, tmp_path.glob("*.png"))), "--map", "s2", "--walking"])
+    text = capsys.readouterr().out
+    assert "taken as steady: the accelerometer's samples leave a gap of more than 20 ms" in text, text
+    assert "its velocity (from the accelerometer's samples" not in text
 
 
 def test_a_walk_without_a_gyroscope_has_the_hands_turns_estimated(tmp_path: Path, capsys) -> None:
@@ -96,7 +130,8 @@ def test_walk_velocity_is_the_slope_and_only_a_walks() -> None:
 
 def test_walk_corrected_moves_each_point_by_its_rows_walk() -> None:
     """Standing still nothing moves; walking along +x a point read before the middle row (seen from behind)
-    moves towards where the middle row's position sees it, by the walk in that time over the depth."""
+    moves towards where the middle row's position sees it, by the walk in that time over the depth; so does
+    one accelerating (a gait), and one read from an offset position."""
     cam = preset("s2")
     lum_map = load_map_arg("s2")
     lid, lum = next(iter(lum_map.luminaires.items()))
@@ -110,6 +145,11 @@ def test_walk_corrected_moves_each_point_by_its_rows_walk() -> None:
     depth = lum.centre_m[2] - C[2]
     assert dt < -0.015
     assert np.allclose(moved.contour_px - top, [[cam.intrinsics.fx_px * dt / depth, 0]], atol=0.05)
+    # accelerating (a gait's) at 2 m/s^2 along +x, from standing: read dt^2 further along; and an offset's own
+    accel = walk_corrected(obs, cam, lum_map, R, C, np.zeros(3), accel=np.array([2.0, 0, 0])).luminaires[0]
+    assert np.allclose(accel.contour_px - top, [[cam.intrinsics.fx_px * dt * dt / depth, 0]], atol=0.005)
+    offset = walk_corrected(obs, cam, lum_map, R, C, np.zeros(3), offset_m=np.array([0, 0.01, 0])).luminaires[0]
+    assert np.allclose(offset.contour_px - top, [[0, cam.intrinsics.fy_px * 0.01 / depth]], atol=0.05)
 
 
 def test_a_lamp_that_moves_most_of_a_radius_a_frame_stays_one_track() -> None:

@@ -71,7 +71,8 @@ class Motion:
     (rad/s, as a phone's gyroscope reads it) or a hand's tremor as it goes, and a velocity in the world frame
     (m/s). Each row sees the scene from the pose at its own exposure, so a turning phone skews and blurs the
     lamps; the capture's pose (`R_c_w`, `t_c_w`) is the pose at its reference time, the middle read row's
-    mid-exposure (`Shutter.from_middle_s`). `omega_radps` is the rate there either way (it sizes the blur)."""
+    mid-exposure (`Shutter.from_middle_s`). `omega_radps` is the rate there either way (it sizes the blur);
+    `accel_mps2` the acceleration there (a walker's gait: the velocity changes within a readout)."""
 
     omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -79,9 +80,10 @@ class Motion:
     # (on the tremor's clock) it is taken about
     tremor: Tremor | None = None
     t_ref_s: float = 0.0
+    accel_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("omega_radps", "velocity_mps"):  # plain floats: a Motion keys the radiance weights' cache
+        for name in ("omega_radps", "velocity_mps", "accel_mps2"):  # plain floats: a Motion keys the weights' cache
             value = tuple(float(x) for x in np.asarray(getattr(self, name), dtype=float).reshape(-1))
             if len(value) != 3 or not np.all(np.isfinite(value)):
                 raise ValueError(f"motion {name} must be three finite numbers, got {getattr(self, name)!r}")
@@ -90,12 +92,14 @@ class Motion:
     @property
     def still(self) -> bool:
         """No motion at all: every row sees the capture's pose."""
-        return not (np.any(self.omega_radps) or np.any(self.velocity_mps) or self.tremor is not None)
+        return not (np.any(self.omega_radps) or np.any(self.velocity_mps) or np.any(self.accel_mps2)
+                    or self.tremor is not None)
 
     @property
     def key(self) -> tuple:
         """What the radiance weights depend on (the cache's key)."""
-        return (self.omega_radps, self.velocity_mps, None if self.tremor is None else self.tremor.key, self.t_ref_s)
+        return (self.omega_radps, self.velocity_mps, None if self.tremor is None else self.tremor.key, self.t_ref_s,
+                self.accel_mps2)
 
     def turns(self, dt_s: np.ndarray) -> np.ndarray:
         """(n, 3) rotation vectors of the orientation `dt_s` (n,) after the reference time, about it."""
@@ -113,7 +117,8 @@ class Motion:
 
         dt = np.asarray(dt_s, dtype=float).reshape(-1)
         turn = Rotation.from_rotvec(self.turns(dt)).as_matrix()
-        return np.asarray(R_c_w, dtype=float) @ turn, np.asarray(t_c_w, dtype=float) + np.outer(dt, self.velocity_mps)
+        moved = np.outer(dt, self.velocity_mps) + 0.5 * np.outer(dt * dt, self.accel_mps2)
+        return np.asarray(R_c_w, dtype=float) @ turn, np.asarray(t_c_w, dtype=float) + moved
 
 
 @dataclass(frozen=True)
@@ -159,6 +164,9 @@ class Rendered:
     gyro_samples: np.ndarray | None = None  # (n, 4) its samples over the readout: time (the t0_s clock), rates
     R_c_w: np.ndarray | None = None  # its own orientation, where it differs from its session's (a hand's tremor)
     t_c_w: np.ndarray | None = None  # its own position, where it differs from its session's (a walk)
+    # (n, 4) a walking phone's accelerometer over its frame: time (the t0_s clock), linear acceleration (m/s^2,
+    # gravity removed, camera frame); a session's captures' frames cover it end to end
+    linear_accel_samples: np.ndarray | None = None
 
 
 def _roi(cam: CameraModel, lum: SceneLuminaire, R_c_w: np.ndarray, t_c_w: np.ndarray, margin_px: int,

@@ -47,13 +47,26 @@ class Hand:
     each capture's rows see it as it goes (`held_rate`: the middle read row's rate held over the readout), the
     capture's pose being its middle read row's. With `speed_mps` the phone walks: along one random horizontal
     heading per session, through the session's position at its middle capture's middle row, moving during each
-    readout and between captures (3 cm a frame at 1 m/s and 30 fps). The gyroscope reads each rate with
-    `gyro_error_dps` per axis (Gaussian)."""
+    readout and between captures (3 cm a frame at 1 m/s and 30 fps), with a walker's gait about that steady
+    walk (`Gait`: `bob_m` up and down and `surge` of the speed back and forth at `step_hz`, `sway_m` from side to
+    side at half of it; all 0: a glide). The gyroscope reads each rate with `gyro_error_dps` per axis
+    (Gaussian); on a walk the accelerometer reads the linear acceleration (gravity removed, as a phone's sensor
+    fusion gives it) with `accel_noise_mps2` a sample and a session's bias of `accel_bias_mps2` per axis."""
 
     rate_dps: float = 0.0
     speed_mps: float = 0.0
     gyro_error_dps: float = 0.05
     held_rate: bool = False  # each capture's rate held over its readout (what a gyroscope's one reading assumes)
+    # a phone held out in front while walking (assumed, not measured here: a walker's centre of mass rises and
+    # falls 4-5 cm at each step, 1.6-2.2 steps a second; the arm damps it, and the speed swings by about a tenth)
+    step_hz: float = 1.9
+    bob_m: float = 0.01
+    surge: float = 0.1
+    sway_m: float = 0.01
+    # a phone's accelerometer (assumed: 150-300 ug/sqrt(Hz) noise at GYRO_RATE_HZ; the gravity its fusion removes
+    # off by a few tenths of a degree of tilt leaves a few cm/s^2 of bias)
+    accel_noise_mps2: float = 0.04
+    accel_bias_mps2: float = 0.05
 
     def tremor(self, rng: np.random.Generator) -> Tremor:
         """One session's tremor: its frequencies, phases and amplitudes."""
@@ -66,15 +79,63 @@ class Hand:
         heading = rng.uniform(0, 2 * np.pi)
         return self.speed_mps * np.array([np.cos(heading), np.sin(heading), 0.0])
 
-    def draw(self, tremor: Tremor, velocity: np.ndarray, t_s: float, rng: np.random.Generator
-             ) -> tuple[np.ndarray, Motion, np.ndarray]:
+    def gait(self, velocity: np.ndarray, rng: np.random.Generator) -> Gait | None:
+        """One session's gait about walking at `velocity` (its phases drawn); None when still or gliding."""
+        speed = float(np.linalg.norm(velocity))
+        if speed == 0 or not (self.bob_m or self.surge or self.sway_m):
+            return None
+        return Gait(self.step_hz, velocity / speed, (self.surge * speed / (2 * np.pi * self.step_hz), self.bob_m,
+                                                     self.sway_m), tuple(rng.uniform(0, 2 * np.pi, 3)))
+
+    def draw(self, tremor: Tremor, velocity: np.ndarray, t_s: float, rng: np.random.Generator,
+             gait: Gait | None = None) -> tuple[np.ndarray, Motion, np.ndarray]:
         """A capture whose middle read row is at `t_s`: its orientation offset there (rotation vector, camera
         frame), its motion (the tremor's orientation row by row, with `held_rate` the middle row's rate held;
-        the walk's `velocity`) and what the gyroscope reads of the rate there (rad/s, camera frame)."""
+        the walk's `velocity`, with the `gait`'s velocity and acceleration there) and what the gyroscope reads
+        of the rate there (rad/s, camera frame)."""
         theta, omega = tremor.orientation(np.array([t_s]))[0], tremor.rate(np.array([t_s]))[0]
         gyro = omega + np.radians(self.gyro_error_dps) * rng.standard_normal(3)
-        motion = Motion(omega, velocity) if self.held_rate else Motion(omega, velocity, tremor, t_s)
+        accel = np.zeros(3)
+        if gait is not None:
+            velocity, accel = velocity + gait.velocity(t_s), gait.acceleration(t_s)
+        motion = (Motion(omega, velocity, accel_mps2=accel) if self.held_rate
+                  else Motion(omega, velocity, tremor, t_s, accel))
         return theta, motion, gyro
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A walker's gait: the phone's offset (m, world frame) from walking steadily along `heading` (a horizontal
+    unit vector), a sinusoid each of the forward surge and the vertical bob at the step frequency and of the
+    sideways sway at half of it (a stride is two steps); `amplitude_m` (surge, bob, sway), `phase` (rad)."""
+
+    step_hz: float
+    heading: np.ndarray
+    amplitude_m: tuple[float, float, float]
+    phase: tuple[float, float, float]
+
+    def _axes(self) -> np.ndarray:
+        """(3, 3) the directions of surge, bob and sway, as rows."""
+        h = np.asarray(self.heading, dtype=float)
+        return np.array([h, [0.0, 0.0, 1.0], [-h[1], h[0], 0.0]])
+
+    def _derivative(self, t_s: float, order: int) -> np.ndarray:
+        """The offset's `order`-th time derivative at `t_s` (world frame)."""
+        w = 2 * np.pi * self.step_hz * np.array([1.0, 1.0, 0.5])
+        arg = w * t_s + np.asarray(self.phase) + order * np.pi / 2  # d/dt sin(x) = sin(x + pi/2)
+        return (np.asarray(self.amplitude_m) * w**order * np.sin(arg)) @ self._axes()
+
+    def offset(self, t_s: float) -> np.ndarray:
+        """The offset from the steady walk at `t_s` (m)."""
+        return self._derivative(t_s, 0)
+
+    def velocity(self, t_s: float) -> np.ndarray:
+        """The gait's velocity beside the steady walk's at `t_s` (m/s)."""
+        return self._derivative(t_s, 1)
+
+    def acceleration(self, t_s: float) -> np.ndarray:
+        """Its acceleration at `t_s` (m/s^2)."""
+        return self._derivative(t_s, 2)
 
 
 TREMOR_HZ = (4.0, 12.0)  # physiological hand tremor's band
@@ -139,6 +200,8 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
     out = []
     tremor = hand.tremor(rng) if hand is not None else None
     velocity = hand.walk(rng) if hand is not None else np.zeros(3)
+    gait = hand.gait(velocity, rng) if hand is not None else None
+    accel_bias = hand.accel_bias_mps2 * rng.standard_normal(3) if hand is not None and velocity.any() else None
     mid = cam.shutter.middle_start_s(cam.height_px)
     t_mid = t + mid + dt * (2 * plan.pairs + plan.singles - 1) / 2  # the walk passes t_c_w then
 
@@ -148,15 +211,23 @@ def capture_session(cam: CameraModel, scene: Scene, R_c_w: np.ndarray, t_c_w: np
             out.append(render(cam, scene, R_c_w, t_c_w, Exposure(t, exposure_s, iso), rng, weights, plan.raw))
         else:
             t_ref = t + mid + exposure_s / 2
-            theta, motion, gyro = hand.draw(tremor, velocity, t_ref, rng)
+            theta, motion, gyro = hand.draw(tremor, velocity, t_ref, rng, gait)
             R = np.asarray(R_c_w) @ Rotation.from_rotvec(theta).as_matrix()
             C = np.asarray(t_c_w, dtype=float) + velocity * (t_ref - t_mid)
+            if gait is not None:
+                C = C + gait.offset(t_ref) - gait.offset(t_mid)
             r = render(cam, scene, R, C, Exposure(t, exposure_s, iso), rng, weights, plan.raw, motion)
             span = cam.height_px * cam.shutter.row_time_s + exposure_s
             times = t + np.arange(-GYRO_MARGIN_S, span + GYRO_MARGIN_S + 1e-12, 1 / GYRO_RATE_HZ)
             rates = tremor.rate(times) + np.radians(hand.gyro_error_dps) * rng.standard_normal((len(times), 3))
+            accel = None
+            if accel_bias is not None:  # the frame's samples: a session's captures cover the burst end to end
+                ta = t + np.arange(0.0, dt, 1 / GYRO_RATE_HZ)
+                a_w = np.array([gait.acceleration(x) for x in ta]) if gait is not None else np.zeros((len(ta), 3))
+                a_c = a_w @ R + accel_bias + hand.accel_noise_mps2 * rng.standard_normal((len(ta), 3))
+                accel = np.column_stack([ta, a_c])
             out.append(replace(r, gyro_radps=tuple(map(float, gyro)), R_c_w=R, t_c_w=C if velocity.any() else None,
-                               gyro_samples=np.column_stack([times, rates])))
+                               gyro_samples=np.column_stack([times, rates]), linear_accel_samples=accel))
         t += dt
 
     for _ in range(plan.pairs):
@@ -222,10 +293,13 @@ def write_session(folder: Path, cam: CameraModel, captures: list[Rendered], R_c_
                 "t0_s": r.exposure.t0_s, "iso_gain": r.exposure.iso_gain,
                 **({"gyro_radps": list(r.gyro_radps)} if r.gyro_radps is not None else {}),
                 **({"gyro_samples": np.round(r.gyro_samples, 9).tolist()} if r.gyro_samples is not None else {}),
+                **({"linear_accel_samples": np.round(r.linear_accel_samples, 9).tolist()}
+                   if r.linear_accel_samples is not None else {}),
                 "truth": {"R_c_w": np.asarray(R_c_w if r.R_c_w is None else r.R_c_w).tolist(),
                           "t_c_w_m": np.asarray(t_c_w if r.t_c_w is None else r.t_c_w).tolist(),
                           **({"motion": {"omega_radps": list(r.motion.omega_radps),
-                                         "velocity_mps": list(r.motion.velocity_mps)}} if not r.motion.still else {}),
+                                         "velocity_mps": list(r.motion.velocity_mps),
+                                         "accel_mps2": list(r.motion.accel_mps2)}} if not r.motion.still else {}),
                           "luminaires": r.truth}}
         p.with_suffix(".json").write_text(json.dumps(side, indent=1))
         paths.append(p)
@@ -238,7 +312,7 @@ def as_captures(cam: CameraModel, captures: list[Rendered]) -> list[Capture]:
     return [Capture(LoadedImage("render", r.image, cam.sensor.bit_depth, 1), cam.with_exposure(r.exposure.exposure_s),
                     r.exposure.t0_s, r.exposure.exposure_s,
                     gyro_radps=None if r.gyro_radps is None else np.array(r.gyro_radps),
-                    gyro_samples=r.gyro_samples) for r in captures]
+                    gyro_samples=r.gyro_samples, linear_accel_samples=r.linear_accel_samples) for r in captures]
 
 
 def receive(cam: CameraModel, captures: list[Rendered], rx: ImageReceiver | None = None) -> ImageReceiver:

@@ -95,6 +95,8 @@ def _sidecar(path: Path) -> dict:
         d["gyro_radps"] = _gyro(d["gyro_radps"], f"{side}: gyro_radps")
     if "gyro_samples" in d:
         d["gyro_samples"] = _gyro_samples(d["gyro_samples"], f"{side}: gyro_samples")
+    if "linear_accel_samples" in d:
+        d["linear_accel_samples"] = _accel_samples(d["linear_accel_samples"], f"{side}: linear_accel_samples")
     return d
 
 
@@ -116,6 +118,22 @@ def _gyro_samples(value: object, where: str) -> np.ndarray:
     if not ok:
         raise CliError(f"{where}: expected [[t_s, wx, wy, wz], ...]: two or more samples, times increasing on the "
                        f"t0_s clock, rates in rad/s in the camera frame (at most {MAX_GYRO_RADPS:g})")
+    return a
+
+
+MAX_LINEAR_ACCEL_MPS2 = 160.0  # a phone accelerometer's range is about 16 g
+
+
+def _accel_samples(value: object, where: str) -> np.ndarray:
+    """A walking phone's linear acceleration over its frame: [[t_s, ax, ay, az], ...], times on the t0_s clock,
+    increasing."""
+    a = _floats_of(value)
+    ok = (a.ndim == 2 and a.shape[1] == 4 and len(a) >= 2 and np.all(np.isfinite(a)) and np.all(np.diff(a[:, 0]) > 0)
+          and np.all(np.linalg.norm(a[:, 1:], axis=1) <= MAX_LINEAR_ACCEL_MPS2))
+    if not ok:
+        raise CliError(f"{where}: expected [[t_s, ax, ay, az], ...]: two or more samples, times increasing on the "
+                       "t0_s clock, the linear acceleration (gravity removed) in m/s^2 in the camera frame (at most "
+                       f"{MAX_LINEAR_ACCEL_MPS2:g})")
     return a
 
 
@@ -184,7 +202,7 @@ def load_captures(paths: list[Path], cam, exposure_s: float | None = None) -> li
     times = _capture_times([side for _, _, side, _ in loaded], [img.taken_s for img, *_ in loaded],
                            cam.shutter.frame_interval_s)
     return [Capture(img, cam_i, t, exp, timed, side.get("accelerometer_mps2"), side.get("gyro_radps"),
-                    gyro_samples=side.get("gyro_samples"))
+                    gyro_samples=side.get("gyro_samples"), linear_accel_samples=side.get("linear_accel_samples"))
             for (img, cam_i, side, exp), (t, timed) in zip(loaded, times, strict=True)]
 
 

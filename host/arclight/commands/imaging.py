@@ -367,21 +367,30 @@ def locate_walking(args: argparse.Namespace) -> int:
         raise CliError(f"no luminaire identified in a long exposure of {len(caps)} image{'s' * (len(caps) > 1)}: a "
                        "fix on the move needs long (geometry) exposures among them, with the fringe captures that "
                        "name their lamps")
-    fixes = walk_fixes(cam, views, lum_map, params, args.algorithm, gyro=frozenset(rx.gyro_corrected))
-    v = next((w.velocity_mps for w in fixes if w.velocity_mps is not None), None)
+    samples = tuple(c.linear_accel_samples for c in caps if c.linear_accel_samples is not None)
+    fixes = walk_fixes(cam, views, lum_map, params, args.algorithm, gyro=frozenset(rx.gyro_corrected),
+                       accel_samples=samples)
+    moving = [w.velocity_mps for w in fixes if w.velocity_mps is not None]
+    v = np.mean(moving, axis=0) if moving else None  # the walk's over its long exposures (a gait changes it)
     velocity = None if v is None else [round(float(x), 4) for x in v]
     obs_of = {k: obs for k, _, obs in views}
     if args.json:
         print(json.dumps({"velocity_mps": velocity, "fixes": [
             {"capture": str(paths[w.capture]), "t_s": round(w.t_s, 6),
              "turn_dps": None if w.turn_dps is None else round(w.turn_dps, 2),
-             "fix": fix_dict(w.fix, obs_of[w.capture], lum_map)} for w in fixes]}, indent=1))
+             "velocity_mps": None if w.velocity_mps is None else [round(float(x), 4) for x in w.velocity_mps],
+             "inertial": w.inertial, "fix": fix_dict(w.fix, obs_of[w.capture], lum_map)} for w in fixes]}, indent=1))
     else:
         print("walking: " + ("no velocity from the fixes (fewer than two, or not a walk's): rims not corrected"
                              if v is None else f"{np.linalg.norm(v[:2]):.2f} m/s, heading "
-                             f"{np.degrees(np.arctan2(v[1], v[0])) % 360:.0f} deg (from +x towards +y)"))
+                             f"{np.degrees(np.arctan2(v[1], v[0])) % 360:.0f} deg (from +x towards +y)"
+                             + ("" if v is None or any(w.inertial for w in fixes) else
+                                "; taken as steady: " + _steady_reason(samples))))
         for w in fixes:
             print(f"{paths[w.capture]} (t = {w.t_s:.4f} s):")
+            if w.inertial:
+                print(f"its velocity (from the accelerometer's samples about the walk's): "
+                      f"{', '.join(f'{x:+.3f}' for x in w.velocity_mps)} m/s")
             if w.turn_dps is not None:
                 print(f"the hand's turn during its readout: {w.turn_dps:.1f} deg/s, estimated from the rims and the "
                       "map (a gyroscope's samples, gyro_samples in each capture's sidecar, would be better)")
@@ -389,7 +398,22 @@ def locate_walking(args: argparse.Namespace) -> int:
     failed = sum(not w.fix.ok for w in fixes)
     if not args.json:
         print(f"{len(fixes) - failed} of {len(fixes)} long exposures fixed")
+        if failed and v is not None and not any(w.inertial for w in fixes):
+            print("a walker's gait changes the velocity from step to step (by 0.1-0.2 m/s), and a steady walk's "
+                  "correction leaves that in the rims: the refusals may be the gait's, not the map's; the "
+                  "accelerometer's samples (linear_accel_samples in the sidecars) follow it")
     return 1 if failed else 0
+
+
+def _steady_reason(samples: tuple) -> str:
+    """Why `locate --walking` took a walk as steady: no accelerometer samples, or none it could integrate."""
+    from arclight.positioning.walk import MAX_ACCEL_GAP_S
+
+    if not samples:
+        return ("without accelerometer samples (linear_accel_samples in the sidecars) a walker's gait is not "
+                "followed")
+    return (f"the accelerometer's samples leave a gap of more than {1e3 * MAX_ACCEL_GAP_S:g} ms or do not span the "
+            "long exposures (each capture's should cover its frame), so a walker's gait is not followed")
 
 
 NO_GEOMETRY = "no long (geometry) exposure among its captures: a fix needs the rims of one (retake the pose)"

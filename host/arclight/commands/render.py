@@ -61,9 +61,13 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "reading and samples (gyro_radps, gyro_samples) for the receiver's rolling-shutter correction")
     parser.add_argument("--walk", type=non_negative_float, default=0.0, metavar="M_PER_S",
                         help="the phone walks at this speed along a random horizontal heading, during each "
-                        "readout and between captures, passing the pose at the middle capture (walking: 1-1.5)")
+                        "readout and between captures, passing the pose at the middle capture (walking: 1-1.5), "
+                        "with a walker's gait (bobbing 1 cm and surging a tenth of the speed at 1.9 steps a "
+                        "second); the sidecar gets its accelerometer's samples (linear_accel_samples)")
     parser.add_argument("--no-gyro", action="store_true",
                         help="with --turn, write no gyroscope reading (as an app that logs none)")
+    parser.add_argument("--no-accel", action="store_true",
+                        help="with --walk, write no accelerometer samples (as an app that logs none)")
     parser.add_argument("--seed", type=non_negative_int, default=1, help="noise and capture times")
     parser.add_argument("--out", type=Path, required=True, help="folder for the images and sidecars (created)")
 
@@ -168,6 +172,9 @@ def _hand(args: argparse.Namespace):  # noqa: ANN202 - capture.session.Hand | No
         raise CliError(f"--walk {args.walk:g}: at most {MAX_WALK_MPS:g} m/s")
     if args.no_gyro and not args.turn:
         raise CliError("--no-gyro: give --turn too (a phone that does not turn has no gyroscope reading to leave out)")
+    if args.no_accel and not args.walk:
+        raise CliError("--no-accel: give --walk too (a phone that does not walk has no accelerometer samples to leave "
+                       "out)")
     return Hand(args.turn, args.walk) if args.turn or args.walk else None
 
 
@@ -213,6 +220,8 @@ def run(args: argparse.Namespace) -> int:
                 clock = caps[-1].exposure.t0_s + WALK_BETWEEN_POSES_S
                 if args.no_gyro:
                     caps = [replace(c, gyro_radps=None, gyro_samples=None) for c in caps]
+                if args.no_accel:
+                    caps = [replace(c, linear_accel_samples=None) for c in caps]
                 names = [p.name for p in write_session(stage / sub if sub else stage, cam, caps, R, t, args.jpeg)]
                 lines += _lines(args.out, sub, names, caps, planned)
     except OSError as exc:

@@ -70,6 +70,9 @@ class Capture:
     offset_rad: np.ndarray | None = None  # its orientation about its session's mean, estimated (`motion`)
     gyro_samples: np.ndarray | None = None  # (n, 4): time (s, the t0_s clock), rates; over the readout
     turn_accel_radps2: np.ndarray | None = None  # the rate's change over the readout, estimated
+    # (n, 4) a walking phone's linear acceleration (gravity removed) over its frame: time (the t0_s clock),
+    # m/s^2 in the camera frame (`positioning.walk.Inertial`)
+    linear_accel_samples: np.ndarray | None = None
 
     @property
     def exposure(self) -> float:
