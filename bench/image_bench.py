@@ -3,7 +3,7 @@ frequency-beacon photos (JPEG), decode time per capture, and `arclight demo` ove
 
     python bench/image_bench.py [--s2-fixes 1] [--s1-samples 200] [--s5-photos 30] [--demo-seeds 20]
     python bench/image_bench.py --only strips   # G' and M' against lamp size and obliquity (S1-image)
-    python bench/image_bench.py --only hand     # S2 held by a trembling hand: gyroscope, estimated turns
+    python bench/image_bench.py --only hand     # S2 held by a trembling hand, and walked (30 min)
 
 Writes bench/results/image.json. Nothing but the images, the camera and the map reach the receiver; IDs
 come from the fringes. Timings on one core (OpenCV and BLAS single-threaded).

@@ -152,9 +152,10 @@ def test_walk_corrected_moves_each_point_by_its_rows_walk() -> None:
     assert np.allclose(offset.contour_px - top, [[0, cam.intrinsics.fy_px * 0.01 / depth]], atol=0.05)
 
 
-def test_a_lamp_that_moves_most_of_a_radius_a_frame_stays_one_track() -> None:
-    """Two lamps four radii apart, each moving 0.9 radii a capture (a 1 m/s walk on S2) for ten captures:
-    two tracks that follow them, not a new one each time their first region is left behind."""
+def test_lamps_that_move_up_to_two_radii_a_frame_stay_one_track_each() -> None:
+    """Three lamps four radii apart moving together (a walk: 0.9 radii a capture at 1 m/s on S2, 1.4 at 1.5 m/s,
+    2 at 2.2) for ten captures: three tracks that follow them, the image's motion predicted from all of them
+    (`_image_velocity`). A lone lamp has no motion to predict and is matched where it was (up to 1.5 radii)."""
     from arclight.receiver.image.pipeline import ImageReceiver
     from arclight.receiver.image.regions import Region
 
@@ -164,6 +165,22 @@ def test_a_lamp_that_moves_most_of_a_radius_a_frame_stays_one_track() -> None:
     def region(x: float, y: float) -> Region:
         return Region((int(x) - 30, int(y) - 30, int(x) + 31, int(y) + 31), disc, 0.0, 1.0, False)
 
+    def follow(rx: ImageReceiver, step_px: float, lamps: int) -> list:
+        got = []
+        for k in range(10):
+            regions = [region(500 + step_px * k, 500 + 120 * j) for j in range(lamps)]
+            t = 0.0333 * k
+            v = rx._image_velocity(np.array([r.centroid_px for r in regions]), t)
+            got.append([rx._track_for(r, v, t) for r in regions])
+        return got
+
+    for step in (27, 42, 60):
+        rx = ImageReceiver()
+        got = follow(rx, step, 3)
+        assert len(rx.tracks) == 3 and all(a is b for row in got for a, b in zip(row, rx.tracks, strict=True)), step
     rx = ImageReceiver()
-    got = [[rx._track_for(region(500 + 27 * k, 500 + 120 * j)) for j in range(2)] for k in range(10)]
-    assert len(rx.tracks) == 2 and all(a is b for row in got for a, b in zip(row, rx.tracks, strict=True))
+    follow(rx, 42, 1)
+    assert len(rx.tracks) == 1
+    rx = ImageReceiver()
+    follow(rx, 60, 1)  # two radii a frame, alone: a new track each time
+    assert len(rx.tracks) == 10

@@ -99,6 +99,7 @@ class Track:
     centroid_px: np.ndarray  # where it was first seen (its report's)
     radius_px: float
     last_px: np.ndarray | None = None  # where it was seen last: a walk moves a lamp by most of a radius a frame
+    last_t: float | None = None  # ... and when (its capture's first-row time)
     fringe: LuminaireTrack = field(default_factory=LuminaireTrack)
     patterns: PatternTrack = field(default_factory=PatternTrack)
     rim_long: list[np.ndarray] = field(default_factory=list)
@@ -162,9 +163,13 @@ class Track:
         return med if np.ptp(f) / med < 0.01 else None
 
 
-TRACK_MATCH_RADII = 1.5  # a region joins the nearest track within this many radii of the track's last region (a
-# walk at 1 m/s moves S2's lamps 0.9 radii a frame, and a fringe capture's region sits apart from a long one's;
-# lamps do not overlap, so another's centre is two radii away. 0.5 before tremor was rendered, 1.0 before walks)
+TRACK_MATCH_RADII = 1.5  # a region joins the nearest track within this many radii of where the track's last region
+# is predicted to be now (a fringe capture's region sits apart from a long one's; lamps do not overlap, so
+# another's centre is two radii away. 0.5 before tremor was rendered, 1.0 before walks, of the last region itself
+# before the image's motion was predicted: a 1.5 m/s walk moves S2's lamps 1.4 radii a frame, and 6 lamps had
+# split into 19 tracks)
+TRACK_MAX_STEP_RADII = 3.0  # the furthest a lamp is taken to move between sightings in the image motion's vote
+TRACK_VOTE_RADII = 0.5  # a region agrees with an image motion that puts a track's lamp within this of it
 STATIC_CORRELATION = 0.9  # fringe captures' rows more alike than this are a pattern on the lamp, not its light
 MIN_STATIC_ROWS = 20  # rows two fringe captures must share to be compared
 
@@ -215,20 +220,45 @@ class ImageReceiver:
         self.timing_ms[stage] = self.timing_ms.get(stage, 0.0) + 1e3 * (t1 - t0)
         return t1
 
-    def _track_for(self, region: Region) -> Track:
-        """The track of the luminaire a region shows: the nearest whose last region is within TRACK_MATCH_RADII
-        radii of it (lamps' images do not overlap, so their centres are two radii apart; a hand's tremor moves a
-        lamp by tens of pixels between captures, a walk at 1 m/s by most of a radius), else a new one. The
-        track then follows the region."""
+    def _image_velocity(self, centres: np.ndarray, t_s: float) -> np.ndarray:
+        """The lamps' common motion in the image (px/s) from their tracks' last sightings to a capture at `t_s`
+        whose regions are at `centres` (n, 2): of every region's displacement from every track within
+        TRACK_MAX_STEP_RADII, the one most regions agree with (TRACK_VOTE_RADII; ties: the slowest). Zero when
+        fewer than two agree: a lone lamp is matched where it was."""
+        tracks = [tr for tr in self.tracks if tr.last_t is not None and t_s > tr.last_t]
+        if len(centres) < 2 or len(tracks) < 2:
+            return np.zeros(2)
+        last = np.array([tr.last_px for tr in tracks], dtype=float)
+        dt = np.array([t_s - tr.last_t for tr in tracks])
+        rad = np.array([tr.radius_px for tr in tracks])
+        d = centres[:, None, :] - last[None]  # (regions, tracks, 2)
+        cands = (d / dt[None, :, None])[np.linalg.norm(d, axis=2) <= TRACK_MAX_STEP_RADII * rad[None]]
+        if not len(cands):
+            return np.zeros(2)
+        pred = last[None] + cands[:, None, :] * dt[None, :, None]  # (candidates, tracks, 2)
+        off = np.linalg.norm(centres[None, :, None, :] - pred[:, None], axis=3)  # (candidates, regions, tracks)
+        support = np.any(off < TRACK_VOTE_RADII * rad[None, None], axis=2).sum(axis=1)
+        best = np.lexsort((np.linalg.norm(cands, axis=1), -support))[0]
+        return cands[best] if support[best] >= 2 else np.zeros(2)
+
+    def _track_for(self, region: Region, v_px_s: np.ndarray, t_s: float) -> Track:
+        """The track of the luminaire a region shows: the nearest whose last region, moved on by the image's
+        motion `v_px_s` to `t_s` (`_image_velocity`), is within TRACK_MATCH_RADII radii of it (lamps' images do
+        not overlap, so their centres are two radii apart; a hand's tremor moves a lamp by tens of pixels
+        between captures, a walk at 1.5 m/s by 1.4 radii), else a new one. The track then follows the region."""
         c = region.centroid_px
         r = float(np.sqrt(region.area_px / np.pi))
+
+        def predicted(tr: Track) -> np.ndarray:
+            return tr.last_px if tr.last_t is None else tr.last_px + v_px_s * (t_s - tr.last_t)
+
         near = [(d, i) for i, tr in enumerate(self.tracks)
-                if (d := float(np.linalg.norm(tr.last_px - c))) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
+                if (d := float(np.linalg.norm(predicted(tr) - c))) < TRACK_MATCH_RADII * max(tr.radius_px, r)]
         if near:
             tr = self.tracks[min(near)[1]]
-            tr.last_px = c
+            tr.last_px, tr.last_t = c, t_s
             return tr
-        tr = Track(c, r, last_px=c)
+        tr = Track(c, r, last_px=c, last_t=t_s)
         if self.params.schedule is not None:
             tr.fringe.cycle = CycleStitcher.for_schedule(*self.params.schedule)
         tr.fringe.codebook = self.params.codebook
@@ -251,8 +281,10 @@ class ImageReceiver:
             gains = site_gains(cap.image.grey, regions, cap.camera.sensor.bayer, cap.camera.sensor.black_level_dn,
                                0.98 * cap.image.max_dn)
         t = self._time("regions", t)
+        v_img = self._image_velocity(np.array([rg.centroid_px for rg in regions], dtype=float).reshape(-1, 2),
+                                     cap.t0_s)
         for region in regions:
-            tr = self._track_for(region)
+            tr = self._track_for(region, v_img, cap.t0_s)
             tr.touches_edge |= region.touches_edge
             crop = region_crop(cap, region, gains)
             if cap.is_long:
