@@ -119,19 +119,20 @@ def walk_fixes(cam: CameraModel, views: list[tuple[int, float, Observations]], l
     gyroscope corrected (not in `gyro`) get the hand's turns estimated across the walk (`_estimated_turns`)
     where they are significant and a hand's."""
     loose = ml.MLParams(max_rms_px=float("inf"))
+    raw = {k: ml.solve(obs, lum_map, loose) for k, _, obs in views}  # uncorrected: where every round starts
     inertial = None
     if accel_samples and views:  # turned into the world by the first exposure's orientation
-        first = next((f for f in (ml.solve(obs, lum_map, loose) for _, _, obs in views) if f.ok), None)
+        first = next((f for f in raw.values() if f.ok), None)
         span = (min(t for _, t, _ in views), max(t for _, t, _ in views))
         inertial = None if first is None else Inertial.of_samples(list(accel_samples), first.R_c_w, span)
     turns: dict[int, tuple] = {}
-    poses, walk = _walk(cam, views, lum_map, loose, turns, inertial)
+    poses, walk = _walk(cam, views, lum_map, loose, turns, inertial, raw)
     for _ in range(TURN_ROUNDS if any(k not in gyro for k, _, _ in views) else 0):
         found = _estimated_turns(cam, views, lum_map, poses, walk, gyro) if walk is not None else {}
         if not found:
             break
         turns = found
-        poses, walk = _walk(cam, views, lum_map, loose, turns, inertial)
+        poses, walk = _walk(cam, views, lum_map, loose, turns, inertial, raw)
     out = []
     for k, t, obs in views:
         used = obs if walk is None or not poses[k].ok else walk.corrected(obs, cam, lum_map, poses[k], t, turns.get(k))
@@ -242,10 +243,10 @@ class Walk:
 
 
 def _walk(cam: CameraModel, views: list, lum_map: LuminaireMap, loose, turns: dict,  # noqa: ANN001
-          inertial: Inertial | None) -> tuple[dict, Walk | None]:
-    """Each exposure's ML pose and the walk, refined in turn (the rims corrected for both, and for `turns`); the
-    walk None where the poses give no velocity (`walk_velocity`)."""
-    poses = {k: ml.solve(obs, lum_map, loose) for k, _, obs in views}
+          inertial: Inertial | None, raw: dict) -> tuple[dict, Walk | None]:
+    """Each exposure's ML pose and the walk, refined in turn from the uncorrected poses `raw` (the rims corrected
+    for both, and for `turns`); the walk None where the poses give no velocity (`walk_velocity`)."""
+    poses = dict(raw)
     walk = None
     for _ in range(WALK_ITERATIONS):
         placed = [(t, poses[k].t_c_w) for k, t, _ in views if poses[k].ok]
