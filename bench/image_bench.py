@@ -196,7 +196,7 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
     """A walk's burst fixed per long exposure (WALK_MODES), each fix's error against its capture's position."""
     from dataclasses import replace
 
-    from arclight.commands.imaging import long_exposure_views
+    from arclight.commands.imaging import accel_samples_of, long_exposure_views
     from arclight.positioning.integrity import IMAGE_PARAMS
     from arclight.positioning.walk import walk_fixes
 
@@ -205,8 +205,7 @@ def _walk_rows(cam, burst: list, rendered: list, lum_map, job: tuple) -> list[di
     for mode in WALK_MODES:
         gyro = "gyroscope and" in mode or "gyroscope only" in mode
         caps = burst if gyro else [replace(c, gyro_radps=None, gyro_samples=None) for c in burst]
-        samples = (tuple(c.linear_accel_samples for c in caps if c.linear_accel_samples is not None)
-                   if "accelerometer" in mode else ())
+        samples = accel_samples_of(caps) if "accelerometer" in mode else ()
         t1 = time.perf_counter()
         rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
         for c in caps:

@@ -65,6 +65,11 @@ def _has_landmarks(lum_map) -> bool:  # noqa: ANN001 - LuminaireMap | None
     return lum_map is not None and any(lum.code for lum in lum_map.luminaires.values())
 
 
+def accel_samples_of(caps: list) -> tuple:
+    """The captures' accelerometer samples, those that have them (`positioning.walk.Inertial`)."""
+    return tuple(c.linear_accel_samples for c in caps if c.linear_accel_samples is not None)
+
+
 def long_exposure_views(rx, caps: list) -> list[tuple]:  # noqa: ANN001 - ImageReceiver
     """Each long exposure the receiver identified a luminaire in: (its index, its reference time, its
     observations alone: `ImageReceiver.capture_view`), for a fix per exposure (`positioning.walk`)."""
@@ -367,7 +372,7 @@ def locate_walking(args: argparse.Namespace) -> int:
         raise CliError(f"no luminaire identified in a long exposure of {len(caps)} image{'s' * (len(caps) > 1)}: a "
                        "fix on the move needs long (geometry) exposures among them, with the fringe captures that "
                        "name their lamps")
-    samples = tuple(c.linear_accel_samples for c in caps if c.linear_accel_samples is not None)
+    samples = accel_samples_of(caps)
     fixes = walk_fixes(cam, views, lum_map, params, args.algorithm, gyro=frozenset(rx.gyro_corrected),
                        accel_samples=samples)
     moving = [w.velocity_mps for w in fixes if w.velocity_mps is not None]
