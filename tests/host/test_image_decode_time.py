@@ -59,8 +59,8 @@ def test_percentile_sorted_is_np_percentile_to_the_bit():
             assert [percentile_sorted(np.sort(x), q) for q in qs] == [float(v) for v in np.percentile(x, qs)]
 
 
-def _rim_numpy(grey: np.ndarray, region: Region, saturation_dn: float | None, n_rays: int = 180) -> np.ndarray:
-    """rim_from_rays as numpy computed it before the rays' search was compiled."""
+def _rim_still_numpy(grey: np.ndarray, region: Region, saturation_dn: float | None, n_rays: int = 180) -> np.ndarray:
+    """rim_from_rays of a still lamp (a sharp edge) as numpy computed it before the rays' search was compiled."""
     from arclight.receiver.image.outline import _rays
 
     x0, y0, x1, y1 = region.box
@@ -85,21 +85,97 @@ def _rim_numpy(grey: np.ndarray, region: Region, saturation_dn: float | None, n_
     return np.stack([u[keep], v[keep]], 1).astype(float).reshape(-1, 2)
 
 
-def test_rim_from_rays_is_the_numpy_search_to_the_bit():
-    from arclight.receiver.image.outline import rim_from_rays
+def _rim_blurred_numpy(grey: np.ndarray, region: Region, saturation_dn: float | None, n_rays: int = 180
+                       ) -> tuple[np.ndarray, float]:
+    """rim_and_ramp written plainly, as a blurred lamp takes it: on each ray the samples from its last at 75 % of
+    the step to the first below 25 % after it (none if the ray leaves the image first), the line through them
+    crossing the half level; the level from the mask's median, then from its pixels clear of the widest ramps;
+    and the ramp's width (px)."""
+    from arclight.receiver.image.outline import BLURRED_RAMP_PX, MIN_BODY_PX, RAMP, _rays
+
+    x0, y0, x1, y1 = region.box
+    c = region.centroid_px
+    dirs, ox, oy = _rays(n_rays, len(np.arange(0.0, 0.5 * np.hypot(x1 - x0, y1 - y0), 0.25, dtype=np.float32)), 0.25)
+    prof = cv2.remap(grey, np.float32(c[0]) + ox, np.float32(c[1]) + oy, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_CONSTANT, borderValue=np.nan)
+    roi, bg = grey[y0:y1, x0:x1], region.background_dn
+
+    def edges(body: float) -> list[tuple[int, float, int, int]]:
+        lo, half, hi = (np.float32(bg + q * (body - bg)) for q in (RAMP[0], 0.5, RAMP[1]))
+        out = []
+        for k in range(n_rays):
+            p = prof[k]
+            above = np.flatnonzero(p >= hi)
+            if not above.size:
+                continue
+            top = int(above[-1])
+            below, gone = np.flatnonzero(p[top + 1:] < lo), np.flatnonzero(np.isnan(p[top + 1:]))
+            if not below.size or (gone.size and gone[0] < below[0]):
+                continue
+            y = p[top:top + 2 + int(below[0])].astype(float)
+            mid = (len(y) - 1) / 2
+            coef = np.polyfit(np.arange(len(y)) - mid, y, 1)
+            coef[-1] -= half
+            if coef[-2] >= 0:  # the ramp does not fall at its middle
+                continue
+            roots = np.roots(coef)
+            roots = roots[np.isreal(roots)].real
+            root = roots[np.argmin(np.abs(roots))] if roots.size else np.inf
+            if abs(root) <= mid:
+                out.append((k, top + mid + root, len(y) - 1, top))
+        return out
+
+    def ramp(found: list) -> float:
+        return 0.25 * float(np.percentile([e[2] for e in found], 90)) if found else 0.0
+
+    body = float(np.median(roi[region.mask]))
+    found = edges(body)
+    width = ramp(found)
+    inside = cv2.distanceTransform(np.pad(region.mask.astype(np.uint8), 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    if width > BLURRED_RAMP_PX and (inside >= 2.0 + 2 * width).sum() >= MIN_BODY_PX:
+        clear = float(np.median(roi[inside >= 2.0 + 2 * width]))
+        if clear != body:
+            found = edges(clear)
+            width = ramp(found)
+    H, W = grey.shape
+    pts = []
+    for k, at, _, top in found:
+        u, v = c[0] + dirs[k, 0] * at * 0.25, c[1] + dirs[k, 1] * at * 0.25
+        bloom = saturation_dn is not None and not (prof[k, max(top - 8, 0):top + 1] < saturation_dn).all()
+        if 2 <= u <= W - 3 and 2 <= v <= H - 3 and not bloom:
+            pts.append((u, v))
+    return np.array(pts, dtype=float).reshape(-1, 2), width
+
+
+def test_rim_from_rays_is_the_plain_numpy_search():
+    """The compiled rays' search against numpy: a still lamp's (a sharp edge) to the bit, a blurred one's (a ramp
+    of pixels, `BLURRED_RAMP_PX`) to 1e-9 px; lamps of both kinds, some rays saturated, some pixels lost."""
+    from arclight.receiver.image.outline import BLURRED_RAMP_PX, rim_and_ramp
 
     rng = np.random.default_rng(5)
-    for _ in range(12):
+    kinds = []
+    for n in range(24):
         h, w = rng.integers(30, 90, size=2)
         yy, xx = np.mgrid[0:h, 0:w]
         cx, cy, a, b = w / 2 + rng.uniform(-3, 3), h / 2 + rng.uniform(-3, 3), w / 2 - 5, h / 2 - 6
-        # a ramp to a flat top, saturated on some rays (bloom within 0-4 px of the half-level fall)
-        disc = np.clip(rng.uniform(1.2, 3) - rng.uniform(1, 4) * (((xx - cx) / a) ** 2 + ((yy - cy) / b) ** 2), 0, 1)
+        rho2 = ((xx - cx) / a) ** 2 + ((yy - cy) / b) ** 2
+        if n % 2:  # a ramp to a flat top, saturated on some rays (bloom within 0-4 px of the half-level fall)
+            disc = np.clip(rng.uniform(1.2, 3) - rng.uniform(1, 4) * rho2, 0, 1)
+        else:  # a sharp edge: the optics' blur only
+            disc = cv2.GaussianBlur((rho2 <= 1).astype(np.float32), (0, 0), rng.uniform(0.5, 0.9))
         grey = np.minimum(10 + 300 * disc + rng.normal(0, 2, (h, w)), 255.0).astype(np.float32)
         grey[rng.integers(0, h, 8), rng.integers(0, w, 8)] = np.nan if rng.random() < 0.3 else 255.0
-        region = Region((0, 0, int(w), int(h)), disc > 0, 10.0, 2.0, False)
+        region = Region((0, 0, int(w), int(h)), disc > 0.02, 10.0, 2.0, False)
         for sat in (None, 249.0, 255.0):  # 255: the clipped samples are at it, not below
-            assert np.array_equal(rim_from_rays(grey, region, saturation_dn=sat), _rim_numpy(grey, region, sat))
+            (got, width), (ref, ref_width) = rim_and_ramp(grey, region, saturation_dn=sat), _rim_blurred_numpy(
+                grey, region, sat)
+            assert np.isclose(width, ref_width, rtol=0, atol=1e-12)
+            kinds.append(width > BLURRED_RAMP_PX)
+            if width > BLURRED_RAMP_PX:
+                assert got.shape == ref.shape and np.allclose(got, ref, rtol=0, atol=1e-9)
+            else:
+                assert np.array_equal(got, _rim_still_numpy(grey, region, sat))
+    assert 0 < sum(kinds) < len(kinds)  # both kinds were met
 
 
 def test_median_is_np_median_to_the_bit():

@@ -333,3 +333,71 @@ def test_a_sidecar_gyroscope_that_is_not_one_is_refused(turning: Path, tmp_path:
         assert cli.main(["locate", str(copy), "--map", "s2"]) == 2
         err = capsys.readouterr().err
         assert "linear_accel_samples: expected [[t_s, ax, ay, az], ...]" in err and len(err.splitlines()) == 1
+
+
+def _blurred_disc(radius_px: float, blur_px: float, angle_rad: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A disc (body 68 DN on 8, noise 2.5 DN) box-blurred by `blur_px` along `angle_rad` as a walk blurs a long
+    exposure, then by the optics (0.6 px); and its centre."""
+    import cv2
+
+    ss, size = 4, int(2 * radius_px + blur_px + 24)
+    centre = np.array([size / 2 + 0.3, size / 2 - 0.2])  # in the frame's top-left corner
+    ys, xs = (np.mgrid[0:size * ss, 0:size * ss] + 0.5) / ss - 0.5
+    disc = ((xs - centre[0]) ** 2 + (ys - centre[1]) ** 2 <= radius_px**2).astype(np.float32)
+    n = int(blur_px * ss) | 1
+    kernel = np.zeros((n, n), np.float32)
+    t = np.linspace(-(n - 1) / 2, (n - 1) / 2, 4 * n)
+    rows, cols = (np.round(n // 2 + t * f(angle_rad)).astype(int) for f in (np.sin, np.cos))
+    kernel[rows, cols] = 1
+    disc = cv2.filter2D(disc, -1, kernel / kernel.sum(), borderType=cv2.BORDER_CONSTANT)
+    img = np.zeros((8 * size, 8 * size), np.float32)  # a frame mostly background, as a capture's is
+    img[:size, :size] = cv2.GaussianBlur(cv2.resize(disc, (size, size), interpolation=cv2.INTER_AREA), (0, 0), 0.6)
+    noise = 2.5 * np.random.default_rng(seed).standard_normal(img.shape)
+    return (8 + 60 * img + noise).astype(np.float32), centre
+
+
+@pytest.mark.parametrize("blur_px", [0.0, 16.0])
+def test_a_walks_blur_leaves_the_rim_where_the_lamp_is(blur_px: float) -> None:
+    """A lamp blurred along a walk's motion (a ramp of 16 px across its edge, 1.5 m/s in S2's long exposure):
+    its rim points along the motion stay on the rim (a blurred step's half level is the edge; the line fitted to
+    the ramp averages its noise, and the level comes from the body clear of the blurred skirt), as a still
+    lamp's do; the ramp's width is half the blur. Where the motion runs along the rim the half level is inside
+    it (the blurred disc's own shape: a lamp blurred so gives no G', `MAX_PATTERN_RAMP_PX`), so those rays are
+    not held to it."""
+    from arclight.receiver.image.outline import rim_and_ramp
+    from arclight.receiver.image.regions import find_regions
+
+    angle = np.radians(30.0)
+    along, widths = [], []
+    for seed in range(6):
+        img, centre = _blurred_disc(40.0, blur_px, angle, seed)
+        region = find_regions(img)[0]
+        rim, ramp = rim_and_ramp(img, region)
+        widths.append(ramp)
+        d = rim - centre
+        phi = np.arctan2(d[:, 1], d[:, 0]) - angle
+        on_axis = np.abs(np.cos(phi)) > np.cos(np.radians(45.0))  # within 45 deg of the motion
+        along.append((np.hypot(*d.T) - 40.0)[on_axis])
+    err = np.concatenate(along)
+    assert abs(err.mean()) < 0.08 and np.sqrt(np.mean(err**2)) < (0.3 if blur_px else 0.1), (err.mean(), err.std())
+    if blur_px:
+        assert all(0.4 * blur_px < w < 0.6 * blur_px for w in widths), widths
+    else:
+        assert all(w <= 2.0 for w in widths), widths
+
+
+def test_a_lamp_blurred_by_a_walk_gives_no_strips() -> None:
+    """S2 walked at 1.5 m/s: its long exposure blurs the lamps by 19 px, past what the strips' model (no motion
+    blur) fits, so no strip lines (no G', no M') come from it; the same capture still gives them."""
+    scene, _ = build_scene("s2", 50, None, np.random.default_rng(4))
+    R, t = pose_from_args(*POSE, 0.0)
+    plan = CapturePlan()
+    strips = {}
+    for name, motion in (("still", Motion()), ("walked", Motion(velocity_mps=(1.5, 0.0, 0.0)))):
+        r = render(CAM, scene, R, t, Exposure(0.1, plan.long_exposure_s, plan.long_iso), np.random.default_rng(5),
+                   motion=motion)
+        rx = ImageReceiver(ReceiverParams(schedule=S2_SCHEDULE))
+        rx.add(as_captures(CAM, [r])[0])
+        strips[name] = [len(tr.seen_long[0][1]) for tr in rx.tracks if 0 in tr.seen_long]
+    assert len(strips["walked"]) == len(strips["still"]) >= 3, strips
+    assert sum(strips["still"]) >= 2 * len(strips["still"]) and not any(strips["walked"]), strips

@@ -42,7 +42,7 @@ from arclight.receiver.image.fringe import (
 from arclight.receiver.image.load import LoadedImage, srgb_to_linear
 from arclight.receiver.image.mosaic import balance, site_gains
 from arclight.receiver.image.motion import derotate, turn_of
-from arclight.receiver.image.outline import rim_from_rays, rim_from_rows
+from arclight.receiver.image.outline import rim_and_ramp, rim_from_rows
 from arclight.receiver.image.patterns import PatternTrack, line_meets_conic, lit_strips
 from arclight.receiver.image.regions import Region, RegionParams, find_regions
 from arclight.receiver.timeline import CycleStitcher
@@ -54,6 +54,10 @@ LONG_EXPOSURE_MIN_S = 0.5e-3  # at least this long: fringes are averaged out, th
 G_MAX_OFFSET = 0.25  # G' lies this close to the rim ellipse's centre (in minor semi-axes): perspective moves it less
 MIN_MINOR_SEMI_AXIS_PX = 3.0  # thinner rims are not used: rendered S1 rims are within 0.04 px of the truth
 # down to a minor semi-axis of 4 px (146 rims, 1 px blur), none thinner was tested
+# a long exposure whose rim's ramp is wider (`rim_and_ramp`: a motion blur of about 8 px, S2's lamps walked at
+# 0.6 m/s in 6.67 ms) gives no G' or M': the strips' model has no motion blur, and on walks at 1-1.5 m/s its G'
+# was 0.45-1.3 px rms off along the motion (the fit claiming 0.15); the rims carry the fix
+MAX_PATTERN_RAMP_PX = 4.0
 
 
 @dataclass(frozen=True)
@@ -319,7 +323,8 @@ class ImageReceiver:
         tr.long_captures += 1
         sat = crop.saturation_dn
         t = time.perf_counter()
-        rim = crop.to_ideal(rim_from_rays(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat))
+        rim, ramp_px = rim_and_ramp(crop.pixels, crop.region, self.params.rim_rays, saturation_dn=sat)
+        rim = crop.to_ideal(rim)
         k = len(self.times) - 1
         if len(tr.rim_long) < self.params.max_long_captures:
             tr.rim_long.append(rim)
@@ -331,6 +336,8 @@ class ImageReceiver:
             except (ConicFitError, np.linalg.LinAlgError):
                 return
             t = self._time("outline", t)
+            if ramp_px > MAX_PATTERN_RAMP_PX:  # blurred by a walk: no strips (MAX_PATTERN_RAMP_PX)
+                return
             strips = lit_strips(crop.pixels, crop.region, conic, crop.camera.sensor.blur_sigma_px,
                                 to_ideal=crop.to_ideal)
             tr.patterns.add(strips)
