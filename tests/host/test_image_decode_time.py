@@ -165,7 +165,7 @@ def test_rim_from_rays_is_the_plain_numpy_search():
             disc = cv2.GaussianBlur((rho2 <= 1).astype(np.float32), (0, 0), rng.uniform(0.5, 0.9))
         grey = np.minimum(10 + 300 * disc + rng.normal(0, 2, (h, w)), 255.0).astype(np.float32)
         grey[rng.integers(0, h, 8), rng.integers(0, w, 8)] = np.nan if rng.random() < 0.3 else 255.0
-        region = Region((0, 0, int(w), int(h)), disc > 0.02, 10.0, 2.0, False)
+        region = Region((0, 0, int(w), int(h)), disc > 0.02, 10.3, 2.0, False)  # 10.3: not a float32
         for sat in (None, 249.0, 255.0):  # 255: the clipped samples are at it, not below
             (got, width), (ref, ref_width) = rim_and_ramp(grey, region, saturation_dn=sat), _rim_blurred_numpy(
                 grey, region, sat)

@@ -87,9 +87,9 @@ def _half_falls(prof: np.ndarray, background: float, body: float, saturation_dn:
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Each ray's last fall through the half level (a fractional sample, NaN where none) and its bloom flag."""
     cast = prof.dtype.type if prof.dtype.kind == "f" else float  # compared in the samples' precision, as numpy
-    half = cast(background + 0.5 * (body - background))
+    half = background + 0.5 * (body - background)
     sat = np.inf if saturation_dn is None else saturation_dn
-    last, bloom = _last_falls(prof, half, cast(sat), saturation_dn is not None)
+    last, bloom = _last_falls(prof, cast(half), cast(sat), saturation_dn is not None)
     crossing = np.full(len(last), np.nan)
     rays = np.flatnonzero(last >= 0)
     i = last[rays]
