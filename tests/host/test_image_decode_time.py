@@ -89,8 +89,8 @@ def _rim_blurred_numpy(grey: np.ndarray, region: Region, saturation_dn: float | 
                        ) -> tuple[np.ndarray, float]:
     """rim_and_ramp written plainly, as a blurred lamp takes it: on each ray the samples from its last at 75 % of
     the step to the first below 25 % after it (none if the ray leaves the image first), the line through them
-    crossing the half level; the level from the mask's median, then from its pixels clear of the widest ramps;
-    and the ramp's width (px)."""
+    crossing the half level; the level from the mask's median, then from its pixels clear of the widest ramps
+    (none if too few are); and the ramp's width (px)."""
     from arclight.receiver.image.outline import BLURRED_RAMP_PX, MIN_BODY_PX, RAMP, _rays
 
     x0, y0, x1, y1 = region.box
@@ -132,7 +132,9 @@ def _rim_blurred_numpy(grey: np.ndarray, region: Region, saturation_dn: float | 
     found = edges(body)
     width = ramp(found)
     inside = cv2.distanceTransform(np.pad(region.mask.astype(np.uint8), 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
-    if width > BLURRED_RAMP_PX and (inside >= 2.0 + 2 * width).sum() >= MIN_BODY_PX:
+    if width > BLURRED_RAMP_PX and (inside >= 2.0 + 2 * width).sum() < MIN_BODY_PX:
+        return np.zeros((0, 2)), width
+    if width > BLURRED_RAMP_PX:
         clear = float(np.median(roi[inside >= 2.0 + 2 * width]))
         if clear != body:
             found = edges(clear)

@@ -386,6 +386,21 @@ def test_a_walks_blur_leaves_the_rim_where_the_lamp_is(blur_px: float) -> None:
         assert all(w <= 2.0 for w in widths), widths
 
 
+def test_a_blurred_lamp_mostly_outside_the_frame_gives_no_rim() -> None:
+    """A lamp blurred by a walk and cut by the frame's edge so that none of its body clear of the blur is in view:
+    the level its edge would be crossed at is not seen (the skirt's median put S2's rims 3 px out), so no rim;
+    with its body in view, the rim."""
+    from arclight.receiver.image.outline import rim_and_ramp
+    from arclight.receiver.image.regions import find_regions
+
+    img, centre = _blurred_disc(40.0, 16.0, 0.0, 0)
+    for keep_px, rim_expected in ((20, False), (70, True)):
+        cut = np.ascontiguousarray(img[:, int(centre[0] + 48) - keep_px:])  # the disc's right side, the frame's edge
+        region = find_regions(cut)[0]
+        rim, ramp = rim_and_ramp(cut, region)
+        assert ramp > 2.5 and (len(rim) > 20) == rim_expected, (keep_px, len(rim), ramp)
+
+
 def test_a_lamp_blurred_by_a_walk_gives_no_strips() -> None:
     """S2 walked at 1.5 m/s: its long exposure blurs the lamps by 19 px, past what the strips' model (no motion
     blur) fits, so no strip lines (no G', no M') come from it; the same capture still gives them."""

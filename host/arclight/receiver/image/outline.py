@@ -38,7 +38,7 @@ RAMP = (0.25, 0.75)  # a ray's edge: its samples from the last at 75 % of the st
 # a wider ramp is a blurred edge (a motion blur over 5 px); still lamps' are 1.5-2 px (S1 at 640 x 480 at most 2,
 # S2 1.5), and their rims are the half level's last crossing, as ever
 BLURRED_RAMP_PX = 2.5
-MIN_BODY_PX = 30  # the body level from fewer pixels clear of the rim's ramp is the whole mask's median
+MIN_BODY_PX = 30  # a blurred lamp with fewer pixels clear of its rim's ramp has no level to cross: no rim
 
 
 def rim_from_rays(grey: np.ndarray, region: Region, n_rays: int = 180, saturation_dn: float | None = None,
@@ -53,7 +53,7 @@ def rim_and_ramp(grey: np.ndarray, region: Region, n_rays: int = 180, saturation
     ramp (px: the samples from 75 % of the step to 25 %, the 90th percentile of the rays'; 1.5-2 px for a still
     lamp, half the motion blur along a walk's). A sharp edge's points are each ray's last fall through the half
     level; a blurred one's (ramp over BLURRED_RAMP_PX) where the line fitted to each ray's ramp crosses it
-    (`_ramps`), the level from the body clear of the ramp."""
+    (`_ramps`), the level from the body clear of the ramp, and none where too little of the body is clear."""
     x0, y0, x1, y1 = region.box
     c = region.centroid_px
     r_max = 0.5 * np.hypot(x1 - x0, y1 - y0)
@@ -69,11 +69,12 @@ def rim_and_ramp(grey: np.ndarray, region: Region, n_rays: int = 180, saturation
         crossing, bloom = _half_falls(prof, region.background_dn, body, saturation_dn)
     else:
         inner = _clear_of_ramp(region.mask, 2.0 + 2 * ramp_px)
-        if inner.sum() >= MIN_BODY_PX:  # the blurred skirt left out: it would pull the median down
-            clear = median(roi[inner])
-            if clear != body:
-                crossing, span, bloom = _edges(prof, region.background_dn, clear, saturation_dn)
-                ramp_px = step * _p90(span)
+        if inner.sum() < MIN_BODY_PX:  # no body clear of the blur: a lamp mostly outside the frame, whose
+            return np.zeros((0, 2)), ramp_px  # skirt's median would put its rim pixels out (3 px on S2)
+        clear = median(roi[inner])  # the blurred skirt left out: it would pull the median down
+        if clear != body:
+            crossing, span, bloom = _edges(prof, region.background_dn, clear, saturation_dn)
+            ramp_px = step * _p90(span)
     rays = np.flatnonzero(np.isfinite(crossing))
     r = crossing[rays] * step
     u, v = c[0] + dirs[rays, 0] * r, c[1] + dirs[rays, 1] * r
