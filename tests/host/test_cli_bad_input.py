@@ -91,6 +91,7 @@ CASES = {
         ["decode", "{d}/capture.png", "--observations-out", "{d}/nowhere/obs.json"], "folder {d}/nowhere does not"),
     "decode --schedule nan": (["decode", "{d}/capture.png", "--schedule", "nan"], "see `arclight decode --help`"),
     "locate pipe": (["locate", "{d}/fifo", "--map", "s1"], "not an observations file or an image"),
+    "locate missing image": (["locate", "{d}/none.png", "--map", "s2", "--walking"], "image {d}/none.png not found"),
     "locate nan fx_px": (["locate", "{d}/nan-obs.json", "--map", "s1"], "fx_px and fy_px must be positive"),
     "locate --map pipe": (["locate", "{d}/obs.json", "--map", "{d}/fifo"], "not a map file"),
     "locate --map bad layout": (["locate", "{d}/obs.json", "--map", "{d}/bad-layout.toml"],

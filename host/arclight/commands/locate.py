@@ -71,12 +71,14 @@ def run(args: argparse.Namespace) -> int:
     if len(args.files) > 1:
         raise CliError("give one observations file, or images only")
     args.file = args.files[0]
+    from arclight.commands.audit import IMAGE_SUFFIXES
+
     if not args.file.is_file():
         what = "is a folder" if args.file.is_dir() else "not found"
+        if args.file.suffix.lower() in IMAGE_SUFFIXES:  # named as an image: say so, not "observations file"
+            raise CliError(f"image {args.file} {what}; give the paths of the captures (PNG/JPEG)")
         raise CliError(f"observations file {args.file} {what}; give the path of an observations JSON file")
     if args.per_pose or args.walking:
-        from arclight.commands.audit import IMAGE_SUFFIXES
-
         if args.file.suffix.lower() in IMAGE_SUFFIXES:  # named as an image, but it does not start like one
             raise CliError(f"{args.file}: not a PNG/JPEG image (its first bytes are no image's); give the captures "
                            "as taken")
